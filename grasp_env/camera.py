@@ -1,0 +1,165 @@
+"""Pinhole camera model: intrinsics, extrinsics, depth-buffer decoding, pixel <-> world <-> action.
+
+Pure numpy (no pybullet), so every conversion can be tested on its own.
+
+Conventions (shared by the env, the store and the learner):
+
+* Pixel coordinates are continuous ``(u, v)``: ``u`` along the image width (column), ``v`` along the
+  height (row). Pixel ``(row i, col j)`` covers ``u in [j, j+1)``, ``v in [i, i+1)``; its centre is
+  ``(j + 0.5, i + 0.5)``.
+* The camera frame follows OpenCV: ``x`` towards ``+u``, ``y`` towards ``+v``, ``z`` along the
+  viewing direction. ``depth`` is the ``z`` coordinate of a point in that frame (not the ray length).
+* The normalised action is ``[ax, ay, at]`` in ``[-1, 1]^3``: ``u = (ax + 1) / 2 * W``,
+  ``v = (ay + 1) / 2 * H``, ``theta = pi * at``; ``theta`` is the image-plane angle of the jaw
+  closing axis measured from ``+u`` towards ``+v``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+#: OpenCV camera frame -> OpenGL eye frame (y up, looking down -z).
+_CV_TO_GL = np.diag([1.0, -1.0, -1.0])
+
+
+@dataclass(frozen=True)
+class CameraIntrinsics:
+    """A pinhole camera with square pixels, given the way pybullet renders it.
+
+    :param width: image width in pixels.
+    :param height: image height in pixels.
+    :param fov_y_deg: vertical field of view in degrees.
+    :param near: near clipping plane in metres (> 0).
+    :param far: far clipping plane in metres.
+    """
+
+    width: int
+    height: int
+    fov_y_deg: float
+    near: float
+    far: float
+
+    def __post_init__(self) -> None:
+        if self.width < 1 or self.height < 1:
+            raise ValueError(f"image size must be positive, got {self.width} x {self.height}")
+        if not 0.0 < self.near < self.far:
+            raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
+        if not 0.0 < self.fov_y_deg < 180.0:
+            raise ValueError(f"fov_y_deg must lie in (0, 180), got {self.fov_y_deg}")
+
+    @property
+    def focal_length(self) -> float:
+        """Focal length in pixels (the same along u and v)."""
+        return 0.5 * self.height / np.tan(np.deg2rad(self.fov_y_deg) / 2.0)
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The 3 x 3 matrix K in the continuous pixel convention (principal point at the image centre)."""
+        f = self.focal_length
+        return np.array([[f, 0.0, self.width / 2.0], [0.0, f, self.height / 2.0], [0.0, 0.0, 1.0]])
+
+    def projection_matrix(self, sample_offset: tuple[float, float] = (0.0, 0.0)) -> list[float]:
+        """OpenGL projection matrix, column-major, as pybullet's ``getCameraImage`` takes it.
+
+        ``sample_offset`` is where the renderer samples pixel (i, j), relative to its centre
+        (j + 0.5, i + 0.5), in pixels along (u, v): the matrix is shifted so that the sample lands on
+        the centre, and the rendered image agrees with :attr:`matrix` to a fraction of a pixel.
+        """
+        f = 1.0 / np.tan(np.deg2rad(self.fov_y_deg) / 2.0)
+        aspect = self.width / self.height
+        n, fa = self.near, self.far
+        shift_x = -2.0 * sample_offset[0] / self.width
+        shift_y = 2.0 * sample_offset[1] / self.height
+        proj = np.array(
+            [
+                [f / aspect, 0.0, shift_x, 0.0],
+                [0.0, f, shift_y, 0.0],
+                [0.0, 0.0, (fa + n) / (n - fa), 2.0 * fa * n / (n - fa)],
+                [0.0, 0.0, -1.0, 0.0],
+            ]
+        )
+        return proj.T.reshape(-1).tolist()
+
+    def depth_buffer_to_metres(self, z_buffer: np.ndarray) -> np.ndarray:
+        """Converts pybullet's non-linear depth buffer (values in [0, 1]) to metric depth (float32)."""
+        z = np.asarray(z_buffer, dtype=np.float64)
+        return (self.far * self.near / (self.far - (self.far - self.near) * z)).astype(np.float32)
+
+
+@dataclass(frozen=True)
+class Camera:
+    """A camera at a fixed pose: intrinsics plus the camera-to-world transform (OpenCV camera frame)."""
+
+    intrinsics: CameraIntrinsics
+    pose: np.ndarray  # (4, 4) camera-to-world
+
+    def view_matrix(self) -> list[float]:
+        """OpenGL view matrix (world -> eye), column-major, as pybullet takes it."""
+        gl_pose = self.pose.copy()
+        gl_pose[:3, :3] = self.pose[:3, :3] @ _CV_TO_GL
+        return np.linalg.inv(gl_pose).T.reshape(-1).tolist()
+
+    def pixel_to_world(self, pixel: np.ndarray, depth: np.ndarray | float) -> np.ndarray:
+        """Deprojects continuous pixels ``(..., 2)`` with their depth ``(...)`` to world points ``(..., 3)``."""
+        pixel = np.asarray(pixel, dtype=np.float64)
+        depth = np.asarray(depth, dtype=np.float64)
+        K = self.intrinsics.matrix
+        x = (pixel[..., 0] - K[0, 2]) / K[0, 0] * depth
+        y = (pixel[..., 1] - K[1, 2]) / K[1, 1] * depth
+        points_cam = np.stack([x, y, depth], axis=-1)
+        return points_cam @ self.pose[:3, :3].T + self.pose[:3, 3]
+
+    def world_to_camera(self, points: np.ndarray) -> np.ndarray:
+        """World points ``(..., 3)`` in the camera frame."""
+        points = np.asarray(points, dtype=np.float64)
+        return (points - self.pose[:3, 3]) @ self.pose[:3, :3]
+
+    def world_to_pixel(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Projects world points ``(..., 3)``; returns continuous pixels ``(..., 2)`` and depths ``(...)``."""
+        cam = self.world_to_camera(points)
+        K = self.intrinsics.matrix
+        depth = cam[..., 2]
+        u = K[0, 0] * cam[..., 0] / depth + K[0, 2]
+        v = K[1, 1] * cam[..., 1] / depth + K[1, 2]
+        return np.stack([u, v], axis=-1), depth
+
+    def image_angle_to_world_direction(self, theta: float) -> np.ndarray:
+        """The world direction (unit 3-vector) of an image-plane direction at angle ``theta`` from +u to +v."""
+        direction = self.pose[:3, :3] @ np.array([np.cos(theta), np.sin(theta), 0.0])
+        return direction / np.linalg.norm(direction)
+
+    def world_direction_to_image_angle(self, direction: np.ndarray) -> float:
+        """Inverse of :meth:`image_angle_to_world_direction`, wrapped to (-pi, pi]."""
+        local = self.pose[:3, :3].T @ np.asarray(direction, dtype=np.float64)
+        return wrap_angle(float(np.arctan2(local[1], local[0])))
+
+
+def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
+    """Wraps angles to (-pi, pi]."""
+    wrapped = np.pi - np.mod(np.pi - np.asarray(theta, dtype=np.float64), 2.0 * np.pi)
+    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+
+
+def action_to_pixel(action: np.ndarray, width: int, height: int) -> tuple[np.ndarray, float]:
+    """Normalised action ``[ax, ay, at]`` -> continuous pixel ``(u, v)`` and theta in [-pi, pi]."""
+    action = np.asarray(action, dtype=np.float64)
+    pixel = np.array([(action[0] + 1.0) / 2.0 * width, (action[1] + 1.0) / 2.0 * height])
+    return pixel, float(np.pi * action[2])
+
+
+def pixel_to_action(pixel: np.ndarray, theta: float, width: int, height: int) -> np.ndarray:
+    """Continuous pixel ``(u, v)`` and theta -> normalised action (float32); theta is wrapped to (-pi, pi]."""
+    pixel = np.asarray(pixel, dtype=np.float64)
+    return np.array(
+        [2.0 * pixel[0] / width - 1.0, 2.0 * pixel[1] / height - 1.0, wrap_angle(theta) / np.pi],
+        dtype=np.float32,
+    )
+
+
+def pixel_index(pixel: np.ndarray, width: int, height: int) -> tuple[int, int]:
+    """The (row, col) of the pixel containing a continuous pixel coordinate (clamped to the image)."""
+    col = int(np.clip(np.floor(pixel[0]), 0, width - 1))
+    row = int(np.clip(np.floor(pixel[1]), 0, height - 1))
+    return row, col

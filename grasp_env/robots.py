@@ -1,0 +1,386 @@
+"""The robots: a UR-10 arm carrying the jaw gripper, and a free-floating copy of the same gripper.
+
+Both share the gripper URDF (same fingers, same camera, hence the same image geometry) and the
+same grasp planner: the planner (:func:`plan_grasp`) solves the UR-10's inverse kinematics for every
+waypoint in numpy, so a grasp is reachable, or "unreachable", identically in both modes. They
+differ only in how the motion is executed: the arm follows the joint-space path with its joint
+motors; the free gripper follows the Cartesian TCP waypoints through a fixed constraint.
+"""
+
+from __future__ import annotations
+
+import tempfile
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+import pybullet
+
+from grasp_env import kinematics
+from grasp_env.camera import Camera, CameraIntrinsics
+from grasp_env.sim import Simulation, asset_path
+from grasp_env.transforms import matrix_to_pose, pose_matrix, rotation_x, rotation_z, translation
+
+#: Gripper geometry, as in ``assets/gripper.urdf`` (tests check the two agree).
+FLANGE_TO_TCP = translation([0.0, 0.0, 0.135])
+FLANGE_TO_CAMERA = translation([0.0, 0.065, 0.07])
+MAX_FINGER_TRAVEL = 0.0425  # per finger: the opening between the pads is twice this
+GRIP_FORCE = 40.0  # N per finger
+FINGER_SPEED = 0.3  # m/s per finger
+PAD_FRICTION = 1.0
+
+#: Top-down orientation: the gripper's approach axis (+z) points at world -z, jaws along world x.
+DOWN = rotation_x(np.pi)
+
+#: Home: the eye-in-hand camera 0.55 m above the workspace centre (0.70, 0.0), looking straight down.
+WORKSPACE_CENTRE = np.array([0.70, 0.0])
+CAMERA_HEIGHT = 0.55
+CAMERA_FOV_Y_DEG = 45.0
+CAMERA_NEAR, CAMERA_FAR = 0.05, 2.0
+
+
+def home_tcp_pose() -> np.ndarray:
+    """The TCP pose at home (4 x 4, world): the camera then sits above the workspace centre."""
+    camera_in_tcp = np.linalg.inv(FLANGE_TO_TCP) @ FLANGE_TO_CAMERA
+    rotation = np.eye(4)
+    rotation[:3, :3] = DOWN
+    camera_offset_world = (rotation @ camera_in_tcp)[:3, 3]
+    pose = rotation.copy()
+    pose[:3, 3] = np.array([WORKSPACE_CENTRE[0], WORKSPACE_CENTRE[1], CAMERA_HEIGHT]) - camera_offset_world
+    return pose
+
+
+def home_camera(width: int, height: int) -> Camera:
+    """The eye-in-hand camera at the home pose (identical in both robot modes)."""
+    intrinsics = CameraIntrinsics(width, height, CAMERA_FOV_Y_DEG, CAMERA_NEAR, CAMERA_FAR)
+    camera_pose = home_tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP) @ FLANGE_TO_CAMERA
+    return Camera(intrinsics, camera_pose)
+
+
+def top_down_tcp_pose(position: np.ndarray, closing_direction: np.ndarray) -> np.ndarray:
+    """A top-down TCP pose at ``position`` whose jaws close along the world direction given.
+
+    The two-jaw gripper is symmetric, so of the two rolls that align the jaws the one nearest to the
+    home roll is chosen (the wrist turns by at most pi/2).
+    """
+    local = DOWN.T @ np.asarray(closing_direction, dtype=np.float64)
+    roll = float(np.arctan2(local[1], local[0]))
+    roll = (roll + np.pi / 2.0) % np.pi - np.pi / 2.0
+    pose = np.eye(4)
+    pose[:3, :3] = DOWN @ rotation_z(roll)
+    pose[:3, 3] = position
+    return pose
+
+
+@dataclass
+class GraspPlan:
+    """Every motion of one grasp, sampled at the simulation time step.
+
+    ``*_joints`` are UR-10 joint targets (N, 6); ``*_tcp`` the matching TCP poses (N, 4, 4).
+    """
+
+    pregrasp_tcp: np.ndarray
+    approach_joints: np.ndarray
+    descend_joints: np.ndarray
+    descend_tcp: np.ndarray
+    lift_joints: np.ndarray
+    lift_tcp: np.ndarray
+
+
+def line_waypoints(start: np.ndarray, goal: np.ndarray, speed: float, dt: float) -> np.ndarray:
+    """TCP poses (N, 4, 4) on the straight line start -> goal (orientation of ``goal``), with a
+    smooth (cubic ease-in/out) profile whose peak speed is 1.5 x ``speed``."""
+    distance = float(np.linalg.norm(goal[:3, 3] - start[:3, 3]))
+    steps = max(2, int(np.ceil(distance / speed / dt)))
+    s = np.linspace(0.0, 1.0, steps + 1)[1:]
+    s = 3.0 * s**2 - 2.0 * s**3
+    poses = np.repeat(goal[None], steps, axis=0)
+    poses[:, :3, 3] = start[:3, 3] + s[:, None] * (goal[:3, 3] - start[:3, 3])
+    return poses
+
+
+def solve_line(q_start: np.ndarray, tcp_poses: np.ndarray, knot_spacing: float = 0.01,
+               max_joint_step: float = 0.2) -> np.ndarray | None:
+    """Joint targets for TCP waypoints on a line, or None if a waypoint is unreachable or the arm
+    would jump between IK branches.
+
+    IK is solved at knots about ``knot_spacing`` apart (each seeded by the previous solution) and
+    the joints are interpolated linearly in between: over 1 cm the TCP leaves the line by far less
+    than a tenth of a millimetre, and the plan costs a few IK calls instead of one per time step.
+    """
+    travel = np.linalg.norm(np.diff(tcp_poses[:, :3, 3], axis=0), axis=1).sum()
+    stride = max(1, int(len(tcp_poses) * knot_spacing / max(travel, 1e-9)))
+    knots = np.unique(np.r_[np.arange(stride - 1, len(tcp_poses), stride), len(tcp_poses) - 1])
+    q_prev = np.asarray(q_start, dtype=np.float64)
+    knot_joints = [q_prev]
+    for index in knots:
+        q = kinematics.inverse_kinematics(tcp_poses[index], q_prev, tool=FLANGE_TO_TCP)
+        if q is None or np.max(np.abs(q - q_prev)) > max_joint_step:
+            return None
+        knot_joints.append(q)
+        q_prev = q
+    positions = np.r_[-1, knots]
+    steps = np.arange(len(tcp_poses))
+    knot_joints = np.asarray(knot_joints)
+    return np.stack([np.interp(steps, positions, knot_joints[:, j]) for j in range(6)], axis=1)
+
+
+class GraspPlanner:
+    """Plans a grasp with the UR-10's kinematics: joint-space approach to a pre-grasp above the grasp,
+    a straight descent, and a straight lift."""
+
+    def __init__(self, time_step: float, approach_height: float = 0.10, lift_height: float = 0.15,
+                 descend_speed: float = 0.5, lift_speed: float = 0.5) -> None:
+        self.time_step = time_step
+        self.approach_height = approach_height
+        self.lift_height = lift_height
+        self.descend_speed = descend_speed
+        self.lift_speed = lift_speed
+        self.q_home = kinematics.home_configuration(home_tcp_pose(), tool=FLANGE_TO_TCP)
+        if self.q_home is None:
+            raise RuntimeError("the UR-10 cannot reach its home pose: check the kinematics constants")
+
+    def plan(self, grasp_tcp: np.ndarray) -> GraspPlan | None:
+        """The whole motion for a grasp at TCP pose ``grasp_tcp`` (world), or None if unreachable."""
+        pregrasp = grasp_tcp.copy()
+        pregrasp[2, 3] += self.approach_height
+        lifted = grasp_tcp.copy()
+        lifted[2, 3] += self.lift_height
+        q_pre = kinematics.inverse_kinematics(pregrasp, self.q_home, tool=FLANGE_TO_TCP)
+        if q_pre is None:
+            return None
+        approach = kinematics.joint_space_path(self.q_home, q_pre, self.time_step)
+        descend_tcp = line_waypoints(pregrasp, grasp_tcp, self.descend_speed, self.time_step)
+        descend = solve_line(q_pre, descend_tcp)
+        if descend is None:
+            return None
+        lift_tcp = line_waypoints(grasp_tcp, lifted, self.lift_speed, self.time_step)
+        lift = solve_line(descend[-1], lift_tcp)
+        if lift is None:
+            return None
+        return GraspPlan(pregrasp, approach, descend, descend_tcp, lift, lift_tcp)
+
+
+#: A per-step callback during a motion: return True to stop the motion early.
+StopCondition = Callable[[], bool]
+
+
+class Robot:
+    """What the grasp executor needs from a robot; see :class:`FreeGripper` and :class:`UR10`."""
+
+    sim: Simulation
+    body: int
+    finger_joints: tuple[int, int]
+    finger_links: tuple[int, int]
+    tcp_link: int
+
+    def reset_home(self) -> None:
+        """Puts the robot at its home pose with open jaws, at rest (used between episodes)."""
+        raise NotImplementedError
+
+    def move_to_pregrasp(self, plan: GraspPlan) -> None:
+        """Brings the TCP from home to the plan's pre-grasp pose."""
+        raise NotImplementedError
+
+    def follow(self, plan: GraspPlan, phase: str, stop: StopCondition | None = None) -> bool:
+        """Executes the plan's ``phase`` ("descend" or "lift"); False if ``stop`` ended it early."""
+        raise NotImplementedError
+
+    def hold(self, steps: int, stop: StopCondition | None = None) -> bool:
+        """Keeps the last commanded pose for ``steps`` steps; False if ``stop`` ended it early."""
+        for _ in range(steps):
+            self.sim.step()
+            if stop is not None and stop():
+                return False
+        return True
+
+    def _find_links(self) -> None:
+        client = self.sim.client
+        names = {}
+        for j in range(client.getNumJoints(self.body)):
+            info = client.getJointInfo(self.body, j)
+            names[info[12].decode()] = j
+            names[info[1].decode()] = j
+        self.finger_joints = (names["left_finger_joint"], names["right_finger_joint"])
+        self.finger_links = self.finger_joints
+        self.tcp_link = names["tcp"]
+        self._link_index = names
+        for link in self.finger_links:
+            client.changeDynamics(self.body, link, lateralFriction=PAD_FRICTION, spinningFriction=0.002)
+
+    def command_jaws(self, open_jaws: bool) -> None:
+        """Drives both fingers open or closed with the finite grip force."""
+        target = MAX_FINGER_TRAVEL if open_jaws else 0.0
+        for joint in self.finger_joints:
+            self.sim.client.setJointMotorControl2(
+                self.body, joint, pybullet.POSITION_CONTROL, targetPosition=target,
+                force=GRIP_FORCE, maxVelocity=FINGER_SPEED,
+            )
+
+    def _reset_jaws_open(self) -> None:
+        for joint in self.finger_joints:
+            self.sim.client.resetJointState(self.body, joint, MAX_FINGER_TRAVEL, 0.0)
+        self.command_jaws(open_jaws=True)
+
+    def jaw_opening(self) -> float:
+        """The current distance between the pads (m)."""
+        return float(sum(self.sim.client.getJointState(self.body, j)[0] for j in self.finger_joints))
+
+    def jaws_moving(self, threshold: float = 1e-3) -> bool:
+        """True while a finger moves faster than ``threshold`` m/s."""
+        return any(abs(self.sim.client.getJointState(self.body, j)[1]) > threshold for j in self.finger_joints)
+
+    def tcp_pose(self) -> np.ndarray:
+        """The current TCP pose (4 x 4, world)."""
+        state = self.sim.client.getLinkState(self.body, self.tcp_link, computeForwardKinematics=True)
+        return pose_matrix(state[4], state[5])
+
+    def camera_link_pose(self) -> np.ndarray:
+        """The current pose of the camera link (4 x 4, world): equals the camera pose at home."""
+        state = self.sim.client.getLinkState(self.body, self._link_index["camera_link"], computeForwardKinematics=True)
+        return pose_matrix(state[4], state[5])
+
+
+class FreeGripper(Robot):
+    """The jaw gripper alone, floating, held by a stiff fixed constraint that follows the TCP waypoints.
+
+    It has the UR-10's reachability (the planner is shared) but skips the arm's approach motion:
+    the pre-grasp lies above every object, so nothing can be hit on the way there.
+    """
+
+    CONSTRAINT_FORCE = 2000.0
+
+    def __init__(self, sim: Simulation) -> None:
+        self.sim = sim
+        home = home_tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP)
+        position, orientation = matrix_to_pose(home)
+        self.body = sim.client.loadURDF(str(asset_path("gripper.urdf")), position, orientation, useFixedBase=False)
+        self._find_links()
+        # Constraint frames are relative to the base's centre of mass: pin the flange origin instead.
+        self._com_offset = np.array(sim.client.getDynamicsInfo(self.body, -1)[3])
+        self.constraint = sim.client.createConstraint(
+            self.body, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0],
+            parentFramePosition=-self._com_offset, childFramePosition=position, childFrameOrientation=orientation,
+        )
+        self.reset_home()
+
+    def _set_flange(self, flange: np.ndarray, teleport: bool) -> None:
+        position, orientation = matrix_to_pose(flange)
+        client = self.sim.client
+        if teleport:
+            com = flange[:3, :3] @ self._com_offset + flange[:3, 3]
+            client.resetBasePositionAndOrientation(self.body, com, orientation)
+            client.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
+        client.changeConstraint(self.constraint, position, orientation, maxForce=self.CONSTRAINT_FORCE)
+
+    def reset_home(self) -> None:
+        self._set_flange(home_tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP), teleport=True)
+        self._reset_jaws_open()
+
+    def move_to_pregrasp(self, plan: GraspPlan) -> None:
+        self._set_flange(plan.pregrasp_tcp @ np.linalg.inv(FLANGE_TO_TCP), teleport=True)
+
+    def follow(self, plan: GraspPlan, phase: str, stop: StopCondition | None = None) -> bool:
+        waypoints = plan.descend_tcp if phase == "descend" else plan.lift_tcp
+        flanges = waypoints @ np.linalg.inv(FLANGE_TO_TCP)
+        _, orientation = matrix_to_pose(flanges[-1])  # a line keeps its orientation
+        for position in flanges[:, :3, 3]:
+            self.sim.client.changeConstraint(self.constraint, position, orientation, maxForce=self.CONSTRAINT_FORCE)
+            self.sim.step()
+            if stop is not None and stop():
+                return False
+        return True
+
+
+def _merged_arm_urdf() -> Path:
+    """Writes (once per process) a URDF of the UR-10 with the gripper fixed to its ``tool0`` flange."""
+    global _MERGED_URDF
+    if _MERGED_URDF is not None and _MERGED_URDF.exists():
+        return _MERGED_URDF
+    arm = ET.parse(asset_path("ur10.urdf")).getroot()
+    gripper = ET.parse(asset_path("gripper.urdf")).getroot()
+    for element in gripper:
+        if element.tag in ("link", "joint", "material"):
+            arm.append(element)
+    joint = ET.SubElement(arm, "joint", name="flange_to_gripper", type="fixed")
+    ET.SubElement(joint, "parent", link="tool0")
+    ET.SubElement(joint, "child", link="gripper_base")
+    ET.SubElement(joint, "origin", xyz="0 0 0", rpy="0 0 0")
+    directory = Path(tempfile.mkdtemp(prefix="grasp_env_"))
+    path = directory / "ur10_with_gripper.urdf"
+    ET.ElementTree(arm).write(path)
+    _MERGED_URDF = path
+    return path
+
+
+_MERGED_URDF: Path | None = None
+
+
+class UR10(Robot):
+    """A UR-10 (real DH kinematics, joint limits and torques) with the gripper on its flange.
+
+    The arm is never teleported during a grasp: it follows the planned joint-space path with its
+    position-controlled joint motors (limited by the UR-10's joint torques).
+    """
+
+    POSITION_GAIN = 0.3
+    VELOCITY_GAIN = 1.0
+    SETTLE_TOLERANCE = 1e-3  # rad
+    MAX_SETTLE_STEPS = 60
+
+    def __init__(self, sim: Simulation) -> None:
+        self.sim = sim
+        self.body = sim.client.loadURDF(str(_merged_arm_urdf()), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True)
+        client = sim.client
+        self.arm_joints = [j for j in range(client.getNumJoints(self.body))
+                           if client.getJointInfo(self.body, j)[2] == pybullet.JOINT_REVOLUTE]
+        if len(self.arm_joints) != 6:
+            raise RuntimeError(f"expected 6 revolute joints in the UR-10 URDF, found {len(self.arm_joints)}")
+        self._find_links()
+        # The arm's base is bolted to the table: their contact is not a collision.
+        for link in (-1, 0):
+            client.setCollisionFilterPair(self.body, sim.table, link, -1, enableCollision=0)
+        self.q_home = GraspPlanner(sim.time_step).q_home
+        self.reset_home()
+
+    def _command_joints(self, q: np.ndarray) -> None:
+        self.sim.client.setJointMotorControlArray(
+            self.body, self.arm_joints, pybullet.POSITION_CONTROL, targetPositions=list(q),
+            forces=list(kinematics.JOINT_EFFORT_LIMITS),
+            positionGains=[self.POSITION_GAIN] * 6, velocityGains=[self.VELOCITY_GAIN] * 6,
+        )
+
+    def joint_positions(self) -> np.ndarray:
+        """The arm's six joint angles."""
+        return np.array([s[0] for s in self.sim.client.getJointStates(self.body, self.arm_joints)])
+
+    def reset_home(self) -> None:
+        for joint, q in zip(self.arm_joints, self.q_home):
+            self.sim.client.resetJointState(self.body, joint, q, 0.0)
+        self._command_joints(self.q_home)
+        self._reset_jaws_open()
+
+    def _track(self, targets: np.ndarray, stop: StopCondition | None) -> bool:
+        for q in targets:
+            self._command_joints(q)
+            self.sim.step()
+            if stop is not None and stop():
+                return False
+        for _ in range(self.MAX_SETTLE_STEPS):
+            if np.max(np.abs(self.joint_positions() - targets[-1])) < self.SETTLE_TOLERANCE:
+                break
+            self.sim.step()
+            if stop is not None and stop():
+                return False
+        return True
+
+    def move_to_pregrasp(self, plan: GraspPlan) -> None:
+        self._track(plan.approach_joints, stop=None)
+
+    def follow(self, plan: GraspPlan, phase: str, stop: StopCondition | None = None) -> bool:
+        return self._track(plan.descend_joints if phase == "descend" else plan.lift_joints, stop)
+
+
+ROBOTS: dict[str, type[Robot]] = {"gripper": FreeGripper, "ur10": UR10}

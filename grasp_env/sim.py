@@ -1,0 +1,120 @@
+"""A thin wrapper over one pybullet client: the world (table), stepping, rendering and contact queries.
+
+Each env owns one :class:`Simulation`, hence one ``BulletClient``: several envs in a process are
+independent. The world is built once; robots and objects are added by their own layers.
+"""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pybullet
+from pybullet_utils.bullet_client import BulletClient
+
+from grasp_env.camera import Camera
+
+#: Simulation time step (s) and solver iterations: 240 Hz is pybullet's tuned default.
+TIME_STEP = 1.0 / 240.0
+SOLVER_ITERATIONS = 50
+GRAVITY = -9.81
+
+#: The table: its top surface is the world plane z = 0.
+TABLE_HALF_EXTENTS = (0.75, 0.55, 0.025)
+TABLE_CENTRE_XY = (0.45, 0.0)
+TABLE_FRICTION = 0.6
+TABLE_COLOUR = (0.78, 0.68, 0.52, 1.0)
+
+RENDERERS = {"tiny": pybullet.ER_TINY_RENDERER, "opengl": pybullet.ER_BULLET_HARDWARE_OPENGL}
+#: Where each renderer samples a pixel relative to its centre (u, v in pixels): TinyRenderer rasterises
+#: at integer coordinates of a bottom-up frame; OpenGL at pixel centres (measured in tests/test_camera.py).
+SAMPLE_OFFSETS = {"tiny": (-0.5, 0.5), "opengl": (0.0, 0.0)}
+
+
+def asset_path(name: str) -> Path:
+    """The path of a URDF/OBJ file shipped in ``grasp_env/assets``."""
+    return Path(str(resources.files("grasp_env") / "assets" / name))
+
+
+class Simulation:
+    """One physics world: a table at z = 0, gravity, a fixed time step, sleeping disabled.
+
+    :param gui: open the pybullet GUI (``render_mode="human"``) instead of a headless DIRECT client.
+    :param renderer: ``"tiny"`` (CPU TinyRenderer, deterministic, the default) or ``"opengl"``.
+    """
+
+    def __init__(self, gui: bool = False, renderer: str = "tiny") -> None:
+        if renderer not in RENDERERS:
+            raise ValueError(f"renderer must be one of {sorted(RENDERERS)}, got {renderer!r}")
+        self.renderer = renderer
+        self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.client.setPhysicsEngineParameter(
+            fixedTimeStep=TIME_STEP,
+            numSolverIterations=SOLVER_ITERATIONS,
+            deterministicOverlappingPairs=1,
+        )
+        self.client.setGravity(0.0, 0.0, GRAVITY)
+        self.time_step = TIME_STEP
+        self.table = self._create_table()
+        self.steps_taken = 0
+
+    def _create_table(self) -> int:
+        client = self.client
+        half = TABLE_HALF_EXTENTS
+        collision = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
+        visual = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=TABLE_COLOUR)
+        table = client.createMultiBody(
+            baseMass=0.0,
+            baseCollisionShapeIndex=collision,
+            baseVisualShapeIndex=visual,
+            basePosition=(TABLE_CENTRE_XY[0], TABLE_CENTRE_XY[1], -half[2]),
+        )
+        client.changeDynamics(table, -1, lateralFriction=TABLE_FRICTION, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
+        return table
+
+    def step(self, count: int = 1) -> None:
+        """Advances the physics by ``count`` fixed time steps."""
+        for _ in range(count):
+            self.client.stepSimulation()
+        self.steps_taken += count
+
+    def render(self, camera: Camera, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None."""
+        intr = camera.intrinsics
+        flags = 0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK
+        _, _, rgba, z_buffer, seg = self.client.getCameraImage(
+            intr.width,
+            intr.height,
+            viewMatrix=camera.view_matrix(),
+            projectionMatrix=intr.projection_matrix(SAMPLE_OFFSETS[self.renderer]),
+            renderer=RENDERERS[self.renderer],
+            flags=flags,
+        )
+        rgb = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[..., :3].copy()
+        depth = intr.depth_buffer_to_metres(np.asarray(z_buffer).reshape(intr.height, intr.width))
+        seg_ids = np.asarray(seg, dtype=np.int32).reshape(intr.height, intr.width) if segmentation else None
+        return rgb, depth, seg_ids
+
+    def contact_force(self, body_a: int, body_b: int, link_a: int | None = None) -> float:
+        """Sum of normal contact forces between two bodies (optionally one link of ``body_a``)."""
+        if link_a is None:
+            contacts = self.client.getContactPoints(bodyA=body_a, bodyB=body_b)
+        else:
+            contacts = self.client.getContactPoints(bodyA=body_a, bodyB=body_b, linkIndexA=link_a)
+        return float(sum(c[9] for c in contacts))
+
+    def in_contact(self, body_a: int, body_b: int, link_a: int | None = None) -> bool:
+        """True when the two bodies (optionally one link of ``body_a``) touch."""
+        if link_a is None:
+            return len(self.client.getContactPoints(bodyA=body_a, bodyB=body_b)) > 0
+        return len(self.client.getContactPoints(bodyA=body_a, bodyB=body_b, linkIndexA=link_a)) > 0
+
+    def close(self) -> None:
+        """Disconnects the client; safe to call twice."""
+        if self.client is not None:
+            try:
+                self.client.disconnect()
+            except pybullet.error:
+                pass
+            self.client = None
