@@ -8,7 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from grasp_env.camera import Camera, CameraIntrinsics, action_to_pixel, pixel_to_action
+from grasp_env.camera import Camera, CameraIntrinsics, action_to_pixel, pixel_index, pixel_to_action
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
 from grasp_env.objects import create_object_body, resolve_objects
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
@@ -75,7 +75,8 @@ class GraspTupleEnv(gym.Env):
     is at home with its jaws open.
 
     ## Episode End
-    Every episode is a single grasp trial: ``step`` returns ``terminated=True``, ``truncated=False``.
+    Every episode is a single grasp trial: ``step`` returns ``terminated=True``, ``truncated=False``, and
+    as the terminal observation a copy of the image the grasp was chosen on.
     ``info``: ``is_success``, ``object``, ``grasp_pose`` (TCP position and quaternion xyzw in the world,
     (7,)), ``pixel``, ``theta``, ``lift_height`` (m), ``failure_reason`` (one of
     :data:`grasp_env.grasping.FAILURE_REASONS`) and ``sim_steps``.
@@ -203,8 +204,9 @@ class GraspTupleEnv(gym.Env):
             "failure_reason": reason,
             "sim_steps": int(steps),
         }
-        observation = self._last_observation
-        return observation, float(success), True, False, info
+        # The episode ends with the trial: the terminal observation is (a copy of) the image the grasp
+        # was chosen on, which spares a render per trial.
+        return self._last_observation.copy(), float(success), True, False, info
 
     def render(self) -> np.ndarray | None:
         self._check_open()
@@ -230,10 +232,24 @@ class GraspTupleEnv(gym.Env):
         return grasp_pose_from_pixel(self.camera, depth, pixel, theta)[0]
 
     def world_to_action(self, point: np.ndarray, closing_direction: np.ndarray) -> np.ndarray:
-        """The action that grasps at the world ``point`` with the jaws closing along ``closing_direction``."""
+        """The action whose pixel is the projection of the world ``point``, with the jaws closing along
+        the world ``closing_direction``."""
         pixel, _ = self.camera.world_to_pixel(np.asarray(point, dtype=np.float64))
         theta = self.camera.world_direction_to_image_angle(closing_direction)
         return pixel_to_action(pixel, theta, self.width, self.height)
+
+    def action_for_grasp_at(self, xy: np.ndarray, closing_direction: np.ndarray) -> np.ndarray:
+        """The action that grasps the current scene at the world table position ``xy``: the pixel whose
+        deprojected surface point lies above ``xy`` (found on the current depth image)."""
+        self._check_open()
+        if self._depth is None:
+            raise RuntimeError("no depth image yet: call reset() first")
+        point = np.array([xy[0], xy[1], 0.0])
+        for _ in range(4):  # the camera sees a taller surface at a slightly different pixel: iterate
+            pixel, _ = self.camera.world_to_pixel(point)
+            row, col = pixel_index(pixel, self.width, self.height)
+            point[2] = self.camera.pixel_to_world(pixel, float(self._depth[row, col]))[2]
+        return self.world_to_action(point, closing_direction)
 
     def object_frame_pose(self) -> np.ndarray:
         """The current object's frame pose (x, y, z, qx, qy, qz, qw) in the world (its own frame, not its COM)."""

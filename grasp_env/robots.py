@@ -251,6 +251,8 @@ class FreeGripper(Robot):
     """
 
     CONSTRAINT_FORCE = 2000.0
+    SETTLE_TOLERANCE = 5e-4  # m
+    MAX_SETTLE_STEPS = 60
 
     def __init__(self, sim: Simulation) -> None:
         self.sim = sim
@@ -288,6 +290,13 @@ class FreeGripper(Robot):
         _, orientation = matrix_to_pose(flanges[-1])  # a line keeps its orientation
         for position in flanges[:, :3, 3]:
             self.sim.client.changeConstraint(self.constraint, position, orientation, maxForce=self.CONSTRAINT_FORCE)
+            self.sim.step()
+            if stop is not None and stop():
+                return False
+        # The constraint trails its target slightly: wait until the TCP is there, as the arm does.
+        for _ in range(self.MAX_SETTLE_STEPS):
+            if np.linalg.norm(self.tcp_pose()[:3, 3] - waypoints[-1][:3, 3]) < self.SETTLE_TOLERANCE:
+                break
             self.sim.step()
             if stop is not None and stop():
                 return False

@@ -9,6 +9,8 @@ from __future__ import annotations
 from importlib import resources
 from pathlib import Path
 
+import time
+
 import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
@@ -58,6 +60,7 @@ class Simulation:
         self.time_step = TIME_STEP
         self.table = self._create_table()
         self.steps_taken = 0
+        self.physics_seconds = 0.0  # wall time spent inside stepSimulation (for benchmarks)
 
     def _create_table(self) -> int:
         client = self.client
@@ -75,8 +78,10 @@ class Simulation:
 
     def step(self, count: int = 1) -> None:
         """Advances the physics by ``count`` fixed time steps."""
+        start = time.perf_counter()
         for _ in range(count):
             self.client.stepSimulation()
+        self.physics_seconds += time.perf_counter() - start
         self.steps_taken += count
 
     def render(self, camera: Camera, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -1,0 +1,266 @@
+"""GraspTuple-v0 as a Gymnasium citizen: registration, spaces, API checks, determinism, replay, bad input."""
+
+import hashlib
+import subprocess
+import sys
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import grasp_env
+from grasp_env.env import DEPTH_MAX, DEPTH_MIN, GraspTupleEnv, decode_depth, encode_depth
+from grasp_env.grasping import FAILURE_REASONS
+
+
+@pytest.fixture
+def env():
+    environment = gym.make("GraspTuple-v0", robot="gripper", objects="all", image_size=64)
+    yield environment
+    environment.close()
+
+
+def episode_digest(seed: int, episodes: int, robot: str = "gripper") -> str:
+    """A hash of everything several seeded episodes return."""
+    environment = gym.make("GraspTuple-v0", robot=robot, image_size=48)
+    environment.action_space.seed(seed)
+    digest = hashlib.sha256()
+    obs, info = environment.reset(seed=seed)
+    for _ in range(episodes):
+        digest.update(obs.tobytes())
+        digest.update(repr(info["scene"]).encode())
+        # Aim at the object so that the physics really runs.
+        rows, cols = np.nonzero(info["mask"])
+        centre = np.array([cols.mean() + 0.5, rows.mean() + 0.5])
+        theta = environment.action_space.sample()[2]
+        action = np.array([2 * centre[0] / 48 - 1, 2 * centre[1] / 48 - 1, theta], dtype=np.float32)
+        obs, reward, terminated, truncated, step_info = environment.step(action)
+        digest.update(repr((reward, terminated, truncated, step_info["failure_reason"],
+                            step_info["lift_height"], step_info["grasp_pose"].tolist())).encode())
+        obs, info = environment.reset()
+    environment.close()
+    return digest.hexdigest()
+
+
+def test_registered_both_ways():
+    assert grasp_env.ENV_ID in gym.registry
+    for env_id in ("GraspTuple-v0", "grasp_env:GraspTuple-v0"):
+        environment = gym.make(env_id, robot="gripper", image_size=32)
+        assert isinstance(environment.unwrapped, GraspTupleEnv)
+        environment.close()
+
+
+def test_gymnasium_check_env_passes_without_warnings():
+    from gymnasium.utils.env_checker import check_env
+
+    environment = GraspTupleEnv(robot="gripper", image_size=48)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(environment, skip_render_check=True)
+    environment.close()
+
+
+def test_sb3_check_env_passes_without_warnings():
+    from stable_baselines3.common.env_checker import check_env
+
+    environment = GraspTupleEnv(robot="gripper")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(environment, warn=True)
+    environment.close()
+
+
+def test_spaces_and_observation(env):
+    obs, info = env.reset(seed=3)
+    assert env.observation_space.contains(obs)
+    assert obs.shape == (64, 64, 4) and obs.dtype == np.uint8
+    assert env.action_space.shape == (3,) and env.action_space.dtype == np.float32
+    assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
+    # The depth channel decodes to the metric depth of info to within the quantisation step.
+    step = (DEPTH_MAX - DEPTH_MIN) / 255
+    inside = (info["depth"] > DEPTH_MIN) & (info["depth"] < DEPTH_MAX)
+    error = np.abs(decode_depth(obs[..., 3]) - info["depth"])[inside]
+    assert error.max() <= step / 2 + 1e-6
+    assert info["mask"].sum() > 5, "the object must be visible"
+    assert info["object"] in grasp_env.objects.OBJECT_SETS["all"]
+
+
+def test_depth_encoding_round_trip():
+    depth = np.linspace(DEPTH_MIN, DEPTH_MAX, 1000).astype(np.float32)
+    assert np.abs(decode_depth(encode_depth(depth)) - depth).max() <= (DEPTH_MAX - DEPTH_MIN) / 510 + 1e-6
+    assert encode_depth(np.array([0.0, 5.0])).tolist() == [0, 255]
+
+
+def test_float32_observation_holds_exact_metric_depth():
+    environment = gym.make("GraspTuple-v0", robot="gripper", image_size=32, observation_mode="float32")
+    obs, info = environment.reset(seed=1)
+    assert obs.dtype == np.float32 and environment.observation_space.contains(obs)
+    np.testing.assert_array_equal(obs[..., 3], info["depth"])
+    assert 0.0 <= obs[..., :3].min() and obs[..., :3].max() <= 1.0
+    environment.close()
+
+
+def test_depth_noise_is_optional_and_seeded():
+    clean = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
+    noisy = gym.make("GraspTuple-v0", robot="gripper", image_size=32, depth_noise=0.004)
+    _, clean_info = clean.reset(seed=5)
+    _, noisy_info = noisy.reset(seed=5)
+    difference = noisy_info["depth"] - clean_info["depth"]
+    assert 0.003 < difference.std() < 0.005
+    again = gym.make("GraspTuple-v0", robot="gripper", image_size=32, depth_noise=0.004)
+    np.testing.assert_array_equal(again.reset(seed=5)[1]["depth"], noisy_info["depth"])
+    for environment in (clean, noisy, again):
+        environment.close()
+
+
+def test_step_returns_one_trial(env):
+    obs, info = env.reset(seed=0)
+    obs2, reward, terminated, truncated, step_info = env.step(env.action_space.sample())
+    assert terminated and not truncated
+    assert reward in (0.0, 1.0) and step_info["is_success"] == (reward == 1.0)
+    assert step_info["failure_reason"] in FAILURE_REASONS
+    assert (step_info["failure_reason"] == "none") == step_info["is_success"]
+    assert step_info["grasp_pose"].shape == (7,)
+    assert step_info["object"] == info["object"]
+    assert env.observation_space.contains(obs2)
+
+
+def test_nothing_under_pixel_is_reported():
+    environment = gym.make("GraspTuple-v0", robot="gripper", objects="sphere", image_size=64)
+    _, info = environment.reset(seed=0)
+    rows, cols = np.nonzero(info["mask"] == 0)
+    action = np.array([2 * (cols[0] + 0.5) / 64 - 1, 2 * (rows[0] + 0.5) / 64 - 1, 0.0], dtype=np.float32)
+    _, reward, _, _, step_info = environment.step(action)
+    assert reward == 0.0 and step_info["failure_reason"] == "nothing_under_pixel"
+    environment.close()
+
+
+def test_same_seed_same_episodes_within_process():
+    assert episode_digest(11, 4) == episode_digest(11, 4)
+    assert episode_digest(11, 4) != episode_digest(12, 4)
+
+
+def test_same_seed_same_episodes_across_processes():
+    code = "from tests.test_env import episode_digest; print(episode_digest(11, 4))"
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                            cwd=str(__import__('pathlib').Path(__file__).resolve().parents[1]))
+    assert result.stdout.strip().splitlines()[-1] == episode_digest(11, 4)
+
+
+@pytest.mark.parametrize("robot", ["gripper", "ur10"])
+def test_scene_replay_is_bit_identical(robot):
+    environment = gym.make("GraspTuple-v0", robot=robot, objects="box", image_size=48)
+    obs, info = environment.reset(seed=4)
+    scene = info["scene"]
+    rows, cols = np.nonzero(info["mask"])
+    action = np.array([2 * (cols.mean() + 0.5) / 48 - 1, 2 * (rows.mean() + 0.5) / 48 - 1, 0.3], dtype=np.float32)
+    first = environment.step(action)
+    for _ in range(2):
+        environment.reset(seed=99)  # something else in between
+        environment.step(environment.action_space.sample())
+        replay_obs, replay_info = environment.reset(options={"scene": scene})
+        np.testing.assert_array_equal(replay_obs, obs)
+        again = environment.step(action)
+        assert again[1] == first[1]
+        assert again[4]["lift_height"] == first[4]["lift_height"]
+        np.testing.assert_array_equal(again[4]["grasp_pose"], first[4]["grasp_pose"])
+    environment.close()
+
+
+def test_several_envs_are_independent():
+    a = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
+    b = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
+    obs_a, _ = a.reset(seed=7)
+    b.reset(seed=8)
+    b.step(b.action_space.sample())
+    alone = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
+    obs_alone, _ = alone.reset(seed=7)
+    np.testing.assert_array_equal(obs_a, obs_alone)
+    assert a.unwrapped.sim.client._client != b.unwrapped.sim.client._client
+    for environment in (a, b, alone):
+        environment.close()
+
+
+@pytest.mark.parametrize(
+    "action, message",
+    [
+        (np.array([0.0, 0.0]), "shape"),
+        (np.array([0.0, np.nan, 0.0]), "finite"),
+        (np.array([0.0, 0.0, np.inf]), "finite"),
+        (np.array([1.5, 0.0, 0.0]), r"\[-1, 1\]"),
+        (np.array([0.0, -1.01, 0.0]), r"\[-1, 1\]"),
+    ],
+)
+def test_bad_actions_raise_clear_errors(env, action, message):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=message):
+        env.step(action)
+
+
+def test_unknown_object_lists_valid_names():
+    with pytest.raises(ValueError, match="hammer"):
+        gym.make("GraspTuple-v0", objects=["hamer"])
+
+
+def test_bad_arguments_are_refused():
+    with pytest.raises(ValueError, match="robot"):
+        GraspTupleEnv(robot="kuka")
+    with pytest.raises(ValueError, match="observation_mode"):
+        GraspTupleEnv(observation_mode="rgb")
+    with pytest.raises(ValueError, match="depth_noise"):
+        GraspTupleEnv(depth_noise=-1.0)
+
+
+def test_bad_scene_is_refused(env):
+    _, info = env.reset(seed=0)
+    with pytest.raises(ValueError, match="keys"):
+        env.reset(options={"scene": {"object": "box"}})
+    bad = dict(info["scene"], object="teapot")
+    with pytest.raises(ValueError, match="teapot"):
+        env.reset(options={"scene": bad})
+    with pytest.raises(ValueError, match="option"):
+        env.reset(options={"scenery": info["scene"]})
+
+
+def test_step_before_reset_and_after_close():
+    environment = GraspTupleEnv(robot="gripper", image_size=32)
+    with pytest.raises(RuntimeError, match="reset"):
+        environment.step(np.zeros(3, dtype=np.float32))
+    environment.reset(seed=0)
+    environment.step(np.zeros(3, dtype=np.float32))
+    with pytest.raises(RuntimeError, match="reset"):
+        environment.step(np.zeros(3, dtype=np.float32))
+    environment.close()
+    environment.close()
+    with pytest.raises(RuntimeError, match="closed"):
+        environment.reset(seed=0)
+
+
+def test_metadata_is_per_class_and_not_mutated():
+    before = dict(GraspTupleEnv.metadata)
+    environment = GraspTupleEnv(robot="gripper", image_size=32, render_mode="rgb_array")
+    environment.reset(seed=0)
+    frame = environment.render()
+    assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 5
+    assert GraspTupleEnv.metadata == before and environment.metadata is GraspTupleEnv.metadata
+    assert set(before["render_modes"]) == {"human", "rgb_array"}
+    environment.close()
+
+
+def test_reset_leaves_every_object_resting_on_the_table():
+    environment = GraspTupleEnv(robot="gripper", image_size=32)
+    client = environment.sim.client
+    seen = set()
+    for seed in range(60):
+        _, info = environment.reset(seed=seed)
+        seen.add(info["object"])
+        low, high = client.getAABB(environment.object_body)
+        assert low[2] > -0.002, f"{info['object']} sinks into the table (seed {seed})"
+        assert low[2] < 0.01, f"{info['object']} floats above the table (seed {seed})"
+        table_low, table_high = client.getAABB(environment.sim.table)
+        assert table_low[0] < low[0] and high[0] < table_high[0] and table_low[1] < low[1] and high[1] < table_high[1]
+        linear, angular = client.getBaseVelocity(environment.object_body)
+        assert np.abs(linear).max() < 0.01 and np.abs(angular).max() < 0.1
+    assert len(seen) >= 9
+    environment.close()
