@@ -53,7 +53,8 @@ SCHEMA_VERSION = 1
 # Compression of every dataset: gzip level 4 + shuffle. Measured by scripts/bench_dataset.py (128x128,
 # 100 scenes x 10 trials, TinyRenderer scenes): gzip-4 0.36 MB per 1000 trials, written in 0.08 s; lzf 0.56 MB
 # in 0.05 s; gzip-6 0.33 MB in 0.10 s. gzip is 36% smaller than lzf for a negligible time, and unlike lzf
-# (an h5py-only filter) every HDF5 tool and language can read it.
+# (an h5py-only filter) every HDF5 tool and language can read it. On 100 GraspTuple-v0 renders (robot="gripper",
+# simple objects): gzip-4 0.31 MB per 1000 trials, lzf 0.50 MB.
 DEFAULT_COMPRESSION: tuple[str, int | None] = ("gzip", 4)
 
 # Attributes every file carries. Those in VOLATILE_ATTRS may differ between runs of the same collection.
@@ -486,6 +487,13 @@ def _fsync_path(path: Path, directory: bool = False) -> None:
         os.close(fd)
 
 
+@functools.lru_cache(maxsize=1)
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_replace(path: Path, write: Callable[[Path], None], tmp_dir: Path | None = None) -> None:
     """Write via ``write(tmp)``, fsync, then rename over ``path``: readers see the old or the new file."""
     path = Path(path)
@@ -495,6 +503,7 @@ def _atomic_replace(path: Path, write: Callable[[Path], None], tmp_dir: Path | N
     tmp = Path(tmp_name)
     try:
         write(tmp)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; give the file the usual permissions
         _fsync_path(tmp)
         os.replace(tmp, path)
         _fsync_path(path.parent, directory=True)
@@ -1162,6 +1171,20 @@ class CollectionWriter:
         due_by_count = self._snapshot_every is not None and self._since_snapshot >= self._snapshot_every
         if due_by_count or time.monotonic() - self._last_snapshot >= interval:
             self._snapshot(complete=False)
+
+    def stored_trials(self) -> TrialTable:
+        """The trials of every stored scene (file and journal), ``scene_index`` = collection index, sorted.
+
+        For a resumed collector's running counts (success ratio, positives so far)."""
+        tables = {}
+        with GraspDataset(self.path) as ds:
+            for row, index in enumerate(ds.collection_indices):
+                tables[int(index)] = ds.trials_for_scene(row).with_scene_index(int(index))
+        for index, p in self._journal().items():
+            if index not in tables:
+                with np.load(p, allow_pickle=False) as z:
+                    tables[index] = TrialTable(**{name: z[f"trial_{name}"] for name in TRIAL_SPEC})
+        return TrialTable.concat([tables[i] for i in sorted(tables)])
 
     def flush(self) -> None:
         """Rewrite ``path`` now so that it shows every stored scene."""

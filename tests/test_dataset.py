@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+import os
 import pickle
 import signal
 import subprocess
@@ -111,6 +112,9 @@ def test_reader_works_after_fork_and_pickles_by_path(tmp_path: Path) -> None:
 def test_empty_dataset_round_trips(tmp_path: Path) -> None:
     path = tmp_path / "empty.h5"
     write_dataset(path, [], TrialTable.empty(), {**ATTRS, "image_height": 8, "image_width": 9})
+    mask = os.umask(0o022)
+    os.umask(mask)
+    assert path.stat().st_mode & 0o777 == 0o666 & ~mask  # not the 0600 of a temp file
     with GraspDataset(path) as ds:
         assert (ds.num_scenes, ds.num_trials, ds.image_size) == (0, 0, (8, 9))
         assert len(ds.trials()) == 0 and list(ds.iter_scenes()) == []
@@ -471,6 +475,11 @@ def test_writer_file_is_valid_from_the_start_and_single_writer(tmp_path: Path) -
     with pytest.raises(DatasetError, match="another CollectionWriter"):
         CollectionWriter(path, WRITER_ATTRS, COLLECTION)
     writer.add_scene(3, *scene_for(3))
+    writer.add_scene(1, *scene_for(1))
+    writer.flush()  # 1 and 3 now in the file
+    writer.add_scene(2, *scene_for(2))  # 2 only in the journal
+    expected = TrialTable.concat([scene_for(i)[1] for i in (1, 2, 3)])
+    assert trial_tables_equal(writer.stored_trials(), expected)
     with pytest.raises(ValueError, match="already stored"):
         writer.add_scene(3, *scene_for(3))
     scene, trials = scene_for(5)
@@ -478,12 +487,13 @@ def test_writer_file_is_valid_from_the_start_and_single_writer(tmp_path: Path) -
         writer.add_scene(6, scene, trials)
     with pytest.raises(ValueError, match="image size"):
         writer.add_scene(6, *synthetic_scene(np.random.default_rng(0), 6, HEIGHT + 1, WIDTH, 2))
-    writer.close()  # not finalized: the journal keeps scene 3 for the next run
+    writer.close()  # not finalized: the file and the journal keep the scenes for the next run
     resumed = CollectionWriter(path, WRITER_ATTRS, COLLECTION)
-    assert resumed.completed == {3}
+    assert resumed.completed == {1, 2, 3}
+    assert trial_tables_equal(resumed.stored_trials(), expected)
     assert resumed.finalize() == path
     with GraspDataset(path) as ds:
-        assert ds.collection_indices.tolist() == [3] and ds.attrs["complete"] is True
+        assert ds.collection_indices.tolist() == [1, 2, 3] and ds.attrs["complete"] is True
 
 
 # ---------------------------------------------------------------------------------------------------- drawing
