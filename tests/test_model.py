@@ -1,0 +1,205 @@
+"""GraspNet: preprocessing, grid geometry, decoding to proposals and env actions, checkpoints."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from learners.model import (
+    GraspNet,
+    GraspNetConfig,
+    GraspProposal,
+    canonical_theta,
+    decode_grid,
+    load_backbone,
+    load_checkpoint,
+    pixel_to_cell,
+    preprocess_rgbd,
+    proposals_to_actions,
+    save_checkpoint,
+    wrap_angle,
+)
+
+SMALL = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
+
+
+def random_images(n: int, config: GraspNetConfig = SMALL, seed: int = 0) -> torch.Tensor:
+    return torch.randn(n, 4, *config.image_size, generator=torch.Generator().manual_seed(seed))
+
+
+def test_preprocess_normalises_colour_and_depth_to_height_above_table():
+    rgb = np.zeros((6, 8, 3), dtype=np.uint8)
+    rgb[0, 0] = (255, 0, 128)
+    depth = np.full((6, 8), 0.6, dtype=np.float32)
+    depth[1, 2] = 0.55  # 5 cm above the table
+    depth[2, 3] = 0.62  # 2 cm below it
+    x = preprocess_rgbd(rgb, depth, depth_scale=0.05)
+    assert x.shape == (1, 4, 6, 8) and x.dtype == torch.float32
+    np.testing.assert_allclose(x[0, :3, 0, 0].numpy(), [(1 - 0.5) / 0.25, (0 - 0.5) / 0.25, (128 / 255 - 0.5) / 0.25], atol=1e-6)
+    assert x[0, 3, 0, 0] == 0.0
+    assert x[0, 3, 1, 2].item() == pytest.approx(1.0, rel=1e-5)
+    assert x[0, 3, 2, 3].item() == pytest.approx(-0.4, rel=1e-4)
+
+
+def test_preprocess_of_a_batch_equals_preprocess_of_each_image():
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, size=(3, 8, 8, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.7, size=(3, 8, 8)).astype(np.float32)
+    batch = preprocess_rgbd(rgb, depth)
+    for i in range(3):
+        torch.testing.assert_close(batch[i : i + 1], preprocess_rgbd(rgb[i], depth[i]), rtol=0, atol=0)
+
+
+@pytest.mark.parametrize(
+    "rgb, depth, error",
+    [
+        (np.zeros((4, 4, 3), np.float32), np.zeros((4, 4), np.float32), TypeError),
+        (np.zeros((4, 4, 3), np.uint8), np.zeros((4, 4), np.uint16), TypeError),
+        (np.zeros((4, 4, 3), np.uint8), np.zeros((4, 5), np.float32), ValueError),
+        (np.zeros((4, 4, 4), np.uint8), np.zeros((4, 4), np.float32), ValueError),
+        (np.zeros((4, 4, 3), np.uint8), np.full((4, 4), np.inf, np.float32), ValueError),
+    ],
+)
+def test_preprocess_rejects_bad_input(rgb, depth, error):
+    with pytest.raises(error):
+        preprocess_rgbd(rgb, depth)
+
+
+def test_pixel_to_cell_follows_the_grid_convention():
+    pixels = np.array([[0.0, 0.0], [7.99, 8.0], [31.5, 12.25], [32.0, 32.0]])
+    row, col, rel = pixel_to_cell(pixels, (32, 32), 4)
+    assert row.tolist() == [0, 1, 1, 3]
+    assert col.tolist() == [0, 0, 3, 3]
+    np.testing.assert_allclose(rel, [[0, 0], [7.99 / 8, 0], [31.5 / 8 - 3, 12.25 / 8 - 1], [1, 1]])
+    # non-square image: u along the width, v along the height
+    row, col, rel = pixel_to_cell(np.array([[30.0, 5.0]]), (10, 40), 2)
+    assert (row[0], col[0]) == (1, 1)
+    np.testing.assert_allclose(rel, [[0.5, 0.0]])
+    with pytest.raises(ValueError, match="outside"):
+        pixel_to_cell(np.array([[-0.1, 3.0]]), (32, 32), 4)
+    with pytest.raises(ValueError, match="outside"):
+        pixel_to_cell(np.array([[3.0, 32.5]]), (32, 32), 4)
+
+
+def test_angle_helpers():
+    angles = np.array([-math.pi, -3.0, 0.5, math.pi, 4.0, 7.0])
+    wrapped = wrap_angle(angles)
+    assert ((wrapped > -math.pi) & (wrapped <= math.pi)).all()
+    np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
+    canon = canonical_theta(angles)
+    assert ((canon > -math.pi / 2) & (canon <= math.pi / 2)).all()
+    np.testing.assert_allclose(np.cos(2 * canon), np.cos(2 * angles), atol=1e-12)
+    torch.testing.assert_close(canonical_theta(torch.tensor(angles)), torch.tensor(canon))
+
+
+def test_forward_shapes_ranges_and_features():
+    for encoding, k in (("cos_sin", 5), ("direct", 4)):
+        config = GraspNetConfig(image_size=(32, 48), grid_size=3, channels=(8, 16), fcc_hidden=(16, 16), theta_encoding=encoding)
+        model = GraspNet(config)
+        x = torch.randn(2, 4, 32, 48)
+        grid = model(x)
+        assert grid.shape == (2, 3, 3, k)
+        assert ((grid[..., :2] >= 0) & (grid[..., :2] <= 1)).all()
+        assert ((grid[..., -1] >= 0) & (grid[..., -1] <= 1)).all()
+        features = model.features(x)
+        assert tuple(features.shape[1:]) == model.backbone.output_shape == (16, 8, 12)
+        torch.testing.assert_close(model.head_forward(features), grid)
+    with pytest.raises(ValueError, match="shape"):
+        model(torch.randn(2, 3, 32, 48))
+
+
+def test_config_validation_and_round_trip():
+    assert GraspNetConfig.from_dict(SMALL.to_dict()) == SMALL
+    with pytest.raises(ValueError, match="theta_encoding"):
+        GraspNetConfig(theta_encoding="angle")
+    with pytest.raises(ValueError, match="too small"):
+        GraspNetConfig(image_size=(8, 8), channels=(8, 8, 8, 8))
+    with pytest.raises(ValueError, match="unknown model config keys"):
+        GraspNetConfig.from_dict({"grid": 7})
+
+
+def test_decode_grid_maps_cells_to_pixels_and_angles():
+    config = GraspNetConfig(image_size=(32, 64), grid_size=2, channels=(8,), fcc_hidden=())
+    grid = torch.zeros(1, 2, 2, 5)
+    grid[0, 1, 0] = torch.tensor([0.25, 0.5, math.cos(2 * 2.0), math.sin(2 * 2.0), 0.9])
+    prediction = decode_grid(grid, config)
+    assert prediction.u[0, 1, 0].item() == pytest.approx(0.25 * 32)  # col 0, cells are 32 px wide
+    assert prediction.v[0, 1, 0].item() == pytest.approx((1 + 0.5) * 16)  # row 1, cells are 16 px tall
+    assert prediction.theta[0, 1, 0].item() == pytest.approx(2.0 - math.pi, abs=1e-6)  # same grasp, in (-pi/2, pi/2]
+    direct = GraspNetConfig(image_size=(32, 64), grid_size=2, channels=(8,), fcc_hidden=(), theta_encoding="direct")
+    grid = torch.zeros(1, 2, 2, 4)
+    grid[0, 0, 1, 2] = 4.0
+    assert decode_grid(grid, direct).theta[0, 0, 1].item() == pytest.approx(4.0 - 2 * math.pi, abs=1e-6)
+
+
+def test_proposals_are_sorted_by_confidence_and_become_env_actions():
+    model = GraspNet(SMALL)
+    x = random_images(2)
+    proposals = model.propose(x)
+    assert [len(p) for p in proposals] == [16, 16]
+    grid = model.eval()(x)
+    for i, props in enumerate(proposals):
+        confidences = [p.confidence for p in props]
+        assert confidences == sorted(confidences, reverse=True)
+        assert {(p.row, p.col) for p in props} == {(r, c) for r in range(4) for c in range(4)}
+        best = props[0]
+        assert best.confidence == pytest.approx(grid[i, ..., -1].max().item())
+    top = model.propose(x, top_k=3)
+    assert [p.confidence for p in top[0]] == [p.confidence for p in proposals[0][:3]]
+
+    actions = proposals_to_actions(proposals[0], SMALL.image_size)
+    assert actions.shape == (16, 3) and actions.dtype == np.float32
+    for action, p in zip(actions, proposals[0]):
+        # the env's convention: u = (ax + 1) / 2 * W, v = (ay + 1) / 2 * H, theta = pi * at
+        assert (action[0] + 1) / 2 * 32 == pytest.approx(p.u, abs=1e-4)
+        assert (action[1] + 1) / 2 * 32 == pytest.approx(p.v, abs=1e-4)
+        assert action[2] * math.pi == pytest.approx(p.theta, abs=1e-5)
+    with pytest.raises(ValueError, match="outside the image"):
+        proposals_to_actions([GraspProposal(u=40.0, v=1.0, theta=0.0, confidence=1.0, row=0, col=0)], (32, 32))
+
+
+def test_propose_restores_training_mode_and_accepts_rgbd():
+    model = GraspNet(SMALL).train()
+    rgb = np.random.default_rng(0).integers(0, 256, size=(32, 32, 3), dtype=np.uint8)
+    depth = np.full((32, 32), 0.6, dtype=np.float32)
+    proposals = model.propose_rgbd(rgb, depth, top_k=4)
+    assert model.training and len(proposals) == 1 and len(proposals[0]) == 4
+    expected = model.propose(preprocess_rgbd(rgb, depth, SMALL.depth_scale), top_k=4)
+    assert proposals == expected
+
+
+def test_checkpoint_round_trip_gives_bit_identical_predictions(tmp_path):
+    torch.manual_seed(0)
+    model = GraspNet(SMALL)
+    model.train()
+    model(random_images(8, seed=1))  # move the BatchNorm running statistics away from their init
+    model.eval()
+    x = random_images(3, seed=2)
+    path = save_checkpoint(tmp_path / "model.pt", model, history=[{"task": "a", "mode": "baseline"}],
+                           train_config={"lr": 1e-3}, ewc_state={"fisher": {}, "anchor": {}})
+    state = torch.load(path, weights_only=True)  # plain dicts only
+    assert state["history"] == [{"task": "a", "mode": "baseline"}] and state["train_config"] == {"lr": 1e-3}
+    loaded = GraspNet.from_checkpoint(path).eval()
+    assert loaded.config == SMALL
+    assert torch.equal(loaded(x), model(x))
+    backbone = load_backbone(path).eval()
+    assert torch.equal(backbone(x), model.features(x))
+
+
+def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
+    path = save_checkpoint(tmp_path / "model.pt", GraspNet(SMALL))
+    state = load_checkpoint(path)
+    other = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 24), fcc_hidden=(32,)))
+    from learners.model import load_weights
+
+    with pytest.raises(ValueError, match=r"shape mismatches \[backbone\.6\.weight: checkpoint \(16, 16, 3, 3\) vs model \(24, 16, 3, 3\)"):
+        load_weights(other, state["model_state"])
+    deeper = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32, 32)))
+    with pytest.raises(ValueError, match=r"missing keys \['head\.5\.bias', 'head\.5\.weight'\], shape mismatches \[head\.3\.weight: checkpoint \(80, 32\) vs model \(32, 32\)"):
+        load_weights(deeper, state["model_state"])
+    with pytest.raises(ValueError, match="not a GraspNet checkpoint"):
+        torch.save({"weights": 1}, tmp_path / "other.pt")
+        load_checkpoint(tmp_path / "other.pt")
