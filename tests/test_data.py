@@ -1,0 +1,124 @@
+"""The torch data pipeline over the store: items, lazy cached reads, scene split, augmentation."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from grasp_env.dataset import GraspDataset
+from learners.data import (
+    GraspSceneDataset,
+    StoreScene,
+    collate_scenes,
+    load_task_data,
+    make_loader,
+    rotate90,
+    scenes_in_store,
+    split_by_scene,
+)
+from learners.loss import build_targets
+from learners.model import GraspNetConfig, preprocess_rgbd
+from learners.synthetic import SyntheticObject, synthetic_scene, trial_success, write_synthetic_dataset
+
+CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(16,))
+BAR = SyntheticObject("bar", (220, 60, 60))
+BLOCK = SyntheticObject("block", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any")
+
+
+@pytest.fixture(scope="module")
+def store(tmp_path_factory):
+    path = tmp_path_factory.mktemp("data") / "two_objects.h5"
+    return write_synthetic_dataset(path, [BAR, BLOCK], num_scenes=10, image_size=32, trials_per_scene=6, seed=3)
+
+
+def test_items_are_the_preprocessed_image_and_the_targets_of_all_its_trials(store):
+    scenes = scenes_in_store([store])
+    data = GraspSceneDataset(scenes, CONFIG)
+    assert len(data) == 20 and data.object_names == ["bar", "block"]
+    with GraspDataset(store) as reader:
+        for i in (0, 13):
+            record, trials = reader.scene(i), reader.trials_for_scene(i)
+            image, targets = data[i]
+            torch.testing.assert_close(image, preprocess_rgbd(record.rgb, record.depth)[0], rtol=0, atol=0)
+            expected = build_targets(trials.pixel, trials.theta, trials.success, (32, 32), 4)
+            for got, want in zip(targets, expected):
+                torch.testing.assert_close(got, want, rtol=0, atol=0)
+            assert targets.n_success.sum() + targets.n_failure.sum() == len(trials) == 6
+    images, batch = collate_scenes([data[0], data[1], data[2]])
+    assert images.shape == (3, 4, 32, 32) and batch.confidence.shape == (3, 4, 4) and batch.xy.shape == (3, 4, 4, 2)
+
+
+def test_reads_are_lazy_and_cached(store, monkeypatch):
+    reads = []
+    original = GraspDataset.scene
+    monkeypatch.setattr(GraspDataset, "scene", lambda self, i: reads.append(i) or original(self, i))
+    data = GraspSceneDataset(scenes_in_store([store]), CONFIG)
+    assert reads == []  # nothing is read before it is needed
+    loader = make_loader(data, batch_size=4, shuffle=True, seed=0)
+    for _ in range(3):
+        for _ in loader:
+            pass
+    assert sorted(reads) == list(range(20))  # each scene decoded exactly once over three epochs
+
+
+def test_split_is_by_scene_per_object_and_repeatable(store):
+    scenes = scenes_in_store([store])
+    train, val = split_by_scene(scenes, val_fraction=0.2, seed=1)
+    assert len(train) == 16 and len(val) == 4
+    assert {(s.path, s.index) for s in train}.isdisjoint({(s.path, s.index) for s in val})
+    assert sorted(s.object_name for s in val) == ["bar", "bar", "block", "block"]
+    again = split_by_scene(scenes, val_fraction=0.2, seed=1)
+    assert again == (train, val)
+    assert split_by_scene(scenes, val_fraction=0.2, seed=2) != (train, val)
+    # all trials of a validation scene stay out of training: items are whole scenes
+    train_data, val_data = load_task_data([store], CONFIG, val_fraction=0.2, seed=1)
+    assert train_data.num_trials() + val_data.num_trials() == 120
+    with pytest.raises(ValueError, match="val_fraction"):
+        split_by_scene(scenes, val_fraction=1.0, seed=0)
+
+
+def test_object_selection(store):
+    only = scenes_in_store([store], objects=["block"])
+    assert len(only) == 10 and all(isinstance(s, StoreScene) and s.object_name == "block" for s in only)
+    with pytest.raises(ValueError, match=r"objects \['cup'\] are not in the data; the files hold \['bar', 'block'\]"):
+        scenes_in_store([store], objects=["block", "cup"])
+
+
+def test_image_size_mismatch_is_reported(store):
+    data = GraspSceneDataset(scenes_in_store([store]), GraspNetConfig(image_size=(64, 64), grid_size=4))
+    with pytest.raises(ValueError, match=r"has image size \(32, 32\), the model expects \(64, 64\)"):
+        data[0]
+
+
+@pytest.mark.parametrize("k", [1, 2, 3])
+def test_rotation_moves_pixels_and_angles_with_the_image(k):
+    rng = np.random.default_rng(k)
+    scene = synthetic_scene(BAR, 32, 40, rng)
+    sample = scene.sample
+    image = preprocess_rgbd(sample.rgb, sample.depth)[0]
+    rotated, pixels, thetas = rotate90(image, sample.pixels, sample.thetas, k)
+    assert ((thetas > -math.pi) & (thetas <= math.pi)).all()
+    # the image content under each trial moves with the trial
+    old = image[:, np.floor(sample.pixels[:, 1]).astype(int), np.floor(sample.pixels[:, 0]).astype(int)]
+    new = rotated[:, np.minimum(np.floor(pixels[:, 1]), 31).astype(int), np.minimum(np.floor(pixels[:, 0]), 31).astype(int)]
+    torch.testing.assert_close(new, old, rtol=0, atol=0)
+    # the labels stay true for the rotated object: a quarter turn of the image turns the bar by -pi/2
+    rotated_mask = np.rot90(scene.mask, k)
+    labels = trial_success(BAR, rotated_mask, scene.phi - k * math.pi / 2, pixels, thetas)
+    np.testing.assert_array_equal(labels, sample.successes)
+
+
+def test_augmentation_is_off_by_default_and_never_on_validation(store):
+    train, val = load_task_data([store], CONFIG, val_fraction=0.2, seed=0)
+    assert not train.augment and not val.augment
+    torch.testing.assert_close(train[0][0], train[0][0], rtol=0, atol=0)
+    train, val = load_task_data([store], CONFIG, val_fraction=0.2, seed=0, augment=True)
+    assert train.augment and not val.augment
+    seen = {tuple(train[0][0][3].flatten()[:64].tolist()) for _ in range(20)}
+    assert len(seen) > 1  # random quarter turns
+    first = val[0][0]
+    assert all(torch.equal(val[0][0], first) for _ in range(5))
+    assert not train.without_augmentation().augment
