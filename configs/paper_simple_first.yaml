@@ -1,0 +1,39 @@
+# The paper's strategy B (section 5.2, Fig. 8 centre): baseline training of the whole network on the six
+# simple objects (15 epochs), then the five complex objects one at a time with the CNN frozen and online
+# EWC on the FCC (7 epochs each). Run: python scripts/train.py --config configs/paper_simple_first.yaml
+name: paper_simple_first
+output_dir: runs/train/paper_simple_first
+model:
+  image_size: [128, 128]
+  grid_size: 8
+  channels: [16, 32, 64, 32]
+  fcc_hidden: [256]
+  theta_encoding: cos_sin      # measured better than direct regression, see scripts/bench_learner.py
+  dropout: 0.0
+  depth_scale: 0.05            # metres of height above the table that map to 1
+train:
+  lr: 0.001
+  betas: [0.9, 0.999]
+  batch_size: 4                # images; every trial of an image is a target
+  epochs: 15
+  lambda_position: 1.0
+  lambda_orientation: 1.0
+  lambda_confidence: 1.0
+  empty_cell_weight: 0.1
+  seed: 0
+  num_threads: 2
+  device: auto
+ewc:
+  lambda_reg: 1000.0
+  gamma: 1.0
+data:
+  pattern: runs/data/{object}.h5   # one store file per object (the collector's output)
+  val_fraction: 0.1
+  augment: false
+tasks:
+  - {name: baseline_simple, mode: baseline, objects: [bar, sphere, triangle, cylinder, box, t_shape], epochs: 15}
+  - {name: hammer, mode: continual, objects: [hammer], epochs: 7}
+  - {name: modified_t_shape, mode: continual, objects: [modified_t_shape], epochs: 7}
+  - {name: modified_box, mode: continual, objects: [modified_box], epochs: 7}
+  - {name: cup, mode: continual, objects: [cup], epochs: 7}
+  - {name: scissors, mode: continual, objects: [scissors], epochs: 7}

@@ -1,0 +1,221 @@
+"""Training modes, metrics, logging, task sequences, checkpoints and the training script."""
+
+from __future__ import annotations
+
+import csv
+import itertools
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+import yaml
+
+from learners.data import GraspSceneDataset
+from learners.ewc import OnlineEWC
+from learners.loss import build_targets, stack_targets
+from learners.model import GraspNet, GraspNetConfig, load_checkpoint
+from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
+from learners.train import (
+    LOG_FIELDS,
+    SequenceConfig,
+    TrainConfig,
+    confidence_metrics,
+    evaluate,
+    load_training_state,
+    roc_auc,
+    run_sequence,
+    train_task,
+)
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
+BAR = SyntheticObject("bar", (220, 60, 60))
+BLOCK = SyntheticObject("block", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any")
+QUIET = dict(progress=False, tensorboard=False)
+
+
+def dataset(obj: SyntheticObject, n: int, seed: int) -> GraspSceneDataset:
+    return GraspSceneDataset([s.sample for s in synthetic_scenes(obj, n, 32, 10, seed=seed)], CONFIG)
+
+
+def state_copy(module: torch.nn.Module) -> dict[str, torch.Tensor]:
+    return {k: v.detach().clone() for k, v in module.state_dict().items()}
+
+
+@pytest.fixture(scope="module")
+def stores(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("stores")
+    for i, obj in enumerate((BAR, BLOCK)):
+        write_synthetic_dataset(folder / f"{obj.name}.h5", [obj], num_scenes=10, image_size=32, trials_per_scene=8, seed=i)
+    return folder
+
+
+def sequence_dict(stores: Path, output: Path, **train) -> dict:
+    return {
+        "name": "tiny",
+        "output_dir": str(output),
+        "model": CONFIG.to_dict(),
+        "train": {"epochs": 2, "seed": 3, "num_threads": 2, **QUIET, **train},
+        "ewc": {"lambda_reg": 50.0, "gamma": 0.9},
+        "data": {"pattern": str(stores / "{object}.h5"), "val_fraction": 0.2},
+        "tasks": [{"name": "base", "mode": "baseline", "objects": ["bar"], "epochs": 2},
+                  {"name": "block", "mode": "continual", "objects": ["block"], "epochs": 2}],
+    }
+
+
+def test_a_short_training_run_lowers_the_loss():
+    torch.manual_seed(0)
+    data = dataset(BAR, 40, seed=1)
+    model = GraspNet(CONFIG)
+    settings = TrainConfig(epochs=5, **QUIET)
+    before = evaluate(model, data, settings.loss_weights)["task"]
+    history = train_task(model, data, data, "baseline", settings)
+    after = evaluate(model, data, settings.loss_weights)["task"]
+    assert after < 0.6 * before, (before, after)
+    assert len(history) == 5 and history[-1]["val_task"] == pytest.approx(after, rel=1e-5)
+    assert history[-1]["train_task"] < history[0]["train_task"]
+
+
+def test_transfer_keeps_the_cnn_bit_identical_and_trains_the_head():
+    torch.manual_seed(0)
+    model = GraspNet(CONFIG)
+    data = dataset(BAR, 12, seed=1)
+    train_task(model, data, None, "baseline", TrainConfig(epochs=1, **QUIET))
+    backbone, head = state_copy(model.backbone), state_copy(model.head)
+    for mode, ewc in (("transfer", None), ("continual", OnlineEWC(10.0))):
+        train_task(model, dataset(BLOCK, 12, seed=2), None, mode, TrainConfig(epochs=2, **QUIET), ewc=ewc)
+        after = model.backbone.state_dict()
+        assert set(after) == set(backbone)
+        for key in backbone:  # weights, BatchNorm running mean/var and num_batches_tracked
+            assert torch.equal(after[key], backbone[key]), key
+        assert all(not p.requires_grad for p in model.backbone.parameters())
+        assert not model.backbone.training and model.head.training
+        assert any(not torch.equal(v, head[k]) for k, v in model.head.state_dict().items())
+    # baseline training moves the CNN, BatchNorm statistics included
+    train_task(model, data, None, "baseline", TrainConfig(epochs=1, **QUIET))
+    assert not torch.equal(model.backbone[1].running_mean, backbone["1.running_mean"])
+    assert not torch.equal(model.backbone[0].weight, backbone["0.weight"])
+
+
+def test_modes_and_ewc_go_together():
+    model, data = GraspNet(CONFIG), dataset(BAR, 4, seed=1)
+    with pytest.raises(ValueError, match="continual mode needs"):
+        train_task(model, data, None, "continual", TrainConfig(epochs=1, **QUIET))
+    with pytest.raises(ValueError, match="only used in continual mode"):
+        train_task(model, data, None, "transfer", TrainConfig(epochs=1, **QUIET), ewc=OnlineEWC())
+    with pytest.raises(ValueError, match="mode must be one of"):
+        train_task(model, data, None, "finetune", TrainConfig(epochs=1, **QUIET))
+
+
+def brute_force_auc(scores, labels):
+    pos = [s for s, l in zip(scores, labels) if l]
+    neg = [s for s, l in zip(scores, labels) if not l]
+    wins = sum(1.0 if p > n else 0.5 if p == n else 0.0 for p, n in itertools.product(pos, neg))
+    return wins / (len(pos) * len(neg))
+
+
+def test_roc_auc_matches_pair_counting_with_ties_and_weights():
+    rng = np.random.default_rng(0)
+    scores = rng.integers(0, 6, size=60) / 5.0  # many ties
+    labels = rng.random(60) < 0.4
+    assert roc_auc(scores, labels) == pytest.approx(brute_force_auc(scores, labels))
+    weights = rng.integers(0, 4, size=60)
+    repeated = np.repeat(np.arange(60), weights)
+    assert roc_auc(scores, labels, weights) == pytest.approx(brute_force_auc(scores[repeated], labels[repeated]))
+    assert roc_auc([0.1, 0.9], [False, True]) == 1.0 and roc_auc([0.9, 0.1], [False, True]) == 0.0
+    assert np.isnan(roc_auc([0.2, 0.3], [True, True]))
+
+
+def test_confidence_metrics_score_each_labelled_trial_by_its_cell():
+    # cell (0, 0): 2 successes, 1 failure; cell (1, 1): 1 failure; cell (0, 1) empty, ignored
+    targets = stack_targets([build_targets(np.array([[0.5, 0.5], [1.0, 1.5], [1.5, 0.2], [3.0, 3.0]]),
+                                           np.zeros(4), np.array([True, True, False, False]), (4, 4), 2)])
+    confidence = torch.tensor([[[0.7, 0.9], [0.1, 0.2]]])
+    parts = confidence_metrics(confidence, targets)
+    keep = parts["weights"] > 0
+    got = sorted(zip(parts["scores"][keep].round(6), parts["labels"][keep], parts["weights"][keep]))
+    assert got == [(0.2, 0.0, 1.0), (0.7, 0.0, 1.0), (0.7, 1.0, 2.0)]
+
+
+def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores, tmp_path):
+    checkpoint = run_sequence(sequence_dict(stores, tmp_path / "run"))
+    assert checkpoint == tmp_path / "run" / "checkpoint.pt"
+    state = torch.load(checkpoint, weights_only=True)
+    assert [h["task"] for h in state["history"]] == ["base", "block"]
+    assert [h["mode"] for h in state["history"]] == ["baseline", "continual"]
+    assert state["history"][1]["objects"] == ["block"] and state["history"][1]["train_scenes"] == 8
+    assert state["ewc"]["num_tasks"] == 2 and set(state["ewc"]["fisher"]) == set(state["ewc"]["anchor"])
+    assert all(k.startswith("head.") for k in state["ewc"]["fisher"])
+    assert sorted(p.name for p in (tmp_path / "run" / "tasks").iterdir()) == ["01_base.pt", "02_block.pt"]
+    with open(tmp_path / "run" / "metrics.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [r["task"] for r in rows] == ["base", "base", "block", "block"]
+    assert list(rows[0]) == LOG_FIELDS
+    for row in rows:
+        for key in ("train_position", "train_orientation", "train_confidence", "ewc_penalty", "val_task", "val_accuracy"):
+            assert np.isfinite(float(row[key])), key
+    assert float(rows[0]["ewc_penalty"]) == 0.0 and float(rows[3]["ewc_penalty"]) > 0.0
+    saved = SequenceConfig.from_yaml(tmp_path / "run" / "config.yaml")
+    assert saved.model == CONFIG and saved.ewc.lambda_reg == 50.0
+
+    # teach a third task from the checkpoint, with only that task's data
+    model, ewc, history, _ = load_training_state(checkpoint)
+    more = sequence_dict(stores, tmp_path / "more")
+    more.update(model=None, init_checkpoint=str(checkpoint),
+                tasks=[{"name": "bar_again", "mode": "continual", "objects": ["bar"], "epochs": 1}])
+    second = load_checkpoint(run_sequence(more))
+    assert [h["task"] for h in second["history"]] == ["base", "block", "bar_again"]
+    assert second["ewc"]["num_tasks"] == 3
+    for key, value in model.backbone.state_dict().items():
+        assert torch.equal(second["model_state"][f"backbone.{key}"], value)
+
+    # a mismatched architecture is refused with the offending keys
+    mismatched = dict(more, model={**CONFIG.to_dict(), "fcc_hidden": [16]}, output_dir=str(tmp_path / "bad"))
+    with pytest.raises(ValueError, match=r"shape mismatches \[head\.1\.weight"):
+        run_sequence(mismatched)
+
+
+def test_runs_are_repeatable_with_a_seed(stores, tmp_path):
+    first = load_checkpoint(run_sequence(sequence_dict(stores, tmp_path / "a")))
+    second = load_checkpoint(run_sequence(sequence_dict(stores, tmp_path / "b")))
+    for key, value in first["model_state"].items():
+        assert torch.equal(value, second["model_state"][key]), key
+
+
+def test_config_files_parse_and_unknown_keys_are_rejected(stores, tmp_path):
+    for path in sorted((REPO / "configs").glob("*.yaml")):
+        config = SequenceConfig.from_yaml(path)
+        assert config.tasks and config.model is not None, path
+        assert config.tasks[0].mode == "baseline" and all(t.mode == "continual" for t in config.tasks[1:])
+    bad = sequence_dict(stores, tmp_path / "x")
+    bad["train"]["learning_rate"] = 0.1
+    with pytest.raises(ValueError, match=r"unknown keys \['learning_rate'\] in train"):
+        SequenceConfig.from_dict(bad)
+    bad = sequence_dict(stores, tmp_path / "x")
+    bad["tasks"][0]["mode"] = "joint"
+    with pytest.raises(ValueError, match="mode must be one of"):
+        SequenceConfig.from_dict(bad)
+
+
+def test_training_script_single_tasks_from_the_command_line(stores, tmp_path):
+    config = tmp_path / "tiny.yaml"
+    tiny = sequence_dict(stores, tmp_path / "cli_base")
+    tiny["tasks"] = tiny["tasks"][:1]
+    config.write_text(yaml.safe_dump(tiny))
+    run = lambda *args: subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *args, "--no-progress"],
+                                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    result = run("--config", str(config))
+    assert result.returncode == 0, result.stderr
+    base = tmp_path / "cli_base" / "checkpoint.pt"
+    result = run("--mode", "continual", "--init-checkpoint", str(base), "--data", str(stores / "block.h5"),
+                 "--epochs", "1", "--name", "block", "--output-dir", str(tmp_path / "cli_block"))
+    assert result.returncode == 0, result.stderr
+    assert "block" in result.stdout and "checkpoint:" in result.stdout
+    state = load_checkpoint(tmp_path / "cli_block" / "checkpoint.pt")
+    assert [h["task"] for h in state["history"]] == ["base", "block"]
+    assert state["ewc"]["lambda_reg"] == 50.0  # carried over from the first run
+    result = run("--mode", "baseline")
+    assert result.returncode != 0 and "--mode needs --data" in result.stderr
