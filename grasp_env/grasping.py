@@ -118,7 +118,7 @@ class GraspExecutor:
         close_steps = int(CLOSE_TIMEOUT / self.sim.time_step)
         for step in range(close_steps):
             self.sim.step()
-            if step > 10 and not self.robot.jaws_moving():
+            if self.robot.jaw_opening() < CLOSED_OPENING or (step > 10 and not self.robot.jaws_moving()):
                 break
         if self.robot.jaw_opening() < CLOSED_OPENING or not self._held(body):
             return outcome(False, "missed")

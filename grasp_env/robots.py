@@ -101,18 +101,20 @@ def line_waypoints(start: np.ndarray, goal: np.ndarray, speed: float, dt: float)
     return poses
 
 
-def solve_line(q_start: np.ndarray, tcp_poses: np.ndarray, knot_spacing: float = 0.01,
+def solve_line(q_start: np.ndarray, tcp_poses: np.ndarray, knot_spacing: float = 0.02,
                max_joint_step: float = 0.2) -> np.ndarray | None:
     """Joint targets for TCP waypoints on a line, or None if a waypoint is unreachable or the arm
     would jump between IK branches.
 
     IK is solved at knots about ``knot_spacing`` apart (each seeded by the previous solution) and
-    the joints are interpolated linearly in between: over 1 cm the TCP leaves the line by far less
-    than a tenth of a millimetre, and the plan costs a few IK calls instead of one per time step.
+    the joints are interpolated linearly in between: over 2 cm the TCP strays from the line by less than
+    0.2 mm (tests/test_robots.py), and a plan costs a few IK calls, not one per step.
     """
-    travel = np.linalg.norm(np.diff(tcp_poses[:, :3, 3], axis=0), axis=1).sum()
-    stride = max(1, int(len(tcp_poses) * knot_spacing / max(travel, 1e-9)))
-    knots = np.unique(np.r_[np.arange(stride - 1, len(tcp_poses), stride), len(tcp_poses) - 1])
+    start = kinematics.forward_kinematics(q_start, tool=FLANGE_TO_TCP)[:3, 3]
+    along = np.linalg.norm(tcp_poses[:, :3, 3] - start, axis=1)  # distance travelled on the line
+    knot_count = max(1, int(np.ceil(along[-1] / knot_spacing)))
+    knots = np.searchsorted(along, along[-1] * np.arange(1, knot_count + 1) / knot_count - 1e-12)
+    knots = np.unique(np.minimum(knots, len(tcp_poses) - 1))
     q_prev = np.asarray(q_start, dtype=np.float64)
     knot_joints = [q_prev]
     for index in knots:
@@ -121,10 +123,9 @@ def solve_line(q_start: np.ndarray, tcp_poses: np.ndarray, knot_spacing: float =
             return None
         knot_joints.append(q)
         q_prev = q
-    positions = np.r_[-1, knots]
-    steps = np.arange(len(tcp_poses))
+    knot_along = np.r_[0.0, along[knots]]
     knot_joints = np.asarray(knot_joints)
-    return np.stack([np.interp(steps, positions, knot_joints[:, j]) for j in range(6)], axis=1)
+    return np.stack([np.interp(along, knot_along, knot_joints[:, j]) for j in range(6)], axis=1)
 
 
 class GraspPlanner:
@@ -228,7 +229,7 @@ class Robot:
         """The current distance between the pads (m)."""
         return float(sum(self.sim.client.getJointState(self.body, j)[0] for j in self.finger_joints))
 
-    def jaws_moving(self, threshold: float = 1e-3) -> bool:
+    def jaws_moving(self, threshold: float = 0.02) -> bool:
         """True while a finger moves faster than ``threshold`` m/s."""
         return any(abs(self.sim.client.getJointState(self.body, j)[1]) > threshold for j in self.finger_joints)
 
