@@ -10,10 +10,10 @@ from gymnasium import spaces
 
 from grasp_env.camera import Camera, CameraIntrinsics, action_to_pixel, pixel_index, pixel_to_action
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
-from grasp_env.objects import create_object_body, resolve_objects
+from grasp_env.objects import create_object_body, get_object_pose, resolve_objects
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
 from grasp_env.sim import Simulation
-from grasp_env.transforms import matrix_to_pose, pose_matrix
+from grasp_env.transforms import matrix_to_pose
 
 #: The metric depth range encoded by the uint8 depth channel (metres along the optical axis).
 DEPTH_MIN, DEPTH_MAX = 0.25, 0.60
@@ -253,11 +253,7 @@ class GraspTupleEnv(gym.Env):
 
     def object_frame_pose(self) -> np.ndarray:
         """The current object's frame pose (x, y, z, qx, qy, qz, qw) in the world (its own frame, not its COM)."""
-        client = self.sim.client
-        com_position, com_orientation = client.getBasePositionAndOrientation(self._body)
-        inertial = client.getDynamicsInfo(self._body, -1)
-        frame = pose_matrix(com_position, com_orientation) @ np.linalg.inv(pose_matrix(inertial[3], inertial[4]))
-        position, orientation = matrix_to_pose(frame)
+        position, orientation = get_object_pose(self.sim.client, self._body, self._spec(self._scene["object"]))
         return np.concatenate([position, orientation])
 
     @property

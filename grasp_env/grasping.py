@@ -19,7 +19,7 @@ HOLD_TIME = 0.5  # s
 GRASP_DEPTH = 0.02  # the fingertips go this far below the surface seen at the grasp pixel
 MIN_FINGERTIP_HEIGHT = 0.003  # ... but never lower than this above the table
 EMPTY_HEIGHT = 0.005  # a surface point lower than this above the table is the table itself
-BLOCKED_FORCE = 30.0  # N: a descent pushing harder than this on the object stops where it is
+BLOCKED_FORCE = 10.0  # N: a descent pushing harder than this on the object stops where it is
 CLOSE_TIMEOUT = 0.5  # s
 CLOSED_OPENING = 0.002  # m: jaws closer than this hold nothing
 GRIP_NORMAL_COSINE = 0.5  # a pad grips when its contact normal lies within 60 degrees of the closing axis
@@ -98,21 +98,22 @@ class GraspExecutor:
             return outcome(False, "table_collision")
 
         collided = False
-        descent_steps = 0
 
         def stop_descent() -> bool:
-            nonlocal collided, descent_steps
-            descent_steps += 1
-            if descent_steps % 2:
-                return False
+            nonlocal collided
             if self._touches_table():
                 collided = True
                 return True
             return self.sim.contact_force(self.robot.body, body) > BLOCKED_FORCE
 
-        self.robot.follow(plan, "descend", stop_descent)
-        if collided:
-            return outcome(False, "table_collision")
+        if not self.robot.follow(plan, "descend", stop_descent):
+            if collided:
+                return outcome(False, "table_collision")
+            # Blocked by the object: stop there (a force-limited descent) and lift from there.
+            self.robot.halt()
+            plan = self.planner.lift_from(plan, self.robot.tcp_pose())
+            if plan is None:
+                return outcome(False, "unreachable")
 
         self.robot.command_jaws(open_jaws=False)
         close_steps = int(CLOSE_TIMEOUT / self.sim.time_step)

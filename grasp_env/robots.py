@@ -147,8 +147,6 @@ class GraspPlanner:
         """The whole motion for a grasp at TCP pose ``grasp_tcp`` (world), or None if unreachable."""
         pregrasp = grasp_tcp.copy()
         pregrasp[2, 3] += self.approach_height
-        lifted = grasp_tcp.copy()
-        lifted[2, 3] += self.lift_height
         q_pre = kinematics.inverse_kinematics(pregrasp, self.q_home, tool=FLANGE_TO_TCP)
         if q_pre is None:
             return None
@@ -157,11 +155,25 @@ class GraspPlanner:
         descend = solve_line(q_pre, descend_tcp)
         if descend is None:
             return None
-        lift_tcp = line_waypoints(grasp_tcp, lifted, self.lift_speed, self.time_step)
-        lift = solve_line(descend[-1], lift_tcp)
+        lift = self._lift(descend[-1], grasp_tcp)
         if lift is None:
             return None
-        return GraspPlan(pregrasp, approach, descend, descend_tcp, lift, lift_tcp)
+        return GraspPlan(pregrasp, approach, descend, descend_tcp, *lift)
+
+    def _lift(self, q_start: np.ndarray, tcp_start: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        lifted = tcp_start.copy()
+        lifted[2, 3] += self.lift_height
+        lift_tcp = line_waypoints(tcp_start, lifted, self.lift_speed, self.time_step)
+        lift = solve_line(q_start, lift_tcp)
+        return None if lift is None else (lift, lift_tcp)
+
+    def lift_from(self, plan: GraspPlan, tcp_start: np.ndarray) -> GraspPlan | None:
+        """The plan with its lift starting at ``tcp_start`` (where a blocked descent stopped), or None."""
+        q_start = kinematics.inverse_kinematics(tcp_start, plan.descend_joints[-1], tool=FLANGE_TO_TCP)
+        lift = None if q_start is None else self._lift(q_start, tcp_start)
+        if lift is None:
+            return None
+        return GraspPlan(plan.pregrasp_tcp, plan.approach_joints, plan.descend_joints, plan.descend_tcp, *lift)
 
 
 #: A per-step callback during a motion: return True to stop the motion early.
@@ -187,6 +199,10 @@ class Robot:
 
     def follow(self, plan: GraspPlan, phase: str, stop: StopCondition | None = None) -> bool:
         """Executes the plan's ``phase`` ("descend" or "lift"); False if ``stop`` ended it early."""
+        raise NotImplementedError
+
+    def halt(self) -> None:
+        """Makes the current pose the motion target: the robot stops where it is."""
         raise NotImplementedError
 
     def hold(self, steps: int, stop: StopCondition | None = None) -> bool:
@@ -278,6 +294,9 @@ class FreeGripper(Robot):
             client.resetBaseVelocity(self.body, [0, 0, 0], [0, 0, 0])
         client.changeConstraint(self.constraint, position, orientation, maxForce=self.CONSTRAINT_FORCE)
 
+    def halt(self) -> None:
+        self._set_flange(self.tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP), teleport=False)
+
     def reset_home(self) -> None:
         self._set_flange(home_tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP), teleport=True)
         self._reset_jaws_open()
@@ -365,6 +384,9 @@ class UR10(Robot):
     def joint_positions(self) -> np.ndarray:
         """The arm's six joint angles."""
         return np.array([s[0] for s in self.sim.client.getJointStates(self.body, self.arm_joints)])
+
+    def halt(self) -> None:
+        self._command_joints(self.joint_positions())
 
     def reset_home(self) -> None:
         for joint, q in zip(self.arm_joints, self.q_home):
