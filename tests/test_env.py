@@ -12,6 +12,7 @@ import pytest
 import grasp_env
 from grasp_env.env import DEPTH_MAX, DEPTH_MIN, GraspTupleEnv, decode_depth, encode_depth
 from grasp_env.grasping import FAILURE_REASONS
+from grasp_env.objects import world_vertices
 
 
 @pytest.fixture
@@ -255,12 +256,33 @@ def test_reset_leaves_every_object_resting_on_the_table():
     for seed in range(60):
         _, info = environment.reset(seed=seed)
         seen.add(info["object"])
-        low, high = client.getAABB(environment.object_body)
-        assert low[2] > -0.002, f"{info['object']} sinks into the table (seed {seed})"
-        assert low[2] < 0.01, f"{info['object']} floats above the table (seed {seed})"
+        pose = environment.object_frame_pose()
+        points = world_vertices(environment.objects[environment.object_names.index(info["object"])], pose[:3], pose[3:])
+        assert points[:, 2].min() > -0.002, f"{info['object']} sinks into the table (seed {seed})"
+        assert points[:, 2].min() < 0.002, f"{info['object']} floats above the table (seed {seed})"
         table_low, table_high = client.getAABB(environment.sim.table)
-        assert table_low[0] < low[0] and high[0] < table_high[0] and table_low[1] < low[1] and high[1] < table_high[1]
+        assert np.all(points[:, :2] > np.array(table_low[:2])) and np.all(points[:, :2] < np.array(table_high[:2]))
+        # ... and it lies inside the camera's view.
+        pixels, _ = environment.camera.world_to_pixel(points)
+        assert np.all(pixels >= 0) and np.all(pixels[:, 0] <= 32) and np.all(pixels[:, 1] <= 32), info["object"]
         linear, angular = client.getBaseVelocity(environment.object_body)
         assert np.abs(linear).max() < 0.01 and np.abs(angular).max() < 0.1
     assert len(seen) >= 9
+    environment.close()
+
+
+def test_sb3_ppo_cnn_policy_trains_on_the_env():
+    """PPO("CnnPolicy", env) needs no extra kwargs: the uint8 observation is an image to SB3."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.preprocessing import is_image_space
+
+    environment = gym.make("GraspTuple-v0", robot="gripper")
+    assert is_image_space(environment.observation_space)
+    PPO("CnnPolicy", environment)  # the defaults build (n_steps=2048 would make the test slow to train)
+    model = PPO("CnnPolicy", environment, n_steps=128, batch_size=32, n_epochs=1, seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(total_timesteps=256)
+    assert model.num_timesteps == 256
+    changed = sum(not np.array_equal(b.numpy(), p.detach().numpy()) for b, p in zip(before, model.policy.parameters()))
+    assert changed > 0, "PPO's update must change the policy"
     environment.close()
