@@ -1,0 +1,262 @@
+"""Grasp policies that read an RGBD image: the paper's quasi-random policy and an analytic baseline.
+
+Both find the object by segmenting the image against the table: the table is the plane z = 0 of the
+world, so a pixel whose surface, deprojected with its metric depth and the camera's intrinsics and
+extrinsics, lies more than ``min_height`` (5 mm) above it belongs to an object. Pixels whose colour
+differs from the table's are counted too (a secondary cue for surfaces lower than 5 mm, such as a thin
+blade or a bevel down to the table). The object is the largest 8-connected component of those pixels.
+
+- :class:`QuasiRandomPolicy` (section 3.1 of the paper): a bounding box around the object, a grasp point
+  drawn uniformly inside it and theta drawn uniformly from (-pi, pi].
+- :class:`PrincipalAxisPolicy`: grasp at the centroid of the object's pixels with the jaws closing along
+  the minor principal axis of those pixels (across the object's long axis).
+
+A policy is called as ``policy(observation, info, rng) -> action`` with the env's reset observation and
+info (``depth``, ``intrinsics``, ``extrinsics``) and a ``numpy.random.Generator``, the only source of its
+randomness; it returns the normalised action (float32, shape (3,)) of ``grasp_env.camera``.
+
+The paper's boxes come from selective search (Uijlings et al., 2013). OpenCV's implementation lives in
+``cv2.ximgproc`` (opencv-contrib-python), which this project does not install (it conflicts with
+opencv-python-headless), so selective search is not offered: ``box_method`` is ``"segmentation"``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any, Mapping, NamedTuple, Protocol
+
+import cv2
+import numpy as np
+
+from grasp_env.camera import pixel_to_action, wrap_angle
+
+#: A surface this far above the table plane (m) or more is an object, not the table.
+OBJECT_MIN_HEIGHT = 0.005
+#: A pixel whose colour differs from the table's by more than this (max over R, G, B, 0-255) is an object.
+COLOUR_TOLERANCE = 30
+BOX_METHODS = ("segmentation",)
+
+
+class NoObjectFoundError(ValueError):
+    """The image shows no object above the table."""
+
+
+class GraspPolicy(Protocol):
+    """What the collector and the evaluation call."""
+
+    def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """A JSON-serialisable description (name and parameters), recorded with the data."""
+        ...
+
+
+class BoundingBox(NamedTuple):
+    """An axis-aligned box of whole pixels, as ``cv2.boundingRect`` returns it: columns ``x .. x + width - 1``
+    and rows ``y .. y + height - 1``; in continuous pixel coordinates it spans ``[x, x + width] x [y, y + height]``."""
+
+    x: int
+    y: int
+    width: int
+    height: int
+
+    def grown(self, margin: int, image_width: int, image_height: int) -> BoundingBox:
+        """The box grown by ``margin`` pixels on every side, cut to the image."""
+        x0, y0 = max(self.x - margin, 0), max(self.y - margin, 0)
+        x1 = min(self.x + self.width + margin, image_width)
+        y1 = min(self.y + self.height + margin, image_height)
+        return BoundingBox(x0, y0, x1 - x0, y1 - y0)
+
+    def contains(self, pixels: np.ndarray) -> np.ndarray:
+        """Whether each continuous pixel ``(..., 2)`` lies in ``[x, x + width] x [y, y + height]``."""
+        pixels = np.asarray(pixels, dtype=np.float64)
+        u, v = pixels[..., 0], pixels[..., 1]
+        return (u >= self.x) & (u <= self.x + self.width) & (v >= self.y) & (v <= self.y + self.height)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Segmentation against the table
+
+
+def _check_image_inputs(depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray) -> tuple[np.ndarray, ...]:
+    depth = np.asarray(depth)
+    if depth.ndim != 2 or depth.dtype.kind != "f":
+        raise ValueError(f"depth: expected an (H, W) float image of metres, got {depth.dtype} {depth.shape}")
+    intrinsics = np.asarray(intrinsics, dtype=np.float64)
+    extrinsics = np.asarray(extrinsics, dtype=np.float64)
+    if intrinsics.shape != (3, 3):
+        raise ValueError(f"intrinsics: expected a (3, 3) matrix K, got shape {intrinsics.shape}")
+    if extrinsics.shape != (4, 4):
+        raise ValueError(f"extrinsics: expected a (4, 4) camera-to-world matrix, got shape {extrinsics.shape}")
+    return depth, intrinsics, extrinsics
+
+
+def surface_heights(depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray) -> np.ndarray:
+    """The world height z (m) of the surface seen at each pixel centre, (H, W) float64.
+
+    ``depth`` is the metric depth along the optical axis, ``intrinsics`` K in the continuous pixel
+    convention, ``extrinsics`` the camera-to-world transform (OpenCV camera frame)."""
+    depth, intrinsics, extrinsics = _check_image_inputs(depth, intrinsics, extrinsics)
+    height, width = depth.shape
+    u = np.arange(width) + 0.5
+    v = np.arange(height) + 0.5
+    x = (u[None, :] - intrinsics[0, 2]) / intrinsics[0, 0] * depth
+    y = (v[:, None] - intrinsics[1, 2]) / intrinsics[1, 1] * depth
+    rotation_row_z, translation_z = extrinsics[2, :3], extrinsics[2, 3]
+    return rotation_row_z[0] * x + rotation_row_z[1] * y + rotation_row_z[2] * depth + translation_z
+
+
+def largest_component(mask: np.ndarray) -> np.ndarray:
+    """The largest 8-connected component of a binary mask (uint8, 1 = in); all zeros if the mask is empty."""
+    mask = (np.asarray(mask) > 0).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if count <= 1:
+        return np.zeros_like(mask)
+    biggest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    return (labels == biggest).astype(np.uint8)
+
+
+def segment_object(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+                   min_height: float = OBJECT_MIN_HEIGHT, colour_tolerance: int | None = COLOUR_TOLERANCE) -> np.ndarray:
+    """The object's pixels (uint8 mask, 1 = object): the largest 8-connected component of the pixels
+    higher than ``min_height`` above the table, or (when ``rgb`` is given and ``colour_tolerance`` is not
+    None) of a colour unlike the table's. The table's colour is the median colour of the pixels that lie on
+    the table plane (within ``min_height / 2``); "unlike" means more than ``colour_tolerance`` away in some
+    channel."""
+    heights = surface_heights(depth, intrinsics, extrinsics)
+    candidates = heights > min_height
+    if rgb is not None and colour_tolerance is not None:
+        rgb = np.asarray(rgb)
+        if rgb.shape != heights.shape + (3,):
+            raise ValueError(f"rgb: expected shape {heights.shape + (3,)}, got {rgb.shape}")
+        # A sparse grid of table pixels is plenty for a median colour, and 10x faster than all of them.
+        on_table = np.abs(heights[::3, ::3]) < min_height / 2
+        if on_table.any():
+            table_colour = np.median(rgb[::3, ::3][on_table], axis=0)
+            lower = np.clip(table_colour - colour_tolerance, 0, 255)
+            upper = np.clip(table_colour + colour_tolerance, 0, 255)
+            candidates |= cv2.inRange(np.ascontiguousarray(rgb, dtype=np.uint8), lower, upper) == 0
+    return largest_component(candidates)
+
+
+def mask_bounding_box(mask: np.ndarray) -> BoundingBox:
+    """``cv2.boundingRect`` of a binary mask; NoObjectFoundError if it is empty."""
+    mask = np.asarray(mask)
+    if not mask.any():
+        raise NoObjectFoundError("no object pixels in the image (nothing above the table)")
+    return BoundingBox(*(int(c) for c in cv2.boundingRect((mask > 0).astype(np.uint8))))
+
+
+def _rgb_of(observation: np.ndarray) -> np.ndarray:
+    """The RGB channels of an env observation (uint8 RGBD, or float32 with RGB in [0, 1]) as uint8."""
+    observation = np.asarray(observation)
+    if observation.ndim != 3 or observation.shape[2] < 3:
+        raise ValueError(f"observation: expected an (H, W, 4) RGBD image, got shape {observation.shape}")
+    rgb = observation[..., :3]
+    if rgb.dtype == np.uint8:
+        return rgb
+    return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
+
+
+def _camera_of(info: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    missing = [k for k in ("depth", "intrinsics", "extrinsics") if k not in info]
+    if missing:
+        raise ValueError(f"info: missing {missing}; pass the info of GraspTupleEnv.reset")
+    return info["depth"], info["intrinsics"], info["extrinsics"]
+
+
+# ----------------------------------------------------------------------------------------------------
+# Policies
+
+
+class Proposal(NamedTuple):
+    """A grasp chosen by a policy: the action and what it was derived from."""
+
+    action: np.ndarray  # (3,) float32, normalised
+    pixel: np.ndarray   # (2,) float64, continuous (u, v)
+    theta: float        # radians, (-pi, pi]
+    box: BoundingBox    # the box the grasp point was drawn in (the object's box for the baseline)
+
+
+@dataclass(frozen=True)
+class QuasiRandomPolicy:
+    """The paper's quasi-random policy: a grasp point uniform in a box around the object, theta uniform in (-pi, pi].
+
+    :param box_method: ``"segmentation"``: the box of the object segmented against the table (module docstring).
+    :param margin_px: pixels added on every side of the segmented box (cut to the image), so that the box also
+        holds the rim of the object's silhouette that covers a pixel without covering its centre (the renderer
+        samples pixel centres). Measured on the built-in objects, a footprint vertex lies up to 1.3 px outside
+        the box of the rendered mask (the triangle's corners); 2 px covers that.
+    :param min_height: the segmentation's height threshold above the table (m).
+    :param colour_tolerance: the segmentation's colour threshold, or None for depth alone.
+    """
+
+    box_method: str = "segmentation"
+    margin_px: int = 2
+    min_height: float = OBJECT_MIN_HEIGHT
+    colour_tolerance: int | None = COLOUR_TOLERANCE
+
+    def __post_init__(self) -> None:
+        if self.box_method not in BOX_METHODS:
+            extra = ("; selective search would need cv2.ximgproc (opencv-contrib-python), which is not installed"
+                     if self.box_method == "selective_search" else "")
+            raise ValueError(f"box_method: expected one of {list(BOX_METHODS)}, got {self.box_method!r}{extra}")
+        if isinstance(self.margin_px, bool) or not isinstance(self.margin_px, int) or self.margin_px < 0:
+            raise ValueError(f"margin_px: expected an int >= 0, got {self.margin_px!r}")
+        if not (np.isfinite(self.min_height) and self.min_height > 0):
+            raise ValueError(f"min_height: expected a positive height in metres, got {self.min_height!r}")
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": "quasi_random", **asdict(self)}
+
+    def box(self, rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray) -> BoundingBox:
+        """The box the grasp point is drawn in."""
+        height, width = np.shape(depth)
+        mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
+        return mask_bounding_box(mask).grown(self.margin_px, width, height)
+
+    def propose(self, rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+                rng: np.random.Generator) -> Proposal:
+        """A grasp for the image; all randomness from ``rng``."""
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
+        box = self.box(rgb, depth, intrinsics, extrinsics)
+        height, width = np.shape(depth)
+        pixel = np.array([rng.uniform(box.x, box.x + box.width), rng.uniform(box.y, box.y + box.height)])
+        theta = -rng.uniform(-np.pi, np.pi)  # uniform on [-pi, pi) negated: uniform on (-pi, pi]
+        return Proposal(pixel_to_action(pixel, theta, width, height), pixel, float(theta), box)
+
+    def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
+        return self.propose(_rgb_of(observation), *_camera_of(info), rng).action
+
+
+@dataclass(frozen=True)
+class PrincipalAxisPolicy:
+    """Analytic baseline: grasp at the centroid of the object's pixels, the jaws closing along the minor
+    principal axis of those pixels (the jaws straddle the object's long axis). Deterministic; ``rng`` is
+    accepted for a common interface and left untouched."""
+
+    min_height: float = OBJECT_MIN_HEIGHT
+    colour_tolerance: int | None = COLOUR_TOLERANCE
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": "principal_axis", **asdict(self)}
+
+    def propose(self, rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+                rng: np.random.Generator | None = None) -> Proposal:
+        """The grasp for the image."""
+        mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
+        box = mask_bounding_box(mask)
+        rows, cols = np.nonzero(mask)
+        points = np.stack([cols + 0.5, rows + 0.5], axis=1)
+        centroid = points.mean(axis=0)
+        # eigh sorts eigenvalues ascending: the first eigenvector is the minor axis.
+        _, vectors = np.linalg.eigh(np.cov(points, rowvar=False) if len(points) > 1 else np.eye(2))
+        minor = vectors[:, 0]
+        theta = float(wrap_angle(np.arctan2(minor[1], minor[0])))
+        height, width = mask.shape
+        return Proposal(pixel_to_action(centroid, theta, width, height), centroid, theta, box)
+
+    def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
+        return self.propose(_rgb_of(observation), *_camera_of(info)).action

@@ -1,0 +1,214 @@
+"""Tests of grasp_env.policies: segmentation against the table, the quasi-random policy's box and draws,
+and the principal-axis baseline."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasp_env.camera import action_to_pixel
+from grasp_env.env import GraspTupleEnv
+from grasp_env.objects import get_object_spec, object_names, world_vertices
+from grasp_env.policies import (BoundingBox, NoObjectFoundError, PrincipalAxisPolicy, QuasiRandomPolicy,
+                                mask_bounding_box, segment_object, surface_heights)
+
+SIZE = 64
+TABLE_RGB = (186, 162, 124)
+
+
+def straight_down_camera(size: int = SIZE, height: float = 0.55) -> tuple[np.ndarray, np.ndarray]:
+    """K and camera-to-world of a camera ``height`` above the table looking straight down (as the env's)."""
+    f = 0.5 * size / np.tan(np.deg2rad(45) / 2)
+    intrinsics = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1.0]])
+    extrinsics = np.eye(4)
+    extrinsics[:3, :3] = np.diag([1.0, -1.0, -1.0])
+    extrinsics[:3, 3] = [0.7, 0.0, height]
+    return intrinsics, extrinsics
+
+
+def synthetic_scene(blocks: list[tuple[slice, slice, float]], size: int = SIZE, table_height: float = 0.55,
+                    colour_patches: list[tuple[slice, slice]] = ()) -> dict:
+    """An env-like (observation, info) of a flat table with raised blocks (rows, cols, height in m) and flat
+    patches of another colour."""
+    intrinsics, extrinsics = straight_down_camera(size, table_height)
+    depth = np.full((size, size), table_height, dtype=np.float32)
+    rgb = np.empty((size, size, 3), dtype=np.uint8)
+    rgb[:] = TABLE_RGB
+    for rows, cols, height in blocks:
+        depth[rows, cols] = table_height - height
+        rgb[rows, cols] = TABLE_RGB  # same colour as the table: only the depth shows it
+    for rows, cols in colour_patches:
+        rgb[rows, cols] = (40, 90, 200)
+    observation = np.concatenate([rgb, np.zeros((size, size, 1), np.uint8)], axis=-1)
+    return {"observation": observation, "info": {"depth": depth, "intrinsics": intrinsics, "extrinsics": extrinsics}}
+
+
+def rotated_bar_scene(angle: float, length_px: float = 30, width_px: float = 8, size: int = SIZE) -> dict:
+    """A 2 cm high bar whose long axis is at ``angle`` (from +u towards +v), centred at (30.5, 33.5)."""
+    v, u = np.mgrid[0:size, 0:size] + 0.5
+    du, dv = u - 30.5, v - 33.5
+    along = du * np.cos(angle) + dv * np.sin(angle)
+    across = -du * np.sin(angle) + dv * np.cos(angle)
+    inside = (np.abs(along) <= length_px / 2) & (np.abs(across) <= width_px / 2)
+    scene = synthetic_scene([])
+    scene["info"]["depth"][inside] -= 0.02
+    return scene
+
+
+# ---------------------------------------------------------------------------------------------------- segmentation
+
+
+def test_surface_heights_deproject_the_table_to_zero_and_blocks_to_their_height():
+    scene = synthetic_scene([(slice(10, 20), slice(30, 40), 0.03)])
+    info = scene["info"]
+    heights = surface_heights(info["depth"], info["intrinsics"], info["extrinsics"])
+    assert np.allclose(heights[info["depth"] == 0.55], 0.0, atol=1e-6)
+    assert np.allclose(heights[10:20, 30:40], 0.03, atol=1e-6)
+
+
+def test_segmentation_takes_the_largest_component_above_5_mm():
+    scene = synthetic_scene([(slice(10, 30), slice(20, 35), 0.04),   # the object
+                             (slice(50, 52), slice(5, 7), 0.01),     # a small speck: not the largest
+                             (slice(40, 48), slice(40, 48), 0.004)])  # 4 mm: table, not object
+    info = scene["info"]
+    mask = segment_object(None, info["depth"], info["intrinsics"], info["extrinsics"])
+    expected = np.zeros((SIZE, SIZE), np.uint8)
+    expected[10:30, 20:35] = 1
+    assert mask.dtype == np.uint8 and np.array_equal(mask, expected)
+    assert mask_bounding_box(mask) == BoundingBox(20, 10, 15, 20)
+
+
+def test_colour_counts_for_surfaces_too_low_for_the_depth_cue():
+    # A 3 mm thin blade (coloured) attached to a raised handle: depth alone sees only the handle.
+    scene = synthetic_scene([(slice(20, 30), slice(10, 20), 0.02)], colour_patches=[(slice(23, 27), slice(20, 45))])
+    rgb, info = scene["observation"][..., :3], scene["info"]
+    info["depth"][23:27, 20:45] = 0.55 - 0.003
+    depth_only = segment_object(None, info["depth"], info["intrinsics"], info["extrinsics"])
+    with_colour = segment_object(rgb, info["depth"], info["intrinsics"], info["extrinsics"])
+    assert mask_bounding_box(depth_only) == BoundingBox(10, 20, 10, 10)
+    assert mask_bounding_box(with_colour) == BoundingBox(10, 20, 35, 10)
+    off = segment_object(rgb, info["depth"], info["intrinsics"], info["extrinsics"], colour_tolerance=None)
+    assert np.array_equal(off, depth_only)
+
+
+def test_empty_table_raises():
+    scene = synthetic_scene([])
+    with pytest.raises(NoObjectFoundError, match="no object"):
+        QuasiRandomPolicy()(scene["observation"], scene["info"], np.random.default_rng(0))
+
+
+def test_bad_inputs_raise_clear_errors():
+    scene = synthetic_scene([(slice(10, 20), slice(10, 20), 0.02)])
+    info = scene["info"]
+    with pytest.raises(ValueError, match="depth"):
+        surface_heights(info["depth"].astype(np.uint8), info["intrinsics"], info["extrinsics"])
+    with pytest.raises(ValueError, match="intrinsics"):
+        surface_heights(info["depth"], np.eye(4), info["extrinsics"])
+    with pytest.raises(ValueError, match="missing"):
+        QuasiRandomPolicy()(scene["observation"], {"depth": info["depth"]}, np.random.default_rng(0))
+    with pytest.raises(TypeError, match="Generator"):
+        QuasiRandomPolicy()(scene["observation"], info, 0)
+    with pytest.raises(ValueError, match="selective search would need cv2.ximgproc"):
+        QuasiRandomPolicy(box_method="selective_search")
+    with pytest.raises(ValueError, match="margin_px"):
+        QuasiRandomPolicy(margin_px=-1)
+
+
+# ---------------------------------------------------------------------------------------------------- the quasi-random policy
+
+
+def test_quasi_random_draws_are_uniform_in_the_box_and_in_theta():
+    scene = synthetic_scene([(slice(10, 30), slice(20, 35), 0.04)])
+    policy = QuasiRandomPolicy(margin_px=2)
+    rgb, info = scene["observation"][..., :3], scene["info"]
+    rng = np.random.default_rng(5)
+    proposals = [policy.propose(rgb, info["depth"], info["intrinsics"], info["extrinsics"], rng) for _ in range(4000)]
+    box = proposals[0].box
+    assert box == BoundingBox(18, 8, 19, 24)
+    pixels = np.array([p.pixel for p in proposals])
+    thetas = np.array([p.theta for p in proposals])
+    assert box.contains(pixels).all()
+    assert (thetas > -np.pi).all() and (thetas <= np.pi).all()
+    # Uniform: each of 4 equal bins of u, v and theta holds a quarter (binomial sd ~27 of 1000).
+    for values, lo, hi in ((pixels[:, 0], box.x, box.x + box.width), (pixels[:, 1], box.y, box.y + box.height),
+                           (thetas, -np.pi, np.pi)):
+        counts = np.histogram(values, bins=4, range=(lo, hi))[0]
+        assert np.all(np.abs(counts - 1000) < 120), counts
+    # The action is the proposal's pixel and theta in the env's convention, float32.
+    for p in proposals[:50]:
+        assert p.action.dtype == np.float32 and p.action.shape == (3,) and np.abs(p.action).max() <= 1
+        pixel, theta = action_to_pixel(p.action, SIZE, SIZE)
+        assert np.allclose(pixel, p.pixel, atol=1e-4) and np.isclose(theta, p.theta, atol=1e-6)
+
+
+def test_quasi_random_uses_only_the_given_generator():
+    scene = synthetic_scene([(slice(10, 30), slice(20, 35), 0.04)])
+    policy = QuasiRandomPolicy()
+    first = [policy(scene["observation"], scene["info"], np.random.default_rng(3)) for _ in range(2)]
+    np.random.seed(123)  # the global generator plays no part
+    again = policy(scene["observation"], scene["info"], np.random.default_rng(3))
+    other = policy(scene["observation"], scene["info"], np.random.default_rng(4))
+    assert np.array_equal(first[0], first[1]) and np.array_equal(first[0], again)
+    assert not np.array_equal(first[0], other)
+
+
+def test_the_box_grows_by_the_margin_but_stays_in_the_image():
+    assert BoundingBox(0, 5, 10, 10).grown(2, 64, 64) == BoundingBox(0, 3, 12, 14)
+    assert BoundingBox(60, 60, 4, 4).grown(2, 64, 64) == BoundingBox(58, 58, 6, 6)
+
+
+@pytest.mark.parametrize("name", object_names())
+def test_box_contains_the_projected_footprint_of_every_built_in_object(name):
+    spec = get_object_spec(name)
+    env = GraspTupleEnv(objects=[spec], robot="gripper", image_size=SIZE)
+    policy = QuasiRandomPolicy()
+    try:
+        for seed in range(4):
+            observation, info = env.reset(seed=seed)
+            rgb = observation[..., :3]
+            # The segmentation recovers exactly the env's (simulator) object mask...
+            mask = segment_object(rgb, info["depth"], info["intrinsics"], info["extrinsics"])
+            assert np.array_equal(mask, info["mask"]), f"{name} seed {seed}: segmentation != env mask"
+            box = policy.box(rgb, info["depth"], info["intrinsics"], info["extrinsics"])
+            # ... the box holds every object pixel ...
+            rows, cols = np.nonzero(info["mask"])
+            assert box.contains(np.stack([cols, rows], 1)).all() and box.contains(np.stack([cols + 1, rows + 1], 1)).all()
+            # ... and every vertex of the object's geometry, projected into the image.
+            pose = info["object_pose"]
+            pixels, _ = env.camera.world_to_pixel(world_vertices(spec, pose[:3], pose[3:]))
+            outside = pixels[~box.contains(pixels)]
+            assert len(outside) == 0, f"{name} seed {seed}: vertices {outside[:3].tolist()} outside {box}"
+    finally:
+        env.close()
+
+
+# ---------------------------------------------------------------------------------------------------- baseline
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.4, np.pi / 2, 2.5, -1.0])
+def test_principal_axis_grasps_the_centroid_across_the_long_axis(angle):
+    scene = rotated_bar_scene(angle)
+    policy = PrincipalAxisPolicy()
+    info = scene["info"]
+    proposal = policy.propose(scene["observation"][..., :3], info["depth"], info["intrinsics"], info["extrinsics"])
+    assert np.allclose(proposal.pixel, [30.5, 33.5], atol=0.5)
+    # The jaws close along the minor axis: perpendicular to the bar, modulo pi (a jaw pair is symmetric).
+    difference = np.mod(proposal.theta - (angle + np.pi / 2) + np.pi / 2, np.pi) - np.pi / 2
+    assert abs(difference) < np.deg2rad(3)
+    assert np.array_equal(policy(scene["observation"], info, np.random.default_rng(0)), proposal.action)
+
+
+def test_principal_axis_lifts_the_bar_and_the_rotated_grasp_does_not():
+    env = GraspTupleEnv(objects="bar", robot="gripper", image_size=SIZE)
+    policy = PrincipalAxisPolicy()
+    try:
+        for seed in range(3):
+            observation, info = env.reset(seed=seed)
+            action = policy(observation, info, np.random.default_rng(0))
+            assert env.step(action)[4]["is_success"], f"seed {seed}"
+            observation, info = env.reset(options={"scene": info["scene"]})
+            turned = action.copy()
+            turned[2] = (turned[2] + 1.5) % 2 - 1  # theta + pi/2: the jaws along the bar, longer than the opening
+            assert not env.step(turned)[4]["is_success"], f"seed {seed}"
+    finally:
+        env.close()
