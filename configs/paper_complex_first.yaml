@@ -30,7 +30,7 @@ ewc:
 data:
   pattern: runs/data/{object}.h5   # one store file per object (the collector's output)
   val_fraction: 0.1
-  augment: false
+  augment: false               # the paper does not augment; quarter-turn rotations raised synthetic success@1 from 0.58 to 0.96
 tasks:
   - {name: baseline_complex, mode: baseline, objects: [hammer, modified_t_shape, modified_box, cup, scissors], epochs: 15}
   - {name: bar, mode: continual, objects: [bar], epochs: 7}

@@ -29,7 +29,7 @@ ewc:
 data:
   pattern: runs/data/{object}.h5   # one store file per object (the collector's output)
   val_fraction: 0.1
-  augment: false
+  augment: false               # the paper does not augment; quarter-turn rotations raised synthetic success@1 from 0.58 to 0.96
 tasks:
   - {name: baseline_simple, mode: baseline, objects: [bar, sphere, triangle, cylinder, box, t_shape], epochs: 15}
   - {name: hammer, mode: continual, objects: [hammer], epochs: 7}

@@ -75,7 +75,7 @@ class OnlineEWC:
     :param prefix: name prefix of the regularised parameters.
     """
 
-    def __init__(self, lambda_reg: float = 100.0, gamma: float = 1.0, prefix: str = "head.") -> None:
+    def __init__(self, lambda_reg: float = 1000.0, gamma: float = 1.0, prefix: str = "head.") -> None:
         if not lambda_reg >= 0.0:
             raise ValueError(f"lambda_reg must be >= 0, got {lambda_reg}")
         if not 0.0 <= gamma <= 1.0:
@@ -94,9 +94,12 @@ class OnlineEWC:
             return torch.zeros((), device=device)
         params = regularised_parameters(model, self.prefix)
         self._check_names(params)
+        if any(f.device != device for f in self.fisher.values()):  # move once, not at every step
+            self.fisher = {n: f.to(device) for n, f in self.fisher.items()}
+            self.anchor = {n: a.to(device) for n, a in self.anchor.items()}
         total = torch.zeros((), device=device)
         for name, fisher in self.fisher.items():
-            total = total + (fisher.to(device) * (params[name] - self.anchor[name].to(device)).square()).sum()
+            total = total + (fisher * (params[name] - self.anchor[name]).square()).sum()
         return self.lambda_reg * total
 
     def consolidate(self, model: nn.Module, batches: Batches, loss_fn: LossFn) -> None:
@@ -105,8 +108,8 @@ class OnlineEWC:
         if self.fisher:
             self._check_names(task_fisher)
             task_fisher = {n: self.gamma * self.fisher[n].to(f.device) + f for n, f in task_fisher.items()}
-        self.fisher = {n: f.detach().cpu().clone() for n, f in task_fisher.items()}
-        self.anchor = {n: p.detach().cpu().clone() for n, p in regularised_parameters(model, self.prefix).items()}
+        self.fisher = {n: f.detach().clone() for n, f in task_fisher.items()}
+        self.anchor = {n: p.detach().clone() for n, p in regularised_parameters(model, self.prefix).items()}
         self.num_tasks += 1
 
     def state_dict(self) -> dict[str, Any]:
@@ -116,8 +119,8 @@ class OnlineEWC:
             "gamma": self.gamma,
             "prefix": self.prefix,
             "num_tasks": self.num_tasks,
-            "fisher": {n: t.clone() for n, t in self.fisher.items()},
-            "anchor": {n: t.clone() for n, t in self.anchor.items()},
+            "fisher": {n: t.detach().cpu().clone() for n, t in self.fisher.items()},
+            "anchor": {n: t.detach().cpu().clone() for n, t in self.anchor.items()},
         }
 
     def load_state_dict(self, state: Mapping[str, Any]) -> None:
