@@ -20,6 +20,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The metric depth range (m, along the optical axis) encoded by the env's uint8 depth channel.
+DEPTH_MIN, DEPTH_MAX = 0.25, 0.60
+
 #: OpenCV camera frame -> OpenGL eye frame (y up, looking down -z).
 _CV_TO_GL = np.diag([1.0, -1.0, -1.0])
 
@@ -163,3 +166,16 @@ def pixel_index(pixel: np.ndarray, width: int, height: int) -> tuple[int, int]:
     col = int(np.clip(np.floor(pixel[0]), 0, width - 1))
     row = int(np.clip(np.floor(pixel[1]), 0, height - 1))
     return row, col
+
+
+def encode_depth(depth: np.ndarray) -> np.ndarray:
+    """Metric depth (m) -> the uint8 depth channel: ``round(255 * (d - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN))``,
+    clipped to [0, 255]."""
+    scaled = (np.asarray(depth, dtype=np.float64) - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN) * 255.0
+    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
+
+
+def decode_depth(channel: np.ndarray) -> np.ndarray:
+    """The uint8 depth channel -> metric depth (m, float32), exact to the quantisation step
+    ``(DEPTH_MAX - DEPTH_MIN) / 255`` (about 1.4 mm) inside [DEPTH_MIN, DEPTH_MAX]."""
+    return (DEPTH_MIN + np.asarray(channel, dtype=np.float64) / 255.0 * (DEPTH_MAX - DEPTH_MIN)).astype(np.float32)

@@ -8,33 +8,28 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from grasp_env.camera import Camera, CameraIntrinsics, action_to_pixel, pixel_index, pixel_to_action
+from grasp_env.camera import (  # noqa: F401  (the depth encoding is part of the env's public API)
+    DEPTH_MAX,
+    DEPTH_MIN,
+    Camera,
+    CameraIntrinsics,
+    action_to_pixel,
+    decode_depth,
+    encode_depth,
+    pixel_index,
+    pixel_to_action,
+)
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
 from grasp_env.objects import create_object_body, get_object_pose, resolve_objects
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
 from grasp_env.sim import Simulation
 from grasp_env.transforms import matrix_to_pose
 
-#: The metric depth range encoded by the uint8 depth channel (metres along the optical axis).
-DEPTH_MIN, DEPTH_MAX = 0.25, 0.60
 #: Objects are dropped uniformly in this square (half side, m) around the camera's view centre.
 PLACEMENT_HALF_SIDE = 0.08
 SETTLE_MAX_STEPS = 240
 SETTLE_SPEED = 1e-3  # m/s and rad/s below which an object counts as at rest
 SCENE_KEYS = ("object", "position", "orientation")
-
-
-def encode_depth(depth: np.ndarray) -> np.ndarray:
-    """Metric depth (m) -> the uint8 depth channel: ``round(255 * (d - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN))``,
-    clipped to [0, 255]."""
-    scaled = (np.asarray(depth, dtype=np.float64) - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN) * 255.0
-    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
-
-
-def decode_depth(channel: np.ndarray) -> np.ndarray:
-    """The uint8 depth channel -> metric depth (m, float32), exact to the quantisation step
-    ``(DEPTH_MAX - DEPTH_MIN) / 255`` (about 1.4 mm) inside [DEPTH_MIN, DEPTH_MAX]."""
-    return (DEPTH_MIN + np.asarray(channel, dtype=np.float64) / 255.0 * (DEPTH_MAX - DEPTH_MIN)).astype(np.float32)
 
 
 class GraspTupleEnv(gym.Env):
