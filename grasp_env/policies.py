@@ -118,7 +118,8 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
 
 
 def segment_object(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-                   min_height: float = OBJECT_MIN_HEIGHT, colour_tolerance: int | None = COLOUR_TOLERANCE) -> np.ndarray:
+                   min_height: float = OBJECT_MIN_HEIGHT,
+                   colour_tolerance: int | None = COLOUR_TOLERANCE) -> np.ndarray:
     """The object's pixels (uint8 mask, 1 = object): the largest 8-connected component of the pixels
     higher than ``min_height`` above the table, or (when ``rgb`` is given and ``colour_tolerance`` is not
     None) of a colour unlike the table's. The table's colour is the median colour of the pixels that lie on

@@ -114,7 +114,7 @@ def test_bad_inputs_raise_clear_errors():
         QuasiRandomPolicy(margin_px=-1)
 
 
-# ---------------------------------------------------------------------------------------------------- the quasi-random policy
+# ---------------------------------------------------------------------------------------------------- quasi-random
 
 
 def test_quasi_random_draws_are_uniform_in_the_box_and_in_theta():
@@ -172,7 +172,8 @@ def test_box_contains_the_projected_footprint_of_every_built_in_object(name):
             box = policy.box(rgb, info["depth"], info["intrinsics"], info["extrinsics"])
             # ... the box holds every object pixel ...
             rows, cols = np.nonzero(info["mask"])
-            assert box.contains(np.stack([cols, rows], 1)).all() and box.contains(np.stack([cols + 1, rows + 1], 1)).all()
+            corners = np.concatenate([np.stack([cols, rows], 1), np.stack([cols + 1, rows + 1], 1)])
+            assert box.contains(corners).all()
             # ... and every vertex of the object's geometry, projected into the image.
             pose = info["object_pose"]
             pixels, _ = env.camera.world_to_pixel(world_vertices(spec, pose[:3], pose[3:]))

@@ -1,0 +1,635 @@
+"""The supervised grasp collector: quasi-random grasp trials on GraspTuple-v0 scenes, stored crash-safely.
+
+One collection run writes one file (:class:`grasp_env.dataset.CollectionWriter`). Its scenes are numbered
+0, 1, 2, ...; scene ``i`` shows object ``objects[i % n]`` (the objects cycle) and is that object's scene
+number ``k = i // n``. Everything about scene ``i`` comes from ``numpy.random.SeedSequence([seed, i])``: the
+env's reset seed (the object's drop pose) and the policy's generator. A scene is settled once, then each of
+its trials starts from the replayed scene (``reset(options={"scene": ...})``), so every stored trial can be
+re-run exactly from the stored scene and action. The content of a file therefore depends on the arguments
+only, not on the number of worker processes, on their scheduling, or on how often the run was interrupted
+and resumed: the same arguments give the same file (up to its creation time and versions) for any W.
+
+Per object, ``trials`` trials are spread over ``ceil(trials / trials_per_scene)`` base scenes (the last one
+takes the remainder). Class balance: with ``min_positives > 0``, an object whose success ratio on its base
+scenes is below ``balance_threshold`` (5%) and which has fewer than ``min_positives`` successes gets extra
+scenes of ``trials_per_scene`` trials (its scene numbers k = base, base + 1, ...), stored in order until the
+successes reach ``min_positives`` or ``max_extra_scenes`` were added. Extras computed in parallel beyond the
+stopping point are dropped, so the extras stored are the same for any W.
+
+``workers = W >= 1`` runs W processes (forkserver context), each with its own envs, one scene at a time
+each; ``workers = 0`` runs in this process. A worker that dies (e.g. a crash inside pybullet) is reported
+with the scene it was on. Ctrl-C stops the workers, writes the complete scenes and re-raises; rerunning
+with the same arguments resumes (after SIGKILL too: at most the scenes in flight are lost).
+"""
+
+from __future__ import annotations
+
+import math
+import multiprocessing
+import os
+import signal
+import time
+import traceback
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from grasp_env import ENV_ID
+from grasp_env.env import GraspTupleEnv
+from grasp_env.dataset import CollectionWriter, GraspDataset, SceneRecord, TrialTable
+from grasp_env.objects import OBJECT_SETS, resolve_objects
+from grasp_env.policies import GraspPolicy, QuasiRandomPolicy
+from grasp_env.robots import ROBOTS
+from grasp_env.sim import RENDERERS
+
+#: The success ratio below which ``min_positives`` takes effect (issue 3: "when it falls below 5%").
+BALANCE_THRESHOLD = 0.05
+_POLL_S = 1.0
+
+
+# ----------------------------------------------------------------------------------------------------
+# The plan: which scenes exist, what each one holds
+
+
+def normalise_objects(objects: str | Sequence[Any]) -> list[str | dict]:
+    """The ``objects`` argument as a flat JSON-able list, one entry per object: set names (``"simple"``)
+    expanded into object names; names, paths (str) and user-object dicts kept as given."""
+    if isinstance(objects, (str, os.PathLike, Mapping)):
+        objects = [objects]
+    if not isinstance(objects, (list, tuple)):
+        raise TypeError(f"objects: expected a name, a set name, a path, a dict or a list of those, got "
+                        f"{type(objects).__name__} {objects!r}")
+    out: list[str | dict] = []
+    for entry in objects:
+        if isinstance(entry, os.PathLike):
+            entry = os.fspath(entry)
+        if isinstance(entry, str) and entry in OBJECT_SETS:
+            out.extend(OBJECT_SETS[entry])
+        elif isinstance(entry, str):
+            out.append(entry)
+        elif isinstance(entry, Mapping):
+            out.append({k: (os.fspath(v) if isinstance(v, os.PathLike) else v) for k, v in entry.items()})
+        else:
+            raise TypeError(f"objects: entries must be names, paths or user-object dicts (recorded in the file), "
+                            f"got {type(entry).__name__} {entry!r}")
+    if not out:
+        raise ValueError("objects: expected at least one object")
+    return out
+
+
+def _check_int(name: str, value: Any, minimum: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class CollectionPlan:
+    """The scenes of a collection run and what each holds (pure bookkeeping, no simulation)."""
+
+    object_names: tuple[str, ...]
+    trials: int                 # per object, on the base scenes
+    trials_per_scene: int
+    min_positives: int = 0
+    balance_threshold: float = BALANCE_THRESHOLD
+    max_extra_scenes: int = 0   # per object
+
+    @property
+    def num_objects(self) -> int:
+        return len(self.object_names)
+
+    @property
+    def base_scenes(self) -> int:
+        """Base scenes per object."""
+        return math.ceil(self.trials / self.trials_per_scene)
+
+    def object_of(self, index: int) -> int:
+        """The position in ``object_names`` of scene ``index``'s object."""
+        return index % self.num_objects
+
+    def scene_number(self, index: int) -> int:
+        """Scene ``index``'s number among its object's scenes."""
+        return index // self.num_objects
+
+    def index_of(self, obj: int, number: int) -> int:
+        return number * self.num_objects + obj
+
+    def is_extra(self, index: int) -> bool:
+        return self.scene_number(index) >= self.base_scenes
+
+    def trials_in(self, index: int) -> int:
+        """Trials of scene ``index``: ``trials_per_scene``, the remainder for an object's last base scene."""
+        if self.scene_number(index) == self.base_scenes - 1:
+            return self.trials - (self.base_scenes - 1) * self.trials_per_scene
+        return self.trials_per_scene
+
+    def base_indices(self) -> list[int]:
+        return list(range(self.base_scenes * self.num_objects))
+
+    def needs_extras(self, base_trials: int, base_successes: int) -> bool:
+        """Whether an object with these base counts gets extra scenes."""
+        return (self.min_positives > 0 and self.max_extra_scenes > 0 and base_successes < self.min_positives
+                and base_successes < self.balance_threshold * base_trials)
+
+
+def scene_seeds(seed: int, index: int) -> tuple[int, np.random.Generator]:
+    """The env reset seed (int in [0, 2^63)) and the policy's generator of scene ``index``."""
+    env_sequence, policy_sequence = np.random.SeedSequence([seed, index]).spawn(2)
+    env_seed = int(env_sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    return env_seed, np.random.default_rng(policy_sequence)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Collecting one scene (in a worker process or in this one)
+
+
+@dataclass(frozen=True)
+class SceneJob:
+    """What a worker needs to collect any scene of a run (picklable)."""
+
+    objects: tuple[Any, ...]   # normalised entries, one per object
+    seed: int
+    robot: str
+    image_size: tuple[int, int]
+    renderer: str
+    policy: GraspPolicy
+
+    def env_kwargs(self) -> dict[str, Any]:
+        """The env arguments recorded in the file (with all the run's objects)."""
+        return {"objects": list(self.objects), "robot": self.robot, "image_size": list(self.image_size),
+                "renderer": self.renderer}
+
+
+class SceneCollector:
+    """Collects scenes of one run: one env per object, built on first use (a worker holds one of these)."""
+
+    def __init__(self, job: SceneJob) -> None:
+        self.job = job
+        self._envs: dict[int, Any] = {}
+
+    def _env(self, obj: int) -> Any:
+        if obj not in self._envs:
+            kwargs = self.job.env_kwargs()
+            kwargs["objects"] = [self.job.objects[obj]]
+            self._envs[obj] = GraspTupleEnv(**kwargs)
+        return self._envs[obj]
+
+    def collect(self, index: int, obj: int, num_trials: int) -> tuple[SceneRecord, TrialTable]:
+        """Scene ``index`` (of object ``obj``) and its ``num_trials`` trials."""
+        env = self._env(obj)
+        env_seed, rng = scene_seeds(self.job.seed, index)
+        _, info = env.reset(seed=env_seed)
+        scene = info["scene"]
+        record: SceneRecord | None = None
+        rows = []
+        for _ in range(num_trials):
+            observation, info = env.reset(options={"scene": scene})
+            if record is None:
+                record = SceneRecord(rgb=observation[..., :3].copy(), depth=info["depth"], mask=info["mask"],
+                                     intrinsics=info["intrinsics"], extrinsics=info["extrinsics"],
+                                     object_name=info["object"], object_pose=info["object_pose"], seed=env_seed,
+                                     scene=scene)
+            action = self.job.policy(observation, info, rng)
+            _, _, _, _, outcome = env.step(action)
+            rows.append({"scene_index": index, "pixel": outcome["pixel"], "theta": outcome["theta"],
+                         "action": action, "success": outcome["is_success"], "grasp_pose": outcome["grasp_pose"],
+                         "failure_reason": outcome["failure_reason"], "lift_height": outcome["lift_height"]})
+        assert record is not None, "a scene has at least one trial"
+        return record, TrialTable.from_rows(rows)
+
+    def close(self) -> None:
+        for env in self._envs.values():
+            env.close()
+        self._envs.clear()
+
+
+def _worker_main(conn: Connection, job: SceneJob) -> None:
+    """A worker process: collect the scenes it is sent until told to stop or the parent goes away."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+    collector = SceneCollector(job)
+    try:
+        while True:
+            try:
+                task = conn.recv()
+            except (EOFError, OSError):
+                return
+            if task is None:
+                return
+            index, obj, num_trials = task
+            try:
+                reply: tuple = ("ok", index, *collector.collect(index, obj, num_trials))
+            except Exception:  # noqa: BLE001 - reported to the parent, which raises
+                reply = ("error", index, traceback.format_exc())
+            try:
+                conn.send(reply)
+            except (BrokenPipeError, OSError):
+                return
+    finally:
+        collector.close()
+
+
+class WorkerCrashed(RuntimeError):
+    """A worker process died (not by an exception of Python) while collecting a scene."""
+
+
+def _describe_exit(code: int | None) -> str:
+    if code is not None and code < 0:
+        try:
+            return f"killed by {signal.Signals(-code).name}"
+        except ValueError:
+            return f"killed by signal {-code}"
+    return f"exit code {code}"
+
+
+class _Workers:
+    """W worker processes, one scene each at a time; results as they come."""
+
+    def __init__(self, job: SceneJob, count: int) -> None:
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload(["grasp_env.collect"])  # workers fork with pybullet etc. imported
+        self._procs: list[Any] = []
+        self._conns: list[Connection] = []
+        self.tasks: list[tuple[int, int, int] | None] = []
+        for _ in range(count):
+            parent, child = context.Pipe()
+            proc = context.Process(target=_worker_main, args=(child, job), daemon=True)
+            proc.start()
+            child.close()
+            self._procs.append(proc)
+            self._conns.append(parent)
+            self.tasks.append(None)
+
+    def idle(self) -> list[int]:
+        return [w for w, task in enumerate(self.tasks) if task is None]
+
+    @property
+    def busy(self) -> int:
+        return sum(task is not None for task in self.tasks)
+
+    def submit(self, worker: int, task: tuple[int, int, int]) -> None:
+        self.tasks[worker] = task
+        self._conns[worker].send(task)
+
+    def results(self, describe: Any) -> list[tuple]:
+        """Wait (up to a second) for replies; raise WorkerCrashed if a busy worker died."""
+        sentinels = {proc.sentinel: w for w, proc in enumerate(self._procs)}
+        conns = {id(conn): w for w, conn in enumerate(self._conns) if self.tasks[w] is not None}
+        ready = wait([self._conns[w] for w in conns.values()] + list(sentinels), timeout=_POLL_S)
+        replies = []
+        for item in ready:
+            if isinstance(item, Connection):
+                w = conns[id(item)]
+                try:
+                    replies.append(item.recv())
+                except (EOFError, OSError):
+                    continue  # the worker died: its sentinel says how
+                self.tasks[w] = None
+        for item in ready:
+            if not isinstance(item, Connection):
+                w = sentinels[item]
+                proc = self._procs[w]
+                proc.join()
+                raise WorkerCrashed(f"worker {proc.pid} died ({_describe_exit(proc.exitcode)}) while collecting "
+                                    f"{describe(self.tasks[w])}")
+        return replies
+
+    def close(self) -> None:
+        """Stop the workers now (a scene in flight is abandoned)."""
+        for proc in self._procs:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in self._procs:
+            proc.join(timeout=10)
+            if proc.is_alive():
+                proc.kill()
+                proc.join()
+        for conn in self._conns:
+            conn.close()
+
+
+# ----------------------------------------------------------------------------------------------------
+# The run
+
+
+@dataclass
+class _ObjectState:
+    """Running counts of one object and the state of its extra scenes."""
+
+    base_done: int = 0
+    base_trials: int = 0
+    base_successes: int = 0
+    extras_active: bool = False
+    extras_finished: bool = False
+    extras_stored: int = 0
+    extra_successes: int = 0
+    next_extra: int = 0       # scene number of the next extra to dispatch
+    in_flight: int = 0        # extras dispatched and not returned
+    buffer: dict[int, tuple[SceneRecord, TrialTable]] = field(default_factory=dict)
+
+    @property
+    def successes(self) -> int:
+        return self.base_successes + self.extra_successes
+
+
+class CollectionResult(NamedTuple):
+    """What :func:`collect` returns: the file and the run's summary (see :func:`format_collection_summary`)."""
+
+    path: Path
+    summary: dict[str, Any]
+
+
+class _Run:
+    """The scheduling of one collection run: base scenes, then extras in order where balance needs them."""
+
+    def __init__(self, plan: CollectionPlan, writer: CollectionWriter, window: int) -> None:
+        self.plan = plan
+        self.writer = writer
+        self.window = max(window, 1)
+        self.progress: Any = None  # a tqdm bar, once the resumed counts are known
+        self.states = [_ObjectState() for _ in plan.object_names]
+        self.pending = [i for i in plan.base_indices() if i not in writer.completed]
+        self.pending.reverse()  # pop() from the end gives ascending indices
+        self.trials_stored = 0
+        self.successes_stored = 0
+        self.new_trials = 0
+        self.dropped_extra_trials = 0
+        self._restore(writer)
+
+    def _restore(self, writer: CollectionWriter) -> None:
+        """Counts of a resumed run from what the writer already holds."""
+        stored = writer.stored_trials()  # sorted by scene index
+        indices, starts = np.unique(stored.scene_index, return_index=True)
+        ends = np.append(starts[1:], len(stored))
+        for index, begin, end in zip(indices.tolist(), starts.tolist(), ends.tolist()):
+            self._count(index, stored.select(slice(begin, end)), new=False)
+        for obj in range(self.plan.num_objects):
+            state = self.states[obj]
+            state.next_extra = self.plan.base_scenes + state.extras_stored
+            self._update_extras(obj)
+
+    def _count(self, index: int, trials: TrialTable, new: bool) -> None:
+        state = self.states[self.plan.object_of(index)]
+        successes = int(trials.success.sum())
+        if self.plan.is_extra(index):
+            state.extras_stored += 1
+            state.extra_successes += successes
+        else:
+            state.base_done += 1
+            state.base_trials += len(trials)
+            state.base_successes += successes
+        self.trials_stored += len(trials)
+        self.successes_stored += successes
+        if new:
+            self.new_trials += len(trials)
+            if self.progress is not None:
+                if self.plan.is_extra(index):
+                    self.progress.total += len(trials)
+                self.progress.update(len(trials))
+                self.progress.set_postfix(success=f"{self.successes_stored / self.trials_stored:.3f}", refresh=False)
+
+    def _update_extras(self, obj: int) -> None:
+        """Start or stop an object's extra scenes after its counts changed."""
+        state, plan = self.states[obj], self.plan
+        if state.extras_finished or state.base_done < plan.base_scenes:
+            return
+        if not state.extras_active:
+            if not plan.needs_extras(state.base_trials, state.base_successes):
+                state.extras_finished = True
+                return
+            state.extras_active = True
+        if state.successes >= plan.min_positives or state.extras_stored >= plan.max_extra_scenes:
+            state.extras_finished = True
+            state.buffer.clear()
+
+    def _store(self, index: int, scene: SceneRecord, trials: TrialTable) -> None:
+        self.writer.add_scene(index, scene, trials)
+        self._count(index, trials, new=True)
+        self._update_extras(self.plan.object_of(index))
+
+    def accept(self, index: int, scene: SceneRecord, trials: TrialTable) -> None:
+        """A scene came back: store it, or (an extra) hold it until the extras before it are stored."""
+        obj = self.plan.object_of(index)
+        state = self.states[obj]
+        if not self.plan.is_extra(index):
+            self._store(index, scene, trials)
+            return
+        state.in_flight -= 1
+        if state.extras_finished:
+            self.dropped_extra_trials += len(trials)
+            return
+        state.buffer[self.plan.scene_number(index)] = (scene, trials)
+        while not state.extras_finished:
+            number = self.plan.base_scenes + state.extras_stored
+            if number not in state.buffer:
+                break
+            self._store(self.plan.index_of(obj, number), *state.buffer.pop(number))
+
+    def next_task(self) -> tuple[int, int, int] | None:
+        """The next scene to collect, as (index, object, trials), or None for now."""
+        if self.pending:
+            index = self.pending.pop()
+            return index, self.plan.object_of(index), self.plan.trials_in(index)
+        for obj, state in enumerate(self.states):
+            limit = self.plan.base_scenes + self.plan.max_extra_scenes
+            if state.extras_active and not state.extras_finished and state.in_flight < self.window \
+                    and state.next_extra < limit:
+                index = self.plan.index_of(obj, state.next_extra)
+                state.next_extra += 1
+                state.in_flight += 1
+                return index, obj, self.plan.trials_per_scene
+        return None
+
+    def describe_task(self, task: tuple[int, int, int] | None) -> str:
+        if task is None:
+            return "no scene"
+        index, obj, trials = task
+        return f"scene {index} (object {self.plan.object_names[obj]!r}, {trials} trials)"
+
+
+def _run_in_process(run: _Run, collector: SceneCollector) -> None:
+    while (task := run.next_task()) is not None:
+        index, obj, num_trials = task
+        run.accept(index, *collector.collect(index, obj, num_trials))
+
+
+def _run_with_workers(run: _Run, workers: _Workers) -> None:
+    while True:
+        for w in workers.idle():
+            task = run.next_task()
+            if task is None:
+                break
+            workers.submit(w, task)
+        if workers.busy == 0:
+            return
+        for reply in workers.results(run.describe_task):
+            if reply[0] == "error":
+                raise RuntimeError(f"collecting scene {reply[1]} failed in a worker:\n{reply[2]}")
+            run.accept(*reply[1:])
+
+
+def collect(path: str | os.PathLike, objects: str | Sequence[Any], trials: int, trials_per_scene: int, seed: int,
+            workers: int, robot: str = "gripper", image_size: int | tuple[int, int] = 128, min_positives: int = 0,
+            balance_threshold: float = BALANCE_THRESHOLD, max_extra_scenes: int | None = None,
+            policy: GraspPolicy | None = None, renderer: str = "tiny", progress: bool = True,
+            snapshot_interval_s: float = 30.0) -> CollectionResult:
+    """Collect (or resume collecting) a grasp dataset at ``path``; see the module docstring.
+
+    :param objects: object names, set names, paths or user-object dicts (as for the env); scenes cycle through them.
+    :param trials: trials per object (on its base scenes).
+    :param trials_per_scene: grasp trials on each scene (the scene is replayed between them).
+    :param seed: the run's seed (an int >= 0); scene ``i`` uses ``SeedSequence([seed, i])``.
+    :param workers: worker processes; 0 collects in this process. Not part of the content: a run may be
+        resumed with another number.
+    :param min_positives: with balance (see the module docstring), the successes an object must reach; 0 = off.
+    :param balance_threshold: the base success ratio below which ``min_positives`` applies.
+    :param max_extra_scenes: the most extra scenes per object (default: 10x its base scenes).
+    :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
+    :param progress: show a tqdm bar (trials/s and the running success ratio) on stderr.
+    :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did).
+
+    An existing file (or journal) made with other arguments raises CollectionMismatchError; one made with
+    the same arguments is resumed. KeyboardInterrupt stops the workers, writes the complete scenes
+    (``complete=False``) and is re-raised.
+    """
+    entries = normalise_objects(objects)
+    names = tuple(obj.name for obj in resolve_objects(entries))
+    trials = _check_int("trials", trials, 1)
+    trials_per_scene = _check_int("trials_per_scene", trials_per_scene, 1)
+    seed = _check_int("seed", seed, 0)
+    workers = _check_int("workers", workers, 0)
+    min_positives = _check_int("min_positives", min_positives, 0)
+    if not 0.0 <= float(balance_threshold) <= 1.0:
+        raise ValueError(f"balance_threshold: expected a ratio in [0, 1], got {balance_threshold!r}")
+    plan_base = math.ceil(trials / trials_per_scene)
+    max_extra_scenes = 10 * plan_base if max_extra_scenes is None else _check_int("max_extra_scenes",
+                                                                                   max_extra_scenes, 0)
+    size = (image_size, image_size) if np.isscalar(image_size) else tuple(image_size)
+    if len(size) != 2:
+        raise ValueError(f"image_size: expected an int or (height, width), got {image_size!r}")
+    height, width = _check_int("image_size", size[0], 8), _check_int("image_size", size[1], 8)
+    if robot not in ROBOTS:
+        raise ValueError(f"robot: expected one of {sorted(ROBOTS)}, got {robot!r}")
+    if renderer not in RENDERERS:
+        raise ValueError(f"renderer: expected one of {sorted(RENDERERS)}, got {renderer!r}")
+    policy = QuasiRandomPolicy() if policy is None else policy
+    job = SceneJob(objects=tuple(entries), seed=seed, robot=robot, image_size=(height, width), renderer=renderer,
+                   policy=policy)
+    plan = CollectionPlan(object_names=names, trials=trials, trials_per_scene=trials_per_scene,
+                          min_positives=min_positives, balance_threshold=float(balance_threshold),
+                          max_extra_scenes=max_extra_scenes)
+    attrs = {"env_id": ENV_ID, "env_kwargs": job.env_kwargs(), "renderer": renderer, "image_height": height,
+             "image_width": width}
+    collection = {"objects": list(names), "trials": trials, "trials_per_scene": trials_per_scene, "seed": seed,
+                  "policy": policy.describe(), "min_positives": min_positives,
+                  "balance_threshold": float(balance_threshold), "max_extra_scenes": max_extra_scenes,
+                  "scenes": "scene i: objects[i % len(objects)], env reset seed and policy rng from "
+                            "SeedSequence([seed, i]).spawn(2); every trial on the replayed scene"}
+    start = time.monotonic()
+    bar = None
+    with CollectionWriter(path, attrs, collection, snapshot_interval_s=snapshot_interval_s) as writer:
+        run = _Run(plan, writer, window=workers)
+        resumed_scenes = len(writer.completed)
+        if progress:
+            from tqdm import tqdm
+
+            extra_trials = sum(state.extras_stored for state in run.states) * trials_per_scene
+            bar = tqdm(total=trials * len(names) + extra_trials, initial=run.trials_stored, unit="trial",
+                       desc=Path(path).name, dynamic_ncols=True)
+            run.progress = bar
+        try:
+            if workers == 0:
+                collector = SceneCollector(job)
+                try:
+                    _run_in_process(run, collector)
+                finally:
+                    collector.close()
+            else:
+                pool = _Workers(job, workers)
+                try:
+                    _run_with_workers(run, pool)
+                finally:
+                    pool.close()
+        finally:
+            if bar is not None:
+                bar.close()
+    elapsed = time.monotonic() - start
+    summary = summarize_collection(Path(path), plan, run.states)
+    summary.update(elapsed_s=elapsed, new_trials=run.new_trials, resumed_scenes=resumed_scenes,
+                   trials_per_s=run.new_trials / elapsed if elapsed > 0 else float("nan"),
+                   dropped_extra_trials=run.dropped_extra_trials, workers=workers)
+    return CollectionResult(Path(path), summary)
+
+
+# ----------------------------------------------------------------------------------------------------
+# Summary
+
+
+def _balance_note(plan: CollectionPlan, state: _ObjectState) -> str:
+    ratio = state.base_successes / state.base_trials if state.base_trials else float("nan")
+    if state.extras_stored:
+        reached = state.successes >= plan.min_positives
+        how = "reached" if reached else f"stopped at the cap of {plan.max_extra_scenes} extra scenes, short of"
+        return (f"ratio {ratio:.3f} < {plan.balance_threshold:g}: {state.extras_stored} extra scenes "
+                f"({state.extras_stored * plan.trials_per_scene} trials) collected; {how} min_positives="
+                f"{plan.min_positives} ({state.successes} positives)")
+    if ratio < plan.balance_threshold:
+        if plan.min_positives == 0:
+            return f"ratio {ratio:.3f} < {plan.balance_threshold:g} and min_positives=0: nothing done"
+        if state.base_successes >= plan.min_positives:
+            return f"ratio {ratio:.3f} < {plan.balance_threshold:g}, but {state.base_successes} >= " \
+                   f"min_positives={plan.min_positives} positives: nothing needed"
+        if plan.max_extra_scenes == 0:
+            return f"ratio {ratio:.3f} < {plan.balance_threshold:g} and max_extra_scenes=0: nothing done"
+    return "not needed"
+
+
+def summarize_collection(path: Path, plan: CollectionPlan, states: Sequence[_ObjectState]) -> dict[str, Any]:
+    """Per object and in total: scenes, trials, successes, success ratios (base scenes and all), balance,
+    failure reasons."""
+    per_object = {}
+    for obj, name in enumerate(plan.object_names):
+        state = states[obj]
+        extra_trials = state.extras_stored * plan.trials_per_scene
+        trials = state.base_trials + extra_trials
+        per_object[name] = {
+            "scenes": state.base_done + state.extras_stored, "trials": trials, "successes": state.successes,
+            "success_ratio": state.successes / trials if trials else float("nan"),
+            "base_trials": state.base_trials, "base_successes": state.base_successes,
+            "base_success_ratio": state.base_successes / state.base_trials if state.base_trials else float("nan"),
+            "extra_scenes": state.extras_stored, "extra_trials": extra_trials, "balance": _balance_note(plan, state),
+        }
+    with GraspDataset(path) as ds:
+        num_scenes, num_trials = ds.num_scenes, ds.num_trials
+        trials = ds.trials()
+        successes = int(trials.success.sum())
+        object_of_trial = ds.object_names[trials.scene_index]
+    for name, row in per_object.items():
+        reasons, counts = np.unique(trials.failure_reason[object_of_trial == name], return_counts=True)
+        row["failure_reasons"] = dict(zip(reasons.tolist(), counts.tolist()))
+    size = path.stat().st_size
+    return {"path": str(path), "scenes": num_scenes, "trials": num_trials, "successes": successes,
+            "success_ratio": successes / num_trials if num_trials else float("nan"), "bytes": size,
+            "bytes_per_1000_trials": size / num_trials * 1000 if num_trials else float("nan"),
+            "objects": per_object}
+
+
+def format_collection_summary(summary: Mapping[str, Any]) -> str:
+    """The summary of :func:`collect` as readable text."""
+    lines = [
+        f"{summary['path']}: {summary['scenes']} scenes, {summary['trials']} trials, success ratio "
+        f"{summary['success_ratio']:.3f}, {summary['bytes'] / 1e6:.2f} MB "
+        f"({summary['bytes_per_1000_trials'] / 1e6:.3f} MB per 1000 trials)",
+    ]
+    if "elapsed_s" in summary:
+        lines.append(f"this run: {summary['new_trials']} new trials in {summary['elapsed_s']:.1f} s "
+                     f"({summary['trials_per_s']:.1f} trials/s, {summary['workers']} workers); "
+                     f"{summary['resumed_scenes']} scenes were already stored")
+    lines.append(f"{'object':<18} {'scenes':>6} {'trials':>6} {'succ':>5} {'ratio':>6} {'base ratio':>10}  balance")
+    for name, row in summary["objects"].items():
+        lines.append(f"{name:<18} {row['scenes']:>6} {row['trials']:>6} {row['successes']:>5} "
+                     f"{row['success_ratio']:>6.3f} {row['base_success_ratio']:>10.3f}  {row['balance']}")
+    return "\n".join(lines)

@@ -1,0 +1,60 @@
+"""Collect a grasp dataset with the paper's quasi-random policy (thin over grasp_env.collect.collect).
+
+    python scripts/collect.py --objects bar --trials 1000 --trials-per-scene 10 --workers 2 --seed 0 \\
+        --out runs/data/bar.h5
+    python scripts/collect.py --objects simple --trials 1000 --workers 2 --min-positives 50 --out runs/data/simple.h5
+
+Rerunning the same command resumes an interrupted collection; other arguments on an existing file are refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from grasp_env.collect import BALANCE_THRESHOLD, collect, format_collection_summary
+from grasp_env.dataset import CollectionMismatchError, DatasetError, GraspDataset
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--objects", nargs="+", required=True,
+                        help="object names, set names (simple, complex, all) or .urdf/.obj paths")
+    parser.add_argument("--trials", type=int, required=True, help="grasp trials per object")
+    parser.add_argument("--trials-per-scene", type=int, default=10)
+    parser.add_argument("--workers", type=int, default=1, help="worker processes (0: in this process)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", type=Path, required=True, help="the HDF5 file to write (or resume)")
+    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
+    parser.add_argument("--image-size", type=int, default=128)
+    parser.add_argument("--min-positives", type=int, default=0,
+                        help=f"collect extra scenes for an object whose success ratio is below the balance "
+                             f"threshold until it has this many successes (0: off)")
+    parser.add_argument("--balance-threshold", type=float, default=BALANCE_THRESHOLD)
+    parser.add_argument("--max-extra-scenes", type=int, default=None, help="per object (default 10x its base scenes)")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        result = collect(args.out, args.objects, args.trials, args.trials_per_scene, args.seed, args.workers,
+                         robot=args.robot, image_size=args.image_size, min_positives=args.min_positives,
+                         balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
+                         progress=not args.no_progress)
+    except CollectionMismatchError as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        try:
+            with GraspDataset(args.out) as ds:
+                stored = f"{ds.num_scenes} scenes, {ds.num_trials} trials"
+        except DatasetError as err:
+            stored = f"unreadable ({err.problem})"
+        print(f"\ninterrupted: {args.out} holds {stored}; rerun the same command to resume", file=sys.stderr)
+        return 130
+    print(format_collection_summary(result.summary))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
