@@ -20,7 +20,7 @@ from grasp_env.camera import (  # noqa: F401  (the depth encoding is part of the
     pixel_to_action,
 )
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
-from grasp_env.objects import create_object_body, get_object_pose, resolve_objects
+from grasp_env.objects import create_object_body, get_object_pose, reset_object_pose, resolve_objects
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
 from grasp_env.sim import Simulation
 from grasp_env.transforms import matrix_to_pose
@@ -28,6 +28,10 @@ from grasp_env.transforms import matrix_to_pose
 #: Objects are dropped uniformly in this square (half side, m) around the camera's view centre.
 PLACEMENT_HALF_SIDE = 0.08
 SETTLE_MAX_STEPS = 240
+#: Objects not in the scene wait out of collision far from the table, along x from here (m).
+PARKING_X = 100.0
+#: pybullet's default collision filter for dynamic bodies: group 1, colliding with everything.
+COLLISION_GROUP, COLLISION_MASK = 1, -1
 SETTLE_SPEED = 1e-3  # m/s and rad/s below which an object counts as at rest
 SCENE_KEYS = ("object", "position", "orientation")
 
@@ -142,6 +146,7 @@ class GraspTupleEnv(gym.Env):
             self.observation_space = spaces.Box(0.0, np.inf, shape=shape, dtype=np.float32)
 
         self._body: int | None = None
+        self._bodies: dict[str, int] = {}
         self._scene: dict | None = None
         self._resting_height = 0.0
         self._depth: np.ndarray | None = None
@@ -290,37 +295,51 @@ class GraspTupleEnv(gym.Env):
         name = self.object_names[int(rng.integers(len(self.objects)))]
         position = np.array([*(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)), 0.001])
         yaw = float(rng.uniform(-np.pi, np.pi))
-        self._remove_object()
         self.robot.reset_home()
-        self._body = create_object_body(self.sim.client, self._spec(name), position, yaw)
+        body = self._activate(name)
         client = self.sim.client
+        reset_object_pose(client, body, self._spec(name), position, yaw)
         for step in range(SETTLE_MAX_STEPS):
             self.sim.step()
-            linear, angular = client.getBaseVelocity(self._body)
+            linear, angular = client.getBaseVelocity(body)
             if step > 10 and max(np.abs(linear).max(), np.abs(angular).max()) < SETTLE_SPEED:
                 break
-        com_position, com_orientation = client.getBasePositionAndOrientation(self._body)
+        com_position, com_orientation = client.getBasePositionAndOrientation(body)
         return {"object": name, "position": list(com_position), "orientation": list(com_orientation)}
 
     def _place_scene(self, scene: dict) -> None:
-        """Re-creates the scene's object at its settled pose, at rest, with the robot at home.
+        """Puts the scene's object at its settled pose, at rest, with the robot at home.
 
-        The object body is always created anew, so a scene starts from the same simulator state
-        whether it was just sampled or restored later: that is what makes replay bit-identical.
+        Every object is taken out of collision first, which drops all contacts (and their cached
+        impulses) left from earlier trials: a scene then starts from the same simulator state whether
+        it was just sampled or restored later, which is what makes replay bit-identical.
         """
-        self._remove_object()
         self.robot.reset_home()
-        spec = self._spec(scene["object"])
-        self._body = create_object_body(self.sim.client, spec, np.zeros(3), 0.0)
+        self._body = self._activate(scene["object"])
         self.sim.client.resetBasePositionAndOrientation(self._body, scene["position"], scene["orientation"])
         self.sim.client.resetBaseVelocity(self._body, [0, 0, 0], [0, 0, 0])
         self._scene = scene
         self._resting_height = float(scene["position"][2])
 
-    def _remove_object(self) -> None:
-        if self._body is not None:
-            self.sim.client.removeBody(self._body)
-            self._body = None
+    def _activate(self, name: str) -> int:
+        """Parks every object body out of collision, then returns ``name``'s body with collisions on.
+
+        Bodies are made once per env and reused: pybullet's removeBody does not free a compound
+        body's memory (about 0.5 KB per primitive each time), so re-creating them would leak.
+        """
+        client = self.sim.client
+        for index, (other, body) in enumerate(self._bodies.items()):
+            for link in range(-1, client.getNumJoints(body)):
+                client.setCollisionFilterGroupMask(body, link, 0, 0)
+            client.resetBasePositionAndOrientation(body, [PARKING_X + index, 0.0, 0.0], [0, 0, 0, 1])
+            client.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
+        if name not in self._bodies:
+            self._bodies[name] = create_object_body(client, self._spec(name), [PARKING_X - 1.0, 0.0, 0.0], 0.0)
+        body = self._bodies[name]
+        for link in range(-1, client.getNumJoints(body)):
+            client.setCollisionFilterGroupMask(body, link, COLLISION_GROUP, COLLISION_MASK)
+        self._body = body
+        return body
 
     def _observation(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
         if self.observation_mode == "uint8":
