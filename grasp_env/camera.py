@@ -106,13 +106,7 @@ class Camera:
 
     def pixel_to_world(self, pixel: np.ndarray, depth: np.ndarray | float) -> np.ndarray:
         """Deprojects continuous pixels ``(..., 2)`` with their depth ``(...)`` to world points ``(..., 3)``."""
-        pixel = np.asarray(pixel, dtype=np.float64)
-        depth = np.asarray(depth, dtype=np.float64)
-        K = self.intrinsics.matrix
-        x = (pixel[..., 0] - K[0, 2]) / K[0, 0] * depth
-        y = (pixel[..., 1] - K[1, 2]) / K[1, 1] * depth
-        points_cam = np.stack([x, y, depth], axis=-1)
-        return points_cam @ self.pose[:3, :3].T + self.pose[:3, 3]
+        return deproject(pixel, depth, self.intrinsics.matrix, self.pose)
 
     def world_to_camera(self, points: np.ndarray) -> np.ndarray:
         """World points ``(..., 3)`` in the camera frame."""
@@ -137,6 +131,25 @@ class Camera:
         """Inverse of :meth:`image_angle_to_world_direction`, wrapped to (-pi, pi]."""
         local = self.pose[:3, :3].T @ np.asarray(direction, dtype=np.float64)
         return wrap_angle(float(np.arctan2(local[1], local[0])))
+
+
+def deproject(pixel: np.ndarray, depth: np.ndarray | float, intrinsics: np.ndarray,
+              camera_to_world: np.ndarray) -> np.ndarray:
+    """Continuous pixels ``(..., 2)`` with depths ``(...)`` -> world points ``(..., 3)``, for a camera given
+    by its K matrix and camera-to-world transform (as the store keeps them)."""
+    pixel = np.asarray(pixel, dtype=np.float64)
+    depth = np.asarray(depth, dtype=np.float64)
+    K = np.asarray(intrinsics, dtype=np.float64)
+    x = (pixel[..., 0] - K[0, 2]) / K[0, 0] * depth
+    y = (pixel[..., 1] - K[1, 2]) / K[1, 1] * depth
+    points_cam = np.stack([x, y, depth], axis=-1)
+    return points_cam @ camera_to_world[:3, :3].T + camera_to_world[:3, 3]
+
+
+def pixel_centres(height: int, width: int) -> np.ndarray:
+    """The continuous coordinates (u, v) of every pixel centre, (H, W, 2)."""
+    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    return np.stack([u, v], axis=-1)
 
 
 def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:

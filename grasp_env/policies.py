@@ -28,7 +28,7 @@ from typing import Any, Mapping, NamedTuple, Protocol
 import cv2
 import numpy as np
 
-from grasp_env.camera import pixel_to_action, wrap_angle
+from grasp_env.camera import deproject, pixel_centres, pixel_to_action, wrap_angle
 
 #: A surface this far above the table plane (m) or more is an object, not the table.
 OBJECT_MIN_HEIGHT = 0.005
@@ -98,13 +98,7 @@ def surface_heights(depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.nd
     ``depth`` is the metric depth along the optical axis, ``intrinsics`` K in the continuous pixel
     convention, ``extrinsics`` the camera-to-world transform (OpenCV camera frame)."""
     depth, intrinsics, extrinsics = _check_image_inputs(depth, intrinsics, extrinsics)
-    height, width = depth.shape
-    u = np.arange(width) + 0.5
-    v = np.arange(height) + 0.5
-    x = (u[None, :] - intrinsics[0, 2]) / intrinsics[0, 0] * depth
-    y = (v[:, None] - intrinsics[1, 2]) / intrinsics[1, 1] * depth
-    rotation_row_z, translation_z = extrinsics[2, :3], extrinsics[2, 3]
-    return rotation_row_z[0] * x + rotation_row_z[1] * y + rotation_row_z[2] * depth + translation_z
+    return deproject(pixel_centres(*depth.shape), depth, intrinsics, extrinsics)[..., 2]
 
 
 def largest_component(mask: np.ndarray) -> np.ndarray:
