@@ -11,9 +11,10 @@ Contents
 - User objects (:class:`UserObject`) from ``.obj`` meshes or ``.urdf`` files, and :func:`resolve_objects`,
   which turns names, set names, paths and dicts into a list of objects.
 - :func:`create_object_body` builds any of them in a ``BulletClient``; collision/visual shapes are cached
-  per client, so re-creating the same object every episode costs little (0.3-1.7 ms) and creates no new
-  shapes. pybullet itself keeps about 0.2 KB per body plus 0.4 KB per primitive for every body created and
-  removed, until ``resetSimulation`` (its per-body compound shape; measured, see the tests' notes).
+  per client, so re-creating the same object every episode costs little (0.3-1.3 ms) and creates no new
+  shapes. pybullet itself keeps its per-body copy of the compound for every body created and removed,
+  until ``resetSimulation``: measured 0.9 KB per body for a one-primitive object, 7 KB for the
+  16-primitive cup, 4 KB per ``loadURDF``. An env that must run 10^5 episodes can park bodies instead.
 
 The object frame: z up; the object rests in its stable upright pose on the table when its frame is at
 z = 0 with only a yaw rotation (its lowest point at z = 0); the origin is at the centre of the axis-aligned
@@ -659,9 +660,10 @@ def place_on_table(primitives: Sequence[Primitive], grasps: Sequence[ReferenceGr
 # Design rules (the notes of the reference grasps say which one applies):
 # - a good grasp closes across a dimension < 70 mm close to the COM, with both pads clear of the rest;
 # - a bad grasp lies on the object and fails for a physical reason: a pad lands on top of the object
-#   (the chord along the closing axis, from the grasp point, exceeds the 42.5 mm half-opening), the
-#   gravity torque about the closing axis exceeds what friction on the pads can resist, the pads squeeze
-#   a sphere off-centre, or the part under the pads is thinner than the fingertip clearance (3 mm).
+#   (the chord along the closing axis, from the grasp point, exceeds the 42.5 mm half-opening; the
+#   force-limited descent stops there), or the gravity torque about the closing axis exceeds what
+#   friction on the pads can resist (the hammer's handle end), or a pad lands on the ball's shoulder.
+# All were checked in the env (scripts/check_reference_grasps.py, both robot modes, 20 poses each).
 # --------------------------------------------------------------------------------------------------
 
 _HALF_OPEN = 0.5 * GRIPPER_MAX_OPENING
@@ -696,12 +698,12 @@ OBJECT_TABLES: Mapping[str, Mapping[str, float]] = MappingProxyType({
     "cup": MappingProxyType(dict(outer_diameter=0.100, wall=0.015, height=0.075, bottom=0.006, segments=12,
                                  handle_reach=0.028, handle_width=0.016, handle_bar=0.012, handle_arm=0.012,
                                  handle_gap_bottom=0.012, density=POLYPROPYLENE, friction=0.6)),
-    # closed scissors along x: finger loops at -x, pivot block, thin steel blades towards +x
+    # closed scissors along x: plastic finger loops at -x, steel pivot block, steel blades towards +x
     "scissors": MappingProxyType(dict(loop_length=0.045, loop_width=0.030, loop_bar=0.012, loop_gap=0.0,
                                       loop_height=0.010, pivot_size=0.024, pivot_height=0.010,
                                       blade_length=0.100, blade_root_width=0.018, blade_tip_width=0.010,
-                                      blade_thickness=0.002, handle_density=ABS, blade_density=STEEL,
-                                      friction=0.6)),
+                                      blade_thickness=0.006, handle_density=ABS, pivot_density=STEEL,
+                                      blade_density=STEEL, friction=0.6)),
 })
 
 COLOURS: Mapping[str, RGBA] = MappingProxyType({
@@ -740,17 +742,19 @@ def _sphere(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGras
     parts = [Sphere(radius=R, position=(0, 0, R), density=t["density"], rgba=COLOURS["sphere"])]
     # Centred, the fingertips stop 12.5 mm above the equator: the pad edges meet the ball at
     # asin(12.5/32.5) = 23 deg below the horizontal, tan 23 = 0.42 < friction 0.5, so it holds (at a
-    # diameter of 70 mm, tan = 0.48, it slips out: keep the diameter <= 68 mm). Off-centre across the
-    # pads by more than ~0.8 R, the pads' side edges meet it at more than atan(0.5) = 27 deg from the
-    # closing axis and squeeze it out sideways. Offsets along the closing axis only push it to the centre.
+    # diameter of 70 mm, tan = 0.48, it slips out: keep the diameter <= 68 mm). Offset along the closing
+    # axis by more than the clearance (42.5 mm - 30 mm at the fingertips), a pad lands on the ball's
+    # shoulder; the force-limited descent stops there, far above the equator, and the squeezed ball
+    # slips out. (Offsets across the pads are held up to ~0.9 R: the pads are 22 mm wide.)
     grasps = [
         ReferenceGrasp(0.0, 0.0, 0.0, True, "centred"),
         ReferenceGrasp(0.0, 0.0, math.pi / 2, True, "centred, other direction"),
-        ReferenceGrasp(0.0, 0.9 * R, 0.0, False, "off-centre across the pads: squeezed out sideways"),
-        ReferenceGrasp(0.9 * R * math.cos(2.0), 0.9 * R * math.sin(2.0), 2.0 - math.pi / 2, False,
-                       "off-centre across the pads: squeezed out sideways"),
+        ReferenceGrasp(0.5 * R, 0.0, 0.0, False,
+                       "off-centre along the closing axis: a pad lands on the shoulder, the ball slips out"),
+        ReferenceGrasp(0.6 * R * math.cos(2.0), 0.6 * R * math.sin(2.0), 2.0, False,
+                       "off-centre along the closing axis, another direction"),
     ]
-    return parts, grasps, "a ball that the pads hold only near its centre line"
+    return parts, grasps, "a ball too large to be grasped off-centre"
 
 
 def _triangle(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
@@ -907,7 +911,8 @@ def _scissors(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGr
     P, Hp = t["pivot_size"], t["pivot_height"]
     Lb, Wr, Wt, Tb = t["blade_length"], t["blade_root_width"], t["blade_tip_width"], t["blade_thickness"]
     dh, db, ch = t["handle_density"], t["blade_density"], COLOURS["scissors_handle"]
-    parts: list[Primitive] = [Box(size=(P, P, Hp), position=(0, 0, Hp / 2), density=dh, rgba=ch)]
+    parts: list[Primitive] = [Box(size=(P, P, Hp), position=(0, 0, Hp / 2), density=t["pivot_density"],
+                                  rgba=COLOURS["scissors_blade"])]
     for sign in (-1.0, 1.0):  # two finger loops behind the pivot, side by side in y
         yc = sign * (gap / 2 + Wl / 2)
         xc = -P / 2 - Ll / 2
@@ -921,16 +926,13 @@ def _scissors(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGr
     x0 = P / 2
     parts.append(Prism(vertices=((x0, -Wr / 2), (x0 + Lb, -Wt / 2), (x0 + Lb, Wt / 2), (x0, Wr / 2)),
                        height=Tb, position=(0, 0, Tb / 2), density=db, rgba=COLOURS["scissors_blade"]))
-    loops_x = -P / 2 - Ll / 2
     grasps = [
         ReferenceGrasp(0.0, 0.0, math.pi / 2, True, "across the pivot block"),
-        ReferenceGrasp(loops_x, 0.0, math.pi / 2, True, "across both finger loops"),
-        ReferenceGrasp(x0 + 0.6 * Lb, 0.0, math.pi / 2, False,
-                       "across the blades: thinner than the fingertip clearance, the jaws close above them"),
-        ReferenceGrasp(x0 + 0.35 * Lb, 0.0, math.pi / 3, False,
-                       "across the blades near the pivot, slanted: the jaws close above the blades"),
+        ReferenceGrasp(-P / 2 - 0.3 * Ll, 0.0, math.pi / 2, True, "across both finger loops, near the pivot"),
+        ReferenceGrasp(x0 + 0.45 * Lb, 0.0, 0.0, False, "along the blades: both pads land on them"),
+        ReferenceGrasp(x0 + 0.55 * Lb, 0.0, 0.3, False, "along the blades, slanted: both pads land on them"),
     ]
-    return parts, grasps, "closed scissors: plastic finger loops, pivot block, thin steel blades"
+    return parts, grasps, "closed scissors: plastic finger loops, steel pivot block and blades"
 
 
 _BUILDERS = {
