@@ -286,3 +286,26 @@ def test_sb3_ppo_cnn_policy_trains_on_the_env():
     changed = sum(not np.array_equal(b.numpy(), p.detach().numpy()) for b, p in zip(before, model.policy.parameters()))
     assert changed > 0, "PPO's update must change the policy"
     environment.close()
+
+
+@pytest.mark.parametrize("robot", ["gripper", "ur10"])
+@pytest.mark.parametrize("asset, mass", [("example_block.obj", 0.3), ("example_mallet.urdf", None)])
+def test_user_objects_load_rest_and_can_be_grasped(asset, mass, robot):
+    from grasp_env.policies import PrincipalAxisPolicy
+    from grasp_env.sim import asset_path
+
+    entry = {"path": str(asset_path(asset)), "name": "mine"} if mass is None else \
+        {"path": str(asset_path(asset)), "name": "mine", "mass": mass}
+    environment = gym.make("GraspTuple-v0", objects=[entry], robot=robot)
+    policy = PrincipalAxisPolicy()
+    rng = np.random.default_rng(0)
+    wins = 0
+    for seed in range(3):
+        obs, info = environment.reset(seed=seed)
+        assert info["object"] == "mine" and info["mask"].sum() > 20
+        if mass is not None:
+            assert environment.unwrapped.sim.client.getDynamicsInfo(environment.unwrapped.object_body, -1)[0] == \
+                pytest.approx(mass)
+        wins += environment.step(policy(obs, info, rng))[1]
+    assert wins == 3, "a centred grasp across the minor axis lifts the user's object"
+    environment.close()
