@@ -11,13 +11,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasp_env.camera import Camera, pixel_index
+from grasp_env.gripper import GRASP_DEPTH, MIN_FINGERTIP_HEIGHT
 from grasp_env.robots import GraspPlanner, Robot, top_down_tcp_pose
 from grasp_env.sim import Simulation
 
 SUCCESS_LIFT = 0.10  # m
 HOLD_TIME = 0.5  # s
-GRASP_DEPTH = 0.02  # the fingertips go this far below the surface seen at the grasp pixel
-MIN_FINGERTIP_HEIGHT = 0.003  # ... but never lower than this above the table
 EMPTY_HEIGHT = 0.005  # a surface point lower than this above the table is the table itself
 BLOCKED_FORCE = 10.0  # N: a descent pushing harder than this on the object stops where it is
 CLOSE_TIMEOUT = 0.5  # s

@@ -49,6 +49,15 @@ import numpy as np
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from grasp_env.gripper import (  # noqa: F401  (part of the object-design vocabulary)
+    GRASP_DEPTH,
+    GRIPPER_MAX_OPENING,
+    MIN_FINGERTIP_HEIGHT,
+    PAD_HEIGHT,
+    PAD_THICKNESS,
+    PAD_WIDTH,
+)
+
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]
 
@@ -63,12 +72,6 @@ ABS = 1050.0  # kg/m^3, hard plastic
 POLYPROPYLENE = 900.0  # kg/m^3, cup plastic
 RUBBER = 1100.0  # kg/m^3
 
-GRIPPER_MAX_OPENING = 0.085  # m between the pads
-PAD_WIDTH = 0.022  # m, across the closing axis
-PAD_HEIGHT = 0.045  # m
-PAD_THICKNESS = 0.008  # m, along the closing axis
-FINGERTIP_DEPTH = 0.02  # m below the top surface at the grasp point
-FINGERTIP_MIN_HEIGHT = 0.003  # m above the table
 
 DEFAULT_USER_MASS = 0.2  # kg, for an OBJ when the user gives none
 DEFAULT_USER_FRICTION = 0.8

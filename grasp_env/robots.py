@@ -20,16 +20,14 @@ import pybullet
 
 from grasp_env import kinematics
 from grasp_env.camera import Camera, CameraIntrinsics
+from grasp_env.gripper import FINGER_SPEED, GRIP_FORCE, GRIPPER_MAX_OPENING, PAD_FRICTION
 from grasp_env.sim import Simulation, asset_path
 from grasp_env.transforms import matrix_to_pose, pose_matrix, rotation_x, rotation_z, translation
 
 #: Gripper geometry, as in ``assets/gripper.urdf`` (tests check the two agree).
 FLANGE_TO_TCP = translation([0.0, 0.0, 0.135])
 FLANGE_TO_CAMERA = translation([0.0, 0.065, 0.07])
-MAX_FINGER_TRAVEL = 0.0425  # per finger: the opening between the pads is twice this
-GRIP_FORCE = 40.0  # N per finger
-FINGER_SPEED = 0.3  # m/s per finger
-PAD_FRICTION = 1.0
+MAX_FINGER_TRAVEL = GRIPPER_MAX_OPENING / 2.0  # per finger: the opening between the pads is twice this
 
 #: Top-down orientation: the gripper's approach axis (+z) points at world -z, jaws along world x.
 DOWN = rotation_x(np.pi)

@@ -12,11 +12,10 @@ from typing import TYPE_CHECKING, Sequence
 import cv2
 import numpy as np
 
+from grasp_env.gripper import GRIPPER_MAX_OPENING
+
 if TYPE_CHECKING:
     from grasp_env.dataset import GraspDataset
-
-# Max opening between the pads of the project's gripper (CONVENTIONS.md), metres.
-GRIPPER_MAX_OPENING_M = 0.085
 
 SUCCESS_RGB = (0, 255, 0)
 FAILURE_RGB = (255, 0, 0)
@@ -31,7 +30,7 @@ def _check_rgb(image: np.ndarray, name: str = "rgb") -> np.ndarray:
 
 
 def opening_in_pixels(intrinsics: np.ndarray, depth: np.ndarray, pixels: np.ndarray, thetas: np.ndarray,
-                      opening_m: float = GRIPPER_MAX_OPENING_M) -> np.ndarray:
+                      opening_m: float = GRIPPER_MAX_OPENING) -> np.ndarray:
     """Length in pixels of an opening of ``opening_m`` along each grasp's jaw axis at the depth under it."""
     pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     thetas = np.asarray(thetas, dtype=np.float64).reshape(-1)

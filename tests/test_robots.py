@@ -95,3 +95,21 @@ def test_arm_tracks_the_plan_to_the_grasp():
     assert arm.follow(plan, "descend")
     assert np.linalg.norm(arm.tcp_pose()[:3, 3] - grasp[:3, 3]) < 1e-3
     sim.close()
+
+
+def test_gripper_urdf_matches_the_gripper_specification():
+    import xml.etree.ElementTree as ET
+
+    from grasp_env import gripper
+    from grasp_env.sim import asset_path
+
+    root = ET.parse(asset_path("gripper.urdf")).getroot()
+    for name in ("left_finger", "right_finger"):
+        link = root.find(f"link[@name='{name}']")
+        size = [float(x) for x in link.find("collision/geometry/box").get("size").split()]
+        assert size == pytest.approx([gripper.PAD_THICKNESS, gripper.PAD_WIDTH, gripper.PAD_HEIGHT])
+        limit = root.find(f"joint[@name='{name}_joint']/limit")
+        assert 2 * float(limit.get("upper")) == pytest.approx(gripper.GRIPPER_MAX_OPENING)
+        assert float(limit.get("effort")) == pytest.approx(gripper.GRIP_FORCE)
+    tcp = root.find("joint[@name='tcp_joint']/origin").get("xyz").split()
+    assert float(tcp[2]) == pytest.approx(FLANGE_TO_TCP[2, 3])
