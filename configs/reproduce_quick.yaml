@@ -1,0 +1,54 @@
+# The README's main job: the whole pipeline of configs/reproduce_paper.yaml (same stages, model, optimiser and
+# epochs) on less data and fewer scenes, within 5 minutes on 2 cores:
+#   python scripts/reproduce.py --preset quick        (report in runs/quick/)
+# 200 trials per object instead of 1000, 6 held-out scenes per object instead of 50, learning curves at
+# 20/60/200 trials per new object. Its scores are far noisier (see the Wilson intervals) and lower than the
+# paper preset's: it shows the pipeline, not the paper's figures.
+name: quick
+output_root: runs
+simple_objects: [bar, sphere, triangle, cylinder, box, t_shape]
+complex_objects: [hammer, modified_t_shape, modified_box, cup, scissors]
+strategies: [A, B]
+data:
+  trials_per_object: 200
+  trials_per_scene: 10
+  seed: 0
+  image_size: 64
+  robot: gripper          # same outcomes as the UR-10 in most cases, ~10x faster
+  min_positives: 0
+  workers: 2
+  cache_dir: runs/data
+model:
+  grid_size: 8
+  channels: [16, 32, 32]
+  fcc_hidden: [256]
+  theta_encoding: cos_sin
+  dropout: 0.0
+  depth_scale: 0.05
+train:
+  lr: 0.001
+  betas: [0.9, 0.999]
+  batch_size: 4
+  seed: 0
+  num_threads: 1          # as fast as 2 at batch 4, and robust when other processes share the cores
+ewc: {lambda_reg: 1000.0, gamma: 1.0}
+baseline_epochs: 15
+continual_epochs: 7
+val_fraction: 0.1
+augment: false
+evaluation:
+  scenes_per_object: 6
+  proposals: 4
+  seed: 1
+  workers: 2
+  robot: gripper
+baselines: [naive, joint, quasi_random, analytic]
+feature_sources:
+  sources: [grasping, visual, random]
+  trials_per_object: [20, 60, 200]
+  epochs: 15
+  visual_epochs: 15
+  visual_batch_size: 16
+pictures:
+  objects: [hammer, cup]
+  depth_noise: 0.003

@@ -1,0 +1,48 @@
+# The smallest end-to-end run of scripts/reproduce.py, for the tests (tests/test_reproduce.py): one simple and
+# one complex object, 32 px images, a handful of trials, one epoch, two held-out scenes per object, no workers.
+# Its numbers mean nothing; it exercises every stage of the pipeline and the report.
+name: tiny
+output_root: runs
+simple_objects: [bar]
+complex_objects: [cup]
+strategies: [A, B]
+data:
+  trials_per_object: 8
+  trials_per_scene: 4
+  seed: 0
+  image_size: 32
+  robot: gripper
+  min_positives: 0
+  workers: 0
+  cache_dir: runs/data
+model:
+  grid_size: 4
+  channels: [8, 16]
+  fcc_hidden: [32]
+  theta_encoding: cos_sin
+  depth_scale: 0.05
+train:
+  batch_size: 4
+  seed: 0
+  num_threads: 1
+ewc: {lambda_reg: 1000.0, gamma: 1.0}
+baseline_epochs: 1
+continual_epochs: 1
+val_fraction: 0.0
+augment: false
+evaluation:
+  scenes_per_object: 2
+  proposals: 4
+  seed: 1
+  workers: 0
+  robot: gripper
+baselines: [naive, joint, quasi_random, analytic]
+feature_sources:
+  sources: [grasping, visual, random]
+  trials_per_object: [4, 8]
+  epochs: 1
+  visual_epochs: 1
+  visual_batch_size: 4
+pictures:
+  objects: [cup]
+  depth_noise: 0.003

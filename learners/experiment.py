@@ -1,0 +1,583 @@
+"""The paper's experiment end to end (Fig. 6 and 8): data, the two strategies, baselines, feature sources, report.
+
+:func:`run_experiment` runs, from one :class:`ExperimentConfig` (YAML presets ``configs/reproduce_*.yaml``):
+
+1. **Data**: one store file with every object (quasi-random policy), collected by the ``collect`` function the
+   caller passes (``grasp_env.collect.collect``; this package never imports the simulator itself) or reused
+   from ``<cache_dir>/<key>/grasps.h5``, where ``key`` hashes every collection argument and the caller's
+   ``data_fingerprint`` (e.g. the object tables).
+2. **Held-out scenes**: ``scenes_per_object`` per object from their own seed stream
+   (:func:`learners.evaluate.heldout_seed`), checked disjoint from the stored training scenes (seeds and poses).
+3. **Strategy A** (baseline on the complex objects, then the simple ones one at a time, CNN frozen, online
+   EWC) and **strategy B** (simple first, then complex), with :func:`learners.train.run_sequence`; every task's
+   checkpoint is evaluated on every object: ``R[i][j]``.
+4. **Baselines**: naive fine-tuning (the same continual tasks from the same baseline checkpoint with
+   ``lambda_reg = 0``, evaluated on the objects seen so far), joint training on all objects, the quasi-random
+   collector policy (4 draws per scene) and the analytic principal-axis policy (deterministic: 1 trial).
+5. **Feature sources**: the Grasping Features (strategy B's baseline CNN, trained for grasping on the simple
+   objects), visual features (the same CNN trained for classification + segmentation on the same renders,
+   :mod:`learners.visual`) and random features (the CNN at its initialisation); each frozen, a fresh FCC is
+   trained for grasping the new (complex) objects with each of ``trials_per_object`` trials per object.
+6. **Pictures** of the feature maps (Figs. 3-4) on a clean and a depth-noisy render, and the **report**
+   (:mod:`learners.report`): ``<output_root>/<name>/report.md``, ``results.json`` and the figures.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import math
+import os
+import platform
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import torch
+import yaml
+
+from learners import evaluate as ev
+from learners.data import GraspSceneDataset, scenes_in_store, split_by_scene
+from learners.model import GraspNet, GraspNetConfig, load_backbone, preprocess_rgbd
+from learners.train import TrainConfig, run_sequence, train_task
+from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
+    train_recognition
+
+#: The paper's order of the objects (section 5.2).
+SIMPLE_OBJECTS = ("bar", "sphere", "triangle", "cylinder", "box", "t_shape")
+COMPLEX_OBJECTS = ("hammer", "modified_t_shape", "modified_box", "cup", "scissors")
+FEATURE_SOURCES = ("grasping", "visual", "random")
+STRATEGIES = {"A": ("complex", "simple"), "B": ("simple", "complex")}
+
+
+# ----------------------------------------------------------------------------------------------------
+# Configuration
+
+
+@dataclass
+class DataSpec:
+    """The collection (one file, all objects, quasi-random policy)."""
+
+    trials_per_object: int = 1000
+    trials_per_scene: int = 10
+    seed: int = 0
+    image_size: int = 128
+    robot: str = "gripper"
+    min_positives: int = 0
+    workers: int = 2
+    cache_dir: str = "runs/data"
+
+
+@dataclass
+class EvaluationSpec:
+    """Closed-loop evaluation: held-out scenes per object, proposals tried per scene, seed, workers, robot."""
+
+    scenes_per_object: int = 50
+    proposals: int = ev.MAX_PROPOSALS
+    seed: int = 1
+    workers: int = 2
+    robot: str = "gripper"
+
+
+@dataclass
+class FeatureSourcesSpec:
+    """The feature-source comparison: frozen CNN from each source, a fresh FCC per size."""
+
+    sources: list[str] = field(default_factory=lambda: list(FEATURE_SOURCES))
+    trials_per_object: list[int] = field(default_factory=lambda: [100, 300, 1000])
+    epochs: int = 15
+    visual_epochs: int = 15
+    visual_batch_size: int = 16
+
+
+@dataclass
+class PicturesSpec:
+    """Feature pictures (Figs. 3-4): objects shown, the depth noise (m) of the noisy render."""
+
+    objects: list[str] = field(default_factory=lambda: ["hammer", "cup"])
+    depth_noise: float = 0.003
+
+
+@dataclass
+class ExperimentConfig:
+    """A whole reproduction run (see the module docstring). ``model``/``train``/``ewc`` are the learner's
+    sections (:class:`learners.model.GraspNetConfig`, :class:`learners.train.TrainConfig`, ``EWCConfig``);
+    ``model.image_size`` is always ``data.image_size``."""
+
+    name: str = "reproduce"
+    output_root: str = "runs"
+    simple_objects: list[str] = field(default_factory=lambda: list(SIMPLE_OBJECTS))
+    complex_objects: list[str] = field(default_factory=lambda: list(COMPLEX_OBJECTS))
+    strategies: list[str] = field(default_factory=lambda: ["A", "B"])
+    data: DataSpec = field(default_factory=DataSpec)
+    model: dict[str, Any] = field(default_factory=dict)
+    train: dict[str, Any] = field(default_factory=dict)
+    ewc: dict[str, Any] = field(default_factory=lambda: {"lambda_reg": 1000.0, "gamma": 1.0})
+    baseline_epochs: int = 15
+    continual_epochs: int = 7
+    val_fraction: float = 0.1
+    augment: bool = False
+    evaluation: EvaluationSpec = field(default_factory=EvaluationSpec)
+    baselines: list[str] = field(default_factory=lambda: ["naive", "joint", "quasi_random", "analytic"])
+    feature_sources: FeatureSourcesSpec = field(default_factory=FeatureSourcesSpec)
+    pictures: PicturesSpec = field(default_factory=PicturesSpec)
+
+    def __post_init__(self) -> None:
+        for name in self.strategies:
+            if name not in STRATEGIES:
+                raise ValueError(f"strategies: expected names among {sorted(STRATEGIES)}, got {name!r}")
+        known = {"naive", "joint", "quasi_random", "analytic"}
+        if set(self.baselines) - known:
+            raise ValueError(f"baselines: expected some of {sorted(known)}, got {self.baselines}")
+        if set(self.feature_sources.sources) - set(FEATURE_SOURCES):
+            raise ValueError(f"feature_sources.sources: expected some of {FEATURE_SOURCES}, got "
+                             f"{self.feature_sources.sources}")
+        if "grasping" in self.feature_sources.sources and "B" not in self.strategies:
+            raise ValueError("the grasping feature source is strategy B's baseline CNN: keep strategy B")
+        if not self.simple_objects or not self.complex_objects:
+            raise ValueError("simple_objects and complex_objects must both be non-empty")
+        overlap = set(self.simple_objects) & set(self.complex_objects)
+        if overlap:
+            raise ValueError(f"objects {sorted(overlap)} are both simple and complex")
+        if not 1 <= self.evaluation.proposals <= 64:
+            raise ValueError(f"evaluation.proposals: expected 1..64, got {self.evaluation.proposals}")
+        if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):
+            raise ValueError(f"feature_sources.trials_per_object {self.feature_sources.trials_per_object} must lie in "
+                             f"(0, data.trials_per_object = {self.data.trials_per_object}]")
+        self.model_config  # validates the model section
+        self.train_config
+
+    @property
+    def all_objects(self) -> list[str]:
+        return [*self.simple_objects, *self.complex_objects]
+
+    @property
+    def model_config(self) -> GraspNetConfig:
+        values = {**self.model, "image_size": [self.data.image_size, self.data.image_size]}
+        return GraspNetConfig.from_dict(values)
+
+    @property
+    def train_config(self) -> TrainConfig:
+        values = {"progress": False, "tensorboard": False, **self.train}
+        return TrainConfig(**values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "ExperimentConfig":
+        """Build from a parsed YAML mapping, rejecting unknown keys in every section."""
+        values = dict(values)
+        _reject_unknown(values, cls, "config")
+        nested = {"data": DataSpec, "evaluation": EvaluationSpec, "feature_sources": FeatureSourcesSpec,
+                  "pictures": PicturesSpec}
+        for key, kind in nested.items():
+            section = values.get(key) or {}
+            if not isinstance(section, Mapping):
+                raise TypeError(f"{key}: expected a mapping, got {section!r}")
+            _reject_unknown(section, kind, key)
+            values[key] = kind(**section)
+        return cls(**values)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "ExperimentConfig":
+        with open(path) as f:
+            return cls.from_dict(yaml.safe_load(f) or {})
+
+
+def _reject_unknown(values: Mapping[str, Any], kind: type, where: str) -> None:
+    known = {f.name for f in dataclasses.fields(kind)}
+    unknown = set(values) - known
+    if unknown:
+        raise ValueError(f"unknown keys {sorted(unknown)} in {where}; expected some of {sorted(known)}")
+
+
+# ----------------------------------------------------------------------------------------------------
+# Helpers
+
+
+class Log:
+    """Timestamped progress lines on stdout and per-stage wall times."""
+
+    def __init__(self, quiet: bool = False) -> None:
+        self.start = time.perf_counter()
+        self.quiet = quiet
+        self.timings: dict[str, float] = {}
+
+    def __call__(self, message: str) -> None:
+        if not self.quiet:
+            print(f"[{time.perf_counter() - self.start:7.1f} s] {message}", flush=True)
+
+    def stage(self, name: str) -> "_Stage":
+        return _Stage(self, name)
+
+
+class _Stage:
+    def __init__(self, log: Log, name: str) -> None:
+        self.log, self.name = log, name
+
+    def __enter__(self) -> "_Stage":
+        self.started = time.perf_counter()
+        self.log(f"{self.name} ...")
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        seconds = time.perf_counter() - self.started
+        self.log.timings[self.name] = self.log.timings.get(self.name, 0.0) + seconds
+        self.log(f"{self.name} done in {seconds:.1f} s")
+
+
+def data_key(spec: DataSpec, objects: Sequence[str], policy: Mapping[str, Any], fingerprint: Mapping[str, Any]) -> str:
+    """The cache directory name of a collection: readable sizes and a hash of every argument."""
+    content = {"objects": list(objects), "trials": spec.trials_per_object, "trials_per_scene": spec.trials_per_scene,
+               "seed": spec.seed, "image_size": spec.image_size, "robot": spec.robot,
+               "min_positives": spec.min_positives, "policy": dict(policy), "fingerprint": dict(fingerprint)}
+    digest = hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    return f"{len(objects)}obj_{spec.trials_per_object}t_{spec.image_size}px_seed{spec.seed}_{digest}"
+
+
+def versions() -> dict[str, str]:
+    """Versions of Python, the packages that shape the results, and the git commit."""
+    out = {"python": platform.python_version()}
+    for package in ("grasp-features", "torch", "numpy", "pybullet", "gymnasium", "h5py", "opencv-python-headless",
+                    "matplotlib"):
+        try:
+            out[package] = metadata.version(package)
+        except metadata.PackageNotFoundError:
+            out[package] = "not installed"
+    try:
+        root = Path(__file__).resolve().parents[1]
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                                timeout=10).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+        out["git_commit"] = (commit or "unknown") + (" (with uncommitted changes)" if dirty else "")
+    except (OSError, subprocess.SubprocessError):
+        out["git_commit"] = "unknown"
+    return out
+
+
+def machine() -> dict[str, Any]:
+    """What the timings ran on (CPU count, load average: other processes inflate timings)."""
+    info: dict[str, Any] = {"platform": platform.platform(), "cpu_count": os.cpu_count(),
+                            "torch_threads": torch.get_num_threads()}
+    try:
+        info["cpus_available"] = len(os.sched_getaffinity(0))
+    except AttributeError:
+        pass
+    try:
+        info["load_average"] = list(os.getloadavg())
+    except OSError:
+        pass
+    return info
+
+
+def _first_scenes(store: Path, objects: Sequence[str], trials_per_object: int, trials_per_scene: int) -> list:
+    """The first ``ceil(trials_per_object / trials_per_scene)`` stored scenes of each object (collection order)."""
+    per_object = math.ceil(trials_per_object / trials_per_scene)
+    refs = scenes_in_store([store], objects)
+    chosen = []
+    for name in objects:
+        group = [r for r in refs if r.object_name == name]
+        if len(group) < per_object:
+            raise ValueError(f"{name}: {trials_per_object} trials need {per_object} scenes, the store has {len(group)}")
+        chosen += group[:per_object]
+    return chosen
+
+
+# ----------------------------------------------------------------------------------------------------
+# The run
+
+
+CollectFn = Callable[..., Any]
+
+
+@dataclass
+class _Context:
+    config: ExperimentConfig
+    run_dir: Path
+    store: Path
+    scenes: list[ev.HeldOutScene]
+    runner: ev.TrialRunner
+    log: Log
+    results: dict[str, Any]
+
+    def scenes_of(self, objects: Sequence[str]) -> list[ev.HeldOutScene]:
+        return [s for s in self.scenes if s.object_name in objects]
+
+    def evaluate_checkpoint(self, path: Path, objects: Sequence[str]) -> tuple[dict, list[ev.SceneOutcome]]:
+        model = GraspNet.from_checkpoint(path)
+        return self.evaluate_model(model, objects)
+
+    def evaluate_model(self, model: GraspNet, objects: Sequence[str]) -> tuple[dict, list[ev.SceneOutcome]]:
+        k = self.config.evaluation.proposals
+        outcomes = ev.evaluate_network(self.runner, model, self.scenes_of(objects), k)
+        return ev.per_object_scores(outcomes, k, objects), outcomes
+
+
+def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, collect: CollectFn,
+                   data_fingerprint: Mapping[str, Any] | None = None, preset: str | None = None,
+                   quiet: bool = False) -> Path:
+    """Run the whole experiment and write the report; returns the run directory ``<output_root>/<name>``.
+
+    :param collect: the collector, called as ``collect(path, objects, trials, trials_per_scene, seed, workers,
+        robot=, image_size=, min_positives=, progress=)`` (``grasp_env.collect.collect``); it resumes or reuses
+        a file made with the same arguments.
+    :param data_fingerprint: JSON-able facts that change the data without changing the collection arguments
+        (the object definitions); part of the cache key.
+    """
+    from learners.report import compute_pictures, write_report
+
+    if isinstance(config, (str, Path)):
+        config = ExperimentConfig.from_yaml(config)
+    elif not isinstance(config, ExperimentConfig):
+        config = ExperimentConfig.from_dict(config)
+    log = Log(quiet)
+    started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
+    machine_start = machine()
+    train_cfg = config.train_config
+    if train_cfg.num_threads is not None:
+        torch.set_num_threads(train_cfg.num_threads)
+    run_dir = Path(config.output_root) / config.name
+    run_dir.mkdir(parents=True, exist_ok=True)
+    results: dict[str, Any] = {"name": config.name, "preset": preset, "started": started_at,
+                               "config": config.to_dict(), "versions": versions(), "command": sys.argv}
+
+    with log.stage("data"):
+        store, summary = ensure_data(config, collect, data_fingerprint or {}, log)
+        results["data"] = {"path": str(store), "summary": summary, "fingerprint": dict(data_fingerprint or {}),
+                           "collection_seeds": f"scene i: SeedSequence([{config.data.seed}, i]) (grasp_env.collect)"}
+
+    env_kwargs = {"robot": config.evaluation.robot, "image_size": config.data.image_size}
+    with log.stage("held-out scenes"):
+        scenes = ev.make_heldout_scenes(config.all_objects, config.evaluation.scenes_per_object,
+                                        config.evaluation.seed, env_kwargs)
+        disjoint = ev.check_heldout_against_training(scenes, [store])
+        results["heldout"] = {
+            "seed": config.evaluation.seed, "scenes_per_object": config.evaluation.scenes_per_object,
+            "seed_rule": f"SeedSequence([{config.evaluation.seed}, {ev.HELDOUT_TAG:#x}, object_key(name), k])",
+            "seeds": {name: [s.seed for s in scenes if s.object_name == name] for name in config.all_objects},
+            "disjoint_from_training": disjoint}
+
+    runner = ev.TrialRunner({**env_kwargs, "objects": config.all_objects}, config.evaluation.workers)
+    ctx = _Context(config, run_dir, store, scenes, runner, log, results)
+    try:
+        results["methods"], results["outcomes"], results["continual"], results["training"] = {}, {}, {}, {}
+        checkpoints: dict[str, list[Path]] = {}
+        for strategy in config.strategies:
+            checkpoints[strategy] = _run_strategy(ctx, strategy)
+        if "naive" in config.baselines:
+            for strategy in config.strategies:
+                _run_naive(ctx, strategy, checkpoints[strategy][0])
+        if "joint" in config.baselines:
+            _run_joint(ctx)
+        if "quasi_random" in config.baselines or "analytic" in config.baselines:
+            _run_policy_baselines(ctx)
+        backbones = _run_feature_sources(ctx, checkpoints)
+        if config.pictures.objects:
+            with log.stage("feature pictures"):
+                results["pictures"] = compute_pictures(ctx, backbones, run_dir)
+    finally:
+        runner.close()
+    results["trials_executed_in_evaluation"] = runner.trials_run
+    results["timings"] = dict(log.timings)
+    results["wall_time_s"] = time.perf_counter() - log.start
+    results["machine"] = {"start": machine_start, "end": machine()}
+    with log.stage("report"):
+        write_report(results, run_dir)
+    log(f"report: {run_dir / 'report.md'} ({results['wall_time_s']:.0f} s)")
+    return run_dir
+
+
+def ensure_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any],
+                log: Log | None = None) -> tuple[Path, dict]:
+    """Collect the run's store, or resume/reuse it: ``<cache_dir>/<data_key(...)>/grasps.h5``; returns its path
+    and the collector's summary."""
+    from grasp_env.policies import QuasiRandomPolicy
+
+    log = log or Log()
+    spec = config.data
+    key = data_key(spec, config.all_objects, QuasiRandomPolicy().describe(), fingerprint)
+    path = Path(spec.cache_dir) / key / "grasps.h5"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    log(f"data: {path} ({'reusing/resuming' if path.exists() else 'collecting'})")
+    result = collect(path, list(config.all_objects), spec.trials_per_object, spec.trials_per_scene, spec.seed,
+                     spec.workers, robot=spec.robot, image_size=spec.image_size, min_positives=spec.min_positives,
+                     progress=False)
+    summary = dict(result.summary)
+    return Path(result.path), json.loads(json.dumps(summary, default=str))
+
+
+def _sequence_dict(ctx: _Context, name: str, tasks: list[dict], lambda_reg: float | None = None,
+                   init_checkpoint: Path | None = None) -> dict[str, Any]:
+    config = ctx.config
+    ewc = dict(config.ewc)
+    if lambda_reg is not None:
+        ewc["lambda_reg"] = lambda_reg
+    train = {"progress": False, "tensorboard": False, **config.train}
+    return {"name": name, "output_dir": str(ctx.run_dir / "train" / name),
+            "model": None if init_checkpoint else config.model_config.to_dict(), "train": train, "ewc": ewc,
+            "data": {"paths": [str(ctx.store)], "val_fraction": config.val_fraction, "augment": config.augment},
+            "init_checkpoint": str(init_checkpoint) if init_checkpoint else None, "tasks": tasks}
+
+
+def _strategy_tasks(config: ExperimentConfig, strategy: str) -> tuple[list[str], list[str], list[dict]]:
+    first, then = STRATEGIES[strategy]
+    base = config.simple_objects if first == "simple" else config.complex_objects
+    rest = config.simple_objects if then == "simple" else config.complex_objects
+    tasks = [{"name": f"baseline_{first}", "mode": "baseline", "objects": list(base), "epochs": config.baseline_epochs}]
+    tasks += [{"name": name, "mode": "continual", "objects": [name], "epochs": config.continual_epochs} for name in rest]
+    return list(base), list(rest), tasks
+
+
+def _task_checkpoints(train_dir: Path, history_length: int) -> list[Path]:
+    paths = sorted((train_dir / "tasks").glob("*.pt"))
+    if len(paths) != history_length:
+        raise RuntimeError(f"expected {history_length} task checkpoints in {train_dir / 'tasks'}, found {len(paths)}")
+    return paths
+
+
+def _matrix_entry(ctx: _Context, label: str, matrix_rows: list, tasks: list[str], objects: list[str],
+                  learned_at: list[int]) -> dict[str, Any]:
+    k = ctx.config.evaluation.proposals
+    matrices = {str(kk): [[row.get(name, {}).get("success_at", [math.nan] * k)[kk - 1] for name in objects]
+                          for row in matrix_rows] for kk in range(1, k + 1)}
+    entry = {"tasks": tasks, "objects": objects, "learned_at": learned_at, "matrix": matrices,
+             "rows": matrix_rows, "metrics": {}}
+    for kk in (1, k):
+        entry["metrics"][str(kk)] = ev.continual_metrics(np.array(matrices[str(kk)]), learned_at)
+        entry["metrics"][str(kk)]["forgetting"] = {objects[j]: v for j, v in entry["metrics"][str(kk)]["forgetting"].items()}
+    ctx.results["continual"][label] = entry
+    return entry
+
+
+def _run_strategy(ctx: _Context, strategy: str) -> list[Path]:
+    config, label = ctx.config, f"strategy_{strategy}"
+    base, rest, tasks = _strategy_tasks(config, strategy)
+    with ctx.log.stage(f"{label} training"):
+        final = run_sequence(_sequence_dict(ctx, label, tasks))
+    history = torch.load(final, weights_only=True)["history"]
+    ctx.results["training"][label] = history
+    checkpoints = _task_checkpoints(final.parent, len(tasks))
+    objects = [*base, *rest]
+    rows = []
+    with ctx.log.stage(f"{label} evaluation"):
+        for i, path in enumerate(checkpoints):
+            table, outcomes = ctx.evaluate_checkpoint(path, objects)
+            rows.append(table)
+            ctx.log(f"  after task {tasks[i]['name']}: mean success@{config.evaluation.proposals} "
+                    f"{ev.mean_success_at(table, config.evaluation.proposals):.3f}")
+    ctx.results["methods"][label] = rows[-1]
+    ctx.results["outcomes"][label] = [o.to_dict() for o in outcomes]
+    learned_at = [0] * len(base) + list(range(1, len(rest) + 1))
+    _matrix_entry(ctx, label, rows, [t["name"] for t in tasks], objects, learned_at)
+    return checkpoints
+
+
+def _run_naive(ctx: _Context, strategy: str, baseline_checkpoint: Path) -> None:
+    config, label = ctx.config, f"naive_{strategy}"
+    base, rest, tasks = _strategy_tasks(config, strategy)
+    with ctx.log.stage(f"{label} training"):
+        final = run_sequence(_sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0, init_checkpoint=baseline_checkpoint))
+    ctx.results["training"][label] = torch.load(final, weights_only=True)["history"][1:]
+    checkpoints = _task_checkpoints(final.parent, len(tasks) - 1)
+    objects = [*base, *rest]
+    rows = [ctx.results["continual"][f"strategy_{strategy}"]["rows"][0]]  # the shared baseline checkpoint
+    with ctx.log.stage(f"{label} evaluation"):
+        for i, path in enumerate(checkpoints, start=1):
+            seen = objects[:len(base) + i]
+            table, outcomes = ctx.evaluate_checkpoint(path, seen)
+            rows.append(table)
+    ctx.results["methods"][label] = rows[-1]
+    ctx.results["outcomes"][label] = [o.to_dict() for o in outcomes]
+    learned_at = [0] * len(base) + list(range(1, len(rest) + 1))
+    _matrix_entry(ctx, label, rows, [t["name"] for t in tasks], objects, learned_at)
+
+
+def _run_joint(ctx: _Context) -> None:
+    config = ctx.config
+    tasks = [{"name": "joint_all", "mode": "baseline", "objects": config.all_objects, "epochs": config.baseline_epochs}]
+    with ctx.log.stage("joint training"):
+        final = run_sequence(_sequence_dict(ctx, "joint", tasks))
+    ctx.results["training"]["joint"] = torch.load(final, weights_only=True)["history"]
+    with ctx.log.stage("joint evaluation"):
+        table, outcomes = ctx.evaluate_checkpoint(final, config.all_objects)
+    ctx.results["methods"]["joint"] = table
+    ctx.results["outcomes"]["joint"] = [o.to_dict() for o in outcomes]
+
+
+def _run_policy_baselines(ctx: _Context) -> None:
+    from grasp_env.policies import PrincipalAxisPolicy, QuasiRandomPolicy
+
+    config = ctx.config
+    k = config.evaluation.proposals
+    policies = {"quasi_random": (QuasiRandomPolicy(), k), "analytic": (PrincipalAxisPolicy(), 1)}
+    for name, (policy, draws) in policies.items():
+        if name not in config.baselines:
+            continue
+        with ctx.log.stage(f"{name} evaluation"):
+            actions = ev.policy_actions(policy, ctx.scenes, draws, config.evaluation.seed)
+            outcomes = ctx.runner.run(ctx.scenes, actions, k)
+        ctx.results["methods"][name] = ev.per_object_scores(outcomes, k, config.all_objects)
+        ctx.results["methods"][name]["_policy"] = {**policy.describe(), "proposals_per_scene": draws}
+        ctx.results["outcomes"][name] = [o.to_dict() for o in outcomes]
+
+
+def _run_feature_sources(ctx: _Context, checkpoints: Mapping[str, list[Path]]) -> dict[str, Any]:
+    """Frozen CNN per source + a fresh FCC trained on the new objects with each trial budget; returns the
+    backbones (for the pictures)."""
+    config = ctx.config
+    spec = config.feature_sources
+    model_cfg, train_cfg = config.model_config, config.train_config
+    new_objects = list(config.complex_objects)
+    base_objects = list(config.simple_objects)
+    backbones: dict[str, Any] = {}
+    out: dict[str, Any] = {"new_objects": new_objects, "pretraining_objects": base_objects,
+                           "trials_per_object": list(spec.trials_per_object), "epochs": spec.epochs, "curves": {}}
+    if "B" in checkpoints:
+        backbones["grasping"] = load_backbone(checkpoints["B"][0])
+    if "visual" in spec.sources or config.pictures.objects:
+        with ctx.log.stage("visual pretraining"):
+            # The same renders the Grasping Features were trained on: strategy B's baseline training split.
+            train_refs, _ = split_by_scene(scenes_in_store([ctx.store], base_objects), config.val_fraction,
+                                           seed=train_cfg.seed)
+            data = load_recognition_data([(r.path, r.index) for r in train_refs], model_cfg)
+            visual_cfg = VisualTrainConfig(epochs=spec.visual_epochs, batch_size=spec.visual_batch_size,
+                                           lr=train_cfg.lr, seed=train_cfg.seed)
+            net, history = train_recognition(data, model_cfg, visual_cfg)
+            backbones["visual"] = net.backbone
+            out["visual_training"] = {**describe(visual_cfg, data.classes, history), "scenes": len(data.labels)}
+    for source in spec.sources:
+        curve = []
+        with ctx.log.stage(f"feature source {source}"):
+            for n in spec.trials_per_object:
+                refs = _first_scenes(ctx.store, new_objects, n, config.data.trials_per_scene)
+                data = GraspSceneDataset(refs, model_cfg).preload()
+                model = graspnet_with_backbone(model_cfg, backbones.get(source) if source != "random" else None,
+                                               seed=train_cfg.seed + 7919)
+                fcc_cfg = dataclasses.replace(train_cfg, epochs=spec.epochs)
+                train_task(model, data, None, "transfer", fcc_cfg, task_name=f"{source}_{n}")
+                table, _ = ctx.evaluate_model(model, new_objects)
+                k = config.evaluation.proposals
+                curve.append({"trials_per_object": n, "train_trials": data.num_trials(), "train_scenes": len(data),
+                              "mean_success_at": [ev.mean_success_at(table, kk) for kk in range(1, k + 1)],
+                              "per_object": table})
+                ctx.log(f"  {source} features, {n} trials/object: mean success@{k} {curve[-1]['mean_success_at'][-1]:.3f}")
+        out["curves"][source] = curve
+    if "random" in spec.sources:
+        backbones["random"] = graspnet_with_backbone(model_cfg, None, seed=train_cfg.seed + 7919).backbone
+    if spec.sources:
+        ctx.results["feature_sources"] = out
+    return backbones
+
+
+def image_tensor(config: GraspNetConfig, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
+    """One preprocessed image (1, 4, H, W)."""
+    return preprocess_rgbd(rgb, depth, config.depth_scale)

@@ -1,0 +1,107 @@
+"""Reproduce the paper's experiment end to end and write runs/<name>/report.md + results.json (learners.experiment).
+
+    python scripts/reproduce.py --preset quick            # <= 5 min on 2 cores: the README's main job
+    python scripts/reproduce.py --preset paper            # the full experiment (1000 trials per object)
+    python scripts/reproduce.py --config my.yaml --name my_run
+    python scripts/reproduce.py --rebuild-report runs/quick   # redraw figures and report.md from results.json
+
+The data are collected once and reused from runs/data/<key>/ (the key hashes the collection arguments and the
+grasp_env sources, so a change of the simulator or of the objects collects anew).
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import sys
+import time
+from pathlib import Path
+
+import yaml
+
+REPO = Path(__file__).resolve().parents[1]
+PRESETS = {name: REPO / "configs" / f"reproduce_{name}.yaml" for name in ("tiny", "quick", "paper")}
+
+
+def grasp_env_fingerprint() -> dict[str, str]:
+    """A hash of the grasp_env package's sources and assets: the data depend on them, not only on the arguments."""
+    import grasp_env
+
+    root = Path(grasp_env.__file__).parent
+    digest = hashlib.sha256()
+    for path in sorted(p for p in root.rglob("*") if p.is_file() and p.suffix in {".py", ".urdf", ".obj"}):
+        digest.update(str(path.relative_to(root)).encode())
+        digest.update(path.read_bytes())
+    return {"grasp_env_version": grasp_env.__version__, "grasp_env_sources_sha256": digest.hexdigest()[:16]}
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    source = parser.add_mutually_exclusive_group(required=True)
+    source.add_argument("--preset", choices=sorted(PRESETS))
+    source.add_argument("--config", type=Path, help="an experiment YAML (see configs/reproduce_*.yaml)")
+    source.add_argument("--rebuild-report", type=Path, metavar="RUN_DIR", help="redraw a finished run's report")
+    parser.add_argument("--name", help="run name (default: the preset's); the report goes to <output-root>/<name>/")
+    parser.add_argument("--output-root", help="default: the config's (runs)")
+    parser.add_argument("--workers", type=int, help="collection and evaluation worker processes")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a config entry (YAML value), e.g. --set ewc.lambda_reg=10000 --set augment=true")
+    parser.add_argument("--data-only", action="store_true", help="collect (or check) the data and stop")
+    parser.add_argument("--quiet", action="store_true")
+    args = parser.parse_args()
+
+    from learners.experiment import ExperimentConfig, run_experiment
+
+    if args.rebuild_report:
+        from learners.report import rebuild_report
+
+        print(rebuild_report(args.rebuild_report))
+        return 0
+    path = PRESETS[args.preset] if args.preset else args.config
+    with open(path) as f:
+        values = yaml.safe_load(f) or {}
+    if args.name:
+        values["name"] = args.name
+    if args.output_root:
+        values["output_root"] = args.output_root
+    if args.workers is not None:
+        values.setdefault("data", {})["workers"] = args.workers
+        values.setdefault("evaluation", {})["workers"] = args.workers
+    for item in args.set:
+        apply_override(values, item)
+    config = ExperimentConfig.from_dict(values)
+
+    from grasp_env.collect import collect, format_collection_summary
+
+    if args.data_only:
+        from learners.experiment import ensure_data
+
+        _, summary = ensure_data(config, collect, grasp_env_fingerprint())
+        print(format_collection_summary(summary))
+        return 0
+    started = time.perf_counter()
+    run_dir = run_experiment(config, collect, data_fingerprint=grasp_env_fingerprint(), preset=args.preset or str(path),
+                             quiet=args.quiet)
+    from learners.report import headline
+
+    print(headline(run_dir))
+    print(f"process wall time (report writing included): {time.perf_counter() - started:.0f} s")
+    return 0
+
+
+def apply_override(values: dict, item: str) -> None:
+    """Set ``values[a][b] = yaml(value)`` for ``item = "a.b=value"``."""
+    key, sep, raw = item.partition("=")
+    if not sep or not key:
+        raise SystemExit(f"--set expects KEY=VALUE, got {item!r}")
+    *parents, last = key.split(".")
+    target = values
+    for part in parents:
+        target = target.setdefault(part, {})
+        if not isinstance(target, dict):
+            raise SystemExit(f"--set {item!r}: {part!r} is not a section")
+    target[last] = yaml.safe_load(raw)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

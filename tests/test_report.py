@@ -1,0 +1,159 @@
+"""The report (learners.report): targets computed from the results, tables and figures written, the report
+rebuilt identically from results.json, and the feature-picture statistics."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from learners import evaluate as ev
+from learners import report
+
+K = 4
+
+
+def table_from_ranks(ranks_by_object: dict[str, list[int]]) -> dict:
+    """A per-object score table from first-success ranks (0 = none) via the real counting code."""
+    outcomes = []
+    for name, ranks in ranks_by_object.items():
+        for number, rank in enumerate(ranks):
+            successes = [False] * (rank - 1) + [True] if rank else [False] * K
+            outcomes.append(ev.SceneOutcome(name, number, number, successes,
+                                            ["none" if s else "missed" for s in successes]))
+    return ev.per_object_scores(outcomes, K, list(ranks_by_object))
+
+
+def continual_entry(rows: list[dict], tasks: list[str], objects: list[str], learned_at: list[int]) -> dict:
+    matrices = {str(k): [[row.get(n, {}).get("success_at", [np.nan] * K)[k - 1] for n in objects] for row in rows]
+                for k in range(1, K + 1)}
+    metrics = {}
+    for k in ("1", str(K)):
+        m = ev.continual_metrics(np.array(matrices[k]), learned_at)
+        m["forgetting"] = {objects[j]: v for j, v in m["forgetting"].items()}
+        metrics[k] = m
+    return {"tasks": tasks, "objects": objects, "learned_at": learned_at, "matrix": matrices, "rows": rows,
+            "metrics": metrics}
+
+
+@pytest.fixture
+def results() -> dict:
+    # Ten scenes per object. Strategy B: bar always at rank 1; cup 9/10 by rank 4 (one never).
+    b_base = table_from_ranks({"bar": [1] * 10, "cup": [0] * 10})
+    b_final = table_from_ranks({"bar": [1] * 9 + [2], "cup": [1] * 6 + [2, 3, 4, 0]})
+    a_base = table_from_ranks({"cup": [1] * 5 + [0] * 5, "bar": [0] * 10})
+    a_final = table_from_ranks({"cup": [1] * 3 + [0] * 7, "bar": [1] * 8 + [0] * 2})
+    n_final = table_from_ranks({"bar": [1] * 4 + [0] * 6, "cup": [1] * 10})
+    curves = {source: [{"trials_per_object": n, "train_trials": 2 * n, "train_scenes": n // 5,
+                        "mean_success_at": [v / 2, v, v, v], "per_object": table_from_ranks({"cup": [1] * int(10 * v)
+                                                                                             + [0] * (10 - int(10 * v))})}
+                       for n, v in ((10, value), (20, value + 0.1))]
+              for source, value in (("grasping", 0.5), ("visual", 0.3), ("random", 0.6))}
+    timing = {"data": 1.0, "strategy_B training": 2.0}
+    load = {"cpu_count": 2, "cpus_available": 2, "load_average": [1.0, 1.0, 1.0]}
+    return {
+        "name": "unit", "preset": "unit", "started": "2026-01-01T00:00:00+00:00", "command": ["test"],
+        "config": {"evaluation": {"proposals": K, "scenes_per_object": 10, "robot": "gripper"},
+                   "pictures": {"depth_noise": 0.003}},
+        "versions": {"python": "3"}, "machine": {"start": load, "end": load}, "timings": timing, "wall_time_s": 3.0,
+        "trials_executed_in_evaluation": 123,
+        "data": {"path": "x.h5", "collection_seeds": "rule",
+                 "summary": {"scenes": 4, "trials": 40, "success_ratio": 0.1,
+                             "objects": {"bar": {"scenes": 2, "trials": 20, "successes": 2, "success_ratio": 0.1},
+                                         "cup": {"scenes": 2, "trials": 20, "successes": 2, "success_ratio": 0.1}}}},
+        "heldout": {"scenes_per_object": 10, "seed_rule": "rule",
+                    "disjoint_from_training": {"training_scenes": 4, "shared_seeds": 0, "shared_poses": 0}},
+        "methods": {"strategy_A": a_final, "strategy_B": b_final, "naive_B": n_final},
+        "continual": {
+            "strategy_B": continual_entry([b_base, b_final], ["baseline_simple", "cup"], ["bar", "cup"], [0, 1]),
+            "strategy_A": continual_entry([a_base, a_final], ["baseline_complex", "bar"], ["cup", "bar"], [0, 1]),
+            "naive_B": continual_entry([b_base, n_final], ["baseline_simple", "cup"], ["bar", "cup"], [0, 1]),
+        },
+        "feature_sources": {"new_objects": ["cup"], "pretraining_objects": ["bar"], "trials_per_object": [10, 20],
+                            "epochs": 1, "curves": curves},
+        "training": {"strategy_B": [{"task": "baseline_simple", "mode": "baseline", "train_scenes": 2, "val_scenes": 0,
+                                     "train_trials": 20, "epochs": 1, "seconds": 0.5, "final": {}}]},
+    }
+
+
+def test_targets_are_computed_from_the_results(results):
+    by_name = {t["target"]: t for t in report.targets(results)}
+    every = by_name["strategy B success@4 on every object"]
+    assert every["value"] == pytest.approx(0.9) and every["met"] and every["detail"] == "lowest: cup"
+    mean1 = by_name["strategy B mean success@1"]
+    assert mean1["value"] == pytest.approx((0.9 + 0.6) / 2) and mean1["met"] is True
+    forgetting = by_name["strategy B forgetting (success@4) on every object"]
+    assert forgetting["value"] == pytest.approx(0.0) and forgetting["met"]  # bar: 1.0 -> 1.0
+    ab = by_name["strategy B mean success@4 >= strategy A's"]
+    assert ab["value"] == pytest.approx((1.0 + 0.9) / 2 - (0.3 + 0.8) / 2) and ab["met"]
+    naive = by_name["strategy B: EWC average forgetting below naive fine-tuning's"]
+    assert naive["value"] == pytest.approx(0.0 - 0.6) and naive["met"]  # naive: bar 1.0 -> 0.4
+    gf_visual = by_name["Grasping Features beat visual features at 20 trials per new object"]
+    assert gf_visual["value"] == pytest.approx(0.2) and gf_visual["met"]
+    gf_random = by_name["Grasping Features beat random features at 20 trials per new object"]
+    assert gf_random["value"] == pytest.approx(-0.1) and gf_random["met"] is False
+
+
+def test_a_missed_target_is_reported_as_not_met(results):
+    results["methods"]["strategy_B"] = table_from_ranks({"bar": [1] * 10, "cup": [1] * 8 + [0, 0]})
+    by_name = {t["target"]: t for t in report.targets(results)}
+    assert by_name["strategy B success@4 on every object"]["met"] is False
+
+
+def test_report_files_tables_and_rebuild(results, tmp_path):
+    path = report.write_report(results, tmp_path)
+    text = path.read_text()
+    for name in ("fig8_strategy_A", "fig8_strategy_B", "fig8_comparison", "methods_success4", "matrix_strategy_B",
+                 "matrix_naive_B", "learning_curves"):
+        png = tmp_path / f"{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+        assert f"({name}.png)" in text
+    # Per-object rows with N, trials, s@1..4 and the Wilson interval, as computed.
+    cup = results["methods"]["strategy_B"]["cup"]
+    lo, hi = cup["ci95"][-1]
+    assert f"| cup | 10 | {cup['trials']} | 0.600 | 0.700 | 0.800 | 0.900 |" in text
+    assert f"[{lo:.2f}, {hi:.2f}]" in text
+    # The R matrix of strategy B and its metrics.
+    assert "| baseline_simple | 1.00 | 0.00 | 1.000 |" in text and "| cup | 1.00 | 0.90 | 0.950 |" in text
+    assert "Chaudhry" in text and "Lopez-Paz" in text
+    stored = json.loads((tmp_path / "results.json").read_text())
+    assert stored["targets"] == json.loads(json.dumps(report._json_safe(results["targets"])))
+    assert stored["continual"]["strategy_A"]["matrix"]["4"][0] == [pytest.approx(0.5), 0.0]
+    # The report is a function of results.json: rebuilding it gives the same markdown.
+    report.rebuild_report(tmp_path)
+    assert (tmp_path / "report.md").read_text() == text
+    assert "strategy B success@4 on every object" in report.headline(tmp_path)
+
+
+def test_peak_statistics_on_a_constructed_activation():
+    activation = np.zeros((8, 8))
+    mask = np.zeros((8, 8), np.uint8)
+    mask[2:6, 2:6] = 1
+    activation[mask > 0] = 0.5
+    activation[3, 4] = 1.0  # the peak, under the one successful trial
+    pixels = np.array([[4.5, 3.5], [2.2, 2.7], [7.5, 7.5]])
+    success = np.array([True, False, False])
+    stats = report.peak_statistics(activation, mask, pixels, success)
+    on_object = (15 * 0.5 + 1.0) / 16
+    assert stats["mean_on_object"] == pytest.approx(on_object)
+    assert stats["mean_at_successes"] == pytest.approx(1.0)
+    assert stats["mean_at_failures"] == pytest.approx((0.5 + 0.0) / 2)
+    assert stats["success_to_object_ratio"] == pytest.approx(1.0 / on_object)
+    assert stats["peak_on_object"] and stats["peak_to_nearest_success_px"] == pytest.approx(0.0)
+
+
+def test_feature_map_is_scaled_to_the_image():
+    import torch
+
+    from learners.model import GraspNet, GraspNetConfig
+
+    torch.manual_seed(0)
+    backbone = GraspNet(GraspNetConfig(image_size=(32, 32), channels=(8, 8), grid_size=4)).backbone
+    rng = np.random.default_rng(0)
+    rgb = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
+    depth = rng.uniform(0.5, 0.6, (32, 32)).astype(np.float32)
+    activation = report.feature_map(backbone, rgb, depth, 0.05)
+    assert activation.shape == (32, 32)
+    assert activation.min() == pytest.approx(0.0) and activation.max() == pytest.approx(1.0)
+    assert backbone.training, "the backbone's mode is restored"

@@ -1,0 +1,184 @@
+"""The pipeline end to end (scripts/reproduce.py --preset tiny -> learners.experiment -> learners.report): the
+report and results.json are produced, everything in them is consistent with the data and with recomputation,
+the held-out seeds are disjoint from the stored training seeds, and the data are reused by key."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from learners import evaluate as ev
+from learners.experiment import DataSpec, ExperimentConfig, data_key, ensure_data
+
+REPO = Path(__file__).resolve().parents[1]
+TINY = REPO / "configs" / "reproduce_tiny.yaml"
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory) -> tuple[Path, dict, str]:
+    root = tmp_path_factory.mktemp("reproduce")
+    command = [sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", "--output-root", str(root),
+               "--set", f"data.cache_dir={root / 'data'}", "--quiet"]
+    done = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    run_dir = root / "tiny"
+    return run_dir, json.loads((run_dir / "results.json").read_text()), done.stdout
+
+
+def test_tiny_preset_writes_the_report_with_every_section_and_figure(tiny_run):
+    run_dir, results, stdout = tiny_run
+    text = (run_dir / "report.md").read_text()
+    for heading in ("## Headline", "## Figures to reach", "## Per-object results", "## Continual learning",
+                    "## Feature sources", "## Feature pictures", "## Data", "## Training",
+                    "## Configuration, seeds, versions, timings"):
+        assert heading in text
+    for name, file in results["figures"].items():
+        assert (run_dir / file).read_bytes()[:4] == b"\x89PNG", name
+        assert f"({file})" in text
+    assert set(results["figures"]) >= {"fig8_strategy_A", "fig8_strategy_B", "fig8_comparison", "learning_curves",
+                                       "feature_pictures", "matrix_strategy_A", "matrix_naive_B"}
+    assert set(results["methods"]) == {"strategy_A", "strategy_B", "naive_A", "naive_B", "joint", "quasi_random",
+                                       "analytic"}
+    assert results["versions"]["torch"] and results["timings"]["data"] > 0 and results["wall_time_s"] > 0
+    assert "wall time" in stdout and "Strategy B" in stdout
+
+
+def test_scores_cover_every_object_with_the_configured_scenes(tiny_run):
+    _, results, _ = tiny_run
+    scenes = results["config"]["evaluation"]["scenes_per_object"]
+    for method, table in results["methods"].items():
+        objects = [k for k in table if not k.startswith("_")]
+        assert sorted(objects) == ["bar", "cup"], method
+        for name in objects:
+            row = table[name]
+            assert row["n"] == scenes
+            assert row["success_at"] == sorted(row["success_at"]), "success@k is non-decreasing in k"
+            outcomes = [ev.SceneOutcome.from_dict(o) for o in results["outcomes"][method] if o["object"] == name]
+            assert ev.success_at_k(ev.first_success_ranks(outcomes), 4).tolist() == pytest.approx(row["success_at"])
+    assert results["methods"]["analytic"]["_policy"]["proposals_per_scene"] == 1
+    assert all(len(o["successes"]) == 1 or o["failure_reasons"][1:] == [ev.NO_PROPOSAL] * 3
+               for o in results["outcomes"]["analytic"] if not o["successes"][0])
+
+
+def test_heldout_seeds_are_disjoint_from_the_stored_training_seeds(tiny_run):
+    _, results, _ = tiny_run
+    stored, poses = ev.store_scene_keys([results["data"]["path"]])
+    heldout = [s for seeds in results["heldout"]["seeds"].values() for s in seeds]
+    assert len(stored) == results["data"]["summary"]["scenes"] and len(heldout) == 4
+    assert not set(heldout) & set(stored.tolist())
+    assert results["heldout"]["disjoint_from_training"]["shared_seeds"] == 0
+    expected = ev.heldout_seeds(results["config"]["evaluation"]["seed"], ["bar", "cup"], 2)
+    assert results["heldout"]["seeds"] == expected
+
+
+def test_continual_matrices_and_metrics_are_consistent(tiny_run):
+    _, results, _ = tiny_run
+    a, b = results["continual"]["strategy_A"], results["continual"]["strategy_B"]
+    assert a["objects"] == ["cup", "bar"] and a["tasks"] == ["baseline_complex", "bar"]
+    assert b["objects"] == ["bar", "cup"] and b["learned_at"] == [0, 1]
+    for label, entry in results["continual"].items():
+        matrix = np.array([[np.nan if v is None else v for v in row] for row in entry["matrix"]["4"]])
+        assert matrix.shape == (2, 2)
+        metrics = ev.continual_metrics(matrix, entry["learned_at"])
+        assert entry["metrics"]["4"]["average_final"] == pytest.approx(metrics["average_final"])
+        assert entry["metrics"]["4"]["forgetting"] == pytest.approx(
+            {entry["objects"][j]: v for j, v in metrics["forgetting"].items()})
+        final = results["methods"][label]
+        assert matrix[-1].tolist() == pytest.approx([final[n]["success_at"][3] for n in entry["objects"]])
+    # Naive fine-tuning starts from the same baseline checkpoint: its first row is the strategy's.
+    assert results["continual"]["naive_B"]["rows"][0] == b["rows"][0]
+    assert np.isnan(results["continual"]["naive_B"]["matrix"]["4"][0][1] or np.nan), "unseen objects are not scored"
+
+
+def test_feature_sources_and_pictures(tiny_run):
+    run_dir, results, _ = tiny_run
+    fs = results["feature_sources"]
+    assert set(fs["curves"]) == {"grasping", "visual", "random"}
+    for curve in fs["curves"].values():
+        assert [c["trials_per_object"] for c in curve] == [4, 8]
+        assert [c["train_trials"] for c in curve] == [4, 8]  # 4 trials per scene, one object (cup)
+    assert fs["visual_training"]["classes"] == ["bar"]
+    with np.load(run_dir / "features.npz") as arrays:
+        clean, noisy = arrays["cup_clean_depth"], arrays["cup_noisy_depth"]
+        assert not np.array_equal(clean, noisy)
+        assert np.std(noisy - clean) == pytest.approx(results["config"]["pictures"]["depth_noise"], rel=0.2)
+        assert arrays["cup_clean_grasping"].shape == clean.shape
+        assert not np.allclose(arrays["cup_clean_grasping"], arrays["cup_clean_visual"])
+
+
+def test_data_are_reused_by_key(tiny_run):
+    from grasp_env.collect import collect
+
+    _, results, _ = tiny_run
+    values = yaml.safe_load(TINY.read_text())
+    store = Path(results["data"]["path"])
+    values["data"]["cache_dir"] = str(store.parents[1])
+    fingerprint = results["data"]["fingerprint"]
+    from grasp_env.dataset import GraspDataset, trial_tables_equal
+
+    with GraspDataset(store) as ds:
+        before = ds.trials()
+    path, summary = ensure_data(ExperimentConfig.from_dict(values), collect, fingerprint)
+    assert path == store and summary["new_trials"] == 0 and summary["resumed_scenes"] == summary["scenes"]
+    with GraspDataset(store) as ds:
+        assert trial_tables_equal(ds.trials(), before)
+
+
+def test_data_key_changes_with_every_collection_argument():
+    spec = DataSpec(trials_per_object=8, trials_per_scene=4, image_size=32)
+    base = data_key(spec, ["bar", "cup"], {"name": "quasi_random"}, {"sources": "a"})
+    changed = [data_key(DataSpec(**{**spec.__dict__, field: value}), ["bar", "cup"], {"name": "quasi_random"},
+                        {"sources": "a"})
+               for field, value in (("trials_per_object", 9), ("trials_per_scene", 2), ("seed", 1),
+                                    ("image_size", 48), ("robot", "ur10"), ("min_positives", 5))]
+    changed += [data_key(spec, ["cup", "bar"], {"name": "quasi_random"}, {"sources": "a"}),
+                data_key(spec, ["bar", "cup"], {"name": "other"}, {"sources": "a"}),
+                data_key(spec, ["bar", "cup"], {"name": "quasi_random"}, {"sources": "b"})]
+    assert len({base, *changed}) == len(changed) + 1
+    # Worker count is not part of the content.
+    assert data_key(DataSpec(**{**spec.__dict__, "workers": 7}), ["bar", "cup"], {"name": "quasi_random"},
+                    {"sources": "a"}) == base
+
+
+def test_config_rejects_unknown_keys_and_impossible_sizes():
+    values = yaml.safe_load(TINY.read_text())
+    with pytest.raises(ValueError, match="unknown keys"):
+        ExperimentConfig.from_dict({**values, "epochz": 3})
+    with pytest.raises(ValueError, match="unknown keys"):
+        ExperimentConfig.from_dict({**values, "evaluation": {**values["evaluation"], "scenez": 3}})
+    with pytest.raises(ValueError, match="trials_per_object"):
+        ExperimentConfig.from_dict({**values, "feature_sources": {**values["feature_sources"],
+                                                                  "trials_per_object": [4, 9]}})
+    with pytest.raises(ValueError, match="both simple and complex"):
+        ExperimentConfig.from_dict({**values, "complex_objects": ["bar"]})
+
+
+def test_presets_load_and_share_the_pipeline():
+    configs = {p: ExperimentConfig.from_yaml(REPO / "configs" / f"reproduce_{p}.yaml") for p in ("tiny", "quick", "paper")}
+    quick, paper = configs["quick"], configs["paper"]
+    # The quick preset is the paper's pipeline on less data: same stages, model, optimiser and epochs.
+    for field in ("simple_objects", "complex_objects", "strategies", "baselines", "model", "train", "ewc",
+                  "baseline_epochs", "continual_epochs", "val_fraction", "augment"):
+        assert getattr(quick, field) == getattr(paper, field), field
+    assert paper.data.trials_per_object == 1000 and paper.evaluation.scenes_per_object >= 50
+    assert paper.feature_sources.trials_per_object == [100, 300, 1000]
+    assert (paper.baseline_epochs, paper.continual_epochs) == (15, 7)
+
+
+def test_script_override_sets_nested_values():
+    sys.path.insert(0, str(REPO / "scripts"))
+    try:
+        from reproduce import apply_override
+    finally:
+        sys.path.pop(0)
+    values = {"ewc": {"lambda_reg": 1000.0}}
+    apply_override(values, "ewc.lambda_reg=10000")
+    apply_override(values, "augment=true")
+    apply_override(values, "feature_sources.sources=[grasping]")
+    assert values == {"ewc": {"lambda_reg": 10000}, "augment": True, "feature_sources": {"sources": ["grasping"]}}
