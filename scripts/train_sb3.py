@@ -1,0 +1,76 @@
+"""Train a Stable-Baselines3 agent on GraspTuple-v0 within a budget of grasp trials (learners.rl.train_agent).
+
+    python scripts/train_sb3.py --algo PPO --objects simple --budget 11000
+    python scripts/train_sb3.py --algo SAC --budget 3000 --eval-at 1000 3000
+    python scripts/train_sb3.py --algo PPO --features grasping --checkpoint runs/train/x/checkpoint.pt
+    python scripts/train_sb3.py --list-algorithms
+
+Writes to --output (default runs/sb3/<algo>): config.json, logs/ (progress.csv; TensorBoard when installed),
+evaluations.csv (success@1..4 on held-out scenes at each --eval-at budget), checkpoints/, model.zip, result.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from learners import rl
+
+
+def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--algo", default="PPO", help=f"one of {rl.available_algorithms()}")
+    parser.add_argument("--list-algorithms", action="store_true", help="print the available algorithms and exit")
+    parser.add_argument("--objects", nargs="+", default=["simple"], help="object names or sets (simple, complex, all)")
+    parser.add_argument("--budget", type=int, default=11000, help="grasp trials the agent may spend")
+    parser.add_argument("--image-size", type=int, help="default: 64 (NatureCNN) or the checkpoint's (grasping)")
+    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
+    parser.add_argument("--features", default="nature", choices=rl.FEATURES)
+    parser.add_argument("--checkpoint", help="GraspNet checkpoint for --features grasping")
+    parser.add_argument("--fine-tune", action="store_true", help="train the Grasping-Features CNN too")
+    parser.add_argument("--n-envs", type=int, default=2)
+    parser.add_argument("--vec-env", default="subproc", choices=sorted(rl.VEC_ENVS))
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--buffer-size", type=int, help="replay buffer transitions (default: the whole budget)")
+    parser.add_argument("--eval-at", type=int, nargs="+", help="budgets to evaluate at (default: the budget)")
+    parser.add_argument("--eval-scenes", type=int, default=20, help="held-out scenes per object")
+    parser.add_argument("--eval-seed", type=int, default=0)
+    parser.add_argument("--eval-workers", type=int, default=0)
+    parser.add_argument("--checkpoint-every", type=int, help="save every this many trials")
+    parser.add_argument("--num-threads", type=int, default=1, help="torch threads of the learner")
+    parser.add_argument("--algo-kwargs", type=json.loads, default={}, help='JSON, e.g. \'{"learning_rate": 1e-4}\'')
+    parser.add_argument("--output", help="output directory (default runs/sb3/<algo>)")
+    parser.add_argument("--no-tensorboard", action="store_true")
+    parser.add_argument("--verbose", type=int, default=0)
+    return parser.parse_args(argv)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parse_args(argv)
+    if args.list_algorithms:
+        print(" ".join(rl.available_algorithms()))
+        return 0
+    objects = args.objects[0] if len(args.objects) == 1 else args.objects
+    config = rl.RLConfig(
+        algo=args.algo, objects=objects, budget=args.budget, image_size=args.image_size, robot=args.robot,
+        features=args.features, checkpoint=args.checkpoint, fine_tune=args.fine_tune, n_envs=args.n_envs,
+        vec_env=args.vec_env, seed=args.seed, buffer_size=args.buffer_size, eval_at=args.eval_at,
+        eval_scenes=args.eval_scenes, eval_seed=args.eval_seed, eval_workers=args.eval_workers,
+        checkpoint_every=args.checkpoint_every, num_threads=args.num_threads, algo_kwargs=args.algo_kwargs,
+        output_dir=args.output or f"runs/sb3/{args.algo.lower()}", tensorboard=not args.no_tensorboard,
+        verbose=args.verbose)
+    result = rl.train_agent(config)
+    print(f"{config.algo}: {result.trials} trials in {result.seconds:.0f} s ({result.steps_per_s:.1f} env steps/s, "
+          f"updates included, evaluations excluded)")
+    if result.replay_buffer_bytes is not None:
+        print(f"replay buffer: {result.replay_buffer_bytes / 2**20:.1f} MiB")
+    for record in result.evaluations:
+        scores = " ".join(f"{k}={v:.3f}" for k, v in record.items() if k.startswith("success@"))
+        print(f"budget {record['budget']:>6} (trials {record['trials']:>6}): {scores}")
+    print(f"model: {result.model_path}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
