@@ -84,6 +84,7 @@ _QUINTIC_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
 # Below this |sin q5| the wrist is taken as singular (q5 = 0 or pi) and q6 as near the seed's as
 # the arm allows (q6 would otherwise come from rounding noise).
 _WRIST_SINGULAR_SIN = 1e-12
+_NEAR_WRIST_SINGULAR_SIN = 1e-6
 
 def _dh_basis() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Constant (6, 4, 4) arrays C, S, K with T_{i-1,i}(q) = cos(q_i) C_i + sin(q_i) S_i + K_i."""
@@ -266,8 +267,11 @@ def _singular_wrist_q6(
     return gamma + math.copysign(magnitude, delta)
 
 
-def _ik_branches(flange: np.ndarray, q6_if_singular: float) -> np.ndarray:
-    """The closed-form candidates (K, 6), K <= 8, for a flange pose; unverified, angles unwrapped."""
+def _ik_branches(flange: np.ndarray, q6_if_singular: float, near_singular: bool = False) -> np.ndarray:
+    """The closed-form candidates (K, 6), K <= 8, for a flange pose; unverified, angles unwrapped.
+
+    With ``near_singular``, a wrist within ``_NEAR_WRIST_SINGULAR_SIN`` of its singularity is solved as
+    singular (q6 is ill-conditioned there, and the regular formula can miss the pose)."""
     d1, _, _, d4, d5, d6 = DH_D.tolist()
     a2, a3 = float(DH_A[1]), float(DH_A[2])
     (x0, y0, z0, px), (x1, y1, z1, py), (x2, y2, z2, pz), _ = flange.tolist()
@@ -285,13 +289,14 @@ def _ik_branches(flange: np.ndarray, q6_if_singular: float) -> np.ndarray:
         y_z1 = y0 * s1 - y1 * c1
         z_z1 = z0 * s1 - z1 * c1
         sin5 = math.hypot(x_z1, y_z1)  # |sin q5| without the rounding blow-up of acos near +-1
-        for sign in (1.0, -1.0) if sin5 > _WRIST_SINGULAR_SIN else (1.0,):
-            if sin5 > _WRIST_SINGULAR_SIN:
-                q5 = math.atan2(sign * sin5, z_z1)
-                q6 = math.atan2(-y_z1 * sign, x_z1 * sign)
-            else:
-                q5 = 0.0 if z_z1 > 0 else math.pi
-                q6 = _singular_wrist_q6(q6_if_singular, c1, s1, (wx, wy, wz), (x0, x1, x2), (y0, y1, y2))
+        singular = sin5 <= (_NEAR_WRIST_SINGULAR_SIN if near_singular else _WRIST_SINGULAR_SIN)
+        wrists = []
+        if not singular:
+            wrists += [(math.atan2(sign * sin5, z_z1), math.atan2(-y_z1 * sign, x_z1 * sign)) for sign in (1.0, -1.0)]
+        else:
+            wrists.append((0.0 if z_z1 > 0 else math.pi,
+                           _singular_wrist_q6(q6_if_singular, c1, s1, (wx, wy, wz), (x0, x1, x2), (y0, y1, y2))))
+        for q5, q6 in wrists:
             s5, c5 = math.sin(q5), math.cos(q5)
             s6, c6 = math.sin(q6), math.cos(q6)
             x4x = c5 * (c6 * x0 - s6 * y0) - s5 * z0
@@ -360,7 +365,15 @@ def _squared_errors(T: np.ndarray, target: np.ndarray) -> tuple[np.ndarray, np.n
 
 def _solve_all(flange: np.ndarray, seed: np.ndarray, limits: np.ndarray) -> np.ndarray:
     """Verified solutions (K, 6), each wrapped nearest the seed, within limits."""
-    q = _ik_branches(flange, float(seed[5]))
+    q = _verified(_ik_branches(flange, float(seed[5])), flange)
+    if len(q) == 0:
+        q = _verified(_ik_branches(flange, float(seed[5]), near_singular=True), flange)
+    q = _near_seed(q, seed, limits)
+    return q[~np.isnan(q).any(axis=1)]
+
+
+def _verified(q: np.ndarray, flange: np.ndarray) -> np.ndarray:
+    """The candidates that reproduce the flange pose (polished by Newton steps where nearly so)."""
     if len(q) == 0:
         return q
     pos_sq, rot_sq = _squared_errors(_fk_batch(q), flange)
@@ -372,8 +385,7 @@ def _solve_all(flange: np.ndarray, seed: np.ndarray, limits: np.ndarray) -> np.n
             pos, rot = _squared_errors(_fk_batch(q[i]), flange)
             ok[i] = pos < _POSITION_TOLERANCE_SQ and rot < _ROTATION_TOLERANCE_SQ
         q = q[ok]
-    q = _near_seed(q, seed, limits)
-    return q[~np.isnan(q).any(axis=1)]
+    return q
 
 
 def _flange_target(target: np.ndarray, tool: np.ndarray | None) -> np.ndarray:

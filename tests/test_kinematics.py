@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pybullet
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from pybullet_utils.bullet_client import BulletClient
 
@@ -151,6 +151,8 @@ def test_jacobian_matches_finite_differences(q: np.ndarray) -> None:
 
 # --- inverse kinematics ----------------------------------------------------------------------
 @given(q=joint_vectors, seed=joint_vectors, tool_length=st.floats(0.0, 0.3))
+@example(q=np.array([0.0, 0.0, 0.0, -2.0, 2.9854773644029367e-12, 0.0]), seed=np.zeros(6), tool_length=0.0)
+@example(q=np.array([0.0, 0.0, 0.0, 1.0, 1e-09, 0.0]), seed=np.zeros(6), tool_length=0.0)
 @settings(max_examples=300, deadline=None)
 def test_ik_finds_every_branch_and_returns_the_nearest(q: np.ndarray, seed: np.ndarray, tool_length: float) -> None:
     tool = tool_offset(tool_length)
