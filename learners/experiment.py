@@ -45,7 +45,7 @@ import yaml
 
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, scenes_in_store, split_by_scene
-from learners.model import GraspNet, GraspNetConfig, load_backbone, preprocess_rgbd
+from learners.model import GraspNet, GraspNetConfig, load_backbone
 from learners.train import TrainConfig, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
     train_recognition
@@ -576,8 +576,3 @@ def _run_feature_sources(ctx: _Context, checkpoints: Mapping[str, list[Path]]) -
     if spec.sources:
         ctx.results["feature_sources"] = out
     return backbones
-
-
-def image_tensor(config: GraspNetConfig, rgb: np.ndarray, depth: np.ndarray) -> torch.Tensor:
-    """One preprocessed image (1, 4, H, W)."""
-    return preprocess_rgbd(rgb, depth, config.depth_scale)

@@ -19,7 +19,7 @@ from __future__ import annotations
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 
@@ -337,7 +337,7 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
-def _score_table(table: Mapping[str, Any], k: int) -> list[str]:
+def score_table_markdown(table: Mapping[str, Any], k: int) -> list[str]:
     lines = [f"| object | N | trials | " + " | ".join(f"s@{i}" for i in range(1, k + 1))
              + f" | 95% CI s@1 | 95% CI s@{k} |", "|---" * (k + 5) + "|"]
     for name in _objects(table):
@@ -408,7 +408,7 @@ def build_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> st
         md += [f"### {METHOD_LABELS.get(method, method)}", ""]
         if "_policy" in table:
             md += [f"Policy: `{json.dumps(table['_policy'])}`.", ""]
-        md += _score_table(table, k) + [""]
+        md += score_table_markdown(table, k) + [""]
     if "methods_success4" in figures:
         md += [f"![methods]({figures['methods_success4']})", ""]
 

@@ -272,3 +272,20 @@ def test_parallel_workers_give_the_same_outcomes_as_one_process(real_scenes):
     assert all(len(o.successes) == 4 for o in serial)
     assert all(r in ("none", "nothing_under_pixel", "unreachable", "table_collision", "missed", "slipped")
                for o in serial for r in o.failure_reasons)
+
+
+def test_evaluate_script_scores_a_policy_and_writes_json(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "scores.json"
+    done = subprocess.run([sys.executable, str(REPO / "scripts" / "evaluate.py"), "--policy", "analytic",
+                           "--objects", "bar", "--scenes", "2", "--workers", "0", "--image-size", "32",
+                           "--out", str(out)], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr[-2000:]
+    result = json.loads(out.read_text())
+    assert result["scores"]["bar"]["n"] == 2 and result["scores"]["bar"]["trials"] == 2
+    assert [o["seed"] for o in result["outcomes"]] == ev.heldout_seeds(1, ["bar"], 2)["bar"]
+    row = f"| bar | 2 | 2 | {result['scores']['bar']['success_at'][0]:.3f} |"
+    assert row in done.stdout

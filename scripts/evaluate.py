@@ -1,0 +1,79 @@
+"""Closed-loop evaluation of a trained GraspNet checkpoint (or a baseline policy) on held-out scenes.
+
+    python scripts/evaluate.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --objects all --scenes 50
+    python scripts/evaluate.py --policy analytic --objects simple --scenes 20 --image-size 64
+    python scripts/evaluate.py --checkpoint ckpt.pt --objects hammer cup --training-data runs/data/<key>/grasps.h5
+
+For each object, ``--scenes`` held-out scenes (seeds from learners.evaluate.heldout_seed, never the collector's);
+on each scene the top-k proposals are tried in turn on the identical restored scene. The store files the checkpoint
+was trained on (from its history) and any --training-data are checked: a held-out scene sharing a seed or a pose
+with them is an error. Prints the per-object success@1..k with Wilson intervals; --out writes them as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    what = parser.add_mutually_exclusive_group(required=True)
+    what.add_argument("--checkpoint", type=Path, help="a GraspNet checkpoint (learners.train)")
+    what.add_argument("--policy", choices=["quasi_random", "analytic"], help="a grasp_env.policies baseline")
+    parser.add_argument("--objects", nargs="+", default=["all"], help="object names or sets (simple, complex, all)")
+    parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
+    parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
+    parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes, each with its own env (0: here)")
+    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
+    parser.add_argument("--image-size", type=int, default=64, help="for --policy (a checkpoint has its own)")
+    parser.add_argument("--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
+    parser.add_argument("--out", type=Path, help="write the scores and every scene's outcome as JSON")
+    args = parser.parse_args()
+
+    import torch
+
+    from grasp_env.objects import OBJECT_SETS
+    from grasp_env.policies import PrincipalAxisPolicy, QuasiRandomPolicy
+    from learners import evaluate as ev
+    from learners.model import GraspNet, load_checkpoint
+    from learners.report import score_table_markdown
+
+    torch.set_num_threads(args.threads)
+    objects = list(dict.fromkeys(name for entry in args.objects for name in OBJECT_SETS.get(entry, (entry,))))
+    training = list(args.training_data)
+    if args.checkpoint:
+        state = load_checkpoint(args.checkpoint)
+        model = GraspNet.from_checkpoint(state)
+        image_size = model.config.image_size[0]
+        training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
+    else:
+        image_size = args.image_size
+    env_kwargs = {"robot": args.robot, "image_size": image_size}
+    scenes = ev.make_heldout_scenes(objects, args.scenes, args.seed, env_kwargs)
+    checked = ev.check_heldout_against_training(scenes, sorted(set(training))) if training else None
+    with ev.TrialRunner({**env_kwargs, "objects": objects}, args.workers) as runner:
+        if args.checkpoint:
+            outcomes = ev.evaluate_network(runner, model, scenes, args.proposals)
+        else:
+            policy, draws = (QuasiRandomPolicy(), args.proposals) if args.policy == "quasi_random" else \
+                (PrincipalAxisPolicy(), 1)
+            outcomes = runner.run(scenes, ev.policy_actions(policy, scenes, draws, args.seed), args.proposals)
+    table = ev.per_object_scores(outcomes, args.proposals, objects)
+    print(f"{args.checkpoint or args.policy}: {args.scenes} held-out scenes per object, seed {args.seed}, "
+          f"top-{args.proposals}, robot {args.robot}; "
+          + (f"disjoint from {checked['training_scenes']} training scenes" if checked else "no training data checked"))
+    print("\n".join(score_table_markdown(table, args.proposals)))
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "scores": table,
+                                        "disjoint": checked, "outcomes": [o.to_dict() for o in outcomes]}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
