@@ -337,6 +337,31 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def paper_observations(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The paper's qualitative findings of section 5.2 checked on this run (each: claim, measured, agrees)."""
+    k = results["config"]["evaluation"]["proposals"]
+    methods = results["methods"]
+    out = []
+    if "strategy_A" in methods:
+        a = methods["strategy_A"]
+        simple = [n for n in _objects(a) if n in results["config"].get("simple_objects", [])]
+        watched = [n for n in ("bar", "cylinder") if n in simple]
+        if watched and len(simple) > len(watched):
+            mean_simple = ev.mean_success_at(a, k, simple)
+            values = {n: a[n]["success_at"][k - 1] for n in watched}
+            out.append({"claim": "strategy A degrades on the bar and the cylinder (below its other simple objects)",
+                        "measured": ", ".join(f"{n} {v:.2f}" for n, v in values.items())
+                        + f"; mean over A's simple objects {mean_simple:.2f}",
+                        "agrees": all(v < mean_simple for v in values.values())})
+            if "strategy_B" in methods:
+                b = methods["strategy_B"]
+                out.append({"claim": "strategy B reduces that degradation (bar, cylinder at least as good as in A)",
+                            "measured": ", ".join(f"{n} B {b[n]['success_at'][k - 1]:.2f} vs A {values[n]:.2f}"
+                                                  for n in watched),
+                            "agrees": all(b[n]["success_at"][k - 1] >= values[n] for n in watched)})
+    return out
+
+
 def score_table_markdown(table: Mapping[str, Any], k: int) -> list[str]:
     lines = [f"| object | N | trials | " + " | ".join(f"s@{i}" for i in range(1, k + 1))
              + f" | 95% CI s@1 | 95% CI s@{k} |", "|---" * (k + 5) + "|"]
@@ -400,6 +425,10 @@ def build_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> st
     for t in results["targets"]:
         md.append(f"| {t['target']} | {_fmt(t['value'])} | {t['threshold']} | "
                   f"{'yes' if t['met'] else 'no'} | {t['detail']} |")
+    observations = paper_observations(results)
+    if observations:
+        md += ["", "| the paper's finding (section 5.2) | measured here | agrees |", "|---|---|---|"]
+        md += [f"| {o['claim']} | {o['measured']} | {'yes' if o['agrees'] else 'no'} |" for o in observations]
     md += ["", "A target that is not met is a disagreement with the paper (or a property of this simulator and its "
            "data sizes); it is reported as measured, never tuned away.", ""]
 

@@ -157,3 +157,14 @@ def test_feature_map_is_scaled_to_the_image():
     assert activation.shape == (32, 32)
     assert activation.min() == pytest.approx(0.0) and activation.max() == pytest.approx(1.0)
     assert backbone.training, "the backbone's mode is restored"
+
+
+def test_paper_observations_on_bar_and_cylinder(results):
+    results["config"]["simple_objects"] = ["bar", "cylinder", "box"]
+    results["methods"]["strategy_A"] = table_from_ranks({"bar": [1] * 5 + [0] * 5, "cylinder": [1] * 6 + [0] * 4,
+                                                         "box": [1] * 9 + [0]})
+    results["methods"]["strategy_B"] = table_from_ranks({"bar": [1] * 7 + [0] * 3, "cylinder": [1] * 5 + [0] * 5,
+                                                         "box": [1] * 10})
+    degrade, reduce = report.paper_observations(results)
+    assert degrade["agrees"] is True and "mean over A's simple objects 0.67" in degrade["measured"]
+    assert reduce["agrees"] is False and "cylinder B 0.50 vs A 0.60" in reduce["measured"]
