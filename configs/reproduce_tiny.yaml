@@ -29,7 +29,7 @@ ewc: {lambda_reg: 1000.0, gamma: 1.0}
 baseline_epochs: 1
 continual_epochs: 1
 val_fraction: 0.0
-augment: false
+augment: true
 evaluation:
   scenes_per_object: 2
   proposals: 4

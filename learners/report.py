@@ -362,6 +362,24 @@ def paper_observations(results: Mapping[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def deviations(config: Mapping[str, Any]) -> list[str]:
+    """Where this run's setup differs from the paper's (section 5), read from the run's configuration."""
+    out = []
+    if config.get("augment"):
+        out.append("training images are augmented by random quarter-turn rotations (the paper does not augment)")
+    if config.get("model", {}).get("theta_encoding", "cos_sin") == "cos_sin":
+        out.append("the FCC predicts (cos 2theta, sin 2theta) instead of regressing theta directly (eq. 1)")
+    out.append(f"online EWC lambda_reg = {config.get('ewc', {}).get('lambda_reg')} (the paper gives no value)")
+    if config.get("evaluation", {}).get("robot") == "gripper" or config.get("data", {}).get("robot") == "gripper":
+        out.append("grasps are executed by the free-floating gripper (robot='gripper', the same gripper, camera and "
+                   "reachability as the UR-10 arm) in pybullet, not by the UR-10 in Gazebo")
+    out.append("the quasi-random policy's box comes from a depth/colour segmentation, not selective search")
+    out.append("one object per scene: the paper's Fig. 3 shows a set of real objects; here every picture has one")
+    out.append(f"images are {config.get('data', {}).get('image_size')} x {config.get('data', {}).get('image_size')} "
+               "pixels (the paper does not state its size)")
+    return out
+
+
 def score_table_markdown(table: Mapping[str, Any], k: int) -> list[str]:
     lines = [f"| object | N | trials | " + " | ".join(f"s@{i}" for i in range(1, k + 1))
              + f" | 95% CI s@1 | 95% CI s@{k} |", "|---" * (k + 5) + "|"]
@@ -429,6 +447,7 @@ def build_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> st
     if observations:
         md += ["", "| the paper's finding (section 5.2) | measured here | agrees |", "|---|---|---|"]
         md += [f"| {o['claim']} | {o['measured']} | {'yes' if o['agrees'] else 'no'} |" for o in observations]
+    md += ["", "Deviations of this setup from the paper's:", ""] + [f"- {d}" for d in deviations(config)]
     md += ["", "A target that is not met is a disagreement with the paper (or a property of this simulator and its "
            "data sizes); it is reported as measured, never tuned away.", ""]
 
