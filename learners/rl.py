@@ -31,6 +31,7 @@ hold the terminal ones (see :data:`SAME_STEP_VECTOR_KWARGS`). SB3's own ``VecEnv
 
 from __future__ import annotations
 
+import copy
 import csv
 import importlib
 import json
@@ -72,10 +73,13 @@ FEATURES = ("nature", "grasping")
 VEC_ENVS = {"subproc": SubprocVecEnv, "dummy": DummyVecEnv}
 
 #: Per-algorithm defaults for one-step episodes on 2 cores (any key can be overridden by ``algo_kwargs``).
+#: On-policy Gaussian policies start with std exp(-1) = 0.37: SB3's default std 1 on the [-1, 1] Box clips about
+#: a third of each coordinate's samples to the image border (P(|N(0, 1)| > 1) = 0.32), so most early grasps would
+#: aim at the border.
 ON_POLICY_DEFAULTS: dict[str, dict[str, Any]] = {
-    "PPO": {"n_steps": 128, "batch_size": 64, "n_epochs": 4},
-    "A2C": {"n_steps": 32},
-    "TRPO": {"n_steps": 128, "batch_size": 64},
+    "PPO": {"n_steps": 128, "batch_size": 64, "n_epochs": 4, "policy_kwargs": {"log_std_init": -1.0}},
+    "A2C": {"n_steps": 32, "policy_kwargs": {"log_std_init": -1.0}},
+    "TRPO": {"n_steps": 128, "batch_size": 64, "policy_kwargs": {"log_std_init": -1.0}},
 }
 OFF_POLICY_DEFAULTS: dict[str, Any] = {"learning_starts": 256, "batch_size": 64, "train_freq": 1, "gradient_steps": 1}
 EXPLORATION_NOISE_STD = {"TD3": 0.3, "DDPG": 0.3}
@@ -352,7 +356,7 @@ def algorithm_kwargs(config: RLConfig, env: VecEnv) -> dict[str, Any]:
     cls = algorithm_class(config.algo)
     kwargs: dict[str, Any] = {}
     if issubclass(cls, OnPolicyAlgorithm):
-        kwargs.update(ON_POLICY_DEFAULTS.get(cls.__name__, {}))
+        kwargs.update(copy.deepcopy(ON_POLICY_DEFAULTS.get(cls.__name__, {})))
     elif issubclass(cls, OffPolicyAlgorithm):
         kwargs.update(OFF_POLICY_DEFAULTS)
         kwargs.update(buffer_size=config.buffer_size or config.budget, optimize_memory_usage=True,
@@ -361,10 +365,14 @@ def algorithm_kwargs(config: RLConfig, env: VecEnv) -> dict[str, Any]:
             dim = int(np.prod(env.action_space.shape))
             kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), np.full(dim, EXPLORATION_NOISE_STD[cls.__name__]))
     extra = dict(config.algo_kwargs)
-    if config.features == "grasping":
-        kwargs["policy_kwargs"] = {**grasping_policy_kwargs(config.checkpoint, config.fine_tune, config.features_dim),
-                                   **extra.pop("policy_kwargs", {})}
+    # policy_kwargs merge: the defaults', then the Grasping Features', then the caller's.
+    policy_kwargs = {**kwargs.pop("policy_kwargs", {}),
+                     **(grasping_policy_kwargs(config.checkpoint, config.fine_tune, config.features_dim)
+                        if config.features == "grasping" else {}),
+                     **extra.pop("policy_kwargs", {})}
     kwargs.update(extra)
+    if policy_kwargs:
+        kwargs["policy_kwargs"] = policy_kwargs
     return kwargs
 
 
@@ -581,7 +589,7 @@ def train_agent(config: RLConfig) -> TrainingResult:
         trials = usable_trials(config.budget, cycle)
         # SB3 counts log_interval in updates on-policy and in episodes (= trials here) off-policy.
         log_interval = max(config.log_every // cycle, 1) if isinstance(model, OnPolicyAlgorithm) else config.log_every
-        budgets = [min(b, trials) for b in (config.eval_at or [config.budget])]
+        budgets = config.eval_at or [config.budget]
         evaluation = BudgetEvaluationCallback(budgets, scenes, runner, config.eval_attempts, output, config.seed)
         callbacks: list[BaseCallback] = [evaluation]
         if config.checkpoint_every:

@@ -39,9 +39,19 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--gf-trials-per-object", type=int, default=defaults.gf_trials_per_object)
     parser.add_argument("--gf-checkpoint", help="a GraspNet checkpoint trained on other objects, for PPO+GF")
     parser.add_argument("--agent-kwargs", type=json.loads, default={},
-                        help='JSON per agent, e.g. \'{"SAC": {"batch_size": 32}}\'')
+                        help='JSON per agent, merged into the defaults, e.g. \'{"SAC": {"batch_size": 32}}\'')
     parser.add_argument("--rebuild-report", type=Path, metavar="RUN_DIR", help="redraw a finished run's report")
     return parser.parse_args(argv)
+
+
+def config_from_args(args: argparse.Namespace) -> rl.ComparisonConfig:
+    """The comparison's config: the options given, ``--agent-kwargs`` merged per agent into the defaults."""
+    names = {f.name for f in fields(rl.ComparisonConfig)}
+    values = {k: v for k, v in vars(args).items() if k in names}
+    defaults = rl.ComparisonConfig().agent_kwargs
+    values["agent_kwargs"] = {agent: {**defaults.get(agent, {}), **args.agent_kwargs.get(agent, {})}
+                              for agent in set(defaults) | set(args.agent_kwargs)}
+    return rl.ComparisonConfig(**values)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -50,9 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         results = json.loads((args.rebuild_report / "results.json").read_text())
         print(rl.write_comparison_report(results, args.rebuild_report))
         return 0
-    names = {f.name for f in fields(rl.ComparisonConfig)}
-    values = {k: v for k, v in vars(args).items() if k in names}
-    config = rl.ComparisonConfig(**values)
+    config = config_from_args(args)
 
     from grasp_env.collect import collect
 

@@ -3,7 +3,9 @@ evaluated on held-out scenes through ``is_success``; the Grasping-Features extra
 replay-buffer memory is what the formula says."""
 
 import csv
+import importlib.util
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -87,7 +89,7 @@ def test_budget_counts_whole_cycles_and_evaluates_the_last_policy_within_each_bu
     config = short_config(tmp_path, "PPO", budget=100, eval_at=[50, 100], eval_scenes=1)
     result = rl.train_agent(config)
     assert result.trials == 96
-    assert [(r["budget"], r["trials"]) for r in result.evaluations] == [(50, 32), (96, 96)]
+    assert [(r["budget"], r["trials"]) for r in result.evaluations] == [(50, 32), (100, 96)]
     with pytest.raises(ValueError, match="below one training cycle"):
         rl.train_agent(short_config(tmp_path, "PPO", budget=20, eval_at=None))
 
@@ -248,6 +250,27 @@ def test_a_replay_buffer_above_the_memory_limit_is_refused_before_it_is_allocate
             rl.build_agent(config, env)
     finally:
         env.close()
+
+
+def test_policy_kwargs_merge_defaults_grasping_features_and_the_callers(tmp_path, checkpoint):
+    path, _ = checkpoint
+    config = short_config(tmp_path, "PPO", features="grasping", checkpoint=str(path), image_size=None,
+                          algo_kwargs={"n_steps": 8, "policy_kwargs": {"net_arch": [16]}})
+    kwargs = rl.algorithm_kwargs(config, env=None)
+    assert kwargs["n_steps"] == 8 and kwargs["n_epochs"] == rl.ON_POLICY_DEFAULTS["PPO"]["n_epochs"]
+    assert kwargs["policy_kwargs"]["log_std_init"] == -1.0 and kwargs["policy_kwargs"]["net_arch"] == [16]
+    assert kwargs["policy_kwargs"]["features_extractor_class"] is rl.GraspFeaturesExtractor
+    assert kwargs["policy_kwargs"]["normalize_images"] is False
+    assert rl.ON_POLICY_DEFAULTS["PPO"]["policy_kwargs"] == {"log_std_init": -1.0}  # the defaults stay untouched
+
+
+def test_compare_script_keeps_the_default_agent_settings_under_its_options():
+    spec = importlib.util.spec_from_file_location("compare_rl", Path(__file__).parents[1] / "scripts" / "compare_rl.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    config = script.config_from_args(script.parse_args(["--agent-kwargs", '{"PPO": {"n_epochs": 2}}']))
+    assert config.agent_kwargs["PPO"] == {**rl.ComparisonConfig().agent_kwargs["PPO"], "n_epochs": 2}
+    assert config.agent_kwargs["PPO+GF"] == rl.ComparisonConfig().agent_kwargs["PPO+GF"]
 
 
 def test_algorithm_names():
