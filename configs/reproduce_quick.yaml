@@ -1,7 +1,7 @@
 # The README's main job: the whole pipeline of configs/reproduce_paper.yaml (same stages, model, optimiser and
 # epochs) on less data and fewer scenes, within 5 minutes on 2 cores:
 #   python scripts/reproduce.py --preset quick        (report in runs/quick/)
-# 200 trials per object instead of 1000, 6 held-out scenes per object instead of 50, learning curves at
+# 200 trials per object instead of 1000, 10 held-out scenes per object instead of 50, learning curves at
 # 20/60/200 trials per new object. Its scores are far noisier (see the Wilson intervals) and lower than the
 # paper preset's: it shows the pipeline, not the paper's figures.
 name: quick
@@ -43,7 +43,7 @@ continual_epochs: 7
 val_fraction: 0.1
 augment: true
 evaluation:
-  scenes_per_object: 6
+  scenes_per_object: 10
   proposals: 4
   seed: 1
   workers: 2

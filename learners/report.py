@@ -72,7 +72,7 @@ def plot_success_histogram(table: Mapping[str, Any], title: str, path: Path) -> 
                 linewidth=0.8)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")
-    ax.set_title(f"{title} (N = {table[names[0]]['n']} scenes per object; bars: 95% Wilson CI of success@{k})",
+    ax.set_title(f"{title}\nN = {table[names[0]]['n']} scenes per object; bars: 95% Wilson CI of success@{k}",
                  fontsize=9)
     ax.tick_params(axis="x", rotation=35, labelsize=8)
     ax.legend(fontsize=7, loc="lower right")
@@ -82,11 +82,13 @@ def plot_success_histogram(table: Mapping[str, Any], title: str, path: Path) -> 
     return path
 
 
-def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, path: Path) -> Path:
-    """Grouped bars of success@k per object, one bar per method, with Wilson intervals."""
+def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, path: Path,
+                 objects: list[str] | None = None) -> Path:
+    """Grouped bars of success@k per object (in ``objects`` order, default: first appearance), one bar per
+    method, with Wilson intervals."""
     plt = _plt()
     methods = list(tables)
-    names = list(dict.fromkeys(n for t in tables.values() for n in _objects(t)))
+    names = objects or list(dict.fromkeys(n for t in tables.values() for n in _objects(t)))
     width = 0.8 / len(methods)
     fig, ax = plt.subplots(figsize=(max(7.0, 0.9 * len(names) + 2), 3.8))
     for m, method in enumerate(methods):
@@ -104,7 +106,7 @@ def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, pa
     ax.set_ylim(0, 1.05)
     ax.set_ylabel(f"success@{k}")
     ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=6.5, ncol=2)
+    ax.legend(fontsize=6.5, ncol=4, loc="upper center", bbox_to_anchor=(0.5, -0.3))
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -148,7 +150,7 @@ def plot_learning_curves(feature_sources: Mapping[str, Any], k: int, path: Path)
     ax.set_xlabel("trials per new object (FCC training)")
     ax.set_ylabel(f"mean success@{k} on new objects")
     ax.set_ylim(0, 1.05)
-    ax.set_title(f"Frozen CNN features, FCC trained on {', '.join(feature_sources['new_objects'])}", fontsize=8)
+    ax.set_title("Frozen CNN features, FCC trained on\n" + ", ".join(feature_sources["new_objects"]), fontsize=8)
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -571,6 +573,7 @@ def make_figures(results: Mapping[str, Any], run_dir: Path) -> dict[str, str]:
     """Every figure of the report; returns name -> file name (relative to ``run_dir``)."""
     k = results["config"]["evaluation"]["proposals"]
     methods = results["methods"]
+    order = [*results["config"].get("simple_objects", []), *results["config"].get("complex_objects", [])] or None
     figures: dict[str, str] = {}
 
     def save(name: str, function: Any, *args: Any) -> None:
@@ -581,9 +584,9 @@ def make_figures(results: Mapping[str, Any], run_dir: Path) -> dict[str, str]:
         if f"strategy_{s}" in methods:
             save(f"fig8_strategy_{s}", plot_success_histogram, methods[f"strategy_{s}"], METHOD_LABELS[f"strategy_{s}"])
     if "strategy_A" in methods and "strategy_B" in methods:
-        save("fig8_comparison", plot_grouped, {m: methods[m] for m in ("strategy_A", "strategy_B")}, k,
-             f"Strategy A vs B, success@{k}")
-    save("methods_success4", plot_grouped, {m: t for m, t in methods.items()}, k, f"All methods, success@{k}")
+        save("fig8_comparison", lambda *a: plot_grouped(*a, objects=order),
+             {m: methods[m] for m in ("strategy_A", "strategy_B")}, k, f"Strategy A vs B, success@{k}")
+    save("methods_success4", lambda *a: plot_grouped(*a, objects=order), dict(methods), k, f"All methods, success@{k}")
     for label, entry in results.get("continual", {}).items():
         save(f"matrix_{label}", plot_matrix, entry, k, f"{METHOD_LABELS.get(label, label)}: R[i][j] = success@{k}")
     if results.get("feature_sources", {}).get("curves"):
