@@ -186,7 +186,8 @@ def test_runs_are_repeatable_with_a_seed(stores, tmp_path):
 
 
 def test_config_files_parse_and_unknown_keys_are_rejected(stores, tmp_path):
-    for path in sorted((REPO / "configs").glob("*.yaml")):
+    # configs/reproduce_*.yaml are experiment presets of scripts/reproduce.py (tests/test_reproduce.py), not sequences.
+    for path in sorted(p for p in (REPO / "configs").glob("*.yaml") if not p.name.startswith("reproduce_")):
         config = SequenceConfig.from_yaml(path)
         assert config.tasks and config.model is not None, path
         assert config.tasks[0].mode == "baseline" and all(t.mode == "continual" for t in config.tasks[1:])
