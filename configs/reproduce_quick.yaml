@@ -32,11 +32,12 @@ train:
   seed: 0
   num_threads: 1          # as fast as 2 at batch 4, and robust when other processes share the cores
 # lambda_reg and augment were chosen on simulator data (strategy B, 1000 trials per object, 20 validation scenes per
-# object from evaluation seed 2, never the report's seed 1): mean success@1 / success@4 / average forgetting were
+# object from evaluation seed 2, not the report's seed 1, where an earlier look at 20 scenes per object pointed the
+# same way): mean success@1 / success@4 / average forgetting were
 # 0.418 / 0.700 / 0.090 with lambda 1000 and no augmentation, 0.418 / 0.741 / 0.070 with lambda 10000,
-# 0.550 / 0.795 / 0.065 with quarter-turn rotations, 0.555 / 0.814 / 0.035 with both. The direct theta regression
-# (the paper's) gave 0.405 / 0.695 / 0.095 against cos_sin's 0.482 / 0.764 / 0.020 (seed 1). The paper gives no
-# lambda and does not augment: the report lists these deviations.
+# 0.550 / 0.795 / 0.065 with quarter-turn rotations, 0.555 / 0.814 / 0.035 with both; with both, the paper's direct
+# theta regression instead of cos_sin gave 0.436 / 0.664 / 0.060. The paper gives no lambda and does not augment:
+# the report lists these deviations.
 ewc: {lambda_reg: 10000.0, gamma: 1.0}
 baseline_epochs: 15
 continual_epochs: 7
