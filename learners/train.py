@@ -18,9 +18,10 @@ import csv
 import dataclasses
 import math
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 import torch
@@ -311,6 +312,19 @@ def set_mode(model: GraspNet, mode: str) -> list[torch.nn.Parameter]:
     return [p for p in model.parameters() if p.requires_grad]
 
 
+@contextmanager
+def _flushing_denormals() -> Iterator[None]:
+    """Denormal floats (tiny EWC gradients in Adam's moments) slow CPU training ~10x: flush them to
+    zero, and restore torch's default afterwards (a process-wide flag: left on, it breaks other code,
+    e.g. hypothesis refuses to generate floats)."""
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
+
+
+@_flushing_denormals()
 def train_task(
     model: GraspNet,
     train_data: GraspSceneDataset,
@@ -324,15 +338,13 @@ def train_task(
 ) -> list[dict[str, Any]]:
     """Train ``model`` on one task for ``config.epochs`` epochs and return one record per epoch
     (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
-    ``continual`` mode and not accepted otherwise. Turns on ``torch.set_flush_denormal``."""
+    ``continual`` mode and not accepted otherwise. Flushes denormal floats to zero while it runs."""
     if mode == "continual" and ewc is None:
         raise ValueError("continual mode needs an OnlineEWC object")
     if mode != "continual" and ewc is not None:
         raise ValueError(f"ewc is only used in continual mode, not in {mode!r}")
     if len(train_data) == 0:
         raise ValueError(f"task {task_name!r} has no training scenes")
-    # Denormal floats (tiny EWC gradients in Adam's moments) slow CPU training ~10x: flush them to zero.
-    torch.set_flush_denormal(True)
     weights = config.loss_weights
     encoding = model.config.theta_encoding
     optimiser = torch.optim.Adam(set_mode(model, mode), lr=config.lr, betas=config.betas,
@@ -383,6 +395,7 @@ def task_loss_fn(model: GraspNet, weights: LossWeights):
     return lambda grid, targets: grasp_loss(grid, targets, encoding, weights)["task"]
 
 
+@_flushing_denormals()
 def consolidate(ewc: OnlineEWC, model: GraspNet, data: GraspSceneDataset, config: TrainConfig) -> None:
     """Fold the Fisher of ``data`` (never augmented) into ``ewc`` and move its anchor to ``model``."""
     loader = make_loader(data.without_augmentation(), config.fisher_batch_size, shuffle=False)
