@@ -643,6 +643,22 @@ def measure_env_throughput(env_kwargs: Mapping[str, Any], n_envs: int = 2, steps
 # The comparison: supervised Grasping Features vs SB3 agents vs the random policy at equal trial budgets
 # --------------------------------------------------------------------------------------------
 
+#: How every method of the comparison is scored (written into the report).
+PROTOCOL = (
+    "Every method is scored by learners.evaluate on the same held-out scenes: their reset seeds come from the "
+    "evaluation's own seed stream (checked disjoint from the seeds and poses of the supervised training files and "
+    "from the RL workers' seeds), so the object poses are identical for every method, rendered at each method's "
+    "image size. On each scene up to k = 4 grasps are tried in rank order on the restored scene; success@j is the "
+    "fraction of scenes whose first success has rank <= j, averaged over the objects. The ranks: the supervised "
+    "network's 4 most confident cells; an SB3 agent's deterministic action (the mode of its policy) and then 3 "
+    "samples of its policy (SAC: the tanh-squashed Gaussian; PPO: the Gaussian, clipped to the action box); the "
+    "random policy's 4 uniform actions. Budgets count every grasp trial spent on the 6 objects: the supervised "
+    "collector's trials (budget // 6 per object; 10% of the scenes are held back for validation) and the RL agents' "
+    "env steps (one trial each; an evaluation at budget b uses the last policy that spent <= b trials). PPO+GF's CNN "
+    "was trained beforehand on the complex objects (not counted: the transfer setting). Wall times are training "
+    "times on 2 shared cores (other developers' jobs ran alongside): collection + fitting for the supervised "
+    "network, env steps + updates for RL, evaluations excluded.")
+
 #: RL agents of the comparison: name -> (algorithm, features).
 COMPARISON_AGENTS = {"PPO": ("PPO", "nature"), "SAC": ("SAC", "nature"), "PPO+GF": ("PPO", "grasping")}
 
@@ -681,7 +697,7 @@ class ComparisonConfig:
     trials_per_scene: int = 10
     collect_workers: int = 2
     supervised_epochs: int = 15
-    supervised_threads: int = 2
+    supervised_threads: int = 1
     gf_objects: list[str] = field(default_factory=lambda: ["hammer", "modified_t_shape", "modified_box", "cup",
                                                            "scissors"])
     gf_trials_per_object: int = 1000
@@ -740,10 +756,7 @@ def run_comparison(config: ComparisonConfig, collect: Callable[..., Any], log: C
     """Run the comparison and write ``results.json``, ``table.md``, ``learning_curves.png`` and ``report.md`` to
     ``<output_root>/<name>/``; returns the results.
 
-    Every method is scored by the same protocol (:mod:`learners.evaluate`) on the same held-out scenes (the same
-    reset seeds and hence the same object poses, rendered at each method's image size): success@1 and success@k,
-    where the supervised network tries its k most confident proposals, an SB3 agent its deterministic action and
-    then k - 1 samples of its policy, and the random policy k uniform actions.
+    Every method is scored the same way (:data:`PROTOCOL`) on the same held-out scenes.
 
     :param collect: ``grasp_env.collect.collect`` (passed in: this package does not import the simulator).
     """
@@ -755,7 +768,7 @@ def run_comparison(config: ComparisonConfig, collect: Callable[..., Any], log: C
     run_dir.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
     results: dict[str, Any] = {"config": asdict(config), "versions": versions(), "machine_start": machine(),
-                               "methods": {}, "protocol": run_comparison.__doc__.split(":param")[0].strip()}
+                               "methods": {}, "protocol": PROTOCOL}
     objects = list(config.objects)
     env_rl = {"robot": "gripper", "image_size": config.rl_image_size}
     env_sup = {"robot": "gripper", "image_size": config.supervised_image_size}
@@ -795,6 +808,7 @@ def run_comparison(config: ComparisonConfig, collect: Callable[..., Any], log: C
             points.append({"budget": budget, "trials": per_object * len(objects),
                            "train_seconds": trained["collect_seconds"] + trained["train_seconds"],
                            "collect_seconds": trained["collect_seconds"], "fit_seconds": trained["train_seconds"],
+                           "new_trials_collected": int(trained["collection"].get("new_trials", -1)),
                            "heldout_check": disjoint, "checkpoint": str(trained["checkpoint"]),
                            **scores_record(outcomes, objects, config.k)})
             log(f"  success@1 {points[-1]['success@1']:.3f}, "
@@ -862,7 +876,13 @@ def comparison_table(results: Mapping[str, Any]) -> str:
             if point is None:
                 cells.append("-")
                 continue
-            wall = "" if method["kind"] == "random" else f" ({point['train_seconds']:.0f} s)"
+            if method["kind"] == "random":
+                wall = ""
+            elif method["kind"] == "supervised":
+                reused = ", data reused" if point.get("new_trials_collected") == 0 else ""
+                wall = f" ({point['collect_seconds']:.0f} + {point['fit_seconds']:.0f} s{reused})"
+            else:
+                wall = f" ({point['train_seconds']:.0f} s)"
             cells.append(f"{point['success@1']:.3f} / {point[f'success@{k}']:.3f}{wall}")
         lines.append(f"| {name} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -909,8 +929,8 @@ def write_comparison_report(results: Mapping[str, Any], run_dir: Path) -> Path:
     lines = ["# Supervised Grasping Features vs SB3 agents vs the random policy", "",
              f"Objects: {', '.join(results['config']['objects'])}; {results['config']['eval_scenes']} held-out scenes "
              f"per object (seed {results['config']['eval_seed']}). Entries: mean over objects of success@1 / "
-             f"success@{k}, and the wall time spent to reach the budget (collection + training for the supervised "
-             "method; env steps + updates for RL, evaluations excluded).", "", table, "",
+             f"success@{k}, and the wall time spent to reach the budget (supervised: collection + fitting; RL: env "
+             "steps + updates, evaluations excluded).", "", table, "",
              "![learning curves](learning_curves.png)", "", "## Protocol", "", results["protocol"], "",
              f"## Throughput (env steps/s, {results['config']['n_envs']} workers, {results['config']['vec_env']})", ""]
     for label, value in results.get("env_throughput", {}).items():
