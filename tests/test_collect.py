@@ -202,8 +202,9 @@ def _not_zombie(pid: int) -> bool:
 def test_ctrl_c_writes_the_complete_scenes_and_a_rerun_finishes(tmp_path, reference):
     path = tmp_path / "interrupted.h5"
     # Its own session, so that the SIGINT goes to the whole group, as a terminal's Ctrl-C does.
+    # A runner started in the background inherits SIGINT ignored; a Ctrl-C test needs it at its default.
     proc = subprocess.Popen(script_command(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True)
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     deadline = time.monotonic() + 60
     while stored_scene_count(path) < 4 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.02)

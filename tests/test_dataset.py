@@ -339,8 +339,10 @@ print("done", flush=True)
 
 
 def start_writer(path: Path, delay: float = 0.0) -> subprocess.Popen:
+    # A runner started in the background inherits SIGINT ignored; Ctrl-C tests need it at its default.
     return subprocess.Popen([sys.executable, "-c", WRITER_SCRIPT, str(path), str(delay)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=REPO)
+                            stderr=subprocess.PIPE, text=True, cwd=REPO,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
 def stored_lines(output: str) -> tuple[list[int] | None, list[int]]:
