@@ -46,7 +46,7 @@ import yaml
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, scenes_in_store, split_by_scene
 from learners.model import GraspNet, GraspNetConfig, load_backbone
-from learners.train import TrainConfig, run_sequence, train_task
+from learners.train import TrainConfig, reject_unknown_keys, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
     train_recognition
 
@@ -175,14 +175,14 @@ class ExperimentConfig:
     def from_dict(cls, values: Mapping[str, Any]) -> "ExperimentConfig":
         """Build from a parsed YAML mapping, rejecting unknown keys in every section."""
         values = dict(values)
-        _reject_unknown(values, cls, "config")
+        reject_unknown_keys(values, cls, "config")
         nested = {"data": DataSpec, "evaluation": EvaluationSpec, "feature_sources": FeatureSourcesSpec,
                   "pictures": PicturesSpec}
         for key, kind in nested.items():
             section = values.get(key) or {}
             if not isinstance(section, Mapping):
                 raise TypeError(f"{key}: expected a mapping, got {section!r}")
-            _reject_unknown(section, kind, key)
+            reject_unknown_keys(section, kind, key)
             values[key] = kind(**section)
         return cls(**values)
 
@@ -190,13 +190,6 @@ class ExperimentConfig:
     def from_yaml(cls, path: str | Path) -> "ExperimentConfig":
         with open(path) as f:
             return cls.from_dict(yaml.safe_load(f) or {})
-
-
-def _reject_unknown(values: Mapping[str, Any], kind: type, where: str) -> None:
-    known = {f.name for f in dataclasses.fields(kind)}
-    unknown = set(values) - known
-    if unknown:
-        raise ValueError(f"unknown keys {sorted(unknown)} in {where}; expected some of {sorted(known)}")
 
 
 # ----------------------------------------------------------------------------------------------------

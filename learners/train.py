@@ -143,20 +143,20 @@ class SequenceConfig:
     def from_dict(cls, values: Mapping[str, Any]) -> "SequenceConfig":
         """Build from a dict (a parsed YAML file), rejecting unknown keys at every level."""
         values = dict(values)
-        _reject_unknown(values, cls, "config")
+        reject_unknown_keys(values, cls, "config")
         if not values.get("tasks"):
             raise ValueError("config needs a non-empty 'tasks' list")
         tasks = []
         for i, task in enumerate(values.pop("tasks")):
             if not isinstance(task, Mapping):
                 raise TypeError(f"tasks[{i}] must be a mapping, got {task!r}")
-            _reject_unknown(task, TaskSpec, f"tasks[{i}]")
+            reject_unknown_keys(task, TaskSpec, f"tasks[{i}]")
             tasks.append(TaskSpec(**task))
         model = values.pop("model", {})
         sections = {}
         for key, kind in (("train", TrainConfig), ("ewc", EWCConfig), ("data", DataConfig)):
             section = values.pop(key, None) or {}
-            _reject_unknown(section, kind, key)
+            reject_unknown_keys(section, kind, key)
             sections[key] = kind(**section)
         return cls(tasks=tasks, model=None if model is None else GraspNetConfig.from_dict(model or {}),
                    **sections, **values)
@@ -167,7 +167,8 @@ class SequenceConfig:
             return cls.from_dict(yaml.safe_load(f) or {})
 
 
-def _reject_unknown(values: Mapping[str, Any], kind: type, where: str) -> None:
+def reject_unknown_keys(values: Mapping[str, Any], kind: type, where: str) -> None:
+    """Raises a ValueError naming the keys of ``values`` that are not fields of the dataclass ``kind``."""
     known = {f.name for f in dataclasses.fields(kind)}
     unknown = set(values) - known
     if unknown:
