@@ -57,6 +57,7 @@ from grasp_env.gripper import (  # noqa: F401  (part of the object-design vocabu
     PAD_THICKNESS,
     PAD_WIDTH,
 )
+from grasp_env.transforms import matrix_to_quaternion, quaternion_to_matrix
 
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]
@@ -101,40 +102,6 @@ def rotation_from_rpy(rpy: Sequence[float]) -> np.ndarray:
     ])
 
 
-def quaternion_from_matrix(rotation: np.ndarray) -> tuple[float, float, float, float]:
-    """Unit quaternion (x, y, z, w) of a proper rotation matrix."""
-    m = np.asarray(rotation, dtype=float)
-    trace = m[0, 0] + m[1, 1] + m[2, 2]
-    if trace > 0.0:
-        s = 2.0 * math.sqrt(trace + 1.0)
-        q = ((m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s)
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = (0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s)
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = ((m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s)
-    else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = ((m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s)
-    norm = math.sqrt(sum(c * c for c in q))
-    return tuple(c / norm for c in q)  # type: ignore[return-value]
-
-
-def matrix_from_quaternion(quaternion: Sequence[float]) -> np.ndarray:
-    """Rotation matrix of a quaternion (x, y, z, w); the quaternion need not be normalised."""
-    x, y, z, w = (float(c) for c in quaternion)
-    n = x * x + y * y + z * z + w * w
-    if not n > 0.0 or not math.isfinite(n):
-        raise ValueError(f"quaternion must be finite and non-zero, got {tuple(quaternion)!r}")
-    s = 2.0 / n
-    return np.array([
-        [1 - s * (y * y + z * z), s * (x * y - z * w), s * (x * z + y * w)],
-        [s * (x * y + z * w), 1 - s * (x * x + z * z), s * (y * z - x * w)],
-        [s * (x * z - y * w), s * (y * z + x * w), 1 - s * (x * x + y * y)],
-    ])
-
-
 def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     """Quaternion (x, y, z, w) of a rotation by ``yaw`` radians about z."""
     return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
@@ -146,7 +113,7 @@ def _orientation_matrix(orientation: float | Sequence[float]) -> np.ndarray:
     values = tuple(orientation)
     if len(values) != 4:
         raise ValueError(f"orientation must be a yaw (float) or a quaternion (x, y, z, w), got {values!r}")
-    return matrix_from_quaternion(values)
+    return quaternion_to_matrix(values)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -201,7 +168,7 @@ class MassProperties:
     @property
     def principal_quaternion(self) -> tuple[float, float, float, float]:
         """The principal axes as a quaternion (x, y, z, w), the inertial frame orientation."""
-        return quaternion_from_matrix(self.principal_axes)
+        return matrix_to_quaternion(self.principal_axes)
 
     @cached_property
     def _principal(self) -> tuple[np.ndarray, np.ndarray]:
@@ -1235,7 +1202,7 @@ def create_object_body(client: BulletClient, obj: AnyObject, position: Sequence[
     rotation = rotation_from_rpy((0.0, 0.0, yaw))
     link_pos, link_rot = _link_frame(obj)
     base_position = (pos + rotation @ link_pos).tolist()
-    base_orientation = quaternion_from_matrix(rotation @ link_rot)
+    base_orientation = matrix_to_quaternion(rotation @ link_rot)
     if isinstance(obj, UserObject) and obj.kind == "urdf":
         body = client.loadURDF(obj.path, basePosition=base_position, baseOrientation=base_orientation,
                                globalScaling=obj.scale, flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
@@ -1274,7 +1241,7 @@ def _create_shapes(client: BulletClient, obj: AnyObject) -> tuple[int, int]:
     if isinstance(obj, UserObject):
         scale = [obj.scale] * 3
         frame = to_link @ (-np.asarray(obj.offset) - link_pos)
-        orientation = quaternion_from_matrix(to_link)
+        orientation = matrix_to_quaternion(to_link)
         # the convex hull is inflated by the margin: lift it so that it rests on the table
         lifted = frame + to_link @ np.array([0.0, 0.0, HULL_MARGIN])
         collision = client.createCollisionShape(pybullet.GEOM_MESH, fileName=obj.path, meshScale=scale,
@@ -1285,7 +1252,7 @@ def _create_shapes(client: BulletClient, obj: AnyObject) -> tuple[int, int]:
                                           rgbaColor=list(obj.rgba))
     else:
         positions = [(to_link @ (np.asarray(p.position) - link_pos)).tolist() for p in obj.primitives]
-        orientations = [list(quaternion_from_matrix(to_link @ p.rotation)) for p in obj.primitives]
+        orientations = [list(matrix_to_quaternion(to_link @ p.rotation)) for p in obj.primitives]
         collision = client.createCollisionShapeArray(
             collisionFramePositions=positions, collisionFrameOrientations=orientations,
             **_shape_arrays([p._shape(collision=True) for p in obj.primitives]))
@@ -1328,9 +1295,9 @@ def get_object_pose(client: BulletClient, body: int, obj: AnyObject
     link_world_pos, link_world_orn = client.multiplyTransforms(com_pos, com_orn,
                                                                *client.invertTransform(local_pos, local_orn))
     link_pos, link_rot = _link_frame(obj)
-    rotation = matrix_from_quaternion(link_world_orn) @ link_rot.T
+    rotation = quaternion_to_matrix(link_world_orn) @ link_rot.T
     position = np.asarray(link_world_pos) - rotation @ link_pos
-    return position, quaternion_from_matrix(rotation)
+    return position, matrix_to_quaternion(rotation)
 
 
 def reset_object_pose(client: BulletClient, body: int, obj: AnyObject, position: Sequence[float],
@@ -1341,7 +1308,7 @@ def reset_object_pose(client: BulletClient, body: int, obj: AnyObject, position:
     rotation = _orientation_matrix(orientation)
     link_pos, link_rot = _link_frame(obj)
     link_world_pos = (pos + rotation @ link_pos).tolist()
-    link_world_orn = quaternion_from_matrix(rotation @ link_rot)
+    link_world_orn = matrix_to_quaternion(rotation @ link_rot)
     local_pos, local_orn = client.getDynamicsInfo(body, -1)[3:5]
     com_pos, com_orn = client.multiplyTransforms(link_world_pos, link_world_orn, local_pos, local_orn)
     client.resetBasePositionAndOrientation(body, com_pos, com_orn)

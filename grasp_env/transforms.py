@@ -6,8 +6,12 @@ import numpy as np
 
 
 def quaternion_to_matrix(quaternion: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) -> 3 x 3 rotation matrix."""
-    x, y, z, w = np.asarray(quaternion, dtype=np.float64) / np.linalg.norm(quaternion)
+    """Quaternion (x, y, z, w), not necessarily normalised -> 3 x 3 rotation matrix."""
+    q = np.asarray(quaternion, dtype=np.float64)
+    norm = float(np.linalg.norm(q))
+    if q.shape != (4,) or not norm > 0.0 or not np.isfinite(norm):
+        raise ValueError(f"quaternion must be 4 finite numbers, not all zero, got {quaternion!r}")
+    x, y, z, w = q / norm
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],

@@ -11,6 +11,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from grasp_env import objects as O
+from grasp_env.transforms import matrix_to_quaternion, quaternion_to_matrix
 
 ASSETS = Path(O.__file__).parent / "assets"
 BLOCK_OBJ = ASSETS / "example_block.obj"
@@ -68,7 +69,7 @@ def object_pose_after_settling(client, body, obj, seconds: float = 1.0):
 
 def tilt(quaternion) -> float:
     """Angle between the body's z axis and the world's z axis."""
-    return math.acos(min(1.0, O.matrix_from_quaternion(quaternion)[2, 2]))
+    return math.acos(min(1.0, quaternion_to_matrix(quaternion)[2, 2]))
 
 
 # ----------------------------------------------------------------------------------- rotations, inputs
@@ -78,8 +79,8 @@ def tilt(quaternion) -> float:
 def test_rotations_agree_with_pybullet(rpy):
     r = O.rotation_from_rpy(rpy)
     np.testing.assert_allclose(r, pybullet_rotation(rpy), atol=1e-12)
-    q = O.quaternion_from_matrix(r)
-    np.testing.assert_allclose(O.matrix_from_quaternion(q), r, atol=1e-12)
+    q = matrix_to_quaternion(r)
+    np.testing.assert_allclose(quaternion_to_matrix(q), r, atol=1e-12)
     q_pb = pybullet.getQuaternionFromEuler(rpy)
     assert min(np.abs(np.subtract(q, q_pb)).max(), np.abs(np.add(q, q_pb)).max()) < 1e-9
 
@@ -262,7 +263,7 @@ def test_pybullet_uses_the_computed_mass_com_and_inertia(world, name):
     np.testing.assert_allclose(inertia_world, r_yaw @ props.inertia @ r_yaw.T, atol=1e-9 * np.abs(props.inertia).max())
     got_position, got_orn = O.get_object_pose(world, body, spec)
     np.testing.assert_allclose(got_position, position, atol=PYBULLET_POSITION_PRECISION)
-    np.testing.assert_allclose(O.matrix_from_quaternion(got_orn), r_yaw, atol=PYBULLET_ANGLE_PRECISION)
+    np.testing.assert_allclose(quaternion_to_matrix(got_orn), r_yaw, atol=PYBULLET_ANGLE_PRECISION)
 
 
 def test_angular_acceleration_follows_the_inertia_tensor():
@@ -330,11 +331,11 @@ def test_reset_object_pose_round_trips(world):
     O.reset_object_pose(world, body, spec, (0.1, 0.2, 0.0), 1.3)
     position, orn = O.get_object_pose(world, body, spec)
     np.testing.assert_allclose(position, [0.1, 0.2, 0.0], atol=PYBULLET_POSITION_PRECISION)
-    np.testing.assert_allclose(O.matrix_from_quaternion(orn), pybullet_rotation((0, 0, 1.3)),
+    np.testing.assert_allclose(quaternion_to_matrix(orn), pybullet_rotation((0, 0, 1.3)),
                                atol=PYBULLET_ANGLE_PRECISION)
     quaternion = pybullet.getQuaternionFromEuler((0.1, 0.2, 0.3))
     O.reset_object_pose(world, body, spec, (0.0, 0.0, 0.2), quaternion)
-    np.testing.assert_allclose(O.matrix_from_quaternion(O.get_object_pose(world, body, spec)[1]),
+    np.testing.assert_allclose(quaternion_to_matrix(O.get_object_pose(world, body, spec)[1]),
                                pybullet_rotation((0.1, 0.2, 0.3)), atol=PYBULLET_ANGLE_PRECISION)
 
 
