@@ -20,7 +20,7 @@ data:
   workers: 2
   cache_dir: runs/data
 model:
-  grid_size: 8
+  grid_size: 16                 # chosen
   channels: [16, 32, 32]
   fcc_hidden: [256]
   theta_encoding: cos_sin
@@ -32,18 +32,30 @@ train:
   batch_size: 4
   seed: 0
   num_threads: 1          # as fast as 2 at batch 4, and robust when other processes share the cores
-# lambda_reg and augment were chosen on simulator data (strategy B, 1000 trials per object, 20 validation scenes per
-# object from evaluation seed 2, not the report's seed 1, where an earlier look at 20 scenes per object pointed the
-# same way): mean success@1 / success@4 / average forgetting were
-# 0.418 / 0.700 / 0.090 with lambda 1000 and no augmentation, 0.418 / 0.741 / 0.070 with lambda 10000,
-# 0.550 / 0.795 / 0.065 with quarter-turn rotations, 0.555 / 0.814 / 0.035 with both; with both, the paper's direct
-# theta regression instead of cos_sin gave 0.436 / 0.664 / 0.060. The paper gives no lambda and does not augment:
-# the report lists these deviations.
-ewc: {lambda_reg: 10000.0, gamma: 1.0}
+  lambda_position: 1.0
+  lambda_orientation: 0.3 # chosen
+  lambda_confidence: 5.0  # chosen
+# The settings below marked "chosen" were picked on strategy B over 40 validation scenes per object from
+# evaluation seed 2 (never the report's seed 1), 1000 trials per object; each figure is mean success@1 / mean
+# success@4 / lowest object's success@4 over the 11 objects, from
+#   python scripts/reproduce.py --preset paper --name NAME --output-root runs/validation --set strategies=[B]
+#     --set baselines=[] --set feature_sources.sources=[] --set pictures.objects=[] --set evaluation.seed=2
+#     --set evaluation.scenes_per_object=40 [--set KEY=VALUE for the variant]
+# - the previous preset (quarter-turn rotations, 8 x 8 grid, eq. (1) lambdas 1/1/1, lambda_reg 10000):
+#   0.548 / 0.811 / 0.42 (cup);
+# - this preset (rotations + mirroring, 16 x 16 grid, lambda_confidence 5, lambda_orientation 0.3,
+#   lambda_reg 1000): 0.661 / 0.909 / 0.55 (hammer);
+# - this preset with lambda_reg 10000: 0.600 / 0.886 / 0.47 (hammer); with the 8 x 8 grid: 0.689 / 0.882 / 0.53 (cup).
+# With lambda_reg 10000 learning a new object added 0.000 to its own success@4 (learning gain, see the report):
+# the FCC barely moved, which is why forgetting looked small (with lambda_reg 1000 the gain is 0.030 at success@4
+# and 0.095 at success@1). Earlier, on 20 scenes per object with the previous preset, the paper's direct theta
+# regression lost to cos_sin (0.436 vs 0.555 success@1). The paper gives no lambdas and does not augment: the
+# report lists these deviations.
+ewc: {lambda_reg: 1000.0, gamma: 1.0}            # chosen
 baseline_epochs: 15
 continual_epochs: 7
 val_fraction: 0.1
-augment: true
+augment: dihedral                                 # chosen: random quarter turns and left-right mirroring
 evaluation:
   scenes_per_object: 50
   proposals: 4

@@ -3,8 +3,9 @@
 * Lazy: a store file is opened on first access; each scene is decoded and preprocessed once and then
   kept in memory (a task of ~100 scenes of 128 x 128 takes ~25 MB), so epochs never re-read HDF5.
 * Split by scene, never by trial, stratified by object (:func:`split_by_scene`).
-* Optional augmentation: a random rotation by k * 90 degrees of a square image, with the trials'
-  pixels and angles rotated with it (:func:`rotate90`). Off by default; never used for validation.
+* Optional augmentation: a random rotation by k * 90 degrees of a square image (:func:`rotate90`), and
+  optionally a left-right mirror (:func:`mirror`), with the trials' pixels and angles transformed with
+  the image. Off by default; never used for validation.
 """
 
 from __future__ import annotations
@@ -132,21 +133,49 @@ def rotate90(
     return torch.rot90(image, k % 4, dims=(-2, -1)).contiguous(), pixels, wrap_angle(thetas)
 
 
+def mirror(image: torch.Tensor, pixels: np.ndarray, thetas: np.ndarray) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+    """Mirror a channel-first image left to right and its trials with it: ``(u, v) -> (W - u, v)`` and
+    ``theta -> pi - theta``. The mirror image of a scene is a physically valid scene (gravity is along the
+    camera axis), and the mirror image of a grasp on it succeeds exactly when the original does."""
+    width = image.shape[-1]
+    pixels = np.asarray(pixels, dtype=np.float64).copy()
+    pixels[:, 0] = width - pixels[:, 0]
+    thetas = math.pi - np.asarray(thetas, dtype=np.float64)
+    return torch.flip(image, dims=(-1,)).contiguous(), pixels, wrap_angle(thetas)
+
+
+AUGMENTATIONS = ("none", "rotations", "dihedral")
+
+
+def augmentation_name(augment: bool | str) -> str:
+    """The augmentation of an ``augment`` setting: ``False`` is ``"none"``; ``True`` is ``"rotations"`` (random
+    quarter turns); ``"dihedral"`` adds left-right mirroring (the 8 symmetries of the square)."""
+    if augment is False or augment is None:
+        return "none"
+    if augment is True:
+        return "rotations"
+    if augment not in AUGMENTATIONS:
+        raise ValueError(f"augment must be true, false or one of {AUGMENTATIONS}, got {augment!r}")
+    return str(augment)
+
+
 class GraspSceneDataset(Dataset):
     """Scenes as ``(image (4, H, W) float32, GridTargets)`` items for one model configuration.
 
     :param scenes: in-memory :class:`SceneSample` or :class:`StoreScene` references (read lazily).
     :param config: the model configuration (image size, grid size, depth scale).
-    :param augment: random quarter-turn rotations (training only).
+    :param augment: training-only augmentation (see :func:`augmentation_name`): ``True`` or ``"rotations"``
+        for random quarter turns, ``"dihedral"`` for quarter turns and left-right mirroring.
     :param seed: seed of the augmentation's random generator.
     """
 
-    def __init__(self, scenes: Sequence[SceneRef], config: GraspNetConfig, augment: bool = False, seed: int = 0) -> None:
-        if augment and config.image_size[0] != config.image_size[1]:
+    def __init__(self, scenes: Sequence[SceneRef], config: GraspNetConfig, augment: bool | str = False,
+                 seed: int = 0) -> None:
+        self.augmentation = augmentation_name(augment)
+        if self.augmentation != "none" and config.image_size[0] != config.image_size[1]:
             raise ValueError(f"augmentation needs square images, the model expects {config.image_size}")
         self.scenes = list(scenes)
         self.config = config
-        self.augment = augment
         self.rng = np.random.default_rng(seed)
         self._files: dict[Path, _StoreFile] = {}
         self._cache: dict[int, tuple[torch.Tensor, np.ndarray, np.ndarray, np.ndarray, GridTargets]] = {}
@@ -167,10 +196,18 @@ class GraspSceneDataset(Dataset):
         if not self.augment:
             return image, targets
         k = int(self.rng.integers(4))
-        if k == 0:
+        flip = self.augmentation == "dihedral" and bool(self.rng.integers(2))
+        if k == 0 and not flip:
             return image, targets
+        if flip:
+            image, pixels, thetas = mirror(image, pixels, thetas)
         image, pixels, thetas = rotate90(image, pixels, thetas, k)
         return image, build_targets(pixels, thetas, successes, self.config.image_size, self.config.grid_size)
+
+    @property
+    def augment(self) -> bool:
+        """Whether training items are augmented."""
+        return self.augmentation != "none"
 
     def without_augmentation(self) -> "GraspSceneDataset":
         """The same scenes, never augmented, sharing this dataset's decoded cache."""
@@ -237,7 +274,7 @@ def load_task_data(
     objects: Sequence[str] | None = None,
     val_fraction: float = 0.1,
     seed: int = 0,
-    augment: bool = False,
+    augment: bool | str = False,
 ) -> tuple[GraspSceneDataset, GraspSceneDataset]:
     """Train and validation datasets (split by scene, per object) of ``objects`` in the store files."""
     train, val = split_by_scene(scenes_in_store(paths, objects), val_fraction, seed)

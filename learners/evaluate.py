@@ -434,6 +434,10 @@ def continual_metrics(matrix: np.ndarray, learned_at: Sequence[int]) -> dict[str
       ``max_{t_j <= i < T-1} R[i][j] - R[T-1][j]``, the drop from the best score the object ever had to
       its final one (>= 0 where the final score is not the best); ``average_forgetting`` and
       ``max_forgetting`` over those objects.
+    * ``learning_accuracy`` (Riemer et al., 2019): mean over objects of ``R[t_j][j]``, the score right after
+      the object's own task. Low forgetting means little unless the objects were learned in the first place.
+    * ``learning_gain``, per object taught by a later task (``t_j >= 1``) whose score was also measured before
+      that task: ``R[t_j][j] - R[t_j - 1][j]``, what its own task added; ``average_learning_gain`` over them.
     """
     matrix = np.asarray(matrix, dtype=np.float64)
     if matrix.ndim != 2:
@@ -450,10 +454,15 @@ def continual_metrics(matrix: np.ndarray, learned_at: Sequence[int]) -> dict[str
     earlier = np.flatnonzero(learned_at < tasks - 1)
     transfer = [final[j] - matrix[learned_at[j], j] for j in earlier]
     forgetting = {int(j): float(np.max(matrix[learned_at[j]:tasks - 1, j]) - final[j]) for j in earlier}
+    gain = {int(j): float(matrix[learned_at[j], j] - matrix[learned_at[j] - 1, j]) for j in range(objects)
+            if learned_at[j] >= 1 and np.isfinite(matrix[learned_at[j] - 1, j])}
     return {
         "average_final": float(np.mean(final)),
         "backward_transfer": float(np.mean(transfer)) if transfer else float("nan"),
         "forgetting": forgetting,
         "average_forgetting": float(np.mean(list(forgetting.values()))) if forgetting else float("nan"),
         "max_forgetting": float(np.max(list(forgetting.values()))) if forgetting else float("nan"),
+        "learning_accuracy": float(np.mean([matrix[learned_at[j], j] for j in range(objects)])),
+        "learning_gain": gain,
+        "average_learning_gain": float(np.mean(list(gain.values()))) if gain else float("nan"),
     }

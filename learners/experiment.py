@@ -44,7 +44,7 @@ import torch
 import yaml
 
 from learners import evaluate as ev
-from learners.data import GraspSceneDataset, scenes_in_store, split_by_scene
+from learners.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
 from learners.model import GraspNet, GraspNetConfig, load_backbone
 from learners.train import TrainConfig, reject_unknown_keys, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
@@ -123,7 +123,7 @@ class ExperimentConfig:
     baseline_epochs: int = 15
     continual_epochs: int = 7
     val_fraction: float = 0.1
-    augment: bool = False
+    augment: bool | str = False  # see learners.data.augmentation_name
     evaluation: EvaluationSpec = field(default_factory=EvaluationSpec)
     baselines: list[str] = field(default_factory=lambda: ["naive", "joint", "quasi_random", "analytic"])
     feature_sources: FeatureSourcesSpec = field(default_factory=FeatureSourcesSpec)
@@ -146,6 +146,7 @@ class ExperimentConfig:
         overlap = set(self.simple_objects) & set(self.complex_objects)
         if overlap:
             raise ValueError(f"objects {sorted(overlap)} are both simple and complex")
+        augmentation_name(self.augment)
         if not 1 <= self.evaluation.proposals <= 64:
             raise ValueError(f"evaluation.proposals: expected 1..64, got {self.evaluation.proposals}")
         if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):
@@ -446,7 +447,8 @@ def _matrix_entry(ctx: _Context, label: str, matrix_rows: list, tasks: list[str]
              "rows": matrix_rows, "metrics": {}}
     for kk in (1, k):
         entry["metrics"][str(kk)] = ev.continual_metrics(np.array(matrices[str(kk)]), learned_at)
-        entry["metrics"][str(kk)]["forgetting"] = {objects[j]: v for j, v in entry["metrics"][str(kk)]["forgetting"].items()}
+        for per_object in ("forgetting", "learning_gain"):
+            entry["metrics"][str(kk)][per_object] = {objects[j]: v for j, v in entry["metrics"][str(kk)][per_object].items()}
     ctx.results["continual"][label] = entry
     return entry
 
@@ -552,7 +554,7 @@ def _run_feature_sources(ctx: _Context, checkpoints: Mapping[str, list[Path]]) -
         with ctx.log.stage(f"feature source {source}"):
             for n in spec.trials_per_object:
                 refs = _first_scenes(ctx.store, new_objects, n, config.data.trials_per_scene)
-                data = GraspSceneDataset(refs, model_cfg).preload()
+                data = GraspSceneDataset(refs, model_cfg, augment=config.augment, seed=train_cfg.seed).preload()
                 model = graspnet_with_backbone(model_cfg, backbones.get(source) if source != "random" else None,
                                                seed=train_cfg.seed + 7919)
                 fcc_cfg = dataclasses.replace(train_cfg, epochs=spec.epochs)

@@ -325,8 +325,10 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
         if f"naive_{s}" in continual and f"strategy_{s}" in continual:
             e = continual[f"strategy_{s}"]["metrics"][str(k)]["average_forgetting"]
             n = continual[f"naive_{s}"]["metrics"][str(k)]["average_forgetting"]
+            la_e = continual[f"strategy_{s}"]["metrics"][str(k)].get("learning_accuracy", math.nan)
+            la_n = continual[f"naive_{s}"]["metrics"][str(k)].get("learning_accuracy", math.nan)
             add(f"strategy {s}: EWC average forgetting below naive fine-tuning's", e - n, "EWC - naive < 0", e < n,
-                f"EWC {e:.3f}, naive {n:.3f}")
+                f"EWC {e:.3f}, naive {n:.3f}; learning accuracy EWC {la_e:.3f}, naive {la_n:.3f}")
     curves = results.get("feature_sources", {}).get("curves", {})
     if "grasping" in curves:
         top = curves["grasping"][-1]
@@ -367,8 +369,17 @@ def paper_observations(results: Mapping[str, Any]) -> list[dict[str, Any]]:
 def deviations(config: Mapping[str, Any]) -> list[str]:
     """Where this run's setup differs from the paper's (section 5), read from the run's configuration."""
     out = []
-    if config.get("augment"):
+    augmentation = {True: "rotations", False: "none", None: "none"}.get(config.get("augment"), config.get("augment"))
+    if augmentation == "rotations":
         out.append("training images are augmented by random quarter-turn rotations (the paper does not augment)")
+    elif augmentation == "dihedral":
+        out.append("training images are augmented by random quarter-turn rotations and left-right mirroring "
+                   "(the paper does not augment)")
+    train = config.get("train", {})
+    weights = {name: train.get(f"lambda_{name}", 1.0) for name in ("position", "orientation", "confidence")}
+    if any(w != 1.0 for w in weights.values()):
+        out.append("eq. (1) weights " + ", ".join(f"lambda_{n} = {w:g}" for n, w in weights.items())
+                   + " (the paper gives no values)")
     if config.get("model", {}).get("theta_encoding", "cos_sin") == "cos_sin":
         out.append("the FCC predicts (cos 2theta, sin 2theta) instead of regressing theta directly (eq. 1)")
     out.append(f"online EWC lambda_reg = {config.get('ewc', {}).get('lambda_reg')} (the paper gives no value)")
@@ -473,19 +484,28 @@ def build_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> st
                "task of R[T][j] - R[t_j][j] (negative = forgotten);",
                "- **forgetting** (Chaudhry et al., 2018): per object learned before the last task, "
                "max_{t_j <= i < T} R[i][j] - R[T][j], the drop from its best score to its final one; we report the "
-               "average and the maximum over objects.", "",
-               "| run | avg final s@%d | BWT s@%d | avg forgetting s@%d | max forgetting s@%d | avg forgetting s@1 |"
-               % (k, k, k, k), "|---|---|---|---|---|---|"]
+               "average and the maximum over objects;",
+               "- **learning accuracy** (Riemer et al., 2019): mean over objects of R[t_j][j], the score right after "
+               "the object's own task (low forgetting means little if the new objects are not learned);",
+               "- **learning gain**: per object taught after the baseline, R[t_j][j] - R[t_j - 1][j], what its own "
+               "task added (needs the score before the task, so only the strategy runs, which evaluate every object "
+               "after every task, have it).", "",
+               "| run | avg final s@%d | BWT s@%d | avg forgetting s@%d | max forgetting s@%d | avg forgetting s@1 "
+               "| learning accuracy s@%d | avg learning gain s@%d |" % (k, k, k, k, k, k),
+               "|---|---|---|---|---|---|---|---|"]
         for label, entry in continual.items():
             m, m1 = entry["metrics"][str(k)], entry["metrics"]["1"]
             md.append(f"| {METHOD_LABELS.get(label, label)} | {_fmt(m['average_final'])} | {_fmt(m['backward_transfer'])} "
-                      f"| {_fmt(m['average_forgetting'])} | {_fmt(m['max_forgetting'])} | {_fmt(m1['average_forgetting'])} |")
+                      f"| {_fmt(m['average_forgetting'])} | {_fmt(m['max_forgetting'])} | {_fmt(m1['average_forgetting'])} "
+                      f"| {_fmt(m.get('learning_accuracy', math.nan))} | {_fmt(m.get('average_learning_gain', math.nan))} |")
         md += [""]
         for label, entry in continual.items():
             md += [f"### {METHOD_LABELS.get(label, label)}: R (success@{k})", ""] + _matrix_table(entry, k) + [""]
-            forgetting = entry["metrics"][str(k)]["forgetting"]
-            if forgetting:
-                md += ["Forgetting per object: " + ", ".join(f"{n} {v:.2f}" for n, v in forgetting.items()), ""]
+            for key, what in (("forgetting", "Forgetting"), ("learning_gain", "Learning gain")):
+                per_object = entry["metrics"][str(k)].get(key)
+                if per_object:
+                    md += [f"{what} per object: " + ", ".join(f"{n} {v:+.2f}" if key == "learning_gain" else f"{n} {v:.2f}"
+                                                             for n, v in per_object.items()), ""]
             if f"matrix_{label}" in figures:
                 md += [f"![{label}]({figures[f'matrix_{label}']})", ""]
 

@@ -28,7 +28,7 @@ import torch
 import yaml
 from tqdm.auto import tqdm
 
-from learners.data import GraspSceneDataset, load_task_data, make_loader
+from learners.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader
 from learners.ewc import OnlineEWC
 from learners.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model import GraspNet, GraspNetConfig, load_checkpoint, load_weights, save_checkpoint
@@ -98,7 +98,10 @@ class DataConfig:
     paths: list[str] = field(default_factory=list)
     pattern: str | None = None
     val_fraction: float = 0.1
-    augment: bool = False
+    augment: bool | str = False  # see learners.data.augmentation_name
+
+    def __post_init__(self) -> None:
+        augmentation_name(self.augment)
 
 
 @dataclass

@@ -14,7 +14,9 @@ from learners.data import (
     StoreScene,
     collate_scenes,
     load_task_data,
+    augmentation_name,
     make_loader,
+    mirror,
     rotate90,
     scenes_in_store,
     split_by_scene,
@@ -109,6 +111,53 @@ def test_rotation_moves_pixels_and_angles_with_the_image(k):
     rotated_mask = np.rot90(scene.mask, k)
     labels = trial_success(BAR, rotated_mask, scene.phi - k * math.pi / 2, pixels, thetas)
     np.testing.assert_array_equal(labels, sample.successes)
+
+
+def test_mirror_moves_pixels_and_angles_with_the_image():
+    rng = np.random.default_rng(5)
+    scene = synthetic_scene(BAR, 32, 40, rng)
+    sample = scene.sample
+    image = preprocess_rgbd(sample.rgb, sample.depth)[0]
+    mirrored, pixels, thetas = mirror(image, sample.pixels, sample.thetas)
+    assert ((thetas > -math.pi) & (thetas <= math.pi)).all()
+    np.testing.assert_allclose(pixels[:, 1], sample.pixels[:, 1])
+    old = image[:, np.floor(sample.pixels[:, 1]).astype(int), np.floor(sample.pixels[:, 0]).astype(int)]
+    new = mirrored[:, np.floor(pixels[:, 1]).astype(int), np.minimum(np.floor(pixels[:, 0]), 31).astype(int)]
+    torch.testing.assert_close(new, old, rtol=0, atol=0)
+    # the labels stay true for the mirrored bar, whose axis angle phi becomes pi - phi
+    labels = trial_success(BAR, scene.mask[:, ::-1], math.pi - scene.phi, pixels, thetas)
+    np.testing.assert_array_equal(labels, sample.successes)
+    # mirroring twice is the identity
+    back, pixels2, thetas2 = mirror(mirrored, pixels, thetas)
+    torch.testing.assert_close(back, image, rtol=0, atol=0)
+    np.testing.assert_allclose(pixels2, sample.pixels, atol=1e-5)
+    np.testing.assert_allclose(np.cos(2 * thetas2), np.cos(2 * sample.thetas), atol=1e-5)
+
+
+def test_dihedral_augmentation_draws_mirrored_images_and_rotations_alone_never_do(store):
+    data = GraspSceneDataset(scenes_in_store([store]), CONFIG, augment="dihedral", seed=1).preload()
+    image = data.without_augmentation()[0][0]
+    turns = [torch.rot90(image, k, dims=(-2, -1)) for k in range(4)]
+    mirrored = [torch.rot90(torch.flip(image, dims=(-1,)), k, dims=(-2, -1)) for k in range(4)]
+
+    def kinds(dataset):
+        seen = set()
+        for _ in range(60):
+            item = dataset[0][0]
+            seen |= {("turn", k) for k, t in enumerate(turns) if torch.equal(item, t)}
+            seen |= {("mirror", k) for k, t in enumerate(mirrored) if torch.equal(item, t)}
+        return seen
+
+    assert kinds(data) == {(kind, k) for kind in ("turn", "mirror") for k in range(4)}
+    rotations = GraspSceneDataset(scenes_in_store([store]), CONFIG, augment=True, seed=1).preload()
+    assert kinds(rotations) == {("turn", k) for k in range(4)}
+
+
+def test_augmentation_settings_are_named_and_checked():
+    assert augmentation_name(False) == "none" and augmentation_name(True) == "rotations"
+    assert augmentation_name("dihedral") == "dihedral"
+    with pytest.raises(ValueError, match=r"augment must be .*'flips'"):
+        augmentation_name("flips")
 
 
 def test_augmentation_is_off_by_default_and_never_on_validation(store):

@@ -213,6 +213,22 @@ def test_continual_metrics_match_hand_computed_values():
     assert metrics["forgetting"] == pytest.approx({0: 0.3, 1: 0.05, 2: 0.3})
     assert metrics["average_forgetting"] == pytest.approx(0.65 / 3)
     assert metrics["max_forgetting"] == pytest.approx(0.3)
+    # Learning accuracy: each object's score right after its own task: 0.8, 0.6, 0.9, 1.0.
+    assert metrics["learning_accuracy"] == pytest.approx(3.3 / 4)
+    # Learning gain needs the score before the task, which is NaN here for objects 2 and 3 (naive runs
+    # evaluate only the objects seen so far).
+    assert metrics["learning_gain"] == {}
+
+
+def test_learning_gain_is_what_each_task_adds_to_its_own_object():
+    # Strategy runs evaluate every object after every task, so the score before a task is known.
+    matrix = np.array([[0.8, 0.2, 0.3],
+                       [0.7, 0.6, 0.35],
+                       [0.7, 0.5, 0.3]])
+    metrics = ev.continual_metrics(matrix, [0, 1, 2])
+    assert metrics["learning_gain"] == pytest.approx({1: 0.6 - 0.2, 2: 0.3 - 0.35})
+    assert metrics["average_learning_gain"] == pytest.approx((0.4 - 0.05) / 2)
+    assert metrics["learning_accuracy"] == pytest.approx((0.8 + 0.6 + 0.3) / 3)
 
 
 def test_continual_metrics_refuse_missing_entries_after_learning():
