@@ -62,6 +62,7 @@ evaluation:
   seed: 1
   workers: 2
   robot: gripper
+  arm_check: [strategy_A, strategy_B, joint]   # these final networks are run again by the UR-10 arm on the same scenes
 baselines: [naive, joint, quasi_random, analytic]
 feature_sources:
   sources: [grasping, visual, random]

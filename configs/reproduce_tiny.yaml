@@ -36,6 +36,7 @@ evaluation:
   seed: 1
   workers: 0
   robot: gripper
+  arm_check: [strategy_B]
 baselines: [naive, joint, quasi_random, analytic]
 feature_sources:
   sources: [grasping, visual, random]

@@ -257,9 +257,14 @@ def per_object_scores(outcomes: Sequence[SceneOutcome], k_max: int = MAX_PROPOSA
     return table
 
 
+def table_objects(table: Mapping[str, Any]) -> list[str]:
+    """The object names of a :func:`per_object_scores` table (keys starting with ``_`` are annotations)."""
+    return [name for name in table if not name.startswith("_")]
+
+
 def mean_success_at(table: Mapping[str, Mapping[str, Any]], k: int, objects: Sequence[str] | None = None) -> float:
     """The unweighted mean over objects of success@k."""
-    names = list(objects) if objects is not None else list(table)
+    names = list(objects) if objects is not None else table_objects(table)
     return float(np.mean([table[name]["success_at"][k - 1] for name in names]))
 
 

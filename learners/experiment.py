@@ -84,6 +84,8 @@ class EvaluationSpec:
     seed: int = 1
     workers: int = 2
     robot: str = "gripper"
+    #: methods whose final network is run again by the UR-10 arm on the same scenes and proposals
+    arm_check: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -147,6 +149,12 @@ class ExperimentConfig:
         if overlap:
             raise ValueError(f"objects {sorted(overlap)} are both simple and complex")
         augmentation_name(self.augment)
+        networks = [f"strategy_{s}" for s in self.strategies]
+        networks += [f"naive_{s}" for s in self.strategies if "naive" in self.baselines]
+        networks += ["joint"] if "joint" in self.baselines else []
+        if set(self.evaluation.arm_check) - set(networks):
+            raise ValueError(f"evaluation.arm_check: expected methods this run trains ({networks}), got "
+                             f"{self.evaluation.arm_check}")
         if not 1 <= self.evaluation.proposals <= 64:
             raise ValueError(f"evaluation.proposals: expected 1..64, got {self.evaluation.proposals}")
         if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):
@@ -302,6 +310,7 @@ class _Context:
     runner: ev.TrialRunner
     log: Log
     results: dict[str, Any]
+    final_checkpoints: dict[str, Path] = field(default_factory=dict)
 
     def scenes_of(self, objects: Sequence[str]) -> list[ev.HeldOutScene]:
         return [s for s in self.scenes if s.object_name in objects]
@@ -374,13 +383,14 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
             _run_joint(ctx)
         if "quasi_random" in config.baselines or "analytic" in config.baselines:
             _run_policy_baselines(ctx)
+        arm_trials = _run_arm_check(ctx)
         backbones = _run_feature_sources(ctx, checkpoints)
         if config.pictures.objects:
             with log.stage("feature pictures"):
                 results["pictures"] = compute_pictures(ctx, backbones, run_dir)
     finally:
         runner.close()
-    results["trials_executed_in_evaluation"] = runner.trials_run
+    results["trials_executed_in_evaluation"] = runner.trials_run + arm_trials
     results["timings"] = dict(log.timings)
     results["wall_time_s"] = time.perf_counter() - log.start
     results["machine"] = {"start": machine_start, "end": machine()}
@@ -471,6 +481,7 @@ def _run_strategy(ctx: _Context, strategy: str) -> list[Path]:
                     f"{ev.mean_success_at(table, config.evaluation.proposals):.3f}")
     ctx.results["methods"][label] = rows[-1]
     ctx.results["outcomes"][label] = [o.to_dict() for o in outcomes]
+    ctx.final_checkpoints[label] = checkpoints[-1]
     learned_at = [0] * len(base) + list(range(1, len(rest) + 1))
     _matrix_entry(ctx, label, rows, [t["name"] for t in tasks], objects, learned_at)
     return checkpoints
@@ -492,6 +503,7 @@ def _run_naive(ctx: _Context, strategy: str, baseline_checkpoint: Path) -> None:
             rows.append(table)
     ctx.results["methods"][label] = rows[-1]
     ctx.results["outcomes"][label] = [o.to_dict() for o in outcomes]
+    ctx.final_checkpoints[label] = checkpoints[-1]
     learned_at = [0] * len(base) + list(range(1, len(rest) + 1))
     _matrix_entry(ctx, label, rows, [t["name"] for t in tasks], objects, learned_at)
 
@@ -506,6 +518,34 @@ def _run_joint(ctx: _Context) -> None:
         table, outcomes = ctx.evaluate_checkpoint(final, config.all_objects)
     ctx.results["methods"]["joint"] = table
     ctx.results["outcomes"]["joint"] = [o.to_dict() for o in outcomes]
+    ctx.final_checkpoints["joint"] = final
+
+
+def _run_arm_check(ctx: _Context) -> int:
+    """Run the final networks of ``evaluation.arm_check`` again with the UR-10 arm, on the same held-out scenes
+    (the camera images are the same in both modes) and so the same ranked proposals; returns the trials run."""
+    config = ctx.config
+    labels = config.evaluation.arm_check
+    if not labels:
+        return 0
+    k = config.evaluation.proposals
+    env_kwargs = {"robot": "ur10", "image_size": config.data.image_size, "objects": config.all_objects}
+    out: dict[str, Any] = {}
+    with ctx.log.stage("UR-10 arm check"), ev.TrialRunner(env_kwargs, config.evaluation.workers) as arm:
+        for label in labels:
+            objects = ev.table_objects(ctx.results["methods"][label])
+            model = GraspNet.from_checkpoint(ctx.final_checkpoints[label])
+            outcomes = ev.evaluate_network(arm, model, ctx.scenes_of(objects), k)
+            free = {(o["object"], o["number"]): ev.SceneOutcome.from_dict(o) for o in ctx.results["outcomes"][label]}
+            same = [free[(o.object_name, o.number)].first_success == o.first_success for o in outcomes]
+            out[label] = {"table": ev.per_object_scores(outcomes, k, objects),
+                          "same_first_success": float(np.mean(same)),
+                          "outcomes": [o.to_dict() for o in outcomes]}
+            ctx.log(f"  {label} on the UR-10: mean success@{k} {ev.mean_success_at(out[label]['table'], k):.3f} "
+                    f"(gripper {ev.mean_success_at(ctx.results['methods'][label], k):.3f})")
+        trials = arm.trials_run
+    ctx.results["arm_check"] = {"robot": "ur10", "methods": out}
+    return trials
 
 
 def _run_policy_baselines(ctx: _Context) -> None:

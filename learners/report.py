@@ -37,10 +37,6 @@ RANK_COLOURS = ("#1b5e20", "#43a047", "#a5d6a7", "#e8f5e9")
 SOURCE_LABELS = {"grasping": "Grasping Features", "visual": "Visual features", "random": "Random features"}
 
 
-def _objects(table: Mapping[str, Any]) -> list[str]:
-    return [k for k in table if not k.startswith("_")]
-
-
 def _plt():
     import matplotlib
 
@@ -57,7 +53,7 @@ def _plt():
 def plot_success_histogram(table: Mapping[str, Any], title: str, path: Path) -> Path:
     """Stacked bars per object: success@1, then what ranks 2, 3, 4 add, with the Wilson interval of success@k_max."""
     plt = _plt()
-    names = _objects(table)
+    names = ev.table_objects(table)
     k = len(table[names[0]]["success_at"])
     fig, ax = plt.subplots(figsize=(max(6.0, 0.7 * len(names) + 2), 3.6))
     bottom = np.zeros(len(names))
@@ -88,7 +84,7 @@ def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, pa
     method, with Wilson intervals."""
     plt = _plt()
     methods = list(tables)
-    names = objects or list(dict.fromkeys(n for t in tables.values() for n in _objects(t)))
+    names = objects or list(dict.fromkeys(n for t in tables.values() for n in ev.table_objects(t)))
     width = 0.8 / len(methods)
     fig, ax = plt.subplots(figsize=(max(7.0, 0.9 * len(names) + 2), 3.8))
     for m, method in enumerate(methods):
@@ -307,7 +303,7 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
 
     if "strategy_B" in methods:
         table = methods["strategy_B"]
-        names = _objects(table)
+        names = ev.table_objects(table)
         worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
         add(f"strategy B success@{k} on every object", table[worst]["success_at"][k - 1], ">= 0.9",
             all(table[n]["success_at"][k - 1] >= 0.9 for n in names), f"lowest: {worst}")
@@ -318,6 +314,15 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
             worst_f = max(forgetting, key=forgetting.get)
             add(f"strategy B forgetting (success@{k}) on every object", forgetting[worst_f], "<= 0.1",
                 all(v <= 0.1 for v in forgetting.values()), f"highest: {worst_f}")
+    arm = results.get("arm_check", {}).get("methods", {}).get("strategy_B")
+    if arm:
+        table = arm["table"]
+        names = ev.table_objects(table)
+        worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
+        add(f"strategy B success@{k} on every object, UR-10 arm check", table[worst]["success_at"][k - 1], ">= 0.9",
+            all(table[n]["success_at"][k - 1] >= 0.9 for n in names), f"lowest: {worst}")
+        mean1 = ev.mean_success_at(table, 1, names)
+        add("strategy B mean success@1, UR-10 arm check", mean1, ">= 0.75", mean1 >= 0.75)
     if "strategy_A" in methods and "strategy_B" in methods:
         a, b = ev.mean_success_at(methods["strategy_A"], k), ev.mean_success_at(methods["strategy_B"], k)
         add(f"strategy B mean success@{k} >= strategy A's", b - a, "B - A >= 0", b >= a, f"B {b:.3f}, A {a:.3f}")
@@ -348,7 +353,7 @@ def paper_observations(results: Mapping[str, Any]) -> list[dict[str, Any]]:
     out = []
     if "strategy_A" in methods:
         a = methods["strategy_A"]
-        simple = [n for n in _objects(a) if n in results["config"].get("simple_objects", [])]
+        simple = [n for n in ev.table_objects(a) if n in results["config"].get("simple_objects", [])]
         watched = [n for n in ("bar", "cylinder") if n in simple]
         if watched and len(simple) > len(watched):
             mean_simple = ev.mean_success_at(a, k, simple)
@@ -384,8 +389,11 @@ def deviations(config: Mapping[str, Any]) -> list[str]:
         out.append("the FCC predicts (cos 2theta, sin 2theta) instead of regressing theta directly (eq. 1)")
     out.append(f"online EWC lambda_reg = {config.get('ewc', {}).get('lambda_reg')} (the paper gives no value)")
     if config.get("evaluation", {}).get("robot") == "gripper" or config.get("data", {}).get("robot") == "gripper":
+        arm = config.get("evaluation", {}).get("arm_check") or []
         out.append("grasps are executed by the free-floating gripper (robot='gripper', the same gripper, camera and "
-                   "reachability as the UR-10 arm) in pybullet, not by the UR-10 in Gazebo")
+                   "reachability as the UR-10 arm) in pybullet, not by the UR-10 in Gazebo"
+                   + (f"; the final networks of {', '.join(arm)} are also run by the UR-10 arm (see its section)"
+                      if arm else ""))
     out.append("the quasi-random policy's box comes from a depth/colour segmentation, not selective search")
     out.append("one object per scene: the paper's Fig. 3 shows a set of real objects; here every picture has one")
     out.append(f"images are {config.get('data', {}).get('image_size')} x {config.get('data', {}).get('image_size')} "
@@ -393,15 +401,42 @@ def deviations(config: Mapping[str, Any]) -> list[str]:
     return out
 
 
+def arm_check_markdown(results: Mapping[str, Any]) -> list[str]:
+    """The section comparing the final networks executed by the evaluation's robot and by the UR-10 arm."""
+    check = results.get("arm_check")
+    if not check or not check["methods"]:
+        return []
+    k = results["config"]["evaluation"]["proposals"]
+    robot = results["config"]["evaluation"]["robot"]
+    md = ["## The same networks executed by the UR-10 arm", "",
+          f"The scores above execute every grasp with robot `{robot}`. Here the final network of each method below is "
+          "run again by the UR-10 arm (joint-space motion to the pre-grasp, Cartesian descent and lift through its "
+          "inverse kinematics, joint motors with the UR-10's torques) on the identical held-out scenes; the camera "
+          "images, and so the ranked proposals, are the same in both modes.", "",
+          f"| method | mean s@1 {robot} | mean s@1 UR-10 | mean s@{k} {robot} | mean s@{k} UR-10 "
+          f"| lowest object s@{k} UR-10 | scenes with the same first success |", "|---|---|---|---|---|---|---|"]
+    for label, entry in check["methods"].items():
+        table, free = entry["table"], results["methods"][label]
+        worst = min(ev.table_objects(table), key=lambda n: table[n]["success_at"][k - 1])
+        md.append(f"| {METHOD_LABELS.get(label, label)} | {_fmt(ev.mean_success_at(free, 1))} "
+                  f"| {_fmt(ev.mean_success_at(table, 1))} | {_fmt(ev.mean_success_at(free, k))} "
+                  f"| {_fmt(ev.mean_success_at(table, k))} | {worst} {table[worst]['success_at'][k - 1]:.2f} "
+                  f"| {_fmt(entry['same_first_success'])} |")
+    md += [""]
+    for label, entry in check["methods"].items():
+        md += [f"### {METHOD_LABELS.get(label, label)}, UR-10 arm", ""] + score_table_markdown(entry["table"], k) + [""]
+    return md
+
+
 def score_table_markdown(table: Mapping[str, Any], k: int) -> list[str]:
     lines = [f"| object | N | trials | " + " | ".join(f"s@{i}" for i in range(1, k + 1))
              + f" | 95% CI s@1 | 95% CI s@{k} |", "|---" * (k + 5) + "|"]
-    for name in _objects(table):
+    for name in ev.table_objects(table):
         row = table[name]
         cells = " | ".join(_fmt(v) for v in row["success_at"])
         lines.append(f"| {name} | {row['n']} | {row['trials']} | {cells} | [{row['ci95'][0][0]:.2f}, "
                      f"{row['ci95'][0][1]:.2f}] | [{row['ci95'][-1][0]:.2f}, {row['ci95'][-1][1]:.2f}] |")
-    names = _objects(table)
+    names = ev.table_objects(table)
     means = " | ".join(_fmt(ev.mean_success_at(table, i, names)) for i in range(1, k + 1))
     lines.append(f"| **mean** | {sum(table[n]['n'] for n in names)} | {sum(table[n]['trials'] for n in names)} | "
                  f"{means} | | |")
@@ -441,7 +476,7 @@ def build_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> st
            "| method | " + " | ".join(f"mean s@{i}" for i in range(1, k + 1)) + " | lowest object s@%d |" % k,
            "|---" * (k + 2) + "|"]
     for method, table in methods.items():
-        names = _objects(table)
+        names = ev.table_objects(table)
         worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
         md.append(f"| {METHOD_LABELS.get(method, method)} | "
                   + " | ".join(_fmt(ev.mean_success_at(table, i, names)) for i in range(1, k + 1))
@@ -472,6 +507,7 @@ def build_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> st
         md += score_table_markdown(table, k) + [""]
     if "methods_success4" in figures:
         md += [f"![methods]({figures['methods_success4']})", ""]
+    md += arm_check_markdown(results)
 
     continual = results.get("continual", {})
     if continual:
@@ -674,7 +710,7 @@ def headline(run_dir: str | Path) -> str:
     lines = [f"{run_dir / 'report.md'}: wall time {results['wall_time_s']:.0f} s",
              f"{'method':<34}" + "".join(f"{f'mean s@{i}':>11}" for i in range(1, k + 1))]
     for method, table in results["methods"].items():
-        names = _objects(table)
+        names = ev.table_objects(table)
         lines.append(f"{METHOD_LABELS.get(method, method):<34}"
                      + "".join(f"{ev.mean_success_at(table, i, names):>11.3f}" for i in range(1, k + 1)))
     for t in results["targets"]:

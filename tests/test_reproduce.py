@@ -157,6 +157,27 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
                                                                   "trials_per_object": [4, 9]}})
     with pytest.raises(ValueError, match="both simple and complex"):
         ExperimentConfig.from_dict({**values, "complex_objects": ["bar"]})
+    with pytest.raises(ValueError, match=r"arm_check: expected methods this run trains .*'joint'\]"):
+        ExperimentConfig.from_dict({**values, "baselines": ["naive"],
+                                    "evaluation": {**values["evaluation"], "arm_check": ["joint"]}})
+    with pytest.raises(ValueError, match="augment must be"):
+        ExperimentConfig.from_dict({**values, "augment": "sideways"})
+
+
+def test_arm_check_reruns_the_final_network_on_the_same_scenes_with_the_ur10(tiny_run):
+    run_dir, results, _ = tiny_run
+    check = results["arm_check"]
+    assert check["robot"] == "ur10" and list(check["methods"]) == ["strategy_B"]
+    entry = check["methods"]["strategy_B"]
+    free = results["outcomes"]["strategy_B"]
+    arm = entry["outcomes"]
+    assert [(o["object"], o["number"], o["seed"]) for o in arm] == [(o["object"], o["number"], o["seed"]) for o in free]
+    first = lambda o: o["successes"].index(True) if True in o["successes"] else None  # noqa: E731
+    assert entry["same_first_success"] == pytest.approx(np.mean([first(a) == first(f) for a, f in zip(arm, free)]))
+    scenes = results["config"]["evaluation"]["scenes_per_object"]
+    assert sorted(entry["table"]) == ["bar", "cup"] and all(row["n"] == scenes for row in entry["table"].values())
+    text = (run_dir / "report.md").read_text()
+    assert "## The same networks executed by the UR-10 arm" in text and "UR-10 arm check" in text
 
 
 def test_presets_load_and_share_the_pipeline():
