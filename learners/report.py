@@ -301,14 +301,16 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
     def add(what: str, value: float, threshold: str, met: bool | None, detail: str = "") -> None:
         out.append({"target": what, "value": value, "threshold": threshold, "met": met, "detail": detail})
 
-    if "strategy_B" in methods:
-        table = methods["strategy_B"]
+    def success_targets(table: Mapping[str, Any], suffix: str = "") -> None:
         names = ev.table_objects(table)
         worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
-        add(f"strategy B success@{k} on every object", table[worst]["success_at"][k - 1], ">= 0.9",
+        add(f"strategy B success@{k} on every object{suffix}", table[worst]["success_at"][k - 1], ">= 0.9",
             all(table[n]["success_at"][k - 1] >= 0.9 for n in names), f"lowest: {worst}")
         mean1 = ev.mean_success_at(table, 1, names)
-        add("strategy B mean success@1", mean1, ">= 0.75", mean1 >= 0.75)
+        add(f"strategy B mean success@1{suffix}", mean1, ">= 0.75", mean1 >= 0.75)
+
+    if "strategy_B" in methods:
+        success_targets(methods["strategy_B"])
         forgetting = continual["strategy_B"]["metrics"][str(k)]["forgetting"]
         if forgetting:
             worst_f = max(forgetting, key=forgetting.get)
@@ -316,13 +318,7 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
                 all(v <= 0.1 for v in forgetting.values()), f"highest: {worst_f}")
     arm = results.get("arm_check", {}).get("methods", {}).get("strategy_B")
     if arm:
-        table = arm["table"]
-        names = ev.table_objects(table)
-        worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
-        add(f"strategy B success@{k} on every object, UR-10 arm check", table[worst]["success_at"][k - 1], ">= 0.9",
-            all(table[n]["success_at"][k - 1] >= 0.9 for n in names), f"lowest: {worst}")
-        mean1 = ev.mean_success_at(table, 1, names)
-        add("strategy B mean success@1, UR-10 arm check", mean1, ">= 0.75", mean1 >= 0.75)
+        success_targets(arm["table"], ", UR-10 arm check")
     if "strategy_A" in methods and "strategy_B" in methods:
         a, b = ev.mean_success_at(methods["strategy_A"], k), ev.mean_success_at(methods["strategy_B"], k)
         add(f"strategy B mean success@{k} >= strategy A's", b - a, "B - A >= 0", b >= a, f"B {b:.3f}, A {a:.3f}")
