@@ -7,7 +7,7 @@ from gymnasium.envs.registration import register, registry
 
 __version__ = "0.1.0"
 
-ENV_ID = "GraspTuple-v0"
+from grasp_env.conventions import ENV_ID
 
 if ENV_ID not in registry:
     register(id=ENV_ID, entry_point="grasp_env.env:GraspTupleEnv")

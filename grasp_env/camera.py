@@ -1,17 +1,8 @@
-"""Pinhole camera model: intrinsics, extrinsics, depth-buffer decoding, pixel <-> world <-> action.
+"""Pinhole camera model: intrinsics, extrinsics, depth-buffer decoding, pixel <-> world.
 
-Pure numpy (no pybullet), so every conversion can be tested on its own.
-
-Conventions (shared by the env, the store and the learner):
-
-* Pixel coordinates are continuous ``(u, v)``: ``u`` along the image width (column), ``v`` along the
-  height (row). Pixel ``(row i, col j)`` covers ``u in [j, j+1)``, ``v in [i, i+1)``; its centre is
-  ``(j + 0.5, i + 0.5)``.
-* The camera frame follows OpenCV: ``x`` towards ``+u``, ``y`` towards ``+v``, ``z`` along the
-  viewing direction. ``depth`` is the ``z`` coordinate of a point in that frame (not the ray length).
-* The normalised action is ``[ax, ay, at]`` in ``[-1, 1]^3``: ``u = (ax + 1) / 2 * W``,
-  ``v = (ay + 1) / 2 * H``, ``theta = pi * at``; ``theta`` is the image-plane angle of the jaw
-  closing axis measured from ``+u`` towards ``+v``.
+Pure numpy (no pybullet), so every conversion can be tested on its own. The pixel, camera-frame and action
+conventions it follows are written out in :mod:`grasp_env.conventions`, which also holds the action <-> pixel
+conversions and the depth channel's encoding.
 """
 
 from __future__ import annotations
@@ -20,8 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-#: The metric depth range (m, along the optical axis) encoded by the env's uint8 depth channel.
-DEPTH_MIN, DEPTH_MAX = 0.25, 0.60
+from grasp_env.conventions import wrap_angle
 
 #: OpenCV camera frame -> OpenGL eye frame (y up, looking down -z).
 _CV_TO_GL = np.diag([1.0, -1.0, -1.0])
@@ -144,51 +134,3 @@ def deproject(pixel: np.ndarray, depth: np.ndarray | float, intrinsics: np.ndarr
     y = (pixel[..., 1] - K[1, 2]) / K[1, 1] * depth
     points_cam = np.stack([x, y, depth], axis=-1)
     return points_cam @ camera_to_world[:3, :3].T + camera_to_world[:3, 3]
-
-
-def pixel_centres(height: int, width: int) -> np.ndarray:
-    """The continuous coordinates (u, v) of every pixel centre, (H, W, 2)."""
-    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
-    return np.stack([u, v], axis=-1)
-
-
-def wrap_angle(theta: float | np.ndarray) -> float | np.ndarray:
-    """Wraps angles to (-pi, pi]."""
-    wrapped = np.pi - np.mod(np.pi - np.asarray(theta, dtype=np.float64), 2.0 * np.pi)
-    return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
-
-
-def action_to_pixel(action: np.ndarray, width: int, height: int) -> tuple[np.ndarray, float]:
-    """Normalised action ``[ax, ay, at]`` -> continuous pixel ``(u, v)`` and theta in [-pi, pi]."""
-    action = np.asarray(action, dtype=np.float64)
-    pixel = np.array([(action[0] + 1.0) / 2.0 * width, (action[1] + 1.0) / 2.0 * height])
-    return pixel, float(np.pi * action[2])
-
-
-def pixel_to_action(pixel: np.ndarray, theta: float, width: int, height: int) -> np.ndarray:
-    """Continuous pixel ``(u, v)`` and theta -> normalised action (float32); theta is wrapped to (-pi, pi]."""
-    pixel = np.asarray(pixel, dtype=np.float64)
-    return np.array(
-        [2.0 * pixel[0] / width - 1.0, 2.0 * pixel[1] / height - 1.0, wrap_angle(theta) / np.pi],
-        dtype=np.float32,
-    )
-
-
-def pixel_index(pixel: np.ndarray, width: int, height: int) -> tuple[int, int]:
-    """The (row, col) of the pixel containing a continuous pixel coordinate (clamped to the image)."""
-    col = int(np.clip(np.floor(pixel[0]), 0, width - 1))
-    row = int(np.clip(np.floor(pixel[1]), 0, height - 1))
-    return row, col
-
-
-def encode_depth(depth: np.ndarray) -> np.ndarray:
-    """Metric depth (m) -> the uint8 depth channel: ``round(255 * (d - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN))``,
-    clipped to [0, 255]."""
-    scaled = (np.asarray(depth, dtype=np.float64) - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN) * 255.0
-    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
-
-
-def decode_depth(channel: np.ndarray) -> np.ndarray:
-    """The uint8 depth channel -> metric depth (m, float32), exact to the quantisation step
-    ``(DEPTH_MAX - DEPTH_MIN) / 255`` (about 1.4 mm) inside [DEPTH_MIN, DEPTH_MAX]."""
-    return (DEPTH_MIN + np.asarray(channel, dtype=np.float64) / 255.0 * (DEPTH_MAX - DEPTH_MIN)).astype(np.float32)

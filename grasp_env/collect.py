@@ -38,7 +38,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from grasp_env import ENV_ID
+from grasp_env.conventions import ENV_ID
 from grasp_env.env import GraspTupleEnv
 from grasp_env.dataset import CollectionWriter, GraspDataset, SceneRecord, TrialTable
 from grasp_env.objects import OBJECT_SETS, resolve_objects

@@ -47,6 +47,8 @@ from typing import Any, Callable, Iterator, Mapping, Sequence
 import h5py
 import numpy as np
 
+from grasp_env.conventions import FAILURE_REASONS
+
 SCHEMA = "grasp_features.dataset"
 SCHEMA_VERSION = 1
 
@@ -65,8 +67,8 @@ REQUIRED_ATTRS = (
 RESERVED_ATTRS = ("schema", "schema_version", "json_attrs", "sources", "complete")
 VOLATILE_ATTRS = ("created", "package_version", "git_commit")
 
-# The failure reasons of the env (CONVENTIONS.md), in display order. Others are stored as given.
-KNOWN_FAILURE_REASONS = ("none", "nothing_under_pixel", "unreachable", "table_collision", "missed", "slipped")
+# The failure reasons of the env, in display order. Others are stored as given.
+KNOWN_FAILURE_REASONS = FAILURE_REASONS
 
 _STR = "str"  # marker dtype of string fields
 

@@ -8,17 +8,8 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from grasp_env.camera import (  # noqa: F401  (the depth encoding is part of the env's public API)
-    DEPTH_MAX,
-    DEPTH_MIN,
-    Camera,
-    CameraIntrinsics,
-    action_to_pixel,
-    decode_depth,
-    encode_depth,
-    pixel_index,
-    pixel_to_action,
-)
+from grasp_env.camera import Camera, CameraIntrinsics
+from grasp_env.conventions import action_to_pixel, encode_depth, pixel_index, pixel_to_action
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
 from grasp_env.objects import create_object_body, get_object_pose, reset_object_pose, resolve_objects
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
@@ -52,8 +43,8 @@ class GraspTupleEnv(gym.Env):
     point in continuous pixel coordinates (pixel (row i, col j) covers ``[j, j+1) x [i, i+1)``), and
     ``theta = pi * t`` is the image-plane angle of the jaw-closing axis from +u towards +v, in
     (-pi, pi] (-1 and 1 give the same grasp). Values outside [-1, 1], non-finite values or a wrong shape
-    raise a ValueError: the env never clips. :func:`grasp_env.camera.action_to_pixel` and
-    :func:`pixel_to_action`, and :meth:`action_to_world_pose` convert between pixels, actions and poses.
+    raise a ValueError: the env never clips. :func:`grasp_env.conventions.action_to_pixel` and
+    :func:`~grasp_env.conventions.pixel_to_action`, and :meth:`action_to_world_pose` convert between pixels, actions and poses.
 
     ## Observation Space
     ``observation_mode="uint8"`` (default): ``Box(0, 255, (H, W, 4), uint8)``, channels R, G, B, D where

@@ -10,7 +10,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from grasp_env.camera import Camera, pixel_index
+from grasp_env.camera import Camera
+from grasp_env.conventions import FAILURE_REASONS, pixel_index
 from grasp_env.gripper import GRASP_DEPTH, MIN_FINGERTIP_HEIGHT
 from grasp_env.robots import GraspPlanner, Robot, top_down_tcp_pose
 from grasp_env.sim import Simulation
@@ -23,17 +24,6 @@ CLOSE_TIMEOUT = 0.5  # s
 CLOSED_OPENING = 0.002  # m: jaws closer than this hold nothing
 GRIP_NORMAL_COSINE = 0.5  # a pad grips when its contact normal lies within 60 degrees of the closing axis
 CHECK_EVERY = 8  # steps between checks for a dropped object during lift and hold
-
-#: The failure reasons reported in ``info["failure_reason"]``.
-FAILURE_REASONS = (
-    "none",  # success
-    "nothing_under_pixel",  # the grasp point is on the table, not on an object: nothing was tried
-    "unreachable",  # the UR-10 has no IK solution along the planned motion: nothing was tried
-    "table_collision",  # the gripper touched the table on its way down: the trial was stopped
-    "missed",  # the jaws closed without holding the object between both fingers
-    "slipped",  # the object was held between both fingers but fell during the lift or the hold
-)
-
 
 @dataclass
 class GraspOutcome:

@@ -57,13 +57,14 @@ from grasp_env.gripper import (  # noqa: F401  (part of the object-design vocabu
     PAD_THICKNESS,
     PAD_WIDTH,
 )
+from grasp_env.conventions import OBJECT_SETS
 from grasp_env.transforms import matrix_to_quaternion, quaternion_to_matrix
 
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]
 
 # --------------------------------------------------------------------------------------------------
-# Materials and the gripper this catalogue is designed for (see CONVENTIONS.md)
+# Materials and the gripper this catalogue is designed for (see grasp_env.gripper)
 # --------------------------------------------------------------------------------------------------
 
 WOOD = 700.0  # kg/m^3, beech
@@ -911,12 +912,6 @@ _BUILDERS = {
     "modified_box": _modified_box, "cup": _cup, "scissors": _scissors,
 }
 
-OBJECT_SETS: Mapping[str, tuple[str, ...]] = MappingProxyType({
-    "simple": ("bar", "sphere", "triangle", "cylinder", "box", "t_shape"),
-    "complex": ("hammer", "modified_t_shape", "modified_box", "cup", "scissors"),
-    "all": ("bar", "sphere", "triangle", "cylinder", "box", "t_shape",
-            "hammer", "modified_t_shape", "modified_box", "cup", "scissors"),
-})
 
 
 def object_names() -> tuple[str, ...]:

@@ -28,7 +28,8 @@ from typing import Any, Mapping, NamedTuple, Protocol
 import cv2
 import numpy as np
 
-from grasp_env.camera import deproject, pixel_centres, pixel_to_action, wrap_angle
+from grasp_env.camera import deproject
+from grasp_env.conventions import pixel_centres, pixel_to_action, wrap_angle
 
 #: A surface this far above the table plane (m) or more is an object, not the table.
 OBJECT_MIN_HEIGHT = 0.005

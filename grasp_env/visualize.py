@@ -1,6 +1,6 @@
 """Drawing of grasps, depth maps and contact sheets (OpenCV + numpy only). Images are RGB uint8 (H, W, 3).
 
-Grasps follow CONVENTIONS.md: a grasp at continuous pixel (u, v) with angle theta has its jaw-closing axis
+Grasps follow :mod:`grasp_env.conventions`: a grasp at continuous pixel (u, v) with angle theta has its jaw-closing axis
 along (cos theta, sin theta) in (u, v), i.e. from +u towards +v (clockwise on screen, v points down).
 """
 

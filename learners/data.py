@@ -21,7 +21,8 @@ import torch
 from torch.utils.data import DataLoader, Dataset
 
 from learners.loss import GridTargets, build_targets, stack_targets
-from learners.model import GraspNetConfig, preprocess_rgbd, wrap_angle
+from grasp_env.conventions import wrap_angle
+from learners.model import GraspNetConfig, preprocess_rgbd
 
 
 @dataclass

@@ -32,10 +32,11 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from grasp_env.conventions import QUALIFIED_ENV_ID
+
 if TYPE_CHECKING:
     from learners.model import GraspNet
 
-ENV_ID = "grasp_env:GraspTuple-v0"
 #: The paper's number of proposals tried per scene.
 MAX_PROPOSALS = 4
 #: Second entry of the held-out seed sequence (ASCII "HELD"); the collector's sequences have no such entry.
@@ -131,7 +132,7 @@ class HeldOutScene:
                 "extrinsics": self.extrinsics, "object": self.object_name}
 
 
-def make_env(env_kwargs: Mapping[str, Any], env_id: str = ENV_ID) -> Any:
+def make_env(env_kwargs: Mapping[str, Any], env_id: str = QUALIFIED_ENV_ID) -> Any:
     """``gymnasium.make(env_id, **env_kwargs)`` (the only way this package reaches the simulator)."""
     import gymnasium
 
@@ -139,7 +140,7 @@ def make_env(env_kwargs: Mapping[str, Any], env_id: str = ENV_ID) -> Any:
 
 
 def make_heldout_scenes(objects: Sequence[str], scenes_per_object: int, seed: int, env_kwargs: Mapping[str, Any],
-                        env_id: str = ENV_ID) -> list[HeldOutScene]:
+                        env_id: str = QUALIFIED_ENV_ID) -> list[HeldOutScene]:
     """Sample the held-out scenes (object by object, each with its own env of that one object): scene
     ``k`` of ``name`` is ``reset(seed=heldout_seed(seed, name, k))``."""
     if "objects" in env_kwargs:
@@ -362,7 +363,7 @@ class TrialRunner:
     Use as a context manager; one runner (one pool) serves any number of :meth:`run` calls.
     """
 
-    def __init__(self, env_kwargs: Mapping[str, Any], workers: int = 0, env_id: str = ENV_ID) -> None:
+    def __init__(self, env_kwargs: Mapping[str, Any], workers: int = 0, env_id: str = QUALIFIED_ENV_ID) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
             raise ValueError(f"workers: expected an int >= 0, got {workers!r}")
         self.env_kwargs = dict(env_kwargs)

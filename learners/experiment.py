@@ -43,6 +43,7 @@ import numpy as np
 import torch
 import yaml
 
+from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
 from learners.model import GraspNet, GraspNetConfig, load_backbone
@@ -51,8 +52,6 @@ from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone,
     train_recognition
 
 #: The paper's order of the objects (section 5.2).
-SIMPLE_OBJECTS = ("bar", "sphere", "triangle", "cylinder", "box", "t_shape")
-COMPLEX_OBJECTS = ("hammer", "modified_t_shape", "modified_box", "cup", "scissors")
 FEATURE_SOURCES = ("grasping", "visual", "random")
 STRATEGIES = {"A": ("complex", "simple"), "B": ("simple", "complex")}
 

@@ -32,7 +32,8 @@ from typing import NamedTuple, Sequence
 import numpy as np
 import torch
 
-from learners.model import THETA_ENCODINGS, canonical_theta, pixel_to_cell
+from grasp_env.conventions import canonical_theta
+from learners.model import THETA_ENCODINGS, pixel_to_cell
 
 
 class GridTargets(NamedTuple):

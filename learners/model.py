@@ -1,7 +1,8 @@
 """GraspNet: a CNN backbone (the Grasping Features) and a fully connected cascade (FCC) head that
 predicts an S x S grid of grasp tuples [x, y, theta, C] (paper, section 3).
 
-Conventions (shared with the env and the store, see CONVENTIONS.md):
+Conventions (shared with the env and the store; the pixel, angle and action ones are written out in
+:mod:`grasp_env.conventions`, the one home of each):
 
 * Images are channel-last ``(H, W, C)`` outside torch and channel-first ``(N, 4, H, W)`` inside.
 * Pixel coordinates are continuous ``(u, v)``: ``u`` along the width, ``v`` along the height.
@@ -28,6 +29,8 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import torch
 from torch import nn
+
+from grasp_env.conventions import wrap_angle
 
 THETA_ENCODINGS = ("direct", "cos_sin")
 RGB_MEAN = 0.5
@@ -171,21 +174,6 @@ def pixel_to_cell(
     row = np.minimum(np.floor(gv), grid_size - 1).astype(np.int64)
     rel = np.stack([gu - col, gv - row], axis=1)
     return row, col, rel
-
-
-def wrap_angle(theta: np.ndarray | torch.Tensor) -> np.ndarray | torch.Tensor:
-    """Wrap angles into ``(-pi, pi]``."""
-    if isinstance(theta, torch.Tensor):
-        return math.pi - torch.remainder(math.pi - theta, 2 * math.pi)
-    return math.pi - np.remainder(math.pi - np.asarray(theta), 2 * math.pi)
-
-
-def canonical_theta(theta: np.ndarray | torch.Tensor) -> np.ndarray | torch.Tensor:
-    """The representative of a symmetric two-jaw grasp angle in ``(-pi/2, pi/2]``."""
-    half = math.pi / 2
-    if isinstance(theta, torch.Tensor):
-        return half - torch.remainder(half - theta, math.pi)
-    return half - np.remainder(half - np.asarray(theta), math.pi)
 
 
 # --------------------------------------------------------------------------------------------

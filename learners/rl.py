@@ -56,13 +56,12 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from torch import nn
 
-from grasp_env.camera import DEPTH_MAX, DEPTH_MIN
+from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID, SIMPLE_OBJECTS
 from learners.evaluate import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
                                make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
 from learners.model import load_backbone, load_checkpoint, preprocess_rgbd
 
 #: ``gym.make`` id that imports ``grasp_env`` (and so registers the env) in any worker process.
-ENV_ID = "grasp_env:GraspTuple-v0"
 #: ``gymnasium.make_vec(..., vector_kwargs=SAME_STEP_VECTOR_KWARGS)``: every vector step is a grasp trial.
 SAME_STEP_VECTOR_KWARGS = {"autoreset_mode": AutoresetMode.SAME_STEP}
 #: Algorithms of stable-baselines3 with Box actions; sb3-contrib adds those of :data:`CONTRIB_CANDIDATES`
@@ -330,7 +329,7 @@ class RLConfig:
 
     @property
     def env_kwargs(self) -> dict[str, Any]:
-        """The keyword arguments of ``gym.make(ENV_ID, ...)``."""
+        """The keyword arguments of ``gym.make(QUALIFIED_ENV_ID, ...)``."""
         objects = self.objects if isinstance(self.objects, str) else list(self.objects)
         return {"objects": objects, "robot": self.robot, "image_size": int(self.image_size), "render_mode": None}
 
@@ -346,7 +345,7 @@ class RLConfig:
 def make_training_env(config: RLConfig) -> VecEnv:
     """``n_envs`` monitored GraspTuple-v0 envs (SubprocVecEnv or DummyVecEnv); worker ``i`` first resets with
     ``seed + i`` and then draws its scenes from that stream."""
-    return make_vec_env(ENV_ID, n_envs=config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs,
+    return make_vec_env(QUALIFIED_ENV_ID, n_envs=config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs,
                         vec_env_cls=VEC_ENVS[config.vec_env])
 
 
@@ -624,7 +623,7 @@ def measure_env_throughput(env_kwargs: Mapping[str, Any], n_envs: int = 2, steps
                            vec_env: str = "subproc") -> dict[str, float]:
     """Env steps/s of ``n_envs`` SB3 vector workers with uniform random actions (no learning): the ceiling of RL
     training throughput on this machine."""
-    env = make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs), vec_env_cls=VEC_ENVS[vec_env])
+    env = make_vec_env(QUALIFIED_ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs), vec_env_cls=VEC_ENVS[vec_env])
     try:
         rng = np.random.default_rng(seed)
         env.reset()
@@ -681,7 +680,7 @@ class ComparisonConfig:
 
     name: str = "rl_comparison"
     output_root: str = "runs"
-    objects: list[str] = field(default_factory=lambda: ["bar", "sphere", "triangle", "cylinder", "box", "t_shape"])
+    objects: list[str] = field(default_factory=lambda: list(SIMPLE_OBJECTS))
     budgets: list[int] = field(default_factory=lambda: [1000, 3000, 11000])
     curve_points: list[int] = field(default_factory=lambda: [500, 2000, 5000, 8000])
     agents: list[str] = field(default_factory=lambda: list(COMPARISON_AGENTS))

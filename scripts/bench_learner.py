@@ -22,13 +22,12 @@ import torch
 
 from learners.data import GraspSceneDataset, make_loader
 from learners.ewc import OnlineEWC
+from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
 from learners.loss import grasp_loss
 from learners.model import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, success_at_k, synthetic_scenes, write_synthetic_dataset
 from learners.train import SequenceConfig, TrainConfig, consolidate, evaluate, run_sequence, train_task
 
-SIMPLE = ("bar", "sphere", "triangle", "cylinder", "box", "t_shape")
-COMPLEX = ("hammer", "modified_t_shape", "modified_box", "cup", "scissors")
 PALETTE = [(220, 60, 60), (60, 200, 60), (60, 60, 220), (220, 200, 40), (200, 60, 200), (40, 200, 200),
            (240, 140, 40), (140, 80, 40), (250, 250, 250), (30, 30, 30), (150, 150, 220)]
 
@@ -37,7 +36,7 @@ def synthetic_objects() -> list[SyntheticObject]:
     """Eleven synthetic stand-ins named like the paper's objects (different colours, sizes, axes)."""
     rng = np.random.default_rng(0)
     objects = []
-    for i, name in enumerate(SIMPLE + COMPLEX):
+    for i, name in enumerate(SIMPLE_OBJECTS + COMPLEX_OBJECTS):
         length = float(rng.uniform(0.3, 0.55))
         width = float(rng.uniform(0.12, 0.25))
         objects.append(SyntheticObject(name, PALETTE[i], length=length, width=min(width, length),

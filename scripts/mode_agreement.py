@@ -15,7 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import grasp_env  # noqa: F401
-from grasp_env.camera import pixel_to_action
+from grasp_env.conventions import pixel_to_action
 
 
 def main() -> None:

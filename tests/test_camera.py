@@ -6,7 +6,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grasp_env.camera import CameraIntrinsics, action_to_pixel, pixel_to_action, wrap_angle
+from grasp_env.camera import CameraIntrinsics
+from grasp_env.conventions import action_to_pixel, pixel_to_action, wrap_angle
 from grasp_env.robots import home_camera
 from grasp_env.sim import Simulation
 

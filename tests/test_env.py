@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 import grasp_env
-from grasp_env.env import DEPTH_MAX, DEPTH_MIN, GraspTupleEnv, decode_depth, encode_depth
-from grasp_env.grasping import FAILURE_REASONS
+from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, decode_depth, encode_depth
+from grasp_env.env import GraspTupleEnv
+from grasp_env.conventions import FAILURE_REASONS
 from grasp_env.objects import world_vertices
 
 

@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 import torch
 
+from grasp_env.conventions import canonical_theta, wrap_angle
 from learners.model import (
     GraspNet,
     GraspNetConfig,
     GraspProposal,
-    canonical_theta,
     decode_grid,
     load_backbone,
     load_checkpoint,
@@ -20,7 +20,6 @@ from learners.model import (
     preprocess_rgbd,
     proposals_to_actions,
     save_checkpoint,
-    wrap_angle,
 )
 
 SMALL = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasp_env.camera import action_to_pixel
+from grasp_env.conventions import action_to_pixel
 from grasp_env.env import GraspTupleEnv
 from grasp_env.objects import get_object_spec, object_names, world_vertices
 from grasp_env.policies import (BoundingBox, NoObjectFoundError, PrincipalAxisPolicy, QuasiRandomPolicy,

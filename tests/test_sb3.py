@@ -16,8 +16,8 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.preprocessing import preprocess_obs
 
 import grasp_env  # noqa: F401
-from grasp_env.camera import decode_depth
-from grasp_env.grasping import FAILURE_REASONS
+from grasp_env.conventions import decode_depth
+from grasp_env.conventions import FAILURE_REASONS
 from grasp_env.reference_grasps import reference_grasp_action
 from learners import rl
 from learners.evaluate import NO_PROPOSAL, TrialRunner, make_heldout_scenes

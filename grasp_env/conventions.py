@@ -1,0 +1,117 @@
+"""The conventions every layer shares (the env, the store, the learner, the scripts): numpy only.
+
+This module is the one home of each of them; the docstrings elsewhere point here.
+
+* **Env ids.** :data:`ENV_ID` is the registered id; :data:`QUALIFIED_ENV_ID` also imports the package
+  (``gymnasium.make("grasp_env:GraspTuple-v0")``), which is what code that may run in a fresh worker
+  process uses.
+* **Pixels.** Pixel coordinates are continuous ``(u, v)``: ``u`` along the image width (column), ``v``
+  along the height (row). Pixel ``(row i, col j)`` covers ``u in [j, j+1)``, ``v in [i, i+1)``; its
+  centre is ``(j + 0.5, i + 0.5)``. The camera frame follows OpenCV: ``x`` towards ``+u``, ``y``
+  towards ``+v``, ``z`` along the viewing direction; ``depth`` is the ``z`` coordinate of a point in
+  that frame (not the ray length).
+* **Actions.** The normalised action is ``[ax, ay, at]`` in ``[-1, 1]^3``: ``u = (ax + 1) / 2 * W``,
+  ``v = (ay + 1) / 2 * H``, ``theta = pi * at``; ``theta`` is the image-plane angle of the jaw-closing
+  axis measured from ``+u`` towards ``+v``. A two-jaw grasp is symmetric under ``theta + pi``: its
+  canonical angle lies in ``(-pi/2, pi/2]`` (:func:`canonical_theta`).
+* **Depth channel.** The observation's fourth channel is
+  ``D = round(255 * (depth - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN))``, clipped to [0, 255].
+* **Objects.** The paper's 11 objects in its order, and the named sets ``simple``, ``complex``, ``all``.
+* **Failure reasons** of a grasp trial, in display order.
+"""
+
+from __future__ import annotations
+
+import math
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+
+#: The id ``import grasp_env`` registers.
+ENV_ID = "GraspTuple-v0"
+#: The same env with its module prefix: ``gymnasium.make`` imports ``grasp_env`` first (safe in a new process).
+QUALIFIED_ENV_ID = f"grasp_env:{ENV_ID}"
+
+#: The metric depth range (m, along the optical axis) encoded by the env's uint8 depth channel.
+DEPTH_MIN, DEPTH_MAX = 0.25, 0.60
+
+SIMPLE_OBJECTS: tuple[str, ...] = ("bar", "sphere", "triangle", "cylinder", "box", "t_shape")
+COMPLEX_OBJECTS: tuple[str, ...] = ("hammer", "modified_t_shape", "modified_box", "cup", "scissors")
+#: The named object sets ``objects=`` accepts, in the paper's order.
+OBJECT_SETS: Mapping[str, tuple[str, ...]] = MappingProxyType({
+    "simple": SIMPLE_OBJECTS,
+    "complex": COMPLEX_OBJECTS,
+    "all": SIMPLE_OBJECTS + COMPLEX_OBJECTS,
+})
+
+#: The failure reasons reported in ``info["failure_reason"]``.
+FAILURE_REASONS: tuple[str, ...] = (
+    "none",  # success
+    "nothing_under_pixel",  # the grasp point is on the table, not on an object: nothing was tried
+    "unreachable",  # the UR-10 has no IK solution along the planned motion: nothing was tried
+    "table_collision",  # the gripper touched the table on its way down: the trial was stopped
+    "missed",  # the jaws closed without holding the object between both fingers
+    "slipped",  # the object was held between both fingers but fell during the lift or the hold
+)
+
+
+def _wrap(theta: Any, half_period: float) -> Any:
+    """``theta`` wrapped to ``(-half_period, half_period]``: numpy arrays and floats (a float for a 0-d input),
+    or any array type whose ``%`` takes the divisor's sign (torch tensors), kept in its own type."""
+    if isinstance(theta, (np.ndarray, float, int, np.number)):
+        wrapped = half_period - np.mod(half_period - np.asarray(theta, dtype=np.float64), 2.0 * half_period)
+        return float(wrapped) if np.ndim(wrapped) == 0 else wrapped
+    return half_period - (half_period - theta) % (2.0 * half_period)
+
+
+def wrap_angle(theta: Any) -> Any:
+    """Angles wrapped to ``(-pi, pi]`` (numpy arrays, floats or torch tensors)."""
+    return _wrap(theta, math.pi)
+
+
+def canonical_theta(theta: Any) -> Any:
+    """The representative of a symmetric two-jaw grasp angle in ``(-pi/2, pi/2]`` (numpy, floats or torch)."""
+    return _wrap(theta, math.pi / 2)
+
+
+def action_to_pixel(action: np.ndarray, width: int, height: int) -> tuple[np.ndarray, float]:
+    """Normalised action ``[ax, ay, at]`` -> continuous pixel ``(u, v)`` and theta in [-pi, pi]."""
+    action = np.asarray(action, dtype=np.float64)
+    pixel = np.array([(action[0] + 1.0) / 2.0 * width, (action[1] + 1.0) / 2.0 * height])
+    return pixel, float(np.pi * action[2])
+
+
+def pixel_to_action(pixel: np.ndarray, theta: float, width: int, height: int) -> np.ndarray:
+    """Continuous pixel ``(u, v)`` and theta -> normalised action (float32); theta is wrapped to (-pi, pi]."""
+    pixel = np.asarray(pixel, dtype=np.float64)
+    return np.array(
+        [2.0 * pixel[0] / width - 1.0, 2.0 * pixel[1] / height - 1.0, wrap_angle(theta) / np.pi],
+        dtype=np.float32,
+    )
+
+
+def pixel_index(pixel: np.ndarray, width: int, height: int) -> tuple[int, int]:
+    """The (row, col) of the pixel containing a continuous pixel coordinate (clamped to the image)."""
+    col = int(np.clip(np.floor(pixel[0]), 0, width - 1))
+    row = int(np.clip(np.floor(pixel[1]), 0, height - 1))
+    return row, col
+
+
+def pixel_centres(height: int, width: int) -> np.ndarray:
+    """The continuous coordinates (u, v) of every pixel centre, (H, W, 2)."""
+    u, v = np.meshgrid(np.arange(width) + 0.5, np.arange(height) + 0.5)
+    return np.stack([u, v], axis=-1)
+
+
+def encode_depth(depth: np.ndarray) -> np.ndarray:
+    """Metric depth (m) -> the uint8 depth channel: ``round(255 * (d - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN))``,
+    clipped to [0, 255]."""
+    scaled = (np.asarray(depth, dtype=np.float64) - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN) * 255.0
+    return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
+
+
+def decode_depth(channel: np.ndarray) -> np.ndarray:
+    """The uint8 depth channel -> metric depth (m, float32), exact to the quantisation step
+    ``(DEPTH_MAX - DEPTH_MIN) / 255`` (about 1.4 mm) inside [DEPTH_MIN, DEPTH_MAX]."""
+    return (DEPTH_MIN + np.asarray(channel, dtype=np.float64) / 255.0 * (DEPTH_MAX - DEPTH_MIN)).astype(np.float32)
