@@ -1,6 +1,10 @@
-"""Rigid transforms in numpy: quaternions are (x, y, z, w) as pybullet uses them."""
+"""Rigid transforms in numpy, in pybullet's conventions: quaternions are (x, y, z, w); roll-pitch-yaw
+angles are extrinsic rotations about x, then y, then z (URDF's ``rpy``), so R = Rz(yaw) Ry(pitch) Rx(roll)."""
 
 from __future__ import annotations
+
+import math
+from typing import Sequence
 
 import numpy as np
 
@@ -40,6 +44,30 @@ def matrix_to_quaternion(rotation: np.ndarray) -> np.ndarray:
     q = np.asarray(q)
     q /= np.linalg.norm(q)
     return q if q[3] >= 0 else -q
+
+
+def rotation_from_rpy(rpy: Sequence[float]) -> np.ndarray:
+    """Rotation matrix Rz(yaw) @ Ry(pitch) @ Rx(roll), as ``pybullet.getQuaternionFromEuler``."""
+    roll, pitch, yaw = (float(a) for a in rpy)
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
+                              math.cos(yaw), math.sin(yaw))
+    return np.array([
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ])
+
+
+def rpy_from_rotation(rotation: np.ndarray) -> tuple[float, float, float]:
+    """Roll, pitch, yaw of a rotation matrix: the inverse of :func:`rotation_from_rpy` for pitch in
+    (-pi/2, pi/2) (at pitch = +-pi/2 roll and yaw are not separable)."""
+    r = np.asarray(rotation, dtype=np.float64)
+    return (math.atan2(r[2, 1], r[2, 2]), math.asin(max(-1.0, min(1.0, -r[2, 0]))), math.atan2(r[1, 0], r[0, 0]))
+
+
+def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """Quaternion (x, y, z, w) of a rotation by ``yaw`` radians about z."""
+    return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
 
 
 def pose_matrix(position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
