@@ -17,12 +17,15 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from grasp_env import kinematics as kin
+from grasp_env.objects.mass import MassProperties
+from grasp_env.objects.primitives import Cylinder
+from grasp_env.transforms import rpy_from_rotation
 
 HOUSING = "ur_dark_grey"
 TUBE = "ur_dark_blue"
@@ -43,45 +46,20 @@ ALONG_Z = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
-class Cylinder:
-    """A solid cylinder along its local z, placed by xyz/rpy in the link frame."""
+class LinkPart:
+    """One cylinder of a link, placed in the link frame, and the URDF material it is drawn in."""
 
-    radius: float
-    length: float
-    xyz: tuple[float, float, float]
-    rpy: tuple[float, float, float]
+    cylinder: Cylinder
     material: str
 
-    @property
-    def volume(self) -> float:
-        return math.pi * self.radius**2 * self.length
 
-    def inertia(self, mass: float) -> np.ndarray:
-        """Inertia (3, 3) about its own centre, in the link frame."""
-        side = mass * (3 * self.radius**2 + self.length**2) / 12.0
-        local = np.diag([side, side, mass * self.radius**2 / 2.0])
-        R = rpy_matrix(self.rpy)
-        return R @ local @ R.T
+def part(radius: float, length: float, xyz: tuple[float, float, float], rpy: tuple[float, float, float],
+         material: str) -> LinkPart:
+    """A cylinder along its local z; its density is set per link by :func:`rigid_body`."""
+    return LinkPart(Cylinder(radius=radius, height=length, position=xyz, rpy=rpy, density=1.0), material)
 
 
-def rpy_matrix(rpy: tuple[float, float, float]) -> np.ndarray:
-    """URDF's fixed-axis roll-pitch-yaw: Rz(yaw) Ry(pitch) Rx(roll)."""
-    (cr, cp, cy), (sr, sp, sy) = np.cos(rpy), np.sin(rpy)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
-
-
-def matrix_rpy(R: np.ndarray) -> tuple[float, float, float]:
-    """Inverse of rpy_matrix (away from pitch = +-pi/2, which principal frames here avoid)."""
-    return (math.atan2(R[2, 1], R[2, 2]), math.asin(max(-1.0, min(1.0, -R[2, 0]))), math.atan2(R[1, 0], R[0, 0]))
-
-
-def link_geometry() -> list[list[Cylinder]]:
+def link_geometry() -> list[list[LinkPart]]:
     """Primitives of the 7 links, each in its URDF link frame (z = its joint axis)."""
     d1, _, _, d4, d5, d6 = kin.DH_D.tolist()
     a2, a3 = kin.DH_A[1:3].tolist()
@@ -89,54 +67,37 @@ def link_geometry() -> list[list[Cylinder]]:
     forearm_lateral = 0.049
     return [
         # base: the mounting cylinder under the shoulder housing
-        [Cylinder(0.080, 0.050, (0.0, 0.0, 0.025), ALONG_Z, HOUSING)],
+        [part(0.080, 0.050, (0.0, 0.0, 0.025), ALONG_Z, HOUSING)],
         # shoulder: housing of joint 2, whose axis is -y here (lateral +z1 = -y)
-        [Cylinder(0.075, 0.170, (0.0, -0.015, d1), ALONG_Y, HOUSING)],
+        [part(0.075, 0.170, (0.0, -0.015, d1), ALONG_Y, HOUSING)],
         # upper arm: shoulder cap, tube, elbow housing
         [
-            Cylinder(0.075, 0.130, (0.0, 0.0, 0.165), ALONG_Z, HOUSING),
-            Cylinder(0.060, abs(a2) - 0.150, (a2 / 2, 0.0, upper_arm_lateral), ALONG_X, TUBE),
-            Cylinder(0.065, 0.126, (a2, 0.0, 0.173), ALONG_Z, HOUSING),
+            part(0.075, 0.130, (0.0, 0.0, 0.165), ALONG_Z, HOUSING),
+            part(0.060, abs(a2) - 0.150, (a2 / 2, 0.0, upper_arm_lateral), ALONG_X, TUBE),
+            part(0.065, 0.126, (a2, 0.0, 0.173), ALONG_Z, HOUSING),
         ],
         # forearm: elbow side, tube towards wrist 1
         [
-            Cylinder(0.060, 0.110, (0.0, 0.0, 0.055), ALONG_Z, HOUSING),
-            Cylinder(0.045, abs(a3) - 0.105, ((a3 - 0.015) / 2, 0.0, forearm_lateral), ALONG_X, TUBE),
+            part(0.060, 0.110, (0.0, 0.0, 0.055), ALONG_Z, HOUSING),
+            part(0.045, abs(a3) - 0.105, ((a3 - 0.015) / 2, 0.0, forearm_lateral), ALONG_X, TUBE),
         ],
         # wrist 1 housing along its axis, up to the wrist 2 housing
-        [Cylinder(0.046, d4 - 0.046, (0.0, 0.0, (d4 - 0.046) / 2), ALONG_Z, HOUSING)],
+        [part(0.046, d4 - 0.046, (0.0, 0.0, (d4 - 0.046) / 2), ALONG_Z, HOUSING)],
         # wrist 2 housing along its axis, up to the wrist 3 housing
-        [Cylinder(0.046, d5, (0.0, 0.0, d5 / 2 - 0.046), ALONG_Z, HOUSING)],
+        [part(0.046, d5, (0.0, 0.0, d5 / 2 - 0.046), ALONG_Z, HOUSING)],
         # wrist 3 housing and the tool flange (63 mm), ending at tool0
         [
-            Cylinder(0.046, d6 - 0.010 + 0.046, (0.0, 0.0, (d6 - 0.010 - 0.046) / 2), ALONG_Z, HOUSING),
-            Cylinder(0.0315, 0.010, (0.0, 0.0, d6 - 0.005), ALONG_Z, TUBE),
+            part(0.046, d6 - 0.010 + 0.046, (0.0, 0.0, (d6 - 0.010 - 0.046) / 2), ALONG_Z, HOUSING),
+            part(0.0315, 0.010, (0.0, 0.0, d6 - 0.005), ALONG_Z, TUBE),
         ],
     ]
 
 
-def rigid_body(parts: list[Cylinder], mass: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Centre of mass (3,), principal inertia (3,), principal axes (3, 3) of uniformly dense parts."""
-    volumes = np.array([p.volume for p in parts])
-    masses = mass * volumes / volumes.sum()
-    centres = np.array([p.xyz for p in parts])
-    com = masses @ centres / mass
-    inertia = np.zeros((3, 3))
-    for part, m, c in zip(parts, masses, centres):
-        r = c - com
-        inertia += part.inertia(m) + m * (r @ r * np.eye(3) - np.outer(r, r))
-    off_diagonal = inertia - np.diag(np.diag(inertia))
-    if np.abs(off_diagonal).max() <= 1e-12 * np.abs(inertia).max():
-        return com, np.diag(inertia).copy(), np.eye(3)
-    principal, axes = np.linalg.eigh(inertia)
-    # Order and orient the principal axes like the link axes they are closest to (a frame near
-    # identity, far from the rpy singularity).
-    order = np.argsort(np.argmax(np.abs(axes), axis=0))
-    principal, axes = principal[order], axes[:, order]
-    axes *= np.sign(axes[np.arange(3), np.arange(3)])
-    if np.linalg.det(axes) < 0:
-        raise ValueError("principal axes of a link could not be matched to its frame axes")
-    return com, principal, axes
+def rigid_body(parts: list[LinkPart], mass: float) -> MassProperties:
+    """Mass properties of a link whose ``mass`` is spread uniformly over its parts (by volume)."""
+    density = mass / sum(p.cylinder.volume for p in parts)
+    body = MassProperties.combine([replace(p.cylinder, density=density).mass_properties() for p in parts])
+    return replace(body, mass=mass)  # the sum of the parts' masses, without its rounding
 
 
 def fmt(values: tuple[float, ...] | np.ndarray) -> str:
@@ -144,23 +105,26 @@ def fmt(values: tuple[float, ...] | np.ndarray) -> str:
     return " ".join(repr(float(v) + 0.0) for v in values)  # + 0.0 turns -0.0 into 0.0
 
 
-def inertial_xml(com: np.ndarray, principal: np.ndarray, axes: np.ndarray, mass: float) -> str:
-    ixx, iyy, izz = (float(f"{v:.6e}") for v in principal)
+def inertial_xml(body: MassProperties) -> str:
+    """The inertial block: the centre of mass and the principal axes as the frame, the principal moments."""
+    ixx, iyy, izz = (float(f"{v:.6e}") for v in body.principal_moments)
+    rpy = rpy_from_rotation(body.principal_axes)  # frames near identity, far from pitch = +-pi/2
     return (
         "    <inertial>\n"
-        f'      <origin xyz="{fmt(np.round(com, 6))}" rpy="{fmt(np.round(matrix_rpy(axes), 6))}"/>\n'
-        f'      <mass value="{mass!r}"/>\n'
+        f'      <origin xyz="{fmt(np.round(body.com, 6))}" rpy="{fmt(np.round(rpy, 6))}"/>\n'
+        f'      <mass value="{body.mass!r}"/>\n'
         f'      <inertia ixx="{ixx!r}" ixy="0.0" ixz="0.0" iyy="{iyy!r}" iyz="0.0" izz="{izz!r}"/>\n'
         "    </inertial>\n"
     )
 
 
-def shape_xml(part: Cylinder, tag: str) -> str:
-    material = f'      <material name="{part.material}"/>\n' if tag == "visual" else ""
+def shape_xml(link_part: LinkPart, tag: str) -> str:
+    material = f'      <material name="{link_part.material}"/>\n' if tag == "visual" else ""
+    c = link_part.cylinder
     return (
         f"    <{tag}>\n"
-        f'      <origin xyz="{fmt(np.round(part.xyz, 6))}" rpy="{fmt(part.rpy)}"/>\n'
-        f'      <geometry><cylinder radius="{float(part.radius)!r}" length="{round(float(part.length), 6)!r}"/></geometry>\n'
+        f'      <origin xyz="{fmt(np.round(c.position, 6))}" rpy="{fmt(c.rpy)}"/>\n'
+        f'      <geometry><cylinder radius="{float(c.radius)!r}" length="{round(float(c.height), 6)!r}"/></geometry>\n'
         f"{material}"
         f"    </{tag}>\n"
     )
@@ -174,12 +138,12 @@ def build_urdf() -> str:
         out.append(f'  <material name="{name}"><color rgba="{fmt(rgba)}"/></material>\n')
     for name, parts, mass in zip(LINK_NAMES, link_geometry(), kin.LINK_MASSES):
         out.append(f'  <link name="{name}">\n')
-        out.append(inertial_xml(*rigid_body(parts, float(mass)), float(mass)))
+        out.append(inertial_xml(rigid_body(parts, float(mass))))
         out.extend(shape_xml(p, "visual") for p in parts)
         out.extend(shape_xml(p, "collision") for p in parts)
         out.append("  </link>\n")
     out.append('  <link name="tool0">\n')
-    out.append(inertial_xml(np.zeros(3), np.full(3, 1e-8), np.eye(3), TOOL0_MASS))
+    out.append(inertial_xml(MassProperties(TOOL0_MASS, np.zeros(3), np.diag(np.full(3, 1e-8)))))
     out.append("  </link>\n")
     for i, joint in enumerate(kin.JOINT_NAMES):
         # joint i+1 sits where the fixed part of DH transform i leaves frame i (identity for joint 1)
