@@ -117,7 +117,6 @@ class Primitive:
         return points.min(axis=0), points.max(axis=0)
 
 
-
 @dataclass(frozen=True, kw_only=True)
 class Box(Primitive):
     """A box with full extents ``size`` (x, y, z), centred at ``position``."""
@@ -126,7 +125,8 @@ class Box(Primitive):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "size", tuple(positive_float(s, "box size") for s in finite_vector(self.size, 3, "size")))
+        size = tuple(positive_float(s, "box size") for s in finite_vector(self.size, 3, "size"))
+        object.__setattr__(self, "size", size)
 
     @property
     def volume(self) -> float:
@@ -138,7 +138,6 @@ class Box(Primitive):
     def _local_points(self) -> np.ndarray:
         h = 0.5 * np.asarray(self.size)
         return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
-
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -173,7 +172,6 @@ class Cylinder(Primitive):
         return np.asarray(self.position) - half, np.asarray(self.position) + half
 
 
-
 @dataclass(frozen=True, kw_only=True)
 class Sphere(Primitive):
     """A solid sphere of ``radius`` centred at ``position``."""
@@ -200,7 +198,6 @@ class Sphere(Primitive):
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(self.position) - self.radius, np.asarray(self.position) + self.radius
-
 
 
 @dataclass(frozen=True, kw_only=True)
