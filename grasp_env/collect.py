@@ -1,6 +1,6 @@
 """The supervised grasp collector: quasi-random grasp trials on GraspTuple-v0 scenes, stored crash-safely.
 
-One collection run writes one file (:class:`grasp_env.dataset.CollectionWriter`). Its scenes are numbered
+One collection run writes one file (:class:`grasp_env.store.CollectionWriter`). Its scenes are numbered
 0, 1, 2, ...; scene ``i`` shows object ``objects[i % n]`` (the objects cycle) and is that object's scene
 number ``k = i // n``. Everything about scene ``i`` comes from ``numpy.random.SeedSequence([seed, i])``: the
 env's reset seed (the object's drop pose) and the policy's generator. A scene is settled once, then each of
@@ -40,7 +40,7 @@ import numpy as np
 
 from grasp_env.conventions import ENV_ID
 from grasp_env.env import GraspTupleEnv
-from grasp_env.dataset import CollectionWriter, GraspDataset, SceneRecord, TrialTable
+from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
 from grasp_env.objects import OBJECT_SETS, resolve_objects
 from grasp_env.policies import GraspPolicy, QuasiRandomPolicy
 from grasp_env.robots import ROBOTS

@@ -15,7 +15,7 @@ import numpy as np
 from grasp_env.gripper import GRIPPER_MAX_OPENING
 
 if TYPE_CHECKING:
-    from grasp_env.dataset import GraspDataset
+    from grasp_env.store import GraspDataset
 
 SUCCESS_RGB = (0, 255, 0)
 FAILURE_RGB = (255, 0, 0)

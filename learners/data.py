@@ -54,7 +54,7 @@ class _StoreFile:
     """One lazily opened store file with its trial table grouped by scene."""
 
     def __init__(self, path: Path) -> None:
-        from grasp_env.dataset import GraspDataset
+        from grasp_env.store import GraspDataset
 
         self.dataset = GraspDataset(path)
         table = self.dataset.trials()
@@ -74,7 +74,7 @@ class _StoreFile:
 
 def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None = None) -> list[StoreScene]:
     """References to the scenes of the given store files, only those of ``objects`` if given."""
-    from grasp_env.dataset import GraspDataset
+    from grasp_env.store import GraspDataset
 
     scenes: list[StoreScene] = []
     available: set[str] = set()

@@ -89,7 +89,7 @@ def store_scene_keys(paths: Iterable[str | Path]) -> tuple[np.ndarray, set[tuple
     read from the store's ``/scenes/seed`` and ``/scenes/scene`` (schema v1)."""
     import h5py
 
-    from grasp_env.dataset import GraspDataset
+    from grasp_env.store import GraspDataset
 
     seeds, poses = [], set()
     for path in paths:

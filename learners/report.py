@@ -202,7 +202,7 @@ def peak_statistics(activation: np.ndarray, mask: np.ndarray, pixels: np.ndarray
 def compute_pictures(ctx: "_Context", backbones: Mapping[str, Any], run_dir: Path) -> dict[str, Any]:
     """For each picture object: its stored scene with the most successful trials, rendered clean and with depth
     noise; the feature maps of every backbone; saved to ``features.npz``; returns their statistics."""
-    from grasp_env.dataset import GraspDataset
+    from grasp_env.store import GraspDataset
 
     config = ctx.config
     arrays: dict[str, np.ndarray] = {}

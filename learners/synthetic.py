@@ -140,14 +140,13 @@ def write_synthetic_dataset(
     trials_per_scene: int = 10,
     seed: int = 0,
 ) -> Path:
-    """Write ``num_scenes`` scenes of each object to a store file with ``grasp_env.dataset.write_dataset``."""
-    from grasp_env.dataset import SceneRecord, TrialTable, write_dataset
+    """Write ``num_scenes`` scenes of each object to a store file with ``grasp_env.store.write_dataset``."""
+    from grasp_env.store import SceneRecord, TrialTable, write_dataset
+    from grasp_env.testing import grasp_trials, top_down_camera
 
     rng = np.random.default_rng(seed)
     n = image_size
-    intrinsics = np.array([[n, 0.0, n / 2], [0.0, n, n / 2], [0.0, 0.0, 1.0]])
-    extrinsics = np.diag([1.0, -1.0, -1.0, 1.0])
-    extrinsics[2, 3] = TABLE_DEPTH
+    intrinsics, extrinsics = top_down_camera(n, n, focal_length=n, position=(0.0, 0.0, TABLE_DEPTH))
     scenes, trial_parts = [], []
     for obj in objects:
         for _ in range(num_scenes):
@@ -160,18 +159,9 @@ def write_synthetic_dataset(
                 object_pose=np.array([*generated.centre, obj.height / 2, 0.0, 0.0, math.sin(half), math.cos(half)]),
                 seed=scene_seed, scene={"synthetic": True, "object": obj.name, "phi": generated.phi},
             ))
-            trial_parts.append(sample)
-    index = np.concatenate([np.full(len(s.thetas), i, dtype=np.int64) for i, s in enumerate(trial_parts)])
-    pixels = np.concatenate([s.pixels for s in trial_parts]).astype(np.float32)
-    thetas = np.concatenate([s.thetas for s in trial_parts]).astype(np.float32)
-    success = np.concatenate([s.successes for s in trial_parts])
-    m = len(index)
-    actions = np.stack([2 * pixels[:, 0] / n - 1, 2 * pixels[:, 1] / n - 1, thetas / math.pi], axis=1)
-    trials = TrialTable(
-        scene_index=index, pixel=pixels, theta=thetas, action=actions.astype(np.float32), success=success,
-        grasp_pose=np.zeros((m, 7)), failure_reason=np.where(success, "none", "missed").astype(str),
-        lift_height=np.where(success, 0.12, 0.0).astype(np.float32),
-    )
+            trial_parts.append(grasp_trials(np.full(len(sample.thetas), len(scenes) - 1), sample.pixels,
+                                            sample.thetas, sample.successes, (n, n)))
+    trials = TrialTable.concat(trial_parts)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     write_dataset(path, scenes, trials, {"env_id": "synthetic", "env_kwargs": {"seed": seed, "trials_per_scene": trials_per_scene},

@@ -78,7 +78,7 @@ class RecognitionData:
 
 def load_recognition_data(scenes: Iterable[tuple[str | Path, int]], config: GraspNetConfig) -> RecognitionData:
     """The images, object names and masks of store scenes given as ``(path, scene row)`` pairs."""
-    from grasp_env.dataset import GraspDataset
+    from grasp_env.store import GraspDataset
 
     by_path: dict[Path, list[int]] = {}
     for path, index in scenes:

@@ -21,7 +21,7 @@ import time
 from pathlib import Path
 
 from grasp_env.collect import collect
-from grasp_env.dataset import parts_dir
+from grasp_env.store import parts_dir
 from grasp_env.objects import object_names
 
 TARGET_ONE_OBJECT_S = 30.0

@@ -18,12 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_env.dataset import (CollectionWriter, GraspDataset, SceneRecord, TrialTable,
-                               synthetic_scene, write_dataset)
+from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable, write_dataset
+from grasp_env.testing import random_scene_record
 
 
 def rendered_scenes(num: int, size: int, trials_per_scene: int, seed: int) -> list[tuple[SceneRecord, TrialTable]]:
-    """Scenes rendered with pybullet TinyRenderer: the synthetic trials, realistic images."""
+    """Scenes rendered with pybullet TinyRenderer: random trials, realistic images."""
     import pybullet as pb
     import pybullet_data
     from pybullet_utils.bullet_client import BulletClient
@@ -51,7 +51,7 @@ def rendered_scenes(num: int, size: int, trials_per_scene: int, seed: int) -> li
         client.removeBody(body)
         zbuf = np.asarray(zbuf, dtype=np.float64).reshape(size, size)
         depth = (far * near / (far - (far - near) * zbuf)).astype(np.float32)
-        record, trials = synthetic_scene(rng, i, size, size, trials_per_scene)
+        record, trials = random_scene_record(rng, i, size, size, trials_per_scene)
         out.append((SceneRecord(rgb=np.asarray(rgba, np.uint8).reshape(size, size, 4)[..., :3].copy(), depth=depth,
                                 mask=(np.asarray(seg).reshape(size, size) == body).astype(np.uint8),
                                 intrinsics=record.intrinsics, extrinsics=record.extrinsics, object_name="box",
@@ -80,7 +80,8 @@ def main() -> None:
             data = rendered_scenes(args.scenes, args.size, args.trials_per_scene, args.seed)
         else:
             rng = np.random.default_rng(args.seed)
-            data = [synthetic_scene(rng, i, args.size, args.size, args.trials_per_scene) for i in range(args.scenes)]
+            data = [random_scene_record(rng, i, args.size, args.size, args.trials_per_scene)
+                    for i in range(args.scenes)]
         attrs = {"env_id": "bench", "env_kwargs": {}, "renderer": args.images}
         label = f"{args.images} {args.size}x{args.size}"
     scenes = [s for s, _ in data]

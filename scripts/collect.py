@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from grasp_env.collect import BALANCE_THRESHOLD, collect, format_collection_summary
-from grasp_env.dataset import CollectionMismatchError, DatasetError, GraspDataset
+from grasp_env.store import CollectionMismatchError, DatasetError, GraspDataset
 
 
 def main() -> int:

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grasp_env.dataset import GraspDataset, format_summary, summarize
+from grasp_env.store import GraspDataset, format_summary, summarize
 from grasp_env.visualize import dataset_contact_sheet, save_png
 
 

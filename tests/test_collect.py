@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from grasp_env.collect import CollectionPlan, WorkerCrashed, collect, scene_seeds
-from grasp_env.dataset import CollectionMismatchError, GraspDataset, identity, parts_dir, scene_records_equal, \
+from grasp_env.store import CollectionMismatchError, GraspDataset, identity, parts_dir, scene_records_equal, \
     trial_tables_equal
 from grasp_env.env import GraspTupleEnv
 from grasp_env.objects import object_names

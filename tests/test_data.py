@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from grasp_env.dataset import GraspDataset
+from grasp_env.store import GraspDataset
 from learners.data import (
     GraspSceneDataset,
     StoreScene,

@@ -170,10 +170,11 @@ def test_check_disjoint_raises_on_overlap():
 
 
 def test_check_against_training_store_catches_a_shared_seed_or_pose(tmp_path):
-    from grasp_env.dataset import TrialTable, synthetic_scene, write_dataset
+    from grasp_env.store import TrialTable, write_dataset
+    from grasp_env.testing import random_scene_record
 
     rng = np.random.default_rng(0)
-    scene, trials = synthetic_scene(rng, 0)
+    scene, trials = random_scene_record(rng, 0)
     heldout_seed = ev.heldout_seed(1, "box", 0)
     heldout = [dataclasses.replace(scripted_scene("box", 0, 0.0), seed=heldout_seed,
                                    scene={"object": "box", "position": [0.6, 0.0, 0.01]})]

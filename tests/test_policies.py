@@ -11,26 +11,18 @@ from grasp_env.env import GraspTupleEnv
 from grasp_env.objects import get_object_spec, object_names, world_vertices
 from grasp_env.policies import (BoundingBox, NoObjectFoundError, PrincipalAxisPolicy, QuasiRandomPolicy,
                                 mask_bounding_box, segment_object, surface_heights)
+from grasp_env.testing import top_down_camera
 
 SIZE = 64
 TABLE_RGB = (186, 162, 124)
 
 
-def straight_down_camera(size: int = SIZE, height: float = 0.55) -> tuple[np.ndarray, np.ndarray]:
-    """K and camera-to-world of a camera ``height`` above the table looking straight down (as the env's)."""
-    f = 0.5 * size / np.tan(np.deg2rad(45) / 2)
-    intrinsics = np.array([[f, 0, size / 2], [0, f, size / 2], [0, 0, 1.0]])
-    extrinsics = np.eye(4)
-    extrinsics[:3, :3] = np.diag([1.0, -1.0, -1.0])
-    extrinsics[:3, 3] = [0.7, 0.0, height]
-    return intrinsics, extrinsics
-
-
-def synthetic_scene(blocks: list[tuple[slice, slice, float]], size: int = SIZE, table_height: float = 0.55,
-                    colour_patches: list[tuple[slice, slice]] = ()) -> dict:
+def table_scene(blocks: list[tuple[slice, slice, float]], size: int = SIZE, table_height: float = 0.55,
+                colour_patches: list[tuple[slice, slice]] = ()) -> dict:
     """An env-like (observation, info) of a flat table with raised blocks (rows, cols, height in m) and flat
-    patches of another colour."""
-    intrinsics, extrinsics = straight_down_camera(size, table_height)
+    patches of another colour, seen from ``table_height`` above by a 45-degree camera looking straight down."""
+    focal_length = 0.5 * size / np.tan(np.deg2rad(45) / 2)
+    intrinsics, extrinsics = top_down_camera(size, size, focal_length, (0.7, 0.0, table_height))
     depth = np.full((size, size), table_height, dtype=np.float32)
     rgb = np.empty((size, size, 3), dtype=np.uint8)
     rgb[:] = TABLE_RGB
@@ -50,7 +42,7 @@ def rotated_bar_scene(angle: float, length_px: float = 30, width_px: float = 8, 
     along = du * np.cos(angle) + dv * np.sin(angle)
     across = -du * np.sin(angle) + dv * np.cos(angle)
     inside = (np.abs(along) <= length_px / 2) & (np.abs(across) <= width_px / 2)
-    scene = synthetic_scene([])
+    scene = table_scene([])
     scene["info"]["depth"][inside] -= 0.02
     return scene
 
@@ -59,7 +51,7 @@ def rotated_bar_scene(angle: float, length_px: float = 30, width_px: float = 8, 
 
 
 def test_surface_heights_deproject_the_table_to_zero_and_blocks_to_their_height():
-    scene = synthetic_scene([(slice(10, 20), slice(30, 40), 0.03)])
+    scene = table_scene([(slice(10, 20), slice(30, 40), 0.03)])
     info = scene["info"]
     heights = surface_heights(info["depth"], info["intrinsics"], info["extrinsics"])
     assert np.allclose(heights[info["depth"] == 0.55], 0.0, atol=1e-6)
@@ -67,7 +59,7 @@ def test_surface_heights_deproject_the_table_to_zero_and_blocks_to_their_height(
 
 
 def test_segmentation_takes_the_largest_component_above_5_mm():
-    scene = synthetic_scene([(slice(10, 30), slice(20, 35), 0.04),   # the object
+    scene = table_scene([(slice(10, 30), slice(20, 35), 0.04),   # the object
                              (slice(50, 52), slice(5, 7), 0.01),     # a small speck: not the largest
                              (slice(40, 48), slice(40, 48), 0.004)])  # 4 mm: table, not object
     info = scene["info"]
@@ -80,7 +72,7 @@ def test_segmentation_takes_the_largest_component_above_5_mm():
 
 def test_colour_counts_for_surfaces_too_low_for_the_depth_cue():
     # A 3 mm thin blade (coloured) attached to a raised handle: depth alone sees only the handle.
-    scene = synthetic_scene([(slice(20, 30), slice(10, 20), 0.02)], colour_patches=[(slice(23, 27), slice(20, 45))])
+    scene = table_scene([(slice(20, 30), slice(10, 20), 0.02)], colour_patches=[(slice(23, 27), slice(20, 45))])
     rgb, info = scene["observation"][..., :3], scene["info"]
     info["depth"][23:27, 20:45] = 0.55 - 0.003
     depth_only = segment_object(None, info["depth"], info["intrinsics"], info["extrinsics"])
@@ -92,13 +84,13 @@ def test_colour_counts_for_surfaces_too_low_for_the_depth_cue():
 
 
 def test_empty_table_raises():
-    scene = synthetic_scene([])
+    scene = table_scene([])
     with pytest.raises(NoObjectFoundError, match="no object"):
         QuasiRandomPolicy()(scene["observation"], scene["info"], np.random.default_rng(0))
 
 
 def test_bad_inputs_raise_clear_errors():
-    scene = synthetic_scene([(slice(10, 20), slice(10, 20), 0.02)])
+    scene = table_scene([(slice(10, 20), slice(10, 20), 0.02)])
     info = scene["info"]
     with pytest.raises(ValueError, match="depth"):
         surface_heights(info["depth"].astype(np.uint8), info["intrinsics"], info["extrinsics"])
@@ -118,7 +110,7 @@ def test_bad_inputs_raise_clear_errors():
 
 
 def test_quasi_random_draws_are_uniform_in_the_box_and_in_theta():
-    scene = synthetic_scene([(slice(10, 30), slice(20, 35), 0.04)])
+    scene = table_scene([(slice(10, 30), slice(20, 35), 0.04)])
     policy = QuasiRandomPolicy(margin_px=2)
     rgb, info = scene["observation"][..., :3], scene["info"]
     rng = np.random.default_rng(5)
@@ -142,7 +134,7 @@ def test_quasi_random_draws_are_uniform_in_the_box_and_in_theta():
 
 
 def test_quasi_random_uses_only_the_given_generator():
-    scene = synthetic_scene([(slice(10, 30), slice(20, 35), 0.04)])
+    scene = table_scene([(slice(10, 30), slice(20, 35), 0.04)])
     policy = QuasiRandomPolicy()
     first = [policy(scene["observation"], scene["info"], np.random.default_rng(3)) for _ in range(2)]
     np.random.seed(123)  # the global generator plays no part

@@ -120,7 +120,7 @@ def test_data_are_reused_by_key(tiny_run):
     store = Path(results["data"]["path"])
     values["data"]["cache_dir"] = str(store.parents[1])
     fingerprint = results["data"]["fingerprint"]
-    from grasp_env.dataset import GraspDataset, trial_tables_equal
+    from grasp_env.store import GraspDataset, trial_tables_equal
 
     with GraspDataset(store) as ds:
         before = ds.trials()

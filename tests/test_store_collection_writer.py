@@ -1,0 +1,231 @@
+"""Tests of grasp_env.store.collection_writer: killed (SIGKILL, Ctrl-C, exceptions) at any moment, a
+collection resumes to the file of an uninterrupted run; other arguments are refused; one writer per file."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from grasp_env.store import (VOLATILE_ATTRS, CollectionMismatchError, CollectionWriter, DatasetError, GraspDataset,
+                             SceneRecord, TrialTable, parts_dir, scene_records_equal, trial_tables_equal)
+from grasp_env.testing import random_scene_record
+from store_helpers import STORE_ATTRS
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def assert_same_content(a: GraspDataset, b: GraspDataset) -> None:
+    """Every array equal, every attribute equal except the volatile ones (creation time, versions)."""
+    def stable(attrs: dict) -> dict:
+        out = {k: v for k, v in attrs.items() if k not in VOLATILE_ATTRS}
+        out["sources"] = [{k: v for k, v in s.items() if k not in VOLATILE_ATTRS} for s in attrs["sources"]]
+        return out
+
+    assert stable(a.attrs) == stable(b.attrs)
+    assert a.num_scenes == b.num_scenes and a.num_trials == b.num_trials
+    assert np.array_equal(a.collection_indices, b.collection_indices)
+    assert np.array_equal(a.scene_sources, b.scene_sources)
+    assert trial_tables_equal(a.trials(), b.trials())
+    for i in range(a.num_scenes):
+        assert scene_records_equal(a.scene(i), b.scene(i)), f"scene {i} differs"
+
+
+HEIGHT, WIDTH, TRIALS_PER_SCENE, N_SCENES = 16, 20, 3, 40
+COLLECTION = {"objects": ["box"], "trials": N_SCENES * TRIALS_PER_SCENE, "trials_per_scene": TRIALS_PER_SCENE,
+              "seed": 7, "workers": 1, "policy": "quasi_random", "min_positives": 0}
+WRITER_ATTRS = {**STORE_ATTRS, "image_height": HEIGHT, "image_width": WIDTH}
+
+
+def scene_for(index: int, seed: int = 7) -> tuple[SceneRecord, TrialTable]:
+    """Deterministic random scene of a collection index (what a seeded collector would produce)."""
+    return random_scene_record(np.random.default_rng([seed, index]), index, HEIGHT, WIDTH, TRIALS_PER_SCENE)
+
+
+# A collector in a subprocess: prints "ready <completed>" once the writer exists, then each index once stored.
+WRITER_SCRIPT = r"""
+import json, sys, time
+sys.path.insert(0, {tests!r})
+from test_store_collection_writer import COLLECTION, N_SCENES, WRITER_ATTRS, scene_for
+from grasp_env.store import CollectionWriter
+path, delay = sys.argv[1], float(sys.argv[2])
+try:
+    with CollectionWriter(path, WRITER_ATTRS, COLLECTION, snapshot_every=2) as writer:
+        print("ready", json.dumps(sorted(writer.completed)), flush=True)
+        for index in range(N_SCENES):
+            if index in writer.completed:
+                continue
+            writer.add_scene(index, *scene_for(index))
+            print(index, flush=True)
+            time.sleep(delay)
+except KeyboardInterrupt:
+    print("interrupted", flush=True)
+    sys.exit(130)
+print("done", flush=True)
+""".format(tests=str(Path(__file__).parent))
+
+
+def start_writer(path: Path, delay: float = 0.0) -> subprocess.Popen:
+    # A runner started in the background inherits SIGINT ignored; Ctrl-C tests need it at its default.
+    return subprocess.Popen([sys.executable, "-c", WRITER_SCRIPT, str(path), str(delay)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, cwd=REPO,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def stored_lines(output: str) -> tuple[list[int] | None, list[int]]:
+    """(completed at start, indices stored) from a writer's output."""
+    completed, stored = None, []
+    for line in output.splitlines():
+        if line.startswith("ready "):
+            completed = json.loads(line[6:])
+        elif line.strip().isdigit():
+            stored.append(int(line))
+    return completed, stored
+
+
+def uninterrupted(path: Path) -> Path:
+    with CollectionWriter(path, WRITER_ATTRS, COLLECTION) as writer:
+        for index in range(N_SCENES):
+            writer.add_scene(index, *scene_for(index))
+    return path
+
+
+def test_sigkill_at_random_moments_then_resume_gives_identical_file(tmp_path: Path) -> None:
+    (tmp_path / "ref").mkdir()
+    (tmp_path / "run").mkdir()
+    reference = uninterrupted(tmp_path / "ref" / "data.h5")
+    path = tmp_path / "run" / "data.h5"
+    rng = np.random.default_rng(2024)
+    stored_before: set[int] = set()  # what the killed runs reported as stored (add_scene returned)
+    kills = 0
+    while kills < 8:
+        proc = start_writer(path)
+        seen = ""  # the output read before the kill
+        if kills == 0:
+            time.sleep(rng.uniform(0.0, 0.3))  # maybe before the writer even exists
+        else:  # wait for the writer, for a few stored scenes, then a random moment within a scene
+            seen = proc.stdout.readline()
+            assert seen.startswith("ready"), proc.communicate()[1]
+            for _ in range(rng.integers(0, 4)):
+                seen += proc.stdout.readline()
+            time.sleep(rng.uniform(0.0, 0.03))
+        assert proc.poll() is None, "the writer finished before it could be killed"
+        proc.send_signal(signal.SIGKILL)
+        out = seen + proc.communicate(timeout=30)[0]
+        completed, stored = stored_lines(out)
+        kills += 1
+        if completed is not None:  # every scene a killed run stored is there when the next one starts
+            assert stored_before <= set(completed)
+        stored_before |= set(stored)
+        if path.exists():  # it exists from the writer's start on; killed at any moment, it opens
+            with GraspDataset(path) as ds:
+                for row, index in enumerate(ds.collection_indices):
+                    expected_scene, expected_trials = scene_for(int(index))
+                    assert scene_records_equal(ds.scene(row), expected_scene)
+                    assert trial_tables_equal(ds.trials_for_scene(row), expected_trials.with_scene_index(row))
+    proc = start_writer(path)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    assert stored_before <= set(stored_lines(out)[0])
+    assert set(stored_lines(out)[1]).isdisjoint(stored_before)  # nothing stored twice
+    assert out.strip().endswith("done") and not parts_dir(path).exists()
+    with GraspDataset(path) as resumed, GraspDataset(reference) as ref:
+        assert resumed.attrs["complete"] and resumed.num_scenes == N_SCENES
+        assert_same_content(resumed, ref)
+
+
+def test_ctrl_c_finalizes_what_is_complete_and_a_rerun_finishes(tmp_path: Path) -> None:
+    reference = uninterrupted(tmp_path / "reference.h5")
+    path = tmp_path / "data.h5"
+    proc = start_writer(path, delay=0.05)
+    assert proc.stdout.readline().startswith("ready")
+    for _ in range(3):
+        proc.stdout.readline()
+    proc.send_signal(signal.SIGINT)
+    out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in out, err
+    _, stored = stored_lines(out)
+    assert not parts_dir(path).exists()
+    with GraspDataset(path) as ds:
+        assert ds.attrs["complete"] is False
+        assert set(range(3)) <= set(ds.collection_indices.tolist()) and set(stored) <= set(ds.collection_indices)
+        assert ds.num_scenes < N_SCENES
+    proc = start_writer(path)
+    out, err = proc.communicate(timeout=60)
+    assert proc.returncode == 0, err
+    with GraspDataset(path) as resumed, GraspDataset(reference) as ref:
+        assert_same_content(resumed, ref)
+
+
+def test_exception_in_context_writes_partial_file_and_resume_matches(tmp_path: Path) -> None:
+    path = tmp_path / "data.h5"
+    with pytest.raises(KeyboardInterrupt):
+        with CollectionWriter(path, WRITER_ATTRS, COLLECTION) as writer:
+            for index in (4, 0, 2):  # out of order, as parallel workers deliver them
+                writer.add_scene(index, *scene_for(index))
+            raise KeyboardInterrupt
+    with GraspDataset(path) as ds:
+        assert ds.collection_indices.tolist() == [0, 2, 4] and ds.attrs["complete"] is False
+        assert ds.trials().scene_index.tolist() == np.repeat([0, 1, 2], TRIALS_PER_SCENE).tolist()
+        assert scene_records_equal(ds.scene(2), scene_for(4)[0])
+    with CollectionWriter(path, WRITER_ATTRS, COLLECTION) as writer:
+        assert writer.completed == {0, 2, 4}
+        for index in sorted(set(range(N_SCENES)) - writer.completed):
+            writer.add_scene(index, *scene_for(index))
+    with GraspDataset(path) as resumed, GraspDataset(uninterrupted(tmp_path / "ref.h5")) as ref:
+        assert_same_content(resumed, ref)
+
+
+def test_refuses_existing_file_collected_with_other_arguments(tmp_path: Path) -> None:
+    path = uninterrupted(tmp_path / "data.h5")
+    before = path.read_bytes()
+    with pytest.raises(CollectionMismatchError, match=r"seed: stored 7, requested 8") as info:
+        CollectionWriter(path, WRITER_ATTRS, {**COLLECTION, "seed": 8})
+    assert str(path) in str(info.value)
+    with pytest.raises(CollectionMismatchError, match="env_kwargs"):
+        CollectionWriter(path, {**WRITER_ATTRS, "env_kwargs": {"object": "mug"}}, COLLECTION)
+    assert path.read_bytes() == before and not parts_dir(path).exists()
+    # same arguments: a finished collection resumes with everything done and rewrites the same content
+    with CollectionWriter(path, WRITER_ATTRS, COLLECTION) as writer:
+        assert writer.completed == set(range(N_SCENES))
+    with GraspDataset(path) as again, GraspDataset(uninterrupted(tmp_path / "ref.h5")) as ref:
+        assert_same_content(again, ref)
+    (tmp_path / "junk.h5").write_bytes(b"not hdf5 at all")
+    with pytest.raises(DatasetError, match="refusing to overwrite"):
+        CollectionWriter(tmp_path / "junk.h5", WRITER_ATTRS, COLLECTION)
+    assert (tmp_path / "junk.h5").read_bytes() == b"not hdf5 at all"
+
+
+def test_writer_file_is_valid_from_the_start_and_single_writer(tmp_path: Path) -> None:
+    path = tmp_path / "data.h5"
+    writer = CollectionWriter(path, WRITER_ATTRS, COLLECTION, snapshot_interval_s=1e9)
+    with GraspDataset(path) as ds:
+        assert ds.num_scenes == 0 and ds.attrs["collection"] == COLLECTION and ds.attrs["complete"] is False
+    with pytest.raises(DatasetError, match="another CollectionWriter"):
+        CollectionWriter(path, WRITER_ATTRS, COLLECTION)
+    writer.add_scene(3, *scene_for(3))
+    writer.add_scene(1, *scene_for(1))
+    writer.flush()  # 1 and 3 now in the file
+    writer.add_scene(2, *scene_for(2))  # 2 only in the journal
+    expected = TrialTable.concat([scene_for(i)[1] for i in (1, 2, 3)])
+    assert trial_tables_equal(writer.stored_trials(), expected)
+    with pytest.raises(ValueError, match="already stored"):
+        writer.add_scene(3, *scene_for(3))
+    scene, trials = scene_for(5)
+    with pytest.raises(ValueError, match="scene_index must all equal 6"):
+        writer.add_scene(6, scene, trials)
+    with pytest.raises(ValueError, match="image size"):
+        writer.add_scene(6, *random_scene_record(np.random.default_rng(0), 6, HEIGHT + 1, WIDTH, 2))
+    writer.close()  # not finalized: the file and the journal keep the scenes for the next run
+    resumed = CollectionWriter(path, WRITER_ATTRS, COLLECTION)
+    assert resumed.completed == {1, 2, 3}
+    assert trial_tables_equal(resumed.stored_trials(), expected)
+    assert resumed.finalize() == path
+    with GraspDataset(path) as ds:
+        assert ds.collection_indices.tolist() == [1, 2, 3] and ds.attrs["complete"] is True
