@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import pybullet
 import pytest
 from pybullet_utils.bullet_client import BulletClient
+
+from grasp_env.conventions import ENV_ID
 
 
 @pytest.fixture
@@ -15,3 +18,19 @@ def table_world():
     client.createMultiBody(0, client.createCollisionShape(pybullet.GEOM_PLANE))
     yield client
     client.disconnect()
+
+
+@pytest.fixture
+def make_env():
+    """A factory of envs: ``make_env(**kwargs)`` is ``gymnasium.make(ENV_ID, **kwargs)`` (``env_id=`` for
+    another id); every env it made is closed after the test, whether it passed or failed."""
+    made = []
+
+    def make(env_id: str = ENV_ID, **kwargs):
+        environment = gym.make(env_id, **kwargs)
+        made.append(environment)
+        return environment
+
+    yield make
+    for environment in made:
+        environment.close()

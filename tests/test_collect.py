@@ -137,6 +137,7 @@ def test_a_small_collection_of_every_object_round_trips_and_replays_exactly(tmp_
             assert row["trials"] == sel.sum() == 2 and row["successes"] == ds.trials().success[sel].sum()
 
 
+@pytest.mark.slow
 def test_same_seed_gives_the_same_file_for_any_number_of_workers(tmp_path):
     run_collect(tmp_path / "w2.h5", workers=2)
     run_collect(tmp_path / "w2_again.h5", workers=2)
@@ -162,6 +163,7 @@ def test_scene_plan_cycles_objects_and_gives_the_remainder_to_the_last_base_scen
 # ---------------------------------------------------------------------------------------------------- interruptions
 
 
+@pytest.mark.slow
 def test_sigkill_of_the_collector_then_resume_equals_an_uninterrupted_run(tmp_path, reference):
     path = tmp_path / "killed.h5"
     proc = subprocess.Popen(script_command(path), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -199,6 +201,7 @@ def _not_zombie(pid: int) -> bool:
         return False
 
 
+@pytest.mark.slow
 def test_ctrl_c_writes_the_complete_scenes_and_a_rerun_finishes(tmp_path, reference):
     path = tmp_path / "interrupted.h5"
     # Its own session, so that the SIGINT goes to the whole group, as a terminal's Ctrl-C does.
@@ -276,6 +279,7 @@ def positives_per_scene(path: Path) -> tuple[np.ndarray, np.ndarray]:
         return ds.collection_indices.copy(), np.bincount(trials.scene_index, trials.success, ds.num_scenes)
 
 
+@pytest.mark.slow
 def test_min_positives_adds_the_fewest_extra_scenes_the_same_for_any_workers(tmp_path):
     # balance_threshold=1 makes any ratio "low"; 4 base trials of the box hold fewer than 4 successes.
     args = {"objects": ["box"], "trials": 4, "trials_per_scene": 2, "seed": 3, "min_positives": 4,

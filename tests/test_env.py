@@ -17,10 +17,8 @@ from grasp_env.objects import world_vertices
 
 
 @pytest.fixture
-def env():
-    environment = gym.make("GraspTuple-v0", robot="gripper", objects="all", image_size=64)
-    yield environment
-    environment.close()
+def env(make_env):
+    return make_env(robot="gripper", objects="all", image_size=64)
 
 
 def episode_digest(seed: int, episodes: int, robot: str = "gripper") -> str:
@@ -45,12 +43,11 @@ def episode_digest(seed: int, episodes: int, robot: str = "gripper") -> str:
     return digest.hexdigest()
 
 
-def test_registered_both_ways():
+def test_registered_both_ways(make_env):
     assert grasp_env.ENV_ID in gym.registry
     for env_id in ("GraspTuple-v0", "grasp_env:GraspTuple-v0"):
-        environment = gym.make(env_id, robot="gripper", image_size=32)
+        environment = make_env(env_id, robot="gripper", image_size=32)
         assert isinstance(environment.unwrapped, GraspTupleEnv)
-        environment.close()
 
 
 def test_gymnasium_check_env_passes_without_warnings():
@@ -94,26 +91,23 @@ def test_depth_encoding_round_trip():
     assert encode_depth(np.array([0.0, 5.0])).tolist() == [0, 255]
 
 
-def test_float32_observation_holds_exact_metric_depth():
-    environment = gym.make("GraspTuple-v0", robot="gripper", image_size=32, observation_mode="float32")
+def test_float32_observation_holds_exact_metric_depth(make_env):
+    environment = make_env(robot="gripper", image_size=32, observation_mode="float32")
     obs, info = environment.reset(seed=1)
     assert obs.dtype == np.float32 and environment.observation_space.contains(obs)
     np.testing.assert_array_equal(obs[..., 3], info["depth"])
     assert 0.0 <= obs[..., :3].min() and obs[..., :3].max() <= 1.0
-    environment.close()
 
 
-def test_depth_noise_is_optional_and_seeded():
-    clean = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
-    noisy = gym.make("GraspTuple-v0", robot="gripper", image_size=32, depth_noise=0.004)
+def test_depth_noise_is_optional_and_seeded(make_env):
+    clean = make_env(robot="gripper", image_size=32)
+    noisy = make_env(robot="gripper", image_size=32, depth_noise=0.004)
     _, clean_info = clean.reset(seed=5)
     _, noisy_info = noisy.reset(seed=5)
     difference = noisy_info["depth"] - clean_info["depth"]
     assert 0.003 < difference.std() < 0.005
-    again = gym.make("GraspTuple-v0", robot="gripper", image_size=32, depth_noise=0.004)
+    again = make_env(robot="gripper", image_size=32, depth_noise=0.004)
     np.testing.assert_array_equal(again.reset(seed=5)[1]["depth"], noisy_info["depth"])
-    for environment in (clean, noisy, again):
-        environment.close()
 
 
 def test_step_returns_one_trial(env):
@@ -128,14 +122,13 @@ def test_step_returns_one_trial(env):
     assert env.observation_space.contains(obs2)
 
 
-def test_nothing_under_pixel_is_reported():
-    environment = gym.make("GraspTuple-v0", robot="gripper", objects="sphere", image_size=64)
+def test_nothing_under_pixel_is_reported(make_env):
+    environment = make_env(robot="gripper", objects="sphere", image_size=64)
     _, info = environment.reset(seed=0)
     rows, cols = np.nonzero(info["mask"] == 0)
     action = np.array([2 * (cols[0] + 0.5) / 64 - 1, 2 * (rows[0] + 0.5) / 64 - 1, 0.0], dtype=np.float32)
     _, reward, _, _, step_info = environment.step(action)
     assert reward == 0.0 and step_info["failure_reason"] == "nothing_under_pixel"
-    environment.close()
 
 
 def test_same_seed_same_episodes_within_process():
@@ -151,8 +144,8 @@ def test_same_seed_same_episodes_across_processes():
 
 
 @pytest.mark.parametrize("robot", ["gripper", "ur10"])
-def test_scene_replay_is_bit_identical(robot):
-    environment = gym.make("GraspTuple-v0", robot=robot, objects="box", image_size=48)
+def test_scene_replay_is_bit_identical(make_env, robot):
+    environment = make_env(robot=robot, objects="box", image_size=48)
     obs, info = environment.reset(seed=4)
     scene = info["scene"]
     rows, cols = np.nonzero(info["mask"])
@@ -167,21 +160,18 @@ def test_scene_replay_is_bit_identical(robot):
         assert again[1] == first[1]
         assert again[4]["lift_height"] == first[4]["lift_height"]
         np.testing.assert_array_equal(again[4]["grasp_pose"], first[4]["grasp_pose"])
-    environment.close()
 
 
-def test_several_envs_are_independent():
-    a = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
-    b = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
+def test_several_envs_are_independent(make_env):
+    a = make_env(robot="gripper", image_size=32)
+    b = make_env(robot="gripper", image_size=32)
     obs_a, _ = a.reset(seed=7)
     b.reset(seed=8)
     b.step(b.action_space.sample())
-    alone = gym.make("GraspTuple-v0", robot="gripper", image_size=32)
+    alone = make_env(robot="gripper", image_size=32)
     obs_alone, _ = alone.reset(seed=7)
     np.testing.assert_array_equal(obs_a, obs_alone)
     assert a.unwrapped.sim.client._client != b.unwrapped.sim.client._client
-    for environment in (a, b, alone):
-        environment.close()
 
 
 @pytest.mark.parametrize(
@@ -272,12 +262,13 @@ def test_reset_leaves_every_object_resting_on_the_table():
     environment.close()
 
 
-def test_sb3_ppo_cnn_policy_trains_on_the_env():
+@pytest.mark.slow
+def test_sb3_ppo_cnn_policy_trains_on_the_env(make_env):
     """PPO("CnnPolicy", env) needs no extra kwargs: the uint8 observation is an image to SB3."""
     from stable_baselines3 import PPO
     from stable_baselines3.common.preprocessing import is_image_space
 
-    environment = gym.make("GraspTuple-v0", robot="gripper")
+    environment = make_env(robot="gripper")
     assert is_image_space(environment.observation_space)
     PPO("CnnPolicy", environment)  # the defaults build (n_steps=2048 would make the test slow to train)
     model = PPO("CnnPolicy", environment, n_steps=128, batch_size=32, n_epochs=1, seed=0)
@@ -286,18 +277,17 @@ def test_sb3_ppo_cnn_policy_trains_on_the_env():
     assert model.num_timesteps == 256
     changed = sum(not np.array_equal(b.numpy(), p.detach().numpy()) for b, p in zip(before, model.policy.parameters()))
     assert changed > 0, "PPO's update must change the policy"
-    environment.close()
 
 
 @pytest.mark.parametrize("robot", ["gripper", "ur10"])
 @pytest.mark.parametrize("asset, mass", [("example_block.obj", 0.3), ("example_mallet.urdf", None)])
-def test_user_objects_load_rest_and_can_be_grasped(asset, mass, robot):
+def test_user_objects_load_rest_and_can_be_grasped(make_env, asset, mass, robot):
     from grasp_env.policies import PrincipalAxisPolicy
     from grasp_env.sim import asset_path
 
     entry = {"path": str(asset_path(asset)), "name": "mine"} if mass is None else \
         {"path": str(asset_path(asset)), "name": "mine", "mass": mass}
-    environment = gym.make("GraspTuple-v0", objects=[entry], robot=robot)
+    environment = make_env(objects=[entry], robot=robot)
     policy = PrincipalAxisPolicy()
     rng = np.random.default_rng(0)
     wins = 0

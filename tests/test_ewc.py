@@ -124,6 +124,7 @@ def test_state_dict_round_trip_through_a_weights_only_file():
         OnlineEWC(gamma=1.5)
 
 
+@pytest.mark.slow
 def test_ewc_forgets_less_than_naive_fine_tuning():
     """Task A (red bars, grasp across the short side), then task B (blue blocks, any angle) with the
     CNN frozen. Forgetting = increase of A's held-out loss after B. EWC must forget under half as much

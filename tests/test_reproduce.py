@@ -31,6 +31,7 @@ def tiny_run(tmp_path_factory) -> tuple[Path, dict, str]:
     return run_dir, json.loads((run_dir / "results.json").read_text()), done.stdout
 
 
+@pytest.mark.slow
 def test_tiny_preset_writes_the_report_with_every_section_and_figure(tiny_run):
     run_dir, results, stdout = tiny_run
     text = (run_dir / "report.md").read_text()
@@ -49,6 +50,7 @@ def test_tiny_preset_writes_the_report_with_every_section_and_figure(tiny_run):
     assert "wall time" in stdout and "Strategy B" in stdout
 
 
+@pytest.mark.slow
 def test_scores_cover_every_object_with_the_configured_scenes(tiny_run):
     _, results, _ = tiny_run
     scenes = results["config"]["evaluation"]["scenes_per_object"]
@@ -66,6 +68,7 @@ def test_scores_cover_every_object_with_the_configured_scenes(tiny_run):
                for o in results["outcomes"]["analytic"] if not o["successes"][0])
 
 
+@pytest.mark.slow
 def test_heldout_seeds_are_disjoint_from_the_stored_training_seeds(tiny_run):
     _, results, _ = tiny_run
     stored, poses = ev.store_scene_keys([results["data"]["path"]])
@@ -77,6 +80,7 @@ def test_heldout_seeds_are_disjoint_from_the_stored_training_seeds(tiny_run):
     assert results["heldout"]["seeds"] == expected
 
 
+@pytest.mark.slow
 def test_continual_matrices_and_metrics_are_consistent(tiny_run):
     _, results, _ = tiny_run
     a, b = results["continual"]["strategy_A"], results["continual"]["strategy_B"]
@@ -96,6 +100,7 @@ def test_continual_matrices_and_metrics_are_consistent(tiny_run):
     assert np.isnan(results["continual"]["naive_B"]["matrix"]["4"][0][1] or np.nan), "unseen objects are not scored"
 
 
+@pytest.mark.slow
 def test_feature_sources_and_pictures(tiny_run):
     run_dir, results, _ = tiny_run
     fs = results["feature_sources"]
@@ -112,6 +117,7 @@ def test_feature_sources_and_pictures(tiny_run):
         assert not np.allclose(arrays["cup_clean_grasping"], arrays["cup_clean_visual"])
 
 
+@pytest.mark.slow
 def test_data_are_reused_by_key(tiny_run):
     from grasp_env.collect import collect
 
@@ -164,6 +170,7 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
         ExperimentConfig.from_dict({**values, "augment": "sideways"})
 
 
+@pytest.mark.slow
 def test_arm_check_reruns_the_final_network_on_the_same_scenes_with_the_ur10(tiny_run):
     run_dir, results, _ = tiny_run
     check = results["arm_check"]

@@ -94,12 +94,12 @@ def test_budget_counts_whole_cycles_and_evaluates_the_last_policy_within_each_bu
         rl.train_agent(short_config(tmp_path, "PPO", budget=20, eval_at=None))
 
 
-def test_evaluation_counts_ranks_from_is_success_on_the_restored_scenes():
+def test_evaluation_counts_ranks_from_is_success_on_the_restored_scenes(make_env):
     """Rank 1 misses (nothing under the pixel), rank 2 is a reference grasp that holds the cylinder, ranks 3-4
     are the agent's: the scene's first success is rank 2, as a direct replay in the env says."""
     env_kwargs = {"robot": "gripper", "image_size": 64}
     scenes = make_heldout_scenes(["cylinder"], 2, seed=5, env_kwargs=env_kwargs)
-    env = gym.make("GraspTuple-v0", objects=["cylinder"], **env_kwargs)
+    env = make_env(objects=["cylinder"], **env_kwargs)
     model = PPO("CnnPolicy", env, seed=0, n_steps=16, batch_size=16)
     agent = rl.agent_actions(model, scenes, k=4, seed=1)
     assert all(a.shape == (4, 3) and np.abs(a).max() <= 1 for a in agent)
@@ -229,15 +229,14 @@ def test_frozen_features_stay_bit_identical_and_fine_tuned_ones_learn(tmp_path, 
 
 
 @pytest.mark.parametrize("optimize", [True, False])
-def test_replay_buffer_bytes_match_sb3s_arrays(optimize):
-    env = gym.make("GraspTuple-v0", objects=["box"], robot="gripper", image_size=SIZE)
+def test_replay_buffer_bytes_match_sb3s_arrays(make_env, optimize):
+    env = make_env(objects=["box"], robot="gripper", image_size=SIZE)
     kwargs = {"replay_buffer_kwargs": {"handle_timeout_termination": False}} if optimize else {}
     model = SAC("CnnPolicy", env, buffer_size=1000, optimize_memory_usage=optimize, **kwargs)
     buffer = model.replay_buffer
     arrays = [buffer.observations, buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
     if not optimize:
         arrays.append(buffer.next_observations)
-    env.close()
     assert rl.replay_buffer_bytes(1000, model.observation_space, model.action_space, 1, optimize) == \
         sum(a.nbytes for a in arrays)
 

@@ -96,6 +96,7 @@ def uninterrupted(path: Path) -> Path:
     return path
 
 
+@pytest.mark.slow
 def test_sigkill_at_random_moments_then_resume_gives_identical_file(tmp_path: Path) -> None:
     (tmp_path / "ref").mkdir()
     (tmp_path / "run").mkdir()
@@ -140,6 +141,7 @@ def test_sigkill_at_random_moments_then_resume_gives_identical_file(tmp_path: Pa
         assert_same_content(resumed, ref)
 
 
+@pytest.mark.slow
 def test_ctrl_c_finalizes_what_is_complete_and_a_rerun_finishes(tmp_path: Path) -> None:
     reference = uninterrupted(tmp_path / "reference.h5")
     path = tmp_path / "data.h5"

@@ -66,6 +66,7 @@ def sequence_dict(stores: Path, output: Path, **train) -> dict:
     }
 
 
+@pytest.mark.slow
 def test_a_short_training_run_lowers_the_loss():
     torch.manual_seed(0)
     data = dataset(BAR, 40, seed=1)
@@ -201,6 +202,7 @@ def test_config_files_parse_and_unknown_keys_are_rejected(stores, tmp_path):
         SequenceConfig.from_dict(bad)
 
 
+@pytest.mark.slow
 def test_training_script_single_tasks_from_the_command_line(stores, tmp_path):
     config = tmp_path / "tiny.yaml"
     tiny = sequence_dict(stores, tmp_path / "cli_base")
