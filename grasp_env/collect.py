@@ -9,7 +9,7 @@ re-run exactly from the stored scene and action. The content of a file therefore
 only, not on the number of worker processes, on their scheduling, or on how often the run was interrupted
 and resumed: the same arguments give the same file (up to its creation time and versions) for any W.
 
-Per object, ``trials`` trials are spread over ``ceil(trials / trials_per_scene)`` base scenes (the last one
+Per object, ``trials_per_object`` trials are spread over ``ceil(trials / trials_per_scene)`` base scenes (the last one
 takes the remainder). Class balance: with ``min_positives > 0``, an object whose success ratio on its base
 scenes is below ``balance_threshold`` (5%) and which has fewer than ``min_positives`` successes gets extra
 scenes of ``trials_per_scene`` trials (its scene numbers k = base, base + 1, ...), stored in order until the
@@ -24,6 +24,7 @@ with the same arguments resumes (after SIGKILL too: at most the scenes in flight
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import multiprocessing
 import os
@@ -38,6 +39,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from grasp_env.collect_spec import BALANCE_THRESHOLD, CollectionSpec
 from grasp_env.conventions import ENV_ID
 from grasp_env.env import GraspTupleEnv
 from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
@@ -46,8 +48,6 @@ from grasp_env.policies import GraspPolicy, QuasiRandomPolicy
 from grasp_env.robots import ROBOTS
 from grasp_env.sim import RENDERERS
 
-#: The success ratio below which ``min_positives`` takes effect (issue 3: "when it falls below 5%").
-BALANCE_THRESHOLD = 0.05
 _POLL_S = 1.0
 
 
@@ -79,12 +79,6 @@ def normalise_objects(objects: str | Sequence[Any]) -> list[str | dict]:
     if not out:
         raise ValueError("objects: expected at least one object")
     return out
-
-
-def _check_int(name: str, value: Any, minimum: int) -> int:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -471,22 +465,16 @@ def _run_with_workers(run: _Run, workers: _Workers) -> None:
             run.accept(*reply[1:])
 
 
-def collect(path: str | os.PathLike, objects: str | Sequence[Any], trials: int, trials_per_scene: int, seed: int,
-            workers: int, robot: str = "gripper", image_size: int | tuple[int, int] = 128, min_positives: int = 0,
-            balance_threshold: float = BALANCE_THRESHOLD, max_extra_scenes: int | None = None,
-            policy: GraspPolicy | None = None, renderer: str = "tiny", progress: bool = True,
-            snapshot_interval_s: float = 30.0) -> CollectionResult:
+def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: CollectionSpec | None = None, *,
+            policy: GraspPolicy | None = None, progress: bool = True, snapshot_interval_s: float = 30.0,
+            **spec_fields: Any) -> CollectionResult:
     """Collect (or resume collecting) a grasp dataset at ``path``; see the module docstring.
 
     :param objects: object names, set names, paths or user-object dicts (as for the env); scenes cycle through them.
-    :param trials: trials per object (on its base scenes).
-    :param trials_per_scene: grasp trials on each scene (the scene is replayed between them).
-    :param seed: the run's seed (an int >= 0); scene ``i`` uses ``SeedSequence([seed, i])``.
-    :param workers: worker processes; 0 collects in this process. Not part of the content: a run may be
-        resumed with another number.
-    :param min_positives: with balance (see the module docstring), the successes an object must reach; 0 = off.
-    :param balance_threshold: the base success ratio below which ``min_positives`` applies.
-    :param max_extra_scenes: the most extra scenes per object (default: 10x its base scenes).
+    :param spec: trials, seed, robot, image size, class balance, renderer and workers (:class:`CollectionSpec`).
+    :param spec_fields: fields of ``spec`` set by name (on the default spec when ``spec`` is None); ``trials``
+        is accepted for ``trials_per_object``, so ``collect(path, objects, trials=..., trials_per_scene=...,
+        seed=..., workers=...)`` works as it always did.
     :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
     :param progress: show a tqdm bar (trials/s and the running success ratio) on stderr.
     :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did).
@@ -495,37 +483,34 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], trials: int, 
     the same arguments is resumed. KeyboardInterrupt stops the workers, writes the complete scenes
     (``complete=False``) and is re-raised.
     """
+    if "trials" in spec_fields:
+        if "trials_per_object" in spec_fields:
+            raise TypeError("collect: give trials or trials_per_object, not both")
+        spec_fields["trials_per_object"] = spec_fields.pop("trials")
+    unknown = set(spec_fields) - {f.name for f in dataclasses.fields(CollectionSpec)}
+    if unknown:
+        raise TypeError(f"collect: unknown arguments {sorted(unknown)}; CollectionSpec fields are "
+                        f"{[f.name for f in dataclasses.fields(CollectionSpec)]}")
+    spec = dataclasses.replace(spec or CollectionSpec(), **spec_fields)
     entries = normalise_objects(objects)
     names = tuple(obj.name for obj in resolve_objects(entries))
-    trials = _check_int("trials", trials, 1)
-    trials_per_scene = _check_int("trials_per_scene", trials_per_scene, 1)
-    seed = _check_int("seed", seed, 0)
-    workers = _check_int("workers", workers, 0)
-    min_positives = _check_int("min_positives", min_positives, 0)
-    if not 0.0 <= float(balance_threshold) <= 1.0:
-        raise ValueError(f"balance_threshold: expected a ratio in [0, 1], got {balance_threshold!r}")
-    plan_base = math.ceil(trials / trials_per_scene)
-    max_extra_scenes = 10 * plan_base if max_extra_scenes is None else _check_int("max_extra_scenes",
-                                                                                   max_extra_scenes, 0)
-    size = (image_size, image_size) if np.isscalar(image_size) else tuple(image_size)
-    if len(size) != 2:
-        raise ValueError(f"image_size: expected an int or (height, width), got {image_size!r}")
-    height, width = _check_int("image_size", size[0], 8), _check_int("image_size", size[1], 8)
-    if robot not in ROBOTS:
-        raise ValueError(f"robot: expected one of {sorted(ROBOTS)}, got {robot!r}")
-    if renderer not in RENDERERS:
-        raise ValueError(f"renderer: expected one of {sorted(RENDERERS)}, got {renderer!r}")
+    if spec.robot not in ROBOTS:
+        raise ValueError(f"robot: expected one of {sorted(ROBOTS)}, got {spec.robot!r}")
+    if spec.renderer not in RENDERERS:
+        raise ValueError(f"renderer: expected one of {sorted(RENDERERS)}, got {spec.renderer!r}")
+    trials, trials_per_scene, workers = spec.trials_per_object, spec.trials_per_scene, spec.workers
+    height, width = spec.image_shape
     policy = QuasiRandomPolicy() if policy is None else policy
-    job = SceneJob(objects=tuple(entries), seed=seed, robot=robot, image_size=(height, width), renderer=renderer,
-                   policy=policy)
+    job = SceneJob(objects=tuple(entries), seed=spec.seed, robot=spec.robot, image_size=(height, width),
+                   renderer=spec.renderer, policy=policy)
     plan = CollectionPlan(object_names=names, trials=trials, trials_per_scene=trials_per_scene,
-                          min_positives=min_positives, balance_threshold=float(balance_threshold),
-                          max_extra_scenes=max_extra_scenes)
-    attrs = {"env_id": ENV_ID, "env_kwargs": job.env_kwargs(), "renderer": renderer, "image_height": height,
+                          min_positives=spec.min_positives, balance_threshold=float(spec.balance_threshold),
+                          max_extra_scenes=spec.extra_scene_cap)
+    attrs = {"env_id": ENV_ID, "env_kwargs": job.env_kwargs(), "renderer": spec.renderer, "image_height": height,
              "image_width": width}
-    collection = {"objects": list(names), "trials": trials, "trials_per_scene": trials_per_scene, "seed": seed,
-                  "policy": policy.describe(), "min_positives": min_positives,
-                  "balance_threshold": float(balance_threshold), "max_extra_scenes": max_extra_scenes,
+    collection = {"objects": list(names), "trials": trials, "trials_per_scene": trials_per_scene, "seed": spec.seed,
+                  "policy": policy.describe(), "min_positives": spec.min_positives,
+                  "balance_threshold": float(spec.balance_threshold), "max_extra_scenes": spec.extra_scene_cap,
                   "scenes": "scene i: objects[i % len(objects)], env reset seed and policy rng from "
                             "SeedSequence([seed, i]).spawn(2); every trial on the replayed scene"}
     start = time.monotonic()

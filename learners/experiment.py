@@ -37,12 +37,13 @@ from dataclasses import dataclass, field
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 import torch
 import yaml
 
+from grasp_env.collect_spec import CollectFn, CollectionSpec
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
@@ -60,17 +61,11 @@ STRATEGIES = {"A": ("complex", "simple"), "B": ("simple", "complex")}
 # Configuration
 
 
-@dataclass
-class DataSpec:
-    """The collection (one file, all objects, quasi-random policy)."""
+@dataclass(frozen=True)
+class DataSpec(CollectionSpec):
+    """The run's collection (one file, all objects, the quasi-random policy; the fields of
+    :class:`grasp_env.collect_spec.CollectionSpec`) and the folder its files are cached in."""
 
-    trials_per_object: int = 1000
-    trials_per_scene: int = 10
-    seed: int = 0
-    image_size: int = 128
-    robot: str = "gripper"
-    min_positives: int = 0
-    workers: int = 2
     cache_dir: str = "runs/data"
 
 
@@ -168,7 +163,7 @@ class ExperimentConfig:
 
     @property
     def model_config(self) -> GraspNetConfig:
-        values = {**self.model, "image_size": [self.data.image_size, self.data.image_size]}
+        values = {**self.model, "image_size": list(self.data.image_shape)}
         return GraspNetConfig.from_dict(values)
 
     @property
@@ -235,13 +230,15 @@ class _Stage:
         self.log(f"{self.name} done in {seconds:.1f} s")
 
 
-def data_key(spec: DataSpec, objects: Sequence[str], policy: Mapping[str, Any], fingerprint: Mapping[str, Any]) -> str:
-    """The cache directory name of a collection: readable sizes and a hash of every argument."""
-    content = {"objects": list(objects), "trials": spec.trials_per_object, "trials_per_scene": spec.trials_per_scene,
-               "seed": spec.seed, "image_size": spec.image_size, "robot": spec.robot,
-               "min_positives": spec.min_positives, "policy": dict(policy), "fingerprint": dict(fingerprint)}
+def data_key(spec: CollectionSpec, objects: Sequence[str], policy: Mapping[str, Any],
+             fingerprint: Mapping[str, Any]) -> str:
+    """The cache directory name of a collection: readable sizes and a hash of everything that shapes its content
+    (the objects, :meth:`CollectionSpec.content`, the policy and the caller's ``fingerprint``; not the workers)."""
+    content = {"objects": list(objects), **spec.content(), "policy": dict(policy), "fingerprint": dict(fingerprint)}
     digest = hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:12]
-    return f"{len(objects)}obj_{spec.trials_per_object}t_{spec.image_size}px_seed{spec.seed}_{digest}"
+    height, width = spec.image_shape
+    size = f"{height}px" if height == width else f"{height}x{width}px"
+    return f"{len(objects)}obj_{spec.trials_per_object}t_{size}_seed{spec.seed}_{digest}"
 
 
 def versions() -> dict[str, str]:
@@ -297,7 +294,6 @@ def _first_scenes(store: Path, objects: Sequence[str], trials_per_object: int, t
 # The run
 
 
-CollectFn = Callable[..., Any]
 
 
 @dataclass
@@ -329,9 +325,8 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
                    quiet: bool = False) -> Path:
     """Run the whole experiment and write the report; returns the run directory ``<output_root>/<name>``.
 
-    :param collect: the collector, called as ``collect(path, objects, trials, trials_per_scene, seed, workers,
-        robot=, image_size=, min_positives=, progress=)`` (``grasp_env.collect.collect``); it resumes or reuses
-        a file made with the same arguments.
+    :param collect: the collector, called as ``collect(path, objects, spec, progress=False)``
+        (``grasp_env.collect.collect``); it resumes or reuses a file made with the same arguments.
     :param data_fingerprint: JSON-able facts that change the data without changing the collection arguments
         (the object definitions); part of the cache key.
     """
@@ -411,9 +406,7 @@ def ensure_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mappi
     path = Path(spec.cache_dir) / key / "grasps.h5"
     path.parent.mkdir(parents=True, exist_ok=True)
     log(f"data: {path} ({'reusing/resuming' if path.exists() else 'collecting'})")
-    result = collect(path, list(config.all_objects), spec.trials_per_object, spec.trials_per_scene, spec.seed,
-                     spec.workers, robot=spec.robot, image_size=spec.image_size, min_positives=spec.min_positives,
-                     progress=False)
+    result = collect(path, list(config.all_objects), spec, progress=False)
     summary = dict(result.summary)
     return Path(result.path), json.loads(json.dumps(summary, default=str))
 

@@ -56,6 +56,7 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from torch import nn
 
+from grasp_env.collect_spec import CollectFn, CollectionSpec
 from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID, SIMPLE_OBJECTS
 from learners.evaluate import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
                                make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
@@ -731,7 +732,7 @@ def _supervised_sequence(config: ComparisonConfig, name: str, paths: Sequence[Pa
             "tasks": [{"name": name, "mode": "baseline", "objects": list(objects), "epochs": config.supervised_epochs}]}
 
 
-def _train_supervised(config: ComparisonConfig, collect: Callable[..., Any], name: str, objects: Sequence[str],
+def _train_supervised(config: ComparisonConfig, collect: CollectFn, name: str, objects: Sequence[str],
                       trials_per_object: int, image_size: int) -> dict[str, Any]:
     """Collect (or resume) ``trials_per_object`` quasi-random trials per object and train a baseline GraspNet."""
     from learners.train import run_sequence
@@ -739,8 +740,9 @@ def _train_supervised(config: ComparisonConfig, collect: Callable[..., Any], nam
     store = config.run_dir / "data" / f"{name}.h5"
     store.parent.mkdir(parents=True, exist_ok=True)
     started = time.perf_counter()
-    collected = collect(store, list(objects), trials_per_object, config.trials_per_scene, config.seed,
-                        config.collect_workers, robot="gripper", image_size=image_size, progress=False)
+    spec = CollectionSpec(trials_per_object=trials_per_object, trials_per_scene=config.trials_per_scene,
+                          seed=config.seed, robot="gripper", image_size=image_size, workers=config.collect_workers)
+    collected = collect(store, list(objects), spec, progress=False)
     collect_seconds = time.perf_counter() - started
     started = time.perf_counter()
     checkpoint = run_sequence(_supervised_sequence(config, name, [store], objects,
@@ -750,7 +752,7 @@ def _train_supervised(config: ComparisonConfig, collect: Callable[..., Any], nam
             "train_seconds": time.perf_counter() - started, "collection": summary}
 
 
-def run_comparison(config: ComparisonConfig, collect: Callable[..., Any], log: Callable[[str], None] = print
+def run_comparison(config: ComparisonConfig, collect: CollectFn, log: Callable[[str], None] = print
                    ) -> dict[str, Any]:
     """Run the comparison and write ``results.json``, ``table.md``, ``learning_curves.png`` and ``report.md`` to
     ``<output_root>/<name>/``; returns the results.

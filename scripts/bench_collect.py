@@ -20,7 +20,7 @@ import shutil
 import time
 from pathlib import Path
 
-from grasp_env.collect import collect
+from grasp_env.collect import CollectionSpec, collect
 from grasp_env.store import parts_dir
 from grasp_env.objects import object_names
 
@@ -41,8 +41,9 @@ def timed_collect(path: Path, objects: list[str] | str, trials: int, workers: in
                   args: argparse.Namespace) -> tuple[float, dict]:
     """Wall time of a fresh collection, and its summary (``cpu_s``: this process's CPU time, added)."""
     start, cpu_start = time.perf_counter(), time.process_time()
-    result = collect(fresh(path), objects, trials, args.trials_per_scene, args.seed, workers,
-                     image_size=args.image_size, progress=args.progress)
+    spec = CollectionSpec(trials_per_object=trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
+                          image_size=args.image_size, workers=workers)
+    result = collect(fresh(path), objects, spec, progress=args.progress)
     return time.perf_counter() - start, {**result.summary, "cpu_s": time.process_time() - cpu_start}
 
 

@@ -13,7 +13,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from grasp_env.collect import BALANCE_THRESHOLD, collect, format_collection_summary
+from grasp_env.collect import BALANCE_THRESHOLD, CollectionSpec, collect, format_collection_summary
 from grasp_env.store import CollectionMismatchError, DatasetError, GraspDataset
 
 
@@ -37,10 +37,11 @@ def main() -> int:
     args = parser.parse_args()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        result = collect(args.out, args.objects, args.trials, args.trials_per_scene, args.seed, args.workers,
-                         robot=args.robot, image_size=args.image_size, min_positives=args.min_positives,
-                         balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
-                         progress=not args.no_progress)
+        spec = CollectionSpec(trials_per_object=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
+                              robot=args.robot, image_size=args.image_size, min_positives=args.min_positives,
+                              balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
+                              workers=args.workers)
+        result = collect(args.out, args.objects, spec, progress=not args.no_progress)
     except CollectionMismatchError as err:
         print(f"error: {err}", file=sys.stderr)
         return 2

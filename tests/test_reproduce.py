@@ -142,7 +142,8 @@ def test_data_key_changes_with_every_collection_argument():
     changed = [data_key(DataSpec(**{**spec.__dict__, field: value}), ["bar", "cup"], {"name": "quasi_random"},
                         {"sources": "a"})
                for field, value in (("trials_per_object", 9), ("trials_per_scene", 2), ("seed", 1),
-                                    ("image_size", 48), ("robot", "ur10"), ("min_positives", 5))]
+                                    ("image_size", 48), ("robot", "ur10"), ("min_positives", 5),
+                                    ("balance_threshold", 0.1), ("max_extra_scenes", 3), ("renderer", "opengl"))]
     changed += [data_key(spec, ["cup", "bar"], {"name": "quasi_random"}, {"sources": "a"}),
                 data_key(spec, ["bar", "cup"], {"name": "other"}, {"sources": "a"}),
                 data_key(spec, ["bar", "cup"], {"name": "quasi_random"}, {"sources": "b"})]
