@@ -4,8 +4,8 @@
 
 1. **Data**: one store file with every object (quasi-random policy), collected by the ``collect`` function the
    caller passes (``grasp_env.collect.collect``; this package never imports the simulator itself) or reused
-   from ``<cache_dir>/<key>/grasps.h5``, where ``key`` hashes every collection argument and the caller's
-   ``data_fingerprint`` (e.g. the object tables).
+   from ``<cache_dir>/<key>/grasps.h5``, where ``key`` (:func:`learners.provenance.data_key`) hashes every
+   collection argument and the caller's ``data_fingerprint`` (e.g. the object tables).
 2. **Held-out scenes**: ``scenes_per_object`` per object from their own seed stream
    (:func:`learners.evaluate.heldout_seed`), checked disjoint from the stored training scenes (seeds and poses).
 3. **Strategy A** (baseline on the complex objects, then the simple ones one at a time, CNN frozen, online
@@ -18,24 +18,22 @@
    objects), visual features (the same CNN trained for classification + segmentation on the same renders,
    :mod:`learners.visual`) and random features (the CNN at its initialisation); each frozen, a fresh FCC is
    trained for grasping the new (complex) objects with each of ``trials_per_object`` trials per object.
-6. **Pictures** of the feature maps (Figs. 3-4) on a clean and a depth-noisy render, and the **report**
-   (:mod:`learners.report`): ``<output_root>/<name>/report.md``, ``results.json`` and the figures.
+6. **Pictures** of the feature maps (Figs. 3-4) on a clean and a depth-noisy render (:mod:`learners.pictures`),
+   the **findings** (:mod:`learners.findings`) and the **report** (:mod:`learners.report`):
+   ``<output_root>/<name>/report.md``, ``results.json`` and the figures.
+
+This module only orchestrates: each step's work is a call into the modules named above.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import math
-import os
-import platform
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
 from datetime import datetime, timezone
-from importlib import metadata
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -47,7 +45,11 @@ from grasp_env.collect_spec import CollectFn, CollectionSpec
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
+from learners.findings import add_findings
 from learners.model import GraspNet, GraspNetConfig, load_backbone
+from learners.pictures import compute_pictures
+from learners.provenance import data_key, machine, versions
+from learners.report import read_results, write_report
 from learners.train import TrainConfig, reject_unknown_keys, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
     train_recognition
@@ -163,8 +165,7 @@ class ExperimentConfig:
 
     @property
     def model_config(self) -> GraspNetConfig:
-        values = {**self.model, "image_size": list(self.data.image_shape)}
-        return GraspNetConfig.from_dict(values)
+        return GraspNetConfig.from_dict({**self.model, "image_size": list(self.data.image_shape)})
 
     @property
     def train_config(self) -> TrainConfig:
@@ -230,53 +231,6 @@ class _Stage:
         self.log(f"{self.name} done in {seconds:.1f} s")
 
 
-def data_key(spec: CollectionSpec, objects: Sequence[str], policy: Mapping[str, Any],
-             fingerprint: Mapping[str, Any]) -> str:
-    """The cache directory name of a collection: readable sizes and a hash of everything that shapes its content
-    (the objects, :meth:`CollectionSpec.content`, the policy and the caller's ``fingerprint``; not the workers)."""
-    content = {"objects": list(objects), **spec.content(), "policy": dict(policy), "fingerprint": dict(fingerprint)}
-    digest = hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:12]
-    height, width = spec.image_shape
-    size = f"{height}px" if height == width else f"{height}x{width}px"
-    return f"{len(objects)}obj_{spec.trials_per_object}t_{size}_seed{spec.seed}_{digest}"
-
-
-def versions() -> dict[str, str]:
-    """Versions of Python, the packages that shape the results, and the git commit."""
-    out = {"python": platform.python_version()}
-    for package in ("grasp-features", "torch", "numpy", "pybullet", "gymnasium", "h5py", "opencv-python-headless",
-                    "matplotlib"):
-        try:
-            out[package] = metadata.version(package)
-        except metadata.PackageNotFoundError:
-            out[package] = "not installed"
-    try:
-        root = Path(__file__).resolve().parents[1]
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
-        out["git_commit"] = (commit or "unknown") + (" (with uncommitted changes)" if dirty else "")
-    except (OSError, subprocess.SubprocessError):
-        out["git_commit"] = "unknown"
-    return out
-
-
-def machine() -> dict[str, Any]:
-    """What the timings ran on (CPU count, load average: other processes inflate timings)."""
-    info: dict[str, Any] = {"platform": platform.platform(), "cpu_count": os.cpu_count(),
-                            "torch_threads": torch.get_num_threads()}
-    try:
-        info["cpus_available"] = len(os.sched_getaffinity(0))
-    except AttributeError:
-        pass
-    try:
-        info["load_average"] = list(os.getloadavg())
-    except OSError:
-        pass
-    return info
-
-
 def _first_scenes(store: Path, objects: Sequence[str], trials_per_object: int, trials_per_scene: int) -> list:
     """The first ``ceil(trials_per_object / trials_per_scene)`` stored scenes of each object (collection order)."""
     per_object = math.ceil(trials_per_object / trials_per_scene)
@@ -292,8 +246,6 @@ def _first_scenes(store: Path, objects: Sequence[str], trials_per_object: int, t
 
 # ----------------------------------------------------------------------------------------------------
 # The run
-
-
 
 
 @dataclass
@@ -330,8 +282,6 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
     :param data_fingerprint: JSON-able facts that change the data without changing the collection arguments
         (the object definitions); part of the cache key.
     """
-    from learners.report import compute_pictures, write_report
-
     if isinstance(config, (str, Path)):
         config = ExperimentConfig.from_yaml(config)
     elif not isinstance(config, ExperimentConfig):
@@ -381,7 +331,10 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
         backbones = _run_feature_sources(ctx, checkpoints)
         if config.pictures.objects:
             with log.stage("feature pictures"):
-                results["pictures"] = compute_pictures(ctx, backbones, run_dir)
+                results["pictures"] = compute_pictures(
+                    store, config.pictures.objects, backbones, env_kwargs, config.pictures.depth_noise,
+                    noise_seed=config.evaluation.seed, depth_scale=config.model_config.depth_scale,
+                    out_file=run_dir / "features.npz")
     finally:
         runner.close()
     results["trials_executed_in_evaluation"] = runner.trials_run + arm_trials
@@ -389,9 +342,15 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
     results["wall_time_s"] = time.perf_counter() - log.start
     results["machine"] = {"start": machine_start, "end": machine()}
     with log.stage("report"):
-        write_report(results, run_dir)
+        write_report(add_findings(results), run_dir)
     log(f"report: {run_dir / 'report.md'} ({results['wall_time_s']:.0f} s)")
     return run_dir
+
+
+def rebuild_report(run_dir: str | Path) -> Path:
+    """Derive the findings of a finished run again from its ``results.json`` (so a change of their code shows) and
+    rewrite its figures and ``report.md``; returns the report's path."""
+    return write_report(add_findings(read_results(run_dir)), Path(run_dir))
 
 
 def ensure_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any],

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Sequence
 import numpy as np
 
 from learners.data import SceneSample
+from learners.evaluate import success_at_k
 
 if TYPE_CHECKING:
     from learners.model import GraspNet
@@ -121,15 +122,19 @@ def synthetic_scenes(
     return [synthetic_scene(obj, image_size, trials_per_scene, rng) for _ in range(num_scenes)]
 
 
-def success_at_k(model: "GraspNet", scenes: Sequence[SyntheticScene], k: int = 1) -> float:
-    """Fraction of scenes where at least one of the model's ``k`` most confident grasps succeeds
-    under the synthetic rule (an offline stand-in for the closed-loop evaluation)."""
+def synthetic_success_at(model: "GraspNet", scenes: Sequence[SyntheticScene], k: int = 1) -> float:
+    """success@k of ``model`` on synthetic scenes judged offline: its ``k`` most confident grasps are labelled
+    by the synthetic rule (:meth:`SyntheticScene.grasp_succeeds`) instead of being executed in the simulator,
+    and scored like the closed-loop evaluation (:func:`learners.evaluate.success_at_k` of the first-success
+    ranks)."""
     rgb = np.stack([s.sample.rgb for s in scenes])
     depth = np.stack([s.sample.depth for s in scenes])
     proposals = model.propose_rgbd(rgb, depth, top_k=k)
-    hits = [scene.grasp_succeeds(np.array([[p.u, p.v] for p in props]), np.array([p.theta for p in props])).any()
-            for scene, props in zip(scenes, proposals)]
-    return float(np.mean(hits))
+    ranks = []
+    for scene, props in zip(scenes, proposals):
+        hits = scene.grasp_succeeds(np.array([[p.u, p.v] for p in props]), np.array([p.theta for p in props]))
+        ranks.append(int(np.argmax(hits)) + 1 if hits.any() else 0)
+    return float(success_at_k(ranks, k)[k - 1])
 
 
 def write_synthetic_dataset(

@@ -25,7 +25,7 @@ from learners.ewc import OnlineEWC
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
 from learners.loss import grasp_loss
 from learners.model import GraspNet, GraspNetConfig
-from learners.synthetic import SyntheticObject, success_at_k, synthetic_scenes, write_synthetic_dataset
+from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
 from learners.train import SequenceConfig, TrainConfig, consolidate, evaluate, run_sequence, train_task
 
 PALETTE = [(220, 60, 60), (60, 200, 60), (60, 60, 220), (220, 200, 40), (200, 60, 200), (40, 200, 200),
@@ -126,8 +126,8 @@ def compare_theta(config: GraspNetConfig, train_scenes: int, epochs: int) -> Non
         model = GraspNet(cfg)
         train_task(model, train, None, "baseline", TrainConfig(epochs=epochs, progress=False, tensorboard=False))
         metrics = evaluate(model, val, TrainConfig().loss_weights)
-        print(f"  {encoding:<8} success@1 {success_at_k(model, scenes[train_scenes:], 1):.2f}  "
-              f"success@4 {success_at_k(model, scenes[train_scenes:], 4):.2f}  "
+        print(f"  {encoding:<8} success@1 {synthetic_success_at(model, scenes[train_scenes:], 1):.2f}  "
+              f"success@4 {synthetic_success_at(model, scenes[train_scenes:], 4):.2f}  "
               f"val position {metrics['position']:.3f} confidence {metrics['confidence']:.3f} auc {metrics['auc']:.3f}")
 
 
@@ -146,15 +146,17 @@ def compare_ewc(config: GraspNetConfig, scenes_per_task: int, epochs: int, lambd
     train_task(model, train_a, None, "baseline", dataclasses.replace(settings, epochs=15))
     before = evaluate(model, val_a, settings.loss_weights)["task"]
     print(f"EWC on synthetic data: {first.name} (baseline, 15 epochs) then {second.name} (continual, {epochs} epochs)")
-    print(f"  after {first.name}: success@1 {first.name} {success_at_k(model, scenes_a[scenes_per_task:]):.2f}")
+    print(f"  after {first.name}: success@1 {first.name} {synthetic_success_at(model, scenes_a[scenes_per_task:]):.2f}")
     for lambda_reg in lambdas:
         learner = copy.deepcopy(model)
         ewc = OnlineEWC(lambda_reg=lambda_reg)
         consolidate(ewc, learner, train_a, settings)
         train_task(learner, train_b, None, "continual", settings, ewc=ewc)
         after = evaluate(learner, val_a, settings.loss_weights)["task"]
-        print(f"  lambda_reg {lambda_reg:>8g}: success@1 {first.name} {success_at_k(learner, scenes_a[scenes_per_task:]):.2f} "
-              f"{second.name} {success_at_k(learner, scenes_b[scenes_per_task:]):.2f}  forgetting (val loss increase) {after - before:+.3f}")
+        kept = synthetic_success_at(learner, scenes_a[scenes_per_task:])
+        learned = synthetic_success_at(learner, scenes_b[scenes_per_task:])
+        print(f"  lambda_reg {lambda_reg:>8g}: success@1 {first.name} {kept:.2f} {second.name} {learned:.2f}  "
+              f"forgetting (val loss increase) {after - before:+.3f}")
 
 
 def main() -> None:

@@ -12,7 +12,6 @@ grasp_env sources, so a change of the simulator or of the objects collects anew)
 from __future__ import annotations
 
 import argparse
-import hashlib
 import sys
 import time
 from pathlib import Path
@@ -21,18 +20,6 @@ import yaml
 
 REPO = Path(__file__).resolve().parents[1]
 PRESETS = {name: REPO / "configs" / f"reproduce_{name}.yaml" for name in ("tiny", "quick", "paper")}
-
-
-def grasp_env_fingerprint() -> dict[str, str]:
-    """A hash of the grasp_env package's sources and assets: the data depend on them, not only on the arguments."""
-    import grasp_env
-
-    root = Path(grasp_env.__file__).parent
-    digest = hashlib.sha256()
-    for path in sorted(p for p in root.rglob("*") if p.is_file() and p.suffix in {".py", ".urdf", ".obj"}):
-        digest.update(str(path.relative_to(root)).encode())
-        digest.update(path.read_bytes())
-    return {"grasp_env_version": grasp_env.__version__, "grasp_env_sources_sha256": digest.hexdigest()[:16]}
 
 
 def main() -> int:
@@ -50,11 +37,11 @@ def main() -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
 
-    from learners.experiment import ExperimentConfig, run_experiment
+    from learners.experiment import ExperimentConfig, ensure_data, rebuild_report, run_experiment
+    from learners.provenance import grasp_env_fingerprint
+    from learners.report import headline
 
     if args.rebuild_report:
-        from learners.report import rebuild_report
-
         print(rebuild_report(args.rebuild_report))
         return 0
     path = PRESETS[args.preset] if args.preset else args.config
@@ -74,16 +61,12 @@ def main() -> int:
     from grasp_env.collect import collect, format_collection_summary
 
     if args.data_only:
-        from learners.experiment import ensure_data
-
         _, summary = ensure_data(config, collect, grasp_env_fingerprint())
         print(format_collection_summary(summary))
         return 0
     started = time.perf_counter()
     run_dir = run_experiment(config, collect, data_fingerprint=grasp_env_fingerprint(), preset=args.preset or str(path),
                              quiet=args.quiet)
-    from learners.report import headline
-
     print(headline(run_dir))
     print(f"process wall time (report writing included): {time.perf_counter() - started:.0f} s")
     return 0

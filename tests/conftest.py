@@ -34,3 +34,15 @@ def make_env():
     yield make
     for environment in made:
         environment.close()
+
+
+@pytest.fixture(scope="module")
+def one_torch_thread():
+    """As train_agent does: more torch threads than free cores make the small convolutions crawl. (torch is
+    imported here, not at the top: the grasp_env tests run without it.)"""
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)

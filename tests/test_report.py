@@ -1,5 +1,5 @@
-"""The report (learners.report): targets computed from the results, tables and figures written, the report
-rebuilt identically from results.json, and the feature-picture statistics."""
+"""The report (learners.report) and the findings it renders (learners.findings): targets computed from the
+results, tables and figures written, the report rebuilt identically from results.json."""
 
 from __future__ import annotations
 
@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from learners import evaluate as ev
-from learners import report
+from learners import findings, report
+from learners.experiment import rebuild_report
 
 K = 4
 
@@ -78,7 +79,7 @@ def results() -> dict:
 
 
 def test_targets_are_computed_from_the_results(results):
-    by_name = {t["target"]: t for t in report.targets(results)}
+    by_name = {t["target"]: t for t in findings.targets(results)}
     every = by_name["strategy B success@4 on every object"]
     assert every["value"] == pytest.approx(0.9) and every["met"] and every["detail"] == "lowest: cup"
     mean1 = by_name["strategy B mean success@1"]
@@ -97,12 +98,12 @@ def test_targets_are_computed_from_the_results(results):
 
 def test_a_missed_target_is_reported_as_not_met(results):
     results["methods"]["strategy_B"] = table_from_ranks({"bar": [1] * 10, "cup": [1] * 8 + [0, 0]})
-    by_name = {t["target"]: t for t in report.targets(results)}
+    by_name = {t["target"]: t for t in findings.targets(results)}
     assert by_name["strategy B success@4 on every object"]["met"] is False
 
 
 def test_report_files_tables_and_rebuild(results, tmp_path):
-    path = report.write_report(results, tmp_path)
+    path = report.write_report(findings.add_findings(results), tmp_path)
     text = path.read_text()
     for name in ("fig8_strategy_A", "fig8_strategy_B", "fig8_comparison", "methods_success4", "matrix_strategy_B",
                  "matrix_naive_B", "learning_curves"):
@@ -121,42 +122,9 @@ def test_report_files_tables_and_rebuild(results, tmp_path):
     assert stored["targets"] == json.loads(json.dumps(report._json_safe(results["targets"])))
     assert stored["continual"]["strategy_A"]["matrix"]["4"][0] == [pytest.approx(0.5), 0.0]
     # The report is a function of results.json: rebuilding it gives the same markdown.
-    report.rebuild_report(tmp_path)
+    rebuild_report(tmp_path)
     assert (tmp_path / "report.md").read_text() == text
     assert "strategy B success@4 on every object" in report.headline(tmp_path)
-
-
-def test_peak_statistics_on_a_constructed_activation():
-    activation = np.zeros((8, 8))
-    mask = np.zeros((8, 8), np.uint8)
-    mask[2:6, 2:6] = 1
-    activation[mask > 0] = 0.5
-    activation[3, 4] = 1.0  # the peak, under the one successful trial
-    pixels = np.array([[4.5, 3.5], [2.2, 2.7], [7.5, 7.5]])
-    success = np.array([True, False, False])
-    stats = report.peak_statistics(activation, mask, pixels, success)
-    on_object = (15 * 0.5 + 1.0) / 16
-    assert stats["mean_on_object"] == pytest.approx(on_object)
-    assert stats["mean_at_successes"] == pytest.approx(1.0)
-    assert stats["mean_at_failures"] == pytest.approx((0.5 + 0.0) / 2)
-    assert stats["success_to_object_ratio"] == pytest.approx(1.0 / on_object)
-    assert stats["peak_on_object"] and stats["peak_to_nearest_success_px"] == pytest.approx(0.0)
-
-
-def test_feature_map_is_scaled_to_the_image():
-    import torch
-
-    from learners.model import GraspNet, GraspNetConfig
-
-    torch.manual_seed(0)
-    backbone = GraspNet(GraspNetConfig(image_size=(32, 32), channels=(8, 8), grid_size=4)).backbone
-    rng = np.random.default_rng(0)
-    rgb = rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)
-    depth = rng.uniform(0.5, 0.6, (32, 32)).astype(np.float32)
-    activation = report.feature_map(backbone, rgb, depth, 0.05)
-    assert activation.shape == (32, 32)
-    assert activation.min() == pytest.approx(0.0) and activation.max() == pytest.approx(1.0)
-    assert backbone.training, "the backbone's mode is restored"
 
 
 def test_paper_observations_on_bar_and_cylinder(results):
@@ -165,6 +133,6 @@ def test_paper_observations_on_bar_and_cylinder(results):
                                                          "box": [1] * 9 + [0]})
     results["methods"]["strategy_B"] = table_from_ranks({"bar": [1] * 7 + [0] * 3, "cylinder": [1] * 5 + [0] * 5,
                                                          "box": [1] * 10})
-    degrade, reduce = report.paper_observations(results)
+    degrade, reduce = findings.paper_observations(results)
     assert degrade["agrees"] is True and "mean over A's simple objects 0.67" in degrade["measured"]
     assert reduce["agrees"] is False and "cylinder B 0.50 vs A 0.60" in reduce["measured"]

@@ -14,7 +14,8 @@ import pytest
 import yaml
 
 from learners import evaluate as ev
-from learners.experiment import DataSpec, ExperimentConfig, data_key, ensure_data
+from learners.experiment import DataSpec, ExperimentConfig, ensure_data
+from learners.provenance import data_key
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "configs" / "reproduce_tiny.yaml"

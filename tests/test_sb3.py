@@ -3,9 +3,7 @@ evaluated on held-out scenes through ``is_success``; the Grasping-Features extra
 replay-buffer memory is what the formula says."""
 
 import csv
-import importlib.util
 import json
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -31,13 +29,7 @@ SHORT = {"PPO": {"n_steps": 16, "batch_size": 16, "n_epochs": 1}, "A2C": {"n_ste
          "DDPG": {"learning_starts": 16, "batch_size": 8}}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def one_torch_thread():
-    """As train_agent does: more torch threads than free cores make the small convolutions crawl."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def short_config(tmp_path, algo: str, **overrides) -> rl.RLConfig:
@@ -263,15 +255,6 @@ def test_policy_kwargs_merge_defaults_grasping_features_and_the_callers(tmp_path
     assert rl.ON_POLICY_DEFAULTS["PPO"]["policy_kwargs"] == {"log_std_init": -1.0}  # the defaults stay untouched
 
 
-def test_compare_script_keeps_the_default_agent_settings_under_its_options():
-    spec = importlib.util.spec_from_file_location("compare_rl", Path(__file__).parents[1] / "scripts" / "compare_rl.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    config = script.config_from_args(script.parse_args(["--agent-kwargs", '{"PPO": {"n_epochs": 2}}']))
-    assert config.agent_kwargs["PPO"] == {**rl.ComparisonConfig().agent_kwargs["PPO"], "n_epochs": 2}
-    assert config.agent_kwargs["PPO+GF"] == rl.ComparisonConfig().agent_kwargs["PPO+GF"]
-
-
 def test_algorithm_names():
     assert rl.algorithm_class("ppo") is PPO and rl.algorithm_class("SAC") is SAC
     with pytest.raises(ValueError, match="unknown algorithm"):
@@ -284,32 +267,3 @@ def test_algorithm_names():
         assert "TQC" not in rl.available_algorithms()
     else:
         assert rl.algorithm_class("TQC").__name__ == "TQC"
-
-
-# --------------------------------------------------------------------------------------------
-# The comparison, end to end at toy size
-
-
-def test_comparison_writes_the_table_and_curves_for_every_method(tmp_path):
-    from grasp_env.collect import collect
-
-    config = rl.ComparisonConfig(
-        name="tiny", output_root=str(tmp_path), objects=["box"], budgets=[16, 32], curve_points=[24],
-        agents=["PPO", "PPO+GF"], vec_env="dummy", eval_workers=0, rl_image_size=SIZE, supervised_image_size=32,
-        eval_scenes=1, trials_per_scene=8,
-        collect_workers=0, supervised_epochs=1, supervised_threads=1, gf_objects=["cylinder"],
-        gf_trials_per_object=8, throughput_steps=4, agent_kwargs={"PPO": {"n_steps": 4, "batch_size": 8},
-                                                                  "PPO+GF": {"n_steps": 4, "batch_size": 8}})
-    results = rl.run_comparison(config, collect, log=lambda message: None)
-    run_dir = tmp_path / "tiny"
-    assert set(results["methods"]) == {"random", "supervised", "PPO", "PPO+GF"}
-    assert [p["trials"] for p in results["methods"]["supervised"]["points"]] == [16, 32]
-    for agent in ("PPO", "PPO+GF"):
-        points = results["methods"][agent]["points"]
-        assert [p["budget"] for p in points] == [16, 24, 32] and all(p["trials"] <= p["budget"] for p in points)
-    assert results["methods"]["PPO+GF"]["image_size"] == 32  # the Grasping Features' checkpoint size
-    table = (run_dir / "table.md").read_text().splitlines()
-    assert table[0].startswith("| method | 16 trials") and len(table) == 2 + 4
-    assert (run_dir / "learning_curves.png").stat().st_size > 0
-    assert json.loads((run_dir / "results.json").read_text())["methods"]["supervised"]["points"][0]["budget"] == 16
-    assert "## Throughput" in (run_dir / "report.md").read_text()

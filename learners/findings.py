@@ -1,0 +1,127 @@
+"""What a reproduction run found, derived from its results (:mod:`learners.experiment`): the issue's figures to
+reach (each measured, with its threshold and whether it is met), the paper's qualitative findings of section 5.2
+checked on the run, and where the run's setup deviates from the paper's. :func:`add_findings` stores all three in
+the results, which :mod:`learners.report` renders.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Mapping
+
+from learners import evaluate as ev
+
+
+def add_findings(results: dict[str, Any]) -> dict[str, Any]:
+    """Set ``results["targets"]``, ``["paper_observations"]`` and ``["deviations"]`` from the rest; returns
+    ``results``."""
+    results["targets"] = targets(results)
+    results["paper_observations"] = paper_observations(results)
+    results["deviations"] = deviations(results["config"])
+    return results
+
+
+def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The issue's figures to reach, measured on this run (each: what, value, threshold, met)."""
+    k = results["config"]["evaluation"]["proposals"]
+    methods, continual = results["methods"], results.get("continual", {})
+    out = []
+
+    def add(what: str, value: float, threshold: str, met: bool | None, detail: str = "") -> None:
+        out.append({"target": what, "value": value, "threshold": threshold, "met": met, "detail": detail})
+
+    def success_targets(table: Mapping[str, Any], suffix: str = "") -> None:
+        names = ev.table_objects(table)
+        worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
+        add(f"strategy B success@{k} on every object{suffix}", table[worst]["success_at"][k - 1], ">= 0.9",
+            all(table[n]["success_at"][k - 1] >= 0.9 for n in names), f"lowest: {worst}")
+        mean1 = ev.mean_success_at(table, 1, names)
+        add(f"strategy B mean success@1{suffix}", mean1, ">= 0.75", mean1 >= 0.75)
+
+    if "strategy_B" in methods:
+        success_targets(methods["strategy_B"])
+        forgetting = continual["strategy_B"]["metrics"][str(k)]["forgetting"]
+        if forgetting:
+            worst_f = max(forgetting, key=forgetting.get)
+            add(f"strategy B forgetting (success@{k}) on every object", forgetting[worst_f], "<= 0.1",
+                all(v <= 0.1 for v in forgetting.values()), f"highest: {worst_f}")
+    arm = results.get("arm_check", {}).get("methods", {}).get("strategy_B")
+    if arm:
+        success_targets(arm["table"], ", UR-10 arm check")
+    if "strategy_A" in methods and "strategy_B" in methods:
+        a, b = ev.mean_success_at(methods["strategy_A"], k), ev.mean_success_at(methods["strategy_B"], k)
+        add(f"strategy B mean success@{k} >= strategy A's", b - a, "B - A >= 0", b >= a, f"B {b:.3f}, A {a:.3f}")
+    for s in ("A", "B"):
+        if f"naive_{s}" in continual and f"strategy_{s}" in continual:
+            e = continual[f"strategy_{s}"]["metrics"][str(k)]["average_forgetting"]
+            n = continual[f"naive_{s}"]["metrics"][str(k)]["average_forgetting"]
+            la_e = continual[f"strategy_{s}"]["metrics"][str(k)].get("learning_accuracy", math.nan)
+            la_n = continual[f"naive_{s}"]["metrics"][str(k)].get("learning_accuracy", math.nan)
+            add(f"strategy {s}: EWC average forgetting below naive fine-tuning's", e - n, "EWC - naive < 0", e < n,
+                f"EWC {e:.3f}, naive {n:.3f}; learning accuracy EWC {la_e:.3f}, naive {la_n:.3f}")
+    curves = results.get("feature_sources", {}).get("curves", {})
+    if "grasping" in curves:
+        top = curves["grasping"][-1]
+        gf = top["mean_success_at"][k - 1]
+        for other in ("visual", "random"):
+            if other in curves:
+                o = curves[other][-1]["mean_success_at"][k - 1]
+                add(f"Grasping Features beat {other} features at {top['trials_per_object']} trials per new object",
+                    gf - o, "GF - other > 0", gf > o, f"GF {gf:.3f}, {other} {o:.3f}")
+    return out
+
+
+def paper_observations(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """The paper's qualitative findings of section 5.2 checked on this run (each: claim, measured, agrees)."""
+    k = results["config"]["evaluation"]["proposals"]
+    methods = results["methods"]
+    out = []
+    if "strategy_A" in methods:
+        a = methods["strategy_A"]
+        simple = [n for n in ev.table_objects(a) if n in results["config"].get("simple_objects", [])]
+        watched = [n for n in ("bar", "cylinder") if n in simple]
+        if watched and len(simple) > len(watched):
+            mean_simple = ev.mean_success_at(a, k, simple)
+            values = {n: a[n]["success_at"][k - 1] for n in watched}
+            out.append({"claim": "strategy A degrades on the bar and the cylinder (below its other simple objects)",
+                        "measured": ", ".join(f"{n} {v:.2f}" for n, v in values.items())
+                        + f"; mean over A's simple objects {mean_simple:.2f}",
+                        "agrees": all(v < mean_simple for v in values.values())})
+            if "strategy_B" in methods:
+                b = methods["strategy_B"]
+                out.append({"claim": "strategy B reduces that degradation (bar, cylinder at least as good as in A)",
+                            "measured": ", ".join(f"{n} B {b[n]['success_at'][k - 1]:.2f} vs A {values[n]:.2f}"
+                                                  for n in watched),
+                            "agrees": all(b[n]["success_at"][k - 1] >= values[n] for n in watched)})
+    return out
+
+
+def deviations(config: Mapping[str, Any]) -> list[str]:
+    """Where this run's setup differs from the paper's (section 5), read from the run's configuration."""
+    out = []
+    augmentation = {True: "rotations", False: "none", None: "none"}.get(config.get("augment"), config.get("augment"))
+    if augmentation == "rotations":
+        out.append("training images are augmented by random quarter-turn rotations (the paper does not augment)")
+    elif augmentation == "dihedral":
+        out.append("training images are augmented by random quarter-turn rotations and left-right mirroring "
+                   "(the paper does not augment)")
+    train = config.get("train", {})
+    weights = {name: train.get(f"lambda_{name}", 1.0) for name in ("position", "orientation", "confidence")}
+    if any(w != 1.0 for w in weights.values()):
+        out.append("eq. (1) weights " + ", ".join(f"lambda_{n} = {w:g}" for n, w in weights.items())
+                   + " (the paper gives no values)")
+    if config.get("model", {}).get("theta_encoding", "cos_sin") == "cos_sin":
+        out.append("the FCC predicts (cos 2theta, sin 2theta) instead of regressing theta directly (eq. 1)")
+    out.append(f"online EWC lambda_reg = {config.get('ewc', {}).get('lambda_reg')} (the paper gives no value)")
+    if config.get("evaluation", {}).get("robot") == "gripper" or config.get("data", {}).get("robot") == "gripper":
+        arm = config.get("evaluation", {}).get("arm_check") or []
+        out.append("grasps are executed by the free-floating gripper (robot='gripper', the same gripper, camera and "
+                   "reachability as the UR-10 arm) in pybullet, not by the UR-10 in Gazebo"
+                   + (f"; the final networks of {', '.join(arm)} are also run by the UR-10 arm (see its section)"
+                      if arm else ""))
+    out.append("the quasi-random policy's box comes from a depth/colour segmentation, not selective search")
+    out.append("one object per scene: the paper's Fig. 3 shows a set of real objects; here every picture has one")
+    out.append(f"images are {config.get('data', {}).get('image_size')} x {config.get('data', {}).get('image_size')} "
+               "pixels (the paper does not state its size)")
+    return out
+
