@@ -1,6 +1,6 @@
 """The paper's experiment end to end (Fig. 6 and 8): data, the two strategies, baselines, feature sources, report.
 
-:func:`run_experiment` runs, from one :class:`ExperimentConfig` (YAML presets ``configs/reproduce_*.yaml``):
+:func:`run_experiment` runs, from one :class:`ExperimentConfig` (YAML presets ``configs/reproduce/*.yaml``):
 
 1. **Data**: one store file with every object (quasi-random policy), collected by the ``collect`` function the
    caller passes (``grasp_env.collect.collect``; this package never imports the simulator itself) or reused
@@ -39,9 +39,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 import torch
-import yaml
 
 from grasp_env.collect_spec import CollectFn, CollectionSpec
+from grasp_env.config import build, load_config
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
@@ -50,7 +50,7 @@ from learners.model import GraspNet, GraspNetConfig, load_backbone
 from learners.pictures import compute_pictures
 from learners.provenance import data_key, machine, versions
 from learners.report import read_results, write_report
-from learners.train import TrainConfig, reject_unknown_keys, run_sequence, train_task
+from learners.train import TrainConfig, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
     train_recognition
 
@@ -169,31 +169,20 @@ class ExperimentConfig:
 
     @property
     def train_config(self) -> TrainConfig:
-        values = {"progress": False, "tensorboard": False, **self.train}
-        return TrainConfig(**values)
+        return build(TrainConfig, {"progress": False, "tensorboard": False, **self.train}, "train")
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "ExperimentConfig":
-        """Build from a parsed YAML mapping, rejecting unknown keys in every section."""
-        values = dict(values)
-        reject_unknown_keys(values, cls, "config")
-        nested = {"data": DataSpec, "evaluation": EvaluationSpec, "feature_sources": FeatureSourcesSpec,
-                  "pictures": PicturesSpec}
-        for key, kind in nested.items():
-            section = values.get(key) or {}
-            if not isinstance(section, Mapping):
-                raise TypeError(f"{key}: expected a mapping, got {section!r}")
-            reject_unknown_keys(section, kind, key)
-            values[key] = kind(**section)
-        return cls(**values)
+        """Build from a parsed YAML mapping (:func:`grasp_env.config.build`: unknown keys and mistyped values are
+        refused in every section)."""
+        return build(cls, values)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "ExperimentConfig":
-        with open(path) as f:
-            return cls.from_dict(yaml.safe_load(f) or {})
+        return load_config(cls, path)
 
 
 # ----------------------------------------------------------------------------------------------------

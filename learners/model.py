@@ -30,6 +30,7 @@ import numpy as np
 import torch
 from torch import nn
 
+from grasp_env.config import build
 from grasp_env.conventions import wrap_angle
 
 THETA_ENCODINGS = ("direct", "cos_sin")
@@ -102,12 +103,9 @@ class GraspNetConfig:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "GraspNetConfig":
-        """Build from a dict, rejecting unknown keys."""
-        known = {f for f in cls.__dataclass_fields__ if f != "in_channels"}
-        unknown = set(values) - known
-        if unknown:
-            raise ValueError(f"unknown model config keys {sorted(unknown)}; expected some of {sorted(known)}")
-        return cls(**dict(values))
+        """Build from a dict (a config's ``model`` section, a checkpoint's ``model_config``) with
+        :func:`grasp_env.config.build`: unknown keys and mistyped values are refused."""
+        return build(cls, values, "model")
 
 
 # --------------------------------------------------------------------------------------------

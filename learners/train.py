@@ -8,7 +8,7 @@ Modes (paper, sections 3.2 and 5):
 * ``continual``: transfer plus the online-EWC penalty of :class:`learners.ewc.OnlineEWC` on the head.
 
 :func:`run_sequence` runs a whole task sequence from a :class:`SequenceConfig` (YAML under
-``configs/``): after every task the EWC object is consolidated on that task's training scenes, so any
+``configs/sequence/``): after every task the EWC object is consolidated on that task's training scenes, so any
 checkpoint can later be taught a new object with only that object's data.
 """
 
@@ -28,6 +28,7 @@ import torch
 import yaml
 from tqdm.auto import tqdm
 
+from grasp_env.config import build, load_config
 from learners.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader
 from learners.ewc import OnlineEWC
 from learners.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
@@ -135,6 +136,10 @@ class SequenceConfig:
     init_checkpoint: str | None = None
     name: str = "sequence"
 
+    def __post_init__(self) -> None:
+        if not self.tasks:
+            raise ValueError("config needs a non-empty 'tasks' list")
+
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (YAML- and checkpoint-safe)."""
         out = {k: v for k, v in dataclasses.asdict(self).items() if k != "model"}
@@ -144,38 +149,31 @@ class SequenceConfig:
 
     @classmethod
     def from_dict(cls, values: Mapping[str, Any]) -> "SequenceConfig":
-        """Build from a dict (a parsed YAML file), rejecting unknown keys at every level."""
-        values = dict(values)
-        reject_unknown_keys(values, cls, "config")
-        if not values.get("tasks"):
-            raise ValueError("config needs a non-empty 'tasks' list")
-        tasks = []
-        for i, task in enumerate(values.pop("tasks")):
-            if not isinstance(task, Mapping):
-                raise TypeError(f"tasks[{i}] must be a mapping, got {task!r}")
-            reject_unknown_keys(task, TaskSpec, f"tasks[{i}]")
-            tasks.append(TaskSpec(**task))
-        model = values.pop("model", {})
-        sections = {}
-        for key, kind in (("train", TrainConfig), ("ewc", EWCConfig), ("data", DataConfig)):
-            section = values.pop(key, None) or {}
-            reject_unknown_keys(section, kind, key)
-            sections[key] = kind(**section)
-        return cls(tasks=tasks, model=None if model is None else GraspNetConfig.from_dict(model or {}),
-                   **sections, **values)
+        """Build from a dict (a parsed YAML file) with :func:`grasp_env.config.build`: unknown keys and mistyped
+        values are refused at every level."""
+        return build(cls, values)
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> "SequenceConfig":
-        with open(path) as f:
-            return cls.from_dict(yaml.safe_load(f) or {})
+        return load_config(cls, path)
 
 
-def reject_unknown_keys(values: Mapping[str, Any], kind: type, where: str) -> None:
-    """Raises a ValueError naming the keys of ``values`` that are not fields of the dataclass ``kind``."""
-    known = {f.name for f in dataclasses.fields(kind)}
-    unknown = set(values) - known
-    if unknown:
-        raise ValueError(f"unknown keys {sorted(unknown)} in {where}; expected some of {sorted(known)}")
+def single_task_values(mode: str, name: str | None = None, objects: Sequence[str] | None = None,
+                       epochs: int | None = None, init_checkpoint: str | Path | None = None) -> dict[str, Any]:
+    """The raw config of a one-task sequence (for :func:`grasp_env.config.load_config`): the task, and with
+    ``init_checkpoint`` the checkpoint's architecture (``model: None``), training and EWC settings, so a new
+    object is taught the way the earlier ones were. Epochs default to 15 for a baseline, 7 otherwise."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    name = name or mode
+    epochs = epochs if epochs is not None else (15 if mode == "baseline" else 7)
+    values: dict[str, Any] = {"name": name, "tasks": [{"name": name, "mode": mode, "objects": objects,
+                                                       "epochs": epochs}]}
+    if init_checkpoint:
+        previous = load_checkpoint(init_checkpoint)["train_config"]
+        values.update(model=None, init_checkpoint=str(init_checkpoint), train=dict(previous.get("train", {})),
+                      ewc=dict(previous.get("ewc", {})))
+    return values
 
 
 def resolve_device(name: str) -> torch.device:

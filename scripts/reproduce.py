@@ -16,17 +16,15 @@ import sys
 import time
 from pathlib import Path
 
-import yaml
-
 REPO = Path(__file__).resolve().parents[1]
-PRESETS = {name: REPO / "configs" / f"reproduce_{name}.yaml" for name in ("tiny", "quick", "paper")}
+PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "paper")}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     source = parser.add_mutually_exclusive_group(required=True)
     source.add_argument("--preset", choices=sorted(PRESETS))
-    source.add_argument("--config", type=Path, help="an experiment YAML (see configs/reproduce_*.yaml)")
+    source.add_argument("--config", type=Path, help="an experiment YAML (see configs/reproduce/)")
     source.add_argument("--rebuild-report", type=Path, metavar="RUN_DIR", help="redraw a finished run's report")
     parser.add_argument("--name", help="run name (default: the preset's); the report goes to <output-root>/<name>/")
     parser.add_argument("--output-root", help="default: the config's (runs)")
@@ -37,6 +35,7 @@ def main() -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
 
+    from grasp_env.config import ConfigError, load_config
     from learners.experiment import ExperimentConfig, ensure_data, rebuild_report, run_experiment
     from learners.provenance import grasp_env_fingerprint
     from learners.report import headline
@@ -45,18 +44,14 @@ def main() -> int:
         print(rebuild_report(args.rebuild_report))
         return 0
     path = PRESETS[args.preset] if args.preset else args.config
-    with open(path) as f:
-        values = yaml.safe_load(f) or {}
-    if args.name:
-        values["name"] = args.name
-    if args.output_root:
-        values["output_root"] = args.output_root
+    overrides: list = [("name", args.name)] if args.name else []
+    overrides += [("output_root", args.output_root)] if args.output_root else []
     if args.workers is not None:
-        values.setdefault("data", {})["workers"] = args.workers
-        values.setdefault("evaluation", {})["workers"] = args.workers
-    for item in args.set:
-        apply_override(values, item)
-    config = ExperimentConfig.from_dict(values)
+        overrides += [("data.workers", args.workers), ("evaluation.workers", args.workers)]
+    try:
+        config = load_config(ExperimentConfig, path, overrides + args.set)
+    except ConfigError as err:
+        parser.error(str(err))
 
     from grasp_env.collect import collect, format_collection_summary
 
@@ -70,20 +65,6 @@ def main() -> int:
     print(headline(run_dir))
     print(f"process wall time (report writing included): {time.perf_counter() - started:.0f} s")
     return 0
-
-
-def apply_override(values: dict, item: str) -> None:
-    """Set ``values[a][b] = yaml(value)`` for ``item = "a.b=value"``."""
-    key, sep, raw = item.partition("=")
-    if not sep or not key:
-        raise SystemExit(f"--set expects KEY=VALUE, got {item!r}")
-    *parents, last = key.split(".")
-    target = values
-    for part in parents:
-        target = target.setdefault(part, {})
-        if not isinstance(target, dict):
-            raise SystemExit(f"--set {item!r}: {part!r} is not a section")
-    target[last] = yaml.safe_load(raw)
 
 
 if __name__ == "__main__":

@@ -140,7 +140,7 @@ def test_heldout_seeds_are_disjoint_from_the_collectors_seeds_of_every_preset():
     from grasp_env.collect import scene_seeds
 
     for preset in ("tiny", "quick", "paper"):
-        with open(REPO / "configs" / f"reproduce_{preset}.yaml") as f:
+        with open(REPO / "configs" / "reproduce" / f"{preset}.yaml") as f:
             config = yaml.safe_load(f)
         objects = config["simple_objects"] + config["complex_objects"]
         data, evaluation = config["data"], config["evaluation"]

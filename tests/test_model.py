@@ -116,7 +116,7 @@ def test_config_validation_and_round_trip():
         GraspNetConfig(theta_encoding="angle")
     with pytest.raises(ValueError, match="too small"):
         GraspNetConfig(image_size=(8, 8), channels=(8, 8, 8, 8))
-    with pytest.raises(ValueError, match="unknown model config keys"):
+    with pytest.raises(ValueError, match=r"unknown keys \[.grid.\] in model"):
         GraspNetConfig.from_dict({"grid": 7})
 
 

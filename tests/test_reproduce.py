@@ -18,7 +18,7 @@ from learners.experiment import DataSpec, ExperimentConfig, ensure_data
 from learners.provenance import data_key
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = REPO / "configs" / "reproduce_tiny.yaml"
+TINY = REPO / "configs" / "reproduce" / "tiny.yaml"
 
 
 @pytest.fixture(scope="module")
@@ -190,7 +190,7 @@ def test_arm_check_reruns_the_final_network_on_the_same_scenes_with_the_ur10(tin
 
 
 def test_presets_load_and_share_the_pipeline():
-    configs = {p: ExperimentConfig.from_yaml(REPO / "configs" / f"reproduce_{p}.yaml") for p in ("tiny", "quick", "paper")}
+    configs = {p: ExperimentConfig.from_yaml(REPO / "configs" / "reproduce" / f"{p}.yaml") for p in ("tiny", "quick", "paper")}
     quick, paper = configs["quick"], configs["paper"]
     # The quick preset is the paper's pipeline on less data: same stages, model, optimiser and epochs.
     for field in ("simple_objects", "complex_objects", "strategies", "baselines", "model", "train", "ewc",
@@ -201,14 +201,10 @@ def test_presets_load_and_share_the_pipeline():
     assert (paper.baseline_epochs, paper.continual_epochs) == (15, 7)
 
 
-def test_script_override_sets_nested_values():
-    sys.path.insert(0, str(REPO / "scripts"))
-    try:
-        from reproduce import apply_override
-    finally:
-        sys.path.pop(0)
-    values = {"ewc": {"lambda_reg": 1000.0}}
-    apply_override(values, "ewc.lambda_reg=10000")
-    apply_override(values, "augment=true")
-    apply_override(values, "feature_sources.sources=[grasping]")
-    assert values == {"ewc": {"lambda_reg": 10000}, "augment": True, "feature_sources": {"sources": ["grasping"]}}
+def test_config_names_are_unique_across_the_config_folders():
+    names = {}
+    for path in sorted((REPO / "configs").rglob("*.yaml")):
+        name = yaml.safe_load(path.read_text())["name"]
+        assert name not in names, f"{path} and {names[name]} are both named {name!r}"
+        names[name] = path
+    assert {p.parent.name for p in names.values()} == {"reproduce", "sequence"}

@@ -187,8 +187,10 @@ def test_runs_are_repeatable_with_a_seed(stores, tmp_path):
 
 
 def test_config_files_parse_and_unknown_keys_are_rejected(stores, tmp_path):
-    # configs/reproduce_*.yaml are experiment presets of scripts/reproduce.py (tests/test_reproduce.py), not sequences.
-    for path in sorted(p for p in (REPO / "configs").glob("*.yaml") if not p.name.startswith("reproduce_")):
+    # configs/reproduce/ holds the experiment presets of scripts/reproduce.py (tests/test_reproduce.py).
+    paths = sorted((REPO / "configs" / "sequence").glob("*.yaml"))
+    assert len(paths) == 3
+    for path in paths:
         config = SequenceConfig.from_yaml(path)
         assert config.tasks and config.model is not None, path
         assert config.tasks[0].mode == "baseline" and all(t.mode == "continual" for t in config.tasks[1:])

@@ -1,7 +1,7 @@
 # A short version of strategy B for smoke runs: the same sequence with fewer epochs (5, then 2 per task).
-# Run: python scripts/train.py --config configs/quick.yaml
-name: quick
-output_dir: runs/train/quick
+# Run: python scripts/train.py --config configs/sequence/quick_simple_first.yaml
+name: quick_simple_first
+output_dir: runs/train/quick_simple_first
 model:
   image_size: [128, 128]
   grid_size: 8

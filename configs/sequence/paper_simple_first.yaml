@@ -1,6 +1,6 @@
 # The paper's strategy B (section 5.2, Fig. 8 centre): baseline training of the whole network on the six
 # simple objects (15 epochs), then the five complex objects one at a time with the CNN frozen and online
-# EWC on the FCC (7 epochs each). Run: python scripts/train.py --config configs/paper_simple_first.yaml
+# EWC on the FCC (7 epochs each). Run: python scripts/train.py --config configs/sequence/paper_simple_first.yaml
 name: paper_simple_first
 output_dir: runs/train/paper_simple_first
 model:

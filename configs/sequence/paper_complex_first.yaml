@@ -1,7 +1,7 @@
 # The paper's strategy A (section 5.2, Fig. 8 top): baseline training of the whole network on the five
 # complex objects (15 epochs), then the six simple objects one at a time in the paper's order with the CNN
 # frozen and online EWC on the FCC (7 epochs each).
-# Run: python scripts/train.py --config configs/paper_complex_first.yaml
+# Run: python scripts/train.py --config configs/sequence/paper_complex_first.yaml
 name: paper_complex_first
 output_dir: runs/train/paper_complex_first
 model:

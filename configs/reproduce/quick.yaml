@@ -1,4 +1,4 @@
-# The README's main job: the whole pipeline of configs/reproduce_paper.yaml (same stages, model, optimiser and
+# The README's main job: the whole pipeline of configs/reproduce/paper.yaml (same stages, model, optimiser and
 # epochs) on less data and fewer scenes, within 5 minutes on 2 cores:
 #   python scripts/reproduce.py --preset quick        (report in runs/quick/)
 # 200 trials per object instead of 1000, 10 held-out scenes per object instead of 50, learning curves at
