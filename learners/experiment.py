@@ -50,7 +50,7 @@ from learners.model import GraspNet, GraspNetConfig, load_backbone
 from learners.pictures import compute_pictures
 from learners.provenance import data_key, machine, versions
 from learners.report import read_results, write_report
-from learners.train import TrainConfig, run_sequence, train_task
+from learners.train import EWCConfig, TrainConfig, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
     train_recognition
 
@@ -156,8 +156,9 @@ class ExperimentConfig:
         if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):
             raise ValueError(f"feature_sources.trials_per_object {self.feature_sources.trials_per_object} must lie in "
                              f"(0, data.trials_per_object = {self.data.trials_per_object}]")
-        self.model_config  # validates the model section
+        self.model_config  # validates the learner's sections
         self.train_config
+        build(EWCConfig, self.ewc, "ewc")
 
     @property
     def all_objects(self) -> list[str]:

@@ -398,11 +398,16 @@ def _from_json(value: Any) -> Any:
     return math.nan if value is None else value
 
 
+#: Entries of ``results.json`` read as they are: settings, where a null means None, not a missing number.
+SETTINGS = ("config", "preset")
+
+
 def read_results(run_dir: str | Path) -> dict[str, Any]:
-    """A finished run's ``results.json`` (JSON nulls back to NaN)."""
+    """A finished run's ``results.json`` (JSON nulls back to NaN, except in :data:`SETTINGS`)."""
     with open(Path(run_dir) / "results.json") as f:
-        results = _from_json(json.load(f))
-    results["preset"] = results.get("preset") if not isinstance(results.get("preset"), float) else None
+        stored = json.load(f)
+    results = _from_json({key: value for key, value in stored.items() if key not in SETTINGS})
+    results.update({key: stored[key] for key in SETTINGS if key in stored})
     return results
 
 

@@ -103,6 +103,7 @@ def test_a_missed_target_is_reported_as_not_met(results):
 
 
 def test_report_files_tables_and_rebuild(results, tmp_path):
+    results["config"]["data"] = {"image_size": 32, "max_extra_scenes": None}  # a null setting stays null
     path = report.write_report(findings.add_findings(results), tmp_path)
     text = path.read_text()
     for name in ("fig8_strategy_A", "fig8_strategy_B", "fig8_comparison", "methods_success4", "matrix_strategy_B",

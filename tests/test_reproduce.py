@@ -160,6 +160,12 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
         ExperimentConfig.from_dict({**values, "epochz": 3})
     with pytest.raises(ValueError, match="unknown keys"):
         ExperimentConfig.from_dict({**values, "evaluation": {**values["evaluation"], "scenez": 3}})
+    with pytest.raises(ValueError, match=r"unknown keys \['lambda'\] in ewc"):
+        ExperimentConfig.from_dict({**values, "ewc": {"lambda": 3}})
+    with pytest.raises(ValueError, match=r"train.lr: expected a number, got 'fast'"):
+        ExperimentConfig.from_dict({**values, "train": {"lr": "fast"}})
+    with pytest.raises(ValueError, match=r"data.workers: expected an int, got 'two'"):
+        ExperimentConfig.from_dict({**values, "data": {**values["data"], "workers": "two"}})
     with pytest.raises(ValueError, match="trials_per_object"):
         ExperimentConfig.from_dict({**values, "feature_sources": {**values["feature_sources"],
                                                                   "trials_per_object": [4, 9]}})
