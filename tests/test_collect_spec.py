@@ -8,7 +8,7 @@ import pytest
 
 from grasp_env.collect import collect
 from grasp_env.collect_spec import CollectionSpec
-from grasp_env.dataset import GraspDataset, trial_tables_equal
+from grasp_env.store import GraspDataset, trial_tables_equal
 
 
 def test_spec_checks_its_fields_by_name():

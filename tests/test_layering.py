@@ -143,11 +143,6 @@ def test_no_arrow_points_up():
             assert not upward, f"{module} imports {sorted(upward)}"
 
 
-@pytest.mark.parametrize("package", [
-    "grasp_env",
-    # strict: this starts failing the day the circle is gone, and the mark must go with it
-    pytest.param("learners", marks=pytest.mark.xfail(
-        strict=True, reason="learners.experiment <-> learners.report (being removed in the learners' restructuring)")),
-])
+@pytest.mark.parametrize("package", ["grasp_env", "learners"])
 def test_no_import_circle_inside_a_package(package):
     assert import_circles(import_graph(package)) == []

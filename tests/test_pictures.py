@@ -46,7 +46,7 @@ def test_pictures_of_a_stored_scene_clean_and_noisy(tmp_path):
     import torch
 
     from grasp_env.collect import CollectionSpec, collect
-    from grasp_env.dataset import GraspDataset
+    from grasp_env.store import GraspDataset
     from learners.model import GraspNet, GraspNetConfig
 
     store = collect(tmp_path / "box.h5", ["box"], CollectionSpec(trials_per_object=6, trials_per_scene=2,
