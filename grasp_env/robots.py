@@ -16,9 +16,9 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
-import pybullet
 
 from grasp_env import kinematics
+from grasp_env.bullet import pybullet
 from grasp_env.camera import Camera, CameraIntrinsics
 from grasp_env.gripper import FINGER_SPEED, GRIP_FORCE, GRIPPER_MAX_OPENING, PAD_FRICTION
 from grasp_env.sim import Simulation, asset_path

@@ -1,20 +1,23 @@
 """A thin wrapper over one pybullet client: the world (table), stepping, rendering and contact queries.
 
-Each env owns one :class:`Simulation`, hence one ``BulletClient``: several envs in a process are
-independent. The world is built once; robots and objects are added by their own layers.
+Each env owns one :class:`Simulation`, hence one :class:`~grasp_env.bullet.OwnedClient` (a ``BulletClient``
+that cannot be shared by copying): several envs in a process are independent. The world is built once; robots and objects are added by their own layers.
 """
 
 from __future__ import annotations
 
+import ctypes
+import ctypes.util
+import os
+import sys
+import time
 from importlib import resources
 from pathlib import Path
-
-import time
+from typing import Any, Callable
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
+from grasp_env.bullet import OwnedClient, pybullet
 from grasp_env.camera import Camera
 
 #: Simulation time step (s) and solver iterations: 240 Hz is pybullet's tuned default.
@@ -39,18 +42,58 @@ def asset_path(name: str) -> Path:
     return Path(str(resources.files("grasp_env") / "assets" / name))
 
 
+class DisplayUnavailableError(RuntimeError):
+    """The pybullet GUI (``render_mode="human"``) was asked for where no display can be opened."""
+
+
+_HEADLESS_ADVICE = ("use render_mode='rgb_array' (one frame per render()) or 'rgb_array_list' (the frames of "
+                    "the motion), which render off screen, or run under a display (e.g. xvfb-run python ...)")
+
+
+def check_gui_display() -> None:
+    """Raises :class:`DisplayUnavailableError` where pybullet's GUI cannot open a window.
+
+    On Linux the GUI needs an X display: pybullet ends the whole process (exit status 1, "cannot connect to
+    X server") when it cannot open one, so it is tried here first, with Xlib, from Python.
+    """
+    if not sys.platform.startswith("linux"):
+        return
+    display = os.environ.get("DISPLAY", "")
+    if not display:
+        raise DisplayUnavailableError(f"render_mode='human' opens the pybullet GUI, which needs an X display, "
+                                      f"but DISPLAY is not set on this machine: {_HEADLESS_ADVICE}")
+    library = ctypes.util.find_library("X11")
+    if library is None:
+        raise DisplayUnavailableError(f"render_mode='human' opens the pybullet GUI, which needs libX11, and "
+                                      f"libX11 is not installed: {_HEADLESS_ADVICE}")
+    xlib = ctypes.CDLL(library)
+    xlib.XOpenDisplay.restype = ctypes.c_void_p
+    xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
+    xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
+    handle = xlib.XOpenDisplay(display.encode())
+    if not handle:
+        raise DisplayUnavailableError(f"render_mode='human' opens the pybullet GUI, but the X display "
+                                      f"DISPLAY={display!r} cannot be opened: {_HEADLESS_ADVICE}")
+    xlib.XCloseDisplay(handle)
+
+
 class Simulation:
     """One physics world: a table at z = 0, gravity, a fixed time step, sleeping disabled.
 
-    :param gui: open the pybullet GUI (``render_mode="human"``) instead of a headless DIRECT client.
+    :param gui: open the pybullet GUI (``render_mode="human"``) instead of a headless DIRECT client; where
+        no display can be opened this raises :class:`DisplayUnavailableError` before connecting.
     :param renderer: ``"tiny"`` (CPU TinyRenderer, deterministic, the default) or ``"opengl"``.
+
+    ``after_step``, when set, is called after every physics step (the env records video frames with it).
     """
 
     def __init__(self, gui: bool = False, renderer: str = "tiny") -> None:
-        if renderer not in RENDERERS:
+        if not isinstance(renderer, str) or renderer not in RENDERERS:
             raise ValueError(f"renderer must be one of {sorted(RENDERERS)}, got {renderer!r}")
+        if gui:
+            check_gui_display()
         self.renderer = renderer
-        self.client = BulletClient(connection_mode=pybullet.GUI if gui else pybullet.DIRECT)
+        self.client: OwnedClient | None = OwnedClient(pybullet.GUI if gui else pybullet.DIRECT)
         self.client.setPhysicsEngineParameter(
             fixedTimeStep=TIME_STEP,
             numSolverIterations=SOLVER_ITERATIONS,
@@ -61,6 +104,7 @@ class Simulation:
         self.table = self._create_table()
         self.steps_taken = 0
         self.physics_seconds = 0.0  # wall time spent inside stepSimulation (for benchmarks)
+        self.after_step: Callable[[], None] | None = None
 
     def _create_table(self) -> int:
         client = self.client
@@ -77,12 +121,14 @@ class Simulation:
         return table
 
     def step(self, count: int = 1) -> None:
-        """Advances the physics by ``count`` fixed time steps."""
-        start = time.perf_counter()
+        """Advances the physics by ``count`` fixed time steps, calling ``after_step`` after each when set."""
         for _ in range(count):
+            start = time.perf_counter()
             self.client.stepSimulation()
-        self.physics_seconds += time.perf_counter() - start
-        self.steps_taken += count
+            self.physics_seconds += time.perf_counter() - start
+            self.steps_taken += 1
+            if self.after_step is not None:
+                self.after_step()
 
     def render(self, camera: Camera, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None."""
@@ -114,6 +160,37 @@ class Simulation:
         if link_a is None:
             return len(self.client.getContactPoints(bodyA=body_a, bodyB=body_b)) > 0
         return len(self.client.getContactPoints(bodyA=body_a, bodyB=body_b, linkIndexA=link_a)) > 0
+
+    def distance_to_table(self, body: int, max_distance: float = 10.0) -> float:
+        """The signed distance (m) between ``body``'s collision shapes and the table: positive while apart,
+        negative by the penetration depth; ``inf`` when farther than ``max_distance``."""
+        points = self.client.getClosestPoints(body, self.table, max_distance)
+        return min((float(point[8]) for point in points), default=float("inf"))
+
+    def kinematic_state(self) -> list[dict[str, Any]]:
+        """Every body's base pose and velocity and its joints' positions and velocities, in body order."""
+        client = self.client
+        state = []
+        for body in self._body_ids():
+            joints = client.getJointStates(body, list(range(client.getNumJoints(body)))) or []
+            state.append({"base": client.getBasePositionAndOrientation(body), "velocity": client.getBaseVelocity(body),
+                          "joints": [joint[:2] for joint in joints]})
+        return state
+
+    def restore_kinematic_state(self, state: list[dict[str, Any]]) -> None:
+        """Puts every body back where :meth:`kinematic_state` found it (the same bodies, in the same order)."""
+        client = self.client
+        bodies = self._body_ids()
+        if len(state) != len(bodies):
+            raise ValueError(f"the state holds {len(state)} bodies, this world {len(bodies)}")
+        for body, entry in zip(bodies, state):
+            client.resetBasePositionAndOrientation(body, *entry["base"])
+            client.resetBaseVelocity(body, *entry["velocity"])
+            for joint, (position, velocity) in enumerate(entry["joints"]):
+                client.resetJointState(body, joint, position, velocity)
+
+    def _body_ids(self) -> list[int]:
+        return [self.client.getBodyUniqueId(index) for index in range(self.client.getNumBodies())]
 
     def close(self) -> None:
         """Disconnects the client; safe to call twice."""

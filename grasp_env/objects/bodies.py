@@ -25,9 +25,8 @@ import weakref
 from typing import Any, Sequence
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
+from grasp_env.bullet import BulletClient, pybullet
 from grasp_env.objects.primitives import Box, Cylinder, Primitive, Prism, Sphere, finite_vector
 from grasp_env.objects.resolve import AnyObject
 from grasp_env.objects.spec import ObjectSpec

@@ -14,9 +14,8 @@ from pathlib import Path
 from typing import Literal, Sequence
 
 import numpy as np
-import pybullet
-from pybullet_utils.bullet_client import BulletClient
 
+from grasp_env.bullet import OwnedClient, pybullet
 from grasp_env.objects.mass import MassProperties, box_mass_properties, mesh_mass_properties
 from grasp_env.objects.primitives import RGBA, Vec3, finite_vector, positive_float
 from grasp_env.objects.spec import (DEFAULT_RESTITUTION, DEFAULT_ROLLING_FRICTION, DEFAULT_SPINNING_FRICTION,
@@ -161,7 +160,7 @@ def _urdf_bounds(path: Path, scale: float) -> tuple[np.ndarray, np.ndarray]:
         ET.parse(path)
     except ET.ParseError as e:
         raise ValueError(f"{str(path)!r} is not a valid URDF (XML) file: {e}") from None
-    client = BulletClient(connection_mode=pybullet.DIRECT)
+    client = OwnedClient(pybullet.DIRECT)
     try:
         try:
             body = client.loadURDF(str(path), globalScaling=scale)
