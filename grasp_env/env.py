@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Mapping
+from numbers import Real
+from typing import Any, Callable, Sequence
 
 import gymnasium as gym
 import numpy as np
@@ -12,8 +14,9 @@ from grasp_env.camera import Camera, CameraIntrinsics
 from grasp_env.conventions import action_to_pixel, encode_depth, pixel_index, pixel_to_action
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
 from grasp_env.objects import create_object_body, get_object_pose, reset_object_pose, resolve_objects
+from grasp_env.objects.primitives import finite_vector
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
-from grasp_env.sim import Simulation
+from grasp_env.sim import RENDERERS, Simulation
 from grasp_env.transforms import matrix_to_pose
 
 #: Objects are dropped uniformly in this square (half side, m) around the camera's view centre.
@@ -25,6 +28,11 @@ PARKING_X = 100.0
 COLLISION_GROUP, COLLISION_MASK = 1, -1
 SETTLE_SPEED = 1e-3  # m/s and rad/s below which an object counts as at rest
 SCENE_KEYS = ("object", "position", "orientation")
+#: How far (m) a replayed scene's object may float above or sink into the table: a settled object touches
+#: it to within 0.02 mm (measured over the built-in and example objects).
+SCENE_REST_TOLERANCE = 0.002
+#: What the env holds that lives in its physics server: a copy builds these anew (see ``__getstate__``).
+_WORLD_ATTRIBUTES = ("sim", "robot", "planner", "executor", "_body", "_bodies")
 
 
 class GraspTupleEnv(gym.Env):
@@ -75,7 +83,25 @@ class GraspTupleEnv(gym.Env):
     ``reset``'s info holds ``scene``: a JSON-serialisable dict ``{"object": name, "position": [x, y, z],
     "orientation": [qx, qy, qz, qw]}``, the settled pose of the object's base (its centre of mass frame,
     as pybullet reports it). ``reset(options={"scene": scene})`` restores exactly that scene (no new
-    settling), so several grasps can be tried on identical scenes; results are bit-identical.
+    settling), so several grasps can be tried on identical scenes; results are bit-identical. A replayed
+    scene must have its object in the camera's view and resting on the table (within 2 mm): a floating,
+    sunk or out-of-view object raises a ValueError saying by how much.
+
+    ## Rendering
+    ``render_mode="rgb_array"``: ``render()`` returns the current third-person view (240 x 320 x 3 uint8).
+    ``"rgb_array_list"``: ``step`` also records that view every ``1 / render_fps`` s of simulated time during
+    the grasp (descent, closing, lift, hold), and ``render()`` returns (and clears) the frames since the
+    last ``reset`` or ``render``: ``gymnasium.utils.save_video.save_video(env.render(), ...)`` or
+    :class:`grasp_env.video.RecordEpisodeVideo` make a video of the grasp. ``"human"`` opens the pybullet
+    GUI; where no display can be opened it raises :class:`grasp_env.sim.DisplayUnavailableError`. With no
+    render mode nothing is rendered beyond the observation.
+
+    ## Copies and closing
+    ``copy.deepcopy(env)`` and pickling (into another process too) give an independent env with its own
+    physics server, built from the same arguments and put in the same state (scene, random generators,
+    whether a step is awaited): it returns what the original would. An env in ``"human"`` mode (the one GUI
+    window of a process) cannot be copied. ``close()`` disconnects the env's own server; a later ``reset()``
+    connects a new one and builds the world again (Stable-Baselines3's ``check_env`` does this).
 
     ## Arguments
     - ``objects``: an object name, a set name (``"simple"``, ``"complex"``, ``"all"``), a path to a
@@ -85,11 +111,12 @@ class GraspTupleEnv(gym.Env):
     - ``image_size``: ``int`` or ``(height, width)``, default 128.
     - ``observation_mode``: ``"uint8"`` or ``"float32"``.
     - ``depth_noise``: standard deviation (m) of the depth noise, default 0 (off).
-    - ``render_mode``: ``None``, ``"rgb_array"`` (a third-person view) or ``"human"`` (the pybullet GUI).
+    - ``render_mode``: ``None``, ``"rgb_array"`` (a third-person view), ``"rgb_array_list"`` (the frames of
+      the grasp's motion) or ``"human"`` (the pybullet GUI).
     - ``renderer``: ``"tiny"`` (CPU, deterministic, default) or ``"opengl"``.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list", "human"], "render_fps": 30}
 
     def __init__(
         self,
@@ -101,18 +128,17 @@ class GraspTupleEnv(gym.Env):
         render_mode: str | None = None,
         renderer: str = "tiny",
     ) -> None:
-        if robot not in ROBOTS:
-            raise ValueError(f"robot must be one of {sorted(ROBOTS)}, got {robot!r}")
-        if observation_mode not in ("uint8", "float32"):
-            raise ValueError(f"observation_mode must be 'uint8' or 'float32', got {observation_mode!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}, got {render_mode!r}")
+        _check_choice("robot", robot, sorted(ROBOTS))
+        _check_choice("observation_mode", observation_mode, ["uint8", "float32"])
+        if render_mode is not None:
+            _check_choice("render_mode", render_mode, self.metadata["render_modes"], "None or ")
+        _check_choice("renderer", renderer, sorted(RENDERERS))
+        if isinstance(depth_noise, bool) or not isinstance(depth_noise, Real):
+            raise TypeError(f"depth_noise must be a number (a standard deviation in m), got "
+                            f"{type(depth_noise).__name__}: {depth_noise!r}")
         if not np.isfinite(depth_noise) or depth_noise < 0:
             raise ValueError(f"depth_noise must be a finite standard deviation >= 0 (m), got {depth_noise!r}")
-        height, width = (image_size, image_size) if np.isscalar(image_size) else tuple(image_size)
-        if int(height) != height or int(width) != width or height < 8 or width < 8:
-            raise ValueError(f"image_size must be an int or (height, width) of ints >= 8, got {image_size!r}")
-        self.height, self.width = int(height), int(width)
+        self.height, self.width = _image_height_width(image_size)
         self.objects = resolve_objects(objects)
         self.object_names = [spec.name for spec in self.objects]
         if len(set(self.object_names)) != len(self.object_names):
@@ -123,10 +149,7 @@ class GraspTupleEnv(gym.Env):
         self.render_mode = render_mode
         self.renderer = renderer
 
-        self.sim = Simulation(gui=render_mode == "human", renderer=renderer)
-        self.robot = ROBOTS[robot](self.sim)
-        self.planner = GraspPlanner(self.sim.time_step)
-        self.executor = GraspExecutor(self.sim, self.robot, self.planner)
+        self._build_world()
         self.camera: Camera = home_camera(self.width, self.height)
 
         self.action_space = spaces.Box(-1.0, 1.0, shape=(3,), dtype=np.float32)
@@ -136,30 +159,85 @@ class GraspTupleEnv(gym.Env):
         else:
             self.observation_space = spaces.Box(0.0, np.inf, shape=shape, dtype=np.float32)
 
-        self._body: int | None = None
-        self._bodies: dict[str, int] = {}
         self._scene: dict | None = None
         self._resting_height = 0.0
         self._depth: np.ndarray | None = None
         self._awaiting_step = False
+        self._frames: list[np.ndarray] = []  # rgb_array_list: the frames since the last reset or render
+
+    def _build_world(self) -> None:
+        """Connects a physics server of this env's own and builds the table and the robot in it."""
+        self.sim = Simulation(gui=self.render_mode == "human", renderer=self.renderer)
+        try:
+            self.robot = ROBOTS[self.robot_name](self.sim)
+        except BaseException:
+            self.sim.close()
+            raise
+        self.planner = GraspPlanner(self.sim.time_step)
+        self.executor = GraspExecutor(self.sim, self.robot, self.planner)
+        self._body: int | None = None
+        self._bodies: dict[str, int] = {}
         self._closed = False
+
+    # -- copies and pickling: a new physics server in the same state --------------------------------
+
+    def __getstate__(self) -> dict[str, Any]:
+        if self.render_mode == "human":
+            raise TypeError("an env with render_mode='human' holds the pybullet GUI window (one per process) "
+                            "and cannot be copied or pickled; make another with gymnasium.make (render_mode="
+                            "'rgb_array' renders off screen)")
+        state = {key: value for key, value in self.__dict__.items() if key not in _WORLD_ATTRIBUTES}
+        if not self._closed:
+            state["_world"] = {"bodies": list(self._bodies), "steps_taken": self.sim.steps_taken,
+                               "kinematic_state": None if self._awaiting_step else self.sim.kinematic_state()}
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        world = state.pop("_world", None)
+        self.__dict__.update(state)
+        if world is None:  # a copy of a closed env is closed; reset() reopens it
+            self.sim = None
+            self._body, self._bodies = None, {}
+            return
+        self._build_world()
+        for name in world["bodies"]:  # the same bodies in the same order: the same body ids
+            self._create_body(name)
+        self.sim.steps_taken = world["steps_taken"]
+        if self._scene is None:
+            return
+        # Placing the scene puts a new world in exactly the state a reset left (as a replay does); after the
+        # step, the bodies are put where the grasp left them (for render() and the poses; the next call is a
+        # reset, which places everything anew).
+        self._place_scene(self._scene)
+        if not self._awaiting_step:
+            self.sim.restore_kinematic_state(world["kinematic_state"])
 
     # -- the Gymnasium API -------------------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
-        self._check_open()
-        super().reset(seed=seed)
-        options = options or {}
+        self._awaiting_step = False  # a reset that raises leaves no scene to grasp
+        if options is None:
+            options = {}
+        elif not isinstance(options, Mapping):
+            raise TypeError(f"reset options must be a dict such as {{'scene': info['scene']}} or None, got "
+                            f"{type(options).__name__}: {options!r}")
         unknown = set(options) - {"scene"}
         if unknown:
-            raise ValueError(f"unknown reset options {sorted(unknown)}; the only option is 'scene'")
+            raise ValueError(f"unknown reset options {sorted(map(str, unknown))}; the only option is 'scene'")
+        if self._closed:
+            self._build_world()
+        super().reset(seed=seed)
         scene = self._validated_scene(options["scene"]) if "scene" in options else self._sample_scene()
         self._place_scene(scene)
+        if "scene" in options:
+            self._check_scene_rests(scene)
         rgb, depth, segmentation = self.sim.render(self.camera)
         if self.depth_noise > 0:
             depth = (depth + self.np_random.normal(0.0, self.depth_noise, depth.shape)).astype(np.float32)
         self._depth = depth
         self._awaiting_step = True
+        if self.render_mode == "rgb_array_list":
+            self._frames = [self._third_person_frame()]
         info = {
             "scene": scene,
             "object": scene["object"],
@@ -179,11 +257,17 @@ class GraspTupleEnv(gym.Env):
         pixel, theta = action_to_pixel(action, self.width, self.height)
         grasp_tcp, on_object = grasp_pose_from_pixel(self.camera, self._depth, pixel, theta)
         if on_object:
-            outcome = self.executor.execute(grasp_tcp, self._body, self._resting_height)
+            self.sim.after_step = self._frame_recorder() if self.render_mode == "rgb_array_list" else None
+            try:
+                outcome = self.executor.execute(grasp_tcp, self._body, self._resting_height)
+            finally:
+                self.sim.after_step = None
             success, reason, lift, steps = outcome.success, outcome.failure_reason, outcome.lift_height, outcome.sim_steps
         else:
             success, reason, lift, steps = False, "nothing_under_pixel", 0.0, 0
         self._awaiting_step = False
+        if self.render_mode == "rgb_array_list":
+            self._frames.append(self._third_person_frame())
         position, orientation = matrix_to_pose(grasp_tcp)
         info = {
             "is_success": bool(success),
@@ -199,16 +283,22 @@ class GraspTupleEnv(gym.Env):
         # was chosen on, which spares a render per trial.
         return self._last_observation.copy(), float(success), True, False, info
 
-    def render(self) -> np.ndarray | None:
+    def render(self) -> np.ndarray | list[np.ndarray] | None:
         self._check_open()
-        if self.render_mode != "rgb_array":
-            return None
-        return self.sim.render(_third_person_camera(), segmentation=False)[0]
+        if self.render_mode == "rgb_array":
+            return self._third_person_frame()
+        if self.render_mode == "rgb_array_list":
+            frames, self._frames = self._frames, []
+            return frames
+        return None
 
     def close(self) -> None:
+        """Disconnects this env's physics server (only its own); safe to call twice. ``reset()`` reopens."""
         if not self._closed:
             self.sim.close()
             self._closed = True
+            self._awaiting_step = False
+            self._body, self._bodies = None, {}
 
     # -- helpers -----------------------------------------------------------------------------------
 
@@ -254,10 +344,29 @@ class GraspTupleEnv(gym.Env):
 
     def _check_open(self) -> None:
         if self._closed:
-            raise RuntimeError("this GraspTupleEnv is closed; make a new one")
+            raise RuntimeError("this GraspTupleEnv is closed; reset() reopens it (with a new physics server)")
+
+    def _third_person_frame(self) -> np.ndarray:
+        return self.sim.render(_third_person_camera(), segmentation=False)[0]
+
+    def _frame_recorder(self) -> Callable[[], None]:
+        """A per-physics-step callback that appends a frame every ``1 / render_fps`` s of simulated time."""
+        every = max(1, round(1.0 / (self.metadata["render_fps"] * self.sim.time_step)))
+        steps = 0
+
+        def record() -> None:
+            nonlocal steps
+            steps += 1
+            if steps % every == 0:
+                self._frames.append(self._third_person_frame())
+
+        return record
 
     def _validated_action(self, action: Any) -> np.ndarray:
-        array = np.asarray(action, dtype=np.float64)
+        array = np.asarray(action)
+        if array.dtype.kind not in "iuf":
+            raise ValueError(f"action must be 3 real numbers [x, y, theta], got {action!r} (dtype {array.dtype})")
+        array = array.astype(np.float64)
         if array.shape != (3,):
             raise ValueError(f"action must have shape (3,) = [x, y, theta], got shape {array.shape}")
         if not np.all(np.isfinite(array)):
@@ -267,15 +376,48 @@ class GraspTupleEnv(gym.Env):
         return array
 
     def _validated_scene(self, scene: Any) -> dict:
-        if not isinstance(scene, dict) or set(scene) != set(SCENE_KEYS):
-            raise ValueError(f"a scene must be a dict with keys {list(SCENE_KEYS)}, got {scene!r}")
-        if scene["object"] not in self.object_names:
+        """The scene's fields checked and as plain lists (its pose is checked once placed: _check_scene_rests)."""
+        if not isinstance(scene, Mapping) or set(scene) != set(SCENE_KEYS):
+            raise ValueError(f"a scene must be a dict with keys {list(SCENE_KEYS)} (reset()'s info['scene']), "
+                             f"got {scene!r}")
+        if not isinstance(scene["object"], str) or scene["object"] not in self.object_names:
             raise ValueError(f"scene object {scene['object']!r} is not among this env's objects {self.object_names}")
-        position = np.asarray(scene["position"], dtype=np.float64)
-        orientation = np.asarray(scene["orientation"], dtype=np.float64)
-        if position.shape != (3,) or orientation.shape != (4,) or not np.all(np.isfinite(np.r_[position, orientation])):
-            raise ValueError(f"scene position must be 3 finite numbers and orientation a quaternion (4), got {scene!r}")
-        return {"object": scene["object"], "position": position.tolist(), "orientation": orientation.tolist()}
+        position = finite_vector(scene["position"], 3, "scene position")
+        orientation = finite_vector(scene["orientation"], 4, "scene orientation (a quaternion x, y, z, w)")
+        norm = float(np.linalg.norm(orientation))
+        if abs(norm - 1.0) > 1e-6:
+            raise ValueError(f"scene orientation must be a unit quaternion (x, y, z, w), got {list(orientation)} "
+                             f"of norm {norm:.6g}")
+        return {"object": scene["object"], "position": list(position), "orientation": list(orientation)}
+
+    def _check_scene_rests(self, scene: dict) -> None:
+        """A replayed scene must be one a reset could have made: the object's centre in the camera's view,
+        and the object resting on the table (touching it, within :data:`SCENE_REST_TOLERANCE`)."""
+        name = scene["object"]
+        x, y, z = scene["position"]
+        low, high = self._view_on_table()
+        if not (low[0] <= x <= high[0] and low[1] <= y <= high[1]):
+            raise ValueError(f"scene object {name!r} has its centre at x, y = ({x:.3f}, {y:.3f}) m, outside the "
+                             f"camera's view of the table (x in [{low[0]:.3f}, {high[0]:.3f}], y in "
+                             f"[{low[1]:.3f}, {high[1]:.3f}] m)")
+        if z < 0.0:
+            raise ValueError(f"scene object {name!r} has its centre {-z * 1000:.1f} mm below the table top "
+                             f"(z = 0): it is inside or under the table")
+        gap = self.sim.distance_to_table(self._body)
+        if gap > SCENE_REST_TOLERANCE:
+            raise ValueError(f"scene object {name!r} floats {gap * 1000:.1f} mm above the table (more than "
+                             f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as reset()'s "
+                             f"info['scene']")
+        if gap < -SCENE_REST_TOLERANCE:
+            raise ValueError(f"scene object {name!r} sinks {-gap * 1000:.1f} mm into the table (more than "
+                             f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as reset()'s "
+                             f"info['scene']")
+
+    def _view_on_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """The corners (x, y low and high, m) of the table area the camera sees at home (it looks straight down)."""
+        corners = np.array([[0.0, 0.0], [self.width, self.height]])
+        points = self.camera.pixel_to_world(corners, np.full(2, self.camera.pose[2, 3]))
+        return points[:, :2].min(axis=0), points[:, :2].max(axis=0)
 
     def _spec(self, name: str) -> Any:
         return self.objects[self.object_names.index(name)]
@@ -324,12 +466,16 @@ class GraspTupleEnv(gym.Env):
                 client.setCollisionFilterGroupMask(body, link, 0, 0)
             client.resetBasePositionAndOrientation(body, [PARKING_X + index, 0.0, 0.0], [0, 0, 0, 1])
             client.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
-        if name not in self._bodies:
-            self._bodies[name] = create_object_body(client, self._spec(name), [PARKING_X - 1.0, 0.0, 0.0], 0.0)
-        body = self._bodies[name]
+        body = self._bodies[name] if name in self._bodies else self._create_body(name)
         for link in range(-1, client.getNumJoints(body)):
             client.setCollisionFilterGroupMask(body, link, COLLISION_GROUP, COLLISION_MASK)
         self._body = body
+        return body
+
+    def _create_body(self, name: str) -> int:
+        """Creates ``name``'s body (once per env), out of the way, and returns its id."""
+        body = create_object_body(self.sim.client, self._spec(name), [PARKING_X - 1.0, 0.0, 0.0], 0.0)
+        self._bodies[name] = body
         return body
 
     def _observation(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
@@ -339,6 +485,26 @@ class GraspTupleEnv(gym.Env):
             observation = np.concatenate([rgb.astype(np.float32) / 255.0, depth[..., None]], axis=-1)
         self._last_observation = observation
         return observation
+
+
+def _check_choice(what: str, value: Any, choices: list[str], also: str = "") -> None:
+    """A TypeError for a value that is not a string, a ValueError for one not among ``choices``."""
+    if not isinstance(value, str):
+        raise TypeError(f"{what} must be {also}one of {choices} (a string), got {type(value).__name__}: {value!r}")
+    if value not in choices:
+        raise ValueError(f"{what} must be {also}one of {choices}, got {value!r}")
+
+
+def _image_height_width(image_size: Any) -> tuple[int, int]:
+    """(height, width) from ``image_size``: an int, or a (height, width) pair of ints, each >= 8."""
+    pair = tuple(image_size) if isinstance(image_size, (tuple, list, np.ndarray)) else (image_size, image_size)
+    whole = [isinstance(v, Real) and not isinstance(v, (bool, np.bool_)) and float(v).is_integer() for v in pair]
+    if len(pair) != 2 or not all(whole):
+        raise ValueError(f"image_size must be an int or (height, width) of ints, e.g. 128 or (96, 128); got "
+                         f"{image_size!r}")
+    if min(pair) < 8:
+        raise ValueError(f"image_size must be at least 8 pixels on each side, got {image_size!r}")
+    return int(pair[0]), int(pair[1])
 
 
 def _third_person_camera() -> Camera:

@@ -182,12 +182,18 @@ def test_several_envs_are_independent(make_env):
         (np.array([0.0, 0.0, np.inf]), "finite"),
         (np.array([1.5, 0.0, 0.0]), r"\[-1, 1\]"),
         (np.array([0.0, -1.01, 0.0]), r"\[-1, 1\]"),
+        (np.array([0.1 + 0.5j, 0.0, 0.0]), r"real numbers.*0\.1\+0\.5j"),
+        ([True, False, True], "real numbers"),
+        (["0.1", "0.2", "0.3"], "real numbers"),
+        (None, "real numbers"),
     ],
 )
 def test_bad_actions_raise_clear_errors(env, action, message):
     env.reset(seed=0)
-    with pytest.raises(ValueError, match=message):
-        env.step(action)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a complex action was once taken with a numpy ComplexWarning only
+        with pytest.raises(ValueError, match=message):
+            env.step(action)
 
 
 def test_unknown_object_lists_valid_names():
@@ -195,13 +201,40 @@ def test_unknown_object_lists_valid_names():
         gym.make("GraspTuple-v0", objects=["hamer"])
 
 
-def test_bad_arguments_are_refused():
-    with pytest.raises(ValueError, match="robot"):
-        GraspTupleEnv(robot="kuka")
-    with pytest.raises(ValueError, match="observation_mode"):
-        GraspTupleEnv(observation_mode="rgb")
-    with pytest.raises(ValueError, match="depth_noise"):
-        GraspTupleEnv(depth_noise=-1.0)
+@pytest.mark.parametrize(
+    "kwargs, error, message",
+    [
+        ({"robot": "kuka"}, ValueError, "robot must be one of"),
+        ({"robot": ["ur10"]}, TypeError, r"robot must be one of \['gripper', 'ur10'\] \(a string\), got list"),
+        ({"robot": 10}, TypeError, "robot must be one of"),
+        ({"observation_mode": "rgb"}, ValueError, "observation_mode"),
+        ({"observation_mode": np.uint8}, TypeError, "observation_mode"),
+        ({"render_mode": "video"}, ValueError, "render_mode must be None or one of"),
+        ({"render_mode": True}, TypeError, "render_mode must be None or one of"),
+        ({"renderer": "vulkan"}, ValueError, r"renderer must be one of \['opengl', 'tiny'\]"),
+        ({"renderer": None}, TypeError, "renderer must be one of"),
+        ({"depth_noise": -1.0}, ValueError, "depth_noise"),
+        ({"depth_noise": "0.01"}, TypeError, "depth_noise must be a number"),
+        ({"depth_noise": None}, TypeError, "depth_noise must be a number"),
+        ({"image_size": (64, 48, 3)}, ValueError, r"int or \(height, width\).*\(64, 48, 3\)"),
+        ({"image_size": "64"}, ValueError, r"int or \(height, width\)"),
+        ({"image_size": None}, ValueError, r"int or \(height, width\)"),
+        ({"image_size": (64, 47.5)}, ValueError, r"int or \(height, width\)"),
+        ({"image_size": float("nan")}, ValueError, r"int or \(height, width\)"),
+        ({"image_size": 4}, ValueError, "at least 8"),
+        ({"objects": None}, TypeError, "objects must be a name, a path, a dict or a list"),
+        ({"objects": ["box", 3]}, TypeError, "objects must be a name, a path, a dict or a list"),
+        ({"objects": []}, ValueError, "at least one object"),
+    ],
+)
+def test_bad_arguments_are_refused(kwargs, error, message):
+    with pytest.raises(error, match=message):
+        GraspTupleEnv(**kwargs)
+
+
+def test_image_size_takes_height_then_width(make_env):
+    obs, _ = make_env(robot="gripper", image_size=(40, 56)).reset(seed=0)
+    assert obs.shape == (40, 56, 4)
 
 
 def test_bad_scene_is_refused(env):
@@ -213,6 +246,42 @@ def test_bad_scene_is_refused(env):
         env.reset(options={"scene": bad})
     with pytest.raises(ValueError, match="option"):
         env.reset(options={"scenery": info["scene"]})
+    for options in ("scene", [("scene", info["scene"])]):
+        with pytest.raises(TypeError, match="reset options must be a dict"):
+            env.reset(options=options)
+    for field, value, error, message in [
+        ("position", ["a", 0.0, 0.1], TypeError, "scene position must be a sequence of 3 numbers"),
+        ("position", [0.7, 0.0], ValueError, "scene position must be 3 finite numbers"),
+        ("orientation", [0.0, 0.0, 0.0, 2.0], ValueError, "unit quaternion.*norm 2"),
+        ("object", 5, ValueError, "scene object 5 is not among"),
+    ]:
+        with pytest.raises(error, match=message):
+            env.reset(options={"scene": dict(info["scene"], **{field: value})})
+
+
+def moved(scene: dict, dx: float = 0.0, dy: float = 0.0, dz: float = 0.0) -> dict:
+    x, y, z = scene["position"]
+    return dict(scene, position=[x + dx, y + dy, z + dz])
+
+
+def test_replayed_scene_must_rest_on_the_table_in_view(env):
+    obs, info = env.reset(seed=0)
+    scene = info["scene"]
+    for bad, message in [
+        (moved(scene, dz=0.01), r"floats 10\.0 mm above the table"),
+        (moved(scene, dz=0.25), r"floats 250\.0 mm above the table"),
+        (moved(scene, dz=-0.006), r"sinks 6\.0 mm into the table"),
+        (moved(scene, dz=-1.13), r"centre 1\d{3}\.\d mm below the table top"),
+        (moved(scene, dx=1.0), r"outside the camera's view of the table \(x in \[0\.4\d\d, 0\.9\d\d\]"),
+        (moved(scene, dy=-0.5), "outside the camera's view"),
+    ]:
+        with pytest.raises(ValueError, match=message):
+            env.reset(options={"scene": bad})
+        with pytest.raises(RuntimeError, match="reset"):  # a refused scene leaves nothing to grasp
+            env.step(np.zeros(3, dtype=np.float32))
+    # Within the tolerance (2 mm) the scene is accepted, and the exact one replays exactly.
+    env.reset(options={"scene": moved(scene, dz=0.0015)})
+    np.testing.assert_array_equal(env.reset(options={"scene": scene})[0], obs)
 
 
 def test_step_before_reset_and_after_close():
@@ -225,8 +294,16 @@ def test_step_before_reset_and_after_close():
         environment.step(np.zeros(3, dtype=np.float32))
     environment.close()
     environment.close()
-    with pytest.raises(RuntimeError, match="closed"):
-        environment.reset(seed=0)
+    with pytest.raises(RuntimeError, match=r"closed; reset\(\) reopens it"):
+        environment.render()
+    with pytest.raises(RuntimeError, match="reset"):
+        environment.step(np.zeros(3, dtype=np.float32))
+    # A reset reopens it with a physics server of its own: it behaves as a new env.
+    fresh = GraspTupleEnv(robot="gripper", image_size=32)
+    np.testing.assert_array_equal(environment.reset(seed=3)[0], fresh.reset(seed=3)[0])
+    assert environment.sim.client.client_id != fresh.sim.client.client_id
+    environment.close()
+    fresh.close()
 
 
 def test_metadata_is_per_class_and_not_mutated():
@@ -236,7 +313,7 @@ def test_metadata_is_per_class_and_not_mutated():
     frame = environment.render()
     assert frame.ndim == 3 and frame.shape[2] == 3 and frame.dtype == np.uint8 and frame.std() > 5
     assert GraspTupleEnv.metadata == before and environment.metadata is GraspTupleEnv.metadata
-    assert set(before["render_modes"]) == {"human", "rgb_array"}
+    assert set(before["render_modes"]) == {"human", "rgb_array", "rgb_array_list"}
     environment.close()
 
 

@@ -33,8 +33,10 @@ _CIRCLE_SEGMENTS = 32  # polygon resolution of round surfaces in vertex lists (f
 def finite_vector(value: Any, length: int, what: str) -> tuple[float, ...]:
     """``value`` as a tuple of ``length`` finite floats; a TypeError/ValueError naming ``what`` otherwise."""
     try:
+        if isinstance(value, (str, bytes)):
+            raise TypeError
         values = tuple(float(v) for v in value)
-    except TypeError:
+    except (TypeError, ValueError):  # not a sequence, or an entry that is no number ("a", a complex)
         raise TypeError(f"{what} must be a sequence of {length} numbers, got {value!r}") from None
     if len(values) != length or not all(math.isfinite(v) for v in values):
         raise ValueError(f"{what} must be {length} finite numbers, got {value!r}")
