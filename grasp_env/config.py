@@ -10,7 +10,8 @@ script's flags map to). It changes one value of the effective config: a section 
 out starts from the field's default, so ``ewc.lambda_reg=0`` keeps the default ``gamma``; a list element is
 named by its index (``tasks.0.epochs=3``).
 
-Generic (dataclasses, typing and PyYAML only), so both ``grasp_env`` and ``learners`` use it.
+Generic (dataclasses, typing and PyYAML only, and :mod:`grasp_env.errors`), so both ``grasp_env`` and ``learners``
+use it.
 """
 
 from __future__ import annotations
@@ -26,12 +27,14 @@ from typing import Any, TypeVar, Union
 
 import yaml
 
+from grasp_env.errors import UserError
+
 T = TypeVar("T")
 #: ``"a.b=yaml value"``, or ``("a.b", value)`` with the value used as is.
 Override = Union[str, tuple[str, Any]]
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError):
     """A config key or value that does not fit its dataclass; the message says where and what was expected."""
 
 

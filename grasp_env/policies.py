@@ -30,6 +30,7 @@ import numpy as np
 
 from grasp_env.camera import deproject
 from grasp_env.conventions import pixel_centres, pixel_to_action, wrap_angle
+from grasp_env.errors import UserError
 
 #: A surface this far above the table plane (m) or more is an object, not the table.
 OBJECT_MIN_HEIGHT = 0.005
@@ -38,7 +39,7 @@ COLOUR_TOLERANCE = 30
 BOX_METHODS = ("segmentation",)
 
 
-class NoObjectFoundError(ValueError):
+class NoObjectFoundError(UserError):
     """The image shows no object above the table."""
 
 

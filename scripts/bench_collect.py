@@ -20,6 +20,7 @@ import shutil
 import time
 from pathlib import Path
 
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.collect import CollectionSpec, collect
 from grasp_env.store import parts_dir
 from grasp_env.objects import object_names
@@ -63,6 +64,7 @@ def main() -> None:
     parser.add_argument("--progress", action="store_true", help="show the collectors' progress bars")
     parser.add_argument("--out-dir", type=Path, default=Path("runs/bench_collect"))
     args = parser.parse_args()
+    require_at_least(1, trials=args.trials, trials_per_scene=args.trials_per_scene, image_size=args.image_size)
     args.out_dir.mkdir(parents=True, exist_ok=True)
     print(f"robot=gripper, {args.image_size}x{args.image_size} images, {args.trials_per_scene} trials per scene, "
           f"seed {args.seed}")
@@ -104,4 +106,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable, write_dataset
 from grasp_env.testing import random_scene_record
 
@@ -69,6 +70,7 @@ def main() -> None:
     parser.add_argument("--from", dest="source", type=Path, default=None)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    require_at_least(1, scenes=args.scenes, trials_per_scene=args.trials_per_scene, size=args.size)
 
     if args.source is not None:
         with GraspDataset(args.source) as ds:
@@ -124,4 +126,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -17,6 +17,7 @@ import gymnasium as gym
 import numpy as np
 
 import grasp_env  # noqa: F401  (registers GraspTuple-v0)
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.conventions import pixel_to_action
 from grasp_env.objects import OBJECT_SETS
 
@@ -115,6 +116,8 @@ def main() -> None:
     parser.add_argument("--random-trials", type=int, default=1000, help="random-action trials per object")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    require_at_least(1, trials=args.trials, image_size=args.image_size, memory_episodes=args.memory_episodes,
+                     random_trials=args.random_trials)
 
     print(f"GraspTuple-v0 benchmark, one process, {args.image_size} x {args.image_size}")
     print(f"{'robot':8s} {'actions':10s} {'trials/s':>9s} {'render ms':>10s} {'step us':>8s} "
@@ -140,4 +143,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

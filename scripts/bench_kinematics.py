@@ -14,6 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 from grasp_env import kinematics as kin
+from grasp_env.cli import require_at_least, run_script
 
 
 def per_call_us(function: Callable[[int], object], calls: int, repeats: int = 5) -> float:
@@ -39,6 +40,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=2000)
     args = parser.parse_args()
+    require_at_least(1, calls=args.calls)
     rng = np.random.default_rng(0)
     tool = np.eye(4)
     tool[2, 3] = 0.2
@@ -64,4 +66,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from grasp_env.cli import require_at_least, run_script
 from learners.data import GraspSceneDataset, make_loader
 from learners.ewc import OnlineEWC
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
@@ -168,6 +169,7 @@ def main() -> None:
     parser.add_argument("--compare-ewc", action="store_true")
     parser.add_argument("--workdir", type=Path, help="where the synthetic stores go (default: a temporary folder)")
     args = parser.parse_args()
+    require_at_least(1, scenes_per_object=args.scenes_per_object, trials_per_scene=args.trials_per_scene)
     torch.set_flush_denormal(True)
     config = GraspNetConfig()
     model = GraspNet(config)
@@ -188,4 +190,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from grasp_env import kinematics as kin
+from grasp_env.cli import run_script
 from grasp_env.objects.mass import MassProperties
 from grasp_env.objects.primitives import Cylinder
 from grasp_env.transforms import rpy_from_rotation
@@ -190,4 +191,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 from collections import Counter
 
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.env import GraspTupleEnv
 from grasp_env.objects import OBJECT_SETS
 from grasp_env.reference_grasps import try_reference_grasps
@@ -22,6 +23,7 @@ def main() -> None:
     parser.add_argument("--robots", nargs="*", default=["gripper", "ur10"])
     parser.add_argument("--seed", type=int, default=5000)
     args = parser.parse_args()
+    require_at_least(1, poses=args.poses)
     worst_good, worst_bad = 1.0, 0.0
     print(f"{'object':17s} {'robot':8s} {'expect':7s} {'rate':>6s}  reasons  (grasp)")
     for name in args.objects:
@@ -40,4 +42,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

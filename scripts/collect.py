@@ -13,8 +13,11 @@ import argparse
 import sys
 from pathlib import Path
 
+from grasp_env.cli import DISK_FULL_ERRNOS, checking_input, os_error_message, run_script
 from grasp_env.collect import BALANCE_THRESHOLD, CollectionSpec, collect, format_collection_summary
-from grasp_env.store import CollectionMismatchError, DatasetError, GraspDataset
+from grasp_env.errors import UserError
+from grasp_env.objects import resolve_objects
+from grasp_env.store import DatasetError, GraspDataset
 
 
 def main() -> int:
@@ -35,16 +38,15 @@ def main() -> int:
     parser.add_argument("--max-extra-scenes", type=int, default=None, help="per object (default 10x its base scenes)")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    try:
+    with checking_input():
         spec = CollectionSpec(trials_per_object=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
                               robot=args.robot, image_size=args.image_size, min_positives=args.min_positives,
                               balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
                               workers=args.workers)
+        resolve_objects(args.objects)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    try:
         result = collect(args.out, args.objects, spec, progress=not args.no_progress)
-    except CollectionMismatchError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         try:
             with GraspDataset(args.out) as ds:
@@ -53,9 +55,14 @@ def main() -> int:
             stored = f"unreadable ({err.problem})"
         print(f"\ninterrupted: {args.out} holds {stored}; rerun the same command to resume", file=sys.stderr)
         return 130
+    except OSError as err:
+        if err.errno not in DISK_FULL_ERRNOS:
+            raise
+        raise UserError(f"{os_error_message(err)}; every scene stored so far is kept: make room and rerun the same "
+                        "command to resume") from err
     print(format_collection_summary(result.summary))
     return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

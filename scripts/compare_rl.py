@@ -16,10 +16,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
-from grasp_env.config import ConfigError, load_config
+from grasp_env.cli import run_script
+from grasp_env.config import load_config
 from learners import comparison
 
 #: Options that set the ComparisonConfig field of the same name.
@@ -66,11 +66,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.rebuild_report:
         print(comparison.rebuild_comparison_report(args.rebuild_report))
         return 0
-    try:
-        config = config_from_args(args)
-    except ConfigError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    config = config_from_args(args)
 
     from grasp_env.collect import collect
 
@@ -81,4 +77,4 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

@@ -13,6 +13,7 @@ import gymnasium as gym
 import numpy as np
 
 import grasp_env  # noqa: F401
+from grasp_env.cli import run_script
 from grasp_env.conventions import decode_depth
 from grasp_env.visualize import contact_sheet, depth_to_rgb, draw_grasps, opening_in_pixels, save_png
 
@@ -52,4 +53,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

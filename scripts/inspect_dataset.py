@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.store import GraspDataset, format_summary, summarize
 from grasp_env.visualize import dataset_contact_sheet, save_png
 
@@ -21,6 +22,7 @@ def main() -> None:
     parser.add_argument("--scale", type=int, default=2, help="upscaling of the images in the sheet")
     parser.add_argument("--no-depth", action="store_true", help="draw RGB only")
     args = parser.parse_args()
+    require_at_least(1, max_scenes=args.max_scenes, columns=args.columns, scale=args.scale)
     with GraspDataset(args.path) as ds:
         print(format_summary(summarize(ds)))
         if args.sheet is not None:
@@ -29,4 +31,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 import grasp_env  # noqa: F401
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.conventions import pixel_to_action
 
 
@@ -24,6 +25,7 @@ def main() -> None:
     parser.add_argument("--objects", default="all")
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    require_at_least(1, trials=args.trials)
 
     arm = gym.make("GraspTuple-v0", robot="ur10", objects=args.objects)
     free = gym.make("GraspTuple-v0", robot="gripper", objects=args.objects)
@@ -58,4 +60,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

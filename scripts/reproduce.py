@@ -12,9 +12,10 @@ grasp_env sources, so a change of the simulator or of the objects collects anew)
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
+
+from grasp_env.cli import run_script
 
 REPO = Path(__file__).resolve().parents[1]
 PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "paper")}
@@ -35,7 +36,7 @@ def main() -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
 
-    from grasp_env.config import ConfigError, load_config
+    from grasp_env.config import load_config
     from learners.experiment import ExperimentConfig, ensure_data, rebuild_report, run_experiment
     from learners.provenance import grasp_env_fingerprint
     from learners.report import headline
@@ -48,10 +49,7 @@ def main() -> int:
     overrides += [("output_root", args.output_root)] if args.output_root else []
     if args.workers is not None:
         overrides += [("data.workers", args.workers), ("evaluation.workers", args.workers)]
-    try:
-        config = load_config(ExperimentConfig, path, overrides + args.set)
-    except ConfigError as err:
-        parser.error(str(err))
+    config = load_config(ExperimentConfig, path, overrides + args.set)
 
     from grasp_env.collect import collect, format_collection_summary
 
@@ -68,4 +66,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

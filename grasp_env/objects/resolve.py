@@ -6,6 +6,7 @@ import os
 from typing import Any, Mapping, Union
 
 from grasp_env.conventions import OBJECT_SETS
+from grasp_env.errors import UserError
 from grasp_env.objects.catalogue import OBJECT_TABLES, get_object_spec, unknown_object_message
 from grasp_env.objects.spec import ObjectSpec
 from grasp_env.objects.user import UserObject, load_user_object
@@ -21,15 +22,15 @@ def resolve_objects(objects: Any) -> list[AnyObject]:
     Accepts a built-in name, a set name (``simple``, ``complex``, ``all``), a path to a ``.urdf`` or
     ``.obj`` file, a dict ``{"path": ..., "mass": ..., "scale": ..., "name": ..., "friction": ...,
     "rgba": ...}``, an ObjectSpec/UserObject, or a list/tuple mixing these. Unknown names raise a
-    ValueError listing the valid names and sets; a missing file raises one naming the path.
+    UserError (a ValueError) listing the valid names and sets; a missing file raises one naming the path.
     """
     resolved = list(_resolve(objects))
     if not resolved:
-        raise ValueError("objects must name at least one object")
+        raise UserError("objects must name at least one object")
     by_name: dict[str, AnyObject] = {}
     for obj in resolved:
         if by_name.setdefault(obj.name, obj) != obj:
-            raise ValueError(f"two different objects are named {obj.name!r}; give one of them another name")
+            raise UserError(f"two different objects are named {obj.name!r}; give one of them another name")
     return resolved
 
 
@@ -45,11 +46,11 @@ def _resolve(item: Any) -> list[AnyObject]:
             return [get_object_spec(item)]
         if item.lower().endswith((".obj", ".urdf")):
             return [load_user_object(item)]
-        raise ValueError(unknown_object_message(item))
+        raise UserError(unknown_object_message(item))
     if isinstance(item, Mapping):
         unknown = sorted(set(item) - set(_USER_KEYS))
         if unknown or "path" not in item:
-            raise ValueError(f"a user object dict needs 'path' and may have {list(_USER_KEYS[1:])}; "
+            raise UserError(f"a user object dict needs 'path' and may have {list(_USER_KEYS[1:])}; "
                              f"got keys {sorted(item)}")
         return [load_user_object(item["path"], **{k: v for k, v in item.items() if k != "path"})]
     if isinstance(item, (list, tuple)):

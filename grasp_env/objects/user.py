@@ -16,6 +16,7 @@ from typing import Literal, Sequence
 import numpy as np
 
 from grasp_env.bullet import OwnedClient, pybullet
+from grasp_env.errors import UserError
 from grasp_env.objects.mass import MassProperties, box_mass_properties, mesh_mass_properties
 from grasp_env.objects.primitives import RGBA, Vec3, finite_vector, positive_float
 from grasp_env.objects.spec import (DEFAULT_RESTITUTION, DEFAULT_ROLLING_FRICTION, DEFAULT_SPINNING_FRICTION,
@@ -25,8 +26,8 @@ DEFAULT_USER_MASS = 0.2  # kg, for an OBJ when the user gives none
 DEFAULT_USER_FRICTION = 0.8
 
 
-class ObjectFileNotFoundError(FileNotFoundError, ValueError):
-    """A user object file does not exist (both a FileNotFoundError and a ValueError)."""
+class ObjectFileNotFoundError(FileNotFoundError, UserError):
+    """A user object file does not exist (both a FileNotFoundError and a UserError, so a ValueError)."""
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from grasp_env.conventions import FAILURE_REASONS
+from grasp_env.errors import UserError
 
 SCHEMA = "grasp_features.dataset"
 SCHEMA_VERSION = 1
@@ -53,7 +54,7 @@ KNOWN_FAILURE_REASONS = FAILURE_REASONS
 STR = "str"  # marker dtype of string fields
 
 
-class DatasetError(ValueError):
+class DatasetError(UserError):
     """A dataset file that is missing, unreadable, truncated, corrupt, or of another schema."""
 
     def __init__(self, path: str | os.PathLike, problem: str) -> None:

@@ -1,0 +1,104 @@
+"""How every script reports errors: a user's mistake as one line, a bug with its traceback.
+
+    if __name__ == "__main__":
+        run_script(main)
+
+:func:`run_script` calls ``main()`` and exits with what it returns (None: 0). A user error is printed to
+stderr as ``error: <message>``, exit status 2 (argparse's status for a bad argument). A user error is
+
+* a :class:`grasp_env.errors.UserError`: the project's own error classes derive from it (the store's
+  ``DatasetError`` and ``CollectionMismatchError``, the writer's lock, ``ConfigError``,
+  ``ObjectFileNotFoundError``, ``NoObjectFoundError``, the learner's checkpoint and training-data errors) and
+  so do unknown object names;
+* a ValueError or TypeError raised inside a :func:`checking_input` block, where a script builds its settings
+  from its arguments (``CollectionSpec(...)``, ``RLConfig(...)``): there they can only be about the arguments;
+* an OSError about a path or the disk: no such file, a directory where a file was expected (or the reverse),
+  permission denied, a file that exists, no space left, disk quota, file too large, read-only file system.
+
+Anything else is a bug and propagates with its traceback; so does a user error when the environment variable
+``GRASP_DEBUG`` is set (to anything but ``0``). Ctrl-C (KeyboardInterrupt) is left to the script: by default
+Python's, and the collector finalises what it stored and exits 130.
+"""
+
+from __future__ import annotations
+
+import errno
+import os
+import sys
+from contextlib import contextmanager
+from typing import Callable, Iterator, NoReturn
+
+from grasp_env.errors import UserError
+
+USER_ERROR_STATUS = 2
+DEBUG_VARIABLE = "GRASP_DEBUG"
+#: OSError classes that name a path the user gave (also when raised with a message only).
+PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError, FileExistsError)
+#: errno values of an OSError about the user's paths or disk (h5py raises a plain OSError with these).
+USER_ERRNOS = frozenset({errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EACCES, errno.EPERM, errno.EEXIST,
+                         errno.ENAMETOOLONG, errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS})
+#: errno values of a full disk (or quota): what is stored stays, and a rerun can go on once there is room.
+DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
+
+
+def is_debugging() -> bool:
+    """Whether ``GRASP_DEBUG`` asks for tracebacks of user errors too."""
+    return os.environ.get(DEBUG_VARIABLE, "") not in ("", "0")
+
+
+def os_error_message(error: OSError) -> str:
+    """``<path>: <reason>`` (``<reason> (<details>)`` without a path) in words, without ``[Errno N]``."""
+    if error.errno is None:  # raised with a message only, e.g. FileNotFoundError("no checkpoint at x.pt")
+        return str(error)
+    reason = os.strerror(error.errno)
+    reason = reason[:1].lower() + reason[1:]
+    if error.filename is not None:
+        where = os.fsdecode(error.filename)
+        if error.filename2 is not None:
+            where += f" -> {os.fsdecode(error.filename2)}"
+        return f"{where}: {reason}"
+    details = error.strerror if error.strerror and error.strerror != os.strerror(error.errno) else ""
+    return f"{reason} ({' '.join(details.split())})" if details else reason  # h5py's details span lines
+
+
+def user_error_message(error: BaseException) -> str | None:
+    """The one-line message of a user error (see the module docstring); None for anything else."""
+    if isinstance(error, UserError):
+        return str(error)
+    if isinstance(error, OSError) and (isinstance(error, PATH_ERRORS) or error.errno in USER_ERRNOS):
+        return os_error_message(error)
+    return None
+
+
+@contextmanager
+def checking_input() -> Iterator[None]:
+    """Inside, a ValueError or TypeError is about the arguments being checked: it comes out as a UserError with
+    the same message (chained to the original). Keep the block to the checks, never the work."""
+    try:
+        yield
+    except UserError:
+        raise
+    except (ValueError, TypeError) as error:
+        raise UserError(str(error)) from error
+
+
+def require_at_least(minimum: int, **options: int | None) -> None:
+    """UserError naming the first option (as its flag ``--name-of-it``) whose value is below ``minimum``; a None
+    value (an option left out) is not checked."""
+    for name, value in options.items():
+        if value is not None and value < minimum:
+            raise UserError(f"--{name.replace('_', '-')}: expected an int >= {minimum}, got {value}")
+
+
+def run_script(main: Callable[[], int | None]) -> NoReturn:
+    """``sys.exit(main())``, with a user error printed as ``error: <message>`` and exit status 2."""
+    try:
+        status = main()
+    except Exception as error:
+        message = user_error_message(error)
+        if message is None or is_debugging():
+            raise
+        sys.stdout.flush()
+        print(f"error: {message}", file=sys.stderr)
+        sys.exit(USER_ERROR_STATUS)
+    sys.exit(status or 0)
