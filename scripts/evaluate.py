@@ -14,8 +14,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
+
+from grasp_env.cli import checking_input, require_at_least, run_script
 
 
 def main() -> int:
@@ -34,6 +35,8 @@ def main() -> int:
     parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
     parser.add_argument("--out", type=Path, help="write the scores and every scene's outcome as JSON")
     args = parser.parse_args()
+    require_at_least(1, scenes=args.scenes, proposals=args.proposals, threads=args.threads)
+    require_at_least(0, workers=args.workers)
 
     import torch
 
@@ -55,7 +58,8 @@ def main() -> int:
         image_size = args.image_size
     env_kwargs = {"robot": args.robot, "image_size": image_size}
     scenes = ev.make_heldout_scenes(objects, args.scenes, args.seed, env_kwargs)
-    checked = ev.check_heldout_against_training(scenes, sorted(set(training))) if training else None
+    with checking_input():  # a held-out scene that is also a training scene
+        checked = ev.check_heldout_against_training(scenes, sorted(set(training))) if training else None
     with ev.TrialRunner({**env_kwargs, "objects": objects}, args.workers) as runner:
         if args.checkpoint:
             outcomes = ev.evaluate_network(runner, model, scenes, args.proposals)
@@ -76,4 +80,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

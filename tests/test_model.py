@@ -202,3 +202,47 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
     with pytest.raises(ValueError, match="not a GraspNet checkpoint"):
         torch.save({"weights": 1}, tmp_path / "other.pt")
         load_checkpoint(tmp_path / "other.pt")
+
+
+def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(tmp_path):
+    from grasp_env.store import write_dataset
+    from grasp_env.testing import random_store_data
+    from learners.model import CHECKPOINT_VERSION, CheckpointError
+
+    from store_helpers import STORE_ATTRS
+
+    (tmp_path / "notes.txt").write_text("not a checkpoint\n")
+    (tmp_path / "empty.pt").write_bytes(b"")
+    torch.save(torch.nn.Linear(2, 2), tmp_path / "module.pt")  # a whole pickled module: loading it runs code
+    write_dataset(tmp_path / "store.h5", *random_store_data(1), STORE_ATTRS)
+    import zipfile
+    with zipfile.ZipFile(tmp_path / "model.zip", "w") as archive:  # what an SB3 agent saves
+        archive.writestr("policy.pth", b"x")
+    torch.save({"weights": 1}, tmp_path / "state_dict.pt")
+    path = save_checkpoint(tmp_path / "model.pt", GraspNet(SMALL))
+    state = torch.load(path, weights_only=True)
+    torch.save({**state, "version": CHECKPOINT_VERSION + 1}, tmp_path / "newer.pt")
+    torch.save({k: v for k, v in state.items() if k != "model_state"}, tmp_path / "truncated.pt")
+    torch.save({**state, "model_config": {**state["model_config"], "kernel": 5}}, tmp_path / "other_config.pt")
+    expected = {
+        "notes.txt": "it is a text file, not a torch file",
+        "empty.pt": "the file is empty, not a torch file",
+        "module.pt": "it holds more than tensors and plain values (a whole pickled module?)",
+        "store.h5": "it is an HDF5 file (a grasp store?",
+        "model.zip": "it is a zip archive (an SB3 agent's model.zip?), not a torch file",
+        "state_dict.pt": "it is a torch file holding a dict of keys ['weights']",
+        "newer.pt": f"is a GraspNet checkpoint of version {CHECKPOINT_VERSION + 1}; this code reads version "
+                    f"{CHECKPOINT_VERSION}",
+        "truncated.pt": "is a truncated GraspNet checkpoint: it lacks ['model_state']",
+        "other_config.pt": "its model config does not fit this version's GraspNetConfig (unknown keys ['kernel']",
+    }
+    for name, phrase in expected.items():
+        with pytest.raises(CheckpointError) as caught:
+            load_checkpoint(tmp_path / name)
+        message = str(caught.value)
+        assert phrase in message, (name, message)
+        assert "weights_only=False" not in message and "trust" not in message, message  # torch's unsafe advice
+        if name not in ("newer.pt", "truncated.pt", "other_config.pt"):
+            assert f"{tmp_path / name} is not a GraspNet checkpoint (format 'grasp-features/graspnet'" in message
+    with pytest.raises(FileNotFoundError, match="no checkpoint at"):
+        load_checkpoint(tmp_path / "missing.pt")
