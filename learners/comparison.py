@@ -20,7 +20,7 @@ from learners.figures import Curve, plot_learning_curves
 from learners.model import GraspNet
 from learners.provenance import machine, versions
 from learners.rl import RLConfig, evaluate_random_policy, measure_env_throughput, scores_record, train_agent
-from learners.train import run_sequence
+from learners.train import PIPELINE_TRAINING, run_sequence
 
 
 #: How every method of the comparison is scored (written into the report).
@@ -123,7 +123,7 @@ def _train_supervised(config: ComparisonConfig, collect: CollectFn, name: str, o
     collect_seconds = time.perf_counter() - started
     started = time.perf_counter()
     checkpoint = run_sequence(_supervised_sequence(config, name, [store], objects,
-                                                   config.run_dir / "supervised" / name))
+                                                   config.run_dir / "supervised" / name), **PIPELINE_TRAINING)
     summary = json.loads(json.dumps(dict(collected.summary), default=str))
     return {"store": store, "checkpoint": checkpoint, "collect_seconds": collect_seconds,
             "train_seconds": time.perf_counter() - started, "collection": summary}

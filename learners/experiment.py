@@ -50,7 +50,7 @@ from learners.model import GraspNet, GraspNetConfig, load_backbone
 from learners.pictures import compute_pictures
 from learners.provenance import data_key, machine, versions
 from learners.report import read_results, write_report
-from learners.train import EWCConfig, TrainConfig, run_sequence, train_task
+from learners.train import PIPELINE_TRAINING, EWCConfig, TrainConfig, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
     train_recognition
 
@@ -408,7 +408,7 @@ def _run_strategy(ctx: _Context, strategy: str) -> list[Path]:
     config, label = ctx.config, f"strategy_{strategy}"
     base, rest, tasks = _strategy_tasks(config, strategy)
     with ctx.log.stage(f"{label} training"):
-        final = run_sequence(_sequence_dict(ctx, label, tasks))
+        final = run_sequence(_sequence_dict(ctx, label, tasks), **PIPELINE_TRAINING)
     history = torch.load(final, weights_only=True)["history"]
     ctx.results["training"][label] = history
     checkpoints = _task_checkpoints(final.parent, len(tasks))
@@ -432,7 +432,8 @@ def _run_naive(ctx: _Context, strategy: str, baseline_checkpoint: Path) -> None:
     config, label = ctx.config, f"naive_{strategy}"
     base, rest, tasks = _strategy_tasks(config, strategy)
     with ctx.log.stage(f"{label} training"):
-        final = run_sequence(_sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0, init_checkpoint=baseline_checkpoint))
+        final = run_sequence(_sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0, init_checkpoint=baseline_checkpoint),
+                             **PIPELINE_TRAINING)
     ctx.results["training"][label] = torch.load(final, weights_only=True)["history"][1:]
     checkpoints = _task_checkpoints(final.parent, len(tasks) - 1)
     objects = [*base, *rest]
@@ -453,7 +454,7 @@ def _run_joint(ctx: _Context) -> None:
     config = ctx.config
     tasks = [{"name": "joint_all", "mode": "baseline", "objects": config.all_objects, "epochs": config.baseline_epochs}]
     with ctx.log.stage("joint training"):
-        final = run_sequence(_sequence_dict(ctx, "joint", tasks))
+        final = run_sequence(_sequence_dict(ctx, "joint", tasks), **PIPELINE_TRAINING)
     ctx.results["training"]["joint"] = torch.load(final, weights_only=True)["history"]
     with ctx.log.stage("joint evaluation"):
         table, outcomes = ctx.evaluate_checkpoint(final, config.all_objects)

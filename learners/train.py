@@ -28,13 +28,18 @@ import torch
 import yaml
 from tqdm.auto import tqdm
 
-from grasp_env.config import build, load_config
+from grasp_env.config import ConfigError, build, load_config
 from learners.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader
 from learners.ewc import OnlineEWC
 from learners.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model import GraspNet, GraspNetConfig, load_checkpoint, load_weights, save_checkpoint
+from learners.training_checks import check_task_data, claim_output_dir
 
 MODES = ("baseline", "transfer", "continual")
+#: How a pipeline (learners.experiment, learners.comparison) runs :func:`run_sequence` in the run folder it owns:
+#: a rerun replaces its training files, and a task whose data hold one label only (an object no quasi-random
+#: trial grasped, in a small budget) is trained with a warning, as part of what the pipeline measures.
+PIPELINE_TRAINING = {"overwrite": True, "require_both_labels": False}
 
 
 # --------------------------------------------------------------------------------------------
@@ -125,10 +130,11 @@ class TaskSpec:
 @dataclass
 class SequenceConfig:
     """A whole run: model, training, EWC and data settings, the task list and where to write.
-    ``model`` None means: the architecture of ``init_checkpoint``."""
+    ``model`` None means: the architecture of ``init_checkpoint``; ``output_dir`` None: a fresh folder
+    ``runs/train/<name>`` (numbered when taken, see :func:`learners.training_checks.claim_output_dir`)."""
 
     tasks: list[TaskSpec]
-    output_dir: str = "runs/train/default"
+    output_dir: str | None = None
     model: GraspNetConfig | None = field(default_factory=GraspNetConfig)
     train: TrainConfig = field(default_factory=TrainConfig)
     ewc: EWCConfig = field(default_factory=EWCConfig)
@@ -410,30 +416,58 @@ def task_paths(task: TaskSpec, data: DataConfig) -> list[str]:
         return list(task.datasets)
     if data.pattern:
         if not task.objects:
-            raise ValueError(f"task {task.name!r} needs 'objects' to fill the pattern {data.pattern!r}")
+            raise ConfigError(f"task {task.name!r} needs 'objects' to fill the pattern {data.pattern!r}")
         return [data.pattern.format(object=o) for o in task.objects]
     if data.paths:
         return list(data.paths)
-    raise ValueError(f"task {task.name!r} has no data: give task datasets, data.pattern or data.paths")
+    raise ConfigError(f"task {task.name!r} has no data: give task datasets, data.pattern or data.paths")
 
 
-def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path) -> Path:
+def data_paths(config: SequenceConfig) -> list[str]:
+    """Every store file of the run's tasks, in task order, each once."""
+    return list(dict.fromkeys(p for task in config.tasks for p in task_paths(task, config.data)))
+
+
+def check_sequence_data(config: SequenceConfig, require_both_labels: bool = True) -> None:
+    """Refuse, before anything is written, a run whose tasks cannot train on their data
+    (:func:`learners.training_checks.check_task_data`: objects, scenes, labels, image size of the model)."""
+    if config.init_checkpoint:
+        stored = GraspNetConfig.from_dict(load_checkpoint(config.init_checkpoint)["model_config"]).image_size
+        if config.model is not None and config.model.image_size != stored:
+            raise ConfigError(f"model.image_size {config.model.image_size} differs from {stored} of the "
+                              f"init_checkpoint {config.init_checkpoint}")
+        size = stored
+    elif config.model is None:
+        raise ConfigError("model config is null but no init_checkpoint is given")
+    else:
+        size = config.model.image_size
+    for task in config.tasks:
+        check_task_data(task.name, task_paths(task, config.data), task.objects, size, config.init_checkpoint,
+                        require_both_labels)
+
+
+def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, overwrite: bool = False,
+                 require_both_labels: bool = True) -> Path:
     """Run every task of ``config`` in order and return the path of the final checkpoint.
 
     Writes to ``output_dir``: ``metrics.csv`` (and TensorBoard logs), ``config.yaml``, one checkpoint
-    per task under ``tasks/NN_<name>.pt`` and the final ``checkpoint.pt``.
+    per task under ``tasks/NN_<name>.pt`` and the final ``checkpoint.pt``. Before it writes anything, it checks
+    the data (:func:`check_sequence_data`; ``require_both_labels=False`` only warns about a task whose data hold
+    no success or no failure) and claims the output folder: an existing non-empty one is refused unless
+    ``overwrite`` (its training files are then replaced), and without ``output_dir`` it is a fresh one.
     """
     if isinstance(config, (str, Path)):
         config = SequenceConfig.from_yaml(config)
     elif not isinstance(config, SequenceConfig):
         config = SequenceConfig.from_dict(config)
+    check_sequence_data(config, require_both_labels)
+    output = claim_output_dir(config.output_dir, config.name, overwrite)
+    config = dataclasses.replace(config, output_dir=str(output))
     train_cfg = config.train
     if train_cfg.num_threads is not None:
         torch.set_num_threads(train_cfg.num_threads)
     torch.manual_seed(train_cfg.seed)
     device = resolve_device(train_cfg.device)
-    output = Path(config.output_dir)
-    output.mkdir(parents=True, exist_ok=True)
 
     history: list[dict[str, Any]] = []
     ewc = OnlineEWC(config.ewc.lambda_reg, config.ewc.gamma)
@@ -446,8 +480,6 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path) -> Pat
         if state.get("ewc"):
             ewc.load_state_dict(state["ewc"])
             ewc.lambda_reg, ewc.gamma = float(config.ewc.lambda_reg), float(config.ewc.gamma)
-    elif config.model is None:
-        raise ValueError("model config is null but no init_checkpoint is given")
     else:
         model = GraspNet(config.model)
     config = dataclasses.replace(config, model=model.config)

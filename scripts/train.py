@@ -6,8 +6,13 @@
         --data runs/data/cup.h5 --objects cup --epochs 7 --output-dir runs/train/base_cup
 
 A single task started from a checkpoint keeps its architecture, task history, Fisher and anchor, so a
-new object is taught with only that object's data. The options override the config (or the single task's
-defaults, learners.train.single_task_values), then each --set KEY=VALUE (any key of learners.train.SequenceConfig).
+new object is taught with only that object's data; a new single-task model takes the image size of its data.
+The options override the config (or the single task's defaults, learners.train.single_task_values), then each
+--set KEY=VALUE (any key of learners.train.SequenceConfig).
+
+An existing non-empty --output-dir is refused (--overwrite replaces the training files in it); without
+--output-dir (and no output_dir in the config) the run gets a fresh folder runs/train/<name>[_N]. The data are
+checked first: a task without a successful grasp, or with images of another size than the model's, is refused.
 """
 
 from __future__ import annotations
@@ -15,9 +20,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from grasp_env.config import ConfigError, load_config
+from grasp_env.cli import run_script
+from grasp_env.config import load_config
 from learners.model import load_checkpoint
-from learners.train import MODES, SequenceConfig, history_table, run_sequence, single_task_values
+from learners.train import MODES, SequenceConfig, data_paths, history_table, run_sequence, single_task_values
+from learners.training_checks import data_image_size
 
 
 def parse_args() -> argparse.Namespace:
@@ -30,7 +37,10 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--name", help="name of the single task (default: the mode)")
     parser.add_argument("--epochs", type=int, help="epochs of the single task (default 15 baseline, 7 otherwise)")
     parser.add_argument("--init-checkpoint", help="start from this checkpoint (weights, history, EWC state)")
-    parser.add_argument("--output-dir", help="where metrics, config and checkpoints go")
+    parser.add_argument("--output-dir", help="where metrics, config and checkpoints go (default: the config's, "
+                                              "else a fresh runs/train/<name>[_N])")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace the training files of an existing --output-dir (otherwise refused)")
     parser.add_argument("--lambda-reg", type=float, help="EWC weight (0: naive fine-tuning)")
     parser.add_argument("--gamma", type=float, help="online EWC decay of the previous Fisher")
     parser.add_argument("--theta-encoding", choices=("cos_sin", "direct"), help="model theta encoding")
@@ -74,14 +84,15 @@ def main() -> None:
     args = parse_args()
     single = None if args.config else single_task_values(args.mode, args.name, args.objects, args.epochs,
                                                          args.init_checkpoint)
-    try:
-        config = load_config(SequenceConfig, args.config, overrides_from_args(args), values=single)
-    except ConfigError as err:
-        raise SystemExit(f"error: {err}") from None
-    checkpoint = run_sequence(config)
+    overrides = overrides_from_args(args)
+    config = load_config(SequenceConfig, args.config, overrides, values=single)
+    if single is not None and not args.init_checkpoint:  # a new model of its data's image size (unless --set)
+        size = data_image_size(data_paths(config))
+        config = load_config(SequenceConfig, None, [("model.image_size", list(size)), *overrides], values=single)
+    checkpoint = run_sequence(config, overwrite=args.overwrite)
     print(history_table(load_checkpoint(checkpoint)["history"]))
     print(f"checkpoint: {checkpoint}")
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

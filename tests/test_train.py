@@ -224,3 +224,25 @@ def test_training_script_single_tasks_from_the_command_line(stores, tmp_path):
     assert state["ewc"]["lambda_reg"] == 50.0  # carried over from the first run
     result = run("--mode", "baseline")
     assert result.returncode != 0 and "--mode needs --data" in result.stderr
+
+
+@pytest.mark.slow
+def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_its_data(stores, tmp_path):
+    run = lambda *args: subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), "--mode", "baseline",
+                                        "--data", str(stores / "bar.h5"), "--epochs", "1", "--no-progress",
+                                        "--set", "model.channels=[8, 16]", *args],
+                                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    # No image size given: the model's is the data's (32 px here; the default, 128, would not fit them).
+    result = run("--output-dir", "first")
+    assert result.returncode == 0, result.stderr
+    checkpoint = tmp_path / "first" / "checkpoint.pt"
+    assert load_checkpoint(checkpoint)["model_config"]["image_size"] == [32, 32]
+    before = checkpoint.read_bytes()
+    result = run("--output-dir", "first", "--set", "train.seed=5")
+    assert result.returncode == 2 and result.stderr.startswith("error: output folder first already holds a "
+                                                               "training run"), result.stderr
+    assert "--overwrite" in result.stderr and "Traceback" not in result.stderr
+    assert checkpoint.read_bytes() == before  # nothing written, nothing lost
+    result = run("--output-dir", "first", "--set", "train.seed=5", "--overwrite")
+    assert result.returncode == 0, result.stderr
+    assert checkpoint.read_bytes() != before
