@@ -14,10 +14,14 @@ whose spent trials are ``<= b``.
 ``optimize_memory_usage``). An episode here never truncates, so ``handle_timeout_termination`` is not needed
 and ``optimize_memory_usage=True`` (next observation = the slot after; irrelevant anyway, every transition is
 terminal) halves the memory. The default ``buffer_size`` is the whole budget: at 11,000 trials of 64 x 64 x 4
-uint8 images that is 11,000 * 16,384 B = 180 MB, at 128 x 128 it is 721 MB; SB3's own default of 10^6 would be
-65.5 GB at 128 x 128 (16.4 GB at 64 x 64). :func:`replay_buffer_bytes` computes the figure exactly and
-:func:`build_agent` refuses a buffer above ``RLConfig.buffer_memory_gib`` (16 GiB: room on a 24 GiB machine
-for the networks, the workers and the system).
+uint8 images that is 11,000 * 16,384 B = 180 MB, at 128 x 128 it is 721 MB. SB3's own defaults (``buffer_size``
+10^6, ``optimize_memory_usage=False``), which a plain ``SAC("CnnPolicy", gym.make("GraspTuple-v0"))`` gets, take
+30.5 GiB at 64 x 64 and 122 GiB at 128 x 128 (:func:`env_replay_buffer_bytes`): numpy refuses the 128 px
+allocation at once, and the 64 px one is allocated lazily and runs out of memory as it fills (SB3 warns about
+it only when psutil is installed, as the rl extra does). Give such an agent ``buffer_size`` = the trials it
+will collect. :func:`replay_buffer_bytes` computes the figure exactly and :func:`build_agent` refuses a buffer
+above ``RLConfig.buffer_memory_gib`` (16 GiB: room on a 24 GiB machine for the networks, the workers and the
+system) or above the memory available.
 
 **Gymnasium vector envs.** ``gymnasium.make_vec("GraspTuple-v0", num_envs=N, vectorization_mode="sync" or
 "async")`` works. Gymnasium's vector envs take the autoreset mode from ``vector_kwargs`` (their default is
@@ -56,14 +60,15 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from torch import nn
 
 from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID
+from grasp_env.errors import UserError
 from learners.evaluate import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
                                make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
 from learners.model import load_backbone, load_checkpoint, preprocess_rgbd
 
 #: ``gymnasium.make_vec(..., vector_kwargs=SAME_STEP_VECTOR_KWARGS)``: every vector step is a grasp trial.
 SAME_STEP_VECTOR_KWARGS = {"autoreset_mode": AutoresetMode.SAME_STEP}
-#: Algorithms of stable-baselines3 with Box actions; sb3-contrib adds those of :data:`CONTRIB_CANDIDATES`
-#: that have a ``CnnPolicy`` when it is installed.
+#: Algorithms of stable-baselines3 with Box actions; sb3-contrib (in the rl extra) adds those of
+#: :data:`CONTRIB_CANDIDATES` that have a ``CnnPolicy`` (TQC, TRPO; CrossQ and ARS have none).
 SB3_ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
 CONTRIB_CANDIDATES = ("TQC", "TRPO", "CrossQ", "ARS")
 FEATURES = ("nature", "grasping")
@@ -87,10 +92,16 @@ EXPLORATION_NOISE_STD = {"TD3": 0.3, "DDPG": 0.3}
 # --------------------------------------------------------------------------------------------
 
 
-def _contrib_algorithms() -> dict[str, type[BaseAlgorithm]]:
+def _contrib_module() -> Any | None:
     try:
-        contrib = importlib.import_module("sb3_contrib")
+        return importlib.import_module("sb3_contrib")
     except ImportError:
+        return None
+
+
+def _contrib_algorithms() -> dict[str, type[BaseAlgorithm]]:
+    contrib = _contrib_module()
+    if contrib is None:
         return {}
     found = {}
     for name in CONTRIB_CANDIDATES:
@@ -98,6 +109,19 @@ def _contrib_algorithms() -> dict[str, type[BaseAlgorithm]]:
         if cls is not None and "CnnPolicy" in getattr(cls, "policy_aliases", {}):
             found[name] = cls
     return found
+
+
+def _unusable_contrib_reason(name: str) -> str:
+    """Why the sb3-contrib algorithm ``name`` (one of CONTRIB_CANDIDATES) cannot be used here."""
+    contrib = _contrib_module()
+    if contrib is None:
+        return f"algorithm {name!r} needs sb3-contrib, which is not installed (pip install sb3-contrib, or the rl extra)"
+    cls = getattr(contrib, name, None)
+    if cls is None:
+        return f"the installed sb3-contrib {getattr(contrib, '__version__', '')} has no algorithm {name!r}"
+    policies = ", ".join(getattr(cls, "policy_aliases", {})) or "none"
+    return (f"algorithm {name!r} of sb3-contrib has no CnnPolicy (its policies: {policies}), so it cannot learn from "
+            "GraspTuple-v0's RGBD images")
 
 
 def available_algorithms() -> list[str]:
@@ -115,10 +139,10 @@ def algorithm_class(name: str) -> type[BaseAlgorithm]:
     contrib = {n.upper(): cls for n, cls in _contrib_algorithms().items()}
     if name.upper() in contrib:
         return contrib[name.upper()]
-    if name.upper() in {n.upper() for n in CONTRIB_CANDIDATES}:
-        raise ValueError(f"algorithm {name!r} needs sb3-contrib, which is not installed (pip install sb3-contrib); "
-                         f"available: {available_algorithms()}")
-    raise ValueError(f"unknown algorithm {name!r}; expected one of {available_algorithms()}")
+    candidate = {n.upper(): n for n in CONTRIB_CANDIDATES}.get(name.upper())
+    if candidate is not None:
+        raise UserError(f"{_unusable_contrib_reason(candidate)}; the algorithms that work: {available_algorithms()}")
+    raise UserError(f"unknown algorithm {name!r}; expected one of {available_algorithms()}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -232,6 +256,29 @@ def replay_buffer_bytes(buffer_size: int, observation_space: spaces.Box, action_
     return rows * (observation * (1 if optimize_memory_usage else 2) + action + 3 * 4)
 
 
+def env_replay_buffer_bytes(buffer_size: int, image_size: int, optimize_memory_usage: bool = True) -> int:
+    """:func:`replay_buffer_bytes` of GraspTuple-v0 at ``image_size`` (square RGBD uint8 images, 3 float32 actions).
+    SB3's defaults, ``buffer_size=10**6`` and ``optimize_memory_usage=False``, give 30.5 GiB at 64 px."""
+    observations = spaces.Box(0, 255, (image_size, image_size, 4), np.uint8)
+    return replay_buffer_bytes(buffer_size, observations, spaces.Box(-1.0, 1.0, (3,), np.float32), 1,
+                               optimize_memory_usage)
+
+
+def available_memory_bytes() -> int | None:
+    """The memory a new allocation can have without swapping: psutil's figure, else Linux's MemAvailable; None
+    when neither is known."""
+    try:
+        import psutil
+    except ImportError:
+        try:
+            with open("/proc/meminfo") as f:
+                fields = dict(line.split(":", 1) for line in f if ":" in line)
+            return int(fields["MemAvailable"].split()[0]) * 1024
+        except (OSError, KeyError, ValueError):
+            return None
+    return int(psutil.virtual_memory().available)
+
+
 # --------------------------------------------------------------------------------------------
 # Configuration
 # --------------------------------------------------------------------------------------------
@@ -292,7 +339,10 @@ class RLConfig:
     algo_kwargs: dict[str, Any] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
+        from grasp_env.objects import resolve_objects  # (pybullet: imported when a config is made, not with rl)
+
         algorithm_class(self.algo)  # validates the name
+        resolve_objects(self.objects)  # an unknown name here, not as a dead env worker later
         if self.features not in FEATURES:
             raise ValueError(f"features must be one of {FEATURES}, got {self.features!r}")
         if self.features == "grasping":
@@ -374,17 +424,23 @@ def algorithm_kwargs(config: RLConfig, env: VecEnv) -> dict[str, Any]:
 
 
 def check_replay_memory(config: RLConfig, env: VecEnv, kwargs: Mapping[str, Any]) -> int | None:
-    """Bytes of the replay buffer ``kwargs`` ask for (None for on-policy); ValueError above the limit."""
+    """Bytes of the replay buffer ``kwargs`` ask for (None for on-policy); a UserError when they exceed
+    ``config.buffer_memory_gib`` or the memory available now (:func:`available_memory_bytes`)."""
     if "buffer_size" not in kwargs:
         return None
     observation_space = env.observation_space
-    size = replay_buffer_bytes(int(kwargs["buffer_size"]), observation_space, env.action_space, env.num_envs,
-                               bool(kwargs.get("optimize_memory_usage", False)))
+    buffer_size, optimize = int(kwargs["buffer_size"]), bool(kwargs.get("optimize_memory_usage", False))
+    size = replay_buffer_bytes(buffer_size, observation_space, env.action_space, env.num_envs, optimize)
     limit = config.buffer_memory_gib * 2**30
-    if size > limit:
-        raise ValueError(f"a replay buffer of {kwargs['buffer_size']} transitions of {observation_space.shape} "
-                         f"{observation_space.dtype} takes {size / 2**30:.1f} GiB > buffer_memory_gib="
-                         f"{config.buffer_memory_gib}: lower buffer_size or image_size, or set optimize_memory_usage")
+    available = available_memory_bytes()
+    if size > limit or (available is not None and size > available):
+        over = f"buffer_memory_gib={config.buffer_memory_gib}" if size > limit else \
+            f"the {available / 2**30:.1f} GiB of memory available"
+        fits = int(min(limit, available if available is not None else limit) * buffer_size // size)
+        raise UserError(f"a replay buffer of {buffer_size} transitions of {observation_space.shape} "
+                        f"{observation_space.dtype} takes {size / 2**30:.1f} GiB > {over}: lower buffer_size (at "
+                        f"most {fits} fit; default: the budget) or image_size" +
+                        ("" if optimize else ", or set optimize_memory_usage=True (half the memory)"))
     return size
 
 

@@ -14,6 +14,7 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.preprocessing import preprocess_obs
 
 import grasp_env  # noqa: F401
+from grasp_env.errors import UserError
 from grasp_env.conventions import decode_depth
 from grasp_env.conventions import FAILURE_REASONS
 from grasp_env.reference_grasps import reference_grasp_action
@@ -233,14 +234,34 @@ def test_replay_buffer_bytes_match_sb3s_arrays(make_env, optimize):
         sum(a.nbytes for a in arrays)
 
 
-def test_a_replay_buffer_above_the_memory_limit_is_refused_before_it_is_allocated(tmp_path):
+def test_a_replay_buffer_above_the_memory_limit_is_refused_before_it_is_allocated(tmp_path, monkeypatch):
     config = short_config(tmp_path, "SAC", buffer_size=10**6, buffer_memory_gib=1.0)
     env = rl.make_training_env(config)
     try:
-        with pytest.raises(ValueError, match=r"GiB > buffer_memory_gib=1.0"):
+        with pytest.raises(UserError, match=r"GiB > buffer_memory_gib=1.0: lower buffer_size \(at most 2\d{5} fit"):
+            rl.build_agent(config, env)
+        # Below the limit, but above the memory this machine has free: refused too (SB3 allocates it lazily and
+        # the process would die as the buffer fills).
+        monkeypatch.setattr(rl, "available_memory_bytes", lambda: 2**29)
+        config = short_config(tmp_path, "SAC", buffer_size=2 * 10**5, buffer_memory_gib=16.0)
+        with pytest.raises(UserError, match=r"takes 1.0 GiB > the 0.5 GiB of memory available: lower buffer_size "
+                                            r"\(at most 1\d{5} fit"):
             rl.build_agent(config, env)
     finally:
         env.close()
+
+
+def test_sb3s_default_buffer_size_and_what_a_plain_sb3_user_is_told(make_env, monkeypatch):
+    env = make_env(image_size=64)
+    bytes_64 = rl.replay_buffer_bytes(10**6, env.observation_space, env.action_space, 1, False)
+    assert rl.env_replay_buffer_bytes(10**6, 64, optimize_memory_usage=False) == bytes_64
+    assert bytes_64 / 2**30 == pytest.approx(30.54, abs=0.01)  # SB3's defaults: 10^6 transitions, stored twice
+    # The rl extra installs psutil, so SB3 itself warns a plain SAC("CnnPolicy", env) of a buffer that does not fit.
+    import psutil
+
+    monkeypatch.setattr(psutil, "virtual_memory", lambda: type("Memory", (), {"available": 2**20})())
+    with pytest.warns(UserWarning, match="not have apparently enough memory to store the complete replay buffer"):
+        SAC("CnnPolicy", make_env(image_size=SIZE), buffer_size=1000, learning_starts=0, device="cpu")
 
 
 def test_policy_kwargs_merge_defaults_grasping_features_and_the_callers(tmp_path, checkpoint):
@@ -256,14 +277,26 @@ def test_policy_kwargs_merge_defaults_grasping_features_and_the_callers(tmp_path
 
 
 def test_algorithm_names():
+    import sb3_contrib  # the rl extra installs it
+
     assert rl.algorithm_class("ppo") is PPO and rl.algorithm_class("SAC") is SAC
-    with pytest.raises(ValueError, match="unknown algorithm"):
+    with pytest.raises(UserError, match="unknown algorithm"):
         rl.algorithm_class("DQN")
-    try:
-        import sb3_contrib  # noqa: F401
-    except ImportError:
-        with pytest.raises(ValueError, match="sb3-contrib"):
-            rl.algorithm_class("TQC")
-        assert "TQC" not in rl.available_algorithms()
-    else:
-        assert rl.algorithm_class("TQC").__name__ == "TQC"
+    assert rl.algorithm_class("TQC") is sb3_contrib.TQC and rl.algorithm_class("trpo") is sb3_contrib.TRPO
+    assert rl.available_algorithms() == ["PPO", "A2C", "SAC", "TD3", "DDPG", "TQC", "TRPO"]
+
+
+@pytest.mark.parametrize("algo, policies", [("ARS", "MlpPolicy, LinearPolicy"), ("CrossQ", "MlpPolicy")])
+def test_an_sb3_contrib_algorithm_without_a_cnn_policy_is_refused_for_that_reason(algo, policies):
+    # (It used to say that sb3-contrib was not installed, with sb3-contrib installed.)
+    with pytest.raises(UserError) as caught:
+        rl.algorithm_class(algo)
+    assert str(caught.value) == (f"algorithm {algo!r} of sb3-contrib has no CnnPolicy (its policies: {policies}), so "
+                                 "it cannot learn from GraspTuple-v0's RGBD images; the algorithms that work: "
+                                 f"{rl.available_algorithms()}")
+
+
+def test_an_unknown_object_is_refused_when_the_config_is_made(tmp_path):
+    # Not later, as a SubprocVecEnv worker that died (ConnectionResetError).
+    with pytest.raises(UserError, match="unknown object 'nosuch'"):
+        short_config(tmp_path, "PPO", objects=["box", "nosuch"])
