@@ -10,9 +10,10 @@ new object is taught with only that object's data; a new single-task model takes
 The options override the config (or the single task's defaults, learners.train.single_task_values), then each
 --set KEY=VALUE (any key of learners.train.SequenceConfig).
 
-An existing non-empty --output-dir is refused (--overwrite replaces the training files in it); without
---output-dir (and no output_dir in the config) the run gets a fresh folder runs/train/<name>[_N]. The data are
-checked first: a task without a successful grasp, or with images of another size than the model's, is refused.
+An existing non-empty output folder (--output-dir or the config's output_dir) is refused (--overwrite replaces the
+training files in it); without --output-dir (and no output_dir in the config) the run gets a fresh folder
+runs/train/<name>[_N]. The data are checked first: a task without a successful grasp, or with images of another
+size than the model's, is refused.
 """
 
 from __future__ import annotations
