@@ -16,39 +16,40 @@ scenes of ``trials_per_scene`` trials (its scene numbers k = base, base + 1, ...
 successes reach ``min_positives`` or ``max_extra_scenes`` were added. Extras computed in parallel beyond the
 stopping point are dropped, so the extras stored are the same for any W.
 
-``workers = W >= 1`` runs W processes (forkserver context), each with its own envs, one scene at a time
-each; ``workers = 0`` runs in this process. A worker that dies (e.g. a crash inside pybullet) is reported
-with the scene it was on. Ctrl-C stops the workers, writes the complete scenes and re-raises; rerunning
-with the same arguments resumes (after SIGKILL too: at most the scenes in flight are lost).
+The scenes run on a pool of env workers (:mod:`grasp_env.workers`): ``workers = W >= 1`` workers on the
+``local`` backend (processes on this machine) or the ``ray`` backend (actors on a Ray cluster, ``address`` to join
+one); ``workers = 0`` runs in this process. Each worker keeps one env per object alive across its scenes and is
+sent scene numbers, never images; the driver (this process) stores each scene as it comes back. A worker that dies
+mid-scene (a crash inside pybullet, a SIGKILL, a lost Ray node) is replaced and its scenes run again elsewhere; the
+summary lists them under ``retried``, and the file is the same as without the fault. Ctrl-C stops the workers,
+writes the complete scenes and re-raises; rerunning with the same arguments resumes (after a SIGKILL of the driver
+too: at most the scenes in flight are lost).
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing
 import os
-import signal
 import time
-import traceback
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
 from grasp_env.collect_spec import BALANCE_THRESHOLD, CollectionSpec
-from grasp_env.conventions import ENV_ID
-from grasp_env.env import GraspTupleEnv
-from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
+from grasp_env.conventions import ENV_ID, QUALIFIED_ENV_ID
 from grasp_env.objects import OBJECT_SETS, resolve_objects
 from grasp_env.policies import GraspPolicy, QuasiRandomPolicy
 from grasp_env.robots import ROBOTS
 from grasp_env.sim import RENDERERS
+from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
+from grasp_env.workers import EnvCache, EnvSpec, WorkerCrashed, drive, open_pool
 
-_POLL_S = 1.0
+__all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob", "WorkerCrashed",
+           "collect", "format_collection_summary", "normalise_objects", "scene_seeds", "summarize_collection"]
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -138,12 +139,13 @@ def scene_seeds(seed: int, index: int) -> tuple[int, np.random.Generator]:
 
 
 # ----------------------------------------------------------------------------------------------------
-# Collecting one scene (in a worker process or in this one)
+# Collecting one scene (the job of the workers of grasp_env.workers)
 
 
 @dataclass(frozen=True)
 class SceneJob:
-    """What a worker needs to collect any scene of a run (picklable)."""
+    """Collects any scene of a run: ``job(envs, (index, obj, num_trials))`` is scene ``index`` (of object
+    ``obj``) and its trials. Picklable; shipped once to each worker, with its policy."""
 
     objects: tuple[Any, ...]   # normalised entries, one per object
     seed: int
@@ -157,25 +159,14 @@ class SceneJob:
         return {"objects": list(self.objects), "robot": self.robot, "image_size": list(self.image_size),
                 "renderer": self.renderer}
 
+    def env_spec(self, obj: int) -> EnvSpec:
+        """The env of object ``obj`` alone (one per object, kept by each worker across its scenes)."""
+        return EnvSpec.of(QUALIFIED_ENV_ID, {**self.env_kwargs(), "objects": [self.objects[obj]]})
 
-class SceneCollector:
-    """Collects scenes of one run: one env per object, built on first use (a worker holds one of these)."""
-
-    def __init__(self, job: SceneJob) -> None:
-        self.job = job
-        self._envs: dict[int, Any] = {}
-
-    def _env(self, obj: int) -> Any:
-        if obj not in self._envs:
-            kwargs = self.job.env_kwargs()
-            kwargs["objects"] = [self.job.objects[obj]]
-            self._envs[obj] = GraspTupleEnv(**kwargs)
-        return self._envs[obj]
-
-    def collect(self, index: int, obj: int, num_trials: int) -> tuple[SceneRecord, TrialTable]:
-        """Scene ``index`` (of object ``obj``) and its ``num_trials`` trials."""
-        env = self._env(obj)
-        env_seed, rng = scene_seeds(self.job.seed, index)
+    def __call__(self, envs: EnvCache, item: tuple[int, int, int]) -> tuple[SceneRecord, TrialTable]:
+        index, obj, num_trials = item
+        env = envs.get(self.env_spec(obj))
+        env_seed, rng = scene_seeds(self.seed, index)
         _, info = env.reset(seed=env_seed)
         scene = info["scene"]
         record: SceneRecord | None = None
@@ -187,122 +178,13 @@ class SceneCollector:
                                      intrinsics=info["intrinsics"], extrinsics=info["extrinsics"],
                                      object_name=info["object"], object_pose=info["object_pose"], seed=env_seed,
                                      scene=scene)
-            action = self.job.policy(observation, info, rng)
+            action = self.policy(observation, info, rng)
             _, _, _, _, outcome = env.step(action)
             rows.append({"scene_index": index, "pixel": outcome["pixel"], "theta": outcome["theta"],
                          "action": action, "success": outcome["is_success"], "grasp_pose": outcome["grasp_pose"],
                          "failure_reason": outcome["failure_reason"], "lift_height": outcome["lift_height"]})
         assert record is not None, "a scene has at least one trial"
         return record, TrialTable.from_rows(rows)
-
-    def close(self) -> None:
-        for env in self._envs.values():
-            env.close()
-        self._envs.clear()
-
-
-def _worker_main(conn: Connection, job: SceneJob) -> None:
-    """A worker process: collect the scenes it is sent until told to stop or the parent goes away."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    collector = SceneCollector(job)
-    try:
-        while True:
-            try:
-                task = conn.recv()
-            except (EOFError, OSError):
-                return
-            if task is None:
-                return
-            index, obj, num_trials = task
-            try:
-                reply: tuple = ("ok", index, *collector.collect(index, obj, num_trials))
-            except Exception:  # noqa: BLE001 - reported to the parent, which raises
-                reply = ("error", index, traceback.format_exc())
-            try:
-                conn.send(reply)
-            except (BrokenPipeError, OSError):
-                return
-    finally:
-        collector.close()
-
-
-class WorkerCrashed(RuntimeError):
-    """A worker process died (not by an exception of Python) while collecting a scene."""
-
-
-def _describe_exit(code: int | None) -> str:
-    if code is not None and code < 0:
-        try:
-            return f"killed by {signal.Signals(-code).name}"
-        except ValueError:
-            return f"killed by signal {-code}"
-    return f"exit code {code}"
-
-
-class _Workers:
-    """W worker processes, one scene each at a time; results as they come."""
-
-    def __init__(self, job: SceneJob, count: int) -> None:
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload(["grasp_env.collect"])  # workers fork with pybullet etc. imported
-        self._procs: list[Any] = []
-        self._conns: list[Connection] = []
-        self.tasks: list[tuple[int, int, int] | None] = []
-        for _ in range(count):
-            parent, child = context.Pipe()
-            proc = context.Process(target=_worker_main, args=(child, job), daemon=True)
-            proc.start()
-            child.close()
-            self._procs.append(proc)
-            self._conns.append(parent)
-            self.tasks.append(None)
-
-    def idle(self) -> list[int]:
-        return [w for w, task in enumerate(self.tasks) if task is None]
-
-    @property
-    def busy(self) -> int:
-        return sum(task is not None for task in self.tasks)
-
-    def submit(self, worker: int, task: tuple[int, int, int]) -> None:
-        self.tasks[worker] = task
-        self._conns[worker].send(task)
-
-    def results(self, describe: Any) -> list[tuple]:
-        """Wait (up to a second) for replies; raise WorkerCrashed if a busy worker died."""
-        sentinels = {proc.sentinel: w for w, proc in enumerate(self._procs)}
-        conns = {id(conn): w for w, conn in enumerate(self._conns) if self.tasks[w] is not None}
-        ready = wait([self._conns[w] for w in conns.values()] + list(sentinels), timeout=_POLL_S)
-        replies = []
-        for item in ready:
-            if isinstance(item, Connection):
-                w = conns[id(item)]
-                try:
-                    replies.append(item.recv())
-                except (EOFError, OSError):
-                    continue  # the worker died: its sentinel says how
-                self.tasks[w] = None
-        for item in ready:
-            if not isinstance(item, Connection):
-                w = sentinels[item]
-                proc = self._procs[w]
-                proc.join()
-                raise WorkerCrashed(f"worker {proc.pid} died ({_describe_exit(proc.exitcode)}) while collecting "
-                                    f"{describe(self.tasks[w])}")
-        return replies
-
-    def close(self) -> None:
-        """Stop the workers now (a scene in flight is abandoned)."""
-        for proc in self._procs:
-            if proc.is_alive():
-                proc.terminate()
-        for proc in self._procs:
-            proc.join(timeout=10)
-            if proc.is_alive():
-                proc.kill()
-                proc.join()
-        for conn in self._conns:
-            conn.close()
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -342,7 +224,7 @@ class _Run:
     def __init__(self, plan: CollectionPlan, writer: CollectionWriter, window: int) -> None:
         self.plan = plan
         self.writer = writer
-        self.window = max(window, 1)
+        self.window = max(window, 1)  # extras of one object in flight at once
         self.progress: Any = None  # a tqdm bar, once the resumed counts are known
         self.states = [_ObjectState() for _ in plan.object_names]
         self.pending = [i for i in plan.base_indices() if i not in writer.completed]
@@ -404,8 +286,9 @@ class _Run:
         self._count(index, trials, new=True)
         self._update_extras(self.plan.object_of(index))
 
-    def accept(self, index: int, scene: SceneRecord, trials: TrialTable) -> None:
+    def accept(self, index: int, result: tuple[SceneRecord, TrialTable]) -> None:
         """A scene came back: store it, or (an extra) hold it until the extras before it are stored."""
+        scene, trials = result
         obj = self.plan.object_of(index)
         state = self.states[obj]
         if not self.plan.is_extra(index):
@@ -422,11 +305,12 @@ class _Run:
                 break
             self._store(self.plan.index_of(obj, number), *state.buffer.pop(number))
 
-    def next_task(self) -> tuple[int, int, int] | None:
-        """The next scene to collect, as (index, object, trials), or None for now."""
+    def next_item(self) -> tuple[int, tuple[int, int, int], str] | None:
+        """The next scene to collect as ``(index, (index, object, trials), label)`` (what
+        :func:`grasp_env.workers.drive` asks for), or None for now."""
         if self.pending:
             index = self.pending.pop()
-            return index, self.plan.object_of(index), self.plan.trials_in(index)
+            return self._item(index, self.plan.trials_in(index))
         for obj, state in enumerate(self.states):
             limit = self.plan.base_scenes + self.plan.max_extra_scenes
             if state.extras_active and not state.extras_finished and state.in_flight < self.window \
@@ -434,35 +318,12 @@ class _Run:
                 index = self.plan.index_of(obj, state.next_extra)
                 state.next_extra += 1
                 state.in_flight += 1
-                return index, obj, self.plan.trials_per_scene
+                return self._item(index, self.plan.trials_per_scene)
         return None
 
-    def describe_task(self, task: tuple[int, int, int] | None) -> str:
-        if task is None:
-            return "no scene"
-        index, obj, trials = task
-        return f"scene {index} (object {self.plan.object_names[obj]!r}, {trials} trials)"
-
-
-def _run_in_process(run: _Run, collector: SceneCollector) -> None:
-    while (task := run.next_task()) is not None:
-        index, obj, num_trials = task
-        run.accept(index, *collector.collect(index, obj, num_trials))
-
-
-def _run_with_workers(run: _Run, workers: _Workers) -> None:
-    while True:
-        for w in workers.idle():
-            task = run.next_task()
-            if task is None:
-                break
-            workers.submit(w, task)
-        if workers.busy == 0:
-            return
-        for reply in workers.results(run.describe_task):
-            if reply[0] == "error":
-                raise RuntimeError(f"collecting scene {reply[1]} failed in a worker:\n{reply[2]}")
-            run.accept(*reply[1:])
+    def _item(self, index: int, trials: int) -> tuple[int, tuple[int, int, int], str]:
+        obj = self.plan.object_of(index)
+        return index, (index, obj, trials), f"scene {index} (object {self.plan.object_names[obj]!r}, {trials} trials)"
 
 
 def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: CollectionSpec | None = None, *,
@@ -471,13 +332,15 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
     """Collect (or resume collecting) a grasp dataset at ``path``; see the module docstring.
 
     :param objects: object names, set names, paths or user-object dicts (as for the env); scenes cycle through them.
-    :param spec: trials, seed, robot, image size, class balance, renderer and workers (:class:`CollectionSpec`).
+    :param spec: trials, seed, robot, image size, class balance, renderer, workers and their backend
+        (:class:`CollectionSpec`).
     :param spec_fields: fields of ``spec`` set by name (on the default spec when ``spec`` is None); ``trials``
         is accepted for ``trials_per_object``, so ``collect(path, objects, trials=..., trials_per_scene=...,
         seed=..., workers=...)`` works as it always did.
     :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
     :param progress: show a tqdm bar (trials/s and the running success ratio) on stderr.
-    :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did).
+    :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did; the
+        scenes ``retried`` after a worker died; the ``pool``'s costs, :class:`grasp_env.workers.DriveStats`).
 
     An existing file (or journal) made with other arguments raises CollectionMismatchError; one made with
     the same arguments is resumed. KeyboardInterrupt stops the workers, writes the complete scenes
@@ -526,18 +389,9 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
                        desc=Path(path).name, dynamic_ncols=True)
             run.progress = bar
         try:
-            if workers == 0:
-                collector = SceneCollector(job)
-                try:
-                    _run_in_process(run, collector)
-                finally:
-                    collector.close()
-            else:
-                pool = _Workers(job, workers)
-                try:
-                    _run_with_workers(run, pool)
-                finally:
-                    pool.close()
+            with open_pool(workers, spec.backend, spec.address) as pool:
+                stats = drive(pool, job, run.next_item, run.accept)
+                retries = [r.to_dict() for r in pool.retries]
         finally:
             if bar is not None:
                 bar.close()
@@ -545,7 +399,8 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
     summary = summarize_collection(Path(path), plan, run.states)
     summary.update(elapsed_s=elapsed, new_trials=run.new_trials, resumed_scenes=resumed_scenes,
                    trials_per_s=run.new_trials / elapsed if elapsed > 0 else float("nan"),
-                   dropped_extra_trials=run.dropped_extra_trials, workers=workers)
+                   dropped_extra_trials=run.dropped_extra_trials, workers=workers, backend=spec.backend,
+                   retried=retries, pool=stats.to_dict())
     return CollectionResult(Path(path), summary)
 
 
@@ -611,8 +466,11 @@ def format_collection_summary(summary: Mapping[str, Any]) -> str:
     ]
     if "elapsed_s" in summary:
         lines.append(f"this run: {summary['new_trials']} new trials in {summary['elapsed_s']:.1f} s "
-                     f"({summary['trials_per_s']:.1f} trials/s, {summary['workers']} workers); "
+                     f"({summary['trials_per_s']:.1f} trials/s, {summary['workers']} workers, backend "
+                     f"{summary['backend']}); "
                      f"{summary['resumed_scenes']} scenes were already stored")
+    for row in summary.get("retried", []):
+        lines.append(f"retried: {row['item']}: {row['reason']}")
     lines.append(f"{'object':<18} {'scenes':>6} {'trials':>6} {'succ':>5} {'ratio':>6} {'base ratio':>10}  balance")
     for name, row in summary["objects"].items():
         lines.append(f"{name:<18} {row['scenes']:>6} {row['trials']:>6} {row['successes']:>5} "

@@ -10,6 +10,8 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
+from grasp_env.workers import check_backend
+
 #: The success ratio below which ``min_positives`` takes effect (issue 3: "when it falls below 5%").
 BALANCE_THRESHOLD = 0.05
 
@@ -25,8 +27,9 @@ def check_int(name: str, value: Any, minimum: int) -> int:
 class CollectionSpec:
     """How a collection run samples each object (see :mod:`grasp_env.collect`).
 
-    Every field but ``workers`` shapes the file's content and is recorded in it: an existing file is resumed
-    only with the same values, and the same spec and objects give the same file for any number of workers.
+    Every field but ``workers``, ``backend`` and ``address`` shapes the file's content and is recorded in it: an
+    existing file is resumed only with the same values, and the same spec and objects give the same file for any
+    number of workers on either backend.
 
     :param trials_per_object: grasp trials per object on its base scenes.
     :param trials_per_scene: trials on each scene (the scene is replayed between them).
@@ -37,7 +40,9 @@ class CollectionSpec:
     :param balance_threshold: the base success ratio below which ``min_positives`` applies.
     :param max_extra_scenes: the most extra scenes per object; None: 10x its base scenes.
     :param renderer: the env's renderer (``tiny`` or ``opengl``).
-    :param workers: worker processes; 0 collects in the calling process. Not part of the content.
+    :param workers: env workers; 0 collects in the calling process. Not part of the content.
+    :param backend: where the workers run (:mod:`grasp_env.workers`): ``local`` processes or ``ray`` actors.
+    :param address: the Ray cluster to join (``"auto"``, ``"host:6379"``); None starts a local one.
     """
 
     trials_per_object: int = 1000
@@ -50,6 +55,8 @@ class CollectionSpec:
     max_extra_scenes: int | None = None
     renderer: str = "tiny"
     workers: int = 1
+    backend: str = "local"
+    address: str | None = None
 
     def __post_init__(self) -> None:
         check_int("trials_per_object", self.trials_per_object, 1)
@@ -57,6 +64,7 @@ class CollectionSpec:
         check_int("seed", self.seed, 0)
         check_int("min_positives", self.min_positives, 0)
         check_int("workers", self.workers, 0)
+        check_backend(self.backend, self.address, self.workers)
         if self.max_extra_scenes is not None:
             check_int("max_extra_scenes", self.max_extra_scenes, 0)
         if isinstance(self.balance_threshold, bool) or not 0.0 <= float(self.balance_threshold) <= 1.0:
@@ -82,7 +90,8 @@ class CollectionSpec:
         return 10 * self.base_scenes if self.max_extra_scenes is None else int(self.max_extra_scenes)
 
     def content(self) -> dict[str, Any]:
-        """The fields that shape the data (all but ``workers``), JSON-able: what a cache key hashes."""
+        """The fields that shape the data (all but ``workers``, ``backend``, ``address``), JSON-able: what a cache
+        key hashes."""
         height, width = self.image_shape
         return {"trials": int(self.trials_per_object), "trials_per_scene": int(self.trials_per_scene),
                 "seed": int(self.seed), "robot": self.robot,

@@ -12,10 +12,12 @@ The procedure (paper, section 5.2):
   Stopping at the first success loses nothing: success@k only asks whether one of the first k succeeded.
 * **Scores.** success@k = the fraction of scenes whose first success has rank <= k (:func:`success_at_k`);
   per object with the number of scenes and a 95% Wilson score interval (:func:`wilson_interval`).
-* **Parallel and repeatable.** :class:`TrialRunner` runs scenes in ``workers`` processes (forkserver), each
-  with its own env built by ``gymnasium.make("grasp_env:GraspTuple-v0", ...)``; scene replay is
-  bit-identical, so the outcomes depend on the seeds only, not on the number of workers. The workers never
-  import torch (this module imports it lazily), so each uses one thread for the simulation and nothing else.
+* **Parallel and repeatable.** :class:`TrialRunner` runs scenes on a pool of ``workers`` env workers
+  (:mod:`grasp_env.workers`: local processes or Ray actors), each with its own env built by
+  ``gymnasium.make("grasp_env:GraspTuple-v0", ...)``; a worker is sent the scene's replay dict and actions,
+  not its images. Scene replay is bit-identical, so the outcomes depend on the seeds only, not on the number
+  of workers, the backend, or a worker that died and had its scenes run again. The workers never import torch
+  (this module imports it lazily), so each uses one thread for the simulation and nothing else.
 
 Continual-learning metrics over ``R[i][j]`` (score on object j after task i) are :func:`continual_metrics`.
 """
@@ -25,7 +27,6 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import multiprocessing
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
@@ -33,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from grasp_env.conventions import QUALIFIED_ENV_ID
+from grasp_env.workers import DriveStats, EnvCache, EnvSpec, Retry, WorkerPool, check_backend, open_pool, run_all
 
 if TYPE_CHECKING:
     from learners.model import GraspNet
@@ -133,10 +135,9 @@ class HeldOutScene:
 
 
 def make_env(env_kwargs: Mapping[str, Any], env_id: str = QUALIFIED_ENV_ID) -> Any:
-    """``gymnasium.make(env_id, **env_kwargs)`` (the only way this package reaches the simulator)."""
-    import gymnasium
-
-    return gymnasium.make(env_id, disable_env_checker=True, **dict(env_kwargs))
+    """``gymnasium.make(env_id, **env_kwargs)`` (the only way this package reaches the simulator), built as the
+    workers of :class:`TrialRunner` build theirs."""
+    return EnvSpec.of(env_id, env_kwargs).make()
 
 
 def make_heldout_scenes(objects: Sequence[str], scenes_per_object: int, seed: int, env_kwargs: Mapping[str, Any],
@@ -318,17 +319,6 @@ def policy_actions(policy: Callable[[np.ndarray, Mapping[str, Any], np.random.Ge
 # Running trials
 
 
-_WORKER_ENV: Any = None
-
-
-def _init_worker(env_id: str, env_kwargs: dict) -> None:
-    global _WORKER_ENV
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-    _WORKER_ENV = make_env(env_kwargs, env_id)
-
-
 def run_scene_trials(env: Any, scene: Mapping[str, Any], actions: np.ndarray, k: int,
                      stop_at_success: bool = True) -> tuple[list[bool], list[str]]:
     """Try ``actions`` in order on the restored ``scene`` (each on a fresh replay) until a success (if
@@ -348,30 +338,44 @@ def run_scene_trials(env: Any, scene: Mapping[str, Any], actions: np.ndarray, k:
     return successes, reasons
 
 
-def _worker_task(task: tuple[int, dict, np.ndarray, int, bool]) -> tuple[int, list[bool], list[str]]:
-    index, scene, actions, k, stop = task
-    return (index, *run_scene_trials(_WORKER_ENV, scene, actions, k, stop))
+@dataclass(frozen=True)
+class SceneTrialsJob:
+    """The evaluation's job for :mod:`grasp_env.workers`: ``job(envs, (scene, actions, k, stop_at_success))`` is
+    :func:`run_scene_trials` on the worker's env of ``env``."""
+
+    env: EnvSpec
+
+    def __call__(self, envs: EnvCache, item: tuple[dict, np.ndarray, int, bool]) -> tuple[list[bool], list[str]]:
+        scene, actions, k, stop_at_success = item
+        return run_scene_trials(envs.get(self.env), scene, actions, k, stop_at_success)
 
 
 class TrialRunner:
-    """Executes ranked actions on held-out scenes, in ``workers`` processes (0: in this process).
+    """Executes ranked actions on held-out scenes on a pool of env workers (:mod:`grasp_env.workers`).
 
     :param env_kwargs: the env's arguments (``objects`` must hold every object of the scenes to run).
-    :param workers: worker processes, each with its own env.
+    :param workers: env workers, each with its own env (0: in this process).
     :param env_id: the Gymnasium id (tests use scripted envs).
+    :param backend: ``local`` (processes) or ``ray`` (actors on a Ray cluster); ``address``: the cluster to join.
 
-    Use as a context manager; one runner (one pool) serves any number of :meth:`run` calls.
+    Use as a context manager; one runner (one pool, started on the first :meth:`run`) serves any number of
+    :meth:`run` calls. ``retries`` lists the scenes run again after a worker died; ``stats`` what the runs cost.
     """
 
-    def __init__(self, env_kwargs: Mapping[str, Any], workers: int = 0, env_id: str = QUALIFIED_ENV_ID) -> None:
+    def __init__(self, env_kwargs: Mapping[str, Any], workers: int = 0, env_id: str = QUALIFIED_ENV_ID,
+                 backend: str = "local", address: str | None = None) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
             raise ValueError(f"workers: expected an int >= 0, got {workers!r}")
+        check_backend(backend, address, workers)
         self.env_kwargs = dict(env_kwargs)
         self.workers = workers
         self.env_id = env_id
+        self.backend = backend
+        self.address = address
+        self.job = SceneTrialsJob(EnvSpec.of(env_id, self.env_kwargs))
         self.trials_run = 0
-        self._env: Any = None
-        self._pool: Any = None
+        self.stats = DriveStats()
+        self._pool: WorkerPool | None = None
 
     def __enter__(self) -> "TrialRunner":
         return self
@@ -382,41 +386,33 @@ class TrialRunner:
     def close(self) -> None:
         """Stop the workers and close the envs."""
         if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
+            self._pool.close()
             self._pool = None
-        if self._env is not None:
-            self._env.close()
-            self._env = None
+
+    @property
+    def pool(self) -> WorkerPool:
+        """The runner's pool of workers (started on first use)."""
+        if self._pool is None:
+            self._pool = open_pool(self.workers, self.backend, self.address)
+        return self._pool
+
+    @property
+    def retries(self) -> list[Retry]:
+        return list(self._pool.retries) if self._pool is not None else []
 
     def run(self, scenes: Sequence[HeldOutScene], actions: Sequence[np.ndarray], k: int = MAX_PROPOSALS,
             stop_at_success: bool = True) -> list[SceneOutcome]:
         """The outcome of each scene's ranked ``actions`` (``(m, 3)`` each, m may be < k), in scene order."""
         if len(scenes) != len(actions):
             raise ValueError(f"got {len(scenes)} scenes but {len(actions)} action lists")
-        tasks = []
-        for i, (scene, acts) in enumerate(zip(scenes, actions)):
-            acts = np.asarray(acts, dtype=np.float32).reshape(-1, 3)
-            tasks.append((i, scene.scene, acts[:k], k, stop_at_success))
-        results: dict[int, tuple[list[bool], list[str]]] = {}
-        if self.workers == 0:
-            if self._env is None:
-                self._env = make_env(self.env_kwargs, self.env_id)
-            for task in tasks:
-                index, successes, reasons = task[0], *run_scene_trials(self._env, *task[1:])
-                results[index] = (successes, reasons)
-        else:
-            for index, successes, reasons in self._get_pool().imap_unordered(_worker_task, tasks, chunksize=1):
-                results[index] = (successes, reasons)
-        outcomes = [SceneOutcome(s.object_name, s.number, s.seed, *results[i]) for i, s in enumerate(scenes)]
+        items = [(scene.scene, np.asarray(acts, dtype=np.float32).reshape(-1, 3)[:k], k, stop_at_success)
+                 for scene, acts in zip(scenes, actions)]
+        labels = [f"held-out scene {s.number} of {s.object_name!r}" for s in scenes]
+        results, stats = run_all(self.pool, self.job, items, labels)
+        self.stats.add(stats)
+        outcomes = [SceneOutcome(s.object_name, s.number, s.seed, *result) for s, result in zip(scenes, results)]
         self.trials_run += sum(o.trials for o in outcomes)
         return outcomes
-
-    def _get_pool(self) -> Any:
-        if self._pool is None:
-            context = multiprocessing.get_context("forkserver")
-            self._pool = context.Pool(self.workers, initializer=_init_worker, initargs=(self.env_id, self.env_kwargs))
-        return self._pool
 
 
 def evaluate_network(runner: TrialRunner, model: "GraspNet", scenes: Sequence[HeldOutScene],

@@ -43,6 +43,7 @@ import torch
 from grasp_env.collect_spec import CollectFn, CollectionSpec
 from grasp_env.config import build, load_config
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
+from grasp_env.workers import check_backend
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
 from learners.findings import add_findings
@@ -73,7 +74,8 @@ class DataSpec(CollectionSpec):
 
 @dataclass
 class EvaluationSpec:
-    """Closed-loop evaluation: held-out scenes per object, proposals tried per scene, seed, workers, robot."""
+    """Closed-loop evaluation: held-out scenes per object, proposals tried per scene, seed, workers and where they
+    run (``backend``, ``address``: :mod:`grasp_env.workers`), robot."""
 
     scenes_per_object: int = 50
     proposals: int = ev.MAX_PROPOSALS
@@ -82,6 +84,15 @@ class EvaluationSpec:
     robot: str = "gripper"
     #: methods whose final network is run again by the UR-10 arm on the same scenes and proposals
     arm_check: list[str] = field(default_factory=list)
+    backend: str = "local"
+    address: str | None = None
+
+    def __post_init__(self) -> None:
+        check_backend(self.backend, self.address, self.workers)
+
+    def runner(self, env_kwargs: Mapping[str, Any]) -> ev.TrialRunner:
+        """A :class:`learners.evaluate.TrialRunner` of ``env_kwargs`` on this section's workers."""
+        return ev.TrialRunner(env_kwargs, self.workers, backend=self.backend, address=self.address)
 
 
 @dataclass
@@ -303,7 +314,7 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
             "seeds": {name: [s.seed for s in scenes if s.object_name == name] for name in config.all_objects},
             "disjoint_from_training": disjoint}
 
-    runner = ev.TrialRunner({**env_kwargs, "objects": config.all_objects}, config.evaluation.workers)
+    runner = config.evaluation.runner({**env_kwargs, "objects": config.all_objects})
     ctx = _Context(config, run_dir, store, scenes, runner, log, results)
     try:
         results["methods"], results["outcomes"], results["continual"], results["training"] = {}, {}, {}, {}
@@ -328,6 +339,7 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
     finally:
         runner.close()
     results["trials_executed_in_evaluation"] = runner.trials_run + arm_trials
+    results["evaluation_retried"] = [r.to_dict() for r in runner.retries]  # scenes run again after a worker died
     results["timings"] = dict(log.timings)
     results["wall_time_s"] = time.perf_counter() - log.start
     results["machine"] = {"start": machine_start, "end": machine()}
@@ -473,7 +485,7 @@ def _run_arm_check(ctx: _Context) -> int:
     k = config.evaluation.proposals
     env_kwargs = {"robot": "ur10", "image_size": config.data.image_size, "objects": config.all_objects}
     out: dict[str, Any] = {}
-    with ctx.log.stage("UR-10 arm check"), ev.TrialRunner(env_kwargs, config.evaluation.workers) as arm:
+    with ctx.log.stage("UR-10 arm check"), config.evaluation.runner(env_kwargs) as arm:
         for label in labels:
             objects = ev.table_objects(ctx.results["methods"][label])
             model = GraspNet.from_checkpoint(ctx.final_checkpoints[label])
@@ -486,7 +498,8 @@ def _run_arm_check(ctx: _Context) -> int:
             ctx.log(f"  {label} on the UR-10: mean success@{k} {ev.mean_success_at(out[label]['table'], k):.3f} "
                     f"(gripper {ev.mean_success_at(ctx.results['methods'][label], k):.3f})")
         trials = arm.trials_run
-    ctx.results["arm_check"] = {"robot": "ur10", "methods": out}
+        retried = [r.to_dict() for r in arm.retries]
+    ctx.results["arm_check"] = {"robot": "ur10", "methods": out, "retried": retried}
     return trials
 
 

@@ -3,6 +3,8 @@
     python scripts/collect.py --objects bar --trials 1000 --trials-per-scene 10 --workers 2 --seed 0 \\
         --out runs/data/bar.h5
     python scripts/collect.py --objects simple --trials 1000 --workers 2 --min-positives 50 --out runs/data/simple.h5
+    python scripts/collect.py --objects all --trials 1000 --workers 64 --backend ray --address auto \\
+        --out runs/data/all.h5                 # on a Ray cluster (README: "Collecting on many machines")
 
 Rerunning the same command resumes an interrupted collection; other arguments on an existing file are refused.
 """
@@ -26,7 +28,10 @@ def main() -> int:
                         help="object names, set names (simple, complex, all) or .urdf/.obj paths")
     parser.add_argument("--trials", type=int, required=True, help="grasp trials per object")
     parser.add_argument("--trials-per-scene", type=int, default=10)
-    parser.add_argument("--workers", type=int, default=1, help="worker processes (0: in this process)")
+    parser.add_argument("--workers", type=int, default=1, help="env workers (0: in this process)")
+    parser.add_argument("--backend", default="local", choices=["local", "ray"],
+                        help="local: worker processes here; ray: actors on a Ray cluster")
+    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True, help="the HDF5 file to write (or resume)")
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
@@ -42,7 +47,7 @@ def main() -> int:
         spec = CollectionSpec(trials_per_object=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
                               robot=args.robot, image_size=args.image_size, min_positives=args.min_positives,
                               balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
-                              workers=args.workers)
+                              workers=args.workers, backend=args.backend, address=args.address)
         resolve_objects(args.objects)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     try:

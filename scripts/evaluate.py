@@ -28,7 +28,10 @@ def main() -> int:
     parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
     parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
     parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
-    parser.add_argument("--workers", type=int, default=2, help="worker processes, each with its own env (0: here)")
+    parser.add_argument("--workers", type=int, default=2, help="env workers, each with its own env (0: here)")
+    parser.add_argument("--backend", default="local", choices=["local", "ray"],
+                        help="local: worker processes here; ray: actors on a Ray cluster")
+    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
     parser.add_argument("--image-size", type=int, default=64, help="for --policy (a checkpoint has its own)")
     parser.add_argument("--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against")
@@ -60,22 +63,27 @@ def main() -> int:
     scenes = ev.make_heldout_scenes(objects, args.scenes, args.seed, env_kwargs)
     with checking_input():  # a held-out scene that is also a training scene
         checked = ev.check_heldout_against_training(scenes, sorted(set(training))) if training else None
-    with ev.TrialRunner({**env_kwargs, "objects": objects}, args.workers) as runner:
+    with ev.TrialRunner({**env_kwargs, "objects": objects}, args.workers, backend=args.backend,
+                        address=args.address) as runner:
         if args.checkpoint:
             outcomes = ev.evaluate_network(runner, model, scenes, args.proposals)
         else:
             policy, draws = (QuasiRandomPolicy(), args.proposals) if args.policy == "quasi_random" else \
                 (PrincipalAxisPolicy(), 1)
             outcomes = runner.run(scenes, ev.policy_actions(policy, scenes, draws, args.seed), args.proposals)
+        retried = [r.to_dict() for r in runner.retries]
     table = ev.per_object_scores(outcomes, args.proposals, objects)
     print(f"{args.checkpoint or args.policy}: {args.scenes} held-out scenes per object, seed {args.seed}, "
           f"top-{args.proposals}, robot {args.robot}; "
           + (f"disjoint from {checked['training_scenes']} training scenes" if checked else "no training data checked"))
     print("\n".join(score_table_markdown(table, args.proposals)))
+    for row in retried:
+        print(f"retried: {row['item']}: {row['reason']}")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "scores": table,
-                                        "disjoint": checked, "outcomes": [o.to_dict() for o in outcomes]}, indent=1))
+                                        "disjoint": checked, "outcomes": [o.to_dict() for o in outcomes],
+                                        "retried": retried}, indent=1))
     return 0
 
 

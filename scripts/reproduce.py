@@ -29,7 +29,9 @@ def main() -> int:
     source.add_argument("--rebuild-report", type=Path, metavar="RUN_DIR", help="redraw a finished run's report")
     parser.add_argument("--name", help="run name (default: the preset's); the report goes to <output-root>/<name>/")
     parser.add_argument("--output-root", help="default: the config's (runs)")
-    parser.add_argument("--workers", type=int, help="collection and evaluation worker processes")
+    parser.add_argument("--workers", type=int, help="collection and evaluation env workers")
+    parser.add_argument("--backend", choices=["local", "ray"], help="where the workers run (default: the config's)")
+    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config entry (YAML value), e.g. --set ewc.lambda_reg=10000 --set augment=true")
     parser.add_argument("--data-only", action="store_true", help="collect (or check) the data and stop")
@@ -49,6 +51,9 @@ def main() -> int:
     overrides += [("output_root", args.output_root)] if args.output_root else []
     if args.workers is not None:
         overrides += [("data.workers", args.workers), ("evaluation.workers", args.workers)]
+    for key in ("backend", "address"):
+        if getattr(args, key) is not None:
+            overrides += [(f"data.{key}", getattr(args, key)), (f"evaluation.{key}", getattr(args, key))]
     config = load_config(ExperimentConfig, path, overrides + args.set)
 
     from grasp_env.collect import collect, format_collection_summary

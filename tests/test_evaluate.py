@@ -85,7 +85,7 @@ def test_runner_tries_ranks_in_order_on_replayed_scenes_and_stops_at_first_succe
                ranked([0.5, 0.6])]
     with ev.TrialRunner({}, workers=0, env_id=SCRIPTED_ID) as runner:
         outcomes = runner.run(scenes, actions, k=4)
-        executed = list(runner._env.unwrapped.executed)
+        executed = list(runner.pool.envs.get(runner.job.env).unwrapped.executed)
     assert [o.successes for o in outcomes] == [[False, True], [False] * 4, [True], [False] * 4]
     assert outcomes[3].failure_reasons == ["missed", "missed", ev.NO_PROPOSAL, ev.NO_PROPOSAL]
     assert [o.first_success for o in outcomes] == [2, None, 1, None]

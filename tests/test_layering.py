@@ -135,6 +135,13 @@ def test_importing_all_of_grasp_env_leaves_torch_and_learners_out():
     assert "torch" not in loaded and "learners" not in loaded
 
 
+@pytest.mark.parametrize("package", ["grasp_env", "learners"])
+def test_ray_is_imported_only_when_the_ray_backend_is_used(package):
+    imported, loaded = modules_after_importing(package)
+    assert any(name.endswith(".workers") or name == "learners.evaluate" for name in imported)
+    assert "ray" not in loaded
+
+
 def test_no_arrow_points_up():
     """grasp_env imports neither learners nor scripts; learners does not import scripts."""
     for package, above in (("grasp_env", ("learners", "scripts")), ("learners", ("scripts",))):

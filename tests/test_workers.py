@@ -1,0 +1,217 @@
+"""Tests of the worker pool (grasp_env.workers) on both backends, the Ray one on a local 2-CPU cluster started
+here: the collection file is byte-identical for either backend and any worker count; a worker SIGKILLed
+mid-scene has its scenes run again and the file is still the same; a job's exception is not retried; each
+worker keeps one env per env spec; evaluation gives the outcomes of one process; bad backends are refused."""
+
+from __future__ import annotations
+
+import datetime
+import os
+import signal
+import subprocess
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import grasp_env.store.attrs
+from grasp_env.collect import SceneJob, collect
+from grasp_env.collect_spec import CollectionSpec
+from grasp_env.policies import QuasiRandomPolicy
+from grasp_env.workers import EnvCache, EnvSpec, JobFailed, check_backend, open_pool, run_all
+
+REPO = Path(__file__).resolve().parents[1]
+TESTS = Path(__file__).resolve().parent
+SIZE = 64
+#: 2 objects x 3 base scenes of 3 trials, and extra scenes (balance_threshold=1 makes every ratio low).
+ARGS = {"objects": ["bar", "box"], "trials": 9, "trials_per_scene": 3, "seed": 7, "min_positives": 3,
+        "balance_threshold": 1.0, "max_extra_scenes": 2, "image_size": SIZE}
+
+#: Calls of a KillingPolicy in this process, per marker.
+_CALLS: dict[str, int] = {}
+
+
+@dataclass(frozen=True)
+class KillingPolicy:
+    """The quasi-random policy, except that it SIGKILLs its own process (as a segfault in the simulator
+    would) on its ``kill_at``-th call in that process, once per ``marker`` file, which it creates then. It
+    describes itself as the quasi-random policy, so the file it makes is that policy's."""
+
+    marker: str
+    kill_at: int
+    policy: QuasiRandomPolicy = QuasiRandomPolicy()
+
+    def __call__(self, observation, info, rng):
+        _CALLS[self.marker] = _CALLS.get(self.marker, 0) + 1
+        if _CALLS[self.marker] == self.kill_at:
+            try:
+                os.close(os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
+            except FileExistsError:
+                pass  # another worker was killed already
+            else:
+                os.kill(os.getpid(), signal.SIGKILL)
+        return self.policy(observation, info, rng)
+
+    def describe(self) -> dict:
+        return self.policy.describe()
+
+
+@dataclass(frozen=True)
+class EnvProbe:
+    """A job that says which worker ran it, on which of its envs, and how many envs it holds."""
+
+    env: EnvSpec
+
+    def __call__(self, envs: EnvCache, item: int) -> tuple[int, int, int, int]:
+        return item, os.getpid(), id(envs.get(self.env)), len(envs)
+
+
+class FixedClock(datetime.datetime):
+    """A clock at one instant: files written under it have the same creation time."""
+
+    @classmethod
+    def now(cls, tz=None):
+        return datetime.datetime(2024, 1, 1, tzinfo=tz)
+
+
+@pytest.fixture(scope="module")
+def ray_cluster():
+    """A local Ray cluster of 2 CPUs for this module; its workers can import the test modules (the jobs and
+    policies defined here). CI installs ray (scripts/setup.sh), elsewhere its tests are skipped without it."""
+    ray = pytest.importorskip("ray") if not os.environ.get("CI") else __import__("ray")
+    path = os.pathsep.join(p for p in (str(TESTS), os.environ.get("PYTHONPATH")) if p)
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
+             runtime_env={"env_vars": {"PYTHONPATH": path}})
+    yield ray
+    ray.shutdown()
+
+
+@pytest.fixture(params=["local", "ray"])
+def backend(request) -> str:
+    if request.param == "ray":
+        request.getfixturevalue("ray_cluster")
+    return request.param
+
+
+@pytest.fixture
+def fixed_clock(monkeypatch):
+    monkeypatch.setattr(grasp_env.store.attrs, "datetime", FixedClock)
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory) -> bytes:
+    """The bytes of ARGS's file collected in this process (workers=0) at the fixed creation time."""
+    path = tmp_path_factory.mktemp("reference") / "reference.h5"
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(grasp_env.store.attrs, "datetime", FixedClock)
+        collect(path, workers=0, progress=False, **ARGS)
+    return path.read_bytes()
+
+
+@pytest.mark.slow
+def test_the_file_is_byte_identical_for_either_backend_and_any_worker_count(backend, reference, tmp_path,
+                                                                            fixed_clock):
+    for workers in (1, 2):
+        path = tmp_path / f"{backend}_{workers}.h5"
+        summary = collect(path, workers=workers, backend=backend, progress=False, **ARGS).summary
+        assert summary["backend"] == backend and summary["retried"] == []
+        assert summary["pool"]["items"] >= summary["scenes"]  # speculative extras may be dropped
+        assert path.read_bytes() == reference, f"{backend} with {workers} workers"
+
+
+@pytest.mark.slow
+def test_a_worker_killed_mid_scene_has_its_scenes_run_again_and_nothing_is_lost(backend, reference, tmp_path,
+                                                                               fixed_clock):
+    marker = tmp_path / "killed"
+    # The 5th grasp in a worker is the 2nd trial of its 2nd scene.
+    policy = KillingPolicy(str(marker), kill_at=5)
+    summary = collect(tmp_path / "killed.h5", workers=2, backend=backend, policy=policy, progress=False,
+                      **ARGS).summary
+    assert marker.exists(), "no worker was killed"
+    running = [r for r in summary["retried"] if r["reason"].endswith("while running it")]
+    assert len(running) == 1 and running[0]["item"].startswith("scene ")
+    assert all("died" in r["reason"] for r in summary["retried"])
+    if backend == "local":
+        assert "killed by SIGKILL" in running[0]["reason"]
+    assert (tmp_path / "killed.h5").read_bytes() == reference  # every scene once, as without the fault
+
+
+def test_a_job_that_raises_fails_the_run_with_its_traceback_and_is_not_retried():
+    job = SceneJob(objects=("bar",), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny",
+                   policy=QuasiRandomPolicy())
+    with open_pool(1) as pool:
+        pool.submit(0, job, (0, 3, 1), "scene 0 of object 3")  # there is no object 3
+        with pytest.raises(JobFailed, match=r"(?s)scene 0 of object 3 failed in worker \d+.*IndexError"):
+            while pool.in_flight:
+                pool.wait()
+        assert pool.retries == []
+
+
+@pytest.mark.slow
+def test_a_job_that_raises_on_ray_fails_the_run_with_its_traceback(ray_cluster):
+    job = SceneJob(objects=("bar",), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny",
+                   policy=QuasiRandomPolicy())
+    with open_pool(1, "ray") as pool:
+        with pytest.raises(JobFailed, match=r"(?s)scene 0 of object 3 failed in Ray actor pid \d+.*IndexError"):
+            run_all(pool, job, [(0, 3, 1)], ["scene 0 of object 3"])
+        assert pool.retries == []
+
+
+@pytest.mark.slow
+def test_each_worker_keeps_one_env_per_spec_across_items(backend):
+    bar = EnvSpec.of("grasp_env:GraspTuple-v0", {"objects": ["bar"], "image_size": 32})
+    box = EnvSpec.of("grasp_env:GraspTuple-v0", {"objects": ["box"], "image_size": 32})
+    with open_pool(2, backend) as pool:
+        results, stats = run_all(pool, EnvProbe(bar), list(range(6)))
+        more, _ = run_all(pool, EnvProbe(box), list(range(6, 12)))
+    assert [r[0] for r in results + more] == list(range(12))  # in the order of the items
+    assert stats.items == 6 and stats.worker_cpu_s > 0
+    envs = {}
+    for (_, pid, env, count), spec in zip(results + more, [bar] * 6 + [box] * 6):
+        assert envs.setdefault((pid, spec), env) == env, "a worker built a second env for the same spec"
+        assert count <= 2
+    assert len({pid for pid, _ in envs}) <= 2
+
+
+@pytest.mark.slow
+def test_evaluation_on_ray_gives_the_outcomes_of_one_process(ray_cluster):
+    from learners import evaluate as ev
+
+    kwargs = {"robot": "gripper", "image_size": 32}
+    scenes = ev.make_heldout_scenes(["bar", "box"], 2, seed=4, env_kwargs=kwargs)
+    actions = ev.policy_actions(QuasiRandomPolicy(), scenes, 4, seed=3)
+    with ev.TrialRunner({**kwargs, "objects": ["bar", "box"]}, workers=0) as runner:
+        serial = runner.run(scenes, actions, 4, stop_at_success=False)
+    with ev.TrialRunner({**kwargs, "objects": ["bar", "box"]}, workers=2, backend="ray") as runner:
+        remote = runner.run(scenes, actions, 4, stop_at_success=False)
+        assert runner.retries == [] and runner.trials_run == 16
+    assert [o.to_dict() for o in remote] == [o.to_dict() for o in serial]
+
+
+def test_backends_addresses_and_workers_that_do_not_go_together_are_refused():
+    check_backend("local", None, 0)
+    check_backend("ray", "auto", 4)
+    for args, message in [(("slurm", None, 2), "backend: expected one of"),
+                          (("local", "auto", 2), "only the ray backend joins a cluster"),
+                          (("ray", "", 2), "address: expected a Ray address"),
+                          (("ray", None, 0), "the ray backend needs workers >= 1")]:
+        with pytest.raises(ValueError, match=message):
+            check_backend(*args)
+    with pytest.raises(ValueError, match="backend"):
+        CollectionSpec(backend="threads")
+    assert CollectionSpec(backend="ray", address="auto").content() == CollectionSpec().content()
+    with pytest.raises(ValueError, match="workers"):
+        open_pool(-1)
+    with pytest.raises(TypeError, match="JSON-able"):
+        EnvSpec.of("grasp_env:GraspTuple-v0", {"objects": [object()]})
+    assert EnvSpec.of("x", {"image_size": np.int64(32)}).kwargs == {"image_size": 32}
+
+
+def test_collect_script_refuses_an_address_without_the_ray_backend(tmp_path):
+    done = subprocess.run([sys.executable, str(REPO / "scripts" / "collect.py"), "--objects", "bar", "--trials", "2",
+                           "--address", "auto", "--out", str(tmp_path / "x.h5"), "--no-progress"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode != 0 and "only the ray backend joins a cluster" in done.stderr
+    assert not (tmp_path / "x.h5").exists()
