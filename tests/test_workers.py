@@ -5,12 +5,9 @@ worker keeps one env per env spec; evaluation gives the outcomes of one process;
 
 from __future__ import annotations
 
-import datetime
 import os
-import signal
 import subprocess
 import sys
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -20,70 +17,22 @@ import grasp_env.store.attrs
 from grasp_env.collect import SceneJob, collect
 from grasp_env.collect_spec import CollectionSpec
 from grasp_env.policies import QuasiRandomPolicy
-from grasp_env.workers import EnvCache, EnvSpec, JobFailed, check_backend, open_pool, run_all
+from grasp_env.workers import EnvSpec, JobFailed, check_backend, open_pool, run_all
+from worker_helpers import EnvProbe, FixedClock, KillingPolicy, import_ray, ray_runtime_env
 
 REPO = Path(__file__).resolve().parents[1]
-TESTS = Path(__file__).resolve().parent
 SIZE = 64
 #: 2 objects x 3 base scenes of 3 trials, and extra scenes (balance_threshold=1 makes every ratio low).
 ARGS = {"objects": ["bar", "box"], "trials": 9, "trials_per_scene": 3, "seed": 7, "min_positives": 3,
         "balance_threshold": 1.0, "max_extra_scenes": 2, "image_size": SIZE}
 
-#: Calls of a KillingPolicy in this process, per marker.
-_CALLS: dict[str, int] = {}
-
-
-@dataclass(frozen=True)
-class KillingPolicy:
-    """The quasi-random policy, except that it SIGKILLs its own process (as a segfault in the simulator
-    would) on its ``kill_at``-th call in that process, once per ``marker`` file, which it creates then. It
-    describes itself as the quasi-random policy, so the file it makes is that policy's."""
-
-    marker: str
-    kill_at: int
-    policy: QuasiRandomPolicy = QuasiRandomPolicy()
-
-    def __call__(self, observation, info, rng):
-        _CALLS[self.marker] = _CALLS.get(self.marker, 0) + 1
-        if _CALLS[self.marker] == self.kill_at:
-            try:
-                os.close(os.open(self.marker, os.O_CREAT | os.O_EXCL | os.O_WRONLY))
-            except FileExistsError:
-                pass  # another worker was killed already
-            else:
-                os.kill(os.getpid(), signal.SIGKILL)
-        return self.policy(observation, info, rng)
-
-    def describe(self) -> dict:
-        return self.policy.describe()
-
-
-@dataclass(frozen=True)
-class EnvProbe:
-    """A job that says which worker ran it, on which of its envs, and how many envs it holds."""
-
-    env: EnvSpec
-
-    def __call__(self, envs: EnvCache, item: int) -> tuple[int, int, int, int]:
-        return item, os.getpid(), id(envs.get(self.env)), len(envs)
-
-
-class FixedClock(datetime.datetime):
-    """A clock at one instant: files written under it have the same creation time."""
-
-    @classmethod
-    def now(cls, tz=None):
-        return datetime.datetime(2024, 1, 1, tzinfo=tz)
-
 
 @pytest.fixture(scope="module")
 def ray_cluster():
-    """A local Ray cluster of 2 CPUs for this module; its workers can import the test modules (the jobs and
-    policies defined here). CI installs ray (scripts/setup.sh), elsewhere its tests are skipped without it."""
-    ray = pytest.importorskip("ray") if not os.environ.get("CI") else __import__("ray")
-    path = os.pathsep.join(p for p in (str(TESTS), os.environ.get("PYTHONPATH")) if p)
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False,
-             runtime_env={"env_vars": {"PYTHONPATH": path}})
+    """A local Ray cluster of 2 CPUs for this module; its workers import the test modules (the jobs and
+    policies they are sent)."""
+    ray = import_ray()
+    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env=ray_runtime_env())
     yield ray
     ray.shutdown()
 
