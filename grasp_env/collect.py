@@ -233,6 +233,7 @@ class _Run:
         self.successes_stored = 0
         self.new_trials = 0
         self.dropped_extra_trials = 0
+        self._unwritten: list[tuple[int, SceneRecord, TrialTable]] = []  # accepted, not yet written
         self._restore(writer)
 
     def _restore(self, writer: CollectionWriter) -> None:
@@ -282,9 +283,14 @@ class _Run:
             state.buffer.clear()
 
     def _store(self, index: int, scene: SceneRecord, trials: TrialTable) -> None:
-        self.writer.add_scene(index, scene, trials)
+        self._unwritten.append((index, scene, trials))
         self._count(index, trials, new=True)
         self._update_extras(self.plan.object_of(index))
+
+    def write(self) -> None:
+        """Store the scenes accepted since the last call, with one fsync (durable on return)."""
+        self.writer.add_scenes(self._unwritten)
+        self._unwritten.clear()
 
     def accept(self, index: int, result: tuple[SceneRecord, TrialTable]) -> None:
         """A scene came back: store it, or (an extra) hold it until the extras before it are stored."""
@@ -390,7 +396,7 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
             run.progress = bar
         try:
             with open_pool(workers, spec.backend, spec.address) as pool:
-                stats = drive(pool, job, run.next_item, run.accept)
+                stats = drive(pool, job, run.next_item, run.accept, run.write)
                 retries = [r.to_dict() for r in pool.retries]
         finally:
             if bar is not None:

@@ -52,6 +52,8 @@ DEFAULT_DEPTH = 2
 MAX_ATTEMPTS = 3
 #: The longest a pool waits for results before it returns to its driver loop (s).
 POLL_S = 1.0
+#: A Ray pool none of whose actors started in this long (s) warns that the cluster has no CPU free for them.
+RAY_START_WARNING_S = 60.0
 
 
 def check_backend(backend: str, address: str | None, workers: int) -> None:
@@ -315,9 +317,10 @@ class DriveStats:
 
 
 def drive(pool: WorkerPool, job: Job, next_item: Callable[[], tuple[Hashable, Any, str] | None],
-          accept: Callable[[Hashable, Any], None]) -> DriveStats:
+          accept: Callable[[Hashable, Any], None], flush: Callable[[], None] | None = None) -> DriveStats:
     """Keep ``pool`` full from ``next_item()`` (``(tag, item, label)``, or None for nothing now) and hand each
-    result to ``accept(tag, result)`` as it arrives, until nothing is in flight and ``next_item`` has nothing."""
+    result to ``accept(tag, result)`` as it arrives, until nothing is in flight and ``next_item`` has nothing.
+    ``flush()`` follows each batch of results that arrived together (to store them with one fsync)."""
     stats = DriveStats()
     start, cpu_start = time.perf_counter(), time.process_time()
     while True:
@@ -334,6 +337,8 @@ def drive(pool: WorkerPool, job: Job, next_item: Callable[[], tuple[Hashable, An
             accept(done.tag, done.result)
             stats.items += 1
             stats.worker_cpu_s += done.worker_cpu_s
+        if finished and flush is not None:
+            flush()
         stats.driver_busy_s += time.perf_counter() - busy_from
     stats.wall_s = time.perf_counter() - start
     stats.driver_cpu_s = time.process_time() - cpu_start
@@ -620,6 +625,8 @@ class _RayPool(WorkerPool):
             warnings.warn(f"workers={workers} but the Ray cluster has {cpus:g} CPUs: the actors beyond them wait for "
                           "CPUs, the others do the work", stacklevel=3)
         self._actors = [self._start() for _ in range(workers)]
+        self._opened = time.monotonic()
+        self._warned = False
 
     def _start(self) -> _Actor:
         handle = self._actor_class.remote()
@@ -653,6 +660,7 @@ class _RayPool(WorkerPool):
             return []
         first, _ = ray.wait(refs, num_returns=1, timeout=timeout)
         if not first:
+            self._warn_if_none_started()
             return []
         ready = set(ray.wait(refs, num_returns=len(refs), timeout=0)[0]) | set(first)
         finished: list[Finished] = []
@@ -672,6 +680,16 @@ class _RayPool(WorkerPool):
                 finished.append(Finished(actor.tasks.pop(ref).tag, result, cpu_s))
         self._dispatch()
         return finished
+
+    def _warn_if_none_started(self) -> None:
+        if self._warned or any(a.ready_ref is None for a in self._actors) or \
+                time.monotonic() - self._opened < RAY_START_WARNING_S:
+            return
+        self._warned = True
+        free = self._ray.available_resources().get("CPU", 0)
+        warnings.warn(f"none of the {self.workers} Ray actors started in {RAY_START_WARNING_S:g} s: the cluster has "
+                      f"{free:g} of {self._ray.cluster_resources().get('CPU', 0):g} CPUs free (another pool or job "
+                      "holding them?); waiting on", stacklevel=3)
 
     def _started(self, actor: _Actor) -> None:
         try:

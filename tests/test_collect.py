@@ -69,9 +69,15 @@ def descendants(pid: int) -> set[int]:
 
 
 def stored_scene_count(path: Path) -> int:
-    """Scenes in the file plus those journaled beside it."""
+    """Scenes in the file plus those journaled beside it (a journal part holds one or more)."""
     journal = parts_dir(path)
-    parts = len(list(journal.glob("*.npz"))) if journal.exists() else 0
+    parts = 0
+    for part in journal.glob("*.npz") if journal.exists() else ():
+        try:
+            with np.load(part) as z:
+                parts += np.atleast_1d(z["index"]).size
+        except (OSError, ValueError, KeyError):  # gone (a snapshot took it in) or being replaced
+            continue
     if not path.exists():
         return parts
     try:

@@ -15,6 +15,7 @@ import pytest
 
 from grasp_env.store import (VOLATILE_ATTRS, CollectionMismatchError, CollectionWriter, DatasetError, GraspDataset,
                              SceneRecord, TrialTable, parts_dir, scene_records_equal, trial_tables_equal)
+from grasp_env.store.schema import TRIAL_SPEC
 from grasp_env.testing import random_scene_record
 from store_helpers import STORE_ATTRS
 
@@ -231,3 +232,43 @@ def test_writer_file_is_valid_from_the_start_and_single_writer(tmp_path: Path) -
     assert resumed.finalize() == path
     with GraspDataset(path) as ds:
         assert ds.collection_indices.tolist() == [1, 2, 3] and ds.attrs["complete"] is True
+
+
+def test_a_batch_of_scenes_is_stored_as_the_same_scenes_one_by_one(tmp_path: Path) -> None:
+    reference = uninterrupted(tmp_path / "one_by_one.h5")
+    path = tmp_path / "batched.h5"
+    with CollectionWriter(path, WRITER_ATTRS, COLLECTION) as writer:
+        # Out of order and in uneven batches, as a driver receives them from its workers.
+        order = np.random.default_rng(3).permutation(N_SCENES).tolist()
+        for start, stop in ((0, 1), (1, 8), (8, 9), (9, 25), (25, N_SCENES)):
+            writer.add_scenes([(i, *scene_for(i)) for i in order[start:stop]])
+        assert len(list(writer.parts.glob("scene_*.npz"))) == 5  # one journal part (one fsync) per batch
+        assert trial_tables_equal(writer.stored_trials(), TrialTable.concat(
+            [scene_for(i)[1] for i in range(N_SCENES)]))
+        with pytest.raises(ValueError, match="scene 3 is already stored"):
+            writer.add_scenes([(3, *scene_for(3))])
+        with pytest.raises(ValueError, match="scene 41 is already stored"):
+            writer.add_scenes([(41, *scene_for(41)), (41, *scene_for(41))])
+        assert len(writer.completed) == N_SCENES  # a refused batch stores nothing
+    with GraspDataset(path) as batched, GraspDataset(reference) as ref:
+        assert_same_content(batched, ref)
+
+
+def test_a_journal_of_single_scene_parts_written_before_batches_resumes(tmp_path: Path) -> None:
+    path = tmp_path / "old_journal.h5"
+    killed = CollectionWriter(path, WRITER_ATTRS, COLLECTION)
+    killed.close()  # as if killed after its start: the journal stays
+    for index in range(5):  # parts as journaled before batches: one scene each, without a batch axis
+        scene, trials = scene_for(index)
+        arrays = {name: getattr(scene, name) for name in ("rgb", "depth", "mask", "intrinsics", "extrinsics",
+                                                          "object_pose")}
+        arrays.update(object_name=np.asarray(scene.object_name), seed=np.asarray(scene.seed, dtype=np.int64),
+                      scene=np.asarray(json.dumps(scene.scene, sort_keys=True)), index=np.asarray(index, dtype=np.int64))
+        arrays.update({f"trial_{name}": getattr(trials, name) for name in TRIAL_SPEC})
+        np.savez(parts_dir(path) / f"scene_{index:09d}.npz", **arrays)
+    with CollectionWriter(path, WRITER_ATTRS, COLLECTION) as resumed:
+        assert resumed.completed == set(range(5))
+        assert trial_tables_equal(resumed.stored_trials(), TrialTable.concat([scene_for(i)[1] for i in range(5)]))
+        resumed.add_scenes([(i, *scene_for(i)) for i in range(5, N_SCENES)])
+    with GraspDataset(path) as ds, GraspDataset(uninterrupted(tmp_path / "reference.h5")) as ref:
+        assert_same_content(ds, ref)

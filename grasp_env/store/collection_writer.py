@@ -1,8 +1,9 @@
 """The crash-safe writer of one collection run (:class:`CollectionWriter`), with its journal.
 
 Crash safety of a collection (``CollectionWriter``): the HDF5 file at ``path`` is never open for writing.
-Each finished scene is journaled as one small ``.npz`` in ``<path>.parts/`` (temp name, fsync,
-``os.replace``, fsync of the directory), and ``path`` is rewritten atomically from time to time from its
+Each batch of finished scenes (one scene, or every scene a driver received at once: one fsync for all) is
+journaled as one small ``.npz`` in ``<path>.parts/`` (temp name, fsync, ``os.replace``, fsync of the directory),
+named after its first scene; and ``path`` is rewritten atomically from time to time from its
 previous content plus the journal (temp file, fsync, ``os.replace``), after which the journaled scenes it
 now holds are deleted. ``path`` therefore always holds a complete, valid file, and the journal plus
 ``path`` always hold every scene ``add_scene`` returned from. All state is re-derived from disk, so a
@@ -17,7 +18,7 @@ import os
 import time
 import warnings
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -40,13 +41,20 @@ def parts_dir(path: str | os.PathLike) -> Path:
     return path.with_name(path.name + ".parts")
 
 
-def _write_part(directory: Path, index: int, scene: SceneRecord, trials: TrialTable) -> Path:
-    final = directory / f"{_PART_PREFIX}{index:09d}{_PART_SUFFIX}"
+_SCENE_ARRAYS = ("rgb", "depth", "mask", "intrinsics", "extrinsics", "object_pose")
+
+
+def _write_part(directory: Path, entries: Sequence[tuple[int, SceneRecord, TrialTable]]) -> Path:
+    """Journal the scenes ``entries`` (index, scene, trials) in one file, durable on return (one fsync)."""
+    final = directory / f"{_PART_PREFIX}{entries[0][0]:09d}{_PART_SUFFIX}"
     tmp = final.with_name(final.name + ".tmp")
-    arrays = {name: getattr(scene, name) for name in ("rgb", "depth", "mask", "intrinsics", "extrinsics",
-                                                      "object_pose")}
-    arrays.update(object_name=np.asarray(scene.object_name), seed=np.asarray(scene.seed, dtype=np.int64),
-                  scene=np.asarray(canonical_json(scene.scene)), index=np.asarray(index, dtype=np.int64))
+    scenes = [scene for _, scene, _ in entries]
+    arrays = {name: np.stack([getattr(scene, name) for scene in scenes]) for name in _SCENE_ARRAYS}
+    arrays.update(object_name=np.asarray([scene.object_name for scene in scenes]),
+                  seed=np.asarray([scene.seed for scene in scenes], dtype=np.int64),
+                  scene=np.asarray([canonical_json(scene.scene) for scene in scenes]),
+                  index=np.asarray([index for index, _, _ in entries], dtype=np.int64))
+    trials = TrialTable.concat([table for _, _, table in entries])
     arrays.update({f"trial_{name}": getattr(trials, name) for name in TRIAL_SPEC})
     with open(tmp, "wb") as fh:
         np.savez(fh, **arrays)
@@ -57,20 +65,32 @@ def _write_part(directory: Path, index: int, scene: SceneRecord, trials: TrialTa
     return final
 
 
-def _read_part(path: Path) -> tuple[int, SceneRecord, TrialTable]:
+def _part_indices(path: Path) -> list[int]:
+    """The collection indices a journal part holds."""
     with np.load(path, allow_pickle=False) as z:
-        scene = SceneRecord(rgb=z["rgb"], depth=z["depth"], mask=z["mask"], intrinsics=z["intrinsics"],
-                            extrinsics=z["extrinsics"], object_name=str(z["object_name"]),
-                            object_pose=z["object_pose"], seed=int(z["seed"]), scene=json.loads(str(z["scene"])))
+        return np.atleast_1d(z["index"]).astype(int).tolist()
+
+
+def _read_part(path: Path) -> list[tuple[int, SceneRecord, TrialTable]]:
+    """The scenes of a journal part, in the order written (a part of one scene without a batch axis, as
+    written before batches, reads too)."""
+    with np.load(path, allow_pickle=False) as z:
+        batched = z["index"].ndim == 1
+        take = (lambda name: z[name]) if batched else (lambda name: z[name][None])
+        indices, names, seeds, scenes = take("index"), take("object_name"), take("seed"), take("scene")
+        images = {name: take(name) for name in _SCENE_ARRAYS}
         trials = TrialTable(**{name: z[f"trial_{name}"] for name in TRIAL_SPEC})
-        return int(z["index"]), scene, trials
+    out = []
+    for i, index in enumerate(indices.tolist()):
+        record = SceneRecord(**{name: images[name][i] for name in _SCENE_ARRAYS}, object_name=str(names[i]),
+                             seed=int(seeds[i]), scene=json.loads(str(scenes[i])))
+        out.append((int(index), record, trials.select(trials.scene_index == index)))
+    return out
 
 
-def _part_index(path: Path) -> int | None:
+def _is_part(path: Path) -> bool:
     stem = path.name[len(_PART_PREFIX):-len(_PART_SUFFIX)]
-    if path.name.startswith(_PART_PREFIX) and path.name.endswith(_PART_SUFFIX) and stem.isdigit():
-        return int(stem)
-    return None
+    return path.name.startswith(_PART_PREFIX) and path.name.endswith(_PART_SUFFIX) and stem.isdigit()
 
 
 class CollectionWriter:
@@ -125,7 +145,7 @@ class CollectionWriter:
         except BaseException:
             self._unlock()
             raise
-        self.completed: set[int] = self._stored_indices() | set(self._journal())
+        self.completed: set[int] = self._stored_indices() | self._journaled_indices()
         self._since_snapshot = 0
         self._last_snapshot = time.monotonic()
         self._last_snapshot_cost = 0.0
@@ -175,15 +195,14 @@ class CollectionWriter:
             os.close(self._lock_fd)
             self._lock_fd = None
 
-    def _journal(self) -> dict[int, Path]:
+    def _journal(self) -> dict[Path, list[int]]:
+        """The journal's parts and the collection indices each holds."""
         if not self.parts.exists():
             return {}
-        found = {}
-        for p in self.parts.iterdir():
-            index = _part_index(p)
-            if index is not None:
-                found[index] = p
-        return found
+        return {p: _part_indices(p) for p in sorted(self.parts.iterdir()) if _is_part(p)}
+
+    def _journaled_indices(self) -> set[int]:
+        return {index for indices in self._journal().values() for index in indices}
 
     def _stored_indices(self) -> set[int]:
         if not self.path.exists():
@@ -197,16 +216,18 @@ class CollectionWriter:
             if p.name.endswith(".tmp"):
                 p.unlink()
         stored = self._stored_indices()
-        for index, p in self._journal().items():
-            if index in stored:
-                p.unlink()
+        for p in sorted(self.parts.iterdir()):
+            if not _is_part(p):
                 continue
             try:
-                _read_part(p)
-            except Exception as err:  # noqa: BLE001 - fsync makes this a disk fault; recollect the scene
+                indices = [index for index, _, _ in _read_part(p)]
+            except Exception as err:  # noqa: BLE001 - fsync makes this a disk fault; recollect its scenes
                 p.rename(p.with_name(p.name + ".corrupt"))
-                warnings.warn(f"{p}: unreadable journal entry ({err}); scene {index} will be collected again",
+                warnings.warn(f"{p}: unreadable journal entry ({err}); its scenes will be collected again",
                               stacklevel=3)
+                continue
+            if set(indices) <= stored:  # a snapshot took them in; it died before removing the part
+                p.unlink()
 
     def _snapshot(self, complete: bool) -> None:
         """Rewrite ``path`` atomically from its current content plus the journal."""
@@ -214,27 +235,26 @@ class CollectionWriter:
         journal = self._journal()
         base: GraspDataset | None = GraspDataset(self.path) if self.path.exists() else None
         try:
-            rows = {int(c): ("file", r) for r, c in enumerate(base.collection_indices)} if base else {}
-            for index, p in journal.items():
-                rows.setdefault(index, ("part", p))
+            rows: dict[int, tuple[str, Any]] = {int(c): ("file", r) for r, c in enumerate(base.collection_indices)} \
+                if base else {}
+            for p in journal:
+                try:
+                    entries = _read_part(p)
+                except Exception as err:  # noqa: BLE001 - any unreadable journal entry
+                    raise DatasetError(p, f"unreadable journal entry: {err}") from err
+                for index, scene, table in entries:
+                    rows.setdefault(index, ("part", (scene, table)))
             order = sorted(rows)
-            tables, cache = [], {}
+            tables = []
             for new_row, index in enumerate(order):
                 kind, where = rows[index]
-                if kind == "file":
-                    table = base.trials_for_scene(where)
-                else:
-                    try:
-                        _, scene, table = _read_part(where)
-                    except Exception as err:  # noqa: BLE001 - any unreadable journal entry
-                        raise DatasetError(where, f"unreadable journal entry: {err}") from err
-                    cache[index] = scene
+                table = base.trials_for_scene(where) if kind == "file" else where[1]
                 tables.append(table.with_scene_index(new_row))
             trials = TrialTable.concat(tables)
 
             def scene_at(i: int) -> SceneRecord:
-                kind, where = rows[order[i]]
-                return base.scene(where) if kind == "file" else cache.pop(order[i])
+                kind, where = rows.pop(order[i])
+                return base.scene(where) if kind == "file" else where[0]
 
             attrs = {**self.attrs, "complete": complete, "sources": [source_entry(self.attrs)]}
             n = len(order)
@@ -244,7 +264,7 @@ class CollectionWriter:
         finally:
             if base is not None:
                 base.close()
-        for index, p in journal.items():
+        for p in journal:
             p.unlink()
         self._since_snapshot = 0
         self._last_snapshot = time.monotonic()
@@ -253,25 +273,36 @@ class CollectionWriter:
     # -- public
     def add_scene(self, index: int, scene: SceneRecord, trials: TrialTable) -> None:
         """Store one scene and its trials (``trials.scene_index`` must all equal ``index``); durable on return."""
+        self.add_scenes([(index, scene, trials)])
+
+    def add_scenes(self, entries: Sequence[tuple[int, SceneRecord, TrialTable]]) -> None:
+        """Store several scenes (``(index, scene, trials)`` each, as :meth:`add_scene`) with one fsync; durable on
+        return. A driver that receives several finished scenes at once stores them so."""
         if self._finalized:
             raise RuntimeError(f"{self.path}: add_scene after finalize")
-        if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)) or index < 0:
-            raise ValueError(f"index: expected a non-negative int, got {index!r}")
-        index = int(index)
-        if index in self.completed:
-            raise ValueError(f"scene {index} is already stored in {self.path} (check `completed` before collecting)")
-        if not isinstance(scene, SceneRecord) or not isinstance(trials, TrialTable):
-            raise TypeError("add_scene: expected a SceneRecord and a TrialTable")
+        entries = list(entries)
+        if not entries:
+            return
         size = (self.attrs["image_height"], self.attrs["image_width"])
-        if scene.image_size != size:
-            raise ValueError(f"scene {index}: image size {scene.image_size}, collection is {size}")
-        if len(trials) and not (trials.scene_index == index).all():
-            raise ValueError(f"scene {index}: trials.scene_index must all equal {index}, got "
-                             f"{np.unique(trials.scene_index).tolist()}")
-        trials.check_semantics(size)
-        _write_part(self.parts, index, scene, trials)
-        self.completed.add(index)
-        self._since_snapshot += 1
+        seen: set[int] = set()
+        for index, scene, trials in entries:
+            if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)) or index < 0:
+                raise ValueError(f"index: expected a non-negative int, got {index!r}")
+            if index in self.completed or index in seen:
+                raise ValueError(f"scene {index} is already stored in {self.path} (check `completed` before "
+                                 "collecting)")
+            seen.add(int(index))
+            if not isinstance(scene, SceneRecord) or not isinstance(trials, TrialTable):
+                raise TypeError("add_scene: expected a SceneRecord and a TrialTable")
+            if scene.image_size != size:
+                raise ValueError(f"scene {index}: image size {scene.image_size}, collection is {size}")
+            if len(trials) and not (trials.scene_index == index).all():
+                raise ValueError(f"scene {index}: trials.scene_index must all equal {index}, got "
+                                 f"{np.unique(trials.scene_index).tolist()}")
+            trials.check_semantics(size)
+        _write_part(self.parts, [(int(index), scene, trials) for index, scene, trials in entries])
+        self.completed |= seen
+        self._since_snapshot += len(entries)
         interval = max(self._snapshot_interval_s, 20 * self._last_snapshot_cost)
         due_by_count = self._snapshot_every is not None and self._since_snapshot >= self._snapshot_every
         if due_by_count or time.monotonic() - self._last_snapshot >= interval:
@@ -285,10 +316,11 @@ class CollectionWriter:
         with GraspDataset(self.path) as ds:
             for row, index in enumerate(ds.collection_indices):
                 tables[int(index)] = ds.trials_for_scene(row).with_scene_index(int(index))
-        for index, p in self._journal().items():
-            if index not in tables:
-                with np.load(p, allow_pickle=False) as z:
-                    tables[index] = TrialTable(**{name: z[f"trial_{name}"] for name in TRIAL_SPEC})
+        for p in self._journal():
+            with np.load(p, allow_pickle=False) as z:
+                trials = TrialTable(**{name: z[f"trial_{name}"] for name in TRIAL_SPEC})
+            for index in np.unique(trials.scene_index).tolist():
+                tables.setdefault(index, trials.select(trials.scene_index == index))
         return TrialTable.concat([tables[i] for i in sorted(tables)])
 
     def flush(self) -> None:
