@@ -4,12 +4,15 @@ Numpy only: no pybullet, no env. :func:`random_scene_record` fills every field o
 with random values that obey the store's conventions (its images mean nothing; use it to test storage,
 not learning). :func:`grasp_trials` turns labelled grasps (pixels, angles, outcomes) into a trial table, and
 :func:`top_down_camera` gives the camera of a scene seen straight from above, as the env's camera at rest
-sees the table; :mod:`learners.synthetic` builds learnable scenes from both.
+sees the table; :mod:`learners.synthetic` builds learnable scenes from both. :class:`SyntheticSceneJob` is a job
+of the worker pool (:mod:`grasp_env.workers`) that returns such scenes without simulating anything: what a
+driver costs per scene when its workers are infinitely fast.
 """
 
 from __future__ import annotations
 
-from typing import Sequence
+from dataclasses import dataclass
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -88,3 +91,25 @@ def random_store_data(n_scenes: int, seed: int = 0, height: int = 24, width: int
         scenes.append(scene)
         tables.append(trials)
     return scenes, TrialTable.concat(tables)
+
+
+@dataclass(frozen=True)
+class SyntheticSceneJob:
+    """A worker-pool job: ``job(envs, index)`` is a scene of :func:`random_scene_record` of the given size and its
+    trials, numbered ``index``, without an env: the same random images each time (made once per worker), so that
+    the workers outrun any driver, whose cost per scene it measures."""
+
+    height: int = 128
+    width: int = 128
+    trials_per_scene: int = 10
+
+    def __call__(self, envs: Any, index: int) -> tuple[SceneRecord, TrialTable]:
+        key = (self.height, self.width, self.trials_per_scene)
+        if key not in _SYNTHETIC_SCENES:
+            _SYNTHETIC_SCENES[key] = random_scene_record(np.random.default_rng(0), 0, *key)
+        scene, trials = _SYNTHETIC_SCENES[key]
+        return scene, trials.with_scene_index(index)
+
+
+#: SyntheticSceneJob's scene per size, in each worker process.
+_SYNTHETIC_SCENES: dict[tuple[int, int, int], tuple[SceneRecord, TrialTable]] = {}

@@ -211,6 +211,7 @@ class WorkerPool(ABC):
         self.depth = depth
         self.max_attempts = max_attempts
         self.retries: list[Retry] = []
+        self.receive_s = 0.0  # wall time in wait() taking results in, not waiting for them
         self._job_keys: dict[int, int] = {}
         self._jobs: list[Any] = []  # kept alive so that id() keys stay unique
         self._queue: deque[_Task] = deque()
@@ -295,24 +296,25 @@ def open_pool(workers: int, backend: str = "local", address: str | None = None, 
 
 @dataclass
 class DriveStats:
-    """What a :func:`drive` loop cost: items, wall time, the driver's time outside waiting for results
-    (submitting and accepting) and its process CPU time, and the CPU seconds the items took in the workers."""
+    """What a :func:`drive` loop cost: items, wall time; the driver's time spent on them (``driver_s``: submitting,
+    taking results in and accepting them, not waiting; what bounds the workers one driver can feed) and its
+    process CPU time; the CPU seconds the items took in the workers."""
 
     items: int = 0
     wall_s: float = 0.0
-    driver_busy_s: float = 0.0
+    driver_s: float = 0.0
     driver_cpu_s: float = 0.0
     worker_cpu_s: float = 0.0
 
     def add(self, other: "DriveStats") -> None:
-        for name in ("items", "wall_s", "driver_busy_s", "driver_cpu_s", "worker_cpu_s"):
+        for name in ("items", "wall_s", "driver_s", "driver_cpu_s", "worker_cpu_s"):
             setattr(self, name, getattr(self, name) + getattr(other, name))
 
     def to_dict(self) -> dict[str, float]:
         per = 1 / self.items if self.items else float("nan")
-        return {"items": self.items, "wall_s": self.wall_s, "driver_busy_s": self.driver_busy_s,
+        return {"items": self.items, "wall_s": self.wall_s, "driver_s": self.driver_s,
                 "driver_cpu_s": self.driver_cpu_s, "worker_cpu_s": self.worker_cpu_s,
-                "driver_busy_s_per_item": self.driver_busy_s * per, "driver_cpu_s_per_item": self.driver_cpu_s * per,
+                "driver_s_per_item": self.driver_s * per, "driver_cpu_s_per_item": self.driver_cpu_s * per,
                 "worker_cpu_s_per_item": self.worker_cpu_s * per}
 
 
@@ -322,15 +324,15 @@ def drive(pool: WorkerPool, job: Job, next_item: Callable[[], tuple[Hashable, An
     result to ``accept(tag, result)`` as it arrives, until nothing is in flight and ``next_item`` has nothing.
     ``flush()`` follows each batch of results that arrived together (to store them with one fsync)."""
     stats = DriveStats()
-    start, cpu_start = time.perf_counter(), time.process_time()
+    start, cpu_start, received = time.perf_counter(), time.process_time(), pool.receive_s
+    busy = 0.0
     while True:
         busy_from = time.perf_counter()
         while pool.has_room() and (entry := next_item()) is not None:
             pool.submit(entry[0], job, entry[1], entry[2])
+        busy += time.perf_counter() - busy_from
         if pool.in_flight == 0:
-            stats.driver_busy_s += time.perf_counter() - busy_from
             break
-        stats.driver_busy_s += time.perf_counter() - busy_from
         finished = pool.wait(POLL_S)
         busy_from = time.perf_counter()
         for done in finished:
@@ -339,8 +341,9 @@ def drive(pool: WorkerPool, job: Job, next_item: Callable[[], tuple[Hashable, An
             stats.worker_cpu_s += done.worker_cpu_s
         if finished and flush is not None:
             flush()
-        stats.driver_busy_s += time.perf_counter() - busy_from
+        busy += time.perf_counter() - busy_from
     stats.wall_s = time.perf_counter() - start
+    stats.driver_s = busy + pool.receive_s - received
     stats.driver_cpu_s = time.process_time() - cpu_start
     return stats
 
@@ -496,6 +499,7 @@ class _LocalPool(WorkerPool):
         sentinels = {p.proc.sentinel: p for p in self._procs}
         busy = {id(p.conn): p for p in self._procs if p.tasks}
         ready = wait([p.conn for p in busy.values()] + list(sentinels), timeout=timeout)
+        received_from = time.perf_counter()
         finished: list[Finished] = []
         for item in ready:
             if isinstance(item, Connection):
@@ -506,6 +510,7 @@ class _LocalPool(WorkerPool):
                 finished += self._receive(worker)  # what it sent before it died
                 self._replace(worker)
         self._dispatch()
+        self.receive_s += time.perf_counter() - received_from
         return finished
 
     def _receive(self, worker: _Process) -> list[Finished]:
@@ -662,6 +667,7 @@ class _RayPool(WorkerPool):
         if not first:
             self._warn_if_none_started()
             return []
+        received_from = time.perf_counter()
         ready = set(ray.wait(refs, num_returns=len(refs), timeout=0)[0]) | set(first)
         finished: list[Finished] = []
         for actor in list(self._actors):
@@ -679,6 +685,7 @@ class _RayPool(WorkerPool):
                     raise JobFailed(f"{actor.tasks[ref].label} failed in {actor.name}:\n{err}") from None
                 finished.append(Finished(actor.tasks.pop(ref).tag, result, cpu_s))
         self._dispatch()
+        self.receive_s += time.perf_counter() - received_from
         return finished
 
     def _warn_if_none_started(self) -> None:

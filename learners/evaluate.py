@@ -357,13 +357,16 @@ class TrialRunner:
     :param workers: env workers, each with its own env (0: in this process).
     :param env_id: the Gymnasium id (tests use scripted envs).
     :param backend: ``local`` (processes) or ``ray`` (actors on a Ray cluster); ``address``: the cluster to join.
+    :param pool: an open pool to run on instead (e.g. another runner's, for another env: its workers keep an env
+        per env spec); this runner does not close it.
 
     Use as a context manager; one runner (one pool, started on the first :meth:`run`) serves any number of
-    :meth:`run` calls. ``retries`` lists the scenes run again after a worker died; ``stats`` what the runs cost.
+    :meth:`run` calls. ``retries`` lists the scenes its pool ran again after a worker died; ``stats`` what the
+    runs cost.
     """
 
     def __init__(self, env_kwargs: Mapping[str, Any], workers: int = 0, env_id: str = QUALIFIED_ENV_ID,
-                 backend: str = "local", address: str | None = None) -> None:
+                 backend: str = "local", address: str | None = None, pool: WorkerPool | None = None) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
             raise ValueError(f"workers: expected an int >= 0, got {workers!r}")
         check_backend(backend, address, workers)
@@ -375,7 +378,9 @@ class TrialRunner:
         self.job = SceneTrialsJob(EnvSpec.of(env_id, self.env_kwargs))
         self.trials_run = 0
         self.stats = DriveStats()
-        self._pool: WorkerPool | None = None
+        self._pool = pool
+        self._owns_pool = pool is None
+        self._retries_before_close: list[Retry] = []
 
     def __enter__(self) -> "TrialRunner":
         return self
@@ -384,8 +389,9 @@ class TrialRunner:
         self.close()
 
     def close(self) -> None:
-        """Stop the workers and close the envs."""
-        if self._pool is not None:
+        """Stop the workers and close their envs (unless the pool was given)."""
+        if self._pool is not None and self._owns_pool:
+            self._retries_before_close = list(self._pool.retries)
             self._pool.close()
             self._pool = None
 
@@ -398,7 +404,7 @@ class TrialRunner:
 
     @property
     def retries(self) -> list[Retry]:
-        return list(self._pool.retries) if self._pool is not None else []
+        return list(self._pool.retries) if self._pool is not None else list(self._retries_before_close)
 
     def run(self, scenes: Sequence[HeldOutScene], actions: Sequence[np.ndarray], k: int = MAX_PROPOSALS,
             stop_at_success: bool = True) -> list[SceneOutcome]:

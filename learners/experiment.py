@@ -339,7 +339,8 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
     finally:
         runner.close()
     results["trials_executed_in_evaluation"] = runner.trials_run + arm_trials
-    results["evaluation_retried"] = [r.to_dict() for r in runner.retries]  # scenes run again after a worker died
+    # the scenes run again after a worker died (the arm check's too: it runs on the same pool)
+    results["evaluation_retried"] = [r.to_dict() for r in runner.retries]
     results["timings"] = dict(log.timings)
     results["wall_time_s"] = time.perf_counter() - log.start
     results["machine"] = {"start": machine_start, "end": machine()}
@@ -485,7 +486,8 @@ def _run_arm_check(ctx: _Context) -> int:
     k = config.evaluation.proposals
     env_kwargs = {"robot": "ur10", "image_size": config.data.image_size, "objects": config.all_objects}
     out: dict[str, Any] = {}
-    with ctx.log.stage("UR-10 arm check"), config.evaluation.runner(env_kwargs) as arm:
+    # On the evaluation's workers (a second pool would wait for CPUs that the first holds on a full Ray cluster).
+    with ctx.log.stage("UR-10 arm check"), ev.TrialRunner(env_kwargs, pool=ctx.runner.pool) as arm:
         for label in labels:
             objects = ev.table_objects(ctx.results["methods"][label])
             model = GraspNet.from_checkpoint(ctx.final_checkpoints[label])
@@ -498,8 +500,7 @@ def _run_arm_check(ctx: _Context) -> int:
             ctx.log(f"  {label} on the UR-10: mean success@{k} {ev.mean_success_at(out[label]['table'], k):.3f} "
                     f"(gripper {ev.mean_success_at(ctx.results['methods'][label], k):.3f})")
         trials = arm.trials_run
-        retried = [r.to_dict() for r in arm.retries]
-    ctx.results["arm_check"] = {"robot": "ur10", "methods": out, "retried": retried}
+    ctx.results["arm_check"] = {"robot": "ur10", "methods": out}
     return trials
 
 

@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 import grasp_env.store.attrs
+import grasp_env.workers
 from grasp_env.collect import SceneJob, collect
 from grasp_env.collect_spec import CollectionSpec
 from grasp_env.policies import QuasiRandomPolicy
@@ -32,7 +33,7 @@ def ray_cluster():
     """A local Ray cluster of 2 CPUs for this module; its workers import the test modules (the jobs and
     policies they are sent)."""
     ray = import_ray()
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env=ray_runtime_env())
+    ray.init(address="local", num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env=ray_runtime_env())
     yield ray
     ray.shutdown()
 
@@ -139,6 +140,27 @@ def test_evaluation_on_ray_gives_the_outcomes_of_one_process(ray_cluster):
     assert [o.to_dict() for o in remote] == [o.to_dict() for o in serial]
 
 
+@pytest.mark.slow
+def test_a_ray_pool_whose_actors_find_no_free_cpu_says_so_and_starts_when_one_frees(ray_cluster, monkeypatch):
+    probe = EnvProbe(EnvSpec.of("grasp_env:GraspTuple-v0", {"objects": ["bar"], "image_size": 32}))
+    holder = open_pool(2, "ray")
+    try:
+        run_all(holder, probe, [0, 1])  # its two actors are up and hold both CPUs
+        monkeypatch.setattr(grasp_env.workers, "RAY_START_WARNING_S", 0.5)
+        with open_pool(1, "ray") as waiting:
+            waiting.submit(0, probe, 7, "probe 7")
+            with pytest.warns(UserWarning, match=r"none of the 1 Ray actors started .* 0 of 2 CPUs free"):
+                for _ in range(3):
+                    assert waiting.wait(timeout=0.5) == []
+            holder.close()
+            finished = []
+            while not finished:
+                finished = waiting.wait()
+            assert finished[0].tag == 0 and finished[0].result[0] == 7
+    finally:
+        holder.close()
+
+
 def test_backends_addresses_and_workers_that_do_not_go_together_are_refused():
     check_backend("local", None, 0)
     check_backend("ray", "auto", 4)
@@ -164,3 +186,15 @@ def test_collect_script_refuses_an_address_without_the_ray_backend(tmp_path):
                           capture_output=True, text=True, timeout=120)
     assert done.returncode != 0 and "only the ray backend joins a cluster" in done.stderr
     assert not (tmp_path / "x.h5").exists()
+
+
+def test_reproduce_passes_the_backend_down_to_the_collection_and_the_evaluation():
+    def run(*flags: str) -> subprocess.CompletedProcess:
+        return subprocess.run([sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", *flags,
+                               "--data-only"], capture_output=True, text=True, timeout=120)
+
+    # The tiny preset runs in this process (workers 0): the ray backend needs workers, in either section.
+    done = run("--backend", "ray")
+    assert done.returncode == 2 and "data: workers: the ray backend needs workers >= 1" in done.stderr
+    done = run("--address", "auto", "--workers", "2")
+    assert done.returncode == 2 and "only the ray backend joins a cluster" in done.stderr
