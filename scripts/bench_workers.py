@@ -196,8 +196,8 @@ def main() -> None:
 
     r = statistics.median(s["new_trials"] / s["pool"]["worker_cpu_s"] for s in runs[("local", 1)])
     s_ = args.trials_per_scene
-    print(f"\nscaling model: r = {r:.1f} trials per worker CPU second (local x1), s = {s_} trials per scene, d = 1 / the "
-          f"scenes/s stored with {2 * CEILING_DEPTH} in flight (the driver and the transport of results)")
+    print(f"\nscaling model: r = {r:.1f} trials per worker CPU second (local x1), s = {s_} trials per scene, "
+          f"d = 1 / the scenes/s stored with {2 * CEILING_DEPTH} in flight (the driver and the transport of results)")
     k = args.cores_per_node
     for backend in ("local", "ray"):
         d = 1 / ceilings[(backend, CEILING_DEPTH)]["scenes_per_s"]
