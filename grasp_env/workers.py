@@ -10,9 +10,9 @@
 * **Backends** (:func:`open_pool`): ``local`` (the default) runs ``workers`` processes on this machine
   (forkserver, one pipe each); ``ray`` runs ``workers`` actors on a Ray cluster (``pip install
   "grasp-features[ray]"``; ray is imported only here and only then). ``address`` joins a running cluster
-  (``"auto"``, ``"host:6379"``: ``ray.init(address=...)``); without one a local cluster is started for the
-  pool's lifetime (``ray.init()`` with no address starts one) and a process already connected to Ray keeps
-  its connection. ``workers=0`` runs the items in this process, one at a time, with no backend.
+  (``"auto"``, ``"host:6379"``: ``ray.init(address=...)``); without one a new local cluster is started for the
+  pool's lifetime (``ray.init(address="local")``: plain ``ray.init()`` would join one that ``ray start`` made on
+  this machine); a process already connected to Ray keeps its connection. ``workers=0`` runs the items in this process, one at a time, with no backend.
 * Each worker has up to ``depth`` (2) items queued, so that it starts its next item while the driver stores
   the last result.
 * **Faults.** A worker that dies (its process killed or crashed, its Ray actor killed, its node lost) is
@@ -21,7 +21,7 @@
   under it ``max_attempts`` (3) times raises :class:`WorkerCrashed`; an exception raised by the job itself is
   not retried and raises :class:`JobFailed` with the worker's traceback (in this process: the exception).
 
-A results' content depends on the items only (jobs are deterministic by their items), so it is the same for
+A result's content depends on the items only (jobs are deterministic by their items), so it is the same for
 any backend, number of workers, scheduling or retries; the driver orders what needs an order.
 
 This module imports neither the simulator nor gymnasium until a worker builds an env, so configs can check a
@@ -42,7 +42,7 @@ from abc import ABC, abstractmethod
 from collections import deque
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
-from typing import Any, Callable, Hashable, Iterable, Mapping, Protocol, Sequence
+from typing import Any, Callable, Hashable, Mapping, Protocol, Sequence
 
 #: The backends of :func:`open_pool`.
 BACKENDS = ("local", "ray")
@@ -619,17 +619,21 @@ class _RayPool(WorkerPool):
 
     def __init__(self, workers: int, address: str | None, depth: int, max_attempts: int) -> None:
         super().__init__(workers, depth, max_attempts)
-        self._ray = _RayConnection.acquire(address, workers)
-        ray = self._ray
+        self._ray = ray = _RayConnection.acquire(address, workers)
         self._lost = (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
                       ray.exceptions.ObjectLostError, ray.exceptions.NodeDiedError)
         self._actor_class = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(RayEnvWorker)
         self._payloads: dict[int, Any] = {}
-        cpus = ray.cluster_resources().get("CPU", 0)
-        if workers > cpus:
-            warnings.warn(f"workers={workers} but the Ray cluster has {cpus:g} CPUs: the actors beyond them wait for "
-                          "CPUs, the others do the work", stacklevel=3)
-        self._actors = [self._start() for _ in range(workers)]
+        self._actors: list[_Actor] = []
+        try:
+            cpus = ray.cluster_resources().get("CPU", 0)
+            if workers > cpus:
+                warnings.warn(f"workers={workers} but the Ray cluster has {cpus:g} CPUs: the actors beyond them wait "
+                              "for CPUs, the others do the work", stacklevel=3)
+            self._actors = [self._start() for _ in range(workers)]
+        except BaseException:
+            self.close()
+            raise
         self._opened = time.monotonic()
         self._warned = False
 

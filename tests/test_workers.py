@@ -5,7 +5,6 @@ worker keeps one env per env spec; evaluation gives the outcomes of one process;
 
 from __future__ import annotations
 
-import os
 import subprocess
 import sys
 from pathlib import Path
