@@ -12,7 +12,8 @@
   "grasp-features[ray]"``; ray is imported only here and only then). ``address`` joins a running cluster
   (``"auto"``, ``"host:6379"``: ``ray.init(address=...)``); without one a new local cluster is started for the
   pool's lifetime (``ray.init(address="local")``: plain ``ray.init()`` would join one that ``ray start`` made on
-  this machine); a process already connected to Ray keeps its connection. ``workers=0`` runs the items in this process, one at a time, with no backend.
+  this machine); a process already connected to Ray keeps its connection. ``workers=0`` runs the items in this
+  process, one at a time, with no backend.
 * Each worker has up to ``depth`` (2) items queued, so that it starts its next item while the driver stores
   the last result.
 * **Faults.** A worker that dies (its process killed or crashed, its Ray actor killed, its node lost) is
@@ -44,6 +45,8 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
 from typing import Any, Callable, Hashable, Mapping, Protocol, Sequence
 
+from grasp_env.errors import UserError
+
 #: The backends of :func:`open_pool`.
 BACKENDS = ("local", "ray")
 #: Items queued per worker.
@@ -57,17 +60,18 @@ RAY_START_WARNING_S = 60.0
 
 
 def check_backend(backend: str, address: str | None, workers: int) -> None:
-    """Raise ValueError unless ``backend``, ``address`` and ``workers`` go together (see the module docstring)."""
+    """Raise UserError (a ValueError) unless ``backend``, ``address`` and ``workers`` go together (see the module
+    docstring)."""
     if backend not in BACKENDS:
-        raise ValueError(f"backend: expected one of {list(BACKENDS)}, got {backend!r}")
+        raise UserError(f"backend: expected one of {list(BACKENDS)}, got {backend!r}")
     if address is not None:
         if not isinstance(address, str) or not address.strip():
-            raise ValueError(f"address: expected a Ray address such as 'auto' or 'host:6379', got {address!r}")
+            raise UserError(f"address: expected a Ray address such as 'auto' or 'host:6379', got {address!r}")
         if backend != "ray":
-            raise ValueError(f"address: only the ray backend joins a cluster, got address={address!r} with "
-                             f"backend={backend!r}")
+            raise UserError(f"address: only the ray backend joins a cluster, got address={address!r} with "
+                            f"backend={backend!r}")
     if backend == "ray" and workers == 0:
-        raise ValueError("workers: the ray backend needs workers >= 1 (workers=0 runs in this process)")
+        raise UserError("workers: the ray backend needs workers >= 1 (workers=0 runs in this process)")
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -565,8 +569,8 @@ class _RayConnection:
         try:
             import ray
         except ImportError as err:
-            raise ImportError("the ray backend needs Ray: pip install 'grasp-features[ray]' (or pip install ray)"
-                              ) from err
+            raise UserError("backend 'ray': Ray is not installed here: pip install -e '.[ray]' (or pip install ray)"
+                            ) from err
         if not ray.is_initialized():
             options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
             if address is None:  # "local": a new cluster even if `ray start` made one here (init() would join it)

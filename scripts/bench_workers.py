@@ -32,6 +32,7 @@ import statistics
 import time
 from pathlib import Path
 
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.collect import CollectionSpec, collect
 from grasp_env.store import CollectionWriter, GraspDataset, parts_dir, scene_records_equal, trial_tables_equal
 from grasp_env.testing import SyntheticSceneJob
@@ -132,6 +133,8 @@ def main() -> None:
     parser.add_argument("--cores-per-node", type=int, default=16, help="k of the 1M-trial projection")
     parser.add_argument("--out-dir", type=Path, default=Path("runs/bench_workers"))
     args = parser.parse_args()
+    require_at_least(1, trials=args.trials, trials_per_scene=args.trials_per_scene, image_size=args.image_size,
+                     rounds=args.rounds, ceiling_scenes=args.ceiling_scenes, cores_per_node=args.cores_per_node)
     args.out_dir.mkdir(parents=True, exist_ok=True)
 
     import ray
@@ -214,4 +217,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

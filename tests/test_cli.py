@@ -129,6 +129,7 @@ USER_ERRORS = {
     "bench_dataset.py": (["--from", "missing.h5"], ["missing.h5: no such file"]),
     "bench_env.py": (["--trials", "0"], ["--trials: expected an int >= 1, got 0"]),
     "bench_kinematics.py": (["--calls", "0"], ["--calls: expected an int >= 1, got 0"]),
+    "bench_workers.py": (["--rounds", "0"], ["--rounds: expected an int >= 1, got 0"]),
     "bench_learner.py": (["--scenes-per-object", "0"], ["--scenes-per-object: expected an int >= 1, got 0"]),
     "build_ur10_urdf.py": (["--output", "."], [": is a directory"]),
 }
