@@ -41,7 +41,7 @@ import numpy as np
 
 from grasp_env.collect_spec import BALANCE_THRESHOLD, CollectionSpec
 from grasp_env.conventions import ENV_ID, QUALIFIED_ENV_ID
-from grasp_env.objects import OBJECT_SETS, resolve_objects
+from grasp_env.objects import object_key, resolve_objects, set_members
 from grasp_env.policies import GraspPolicy, QuasiRandomPolicy
 from grasp_env.robots import ROBOTS
 from grasp_env.sim import RENDERERS
@@ -57,8 +57,9 @@ __all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "Collectio
 
 
 def normalise_objects(objects: str | Sequence[Any]) -> list[str | dict]:
-    """The ``objects`` argument as a flat JSON-able list, one entry per object: set names (``"simple"``)
-    expanded into object names; names, paths (str) and user-object dicts kept as given."""
+    """The ``objects`` argument as a flat JSON-able list, one entry per object: set names (``"simple"``) and
+    generated families (``"generated:eval"``) expanded into object names; names, paths (str) and user-object
+    dicts kept as given."""
     if isinstance(objects, (str, os.PathLike, Mapping)):
         objects = [objects]
     if not isinstance(objects, (list, tuple)):
@@ -68,8 +69,9 @@ def normalise_objects(objects: str | Sequence[Any]) -> list[str | dict]:
     for entry in objects:
         if isinstance(entry, os.PathLike):
             entry = os.fspath(entry)
-        if isinstance(entry, str) and entry in OBJECT_SETS:
-            out.extend(OBJECT_SETS[entry])
+        members = set_members(entry)
+        if members is not None:
+            out.extend(members)
         elif isinstance(entry, str):
             out.append(entry)
         elif isinstance(entry, Mapping):
@@ -362,7 +364,7 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
                         f"{[f.name for f in dataclasses.fields(CollectionSpec)]}")
     spec = dataclasses.replace(spec or CollectionSpec(), **spec_fields)
     entries = normalise_objects(objects)
-    names = tuple(obj.name for obj in resolve_objects(entries))
+    names = tuple(object_key(obj) for obj in resolve_objects(entries))  # as the env's info["object"] names them
     if spec.robot not in ROBOTS:
         raise ValueError(f"robot: expected one of {sorted(ROBOTS)}, got {spec.robot!r}")
     if spec.renderer not in RENDERERS:

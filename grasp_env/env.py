@@ -13,7 +13,7 @@ from gymnasium import spaces
 from grasp_env.camera import Camera, CameraIntrinsics
 from grasp_env.conventions import action_to_pixel, encode_depth, pixel_index, pixel_to_action
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
-from grasp_env.objects import create_object_body, get_object_pose, reset_object_pose, resolve_objects
+from grasp_env.objects import create_object_body, get_object_pose, object_key, reset_object_pose, resolve_objects
 from grasp_env.objects.primitives import finite_vector
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
 from grasp_env.sim import RENDERERS, Simulation
@@ -80,7 +80,7 @@ class GraspTupleEnv(gym.Env):
     :data:`grasp_env.grasping.FAILURE_REASONS`) and ``sim_steps``.
 
     ## Scene replay
-    ``reset``'s info holds ``scene``: a JSON-serialisable dict ``{"object": name, "position": [x, y, z],
+    ``reset``'s info holds ``scene``: a JSON-serialisable dict ``{"object": key, "position": [x, y, z],
     "orientation": [qx, qy, qz, qw]}``, the settled pose of the object's base (its centre of mass frame,
     as pybullet reports it). ``reset(options={"scene": scene})`` restores exactly that scene (no new
     settling), so several grasps can be tried on identical scenes; results are bit-identical. A replayed
@@ -104,8 +104,14 @@ class GraspTupleEnv(gym.Env):
     connects a new one and builds the world again (Stable-Baselines3's ``check_env`` does this).
 
     ## Arguments
-    - ``objects``: an object name, a set name (``"simple"``, ``"complex"``, ``"all"``), a path to a
-      ``.urdf``/``.obj`` file, or a list of those (see :func:`grasp_env.objects.resolve_objects`).
+    - ``objects``: an object name, a set name (``"simple"``, ``"complex"``, ``"all"``), a family of generated
+      objects (``"generated"``: 24 evaluation objects; ``"generated:train"``, ``"generated:hard"`` with
+      strongly off-centre mass, ``"generated:<seed>:<count>"``; see :mod:`grasp_env.objects.generated`), one
+      generated object's name (``"gen_eval_007"``), a path to a ``.urdf``/``.obj`` file (refused with its
+      figures when it cannot fit the view or the jaws), or a list of those (see
+      :func:`grasp_env.objects.resolve_objects`). ``info["object"]`` and a scene's ``"object"`` are the
+      object's stable key (:func:`grasp_env.objects.object_key`: a built-in's or generated object's name,
+      ``name@hash`` of a user object's file and arguments).
     - ``robot``: ``"ur10"`` (the arm, default) or ``"gripper"`` (a free-floating copy of the same gripper
       and camera for fast data collection; the same planner decides reachability).
     - ``image_size``: ``int`` or ``(height, width)``, default 128.
@@ -140,7 +146,7 @@ class GraspTupleEnv(gym.Env):
             raise ValueError(f"depth_noise must be a finite standard deviation >= 0 (m), got {depth_noise!r}")
         self.height, self.width = _image_height_width(image_size)
         self.objects = resolve_objects(objects)
-        self.object_names = [spec.name for spec in self.objects]
+        self.object_names = [object_key(spec) for spec in self.objects]  # what info["object"] names
         if len(set(self.object_names)) != len(self.object_names):
             raise ValueError(f"object names must be unique, got {self.object_names}")
         self.robot_name = robot

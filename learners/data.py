@@ -76,15 +76,15 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
     """References to the scenes of the given store files, only those of ``objects`` if given."""
     from grasp_env.store import GraspDataset
 
-    scenes: list[StoreScene] = []
-    available: set[str] = set()
+    stored = {}
     for path in paths:
-        path = Path(path)
-        with GraspDataset(path) as dataset:
-            names = [str(name) for name in dataset.object_names]
-        available.update(names)
-        scenes += [StoreScene(path, i, name) for i, name in enumerate(names)
-                   if objects is None or name in objects]
+        with GraspDataset(Path(path)) as dataset:
+            stored[Path(path)] = [str(name) for name in dataset.object_names]
+    available = {name for names in stored.values() for name in names}
+    if objects is not None:  # a name the files hold as is; a path, a set or a family by its objects' keys
+        objects = [key for o in objects for key in ([o] if o in available else _object_keys(o))]
+    scenes = [StoreScene(path, i, name) for path, names in stored.items() for i, name in enumerate(names)
+              if objects is None or name in objects]
     if objects is not None:
         absent = sorted(set(objects) - available)
         if absent:
@@ -92,6 +92,16 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
     if not scenes:
         raise ValueError(f"no scenes found in {list(paths)}")
     return scenes
+
+
+def _object_keys(entry: str) -> list[str]:
+    """The store names (grasp_env.objects.object_key) of an object entry; the entry itself if it names none."""
+    from grasp_env.objects import object_keys
+
+    try:
+        return object_keys(entry)
+    except ValueError:
+        return [entry]
 
 
 def split_by_scene(

@@ -140,17 +140,19 @@ def make_env(env_kwargs: Mapping[str, Any], env_id: str = QUALIFIED_ENV_ID) -> A
     return EnvSpec.of(env_id, env_kwargs).make()
 
 
-def make_heldout_scenes(objects: Sequence[str], scenes_per_object: int, seed: int, env_kwargs: Mapping[str, Any],
+def make_heldout_scenes(objects: Sequence[Any], scenes_per_object: int, seed: int, env_kwargs: Mapping[str, Any],
                         env_id: str = QUALIFIED_ENV_ID) -> list[HeldOutScene]:
     """Sample the held-out scenes (object by object, each with its own env of that one object): scene
-    ``k`` of ``name`` is ``reset(seed=heldout_seed(seed, name, k))``."""
+    ``k`` of an object is ``reset(seed=heldout_seed(seed, key, k))`` with the object's stable key (the env's
+    ``object_names``: grasp_env.objects.object_key), which is also the scenes' ``object_name``."""
     if "objects" in env_kwargs:
         raise ValueError("env_kwargs: leave out 'objects' (each object gets its own env here)")
     scenes = []
-    for name, seeds in heldout_seeds(seed, objects, scenes_per_object).items():
-        env = make_env({**env_kwargs, "objects": [name]}, env_id)
+    for entry in objects:
+        env = make_env({**env_kwargs, "objects": [entry]}, env_id)
         try:
-            for number, env_seed in enumerate(seeds):
+            (name,) = env.unwrapped.object_names
+            for number, env_seed in enumerate(heldout_seeds(seed, [name], scenes_per_object)[name]):
                 observation, info = env.reset(seed=env_seed)
                 scenes.append(HeldOutScene(object_name=name, number=number, seed=env_seed, scene=info["scene"],
                                            observation=observation, depth=info["depth"], mask=info["mask"],

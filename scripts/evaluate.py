@@ -24,7 +24,9 @@ def main() -> int:
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--checkpoint", type=Path, help="a GraspNet checkpoint (learners.train)")
     what.add_argument("--policy", choices=["quasi_random", "analytic"], help="a grasp_env.policies baseline")
-    parser.add_argument("--objects", nargs="+", default=["all"], help="object names or sets (simple, complex, all)")
+    parser.add_argument("--objects", nargs="+", default=["all"],
+                        help="object names, sets (simple, complex, all), generated families (generated, "
+                             "generated:hard, ...) or paths")
     parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
     parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
     parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
@@ -43,14 +45,14 @@ def main() -> int:
 
     import torch
 
-    from grasp_env.objects import OBJECT_SETS
+    from grasp_env.objects import set_members
     from grasp_env.policies import PrincipalAxisPolicy, QuasiRandomPolicy
     from learners import evaluate as ev
     from learners.model import GraspNet, load_checkpoint
     from learners.report import score_table_markdown
 
     torch.set_num_threads(args.threads)
-    objects = list(dict.fromkeys(name for entry in args.objects for name in OBJECT_SETS.get(entry, (entry,))))
+    objects = list(dict.fromkeys(name for entry in args.objects for name in set_members(entry) or (entry,)))
     training = list(args.training_data)
     if args.checkpoint:
         state = load_checkpoint(args.checkpoint)
@@ -72,7 +74,7 @@ def main() -> int:
                 (PrincipalAxisPolicy(), 1)
             outcomes = runner.run(scenes, ev.policy_actions(policy, scenes, draws, args.seed), args.proposals)
         retried = [r.to_dict() for r in runner.retries]
-    table = ev.per_object_scores(outcomes, args.proposals, objects)
+    table = ev.per_object_scores(outcomes, args.proposals)  # rows: the objects' keys, in the order given
     print(f"{args.checkpoint or args.policy}: {args.scenes} held-out scenes per object, seed {args.seed}, "
           f"top-{args.proposals}, robot {args.robot}; "
           + (f"disjoint from {checked['training_scenes']} training scenes" if checked else "no training data checked"))

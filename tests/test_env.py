@@ -359,6 +359,7 @@ def test_sb3_ppo_cnn_policy_trains_on_the_env(make_env):
 @pytest.mark.parametrize("robot", ["gripper", "ur10"])
 @pytest.mark.parametrize("asset, mass", [("example_block.obj", 0.3), ("example_mallet.urdf", None)])
 def test_user_objects_load_rest_and_can_be_grasped(make_env, asset, mass, robot):
+    from grasp_env.objects import object_key
     from grasp_env.policies import PrincipalAxisPolicy
     from grasp_env.sim import asset_path
 
@@ -370,7 +371,8 @@ def test_user_objects_load_rest_and_can_be_grasped(make_env, asset, mass, robot)
     wins = 0
     for seed in range(3):
         obs, info = environment.reset(seed=seed)
-        assert info["object"] == "mine" and info["mask"].sum() > 20
+        assert info["object"] == object_key(entry) and info["object"].startswith("mine@")  # name@content hash
+        assert info["mask"].sum() > 20
         if mass is not None:
             assert environment.unwrapped.sim.client.getDynamicsInfo(environment.unwrapped.object_body, -1)[0] == \
                 pytest.approx(mass)

@@ -100,9 +100,11 @@ def test_closed_mesh_integral_matches_the_box_and_ignores_orientation():
 
 
 def test_non_convex_mesh_integral(tmp_path):
-    """An L-shaped solid: a 0.2 x 0.1 x 0.1 m bar with a 0.1 m cube on one end (non-convex)."""
-    a = O.box_mass_properties((0.2, 0.1, 0.1), 2.0, (0.1, 0.05, 0.05))
-    b = O.box_mass_properties((0.1, 0.1, 0.1), 1.0, (0.05, 0.05, 0.15))
+    """An L-shaped solid: a 0.2 x 0.1 x 0.1 m bar with a 0.1 m cube on one end (non-convex), loaded at a scale
+    of 0.4 (at full size it would not fit the view)."""
+    s = 0.4
+    a = O.box_mass_properties((0.2 * s, 0.1 * s, 0.1 * s), 2.0, (0.1 * s, 0.05 * s, 0.05 * s))
+    b = O.box_mass_properties((0.1 * s, 0.1 * s, 0.1 * s), 1.0, (0.05 * s, 0.05 * s, 0.15 * s))
     expected = O.MassProperties.combine([a, b])
     profile = [(0, 0), (0.2, 0), (0.2, 0.1), (0.1, 0.1), (0.1, 0.2), (0, 0.2)]  # in (x, z), counter-clockwise
     lines = [f"v {x} {y} {z}" for y in (0.0, 0.1) for x, z in profile]
@@ -114,7 +116,7 @@ def test_non_convex_mesh_integral(tmp_path):
         faces.append(f"f {i + 1} {n + i + 1} {n + j + 1} {j + 1}")
     path = tmp_path / "l_shape.obj"
     path.write_text("\n".join(lines + faces) + "\n")
-    props = O.load_user_object(path, mass=3.0).mass_properties
-    shift = np.array([-0.1, -0.05, 0.0])  # the loader centres the footprint
+    props = O.load_user_object(path, mass=3.0, scale=s).mass_properties
+    shift = np.array([-0.1, -0.05, 0.0]) * s  # the loader centres the footprint
     np.testing.assert_allclose(props.com, expected.com + shift, atol=1e-12)
     np.testing.assert_allclose(props.inertia, expected.inertia, atol=1e-12)

@@ -8,9 +8,9 @@ until ``resetSimulation``: measured 0.9 KB per body for a one-primitive object, 
 
 pybullet details worth knowing: ``getBasePositionAndOrientation`` reports the base *inertial* frame (the
 centre of mass), not the object frame; use :func:`get_object_pose` / :func:`reset_object_pose`. After
-``resetSimulation`` the cached shape ids are gone: call :func:`forget_cached_shapes` first. Prisms are
-convex meshes, which pybullet's shape arrays take only from files: they are written once per process to
-a temporary folder.
+``resetSimulation`` the cached shape ids are gone: call :func:`forget_cached_shapes` first. Prisms and
+convex meshes are meshes, which pybullet's shape arrays take only from files: they are written once per
+process to a temporary folder.
 """
 
 from __future__ import annotations
@@ -27,7 +27,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from grasp_env.bullet import BulletClient, pybullet
-from grasp_env.objects.primitives import Box, Cylinder, Primitive, Prism, Sphere, finite_vector
+from grasp_env.objects.primitives import Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, finite_vector
 from grasp_env.objects.resolve import AnyObject
 from grasp_env.objects.spec import ObjectSpec
 from grasp_env.objects.user import UserObject
@@ -92,7 +92,7 @@ def create_object_body(client: BulletClient, obj: AnyObject, position: Sequence[
     dynamics = {"localInertiaDiagonal": props.principal_moments.tolist(), "lateralFriction": obj.lateral_friction,
                 "spinningFriction": obj.spinning_friction, "rollingFriction": obj.rolling_friction,
                 "restitution": obj.restitution}
-    if isinstance(obj, UserObject) or any(isinstance(p, Prism) for p in obj.primitives):
+    if isinstance(obj, UserObject) or any(isinstance(p, (Prism, ConvexMesh)) for p in obj.primitives):
         dynamics["collisionMargin"] = HULL_MARGIN
     client.changeDynamics(body, -1, **dynamics)
     return body
@@ -143,10 +143,10 @@ def _primitive_shape(primitive: Primitive, collision: bool) -> dict[str, Any]:
         return {"shapeType": pybullet.GEOM_CYLINDER, "radius": primitive.radius, "length": primitive.height}
     if isinstance(primitive, Sphere):
         return {"shapeType": pybullet.GEOM_SPHERE, "radius": primitive.radius}
-    if isinstance(primitive, Prism):
+    if isinstance(primitive, (Prism, ConvexMesh)):
         # pybullet inflates convex hulls by their collision margin: shrink the hull by as much
-        prism = primitive.inset(HULL_MARGIN) if collision else primitive
-        return {"shapeType": pybullet.GEOM_MESH, "fileName": _prism_obj_file(prism), "meshScale": [1.0, 1.0, 1.0]}
+        mesh = primitive.collision_mesh(HULL_MARGIN) if collision else primitive.local_mesh()
+        return {"shapeType": pybullet.GEOM_MESH, "fileName": _mesh_obj_file(*mesh), "meshScale": [1.0, 1.0, 1.0]}
     raise TypeError(f"no pybullet shape for a {type(primitive).__name__}")
 
 
@@ -218,7 +218,7 @@ def _orientation_matrix(orientation: float | Sequence[float]) -> np.ndarray:
     return quaternion_to_matrix(values)
 
 
-# Prism meshes: pybullet's shape arrays take meshes only from files, written once per process.
+# Prism and convex meshes: pybullet's shape arrays take meshes only from files, written once per process.
 
 _MESH_DIR: dict[int, str] = {}  # pid -> directory, so a forked child never deletes its parent's files
 
@@ -237,10 +237,9 @@ def _remove_mesh_dir(pid: int, path: str) -> None:
         shutil.rmtree(path, ignore_errors=True)
 
 
-def _prism_obj_file(prism: Prism) -> str:
-    """Path of an OBJ file holding ``prism`` in its own frame (flat-shaded, outward faces)."""
-    vertices, triangles = prism.mesh()
-    text = ["# grasp_env prism"] + [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in vertices]
+def _mesh_obj_file(vertices: np.ndarray, triangles: np.ndarray) -> str:
+    """Path of an OBJ file holding a closed mesh (flat-shaded, outward faces), written once per content."""
+    text = ["# grasp_env mesh"] + [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in vertices]
     normals = []
     for a, b, c in triangles:
         n = np.cross(vertices[b] - vertices[a], vertices[c] - vertices[a])

@@ -85,6 +85,16 @@ class MassProperties:
         return moments, axes
 
 
+def is_closed_mesh(triangles: np.ndarray) -> bool:
+    """Every directed edge appears once and its reverse once: a closed, consistently oriented surface."""
+    triangles = np.asarray(triangles, dtype=int).reshape(-1, 3)
+    if len(triangles) < 4:
+        return False
+    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    forward = {tuple(e) for e in edges.tolist()}
+    return len(forward) == len(edges) and all((b, a) in forward for a, b in forward)
+
+
 def mesh_mass_properties(vertices: np.ndarray, triangles: np.ndarray, mass: float) -> MassProperties:
     """Mass properties of a closed, consistently oriented triangle mesh of uniform density.
 

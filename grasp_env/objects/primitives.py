@@ -1,9 +1,11 @@
-"""The primitives objects are built from: boxes, cylinders, spheres and right prisms, with exact mass properties.
+"""The primitives objects are built from: boxes, cylinders, spheres, right prisms and convex meshes, with exact
+mass properties.
 
 Numpy only (what pybullet makes of them is :mod:`grasp_env.objects.bodies`). Each primitive is a frozen
 dataclass holding its dimensions, its pose in the object frame (``position``, ``rpy`` as URDF's), its
-density or mass and its RGBA colour; it gives its closed-form mass properties, surface points and exact
-axis-aligned bounding box in the object frame. Materials: densities (kg/m^3) for ``density=``.
+density or mass and its RGBA colour; it gives its closed-form mass properties, surface points, a triangle
+mesh of its surface (round surfaces as polygons) and exact axis-aligned bounding box in the object frame.
+Materials: densities (kg/m^3) for ``density=``.
 """
 
 from __future__ import annotations
@@ -14,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from grasp_env.objects.mass import MassProperties, box_mass_properties
+from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
 from grasp_env.transforms import rotation_from_rpy
 
 Vec3 = tuple[float, float, float]
@@ -94,6 +96,11 @@ class Primitive:
     def _local_points(self) -> np.ndarray:
         raise NotImplementedError
 
+    def local_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices (N, 3) and outward-oriented triangles (M, 3) of the surface in the primitive's own frame
+        (round surfaces as polygons)."""
+        raise NotImplementedError
+
     # -- derived, in the object frame --
     @property
     def rotation(self) -> np.ndarray:
@@ -113,10 +120,42 @@ class Primitive:
         """Points on the surface (vertices; round parts as polygons) in the object frame, (N, 3)."""
         return self._local_points() @ self.rotation.T + np.asarray(self.position)
 
+    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        """Vertices (N, 3) in the object frame and outward-oriented triangles (M, 3) of the surface."""
+        vertices, triangles = self.local_mesh()
+        return vertices @ self.rotation.T + np.asarray(self.position), triangles
+
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         """Exact axis-aligned bounding box (min, max) in the object frame (polytopes: their vertices)."""
         points = self.points()
         return points.min(axis=0), points.max(axis=0)
+
+
+def ring_mesh(rings: np.ndarray, bottom: Any = None, top: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """A closed surface through rings of ``k`` points each, counter-clockwise seen from +z, listed bottom to top
+    (R, k, 3), closed by a ``bottom`` and a ``top`` point (fans), or by flat caps around the first and last
+    ring's centres when those are None. Triangles face outwards; each quad between two rings is split along
+    the diagonal that keeps a convex surface convex."""
+    count, k = rings.shape[:2]
+    flat = rings.reshape(-1, 3)
+    triangles = []
+    for r in range(count - 1):
+        for i in range(k):
+            a, b = r * k + i, r * k + (i + 1) % k
+            c, d = b + k, a + k
+            normal = np.cross(flat[b] - flat[a], flat[c] - flat[a])
+            if np.dot(flat[d] - flat[a], normal) <= 0.0:  # d lies below the plane of (a, b, c)
+                triangles += [(a, b, c), (a, c, d)]
+            else:
+                triangles += [(a, b, d), (b, c, d)]
+    ends = []
+    for end, ring, outward_up in ((bottom, 0, False), (top, count - 1, True)):
+        ends.append(rings[ring].mean(axis=0) if end is None else np.asarray(end, dtype=float))
+        centre = count * k + len(ends) - 1
+        for i in range(k):
+            a, b = ring * k + i, ring * k + (i + 1) % k
+            triangles.append((a, b, centre) if outward_up else (b, a, centre))
+    return np.concatenate([flat, np.asarray(ends)]), np.asarray(triangles)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -140,6 +179,12 @@ class Box(Primitive):
     def _local_points(self) -> np.ndarray:
         h = 0.5 * np.asarray(self.size)
         return np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+
+    def local_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        h = 0.5 * np.asarray(self.size)
+        square = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]]) * h[:2]
+        rings = np.stack([np.c_[square, np.full(4, -h[2])], np.c_[square, np.full(4, h[2])]])
+        return ring_mesh(rings, None, None)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -167,6 +212,9 @@ class Cylinder(Primitive):
         ring = np.stack([self.radius * np.cos(a), self.radius * np.sin(a)], axis=1)
         h = 0.5 * self.height
         return np.concatenate([np.c_[ring, np.full(len(a), -h)], np.c_[ring, np.full(len(a), h)]])
+
+    def local_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        return ring_mesh(self._local_points().reshape(2, _CIRCLE_SEGMENTS, 3), None, None)
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         axis = self.rotation[:, 2]
@@ -197,6 +245,10 @@ class Sphere(Primitive):
         la, lo = np.meshgrid(lat, lon, indexing="ij")
         pts = np.stack([np.cos(la) * np.cos(lo), np.cos(la) * np.sin(lo), np.sin(la)], axis=-1)
         return self.radius * pts.reshape(-1, 3)
+
+    def local_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        rings = self._local_points().reshape(_CIRCLE_SEGMENTS // 2 + 1, _CIRCLE_SEGMENTS, 3)[1:-1]
+        return ring_mesh(rings, (0.0, 0.0, -self.radius), (0.0, 0.0, self.radius))
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(self.position) - self.radius, np.asarray(self.position) + self.radius
@@ -270,7 +322,7 @@ class Prism(Primitive):
         h = 0.5 * self.height
         return np.concatenate([np.c_[p, np.full(len(p), -h)], np.c_[p, np.full(len(p), h)]])
 
-    def mesh(self) -> tuple[np.ndarray, np.ndarray]:
+    def local_mesh(self) -> tuple[np.ndarray, np.ndarray]:
         """Vertices (2n, 3) and outward-oriented triangles of the prism in its own frame."""
         n = len(self.vertices)
         tris = [(0, i + 1, i) for i in range(1, n - 1)]  # bottom, facing -z
@@ -279,6 +331,11 @@ class Prism(Primitive):
             j = (i + 1) % n
             tris += [(i, j, n + j), (i, n + j, n + i)]
         return self._local_points(), np.array(tris)
+
+    def collision_mesh(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """The prism's mesh (own frame) shrunk by ``margin`` on every face, for pybullet, which inflates convex
+        hulls by their collision margin."""
+        return self.inset(margin).local_mesh()
 
     def inset(self, distance: float) -> "Prism":
         """The prism shrunk by ``distance`` on every face (same pose and mass)."""
@@ -294,3 +351,82 @@ class Prism(Primitive):
             a = np.stack([normals[i - 1], normals[i]])
             verts.append(tuple(np.linalg.solve(a, [offsets[i - 1], offsets[i]])))
         return replace(self, vertices=tuple(verts), height=self.height - 2.0 * distance)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ConvexMesh(Primitive):
+    """A convex polyhedron: ``vertices`` (x, y, z) in the primitive frame and ``triangles`` (indices into
+    them) forming a closed surface whose faces point outwards, every vertex on or inside every face's plane.
+
+    Its mass properties are those of the solid polyhedron (uniform density). Built in pybullet as a convex
+    mesh (a generated OBJ file), like a :class:`Prism`.
+    """
+
+    vertices: tuple[tuple[float, float, float], ...]
+    triangles: tuple[tuple[int, int, int], ...]
+
+    #: How far (relative to the mesh's size) a vertex may lie outside a face's plane and still count as convex.
+    CONVEXITY_TOLERANCE = 1e-6
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        verts = tuple(finite_vector(v, 3, "mesh vertex") for v in self.vertices)
+        try:
+            tris = tuple(tuple(int(i) for i in t) for t in self.triangles)
+        except (TypeError, ValueError):
+            raise TypeError(f"mesh triangles must be triples of vertex indices, got {self.triangles!r}") from None
+        object.__setattr__(self, "vertices", verts)
+        object.__setattr__(self, "triangles", tris)
+        v, t = np.asarray(verts), np.asarray(tris, dtype=int).reshape(-1, 3)
+        if len(v) < 4 or len(t) < 4 or t.min() < 0 or t.max() >= len(v) or np.any(t[:, 0] == t[:, 1]) \
+                or np.any(t[:, 1] == t[:, 2]) or np.any(t[:, 0] == t[:, 2]):
+            raise ValueError(f"a convex mesh needs at least 4 vertices and 4 triangles of 3 distinct existing "
+                             f"vertices, got {len(v)} vertices and triangles {t.tolist()[:4]}...")
+        if not is_closed_mesh(t):
+            raise ValueError("a convex mesh must be closed and consistently oriented (every edge shared by two "
+                             "triangles, traversed once each way)")
+        normals = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+        lengths = np.linalg.norm(normals, axis=1)
+        if np.any(lengths <= 0.0):
+            raise ValueError("a convex mesh has a degenerate (zero-area) triangle")
+        size = float(np.ptp(v, axis=0).max())
+        outside = np.einsum("fj,vfj->vf", normals / lengths[:, None], v[:, None, :] - v[t[:, 0]][None])
+        if outside.max() > self.CONVEXITY_TOLERANCE * size:
+            raise ValueError(f"the mesh is not convex with outward faces: a vertex lies {outside.max():.3g} m "
+                             f"outside a face's plane")
+
+    def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(self.vertices), np.asarray(self.triangles, dtype=int)
+
+    @property
+    def volume(self) -> float:
+        v, t = self._arrays()
+        return float(np.einsum("ij,ij->i", v[t[:, 0]], np.cross(v[t[:, 1]], v[t[:, 2]])).sum() / 6.0)
+
+    def _local_centroid(self) -> np.ndarray:
+        return mesh_mass_properties(*self._arrays(), 1.0).com
+
+    def _local_unit_inertia(self) -> np.ndarray:
+        return mesh_mass_properties(*self._arrays(), 1.0).inertia
+
+    def _local_points(self) -> np.ndarray:
+        return self._arrays()[0]
+
+    def local_mesh(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._arrays()
+
+    def collision_mesh(self, margin: float) -> tuple[np.ndarray, np.ndarray]:
+        """The mesh (own frame) with every face moved ``margin`` inwards, for pybullet, which inflates convex
+        hulls by their collision margin: each vertex moves to where the planes of its faces meet after the
+        move (least squares where more than three planes meet, so that is exact to second order only)."""
+        v, t = self._arrays()
+        normals = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+        normals /= np.linalg.norm(normals, axis=1)[:, None]
+        moved = v.copy()
+        for i in range(len(v)):
+            planes = normals[np.any(t == i, axis=1)]
+            moved[i] = v[i] + np.linalg.lstsq(planes, np.full(len(planes), -float(margin)), rcond=None)[0]
+        if np.ptp(v, axis=0).min() < 4.0 * margin:
+            raise ValueError(f"a mesh {np.ptp(v, axis=0).min():.4f} m thick cannot be shrunk by {margin} m per "
+                             f"face (pybullet's hull margin); make it thicker")
+        return moved, t

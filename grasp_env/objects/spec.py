@@ -6,8 +6,12 @@ z = 0 with only a yaw rotation (its lowest point at z = 0); the origin is at the
 bounding box of its footprint. Reference grasps are given in this frame; :func:`place_on_table` moves
 primitives designed in any frame into it.
 
-Mass: a compound's mass properties are the sum of its primitives'. The built-in objects never overlap
-their primitives (tests check it), so the sum is the solid's. Overlapping primitives would count twice.
+Mass: a compound's mass properties are the sum of its primitives' and its ballast's (masses hidden inside
+it, which build no shape). The built-in objects never overlap their primitives (tests check it), so the sum
+is the solid's. Overlapping primitives would count twice.
+
+Identity: a spec's :attr:`ObjectSpec.key` is its name (a built-in or generated name, see
+:func:`grasp_env.objects.object_key`).
 """
 
 from __future__ import annotations
@@ -15,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Literal, Sequence
+from typing import Literal, Sequence, get_args
 
 import numpy as np
 
@@ -54,7 +58,8 @@ class ReferenceGrasp:
                 float(yaw) + self.yaw)
 
 
-Category = Literal["simple", "complex", "user"]
+Category = Literal["simple", "complex", "user", "generated"]
+CATEGORIES: tuple[str, ...] = get_args(Category)
 _TOLERANCE = 1e-6  # m, for the object-frame conventions
 
 
@@ -66,6 +71,10 @@ class ObjectSpec:
     multiplies the two bodies' values), ``spinning_friction`` and ``rolling_friction`` (metres: torque per
     newton of normal force). Its primitives must put the lowest point at z = 0 and the footprint's
     bounding-box centre at the origin (see :func:`place_on_table`).
+
+    ``ballast``: primitives that add their mass properties but build no shape (a lead weight inside a
+    plastic shell: a centre of mass the camera cannot see); each must lie inside the bounding box of the
+    object's geometry. Their mass adds to that of the primitives around them.
     """
 
     name: str
@@ -77,13 +86,15 @@ class ObjectSpec:
     restitution: float = DEFAULT_RESTITUTION
     reference_grasps: tuple[ReferenceGrasp, ...] = ()
     description: str = ""
+    ballast: tuple[Primitive, ...] = ()
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"object name must be a non-empty string, got {self.name!r}")
-        if self.category not in ("simple", "complex", "user"):
-            raise ValueError(f"category must be 'simple', 'complex' or 'user', got {self.category!r}")
+        if self.category not in CATEGORIES:
+            raise ValueError(f"category must be one of {list(CATEGORIES)}, got {self.category!r}")
         object.__setattr__(self, "primitives", tuple(self.primitives))
+        object.__setattr__(self, "ballast", tuple(self.ballast))
         object.__setattr__(self, "reference_grasps", tuple(self.reference_grasps))
         if not self.primitives or not all(isinstance(p, Primitive) for p in self.primitives):
             raise ValueError(f"{self.name}: primitives must be a non-empty sequence of Primitive")
@@ -102,10 +113,22 @@ class ObjectSpec:
             raise ValueError(f"{self.name}: the lowest point must be at z = 0 and the footprint centred at the "
                              f"origin, got z_min={lo[2]:.6f}, footprint centre={tuple(np.round(centre, 6))}; "
                              f"use place_on_table()")
+        for weight in self.ballast:
+            if not isinstance(weight, Primitive):
+                raise ValueError(f"{self.name}: ballast must be a sequence of Primitive, got {weight!r}")
+            w_lo, w_hi = weight.aabb()
+            if np.any(w_lo < lo - _TOLERANCE) or np.any(w_hi > hi + _TOLERANCE):
+                raise ValueError(f"{self.name}: ballast at {weight.position} reaches outside the object's bounding "
+                                 f"box {lo.round(4).tolist()} .. {hi.round(4).tolist()}")
+
+    @property
+    def key(self) -> str:
+        """The object's stable identity: its name (built-in and generated names never collide with user keys)."""
+        return self.name
 
     @cached_property
     def mass_properties(self) -> MassProperties:
-        return MassProperties.combine([p.mass_properties() for p in self.primitives])
+        return MassProperties.combine([p.mass_properties() for p in (*self.primitives, *self.ballast)])
 
     @property
     def mass(self) -> float:

@@ -3,10 +3,19 @@
 An OBJ's collision shape is the convex hull of the mesh; its mass is the user's, spread uniformly over
 the mesh volume (closed mesh, :func:`grasp_env.objects.mass.mesh_mass_properties`) or its bounding box.
 A URDF keeps its own masses and inertias; its bounds come from pybullet (one private DIRECT client).
+
+Identity: a user object's :attr:`UserObject.key` is ``name@hash``, the hash taken over the file's bytes (a
+URDF's with the mesh files it names) and the loading arguments (scale, mass, friction, colour): however its
+path is spelled, the same object has the same key, and an edited file has another.
+
+Every user object is checked against the workspace when it is loaded (:func:`grasp_env.objects.fit.check_fit`):
+one too large to be seen, too small, too heavy or too wide for the jaws is refused with the figures.
 """
 
 from __future__ import annotations
 
+import hashlib
+import json
 import os
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
@@ -17,13 +26,16 @@ import numpy as np
 
 from grasp_env.bullet import OwnedClient, pybullet
 from grasp_env.errors import UserError
-from grasp_env.objects.mass import MassProperties, box_mass_properties, mesh_mass_properties
+from grasp_env.objects.fit import check_fit
+from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
 from grasp_env.objects.primitives import RGBA, Vec3, finite_vector, positive_float
 from grasp_env.objects.spec import (DEFAULT_RESTITUTION, DEFAULT_ROLLING_FRICTION, DEFAULT_SPINNING_FRICTION,
                                     Category, ReferenceGrasp)
 
 DEFAULT_USER_MASS = 0.2  # kg, for an OBJ when the user gives none
 DEFAULT_USER_FRICTION = 0.8
+#: Hex digits of the content hash in a user object's key.
+KEY_HASH_DIGITS = 12
 
 
 class ObjectFileNotFoundError(FileNotFoundError, UserError):
@@ -51,9 +63,11 @@ class UserObject:
     spinning_friction: float = DEFAULT_SPINNING_FRICTION
     rolling_friction: float = DEFAULT_ROLLING_FRICTION
     restitution: float = DEFAULT_RESTITUTION
+    content_hash: str = ""  # of the file(s) and the loading arguments (see the module docstring)
     # derived from the file (not part of equality):
     offset: Vec3 = field(default=(0.0, 0.0, 0.0), compare=False)  # object-frame origin in file coordinates
     vertices: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)), compare=False, repr=False)
+    triangles: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), dtype=int), compare=False, repr=False)
     mass_properties: MassProperties | None = field(default=None, compare=False, repr=False)
     category: Category = field(default="user", init=False)
     reference_grasps: tuple[ReferenceGrasp, ...] = field(default=(), init=False, compare=False)
@@ -66,6 +80,11 @@ class UserObject:
     @property
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         return self.vertices.min(axis=0), self.vertices.max(axis=0)
+
+    @property
+    def key(self) -> str:
+        """The object's stable identity: ``name@content_hash`` (see the module docstring)."""
+        return f"{self.name}@{self.content_hash}" if self.content_hash else self.name
 
 
 def read_obj(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
@@ -97,15 +116,6 @@ def read_obj(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     return v, t
 
 
-def _is_closed(triangles: np.ndarray) -> bool:
-    """Every directed edge appears once and its reverse once: a closed, consistently oriented surface."""
-    if len(triangles) < 4:
-        return False
-    edges = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
-    forward = {tuple(e) for e in edges.tolist()}
-    return len(forward) == len(edges) and all((b, a) in forward for a, b in forward)
-
-
 def load_user_object(path: str | os.PathLike[str], *, mass: float | None = None, scale: float = 1.0,
                      name: str | None = None, friction: float | None = None,
                      rgba: Sequence[float] | None = None) -> UserObject:
@@ -116,6 +126,9 @@ def load_user_object(path: str | os.PathLike[str], *, mass: float | None = None,
     :param name: the object's name (default: the file stem).
     :param friction: lateral friction (OBJ default 0.8; a URDF keeps its own unless given).
     :param rgba: OBJ only: colour.
+
+    Raises ValueError when the object does not fit the workspace (too large, too small, too heavy, too wide
+    for the jaws; :func:`grasp_env.objects.fit.check_fit`), naming what was found and the limit.
     """
     p = Path(path).expanduser()
     if not p.is_file():
@@ -138,20 +151,43 @@ def load_user_object(path: str | os.PathLike[str], *, mass: float | None = None,
         offset = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
         verts = verts - offset
         total = DEFAULT_USER_MASS if mass is None else positive_float(mass, "mass")
-        if _is_closed(tris):
+        if is_closed_mesh(tris):
             props = mesh_mass_properties(verts, tris, total)
         else:
             lo, hi = verts.min(axis=0), verts.max(axis=0)
             props = box_mass_properties(hi - lo, total, 0.5 * (lo + hi))
         colour = finite_vector(rgba, 4, "rgba") if rgba is not None else UserObject.rgba
-        return UserObject(name=name, kind="obj", path=str(p.resolve()), scale=scale, user_mass=total,
-                          lateral_friction=friction if friction is not None else DEFAULT_USER_FRICTION,
-                          rgba=colour, offset=tuple(offset), vertices=verts, mass_properties=props)
-    lo, hi = _urdf_bounds(p, scale)
-    offset = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
-    corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-    return UserObject(name=name, kind="urdf", path=str(p.resolve()), scale=scale, lateral_friction=friction,
-                      offset=tuple(offset), vertices=corners - offset)
+        friction = friction if friction is not None else DEFAULT_USER_FRICTION
+        obj = UserObject(name=name, kind="obj", path=str(p.resolve()), scale=scale, user_mass=total,
+                         lateral_friction=friction, rgba=colour,
+                         content_hash=_content_hash(p, kind, scale, total, friction, colour), offset=tuple(offset),
+                         vertices=verts, triangles=tris, mass_properties=props)
+    else:
+        lo, hi = _urdf_bounds(p, scale)
+        offset = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        obj = UserObject(name=name, kind="urdf", path=str(p.resolve()), scale=scale, lateral_friction=friction,
+                         content_hash=_content_hash(p, kind, scale, None, friction, None), offset=tuple(offset),
+                         vertices=corners - offset)
+    check_fit(obj)
+    return obj
+
+
+def _content_hash(path: Path, kind: str, scale: float, mass: float | None, friction: float | None,
+                  rgba: Sequence[float] | None) -> str:
+    """The hash in a user object's key: the file's bytes (a URDF's with those of the mesh files it names that
+    exist) and the loading arguments."""
+    digest = hashlib.sha256()
+    files = [path]
+    if kind == "urdf":
+        names = [m.get("filename", "") for m in ET.parse(path).iter("mesh")]
+        files += sorted({(path.parent / n).resolve() for n in names if n and (path.parent / n).is_file()})
+    for f in files:
+        digest.update(f.read_bytes())
+    arguments = {"kind": kind, "scale": scale, "mass": mass, "friction": friction,
+                 "rgba": None if rgba is None else list(rgba)}
+    digest.update(json.dumps(arguments, sort_keys=True).encode())
+    return digest.hexdigest()[:KEY_HASH_DIGITS]
 
 
 def _urdf_bounds(path: Path, scale: float) -> tuple[np.ndarray, np.ndarray]:
