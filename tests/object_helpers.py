@@ -39,7 +39,19 @@ def inside(primitive: O.Primitive, points: np.ndarray) -> np.ndarray:
         for a, b in zip(v, np.roll(v, -1, axis=0)):  # left of every counter-clockwise edge
             ok &= (b[0] - a[0]) * (local[:, 1] - a[1]) - (b[1] - a[1]) * (local[:, 0] - a[0]) >= 0.0
         return ok
+    if isinstance(primitive, O.ConvexMesh):  # behind every face's plane
+        v, t = np.asarray(primitive.vertices), np.asarray(primitive.triangles)
+        normals = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
+        return np.all(np.einsum("fj,nfj->nf", normals, local[:, None, :] - v[t[:, 0]][None]) <= 1e-12, axis=1)
     raise TypeError(primitive)
+
+
+def solid_points(obj: O.ObjectSpec, spacing: float = 0.002) -> np.ndarray:
+    """Points of a grid ``spacing`` apart inside the object's primitives (an oracle of its solid), (N, 3)."""
+    lo, hi = obj.aabb
+    axes = [np.arange(a + 0.5 * spacing, b, spacing) for a, b in zip(lo, hi)]
+    grid = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+    return grid[np.any([inside(p, grid) for p in obj.primitives], axis=0)]
 
 
 def density_of(primitive: O.Primitive) -> float:

@@ -89,6 +89,20 @@ def test_object_selection(store):
         scenes_in_store([store], objects=["block", "cup"])
 
 
+def test_objects_are_selected_by_path_or_set_through_their_keys(tmp_path):
+    from grasp_env.objects import object_key
+    from grasp_env.sim import asset_path
+
+    block = str(asset_path("example_block.obj"))
+    stored = SyntheticObject(object_key(block), (60, 60, 220))  # the collector stores the key
+    path = write_synthetic_dataset(tmp_path / "keys.h5", [stored, BAR], num_scenes=4, image_size=32,
+                                   trials_per_scene=2, seed=0)
+    assert {s.object_name for s in scenes_in_store([path], objects=[block])} == {stored.name}
+    assert {s.object_name for s in scenes_in_store([path], objects=[stored.name, "bar"])} == {stored.name, "bar"}
+    with pytest.raises(ValueError, match=r"objects \['box', 'cylinder', .*\] are not in the data"):
+        scenes_in_store([path], objects=["simple"])  # a set stands for its objects
+
+
 def test_image_size_mismatch_is_reported(store):
     data = GraspSceneDataset(scenes_in_store([store]), GraspNetConfig(image_size=(64, 64), grid_size=4))
     with pytest.raises(ValueError, match=r"has image size \(32, 32\), the model expects \(64, 64\)"):

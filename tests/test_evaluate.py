@@ -306,3 +306,22 @@ def test_evaluate_script_scores_a_policy_and_writes_json(tmp_path):
     assert [o["seed"] for o in result["outcomes"]] == ev.heldout_seeds(1, ["bar"], 2)["bar"]
     row = f"| bar | 2 | 2 | {result['scores']['bar']['success_at'][0]:.3f} |"
     assert row in done.stdout
+
+
+def test_a_user_objects_heldout_scenes_do_not_depend_on_how_its_path_is_spelled(tmp_path, monkeypatch):
+    import shutil
+
+    from grasp_env.objects import object_key
+    from grasp_env.sim import asset_path
+
+    shutil.copy(asset_path("example_block.obj"), tmp_path / "block.obj")
+    monkeypatch.chdir(tmp_path)
+    kwargs = {"robot": "gripper", "image_size": 16}
+    relative = ev.make_heldout_scenes(["block.obj"], 2, seed=5, env_kwargs=kwargs)
+    absolute = ev.make_heldout_scenes([str(tmp_path / "block.obj")], 2, seed=5, env_kwargs=kwargs)
+    key = object_key("block.obj")
+    assert [s.object_name for s in relative] == [s.object_name for s in absolute] == [key, key]
+    assert [s.seed for s in relative] == [s.seed for s in absolute] == ev.heldout_seeds(5, [key], 2)[key]
+    assert [s.scene for s in relative] == [s.scene for s in absolute]
+    heavier = ev.make_heldout_scenes([{"path": "block.obj", "mass": 0.5}], 1, seed=5, env_kwargs=kwargs)
+    assert heavier[0].seed != relative[0].seed  # another object, other scenes

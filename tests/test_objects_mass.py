@@ -120,3 +120,47 @@ def test_non_convex_mesh_integral(tmp_path):
     shift = np.array([-0.1, -0.05, 0.0]) * s  # the loader centres the footprint
     np.testing.assert_allclose(props.com, expected.com + shift, atol=1e-12)
     np.testing.assert_allclose(props.inertia, expected.inertia, atol=1e-12)
+
+
+def test_every_primitive_mesh_is_closed_and_encloses_its_volume():
+    parts = [O.Box(size=(0.1, 0.04, 0.03), rpy=(0.3, -0.2, 0.7), position=(0.01, 0.0, 0.02), density=700.0),
+             O.Cylinder(radius=0.02, height=0.06, rpy=(1.0, 0.2, 0.0), density=700.0),
+             O.Sphere(radius=0.025, position=(0.0, 0.08, 0.03), density=700.0),
+             O.Prism(vertices=((0.0, 0.0), (0.05, 0.0), (0.01, 0.04)), height=0.02, density=700.0)]
+    for part in parts:
+        vertices, triangles = part.mesh()
+        assert O.is_closed_mesh(triangles)
+        props = O.mesh_mass_properties(vertices, triangles, 1.0)
+        volume = np.einsum("ij,ij->i", vertices[triangles[:, 0]],
+                           np.cross(vertices[triangles[:, 1]], vertices[triangles[:, 2]])).sum() / 6.0
+        # polygons of 32 sides inside the round surfaces: at most 2 % less volume
+        assert part.volume * 0.98 <= volume <= part.volume * (1 + 1e-12), type(part).__name__
+        np.testing.assert_allclose(props.com, part.mass_properties().com, atol=1e-12)
+
+
+def test_a_convex_mesh_cube_has_the_box_mass_properties_and_insets_exactly():
+    box = O.Box(size=(0.04, 0.03, 0.02), density=900.0, position=(0.01, 0.02, 0.03), rpy=(0.1, 0.2, 0.3))
+    vertices, triangles = box.local_mesh()
+    mesh = O.ConvexMesh(vertices=vertices, triangles=triangles, density=900.0, position=box.position, rpy=box.rpy)
+    assert mesh.volume == pytest.approx(box.volume, rel=1e-12)
+    np.testing.assert_allclose(mesh.mass_properties().com, box.mass_properties().com, atol=1e-12)
+    np.testing.assert_allclose(mesh.mass_properties().inertia, box.mass_properties().inertia, atol=1e-15)
+    inner, _ = mesh.collision_mesh(0.001)
+    np.testing.assert_allclose(np.abs(inner).max(axis=0), [0.019, 0.014, 0.009], atol=1e-12)
+    dented = np.array(vertices)
+    dented[0] *= 0.5  # a corner pushed in: the neighbouring faces fold
+    with pytest.raises(ValueError, match="not convex"):
+        O.ConvexMesh(vertices=dented, triangles=triangles, density=900.0)
+    with pytest.raises(ValueError, match="closed"):
+        O.ConvexMesh(vertices=vertices, triangles=triangles[:-1], density=900.0)
+
+
+def test_a_superquadric_ellipsoid_cut_flat_encloses_the_analytic_volume():
+    from grasp_env.objects.generated import superquadric_mesh
+
+    a, b, c, cut = 0.05, 0.03, 0.02, 0.5
+    vertices, triangles = superquadric_mesh((a, b, c), (1.0, 1.0), cut, segments=48, rings=24)
+    mesh = O.ConvexMesh(vertices=vertices, triangles=triangles, density=1000.0)
+    exact = math.pi * a * b * c * ((1 + cut) - (1 + cut ** 3) / 3)  # the ellipsoid above z = -cut * c
+    assert 0.97 * exact <= mesh.volume <= exact
+    assert vertices[:, 2].min() == pytest.approx(-cut * c) and vertices[:, 2].max() == pytest.approx(c)

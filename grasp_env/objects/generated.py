@@ -408,7 +408,8 @@ def _mesh(rng: np.random.Generator, target: float
     reach = a * (1.0 - abs(z / c) ** (2.0 / vertical)) ** (vertical / 2.0)  # the surface's x at height z, y = 0
     x_ballast = side * (reach - 1.6 * radius)
     props = shell.mass_properties()
-    goal = side * target * a
+    lo, hi = shell.aabb()
+    goal = 0.5 * (lo[0] + hi[0]) + side * target * 0.5 * (hi[0] - lo[0])  # the rings may fall short of a
     if side * (x_ballast - goal) <= 0.0:
         return None
     ballast_mass = props.mass * (goal - props.com[0]) / (x_ballast - goal)

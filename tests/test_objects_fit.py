@@ -1,0 +1,97 @@
+"""Tests of grasp_env.objects.fit: the workspace it checks against is the env's, the built-in objects fit with
+their known narrowest grasps, and user objects that cannot be seen or grasped are refused when loaded, with
+the figures (issue 13: a 1 m cube, ``scale: 1000``)."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+from grasp_env import objects as O
+from grasp_env.conventions import ENV_ID
+from grasp_env.objects import fit as F
+from object_helpers import BLOCK_OBJ, MALLET_URDF
+
+
+def box_obj(path: Path, size: tuple[float, float, float]) -> Path:
+    """Write a closed box mesh of full extents ``size`` (m), centred on the origin, as an OBJ file."""
+    x, y, z = (0.5 * s for s in size)
+    corners = [(-x, -y, -z), (x, -y, -z), (x, y, -z), (-x, y, -z), (-x, -y, z), (x, -y, z), (x, y, z), (-x, y, z)]
+    faces = ["1 4 3 2", "5 6 7 8", "1 2 6 5", "2 3 7 6", "3 4 8 7", "4 1 5 8"]
+    path.write_text("".join(f"v {a} {b} {c}\n" for a, b, c in corners) + "".join(f"f {f}\n" for f in faces))
+    return path
+
+
+def test_the_workspace_is_the_envs():
+    from grasp_env import env
+    from grasp_env.robots import home_camera
+
+    assert F.PLACEMENT_HALF_SIDE == env.PLACEMENT_HALF_SIDE
+    camera = home_camera(64, 64)
+    for height in (0.0, 0.1):
+        # the image's corner pixel seen at this height lies view_half_width off the view centre along each axis
+        depth = camera.pose[2, 3] - height
+        corner = camera.pixel_to_world(np.array([0.0, 0.0]), depth)
+        centre = camera.pixel_to_world(np.array([32.0, 32.0]), depth)
+        np.testing.assert_allclose(np.abs(corner - centre)[:2], F.view_half_width(height), rtol=1e-9)
+
+
+def test_built_in_objects_fit_with_their_known_narrowest_grasp():
+    expected = {  # m: what the open jaws straddle at best
+        "bar": 0.025, "box": 0.050, "cylinder": 0.060, "t_shape": 0.030, "hammer": 0.030, "cup": 0.015,
+        # the ball's slice at the fingertips, GRASP_DEPTH below its top
+        "sphere": 2.0 * math.sqrt(0.0325 ** 2 - (0.0325 - O.GRASP_DEPTH) ** 2),
+    }
+    for name in O.object_names():
+        fit = O.check_fit(O.get_object_spec(name))
+        assert fit.grasp_width <= 0.070, name
+        if name in expected:
+            assert expected[name] - F.GRID <= fit.grasp_width <= expected[name] + 2 * F.GRID, name
+
+
+def test_a_1m_cube_is_refused_with_its_figures(tmp_path):
+    cube = box_obj(tmp_path / "cube.obj", (1.0, 1.0, 1.0))
+    with pytest.raises(ValueError, match=r"object 'cube' does not fit the workspace: it is 1\.000 m tall; the depth "
+                                         r"channel reaches 0\.30 m above the table; its footprint \(1\.000 m x 1\.000 "
+                                         r"m\) reaches 0\.707 m from its centre; .* at most 0\.0[0-9]+ m to stay in "
+                                         r"the camera's view; its narrowest cross-section within the grasp depth is "
+                                         r"1000 mm wide; the jaws open 85 mm"):
+        O.load_user_object(cube)
+
+
+def test_scale_1000_is_refused_by_the_env_and_the_resolver(tmp_path):
+    entry = {"path": str(BLOCK_OBJ), "scale": 1000}
+    with pytest.raises(ValueError, match=r"'example_block' does not fit the workspace: it is 100\.000 m tall.* "
+                                         r"\(scale 1000\)"):
+        O.resolve_objects(entry)
+    with pytest.raises(ValueError, match="does not fit the workspace"):
+        gym.make(ENV_ID, objects=[entry])
+
+
+@pytest.mark.parametrize("size, mass, problem", [
+    ((0.12, 0.12, 0.02), None, r"its narrowest cross-section within the grasp depth is 12\d mm wide; the jaws open "
+                               r"85 mm$"),
+    ((0.04, 0.04, 0.002), None, r"it is 2\.0 mm tall; the camera sees objects from 8 mm up \(lower surfaces pass "
+                                r"for the table\); no part of it can be taken between the jaws"),  # below the tips
+    ((0.04, 0.04, 0.05), 50.0, r"it weighs 50\.00 kg; the jaws' friction holds at most 8\.2 kg$"),
+    ((0.14, 0.04, 0.25), None, r"its footprint \(0\.140 m x 0\.040 m\) reaches 0\.073 m from its centre; dropped "
+                               r"0\.080 m off the view centre it must reach at most 0\.044 m to stay in the camera's "
+                               r"view$"),
+])
+def test_each_limit_is_named_alone(tmp_path, size, mass, problem):
+    path = box_obj(tmp_path / "thing.obj", size)
+    with pytest.raises(ValueError, match=r"'thing' does not fit the workspace: " + problem) as error:
+        O.load_user_object(path, mass=mass)
+    assert str(error.value).count(";") <= problem.count(";")  # nothing else is wrong
+
+
+def test_the_example_assets_still_load_and_fit():
+    block = O.load_user_object(BLOCK_OBJ)
+    mallet = O.load_user_object(MALLET_URDF)
+    assert O.check_fit(block).grasp_width == pytest.approx(0.040, abs=2 * F.GRID)
+    assert O.check_fit(mallet).grasp_width <= 0.055  # its bounding box, 50 mm across and a little margin
+    assert O.fit_problems(O.measure_fit(block)) == O.fit_problems(O.measure_fit(mallet)) == []
