@@ -121,11 +121,14 @@ def test_generated_objects_rest_in_view_and_a_centred_grasp_lifts_them(make_env)
     assert sum(count > 0 for count in lifted.values()) >= 5, lifted
 
 
-def test_the_hard_family_hides_a_far_off_centre_mass(table_world):
+@pytest.mark.slow
+def test_centres_of_mass_are_where_the_family_puts_them(table_world):
     """The centre of mass, estimated independently from a grid of the solid (each primitive's density) and the
-    ballast, lies 0.5 to 0.7 of the half-length off the footprint's centre; the ballast builds no shape."""
-    hard = O.resolve_objects("generated:hard:2")  # a compound and a mesh
-    for obj in hard:
+    ballast: the hard family's lies 0.6 to 0.8 of the half-length off the footprint's centre, in objects of
+    at least 0.35 kg; a mesh's ballast builds no shape and stays within tungsten's density."""
+    hard = O.resolve_objects("generated:hard:2")
+    (weighted,) = O.resolve_objects("gen_eval_003")  # a mesh with a ballast sphere
+    for obj in [*hard, weighted]:
         points = solid_points(obj, spacing=0.002)
         masses, centres = [], []
         for part in obj.primitives:
@@ -136,14 +139,16 @@ def test_the_hard_family_hides_a_far_off_centre_mass(table_world):
         centres += [np.asarray(b.position) for b in obj.ballast]
         com = np.average(centres, axis=0, weights=masses)
         half = 0.5 * (obj.aabb[1][0] - obj.aabb[0][0])
-        assert abs(com[0]) / half == pytest.approx(O.mass_offset_of(obj), abs=0.03)
-        assert 0.5 - 1e-9 <= O.mass_offset_of(obj) <= 0.7 + 1e-9
+        assert abs(com[0]) / half == pytest.approx(O.mass_offset_of(obj), abs=0.03), obj.name
         body = O.create_object_body(table_world, obj, (0.0, 0.0, 0.0), 0.0)
         assert table_world.getDynamicsInfo(body, -1)[0] == pytest.approx(obj.mass)
         assert len(table_world.getCollisionShapeData(body, -1)) == len(obj.primitives)
         np.testing.assert_allclose(table_world.getBasePositionAndOrientation(body)[0], obj.mass_properties.com,
                                    atol=1e-6)
-    assert [len(obj.ballast) for obj in hard] == [0, 1]
+    for obj in hard:
+        assert 0.6 - 1e-9 <= O.mass_offset_of(obj) <= 0.8 + 1e-9 and obj.mass >= 0.35 and not obj.ballast
+    assert len(weighted.ballast) == 1 and O.mass_offset_of(weighted) > 0.1
+    assert weighted.ballast[0].total_mass <= G.BALLAST_MAX_DENSITY * weighted.ballast[0].volume
 
 
 def test_a_fixed_mass_offset_is_met():

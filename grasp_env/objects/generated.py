@@ -20,8 +20,11 @@ stably: its centre of mass lies at least :data:`STABILITY_MARGIN` inside its sup
 alone, no rod alone, nothing that rolls away).
 
 **Centre of mass.** ``mass_offset`` is how far along x the centre of mass lies from the footprint's centre,
-as a fraction of the footprint's half-length along x: 0 centred, 1 at the end. Each family draws it
-from a range (:data:`MASS_OFFSETS`) unless it is fixed.
+as a fraction of the footprint's half-length along x: 0 centred, 1 at the end. Each family draws it from its
+:class:`Profile`'s range unless it is fixed. The hard family's objects are hammers nobody
+designed: compounds 13 to 18 cm long whose last part is a dense head (up to lead) on a light handle 12 to
+22 mm high, at least 0.35 kg, the centre of mass 0.6 to 0.8 of the half-length off centre (the hammer's is
+0.72). A mesh's ballast is a sphere inside it of at most tungsten's density.
 
 **Families and names.** Object ``i`` of a family is drawn from its own generator,
 ``SeedSequence([GENERATOR_TAG, GENERATOR_VERSION, *stream, mass offset, i])``, so it never depends on how many
@@ -33,7 +36,7 @@ objects the family has, and different streams never share an object:
 ``"generated"``               ``gen_eval_000`` ...        the evaluation set (``"generated:eval"``, 24 objects)
 ``"generated:train[:n]"``     ``gen_train_000`` ...       a training set (default 200), disjoint from eval
 ``"generated:eval[:n]"``      ``gen_eval_000`` ...        the evaluation set (default 24)
-``"generated:hard[:n]"``      ``gen_hard_000`` ...        strongly off-centre mass (offset 0.5 to 0.7), 24
+``"generated:hard[:n]"``      ``gen_hard_000`` ...        strongly off-centre mass (offset 0.6 to 0.8), 24
 ``"generated:<seed>:<n>"``    ``gen_s<seed>_000`` ...     a custom family of ``n`` objects
 ``{"generated": s, "count":   ``gen_<s>_m<pct>_000`` ...  a family (``s``: a split or a seed) with a fixed
 n, "mass_offset": f}``                                    mass offset ``f`` (a multiple of 0.01 in [0, 0.9])
@@ -51,7 +54,7 @@ import math
 import re
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -66,9 +69,6 @@ GENERATOR_VERSION = 1
 SPLITS: Mapping[str, int] = {"train": 1, "eval": 2, "hard": 3}
 CUSTOM_STREAM = 4
 DEFAULT_COUNTS: Mapping[str, int] = {"train": 200, "eval": 24, "hard": 24}
-#: The range each split draws its mass offset from (custom seeds: as train and eval).
-MASS_OFFSETS: Mapping[str, tuple[float, float]] = {"train": (0.0, 0.3), "eval": (0.0, 0.3), "hard": (0.5, 0.7)}
-DEFAULT_MASS_OFFSETS = (0.0, 0.3)
 #: What every generated object must fit: a grasp of at most 70 mm (the catalogue's design rule), entirely in
 #: view at the corner of the placement area, 15 mm to 0.3 m tall, at most 1 kg.
 GENERATED_LIMITS = FitLimits(opening=GRIPPER_MAX_OPENING - 0.015, placement_offset=PLACEMENT_HALF_SIDE * math.sqrt(2.0),
@@ -76,7 +76,9 @@ GENERATED_LIMITS = FitLimits(opening=GRIPPER_MAX_OPENING - 0.015, placement_offs
 STABILITY_MARGIN = 0.006  # m: the centre of mass lies this far inside the support polygon, at least
 MAX_ATTEMPTS = 200
 DENSITY_RANGE = (400.0, 1200.0)  # kg/m^3 of the light material (wood, plastics)
+LIGHT_RANGE = (400.0, 700.0)  # kg/m^3 of a dense-ended compound's other parts (light woods)
 DENSE_RANGE = (400.0, 11300.0)  # kg/m^3 a part made dense may take (up to lead)
+BALLAST_MAX_DENSITY = 19300.0  # kg/m^3, tungsten
 FRICTION_RANGE = (0.5, 0.8)
 PREFIX = "gen_"
 _NAME = re.compile(r"^gen_(train|eval|hard|s(\d+))(?:_m(\d\d))?_(\d{3,})$")
@@ -86,6 +88,40 @@ FAMILY_FORMS = ("generated", "generated:train[:<count>]", "generated:eval[:<coun
 
 # ----------------------------------------------------------------------------------------------------
 # Families and names
+
+
+@dataclass(frozen=True)
+class Profile:
+    """What a family's objects are drawn from: the kinds (object ``i`` is ``kinds[i % len(kinds)]``), the
+    length along x (m), the height of a compound's parts on the table (m), the mass offset range (see the
+    module docstring) and the least mass (kg). ``dense_end``: a compound's last part is a head, short (12 to
+    25 % of the length), 45 to 65 mm wide, up to 1.6 times the parts' height, and the dense one; its other
+    parts (``part_width`` wide) are light and carry nothing on top (a hammer's head and handle); otherwise any
+    part may be made dense."""
+
+    kinds: tuple[str, ...] = ("compound", "mesh")
+    length: tuple[float, float] = (0.06, 0.14)
+    part_width: tuple[float, float] = (0.02, 0.065)
+    part_height: tuple[float, float] = (0.015, 0.07)
+    mass_offset: tuple[float, float] = (0.0, 0.3)
+    min_mass: float = 0.0
+    dense_end: bool = False
+
+    def __post_init__(self) -> None:
+        if not self.kinds or not set(self.kinds) <= {"compound", "mesh"}:
+            raise ValueError(f"kinds must be 'compound' and/or 'mesh', got {self.kinds!r}")
+        low, high = self.mass_offset
+        if not 0.0 <= low <= high < 1.0:
+            raise ValueError(f"mass_offset must be a range (low, high) with 0 <= low <= high < 1, got "
+                             f"{self.mass_offset!r}")
+
+
+#: The profiles of the named splits; custom seeds use DEFAULT_PROFILE.
+DEFAULT_PROFILE = Profile()
+PROFILES: Mapping[str, Profile] = {"train": DEFAULT_PROFILE, "eval": DEFAULT_PROFILE,
+                                   "hard": Profile(kinds=("compound",), length=(0.13, 0.18), part_width=(0.02, 0.035),
+                                                   part_height=(0.012, 0.022), mass_offset=(0.6, 0.8),
+                                                   min_mass=0.35, dense_end=True)}
 
 
 @dataclass(frozen=True)
@@ -167,14 +203,13 @@ def generated_object(name: str) -> ObjectSpec:
                          f"e.g. gen_eval_007)")
     split, seed, percent, index = match.groups()
     stream: tuple[int, ...] = (SPLITS[split],) if seed is None else (CUSTOM_STREAM, int(seed))
-    if percent is None:
-        offsets = MASS_OFFSETS.get(split, DEFAULT_MASS_OFFSETS)
-    else:
-        offsets = (int(percent) / 100.0,) * 2
+    profile = PROFILES.get(split, DEFAULT_PROFILE)
+    if percent is not None:
+        profile = replace(profile, mass_offset=(int(percent) / 100.0,) * 2)
     sequence = np.random.SeedSequence([GENERATOR_TAG, GENERATOR_VERSION, *stream,
                                        0 if percent is None else 1 + int(percent), int(index)])
-    kind = "compound" if int(index) % 2 == 0 else "mesh"
-    return generate_object(name, np.random.default_rng(sequence), kind, offsets)
+    kind = profile.kinds[int(index) % len(profile.kinds)]
+    return generate_object(name, np.random.default_rng(sequence), kind, profile)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -182,19 +217,18 @@ def generated_object(name: str) -> ObjectSpec:
 
 
 def generate_object(name: str, rng: np.random.Generator, kind: str = "compound",
-                    mass_offset: tuple[float, float] = DEFAULT_MASS_OFFSETS) -> ObjectSpec:
-    """One random object of ``kind`` (``"compound"`` or ``"mesh"``) drawn from ``rng``, its mass offset drawn
-    uniformly from ``mass_offset`` (low, high); redrawn until it fits :data:`GENERATED_LIMITS` and rests
-    stably. RuntimeError if :data:`MAX_ATTEMPTS` draws all fail."""
+                    profile: Profile = DEFAULT_PROFILE) -> ObjectSpec:
+    """One random object of ``kind`` (``"compound"`` or ``"mesh"``) drawn from ``rng`` as ``profile`` says
+    (its mass offset drawn uniformly from the profile's range); redrawn until it fits :data:`GENERATED_LIMITS`,
+    rests stably and weighs at least the profile's least mass. RuntimeError if :data:`MAX_ATTEMPTS` draws all
+    fail."""
     if kind not in ("compound", "mesh"):
         raise ValueError(f"kind must be 'compound' or 'mesh', got {kind!r}")
-    low, high = (float(v) for v in mass_offset)
-    if not 0.0 <= low <= high < 1.0:
-        raise ValueError(f"mass_offset must be a range (low, high) with 0 <= low <= high < 1, got {mass_offset!r}")
+    low, high = profile.mass_offset
     draw = _compound if kind == "compound" else _mesh
     for attempt in range(MAX_ATTEMPTS):
         target = float(rng.uniform(low, high)) if high > low else low
-        made = draw(rng, target)
+        made = draw(rng, target, profile)
         if made is None:
             continue
         parts, ballast, description = made
@@ -203,10 +237,11 @@ def generate_object(name: str, rng: np.random.Generator, kind: str = "compound",
         ballast = tuple(replace(b, position=tuple(np.asarray(b.position) + shift)) for b in ballast)
         spec = ObjectSpec(name=name, category="generated", primitives=placed, ballast=ballast,
                           lateral_friction=float(rng.uniform(*FRICTION_RANGE)), description=description)
-        if fit_problems(measure_fit(spec), GENERATED_LIMITS) or support_margin(spec) < STABILITY_MARGIN:
+        if spec.mass < profile.min_mass or support_margin(spec) < STABILITY_MARGIN \
+                or fit_problems(measure_fit(spec), GENERATED_LIMITS):
             continue
         return replace(spec, description=f"{description}; mass offset {mass_offset_of(spec):.2f}")
-    raise RuntimeError(f"{name}: no {kind} fit the limits in {MAX_ATTEMPTS} draws (mass offset {mass_offset})")
+    raise RuntimeError(f"{name}: no {kind} fit the limits in {MAX_ATTEMPTS} draws ({profile})")
 
 
 def mass_offset_of(spec: ObjectSpec) -> float:
@@ -257,20 +292,31 @@ def _colour(rng: np.random.Generator, hue: float | None = None) -> RGBA:
     return (r, g, b, 1.0)
 
 
-def _compound(rng: np.random.Generator, target: float
+def _compound(rng: np.random.Generator, target: float, profile: Profile
               ) -> tuple[tuple[Primitive, ...], tuple[Primitive, ...], str] | None:
-    """Parts along x, one of them dense enough that the mass offset is ``target`` (None if none can be)."""
+    """Parts along x, as long and tall as ``profile`` says, one of them dense enough that the mass offset is
+    ``target`` (None if none can be)."""
     count = int(rng.integers(2, 5))
-    lengths = np.maximum(0.018, rng.dirichlet(np.full(count, 2.0)) * rng.uniform(0.06, 0.14))
+    total = float(rng.uniform(*profile.length))
+    if profile.dense_end:
+        end = float(rng.uniform(0.12, 0.25))
+        fractions = np.append((1.0 - end) * rng.dirichlet(np.full(count - 1, 2.0)), end)
+    else:
+        fractions = rng.dirichlet(np.full(count, 2.0))
+    lengths = np.maximum(0.018, fractions * total)
     hue = float(rng.uniform(0.0, 1.0))
-    density = float(rng.uniform(*DENSITY_RANGE))
+    density = float(rng.uniform(*(LIGHT_RANGE if profile.dense_end else DENSITY_RANGE)))
     parts: list[Primitive] = []
     kinds: list[str] = []
     x, y_previous, w_previous = 0.0, 0.0, None
-    for length in lengths:
+    for i, length in enumerate(lengths):
         kind = str(rng.choice(["box", "cylinder", "prism", "rod"], p=[0.4, 0.2, 0.3, 0.1]))
-        width = float(rng.uniform(0.02, 0.065))
-        height = float(rng.uniform(0.015, 0.07))
+        if profile.dense_end and i == count - 1:  # the head: wider and taller than the handle
+            width = float(rng.uniform(0.045, 0.065))
+            height = float(rng.uniform(profile.part_height[1], 1.6 * profile.part_height[1]))
+        else:
+            width = float(rng.uniform(*profile.part_width))
+            height = float(rng.uniform(*profile.part_height))
         if w_previous is None:
             y = 0.0
         else:  # the y ranges overlap by 12 mm at least, so the parts touch
@@ -283,11 +329,11 @@ def _compound(rng: np.random.Generator, target: float
         kinds.append(kind)
         x, y_previous, w_previous = x + hi[0] - lo[0], y, hi[1] - lo[1]
     hosts = [i for i, k in enumerate(kinds) if k in ("box", "prism", "cylinder")]
-    if hosts and rng.random() < 0.5:
+    if hosts and not profile.dense_end and rng.random() < 0.5:
         top = _top_part(rng, parts[int(rng.choice(hosts))], density, _colour(rng, hue))
         parts.append(top)
         kinds.append(f"{type(top).__name__.lower()} on top")
-    parts = _with_dense_part(rng, parts, target)
+    parts = _with_dense_part(rng, parts, target, [count - 1] if profile.dense_end else range(len(parts)))
     if parts is None:
         return None
     return tuple(parts), (), f"generated compound: {', '.join(kinds)}"
@@ -339,14 +385,15 @@ def _top_part(rng: np.random.Generator, host: Primitive, density: float, rgba: R
     return Sphere(radius=radius, position=(cx, cy, top + radius), density=density, rgba=rgba)
 
 
-def _with_dense_part(rng: np.random.Generator, parts: list[Primitive], target: float) -> list[Primitive] | None:
-    """``parts`` with one of them (tried in random order) given the density that puts the centre of mass
-    ``target`` of the half-length from the footprint's centre, towards that part; None if no part can."""
+def _with_dense_part(rng: np.random.Generator, parts: list[Primitive], target: float, candidates: Sequence[int]
+                     ) -> list[Primitive] | None:
+    """``parts`` with one of the ``candidates`` (tried in random order) given the density that puts the centre
+    of mass ``target`` of the half-length from the footprint's centre, towards that part; None if none can."""
     lo = min(p.aabb()[0][0] for p in parts)
     hi = max(p.aabb()[1][0] for p in parts)
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     props = [p.mass_properties() for p in parts]
-    for k in rng.permutation(len(parts)):
+    for k in rng.permutation(np.asarray(candidates)):
         x_k = props[k].com[0]
         side = 1.0 if x_k >= centre else -1.0
         goal = centre + side * target * half
@@ -385,10 +432,12 @@ def superquadric_mesh(half_sizes: tuple[float, float, float], exponents: tuple[f
     return ring_mesh(ring_points, None, (0.0, 0.0, c))
 
 
-def _mesh(rng: np.random.Generator, target: float
+def _mesh(rng: np.random.Generator, target: float, profile: Profile
           ) -> tuple[tuple[Primitive, ...], tuple[Primitive, ...], str] | None:
-    """A cut superquadric with a ballast sphere putting the mass offset at ``target`` (None if it cannot)."""
-    a, b, c = float(rng.uniform(0.025, 0.075)), float(rng.uniform(0.012, 0.033)), float(rng.uniform(0.012, 0.045))
+    """A cut superquadric as long as ``profile`` says with a ballast sphere inside putting the mass offset at
+    ``target`` (None if it cannot)."""
+    a = 0.5 * float(rng.uniform(*profile.length))
+    b, c = float(rng.uniform(0.012, min(0.033, a))), float(rng.uniform(0.012, 0.045))
     vertical, horizontal = (float(v) for v in rng.uniform(0.3, 1.0, 2))
     cut = float(rng.uniform(0.0, 0.6))
     vertices, triangles = superquadric_mesh((a, b, c), (vertical, horizontal), cut)
@@ -401,19 +450,34 @@ def _mesh(rng: np.random.Generator, target: float
                    f"exponents {vertical:.2f}/{horizontal:.2f}, cut at {cut:.2f}")
     if target <= 0.0:
         return (shell,), (), description
-    # the ballast: a small sphere on the long axis, towards one end, as far out as it fits inside
-    side = 1.0 if rng.random() < 0.5 else -1.0
-    radius = 0.35 * min(b, c * (1.0 + cut))
-    z = max(0.0, -cut * c + 1.2 * radius)
-    reach = a * (1.0 - abs(z / c) ** (2.0 / vertical)) ** (vertical / 2.0)  # the surface's x at height z, y = 0
-    x_ballast = side * (reach - 1.6 * radius)
-    props = shell.mass_properties()
+    ballast = _ballast(shell, 1.0 if rng.random() < 0.5 else -1.0, target)
+    if ballast is None:
+        return None
+    return (shell,), (ballast,), description + f", ballast {ballast.total_mass * 1000:.0f} g"
+
+
+def _ballast(shell: ConvexMesh, side: float, target: float) -> Sphere | None:
+    """The sphere inside ``shell`` on its long axis, as far towards ``side`` as it fits, that puts the mass
+    offset at ``target``; None if that takes more than tungsten's density."""
+    vertices, triangles = shell.local_mesh()
+    normals = np.cross(vertices[triangles[:, 1]] - vertices[triangles[:, 0]],
+                       vertices[triangles[:, 2]] - vertices[triangles[:, 0]])
+    normals /= np.linalg.norm(normals, axis=1)[:, None]
+    offsets = np.einsum("ij,ij->i", normals, vertices[triangles[:, 0]])
     lo, hi = shell.aabb()
-    goal = 0.5 * (lo[0] + hi[0]) + side * target * 0.5 * (hi[0] - lo[0])  # the rings may fall short of a
-    if side * (x_ballast - goal) <= 0.0:
+    z = 0.5 * (lo[2] + hi[2])
+    radius = 0.8 * min(0.5 * (hi[1] - lo[1]), 0.5 * (hi[2] - lo[2]))
+    for x in np.arange(hi[0] if side > 0 else -lo[0], 0.0, -0.001) * side:
+        centre = np.array([x, 0.0, z])
+        if np.all(normals @ centre + radius <= offsets):  # the whole sphere behind every face
+            break
+    else:
         return None
-    ballast_mass = props.mass * (goal - props.com[0]) / (x_ballast - goal)
-    if ballast_mass <= 0.0:
+    props = shell.mass_properties()
+    goal = 0.5 * (lo[0] + hi[0]) + side * target * 0.5 * (hi[0] - lo[0])
+    if side * (x - goal) <= 0.0:
         return None
-    ballast = Sphere(radius=radius, position=(x_ballast, 0.0, z), mass=float(ballast_mass), rgba=(0.2, 0.2, 0.2, 1.0))
-    return (shell,), (ballast,), description + f", ballast {ballast_mass * 1000:.0f} g"
+    mass = props.mass * (goal - props.com[0]) / (x - goal)
+    sphere = Sphere(radius=radius, position=(float(x), 0.0, float(z)), mass=float(max(mass, 1e-9)),
+                    rgba=(0.2, 0.2, 0.2, 1.0))
+    return sphere if 0.0 < mass <= BALLAST_MAX_DENSITY * sphere.volume else None
