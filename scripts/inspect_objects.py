@@ -69,14 +69,16 @@ def main() -> int:
                "grasp_mm": None if fit.grasp_width is None else round(fit.grasp_width * 1000),
                "settle_mean": float(np.mean(steps)), "settle_max": int(max(steps)),
                "capped": int(sum(n >= SETTLE_MAX_STEPS for n in steps)),
-               "moving_at_cap": int(sum(n >= SETTLE_MAX_STEPS and s[-1] >= SETTLE_SPEED for n, s in zip(steps, speeds))),
+               "moving_at_cap": int(sum(n >= SETTLE_MAX_STEPS and v[-1] >= SETTLE_SPEED
+                                        for n, v in zip(steps, speeds))),
                "drift_mm": round(1000 * max(drift), 2)}
         if getattr(obj, "category", "") in ("simple", "complex", "generated"):
             row["mass_offset"] = round(mass_offset_of(obj), 2)
             row["support_mm"] = round(support_margin(obj) * 1000, 1)
         rows.append(row)
         print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
-    print(f"{len(rows)} objects, {args.drops} drops each: settling took {np.mean([r['settle_mean'] for r in rows]):.0f} "
+    mean_steps = np.mean([r["settle_mean"] for r in rows])
+    print(f"{len(rows)} objects, {args.drops} drops each: settling took {mean_steps:.0f} "
           f"steps on average, at most {max(r['settle_max'] for r in rows)}; {sum(r['capped'] for r in rows)} drops "
           f"reached the cap ({SETTLE_MAX_STEPS} steps), {sum(r['moving_at_cap'] for r in rows)} of them still moving "
           f"(> {SETTLE_SPEED} m/s or rad/s); put back at rest, a stored scene moved at most "

@@ -124,8 +124,8 @@ def test_generated_objects_rest_in_view_and_a_centred_grasp_lifts_them(make_env)
 @pytest.mark.slow
 def test_centres_of_mass_are_where_the_family_puts_them(table_world):
     """The centre of mass, estimated independently from a grid of the solid (each primitive's density) and the
-    ballast: the hard family's lies 0.6 to 0.8 of the half-length off the footprint's centre, in objects of
-    at least 0.35 kg; a mesh's ballast builds no shape and stays within tungsten's density."""
+    ballast: the hard family's lies 0.7 to 0.85 of the half-length off the footprint's centre, in objects of
+    at least 0.5 kg; a mesh's ballast builds no shape and stays within tungsten's density."""
     hard = O.resolve_objects("generated:hard:2")
     (weighted,) = O.resolve_objects("gen_eval_003")  # a mesh with a ballast sphere
     for obj in [*hard, weighted]:
@@ -146,7 +146,7 @@ def test_centres_of_mass_are_where_the_family_puts_them(table_world):
         np.testing.assert_allclose(table_world.getBasePositionAndOrientation(body)[0], obj.mass_properties.com,
                                    atol=1e-6)
     for obj in hard:
-        assert 0.6 - 1e-9 <= O.mass_offset_of(obj) <= 0.8 + 1e-9 and obj.mass >= 0.35 and not obj.ballast
+        assert 0.7 - 1e-9 <= O.mass_offset_of(obj) <= 0.85 + 1e-9 and obj.mass >= 0.5 and not obj.ballast
     assert len(weighted.ballast) == 1 and O.mass_offset_of(weighted) > 0.1
     assert weighted.ballast[0].total_mass <= G.BALLAST_MAX_DENSITY * weighted.ballast[0].volume
 

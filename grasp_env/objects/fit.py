@@ -115,7 +115,8 @@ def surface_height_map(vertices: np.ndarray, triangles: np.ndarray, cell: float
     lo, hi = v[:, :2].min(axis=0), v[:, :2].max(axis=0)
     xs = np.arange(lo[0] + 0.5 * cell, hi[0], cell)
     ys = np.arange(lo[1] + 0.5 * cell, hi[1], cell)
-    xs, ys = (xs if len(xs) else np.array([0.5 * (lo[0] + hi[0])]), ys if len(ys) else np.array([0.5 * (lo[1] + hi[1])]))
+    xs = xs if len(xs) else np.array([0.5 * (lo[0] + hi[0])])  # thinner than a cell: one cell at its middle
+    ys = ys if len(ys) else np.array([0.5 * (lo[1] + hi[1])])
     heights = np.zeros((len(ys), len(xs)))
     for a, b, c in v[np.asarray(triangles, dtype=int)]:
         det = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1])

@@ -3,7 +3,7 @@
 Numpy only: the generator makes :class:`~grasp_env.objects.spec.ObjectSpec` s, which
 :mod:`~grasp_env.objects.bodies` builds like the built-in objects.
 
-**Two kinds** (even indices compounds, odd ones meshes):
+**Two kinds** (even indices compounds, odd ones meshes; the hard family: compounds only):
 
 - *compound*: 2 to 4 parts side by side along x on the table (boxes, upright cylinders, rods lying along x,
   prisms of random convex outline), each touching the next, sometimes a box, cylinder or ball on top of
@@ -23,7 +23,7 @@ alone, no rod alone, nothing that rolls away).
 as a fraction of the footprint's half-length along x: 0 centred, 1 at the end. Each family draws it from its
 :class:`Profile`'s range unless it is fixed. The hard family's objects are hammers nobody
 designed: compounds 13 to 18 cm long whose last part is a dense head (up to lead) on a light handle 12 to
-22 mm high, at least 0.35 kg, the centre of mass 0.6 to 0.8 of the half-length off centre (the hammer's is
+22 mm high, at least 0.5 kg, the centre of mass 0.7 to 0.85 of the half-length off centre (the hammer's is
 0.72). A mesh's ballast is a sphere inside it of at most tungsten's density.
 
 **Families and names.** Object ``i`` of a family is drawn from its own generator,
@@ -36,7 +36,7 @@ objects the family has, and different streams never share an object:
 ``"generated"``               ``gen_eval_000`` ...        the evaluation set (``"generated:eval"``, 24 objects)
 ``"generated:train[:n]"``     ``gen_train_000`` ...       a training set (default 200), disjoint from eval
 ``"generated:eval[:n]"``      ``gen_eval_000`` ...        the evaluation set (default 24)
-``"generated:hard[:n]"``      ``gen_hard_000`` ...        strongly off-centre mass (offset 0.6 to 0.8), 24
+``"generated:hard[:n]"``      ``gen_hard_000`` ...        strongly off-centre mass (0.7 to 0.85), 24
 ``"generated:<seed>:<n>"``    ``gen_s<seed>_000`` ...     a custom family of ``n`` objects
 ``{"generated": s, "count":   ``gen_<s>_m<pct>_000`` ...  a family (``s``: a split or a seed) with a fixed
 n, "mass_offset": f}``                                    mass offset ``f`` (a multiple of 0.01 in [0, 0.9])
@@ -71,10 +71,10 @@ CUSTOM_STREAM = 4
 DEFAULT_COUNTS: Mapping[str, int] = {"train": 200, "eval": 24, "hard": 24}
 #: What every generated object must fit: a grasp of at most 70 mm (the catalogue's design rule), entirely in
 #: view at the corner of the placement area, 15 mm to 0.3 m tall, at most 1 kg.
-GENERATED_LIMITS = FitLimits(opening=GRIPPER_MAX_OPENING - 0.015, placement_offset=PLACEMENT_HALF_SIDE * math.sqrt(2.0),
-                             min_height=0.015, max_mass=1.0)
+GENERATED_LIMITS = FitLimits(opening=GRIPPER_MAX_OPENING - 0.015,
+                             placement_offset=PLACEMENT_HALF_SIDE * math.sqrt(2.0), min_height=0.015, max_mass=1.0)
 STABILITY_MARGIN = 0.006  # m: the centre of mass lies this far inside the support polygon, at least
-MAX_ATTEMPTS = 200
+MAX_ATTEMPTS = 1000
 DENSITY_RANGE = (400.0, 1200.0)  # kg/m^3 of the light material (wood, plastics)
 LIGHT_RANGE = (400.0, 700.0)  # kg/m^3 of a dense-ended compound's other parts (light woods)
 DENSE_RANGE = (400.0, 11300.0)  # kg/m^3 a part made dense may take (up to lead)
@@ -118,10 +118,9 @@ class Profile:
 
 #: The profiles of the named splits; custom seeds use DEFAULT_PROFILE.
 DEFAULT_PROFILE = Profile()
-PROFILES: Mapping[str, Profile] = {"train": DEFAULT_PROFILE, "eval": DEFAULT_PROFILE,
-                                   "hard": Profile(kinds=("compound",), length=(0.13, 0.18), part_width=(0.02, 0.035),
-                                                   part_height=(0.012, 0.022), mass_offset=(0.6, 0.8),
-                                                   min_mass=0.35, dense_end=True)}
+HARD_PROFILE = Profile(kinds=("compound",), length=(0.13, 0.18), part_width=(0.02, 0.035),
+                       part_height=(0.012, 0.022), mass_offset=(0.7, 0.85), min_mass=0.5, dense_end=True)
+PROFILES: Mapping[str, Profile] = {"train": DEFAULT_PROFILE, "eval": DEFAULT_PROFILE, "hard": HARD_PROFILE}
 
 
 @dataclass(frozen=True)
