@@ -25,7 +25,8 @@ from grasp_env.store import DatasetError, GraspDataset
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--objects", nargs="+", required=True,
-                        help="object names, set names (simple, complex, all) or .urdf/.obj paths")
+                        help="object names, set names (simple, complex, all), generated families (generated, "
+                             "generated:train, generated:hard, ...) or .urdf/.obj paths")
     parser.add_argument("--trials", type=int, required=True, help="grasp trials per object")
     parser.add_argument("--trials-per-scene", type=int, default=10)
     parser.add_argument("--workers", type=int, default=1, help="env workers (0: in this process)")

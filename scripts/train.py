@@ -34,7 +34,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--mode", choices=MODES, help="train one task in this mode instead of a config")
     parser.add_argument("--data", nargs="+", help="store files (for --mode, or replacing the config's data.paths)")
     parser.add_argument("--data-pattern", help="store file per object, e.g. runs/data/{object}.h5")
-    parser.add_argument("--objects", nargs="+", help="objects of the single task (default: all in --data)")
+    parser.add_argument("--objects", nargs="+", help="objects of the single task: names as stored, sets, families or "
+                                                          "the .obj/.urdf paths collected (default: all in --data)")
     parser.add_argument("--name", help="name of the single task (default: the mode)")
     parser.add_argument("--epochs", type=int, help="epochs of the single task (default 15 baseline, 7 otherwise)")
     parser.add_argument("--init-checkpoint", help="start from this checkpoint (weights, history, EWC state)")
