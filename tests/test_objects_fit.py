@@ -13,6 +13,7 @@ import pytest
 
 from grasp_env import objects as O
 from grasp_env.conventions import ENV_ID
+from grasp_env.errors import UserError
 from grasp_env.objects import fit as F
 from object_helpers import BLOCK_OBJ, MALLET_URDF
 
@@ -55,7 +56,7 @@ def test_built_in_objects_fit_with_their_known_narrowest_grasp():
 
 def test_a_1m_cube_is_refused_with_its_figures(tmp_path):
     cube = box_obj(tmp_path / "cube.obj", (1.0, 1.0, 1.0))
-    with pytest.raises(ValueError, match=r"object 'cube' does not fit the workspace: it is 1\.000 m tall; the depth "
+    with pytest.raises(UserError, match=r"object 'cube' does not fit the workspace: it is 1\.000 m tall; the depth "
                                          r"channel reaches 0\.30 m above the table; its footprint \(1\.000 m x 1\.000 "
                                          r"m\) reaches 0\.707 m from its centre; .* at most 0\.0[0-9]+ m to stay in "
                                          r"the camera's view; its narrowest cross-section within the grasp depth is "

@@ -2,7 +2,7 @@
 gripper's stroke. Numpy only (the camera's numbers come from :mod:`grasp_env.robots`).
 
 :func:`measure_fit` measures an object (:class:`ObjectFit`); :func:`fit_problems` compares the figures with
-:class:`FitLimits` and says what is wrong in numbers; :func:`check_fit` raises that as a ValueError.
+:class:`FitLimits` and says what is wrong in numbers; :func:`check_fit` raises that as a UserError.
 :func:`grasp_env.objects.load_user_object` checks every user object when it is loaded, so an object that
 cannot be seen or grasped is refused before any data is collected with it.
 
@@ -29,6 +29,7 @@ from typing import Protocol
 import numpy as np
 
 from grasp_env.conventions import DEPTH_MIN
+from grasp_env.errors import UserError
 from grasp_env.gripper import (GRASP_DEPTH, GRIP_FORCE, GRIPPER_MAX_OPENING, MIN_FINGERTIP_HEIGHT, PAD_FRICTION,
                                PAD_WIDTH)
 from grasp_env.objects.mass import MassProperties
@@ -239,11 +240,11 @@ def fit_problems(fit: ObjectFit, limits: FitLimits = FitLimits()) -> list[str]:
 
 
 def check_fit(obj: Measurable, limits: FitLimits = FitLimits()) -> ObjectFit:
-    """Measure ``obj`` and raise a ValueError saying what does not fit (with the figures); return the
-    measures when it fits."""
+    """Measure ``obj`` and raise a UserError (a ValueError) saying what does not fit (with the figures); return
+    the measures when it fits."""
     fit = measure_fit(obj)
     problems = fit_problems(fit, limits)
     if problems:
-        raise ValueError(f"object {obj.name!r} does not fit the workspace: " + "; ".join(problems)
+        raise UserError(f"object {obj.name!r} does not fit the workspace: " + "; ".join(problems)
                          + (f" (scale {obj.scale:g})" if getattr(obj, "scale", 1.0) != 1.0 else ""))
     return fit

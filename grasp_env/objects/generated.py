@@ -58,6 +58,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from grasp_env.errors import UserError
 from grasp_env.gripper import GRIPPER_MAX_OPENING
 from grasp_env.objects.fit import PLACEMENT_HALF_SIDE, FitLimits, fit_problems, measure_fit
 from grasp_env.objects.primitives import RGBA, Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, ring_mesh
@@ -135,19 +136,19 @@ class GeneratedFamily:
     def __post_init__(self) -> None:
         if isinstance(self.stream, str):
             if self.stream not in SPLITS:
-                raise ValueError(f"a generated family's stream is one of {list(SPLITS)} or a seed >= 0, "
+                raise UserError(f"a generated family's stream is one of {list(SPLITS)} or a seed >= 0, "
                                  f"got {self.stream!r}")
         elif isinstance(self.stream, bool) or not isinstance(self.stream, (int, np.integer)) or self.stream < 0:
-            raise ValueError(f"a generated family's seed must be an int >= 0, got {self.stream!r}")
+            raise UserError(f"a generated family's seed must be an int >= 0, got {self.stream!r}")
         else:
             object.__setattr__(self, "stream", int(self.stream))
         if isinstance(self.count, bool) or not isinstance(self.count, (int, np.integer)) or self.count < 1:
-            raise ValueError(f"a generated family's count must be an int >= 1, got {self.count!r}")
+            raise UserError(f"a generated family's count must be an int >= 1, got {self.count!r}")
         object.__setattr__(self, "count", int(self.count))
         if self.mass_offset is not None:
             percent = round(float(self.mass_offset) * 100.0)
             if not (0 <= percent <= 90 and math.isclose(percent / 100.0, float(self.mass_offset), abs_tol=1e-9)):
-                raise ValueError(f"mass_offset must be a multiple of 0.01 in [0, 0.9], got {self.mass_offset!r}")
+                raise UserError(f"mass_offset must be a multiple of 0.01 in [0, 0.9], got {self.mass_offset!r}")
             object.__setattr__(self, "mass_offset", percent / 100.0)
 
     @property
@@ -165,15 +166,15 @@ class GeneratedFamily:
 
 def parse_family(entry: Any) -> GeneratedFamily | None:
     """The family an ``objects=`` entry names (a ``"generated..."`` string or a ``{"generated": ...}`` dict),
-    or None if it names none. A malformed family raises ValueError listing the forms."""
+    or None if it names none. A malformed family raises UserError listing the forms."""
     if isinstance(entry, Mapping) and "generated" in entry:
         unknown = sorted(set(entry) - {"generated", "count", "mass_offset"})
         if unknown:
-            raise ValueError(f"a generated family dict takes 'generated', 'count' and 'mass_offset', got {unknown}")
+            raise UserError(f"a generated family dict takes 'generated', 'count' and 'mass_offset', got {unknown}")
         stream = entry["generated"]
         count = entry.get("count", DEFAULT_COUNTS.get(stream) if isinstance(stream, str) else None)
         if count is None:
-            raise ValueError(f"a generated family with seed {stream!r} needs a 'count'")
+            raise UserError(f"a generated family with seed {stream!r} needs a 'count'")
         return GeneratedFamily(stream, count, entry.get("mass_offset"))
     if not isinstance(entry, str) or not (entry == "generated" or entry.startswith("generated:")):
         return None
@@ -184,8 +185,8 @@ def parse_family(entry: Any) -> GeneratedFamily | None:
         if len(parts) == 2 and parts[0].isdigit():
             return GeneratedFamily(int(parts[0]), int(parts[1]))
     except ValueError as error:
-        raise ValueError(f"{entry!r}: {error}") from None
-    raise ValueError(f"{entry!r} is no generated family; the forms are {', '.join(FAMILY_FORMS)}")
+        raise UserError(f"{entry!r}: {error}") from None
+    raise UserError(f"{entry!r} is no generated family; the forms are {', '.join(FAMILY_FORMS)}")
 
 
 def is_generated_name(name: Any) -> bool:
@@ -198,7 +199,7 @@ def generated_object(name: str) -> ObjectSpec:
     """The generated object called ``name`` (made once per process, then shared)."""
     match = _NAME.match(name) if isinstance(name, str) else None
     if match is None:
-        raise ValueError(f"{name!r} is no generated object's name (gen_<split or s<seed>>[_m<percent>]_<index>, "
+        raise UserError(f"{name!r} is no generated object's name (gen_<split or s<seed>>[_m<percent>]_<index>, "
                          f"e.g. gen_eval_007)")
     split, seed, percent, index = match.groups()
     stream: tuple[int, ...] = (SPLITS[split],) if seed is None else (CUSTOM_STREAM, int(seed))

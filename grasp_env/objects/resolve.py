@@ -57,7 +57,7 @@ def object_key(obj: Any) -> str:
     if not isinstance(obj, (ObjectSpec, UserObject)):
         resolved = resolve_objects(obj)
         if len(resolved) != 1:
-            raise ValueError(f"object_key needs one object, {obj!r} names {len(resolved)}")
+            raise UserError(f"object_key needs one object, {obj!r} names {len(resolved)}")
         obj = resolved[0]
     return obj.key
 
