@@ -16,8 +16,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
+
+from grasp_env.cli import require_at_least, run_script
 
 
 def main() -> int:
@@ -28,6 +29,7 @@ def main() -> int:
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
     parser.add_argument("--out", type=Path, help="write the rows as JSON")
     args = parser.parse_args()
+    require_at_least(1, drops=args.drops, after_steps=args.after_steps)
 
     import numpy as np
 
@@ -90,4 +92,4 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

@@ -122,6 +122,7 @@ USER_ERRORS = {
     "reproduce.py": (["--preset", "tiny", "--set", "nosuch=1"], ["unknown key 'nosuch'"]),
     "compare_rl.py": (["--rebuild-report", "missing"], ["results.json: no such file or directory"]),
     "inspect_dataset.py": (["corrupt.h5"], ["corrupt.h5: not a readable HDF5 file"]),
+    "inspect_objects.py": (["--objects", "nosuch.obj"], ["object file not found: 'nosuch.obj'"]),
     "demo.py": (["--objects", "nosuch", "--out", "demo"], ["unknown object 'nosuch'", "valid names: bar"]),
     "mode_agreement.py": (["--trials", "0"], ["--trials: expected an int >= 1, got 0"]),
     "check_reference_grasps.py": (["--objects", "nosuch", "--poses", "1"], ["unknown object 'nosuch'"]),
