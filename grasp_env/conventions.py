@@ -111,6 +111,11 @@ def encode_depth(depth: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(scaled), 0, 255).astype(np.uint8)
 
 
+def rgbd_observation(rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """The env's uint8 observation (H, W, 4): the RGB channels and the depth channel of :func:`encode_depth`."""
+    return np.concatenate([rgb, encode_depth(depth)[..., None]], axis=-1)
+
+
 def decode_depth(channel: np.ndarray) -> np.ndarray:
     """The uint8 depth channel -> metric depth (m, float32), exact to the quantisation step
     ``(DEPTH_MAX - DEPTH_MIN) / 255`` (about 1.4 mm) inside [DEPTH_MIN, DEPTH_MAX]."""

@@ -11,7 +11,7 @@ import numpy as np
 from gymnasium import spaces
 
 from grasp_env.camera import Camera, CameraIntrinsics
-from grasp_env.conventions import action_to_pixel, encode_depth, pixel_index, pixel_to_action
+from grasp_env.conventions import action_to_pixel, pixel_index, pixel_to_action, rgbd_observation
 from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
 from grasp_env.objects import create_object_body, get_object_pose, object_key, reset_object_pose, resolve_objects
 from grasp_env.objects.primitives import finite_vector
@@ -486,7 +486,7 @@ class GraspTupleEnv(gym.Env):
 
     def _observation(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
         if self.observation_mode == "uint8":
-            observation = np.concatenate([rgb, encode_depth(depth)[..., None]], axis=-1)
+            observation = rgbd_observation(rgb, depth)
         else:
             observation = np.concatenate([rgb.astype(np.float32) / 255.0, depth[..., None]], axis=-1)
         self._last_observation = observation

@@ -1,0 +1,34 @@
+"""Exports of a store file to the dataset formats other tools load; one grasp trial is one one-step episode.
+
+- :mod:`~grasp_env.store.export.to_lerobot`: LeRobotDataset (needs the ``lerobot`` extra, which needs its own
+  torch: see the README's "Exporting the data").
+- :mod:`~grasp_env.store.export.to_minari`: Minari, Farama's dataset standard for Gymnasium (``minari`` extra).
+- :mod:`~grasp_env.store.export.records`: what both share.
+
+Neither library (nor torch) is imported before its export runs, so ``import grasp_env`` stays free of them.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+EXPORT_FORMATS = ("lerobot", "minari")
+
+
+def export_dataset(store: str | os.PathLike, fmt: str, out: str | os.PathLike, **options: Any) -> Path:
+    """Export the store file ``store`` to ``fmt`` (one of :data:`EXPORT_FORMATS`) in the new directory ``out``.
+
+    ``options`` go to the format's exporter (:func:`~grasp_env.store.export.to_lerobot.export_lerobot`,
+    :func:`~grasp_env.store.export.to_minari.export_minari`). Returns ``out``."""
+    if fmt == "lerobot":
+        from grasp_env.store.export.to_lerobot import export_lerobot as exporter
+    elif fmt == "minari":
+        from grasp_env.store.export.to_minari import export_minari as exporter
+    else:
+        raise ValueError(f"format: expected one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+    return exporter(store, out, **options)
+
+
+__all__ = ["EXPORT_FORMATS", "export_dataset"]
