@@ -7,7 +7,8 @@ differs from the table's are counted too (a secondary cue for surfaces lower tha
 blade or a bevel down to the table). The object is the largest 8-connected component of those pixels.
 
 - :class:`QuasiRandomPolicy` (section 3.1 of the paper): a bounding box around the object, a grasp point
-  drawn uniformly inside it and theta drawn uniformly from (-pi, pi].
+  drawn uniformly inside it and theta drawn uniformly from (-pi, pi]. The box is the segmented object's
+  (``box_method="segmentation"``) or, as in the paper, a selective-search proposal (``"selective_search"``).
 - :class:`PrincipalAxisPolicy`: grasp at the centroid of the object's pixels with the jaws closing along
   the minor principal axis of those pixels (across the object's long axis).
 
@@ -15,9 +16,16 @@ A policy is called as ``policy(observation, info, rng) -> action`` with the env'
 info (``depth``, ``intrinsics``, ``extrinsics``) and a ``numpy.random.Generator``, the only source of its
 randomness; it returns the normalised action (float32, shape (3,)) of ``grasp_env.camera``.
 
-The paper's boxes come from selective search (Uijlings et al., 2013). OpenCV's implementation lives in
-``cv2.ximgproc`` (opencv-contrib-python), which this project does not install (it conflicts with
-opencv-python-headless), so selective search is not offered: ``box_method`` is ``"segmentation"``.
+Selective search. The paper's boxes come from selective search (Uijlings et al., 2013); the paper says no more
+than "a bounding box generated around the object using selective search", so which proposal is "the box around
+the object" is chosen here by Uijlings et al.'s own measure of how well a proposal locates an object, the
+overlap (intersection over union) of the proposal's box with the object's box: the proposal of best overlap with
+the box of the segmented object (:func:`best_overlap_box`). OpenCV ranks the proposals by hierarchy level times
+a random number from a generator that cannot be seeded from here, so their order changes from call to call
+while the set does not; the choice uses the set only (ties: the smaller box, then the first in (x, y, w, h)
+order), so a policy's draws still depend on its ``rng`` alone. OpenCV's implementation is in ``cv2.ximgproc``,
+which only opencv-contrib-python(-headless) has: the ``selective_search`` extra, installed as
+scripts/setup.sh does (setup.cfg says why).
 """
 
 from __future__ import annotations
@@ -36,7 +44,10 @@ from grasp_env.errors import UserError
 OBJECT_MIN_HEIGHT = 0.005
 #: A pixel whose colour differs from the table's by more than this (max over R, G, B, 0-255) is an object.
 COLOUR_TOLERANCE = 30
-BOX_METHODS = ("segmentation",)
+BOX_METHODS = ("segmentation", "selective_search")
+SELECTIVE_SEARCH_MISSING = ("box_method='selective_search' needs cv2.ximgproc, which only opencv-contrib-python-headless "
+                            "has: install the selective_search extra as scripts/setup.sh does (over "
+                            "opencv-python-headless, same version, --no-deps --force-reinstall)")
 
 
 class NoObjectFoundError(UserError):
@@ -69,6 +80,18 @@ class BoundingBox(NamedTuple):
         x1 = min(self.x + self.width + margin, image_width)
         y1 = min(self.y + self.height + margin, image_height)
         return BoundingBox(x0, y0, x1 - x0, y1 - y0)
+
+    @property
+    def area(self) -> int:
+        return self.width * self.height
+
+    def iou(self, other: BoundingBox) -> float:
+        """Intersection over union of the two boxes' areas (0 for disjoint boxes)."""
+        overlap_w = min(self.x + self.width, other.x + other.width) - max(self.x, other.x)
+        overlap_h = min(self.y + self.height, other.y + other.height) - max(self.y, other.y)
+        overlap = max(overlap_w, 0) * max(overlap_h, 0)
+        union = self.area + other.area - overlap
+        return overlap / union if union > 0 else 0.0
 
     def contains(self, pixels: np.ndarray) -> np.ndarray:
         """Whether each continuous pixel ``(..., 2)`` lies in ``[x, x + width] x [y, y + height]``."""
@@ -145,6 +168,33 @@ def mask_bounding_box(mask: np.ndarray) -> BoundingBox:
     return BoundingBox(*(int(c) for c in cv2.boundingRect((mask > 0).astype(np.uint8))))
 
 
+def selective_search_available() -> bool:
+    """Whether this cv2 has selective search (``cv2.ximgproc``, from opencv-contrib)."""
+    return hasattr(cv2, "ximgproc") and hasattr(cv2.ximgproc, "segmentation")
+
+
+def selective_search_boxes(rgb: np.ndarray) -> list[BoundingBox]:
+    """The box proposals of OpenCV's selective search (fast mode: Uijlings et al.'s "fast" strategies) on an RGB
+    image, in OpenCV's order (which varies between calls; the set does not)."""
+    if not selective_search_available():
+        raise ImportError(SELECTIVE_SEARCH_MISSING)
+    rgb = np.asarray(rgb)
+    if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
+        raise ValueError(f"rgb: expected an (H, W, 3) uint8 image, got {rgb.dtype} {rgb.shape}")
+    search = cv2.ximgproc.segmentation.createSelectiveSearchSegmentation()
+    search.setBaseImage(cv2.cvtColor(np.ascontiguousarray(rgb), cv2.COLOR_RGB2BGR))
+    search.switchToSelectiveSearchFast()
+    return [BoundingBox(*(int(c) for c in rect)) for rect in search.process()]
+
+
+def best_overlap_box(proposals: list[BoundingBox], target: BoundingBox) -> BoundingBox:
+    """The proposal of highest intersection over union with ``target``; ties go to the smaller box, then to the
+    first in (x, y, width, height) order, so the choice does not depend on the proposals' order."""
+    if not proposals:
+        raise NoObjectFoundError("selective search proposed no box")
+    return min(proposals, key=lambda box: (-box.iou(target), box.area, tuple(box)))
+
+
 def _rgb_of(observation: np.ndarray) -> np.ndarray:
     """The RGB channels of an env observation (uint8 RGBD, or float32 with RGB in [0, 1]) as uint8."""
     observation = np.asarray(observation)
@@ -180,7 +230,8 @@ class Proposal(NamedTuple):
 class QuasiRandomPolicy:
     """The paper's quasi-random policy: a grasp point uniform in a box around the object, theta uniform in (-pi, pi].
 
-    :param box_method: ``"segmentation"``: the box of the object segmented against the table (module docstring).
+    :param box_method: ``"segmentation"``: the box of the object segmented against the table; ``"selective_search"``:
+        the selective-search proposal of best overlap with that box (both in the module docstring).
     :param margin_px: pixels added on every side of the segmented box (cut to the image), so that the box also
         holds the rim of the object's silhouette that covers a pixel without covering its centre (the renderer
         samples pixel centres). Measured on the built-in objects, a footprint vertex lies up to 1.3 px outside
@@ -196,9 +247,9 @@ class QuasiRandomPolicy:
 
     def __post_init__(self) -> None:
         if self.box_method not in BOX_METHODS:
-            extra = ("; selective search would need cv2.ximgproc (opencv-contrib-python), which is not installed"
-                     if self.box_method == "selective_search" else "")
-            raise ValueError(f"box_method: expected one of {list(BOX_METHODS)}, got {self.box_method!r}{extra}")
+            raise ValueError(f"box_method: expected one of {list(BOX_METHODS)}, got {self.box_method!r}")
+        if self.box_method == "selective_search" and not selective_search_available():
+            raise ImportError(SELECTIVE_SEARCH_MISSING)
         if isinstance(self.margin_px, bool) or not isinstance(self.margin_px, int) or self.margin_px < 0:
             raise ValueError(f"margin_px: expected an int >= 0, got {self.margin_px!r}")
         if not (np.isfinite(self.min_height) and self.min_height > 0):
@@ -211,7 +262,10 @@ class QuasiRandomPolicy:
         """The box the grasp point is drawn in."""
         height, width = np.shape(depth)
         mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
-        return mask_bounding_box(mask).grown(self.margin_px, width, height)
+        box = mask_bounding_box(mask)
+        if self.box_method == "selective_search":
+            box = best_overlap_box(selective_search_boxes(rgb), box)
+        return box.grown(self.margin_px, width, height)
 
     def propose(self, rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
                 rng: np.random.Generator) -> Proposal:

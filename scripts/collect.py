@@ -5,6 +5,7 @@
     python scripts/collect.py --objects simple --trials 1000 --workers 2 --min-positives 50 --out runs/data/simple.h5
     python scripts/collect.py --objects all --trials 1000 --workers 64 --backend ray --address auto \\
         --out runs/data/all.h5                 # on a Ray cluster (README: "Collecting on many machines")
+    python scripts/collect.py --objects all --trials 200 --box-method selective_search --out runs/data/all_ss.h5
 
 Rerunning the same command resumes an interrupted collection; other arguments on an existing file are refused.
 """
@@ -19,6 +20,7 @@ from grasp_env.cli import DISK_FULL_ERRNOS, checking_input, os_error_message, ru
 from grasp_env.collect import BALANCE_THRESHOLD, CollectionSpec, collect, format_collection_summary
 from grasp_env.errors import UserError
 from grasp_env.objects import resolve_objects
+from grasp_env.policies import BOX_METHODS, QuasiRandomPolicy
 from grasp_env.store import DatasetError, GraspDataset
 
 
@@ -42,6 +44,8 @@ def main() -> int:
                              f"threshold until it has this many successes (0: off)")
     parser.add_argument("--balance-threshold", type=float, default=BALANCE_THRESHOLD)
     parser.add_argument("--max-extra-scenes", type=int, default=None, help="per object (default 10x its base scenes)")
+    parser.add_argument("--box-method", default="segmentation", choices=BOX_METHODS,
+                        help="the quasi-random policy's box: the segmented object's, or the paper's selective search")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args()
     with checking_input():
@@ -50,9 +54,10 @@ def main() -> int:
                               balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
                               workers=args.workers, backend=args.backend, address=args.address)
         resolve_objects(args.objects)
+        policy = QuasiRandomPolicy(box_method=args.box_method)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     try:
-        result = collect(args.out, args.objects, spec, progress=not args.no_progress)
+        result = collect(args.out, args.objects, spec, policy=policy, progress=not args.no_progress)
     except KeyboardInterrupt:
         try:
             with GraspDataset(args.out) as ds:

@@ -261,6 +261,19 @@ def test_a_rerun_of_a_finished_collection_adds_nothing_and_other_arguments_are_r
     assert path.read_bytes() == before
 
 
+def test_the_collect_script_passes_its_box_method_to_the_policy(tmp_path):
+    args = ["--objects", "bar", "--trials", "2", "--trials-per-scene", "2", "--seed", "4", "--workers", "0",
+            "--image-size", str(SIZE), "--no-progress"]
+    run = subprocess.run([sys.executable, str(REPO / "scripts" / "collect.py"), *args, "--box-method",
+                          "selective_search", "--out", str(tmp_path / "ss.h5")], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    collect(tmp_path / "direct.h5", ["bar"], trials=2, trials_per_scene=2, seed=4, workers=0, image_size=SIZE,
+            progress=False, policy=QuasiRandomPolicy(box_method="selective_search"))
+    with GraspDataset(tmp_path / "ss.h5") as ds:
+        assert ds.attrs["collection"]["policy"] == QuasiRandomPolicy(box_method="selective_search").describe()
+    assert_same_content(tmp_path / "ss.h5", tmp_path / "direct.h5")
+
+
 def test_bad_arguments_are_refused(tmp_path):
     for overrides, error, message in [({"trials": 0}, ValueError, "trials"),
                                       ({"trials_per_scene": 1.5}, ValueError, "trials_per_scene"),

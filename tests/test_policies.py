@@ -9,8 +9,10 @@ import pytest
 from grasp_env.conventions import action_to_pixel
 from grasp_env.env import GraspTupleEnv
 from grasp_env.objects import get_object_spec, object_names, world_vertices
+import grasp_env.policies
 from grasp_env.policies import (BoundingBox, NoObjectFoundError, PrincipalAxisPolicy, QuasiRandomPolicy,
-                                mask_bounding_box, segment_object, surface_heights)
+                                best_overlap_box, mask_bounding_box, segment_object, selective_search_boxes,
+                                surface_heights)
 from grasp_env.testing import top_down_camera
 
 SIZE = 64
@@ -100,8 +102,8 @@ def test_bad_inputs_raise_clear_errors():
         QuasiRandomPolicy()(scene["observation"], {"depth": info["depth"]}, np.random.default_rng(0))
     with pytest.raises(TypeError, match="Generator"):
         QuasiRandomPolicy()(scene["observation"], info, 0)
-    with pytest.raises(ValueError, match="selective search would need cv2.ximgproc"):
-        QuasiRandomPolicy(box_method="selective_search")
+    with pytest.raises(ValueError, match="box_method: expected one of"):
+        QuasiRandomPolicy(box_method="edge_boxes")
     with pytest.raises(ValueError, match="margin_px"):
         QuasiRandomPolicy(margin_px=-1)
 
@@ -173,6 +175,67 @@ def test_box_contains_the_projected_footprint_of_every_built_in_object(name):
             assert len(outside) == 0, f"{name} seed {seed}: vertices {outside[:3].tolist()} outside {box}"
     finally:
         env.close()
+
+
+# ---------------------------------------------------------------------------------------------------- selective search
+
+
+def test_box_overlap_is_intersection_over_union():
+    box = BoundingBox(0, 0, 10, 10)
+    assert box.iou(box) == 1.0 and box.iou(BoundingBox(20, 20, 5, 5)) == 0.0
+    assert box.iou(BoundingBox(5, 0, 10, 10)) == pytest.approx(50 / 150)
+    assert box.iou(BoundingBox(2, 2, 5, 5)) == pytest.approx(25 / 100)  # inside
+
+
+def test_the_best_overlap_proposal_does_not_depend_on_the_proposals_order():
+    target = BoundingBox(10, 10, 20, 20)
+    proposals = [BoundingBox(0, 0, 64, 64), BoundingBox(11, 10, 20, 20), BoundingBox(9, 10, 20, 20),
+                 BoundingBox(10, 10, 19, 20), BoundingBox(30, 30, 5, 5)]
+    # (11, 10) and (9, 10) overlap 19/21 of a union; (10, 10, 19, 20) overlaps 19/20: it wins.
+    rng = np.random.default_rng(0)
+    for _ in range(10):
+        shuffled = [proposals[i] for i in rng.permutation(len(proposals))]
+        assert best_overlap_box(shuffled, target) == BoundingBox(10, 10, 19, 20)
+    tied = [BoundingBox(11, 10, 20, 20), BoundingBox(9, 10, 20, 20)]  # same overlap, same size: first by (x, y)
+    assert best_overlap_box(tied, target) == best_overlap_box(tied[::-1], target) == BoundingBox(9, 10, 20, 20)
+    with pytest.raises(NoObjectFoundError):
+        best_overlap_box([], target)
+
+
+@pytest.mark.parametrize("name", ["bar", "hammer", "cup"])
+def test_selective_search_box_is_the_proposal_of_best_overlap_with_the_object(name):
+    env = GraspTupleEnv(objects=name, robot="gripper", image_size=SIZE)
+    segmentation, search = QuasiRandomPolicy(), QuasiRandomPolicy(box_method="selective_search")
+    assert search.describe()["box_method"] == "selective_search"
+    try:
+        for seed in range(3):
+            observation, info = env.reset(seed=seed)
+            rgb, camera = observation[..., :3], (info["depth"], info["intrinsics"], info["extrinsics"])
+            object_box = mask_bounding_box(segment_object(rgb, *camera))
+            proposals = selective_search_boxes(rgb)
+            assert len(proposals) > 1 and all(isinstance(p, BoundingBox) for p in proposals)
+            chosen = best_overlap_box(proposals, object_box)
+            assert chosen in proposals and all(chosen.iou(object_box) >= p.iou(object_box) for p in proposals)
+            # Selective search finds the object: overlap above 0.5, Uijlings et al.'s (PASCAL's) criterion.
+            assert chosen.iou(object_box) > 0.5, (name, seed, chosen, object_box)
+            box = search.box(rgb, *camera)
+            assert box == chosen.grown(search.margin_px, SIZE, SIZE)
+            assert segmentation.box(rgb, *camera) == object_box.grown(2, SIZE, SIZE)
+            # OpenCV shuffles its proposals on every call; the policy's grasps depend on its rng alone.
+            draws = [search.propose(rgb, *camera, np.random.default_rng(7)) for _ in range(3)]
+            assert all(np.array_equal(d.action, draws[0].action) for d in draws)
+            assert box.contains(draws[0].pixel[None]).all()
+    finally:
+        env.close()
+
+
+def test_without_opencv_contrib_selective_search_names_the_extra(monkeypatch):
+    monkeypatch.delattr(grasp_env.policies.cv2, "ximgproc")
+    with pytest.raises(ImportError, match="selective_search extra"):
+        QuasiRandomPolicy(box_method="selective_search")
+    with pytest.raises(ImportError, match="opencv-contrib-python-headless"):
+        selective_search_boxes(np.zeros((8, 8, 3), np.uint8))
+    assert QuasiRandomPolicy().box_method == "segmentation"  # the default needs no contrib
 
 
 # ---------------------------------------------------------------------------------------------------- baseline

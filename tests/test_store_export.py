@@ -52,7 +52,7 @@ def exact(a, b) -> bool:
 
 
 def test_a_minari_export_loads_with_minari_equals_the_store_and_recovers_the_env(store, tmp_path, monkeypatch):
-    minari = pytest.importorskip("minari", reason="the minari extra is not installed (bash scripts/setup.sh)")
+    import minari
     out = tmp_path / "minari"
     run = subprocess.run([sys.executable, str(REPO / "scripts" / "export_dataset.py"), str(store), "--format",
                           "minari", "--out", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
@@ -96,7 +96,6 @@ def test_a_minari_export_loads_with_minari_equals_the_store_and_recovers_the_env
 
 
 def test_export_refusals_name_the_problem_and_leave_nothing_behind(store, tmp_path):
-    pytest.importorskip("minari", reason="the minari extra is not installed (bash scripts/setup.sh)")
     with pytest.raises(ValueError, match="format: expected one of"):
         export_dataset(store, "rlds", tmp_path / "x")
     taken = tmp_path / "taken"
