@@ -18,6 +18,7 @@ import csv
 import dataclasses
 import math
 import time
+import warnings
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -279,7 +280,8 @@ class TrainingLogger:
             try:
                 from torch.utils.tensorboard import SummaryWriter
             except ImportError:
-                pass
+                warnings.warn("TensorBoard logging is on but tensorboard is not installed (pip install "
+                              "'grasp-features[tensorboard]'); logging to metrics.csv only", stacklevel=2)
             else:
                 self._writer = SummaryWriter(str(self.directory / "tensorboard"))
         self._step = 0

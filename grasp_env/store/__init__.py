@@ -23,7 +23,7 @@ from grasp_env.store.schema import (IMAGE_FIELDS, KNOWN_FAILURE_REASONS, REQUIRE
                                     SCENE_EXTRA_SPEC, SCENE_SPEC, SCHEMA, SCHEMA_VERSION, TRIAL_SPEC, VOLATILE_ATTRS,
                                     CollectionMismatchError, DatasetError, SceneRecord, TrialTable, canonical_json,
                                     scene_records_equal, trial_tables_equal)
-from grasp_env.store.summary import format_summary, summarize
+from grasp_env.store.summary import format_success_comparison, format_summary, summarize
 from grasp_env.store.tools import merge_datasets, select_objects, split_dataset
 from grasp_env.store.write import DEFAULT_COMPRESSION, write_dataset
 
@@ -31,6 +31,6 @@ __all__ = [
     "CollectionMismatchError", "CollectionWriter", "DEFAULT_COMPRESSION", "DatasetError", "GraspDataset",
     "IMAGE_FIELDS", "KNOWN_FAILURE_REASONS", "REQUIRED_ATTRS", "RESERVED_ATTRS", "SCENE_EXTRA_SPEC", "SCENE_SPEC",
     "SCHEMA", "SCHEMA_VERSION", "SceneRecord", "TRIAL_SPEC", "TrialTable", "VOLATILE_ATTRS", "canonical_json",
-    "default_attrs", "format_summary", "identity", "merge_datasets", "parts_dir", "scene_records_equal",
-    "select_objects", "split_dataset", "summarize", "trial_tables_equal", "write_dataset",
+    "default_attrs", "format_success_comparison", "format_summary", "identity", "merge_datasets", "parts_dir",
+    "scene_records_equal", "select_objects", "split_dataset", "summarize", "trial_tables_equal", "write_dataset",
 ]

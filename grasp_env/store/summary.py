@@ -1,4 +1,5 @@
-"""Summaries of a store file: counts per object and failure reason, size on disk, as a dict and as text."""
+"""Summaries of a store file: counts per object and failure reason, size on disk, as a dict and as text; the
+success ratios per object of several files side by side."""
 
 from __future__ import annotations
 
@@ -47,4 +48,23 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         lines.append(f"{name:<20} {row['scenes']:>7} {row['trials']:>7} {row['successes']:>8} "
                      f"{row['success_ratio']:>6.3f}")
     lines.append("failure reasons: " + ", ".join(f"{k} {v}" for k, v in summary["failure_reasons"].items()))
+    return "\n".join(lines)
+
+
+def format_success_comparison(summaries: Mapping[str, Mapping[str, Any]]) -> str:
+    """A markdown table of the success ratio per object (successes / trials) of several summaries of
+    :func:`summarize`, one column per label, and the overall ratio."""
+    labels = list(summaries)
+    objects = sorted({name for summary in summaries.values() for name in summary["objects"]})
+
+    def cell(row: Mapping[str, Any] | None) -> str:
+        return "-" if row is None else f"{row['success_ratio']:.3f} ({row['successes']}/{row['trials']})"
+
+    lines = ["| object | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
+    for name in objects:
+        lines.append(f"| {name} | " + " | ".join(cell(summaries[label]["objects"].get(name)) for label in labels) + " |")
+    totals = {label: {"success_ratio": s["success_ratio"], "trials": s["trials"],
+                      "successes": sum(row["successes"] for row in s["objects"].values())}
+              for label, s in summaries.items()}
+    lines.append("| all | " + " | ".join(cell(totals[label]) for label in labels) + " |")
     return "\n".join(lines)
