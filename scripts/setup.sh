@@ -17,4 +17,4 @@ cv2_version=$(.venv/bin/python -c "from importlib.metadata import version; print
 python3 -m venv .venv-lerobot
 .venv-lerobot/bin/python -m pip install --quiet --upgrade pip
 .venv-lerobot/bin/python -m pip install --quiet torch==2.9.1 torchvision==0.24.1
-.venv-lerobot/bin/python -m pip install --quiet -e ".[lerobot]"
+.venv-lerobot/bin/python -m pip install --quiet -e ".[lerobot,minari]"
