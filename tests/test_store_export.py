@@ -55,8 +55,8 @@ def test_a_minari_export_loads_with_minari_equals_the_store_and_recovers_the_env
     import minari
     out = tmp_path / "minari"
     run = subprocess.run([sys.executable, str(REPO / "scripts" / "export_dataset.py"), str(store), "--format",
-                          "minari", "--out", str(out)], capture_output=True, text=True, cwd=REPO, timeout=300)
-    assert run.returncode == 0, run.stderr
+                          "minari", "--out", "minari"], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert run.returncode == 0, run.stderr  # a relative --out too
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
     dataset = minari.load_dataset("grasp-features/grasps-v0")
     expected = store_trials(store)

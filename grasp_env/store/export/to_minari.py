@@ -59,9 +59,10 @@ def _import_minari() -> Any:
 
 @contextlib.contextmanager
 def datasets_root(path: Path) -> Iterator[None]:
-    """``MINARI_DATASETS_PATH`` set to ``path`` inside the block (restored after it)."""
+    """``MINARI_DATASETS_PATH`` set to ``path`` (made absolute: minari mangles relative roots) inside the block,
+    restored after it."""
     previous = os.environ.get("MINARI_DATASETS_PATH")
-    os.environ["MINARI_DATASETS_PATH"] = str(path)
+    os.environ["MINARI_DATASETS_PATH"] = str(Path(path).absolute())
     try:
         yield
     finally:
