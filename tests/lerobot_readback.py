@@ -14,7 +14,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 #: Features that LeRobotDataset hands out as float32 tensors but stores as float64: read from the parquet columns.
 FLOAT64 = ("grasp.pose", "object.pose", "camera.intrinsics", "camera.extrinsics")
-IMAGES = ("observation.images.rgb", "observation.images.depth")
+IMAGES = ("observation.images.rgb", "observation.images.depth", "observation.images.mask")
 
 
 def main(root: str, repo_id: str, out: str) -> None:

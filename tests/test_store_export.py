@@ -153,7 +153,7 @@ def test_a_lerobot_export_loads_with_lerobot_and_equals_the_store(store, tmp_pat
         assert exact(frames["observation.images.rgb"][i], scene.rgb), i
         assert exact(frames["observation.images.depth"][i], np.repeat(encode_depth(scene.depth)[..., None], 3, -1))
         assert exact(frames["observation.depth"][i], scene.depth)
-        assert np.array_equal(frames["observation.mask"][i], scene.mask)
+        assert exact(frames["observation.images.mask"][i], np.repeat(scene.mask[..., None], 3, -1))
         assert exact(frames["action"][i], want["action"])
         assert frames["next.reward"][i] == np.float32(want["success"]) and frames["next.done"][i]
         assert frames["next.success"][i] == want["success"]

@@ -7,8 +7,11 @@ The export is written with lerobot's own API (``LeRobotDataset.create``, ``add_f
 - ``observation.images.rgb`` image (H, W, 3): the scene's RGB.
 - ``observation.images.depth`` image (H, W, 3): the env's uint8 depth channel
   (:func:`grasp_env.conventions.encode_depth`, 1.4 mm steps) in all three channels, since LeRobot images are
-  3-channel uint8; ``observation.depth`` float32 (H, W): the exact metric depth (m); ``observation.mask``
-  uint8 (H, W): the object's pixels. Images are PNG (``use_videos=False``), so they are lossless.
+  3-channel uint8; ``observation.depth`` float32 (H, W): the exact metric depth (m).
+- ``observation.images.mask`` image (H, W, 3): the object's pixels, 1 on the object and 0 elsewhere (as the
+  store has them) in all three channels. An image rather than a (H, W) array: LeRobot keeps statistics of an
+  array per element and rewrites them all after every episode (``observation.depth`` costs about 0.6 s per
+  episode at 128 x 128 that way), of an image per channel. Images are PNG (``use_videos=False``): lossless.
 - ``action`` float32 (3,): the stored normalised action ``[x, y, theta]``; ``next.reward`` float32 (1,):
   1.0 for a success, else 0.0; ``next.done`` bool (1,): always true; ``next.success`` bool (1,).
 - ``grasp.pixel`` float32 (2,), ``grasp.theta`` float32 (1,), ``grasp.pose`` float64 (7,),
@@ -57,7 +60,7 @@ def lerobot_features(height: int, width: int) -> dict[str, dict[str, Any]]:
         "observation.images.rgb": image,
         "observation.images.depth": image,
         "observation.depth": {"dtype": "float32", **plane},
-        "observation.mask": {"dtype": "uint8", **plane},
+        "observation.images.mask": image,
         "action": vector("float32", "x", "y", "theta"),
         "next.reward": vector("float32", "reward"),
         "next.done": vector("bool", "done"),
@@ -92,7 +95,7 @@ def lerobot_frame(record: TrialRecord) -> dict[str, Any]:
         "observation.images.rgb": scene.rgb,
         "observation.images.depth": np.repeat(depth_channel[..., None], 3, axis=-1),
         "observation.depth": scene.depth,
-        "observation.mask": scene.mask,
+        "observation.images.mask": np.repeat(scene.mask[..., None], 3, axis=-1),
         "action": record.action,
         "next.reward": np.array([float(record.success)], dtype=np.float32),
         "next.done": np.array([True]),
