@@ -22,6 +22,7 @@ CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), 
 NOT_SCALARS = ("task", "mode", "epoch")
 
 
+@pytest.mark.slow
 def test_tensorboard_event_file_holds_the_scalars_of_the_csv(tmp_path):
     torch.manual_seed(0)
     bar = SyntheticObject("bar", (220, 60, 60))
