@@ -54,6 +54,10 @@ class NoObjectFoundError(UserError):
     """The image shows no object above the table."""
 
 
+class SelectiveSearchUnavailableError(UserError, ImportError):
+    """Selective search was asked for, but this cv2 has no ``ximgproc`` (opencv-contrib is not installed)."""
+
+
 class GraspPolicy(Protocol):
     """What the collector and the evaluation call."""
 
@@ -177,7 +181,7 @@ def selective_search_boxes(rgb: np.ndarray) -> list[BoundingBox]:
     """The box proposals of OpenCV's selective search (fast mode: Uijlings et al.'s "fast" strategies) on an RGB
     image, in OpenCV's order (which varies between calls; the set does not)."""
     if not selective_search_available():
-        raise ImportError(SELECTIVE_SEARCH_MISSING)
+        raise SelectiveSearchUnavailableError(SELECTIVE_SEARCH_MISSING)
     rgb = np.asarray(rgb)
     if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
         raise ValueError(f"rgb: expected an (H, W, 3) uint8 image, got {rgb.dtype} {rgb.shape}")
@@ -249,7 +253,7 @@ class QuasiRandomPolicy:
         if self.box_method not in BOX_METHODS:
             raise ValueError(f"box_method: expected one of {list(BOX_METHODS)}, got {self.box_method!r}")
         if self.box_method == "selective_search" and not selective_search_available():
-            raise ImportError(SELECTIVE_SEARCH_MISSING)
+            raise SelectiveSearchUnavailableError(SELECTIVE_SEARCH_MISSING)
         if isinstance(self.margin_px, bool) or not isinstance(self.margin_px, int) or self.margin_px < 0:
             raise ValueError(f"margin_px: expected an int >= 0, got {self.margin_px!r}")
         if not (np.isfinite(self.min_height) and self.min_height > 0):

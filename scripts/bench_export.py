@@ -15,6 +15,7 @@ import shutil
 import time
 from pathlib import Path
 
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.collect import collect
 from grasp_env.store import GraspDataset
 from grasp_env.store.export import EXPORT_FORMATS, export_dataset
@@ -33,6 +34,8 @@ def main() -> None:
     parser.add_argument("--formats", nargs="+", choices=EXPORT_FORMATS,
                         default=[f for f in EXPORT_FORMATS if importlib.util.find_spec(f) is not None])
     args = parser.parse_args()
+    require_at_least(1, trials=args.trials)
+    require_at_least(8, size=args.size)
     store = args.store
     if store is None:
         store = Path(f"runs/bench_export/all_{args.trials}_{args.size}.h5")
@@ -54,4 +57,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

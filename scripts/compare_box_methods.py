@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.collect import collect
 from grasp_env.policies import BOX_METHODS, QuasiRandomPolicy
 from grasp_env.store import GraspDataset, format_success_comparison, summarize
@@ -27,6 +28,8 @@ def main() -> None:
     parser.add_argument("--image-size", type=int, default=128)
     parser.add_argument("--out-dir", type=Path, default=Path("runs/box_methods"))
     args = parser.parse_args()
+    require_at_least(1, trials=args.trials, trials_per_scene=args.trials_per_scene)
+    require_at_least(0, workers=args.workers, seed=args.seed)
     summaries = {}
     for method in BOX_METHODS:
         path = args.out_dir / f"{method}.h5"
@@ -40,4 +43,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    run_script(main)

@@ -11,15 +11,14 @@ second venv that scripts/setup.sh makes (README, "Exporting the data").
 from __future__ import annotations
 
 import argparse
-import sys
 import time
 from pathlib import Path
 
-from grasp_env.store import DatasetError
+from grasp_env.cli import run_script
 from grasp_env.store.export import EXPORT_FORMATS, export_dataset
 
 
-def main() -> int:
+def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("store", type=Path, help="the HDF5 grasp store to export")
     parser.add_argument("--format", required=True, choices=EXPORT_FORMATS)
@@ -30,14 +29,9 @@ def main() -> int:
     args = parser.parse_args()
     options = {} if args.name is None else {"repo_id" if args.format == "lerobot" else "dataset_id": args.name}
     started = time.perf_counter()
-    try:
-        out = export_dataset(args.store, args.format, args.out, **options)
-    except (DatasetError, FileExistsError, ImportError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    out = export_dataset(args.store, args.format, args.out, **options)
     print(f"{args.store} -> {out} ({args.format}) in {time.perf_counter() - started:.1f} s")
-    return 0
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    run_script(main)

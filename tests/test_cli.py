@@ -133,6 +133,9 @@ USER_ERRORS = {
     "bench_workers.py": (["--rounds", "0"], ["--rounds: expected an int >= 1, got 0"]),
     "bench_learner.py": (["--scenes-per-object", "0"], ["--scenes-per-object: expected an int >= 1, got 0"]),
     "build_ur10_urdf.py": (["--output", "."], [": is a directory"]),
+    "export_dataset.py": (["corrupt.h5", "--format", "minari", "--out", "export"], ["corrupt.h5: not a readable HDF5"]),
+    "compare_box_methods.py": (["--trials", "0"], ["--trials: expected an int >= 1, got 0"]),
+    "bench_export.py": (["--store", "missing.h5"], ["missing.h5: no such file"]),
 }
 
 

@@ -15,7 +15,7 @@ import pytest
 from grasp_env.collect import collect
 from grasp_env.conventions import encode_depth, rgbd_observation
 from grasp_env.store import GraspDataset, canonical_json, write_dataset
-from grasp_env.store.export import export_dataset
+from grasp_env.store.export import ExportError, export_dataset
 from grasp_env.testing import random_store_data
 
 REPO = Path(__file__).resolve().parents[1]
@@ -96,7 +96,7 @@ def test_a_minari_export_loads_with_minari_equals_the_store_and_recovers_the_env
 
 
 def test_export_refusals_name_the_problem_and_leave_nothing_behind(store, tmp_path):
-    with pytest.raises(ValueError, match="format: expected one of"):
+    with pytest.raises(ExportError, match="format: expected one of"):
         export_dataset(store, "rlds", tmp_path / "x")
     taken = tmp_path / "taken"
     taken.mkdir()
@@ -104,14 +104,14 @@ def test_export_refusals_name_the_problem_and_leave_nothing_behind(store, tmp_pa
     with pytest.raises(FileExistsError, match="exists"):
         export_dataset(store, "minari", taken)
     assert (taken / "keep.txt").read_text() == "mine"
-    with pytest.raises(ValueError, match="dataset_id"):
+    with pytest.raises(ExportError, match="dataset_id"):
         export_dataset(store, "minari", tmp_path / "bad_id", dataset_id="no version")
     # A store whose images the env cannot observe fails before any export is visible.
     scenes, trials = random_store_data(2, height=24, width=40)
     odd = tmp_path / "odd.h5"
     write_dataset(odd, scenes, trials, {"env_id": "GraspTuple-v0", "renderer": "tiny",
                                         "env_kwargs": {"objects": ["box"], "image_size": [32, 32]}})
-    with pytest.raises(ValueError, match=r"observes Box\(0, 255, \(32, 32, 4\)"):
+    with pytest.raises(ExportError, match=r"observes Box\(0, 255, \(32, 32, 4\)"):
         export_dataset(odd, "minari", tmp_path / "odd_export")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["odd.h5", "taken"]
 

@@ -14,6 +14,8 @@ import os
 from pathlib import Path
 from typing import Any
 
+from grasp_env.store.export.records import ExportError, MissingExtraError
+
 EXPORT_FORMATS = ("lerobot", "minari")
 
 
@@ -27,8 +29,8 @@ def export_dataset(store: str | os.PathLike, fmt: str, out: str | os.PathLike, *
     elif fmt == "minari":
         from grasp_env.store.export.to_minari import export_minari as exporter
     else:
-        raise ValueError(f"format: expected one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+        raise ExportError(f"format: expected one of {list(EXPORT_FORMATS)}, got {fmt!r}")
     return exporter(store, out, **options)
 
 
-__all__ = ["EXPORT_FORMATS", "export_dataset"]
+__all__ = ["EXPORT_FORMATS", "ExportError", "MissingExtraError", "export_dataset"]

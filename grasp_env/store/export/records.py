@@ -15,6 +15,7 @@ from typing import Iterator
 
 import numpy as np
 
+from grasp_env.errors import UserError
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import SceneRecord
 
@@ -72,7 +73,16 @@ def staged_directory(out: str | os.PathLike) -> Iterator[Path]:
         shutil.rmtree(staging, ignore_errors=True)
 
 
-def missing_extra_error(package: str, extra: str, hint: str = "") -> ImportError:
+class ExportError(UserError):
+    """An export that cannot be made as asked: an unknown format, a bad dataset name, a store with no trials or
+    one whose images its env does not observe."""
+
+
+class MissingExtraError(UserError, ImportError):
+    """An export needs a package that this interpreter cannot import."""
+
+
+def missing_extra_error(package: str, extra: str, hint: str = "") -> MissingExtraError:
     """The error raised when an export needs a package that is not installed."""
-    return ImportError(f"exporting to {package} needs the {package!r} package, which this interpreter "
-                       f"cannot import: pip install 'grasp-features[{extra}]'{hint}")
+    return MissingExtraError(f"exporting to {package} needs the {package!r} package, which this interpreter "
+                             f"cannot import: pip install 'grasp-features[{extra}]'{hint}")

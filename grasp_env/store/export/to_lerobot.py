@@ -37,8 +37,8 @@ from typing import Any
 import numpy as np
 
 from grasp_env.conventions import encode_depth
-from grasp_env.store.export.records import TrialRecord, default_export_name, iter_trial_records, missing_extra_error, \
-    staged_directory
+from grasp_env.store.export.records import (ExportError, TrialRecord, default_export_name, iter_trial_records,
+                                            missing_extra_error, staged_directory)
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import canonical_json
 
@@ -130,7 +130,7 @@ def export_lerobot(store: str | os.PathLike, out: str | os.PathLike, repo_id: st
     repo_id = repo_id if repo_id is not None else f"grasp-features/{default_export_name(store)}"
     with GraspDataset(store) as ds:
         if ds.num_trials == 0:
-            raise ValueError(f"{ds.path}: the store has no trials to export")
+            raise ExportError(f"{ds.path}: the store has no trials to export")
         robot = ds.attrs["env_kwargs"].get("robot")
         bars_were_on = datasets.is_progress_bar_enabled()
         datasets.disable_progress_bars()  # save_episode would draw one bar per trial

@@ -37,8 +37,8 @@ import numpy as np
 
 from grasp_env.conventions import rgbd_observation
 from grasp_env.env import SCENE_KEYS
-from grasp_env.store.export.records import (TrialRecord, default_export_name, iter_trial_records, missing_extra_error,
-                                            staged_directory)
+from grasp_env.store.export.records import (ExportError, TrialRecord, default_export_name, iter_trial_records,
+                                            missing_extra_error, staged_directory)
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import canonical_json
 
@@ -78,7 +78,7 @@ def env_spec_of(ds: GraspDataset) -> gym.envs.registration.EnvSpec:
     try:
         spec = gym.spec(env_id)
     except gym.error.Error as err:
-        raise ValueError(f"{ds.path}: env_id {env_id!r} is not a registered Gymnasium env") from err
+        raise ExportError(f"{ds.path}: env_id {env_id!r} is not a registered Gymnasium env") from err
     return dataclasses.replace(spec, kwargs={**spec.kwargs, **ds.attrs["env_kwargs"]})
 
 
@@ -127,17 +127,17 @@ def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: 
     try:
         parse_dataset_id(dataset_id)
     except (ValueError, TypeError) as err:
-        raise ValueError(f"dataset_id: expected '(namespace/)name-v<version>' of letters, digits, '-' and '_', "
+        raise ExportError(f"dataset_id: expected '(namespace/)name-v<version>' of letters, digits, '-' and '_', "
                          f"got {dataset_id!r}") from err
     with GraspDataset(store) as ds:
         if ds.num_trials == 0:
-            raise ValueError(f"{ds.path}: the store has no trials to export")
+            raise ExportError(f"{ds.path}: the store has no trials to export")
         spec = env_spec_of(ds)
         expected = gym.spaces.Box(0, 255, (*ds.image_size, 4), np.uint8)
         policy = ds.attrs["collection"].get("policy", {})
         with staged_directory(out) as root, datasets_root(root), contextlib.closing(gym.make(spec)) as env:
             if env.observation_space != expected:
-                raise ValueError(f"{ds.path}: the env {spec.id} with {spec.kwargs} observes {env.observation_space}, "
+                raise ExportError(f"{ds.path}: the env {spec.id} with {spec.kwargs} observes {env.observation_space}, "
                                  f"but the store's images need {expected}")
             dataset = None
             for chunk in _chunks(iter_trial_records(ds), CHUNK_TRIALS):
