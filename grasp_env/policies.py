@@ -45,9 +45,10 @@ OBJECT_MIN_HEIGHT = 0.005
 #: A pixel whose colour differs from the table's by more than this (max over R, G, B, 0-255) is an object.
 COLOUR_TOLERANCE = 30
 BOX_METHODS = ("segmentation", "selective_search")
-SELECTIVE_SEARCH_MISSING = ("box_method='selective_search' needs cv2.ximgproc, which only opencv-contrib-python-headless "
-                            "has: install the selective_search extra as scripts/setup.sh does (over "
-                            "opencv-python-headless, same version, --no-deps --force-reinstall)")
+SELECTIVE_SEARCH_MISSING = ("box_method='selective_search' needs cv2.ximgproc, which only "
+                            "opencv-contrib-python-headless has: install the selective_search extra as "
+                            "scripts/setup.sh does (over opencv-python-headless, same version, --no-deps "
+                            "--force-reinstall)")
 
 
 class NoObjectFoundError(UserError):

@@ -62,7 +62,8 @@ def format_success_comparison(summaries: Mapping[str, Mapping[str, Any]]) -> str
 
     lines = ["| object | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
     for name in objects:
-        lines.append(f"| {name} | " + " | ".join(cell(summaries[label]["objects"].get(name)) for label in labels) + " |")
+        cells = (cell(summaries[label]["objects"].get(name)) for label in labels)
+        lines.append(f"| {name} | " + " | ".join(cells) + " |")
     totals = {label: {"success_ratio": s["success_ratio"], "trials": s["trials"],
                       "successes": sum(row["successes"] for row in s["objects"].values())}
               for label, s in summaries.items()}

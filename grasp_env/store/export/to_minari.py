@@ -128,7 +128,7 @@ def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: 
         parse_dataset_id(dataset_id)
     except (ValueError, TypeError) as err:
         raise ExportError(f"dataset_id: expected '(namespace/)name-v<version>' of letters, digits, '-' and '_', "
-                         f"got {dataset_id!r}") from err
+                          f"got {dataset_id!r}") from err
     with GraspDataset(store) as ds:
         if ds.num_trials == 0:
             raise ExportError(f"{ds.path}: the store has no trials to export")
@@ -138,7 +138,7 @@ def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: 
         with staged_directory(out) as root, datasets_root(root), contextlib.closing(gym.make(spec)) as env:
             if env.observation_space != expected:
                 raise ExportError(f"{ds.path}: the env {spec.id} with {spec.kwargs} observes {env.observation_space}, "
-                                 f"but the store's images need {expected}")
+                                  f"but the store's images need {expected}")
             dataset = None
             for chunk in _chunks(iter_trial_records(ds), CHUNK_TRIALS):
                 buffers = [_episode(record, minari.data_collector.EpisodeBuffer) for record in chunk]
@@ -148,7 +148,8 @@ def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: 
                         dataset = minari.create_dataset_from_buffers(
                             dataset_id, buffers, env=env, algorithm_name=policy.get("name", "unknown"),
                             description=f"Grasp trials of {ds.path.name} ({ds.num_scenes} scenes, {ds.num_trials} "
-                                        f"trials), one one-step episode per trial; see grasp_env.store.export.to_minari",
+                                        "trials), one one-step episode per trial; see "
+                                        "grasp_env.store.export.to_minari",
                             jpeg_encoding=False)
                 else:
                     dataset.update_dataset_from_buffer(buffers)
