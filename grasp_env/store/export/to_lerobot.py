@@ -10,8 +10,9 @@ The export is written with lerobot's own API (``LeRobotDataset.create``, ``add_f
   3-channel uint8; ``observation.depth`` float32 (H, W): the exact metric depth (m).
 - ``observation.images.mask`` image (H, W, 3): the object's pixels, 1 on the object and 0 elsewhere (as the
   store has them) in all three channels. An image rather than a (H, W) array: LeRobot keeps statistics of an
-  array per element and rewrites them all after every episode (``observation.depth`` costs about 0.6 s per
-  episode at 128 x 128 that way), of an image per channel. Images are PNG (``use_videos=False``): lossless.
+  array per element and rewrites them all after every episode (for ``observation.depth`` alone, at 128 x 128,
+  0.9 s of the 1.3 s an episode took under cProfile), of an image per channel. Images are PNG
+  (``use_videos=False``): lossless.
 - ``action`` float32 (3,): the stored normalised action ``[x, y, theta]``; ``next.reward`` float32 (1,):
   1.0 for a success, else 0.0; ``next.done`` bool (1,): always true; ``next.success`` bool (1,).
 - ``grasp.pixel`` float32 (2,), ``grasp.theta`` float32 (1,), ``grasp.pose`` float64 (7,),
