@@ -136,6 +136,7 @@ USER_ERRORS = {
     "export_dataset.py": (["corrupt.h5", "--format", "minari", "--out", "export"], ["corrupt.h5: not a readable HDF5"]),
     "compare_box_methods.py": (["--trials", "0"], ["--trials: expected an int >= 1, got 0"]),
     "bench_export.py": (["--store", "missing.h5"], ["missing.h5: no such file"]),
+    "validate_physics.py": (["replay", "missing.json"], ["missing.json: no such file or directory"]),
 }
 
 
