@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import OrderedDict
 from collections.abc import Mapping
 from numbers import Real
 from typing import Any, Callable, Sequence
@@ -16,17 +17,31 @@ from grasp_env.grasping import GraspExecutor, grasp_pose_from_pixel
 from grasp_env.objects import create_object_body, get_object_pose, object_key, reset_object_pose, resolve_objects
 from grasp_env.objects.primitives import finite_vector
 from grasp_env.robots import ROBOTS, WORKSPACE_CENTRE, GraspPlanner, home_camera
-from grasp_env.sim import RENDERERS, Simulation
-from grasp_env.transforms import matrix_to_pose
+from grasp_env.sim import REST_ANGULAR_SPEED, REST_SPEED, RENDERERS, Simulation
+from grasp_env.transforms import matrix_to_pose, quaternion_angle
 
 #: Objects are dropped uniformly in this square (half side, m) around the camera's view centre.
 PLACEMENT_HALF_SIDE = 0.08
-SETTLE_MAX_STEPS = 240
+#: Settling (see GraspTupleEnv._sample_scene): a falling object is a candidate for rest once it has been
+#: at rest (grasp_env.sim.REST_SPEED, REST_ANGULAR_SPEED) for SETTLE_STILL_STEPS steps in a row; the
+#: candidate pose is accepted once, put there afresh as a replay puts it, the object lies within REST_DRIFT
+#: (m) and REST_TURN (rad) of it, at rest, after REPLAY_STILL_STEPS (0.1 s) at rest in a row or at most
+#: REPLAY_CHECK_STEPS (0.2 s; a mesh placed afresh may rock a little first).
+#: A drop not accepted within SETTLE_MAX_STEPS (3 s) is dropped again at a new pose, up to
+#: SETTLE_MAX_DROPS drops.
+SETTLE_STILL_STEPS = 8
+REPLAY_STILL_STEPS = 24
+REPLAY_CHECK_STEPS = 48
+REST_DRIFT = 5e-4
+REST_TURN = float(np.radians(0.5))
+SETTLE_MAX_STEPS = 720
+SETTLE_MAX_DROPS = 5
+#: How many scenes an env remembers as checked (settled here, or checked when first replayed).
+CHECKED_SCENES = 4096
 #: Objects not in the scene wait out of collision far from the table, along x from here (m).
 PARKING_X = 100.0
 #: pybullet's default collision filter for dynamic bodies: group 1, colliding with everything.
 COLLISION_GROUP, COLLISION_MASK = 1, -1
-SETTLE_SPEED = 1e-3  # m/s and rad/s below which an object counts as at rest
 SCENE_KEYS = ("object", "position", "orientation")
 #: How far (m) a replayed scene's object may float above or sink into the table: a settled object touches
 #: it to within 0.02 mm (measured over the built-in and example objects).
@@ -44,7 +59,8 @@ class GraspTupleEnv(gym.Env):
     is a grasp tuple ``[x, y, theta]`` in the image plane (the paper's Grasping Tuple): the env
     deprojects the pixel with its depth into the world, plans a joint-space path for the arm (IK to a
     pre-grasp 10 cm above the grasp point, a straight descent, closing, a straight 15 cm lift, a
-    0.5 s hold) and executes it in pybullet. One grasp trial per episode.
+    0.5 s hold) and executes it in pybullet from the pre-grasp on (see :mod:`grasp_env.robots`).
+    One grasp trial per episode.
 
     ## Action Space
     ``Box(-1, 1, (3,), float32)``: ``u = (x + 1) / 2 * W`` and ``v = (y + 1) / 2 * H`` are the grasp
@@ -65,12 +81,17 @@ class GraspTupleEnv(gym.Env):
 
     ## Rewards
     1.0 if the grasp succeeds, else 0.0. Success: the object's rise above its resting height is at least
-    0.10 m and both fingers still touch it after a hold of 0.5 s of simulated time at the lifted pose.
+    0.10 m and both fingers still touch it after a hold of 0.5 s of simulated time at the lifted pose
+    (a hold that ends once the object has been at rest in the jaws for 0.1 s; see
+    :mod:`grasp_env.grasping`).
 
     ## Starting State
     One object (drawn uniformly from ``objects`` with ``self.np_random``) is dropped at a uniformly random
-    position within 8 cm of the view centre, with a uniformly random yaw, and left to settle; the robot
-    is at home with its jaws open.
+    position within 8 cm of the view centre, with a uniformly random yaw, and settles until it is at
+    rest, checked as a replay would start from its pose (:meth:`_sample_scene`); a drop still moving
+    after 3 s is dropped again at a new pose, up to 5 drops (then a RuntimeError names the object).
+    ``info["settle"]`` reports ``{"steps": physics steps, "drops": drops used, "at_rest": True}``. The
+    robot is at home with its jaws open.
 
     ## Episode End
     Every episode is a single grasp trial: ``step`` returns ``terminated=True``, ``truncated=False``, and
@@ -85,7 +106,10 @@ class GraspTupleEnv(gym.Env):
     as pybullet reports it). ``reset(options={"scene": scene})`` restores exactly that scene (no new
     settling), so several grasps can be tried on identical scenes; results are bit-identical. A replayed
     scene must have its object in the camera's view and resting on the table (within 2 mm): a floating,
-    sunk or out-of-view object raises a ValueError saying by how much.
+    sunk or out-of-view object raises a ValueError saying by how much. A replay's ``info["settle"]`` is
+    ``{"steps": 0, "drops": 0, "at_rest": True}`` for a scene this env settled; a scene from elsewhere is
+    checked once, as a sampled one is (``steps`` then counts the check), and ``at_rest`` says whether it
+    starts at rest: False for a scene that topples or slides.
 
     ## Rendering
     ``render_mode="rgb_array"``: ``render()`` returns the current third-person view (240 x 320 x 3 uint8).
@@ -166,6 +190,8 @@ class GraspTupleEnv(gym.Env):
             self.observation_space = spaces.Box(0.0, np.inf, shape=shape, dtype=np.float32)
 
         self._scene: dict | None = None
+        self._checked_scenes: OrderedDict[tuple, bool] = OrderedDict()  # scene key -> at rest
+        self._rendered: tuple[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] | None = None  # scene key, images
         self._resting_height = 0.0
         self._depth: np.ndarray | None = None
         self._awaiting_step = False
@@ -233,13 +259,19 @@ class GraspTupleEnv(gym.Env):
         if self._closed:
             self._build_world()
         super().reset(seed=seed)
-        scene = self._validated_scene(options["scene"]) if "scene" in options else self._sample_scene()
-        self._place_scene(scene)
         if "scene" in options:
+            scene = self._validated_scene(options["scene"])
+            self._place_scene(scene)
             self._check_scene_rests(scene)
-        rgb, depth, segmentation = self.sim.render(self.camera)
+            settle = self._check_replayed_scene(scene)
+        else:
+            scene, settle = self._sample_scene()
+            self._place_scene(scene)
+        rgb, depth, segmentation = self._render_scene(scene)
         if self.depth_noise > 0:
             depth = (depth + self.np_random.normal(0.0, self.depth_noise, depth.shape)).astype(np.float32)
+        else:
+            depth = depth.copy()  # the caller's, not the cached images'
         self._depth = depth
         self._awaiting_step = True
         if self.render_mode == "rgb_array_list":
@@ -252,6 +284,7 @@ class GraspTupleEnv(gym.Env):
             "intrinsics": self.camera.intrinsics.matrix,
             "extrinsics": self.camera.pose.copy(),
             "object_pose": self.object_frame_pose(),
+            "settle": settle,
         }
         return self._observation(rgb, depth), info
 
@@ -428,23 +461,83 @@ class GraspTupleEnv(gym.Env):
     def _spec(self, name: str) -> Any:
         return self.objects[self.object_names.index(name)]
 
-    def _sample_scene(self) -> dict:
-        """Drops a random object at a random pose and lets it settle; returns its settled scene."""
+    def _render_scene(self, scene: dict) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The camera's images of the scene just placed. A scene's images depend on the scene alone (the
+        robot is at home), so a replay of the scene rendered last reuses them: a collector renders each
+        scene once, not once per trial."""
+        key = _scene_key(scene)
+        if self._rendered is None or self._rendered[0] != key:
+            self._rendered = (key, self.sim.render(self.camera))
+        return self._rendered[1]
+
+    def _sample_scene(self) -> tuple[dict, dict]:
+        """Drops a random object at a random pose and lets it settle until at rest; returns the scene
+        and the settling report ``{"steps", "drops", "at_rest"}``. RuntimeError if no drop comes to rest.
+
+        A pose is accepted only once a replay of it stays put (:meth:`_replay_stays_put`): put there
+        afresh, with no velocity and none of the contacts built up during the fall, a convex mesh stands
+        on one contact point for its first steps (pybullet adds one per step) and may tip over. A candidate
+        that moves is settled on from where it goes; a drop not accepted within ``SETTLE_MAX_STEPS`` is
+        dropped again at a new pose drawn from ``self.np_random`` (so the scene stays a function of the seed).
+        """
         rng = self.np_random
         name = self.object_names[int(rng.integers(len(self.objects)))]
-        position = np.array([*(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)), 0.001])
-        yaw = float(rng.uniform(-np.pi, np.pi))
         self.robot.reset_home()
         body = self._activate(name)
-        client = self.sim.client
-        reset_object_pose(client, body, self._spec(name), position, yaw)
-        for step in range(SETTLE_MAX_STEPS):
-            self.sim.step()
-            linear, angular = client.getBaseVelocity(body)
-            if step > 10 and max(np.abs(linear).max(), np.abs(angular).max()) < SETTLE_SPEED:
-                break
-        com_position, com_orientation = client.getBasePositionAndOrientation(body)
-        return {"object": name, "position": list(com_position), "orientation": list(com_orientation)}
+        steps = 0
+        for drop in range(1, SETTLE_MAX_DROPS + 1):
+            position = [*(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)), 0.001]
+            reset_object_pose(self.sim.client, body, self._spec(name), position, float(rng.uniform(-np.pi, np.pi)))
+            budget = SETTLE_MAX_STEPS
+            while budget > 0:
+                settling = self.sim.settle(body, budget, SETTLE_STILL_STEPS)
+                steps, budget = steps + settling.steps, budget - settling.steps
+                if not settling.at_rest:
+                    break
+                com_position, com_orientation = self.sim.base_pose(body)
+                scene = {"object": name, "position": list(com_position), "orientation": list(com_orientation)}
+                if budget < REPLAY_CHECK_STEPS:
+                    break
+                stays, check_steps = self._replay_stays_put(scene)
+                steps, budget = steps + check_steps, budget - check_steps
+                if stays:
+                    self._remember_checked(scene, True)
+                    return scene, {"steps": steps, "drops": drop, "at_rest": True}
+        linear, angular = self.sim.base_velocity(body)
+        raise RuntimeError(
+            f"object {name!r} did not come to rest in {SETTLE_MAX_DROPS} drops of up to {SETTLE_MAX_STEPS} steps "
+            f"(last velocity {np.round(linear, 4).tolist()} m/s, {np.round(angular, 4).tolist()} rad/s); check "
+            "its mass, inertia and friction")
+
+    def _replay_stays_put(self, scene: dict) -> tuple[bool, int]:
+        """Places ``scene`` as a replay does and simulates it until the object has been at rest for
+        ``REPLAY_STILL_STEPS`` steps in a row, or for ``REPLAY_CHECK_STEPS``: whether it then lies within
+        ``REST_DRIFT`` and ``REST_TURN`` of its pose, at rest, and the steps taken. These steps are
+        bit-identical to the first steps of every replay of the scene."""
+        self._place_scene(scene)
+        settling = self.sim.settle(self._body, REPLAY_CHECK_STEPS, REPLAY_STILL_STEPS)
+        position, orientation = self.sim.base_pose(self._body)
+        drift = float(np.linalg.norm(np.subtract(position, scene["position"])))
+        turn = quaternion_angle(orientation, scene["orientation"])
+        at_rest = settling.at_rest or self.sim.at_rest(self._body, REST_SPEED, REST_ANGULAR_SPEED)
+        return drift < REST_DRIFT and turn < REST_TURN and at_rest, settling.steps
+
+    def _check_replayed_scene(self, scene: dict) -> dict:
+        """The settling report of a replayed scene: at rest if this env settled it or checked it before;
+        otherwise checked once (:meth:`_replay_stays_put`, then placed again) and remembered."""
+        key = _scene_key(scene)
+        steps = 0
+        if key not in self._checked_scenes:
+            stays, steps = self._replay_stays_put(scene)
+            self._remember_checked(scene, stays)
+            self._place_scene(scene)
+        self._checked_scenes.move_to_end(key)
+        return {"steps": steps, "drops": 0, "at_rest": self._checked_scenes[key]}
+
+    def _remember_checked(self, scene: dict, at_rest: bool) -> None:
+        self._checked_scenes[_scene_key(scene)] = at_rest
+        if len(self._checked_scenes) > CHECKED_SCENES:
+            self._checked_scenes.popitem(last=False)
 
     def _place_scene(self, scene: dict) -> None:
         """Puts the scene's object at its settled pose, at rest, with the robot at home.
@@ -455,8 +548,7 @@ class GraspTupleEnv(gym.Env):
         """
         self.robot.reset_home()
         self._body = self._activate(scene["object"])
-        self.sim.client.resetBasePositionAndOrientation(self._body, scene["position"], scene["orientation"])
-        self.sim.client.resetBaseVelocity(self._body, [0, 0, 0], [0, 0, 0])
+        self.sim.reset_base(self._body, scene["position"], scene["orientation"])
         self._scene = scene
         self._resting_height = float(scene["position"][2])
 
@@ -466,15 +558,11 @@ class GraspTupleEnv(gym.Env):
         Bodies are made once per env and reused: pybullet's removeBody does not free a compound
         body's memory (about 0.5 KB per primitive each time), so re-creating them would leak.
         """
-        client = self.sim.client
-        for index, (other, body) in enumerate(self._bodies.items()):
-            for link in range(-1, client.getNumJoints(body)):
-                client.setCollisionFilterGroupMask(body, link, 0, 0)
-            client.resetBasePositionAndOrientation(body, [PARKING_X + index, 0.0, 0.0], [0, 0, 0, 1])
-            client.resetBaseVelocity(body, [0, 0, 0], [0, 0, 0])
+        for index, body in enumerate(self._bodies.values()):
+            self.sim.set_collision_filter(body, 0, 0)
+            self.sim.reset_base(body, [PARKING_X + index, 0.0, 0.0], [0, 0, 0, 1])
         body = self._bodies[name] if name in self._bodies else self._create_body(name)
-        for link in range(-1, client.getNumJoints(body)):
-            client.setCollisionFilterGroupMask(body, link, COLLISION_GROUP, COLLISION_MASK)
+        self.sim.set_collision_filter(body, COLLISION_GROUP, COLLISION_MASK)
         self._body = body
         return body
 
@@ -491,6 +579,10 @@ class GraspTupleEnv(gym.Env):
             observation = np.concatenate([rgb.astype(np.float32) / 255.0, depth[..., None]], axis=-1)
         self._last_observation = observation
         return observation
+
+
+def _scene_key(scene: dict) -> tuple:
+    return (scene["object"], *scene["position"], *scene["orientation"])
 
 
 def _check_choice(what: str, value: Any, choices: list[str], also: str = "") -> None:

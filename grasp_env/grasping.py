@@ -1,7 +1,13 @@
 """Executes one grasp trial and judges it: descend, close, lift, hold; success and the failure reason.
 
 Success rule: the object's rise above its resting height is at least ``SUCCESS_LIFT`` (0.10 m) and
-both fingers still touch it at the end of a ``HOLD_TIME`` (0.5 s) hold at the lifted pose.
+both fingers still touch it at the end of a ``HOLD_TIME`` (0.5 s) hold at the lifted pose. The hold
+ends early once the object has been at rest in the jaws (every velocity component below
+``grasp_env.sim.REST_SPEED`` and ``REST_ANGULAR_SPEED``, as for an object at rest on the table) for
+``HOLD_STILL_STEPS`` consecutive steps (0.1 s): the robot does not move during the hold, so the rest
+of it cannot change the outcome of a still object (no free-gripper outcome changed on 4400 replayed trials,
+scripts/validate_physics.py). An object that turns, swings or creeps in the jaws is held the whole
+0.5 s: a scissors creeping at 4.5 mm/s for 0.14 s, then slipping out, was seen.
 """
 
 from __future__ import annotations
@@ -13,8 +19,9 @@ import numpy as np
 from grasp_env.camera import Camera
 from grasp_env.conventions import FAILURE_REASONS, pixel_index
 from grasp_env.gripper import GRASP_DEPTH, MIN_FINGERTIP_HEIGHT
-from grasp_env.robots import GraspPlanner, Robot, top_down_tcp_pose
-from grasp_env.sim import Simulation
+from grasp_env.robots import JAWS_MOVING_SPEED, GraspPlanner, Robot, top_down_tcp_pose
+from grasp_env.sim import REST_ANGULAR_SPEED, REST_SPEED, Simulation
+from grasp_env.transforms import quaternion_to_matrix
 
 SUCCESS_LIFT = 0.10  # m
 HOLD_TIME = 0.5  # s
@@ -24,6 +31,7 @@ CLOSE_TIMEOUT = 0.5  # s
 CLOSED_OPENING = 0.002  # m: jaws closer than this hold nothing
 GRIP_NORMAL_COSINE = 0.5  # a pad grips when its contact normal lies within 60 degrees of the closing axis
 CHECK_EVERY = 8  # steps between checks for a dropped object during lift and hold
+HOLD_STILL_STEPS = 24  # steps at rest in the jaws (grasp_env.sim.REST_SPEED, REST_ANGULAR_SPEED) that end the hold
 
 @dataclass
 class GraspOutcome:
@@ -62,13 +70,23 @@ class GraspExecutor:
 
     def _held(self, body: int) -> bool:
         """Both finger pads press on the object from the side (not a pad resting on its top)."""
-        closing_axis = self.robot.tcp_pose()[:3, 0]
-        client = self.sim.client
-        for link in self.robot.finger_links:
-            contacts = client.getContactPoints(bodyA=self.robot.body, bodyB=body, linkIndexA=link)
-            if not any(abs(float(np.dot(c[7], closing_axis))) > GRIP_NORMAL_COSINE for c in contacts):
-                return False
-        return True
+        contacts = self.sim.contact_points(self.robot.body, body)
+        if not contacts:
+            return False
+        closing_axis = quaternion_to_matrix(self.sim.link_world_pose(self.robot.body, self.robot.tcp_link)[1])[:, 0]
+        gripping = {c[3] for c in contacts if abs(float(np.dot(c[7], closing_axis))) > GRIP_NORMAL_COSINE}
+        return all(link in gripping for link in self.robot.finger_links)
+
+    def _descent_blocked(self, body: int) -> tuple[bool, bool]:
+        """(stop, collided): whether the descent must stop, and whether because the robot touches the
+        table (else the robot pushes on the object with more than ``BLOCKED_FORCE``)."""
+        force = 0.0
+        for contact in self.sim.contact_points(self.robot.body):  # one query for the table and the object
+            if contact[2] == self.sim.table:
+                return True, True
+            if contact[2] == body:
+                force += contact[9]
+        return force > BLOCKED_FORCE, False
 
     def execute(self, grasp_tcp: np.ndarray, body: int, resting_height: float) -> GraspOutcome:
         """One grasp of ``body`` at the TCP pose ``grasp_tcp``; ``resting_height`` is its base z at rest."""
@@ -90,10 +108,8 @@ class GraspExecutor:
 
         def stop_descent() -> bool:
             nonlocal collided
-            if self._touches_table():
-                collided = True
-                return True
-            return self.sim.contact_force(self.robot.body, body) > BLOCKED_FORCE
+            stop, collided = self._descent_blocked(body)
+            return stop
 
         if not self.robot.follow(plan, "descend", stop_descent):
             if collided:
@@ -108,20 +124,30 @@ class GraspExecutor:
         close_steps = int(CLOSE_TIMEOUT / self.sim.time_step)
         for step in range(close_steps):
             self.sim.step()
-            if self.robot.jaw_opening() < CLOSED_OPENING or (step > 10 and not self.robot.jaws_moving()):
+            opening, finger_speed = self.robot.jaw_state()
+            if opening < CLOSED_OPENING or (step > 10 and finger_speed <= JAWS_MOVING_SPEED):
                 break
         if self.robot.jaw_opening() < CLOSED_OPENING or not self._held(body):
             return outcome(False, "missed")
 
         steps = 0
+        still_steps = 0
 
         def dropped() -> bool:
             nonlocal steps
             steps += 1
             return steps % CHECK_EVERY == 0 and not self._held(body)
 
+        def dropped_or_still() -> bool:
+            nonlocal still_steps
+            if dropped():
+                return True
+            at_rest = self.sim.at_rest(body, REST_SPEED, REST_ANGULAR_SPEED)
+            still_steps = still_steps + 1 if at_rest else 0
+            return still_steps >= HOLD_STILL_STEPS
+
         if self.robot.follow(plan, "lift", dropped):
-            self.robot.hold(int(round(HOLD_TIME / self.sim.time_step)), dropped)
+            self.robot.hold(int(round(HOLD_TIME / self.sim.time_step)), dropped_or_still)
         result = outcome(False, "slipped")
         if result.lift_height >= SUCCESS_LIFT and self._held(body):
             result.success, result.failure_reason = True, "none"

@@ -1,10 +1,13 @@
 """The robots: a UR-10 arm carrying the jaw gripper, and a free-floating copy of the same gripper.
 
 Both share the gripper URDF (same fingers, same camera, hence the same image geometry) and the
-same grasp planner: the planner (:func:`plan_grasp`) solves the UR-10's inverse kinematics for every
-waypoint in numpy, so a grasp is reachable, or "unreachable", identically in both modes. They
-differ only in how the motion is executed: the arm follows the joint-space path with its joint
-motors; the free gripper follows the Cartesian TCP waypoints through a fixed constraint.
+same grasp planner: the planner (:class:`GraspPlanner`) solves the UR-10's inverse kinematics for every
+waypoint in numpy, so a grasp is reachable, or "unreachable", identically in both modes. Both start a
+grasp at rest at its pre-grasp pose, 10 cm above the grasp (the way there from home, above everything,
+touches nothing: none of 753 arm approaches along the joint-space path did, and skipping it changes
+about 1% of the arm's outcomes, scripts/validate_physics.py). They differ only in how the descent,
+lift and hold are executed: the arm follows the joint paths with its joint motors; the free gripper
+follows the Cartesian TCP waypoints through a fixed constraint.
 """
 
 from __future__ import annotations
@@ -27,7 +30,11 @@ from grasp_env.transforms import matrix_to_pose, pose_matrix, rotation_x, rotati
 #: Gripper geometry, as in ``assets/gripper.urdf`` (tests check the two agree).
 FLANGE_TO_TCP = translation([0.0, 0.0, 0.135])
 FLANGE_TO_CAMERA = translation([0.0, 0.065, 0.07])
+TCP_TO_FLANGE = np.linalg.inv(FLANGE_TO_TCP)
 MAX_FINGER_TRAVEL = GRIPPER_MAX_OPENING / 2.0  # per finger: the opening between the pads is twice this
+
+#: A finger slower than this (m/s) has stopped (the jaws closed on something or fully).
+JAWS_MOVING_SPEED = 0.02
 
 #: Top-down orientation: the gripper's approach axis (+z) points at world -z, jaws along world x.
 DOWN = rotation_x(np.pi)
@@ -76,11 +83,12 @@ def top_down_tcp_pose(position: np.ndarray, closing_direction: np.ndarray) -> np
 class GraspPlan:
     """Every motion of one grasp, sampled at the simulation time step.
 
-    ``*_joints`` are UR-10 joint targets (N, 6); ``*_tcp`` the matching TCP poses (N, 4, 4).
+    ``*_joints`` are UR-10 joint targets (N, 6); ``*_tcp`` the matching TCP poses (N, 4, 4);
+    ``pregrasp_joints`` (6,) the arm's configuration at ``pregrasp_tcp``.
     """
 
     pregrasp_tcp: np.ndarray
-    approach_joints: np.ndarray
+    pregrasp_joints: np.ndarray
     descend_joints: np.ndarray
     descend_tcp: np.ndarray
     lift_joints: np.ndarray
@@ -148,7 +156,6 @@ class GraspPlanner:
         q_pre = kinematics.inverse_kinematics(pregrasp, self.q_home, tool=FLANGE_TO_TCP)
         if q_pre is None:
             return None
-        approach = kinematics.joint_space_path(self.q_home, q_pre, self.time_step)
         descend_tcp = line_waypoints(pregrasp, grasp_tcp, self.descend_speed, self.time_step)
         descend = solve_line(q_pre, descend_tcp)
         if descend is None:
@@ -156,7 +163,7 @@ class GraspPlanner:
         lift = self._lift(descend[-1], grasp_tcp)
         if lift is None:
             return None
-        return GraspPlan(pregrasp, approach, descend, descend_tcp, *lift)
+        return GraspPlan(pregrasp, q_pre, descend, descend_tcp, *lift)
 
     def _lift(self, q_start: np.ndarray, tcp_start: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
         lifted = tcp_start.copy()
@@ -171,7 +178,7 @@ class GraspPlanner:
         lift = None if q_start is None else self._lift(q_start, tcp_start)
         if lift is None:
             return None
-        return GraspPlan(plan.pregrasp_tcp, plan.approach_joints, plan.descend_joints, plan.descend_tcp, *lift)
+        return GraspPlan(plan.pregrasp_tcp, plan.pregrasp_joints, plan.descend_joints, plan.descend_tcp, *lift)
 
 
 #: A per-step callback during a motion: return True to stop the motion early.
@@ -192,7 +199,7 @@ class Robot:
         raise NotImplementedError
 
     def move_to_pregrasp(self, plan: GraspPlan) -> None:
-        """Brings the TCP from home to the plan's pre-grasp pose."""
+        """Puts the robot at rest at the plan's pre-grasp pose, jaws open (see the module docstring)."""
         raise NotImplementedError
 
     def follow(self, plan: GraspPlan, phase: str, stop: StopCondition | None = None) -> bool:
@@ -239,18 +246,22 @@ class Robot:
             self.sim.client.resetJointState(self.body, joint, MAX_FINGER_TRAVEL, 0.0)
         self.command_jaws(open_jaws=True)
 
+    def jaw_state(self) -> tuple[float, float]:
+        """The current distance between the pads (m) and the larger of the two finger speeds (m/s)."""
+        (left, left_speed, _, _), (right, right_speed, _, _) = self.sim.joint_states(self.body, self.finger_joints)
+        return left + right, max(abs(left_speed), abs(right_speed))
+
     def jaw_opening(self) -> float:
         """The current distance between the pads (m)."""
-        return float(sum(self.sim.client.getJointState(self.body, j)[0] for j in self.finger_joints))
+        return self.jaw_state()[0]
 
-    def jaws_moving(self, threshold: float = 0.02) -> bool:
-        """True while a finger moves faster than ``threshold`` m/s."""
-        return any(abs(self.sim.client.getJointState(self.body, j)[1]) > threshold for j in self.finger_joints)
+    def tcp_position(self) -> np.ndarray:
+        """The current TCP position (3,), world."""
+        return np.array(self.sim.link_world_pose(self.body, self.tcp_link)[0])
 
     def tcp_pose(self) -> np.ndarray:
         """The current TCP pose (4 x 4, world)."""
-        state = self.sim.client.getLinkState(self.body, self.tcp_link, computeForwardKinematics=True)
-        return pose_matrix(state[4], state[5])
+        return pose_matrix(*self.sim.link_world_pose(self.body, self.tcp_link))
 
     def camera_link_pose(self) -> np.ndarray:
         """The current pose of the camera link (4 x 4, world): equals the camera pose at home."""
@@ -261,8 +272,8 @@ class Robot:
 class FreeGripper(Robot):
     """The jaw gripper alone, floating, held by a stiff fixed constraint that follows the TCP waypoints.
 
-    It has the UR-10's reachability (the planner is shared) but skips the arm's approach motion:
-    the pre-grasp lies above every object, so nothing can be hit on the way there.
+    It has the UR-10's reachability (the planner is shared); like the arm, it starts a grasp at rest
+    at the pre-grasp pose.
     """
 
     CONSTRAINT_FORCE = 2000.0
@@ -271,8 +282,8 @@ class FreeGripper(Robot):
 
     def __init__(self, sim: Simulation) -> None:
         self.sim = sim
-        home = home_tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP)
-        position, orientation = matrix_to_pose(home)
+        self._home_flange = home_tcp_pose() @ TCP_TO_FLANGE
+        position, orientation = matrix_to_pose(self._home_flange)
         self.body = sim.client.loadURDF(str(asset_path("gripper.urdf")), position, orientation, useFixedBase=False)
         self._find_links()
         # Constraint frames are relative to the base's centre of mass: pin the flange origin instead.
@@ -293,27 +304,29 @@ class FreeGripper(Robot):
         client.changeConstraint(self.constraint, position, orientation, maxForce=self.CONSTRAINT_FORCE)
 
     def halt(self) -> None:
-        self._set_flange(self.tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP), teleport=False)
+        self._set_flange(self.tcp_pose() @ TCP_TO_FLANGE, teleport=False)
 
     def reset_home(self) -> None:
-        self._set_flange(home_tcp_pose() @ np.linalg.inv(FLANGE_TO_TCP), teleport=True)
+        self._set_flange(self._home_flange, teleport=True)
         self._reset_jaws_open()
 
     def move_to_pregrasp(self, plan: GraspPlan) -> None:
-        self._set_flange(plan.pregrasp_tcp @ np.linalg.inv(FLANGE_TO_TCP), teleport=True)
+        self._set_flange(plan.pregrasp_tcp @ TCP_TO_FLANGE, teleport=True)
 
     def follow(self, plan: GraspPlan, phase: str, stop: StopCondition | None = None) -> bool:
         waypoints = plan.descend_tcp if phase == "descend" else plan.lift_tcp
-        flanges = waypoints @ np.linalg.inv(FLANGE_TO_TCP)
+        flanges = waypoints @ TCP_TO_FLANGE
         _, orientation = matrix_to_pose(flanges[-1])  # a line keeps its orientation
+        change_constraint = self.sim.direct("changeConstraint")
         for position in flanges[:, :3, 3]:
-            self.sim.client.changeConstraint(self.constraint, position, orientation, maxForce=self.CONSTRAINT_FORCE)
+            change_constraint(self.constraint, position, orientation, maxForce=self.CONSTRAINT_FORCE)
             self.sim.step()
             if stop is not None and stop():
                 return False
         # The constraint trails its target slightly: wait until the TCP is there, as the arm does.
+        goal = waypoints[-1][:3, 3]
         for _ in range(self.MAX_SETTLE_STEPS):
-            if np.linalg.norm(self.tcp_pose()[:3, 3] - waypoints[-1][:3, 3]) < self.SETTLE_TOLERANCE:
+            if np.linalg.norm(self.tcp_position() - goal) < self.SETTLE_TOLERANCE:
                 break
             self.sim.step()
             if stop is not None and stop():
@@ -348,7 +361,7 @@ _MERGED_URDF: Path | None = None
 class UR10(Robot):
     """A UR-10 (real DH kinematics, joint limits and torques) with the gripper on its flange.
 
-    The arm is never teleported during a grasp: it follows the planned joint-space path with its
+    From the pre-grasp on, the arm is never teleported: it follows the planned joint paths with its
     position-controlled joint motors (limited by the UR-10's joint torques).
     """
 
@@ -370,26 +383,32 @@ class UR10(Robot):
         for link in (-1, 0):
             client.setCollisionFilterPair(self.body, sim.table, link, -1, enableCollision=0)
         self.q_home = GraspPlanner(sim.time_step).q_home
+        self._motor_settings = {
+            "forces": kinematics.JOINT_EFFORT_LIMITS.tolist(),
+            "positionGains": [self.POSITION_GAIN] * 6, "velocityGains": [self.VELOCITY_GAIN] * 6,
+        }
+        self._set_motors = sim.direct("setJointMotorControlArray")
         self.reset_home()
 
     def _command_joints(self, q: np.ndarray) -> None:
-        self.sim.client.setJointMotorControlArray(
-            self.body, self.arm_joints, pybullet.POSITION_CONTROL, targetPositions=list(q),
-            forces=list(kinematics.JOINT_EFFORT_LIMITS),
-            positionGains=[self.POSITION_GAIN] * 6, velocityGains=[self.VELOCITY_GAIN] * 6,
-        )
+        self._set_motors(self.body, self.arm_joints, pybullet.POSITION_CONTROL, targetPositions=q.tolist(),
+                         **self._motor_settings)
 
     def joint_positions(self) -> np.ndarray:
         """The arm's six joint angles."""
-        return np.array([s[0] for s in self.sim.client.getJointStates(self.body, self.arm_joints)])
+        return np.array([s[0] for s in self.sim.joint_states(self.body, self.arm_joints)])
 
     def halt(self) -> None:
         self._command_joints(self.joint_positions())
 
+    def _set_joints(self, q: np.ndarray) -> None:
+        """The arm at rest at ``q``, its motors holding it there."""
+        for joint, angle in zip(self.arm_joints, q):
+            self.sim.client.resetJointState(self.body, joint, angle, 0.0)
+        self._command_joints(q)
+
     def reset_home(self) -> None:
-        for joint, q in zip(self.arm_joints, self.q_home):
-            self.sim.client.resetJointState(self.body, joint, q, 0.0)
-        self._command_joints(self.q_home)
+        self._set_joints(self.q_home)
         self._reset_jaws_open()
 
     def _track(self, targets: np.ndarray, stop: StopCondition | None) -> bool:
@@ -407,7 +426,7 @@ class UR10(Robot):
         return True
 
     def move_to_pregrasp(self, plan: GraspPlan) -> None:
-        self._track(plan.approach_joints, stop=None)
+        self._set_joints(plan.pregrasp_joints)
 
     def follow(self, plan: GraspPlan, phase: str, stop: StopCondition | None = None) -> bool:
         return self._track(plan.descend_joints if phase == "descend" else plan.lift_joints, stop)

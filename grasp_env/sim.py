@@ -8,12 +8,14 @@ from __future__ import annotations
 
 import ctypes
 import ctypes.util
+import functools
 import os
 import sys
 import time
+from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import numpy as np
 
@@ -25,6 +27,10 @@ TIME_STEP = 1.0 / 240.0
 SOLVER_ITERATIONS = 50
 GRAVITY = -9.81
 
+#: At rest: no component of a body's linear (m/s) or angular (rad/s) velocity above these.
+REST_SPEED = 1e-3
+REST_ANGULAR_SPEED = 2e-2
+
 #: The table: its top surface is the world plane z = 0.
 TABLE_HALF_EXTENTS = (0.75, 0.55, 0.025)
 TABLE_CENTRE_XY = (0.45, 0.0)
@@ -35,6 +41,14 @@ RENDERERS = {"tiny": pybullet.ER_TINY_RENDERER, "opengl": pybullet.ER_BULLET_HAR
 #: Where each renderer samples a pixel relative to its centre (u, v in pixels): TinyRenderer rasterises
 #: at integer coordinates of a bottom-up frame; OpenGL at pixel centres (measured in tests/test_camera.py).
 SAMPLE_OFFSETS = {"tiny": (-0.5, 0.5), "opengl": (0.0, 0.0)}
+
+
+@dataclass(frozen=True)
+class Settling:
+    """How a body settled: physics steps taken, and whether it came to rest within them."""
+
+    steps: int
+    at_rest: bool
 
 
 def asset_path(name: str) -> Path:
@@ -100,11 +114,26 @@ class Simulation:
             deterministicOverlappingPairs=1,
         )
         self.client.setGravity(0.0, 0.0, GRAVITY)
+        self._step_simulation = self.direct("stepSimulation")
+        self._contact_points = self.direct("getContactPoints")
+        self._base_velocity = self.direct("getBaseVelocity")
+        self._base_pose = self.direct("getBasePositionAndOrientation")
+        self._joint_states = self.direct("getJointStates")
+        self._link_state = self.direct("getLinkState")
+        self._num_joints = self.direct("getNumJoints")
+        self._set_collision_filter = self.direct("setCollisionFilterGroupMask")
+        self._reset_base_pose = self.direct("resetBasePositionAndOrientation")
+        self._reset_base_velocity = self.direct("resetBaseVelocity")
         self.time_step = TIME_STEP
         self.table = self._create_table()
         self.steps_taken = 0
         self.physics_seconds = 0.0  # wall time spent inside stepSimulation (for benchmarks)
         self.after_step: Callable[[], None] | None = None
+
+    def direct(self, name: str) -> Callable[..., Any]:
+        """The pybullet function ``name`` bound to this simulation's client, for calls made every step:
+        ``self.client.<name>`` builds a new partial on every call, which costs as much as a short query."""
+        return functools.partial(getattr(pybullet, name), physicsClientId=self.client.client_id)
 
     def _create_table(self) -> int:
         client = self.client
@@ -122,13 +151,57 @@ class Simulation:
 
     def step(self, count: int = 1) -> None:
         """Advances the physics by ``count`` fixed time steps, calling ``after_step`` after each when set."""
+        step_simulation = self._step_simulation
+        if self.after_step is None:
+            start = time.perf_counter()
+            for _ in range(count):
+                step_simulation()
+            self.physics_seconds += time.perf_counter() - start
+            self.steps_taken += count
+            return
         for _ in range(count):
             start = time.perf_counter()
-            self.client.stepSimulation()
+            step_simulation()
             self.physics_seconds += time.perf_counter() - start
             self.steps_taken += 1
-            if self.after_step is not None:
-                self.after_step()
+            self.after_step()
+
+    def contact_points(self, body_a: int, body_b: int = -1, link_a: int = -2) -> tuple:
+        """pybullet's contact points of ``body_a`` (with ``body_b`` and/or of ``link_a`` only, if given)."""
+        return self._contact_points(bodyA=body_a, bodyB=body_b, linkIndexA=link_a)
+
+    def base_velocity(self, body: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Linear (m/s) and angular (rad/s) velocity of ``body``'s base."""
+        return self._base_velocity(body)
+
+    def base_pose(self, body: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """Position and quaternion (x, y, z, w) of ``body``'s base (its centre of mass frame)."""
+        return self._base_pose(body)
+
+    def joint_states(self, body: int, joints: Sequence[int]) -> tuple:
+        """pybullet's joint states (position, velocity, reaction, motor torque) of ``joints``."""
+        return self._joint_states(body, joints)
+
+    def link_world_pose(self, body: int, link: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """World position and quaternion of a link's frame (forward kinematics of the current state)."""
+        state = self._link_state(body, link, computeForwardKinematics=True)
+        return state[4], state[5]
+
+    def at_rest(self, body: int, linear_speed: float, angular_speed: float) -> bool:
+        """True when no component of ``body``'s linear (m/s) or angular (rad/s) velocity exceeds the limits."""
+        linear, angular = self._base_velocity(body)
+        return max(map(abs, linear)) < linear_speed and max(map(abs, angular)) < angular_speed
+
+    def settle(self, body: int, max_steps: int, still_steps: int) -> Settling:
+        """Steps until ``body`` has been at rest (``REST_SPEED``, ``REST_ANGULAR_SPEED``) for ``still_steps``
+        consecutive steps, or ``max_steps`` steps have passed."""
+        still = 0
+        for step in range(1, max_steps + 1):
+            self.step()
+            still = still + 1 if self.at_rest(body, REST_SPEED, REST_ANGULAR_SPEED) else 0
+            if still >= still_steps:
+                return Settling(step, True)
+        return Settling(max_steps, False)
 
     def render(self, camera: Camera, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None."""
@@ -147,19 +220,19 @@ class Simulation:
         seg_ids = np.asarray(seg, dtype=np.int32).reshape(intr.height, intr.width) if segmentation else None
         return rgb, depth, seg_ids
 
-    def contact_force(self, body_a: int, body_b: int, link_a: int | None = None) -> float:
-        """Sum of normal contact forces between two bodies (optionally one link of ``body_a``)."""
-        if link_a is None:
-            contacts = self.client.getContactPoints(bodyA=body_a, bodyB=body_b)
-        else:
-            contacts = self.client.getContactPoints(bodyA=body_a, bodyB=body_b, linkIndexA=link_a)
-        return float(sum(c[9] for c in contacts))
+    def set_collision_filter(self, body: int, group: int, mask: int) -> None:
+        """Sets the collision filter group and mask of every link of ``body`` (0, 0: out of collision)."""
+        for link in range(-1, self._num_joints(body)):
+            self._set_collision_filter(body, link, group, mask)
+
+    def reset_base(self, body: int, position: Sequence[float], orientation: Sequence[float]) -> None:
+        """Puts ``body``'s base (its centre of mass frame) at the pose, at rest."""
+        self._reset_base_pose(body, position, orientation)
+        self._reset_base_velocity(body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
     def in_contact(self, body_a: int, body_b: int, link_a: int | None = None) -> bool:
         """True when the two bodies (optionally one link of ``body_a``) touch."""
-        if link_a is None:
-            return len(self.client.getContactPoints(bodyA=body_a, bodyB=body_b)) > 0
-        return len(self.client.getContactPoints(bodyA=body_a, bodyB=body_b, linkIndexA=link_a)) > 0
+        return len(self.contact_points(body_a, body_b, -2 if link_a is None else link_a)) > 0
 
     def distance_to_table(self, body: int, max_distance: float = 10.0) -> float:
         """The signed distance (m) between ``body``'s collision shapes and the table: positive while apart,

@@ -25,6 +25,14 @@ def quaternion_to_matrix(quaternion: np.ndarray) -> np.ndarray:
     )
 
 
+def quaternion_angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle (rad, in [0, pi]) of the rotation between two orientations given as quaternions (x, y, z, w)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    cosine = abs(float(np.dot(a, b))) / (float(np.linalg.norm(a)) * float(np.linalg.norm(b)))
+    return 2.0 * float(np.arccos(min(cosine, 1.0)))
+
+
 def matrix_to_quaternion(rotation: np.ndarray) -> np.ndarray:
     """3 x 3 rotation matrix -> unit quaternion (x, y, z, w) with w >= 0."""
     m = np.asarray(rotation, dtype=np.float64)

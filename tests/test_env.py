@@ -379,3 +379,152 @@ def test_user_objects_load_rest_and_can_be_grasped(make_env, asset, mass, robot)
         wins += environment.step(policy(obs, info, rng))[1]
     assert wins == 3, "a centred grasp across the minor axis lifts the user's object"
     environment.close()
+
+
+# -- settling: a scene is stored only at rest, and a replay of it starts at rest ----------------------
+
+
+def write_random_meshes(directory, count: int, seed: int) -> list[dict]:
+    """User objects that tend to rock and topple: star-shaped icosahedra with random radii, stretched
+    along one axis and turned at random in the file's frame (the env drops them in that frame, on their
+    lowest point), with random masses; closed meshes, so the mass is spread over their volume and the
+    centre of mass lies off the footprint's centre."""
+    rng = np.random.default_rng(seed)
+    t = (1 + 5**0.5) / 2
+    vertices = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
+                         [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=float)
+    vertices /= np.linalg.norm(vertices, axis=1, keepdims=True)
+    faces = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
+             [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
+             [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    entries = []
+    for index in range(count):
+        v = vertices * rng.uniform(0.6, 1.4, (len(vertices), 1))
+        v *= [rng.uniform(0.03, 0.06), rng.uniform(0.012, 0.025), rng.uniform(0.01, 0.025)]
+        axis = rng.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        k = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        angle = rng.uniform(0, np.pi)
+        v = v @ (np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k).T
+        path = directory / f"rock{index}.obj"
+        path.write_text("".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in v)
+                        + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces))
+        entries.append({"path": str(path), "mass": float(rng.uniform(0.05, 0.5)), "name": f"rock{index}"})
+    return entries
+
+
+def motion_over_a_second(environment: GraspTupleEnv) -> tuple[float, float]:
+    """How far (m) and how much (deg) the current object moves over the next simulated second."""
+    from grasp_env.transforms import quaternion_angle
+
+    sim, body = environment.sim, environment.object_body
+    position, orientation = sim.base_pose(body)
+    sim.step(int(round(1.0 / sim.time_step)))
+    new_position, new_orientation = sim.base_pose(body)
+    return float(np.linalg.norm(np.subtract(new_position, position))), \
+        float(np.degrees(quaternion_angle(new_orientation, orientation)))
+
+
+def test_random_meshes_come_to_rest_and_their_replays_start_at_rest(tmp_path):
+    from grasp_env.env import REPLAY_STILL_STEPS
+
+    environment = GraspTupleEnv(objects=write_random_meshes(tmp_path, 8, seed=0), robot="gripper", image_size=32)
+    for seed in range(12):
+        _, info = environment.reset(seed=seed)
+        settle = info["settle"]
+        assert settle["at_rest"] and settle["drops"] >= 1 and settle["steps"] >= REPLAY_STILL_STEPS, settle
+        drift, turn = motion_over_a_second(environment)
+        assert drift < 1e-3 and turn < 1.0, f"{info['object']} (seed {seed}) moved {drift * 1e3:.2f} mm, {turn:.2f} deg"
+        _, replay_info = environment.reset(options={"scene": info["scene"]})
+        assert replay_info["settle"] == {"steps": 0, "drops": 0, "at_rest": True}  # this env settled it
+        drift, turn = motion_over_a_second(environment)
+        assert drift < 1e-3 and turn < 1.0, f"replayed {info['object']} (seed {seed}) moved {drift * 1e3:.2f} mm"
+    environment.close()
+
+
+def test_a_drop_still_moving_at_the_cap_is_dropped_again_at_a_new_pose():
+    from grasp_env.sim import Settling
+
+    def scene_and_settle(fail_first: bool) -> tuple[dict, dict]:
+        environment = GraspTupleEnv(objects="box", robot="gripper", image_size=32)
+        settle = environment.sim.settle
+        calls = []
+
+        def first_drop_never_rests(body, max_steps, still_steps):
+            calls.append(max_steps)
+            if fail_first and len(calls) == 1:
+                return Settling(max_steps, False)  # as if it were still moving at the cap
+            return settle(body, max_steps, still_steps)
+
+        environment.sim.settle = first_drop_never_rests
+        _, info = environment.reset(seed=3)
+        environment.close()
+        return info["scene"], info["settle"]
+
+    scene, settle = scene_and_settle(fail_first=False)
+    redrawn, redrawn_settle = scene_and_settle(fail_first=True)
+    assert settle["drops"] == 1 and redrawn_settle["drops"] == 2 and redrawn_settle["at_rest"]
+    assert np.linalg.norm(np.subtract(redrawn["position"], scene["position"])[:2]) > 1e-3, "a new pose is drawn"
+    assert scene_and_settle(fail_first=True)[0] == redrawn, "the redrawn pose comes from the seeded rng"
+
+
+def test_an_object_that_never_rests_is_refused(monkeypatch):
+    import grasp_env.env as env_module
+
+    monkeypatch.setattr(env_module, "SETTLE_MAX_STEPS", env_module.REPLAY_CHECK_STEPS)  # too short to accept a pose
+    environment = GraspTupleEnv(objects="box", robot="gripper", image_size=32)
+    with pytest.raises(RuntimeError, match=r"'box' did not come to rest in 5 drops"):
+        environment.reset(seed=0)
+    environment.close()
+
+
+def test_a_replayed_scene_is_checked_for_rest_without_changing_the_trial():
+    from grasp_env.env import REPLAY_CHECK_STEPS, REPLAY_STILL_STEPS
+
+    sampler = GraspTupleEnv(objects="box", robot="gripper", image_size=48)
+    obs, info = sampler.reset(seed=4)
+    rows, cols = np.nonzero(info["mask"])
+    action = np.array([2 * (cols.mean() + 0.5) / 48 - 1, 2 * (rows.mean() + 0.5) / 48 - 1, 0.3], dtype=np.float32)
+    trial = sampler.step(action)
+
+    fresh = GraspTupleEnv(objects="box", robot="gripper", image_size=48)
+    for expected_steps in (REPLAY_STILL_STEPS, 0):  # checked on the first replay, remembered after
+        replay_obs, replay_info = fresh.reset(options={"scene": info["scene"]})
+        assert replay_info["settle"] == {"steps": expected_steps, "drops": 0, "at_rest": True}
+        np.testing.assert_array_equal(replay_obs, obs)
+        again = fresh.step(action)
+        assert again[1] == trial[1] and again[4]["lift_height"] == trial[4]["lift_height"]
+
+    # The box stood on one edge, 30 degrees from its face, touching the table: it falls, and the replay says so.
+    from grasp_env.transforms import matrix_to_quaternion, quaternion_to_matrix
+
+    tilt = np.array([np.sin(np.radians(15)), 0.0, 0.0, np.cos(np.radians(15))])
+    tilted = matrix_to_quaternion(quaternion_to_matrix(tilt) @ quaternion_to_matrix(info["scene"]["orientation"]))
+    position = np.array(info["scene"]["position"]) + [0.0, 0.0, 0.05]
+    fresh.sim.reset_base(fresh.object_body, position, tilted)
+    position[2] -= fresh.sim.distance_to_table(fresh.object_body)  # down onto the table
+    scene = dict(info["scene"], orientation=tilted.tolist(), position=position.tolist())
+    _, moving = fresh.reset(options={"scene": scene})
+    assert moving["settle"] == {"steps": REPLAY_CHECK_STEPS, "drops": 0, "at_rest": False}
+    sampler.close()
+    fresh.close()
+
+
+def test_replays_of_a_scene_render_it_once_and_hand_out_copies():
+    environment = GraspTupleEnv(objects="box", robot="gripper", image_size=32)
+    obs, info = environment.reset(seed=1)
+    expected_obs, expected_depth = obs.copy(), info["depth"].copy()
+    obs[:] = 0  # what the caller does with its arrays must not reach the next replay
+    info["depth"][:] = 0
+    renders = []
+    render = environment.sim.render
+    environment.sim.render = lambda *args, **kwargs: renders.append(1) or render(*args, **kwargs)
+    for _ in range(3):
+        replay_obs, replay_info = environment.reset(options={"scene": info["scene"]})
+        np.testing.assert_array_equal(replay_obs, expected_obs)
+        np.testing.assert_array_equal(replay_info["depth"], expected_depth)
+        environment.step(environment.action_space.sample())
+    assert renders == [], "the images of the scene rendered last are reused"
+    environment.reset(seed=2)
+    assert renders == [1], "a new scene is rendered"
+    environment.close()

@@ -61,8 +61,8 @@ def test_planned_lines_are_straight_and_reach_the_grasp(target):
         assert np.abs(reached[:, :3, 3] - poses[:, :3, 3]).max() < 2e-4
         assert np.abs(reached[:, :3, :3] - grasp[:3, :3]).max() < 1e-3
     np.testing.assert_allclose(kinematics.forward_kinematics(plan.descend_joints[-1], tool=FLANGE_TO_TCP), grasp, atol=1e-6)
-    # The approach path ends where the descent starts.
-    np.testing.assert_allclose(kinematics.forward_kinematics(plan.approach_joints[-1], tool=FLANGE_TO_TCP),
+    # The arm's pre-grasp configuration is where the descent starts.
+    np.testing.assert_allclose(kinematics.forward_kinematics(plan.pregrasp_joints, tool=FLANGE_TO_TCP),
                                plan.pregrasp_tcp, atol=1e-6)
 
 

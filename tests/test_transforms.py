@@ -8,8 +8,8 @@ import numpy as np
 import pybullet
 import pytest
 
-from grasp_env.transforms import (matrix_to_quaternion, quaternion_to_matrix, rotation_from_rpy, rpy_from_rotation,
-                                  yaw_quaternion)
+from grasp_env.transforms import (matrix_to_quaternion, quaternion_angle, quaternion_to_matrix, rotation_from_rpy,
+                                  rpy_from_rotation, yaw_quaternion)
 from object_helpers import pybullet_rotation
 
 
@@ -34,3 +34,13 @@ def test_rpy_from_rotation_inverts_rotation_from_rpy_and_agrees_with_pybullet(rp
 def test_yaw_quaternion_is_pybullets():
     for yaw in (0.0, 0.7, -2.4, math.pi):
         np.testing.assert_allclose(yaw_quaternion(yaw), pybullet.getQuaternionFromEuler((0.0, 0.0, yaw)), atol=1e-7)
+
+
+def test_quaternion_angle_is_the_angle_of_the_relative_rotation():
+    a = pybullet.getQuaternionFromEuler((0.3, -0.7, 1.1))
+    for axis, angle in (((0.0, 0.0, 1.0), 0.4), ((1.0, 2.0, -0.5), 2.9), ((0.0, 1.0, 0.0), 1e-4)):
+        turn = pybullet.getQuaternionFromAxisAngle(axis, angle)
+        b = pybullet.multiplyTransforms((0, 0, 0), turn, (0, 0, 0), a)[1]
+        assert quaternion_angle(a, b) == pytest.approx(angle, abs=1e-6)
+        assert quaternion_angle(b, [-c for c in a]) == pytest.approx(angle, abs=1e-6)  # q and -q: the same rotation
+    assert quaternion_angle(a, a) == pytest.approx(0.0, abs=1e-6)
