@@ -7,8 +7,14 @@
 - bytes on disk per 1000 trials;
 - the quasi-random success ratio per object.
 
+``--baseline DIR`` first measures the collection rate per worker (one process, workers=0, trials per CPU
+second of that process) for this grasp_env and for the one in DIR (e.g. main exported with
+``git archive main | tar -x -C DIR``), alternating the two in fresh processes, on --object and on all
+objects, and prints them side by side with their ratio.
+
     python scripts/bench_collect.py                         # the issue's sizes (a few minutes)
     python scripts/bench_collect.py --trials 200 --no-full  # a quick look
+    python scripts/bench_collect.py --baseline runs/physics/main_code --baseline-only
 
 Times are wall-clock, worker start-up and file writing included. Files go to --out-dir (replaced).
 """
@@ -16,7 +22,11 @@ Times are wall-clock, worker start-up and file writing included. Files go to --o
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import shutil
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -29,6 +39,7 @@ TARGET_ONE_OBJECT_S = 30.0
 TARGET_SPEEDUP = 1.7
 TARGET_FULL_S = 360.0
 TARGET_RATIO = (0.03, 0.60)
+TARGET_PER_WORKER = 150.0  # trials per CPU second of one worker (issue 12)
 
 
 def fresh(path: Path) -> Path:
@@ -45,11 +56,38 @@ def timed_collect(path: Path, objects: list[str] | str, trials: int, workers: in
     spec = CollectionSpec(trials_per_object=trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
                           image_size=args.image_size, workers=workers)
     result = collect(fresh(path), objects, spec, progress=args.progress)
-    return time.perf_counter() - start, {**result.summary, "cpu_s": time.process_time() - cpu_start}
+    wall = time.perf_counter() - start
+    return wall, {**result.summary, "cpu_s": time.process_time() - cpu_start, "wall_s": wall}
 
 
 def verdict(ok: bool) -> str:
     return "ok" if ok else "MISSED"
+
+
+def rate_in_fresh_process(grasp_env_dir: Path | None, objects: str, trials: int, args: argparse.Namespace) -> dict:
+    """A workers=0 collection in a fresh process with the grasp_env in ``grasp_env_dir`` (None: this one):
+    its trials, wall and CPU seconds."""
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    if grasp_env_dir is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(grasp_env_dir.resolve()), env.get("PYTHONPATH", "")])
+    label = "baseline" if grasp_env_dir is not None else "this"
+    command = [sys.executable, __file__, "--measure", objects, "--trials", str(trials),
+               "--trials-per-scene", str(args.trials_per_scene), "--image-size", str(args.image_size),
+               "--seed", str(args.seed), "--out-dir", str(args.out_dir / label)]
+    result = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def compare_with_baseline(args: argparse.Namespace) -> None:
+    """Per-worker collection rates of this grasp_env and the baseline's, side by side."""
+    print(f"collection rate per worker (workers=0, trials per CPU second), this grasp_env vs {args.baseline}:")
+    for objects, trials in ((args.object, args.trials), ("all", args.baseline_trials_per_object)):
+        new = rate_in_fresh_process(None, objects, trials, args)
+        old = rate_in_fresh_process(args.baseline, objects, trials, args)
+        new_rate, old_rate = new["trials"] / new["cpu_s"], old["trials"] / old["cpu_s"]
+        print(f"  {objects:5s} {new['trials']:6d} trials: this {new_rate:6.1f}/s, baseline {old_rate:6.1f}/s "
+              f"per CPU s ({new['trials'] / new['wall_s']:.1f} vs {old['trials'] / old['wall_s']:.1f} per wall s): "
+              f"{new_rate / old_rate:.2f}x  [target >= {TARGET_PER_WORKER:.0f}/s: {verdict(new_rate >= TARGET_PER_WORKER)}]")
 
 
 def main() -> None:
@@ -63,9 +101,24 @@ def main() -> None:
     parser.add_argument("--no-full", action="store_true", help="skip the run over all objects")
     parser.add_argument("--progress", action="store_true", help="show the collectors' progress bars")
     parser.add_argument("--out-dir", type=Path, default=Path("runs/bench_collect"))
+    parser.add_argument("--baseline", type=Path, default=None, help="a folder holding another grasp_env to compare")
+    parser.add_argument("--baseline-trials-per-object", type=int, default=100,
+                        help="trials per object of the all-objects comparison")
+    parser.add_argument("--baseline-only", action="store_true", help="only the comparison with --baseline")
+    parser.add_argument("--measure", default=None, help=argparse.SUPPRESS)  # objects, in a child process
     args = parser.parse_args()
-    require_at_least(1, trials=args.trials, trials_per_scene=args.trials_per_scene, image_size=args.image_size)
+    require_at_least(1, trials=args.trials, trials_per_scene=args.trials_per_scene, image_size=args.image_size,
+                     baseline_trials_per_object=args.baseline_trials_per_object)
     args.out_dir.mkdir(parents=True, exist_ok=True)
+    if args.measure is not None:
+        objects = args.measure if args.measure in ("all", "simple", "complex") else [args.measure]
+        _, summary = timed_collect(args.out_dir / "measure.h5", objects, args.trials, 0, args)
+        print(json.dumps({"trials": summary["trials"], "cpu_s": summary["cpu_s"], "wall_s": summary["wall_s"]}))
+        return
+    if args.baseline is not None:
+        compare_with_baseline(args)
+        if args.baseline_only:
+            return
     print(f"robot=gripper, {args.image_size}x{args.image_size} images, {args.trials_per_scene} trials per scene, "
           f"seed {args.seed}")
 

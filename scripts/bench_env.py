@@ -1,25 +1,43 @@
-"""Benchmark of GraspTuple-v0 on one core: trials/s per robot mode, render and physics-step times,
-the ratio of a trial's time to its floor, memory growth over many episodes, and per-object success
+"""Benchmark of GraspTuple-v0 on one core: whole episodes/s and trials/s per robot mode, where a trial's
+time goes (settling, render, physics, the rest), memory growth over many episodes, and per-object success
 rates of uniformly random actions.
 
-    python scripts/bench_env.py                      # all figures, default sizes
-    python scripts/bench_env.py --trials 200 --memory-episodes 10000
+Rates are given per CPU second of the measuring process (``time.process_time``), which other programs
+on a shared machine inflate far less than wall time, and per wall second.
+
+- whole episode: ``reset()`` (a new scene, settled), the 128-pixel render, one grasp proposed by the
+  analytic principal-axis policy (it always lands on the object), ``step()``; objects="all";
+- on-object trial: ``reset()`` then a grasp at a random pixel of the object's mask with a random theta;
+- uniform trial: ``reset()`` then ``action_space.sample()`` (mostly no object under the pixel).
+
+``--baseline DIR`` measures the headline figures (whole episodes and on-object trials, both modes) with the
+grasp_env in DIR too (e.g. main exported with ``git archive main | tar -x -C DIR``), alternating the two
+versions measurement by measurement in fresh processes, and prints them side by side with their ratio.
+
+    python scripts/bench_env.py                                   # all figures
+    python scripts/bench_env.py --baseline runs/physics/main_code --trials 300 --skip-extras
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import resource
+import subprocess
+import sys
 import time
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import grasp_env  # noqa: F401  (registers GraspTuple-v0)
 from grasp_env.cli import require_at_least, run_script
-from grasp_env.conventions import pixel_to_action
-from grasp_env.objects import OBJECT_SETS
+from grasp_env.conventions import OBJECT_SETS, pixel_to_action
+from grasp_env.policies import PrincipalAxisPolicy
+
+TARGETS = {("episode", "gripper"): 60.0, ("episode", "ur10"): 30.0, ("on_object", "gripper"): 80.0}
 
 
 def rss_mb() -> float:
@@ -36,43 +54,57 @@ def on_object_action(rng: np.random.Generator, mask: np.ndarray) -> np.ndarray:
     return pixel_to_action(pixel, rng.uniform(-np.pi, np.pi), mask.shape[1], mask.shape[0])
 
 
-def time_trials(robot: str, trials: int, image_size: int, on_object: bool, seed: int) -> dict:
-    """Runs ``trials`` episodes (reset + one grasp) and splits their wall time into render and physics."""
+def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int) -> dict[str, float]:
+    """Runs ``count`` episodes (reset + one grasp of ``kind``: "episode", "on_object" or "uniform") in one
+    env over all objects and splits their CPU time into settling (the physics of reset), render, the
+    physics of the grasps and the rest (Python, planning, the policy)."""
     env = gym.make("GraspTuple-v0", robot=robot, image_size=image_size)
     sim = env.unwrapped.sim
     rng = np.random.default_rng(seed)
-    _, info = env.reset(seed=seed)
-    render_seconds, renders = 0.0, 0
-    original_render = sim.render
+    env.action_space.seed(seed)
+    policy = PrincipalAxisPolicy()
+    observation, info = env.reset(seed=seed)
+    cpu = {"render": 0.0, "settle": 0.0, "grasp": 0.0}
+    steps = {"settle": 0, "grasp": 0}
+    phase = "settle"
+    original_render, original_step = sim.render, sim.step
 
     def timed_render(*args, **kwargs):
-        nonlocal render_seconds, renders
-        start = time.perf_counter()
+        start = time.process_time()
         result = original_render(*args, **kwargs)
-        render_seconds += time.perf_counter() - start
-        renders += 1
+        cpu["render"] += time.process_time() - start
         return result
 
-    sim.render = timed_render
-    sim.physics_seconds, steps_before = 0.0, sim.steps_taken
-    start = time.perf_counter()
+    def timed_step(count_: int = 1) -> None:
+        start = time.process_time()
+        original_step(count_)
+        cpu[phase] += time.process_time() - start
+        steps[phase] += count_
+
+    sim.render, sim.step = timed_render, timed_step
     successes = 0
-    for _ in range(trials):
-        action = on_object_action(rng, info["mask"]) if on_object else env.action_space.sample()
-        _, reward, _, _, _ = env.step(action)
-        successes += reward
-        _, info = env.reset()
-    elapsed = time.perf_counter() - start
-    steps = sim.steps_taken - steps_before
+    wall, cpu_start = time.perf_counter(), time.process_time()
+    for _ in range(count):
+        if kind == "episode":
+            action = policy(observation, info, rng)
+        elif kind == "on_object":
+            action = on_object_action(rng, info["mask"])
+        else:
+            action = env.action_space.sample()
+        phase = "grasp"
+        successes += env.step(action)[1]
+        phase = "settle"
+        observation, info = env.reset()
+    total = time.process_time() - cpu_start
+    wall = time.perf_counter() - wall
     env.close()
-    floor = render_seconds + sim.physics_seconds
     return {
-        "trials_per_s": trials / elapsed,
-        "render_ms": 1e3 * render_seconds / renders,
-        "step_us": 1e6 * sim.physics_seconds / max(steps, 1),
-        "steps_per_trial": steps / trials,
-        "floor_ratio": elapsed / floor,
-        "success": successes / trials,
+        "per_cpu_s": count / total, "per_wall_s": count / wall, "success": successes / count,
+        "ms": 1e3 * total / count, "render_ms": 1e3 * cpu["render"] / count,
+        "settle_ms": 1e3 * cpu["settle"] / count, "grasp_physics_ms": 1e3 * cpu["grasp"] / count,
+        "rest_ms": 1e3 * (total - sum(cpu.values())) / count,
+        "settle_steps": steps["settle"] / count, "grasp_steps": steps["grasp"] / count,
+        "step_us": 1e6 * (cpu["settle"] + cpu["grasp"]) / max(1, steps["settle"] + steps["grasp"]),
     }
 
 
@@ -108,34 +140,77 @@ def random_success_per_object(trials: int, seed: int) -> dict[str, float]:
     return rates
 
 
+def measure_in_process(grasp_env_dir: Path | None, robot: str, kind: str, count: int, image_size: int,
+                       seed: int) -> dict[str, float]:
+    """:func:`time_trials` in a fresh process, with the grasp_env in ``grasp_env_dir`` (None: this one)."""
+    env = dict(os.environ, OMP_NUM_THREADS="1")
+    if grasp_env_dir is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(grasp_env_dir.resolve()), env.get("PYTHONPATH", "")])
+    command = [sys.executable, __file__, "--measure", f"{robot}:{kind}", "--count", str(count),
+               "--image-size", str(image_size), "--seed", str(seed)]
+    result = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
+    return json.loads(result.stdout.strip().splitlines()[-1])
+
+
+def print_row(label: str, robot: str, kind: str, r: dict[str, float]) -> None:
+    target = TARGETS.get((kind, robot))
+    verdict = "" if target is None else f"  [target >= {target:.0f}/s per core: {'ok' if r['per_cpu_s'] >= target else 'MISSED'}]"
+    print(f"{label:9s} {robot:8s} {kind:10s} {r['per_cpu_s']:7.1f} {r['per_wall_s']:7.1f} {r['ms']:6.1f} "
+          f"{r['settle_ms']:6.2f} {r['render_ms']:6.2f} {r['grasp_physics_ms']:7.2f} {r['rest_ms']:6.2f} "
+          f"{r['settle_steps']:6.1f} {r['grasp_steps']:6.1f} {r['step_us']:6.1f} {r['success']:6.3f}{verdict}")
+
+
+HEADER = (f"{'code':9s} {'robot':8s} {'trial':10s} {'/cpu s':>7s} {'/wall s':>7s} {'ms':>6s} {'settle':>6s} "
+          f"{'render':>6s} {'grasp':>7s} {'rest':>6s} {'st.set':>6s} {'st.gr':>6s} {'us/st':>6s} {'succ':>6s}")
+LEGEND = ("(per cpu s / per wall s: trials per second; ms: CPU ms per trial, split into the physics of settling, the "
+          "render, the physics of the grasp and the rest; st.set / st.gr: physics steps per trial in reset / step; "
+          "us/st: CPU us per physics step)")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--trials", type=int, default=200, help="timed trials per mode and action kind")
+    parser.add_argument("--trials", type=int, default=300, help="trials (episodes) per robot mode and kind")
     parser.add_argument("--image-size", type=int, default=128)
+    parser.add_argument("--baseline", type=Path, default=None, help="a folder holding another grasp_env to compare")
+    parser.add_argument("--skip-extras", action="store_true", help="only the trial rates (no memory, no random rates)")
     parser.add_argument("--memory-episodes", type=int, default=10000)
     parser.add_argument("--random-trials", type=int, default=1000, help="random-action trials per object")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--measure", default=None, help=argparse.SUPPRESS)  # robot:kind, in a child process
+    parser.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
     args = parser.parse_args()
-    require_at_least(1, trials=args.trials, image_size=args.image_size, memory_episodes=args.memory_episodes,
-                     random_trials=args.random_trials)
+    require_at_least(1, trials=args.trials, image_size=args.image_size)
+    require_at_least(0, memory_episodes=args.memory_episodes, random_trials=args.random_trials)
 
-    print(f"GraspTuple-v0 benchmark, one process, {args.image_size} x {args.image_size}")
-    print(f"{'robot':8s} {'actions':10s} {'trials/s':>9s} {'render ms':>10s} {'step us':>8s} "
-          f"{'steps/trial':>12s} {'time/floor':>11s} {'success':>8s}")
+    if args.measure:
+        robot, kind = args.measure.split(":")
+        print(json.dumps(time_trials(robot, kind, args.count, args.image_size, args.seed)))
+        return
+
+    print(f"GraspTuple-v0 benchmark, one process per measurement, {args.image_size} x {args.image_size}, "
+          f"{args.trials} trials each, grasp_env from {Path(grasp_env.__file__).parent}")
+    print(HEADER)
     for robot in ("gripper", "ur10"):
-        for on_object in (False, True):
-            r = time_trials(robot, args.trials, args.image_size, on_object, args.seed)
-            kind = "on-object" if on_object else "uniform"
-            print(f"{robot:8s} {kind:10s} {r['trials_per_s']:9.1f} {r['render_ms']:10.2f} {r['step_us']:8.1f} "
-                  f"{r['steps_per_trial']:12.1f} {r['floor_ratio']:11.2f} {r['success']:8.3f}")
-    print("(uniform: actions from action_space.sample(); on-object: a random pixel of the object's mask and"
-          " a random theta, so every trial runs the grasp physics; floor = renders + physics steps)")
+        for kind in ("episode", "on_object", "uniform"):
+            if args.baseline is not None and kind == "uniform":
+                continue
+            new = measure_in_process(None, robot, kind, args.trials, args.image_size, args.seed)
+            print_row("this", robot, kind, new)
+            if args.baseline is not None:
+                old = measure_in_process(args.baseline, robot, kind, args.trials, args.image_size, args.seed)
+                print_row("baseline", robot, kind, old)
+                print(f"{'':9s} {robot:8s} {kind:10s} speed-up {new['per_cpu_s'] / old['per_cpu_s']:.2f}x per CPU "
+                      f"second, {new['per_wall_s'] / old['per_wall_s']:.2f}x per wall second")
+    print(LEGEND)
+    if args.baseline is not None:
+        print(f"baseline: the grasp_env in {args.baseline}")
+    if args.skip_extras:
+        return
 
     if args.memory_episodes:
         before, after = memory_growth(args.memory_episodes, args.seed)
         print(f"memory: RSS {before:.1f} MB after warm-up, {after:.1f} MB after {args.memory_episodes} more episodes:"
               f" growth {after - before:+.1f} MB")
-
     if args.random_trials:
         print(f"success of uniformly random actions ({args.random_trials} trials per object, robot=gripper):")
         for name, rate in random_success_per_object(args.random_trials, args.seed).items():
