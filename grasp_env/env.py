@@ -37,7 +37,7 @@ REST_TURN = float(np.radians(0.5))
 SETTLE_MAX_STEPS = 720
 SETTLE_MAX_DROPS = 5
 #: How many scenes an env remembers as checked (settled here, or checked when first replayed).
-CHECKED_SCENES = 4096
+CHECKED_SCENES = 256
 #: Objects not in the scene wait out of collision far from the table, along x from here (m).
 PARKING_X = 100.0
 #: pybullet's default collision filter for dynamic bodies: group 1, colliding with everything.
