@@ -6,9 +6,9 @@
 Per object: its size (mm), mass (g), centre-of-mass offset (a fraction of the half-length along x), the
 narrowest grasp within the grasp depth (grasp_env.objects.fit), how far its centre of mass lies inside its
 support polygon (mm), and over ``--drops`` env resets (seeds 0, 1, ...): the simulation steps the env took to
-settle the object (mean, max), how many drops reached the env's cap and how many of those were still moving
-then, and how far the object moved in ``--after-steps`` steps once the stored scene was put back at rest (a
-scene stored while moving drifts on replay). Success rates: scripts/evaluate.py
+settle the object (mean, max, as ``info["settle"]`` reports them), how many drops were still moving at the
+env's cap and dropped again, and how far the object moved in ``--after-steps`` steps once the stored scene was
+put back at rest (a scene stored while moving drifts on replay). Success rates: scripts/evaluate.py
 with ``--policy analytic`` or ``--policy quasi_random``.
 """
 
@@ -33,7 +33,7 @@ def main() -> int:
 
     import numpy as np
 
-    from grasp_env.env import SETTLE_MAX_STEPS, SETTLE_SPEED, GraspTupleEnv
+    from grasp_env.env import SETTLE_MAX_STEPS, GraspTupleEnv
     from grasp_env.objects import mass_offset_of, measure_fit, resolve_objects, set_members, support_margin
 
     entries = [name for entry in args.objects for name in set_members(entry) or (entry,)]
@@ -42,37 +42,27 @@ def main() -> int:
         (obj,) = resolve_objects(entry)
         fit = measure_fit(obj)
         env = GraspTupleEnv(objects=[entry], robot=args.robot, image_size=64)
-        client, simulate = env.sim.client, env.sim.step
-        speeds: list[list[float]] = []  # per drop, the object's speed after each settling step
-
-        def measured_step() -> None:
-            simulate()
-            linear, angular = client.getBaseVelocity(env.object_body)
-            speeds[-1].append(max(np.abs(linear).max(), np.abs(angular).max()))
-
-        env.sim.step = measured_step
-        drift = []
+        client = env.sim.client
+        steps, redrawn, drift = [], [], []
         try:
             for seed in range(args.drops):
-                speeds.append([])
-                env.reset(seed=seed)
+                _, info = env.reset(seed=seed)
+                steps.append(info["settle"]["steps"])
+                redrawn.append(info["settle"]["drops"] - 1)
                 start = np.asarray(client.getBasePositionAndOrientation(env.object_body)[0])
                 moved = 0.0
                 for _ in range(args.after_steps):  # the stored scene, put back at rest: does it stay?
-                    simulate()
+                    env.sim.step()
                     position = np.asarray(client.getBasePositionAndOrientation(env.object_body)[0])
                     moved = max(moved, float(np.linalg.norm(position - start)))
                 drift.append(moved)
         finally:
             env.close()
-        steps = [len(s) for s in speeds]
         row = {"object": obj.key, "size_mm": [round(v * 1000) for v in fit.size],
                "mass_g": None if fit.mass is None else round(fit.mass * 1000),
                "grasp_mm": None if fit.grasp_width is None else round(fit.grasp_width * 1000),
                "settle_mean": float(np.mean(steps)), "settle_max": int(max(steps)),
-               "capped": int(sum(n >= SETTLE_MAX_STEPS for n in steps)),
-               "moving_at_cap": int(sum(n >= SETTLE_MAX_STEPS and v[-1] >= SETTLE_SPEED
-                                        for n, v in zip(steps, speeds))),
+               "redrawn": int(sum(redrawn)),
                "drift_mm": round(1000 * max(drift), 2)}
         if getattr(obj, "category", "") in ("simple", "complex", "generated"):
             row["mass_offset"] = round(mass_offset_of(obj), 2)
@@ -81,9 +71,9 @@ def main() -> int:
         print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
     mean_steps = np.mean([r["settle_mean"] for r in rows])
     print(f"{len(rows)} objects, {args.drops} drops each: settling took {mean_steps:.0f} "
-          f"steps on average, at most {max(r['settle_max'] for r in rows)}; {sum(r['capped'] for r in rows)} drops "
-          f"reached the cap ({SETTLE_MAX_STEPS} steps), {sum(r['moving_at_cap'] for r in rows)} of them still moving "
-          f"(> {SETTLE_SPEED} m/s or rad/s); put back at rest, a stored scene moved at most "
+          f"steps on average, at most {max(r['settle_max'] for r in rows)}; {sum(r['redrawn'] for r in rows)} drops "
+          f"were still moving at the cap ({SETTLE_MAX_STEPS} steps) and dropped again; put back at rest, a stored "
+          f"scene moved at most "
           f"{max(r['drift_mm'] for r in rows)} mm in {args.after_steps} steps")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
