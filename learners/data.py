@@ -23,6 +23,7 @@ from torch.utils.data import DataLoader, Dataset
 from learners.loss import GridTargets, build_targets, stack_targets
 from grasp_env.conventions import wrap_angle
 from learners.model import GraspNetConfig, preprocess_rgbd
+from learners.training_checks import stored_object_names
 
 
 @dataclass
@@ -81,8 +82,8 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
         with GraspDataset(Path(path)) as dataset:
             stored[Path(path)] = [str(name) for name in dataset.object_names]
     available = {name for names in stored.values() for name in names}
-    if objects is not None:  # a name the files hold as is; a path, a set or a family by its objects' keys
-        objects = [key for o in objects for key in ([o] if o in available else _object_keys(o))]
+    if objects is not None:
+        objects = stored_object_names(objects, available)
     scenes = [StoreScene(path, i, name) for path, names in stored.items() for i, name in enumerate(names)
               if objects is None or name in objects]
     if objects is not None:
@@ -92,16 +93,6 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
     if not scenes:
         raise ValueError(f"no scenes found in {list(paths)}")
     return scenes
-
-
-def _object_keys(entry: str) -> list[str]:
-    """The store names (grasp_env.objects.object_key) of an object entry; the entry itself if it names none."""
-    from grasp_env.objects import object_keys
-
-    try:
-        return object_keys(entry)
-    except ValueError:
-        return [entry]
 
 
 def split_by_scene(

@@ -130,6 +130,33 @@ def data_image_size(paths: Iterable[str | Path]) -> tuple[int, int]:
     return next(iter(sizes.values()))
 
 
+def stored_object_names(entries: Iterable[Any], held: Iterable[str]) -> list[str]:
+    """The names under which store files holding the objects ``held`` store the objects of ``entries`` (a task's
+    ``objects``): an entry they hold as is stays; a user object's path or dict, a set or a generated family becomes
+    its objects' stable keys (:func:`grasp_env.objects.object_keys`, what the collector stores), however the path
+    is spelled. Any other entry is kept as given (a name the files lack, for the caller to refuse); a user
+    object's file that is missing or unreadable raises its own error."""
+    from grasp_env.objects import object_keys
+
+    held = set(held)
+    names: list[str] = []
+    for entry in entries:
+        if isinstance(entry, str) and entry in held:
+            names.append(entry)
+            continue
+        try:
+            names += object_keys(entry)
+        except ValueError:
+            if _names_a_file(entry):
+                raise
+            names.append(entry)
+    return list(dict.fromkeys(names))
+
+
+def _names_a_file(entry: Any) -> bool:
+    return isinstance(entry, Mapping) or str(entry).lower().endswith((".obj", ".urdf"))
+
+
 def check_task_data(task: str, paths: Sequence[str | Path], objects: Sequence[str] | None,
                     image_size: tuple[int, int], checkpoint: str | Path | None = None,
                     require_both_labels: bool = True) -> None:
@@ -145,6 +172,7 @@ def check_task_data(task: str, paths: Sequence[str | Path], objects: Sequence[st
     unfinished = "".join(f". {c.unfinished_note()}" for c in counts if not c.complete)
     held = {name for c in counts for name in c.objects}
     if objects is not None:
+        objects = stored_object_names(objects, held)
         absent = [o for o in dict.fromkeys(objects) if o not in held]
         if absent:
             raise TrainingDataError(f"task {task!r}: objects {absent} are not in its data; {files} hold "
