@@ -165,21 +165,47 @@ class SequenceConfig:
         return load_config(cls, path)
 
 
+#: The data settings that a task started from a checkpoint takes from it (the files are the new task's own).
+INHERITED_DATA_KEYS = ("augment", "val_fraction")
+#: Epochs of a single task when neither it nor (for one started from a checkpoint) the checkpoint's history says.
+DEFAULT_EPOCHS = {"baseline": 15, "transfer": 7, "continual": 7}
+
+
+def checkpoint_settings(state: Mapping[str, Any], path: str | Path = "the checkpoint") -> dict[str, dict[str, Any]]:
+    """The training (``train``), EWC (``ewc``) and data settings (:data:`INHERITED_DATA_KEYS`) that the run which
+    wrote checkpoint ``state`` used, as raw config sections. A checkpoint written before a setting was recorded
+    lacks it; that setting then takes its default here (``augment``: none) and a warning names it."""
+    config = state.get("train_config") or {}
+    sections = {"train": dict(config.get("train") or {}), "ewc": dict(config.get("ewc") or {}),
+                "data": {k: v for k, v in (config.get("data") or {}).items() if k in INHERITED_DATA_KEYS}}
+    missing = [f"data.{k}" for k in INHERITED_DATA_KEYS if k not in sections["data"]]
+    missing += [name for name in ("train", "ewc") if not sections[name]]
+    if missing:
+        warnings.warn(f"{path} does not record {missing} (written by an older version): they take their defaults "
+                      "(no augmentation); set them explicitly to teach it the way it was trained", stacklevel=2)
+    return sections
+
+
 def single_task_values(mode: str, name: str | None = None, objects: Sequence[str] | None = None,
                        epochs: int | None = None, init_checkpoint: str | Path | None = None) -> dict[str, Any]:
-    """The raw config of a one-task sequence (for :func:`grasp_env.config.load_config`): the task, and with
-    ``init_checkpoint`` the checkpoint's architecture (``model: None``), training and EWC settings, so a new
-    object is taught the way the earlier ones were. Epochs default to 15 for a baseline, 7 otherwise."""
+    """The raw config of a one-task sequence (for :func:`grasp_env.config.load_config`, whose overrides win): the
+    task, and with ``init_checkpoint`` the checkpoint's architecture (``model: None``) and its own training, EWC
+    and data settings (:func:`checkpoint_settings`: augmentation and validation fraction, not its files), so a new
+    object is taught the way the earlier ones were. Epochs default to those of the checkpoint's last task of the
+    same mode, else :data:`DEFAULT_EPOCHS`."""
     if mode not in MODES:
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     name = name or mode
-    epochs = epochs if epochs is not None else (15 if mode == "baseline" else 7)
-    values: dict[str, Any] = {"name": name, "tasks": [{"name": name, "mode": mode, "objects": objects,
-                                                       "epochs": epochs}]}
+    values: dict[str, Any] = {"name": name}
     if init_checkpoint:
-        previous = load_checkpoint(init_checkpoint)["train_config"]
-        values.update(model=None, init_checkpoint=str(init_checkpoint), train=dict(previous.get("train", {})),
-                      ewc=dict(previous.get("ewc", {})))
+        state = load_checkpoint(init_checkpoint)
+        values.update(model=None, init_checkpoint=str(init_checkpoint), **checkpoint_settings(state, init_checkpoint))
+        if epochs is None:
+            epochs = next((int(h["epochs"]) for h in reversed(state["history"])
+                           if h.get("mode") == mode and h.get("epochs") is not None), None)
+    epochs = DEFAULT_EPOCHS[mode] if epochs is None else epochs
+    values["tasks"] = [{"name": name, "mode": mode, "objects": None if objects is None else list(objects),
+                        "epochs": epochs}]
     return values
 
 

@@ -5,8 +5,12 @@
     python scripts/train.py --mode continual --init-checkpoint runs/train/base/checkpoint.pt \
         --data runs/data/cup.h5 --objects cup --epochs 7 --output-dir runs/train/base_cup
 
-A single task started from a checkpoint keeps its architecture, task history, Fisher and anchor, so a
-new object is taught with only that object's data; a new single-task model takes the image size of its data.
+A single task started from a checkpoint keeps its architecture, task history, Fisher and anchor, and takes the
+checkpoint's own training, EWC and data settings (augmentation, validation fraction; epochs: its last task's of
+the same mode), so a new object is taught with only that object's data the way the earlier ones were; an option
+given here overrides them. A new single-task model takes the image size of its data. --objects takes what
+collect.py and evaluate.py take (names, sets, generated families, .obj/.urdf paths): a user object is found in
+the data by its stable key (grasp_env.objects.object_key), however its path is spelled.
 The options override the config (or the single task's defaults, learners.train.single_task_values), then each
 --set KEY=VALUE (any key of learners.train.SequenceConfig).
 
@@ -23,6 +27,7 @@ from pathlib import Path
 
 from grasp_env.cli import run_script
 from grasp_env.config import load_config
+from learners.data import AUGMENTATIONS
 from learners.model import load_checkpoint
 from learners.train import MODES, SequenceConfig, data_paths, history_table, run_sequence, single_task_values
 from learners.training_checks import data_image_size
@@ -37,7 +42,8 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--objects", nargs="+", help="objects of the single task: names as stored, sets, families or "
                                                           "the .obj/.urdf paths collected (default: all in --data)")
     parser.add_argument("--name", help="name of the single task (default: the mode)")
-    parser.add_argument("--epochs", type=int, help="epochs of the single task (default 15 baseline, 7 otherwise)")
+    parser.add_argument("--epochs", type=int, help="epochs of the single task (default: the checkpoint's last task's "
+                                                   "of the mode, else 15 baseline, 7 otherwise)")
     parser.add_argument("--init-checkpoint", help="start from this checkpoint (weights, history, EWC state)")
     parser.add_argument("--output-dir", help="where metrics, config and checkpoints go (default: the config's, "
                                               "else a fresh runs/train/<name>[_N])")
@@ -46,7 +52,9 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--lambda-reg", type=float, help="EWC weight (0: naive fine-tuning)")
     parser.add_argument("--gamma", type=float, help="online EWC decay of the previous Fisher")
     parser.add_argument("--theta-encoding", choices=("cos_sin", "direct"), help="model theta encoding")
-    parser.add_argument("--augment", action="store_true", help="random quarter-turn rotations in training")
+    parser.add_argument("--augment", nargs="?", const="rotations", choices=AUGMENTATIONS,
+                        help="training augmentation (alone: rotations); default: the config's, or for a task from "
+                             "--init-checkpoint the checkpoint's own")
     parser.add_argument("--threads", type=int, help="CPU threads")
     parser.add_argument("--device", help="auto, cpu, cuda, cuda:1, ...")
     parser.add_argument("--seed", type=int)
@@ -75,8 +83,8 @@ def overrides_from_args(args: argparse.Namespace) -> list:
         if args.mode is None:
             overrides.append(("data.pattern", None))
     overrides += [(key, getattr(args, flag)) for flag, key in FLAG_KEYS.items() if getattr(args, flag) is not None]
-    if args.augment:
-        overrides.append(("data.augment", True))
+    if args.augment is not None:
+        overrides.append(("data.augment", args.augment))
     if args.no_progress:
         overrides.append(("train.progress", False))
     return overrides + args.set
