@@ -1,0 +1,345 @@
+"""Teaching a trained GraspNet new objects from its checkpoint alone: collect, continue, evaluate before and after.
+
+:func:`teach` is the whole flow of ``scripts/teach.py``, in an output folder of its own:
+
+1. **Collect** ``trials`` quasi-random trials of each new object (a user's ``.obj``/``.urdf`` file, a generated or
+   built-in name) into ``data/grasps.h5`` at the checkpoint's image size, with the collector the caller passes
+   (``grasp_env.collect.collect``: crash-safe, resumed by the same command).
+2. **Held-out scenes** of the new objects and of the old ones (the checkpoint's objects, from its task history),
+   from the evaluation seed's own stream (:func:`learners.evaluate.heldout_seed`, by each object's stable key),
+   checked disjoint from the checkpoint's training stores and the new one.
+3. **Before**: the checkpoint's network on those scenes (top-k, closed loop).
+4. **Continue** from the checkpoint with one continual task on the new objects' data: the CNN frozen, online EWC
+   with the checkpoint's Fisher and anchor, and the checkpoint's own training, EWC and data settings
+   (:func:`learners.train.single_task_values`; ``overrides`` win). The new checkpoint is ``checkpoint.pt``.
+5. **After**: the new network on the same scenes; per object success@1 and success@k before and after with 95%
+   Wilson intervals, as ``teach.md`` (the table printed) and ``scores.json``.
+
+The folder is claimed first: an absent or empty one is used, one holding an unfinished teaching run of the same
+request is resumed (collection goes on where it stopped; training and evaluation run again), and anything else is
+refused unless ``overwrite`` (which replaces what this flow writes and nothing else).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+from grasp_env.collect_spec import CollectFn, CollectionSpec
+from grasp_env.config import load_config
+from grasp_env.errors import UserError
+from learners import evaluate as ev
+from learners.model import GraspNet, load_checkpoint
+from learners.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values
+from learners.training_checks import TRAINING_OUTPUTS, OutputDirError
+
+#: The store of the new objects' trials, inside the output folder.
+STORE = Path("data") / "grasps.h5"
+#: What :func:`teach` writes into its output folder (``overwrite`` removes these and nothing else).
+TEACH_OUTPUTS = ("teach.json", "data", "scores.json", "teach.md", *TRAINING_OUTPUTS)
+
+
+class TeachError(UserError):
+    """A teaching request that cannot be carried out as given (e.g. an old object whose file is unknown)."""
+
+
+@dataclass(frozen=True)
+class TeachSpec:
+    """One teaching request.
+
+    :param checkpoint: the GraspNet checkpoint to teach (``learners.train``).
+    :param objects: the new objects: ``.obj``/``.urdf`` paths, generated or built-in names, sets or families.
+    :param output_dir: the folder of this run (store, new checkpoint, scores).
+    :param trials: quasi-random trials collected per new object.
+    :param trials_per_scene: trials on each collected scene.
+    :param seed: the collection's seed.
+    :param scenes: held-out scenes per object (new and old) in each evaluation.
+    :param proposals: k, the proposals tried per held-out scene.
+    :param eval_seed: the evaluation seed (held-out scenes).
+    :param robot: the env's robot for collection and evaluation; None: the robot of the checkpoint's first
+        training store that can be read, else ``gripper``.
+    :param old_objects: the old objects to evaluate, as entries; None: the checkpoint's objects (a user object's
+        file is found through the env arguments recorded in its training store).
+    :param epochs: epochs of the continual task; None: the checkpoint's last continual task's.
+    :param overrides: training-config overrides (``"train.lr=0.0005"`` or ``(key, value)``), applied last.
+    :param workers: env workers for collection and evaluation (0: in this process); not part of the request.
+    """
+
+    checkpoint: str
+    objects: tuple[str, ...]
+    output_dir: str
+    trials: int = 300
+    trials_per_scene: int = 10
+    seed: int = 0
+    scenes: int = 20
+    proposals: int = ev.MAX_PROPOSALS
+    eval_seed: int = 1
+    robot: str | None = None
+    old_objects: tuple[str, ...] | None = None
+    epochs: int | None = None
+    overrides: tuple[Any, ...] = ()
+    workers: int = 2
+
+    def __post_init__(self) -> None:
+        if not self.objects:
+            raise ValueError("objects: name at least one new object")
+        for name in ("trials", "trials_per_scene", "scenes", "proposals"):
+            _require_int(name, getattr(self, name), 1)
+        for name in ("seed", "eval_seed", "workers"):
+            _require_int(name, getattr(self, name), 0)
+        if self.epochs is not None:
+            _require_int("epochs", self.epochs, 0)
+
+    def request(self) -> dict[str, Any]:
+        """What shapes the run's results (all but ``workers``), JSON-able: a rerun resumes only the same request."""
+        values = asdict(self)
+        del values["workers"]
+        values["overrides"] = [list(o) if isinstance(o, (tuple, list)) else o for o in self.overrides]
+        return json.loads(json.dumps(values))
+
+
+@dataclass
+class TeachResult:
+    """What :func:`teach` measured: the new checkpoint, the new and old objects' keys, the scores before and after
+    (:func:`learners.evaluate.per_object_scores` tables) and the table as markdown."""
+
+    checkpoint: Path
+    new_objects: list[str]
+    old_objects: list[str]
+    before: dict[str, Any]
+    after: dict[str, Any]
+    table: str
+    notes: list[str] = field(default_factory=list)
+
+
+def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progress: bool = True,
+          log: Callable[[str], None] = print) -> TeachResult:
+    """Teach ``spec.checkpoint`` the objects ``spec.objects`` (see the module docstring) with the collector
+    ``collect`` (``grasp_env.collect.collect``); ``log`` is told each step."""
+    from grasp_env.objects import object_keys
+
+    state = load_checkpoint(spec.checkpoint)
+    model = GraspNet.from_checkpoint(state)
+    new_entries = user_entries(spec.objects)
+    new_keys = object_keys(new_entries)
+    old_keys = [key for key in checkpoint_objects(state["history"]) if key not in new_keys]
+    old_entries = user_entries(spec.old_objects) if spec.old_objects is not None else old_object_entries(old_keys,
+                                                                                                       state)
+    if spec.old_objects is not None:
+        old_keys = object_keys(old_entries)
+    robot = spec.robot or checkpoint_robot(state["history"])
+    output = claim_teach_dir(Path(spec.output_dir), spec.request(), overwrite, log)
+
+    store = output / STORE
+    store.parent.mkdir(parents=True, exist_ok=True)
+    height = model.config.image_size[0]
+    log(f"collecting {spec.trials} quasi-random trials of each of {new_keys} into {store} ...")
+    collected = collect(store, new_entries, CollectionSpec(trials_per_object=spec.trials,
+                                                           trials_per_scene=spec.trials_per_scene, seed=spec.seed,
+                                                           robot=robot, image_size=model.config.image_size,
+                                                           workers=spec.workers), progress=progress)
+    config = teaching_config(spec, new_keys, store, output, progress)
+    check_sequence_data(config)  # e.g. no successful trial of a new object: refused before anything is evaluated
+    env_kwargs = {"robot": robot, "image_size": height}
+    scenes = ev.make_heldout_scenes(new_entries + old_entries, spec.scenes, spec.eval_seed, env_kwargs)
+    training = [p for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
+    disjoint = ev.check_heldout_against_training(scenes, sorted({*training, str(store)}))
+    notes = ["online EWC from the checkpoint: " + (f"the Fisher of {state['ewc']['num_tasks']} earlier tasks"
+                                                     if state.get("ewc") else "none recorded (no penalty)")]
+    if len(training) < len({p for h in state["history"] for p in h.get("datasets", [])}):
+        notes.append("some of the checkpoint's training stores were not found here: the held-out scenes were "
+                     "checked against the others and the new store only")
+    objects = [*new_keys, *old_keys]
+    with ev.TrialRunner({**env_kwargs, "objects": new_entries + old_entries}, spec.workers) as runner:
+        log(f"evaluating the checkpoint on {spec.scenes} held-out scenes of each of {len(objects)} objects ...")
+        before = ev.per_object_scores(ev.evaluate_network(runner, model, scenes, spec.proposals), spec.proposals,
+                                      objects)
+        log("continuing from the checkpoint on the new objects' data ...")
+        checkpoint = run_sequence(config, overwrite=True)
+        log("evaluating the new checkpoint on the same scenes ...")
+        after_model = GraspNet.from_checkpoint(checkpoint)
+        after = ev.per_object_scores(ev.evaluate_network(runner, after_model, scenes, spec.proposals),
+                                     spec.proposals, objects)
+    table = "\n".join(before_after_table(before, after, new_keys, old_keys, spec.proposals))
+    result = TeachResult(checkpoint, new_keys, old_keys, before, after, table, notes)
+    write_results(output, spec, result, collected.summary, disjoint)
+    return result
+
+
+def user_entries(entries: Sequence[str]) -> list[str]:
+    """The new objects' entries for the collector: sets and families expanded, a user file's path made absolute
+    (the store records it as given, so a later run can find the file from anywhere)."""
+    from grasp_env.objects import set_members
+
+    out: list[str] = []
+    for entry in entries:
+        members = set_members(entry)
+        if members is not None:
+            out += members
+        elif str(entry).lower().endswith((".obj", ".urdf")):
+            out.append(os.path.abspath(os.path.expanduser(str(entry))))
+        else:
+            out.append(str(entry))
+    return list(dict.fromkeys(out))
+
+
+def checkpoint_objects(history: Sequence[Mapping[str, Any]]) -> list[str]:
+    """The objects (stable keys) a checkpoint was trained on, in the order its tasks first taught them."""
+    return list(dict.fromkeys(name for record in history for name in record.get("objects", [])))
+
+
+def old_object_entries(keys: Sequence[str], state: Mapping[str, Any]) -> list[Any]:
+    """An entry the env resolves for each old object key: a built-in or generated name as it is; a user object
+    through the object entries recorded in its training stores (``env_kwargs``). TeachError for one not found."""
+    from grasp_env.objects import is_generated_name, object_names
+
+    known = set(object_names())
+    recorded = recorded_object_entries(state["history"])
+    entries, missing = [], []
+    for key in keys:
+        if key in known or is_generated_name(key):
+            entries.append(key)
+        elif key in recorded:
+            entries.append(recorded[key])
+        else:
+            missing.append(key)
+    if missing:
+        raise TeachError(f"the checkpoint's objects {missing} are user objects whose files its training stores do "
+                         "not name (or name where no file is now): give the old objects to evaluate with "
+                         "--old-objects (their .obj/.urdf paths and names)")
+    return entries
+
+
+def recorded_object_entries(history: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Stable key -> object entry, for the user objects recorded in the readable training stores of ``history``
+    whose files are still there (an entry recorded as a relative path is tried from here)."""
+    from grasp_env.objects import object_key
+
+    found: dict[str, Any] = {}
+    for entry in _stored_env_entries(history):
+        if isinstance(entry, str) and not entry.lower().endswith((".obj", ".urdf")):
+            continue
+        try:
+            found.setdefault(object_key(entry), entry)
+        except (ValueError, OSError):
+            continue  # moved, edited or deleted since: it is not the object trained on
+    return found
+
+
+def checkpoint_robot(history: Sequence[Mapping[str, Any]]) -> str:
+    """The robot of the checkpoint's first readable training store, else ``gripper``."""
+    for env_kwargs in _stored_env_kwargs(history):
+        if env_kwargs.get("robot"):
+            return str(env_kwargs["robot"])
+    return "gripper"
+
+
+def _stored_env_kwargs(history: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    from grasp_env.store import DatasetError, GraspDataset
+
+    out = []
+    for path in dict.fromkeys(p for record in history for p in record.get("datasets", [])):
+        if not Path(path).is_file():
+            continue
+        try:
+            with GraspDataset(path) as ds:
+                out.append(dict(ds.attrs.get("env_kwargs") or {}))
+        except DatasetError:
+            continue
+    return out
+
+
+def _stored_env_entries(history: Sequence[Mapping[str, Any]]) -> list[Any]:
+    return [entry for kwargs in _stored_env_kwargs(history) for entry in kwargs.get("objects", [])]
+
+
+def claim_teach_dir(path: Path, request: Mapping[str, Any], overwrite: bool,
+                    log: Callable[[str], None] = print) -> Path:
+    """The run's folder, created, with the request in ``teach.json``. An absent or empty folder is used; one whose
+    ``teach.json`` is this request and which holds no ``scores.json`` yet is resumed; any other non-empty one is
+    refused with OutputDirError unless ``overwrite``, which removes :data:`TEACH_OUTPUTS` and leaves other files."""
+    if path.exists() and not path.is_dir():
+        raise OutputDirError(f"output folder {path} is a file; give a folder")
+    held = sorted(p.name + ("/" if p.is_dir() else "") for p in path.iterdir()) if path.is_dir() else []
+    record = path / "teach.json"
+    if held and not overwrite:
+        previous = json.loads(record.read_text()) if record.is_file() else None
+        if previous == dict(request) and not (path / "scores.json").exists():
+            log(f"resuming the unfinished teaching run in {path}")
+            return path
+        what = ("a finished teaching run" if (path / "scores.json").exists() else
+                "a teaching run of another request" if previous is not None else "other files")
+        shown = ", ".join(held[:6]) + (", ..." if len(held) > 6 else "")
+        raise OutputDirError(f"output folder {path} already holds {what} ({shown}); refusing to replace it: give "
+                             "another --output-dir, or pass --overwrite to replace what teaching wrote there")
+    for entry in TEACH_OUTPUTS if overwrite else ():
+        target = path / entry
+        if target.is_dir() and not target.is_symlink():
+            shutil.rmtree(target)
+        elif target.exists() or target.is_symlink():
+            target.unlink()
+    path.mkdir(parents=True, exist_ok=True)
+    record.write_text(json.dumps(dict(request), indent=1))
+    return path
+
+
+def teaching_config(spec: TeachSpec, new_keys: Sequence[str], store: Path, output: Path,
+                    progress: bool) -> SequenceConfig:
+    """The one-task continual sequence from the checkpoint on the new store, in the checkpoint's own settings
+    (:func:`learners.train.single_task_values`) with ``spec.overrides`` last."""
+    name = "teach_" + re.sub(r"[^\w.-]+", "_", "_".join(key.split("@")[0] for key in new_keys))[:60]
+    values = single_task_values("continual", name, list(new_keys), spec.epochs, spec.checkpoint)
+    overrides = [("data.paths", [str(store)]), ("data.pattern", None), ("output_dir", str(output)),
+                 ("train.progress", progress), *spec.overrides]
+    return load_config(SequenceConfig, None, overrides, values=values)
+
+
+def _cell(row: Mapping[str, Any], k: int) -> str:
+    low, high = row["ci95"][k - 1]
+    return f"{row['success_at'][k - 1]:.2f} [{low:.2f}, {high:.2f}]"
+
+
+def before_after_table(before: Mapping[str, Any], after: Mapping[str, Any], new: Sequence[str],
+                       old: Sequence[str], k: int) -> list[str]:
+    """Markdown rows: per object (new, then old) success@1 and success@k before and after (95% Wilson intervals),
+    and the mean over the new and over the old objects."""
+    ks = sorted({1, k})
+    lines = ["| object | | scenes | " + " | ".join(f"s@{i} before | s@{i} after" for i in ks) + " |",
+             "|---" * (3 + 2 * len(ks)) + "|"]
+    for role, names in (("new", new), ("old", old)):
+        for name in names:
+            cells = " | ".join(f"{_cell(before[name], i)} | {_cell(after[name], i)}" for i in ks)
+            lines.append(f"| {name} | {role} | {before[name]['n']} | {cells} |")
+    for role, names in (("new", new), ("old", old)):
+        if names:
+            means = " | ".join(f"{ev.mean_success_at(before, i, names):.3f} | {ev.mean_success_at(after, i, names):.3f}"
+                               for i in ks)
+            lines.append(f"| **mean ({role}, {len(names)})** | | {sum(before[n]['n'] for n in names)} | {means} |")
+    return lines
+
+
+def write_results(output: Path, spec: TeachSpec, result: TeachResult, collection: Mapping[str, Any],
+                  disjoint: Mapping[str, Any]) -> None:
+    """``teach.md`` (the table and notes) and ``scores.json`` (request, objects, both score tables, the collection
+    summary, the disjointness counts); ``scores.json`` last, since it marks the run finished."""
+    text = [f"# Teaching {', '.join(result.new_objects)} to {spec.checkpoint}", "",
+            f"{spec.trials} quasi-random trials per new object; {spec.scenes} held-out scenes per object (evaluation "
+            f"seed {spec.eval_seed}), top-{spec.proposals}; 95% Wilson intervals. New checkpoint: "
+            f"{result.checkpoint}", "", result.table, "", *[f"- {note}" for note in result.notes]]
+    (output / "teach.md").write_text("\n".join(text) + "\n")
+    scores = {"request": spec.request(), "checkpoint": str(result.checkpoint), "new_objects": result.new_objects,
+              "old_objects": result.old_objects, "before": result.before, "after": result.after,
+              "collection": collection, "disjoint": dict(disjoint), "notes": result.notes}
+    tmp = output / "scores.json.tmp"
+    tmp.write_text(json.dumps(scores, indent=1, default=str))
+    tmp.replace(output / "scores.json")
+
+
+def _require_int(name: str, value: Any, minimum: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")

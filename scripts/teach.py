@@ -1,0 +1,73 @@
+"""Teach a trained GraspNet checkpoint new objects, from the checkpoint alone (thin over learners.teach.teach).
+
+    python scripts/teach.py --checkpoint runs/quick/train/strategy_B/checkpoint.pt --objects my_mug.obj \\
+        --output-dir runs/teach/my_mug
+    python scripts/teach.py --checkpoint ckpt.pt --objects gen_eval_000 gen_eval_001 --trials 300 --scenes 20 \\
+        --output-dir runs/teach/gen
+
+Collects --trials quasi-random trials of each new object (a .obj/.urdf path, a generated or built-in name), continues
+from the checkpoint with online EWC in the checkpoint's own training, EWC and data settings (--epochs and --set
+override them), and evaluates the new objects and the checkpoint's own objects on the same held-out scenes before
+and after. Prints (and writes to <output-dir>/teach.md, scores.json) success@1 and success@k per object with 95%
+Wilson intervals; the new checkpoint is <output-dir>/checkpoint.pt. An interrupted run is resumed by the same
+command; an output folder holding anything else is refused unless --overwrite.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from grasp_env.cli import checking_input, require_at_least, run_script
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--checkpoint", type=Path, required=True, help="the GraspNet checkpoint to teach")
+    parser.add_argument("--objects", nargs="+", required=True,
+                        help="the new objects: .obj/.urdf paths, generated names (gen_eval_003) or families, "
+                             "built-in names")
+    parser.add_argument("--trials", type=int, default=300, help="quasi-random trials collected per new object")
+    parser.add_argument("--output-dir", type=Path, required=True, help="where the data, checkpoint and scores go")
+    parser.add_argument("--overwrite", action="store_true", help="replace what an earlier run wrote to --output-dir")
+    parser.add_argument("--trials-per-scene", type=int, default=10)
+    parser.add_argument("--seed", type=int, default=0, help="collection seed")
+    parser.add_argument("--scenes", type=int, default=20, help="held-out scenes per object, new and old")
+    parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per held-out scene")
+    parser.add_argument("--eval-seed", type=int, default=1, help="evaluation seed (held-out scenes)")
+    parser.add_argument("--robot", choices=["gripper", "ur10"], help="default: the checkpoint's training data's")
+    parser.add_argument("--old-objects", nargs="+",
+                        help="the old objects to evaluate (default: the checkpoint's; needed only for user objects "
+                             "whose files its training stores no longer lead to)")
+    parser.add_argument("--epochs", type=int, help="epochs of the new task (default: the checkpoint's last "
+                                                   "continual task's)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                        help="override a training setting (learners.train.SequenceConfig), e.g. --set train.lr=0.0005")
+    parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
+    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    parser.add_argument("--no-progress", action="store_true")
+    args = parser.parse_args()
+
+    import torch
+
+    from grasp_env.collect import collect
+    from learners.teach import TeachSpec, teach
+
+    require_at_least(1, threads=args.threads)
+    torch.set_num_threads(args.threads)
+    with checking_input():
+        spec = TeachSpec(checkpoint=str(args.checkpoint), objects=tuple(args.objects), output_dir=str(args.output_dir),
+                         trials=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
+                         scenes=args.scenes, proposals=args.proposals, eval_seed=args.eval_seed, robot=args.robot,
+                         old_objects=tuple(args.old_objects) if args.old_objects else None, epochs=args.epochs,
+                         overrides=tuple(args.set), workers=args.workers)
+    result = teach(spec, collect, overwrite=args.overwrite, progress=not args.no_progress)
+    print(result.table)
+    for note in result.notes:
+        print(f"- {note}")
+    print(f"checkpoint: {result.checkpoint}")
+    return 0
+
+
+if __name__ == "__main__":
+    run_script(main)
