@@ -20,6 +20,7 @@ from learners.model import GraspNet, GraspNetConfig, load_checkpoint
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
 from learners.train import (
     LOG_FIELDS,
+    EWCConfig,
     SequenceConfig,
     TrainConfig,
     confidence_metrics,
@@ -246,3 +247,52 @@ def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_it
     result = run("--output-dir", "first", "--set", "train.seed=5", "--overwrite")
     assert result.returncode == 0, result.stderr
     assert checkpoint.read_bytes() != before
+
+
+def test_a_task_from_a_checkpoint_takes_its_own_settings_unless_given(stores, tmp_path):
+    from grasp_env.config import load_config
+    from learners.train import single_task_values
+
+    values = sequence_dict(stores, tmp_path / "run")
+    values["data"]["augment"] = "dihedral"
+    checkpoint = run_sequence(values)
+    inherited = load_config(SequenceConfig, None, [("data.paths", [str(stores / "bar.h5")])],
+                            values=single_task_values("continual", "more", ["bar"], None, checkpoint))
+    assert inherited.data.augment == "dihedral" and inherited.data.val_fraction == 0.2
+    assert inherited.data.pattern is None and inherited.data.paths == [str(stores / "bar.h5")]  # its own files
+    assert inherited.ewc == EWCConfig(50.0, 0.9) and inherited.train.seed == 3 and inherited.model is None
+    assert inherited.tasks[0].epochs == 2  # the checkpoint's last continual task's
+    given = load_config(SequenceConfig, None, [("data.augment", "rotations"), ("ewc.lambda_reg", 0.0)],
+                        values=single_task_values("continual", "more", ["bar"], 4, checkpoint))
+    assert given.data.augment == "rotations" and given.ewc.lambda_reg == 0.0 and given.tasks[0].epochs == 4
+
+    # a checkpoint written before the data settings were recorded: their defaults, and a warning naming them
+    old = torch.load(checkpoint, weights_only=True)
+    del old["train_config"]["data"]
+    torch.save(old, tmp_path / "old.pt")
+    with pytest.warns(UserWarning, match=r"does not record \['data.augment', 'data.val_fraction'\]"):
+        values_old = single_task_values("continual", "more", ["bar"], None, tmp_path / "old.pt")
+    assert load_config(SequenceConfig, None, values=values_old).data.augment is False
+
+
+def test_a_user_objects_task_is_the_same_however_its_path_is_spelled(tmp_path, monkeypatch):
+    import shutil
+
+    from grasp_env.objects import object_key
+    from grasp_env.sim import asset_path
+
+    shutil.copy(asset_path("example_block.obj"), tmp_path / "block.obj")
+    monkeypatch.chdir(tmp_path)
+    key = object_key("block.obj")
+    stored = SyntheticObject(key, (60, 60, 220), length=0.3, width=0.3, grasp_axis="any")  # stored by its key
+    write_synthetic_dataset(tmp_path / "both.h5", [stored, BAR], num_scenes=6, image_size=32, trials_per_scene=8)
+    runs = {}
+    for spelling in ("block.obj", str(tmp_path / "block.obj"), "./block.obj"):
+        values = sequence_dict(tmp_path, tmp_path / f"run{len(runs)}")
+        values.update(data={"paths": [str(tmp_path / "both.h5")], "val_fraction": 0.2},
+                      tasks=[{"name": "block", "mode": "baseline", "objects": [spelling], "epochs": 1}])
+        runs[spelling] = load_checkpoint(run_sequence(values))
+    for state in runs.values():
+        assert state["history"][0]["objects"] == [key] and state["history"][0]["train_scenes"] == 5
+        for name, value in state["model_state"].items():  # the same scenes, split and seed: the same weights
+            assert torch.equal(value, runs["block.obj"]["model_state"][name]), name

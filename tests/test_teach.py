@@ -1,0 +1,138 @@
+"""Teaching a checkpoint a new object from the checkpoint alone (learners.teach, scripts/teach.py): the whole flow on
+a user OBJ written here, a tiny checkpoint trained on synthetic scenes of two built-in objects, and the folder rules."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from learners.model import GraspNetConfig, load_checkpoint
+from learners.synthetic import SyntheticObject, write_synthetic_dataset
+from learners.teach import TeachSpec, claim_teach_dir
+from learners.train import run_sequence
+from learners.training_checks import OutputDirError
+
+REPO = Path(__file__).resolve().parents[1]
+CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
+# Built-in names, so that the sim can evaluate the checkpoint's old objects.
+OLD = (SyntheticObject("bar", (220, 60, 60)), SyntheticObject("box", (60, 60, 220), length=0.3, width=0.3,
+                                                              grasp_axis="any"))
+# A 30 mm x 30 mm x 60 mm block with its faces pointing outwards.
+BLOCK_OBJ = """o little_block
+v -0.015 -0.015 0
+v 0.015 -0.015 0
+v 0.015 0.015 0
+v -0.015 0.015 0
+v -0.015 -0.015 0.06
+v 0.015 -0.015 0.06
+v 0.015 0.015 0.06
+v -0.015 0.015 0.06
+f 1 4 3 2
+f 5 6 7 8
+f 1 2 6 5
+f 2 3 7 6
+f 3 4 8 7
+f 4 1 5 8
+"""
+
+
+@pytest.fixture(scope="module")
+def checkpoint(tmp_path_factory) -> Path:
+    """A tiny strategy-B-like checkpoint: a baseline on bar, then box in continual mode, trained with dihedral
+    augmentation, validation fraction 0.25, lambda_reg 50 and 2-epoch continual tasks."""
+    folder = tmp_path_factory.mktemp("teach_checkpoint")
+    for i, obj in enumerate(OLD):
+        write_synthetic_dataset(folder / f"{obj.name}.h5", [obj], num_scenes=8, image_size=32, trials_per_scene=8,
+                                seed=i)
+    return run_sequence({
+        "name": "tiny", "output_dir": str(folder / "run"), "model": CONFIG.to_dict(),
+        "train": {"epochs": 1, "seed": 3, "num_threads": 1, "progress": False, "tensorboard": False},
+        "ewc": {"lambda_reg": 50.0, "gamma": 0.9},
+        "data": {"pattern": str(folder / "{object}.h5"), "val_fraction": 0.25, "augment": "dihedral"},
+        "tasks": [{"name": "base", "mode": "baseline", "objects": ["bar"], "epochs": 1},
+                  {"name": "box", "mode": "continual", "objects": ["box"], "epochs": 2}],
+    })
+
+
+def run_teach(cwd: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, str(REPO / "scripts" / "teach.py"), *args, "--no-progress"],
+                          capture_output=True, text=True, timeout=300, cwd=cwd)
+
+
+@pytest.mark.slow
+def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
+    from grasp_env.objects import object_key
+
+    (tmp_path / "little_block.obj").write_text(BLOCK_OBJ)
+    key = object_key(str(tmp_path / "little_block.obj"))
+    args = ("--checkpoint", str(checkpoint), "--objects", "little_block.obj", "--trials", "20", "--scenes", "2",
+            "--workers", "0", "--output-dir", "taught")
+    result = run_teach(tmp_path, *args)
+    assert result.returncode == 0, result.stderr
+    out = tmp_path / "taught"
+    state = load_checkpoint(out / "checkpoint.pt")
+    before = load_checkpoint(checkpoint)
+
+    # the new object was taught as one continual task from the checkpoint, with its own history and Fisher
+    assert [h["task"] for h in state["history"]] == ["base", "box", "teach_little_block"]
+    assert state["history"][-1]["objects"] == [key] and state["history"][-1]["mode"] == "continual"
+    assert state["ewc"]["num_tasks"] == 3
+    for name, value in before["model_state"].items():
+        if name.startswith("backbone."):
+            assert torch.equal(state["model_state"][name], value), name  # the CNN stays frozen
+    assert any(not torch.equal(state["model_state"][n], v) for n, v in before["model_state"].items()
+               if n.startswith("head."))
+    # in the checkpoint's own settings: augmentation, validation fraction, EWC, its last continual task's epochs
+    settings = state["train_config"]
+    assert settings["data"]["augment"] == "dihedral" and settings["data"]["val_fraction"] == 0.25
+    assert settings["ewc"] == {"lambda_reg": 50.0, "gamma": 0.9}
+    assert state["history"][-1]["epochs"] == 2
+
+    # the new object and the old ones, on the same held-out scenes before and after
+    scores = json.loads((out / "scores.json").read_text())
+    assert scores["new_objects"] == [key] and scores["old_objects"] == ["bar", "box"]
+    for table in (scores["before"], scores["after"]):
+        assert list(table) == [key, "bar", "box"]
+        assert all(row["n"] == 2 and row["trials"] >= 2 for row in table.values())
+    assert scores["collection"]["objects"][key]["trials"] == 20
+    assert f"| {key} | new | 2 |" in result.stdout and "| bar | old | 2 |" in result.stdout
+    assert "the Fisher of 2 earlier tasks" in result.stdout
+    assert (out / "teach.md").read_text().count("| old |") == 2
+
+    # a finished run is not replaced, and nothing of it is lost
+    kept = (out / "checkpoint.pt").read_bytes()
+    again = run_teach(tmp_path, *args[:-1], str(out))  # the same folder, spelled absolute
+    assert again.returncode == 2, again.stderr
+    assert again.stderr.startswith(f"error: output folder {out} already holds a finished teaching run")
+    assert "--overwrite" in again.stderr and "Traceback" not in again.stderr
+    assert (out / "checkpoint.pt").read_bytes() == kept
+
+
+def test_the_teaching_folder_is_fresh_resumed_for_the_same_request_or_refused(tmp_path):
+    spec = TeachSpec(checkpoint="c.pt", objects=("gen_eval_000",), output_dir=str(tmp_path / "t"))
+    folder = claim_teach_dir(tmp_path / "t", spec.request(), overwrite=False, log=lambda _: None)
+    assert json.loads((folder / "teach.json").read_text()) == spec.request()
+    (folder / "data").mkdir()
+    (folder / "data" / "grasps.h5").write_bytes(b"partial")
+    notes: list[str] = []
+    assert claim_teach_dir(folder, spec.request(), overwrite=False, log=notes.append) == folder  # resumed
+    assert notes == [f"resuming the unfinished teaching run in {folder}"]
+    assert (folder / "data" / "grasps.h5").read_bytes() == b"partial"
+    other = TeachSpec(checkpoint="c.pt", objects=("gen_eval_000",), output_dir=str(folder), trials=100)
+    with pytest.raises(OutputDirError, match="a teaching run of another request"):
+        claim_teach_dir(folder, other.request(), overwrite=False)
+    (folder / "scores.json").write_text("{}")
+    (folder / "notes.txt").write_text("mine")
+    with pytest.raises(OutputDirError, match="a finished teaching run"):
+        claim_teach_dir(folder, spec.request(), overwrite=False)
+    claim_teach_dir(folder, other.request(), overwrite=True)
+    assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "teach.json"]  # only teaching's outputs went
+    assert TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", workers=5).request() == \
+        TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t").request()  # workers do not shape the results
+    with pytest.raises(ValueError, match=r"trials: expected an int >= 1, got 0"):
+        TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", trials=0)
