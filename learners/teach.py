@@ -25,7 +25,6 @@ from __future__ import annotations
 import json
 import os
 import re
-import shutil
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -36,7 +35,7 @@ from grasp_env.errors import UserError
 from learners import evaluate as ev
 from learners.model import GraspNet, load_checkpoint
 from learners.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values
-from learners.training_checks import TRAINING_OUTPUTS, OutputDirError
+from learners.training_checks import TRAINING_OUTPUTS, OutputDirError, remove_outputs
 
 #: The store of the new objects' trials, inside the output folder.
 STORE = Path("data") / "grasps.h5"
@@ -96,9 +95,11 @@ class TeachSpec:
             _require_int("epochs", self.epochs, 0)
 
     def request(self) -> dict[str, Any]:
-        """What shapes the run's results (all but ``workers``), JSON-able: a rerun resumes only the same request."""
+        """What shapes the run's results, JSON-able (all but the folder and ``workers``; the checkpoint's path made
+        absolute): a rerun resumes only the same request."""
         values = asdict(self)
-        del values["workers"]
+        del values["workers"], values["output_dir"]
+        values["checkpoint"] = os.path.abspath(self.checkpoint)
         values["overrides"] = [list(o) if isinstance(o, (tuple, list)) else o for o in self.overrides]
         return json.loads(json.dumps(values))
 
@@ -133,7 +134,8 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     if spec.old_objects is not None:
         old_keys = object_keys(old_entries)
     robot = spec.robot or checkpoint_robot(state["history"])
-    output = claim_teach_dir(Path(spec.output_dir), spec.request(), overwrite, log)
+    request = {**spec.request(), "object_keys": new_keys}  # a user object however its path is spelled
+    output = claim_teach_dir(Path(spec.output_dir), request, overwrite, log)
 
     store = output / STORE
     store.parent.mkdir(parents=True, exist_ok=True)
@@ -167,7 +169,7 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
                                      spec.proposals, objects)
     table = "\n".join(before_after_table(before, after, new_keys, old_keys, spec.proposals))
     result = TeachResult(checkpoint, new_keys, old_keys, before, after, table, notes)
-    write_results(output, spec, result, collected.summary, disjoint)
+    write_results(output, spec, request, result, collected.summary, disjoint)
     return result
 
 
@@ -277,12 +279,8 @@ def claim_teach_dir(path: Path, request: Mapping[str, Any], overwrite: bool,
         shown = ", ".join(held[:6]) + (", ..." if len(held) > 6 else "")
         raise OutputDirError(f"output folder {path} already holds {what} ({shown}); refusing to replace it: give "
                              "another --output-dir, or pass --overwrite to replace what teaching wrote there")
-    for entry in TEACH_OUTPUTS if overwrite else ():
-        target = path / entry
-        if target.is_dir() and not target.is_symlink():
-            shutil.rmtree(target)
-        elif target.exists() or target.is_symlink():
-            target.unlink()
+    if overwrite:
+        remove_outputs(path, TEACH_OUTPUTS)
     path.mkdir(parents=True, exist_ok=True)
     record.write_text(json.dumps(dict(request), indent=1))
     return path
@@ -323,8 +321,8 @@ def before_after_table(before: Mapping[str, Any], after: Mapping[str, Any], new:
     return lines
 
 
-def write_results(output: Path, spec: TeachSpec, result: TeachResult, collection: Mapping[str, Any],
-                  disjoint: Mapping[str, Any]) -> None:
+def write_results(output: Path, spec: TeachSpec, request: Mapping[str, Any], result: TeachResult,
+                  collection: Mapping[str, Any], disjoint: Mapping[str, Any]) -> None:
     """``teach.md`` (the table and notes) and ``scores.json`` (request, objects, both score tables, the collection
     summary, the disjointness counts); ``scores.json`` last, since it marks the run finished."""
     text = [f"# Teaching {', '.join(result.new_objects)} to {spec.checkpoint}", "",
@@ -332,7 +330,7 @@ def write_results(output: Path, spec: TeachSpec, result: TeachResult, collection
             f"seed {spec.eval_seed}), top-{spec.proposals}; 95% Wilson intervals. New checkpoint: "
             f"{result.checkpoint}", "", result.table, "", *[f"- {note}" for note in result.notes]]
     (output / "teach.md").write_text("\n".join(text) + "\n")
-    scores = {"request": spec.request(), "checkpoint": str(result.checkpoint), "new_objects": result.new_objects,
+    scores = {"request": dict(request), "checkpoint": str(result.checkpoint), "new_objects": result.new_objects,
               "old_objects": result.old_objects, "before": result.before, "after": result.after,
               "collection": collection, "disjoint": dict(disjoint), "notes": result.notes}
     tmp = output / "scores.json.tmp"

@@ -57,14 +57,20 @@ def claim_output_dir(output_dir: str | Path | None, name: str, overwrite: bool =
         raise OutputDirError(f"output folder {path} already holds {what} ({shown}); refusing to replace it: give "
                              "another --output-dir (or none, for a fresh folder under "
                              f"{Path(root)}/), or pass --overwrite to replace the training files in it")
-    for entry in TRAINING_OUTPUTS if overwrite else ():
-        target = path / entry
+    if overwrite:
+        remove_outputs(path, TRAINING_OUTPUTS)
+    path.mkdir(parents=True, exist_ok=True)
+    return path
+
+
+def remove_outputs(folder: Path, names: Iterable[str]) -> None:
+    """Remove the files and folders ``names`` from ``folder`` (a link itself, never what it points to)."""
+    for entry in names:
+        target = folder / entry
         if target.is_dir() and not target.is_symlink():
             shutil.rmtree(target)
         elif target.exists() or target.is_symlink():
             target.unlink()
-    path.mkdir(parents=True, exist_ok=True)
-    return path
 
 
 def _fresh_dir(root: Path, name: str) -> Path:

@@ -16,6 +16,7 @@ command; an output folder holding anything else is refused unless --overwrite.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from grasp_env.cli import checking_input, require_at_least, run_script
@@ -61,7 +62,12 @@ def main() -> int:
                          scenes=args.scenes, proposals=args.proposals, eval_seed=args.eval_seed, robot=args.robot,
                          old_objects=tuple(args.old_objects) if args.old_objects else None, epochs=args.epochs,
                          overrides=tuple(args.set), workers=args.workers)
-    result = teach(spec, collect, overwrite=args.overwrite, progress=not args.no_progress)
+    try:
+        result = teach(spec, collect, overwrite=args.overwrite, progress=not args.no_progress)
+    except KeyboardInterrupt:
+        print(f"\ninterrupted: the trials collected so far are kept in {args.output_dir}; rerun the same command to "
+              "resume", file=sys.stderr)
+        return 130
     print(result.table)
     for note in result.notes:
         print(f"- {note}")
