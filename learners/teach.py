@@ -35,7 +35,7 @@ from grasp_env.errors import UserError
 from learners import evaluate as ev
 from learners.model import GraspNet, load_checkpoint
 from learners.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values
-from learners.training_checks import TRAINING_OUTPUTS, OutputDirError, remove_outputs
+from learners.training_checks import TRAINING_OUTPUTS, OutputDirError, remove_outputs, store_env_kwargs
 
 #: The store of the new objects' trials, inside the output folder.
 STORE = Path("data") / "grasps.h5"
@@ -197,7 +197,8 @@ def checkpoint_objects(history: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def old_object_entries(keys: Sequence[str], state: Mapping[str, Any]) -> list[Any]:
     """An entry the env resolves for each old object key: a built-in or generated name as it is; a user object
-    through the object entries recorded in its training stores (``env_kwargs``). TeachError for one not found."""
+    through the object entries its training stores recorded (:func:`recorded_object_entries`). TeachError for one
+    not found."""
     from grasp_env.objects import is_generated_name, object_names
 
     known = set(object_names())
@@ -218,8 +219,8 @@ def old_object_entries(keys: Sequence[str], state: Mapping[str, Any]) -> list[An
 
 
 def recorded_object_entries(history: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Stable key -> object entry, for the user objects recorded in the readable training stores of ``history``
-    whose files are still there (an entry recorded as a relative path is tried from here)."""
+    """Stable key -> object entry, for the user objects whose entries ``history`` records (:func:`recorded_env_kwargs`)
+    and whose files are still there unchanged (an entry recorded as a relative path is tried from here)."""
     from grasp_env.objects import object_key
 
     found: dict[str, Any] = {}
@@ -234,30 +235,23 @@ def recorded_object_entries(history: Sequence[Mapping[str, Any]]) -> dict[str, A
 
 
 def checkpoint_robot(history: Sequence[Mapping[str, Any]]) -> str:
-    """The robot of the checkpoint's first readable training store, else ``gripper``."""
-    for env_kwargs in _stored_env_kwargs(history):
+    """The robot of the checkpoint's training data (the first recorded), else ``gripper``."""
+    for env_kwargs in recorded_env_kwargs(history):
         if env_kwargs.get("robot"):
             return str(env_kwargs["robot"])
     return "gripper"
 
 
-def _stored_env_kwargs(history: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
-    from grasp_env.store import DatasetError, GraspDataset
-
-    out = []
-    for path in dict.fromkeys(p for record in history for p in record.get("datasets", [])):
-        if not Path(path).is_file():
-            continue
-        try:
-            with GraspDataset(path) as ds:
-                out.append(dict(ds.attrs.get("env_kwargs") or {}))
-        except DatasetError:
-            continue
-    return out
+def recorded_env_kwargs(history: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+    """The env arguments of the stores each task of ``history`` was trained on: as the checkpoint records them
+    (``env_kwargs``), or for a checkpoint written before it did, read from those stores still found here."""
+    return [kwargs for record in history
+            for kwargs in (record["env_kwargs"] if "env_kwargs" in record else
+                           store_env_kwargs(record.get("datasets", [])))]
 
 
 def _stored_env_entries(history: Sequence[Mapping[str, Any]]) -> list[Any]:
-    return [entry for kwargs in _stored_env_kwargs(history) for entry in kwargs.get("objects", [])]
+    return [entry for kwargs in recorded_env_kwargs(history) for entry in kwargs.get("objects", [])]
 
 
 def claim_teach_dir(path: Path, request: Mapping[str, Any], overwrite: bool,

@@ -34,7 +34,7 @@ from learners.data import GraspSceneDataset, augmentation_name, load_task_data, 
 from learners.ewc import OnlineEWC
 from learners.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model import GraspNet, GraspNetConfig, load_checkpoint, load_weights, save_checkpoint
-from learners.training_checks import check_task_data, claim_output_dir
+from learners.training_checks import check_task_data, claim_output_dir, store_env_kwargs
 
 MODES = ("baseline", "transfer", "continual")
 #: How a pipeline (learners.experiment, learners.comparison) runs :func:`run_sequence` in the run folder it owns:
@@ -529,7 +529,7 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
             consolidate(ewc, model, train_data, task_cfg)
             history.append({
                 "task": task.name, "mode": task.mode, "objects": list(train_data.object_names),
-                "datasets": [str(p) for p in paths], "epochs": task_cfg.epochs,
+                "datasets": [str(p) for p in paths], "env_kwargs": store_env_kwargs(paths), "epochs": task_cfg.epochs,
                 "train_scenes": len(train_data), "val_scenes": len(val_data),
                 "train_trials": train_data.num_trials(), "seconds": time.perf_counter() - started,
                 "final": {k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},

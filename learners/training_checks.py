@@ -125,6 +125,24 @@ def read_store_counts(path: str | Path) -> StoreCounts:
                         for name, row in summary["objects"].items()})
 
 
+def store_env_kwargs(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
+    """The env arguments recorded in each readable store file (its objects as given to the collector, robot, image
+    size, renderer; ``{}`` for a file that records none); a missing or unreadable file is skipped."""
+    from grasp_env.store import DatasetError, GraspDataset
+
+    out = []
+    for path in dict.fromkeys(paths):
+        if not Path(path).is_file():
+            continue
+        try:
+            with GraspDataset(path) as ds:
+                recorded = ds.attrs.get("env_kwargs")
+        except DatasetError:
+            continue
+        out.append(dict(recorded) if isinstance(recorded, Mapping) else {})
+    return out
+
+
 def data_image_size(paths: Iterable[str | Path]) -> tuple[int, int]:
     """The one image size ``(H, W)`` of the store files; TrainingDataError when they differ (or there are none)."""
     sizes = {Path(p): read_store_counts(p).image_size for p in dict.fromkeys(paths)}

@@ -13,7 +13,7 @@ import torch
 
 from learners.model import GraspNetConfig, load_checkpoint
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
-from learners.teach import TeachSpec, claim_teach_dir
+from learners.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries
 from learners.train import run_sequence
 from learners.training_checks import OutputDirError
 
@@ -103,6 +103,14 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
     assert f"| {key} | new | 2 |" in result.stdout and "| bar | old | 2 |" in result.stdout
     assert "the Fisher of 2 earlier tasks" in result.stdout
     assert (out / "teach.md").read_text().count("| old |") == 2
+
+    # the new checkpoint records where its user object is, so it can be taught (and evaluated) again from itself
+    block = str(tmp_path / "little_block.obj")
+    assert state["history"][-1]["env_kwargs"][0]["objects"] == [block]
+    assert old_object_entries([key, "bar"], state) == [block, "bar"]
+    (tmp_path / "little_block.obj").write_text(BLOCK_OBJ.replace("0.06", "0.07"))  # edited: another object
+    with pytest.raises(TeachError, match=rf"objects \['{key}'\] are user objects .* --old-objects"):
+        old_object_entries([key, "bar"], state)
 
     # a finished run is not replaced, and nothing of it is lost
     kept = (out / "checkpoint.pt").read_bytes()
