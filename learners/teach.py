@@ -122,17 +122,9 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
           log: Callable[[str], None] = print) -> TeachResult:
     """Teach ``spec.checkpoint`` the objects ``spec.objects`` (see the module docstring) with the collector
     ``collect`` (``grasp_env.collect.collect``); ``log`` is told each step."""
-    from grasp_env.objects import object_keys
-
     state = load_checkpoint(spec.checkpoint)
     model = GraspNet.from_checkpoint(state)
-    new_entries = user_entries(spec.objects)
-    new_keys = object_keys(new_entries)
-    old_keys = [key for key in checkpoint_objects(state["history"]) if key not in new_keys]
-    old_entries = user_entries(spec.old_objects) if spec.old_objects is not None else old_object_entries(old_keys,
-                                                                                                       state)
-    if spec.old_objects is not None:
-        old_keys = object_keys(old_entries)
+    (new_entries, new_keys), (old_entries, old_keys) = teaching_objects(spec, state)
     robot = spec.robot or checkpoint_robot(state["history"])
     request = {**spec.request(), "object_keys": new_keys}  # a user object however its path is spelled
     output = claim_teach_dir(Path(spec.output_dir), request, overwrite, log)
@@ -149,11 +141,12 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     check_sequence_data(config)  # e.g. no successful trial of a new object: refused before anything is evaluated
     env_kwargs = {"robot": robot, "image_size": height}
     scenes = ev.make_heldout_scenes(new_entries + old_entries, spec.scenes, spec.eval_seed, env_kwargs)
-    training = [p for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
-    disjoint = ev.check_heldout_against_training(scenes, sorted({*training, str(store)}))
+    recorded = list(dict.fromkeys(p for h in state["history"] for p in h.get("datasets", [])))
+    training = [p for p in recorded if Path(p).is_file()]
+    disjoint = ev.check_heldout_against_training(scenes, [*training, str(store)])
     notes = ["online EWC from the checkpoint: " + (f"the Fisher of {state['ewc']['num_tasks']} earlier tasks"
                                                      if state.get("ewc") else "none recorded (no penalty)")]
-    if len(training) < len({p for h in state["history"] for p in h.get("datasets", [])}):
+    if len(training) < len(recorded):
         notes.append("some of the checkpoint's training stores were not found here: the held-out scenes were "
                      "checked against the others and the new store only")
     objects = [*new_keys, *old_keys]
@@ -171,6 +164,21 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     result = TeachResult(checkpoint, new_keys, old_keys, before, after, table, notes)
     write_results(output, spec, request, result, collected.summary, disjoint)
     return result
+
+
+def teaching_objects(spec: TeachSpec, state: Mapping[str, Any]) -> tuple[tuple[list[Any], list[str]],
+                                                                        tuple[list[Any], list[str]]]:
+    """``((new entries, new keys), (old entries, old keys))``: the new objects of ``spec`` for the collector and
+    the env, and the old ones to evaluate (``spec.old_objects``, else the checkpoint's objects that are not new)."""
+    from grasp_env.objects import object_keys
+
+    new_entries = user_entries(spec.objects)
+    new_keys = object_keys(new_entries)
+    if spec.old_objects is not None:
+        old_entries = user_entries(spec.old_objects)
+        return (new_entries, new_keys), (old_entries, object_keys(old_entries))
+    old_keys = [key for key in checkpoint_objects(state["history"]) if key not in new_keys]
+    return (new_entries, new_keys), (old_object_entries(old_keys, state), old_keys)
 
 
 def user_entries(entries: Sequence[str]) -> list[str]:
@@ -212,9 +220,9 @@ def old_object_entries(keys: Sequence[str], state: Mapping[str, Any]) -> list[An
         else:
             missing.append(key)
     if missing:
-        raise TeachError(f"the checkpoint's objects {missing} are user objects whose files its training stores do "
-                         "not name (or name where no file is now): give the old objects to evaluate with "
-                         "--old-objects (their .obj/.urdf paths and names)")
+        raise TeachError(f"the checkpoint's objects {missing} are neither built-in nor generated, and no file that "
+                         "its training stores recorded is found unchanged for them: give the old objects to "
+                         "evaluate with --old-objects (their .obj/.urdf paths and names)")
     return entries
 
 
@@ -309,8 +317,7 @@ def before_after_table(before: Mapping[str, Any], after: Mapping[str, Any], new:
             lines.append(f"| {name} | {role} | {before[name]['n']} | {cells} |")
     for role, names in (("new", new), ("old", old)):
         if names:
-            means = " | ".join(f"{ev.mean_success_at(before, i, names):.3f} | {ev.mean_success_at(after, i, names):.3f}"
-                               for i in ks)
+            means = " | ".join(f"{ev.mean_success_at(table, i, names):.3f}" for i in ks for table in (before, after))
             lines.append(f"| **mean ({role}, {len(names)})** | | {sum(before[n]['n'] for n in names)} | {means} |")
     return lines
 

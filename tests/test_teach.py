@@ -1,5 +1,6 @@
-"""Teaching a checkpoint a new object from the checkpoint alone (learners.teach, scripts/teach.py): the whole flow on
-a user OBJ written here, a tiny checkpoint trained on synthetic scenes of two built-in objects, and the folder rules."""
+"""Teaching a checkpoint a new object from the checkpoint alone (learners.teach, scripts/teach.py): the whole flow
+on a user OBJ written here, from a tiny checkpoint trained on synthetic scenes of two built-in objects; the
+folder's rules."""
 
 from __future__ import annotations
 
@@ -109,7 +110,7 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
     assert state["history"][-1]["env_kwargs"][0]["objects"] == [block]
     assert old_object_entries([key, "bar"], state) == [block, "bar"]
     (tmp_path / "little_block.obj").write_text(BLOCK_OBJ.replace("0.06", "0.07"))  # edited: another object
-    with pytest.raises(TeachError, match=rf"objects \['{key}'\] are user objects .* --old-objects"):
+    with pytest.raises(TeachError, match=rf"objects \['{key}'\] are neither built-in .* --old-objects"):
         old_object_entries([key, "bar"], state)
 
     # a finished run is not replaced, and nothing of it is lost
