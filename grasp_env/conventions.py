@@ -2,9 +2,14 @@
 
 This module is the one home of each of them; the docstrings elsewhere point here.
 
-* **Env ids.** :data:`ENV_ID` is the registered id; :data:`QUALIFIED_ENV_ID` also imports the package
-  (``gymnasium.make("grasp_env:GraspTuple-v0")``), which is what code that may run in a fresh worker
+* **Env ids.** :data:`ENV_ID` (one grasp per episode) and :data:`CLEAR_ENV_ID` (clearing a table, one grasp per
+  step) are the registered ids; :data:`QUALIFIED_ENV_ID` and :data:`QUALIFIED_CLEAR_ENV_ID` also import the
+  package (``gymnasium.make("grasp_env:GraspTuple-v0")``), which is what code that may run in a fresh worker
   process uses.
+* **Scene layouts.** :data:`SCENE_LAYOUTS`: ``single`` (one object), ``pile`` (objects dropped together into a
+  tray that is then removed), ``packed`` (objects upright side by side, not touching).
+* **Clearing actions.** GraspClear-v0's action is the grasp tuple and a fourth component: ``>= 0`` grasps,
+  ``< 0`` declines (ends the episode without a grasp): :func:`clearing_action`, :data:`DECLINE_ACTION`.
 * **Pixels.** Pixel coordinates are continuous ``(u, v)``: ``u`` along the image width (column), ``v``
   along the height (row). Pixel ``(row i, col j)`` covers ``u in [j, j+1)``, ``v in [i, i+1)``; its
   centre is ``(j + 0.5, i + 0.5)``. The camera frame follows OpenCV: ``x`` towards ``+u``, ``y``
@@ -33,6 +38,13 @@ ENV_ID = "GraspTuple-v0"
 #: The same env with its module prefix: ``gymnasium.make`` imports ``grasp_env`` first (safe in a new process).
 QUALIFIED_ENV_ID = f"grasp_env:{ENV_ID}"
 
+#: The clearing env: one grasp per step until the table is clear (grasp_env.clearing_env).
+CLEAR_ENV_ID = "GraspClear-v0"
+QUALIFIED_CLEAR_ENV_ID = f"grasp_env:{CLEAR_ENV_ID}"
+
+#: How the objects of a scene are laid out (the envs' ``layout=``); ``single`` holds one object.
+SCENE_LAYOUTS: tuple[str, ...] = ("single", "pile", "packed")
+
 #: The metric depth range (m, along the optical axis) encoded by the env's uint8 depth channel.
 DEPTH_MIN, DEPTH_MAX = 0.25, 0.60
 
@@ -53,7 +65,21 @@ FAILURE_REASONS: tuple[str, ...] = (
     "table_collision",  # the gripper touched the table on its way down: the trial was stopped
     "missed",  # the jaws closed without holding the object between both fingers
     "slipped",  # the object was held between both fingers but fell during the lift or the hold
+    "multiple_objects",  # two or more objects were lifted at once (clutter only): a failure, none is kept
 )
+
+#: GraspClear-v0's action that declines: the policy has no grasp worth trying, and the episode ends.
+DECLINE_ACTION = np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32)
+
+
+def clearing_action(grasp: np.ndarray | None) -> np.ndarray:
+    """GraspClear-v0's action for a GraspTuple-v0 grasp action ``[x, y, theta]``, or for None: decline."""
+    if grasp is None:
+        return DECLINE_ACTION.copy()
+    grasp = np.asarray(grasp, dtype=np.float32)
+    if grasp.shape != (3,):
+        raise ValueError(f"grasp: expected a GraspTuple-v0 action of shape (3,) [x, y, theta], got shape {grasp.shape}")
+    return np.append(grasp, np.float32(1.0))
 
 
 def _wrap(theta: Any, half_period: float) -> Any:

@@ -8,11 +8,16 @@ ends early once the object has been at rest in the jaws (every velocity componen
 of it cannot change the outcome of a still object (no free-gripper outcome changed on 4400 replayed trials,
 scripts/validate_physics.py). An object that turns, swings or creeps in the jaws is held the whole
 0.5 s: a scissors creeping at 4.5 mm/s for 0.14 s, then slipping out, was seen.
+
+Among several objects (a pile, a packed scene) the grasped object is the one between both jaws once they
+closed; the descent stops on the table or when it pushes on the objects with more than ``BLOCKED_FORCE`` in
+all. Two or more objects raised by ``SUCCESS_LIFT`` at the end are the failure ``"multiple_objects"``.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
@@ -35,13 +40,15 @@ HOLD_STILL_STEPS = 24  # steps at rest in the jaws (grasp_env.sim.REST_SPEED, RE
 
 @dataclass
 class GraspOutcome:
-    """The result of one trial."""
+    """The result of one trial. ``grasped`` and ``lifted`` are positions in the ``bodies`` the grasp was given."""
 
     success: bool
     failure_reason: str
     grasp_pose: np.ndarray  # (4, 4) TCP pose of the grasp in the world
-    lift_height: float  # the object's rise above its resting height at the end (m)
+    lift_height: float  # the grasped object's rise above its resting height at the end (m; with none, the largest)
     sim_steps: int
+    grasped: int | None = None  # the object between both jaws once they closed
+    lifted: tuple[int, ...] = ()  # the objects raised by at least SUCCESS_LIFT at the end
 
 
 def grasp_pose_from_pixel(camera: Camera, depth: np.ndarray, pixel: np.ndarray, theta: float) -> tuple[np.ndarray, bool]:
@@ -77,25 +84,35 @@ class GraspExecutor:
         gripping = {c[3] for c in contacts if abs(float(np.dot(c[7], closing_axis))) > GRIP_NORMAL_COSINE}
         return all(link in gripping for link in self.robot.finger_links)
 
-    def _descent_blocked(self, body: int) -> tuple[bool, bool]:
+    def _descent_blocked(self, bodies: frozenset[int]) -> tuple[bool, bool]:
         """(stop, collided): whether the descent must stop, and whether because the robot touches the
-        table (else the robot pushes on the object with more than ``BLOCKED_FORCE``)."""
+        table (else the robot pushes on the objects with more than ``BLOCKED_FORCE`` in all)."""
         force = 0.0
-        for contact in self.sim.contact_points(self.robot.body):  # one query for the table and the object
+        for contact in self.sim.contact_points(self.robot.body):  # one query for the table and the objects
             if contact[2] == self.sim.table:
                 return True, True
-            if contact[2] == body:
+            if contact[2] in bodies:
                 force += contact[9]
         return force > BLOCKED_FORCE, False
 
-    def execute(self, grasp_tcp: np.ndarray, body: int, resting_height: float) -> GraspOutcome:
-        """One grasp of ``body`` at the TCP pose ``grasp_tcp``; ``resting_height`` is its base z at rest."""
+    def execute(self, grasp_tcp: np.ndarray, bodies: Sequence[int], resting_heights: Sequence[float]) -> GraspOutcome:
+        """One grasp at the TCP pose ``grasp_tcp`` among the objects ``bodies`` (their base z at rest in
+        ``resting_heights``). A success lifts exactly one object and holds it; two or more objects lifted
+        at once are the failure ``"multiple_objects"``."""
         start_steps = self.sim.steps_taken
         client = self.sim.client
+        grasped: int | None = None
 
-        def outcome(success: bool, reason: str) -> GraspOutcome:
-            lift = float(client.getBasePositionAndOrientation(body)[0][2] - resting_height)
-            return GraspOutcome(success, reason, grasp_tcp, lift, self.sim.steps_taken - start_steps)
+        def rises() -> list[float]:
+            return [float(client.getBasePositionAndOrientation(body)[0][2] - rest)
+                    for body, rest in zip(bodies, resting_heights)]
+
+        def outcome(success: bool, reason: str, lift: list[float] | None = None) -> GraspOutcome:
+            lift = rises() if lift is None else lift
+            lifted = tuple(i for i, rise in enumerate(lift) if rise >= SUCCESS_LIFT)
+            height = lift[grasped] if grasped is not None else max(lift)
+            return GraspOutcome(success, reason, grasp_tcp, height, self.sim.steps_taken - start_steps, grasped,
+                                lifted)
 
         plan = self.planner.plan(grasp_tcp)
         if plan is None:
@@ -105,16 +122,17 @@ class GraspExecutor:
             return outcome(False, "table_collision")
 
         collided = False
+        objects = frozenset(bodies)
 
         def stop_descent() -> bool:
             nonlocal collided
-            stop, collided = self._descent_blocked(body)
+            stop, collided = self._descent_blocked(objects)
             return stop
 
         if not self.robot.follow(plan, "descend", stop_descent):
             if collided:
                 return outcome(False, "table_collision")
-            # Blocked by the object: stop there (a force-limited descent) and lift from there.
+            # Blocked by an object: stop there (a force-limited descent) and lift from there.
             self.robot.halt()
             plan = self.planner.lift_from(plan, self.robot.tcp_pose())
             if plan is None:
@@ -127,8 +145,12 @@ class GraspExecutor:
             opening, finger_speed = self.robot.jaw_state()
             if opening < CLOSED_OPENING or (step > 10 and finger_speed <= JAWS_MOVING_SPEED):
                 break
-        if self.robot.jaw_opening() < CLOSED_OPENING or not self._held(body):
+        if self.robot.jaw_opening() < CLOSED_OPENING:
             return outcome(False, "missed")
+        grasped = next((i for i, body in enumerate(bodies) if self._held(body)), None)
+        if grasped is None:
+            return outcome(False, "missed")
+        body = bodies[grasped]
 
         steps = 0
         still_steps = 0
@@ -148,7 +170,9 @@ class GraspExecutor:
 
         if self.robot.follow(plan, "lift", dropped):
             self.robot.hold(int(round(HOLD_TIME / self.sim.time_step)), dropped_or_still)
-        result = outcome(False, "slipped")
-        if result.lift_height >= SUCCESS_LIFT and self._held(body):
-            result.success, result.failure_reason = True, "none"
-        return result
+        lift = rises()
+        if sum(rise >= SUCCESS_LIFT for rise in lift) >= 2:
+            return outcome(False, "multiple_objects", lift)
+        if lift[grasped] >= SUCCESS_LIFT and self._held(body):
+            return outcome(True, "none", lift)
+        return outcome(False, "slipped", lift)

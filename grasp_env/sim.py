@@ -192,13 +192,15 @@ class Simulation:
         linear, angular = self._base_velocity(body)
         return max(map(abs, linear)) < linear_speed and max(map(abs, angular)) < angular_speed
 
-    def settle(self, body: int, max_steps: int, still_steps: int) -> Settling:
-        """Steps until ``body`` has been at rest (``REST_SPEED``, ``REST_ANGULAR_SPEED``) for ``still_steps``
-        consecutive steps, or ``max_steps`` steps have passed."""
+    def settle(self, body: int | Sequence[int], max_steps: int, still_steps: int) -> Settling:
+        """Steps until ``body`` (or every body of a sequence) has been at rest (``REST_SPEED``,
+        ``REST_ANGULAR_SPEED``) for ``still_steps`` consecutive steps, or ``max_steps`` steps have passed."""
+        bodies = [int(body)] if isinstance(body, (int, np.integer)) else list(body)
         still = 0
         for step in range(1, max_steps + 1):
             self.step()
-            still = still + 1 if self.at_rest(body, REST_SPEED, REST_ANGULAR_SPEED) else 0
+            at_rest = all(self.at_rest(one, REST_SPEED, REST_ANGULAR_SPEED) for one in bodies)
+            still = still + 1 if at_rest else 0
             if still >= still_steps:
                 return Settling(step, True)
         return Settling(max_steps, False)

@@ -426,7 +426,7 @@ def motion_over_a_second(environment: GraspTupleEnv) -> tuple[float, float]:
 
 
 def test_random_meshes_come_to_rest_and_their_replays_start_at_rest(tmp_path):
-    from grasp_env.env import REPLAY_STILL_STEPS
+    from grasp_env.scenes import REPLAY_STILL_STEPS
 
     environment = GraspTupleEnv(objects=write_random_meshes(tmp_path, 8, seed=0), robot="gripper", image_size=32)
     for seed in range(12):
@@ -469,7 +469,7 @@ def test_a_drop_still_moving_at_the_cap_is_dropped_again_at_a_new_pose():
 
 
 def test_an_object_that_never_rests_is_refused(monkeypatch):
-    import grasp_env.env as env_module
+    import grasp_env.scenes as env_module
 
     monkeypatch.setattr(env_module, "SETTLE_MAX_STEPS", env_module.REPLAY_CHECK_STEPS)  # too short to accept a pose
     environment = GraspTupleEnv(objects="box", robot="gripper", image_size=32)
@@ -479,7 +479,7 @@ def test_an_object_that_never_rests_is_refused(monkeypatch):
 
 
 def test_a_replayed_scene_is_checked_for_rest_without_changing_the_trial():
-    from grasp_env.env import REPLAY_CHECK_STEPS, REPLAY_STILL_STEPS
+    from grasp_env.scenes import REPLAY_CHECK_STEPS, REPLAY_STILL_STEPS
 
     sampler = GraspTupleEnv(objects="box", robot="gripper", image_size=48)
     obs, info = sampler.reset(seed=4)

@@ -28,7 +28,7 @@ def box_obj(path: Path, size: tuple[float, float, float]) -> Path:
 
 
 def test_the_workspace_is_the_envs():
-    from grasp_env import env
+    from grasp_env import scenes as env
     from grasp_env.robots import home_camera
 
     assert F.PLACEMENT_HALF_SIDE == env.PLACEMENT_HALF_SIDE
