@@ -1,20 +1,28 @@
 """Grasp policies that read an RGBD image: the paper's quasi-random policy and an analytic baseline.
 
-Both find the object by segmenting the image against the table: the table is the plane z = 0 of the
+Both find the objects by segmenting the image against the table: the table is the plane z = 0 of the
 world, so a pixel whose surface, deprojected with its metric depth and the camera's intrinsics and
 extrinsics, lies more than ``min_height`` (5 mm) above it belongs to an object. Pixels whose colour
 differs from the table's are counted too (a secondary cue for surfaces lower than 5 mm, such as a thin
-blade or a bevel down to the table). The object is the largest 8-connected component of those pixels.
+blade or a bevel down to the table). Each 8-connected component of those pixels is an object
+(:func:`object_components`: the largest, and every other of at least ``MIN_COMPONENT_FRACTION`` of the image,
+so that specks are not objects); on a single-object scene the object is the largest component. Objects that
+touch in a pile make one component: the height map cannot tell them apart.
 
 - :class:`QuasiRandomPolicy` (section 3.1 of the paper): a bounding box around the object, a grasp point
   drawn uniformly inside it and theta drawn uniformly from (-pi, pi]. The box is the segmented object's
   (``box_method="segmentation"``) or, as in the paper, a selective-search proposal (``"selective_search"``).
-- :class:`PrincipalAxisPolicy`: grasp at the centroid of the object's pixels with the jaws closing along
-  the minor principal axis of those pixels (across the object's long axis).
+  Among several objects (``boxes``): the largest's box (``"largest"``, the default, what a single-object scene
+  has), the box of one object drawn uniformly (``"per_object"``), or one box around them all (``"all"``).
+- :class:`PrincipalAxisPolicy`: grasp at the centroid of an object's pixels with the jaws closing along
+  the minor principal axis of those pixels (across the object's long axis); among several objects, one grasp
+  per object, the largest first (``order="largest"``) or the highest first (``"highest"``).
 
 A policy is called as ``policy(observation, info, rng) -> action`` with the env's reset observation and
 info (``depth``, ``intrinsics``, ``extrinsics``) and a ``numpy.random.Generator``, the only source of its
-randomness; it returns the normalised action (float32, shape (3,)) of ``grasp_env.camera``.
+randomness; it returns the normalised action (float32, shape (3,)) of ``grasp_env.camera``. A policy that has
+no grasp to propose raises :class:`NoGraspError` (:class:`NoObjectFoundError` when it sees no object): in
+GraspClear-v0 that is a decline (:mod:`grasp_env.clearing`).
 
 Selective search. The paper's boxes come from selective search (Uijlings et al., 2013); the paper says no more
 than "a bounding box generated around the object using selective search", so which proposal is "the box around
@@ -45,13 +53,23 @@ OBJECT_MIN_HEIGHT = 0.005
 #: A pixel whose colour differs from the table's by more than this (max over R, G, B, 0-255) is an object.
 COLOUR_TOLERANCE = 30
 BOX_METHODS = ("segmentation", "selective_search")
+#: Which box among several objects (QuasiRandomPolicy.boxes) and which object first (PrincipalAxisPolicy.order).
+BOX_CHOICES = ("largest", "per_object", "all")
+OBJECT_ORDERS = ("largest", "highest")
+#: A component other than the largest is an object when it covers at least this fraction of the image (4 pixels
+#: of 64 x 64, 16 of 128 x 128): the smallest built-in object seen from home covers about 60 pixels of 64 x 64.
+MIN_COMPONENT_FRACTION = 0.001
 SELECTIVE_SEARCH_MISSING = ("box_method='selective_search' needs cv2.ximgproc, which only "
                             "opencv-contrib-python-headless has: install the selective_search extra as "
                             "scripts/setup.sh does (over opencv-python-headless, same version, --no-deps "
                             "--force-reinstall)")
 
 
-class NoObjectFoundError(UserError):
+class NoGraspError(UserError):
+    """A policy has no grasp to propose on this image (in GraspClear-v0: it declines)."""
+
+
+class NoObjectFoundError(NoGraspError):
     """The image shows no object above the table."""
 
 
@@ -141,14 +159,13 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
     return (labels == biggest).astype(np.uint8)
 
 
-def segment_object(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-                   min_height: float = OBJECT_MIN_HEIGHT,
-                   colour_tolerance: int | None = COLOUR_TOLERANCE) -> np.ndarray:
-    """The object's pixels (uint8 mask, 1 = object): the largest 8-connected component of the pixels
-    higher than ``min_height`` above the table, or (when ``rgb`` is given and ``colour_tolerance`` is not
-    None) of a colour unlike the table's. The table's colour is the median colour of the pixels that lie on
-    the table plane (within ``min_height / 2``); "unlike" means more than ``colour_tolerance`` away in some
-    channel."""
+def object_pixels(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+                  min_height: float = OBJECT_MIN_HEIGHT, colour_tolerance: int | None = COLOUR_TOLERANCE
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The pixels of objects (bool (H, W)): higher than ``min_height`` above the table or (when ``rgb`` is given
+    and ``colour_tolerance`` is not None) of a colour unlike the table's; and the surface heights (m). The
+    table's colour is the median colour of the pixels that lie on the table plane (within ``min_height / 2``);
+    "unlike" means more than ``colour_tolerance`` away in some channel."""
     heights = surface_heights(depth, intrinsics, extrinsics)
     candidates = heights > min_height
     if rgb is not None and colour_tolerance is not None:
@@ -162,7 +179,37 @@ def segment_object(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.nda
             lower = np.clip(table_colour - colour_tolerance, 0, 255)
             upper = np.clip(table_colour + colour_tolerance, 0, 255)
             candidates |= cv2.inRange(np.ascontiguousarray(rgb, dtype=np.uint8), lower, upper) == 0
-    return largest_component(candidates)
+    return candidates, heights
+
+
+def segment_object(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+                   min_height: float = OBJECT_MIN_HEIGHT,
+                   colour_tolerance: int | None = COLOUR_TOLERANCE) -> np.ndarray:
+    """The object's pixels (uint8 mask, 1 = object): the largest 8-connected component of
+    :func:`object_pixels`."""
+    return largest_component(object_pixels(rgb, depth, intrinsics, extrinsics, min_height, colour_tolerance)[0])
+
+
+def components(mask: np.ndarray, min_pixels: int) -> list[np.ndarray]:
+    """The 8-connected components of a binary mask as uint8 masks, largest first (ties: in label order): the
+    largest, and each other of at least ``min_pixels`` pixels. [] for an empty mask."""
+    mask = (np.asarray(mask) > 0).astype(np.uint8)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+    if count <= 1:
+        return []
+    areas = stats[1:, cv2.CC_STAT_AREA]
+    order = 1 + np.argsort(-areas, kind="stable")
+    kept = [order[0]] + [label for label in order[1:] if stats[label, cv2.CC_STAT_AREA] >= min_pixels]
+    return [(labels == label).astype(np.uint8) for label in kept]
+
+
+def object_components(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+                      min_height: float = OBJECT_MIN_HEIGHT, colour_tolerance: int | None = COLOUR_TOLERANCE,
+                      min_fraction: float = MIN_COMPONENT_FRACTION) -> tuple[list[np.ndarray], np.ndarray]:
+    """The objects seen (one uint8 mask per component of :func:`object_pixels`, largest first: the largest, and
+    each other covering at least ``min_fraction`` of the image) and the surface heights (m)."""
+    candidates, heights = object_pixels(rgb, depth, intrinsics, extrinsics, min_height, colour_tolerance)
+    return components(candidates, max(1, int(np.ceil(min_fraction * candidates.size)))), heights
 
 
 def mask_bounding_box(mask: np.ndarray) -> BoundingBox:
@@ -243,16 +290,23 @@ class QuasiRandomPolicy:
         the box of the rendered mask (the triangle's corners); 2 px covers that.
     :param min_height: the segmentation's height threshold above the table (m).
     :param colour_tolerance: the segmentation's colour threshold, or None for depth alone.
+    :param boxes: among several objects (components), the box of the largest (``"largest"``), of one drawn
+        uniformly (``"per_object"``), or around them all (``"all"``); the same on one object.
+    :param min_component_fraction: see :func:`object_components`.
     """
 
     box_method: str = "segmentation"
     margin_px: int = 2
     min_height: float = OBJECT_MIN_HEIGHT
     colour_tolerance: int | None = COLOUR_TOLERANCE
+    boxes: str = "largest"
+    min_component_fraction: float = MIN_COMPONENT_FRACTION
 
     def __post_init__(self) -> None:
         if self.box_method not in BOX_METHODS:
             raise ValueError(f"box_method: expected one of {list(BOX_METHODS)}, got {self.box_method!r}")
+        if self.boxes not in BOX_CHOICES:
+            raise ValueError(f"boxes: expected one of {list(BOX_CHOICES)}, got {self.boxes!r}")
         if self.box_method == "selective_search" and not selective_search_available():
             raise SelectiveSearchUnavailableError(SELECTIVE_SEARCH_MISSING)
         if isinstance(self.margin_px, bool) or not isinstance(self.margin_px, int) or self.margin_px < 0:
@@ -263,10 +317,22 @@ class QuasiRandomPolicy:
     def describe(self) -> dict[str, Any]:
         return {"name": "quasi_random", **asdict(self)}
 
-    def box(self, rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray) -> BoundingBox:
-        """The box the grasp point is drawn in."""
+    def box(self, rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
+            rng: np.random.Generator | None = None) -> BoundingBox:
+        """The box the grasp point is drawn in (``boxes="per_object"`` draws the object with ``rng`` when there
+        are several)."""
         height, width = np.shape(depth)
-        mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
+        if self.boxes == "largest":
+            mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
+        else:
+            found, _ = object_components(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance,
+                                         self.min_component_fraction)
+            if self.boxes == "all" or len(found) <= 1:
+                mask = np.any(found, axis=0) if found else np.zeros((height, width), np.uint8)
+            else:
+                if rng is None:
+                    raise TypeError("boxes='per_object' draws an object among several: pass rng")
+                mask = found[int(rng.integers(len(found)))]
         box = mask_bounding_box(mask)
         if self.box_method == "selective_search":
             box = best_overlap_box(selective_search_boxes(rgb), box)
@@ -277,7 +343,7 @@ class QuasiRandomPolicy:
         """A grasp for the image; all randomness from ``rng``."""
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
-        box = self.box(rgb, depth, intrinsics, extrinsics)
+        box = self.box(rgb, depth, intrinsics, extrinsics, rng)
         height, width = np.shape(depth)
         pixel = np.array([rng.uniform(box.x, box.x + box.width), rng.uniform(box.y, box.y + box.height)])
         theta = -rng.uniform(-np.pi, np.pi)  # uniform on [-pi, pi) negated: uniform on (-pi, pi]
@@ -289,20 +355,46 @@ class QuasiRandomPolicy:
 
 @dataclass(frozen=True)
 class PrincipalAxisPolicy:
-    """Analytic baseline: grasp at the centroid of the object's pixels, the jaws closing along the minor
-    principal axis of those pixels (the jaws straddle the object's long axis). Deterministic; ``rng`` is
+    """Analytic baseline: grasp at the centroid of an object's pixels, the jaws closing along the minor
+    principal axis of those pixels (the jaws straddle the object's long axis). Among several objects (components
+    of :func:`object_components`) one grasp per object, ranked by ``order``: ``"largest"`` (most pixels) or
+    ``"highest"`` (highest surface point) first; the policy's grasp is the first. Deterministic; ``rng`` is
     accepted for a common interface and left untouched."""
 
     min_height: float = OBJECT_MIN_HEIGHT
     colour_tolerance: int | None = COLOUR_TOLERANCE
+    order: str = "largest"
+    min_component_fraction: float = MIN_COMPONENT_FRACTION
+
+    def __post_init__(self) -> None:
+        if self.order not in OBJECT_ORDERS:
+            raise ValueError(f"order: expected one of {list(OBJECT_ORDERS)}, got {self.order!r}")
 
     def describe(self) -> dict[str, Any]:
         return {"name": "principal_axis", **asdict(self)}
 
+    def propose_all(self, rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray,
+                    extrinsics: np.ndarray) -> list[Proposal]:
+        """One grasp per object seen, in ``order``; NoObjectFoundError when there is none."""
+        found, heights = object_components(rgb, depth, intrinsics, extrinsics, self.min_height,
+                                           self.colour_tolerance, self.min_component_fraction)
+        if not found:
+            raise NoObjectFoundError("no object pixels in the image (nothing above the table)")
+        if self.order == "highest":
+            tops = [float(heights[mask > 0].max()) for mask in found]
+            found = [found[i] for i in np.argsort(-np.asarray(tops), kind="stable")]
+        return [self._grasp_of(mask) for mask in found]
+
     def propose(self, rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
                 rng: np.random.Generator | None = None) -> Proposal:
-        """The grasp for the image."""
-        mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
+        """The grasp for the image (of the first object in ``order``)."""
+        if self.order == "largest":  # one segmentation only
+            return self._grasp_of(segment_object(rgb, depth, intrinsics, extrinsics, self.min_height,
+                                                 self.colour_tolerance))
+        return self.propose_all(rgb, depth, intrinsics, extrinsics)[0]
+
+    @staticmethod
+    def _grasp_of(mask: np.ndarray) -> Proposal:
         box = mask_bounding_box(mask)
         rows, cols = np.nonzero(mask)
         points = np.stack([cols + 0.5, rows + 0.5], axis=1)
