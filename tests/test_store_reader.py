@@ -60,8 +60,8 @@ def corrupt_random_bytes(path: Path) -> str:
 
 def corrupt_other_version(path: Path) -> str:
     with h5py.File(path, "r+") as f:
-        f.attrs["schema_version"] = 2
-    return "schema_version 2"
+        f.attrs["schema_version"] = 3
+    return "schema_version 3 is not supported"
 
 
 def corrupt_missing_dataset(path: Path) -> str:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from grasp_env.store.schema import JSON_SCENE_FIELDS
 from grasp_env.store import (SCENE_SPEC, TRIAL_SPEC, GraspDataset, TrialTable, scene_records_equal, trial_tables_equal,
                              write_dataset)
 from grasp_env.testing import random_store_data
@@ -24,7 +25,7 @@ def test_round_trip_is_exact_for_every_field_dtype_and_shape(tmp_path: Path) -> 
         assert ds.object_names.tolist() == [s.object_name for s in scenes]
         for key, value in attrs.items():
             assert ds.attrs[key] == value
-        assert ds.attrs["schema_version"] == 1 and ds.attrs["complete"] is True
+        assert ds.attrs["schema_version"] == 2 and ds.attrs["complete"] is True
         assert (ds.attrs["image_height"], ds.attrs["image_width"]) == (24, 40)
         for key in ("package_version", "created", "collection", "git_commit"):
             assert key in ds.attrs
@@ -37,8 +38,9 @@ def test_round_trip_is_exact_for_every_field_dtype_and_shape(tmp_path: Path) -> 
             assert trial_tables_equal(table, trials.select(trials.scene_index == i))
             for name, (dtype, _) in SCENE_SPEC.items():
                 value = getattr(scene, name)
-                if isinstance(value, np.ndarray):
+                if isinstance(value, np.ndarray) and name not in JSON_SCENE_FIELDS:
                     assert value.dtype == dtype, name
+            assert scene.object_poses.dtype == np.float64 and scene.object_poses.shape == (1, 7)
         ds.verify()
 
 

@@ -25,8 +25,8 @@ import numpy as np
 from grasp_env.store.atomic import atomic_replace, fsync_path
 from grasp_env.store.attrs import complete_attrs, describe_difference, identity, source_entry
 from grasp_env.store.reader import GraspDataset
-from grasp_env.store.schema import (TRIAL_SPEC, VOLATILE_ATTRS, CollectionMismatchError, DatasetError, SceneRecord,
-                                    TrialTable, canonical_json)
+from grasp_env.store.schema import (SCENE_SPEC_V2_FIELDS, TRIAL_SPEC, VOLATILE_ATTRS, CollectionMismatchError,
+                                    DatasetError, SceneRecord, TrialTable, canonical_json, scene_field_value)
 from grasp_env.store.write import DEFAULT_COMPRESSION, filter_kwargs, write_h5
 
 
@@ -52,8 +52,9 @@ def _write_part(directory: Path, entries: Sequence[tuple[int, SceneRecord, Trial
     arrays = {name: np.stack([getattr(scene, name) for scene in scenes]) for name in _SCENE_ARRAYS}
     arrays.update(object_name=np.asarray([scene.object_name for scene in scenes]),
                   seed=np.asarray([scene.seed for scene in scenes], dtype=np.int64),
-                  scene=np.asarray([canonical_json(scene.scene) for scene in scenes]),
                   index=np.asarray([index for index, _, _ in entries], dtype=np.int64))
+    arrays.update({name: np.asarray([scene_field_value(scene, name) for scene in scenes])
+                   for name in ("scene", *SCENE_SPEC_V2_FIELDS)})
     trials = TrialTable.concat([table for _, _, table in entries])
     arrays.update({f"trial_{name}": getattr(trials, name) for name in TRIAL_SPEC})
     with open(tmp, "wb") as fh:
@@ -80,10 +81,14 @@ def _read_part(path: Path) -> list[tuple[int, SceneRecord, TrialTable]]:
         indices, names, seeds, scenes = take("index"), take("object_name"), take("seed"), take("scene")
         images = {name: take(name) for name in _SCENE_ARRAYS}
         trials = TrialTable(**{name: z[f"trial_{name}"] for name in TRIAL_SPEC})
+        clutter = {name: take(name) for name in SCENE_SPEC_V2_FIELDS if name in z.files}  # absent in v1 parts
     out = []
     for i, index in enumerate(indices.tolist()):
+        extra = {} if not clutter else {
+            "layout": str(clutter["layout"][i]), "objects": tuple(json.loads(str(clutter["objects"][i]))),
+            "object_poses": np.asarray(json.loads(str(clutter["object_poses"][i])), dtype=np.float64).reshape(-1, 7)}
         record = SceneRecord(**{name: images[name][i] for name in _SCENE_ARRAYS}, object_name=str(names[i]),
-                             seed=int(seeds[i]), scene=json.loads(str(scenes[i])))
+                             seed=int(seeds[i]), scene=json.loads(str(scenes[i])), **extra)
         out.append((int(index), record, trials.select(trials.scene_index == index)))
     return out
 

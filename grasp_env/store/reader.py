@@ -14,16 +14,18 @@ import h5py
 import numpy as np
 
 from grasp_env.store.attrs import decode_attrs
-from grasp_env.store.schema import (IMAGE_FIELDS, REQUIRED_ATTRS, SCENE_EXTRA_SPEC, SCENE_SPEC, SCHEMA,
-                                    SCHEMA_VERSION, STR, TRIAL_SPEC, DatasetError, SceneRecord, TrialTable)
+from grasp_env.store.schema import (IMAGE_FIELDS, READABLE_VERSIONS, REQUIRED_ATTRS, SCENE_EXTRA_SPEC, SCENE_SPEC,
+                                    SCENE_SPEC_V2_FIELDS, SCHEMA, STR, TRIAL_SPEC, DatasetError, SceneRecord,
+                                    TrialTable)
 
 
 class GraspDataset:
     """Reader of a dataset file: validates it on open, keeps the trials in memory, loads images lazily.
 
-    Attributes: ``attrs`` (decoded file attributes), ``num_scenes``, ``num_trials``, ``image_size`` (H, W),
-    ``object_names``, ``collection_indices`` and ``scene_sources`` (per scene), ``sources`` (the collection
-    runs the scenes came from). Use as a context manager. Works after ``fork`` (each process reopens the
+    Attributes: ``attrs`` (decoded file attributes), ``schema_version`` (1 or 2: version-1 files read as
+    single-object scenes), ``num_scenes``, ``num_trials``, ``image_size`` (H, W), ``object_names``,
+    ``layouts``, ``collection_indices`` and ``scene_sources`` (per scene), ``sources`` (the collection runs the
+    scenes came from). Use as a context manager. Works after ``fork`` (each process reopens the
     file) and pickles by path (for spawned DataLoader workers).
     """
 
@@ -74,9 +76,12 @@ class GraspDataset:
             raise DatasetError(self.path, f"not a grasp dataset (attribute schema={schema!r}, "
                                           f"expected {SCHEMA!r})")
         version = plain(raw_attrs.get("schema_version"))
-        if version != SCHEMA_VERSION:
+        if version not in READABLE_VERSIONS:
             raise DatasetError(self.path, f"schema_version {version!r} is not supported (this reader "
-                                          f"reads version {SCHEMA_VERSION})")
+                                          f"reads versions {', '.join(map(str, READABLE_VERSIONS))})")
+        self.schema_version: int = int(version)
+        scene_spec = {name: spec for name, spec in SCENE_SPEC.items()
+                      if version >= 2 or name not in SCENE_SPEC_V2_FIELDS}
         try:
             self.attrs: dict[str, Any] = decode_attrs(raw_attrs)
         except (ValueError, KeyError, TypeError) as err:
@@ -90,12 +95,12 @@ class GraspDataset:
         self.image_size = (height, width)
 
         lengths = {}
-        for group, spec in (("scenes", {**SCENE_SPEC, **SCENE_EXTRA_SPEC}), ("trials", TRIAL_SPEC)):
+        for group, spec in (("scenes", {**scene_spec, **SCENE_EXTRA_SPEC}), ("trials", TRIAL_SPEC)):
             for name, (dtype, tail) in spec.items():
                 key = f"/{group}/{name}"
                 obj = f.get(key)
                 if not isinstance(obj, h5py.Dataset):
-                    raise DatasetError(self.path, f"missing dataset {key} (required by schema v{SCHEMA_VERSION})")
+                    raise DatasetError(self.path, f"missing dataset {key} (required by schema v{version})")
                 shape = tuple(height if d == "H" else width if d == "W" else d for d in tail)
                 if obj.ndim != 1 + len(shape) or obj.shape[1:] != shape:
                     raise DatasetError(self.path, f"dataset {key} has shape {obj.shape}, expected (n, "
@@ -118,7 +123,8 @@ class GraspDataset:
         self.object_names: np.ndarray = load("scenes", "object_name")
         self.collection_indices: np.ndarray = load("scenes", "collection_index")
         self.scene_sources: np.ndarray = load("scenes", "source")
-        self._small = {name: load("scenes", name) for name in SCENE_SPEC if name not in IMAGE_FIELDS}
+        self._small = {name: load("scenes", name) for name in scene_spec if name not in IMAGE_FIELDS}
+        self.layouts: np.ndarray = self._small["layout"] if version >= 2 else np.full(self.num_scenes, "single")
         try:
             self._trials = TrialTable(**{name: load("trials", name) for name in TRIAL_SPEC})
         except (TypeError, ValueError) as err:
@@ -151,15 +157,25 @@ class GraspDataset:
         """Scene at row ``i`` (reads its images from disk)."""
         i = self._check_index(i)
         small = self._small
+        parsed = {}
+        for name in ("scene", *(SCENE_SPEC_V2_FIELDS[1:] if self.schema_version >= 2 else ())):
+            try:
+                parsed[name] = json.loads(small[name][i])
+            except ValueError as err:
+                raise DatasetError(self.path, f"/scenes/{name}[{i}] is not valid JSON: {err}") from err
+        clutter = {} if self.schema_version < 2 else {"layout": str(small["layout"][i]),
+                                                       "objects": tuple(parsed["objects"]),
+                                                       "object_poses": np.asarray(parsed["object_poses"],
+                                                                                  dtype=np.float64).reshape(-1, 7)}
         try:
-            scene = json.loads(small["scene"][i])
-        except ValueError as err:
-            raise DatasetError(self.path, f"/scenes/scene[{i}] is not valid JSON: {err}") from err
-        return SceneRecord(
-            rgb=self._read("/scenes/rgb", i), depth=self._read("/scenes/depth", i),
-            mask=self._read("/scenes/mask", i), intrinsics=small["intrinsics"][i].copy(),
-            extrinsics=small["extrinsics"][i].copy(), object_name=str(small["object_name"][i]),
-            object_pose=small["object_pose"][i].copy(), seed=int(small["seed"][i]), scene=scene)
+            return SceneRecord(
+                rgb=self._read("/scenes/rgb", i), depth=self._read("/scenes/depth", i),
+                mask=self._read("/scenes/mask", i), intrinsics=small["intrinsics"][i].copy(),
+                extrinsics=small["extrinsics"][i].copy(), object_name=str(small["object_name"][i]),
+                object_pose=small["object_pose"][i].copy(), seed=int(small["seed"][i]), scene=parsed["scene"],
+                **clutter)
+        except (TypeError, ValueError) as err:
+            raise DatasetError(self.path, f"/scenes row {i} is malformed: {err}") from err
 
     def trials(self) -> TrialTable:
         """All trials (a copy)."""

@@ -1,4 +1,5 @@
-"""The store's schema (version 1): the layout of a file, its attributes, and its records in memory.
+"""The store's schema (version 2; version 1 files read too): the layout of a file, its attributes, and its records
+in memory.
 
 Layout of a file (first axis = scene for ``/scenes``, trial for ``/trials``)::
 
@@ -13,6 +14,15 @@ Layout of a file (first axis = scene for ``/scenes``, trial for ``/trials``)::
     /scenes/scene (N,) utf-8 JSON
     /scenes/collection_index (N,) int64   index of the scene in the collection run that made it
     /scenes/source (N,) int64             index into the ``sources`` attribute (which run made it)
+    /scenes/layout (N,) utf-8             "single", "pile" or "packed" (version 2)
+    /scenes/objects (N,) utf-8 JSON       the keys of the scene's objects, in the scene's order (version 2)
+    /scenes/object_poses (N,) utf-8 JSON  each object's frame pose [x, y, z, qx, qy, qz, qw] (version 2)
+
+**Scenes of several objects** (version 2): ``object_name`` is the scene's layout (``"pile"``, ``"packed"``), so that
+everything that groups scenes by object groups cluttered scenes by layout; ``object_pose`` is NaN (there is no one
+object); ``objects`` and ``object_poses`` name and place each object, and ``scene`` (the env's replay dict) holds
+every object's pose. A version-1 file reads as single-object scenes: ``layout`` "single", ``objects`` =
+``[object_name]``, ``object_poses`` = ``[object_pose]``. Files are written as version 2.
 
 Images are chunked one scene per chunk; every dataset is compressed and Fletcher-32 checksummed, so a
 corrupted chunk raises instead of returning wrong pixels. Strings are fixed-length UTF-8 so that they
@@ -34,11 +44,13 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from grasp_env.conventions import FAILURE_REASONS
+from grasp_env.conventions import FAILURE_REASONS, SCENE_LAYOUTS
 from grasp_env.errors import UserError
 
 SCHEMA = "grasp_features.dataset"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+#: The versions the reader reads.
+READABLE_VERSIONS = (1, 2)
 
 # Attributes every file carries. Those in VOLATILE_ATTRS may differ between runs of the same collection.
 REQUIRED_ATTRS = (
@@ -109,7 +121,14 @@ SCENE_SPEC: dict[str, tuple[Any, tuple]] = {
     "object_pose": (np.float64, (7,)),
     "seed": (np.int64, ()),
     "scene": (STR, ()),
+    "layout": (STR, ()),
+    "objects": (STR, ()),
+    "object_poses": (STR, ()),
 }
+#: The scene datasets version 2 added (a version-1 file has the others).
+SCENE_SPEC_V2_FIELDS = ("layout", "objects", "object_poses")
+#: SceneRecord fields stored as JSON strings in a file.
+JSON_SCENE_FIELDS = ("scene", "objects", "object_poses")
 # Per-scene datasets kept by the store beyond SceneRecord's fields.
 SCENE_EXTRA_SPEC: dict[str, tuple[Any, tuple]] = {
     "collection_index": (np.int64, ()),
@@ -126,6 +145,16 @@ TRIAL_SPEC: dict[str, tuple[Any, tuple]] = {
     "lift_height": (np.float32, ()),
 }
 IMAGE_FIELDS = ("rgb", "depth", "mask")
+
+
+def scene_field_value(record: "SceneRecord", name: str) -> Any:
+    """The value a file stores for the SceneRecord field ``name`` (JSON strings for :data:`JSON_SCENE_FIELDS`)."""
+    value = getattr(record, name)
+    if name == "objects":
+        return canonical_json(list(value))
+    if name == "object_poses":
+        return canonical_json(value.tolist())
+    return canonical_json(value) if name == "scene" else value
 
 
 def _json_default(obj: Any) -> Any:
@@ -145,7 +174,11 @@ def canonical_json(obj: Any) -> str:
 
 @dataclass(eq=False)
 class SceneRecord:
-    """One scene: the rendered images, the camera, the object and what is needed to replay it."""
+    """One scene: the rendered images, the camera, the object(s) and what is needed to replay it.
+
+    A single-object scene needs only the first nine fields (``layout``, ``objects`` and ``object_poses`` follow
+    from them); a scene of several objects has ``object_name`` = its layout, ``object_pose`` NaN, and its objects'
+    keys and frame poses in ``objects`` and ``object_poses`` (the module docstring)."""
 
     rgb: np.ndarray          # (H, W, 3) uint8
     depth: np.ndarray        # (H, W) float32, metres
@@ -156,6 +189,9 @@ class SceneRecord:
     object_pose: np.ndarray  # (7,) float64, x y z qx qy qz qw
     seed: int
     scene: dict              # the env's scene description (JSON-serialisable)
+    layout: str = "single"
+    objects: tuple[str, ...] | None = None     # default: (object_name,)
+    object_poses: np.ndarray | None = None     # (K, 7) float64; default: object_pose[None]
 
     def __post_init__(self) -> None:
         rgb = np.asarray(self.rgb)
@@ -192,6 +228,32 @@ class SceneRecord:
             canonical_json(self.scene)
         except (TypeError, ValueError) as err:
             raise TypeError(f"scene: not JSON-serialisable ({err})") from err
+        self._check_objects()
+
+    def _check_objects(self) -> None:
+        if self.layout not in SCENE_LAYOUTS:
+            raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {self.layout!r}")
+        single = self.layout == "single"
+        if self.objects is None:
+            if not single:
+                raise ValueError(f"objects: a {self.layout} scene needs its objects' keys")
+            self.objects = (self.object_name,)
+        self.objects = tuple(self.objects)
+        if not self.objects or not all(isinstance(k, str) and k and "\0" not in k for k in self.objects):
+            raise ValueError(f"objects: expected non-empty keys without NUL, got {self.objects!r}")
+        if single and self.objects != (self.object_name,):
+            raise ValueError(f"objects: a single-object scene holds (object_name,) = ({self.object_name!r},), "
+                             f"got {self.objects!r}")
+        if not single and self.object_name != self.layout:
+            raise ValueError(f"object_name: a scene of several objects is named by its layout {self.layout!r}, "
+                             f"got {self.object_name!r}")
+        if self.object_poses is None:
+            if not single:
+                raise ValueError(f"object_poses: a {self.layout} scene needs its objects' poses")
+            self.object_poses = self.object_pose[None]
+        self.object_poses = coerce_array("object_poses", self.object_poses, np.float64, (7,), batched=True)
+        if len(self.object_poses) != len(self.objects):
+            raise ValueError(f"object_poses: {len(self.object_poses)} poses for {len(self.objects)} objects")
 
     @property
     def image_size(self) -> tuple[int, int]:

@@ -13,7 +13,7 @@ import numpy as np
 from grasp_env.store.atomic import atomic_replace
 from grasp_env.store.attrs import complete_attrs, encode_attrs, source_entry
 from grasp_env.store.schema import (IMAGE_FIELDS, SCENE_SPEC, SCHEMA, SCHEMA_VERSION, STR, TRIAL_SPEC, SceneRecord,
-                                    TrialTable, canonical_json, coerce_array)
+                                    TrialTable, coerce_array, scene_field_value)
 
 # Compression of every dataset: gzip level 4 + shuffle. Measured by scripts/bench_dataset.py (128x128,
 # 100 scenes x 10 trials, TinyRenderer scenes): gzip-4 0.36 MB per 1000 trials, written in 0.08 s; lzf 0.56 MB
@@ -74,7 +74,7 @@ def write_h5(path: Path, num_scenes: int, scene_at: Callable[[int], SceneRecord]
             for name in IMAGE_FIELDS:
                 images[name][i] = getattr(record, name)
             for name in small:
-                small[name].append(canonical_json(record.scene) if name == "scene" else getattr(record, name))
+                small[name].append(scene_field_value(record, name))
         for name, values in small.items():
             dtype, tail = SCENE_SPEC[name]
             empty = np.zeros((0, *tail), dtype="<U1" if dtype is STR else dtype)
