@@ -1,0 +1,94 @@
+"""The clearing benchmark (VGN's clutter removal): R rounds of K objects per layout, GSR and DR with 95% intervals.
+
+Rounds run on a pool of env workers (:mod:`grasp_env.workers`, local processes or Ray actors) as
+:class:`grasp_env.clearing.ClearingJob`: each worker keeps one GraspClear-v0 env and is sent two seeds per round.
+A round's outcome depends on its seeds only (scenes and policies are seeded), so the scores are the same for any
+number of workers or backend.
+
+A policy is anything with the interface of :mod:`grasp_env.policies` (``policy(observation, info, rng)``, raising
+``NoGraspError`` to decline); :class:`NetworkPolicy` makes one of a GraspNet: its most confident cell, declining
+when that confidence is below ``threshold`` (VGN's rule ends a round when the network proposes nothing).
+
+Intervals (:func:`clearing_scores`) are 95% Wilson intervals on the pooled counts (grasps for GSR, objects for
+DR), which treat the grasps (objects) as independent trials.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
+
+import numpy as np
+
+from grasp_env.clearing import ClearingJob, ClearingRound, clearing_totals, round_seeds
+from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
+from grasp_env.policies import NoGraspError
+from grasp_env.workers import DriveStats, EnvSpec, WorkerPool, run_all
+from learners.evaluate import wilson_interval
+
+if TYPE_CHECKING:
+    from learners.model import GraspNet
+
+
+def clearing_scores(rounds: Sequence[ClearingRound]) -> dict[str, Any]:
+    """:func:`grasp_env.clearing.clearing_totals` with the 95% Wilson intervals ``gsr_ci95`` and ``dr_ci95``."""
+    totals = clearing_totals(rounds)
+    totals["gsr_ci95"] = list(wilson_interval(totals["successes"], totals["grasps"])) if totals["grasps"] else None
+    totals["dr_ci95"] = list(wilson_interval(totals["objects_cleared"], totals["objects_total"]))
+    return totals
+
+
+def run_clearing(pool: WorkerPool, policy: Any, env_kwargs: Mapping[str, Any], rounds: int, seed: int,
+                 env_id: str = QUALIFIED_CLEAR_ENV_ID) -> tuple[list[ClearingRound], DriveStats]:
+    """``rounds`` clearing rounds of ``policy`` on ``pool`` in GraspClear-v0 made with ``env_kwargs`` (its
+    ``layout`` picks the held-out seeds, :func:`grasp_env.clearing.round_seeds`), in round order."""
+    layout = env_kwargs.get("layout", "pile")
+    items = round_seeds(seed, layout, rounds)
+    labels = [f"{layout} round {r}" for r in range(rounds)]
+    return run_all(pool, ClearingJob(EnvSpec.of(env_id, env_kwargs), policy), items, labels)
+
+
+@dataclass
+class NetworkPolicy:
+    """A GraspNet as a clearing policy: the most confident of its S x S proposals, or a decline
+    (``NoGraspError``) when that confidence is below ``threshold``. Holds the checkpoint (a plain dict of tensors,
+    :func:`learners.model.load_checkpoint`), so it pickles to workers anywhere; the network is built on first use
+    with one torch thread."""
+
+    checkpoint: Mapping[str, Any]
+    threshold: float = 0.5
+
+    def __post_init__(self) -> None:
+        if not 0.0 <= float(self.threshold) <= 1.0:
+            raise ValueError(f"threshold: expected a confidence in [0, 1], got {self.threshold!r}")
+        self._model: "GraspNet | None" = None
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {"checkpoint": self.checkpoint, "threshold": self.threshold}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self._model = None
+
+    @property
+    def model(self) -> "GraspNet":
+        if self._model is None:
+            import torch
+
+            from learners.model import GraspNet
+
+            torch.set_num_threads(1)
+            self._model = GraspNet.from_checkpoint(self.checkpoint).eval()
+        return self._model
+
+    def describe(self) -> dict[str, Any]:
+        return {"name": "graspnet", "threshold": self.threshold}
+
+    def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
+        from learners.model import proposals_to_actions
+
+        model = self.model
+        best = model.propose_rgbd(np.asarray(observation[..., :3], dtype=np.uint8), info["depth"], top_k=1)[0][0]
+        if best.confidence < self.threshold:
+            raise NoGraspError(f"the network's best confidence {best.confidence:.3f} is below {self.threshold}")
+        return proposals_to_actions([best], model.config.image_size)[0]

@@ -1,0 +1,166 @@
+"""Scenes of several objects (pile, packed), GraspClear-v0's clearing rule and the clearing benchmark's counts."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from grasp_env.clearing import ClearingJob, clearing_totals, round_seeds
+from grasp_env.conventions import CLEAR_ENV_ID, DECLINE_ACTION, FAILURE_REASONS, clearing_action
+from grasp_env.policies import NoGraspError, PrincipalAxisPolicy
+from grasp_env.scenes import SCENE_REST_TOLERANCE
+from grasp_env.workers import EnvSpec, open_pool, run_all
+
+SIZE = 48
+#: A corner of the image: the table, nothing under the pixel (a failure without physics).
+MISS = np.array([-0.99, -0.99, 0.0], dtype=np.float32)
+
+
+def object_grasp(info: dict, place: int) -> np.ndarray:
+    """The analytic grasp of the object at ``place`` on its true segment (what a perfect segmentation gives)."""
+    mask = (info["segmentation"] == place + 1).astype(np.uint8)
+    return PrincipalAxisPolicy._grasp_of(mask).action
+
+
+@pytest.mark.parametrize("layout", ["pile", "packed"])
+def test_a_scene_settles_with_every_object_on_the_table_at_rest_and_in_view(make_env, layout):
+    env = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=4, layout=layout)
+    _, info = env.reset(seed=3)
+    world = env.unwrapped.world
+    assert len(info["objects"]) == 4 and info["settle"]["at_rest"]
+    assert world.scene_in_view()
+    sim = env.unwrapped.sim
+    for body, placed in zip(world.active, info["scene"]["objects"]):
+        assert sim.at_rest(body, 1e-2, 1e-1)
+        assert sim.distance_to_table(body) > -SCENE_REST_TOLERANCE  # not inside the table
+        assert placed["position"][2] > 0.0
+    # Every object rests on the table or on another object: none floats, none overlaps (check_rests raises).
+    world.check_rests(env.unwrapped._scene)
+    assert info["object_poses"].shape == (4, 7) and info["object"] is None
+    assert set(np.unique(info["segmentation"])) <= set(range(5)) and info["mask"].any()
+
+
+def test_a_pile_scene_replays_bit_identically_in_another_env(make_env):
+    kwargs = dict(objects="simple", robot="gripper", image_size=SIZE, num_objects=3, layout="pile")
+    first, other = make_env(**kwargs), make_env(**kwargs)
+    observation, info = first.reset(seed=5)
+    action = object_grasp(info, 0)
+    step = first.step(action)
+    for env in (first, other):
+        replayed, replay_info = env.reset(options={"scene": info["scene"]})
+        assert np.array_equal(replayed, observation)
+        assert np.array_equal(replay_info["object_poses"], info["object_poses"])
+        assert replay_info["settle"]["at_rest"]
+        again = env.step(action)
+        assert again[1] == step[1]
+        for key in ("failure_reason", "lift_height", "sim_steps", "grasped", "lifted"):
+            assert again[4][key] == step[4][key], key
+        assert np.array_equal(again[4]["grasp_pose"], step[4]["grasp_pose"])
+
+
+def test_a_single_layout_env_refuses_a_clutter_scene_and_bad_arguments(make_env):
+    pile = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=2, layout="pile")
+    _, info = pile.reset(seed=1)
+    single = make_env(objects="simple", robot="gripper", image_size=SIZE)
+    with pytest.raises(ValueError, match="layout='pile' or 'packed'"):
+        single.reset(options={"scene": info["scene"]})
+    with pytest.raises(ValueError, match="num_objects"):
+        make_env(num_objects=3)
+    with pytest.raises(ValueError, match="layout"):
+        make_env(num_objects=3, layout="heap")
+    assert "multiple_objects" in FAILURE_REASONS
+
+
+def test_a_clearing_episode_removes_what_it_lifts_and_ends_after_two_failures(make_env):
+    env = make_env(CLEAR_ENV_ID, objects="box", robot="gripper", image_size=SIZE, num_objects=3, layout="packed")
+    _, info = env.reset(seed=2)
+    assert (info["objects_total"], info["objects_left"], info["grasps"]) == (3, 3, 0)
+    successes = 0
+    for _ in range(3):  # up to three true-segment grasps: each success takes its object away
+        before = len(info["objects"])
+        _, reward, terminated, _, info = env.step(clearing_action(object_grasp(info, 0)))
+        if reward:
+            successes += 1
+            assert len(info["objects"]) == before - 1 - len(info["lost"])
+            assert len(env.unwrapped.world.active) == len(info["objects"])
+            assert info["consecutive_failures"] == 0
+        else:
+            assert len(info["objects"]) == before - len(info["lost"])
+        assert info["successes"] == info["objects_cleared"] == successes
+        if terminated:
+            break
+    assert successes >= 1, "no true-segment grasp of a box succeeded"
+    if not terminated:  # objects left: two misses in a row end the round
+        _, _, terminated, _, info = env.step(clearing_action(MISS))
+        assert not terminated and info["consecutive_failures"] == 1 and info["failure_reason"] == "nothing_under_pixel"
+        _, _, terminated, _, info = env.step(clearing_action(MISS))
+        assert terminated and info["end_reason"] == "failures"
+    else:
+        assert info["end_reason"] == "cleared" and info["objects_left"] == 0
+    with pytest.raises(RuntimeError, match="reset"):
+        env.step(clearing_action(MISS))
+
+
+def test_a_clearing_episode_ends_when_the_policy_declines_or_the_table_is_clear(make_env):
+    env = make_env(CLEAR_ENV_ID, objects="box", robot="gripper", image_size=SIZE, num_objects=1, layout="packed")
+    observation, info = env.reset(seed=4)
+    same, reward, terminated, _, declined = env.step(DECLINE_ACTION)
+    assert terminated and reward == 0.0 and declined["end_reason"] == "declined" and declined["grasps"] == 0
+    assert np.array_equal(same, observation)
+    for seed in range(5, 12):  # a lone box: a true-segment grasp clears the table
+        _, info = env.reset(seed=seed)
+        _, reward, terminated, _, info = env.step(clearing_action(object_grasp(info, 0)))
+        if reward:
+            break
+    assert reward and terminated and info["end_reason"] == "cleared" and info["objects"] == []
+    assert (info["objects_cleared"], info["objects_left"], info["grasps"]) == (1, 0, 1)
+
+
+class ScriptedPolicy:
+    """Misses on its first call in a round, then grasps the first object on its true segment, and declines once
+    one object is left: its counts per round are known from the env's outcomes."""
+
+    def __call__(self, observation, info, rng):
+        if len(info["objects"]) <= 1:
+            raise NoGraspError("one object left")
+        return MISS if "is_success" not in info else object_grasp(info, 0)  # a reset's info has no outcome
+
+    def describe(self):
+        return {"name": "scripted"}
+
+
+def test_the_benchmark_counts_are_the_sums_of_its_rounds_on_a_scripted_policy():
+    kwargs = dict(objects="box", robot="gripper", image_size=SIZE, num_objects=3, layout="packed")
+    seeds = round_seeds(7, "packed", 3)
+    assert len(set(seeds)) == 3 and seeds == round_seeds(7, "packed", 3) and seeds != round_seeds(7, "pile", 3)
+    job = ClearingJob(EnvSpec.of(f"grasp_env:{CLEAR_ENV_ID}", kwargs), ScriptedPolicy())
+    with open_pool(0) as pool:
+        rounds, _ = run_all(pool, job, seeds)
+    for r in rounds:
+        # The first grasp misses (nothing under the pixel); then true-segment grasps until one object is left
+        # (a decline) or two failures in a row.
+        assert r.failure_reasons[0] == "nothing_under_pixel"
+        assert r.grasps == len(r.failure_reasons) and r.successes == r.failure_reasons.count("none")
+        assert r.objects_cleared == r.successes and r.objects_total == 3
+        left = r.objects_total - r.objects_cleared - r.objects_lost
+        if r.end_reason == "declined":
+            assert left == 1
+        elif r.end_reason == "cleared":
+            assert left == 0
+        else:
+            assert r.end_reason == "failures" and "none" not in r.failure_reasons[-2:] and left >= 2
+    totals = clearing_totals(rounds)
+    assert totals["grasps"] == sum(r.grasps for r in rounds)
+    assert totals["gsr"] == sum(r.successes for r in rounds) / totals["grasps"]
+    assert totals["dr"] == sum(r.objects_cleared for r in rounds) / 9
+    assert sum(totals["end_reasons"].values()) == 3
+    assert totals["failure_reasons"]["nothing_under_pixel"] >= 3
+    # On these scenes every true-segment grasp of a lone box holds it: the counts are exactly the script's.
+    assert (totals["grasps"], totals["successes"], totals["objects_cleared"]) == (9, 6, 6)
+    assert totals["end_reasons"] == {"declined": 3}
+
+    from learners.clearing import clearing_scores
+    from learners.evaluate import wilson_interval
+
+    scores = clearing_scores(rounds)
+    assert scores["gsr_ci95"] == list(wilson_interval(6, 9)) and scores["dr_ci95"] == list(wilson_interval(6, 9))
