@@ -18,6 +18,11 @@ touch in a pile make one component: the height map cannot tell them apart.
   the minor principal axis of those pixels (across the object's long axis); among several objects, one grasp
   per object, the largest first (``order="largest"``) or the highest first (``"highest"``).
 
+Objects that touch in the image make one component. ``split_jump`` (m; off by default, so that single-object
+behaviour is unchanged) leaves out the pixels at a surface height jump larger than that before labelling, which
+separates an object lying against a taller one (:func:`height_jumps`). The clearing benchmark's analytic grasp
+uses ``split_jump=0.01, order="highest"``, chosen on validation seed 0 (20 rounds per layout; scripts/evaluate_clear.py).
+
 A policy is called as ``policy(observation, info, rng) -> action`` with the env's reset observation and
 info (``depth``, ``intrinsics``, ``extrinsics``) and a ``numpy.random.Generator``, the only source of its
 randomness; it returns the normalised action (float32, shape (3,)) of ``grasp_env.camera``. A policy that has
@@ -59,6 +64,9 @@ OBJECT_ORDERS = ("largest", "highest")
 #: A component other than the largest is an object when it covers at least this fraction of the image (4 pixels
 #: of 64 x 64, 16 of 128 x 128): the smallest built-in object seen from home covers about 60 pixels of 64 x 64.
 MIN_COMPONENT_FRACTION = 0.001
+#: The height jump (m) that separates touching objects on clutter (``split_jump``): chosen on validation seed 0 of
+#: the clearing benchmark (20 rounds of 5 objects per layout) among 0.005, 0.01, 0.02 and None.
+CLUTTER_SPLIT_JUMP = 0.01
 SELECTIVE_SEARCH_MISSING = ("box_method='selective_search' needs cv2.ximgproc, which only "
                             "opencv-contrib-python-headless has: install the selective_search extra as "
                             "scripts/setup.sh does (over opencv-python-headless, same version, --no-deps "
@@ -203,12 +211,31 @@ def components(mask: np.ndarray, min_pixels: int) -> list[np.ndarray]:
     return [(labels == label).astype(np.uint8) for label in kept]
 
 
+def height_jumps(heights: np.ndarray, objects: np.ndarray, jump: float) -> np.ndarray:
+    """The object pixels (bool) whose surface height differs by more than ``jump`` (m) from one of their 4
+    neighbours that is an object pixel too (``objects``, bool): the seams between objects, not their borders with
+    the table (which would take thin objects away)."""
+    edges = np.zeros(heights.shape, dtype=bool)
+    vertical = (np.abs(np.diff(heights, axis=0)) > jump) & objects[1:] & objects[:-1]
+    horizontal = (np.abs(np.diff(heights, axis=1)) > jump) & objects[:, 1:] & objects[:, :-1]
+    edges[1:] |= vertical
+    edges[:-1] |= vertical
+    edges[:, 1:] |= horizontal
+    edges[:, :-1] |= horizontal
+    return edges
+
+
 def object_components(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
                       min_height: float = OBJECT_MIN_HEIGHT, colour_tolerance: int | None = COLOUR_TOLERANCE,
-                      min_fraction: float = MIN_COMPONENT_FRACTION) -> tuple[list[np.ndarray], np.ndarray]:
+                      min_fraction: float = MIN_COMPONENT_FRACTION, split_jump: float | None = None
+                      ) -> tuple[list[np.ndarray], np.ndarray]:
     """The objects seen (one uint8 mask per component of :func:`object_pixels`, largest first: the largest, and
-    each other covering at least ``min_fraction`` of the image) and the surface heights (m)."""
+    each other covering at least ``min_fraction`` of the image) and the surface heights (m). With ``split_jump``
+    (m), pixels at a height jump larger than that (:func:`height_jumps`) are left out first, so that objects that
+    touch in the image but not in height (one on or beside a taller one) make separate components."""
     candidates, heights = object_pixels(rgb, depth, intrinsics, extrinsics, min_height, colour_tolerance)
+    if split_jump is not None:
+        candidates = candidates & ~height_jumps(heights, candidates, split_jump)
     return components(candidates, max(1, int(np.ceil(min_fraction * candidates.size)))), heights
 
 
@@ -292,7 +319,7 @@ class QuasiRandomPolicy:
     :param colour_tolerance: the segmentation's colour threshold, or None for depth alone.
     :param boxes: among several objects (components), the box of the largest (``"largest"``), of one drawn
         uniformly (``"per_object"``), or around them all (``"all"``); the same on one object.
-    :param min_component_fraction: see :func:`object_components`.
+    :param min_component_fraction, split_jump: see :func:`object_components` (not with ``boxes="largest"``).
     """
 
     box_method: str = "segmentation"
@@ -301,6 +328,7 @@ class QuasiRandomPolicy:
     colour_tolerance: int | None = COLOUR_TOLERANCE
     boxes: str = "largest"
     min_component_fraction: float = MIN_COMPONENT_FRACTION
+    split_jump: float | None = None
 
     def __post_init__(self) -> None:
         if self.box_method not in BOX_METHODS:
@@ -326,7 +354,7 @@ class QuasiRandomPolicy:
             mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
         else:
             found, _ = object_components(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance,
-                                         self.min_component_fraction)
+                                         self.min_component_fraction, self.split_jump)
             if self.boxes == "all" or len(found) <= 1:
                 mask = np.any(found, axis=0) if found else np.zeros((height, width), np.uint8)
             else:
@@ -359,14 +387,17 @@ class PrincipalAxisPolicy:
     principal axis of those pixels (the jaws straddle the object's long axis). Among several objects (components
     of :func:`object_components`) one grasp per object, ranked by ``order``: ``"largest"`` (most pixels) or
     ``"highest"`` (highest surface point) first; the policy's grasp is the first. Deterministic; ``rng`` is
-    accepted for a common interface and left untouched."""
+    accepted for a common interface and left untouched. ``split_jump``: see :func:`object_components`."""
 
     min_height: float = OBJECT_MIN_HEIGHT
     colour_tolerance: int | None = COLOUR_TOLERANCE
     order: str = "largest"
     min_component_fraction: float = MIN_COMPONENT_FRACTION
+    split_jump: float | None = None
 
     def __post_init__(self) -> None:
+        if self.split_jump is not None and not self.split_jump > 0:
+            raise ValueError(f"split_jump: expected a height (m) > 0 or None, got {self.split_jump!r}")
         if self.order not in OBJECT_ORDERS:
             raise ValueError(f"order: expected one of {list(OBJECT_ORDERS)}, got {self.order!r}")
 
@@ -377,7 +408,7 @@ class PrincipalAxisPolicy:
                     extrinsics: np.ndarray) -> list[Proposal]:
         """One grasp per object seen, in ``order``; NoObjectFoundError when there is none."""
         found, heights = object_components(rgb, depth, intrinsics, extrinsics, self.min_height,
-                                           self.colour_tolerance, self.min_component_fraction)
+                                           self.colour_tolerance, self.min_component_fraction, self.split_jump)
         if not found:
             raise NoObjectFoundError("no object pixels in the image (nothing above the table)")
         if self.order == "highest":
@@ -388,7 +419,7 @@ class PrincipalAxisPolicy:
     def propose(self, rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
                 rng: np.random.Generator | None = None) -> Proposal:
         """The grasp for the image (of the first object in ``order``)."""
-        if self.order == "largest":  # one segmentation only
+        if self.order == "largest" and self.split_jump is None:  # one segmentation only
             return self._grasp_of(segment_object(rgb, depth, intrinsics, extrinsics, self.min_height,
                                                  self.colour_tolerance))
         return self.propose_all(rgb, depth, intrinsics, extrinsics)[0]

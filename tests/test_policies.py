@@ -11,8 +11,8 @@ from grasp_env.env import GraspTupleEnv
 from grasp_env.objects import get_object_spec, object_names, world_vertices
 import grasp_env.policies
 from grasp_env.policies import (BoundingBox, NoObjectFoundError, PrincipalAxisPolicy, QuasiRandomPolicy,
-                                best_overlap_box, mask_bounding_box, segment_object, selective_search_boxes,
-                                surface_heights)
+                                best_overlap_box, mask_bounding_box, object_components, segment_object,
+                                selective_search_boxes, surface_heights)
 from grasp_env.testing import top_down_camera
 
 SIZE = 64
@@ -268,3 +268,24 @@ def test_principal_axis_lifts_the_bar_and_the_rotated_grasp_does_not():
             assert not env.step(turned)[4]["is_success"], f"seed {seed}"
     finally:
         env.close()
+
+
+# ---------------------------------------------------------------------------------------------------- several objects
+
+
+def test_objects_are_the_components_and_a_height_jump_splits_two_that_touch():
+    scene = table_scene([(slice(10, 30), slice(10, 20), 0.02),    # a low block ...
+                         (slice(10, 30), slice(20, 30), 0.06),    # ... against a tall one: one component
+                         (slice(45, 55), slice(40, 56), 0.03),    # apart: its own component
+                         (slice(60, 61), slice(2, 3), 0.02)])     # a one-pixel speck (< 0.1% of the image)
+    info = scene["info"]
+    found, _ = object_components(None, info["depth"], info["intrinsics"], info["extrinsics"])
+    assert [int(mask.sum()) for mask in found] == [400, 160]
+    split, _ = object_components(None, info["depth"], info["intrinsics"], info["extrinsics"], split_jump=0.01)
+    assert len(split) == 3 and not (split[0] & split[1]).any()  # the two blocks, each less its jump column
+    assert sorted(int(mask.sum()) for mask in split) == [160, 180, 180]
+    highest = PrincipalAxisPolicy(order="highest", split_jump=0.01)
+    proposals = highest.propose_all(None, info["depth"], info["intrinsics"], info["extrinsics"])
+    assert proposals[0].pixel.tolist() == [25.5, 20.0]  # the tall block's centre, less its seam column
+    with pytest.raises(ValueError, match="split_jump"):
+        PrincipalAxisPolicy(split_jump=0.0)
