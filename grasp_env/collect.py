@@ -49,7 +49,7 @@ from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTa
 from grasp_env.workers import EnvCache, EnvSpec, WorkerCrashed, drive, open_pool
 
 __all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob", "WorkerCrashed",
-           "collect", "format_collection_summary", "normalise_objects", "scene_seeds", "summarize_collection"]
+           "clutter_quasi_random", "collect", "format_collection_summary", "normalise_objects", "scene_seeds", "summarize_collection"]
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -133,6 +133,17 @@ class CollectionPlan:
                 and base_successes < self.balance_threshold * base_trials)
 
 
+def clutter_quasi_random() -> QuasiRandomPolicy:
+    """The collector's policy on pile and packed scenes: the paper's quasi-random grasp in the box of one segmented
+    object drawn uniformly. A box per object keeps each trial what it is on a single object (a point in one
+    object's box, a uniform angle), so that clutter and single-object trials mix in one training set; one box
+    around all the objects would spend more trials on the table between them. Objects are the plain components of
+    the height map: splitting them at height jumps (``split_jump``, which helps the analytic grasp) lowered this
+    policy's clearing success on validation seed 0 (pile 0.024 vs 0.104, packed 0.070 vs 0.140; one box around
+    all: 0.106 and 0.089)."""
+    return QuasiRandomPolicy(boxes="per_object")
+
+
 def scene_seeds(seed: int, index: int) -> tuple[int, np.random.Generator]:
     """The env reset seed (int in [0, 2^63)) and the policy's generator of scene ``index``."""
     env_sequence, policy_sequence = np.random.SeedSequence([seed, index]).spawn(2)
@@ -155,15 +166,30 @@ class SceneJob:
     image_size: tuple[int, int]
     renderer: str
     policy: GraspPolicy
+    layout: str = "single"
+    num_objects: int = 1
 
     def env_kwargs(self) -> dict[str, Any]:
         """The env arguments recorded in the file (with all the run's objects)."""
+        clutter = {} if self.layout == "single" else {"layout": self.layout, "num_objects": self.num_objects}
         return {"objects": list(self.objects), "robot": self.robot, "image_size": list(self.image_size),
-                "renderer": self.renderer}
+                "renderer": self.renderer, **clutter}
 
     def env_spec(self, obj: int) -> EnvSpec:
-        """The env of object ``obj`` alone (one per object, kept by each worker across its scenes)."""
+        """The env of object ``obj`` alone (one per object, kept by each worker across its scenes); for a pile or
+        packed run, the one env of all the objects."""
+        if self.layout != "single":
+            return EnvSpec.of(QUALIFIED_ENV_ID, self.env_kwargs())
         return EnvSpec.of(QUALIFIED_ENV_ID, {**self.env_kwargs(), "objects": [self.objects[obj]]})
+
+    def scene_record(self, observation: np.ndarray, info: Mapping[str, Any], env_seed: int) -> SceneRecord:
+        """The stored record of a scene from its reset (a pile or packed scene is named by its layout, schema v2)."""
+        common = dict(rgb=observation[..., :3].copy(), depth=info["depth"], mask=info["mask"],
+                      intrinsics=info["intrinsics"], extrinsics=info["extrinsics"], seed=env_seed, scene=info["scene"])
+        if self.layout == "single":
+            return SceneRecord(**common, object_name=info["object"], object_pose=info["object_pose"])
+        return SceneRecord(**common, object_name=self.layout, object_pose=np.full(7, np.nan), layout=self.layout,
+                           objects=tuple(info["objects"]), object_poses=info["object_poses"])
 
     def __call__(self, envs: EnvCache, item: tuple[int, int, int]) -> tuple[SceneRecord, TrialTable]:
         index, obj, num_trials = item
@@ -176,10 +202,7 @@ class SceneJob:
         for _ in range(num_trials):
             observation, info = env.reset(options={"scene": scene})
             if record is None:
-                record = SceneRecord(rgb=observation[..., :3].copy(), depth=info["depth"], mask=info["mask"],
-                                     intrinsics=info["intrinsics"], extrinsics=info["extrinsics"],
-                                     object_name=info["object"], object_pose=info["object_pose"], seed=env_seed,
-                                     scene=scene)
+                record = self.scene_record(observation, info, env_seed)
             action = self.policy(observation, info, rng)
             _, _, _, _, outcome = env.step(action)
             rows.append({"scene_index": index, "pixel": outcome["pixel"], "theta": outcome["theta"],
@@ -364,16 +387,18 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
                         f"{[f.name for f in dataclasses.fields(CollectionSpec)]}")
     spec = dataclasses.replace(spec or CollectionSpec(), **spec_fields)
     entries = normalise_objects(objects)
-    names = tuple(object_key(obj) for obj in resolve_objects(entries))  # as the env's info["object"] names them
+    keys = tuple(object_key(obj) for obj in resolve_objects(entries))  # as the env's info["object"] names them
+    names = keys if spec.layout == "single" else (spec.layout,)  # a clutter run's one "object" is its layout
     if spec.robot not in ROBOTS:
         raise ValueError(f"robot: expected one of {sorted(ROBOTS)}, got {spec.robot!r}")
     if spec.renderer not in RENDERERS:
         raise ValueError(f"renderer: expected one of {sorted(RENDERERS)}, got {spec.renderer!r}")
     trials, trials_per_scene, workers = spec.trials_per_object, spec.trials_per_scene, spec.workers
     height, width = spec.image_shape
-    policy = QuasiRandomPolicy() if policy is None else policy
+    if policy is None:
+        policy = QuasiRandomPolicy() if spec.layout == "single" else clutter_quasi_random()
     job = SceneJob(objects=tuple(entries), seed=spec.seed, robot=spec.robot, image_size=(height, width),
-                   renderer=spec.renderer, policy=policy)
+                   renderer=spec.renderer, policy=policy, layout=spec.layout, num_objects=spec.num_objects)
     plan = CollectionPlan(object_names=names, trials=trials, trials_per_scene=trials_per_scene,
                           min_positives=spec.min_positives, balance_threshold=float(spec.balance_threshold),
                           max_extra_scenes=spec.extra_scene_cap)
@@ -384,6 +409,11 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
                   "balance_threshold": float(spec.balance_threshold), "max_extra_scenes": spec.extra_scene_cap,
                   "scenes": "scene i: objects[i % len(objects)], env reset seed and policy rng from "
                             "SeedSequence([seed, i]).spawn(2); every trial on the replayed scene"}
+    if spec.layout != "single":
+        collection.update(layout=spec.layout, num_objects=spec.num_objects, scene_objects=list(keys),
+                          scenes=f"scene i: {spec.num_objects} objects drawn from scene_objects in a {spec.layout}, "
+                                 "env reset seed and policy rng from SeedSequence([seed, i]).spawn(2); every trial "
+                                 "on the replayed scene")
     start = time.monotonic()
     bar = None
     with CollectionWriter(path, attrs, collection, snapshot_interval_s=snapshot_interval_s) as writer:

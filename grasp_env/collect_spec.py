@@ -10,6 +10,7 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
+from grasp_env.conventions import SCENE_LAYOUTS
 from grasp_env.workers import check_backend
 
 #: The success ratio below which ``min_positives`` takes effect (issue 3: "when it falls below 5%").
@@ -43,6 +44,9 @@ class CollectionSpec:
     :param workers: env workers; 0 collects in the calling process. Not part of the content.
     :param backend: where the workers run (:mod:`grasp_env.workers`): ``local`` processes or ``ray`` actors.
     :param address: the Ray cluster to join (``"auto"``, ``"host:6379"``); None starts a local one.
+    :param layout: ``single`` (one object per scene, the objects cycling) or ``pile`` / ``packed`` (``num_objects``
+        drawn from all the objects in every scene; the run's one "object" is then its layout, whose trials,
+        balance and summary are counted as one object's).
     """
 
     trials_per_object: int = 1000
@@ -57,8 +61,16 @@ class CollectionSpec:
     workers: int = 1
     backend: str = "local"
     address: str | None = None
+    layout: str = "single"
+    num_objects: int = 1
 
     def __post_init__(self) -> None:
+        if self.layout not in SCENE_LAYOUTS:
+            raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {self.layout!r}")
+        check_int("num_objects", self.num_objects, 1)
+        if self.layout == "single" and self.num_objects != 1:
+            raise ValueError(f"num_objects: layout 'single' holds one object, got {self.num_objects}; give layout "
+                             f"'pile' or 'packed' for scenes of several objects")
         check_int("trials_per_object", self.trials_per_object, 1)
         check_int("trials_per_scene", self.trials_per_scene, 1)
         check_int("seed", self.seed, 0)
@@ -97,7 +109,8 @@ class CollectionSpec:
                 "seed": int(self.seed), "robot": self.robot,
                 "image_size": height if height == width else [height, width],
                 "min_positives": int(self.min_positives), "balance_threshold": float(self.balance_threshold),
-                "max_extra_scenes": self.extra_scene_cap, "renderer": self.renderer}
+                "max_extra_scenes": self.extra_scene_cap, "renderer": self.renderer,
+                **({} if self.layout == "single" else {"layout": self.layout, "num_objects": int(self.num_objects)})}
 
 
 class CollectFn(Protocol):

@@ -6,6 +6,7 @@
     python scripts/collect.py --objects all --trials 1000 --workers 64 --backend ray --address auto \\
         --out runs/data/all.h5                 # on a Ray cluster (README: "Collecting on many machines")
     python scripts/collect.py --objects all --trials 200 --box-method selective_search --out runs/data/all_ss.h5
+    python scripts/collect.py --objects all --layout pile --num-objects 5 --trials 1000 --out runs/data/pile.h5
 
 Rerunning the same command resumes an interrupted collection; other arguments on an existing file are refused.
 """
@@ -13,11 +14,13 @@ Rerunning the same command resumes an interrupted collection; other arguments on
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from pathlib import Path
 
 from grasp_env.cli import DISK_FULL_ERRNOS, checking_input, os_error_message, run_script
-from grasp_env.collect import BALANCE_THRESHOLD, CollectionSpec, collect, format_collection_summary
+from grasp_env.collect import (BALANCE_THRESHOLD, CollectionSpec, clutter_quasi_random, collect,
+                              format_collection_summary)
 from grasp_env.errors import UserError
 from grasp_env.objects import resolve_objects
 from grasp_env.policies import BOX_METHODS, QuasiRandomPolicy
@@ -46,15 +49,22 @@ def main() -> int:
     parser.add_argument("--max-extra-scenes", type=int, default=None, help="per object (default 10x its base scenes)")
     parser.add_argument("--box-method", default="segmentation", choices=BOX_METHODS,
                         help="the quasi-random policy's box: the segmented object's, or the paper's selective search")
+    parser.add_argument("--layout", default="single", choices=["single", "pile", "packed"],
+                        help="single: one object per scene, the objects cycling; pile / packed: --num-objects drawn "
+                             "from --objects in every scene, the quasi-random box around one segmented object")
+    parser.add_argument("--num-objects", type=int, default=None, help="objects per pile or packed scene (5)")
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args()
     with checking_input():
         spec = CollectionSpec(trials_per_object=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
                               robot=args.robot, image_size=args.image_size, min_positives=args.min_positives,
                               balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
-                              workers=args.workers, backend=args.backend, address=args.address)
+                              workers=args.workers, backend=args.backend, address=args.address,
+                              layout=args.layout,
+                              num_objects=args.num_objects or (1 if args.layout == "single" else 5))
         resolve_objects(args.objects)
-        policy = QuasiRandomPolicy(box_method=args.box_method)
+        base = QuasiRandomPolicy() if args.layout == "single" else clutter_quasi_random()
+        policy = dataclasses.replace(base, box_method=args.box_method)
     args.out.parent.mkdir(parents=True, exist_ok=True)
     try:
         result = collect(args.out, args.objects, spec, policy=policy, progress=not args.no_progress)

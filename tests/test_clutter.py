@@ -164,3 +164,29 @@ def test_the_benchmark_counts_are_the_sums_of_its_rounds_on_a_scripted_policy():
 
     scores = clearing_scores(rounds)
     assert scores["gsr_ci95"] == list(wilson_interval(6, 9)) and scores["dr_ci95"] == list(wilson_interval(6, 9))
+
+
+def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp_path, make_env):
+    from grasp_env.collect import collect
+    from grasp_env.store import GraspDataset
+
+    path = tmp_path / "pile.h5"
+    result = collect(path, "simple", trials=4, trials_per_scene=2, seed=0, workers=0, layout="pile",
+                     num_objects=2, image_size=SIZE, progress=False)
+    assert list(result.summary["objects"]) == ["pile"]
+    env = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=2, layout="pile")
+    with GraspDataset(path) as ds:
+        assert ds.schema_version == 2 and ds.layouts.tolist() == ["pile", "pile"]
+        trials = ds.trials()
+        for i in range(ds.num_scenes):
+            scene = ds.scene(i)
+            assert scene.object_name == "pile" and len(scene.objects) == 2 and scene.object_poses.shape == (2, 7)
+            assert np.isnan(scene.object_pose).all()
+            rows = np.flatnonzero(trials.scene_index == i)
+            assert len(rows) == 2
+            for row in rows:
+                observation, info = env.reset(options={"scene": scene.scene})
+                assert np.array_equal(observation[..., :3], scene.rgb) and info["objects"] == list(scene.objects)
+                outcome = env.step(trials.action[row])[4]
+                assert outcome["failure_reason"] == trials.failure_reason[row]
+                assert outcome["is_success"] == bool(trials.success[row])
