@@ -30,6 +30,23 @@ if TYPE_CHECKING:
     from learners.model import GraspNet
 
 
+#: The analytic grasp's order on clutter (grasp_env.policies.PrincipalAxisPolicy): chosen with its split_jump
+#: (grasp_env.policies.CLUTTER_SPLIT_JUMP) on validation seed 0 (20 rounds of 5 objects per layout, never the
+#: report's seed) over "highest" and "largest".
+ANALYTIC_ORDER = "highest"
+
+
+def baseline_policies() -> dict[str, Any]:
+    """The benchmark's baselines by name: ``analytic`` (the principal-axis grasp of each segmented object, the
+    highest first) and ``quasi_random`` (the collector's policy on clutter: the paper's quasi-random grasp in the
+    box of one segmented object drawn uniformly, :func:`grasp_env.collect.clutter_quasi_random`)."""
+    from grasp_env.collect import clutter_quasi_random
+    from grasp_env.policies import CLUTTER_SPLIT_JUMP, PrincipalAxisPolicy
+
+    return {"analytic": PrincipalAxisPolicy(order=ANALYTIC_ORDER, split_jump=CLUTTER_SPLIT_JUMP),
+            "quasi_random": clutter_quasi_random()}
+
+
 def clearing_scores(rounds: Sequence[ClearingRound]) -> dict[str, Any]:
     """:func:`grasp_env.clearing.clearing_totals` with the 95% Wilson intervals ``gsr_ci95`` and ``dr_ci95``."""
     totals = clearing_totals(rounds)

@@ -1,0 +1,112 @@
+"""The clearing benchmark (VGN's clutter removal) in GraspClear-v0: R rounds of K objects per layout and method.
+
+    python scripts/evaluate_clear.py --rounds 100 --seed 1                       # analytic and quasi-random
+    python scripts/evaluate_clear.py --rounds 100 --objects generated --out runs/clear/generated.json
+    python scripts/evaluate_clear.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --threshold 0.5
+
+Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
+seed (grasp_env.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
+two grasps in a row fail, or it declines (the analytic and quasi-random policies decline when they see no object;
+a network when its best confidence is below ``--threshold``). Prints the grasp success rate GSR = successes /
+grasps and the declutter rate DR = objects cleared / objects placed, pooled over the rounds, with 95% Wilson
+intervals; ``--out`` writes them and every round as JSON. The baselines (learners.clearing.baseline_policies): the
+analytic grasp (principal axis of each segmented object, the highest first) and the quasi-random policy on the box
+of one segmented object drawn uniformly; objects are the connected components of the height map, for the analytic
+grasp split where the surface jumps by more than 1 cm (chosen on validation seed 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from grasp_env.cli import checking_input, require_at_least, run_script
+
+METHODS = ("analytic", "quasi_random")
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS, help="baseline policies")
+    parser.add_argument("--checkpoint", type=Path, help="also a GraspNet checkpoint (learners.train)")
+    parser.add_argument("--threshold", type=float, default=0.5, help="the network declines below this confidence")
+    parser.add_argument("--layouts", nargs="+", default=["pile", "packed"], choices=["pile", "packed"])
+    parser.add_argument("--rounds", type=int, default=100, help="rounds per layout and method")
+    parser.add_argument("--num-objects", type=int, default=5, help="objects per round")
+    parser.add_argument("--objects", nargs="+", default=["all"],
+                        help="object names, sets (simple, complex, all), generated families (generated, ...) or paths")
+    parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
+    parser.add_argument("--workers", type=int, default=2, help="env workers, each with its own env (0: here)")
+    parser.add_argument("--backend", default="local", choices=["local", "ray"],
+                        help="local: worker processes here; ray: actors on a Ray cluster")
+    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
+    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
+    parser.add_argument("--image-size", type=int, default=64, help="for the baselines (a checkpoint has its own)")
+    parser.add_argument("--training-data", nargs="*", type=Path, default=[],
+                        help="store files whose scene seeds the rounds must not share")
+    parser.add_argument("--out", type=Path, help="write the scores and every round as JSON")
+    args = parser.parse_args()
+    require_at_least(1, rounds=args.rounds, num_objects=args.num_objects)
+    require_at_least(0, workers=args.workers)
+    if not args.methods and args.checkpoint is None:
+        parser.error("nothing to evaluate: give --methods or --checkpoint")
+
+    from grasp_env.clearing import round_seeds
+    from grasp_env.workers import open_pool
+    from learners import evaluate as ev
+    from learners.clearing import NetworkPolicy, baseline_policies, clearing_scores, run_clearing
+
+    methods: dict[str, tuple[object, int]] = {}
+    training = list(args.training_data)
+    baselines = baseline_policies()
+    for name in args.methods:
+        methods[name] = (baselines[name], args.image_size)
+    if args.checkpoint is not None:
+        from learners.model import GraspNetConfig, load_checkpoint
+
+        state = load_checkpoint(args.checkpoint)
+        size = GraspNetConfig.from_dict(state["model_config"]).image_size[0]
+        methods[f"graspnet@{args.threshold:g}"] = (NetworkPolicy(state, args.threshold), size)
+        training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
+    if training:
+        stored_seeds, _ = ev.store_scene_keys(sorted(set(training)))
+        with checking_input():  # a round's scene seed that is also a training scene's
+            for layout in args.layouts:
+                ev.check_disjoint([s for s, _ in round_seeds(args.seed, layout, args.rounds)], stored_seeds.tolist())
+
+    results, rows = {}, []
+    print(f"clearing benchmark: {args.rounds} rounds of {args.num_objects} objects from {args.objects}, seed "
+          f"{args.seed}, robot {args.robot}, {args.workers} {args.backend} workers")
+    print(f"{'method':16s} {'layout':7s} {'GSR':>6s} {'95% CI':>15s} {'DR':>6s} {'95% CI':>15s} {'grasps':>6s} "
+          f"{'ends (cleared/failures/declined)':>33s} {'wall s':>7s}")
+    with open_pool(args.workers, args.backend, args.address) as pool:
+        for name, (policy, size) in methods.items():
+            for layout in args.layouts:
+                env_kwargs = {"objects": args.objects, "robot": args.robot, "image_size": size,
+                              "num_objects": args.num_objects, "layout": layout}
+                start = time.perf_counter()
+                rounds, stats = run_clearing(pool, policy, env_kwargs, args.rounds, args.seed)
+                scores = clearing_scores(rounds)
+                wall = time.perf_counter() - start
+                ends = "/".join(str(scores["end_reasons"].get(k, 0)) for k in ("cleared", "failures", "declined"))
+                gsr_ci = "[{:.3f}, {:.3f}]".format(*scores["gsr_ci95"]) if scores["gsr_ci95"] else "-"
+                print(f"{name:16s} {layout:7s} {scores['gsr']:6.3f} {gsr_ci:>15s} {scores['dr']:6.3f} "
+                      f"{'[{:.3f}, {:.3f}]'.format(*scores['dr_ci95']):>15s} {scores['grasps']:6d} {ends:>33s} "
+                      f"{wall:7.1f}")
+                results.setdefault(name, {})[layout] = {
+                    "scores": scores, "wall_s": wall, "worker_cpu_s": stats.worker_cpu_s,
+                    "policy": policy.describe(), "rounds": [r.to_dict() for r in rounds]}
+        retried = [r.to_dict() for r in pool.retries]
+    for row in retried:
+        print(f"retried: {row['item']}: {row['reason']}")
+    if args.out:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results,
+                                        "retried": retried}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    run_script(main)
