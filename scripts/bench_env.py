@@ -10,12 +10,16 @@ on a shared machine inflate far less than wall time, and per wall second.
 - on-object trial: ``reset()`` then a grasp at a random pixel of the object's mask with a random theta;
 - uniform trial: ``reset()`` then ``action_space.sample()`` (mostly no object under the pixel).
 
+``--clutter`` measures whole episodes and collector trials (a new scene every 10 on-object trials, the others
+on the replayed scene) in the single, pile and packed layouts in one run, with each clutter layout's cost ratio.
+
 ``--baseline DIR`` measures the headline figures (whole episodes and on-object trials, both modes) with the
 grasp_env in DIR too (e.g. main exported with ``git archive main | tar -x -C DIR``), alternating the two
 versions measurement by measurement in fresh processes, and prints them side by side with their ratio.
 
     python scripts/bench_env.py                                   # all figures
     python scripts/bench_env.py --baseline runs/physics/main_code --trials 300 --skip-extras
+    python scripts/bench_env.py --clutter --trials 200                  # pile and packed beside single, 5 objects
 """
 
 from __future__ import annotations
@@ -38,6 +42,11 @@ from grasp_env.conventions import OBJECT_SETS, pixel_to_action
 from grasp_env.policies import PrincipalAxisPolicy
 
 TARGETS = {("episode", "gripper"): 60.0, ("episode", "ur10"): 30.0, ("on_object", "gripper"): 80.0}
+#: The collector's trials per scene (scripts/collect.py's default): a "collector" trial settles a new scene once
+#: every this many trials.
+COLLECTOR_TRIALS_PER_SCENE = 10
+#: --clutter: a clutter trial may cost at most this many single-object trials (issue 11).
+CLUTTER_COST_TARGET = 2.0
 
 
 def rss_mb() -> float:
@@ -54,11 +63,14 @@ def on_object_action(rng: np.random.Generator, mask: np.ndarray) -> np.ndarray:
     return pixel_to_action(pixel, rng.uniform(-np.pi, np.pi), mask.shape[1], mask.shape[0])
 
 
-def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int) -> dict[str, float]:
-    """Runs ``count`` episodes (reset + one grasp of ``kind``: "episode", "on_object" or "uniform") in one
-    env over all objects and splits their CPU time into settling (the physics of reset), render, the
-    physics of the grasps and the rest (Python, planning, the policy)."""
-    env = gym.make("GraspTuple-v0", robot=robot, image_size=image_size)
+def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int, layout: str = "single",
+                num_objects: int = 1) -> dict[str, float]:
+    """Runs ``count`` episodes (reset + one grasp of ``kind``: "episode", "on_object", "uniform" or "collector")
+    in one env over all objects (``num_objects`` per scene in ``layout``) and splits their CPU time into settling
+    (the physics of reset), render, the physics of the grasps and the rest (Python, planning, the policy). A
+    "collector" trial is an on-object grasp on a scene replayed as the collector does: a new scene every
+    COLLECTOR_TRIALS_PER_SCENE trials, replayed for the others."""
+    env = gym.make("GraspTuple-v0", robot=robot, image_size=image_size, layout=layout, num_objects=num_objects)
     sim = env.unwrapped.sim
     rng = np.random.default_rng(seed)
     env.action_space.seed(seed)
@@ -84,17 +96,20 @@ def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int) -
     sim.render, sim.step = timed_render, timed_step
     successes = 0
     wall, cpu_start = time.perf_counter(), time.process_time()
-    for _ in range(count):
+    for trial in range(count):
         if kind == "episode":
             action = policy(observation, info, rng)
-        elif kind == "on_object":
+        elif kind in ("on_object", "collector"):
             action = on_object_action(rng, info["mask"])
         else:
             action = env.action_space.sample()
         phase = "grasp"
         successes += env.step(action)[1]
         phase = "settle"
-        observation, info = env.reset()
+        if kind == "collector" and (trial + 1) % COLLECTOR_TRIALS_PER_SCENE:
+            observation, info = env.reset(options={"scene": info["scene"]})
+        else:
+            observation, info = env.reset()
     total = time.process_time() - cpu_start
     wall = time.perf_counter() - wall
     env.close()
@@ -141,13 +156,15 @@ def random_success_per_object(trials: int, seed: int) -> dict[str, float]:
 
 
 def measure_in_process(grasp_env_dir: Path | None, robot: str, kind: str, count: int, image_size: int,
-                       seed: int) -> dict[str, float]:
+                       seed: int, layout: str = "single", num_objects: int = 1) -> dict[str, float]:
     """:func:`time_trials` in a fresh process, with the grasp_env in ``grasp_env_dir`` (None: this one)."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
     if grasp_env_dir is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(grasp_env_dir.resolve()), env.get("PYTHONPATH", "")])
     command = [sys.executable, __file__, "--measure", f"{robot}:{kind}", "--count", str(count),
                "--image-size", str(image_size), "--seed", str(seed)]
+    if layout != "single":  # a baseline grasp_env may not know these arguments
+        command += ["--layout", layout, "--num-objects", str(num_objects)]
     result = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
@@ -167,6 +184,26 @@ LEGEND = ("(per cpu s / per wall s: trials per second; ms: CPU ms per trial, spl
           "us/st: CPU us per physics step)")
 
 
+def clutter_vs_single(trials: int, image_size: int, seed: int, num_objects: int) -> None:
+    """Prints episodes and collector trials (robot=gripper) in the single, pile and packed layouts, each measured
+    in a fresh process one after the other in this run, and each clutter layout's cost per trial (CPU ms) over the
+    single layout's."""
+    print(f"clutter vs single (robot=gripper, {image_size} x {image_size}, {trials} trials each, {num_objects} objects "
+          f"per pile or packed scene; a collector trial: on-object grasps, a new scene every "
+          f"{COLLECTOR_TRIALS_PER_SCENE} trials)")
+    print(HEADER.replace("code     ", "layout   "))
+    for kind in ("episode", "collector"):
+        single = measure_in_process(None, "gripper", kind, trials, image_size, seed)
+        print_row("single", "gripper", kind, single)
+        for layout in ("pile", "packed"):
+            clutter = measure_in_process(None, "gripper", kind, trials, image_size, seed, layout, num_objects)
+            print_row(layout, "gripper", kind, clutter)
+            ratio = clutter["ms"] / single["ms"]
+            print(f"{'':9s} {'gripper':8s} {kind:10s} {layout} costs {ratio:.2f}x a single-object trial per CPU "
+                  f"second [target <= {CLUTTER_COST_TARGET:.0f}x: {'ok' if ratio <= CLUTTER_COST_TARGET else 'MISSED'}]")
+    print(LEGEND)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--trials", type=int, default=300, help="trials (episodes) per robot mode and kind")
@@ -176,15 +213,24 @@ def main() -> None:
     parser.add_argument("--memory-episodes", type=int, default=10000)
     parser.add_argument("--random-trials", type=int, default=1000, help="random-action trials per object")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--clutter", action="store_true",
+                        help="only clutter vs single: episodes and collector trials in the single, pile and packed "
+                             "layouts (robot=gripper), side by side with their cost ratio")
+    parser.add_argument("--num-objects", type=int, default=5, help="objects per pile or packed scene (--clutter)")
     parser.add_argument("--measure", default=None, help=argparse.SUPPRESS)  # robot:kind, in a child process
     parser.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
+    parser.add_argument("--layout", default="single", help=argparse.SUPPRESS)
     args = parser.parse_args()
-    require_at_least(1, trials=args.trials, image_size=args.image_size)
+    require_at_least(1, trials=args.trials, image_size=args.image_size, num_objects=args.num_objects)
     require_at_least(0, memory_episodes=args.memory_episodes, random_trials=args.random_trials)
 
     if args.measure:
         robot, kind = args.measure.split(":")
-        print(json.dumps(time_trials(robot, kind, args.count, args.image_size, args.seed)))
+        print(json.dumps(time_trials(robot, kind, args.count, args.image_size, args.seed, args.layout,
+                                     args.num_objects if args.layout != "single" else 1)))
+        return
+    if args.clutter:
+        clutter_vs_single(args.trials, args.image_size, args.seed, args.num_objects)
         return
 
     print(f"GraspTuple-v0 benchmark, one process per measurement, {args.image_size} x {args.image_size}, "
