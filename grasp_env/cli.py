@@ -25,6 +25,7 @@ from __future__ import annotations
 import errno
 import os
 import sys
+from argparse import ArgumentParser
 from contextlib import contextmanager
 from typing import Callable, Iterator, NoReturn
 
@@ -102,3 +103,11 @@ def run_script(main: Callable[[], int | None]) -> NoReturn:
         print(f"error: {message}", file=sys.stderr)
         sys.exit(USER_ERROR_STATUS)
     sys.exit(status or 0)
+
+
+def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
+    """The worker pool's options (:func:`grasp_env.workers.open_pool`): ``--workers``, ``--backend``, ``--address``."""
+    parser.add_argument("--workers", type=int, default=workers, help="env workers, each with its own env (0: here)")
+    parser.add_argument("--backend", default="local", choices=["local", "ray"],
+                        help="local: worker processes here; ray: actors on a Ray cluster")
+    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")

@@ -16,7 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-from grasp_env.cli import checking_input, require_at_least, run_script
+from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, run_script
 
 
 def main() -> int:
@@ -30,10 +30,7 @@ def main() -> int:
     parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
     parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
     parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
-    parser.add_argument("--workers", type=int, default=2, help="env workers, each with its own env (0: here)")
-    parser.add_argument("--backend", default="local", choices=["local", "ray"],
-                        help="local: worker processes here; ray: actors on a Ray cluster")
-    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
+    add_pool_arguments(parser)
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
     parser.add_argument("--image-size", type=int, default=64, help="for --policy (a checkpoint has its own)")
     parser.add_argument("--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against")

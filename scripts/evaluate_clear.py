@@ -22,7 +22,7 @@ import json
 import time
 from pathlib import Path
 
-from grasp_env.cli import checking_input, require_at_least, run_script
+from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, run_script
 
 METHODS = ("analytic", "quasi_random")
 
@@ -38,10 +38,7 @@ def main() -> int:
     parser.add_argument("--objects", nargs="+", default=["all"],
                         help="object names, sets (simple, complex, all), generated families (generated, ...) or paths")
     parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
-    parser.add_argument("--workers", type=int, default=2, help="env workers, each with its own env (0: here)")
-    parser.add_argument("--backend", default="local", choices=["local", "ray"],
-                        help="local: worker processes here; ray: actors on a Ray cluster")
-    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
+    add_pool_arguments(parser)
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
     parser.add_argument("--image-size", type=int, default=64, help="for the baselines (a checkpoint has its own)")
     parser.add_argument("--training-data", nargs="*", type=Path, default=[],
