@@ -21,7 +21,7 @@ rest, after ``REPLAY_STILL_STEPS`` steps at rest in a row or at most ``REPLAY_CH
 moves is settled on from where it goes. A pile or packed scene must also lie entirely in the camera's view
 (every vertex of every object projects into the image). Drops not accepted within ``SETTLE_MAX_STEPS`` (3 s)
 are drawn again (new poses from the same generator, so a scene is a function of the seed), up to
-``SETTLE_MAX_DROPS`` times.
+``SETTLE_MAX_DROPS`` times (``CLUTTER_MAX_DROPS`` for a pile or packed scene).
 
 **Scene dicts** (what ``reset``'s ``info["scene"]`` gives and ``reset(options={"scene": ...})`` replays; JSON):
 a single-object scene is ``{"object": key, "position": [x, y, z], "orientation": [qx, qy, qz, qw]}`` (the pose
@@ -64,6 +64,10 @@ REST_DRIFT = 5e-4
 REST_TURN = float(np.radians(0.5))
 SETTLE_MAX_STEPS = 720
 SETTLE_MAX_DROPS = 5
+#: A pile or packed scene may be dropped this many times: a drop is drawn again when an object leaves the view
+#: (a sphere or a cylinder rolling off once the tray is taken away), which happens far more often than a single
+#: object failing to rest.
+CLUTTER_MAX_DROPS = 40
 #: How many scenes an env remembers as checked (settled here, or checked when first replayed).
 CHECKED_SCENES = 256
 #: Objects not in the scene wait out of collision far from the table, along x from here (m).
@@ -356,7 +360,7 @@ class SceneWorld:
         names = [self.names[int(i)] for i in rng.integers(len(self.names), size=self.num_objects)]
         drop_scene = self._drop_pile if self.layout == "pile" else self._drop_packed
         steps = 0
-        for drop in range(1, SETTLE_MAX_DROPS + 1):
+        for drop in range(1, CLUTTER_MAX_DROPS + 1):
             self.robot_home()
             bodies = self.activate(names)
             dropped, used = drop_scene(names, bodies, rng)
@@ -369,7 +373,7 @@ class SceneWorld:
                 self.checked.remember(settled.scene, True)
                 return settled.scene, {"steps": steps, "drops": drop, "at_rest": True}
         raise RuntimeError(f"a {self.layout} of {names} did not come to rest in the camera's view in "
-                           f"{SETTLE_MAX_DROPS} drops of up to {SETTLE_MAX_STEPS} steps; check the objects' mass, "
+                           f"{CLUTTER_MAX_DROPS} drops of up to {SETTLE_MAX_STEPS} steps; check the objects' mass, "
                            "inertia and friction, or use fewer objects")
 
     def _sample_single(self, rng: np.random.Generator) -> tuple[Scene, dict]:

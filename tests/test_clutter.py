@@ -190,3 +190,28 @@ def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp
                 outcome = env.step(trials.action[row])[4]
                 assert outcome["failure_reason"] == trials.failure_reason[row]
                 assert outcome["is_success"] == bool(trials.success[row])
+
+
+def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its_threshold(make_env,
+                                                                                            one_torch_thread):
+    import pickle
+
+    import torch
+
+    from learners.clearing import NetworkPolicy
+    from learners.model import GraspNet, GraspNetConfig, proposals_to_actions
+
+    torch.manual_seed(0)
+    model = GraspNet(GraspNetConfig(image_size=(SIZE, SIZE)))
+    checkpoint = {"model_config": model.config.to_dict(), "model_state": model.state_dict()}
+    env = make_env(CLEAR_ENV_ID, objects="box", robot="gripper", image_size=SIZE, num_objects=2, layout="packed")
+    observation, info = env.reset(seed=0)
+    best = model.eval().propose_rgbd(observation[..., :3], info["depth"], top_k=1)[0][0]
+    policy = NetworkPolicy(checkpoint, threshold=0.0)
+    action = policy(observation, info, np.random.default_rng(0))
+    assert np.array_equal(action, proposals_to_actions([best], (SIZE, SIZE))[0])
+    assert np.array_equal(pickle.loads(pickle.dumps(policy))(observation, info, None), action)  # as a worker gets it
+    with pytest.raises(NoGraspError, match="below"):
+        NetworkPolicy(checkpoint, threshold=min(1.0, best.confidence + 1e-3))(observation, info, None)
+    with pytest.raises(ValueError, match="threshold"):
+        NetworkPolicy(checkpoint, threshold=1.5)
