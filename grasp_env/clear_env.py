@@ -87,8 +87,8 @@ class GraspClearEnv(GraspTupleEnv):
     ``max_consecutive_failures`` (2).
     """
 
-    def __init__(self, objects: str | Sequence[Any] = "all", robot: str = "ur10", image_size: int | tuple[int, int] = 128,
-                 observation_mode: str = "uint8", depth_noise: float = 0.0, render_mode: str | None = None,
+    def __init__(self, objects: str | Sequence[Any] = "all", robot: str = "ur10",
+                 image_size: int | tuple[int, int] = 128, observation_mode: str = "uint8", depth_noise: float = 0.0, render_mode: str | None = None,
                  renderer: str = "tiny", num_objects: int = 5, layout: str = "pile",
                  max_consecutive_failures: int = MAX_CONSECUTIVE_FAILURES) -> None:
         if isinstance(max_consecutive_failures, bool) or not isinstance(max_consecutive_failures, Integral) \

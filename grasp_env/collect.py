@@ -49,7 +49,8 @@ from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTa
 from grasp_env.workers import EnvCache, EnvSpec, WorkerCrashed, drive, open_pool
 
 __all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob", "WorkerCrashed",
-           "clutter_quasi_random", "collect", "format_collection_summary", "normalise_objects", "scene_seeds", "summarize_collection"]
+           "clutter_quasi_random", "collect", "format_collection_summary", "normalise_objects", "scene_seeds",
+           "summarize_collection"]
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -28,8 +28,8 @@ _WORLD_ATTRIBUTES = ("sim", "robot", "planner", "executor", "world")
 class GraspTupleEnv(gym.Env):
     """
     ## Description
-    A table with one object on it (or several: ``layout="pile"`` or ``"packed"``), a UR-10 arm carrying a parallel two-jaw gripper (85 mm stroke,
-    40 N per finger) and an RGBD camera on the gripper. At the start of an episode the robot is at its
+    A table with one object on it (or several: ``layout="pile"`` or ``"packed"``), a UR-10 arm carrying a
+    parallel two-jaw gripper (85 mm stroke, 40 N per finger) and an RGBD camera on the gripper. At the start of an episode the robot is at its
     home pose, looking straight down at the table; the observation is the camera's image. The action
     is a grasp tuple ``[x, y, theta]`` in the image plane (the paper's Grasping Tuple): the env
     deprojects the pixel with its depth into the world, plans a joint-space path for the arm (IK to a
@@ -91,8 +91,8 @@ class GraspTupleEnv(gym.Env):
     grasps can be tried on identical scenes; results are bit-identical. A replayed scene must have each
     object's centre in the camera's view and each object resting on the table or on another of its objects
     (within 2 mm): a floating, sunk, overlapping or out-of-view object raises a ValueError saying by how much.
-    A single-layout env replays single-object scenes; a pile or packed env replays both kinds. A replay's ``info["settle"]`` is
-    ``{"steps": 0, "drops": 0, "at_rest": True}`` for a scene this env settled; a scene from elsewhere is
+    A single-layout env replays single-object scenes; a pile or packed env replays both kinds. A replay's
+    ``info["settle"]`` is ``{"steps": 0, "drops": 0, "at_rest": True}`` for a scene this env settled; a scene from elsewhere is
     checked once, as a sampled one is (``steps`` then counts the check), and ``at_rest`` says whether it
     starts at rest: False for a scene that topples or slides.
 

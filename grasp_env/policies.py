@@ -21,7 +21,8 @@ touch in a pile make one component: the height map cannot tell them apart.
 Objects that touch in the image make one component. ``split_jump`` (m; off by default, so that single-object
 behaviour is unchanged) leaves out the pixels at a surface height jump larger than that before labelling, which
 separates an object lying against a taller one (:func:`height_jumps`). The clearing benchmark's analytic grasp
-uses ``split_jump=0.01, order="highest"``, chosen on validation seed 0 (20 rounds per layout; scripts/evaluate_clear.py).
+uses ``split_jump=0.01, order="highest"``, chosen on validation seed 0 (20 rounds per layout;
+scripts/evaluate_clear.py).
 
 A policy is called as ``policy(observation, info, rng) -> action`` with the env's reset observation and
 info (``depth``, ``intrinsics``, ``extrinsics``) and a ``numpy.random.Generator``, the only source of its

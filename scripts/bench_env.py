@@ -199,8 +199,9 @@ def clutter_vs_single(trials: int, image_size: int, seed: int, num_objects: int)
             clutter = measure_in_process(None, "gripper", kind, trials, image_size, seed, layout, num_objects)
             print_row(layout, "gripper", kind, clutter)
             ratio = clutter["ms"] / single["ms"]
+            verdict = "ok" if ratio <= CLUTTER_COST_TARGET else "MISSED"
             print(f"{'':9s} {'gripper':8s} {kind:10s} {layout} costs {ratio:.2f}x a single-object trial per CPU "
-                  f"second [target <= {CLUTTER_COST_TARGET:.0f}x: {'ok' if ratio <= CLUTTER_COST_TARGET else 'MISSED'}]")
+                  f"second [target <= {CLUTTER_COST_TARGET:.0f}x: {verdict}]")
     print(LEGEND)
 
 
