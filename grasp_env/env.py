@@ -29,8 +29,9 @@ class GraspTupleEnv(gym.Env):
     """
     ## Description
     A table with one object on it (or several: ``layout="pile"`` or ``"packed"``), a UR-10 arm carrying a
-    parallel two-jaw gripper (85 mm stroke, 40 N per finger) and an RGBD camera on the gripper. At the start of an episode the robot is at its
-    home pose, looking straight down at the table; the observation is the camera's image. The action
+    parallel two-jaw gripper (85 mm stroke, 40 N per finger) and an RGBD camera on the gripper. At the start
+    of an episode the robot is at its home pose, looking straight down at the table; the observation is the
+    camera's image. The action
     is a grasp tuple ``[x, y, theta]`` in the image plane (the paper's Grasping Tuple): the env
     deprojects the pixel with its depth into the world, plans a joint-space path for the arm (IK to a
     pre-grasp 10 cm above the grasp point, a straight descent, closing, a straight 15 cm lift, a
