@@ -93,9 +93,9 @@ class GraspTupleEnv(gym.Env):
     object's centre in the camera's view and each object resting on the table or on another of its objects
     (within 2 mm): a floating, sunk, overlapping or out-of-view object raises a ValueError saying by how much.
     A single-layout env replays single-object scenes; a pile or packed env replays both kinds. A replay's
-    ``info["settle"]`` is ``{"steps": 0, "drops": 0, "at_rest": True}`` for a scene this env settled; a scene from elsewhere is
-    checked once, as a sampled one is (``steps`` then counts the check), and ``at_rest`` says whether it
-    starts at rest: False for a scene that topples or slides.
+    ``info["settle"]`` is ``{"steps": 0, "drops": 0, "at_rest": True}`` for a scene this env settled; a scene
+    from elsewhere is checked once, as a sampled one is (``steps`` then counts the check), and ``at_rest`` says
+    whether it starts at rest: False for a scene that topples or slides.
 
     ## Rendering
     ``render_mode="rgb_array"``: ``render()`` returns the current third-person view (240 x 320 x 3 uint8).
