@@ -215,3 +215,24 @@ def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its
         NetworkPolicy(checkpoint, threshold=min(1.0, best.confidence + 1e-3))(observation, info, None)
     with pytest.raises(ValueError, match="threshold"):
         NetworkPolicy(checkpoint, threshold=1.5)
+
+
+#: A settled pile (collected with seed 0): a T-shape lying on another; the grasp below closes on the upper one.
+STACKED_T_SHAPES = {"layout": "pile", "objects": [
+    {"object": "cylinder", "position": [0.8099728464159562, -0.03386295057208653, 0.02998916228827543],
+     "orientation": [-0.5882810654380886, -0.39233321581138736, -0.3929160982830848, 0.5878919760705362]},
+    {"object": "t_shape", "position": [0.6291517066891115, -0.00853542940221191, 0.014989811964559481],
+     "orientation": [-0.12525681853201473, 0.9921243517162524, 8.651996482115959e-07, 1.1920377601092754e-05]},
+    {"object": "t_shape", "position": [0.649330362677124, -0.05966495714774802, 0.04498058826846266],
+     "orientation": [-0.5896660684305124, 0.8076471551648351, -9.638170782414162e-06, 2.007378721029133e-05]}]}
+STACKED_GRASP = np.array([-0.21522082388401031, -0.16015420854091644, -0.7020480036735535], dtype=np.float32)
+
+
+def test_lifting_two_objects_at_once_is_the_failure_multiple_objects(make_env):
+    env = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=3, layout="pile")
+    _, info = env.reset(options={"scene": STACKED_T_SHAPES})
+    assert info["settle"]["at_rest"]
+    _, reward, _, _, info = env.step(STACKED_GRASP)
+    assert reward == 0.0 and info["failure_reason"] == "multiple_objects"
+    assert info["lifted"] == [1, 2] and info["grasped"] == "t_shape" and info["grasped_index"] in (1, 2)
+    assert info["lift_height"] >= 0.1
