@@ -169,8 +169,8 @@ def measure_in_process(grasp_env_dir: Path | None, robot: str, kind: str, count:
     return json.loads(result.stdout.strip().splitlines()[-1])
 
 
-def print_row(label: str, robot: str, kind: str, r: dict[str, float]) -> None:
-    target = TARGETS.get((kind, robot))
+def print_row(label: str, robot: str, kind: str, r: dict[str, float], with_target: bool = True) -> None:
+    target = TARGETS.get((kind, robot)) if with_target else None
     verdict = "" if target is None else f"  [target >= {target:.0f}/s per core: {'ok' if r['per_cpu_s'] >= target else 'MISSED'}]"
     print(f"{label:9s} {robot:8s} {kind:10s} {r['per_cpu_s']:7.1f} {r['per_wall_s']:7.1f} {r['ms']:6.1f} "
           f"{r['settle_ms']:6.2f} {r['render_ms']:6.2f} {r['grasp_physics_ms']:7.2f} {r['rest_ms']:6.2f} "
@@ -194,10 +194,10 @@ def clutter_vs_single(trials: int, image_size: int, seed: int, num_objects: int)
     print(HEADER.replace("code     ", "layout   "))
     for kind in ("episode", "collector"):
         single = measure_in_process(None, "gripper", kind, trials, image_size, seed)
-        print_row("single", "gripper", kind, single)
+        print_row("single", "gripper", kind, single, with_target=False)
         for layout in ("pile", "packed"):
             clutter = measure_in_process(None, "gripper", kind, trials, image_size, seed, layout, num_objects)
-            print_row(layout, "gripper", kind, clutter)
+            print_row(layout, "gripper", kind, clutter, with_target=False)
             ratio = clutter["ms"] / single["ms"]
             verdict = "ok" if ratio <= CLUTTER_COST_TARGET else "MISSED"
             print(f"{'':9s} {'gripper':8s} {kind:10s} {layout} costs {ratio:.2f}x a single-object trial per CPU "
