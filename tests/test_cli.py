@@ -120,6 +120,7 @@ USER_ERRORS = {
     "evaluate.py": (["--checkpoint", "notes.txt"], ["notes.txt is not a GraspNet checkpoint", "a text file"]),
     "teach.py": (["--checkpoint", "notes.txt", "--objects", "bar", "--output-dir", "taught"],
                  ["notes.txt is not a GraspNet checkpoint", "a text file"]),
+    "evaluate_clear.py": (["--checkpoint", "notes.txt"], ["notes.txt is not a GraspNet checkpoint", "a text file"]),
     "train_sb3.py": (["--algo", "ARS"], ["'ARS' of sb3-contrib has no CnnPolicy", "'PPO'"]),
     "reproduce.py": (["--preset", "tiny", "--set", "nosuch=1"], ["unknown key 'nosuch'"]),
     "compare_rl.py": (["--rebuild-report", "missing"], ["results.json: no such file or directory"]),
