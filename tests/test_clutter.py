@@ -191,6 +191,15 @@ def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp
                 assert outcome["failure_reason"] == trials.failure_reason[row]
                 assert outcome["is_success"] == bool(trials.success[row])
 
+    # The learner reads the pile scenes as it reads single-object ones, named by their layout.
+    from learners.data import GraspSceneDataset, scenes_in_store
+    from learners.model import GraspNetConfig
+
+    refs = scenes_in_store([path], objects=["pile"])
+    assert [ref.object_name for ref in refs] == ["pile", "pile"]
+    image, _ = GraspSceneDataset(refs, GraspNetConfig(image_size=(SIZE, SIZE)))[0]
+    assert image.shape == (4, SIZE, SIZE) and image.isfinite().all()
+
 
 def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its_threshold(make_env,
                                                                                             one_torch_thread):
