@@ -37,6 +37,7 @@ from grasp_env.conventions import wrap_angle
 from grasp_env.errors import UserError
 
 THETA_ENCODINGS = ("direct", "cos_sin")
+HEADS = ("fcc", "conv")
 RGB_MEAN = 0.5
 RGB_STD = 0.25
 DEFAULT_DEPTH_SCALE = 0.05
@@ -64,6 +65,16 @@ class GraspNetConfig:
         ``"direct"`` (the paper's direct regression of theta).
     :param dropout: dropout probability before each FCC layer.
     :param depth_scale: metres of height that map to 1 in the depth channel.
+    :param head: ``"fcc"`` (the paper's fully connected cascade over the flattened Grasping Features) or
+        ``"conv"`` (dilated 3x3 convolutions over the feature map, the same weights for every cell, then a
+        1x1 convolution to the cell outputs; the grid is then the feature map: ``grid_size`` must equal its side).
+    :param conv_width: channels of the conv head's layers.
+    :param conv_dilations: one 3x3 layer of the conv head per entry, with that dilation (its receptive field
+        grows by ``2 * dilation`` cells per layer).
+    :param angle_bins: 0: each cell regresses one angle and one confidence (the paper). ``B > 0``: each cell
+        predicts one confidence per angle bin (``B`` equal bins of the grasp angle's half turn, the angle being
+        the bin's centre), so a confidence is the success of the grasp it ranks rather than the cell's success
+        averaged over the angles the collector drew (Pinto and Gupta, 2016); ``theta_encoding`` is then unused.
     """
 
     image_size: tuple[int, int] = (128, 128)
@@ -73,12 +84,17 @@ class GraspNetConfig:
     theta_encoding: str = "cos_sin"
     dropout: float = 0.0
     depth_scale: float = DEFAULT_DEPTH_SCALE
+    head: str = "fcc"
+    conv_width: int = 64
+    conv_dilations: tuple[int, ...] = (1, 2, 4, 8)
+    angle_bins: int = 0
     in_channels: int = field(default=4, init=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "image_size", tuple(int(s) for s in self.image_size))
         object.__setattr__(self, "channels", tuple(int(c) for c in self.channels))
         object.__setattr__(self, "fcc_hidden", tuple(int(c) for c in self.fcc_hidden))
+        object.__setattr__(self, "conv_dilations", tuple(int(d) for d in self.conv_dilations))
         if len(self.image_size) != 2 or min(self.image_size) < 1:
             raise ValueError(f"image_size must be (H, W) with positive sides, got {self.image_size}")
         if self.grid_size < 1:
@@ -99,11 +115,46 @@ class GraspNetConfig:
                 f"image_size {self.image_size} is too small for {len(self.channels)} stride-2 blocks "
                 f"(needs >= {downsample} pixels per side)"
             )
+        if self.head not in HEADS:
+            raise ValueError(f"head must be one of {HEADS}, got {self.head!r}")
+        if self.conv_width < 1 or any(d < 1 for d in self.conv_dilations):
+            raise ValueError(f"conv_width and conv_dilations must be positive, got {self.conv_width}, "
+                             f"{self.conv_dilations}")
+        if self.head == "conv" and self.feature_size != (self.grid_size, self.grid_size):
+            raise ValueError(f"the conv head predicts one cell per feature-map position: grid_size {self.grid_size} "
+                             f"must equal the feature map {self.feature_size} of {len(self.channels)} stride-2 blocks "
+                             f"on {self.image_size} images")
+        if isinstance(self.angle_bins, bool) or not isinstance(self.angle_bins, int) or self.angle_bins < 0 \
+                or self.angle_bins % 2:
+            raise ValueError(f"angle_bins must be 0 or an even int >= 2 (a quarter turn shifts the bins by "
+                             f"angle_bins / 2), got {self.angle_bins!r}")
+
+    @property
+    def feature_size(self) -> tuple[int, int]:
+        """``(h, w)`` of the Grasping Features map (each stride-2 block halves a side, rounding up)."""
+        height, width = self.image_size
+        for _ in self.channels:
+            height, width = (height + 1) // 2, (width + 1) // 2
+        return height, width
 
     @property
     def outputs_per_cell(self) -> int:
-        """Channels per cell: x, y, the theta encoding (1 or 2 values), C."""
+        """Channels per cell: x, y, then the theta encoding (1 or 2 values) and C, or one C per angle bin."""
+        if self.angle_bins:
+            return 2 + self.angle_bins
         return 4 if self.theta_encoding == "direct" else 5
+
+    @property
+    def angle_bin_width(self) -> float:
+        """Radians per angle bin (``pi / angle_bins``)."""
+        if not self.angle_bins:
+            raise ValueError("this configuration has no angle bins (angle_bins = 0)")
+        return math.pi / self.angle_bins
+
+    def bin_centres(self) -> np.ndarray:
+        """The angle of each bin, ``(angle_bins,)``: bin ``b`` holds the canonical angles in
+        ``[-pi/2 + b w, -pi/2 + (b + 1) w)`` (modulo pi) and proposes its centre."""
+        return -math.pi / 2 + (np.arange(self.angle_bins) + 0.5) * self.angle_bin_width
 
     def to_dict(self) -> dict[str, Any]:
         """Plain-Python dict (lists, no tuples) for YAML and checkpoints."""
@@ -184,6 +235,15 @@ def pixel_to_cell(
     return row, col, rel
 
 
+def angle_bin_of(thetas: np.ndarray, angle_bins: int) -> np.ndarray:
+    """The angle bin (int64, ``0 .. angle_bins - 1``) of each grasp angle (radians, any value; ``theta`` and
+    ``theta + pi`` share a bin), for the bins of :meth:`GraspNetConfig.bin_centres`."""
+    if angle_bins < 1:
+        raise ValueError(f"angle_bins must be >= 1, got {angle_bins}")
+    shifted = np.mod(np.asarray(thetas, dtype=np.float64) + math.pi / 2, math.pi)
+    return np.minimum(np.floor(shifted / (math.pi / angle_bins)), angle_bins - 1).astype(np.int64)
+
+
 # --------------------------------------------------------------------------------------------
 # The network
 # --------------------------------------------------------------------------------------------
@@ -209,10 +269,7 @@ class Backbone(nn.Sequential):
     @property
     def output_shape(self) -> tuple[int, int, int]:
         """``(C, h, w)`` of the feature map for the configured image size."""
-        height, width = self.config.image_size
-        for _ in self.config.channels:
-            height, width = (height + 1) // 2, (width + 1) // 2
-        return self.config.channels[-1], height, width
+        return (self.config.channels[-1], *self.config.feature_size)
 
 
 class FCCHead(nn.Sequential):
@@ -232,6 +289,27 @@ class FCCHead(nn.Sequential):
         super().__init__(*layers)
 
 
+class ConvHead(nn.Module):
+    """A fully convolutional head: dilated 3x3 conv + BatchNorm + ReLU layers over the Grasping Features, then a
+    1x1 convolution to the cell outputs; the same weights score every cell. Returns ``(N, h * w * K)`` in the
+    FCC's layout (row-major cells, K outputs each)."""
+
+    def __init__(self, config: GraspNetConfig, feature_shape: tuple[int, int, int]) -> None:
+        super().__init__()
+        layers: list[nn.Module] = []
+        previous = feature_shape[0]
+        for dilation in config.conv_dilations:
+            layers += [nn.Conv2d(previous, config.conv_width, 3, padding=dilation, dilation=dilation, bias=False),
+                       nn.BatchNorm2d(config.conv_width), nn.ReLU(inplace=True)]
+            previous = config.conv_width
+        layers.append(nn.Conv2d(previous, config.outputs_per_cell, 1))
+        self.layers = nn.Sequential(*layers)
+
+    def forward(self, features: torch.Tensor) -> torch.Tensor:
+        out = self.layers(features)
+        return out.permute(0, 2, 3, 1).reshape(len(out), -1)
+
+
 @dataclass(frozen=True)
 class GraspProposal:
     """One cell's grasp: pixel ``(u, v)``, ``theta`` in ``(-pi, pi]``, confidence in [0, 1]."""
@@ -242,11 +320,13 @@ class GraspProposal:
     confidence: float
     row: int
     col: int
+    angle_bin: int = -1  # the angle bin of a binned network, -1 without bins
 
 
 @dataclass
 class GridPrediction:
-    """Decoded grid, tensors of shape ``(N, S, S)``: pixel u, v, theta in ``(-pi, pi]``, confidence."""
+    """Decoded grid, tensors of shape ``(N, S, S)``: pixel u, v, theta in ``(-pi, pi]``, confidence; for a
+    network with ``B`` angle bins ``(N, S, S, B)``, one candidate per cell and bin."""
 
     u: torch.Tensor
     v: torch.Tensor
@@ -266,7 +346,8 @@ class GraspNet(nn.Module):
         super().__init__()
         self.config = config or GraspNetConfig()
         self.backbone = Backbone(self.config)
-        self.head = FCCHead(self.config, self.backbone.output_shape)
+        head = FCCHead if self.config.head == "fcc" else ConvHead
+        self.head = head(self.config, self.backbone.output_shape)
 
     def features(self, images: torch.Tensor) -> torch.Tensor:
         """The Grasping Features ``(N, C, h, w)`` of normalised images ``(N, 4, H, W)``."""
@@ -281,6 +362,8 @@ class GraspNet(nn.Module):
         """Cell outputs ``(N, S, S, K)`` from Grasping Features."""
         s, k = self.config.grid_size, self.config.outputs_per_cell
         raw = self.head(features).view(-1, s, s, k)
+        if self.config.angle_bins:
+            return torch.sigmoid(raw)
         xy = torch.sigmoid(raw[..., :2])
         theta = raw[..., 2:-1]
         confidence = torch.sigmoid(raw[..., -1:])
@@ -291,25 +374,33 @@ class GraspNet(nn.Module):
         return preprocess_rgbd(rgb, depth, self.config.depth_scale).to(self._device())
 
     @torch.no_grad()
-    def predict(self, images: torch.Tensor) -> GridPrediction:
-        """Decoded grid for normalised images, computed in eval mode (the mode is restored)."""
+    def predict(self, images: torch.Tensor, symmetries: bool = False) -> GridPrediction:
+        """Decoded grid for normalised images, computed in eval mode (the mode is restored). With
+        ``symmetries`` (test-time augmentation), the average of the predictions on the 8 quarter turns and
+        mirror images of each square image, mapped back to the original image (:func:`dihedral_prediction`)."""
         was_training = self.training
         self.eval()
         try:
-            grid = self(images.to(self._device()))
+            images = images.to(self._device())
+            if symmetries:
+                return dihedral_prediction(lambda x: decode_grid(self(x), self.config), images, self.config)
+            grid = self(images)
         finally:
             self.train(was_training)
         return decode_grid(grid, self.config)
 
-    def propose(self, images: torch.Tensor, top_k: int | None = None) -> list[list[GraspProposal]]:
-        """Per image, all cells' grasps (or the ``top_k`` best) sorted by decreasing confidence."""
-        return prediction_to_proposals(self.predict(images), top_k)
+    def propose(self, images: torch.Tensor, top_k: int | None = None, symmetries: bool = False,
+                min_distance_px: float = 0.0) -> list[list[GraspProposal]]:
+        """Per image, all candidate grasps (or the ``top_k`` best) sorted by decreasing confidence; see
+        :meth:`predict` for ``symmetries`` and :func:`prediction_to_proposals` for ``min_distance_px``."""
+        return prediction_to_proposals(self.predict(images, symmetries), top_k, min_distance_px)
 
     def propose_rgbd(
-        self, rgb: np.ndarray, depth: np.ndarray, top_k: int | None = None
+        self, rgb: np.ndarray, depth: np.ndarray, top_k: int | None = None, symmetries: bool = False,
+        min_distance_px: float = 0.0,
     ) -> list[list[GraspProposal]]:
         """:meth:`propose` from uint8 RGB and metric depth (one image or a batch)."""
-        return self.propose(self.preprocess(rgb, depth), top_k)
+        return self.propose(self.preprocess(rgb, depth), top_k, symmetries, min_distance_px)
 
     @classmethod
     def from_checkpoint(cls, checkpoint: str | Path | Mapping[str, Any], map_location: str = "cpu") -> "GraspNet":
@@ -337,6 +428,11 @@ def decode_grid(grid: torch.Tensor, config: GraspNetConfig) -> GridPrediction:
     cells = torch.arange(s, device=grid.device, dtype=grid.dtype)
     u = (cells[None, None, :] + grid[..., 0]) * (width / s)
     v = (cells[None, :, None] + grid[..., 1]) * (height / s)
+    if config.angle_bins:
+        b = config.angle_bins
+        theta = torch.as_tensor(config.bin_centres(), dtype=grid.dtype, device=grid.device).expand(n, s, s, b)
+        return GridPrediction(u=u[..., None].expand(n, s, s, b), v=v[..., None].expand(n, s, s, b), theta=theta,
+                              confidence=grid[..., 2:])
     if config.theta_encoding == "direct":
         theta = wrap_angle(grid[..., 2])
     else:
@@ -344,22 +440,82 @@ def decode_grid(grid: torch.Tensor, config: GraspNetConfig) -> GridPrediction:
     return GridPrediction(u=u.expand(n, s, s), v=v.expand(n, s, s), theta=theta, confidence=grid[..., -1])
 
 
-def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None) -> list[list[GraspProposal]]:
-    """Per image, the cells as :class:`GraspProposal` sorted by decreasing confidence."""
+def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None,
+                            min_distance_px: float = 0.0) -> list[list[GraspProposal]]:
+    """Per image, the candidates (cells, or cells and angle bins) as :class:`GraspProposal` sorted by decreasing
+    confidence. With ``min_distance_px > 0`` a candidate closer than that (in pixels) to a better one already
+    listed is left out, so the first few proposals are distinct places to try."""
     if top_k is not None and top_k < 1:
         raise ValueError(f"top_k must be >= 1 or None, got {top_k}")
-    n, s, _ = prediction.confidence.shape
+    if not min_distance_px >= 0.0:
+        raise ValueError(f"min_distance_px must be >= 0, got {min_distance_px}")
+    n, s = prediction.confidence.shape[:2]
+    bins = prediction.confidence.shape[3] if prediction.confidence.ndim == 4 else 0
     fields = [t.detach().cpu().reshape(n, -1).numpy() for t in
               (prediction.u, prediction.v, prediction.theta, prediction.confidence)]
+    per_cell = max(bins, 1)
     proposals = []
     for i in range(n):
-        order = np.argsort(-fields[3][i], kind="stable")[:top_k]
+        order = np.argsort(-fields[3][i], kind="stable")
+        if min_distance_px > 0:
+            order = _spread_out(order, fields[0][i], fields[1][i], min_distance_px, top_k)
         proposals.append([
             GraspProposal(u=float(fields[0][i, j]), v=float(fields[1][i, j]), theta=float(fields[2][i, j]),
-                          confidence=float(fields[3][i, j]), row=int(j // s), col=int(j % s))
-            for j in order
+                          confidence=float(fields[3][i, j]), row=int(j // per_cell // s), col=int(j // per_cell % s),
+                          angle_bin=int(j % per_cell) if bins else -1)
+            for j in order[:top_k]
         ])
     return proposals
+
+
+def _spread_out(order: np.ndarray, u: np.ndarray, v: np.ndarray, min_distance: float, top_k: int | None) -> np.ndarray:
+    """The candidates of ``order`` (best first) that lie at least ``min_distance`` pixels from every one kept before
+    them, up to ``top_k`` of them."""
+    kept: list[int] = []
+    for j in order:
+        if all((u[j] - u[m]) ** 2 + (v[j] - v[m]) ** 2 >= min_distance ** 2 for m in kept):
+            kept.append(int(j))
+            if top_k is not None and len(kept) == top_k:
+                break
+    return np.array(kept, dtype=np.int64)
+
+
+def dihedral_prediction(predict: Any, images: torch.Tensor, config: GraspNetConfig) -> GridPrediction:
+    """Test-time augmentation over the 8 symmetries of a square image: ``predict`` (images -> GridPrediction) runs
+    on each mirror image and quarter turn (as :func:`learners.data.mirror` then :func:`learners.data.rotate90`),
+    and each prediction is mapped back to the original image: the cells moved back, the pixels and angles
+    transformed back, the angle bins permuted. The confidences are averaged, and so are the pixels and the
+    angles (as ``cos 2theta, sin 2theta``; the bins' angles are their centres)."""
+    height, width = config.image_size
+    if height != width or config.grid_size * (height // config.grid_size) != height:
+        raise ValueError(f"the symmetries need a square image that the grid divides, got {config.image_size} "
+                         f"and a {config.grid_size} x {config.grid_size} grid")
+    bins = config.angle_bins
+    total: dict[str, torch.Tensor] = {}
+    for flip in (False, True):
+        for k in range(4):
+            x = torch.flip(images, dims=(-1,)) if flip else images
+            p = predict(torch.rot90(x, k, dims=(-2, -1)))
+            # the cells back where they were: undo the turn, then the mirror (grid dims 1, 2 are the image's)
+            back = [torch.rot90(t, -k, dims=(1, 2)) for t in (p.u, p.v, p.theta, p.confidence)]
+            if flip:
+                back = [torch.flip(t, dims=(2,)) for t in back]
+            u, v, theta, confidence = back
+            for _ in range(k):  # one turn mapped (u, v) -> (v, N - u) and theta -> theta - pi/2
+                u, v = width - v, u
+                theta = theta + math.pi / 2
+            if flip:
+                u, theta = width - u, math.pi - theta
+            if bins:
+                index = (torch.arange(bins) if not flip else bins - 1 - torch.arange(bins)) - k * (bins // 2)
+                confidence = confidence[..., index % bins]
+            parts = {"u": u, "v": v, "cos": torch.cos(2 * theta), "sin": torch.sin(2 * theta), "c": confidence}
+            for key, value in parts.items():
+                total[key] = total.get(key, 0) + value / 8
+    theta = torch.atan2(total["sin"], total["cos"]) / 2
+    if bins:
+        theta = torch.as_tensor(config.bin_centres(), dtype=total["c"].dtype).expand_as(total["c"]).clone()
+    return GridPrediction(u=total["u"], v=total["v"], theta=theta, confidence=total["c"])
 
 
 def proposals_to_actions(proposals: Sequence[GraspProposal], image_size: tuple[int, int]) -> np.ndarray:

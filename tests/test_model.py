@@ -13,7 +13,10 @@ from learners.model import (
     GraspNet,
     GraspNetConfig,
     GraspProposal,
+    angle_bin_of,
     decode_grid,
+    dihedral_prediction,
+    prediction_to_proposals,
     load_backbone,
     load_checkpoint,
     pixel_to_cell,
@@ -246,3 +249,86 @@ def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(t
             assert f"{tmp_path / name} is not a GraspNet checkpoint (format 'grasp-features/graspnet'" in message
     with pytest.raises(FileNotFoundError, match="no checkpoint at"):
         load_checkpoint(tmp_path / "missing.pt")
+
+
+BINNED = GraspNetConfig(image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8,
+                        conv_dilations=(1, 2), angle_bins=4)
+
+
+def test_angle_bins_hold_both_ends_of_a_grasp_and_propose_their_centres():
+    centres = BINNED.bin_centres()
+    np.testing.assert_allclose(centres, [-3 * math.pi / 8, -math.pi / 8, math.pi / 8, 3 * math.pi / 8])
+    assert angle_bin_of(centres, 4).tolist() == [0, 1, 2, 3]
+    angles = np.random.default_rng(0).uniform(-10, 10, 200)
+    np.testing.assert_array_equal(angle_bin_of(angles, 4), angle_bin_of(angles + math.pi, 4))
+    assert (np.abs(canonical_theta(angles - centres[angle_bin_of(angles, 4)])) <= math.pi / 8 + 1e-9).all()
+
+
+def test_binned_conv_head_scores_every_cell_and_bin_with_shared_weights():
+    torch.manual_seed(0)
+    model = GraspNet(BINNED).eval()
+    x = torch.zeros(1, 4, 32, 32)
+    x[0, :, 10:16, 12:18] = torch.randn(4, 6, 6)
+    grid = model(x)
+    assert grid.shape == (1, 8, 8, 6) and ((grid >= 0) & (grid <= 1)).all()
+    # shifting the image by one cell (4 px: two stride-2 blocks) shifts the output by one cell
+    shifted = model(torch.roll(x, shifts=(4, 4), dims=(2, 3)))
+    torch.testing.assert_close(shifted[0, 3:7, 3:7], grid[0, 2:6, 2:6], atol=1e-5, rtol=1e-5)
+    prediction = decode_grid(grid, BINNED)
+    assert prediction.confidence.shape == (1, 8, 8, 4)
+    torch.testing.assert_close(prediction.theta[0, 5, 2], torch.tensor(BINNED.bin_centres(), dtype=torch.float32))
+    proposals = prediction_to_proposals(prediction)[0]
+    assert len(proposals) == 8 * 8 * 4
+    best = proposals[0]
+    assert best.confidence == pytest.approx(grid[0, best.row, best.col, 2 + best.angle_bin].item())
+    assert best.theta == pytest.approx(BINNED.bin_centres()[best.angle_bin])
+    with pytest.raises(ValueError, match="grid_size 4 must equal the feature map"):
+        GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16), head="conv")
+    with pytest.raises(ValueError, match="angle_bins"):
+        GraspNetConfig(angle_bins=3)
+
+
+@pytest.mark.parametrize("config", [SMALL, BINNED])
+def test_symmetrised_prediction_turns_and_mirrors_with_the_image(config):
+    """The test-time average over the 8 symmetries is exactly equivariant, whatever the network."""
+    torch.manual_seed(1)
+    model = GraspNet(config).eval()
+    x = random_images(2, config)
+    base = model.predict(x, symmetries=True)
+    n, bins = config.image_size[0], config.angle_bins
+    # a quarter turn of the image: cells turn, (u, v) -> (v, N - u), theta -> theta - pi/2
+    turned = model.predict(torch.rot90(x, 1, dims=(-2, -1)), symmetries=True)
+    expect = [torch.rot90(t, 1, dims=(1, 2)) for t in (base.u, base.v, base.theta, base.confidence)]
+    torch.testing.assert_close(turned.u, expect[1], atol=1e-4, rtol=0)
+    torch.testing.assert_close(turned.v, n - expect[0], atol=1e-4, rtol=0)
+    if bins:
+        torch.testing.assert_close(turned.confidence, expect[3][..., (torch.arange(bins) + bins // 2) % bins],
+                                   atol=1e-6, rtol=0)
+    else:
+        torch.testing.assert_close(turned.confidence, expect[3], atol=1e-6, rtol=0)
+        torch.testing.assert_close(torch.cos(2 * turned.theta), torch.cos(2 * (expect[2] - math.pi / 2)), atol=1e-4, rtol=0)
+    # a mirror image: cells mirror, u -> N - u, theta -> pi - theta
+    mirrored = model.predict(torch.flip(x, dims=(-1,)), symmetries=True)
+    flip = [torch.flip(t, dims=(2,)) for t in (base.u, base.v, base.theta, base.confidence)]
+    torch.testing.assert_close(mirrored.u, n - flip[0], atol=1e-4, rtol=0)
+    expected_c = flip[3][..., torch.arange(bins - 1, -1, -1)] if bins else flip[3]
+    torch.testing.assert_close(mirrored.confidence, expected_c, atol=1e-6, rtol=0)
+    # and it is not the plain prediction
+    assert not torch.allclose(model.predict(x).confidence, base.confidence)
+
+
+def test_spread_out_proposals_keep_their_distance_in_confidence_order():
+    model = GraspNet(BINNED)
+    prediction = model.predict(random_images(1, BINNED))
+    plain = prediction_to_proposals(prediction)[0]
+    spread = prediction_to_proposals(prediction, top_k=6, min_distance_px=9.0)[0]
+    assert len(spread) == 6 and spread[0] == plain[0]
+    assert [p.confidence for p in spread] == sorted((p.confidence for p in spread), reverse=True)
+    for i, a in enumerate(spread):
+        for b in spread[:i]:
+            assert math.hypot(a.u - b.u, a.v - b.v) >= 9.0
+    # each one is the best candidate far enough from those before it
+    for i, p in enumerate(spread):
+        allowed = [q for q in plain if all(math.hypot(q.u - s.u, q.v - s.v) >= 9.0 for s in spread[:i])]
+        assert p == allowed[0]
+    assert prediction_to_proposals(prediction, top_k=5, min_distance_px=0.0)[0] == plain[:5]
