@@ -112,3 +112,38 @@ def test_bad_trials_are_rejected():
         build_targets(PIXELS, np.array([0.0, np.nan, 0.0, 0.0]), SUCCESSES, (4, 4), 2)
     with pytest.raises(ValueError, match=">= 0"):
         LossWeights(lambda_position=-1.0)
+
+
+def test_binned_targets_count_each_trial_in_its_cell_and_angle_bin():
+    # two bins: [-pi/2, 0) and [0, pi/2) modulo pi; theta 2.0 is the grasp -1.14, in bin 0
+    t = build_targets(PIXELS, THETAS, SUCCESSES, (4, 4), 2, angle_bins=2)
+    torch.testing.assert_close(t.bin_success, torch.tensor([[[0.0, 1.0], [0.0, 0.0]], [[0.0, 0.0], [1.0, 0.0]]]))
+    torch.testing.assert_close(t.bin_failure, torch.tensor([[[0.0, 0.0], [0.0, 1.0]], [[0.0, 0.0], [1.0, 0.0]]]))
+    # the per-cell targets are those of the unbinned grid
+    for field in ("confidence", "labelled", "xy", "n_success"):
+        torch.testing.assert_close(getattr(t, field), getattr(tiny_targets(), field))
+    assert tiny_targets().bin_success.shape == (2, 2, 0)
+
+
+@pytest.mark.parametrize("kind", ["squared", "bce"])
+def test_binned_loss_equals_the_hand_computed_value(kind):
+    weights = LossWeights(lambda_position=2.0, lambda_confidence=3.0, empty_cell_weight=0.25, confidence_loss=kind)
+    c = torch.tensor([[[0.2, 0.9], [0.6, 0.3]], [[0.1, 0.4], [0.7, 0.8]]])
+    xy = torch.tensor([[[0.4, 0.7], [0.1, 0.2]], [[0.5, 0.5], [0.2, 0.9]]])
+    grid = torch.cat([xy, c], dim=-1)[None]
+    targets = stack_targets([build_targets(PIXELS, THETAS, SUCCESSES, (4, 4), 2, angle_bins=2)])
+    terms = grasp_loss(grid, targets, "cos_sin", weights, angle_bins=2)
+    if kind == "squared":  # slots with trials: (0,0,1) rate 1, (0,1,1) rate 0, (1,1,0) rate 1/2; cell (1,0) empty
+        confidence = (0.9 - 1) ** 2 + 0.3 ** 2 + (0.7 - 0.5) ** 2 + 0.25 * (0.1 ** 2 + 0.4 ** 2)
+    else:
+        confidence = (-math.log(0.9) - math.log(1 - 0.3) - math.log(0.7) - math.log(1 - 0.7)
+                      - 0.25 * (math.log(1 - 0.1) + math.log(1 - 0.4)))
+    position = 2.0 * ((0.4 - 0.5) ** 2 + (0.7 - 0.5) ** 2 + (0.2 - 0.25) ** 2 + (0.9 - 0.75) ** 2)
+    assert terms["confidence"].item() == pytest.approx(3.0 * confidence, rel=1e-5)
+    assert terms["position"].item() == pytest.approx(position, rel=1e-5)
+    assert terms["orientation"].item() == 0.0
+    assert terms["task"].item() == pytest.approx(3.0 * confidence + position, rel=1e-5)
+    with pytest.raises(ValueError, match="angle bins"):
+        grasp_loss(grid, stack_targets([tiny_targets()]), "cos_sin", weights, angle_bins=2)
+    with pytest.raises(ValueError, match="confidence_loss"):
+        LossWeights(confidence_loss="hinge")
