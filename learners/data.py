@@ -4,8 +4,9 @@
   kept in memory (a task of ~100 scenes of 128 x 128 takes ~25 MB), so epochs never re-read HDF5.
 * Split by scene, never by trial, stratified by object (:func:`split_by_scene`).
 * Optional augmentation: a random rotation by k * 90 degrees of a square image (:func:`rotate90`), and
-  optionally a left-right mirror (:func:`mirror`), with the trials' pixels and angles transformed with
-  the image. Off by default; never used for validation.
+  optionally a left-right mirror (:func:`mirror`), or a rotation by any angle about the principal point
+  (:func:`rotate_about_centre`), with the trials' pixels and angles transformed with the image. Off by
+  default; never used for validation.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Sequence
 
+import cv2
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
@@ -146,12 +148,37 @@ def mirror(image: torch.Tensor, pixels: np.ndarray, thetas: np.ndarray) -> tuple
     return torch.flip(image, dims=(-1,)).contiguous(), pixels, wrap_angle(thetas)
 
 
-AUGMENTATIONS = ("none", "rotations", "dihedral")
+def rotate_about_centre(
+    image: torch.Tensor, pixels: np.ndarray, thetas: np.ndarray, angle: float
+) -> tuple[torch.Tensor, np.ndarray, np.ndarray]:
+    """Rotate a channel-first image by ``angle`` radians about its centre (the camera's principal point), in the
+    sense of theta (from +u towards +v), and its trials with it: ``p -> c + R(angle) (p - c)``,
+    ``theta -> theta + angle``. For the top-down camera this is the image of the scene turned about the optical
+    axis (exact up to the resampling: bilinear, the border pixels (the table) extended into the corners).
+    ``angle = -pi/2`` is one quarter turn of :func:`rotate90`."""
+    height, width = image.shape[-2:]
+    centre = np.array([width / 2.0, height / 2.0])
+    cos, sin = math.cos(angle), math.sin(angle)
+    rotation = np.array([[cos, -sin], [sin, cos]])
+    pixels = (np.asarray(pixels, dtype=np.float64).reshape(-1, 2) - centre) @ rotation.T + centre
+    # cv2 puts pixel centres at integers: the continuous centre c is at c - 0.5 there.
+    pivot = centre - 0.5
+    matrix = np.hstack([rotation, (pivot - rotation @ pivot)[:, None]])
+    channels = image.permute(1, 2, 0).contiguous().numpy()
+    warped = cv2.warpAffine(channels, matrix, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    warped = warped.reshape(height, width, -1)
+    return (torch.from_numpy(np.ascontiguousarray(warped.transpose(2, 0, 1))),
+            pixels, wrap_angle(np.asarray(thetas, dtype=np.float64) + angle))
+
+
+AUGMENTATIONS = ("none", "rotations", "dihedral", "any_angle")
 
 
 def augmentation_name(augment: bool | str) -> str:
     """The augmentation of an ``augment`` setting: ``False`` is ``"none"``; ``True`` is ``"rotations"`` (random
-    quarter turns); ``"dihedral"`` adds left-right mirroring (the 8 symmetries of the square)."""
+    quarter turns); ``"dihedral"`` adds left-right mirroring (the 8 symmetries of the square); ``"any_angle"``
+    a mirror and a rotation by a uniform angle about the principal point (:func:`rotate_about_centre`); the
+    trials it would move off the image are dropped."""
     if augment is False or augment is None:
         return "none"
     if augment is True:
@@ -197,6 +224,13 @@ class GraspSceneDataset(Dataset):
         image, pixels, thetas, successes, targets = self._load(i)
         if not self.augment:
             return image, targets
+        if self.augmentation == "any_angle":
+            if self.rng.integers(2):
+                image, pixels, thetas = mirror(image, pixels, thetas)
+            image, pixels, thetas = rotate_about_centre(image, pixels, thetas, float(self.rng.uniform(-math.pi, math.pi)))
+            height, width = self.config.image_size
+            inside = (pixels[:, 0] >= 0) & (pixels[:, 0] <= width) & (pixels[:, 1] >= 0) & (pixels[:, 1] <= height)
+            return image, self._targets(pixels[inside], thetas[inside], successes[inside])
         k = int(self.rng.integers(4))
         flip = self.augmentation == "dihedral" and bool(self.rng.integers(2))
         if k == 0 and not flip:
@@ -204,7 +238,11 @@ class GraspSceneDataset(Dataset):
         if flip:
             image, pixels, thetas = mirror(image, pixels, thetas)
         image, pixels, thetas = rotate90(image, pixels, thetas, k)
-        return image, build_targets(pixels, thetas, successes, self.config.image_size, self.config.grid_size)
+        return image, self._targets(pixels, thetas, successes)
+
+    def _targets(self, pixels: np.ndarray, thetas: np.ndarray, successes: np.ndarray) -> GridTargets:
+        return build_targets(pixels, thetas, successes, self.config.image_size, self.config.grid_size,
+                             self.config.angle_bins)
 
     @property
     def augment(self) -> bool:
@@ -243,7 +281,7 @@ class GraspSceneDataset(Dataset):
             thetas = np.asarray(sample.thetas, dtype=np.float64).reshape(-1)
             successes = np.asarray(sample.successes).reshape(-1)
             try:
-                targets = build_targets(pixels, thetas, successes, self.config.image_size, self.config.grid_size)
+                targets = self._targets(pixels, thetas, successes)
             except (ValueError, TypeError) as error:
                 raise ValueError(f"{where}: {error}") from error
             self._cache[i] = (image, pixels, thetas, successes, targets)

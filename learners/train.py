@@ -62,6 +62,7 @@ class TrainConfig:
     lambda_orientation: float = 1.0
     lambda_confidence: float = 1.0
     empty_cell_weight: float = 0.1
+    confidence_loss: str = "squared"
     seed: int = 0
     num_threads: int | None = None
     device: str = "auto"
@@ -85,7 +86,7 @@ class TrainConfig:
     @property
     def loss_weights(self) -> LossWeights:
         return LossWeights(self.lambda_position, self.lambda_orientation, self.lambda_confidence,
-                           self.empty_cell_weight)
+                           self.empty_cell_weight, self.confidence_loss)
 
 
 @dataclass
@@ -240,10 +241,15 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray, weights: np.ndarray | None =
 
 
 def confidence_metrics(confidence: torch.Tensor, targets: GridTargets) -> dict[str, np.ndarray]:
-    """Per-trial scores of labelled cells: each trial is scored by its cell's predicted C."""
+    """Per-trial scores of labelled cells: each trial is scored by its cell's predicted C ``(N, S, S)``, or by its
+    cell and angle bin's C for the per-bin confidences ``(N, S, S, B)`` of a binned network."""
+    if confidence.ndim == targets.confidence.ndim + 1:
+        n_s, n_f = targets.bin_success, targets.bin_failure
+    else:
+        n_s, n_f = targets.n_success, targets.n_failure
     c = confidence.detach().cpu().numpy().ravel()
-    n_s = targets.n_success.cpu().numpy().ravel()
-    n_f = targets.n_failure.cpu().numpy().ravel()
+    n_s = n_s.cpu().numpy().ravel()
+    n_f = n_f.cpu().numpy().ravel()
     return {"scores": np.concatenate([c, c]), "labels": np.r_[np.ones_like(c), np.zeros_like(c)],
             "weights": np.concatenate([n_s, n_f])}
 
@@ -262,11 +268,11 @@ def evaluate(model: GraspNet, data: GraspSceneDataset, weights: LossWeights, bat
         for images, targets in make_loader(data, batch_size, shuffle=False):
             images, targets = images.to(device), targets.to(device)
             grid = model(images)
-            terms = grasp_loss(grid, targets, model.config.theta_encoding, weights)
+            terms = grasp_loss(grid, targets, model.config.theta_encoding, weights, model.config.angle_bins)
             for k in sums:
                 sums[k] += float(terms[k]) * len(images)
             count += len(images)
-            parts.append(confidence_metrics(grid[..., -1], targets))
+            parts.append(confidence_metrics(grid[..., 2:] if model.config.angle_bins else grid[..., -1], targets))
     finally:
         model.train(was_training)
     if count == 0:
@@ -396,7 +402,7 @@ def train_task(
         count = 0
         for images, targets in loader:
             images, targets = images.to(device), targets.to(device)
-            terms = grasp_loss(model(images), targets, encoding, weights)
+            terms = grasp_loss(model(images), targets, encoding, weights, model.config.angle_bins)
             penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
             total = terms["task"] + penalty
             optimiser.zero_grad(set_to_none=True)
@@ -427,8 +433,8 @@ def train_task(
 
 def task_loss_fn(model: GraspNet, weights: LossWeights):
     """The task loss as ``loss_fn(grid, targets) -> scalar`` for :meth:`OnlineEWC.consolidate`."""
-    encoding = model.config.theta_encoding
-    return lambda grid, targets: grasp_loss(grid, targets, encoding, weights)["task"]
+    encoding, bins = model.config.theta_encoding, model.config.angle_bins
+    return lambda grid, targets: grasp_loss(grid, targets, encoding, weights, bins)["task"]
 
 
 @_flushing_denormals()

@@ -18,6 +18,7 @@ from learners.data import (
     make_loader,
     mirror,
     rotate90,
+    rotate_about_centre,
     scenes_in_store,
     split_by_scene,
 )
@@ -146,6 +147,40 @@ def test_mirror_moves_pixels_and_angles_with_the_image():
     torch.testing.assert_close(back, image, rtol=0, atol=0)
     np.testing.assert_allclose(pixels2, sample.pixels, atol=1e-5)
     np.testing.assert_allclose(np.cos(2 * thetas2), np.cos(2 * sample.thetas), atol=1e-5)
+
+
+def test_rotation_by_any_angle_moves_pixels_and_angles_with_the_image():
+    rng = np.random.default_rng(7)
+    scene = synthetic_scene(BAR, 32, 40, rng)
+    sample = scene.sample
+    image = preprocess_rgbd(sample.rgb, sample.depth)[0]
+    # a quarter turn the other way is rotate90's turn, exactly
+    turned, pixels, thetas = rotate_about_centre(image, sample.pixels, sample.thetas, -math.pi / 2)
+    expected = rotate90(image, sample.pixels, sample.thetas, 1)
+    torch.testing.assert_close(turned, expected[0], atol=1e-5, rtol=0)
+    np.testing.assert_allclose(pixels, expected[1], atol=1e-9)
+    np.testing.assert_allclose(np.cos(2 * thetas), np.cos(2 * expected[2]), atol=1e-9)
+    # any angle: the labels stay true for the bar turned by that angle about the image centre
+    angle = 0.7
+    turned, pixels, thetas = rotate_about_centre(image, sample.pixels, sample.thetas, angle)
+    v, u = np.mgrid[0:32, 0:32] + 0.5
+    back = np.stack([u - 16, v - 16], -1) @ np.array([[math.cos(angle), -math.sin(angle)],
+                                                      [math.sin(angle), math.cos(angle)]]) + 16
+    source = np.clip(np.floor(back).astype(int), 0, 31)
+    turned_mask = scene.mask[source[..., 1], source[..., 0]]
+    labels = trial_success(BAR, turned_mask, scene.phi + angle, pixels, thetas)
+    assert (labels == sample.successes).mean() >= 0.95  # up to pixels on the resampled outline
+    # and the corners the turn brings in show the table (height ~0, not the edge of the object)
+    assert image[3].max() > 0.5 and (turned[3, :2, :2].abs() < 0.05).all()
+
+
+def test_any_angle_augmentation_draws_turned_and_mirrored_images(store):
+    data = GraspSceneDataset(scenes_in_store([store]), CONFIG, augment="any_angle", seed=2).preload()
+    plain_image, plain_targets = data.without_augmentation()[0]
+    items = [data[0] for _ in range(6)]
+    assert all(not torch.allclose(image, plain_image) for image, _ in items)
+    counts = [float(t.n_success.sum() + t.n_failure.sum()) for _, t in items]
+    assert max(counts) <= float(plain_targets.n_success.sum() + plain_targets.n_failure.sum())
 
 
 def test_dihedral_augmentation_draws_mirrored_images_and_rotations_alone_never_do(store):
