@@ -277,8 +277,10 @@ def mean_success_at(table: Mapping[str, Mapping[str, Any]], k: int, objects: Seq
 
 
 def network_actions(model: "GraspNet", scenes: Sequence[HeldOutScene], k: int = MAX_PROPOSALS,
-                    batch_size: int = 64) -> list[np.ndarray]:
-    """The network's ``k`` most confident proposals per scene as env actions ``(k, 3)`` (eval mode)."""
+                    batch_size: int = 64, symmetries: bool = False, min_distance_px: float = 0.0) -> list[np.ndarray]:
+    """The network's ``k`` most confident proposals per scene as env actions ``(k, 3)`` (eval mode); see
+    :meth:`learners.model.GraspNet.propose` for ``symmetries`` (test-time augmentation) and ``min_distance_px``
+    (proposals spread over distinct places)."""
     from learners.model import proposals_to_actions
 
     actions: list[np.ndarray] = []
@@ -286,7 +288,8 @@ def network_actions(model: "GraspNet", scenes: Sequence[HeldOutScene], k: int = 
         batch = scenes[start:start + batch_size]
         rgb = np.stack([s.rgb for s in batch])
         depth = np.stack([s.depth for s in batch])
-        for proposals in model.propose_rgbd(rgb, depth, top_k=k):
+        for proposals in model.propose_rgbd(rgb, depth, top_k=k, symmetries=symmetries,
+                                            min_distance_px=min_distance_px):
             actions.append(proposals_to_actions(proposals, model.config.image_size))
     return actions
 
