@@ -275,7 +275,7 @@ def best_overlap_box(proposals: list[BoundingBox], target: BoundingBox) -> Bound
     return min(proposals, key=lambda box: (-box.iou(target), box.area, tuple(box)))
 
 
-def _rgb_of(observation: np.ndarray) -> np.ndarray:
+def observation_rgb(observation: np.ndarray) -> np.ndarray:
     """The RGB channels of an env observation (uint8 RGBD, or float32 with RGB in [0, 1]) as uint8."""
     observation = np.asarray(observation)
     if observation.ndim != 3 or observation.shape[2] < 3:
@@ -286,7 +286,8 @@ def _rgb_of(observation: np.ndarray) -> np.ndarray:
     return np.clip(np.rint(rgb * 255.0), 0, 255).astype(np.uint8)
 
 
-def _camera_of(info: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def camera_inputs(info: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(depth, intrinsics, extrinsics)`` of an env reset's info (ValueError naming what is missing)."""
     missing = [k for k in ("depth", "intrinsics", "extrinsics") if k not in info]
     if missing:
         raise ValueError(f"info: missing {missing}; pass the info of GraspTupleEnv.reset")
@@ -379,7 +380,7 @@ class QuasiRandomPolicy:
         return Proposal(pixel_to_action(pixel, theta, width, height), pixel, float(theta), box)
 
     def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
-        return self.propose(_rgb_of(observation), *_camera_of(info), rng).action
+        return self.propose(observation_rgb(observation), *camera_inputs(info), rng).action
 
 
 @dataclass(frozen=True)
@@ -439,4 +440,4 @@ class PrincipalAxisPolicy:
         return Proposal(pixel_to_action(centroid, theta, width, height), centroid, theta, box)
 
     def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
-        return self.propose(_rgb_of(observation), *_camera_of(info)).action
+        return self.propose(observation_rgb(observation), *camera_inputs(info)).action
