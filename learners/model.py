@@ -75,6 +75,10 @@ class GraspNetConfig:
         predicts one confidence per angle bin (``B`` equal bins of the grasp angle's half turn, the angle being
         the bin's centre), so a confidence is the success of the grasp it ranks rather than the cell's success
         averaged over the angles the collector drew (Pinto and Gupta, 2016); ``theta_encoding`` is then unused.
+    :param angle_harmonics: with angle bins, 0: each bin's confidence is an output of its own. ``K > 0``: each
+        cell predicts the coefficients of a Fourier series of the confidence's logit in ``2 theta`` up to order
+        ``K`` (``2K + 1`` outputs), read at the bins' centres: every trial then informs the confidence at every
+        angle of its cell, smoothly, instead of its own bin's only.
     """
 
     image_size: tuple[int, int] = (128, 128)
@@ -88,6 +92,7 @@ class GraspNetConfig:
     conv_width: int = 64
     conv_dilations: tuple[int, ...] = (1, 2, 4, 8)
     angle_bins: int = 0
+    angle_harmonics: int = 0
     in_channels: int = field(default=4, init=False)
 
     def __post_init__(self) -> None:
@@ -128,6 +133,10 @@ class GraspNetConfig:
                 or self.angle_bins % 2:
             raise ValueError(f"angle_bins must be 0 or an even int >= 2 (a quarter turn shifts the bins by "
                              f"angle_bins / 2), got {self.angle_bins!r}")
+        if isinstance(self.angle_harmonics, bool) or not isinstance(self.angle_harmonics, int) \
+                or self.angle_harmonics < 0 or (self.angle_harmonics and not self.angle_bins):
+            raise ValueError(f"angle_harmonics must be an int >= 0, and needs angle_bins > 0, got "
+                             f"{self.angle_harmonics!r} with angle_bins {self.angle_bins}")
 
     @property
     def feature_size(self) -> tuple[int, int]:
@@ -143,6 +152,19 @@ class GraspNetConfig:
         if self.angle_bins:
             return 2 + self.angle_bins
         return 4 if self.theta_encoding == "direct" else 5
+
+    @property
+    def head_outputs(self) -> int:
+        """Channels per cell that the head computes (the Fourier coefficients, with ``angle_harmonics``)."""
+        return 2 + 2 * self.angle_harmonics + 1 if self.angle_harmonics else self.outputs_per_cell
+
+    def harmonic_basis(self) -> np.ndarray:
+        """``(2K + 1, angle_bins)``: ``1, cos 2k theta_b, sin 2k theta_b`` (k = 1..K) at the bin centres."""
+        theta = self.bin_centres()
+        rows = [np.ones_like(theta)]
+        for k in range(1, self.angle_harmonics + 1):
+            rows += [np.cos(2 * k * theta), np.sin(2 * k * theta)]
+        return np.stack(rows)
 
     @property
     def angle_bin_width(self) -> float:
@@ -285,7 +307,7 @@ class FCCHead(nn.Sequential):
             previous = width
         if config.dropout > 0:
             layers.append(nn.Dropout(config.dropout))
-        layers.append(nn.Linear(previous, config.grid_size**2 * config.outputs_per_cell))
+        layers.append(nn.Linear(previous, config.grid_size**2 * config.head_outputs))
         super().__init__(*layers)
 
 
@@ -302,7 +324,7 @@ class ConvHead(nn.Module):
             layers += [nn.Conv2d(previous, config.conv_width, 3, padding=dilation, dilation=dilation, bias=False),
                        nn.BatchNorm2d(config.conv_width), nn.ReLU(inplace=True)]
             previous = config.conv_width
-        layers.append(nn.Conv2d(previous, config.outputs_per_cell, 1))
+        layers.append(nn.Conv2d(previous, config.head_outputs, 1))
         self.layers = nn.Sequential(*layers)
 
     def forward(self, features: torch.Tensor) -> torch.Tensor:
@@ -348,6 +370,9 @@ class GraspNet(nn.Module):
         self.backbone = Backbone(self.config)
         head = FCCHead if self.config.head == "fcc" else ConvHead
         self.head = head(self.config, self.backbone.output_shape)
+        if self.config.angle_harmonics:
+            self.register_buffer("harmonic_basis", torch.as_tensor(self.config.harmonic_basis(), dtype=torch.float32),
+                                 persistent=False)
 
     def features(self, images: torch.Tensor) -> torch.Tensor:
         """The Grasping Features ``(N, C, h, w)`` of normalised images ``(N, 4, H, W)``."""
@@ -360,8 +385,10 @@ class GraspNet(nn.Module):
 
     def head_forward(self, features: torch.Tensor) -> torch.Tensor:
         """Cell outputs ``(N, S, S, K)`` from Grasping Features."""
-        s, k = self.config.grid_size, self.config.outputs_per_cell
+        s, k = self.config.grid_size, self.config.head_outputs
         raw = self.head(features).view(-1, s, s, k)
+        if self.config.angle_harmonics:
+            raw = torch.cat([raw[..., :2], raw[..., 2:] @ self.harmonic_basis], dim=-1)
         if self.config.angle_bins:
             return torch.sigmoid(raw)
         xy = torch.sigmoid(raw[..., :2])

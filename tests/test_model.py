@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -332,3 +333,21 @@ def test_spread_out_proposals_keep_their_distance_in_confidence_order():
         allowed = [q for q in plain if all(math.hypot(q.u - s.u, q.v - s.v) >= 9.0 for s in spread[:i])]
         assert p == allowed[0]
     assert prediction_to_proposals(prediction, top_k=5, min_distance_px=0.0)[0] == plain[:5]
+
+
+def test_angle_harmonics_give_each_cell_a_smooth_confidence_over_the_bins():
+    config = GraspNetConfig(image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8,
+                            conv_dilations=(1,), angle_bins=16, angle_harmonics=1)
+    torch.manual_seed(2)
+    model = GraspNet(config).eval()
+    x = random_images(1, config)
+    grid = model(x)
+    assert grid.shape == (1, 8, 8, 18)
+    # the logits over the bins are a + b cos 2 theta + c sin 2 theta, from the head's 3 coefficients
+    raw = model.head(model.features(x)).view(1, 8, 8, 5)
+    theta = torch.as_tensor(config.bin_centres(), dtype=torch.float32)
+    logits = raw[..., 2:3] + raw[..., 3:4] * torch.cos(2 * theta) + raw[..., 4:5] * torch.sin(2 * theta)
+    torch.testing.assert_close(grid[..., 2:], torch.sigmoid(logits), atol=1e-5, rtol=1e-5)
+    assert len(model.state_dict()) == len(GraspNet(dataclasses.replace(config, angle_harmonics=0)).state_dict())
+    with pytest.raises(ValueError, match="angle_harmonics"):
+        GraspNetConfig(angle_harmonics=2)
