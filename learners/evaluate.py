@@ -277,10 +277,11 @@ def mean_success_at(table: Mapping[str, Mapping[str, Any]], k: int, objects: Seq
 
 
 def network_actions(model: "GraspNet", scenes: Sequence[HeldOutScene], k: int = MAX_PROPOSALS,
-                    batch_size: int = 64, symmetries: bool = False, min_distance_px: float = 0.0) -> list[np.ndarray]:
+                    batch_size: int = 64, symmetries: bool = False, min_distance_px: float = 0.0,
+                    min_angle: float = math.inf) -> list[np.ndarray]:
     """The network's ``k`` most confident proposals per scene as env actions ``(k, 3)`` (eval mode); see
-    :meth:`learners.model.GraspNet.propose` for ``symmetries`` (test-time augmentation) and ``min_distance_px``
-    (proposals spread over distinct places)."""
+    :meth:`learners.model.GraspNet.propose` for ``symmetries`` (test-time augmentation), ``min_distance_px``
+    and ``min_angle`` (proposals that are distinct grasps)."""
     from learners.model import proposals_to_actions
 
     actions: list[np.ndarray] = []
@@ -289,7 +290,7 @@ def network_actions(model: "GraspNet", scenes: Sequence[HeldOutScene], k: int = 
         rgb = np.stack([s.rgb for s in batch])
         depth = np.stack([s.depth for s in batch])
         for proposals in model.propose_rgbd(rgb, depth, top_k=k, symmetries=symmetries,
-                                            min_distance_px=min_distance_px):
+                                            min_distance_px=min_distance_px, min_angle=min_angle):
             actions.append(proposals_to_actions(proposals, model.config.image_size))
     return actions
 

@@ -33,7 +33,7 @@ import torch
 from torch import nn
 
 from grasp_env.config import ConfigError, build
-from grasp_env.conventions import wrap_angle
+from grasp_env.conventions import canonical_theta, wrap_angle
 from grasp_env.errors import UserError
 
 THETA_ENCODINGS = ("direct", "cos_sin")
@@ -417,17 +417,18 @@ class GraspNet(nn.Module):
         return decode_grid(grid, self.config)
 
     def propose(self, images: torch.Tensor, top_k: int | None = None, symmetries: bool = False,
-                min_distance_px: float = 0.0) -> list[list[GraspProposal]]:
+                min_distance_px: float = 0.0, min_angle: float = math.inf) -> list[list[GraspProposal]]:
         """Per image, all candidate grasps (or the ``top_k`` best) sorted by decreasing confidence; see
-        :meth:`predict` for ``symmetries`` and :func:`prediction_to_proposals` for ``min_distance_px``."""
-        return prediction_to_proposals(self.predict(images, symmetries), top_k, min_distance_px)
+        :meth:`predict` for ``symmetries`` and :func:`prediction_to_proposals` for ``min_distance_px`` and
+        ``min_angle``."""
+        return prediction_to_proposals(self.predict(images, symmetries), top_k, min_distance_px, min_angle)
 
     def propose_rgbd(
         self, rgb: np.ndarray, depth: np.ndarray, top_k: int | None = None, symmetries: bool = False,
-        min_distance_px: float = 0.0,
+        min_distance_px: float = 0.0, min_angle: float = math.inf,
     ) -> list[list[GraspProposal]]:
         """:meth:`propose` from uint8 RGB and metric depth (one image or a batch)."""
-        return self.propose(self.preprocess(rgb, depth), top_k, symmetries, min_distance_px)
+        return self.propose(self.preprocess(rgb, depth), top_k, symmetries, min_distance_px, min_angle)
 
     @classmethod
     def from_checkpoint(cls, checkpoint: str | Path | Mapping[str, Any], map_location: str = "cpu") -> "GraspNet":
@@ -467,15 +468,16 @@ def decode_grid(grid: torch.Tensor, config: GraspNetConfig) -> GridPrediction:
     return GridPrediction(u=u.expand(n, s, s), v=v.expand(n, s, s), theta=theta, confidence=grid[..., -1])
 
 
-def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None,
-                            min_distance_px: float = 0.0) -> list[list[GraspProposal]]:
+def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None, min_distance_px: float = 0.0,
+                            min_angle: float = math.inf) -> list[list[GraspProposal]]:
     """Per image, the candidates (cells, or cells and angle bins) as :class:`GraspProposal` sorted by decreasing
-    confidence. With ``min_distance_px > 0`` a candidate closer than that (in pixels) to a better one already
-    listed is left out, so the first few proposals are distinct places to try."""
+    confidence. With ``min_distance_px > 0`` a candidate is left out when a better one already listed lies closer
+    than that (in pixels) and, if ``min_angle`` (radians) is given, also turns the jaws by less than that: the
+    first few proposals are then distinct grasps to try, not one grasp seen by neighbouring cells or bins."""
     if top_k is not None and top_k < 1:
         raise ValueError(f"top_k must be >= 1 or None, got {top_k}")
-    if not min_distance_px >= 0.0:
-        raise ValueError(f"min_distance_px must be >= 0, got {min_distance_px}")
+    if not min_distance_px >= 0.0 or not min_angle > 0.0:
+        raise ValueError(f"min_distance_px must be >= 0 and min_angle > 0, got {min_distance_px} and {min_angle}")
     n, s = prediction.confidence.shape[:2]
     bins = prediction.confidence.shape[3] if prediction.confidence.ndim == 4 else 0
     fields = [t.detach().cpu().reshape(n, -1).numpy() for t in
@@ -485,7 +487,7 @@ def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None
     for i in range(n):
         order = np.argsort(-fields[3][i], kind="stable")
         if min_distance_px > 0:
-            order = _spread_out(order, fields[0][i], fields[1][i], min_distance_px, top_k)
+            order = _distinct_grasps(order, fields[0][i], fields[1][i], fields[2][i], min_distance_px, min_angle, top_k)
         proposals.append([
             GraspProposal(u=float(fields[0][i, j]), v=float(fields[1][i, j]), theta=float(fields[2][i, j]),
                           confidence=float(fields[3][i, j]), row=int(j // per_cell // s), col=int(j // per_cell % s),
@@ -495,12 +497,14 @@ def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None
     return proposals
 
 
-def _spread_out(order: np.ndarray, u: np.ndarray, v: np.ndarray, min_distance: float, top_k: int | None) -> np.ndarray:
-    """The candidates of ``order`` (best first) that lie at least ``min_distance`` pixels from every one kept before
-    them, up to ``top_k`` of them."""
+def _distinct_grasps(order: np.ndarray, u: np.ndarray, v: np.ndarray, theta: np.ndarray, min_distance: float,
+                     min_angle: float, top_k: int | None) -> np.ndarray:
+    """The candidates of ``order`` (best first) that are no near copy (closer than ``min_distance`` pixels and
+    turned by less than ``min_angle``) of one kept before them, up to ``top_k`` of them."""
     kept: list[int] = []
     for j in order:
-        if all((u[j] - u[m]) ** 2 + (v[j] - v[m]) ** 2 >= min_distance ** 2 for m in kept):
+        near = [m for m in kept if (u[j] - u[m]) ** 2 + (v[j] - v[m]) ** 2 < min_distance ** 2]
+        if all(abs(canonical_theta(theta[j] - theta[m])) >= min_angle for m in near):
             kept.append(int(j))
             if top_k is not None and len(kept) == top_k:
                 break

@@ -351,3 +351,24 @@ def test_angle_harmonics_give_each_cell_a_smooth_confidence_over_the_bins():
     assert len(model.state_dict()) == len(GraspNet(dataclasses.replace(config, angle_harmonics=0)).state_dict())
     with pytest.raises(ValueError, match="angle_harmonics"):
         GraspNetConfig(angle_harmonics=2)
+
+
+def test_distinct_proposals_may_share_a_place_when_they_turn_the_jaws_enough():
+    model = GraspNet(BINNED)
+    prediction = model.predict(random_images(1, BINNED, seed=3))
+    plain = prediction_to_proposals(prediction)[0]
+    angle = math.pi / 3
+    distinct = prediction_to_proposals(prediction, min_distance_px=9.0, min_angle=angle)[0]
+    for i, a in enumerate(distinct):
+        for b in distinct[:i]:
+            assert math.hypot(a.u - b.u, a.v - b.v) >= 9.0 or abs(canonical_theta(a.theta - b.theta)) >= angle - 1e-6
+    # with 4 bins pi/4 apart, a turn of pi/3 or more leaves at most the bin at right angles in the same cell
+    for cell in {(p.row, p.col) for p in distinct}:
+        same = [p for p in distinct if (p.row, p.col) == cell]
+        assert len(same) <= 2
+        if len(same) == 2:
+            assert abs(canonical_theta(same[0].theta - same[1].theta)) == pytest.approx(math.pi / 2, abs=1e-5)
+    places_only = prediction_to_proposals(prediction, min_distance_px=9.0)[0]
+    assert len(distinct) > len(places_only) and distinct[0] == places_only[0] == plain[0]
+    with pytest.raises(ValueError, match="min_angle"):
+        prediction_to_proposals(prediction, min_distance_px=1.0, min_angle=0.0)
