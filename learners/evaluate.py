@@ -428,9 +428,12 @@ class TrialRunner:
 
 
 def evaluate_network(runner: TrialRunner, model: "GraspNet", scenes: Sequence[HeldOutScene],
-                     k: int = MAX_PROPOSALS) -> list[SceneOutcome]:
-    """Closed-loop top-k evaluation of a network on ``scenes``."""
-    return runner.run(scenes, network_actions(model, scenes, k), k)
+                     k: int = MAX_PROPOSALS, symmetries: bool = False, min_distance_px: float = 0.0,
+                     min_angle: float = math.inf) -> list[SceneOutcome]:
+    """Closed-loop top-k evaluation of a network on ``scenes`` (the proposal options: :func:`network_actions`)."""
+    actions = network_actions(model, scenes, k, symmetries=symmetries, min_distance_px=min_distance_px,
+                              min_angle=min_angle)
+    return runner.run(scenes, actions, k)
 
 
 # ----------------------------------------------------------------------------------------------------

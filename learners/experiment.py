@@ -51,6 +51,7 @@ from learners.model import GraspNet, GraspNetConfig, load_backbone
 from learners.pictures import compute_pictures
 from learners.provenance import data_key, machine, versions
 from learners.report import read_results, write_report
+from learners.run_comparison import compare_runs
 from learners.train import PIPELINE_TRAINING, EWCConfig, TrainConfig, run_sequence, train_task
 from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data, \
     train_recognition
@@ -86,9 +87,25 @@ class EvaluationSpec:
     arm_check: list[str] = field(default_factory=list)
     backend: str = "local"
     address: str | None = None
+    #: average the network's outputs over the 8 symmetries of the image (test-time augmentation)
+    test_time_symmetries: bool = False
+    #: a proposal within this many pixels of a better one and turned by less than ``min_angle_deg`` from it is
+    #: dropped (0: the k most confident cells, the paper's ranking); ``min_angle_deg`` None: distance alone
+    min_distance_px: float = 0.0
+    min_angle_deg: float | None = None
 
     def __post_init__(self) -> None:
         check_backend(self.backend, self.address, self.workers)
+        if self.min_distance_px < 0.0:
+            raise ValueError(f"evaluation.min_distance_px: expected >= 0 pixels, got {self.min_distance_px}")
+        if self.min_angle_deg is not None and not 0.0 < self.min_angle_deg <= 90.0:
+            raise ValueError(f"evaluation.min_angle_deg: expected None or a value in (0, 90] degrees, got "
+                             f"{self.min_angle_deg}")
+
+    def proposal_options(self) -> dict[str, Any]:
+        """The keyword arguments of :func:`learners.evaluate.evaluate_network` this section sets."""
+        angle = math.inf if self.min_angle_deg is None else math.radians(self.min_angle_deg)
+        return {"symmetries": self.test_time_symmetries, "min_distance_px": self.min_distance_px, "min_angle": angle}
 
     def runner(self, env_kwargs: Mapping[str, Any]) -> ev.TrialRunner:
         """A :class:`learners.evaluate.TrialRunner` of ``env_kwargs`` on this section's workers."""
@@ -115,10 +132,32 @@ class PicturesSpec:
 
 
 @dataclass
+class GeneratedSpec:
+    """Zero-shot evaluation on procedurally generated objects that nothing was trained on
+    (:mod:`grasp_env.objects.generated`): the final networks of ``methods`` and the run's policy baselines on
+    ``scenes_per_object`` held-out scenes of each object of the family ``objects`` (0: skipped)."""
+
+    objects: str = "generated:eval"
+    scenes_per_object: int = 0
+    methods: list[str] = field(default_factory=list)
+
+    def __post_init__(self) -> None:
+        if self.scenes_per_object < 0:
+            raise ValueError(f"generated.scenes_per_object: expected >= 0, got {self.scenes_per_object}")
+        if not self.objects.startswith("generated"):
+            raise ValueError(f"generated.objects: expected a generated family such as 'generated:eval', got "
+                             f"{self.objects!r}")
+
+
+@dataclass
 class ExperimentConfig:
     """A whole reproduction run (see the module docstring). ``model``/``train``/``ewc`` are the learner's
     sections (:class:`learners.model.GraspNetConfig`, :class:`learners.train.TrainConfig`, ``EWCConfig``);
-    ``model.image_size`` is always ``data.image_size``."""
+    ``model.image_size`` is always ``data.image_size``. ``headline`` is the method the issue-10 figures are
+    measured on (:func:`learners.findings.targets`); ``compare_with`` lists other runs' directories whose
+    learned methods the report shows beside this run's (:mod:`learners.run_comparison`); ``justification`` maps
+    a setting's key (``model.head``, ``evaluation.test_time_symmetries``, ...) to the validation figure that
+    chose it, quoted by the report's deviations (:func:`learners.findings.deviations`)."""
 
     name: str = "reproduce"
     output_root: str = "runs"
@@ -137,6 +176,10 @@ class ExperimentConfig:
     baselines: list[str] = field(default_factory=lambda: ["naive", "joint", "quasi_random", "analytic"])
     feature_sources: FeatureSourcesSpec = field(default_factory=FeatureSourcesSpec)
     pictures: PicturesSpec = field(default_factory=PicturesSpec)
+    generated: GeneratedSpec = field(default_factory=GeneratedSpec)
+    headline: str = "strategy_B"
+    compare_with: list[str] = field(default_factory=list)
+    justification: dict[str, str] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         for name in self.strategies:
@@ -159,9 +202,10 @@ class ExperimentConfig:
         networks = [f"strategy_{s}" for s in self.strategies]
         networks += [f"naive_{s}" for s in self.strategies if "naive" in self.baselines]
         networks += ["joint"] if "joint" in self.baselines else []
-        if set(self.evaluation.arm_check) - set(networks):
-            raise ValueError(f"evaluation.arm_check: expected methods this run trains ({networks}), got "
-                             f"{self.evaluation.arm_check}")
+        for key, chosen in (("evaluation.arm_check", self.evaluation.arm_check),
+                            ("generated.methods", self.generated.methods), ("headline", [self.headline])):
+            if set(chosen) - set(networks):
+                raise ValueError(f"{key}: expected methods this run trains ({networks}), got {chosen}")
         if not 1 <= self.evaluation.proposals <= 64:
             raise ValueError(f"evaluation.proposals: expected 1..64, got {self.evaluation.proposals}")
         if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):
@@ -268,8 +312,9 @@ class _Context:
         return self.evaluate_model(model, objects)
 
     def evaluate_model(self, model: GraspNet, objects: Sequence[str]) -> tuple[dict, list[ev.SceneOutcome]]:
-        k = self.config.evaluation.proposals
-        outcomes = ev.evaluate_network(self.runner, model, self.scenes_of(objects), k)
+        evaluation = self.config.evaluation
+        k = evaluation.proposals
+        outcomes = ev.evaluate_network(self.runner, model, self.scenes_of(objects), k, **evaluation.proposal_options())
         return ev.per_object_scores(outcomes, k, objects), outcomes
 
 
@@ -287,6 +332,10 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
         config = ExperimentConfig.from_yaml(config)
     elif not isinstance(config, ExperimentConfig):
         config = ExperimentConfig.from_dict(config)
+    missing = [d for d in config.compare_with if not (Path(d) / "results.json").is_file()]
+    if missing:  # before any work, not after it
+        raise FileNotFoundError(f"compare_with: no results.json in {missing}; run those presets first or leave them "
+                                "out (--set compare_with=[])")
     log = Log(quiet)
     started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
     machine_start = machine()
@@ -329,6 +378,7 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
         if "quasi_random" in config.baselines or "analytic" in config.baselines:
             _run_policy_baselines(ctx)
         arm_trials = _run_arm_check(ctx)
+        generated_trials = _run_generated(ctx)
         backbones = _run_feature_sources(ctx, checkpoints)
         if config.pictures.objects:
             with log.stage("feature pictures"):
@@ -338,22 +388,48 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
                     out_file=run_dir / "features.npz")
     finally:
         runner.close()
-    results["trials_executed_in_evaluation"] = runner.trials_run + arm_trials
+    results["trials_executed_in_evaluation"] = runner.trials_run + arm_trials + generated_trials
     # the scenes run again after a worker died (the arm check's too: it runs on the same pool)
     results["evaluation_retried"] = [r.to_dict() for r in runner.retries]
     results["timings"] = dict(log.timings)
     results["wall_time_s"] = time.perf_counter() - log.start
     results["machine"] = {"start": machine_start, "end": machine()}
     with log.stage("report"):
-        write_report(add_findings(results), run_dir)
+        write_report(add_findings(_with_comparison(results, config.compare_with)), run_dir)
     log(f"report: {run_dir / 'report.md'} ({results['wall_time_s']:.0f} s)")
     return run_dir
 
 
-def rebuild_report(run_dir: str | Path) -> Path:
+def rebuild_report(run_dir: str | Path, compare_with: Sequence[str | Path] | None = None) -> Path:
     """Derive the findings of a finished run again from its ``results.json`` (so a change of their code shows) and
-    rewrite its figures and ``report.md``; returns the report's path."""
-    return write_report(add_findings(read_results(run_dir)), Path(run_dir))
+    rewrite its figures and ``report.md``, compared with the runs of ``compare_with`` (default: the run's
+    ``compare_with`` setting) read again; returns the report's path."""
+    results = read_results(run_dir)
+    others = results["config"].get("compare_with", []) if compare_with is None else compare_with
+    return write_report(add_findings(_with_comparison(results, others)), Path(run_dir))
+
+
+def load_compared_runs(run_dirs: Sequence[str | Path]) -> dict[str, dict[str, Any]]:
+    """The results of each run directory, by run name; a missing ``results.json`` raises a FileNotFoundError
+    naming it."""
+    out: dict[str, dict[str, Any]] = {}
+    for run_dir in run_dirs:
+        path = Path(run_dir) / "results.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"compare_with: {path} not found (run that preset first, or leave {run_dir!s} out)")
+        results = read_results(run_dir)
+        out[results["name"]] = results
+    return out
+
+
+def _with_comparison(results: dict[str, Any], run_dirs: Sequence[str | Path]) -> dict[str, Any]:
+    """``results`` with ``results["comparison"]`` (:func:`learners.run_comparison.compare_runs`) against the runs
+    in ``run_dirs`` (none: no comparison)."""
+    results.pop("comparison", None)
+    if run_dirs:
+        others = {label: run for label, run in load_compared_runs(run_dirs).items() if label != results["name"]}
+        results["comparison"] = {**compare_runs(results, others), "run_dirs": [str(d) for d in run_dirs]}
+    return results
 
 
 def ensure_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any],
@@ -491,7 +567,7 @@ def _run_arm_check(ctx: _Context) -> int:
         for label in labels:
             objects = ev.table_objects(ctx.results["methods"][label])
             model = GraspNet.from_checkpoint(ctx.final_checkpoints[label])
-            outcomes = ev.evaluate_network(arm, model, ctx.scenes_of(objects), k)
+            outcomes = ev.evaluate_network(arm, model, ctx.scenes_of(objects), k, **config.evaluation.proposal_options())
             free = {(o["object"], o["number"]): ev.SceneOutcome.from_dict(o) for o in ctx.results["outcomes"][label]}
             same = [free[(o.object_name, o.number)].first_success == o.first_success for o in outcomes]
             out[label] = {"table": ev.per_object_scores(outcomes, k, objects),
@@ -504,21 +580,67 @@ def _run_arm_check(ctx: _Context) -> int:
     return trials
 
 
-def _run_policy_baselines(ctx: _Context) -> None:
+def _policy_baseline(config: ExperimentConfig, name: str, runner: ev.TrialRunner, scenes: Sequence[ev.HeldOutScene],
+                     objects: Sequence[str]) -> tuple[dict, list[ev.SceneOutcome]]:
+    """The per-object table (its policy described under ``_policy``) and the outcomes of the policy baseline
+    ``name`` (``quasi_random``: k draws per scene; ``analytic``: its one deterministic grasp) on ``scenes``."""
     from grasp_env.policies import PrincipalAxisPolicy, QuasiRandomPolicy
 
-    config = ctx.config
     k = config.evaluation.proposals
-    policies = {"quasi_random": (QuasiRandomPolicy(), k), "analytic": (PrincipalAxisPolicy(), 1)}
-    for name, (policy, draws) in policies.items():
+    policy, draws = {"quasi_random": (QuasiRandomPolicy(), k), "analytic": (PrincipalAxisPolicy(), 1)}[name]
+    outcomes = runner.run(scenes, ev.policy_actions(policy, scenes, draws, config.evaluation.seed), k)
+    table = ev.per_object_scores(outcomes, k, objects)
+    table["_policy"] = {**policy.describe(), "proposals_per_scene": draws}
+    return table, outcomes
+
+
+def _run_policy_baselines(ctx: _Context) -> None:
+    config = ctx.config
+    for name in ("quasi_random", "analytic"):
         if name not in config.baselines:
             continue
         with ctx.log.stage(f"{name} evaluation"):
-            actions = ev.policy_actions(policy, ctx.scenes, draws, config.evaluation.seed)
-            outcomes = ctx.runner.run(ctx.scenes, actions, k)
-        ctx.results["methods"][name] = ev.per_object_scores(outcomes, k, config.all_objects)
-        ctx.results["methods"][name]["_policy"] = {**policy.describe(), "proposals_per_scene": draws}
+            table, outcomes = _policy_baseline(config, name, ctx.runner, ctx.scenes, config.all_objects)
+        ctx.results["methods"][name] = table
         ctx.results["outcomes"][name] = [o.to_dict() for o in outcomes]
+
+
+def _run_generated(ctx: _Context) -> int:
+    """Evaluate the final networks of ``generated.methods`` and the policy baselines zero-shot on the generated
+    objects (their own held-out scenes, on the evaluation's workers); returns the trials run."""
+    from grasp_env.objects.resolve import set_members
+
+    config, spec = ctx.config, ctx.config.generated
+    if not spec.scenes_per_object:
+        return 0
+    objects = list(set_members(spec.objects))
+    trained = sorted(set(objects) & set(config.all_objects))
+    if trained:
+        raise ValueError(f"generated.objects {spec.objects!r}: {trained} are also trained on; pick a family "
+                         "disjoint from simple_objects and complex_objects")
+    k = config.evaluation.proposals
+    env_kwargs = {"robot": config.evaluation.robot, "image_size": config.data.image_size}
+    out: dict[str, Any] = {"family": spec.objects, "objects": objects, "scenes_per_object": spec.scenes_per_object,
+                           "methods": {}, "outcomes": {}}
+    with ctx.log.stage("generated objects"), \
+            ev.TrialRunner({**env_kwargs, "objects": objects}, pool=ctx.runner.pool) as runner:
+        scenes = ev.make_heldout_scenes(objects, spec.scenes_per_object, config.evaluation.seed, env_kwargs)
+        out["disjoint_from_training"] = ev.check_heldout_against_training(scenes, [ctx.store])
+        for label in spec.methods:
+            model = GraspNet.from_checkpoint(ctx.final_checkpoints[label])
+            outcomes = ev.evaluate_network(runner, model, scenes, k, **config.evaluation.proposal_options())
+            out["methods"][label] = ev.per_object_scores(outcomes, k, objects)
+            out["outcomes"][label] = [o.to_dict() for o in outcomes]
+        for name in ("analytic", "quasi_random"):
+            if name in config.baselines:
+                out["methods"][name], outcomes = _policy_baseline(config, name, runner, scenes, objects)
+                out["outcomes"][name] = [o.to_dict() for o in outcomes]
+        for label, table in out["methods"].items():
+            ctx.log(f"  {label} on {len(objects)} generated objects: mean success@1 "
+                    f"{ev.mean_success_at(table, 1):.3f}, success@{k} {ev.mean_success_at(table, k):.3f}")
+        trials = runner.trials_run
+    ctx.results["generated"] = out
+    return trials
 
 
 def _run_feature_sources(ctx: _Context, checkpoints: Mapping[str, list[Path]]) -> dict[str, Any]:

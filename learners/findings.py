@@ -59,6 +59,7 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
             la_n = continual[f"naive_{s}"]["metrics"][str(k)].get("learning_accuracy", math.nan)
             add(f"strategy {s}: EWC average forgetting below naive fine-tuning's", e - n, "EWC - naive < 0", e < n,
                 f"EWC {e:.3f}, naive {n:.3f}; learning accuracy EWC {la_e:.3f}, naive {la_n:.3f}")
+    out += _issue10_targets(results)
     curves = results.get("feature_sources", {}).get("curves", {})
     if "grasping" in curves:
         top = curves["grasping"][-1]
@@ -68,6 +69,68 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
                 o = curves[other][-1]["mean_success_at"][k - 1]
                 add(f"Grasping Features beat {other} features at {top['trials_per_object']} trials per new object",
                     gf - o, "GF - other > 0", gf > o, f"GF {gf:.3f}, {other} {o:.3f}")
+    return out
+
+
+#: Issue 10's figures to reach on the run's headline method (a learned policy that beats the analytic grasp).
+FIRST_TRY_MEAN = 0.90          # mean success@1 over the built-in objects
+FIRST_TRY_MARGIN = 0.05        # ... and on all but one object success@1 at most this far below the analytic grasp's
+EVERY_OBJECT_AT_K = 0.95       # success@k on every built-in object (free gripper and UR-10 arm)
+GENERATED_FIRST_TRY = 0.85     # zero-shot mean success@1 on the generated objects (and above the analytic grasp's)
+TRIAL_BUDGET = 1000            # quasi-random trials per built-in object
+WALL_BUDGET_S = 1800.0         # the run after collection, on 2 cores
+
+
+def _issue10_targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Issue 10's figures on ``config.headline`` (default strategy B), each: target, value, threshold, met."""
+    config = results["config"]
+    k = config["evaluation"]["proposals"]
+    label = config.get("headline", "strategy_B")
+    methods = results["methods"]
+    if label not in methods:
+        return []
+    out: list[dict[str, Any]] = []
+
+    def add(what: str, value: float, threshold: str, met: bool, detail: str = "") -> None:
+        out.append({"target": f"{label}: {what} (issue 10)", "value": value, "threshold": threshold, "met": met,
+                    "detail": detail})
+
+    table = methods[label]
+    names = ev.table_objects(table)
+    mean1 = ev.mean_success_at(table, 1, names)
+    add("mean success@1", mean1, f">= {FIRST_TRY_MEAN}", mean1 >= FIRST_TRY_MEAN)
+    if "analytic" in methods:
+        analytic = methods["analytic"]
+        behind = [n for n in names if table[n]["success_at"][0] < analytic[n]["success_at"][0] - FIRST_TRY_MARGIN - 1e-9]
+        add(f"objects with success@1 at most {FIRST_TRY_MARGIN} below the analytic grasp's", len(names) - len(behind),
+            f">= {len(names) - 1} of {len(names)}", len(behind) <= 1,
+            "behind: " + (", ".join(f"{n} {table[n]['success_at'][0]:.2f} vs {analytic[n]['success_at'][0]:.2f}"
+                                    for n in behind) or "none"))
+    tables = {"free gripper": table}
+    arm = results.get("arm_check", {}).get("methods", {}).get(label)
+    if arm:
+        tables["UR-10 arm check"] = arm["table"]
+    for where, t in tables.items():
+        worst = min(ev.table_objects(t), key=lambda n: t[n]["success_at"][k - 1])
+        add(f"success@{k} on every object, {where}", t[worst]["success_at"][k - 1], f">= {EVERY_OBJECT_AT_K}",
+            t[worst]["success_at"][k - 1] >= EVERY_OBJECT_AT_K, f"lowest: {worst}")
+    generated = results.get("generated", {}).get("methods", {})
+    if label in generated:
+        g1 = ev.mean_success_at(generated[label], 1)
+        add(f"generated objects, zero-shot mean success@1", g1, f">= {GENERATED_FIRST_TRY}", g1 >= GENERATED_FIRST_TRY,
+            f"{len(ev.table_objects(generated[label]))} objects of {results['generated']['family']}")
+        if "analytic" in generated:
+            a1 = ev.mean_success_at(generated["analytic"], 1)
+            add("generated objects, zero-shot mean success@1 above the analytic grasp's", g1 - a1, "> 0", g1 > a1,
+                f"network {g1:.3f}, analytic {a1:.3f}")
+    trials = config.get("data", {}).get("trials_per_object")
+    if trials is not None:
+        add("trials per built-in object", trials, f"<= {TRIAL_BUDGET}", trials <= TRIAL_BUDGET)
+    timings = results.get("timings", {})
+    if "data" in timings and "wall_time_s" in results:
+        after = results["wall_time_s"] - timings["data"]
+        add("wall time after collection (s)", after, f"<= {WALL_BUDGET_S:.0f} on 2 cores", after <= WALL_BUDGET_S,
+            "load average at start " + ", ".join(f"{v:.1f}" for v in results["machine"]["start"].get("load_average", [])))
     return out
 
 
@@ -96,9 +159,39 @@ def paper_observations(results: Mapping[str, Any]) -> list[dict[str, Any]]:
     return out
 
 
+def _learner_deviations(config: Mapping[str, Any]) -> list[str]:
+    """The learner's and the ranking's departures from the paper's network and top-k (the ``best`` preset's),
+    each with the validation figure that chose it (``config.justification``, by setting key)."""
+    model, train, evaluation = config.get("model", {}), config.get("train", {}), config.get("evaluation", {})
+    why = config.get("justification", {})
+    found: list[tuple[str, str]] = []
+    if model.get("head", "fcc") == "conv":
+        found.append(("model.head", "a fully convolutional head (the same weights score every cell) instead of the "
+                      "paper's fully connected cascade over the flattened Grasping Features"))
+    if model.get("angle_bins", 0):
+        found.append(("model.angle_bins", f"one confidence per (cell, angle bin), {model['angle_bins']} bins, instead "
+                      "of one angle and one confidence per cell (Pinto and Gupta, 2016)"))
+    if model.get("angle_harmonics", 0):
+        found.append(("model.angle_harmonics", f"each cell's confidence over the angle a Fourier series in 2 theta "
+                      f"of order {model['angle_harmonics']}, read at the bins' centres"))
+    if train.get("confidence_loss", "squared") != "squared":
+        found.append(("train.confidence_loss", f"the confidence's loss is {train['confidence_loss']} (binary cross-"
+                      "entropy on the logit) instead of the squared error of eq. (1)"))
+    if evaluation.get("test_time_symmetries"):
+        found.append(("evaluation.test_time_symmetries", "the network's outputs are averaged over the 8 symmetries "
+                      "of the image at test time"))
+    if evaluation.get("min_distance_px"):
+        angle = evaluation.get("min_angle_deg")
+        found.append(("evaluation.min_distance_px", f"the top-k are distinct grasps: a proposal within "
+                      f"{evaluation['min_distance_px']:g} px of a better one"
+                      + (f" and turned by less than {angle:g} degrees from it" if angle is not None else "")
+                      + " is skipped (the paper ranks cells by confidence alone)"))
+    return [text + (f"; chosen on validation: {why[key]}" if key in why else "") for key, text in found]
+
+
 def deviations(config: Mapping[str, Any]) -> list[str]:
     """Where this run's setup differs from the paper's (section 5), read from the run's configuration."""
-    out = []
+    out = _learner_deviations(config)
     augmentation = {True: "rotations", False: "none", None: "none"}.get(config.get("augment"), config.get("augment"))
     if augmentation == "rotations":
         out.append("training images are augmented by random quarter-turn rotations (the paper does not augment)")
@@ -110,7 +203,8 @@ def deviations(config: Mapping[str, Any]) -> list[str]:
     if any(w != 1.0 for w in weights.values()):
         out.append("eq. (1) weights " + ", ".join(f"lambda_{n} = {w:g}" for n, w in weights.items())
                    + " (the paper gives no values)")
-    if config.get("model", {}).get("theta_encoding", "cos_sin") == "cos_sin":
+    if config.get("model", {}).get("theta_encoding", "cos_sin") == "cos_sin" and not config.get("model", {}).get(
+            "angle_bins", 0):
         out.append("the FCC predicts (cos 2theta, sin 2theta) instead of regressing theta directly (eq. 1)")
     out.append(f"online EWC lambda_reg = {config.get('ewc', {}).get('lambda_reg')} (the paper gives no value)")
     if config.get("evaluation", {}).get("robot") == "gripper" or config.get("data", {}).get("robot") == "gripper":

@@ -28,6 +28,7 @@ import yaml
 
 from learners import evaluate as ev
 from learners import figures as fig
+from learners.run_comparison import comparison_rows, pooled_interval
 
 METHOD_LABELS = {
     "strategy_B": "Strategy B (simple first, EWC)", "strategy_A": "Strategy A (complex first, EWC)",
@@ -116,7 +117,7 @@ def headline_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) ->
 
 def findings_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
     """The issue's figures to reach, the paper's findings and the setup's deviations from the paper."""
-    md = ["## Figures to reach (issue 5) and agreement with the paper", "",
+    md = ["## Figures to reach (issues 5 and 10) and agreement with the paper", "",
           "| target | measured | threshold | met | detail |", "|---|---|---|---|---|"]
     for t in results["targets"]:
         md.append(f"| {t['target']} | {_fmt(t['value'])} | {t['threshold']} | "
@@ -170,6 +171,61 @@ def arm_check_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -
     for label, entry in check["methods"].items():
         md += [f"### {METHOD_LABELS.get(label, label)}, UR-10 arm", ""] + score_table_markdown(entry["table"], k) + [""]
     return md
+
+
+def _cell(cell: Mapping[int, Mapping[str, Any]] | None, k: int) -> str:
+    if cell is None:
+        return " | "
+    return " | ".join(f"{cell[kk]['value']:.2f} [{cell[kk]['ci95'][0]:.2f}, {cell[kk]['ci95'][1]:.2f}]" for kk in (1, k))
+
+
+def comparison_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
+    """The learned methods of the compared runs beside this run's, and this run's policy baselines, per object."""
+    comparison = results.get("comparison")
+    if not comparison or not comparison["columns"]:
+        return []
+    k = comparison["k"]
+    columns = comparison["columns"]
+    md = ["## Presets side by side", "",
+          f"Each column: a method of a run (`run: method`; presets {json.dumps(comparison['presets'])}), success@1 and "
+          f"success@{k} with 95% Wilson intervals (the mean row: pooled over every scene). Runs compared, read from "
+          f"their `results.json`: {', '.join(f'`{d}`' for d in comparison['run_dirs'])}. "
+          + " ".join(f"`{label}` was evaluated on {'the same' if same else 'other'} held-out scenes (reset seeds "
+                     "and image size)." for label, same in comparison["same_scenes"].items()), "",
+          "| object | " + " | ".join(f"{c['run']}: {METHOD_LABELS.get(c['method'], c['method'])} s@1 | s@{k}"
+                                    for c in columns) + " |", "|---" * (2 * len(columns) + 1) + "|"]
+    for row in comparison_rows(comparison):
+        name = f"**{row['object']}**" if row["object"] == "mean" else row["object"]
+        md.append(f"| {name} | " + " | ".join(_cell(cell, k) for cell in row["cells"]) + " |")
+    return md + [""]
+
+
+def generated_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
+    """The final networks and the policy baselines zero-shot on the generated objects."""
+    generated = results.get("generated")
+    if not generated:
+        return []
+    k = results["config"]["evaluation"]["proposals"]
+    methods = generated["methods"]
+    objects = generated["objects"]
+    md = ["## Generated objects, zero-shot", "",
+          f"{len(objects)} procedurally generated objects (`{generated['family']}`, grasp_env.objects.generated), "
+          f"never trained on; {generated['scenes_per_object']} held-out scenes each (reset seeds from the evaluation "
+          "seed and each object's name, checked disjoint from the training store). Mean over the objects, 95% Wilson "
+          "interval pooled over the scenes:", "",
+          f"| method | mean s@1 | 95% CI | mean s@{k} | 95% CI | lowest object s@1 |", "|---|---|---|---|---|---|"]
+    for label, table in methods.items():
+        worst = min(objects, key=lambda n: table[n]["success_at"][0])
+        low1, low_k = (pooled_interval(table, kk, objects) for kk in (1, k))
+        md.append(f"| {METHOD_LABELS.get(label, label)} | {_fmt(ev.mean_success_at(table, 1))} | [{low1[0]:.2f}, "
+                  f"{low1[1]:.2f}] | {_fmt(ev.mean_success_at(table, k))} | [{low_k[0]:.2f}, {low_k[1]:.2f}] | "
+                  f"{worst} {table[worst]['success_at'][0]:.2f} |")
+    md += ["", "Per object, success@1 / success@%d:" % k, "",
+           "| object | " + " | ".join(METHOD_LABELS.get(m, m) for m in methods) + " |", "|---" * (len(methods) + 1) + "|"]
+    for name in objects:
+        md.append(f"| {name} | " + " | ".join(f"{t[name]['success_at'][0]:.2f} / {t[name]['success_at'][k - 1]:.2f}"
+                                              for t in methods.values()) + " |")
+    return md + [""]
 
 
 def continual_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
@@ -314,8 +370,8 @@ def provenance_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) 
 
 
 #: The report's sections in order; each renders its part of the results as markdown lines.
-SECTIONS = (header_markdown, headline_markdown, findings_markdown, per_object_markdown, arm_check_markdown,
-            continual_markdown, feature_sources_markdown, pictures_markdown, data_markdown, training_markdown,
+SECTIONS = (header_markdown, headline_markdown, comparison_markdown, findings_markdown, per_object_markdown,
+            arm_check_markdown, generated_markdown, continual_markdown, feature_sources_markdown, pictures_markdown, data_markdown, training_markdown,
             provenance_markdown)
 
 

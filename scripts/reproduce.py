@@ -2,8 +2,11 @@
 
     python scripts/reproduce.py --preset quick            # <= 5 min on 2 cores: the README's main job
     python scripts/reproduce.py --preset paper            # the full experiment (1000 trials per object)
+    python scripts/reproduce.py --preset best             # the strongest learned method on the same data, compared
+                                                          # with runs/paper (its report's "Presets side by side")
     python scripts/reproduce.py --config my.yaml --name my_run
     python scripts/reproduce.py --rebuild-report runs/quick   # redraw figures and report.md from results.json
+    python scripts/reproduce.py --preset quick --compare runs/paper   # compare with another run's results.json
 
 The data are collected once and reused from runs/data/<key>/ (the key hashes the collection arguments and the
 grasp_env sources, so a change of the simulator or of the objects collects anew).
@@ -18,7 +21,7 @@ from pathlib import Path
 from grasp_env.cli import run_script
 
 REPO = Path(__file__).resolve().parents[1]
-PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "paper")}
+PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "paper", "best")}
 
 
 def main() -> int:
@@ -34,6 +37,9 @@ def main() -> int:
     parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a config entry (YAML value), e.g. --set ewc.lambda_reg=10000 --set augment=true")
+    parser.add_argument("--compare", action="append", type=Path, metavar="RUN_DIR",
+                        help="another run's directory (its results.json) to compare with; replaces the config's "
+                             "compare_with (repeatable)")
     parser.add_argument("--data-only", action="store_true", help="collect (or check) the data and stop")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
@@ -44,11 +50,12 @@ def main() -> int:
     from learners.report import headline
 
     if args.rebuild_report:
-        print(rebuild_report(args.rebuild_report))
+        print(rebuild_report(args.rebuild_report, [str(p) for p in args.compare] if args.compare else None))
         return 0
     path = PRESETS[args.preset] if args.preset else args.config
     overrides: list = [("name", args.name)] if args.name else []
     overrides += [("output_root", args.output_root)] if args.output_root else []
+    overrides += [("compare_with", [str(p) for p in args.compare])] if args.compare else []
     if args.workers is not None:
         overrides += [("data.workers", args.workers), ("evaluation.workers", args.workers)]
     for key in ("backend", "address"):

@@ -96,6 +96,26 @@ def test_targets_are_computed_from_the_results(results):
     assert gf_random["value"] == pytest.approx(-0.1) and gf_random["met"] is False
 
 
+def test_issue10_targets_are_measured_on_the_headline_method(results):
+    results["config"].update(headline="joint", data={"trials_per_object": 1000})
+    results["methods"]["joint"] = table_from_ranks({"bar": [1] * 9 + [3], "cup": [1] * 6 + [2] * 4})
+    results["methods"]["analytic"] = table_from_ranks({"bar": [1] * 10, "cup": [0] * 10})
+    results["generated"] = {"family": "generated:eval:2", "methods": {
+        "joint": table_from_ranks({"gen_eval_000": [1] * 9 + [0], "gen_eval_001": [1] * 8 + [2, 2]}),
+        "analytic": table_from_ranks({"gen_eval_000": [1] * 10, "gen_eval_001": [1] * 5 + [0] * 5})}}
+    by_name = {t["target"].removeprefix("joint: ").removesuffix(" (issue 10)"): t for t in findings.targets(results)}
+    assert by_name["mean success@1"]["value"] == pytest.approx((0.9 + 0.6) / 2) and not by_name["mean success@1"]["met"]
+    behind = by_name["objects with success@1 at most 0.05 below the analytic grasp's"]
+    assert behind["value"] == 1 and behind["met"] and behind["detail"] == "behind: bar 0.90 vs 1.00"
+    every = by_name["success@4 on every object, free gripper"]
+    assert every["value"] == 1.0 and every["met"]
+    assert by_name["generated objects, zero-shot mean success@1"]["value"] == pytest.approx(0.85)
+    above = by_name["generated objects, zero-shot mean success@1 above the analytic grasp's"]
+    assert above["value"] == pytest.approx(0.85 - 0.75) and above["met"]
+    assert by_name["trials per built-in object"]["met"]
+    assert by_name["wall time after collection (s)"]["value"] == pytest.approx(2.0)
+
+
 def test_a_missed_target_is_reported_as_not_met(results):
     results["methods"]["strategy_B"] = table_from_ranks({"bar": [1] * 10, "cup": [1] * 8 + [0, 0]})
     by_name = {t["target"]: t for t in findings.targets(results)}

@@ -195,8 +195,26 @@ def test_arm_check_reruns_the_final_network_on_the_same_scenes_with_the_ur10(tin
     assert "## The same networks executed by the UR-10 arm" in text and "UR-10 arm check" in text
 
 
+@pytest.mark.slow
+def test_generated_objects_are_scored_zero_shot_beside_the_policy_baselines(tiny_run):
+    run_dir, results, _ = tiny_run
+    generated = results["generated"]
+    assert generated["objects"] == ["gen_eval_000", "gen_eval_001"] and generated["family"] == "generated:eval:2"
+    assert list(generated["methods"]) == ["strategy_B", "joint", "analytic", "quasi_random"]
+    for label, table in generated["methods"].items():
+        assert ev.table_objects(table) == generated["objects"] and all(table[n]["n"] == 1 for n in generated["objects"])
+        outcomes = [ev.SceneOutcome.from_dict(o) for o in generated["outcomes"][label]]
+        assert ev.per_object_scores(outcomes, 4, generated["objects"])["gen_eval_001"]["successes"] == \
+            table["gen_eval_001"]["successes"]
+    # their own held-out scenes: the seeds of the generated names, disjoint from the training store
+    assert [o["seed"] for o in generated["outcomes"]["joint"]] == [
+        ev.heldout_seed(results["config"]["evaluation"]["seed"], n, 0) for n in generated["objects"]]
+    assert generated["disjoint_from_training"]["shared_seeds"] == 0
+    assert "## Generated objects, zero-shot" in (run_dir / "report.md").read_text()
+
+
 def test_presets_load_and_share_the_pipeline():
-    configs = {p: ExperimentConfig.from_yaml(REPO / "configs" / "reproduce" / f"{p}.yaml") for p in ("tiny", "quick", "paper")}
+    configs = {p: ExperimentConfig.from_yaml(REPO / "configs" / "reproduce" / f"{p}.yaml") for p in ("tiny", "quick", "paper", "best")}
     quick, paper = configs["quick"], configs["paper"]
     # The quick preset is the paper's pipeline on less data: same stages, model, optimiser and epochs.
     for field in ("simple_objects", "complex_objects", "strategies", "baselines", "model", "train", "ewc",
@@ -205,6 +223,13 @@ def test_presets_load_and_share_the_pipeline():
     assert paper.data.trials_per_object == 1000 and paper.evaluation.scenes_per_object >= 50
     assert paper.feature_sources.trials_per_object == [100, 300, 1000]
     assert (paper.baseline_epochs, paper.continual_epochs) == (15, 7)
+    # The best preset learns from the paper preset's data (the same collection, so the same cached store) in the
+    # same stages and with the same epochs.
+    best = configs["best"]
+    assert best.data == paper.data and best.all_objects == paper.all_objects
+    for field in ("strategies", "baselines", "baseline_epochs", "continual_epochs", "feature_sources"):
+        assert getattr(best, field) == getattr(paper, field), field
+    assert best.evaluation.scenes_per_object == paper.evaluation.scenes_per_object and best.evaluation.seed == 1
 
 
 def test_config_names_are_unique_across_the_config_folders():

@@ -73,3 +73,8 @@ feature_sources:
 pictures:
   objects: [hammer, cup]
   depth_noise: 0.003
+# zero-shot on generated objects nothing was trained on (grasp_env.objects.generated), beside the policy baselines
+generated:
+  objects: generated:eval
+  scenes_per_object: 20
+  methods: [strategy_B, joint]

@@ -47,3 +47,8 @@ feature_sources:
 pictures:
   objects: [cup]
   depth_noise: 0.003
+# zero-shot on generated objects nothing was trained on (grasp_env.objects.generated), beside the policy baselines
+generated:
+  objects: generated:eval:2
+  scenes_per_object: 1
+  methods: [strategy_B, joint]
