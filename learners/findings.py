@@ -91,8 +91,9 @@ def _issue10_targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
         return []
     out: list[dict[str, Any]] = []
 
-    def add(what: str, value: float, threshold: str, met: bool, detail: str = "") -> None:
-        out.append({"target": f"{label}: {what} (issue 10)", "value": value, "threshold": threshold, "met": met,
+    def add(what: str, value: float, threshold: str, met: bool, detail: str = "", of_run: bool = False) -> None:
+        where = "the run" if of_run else label
+        out.append({"target": f"{where}: {what} (issue 10)", "value": value, "threshold": threshold, "met": met,
                     "detail": detail})
 
     table = methods[label]
@@ -125,12 +126,13 @@ def _issue10_targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
                 f"network {g1:.3f}, analytic {a1:.3f}")
     trials = config.get("data", {}).get("trials_per_object")
     if trials is not None:
-        add("trials per built-in object", trials, f"<= {TRIAL_BUDGET}", trials <= TRIAL_BUDGET)
+        add("trials per built-in object", trials, f"<= {TRIAL_BUDGET}", trials <= TRIAL_BUDGET, of_run=True)
     timings = results.get("timings", {})
     if "data" in timings and "wall_time_s" in results:
         after = results["wall_time_s"] - timings["data"]
         add("wall time after collection (s)", after, f"<= {WALL_BUDGET_S:.0f} on 2 cores", after <= WALL_BUDGET_S,
-            "load average at start " + ", ".join(f"{v:.1f}" for v in results["machine"]["start"].get("load_average", [])))
+            "load average at start " + ", ".join(f"{v:.1f}" for v in results["machine"]["start"].get("load_average", [])),
+            of_run=True)
     return out
 
 

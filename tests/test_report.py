@@ -103,7 +103,8 @@ def test_issue10_targets_are_measured_on_the_headline_method(results):
     results["generated"] = {"family": "generated:eval:2", "methods": {
         "joint": table_from_ranks({"gen_eval_000": [1] * 9 + [0], "gen_eval_001": [1] * 8 + [2, 2]}),
         "analytic": table_from_ranks({"gen_eval_000": [1] * 10, "gen_eval_001": [1] * 5 + [0] * 5})}}
-    by_name = {t["target"].removeprefix("joint: ").removesuffix(" (issue 10)"): t for t in findings.targets(results)}
+    by_name = {t["target"].removeprefix("joint: ").removeprefix("the run: ").removesuffix(" (issue 10)"): t
+               for t in findings.targets(results)}
     assert by_name["mean success@1"]["value"] == pytest.approx((0.9 + 0.6) / 2) and not by_name["mean success@1"]["met"]
     behind = by_name["objects with success@1 at most 0.05 below the analytic grasp's"]
     assert behind["value"] == 1 and behind["met"] and behind["detail"] == "behind: bar 0.90 vs 1.00"
@@ -112,7 +113,8 @@ def test_issue10_targets_are_measured_on_the_headline_method(results):
     assert by_name["generated objects, zero-shot mean success@1"]["value"] == pytest.approx(0.85)
     above = by_name["generated objects, zero-shot mean success@1 above the analytic grasp's"]
     assert above["value"] == pytest.approx(0.85 - 0.75) and above["met"]
-    assert by_name["trials per built-in object"]["met"]
+    assert by_name["trials per built-in object"]["met"] and "the run: trials per built-in object (issue 10)" in [
+        t["target"] for t in findings.targets(results)]
     assert by_name["wall time after collection (s)"]["value"] == pytest.approx(2.0)
 
 
