@@ -111,3 +111,15 @@ def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
     parser.add_argument("--backend", default="local", choices=["local", "ray"],
                         help="local: worker processes here; ray: actors on a Ray cluster")
     parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
+
+
+def add_proposal_arguments(parser: ArgumentParser) -> None:
+    """How a network's top-k proposals are ranked (``learners.evaluate.proposal_options``): ``--symmetries``,
+    ``--min-distance``, ``--min-angle`` (the best preset's evaluation: ``--symmetries --min-distance 3
+    --min-angle 30``)."""
+    parser.add_argument("--symmetries", action="store_true",
+                        help="average the network's outputs over the image's 8 symmetries (test-time augmentation)")
+    parser.add_argument("--min-distance", type=float, default=0.0, metavar="PX",
+                        help="distinct proposals: drop one within PX pixels of a better one (0: plain top-k)")
+    parser.add_argument("--min-angle", type=float, metavar="DEG",
+                        help="with --min-distance: only when also turned by less than DEG degrees from it")

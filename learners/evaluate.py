@@ -427,6 +427,18 @@ class TrialRunner:
         return outcomes
 
 
+def proposal_options(symmetries: bool = False, min_distance_px: float = 0.0,
+                     min_angle_deg: float | None = None) -> dict[str, Any]:
+    """The proposal keyword arguments of :func:`evaluate_network` from their user-facing form (``min_angle_deg``
+    None: distance alone), ValueError naming a value out of range."""
+    if min_distance_px < 0.0:
+        raise ValueError(f"min_distance_px: expected >= 0 pixels, got {min_distance_px}")
+    if min_angle_deg is not None and not 0.0 < min_angle_deg <= 90.0:
+        raise ValueError(f"min_angle_deg: expected None or a value in (0, 90] degrees, got {min_angle_deg}")
+    angle = math.inf if min_angle_deg is None else math.radians(min_angle_deg)
+    return {"symmetries": bool(symmetries), "min_distance_px": float(min_distance_px), "min_angle": angle}
+
+
 def evaluate_network(runner: TrialRunner, model: "GraspNet", scenes: Sequence[HeldOutScene],
                      k: int = MAX_PROPOSALS, symmetries: bool = False, min_distance_px: float = 0.0,
                      min_angle: float = math.inf) -> list[SceneOutcome]:

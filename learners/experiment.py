@@ -96,16 +96,14 @@ class EvaluationSpec:
 
     def __post_init__(self) -> None:
         check_backend(self.backend, self.address, self.workers)
-        if self.min_distance_px < 0.0:
-            raise ValueError(f"evaluation.min_distance_px: expected >= 0 pixels, got {self.min_distance_px}")
-        if self.min_angle_deg is not None and not 0.0 < self.min_angle_deg <= 90.0:
-            raise ValueError(f"evaluation.min_angle_deg: expected None or a value in (0, 90] degrees, got "
-                             f"{self.min_angle_deg}")
+        self.proposal_options()  # a distance or angle out of range is refused here
 
     def proposal_options(self) -> dict[str, Any]:
         """The keyword arguments of :func:`learners.evaluate.evaluate_network` this section sets."""
-        angle = math.inf if self.min_angle_deg is None else math.radians(self.min_angle_deg)
-        return {"symmetries": self.test_time_symmetries, "min_distance_px": self.min_distance_px, "min_angle": angle}
+        try:
+            return ev.proposal_options(self.test_time_symmetries, self.min_distance_px, self.min_angle_deg)
+        except ValueError as error:
+            raise ValueError(f"evaluation.{error}") from None
 
     def runner(self, env_kwargs: Mapping[str, Any]) -> ev.TrialRunner:
         """A :class:`learners.evaluate.TrialRunner` of ``env_kwargs`` on this section's workers."""

@@ -66,6 +66,10 @@ class TeachSpec:
         file is found through the env arguments recorded in its training store).
     :param epochs: epochs of the continual task; None: the checkpoint's last continual task's.
     :param overrides: training-config overrides (``"train.lr=0.0005"`` or ``(key, value)``), applied last.
+    :param symmetries: average the network's outputs over the image's 8 symmetries in both evaluations.
+    :param min_distance_px: distinct proposals: drop one within this many pixels of a better one (and turned
+        by less than ``min_angle_deg`` from it); 0: the k most confident cells.
+    :param min_angle_deg: see ``min_distance_px``; None: distance alone.
     :param workers: env workers for collection and evaluation (0: in this process); not part of the request.
     """
 
@@ -82,6 +86,9 @@ class TeachSpec:
     old_objects: tuple[str, ...] | None = None
     epochs: int | None = None
     overrides: tuple[Any, ...] = ()
+    symmetries: bool = False
+    min_distance_px: float = 0.0
+    min_angle_deg: float | None = None
     workers: int = 2
 
     def __post_init__(self) -> None:
@@ -93,6 +100,11 @@ class TeachSpec:
             _require_int(name, getattr(self, name), 0)
         if self.epochs is not None:
             _require_int("epochs", self.epochs, 0)
+        self.proposal_options()
+
+    def proposal_options(self) -> dict[str, Any]:
+        """The proposal keyword arguments of :func:`learners.evaluate.evaluate_network` for both evaluations."""
+        return ev.proposal_options(self.symmetries, self.min_distance_px, self.min_angle_deg)
 
     def request(self) -> dict[str, Any]:
         """What shapes the run's results, JSON-able (all but the folder and ``workers``; the checkpoint's path made
@@ -152,13 +164,14 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     objects = [*new_keys, *old_keys]
     with ev.TrialRunner({**env_kwargs, "objects": new_entries + old_entries}, spec.workers) as runner:
         log(f"evaluating the checkpoint on {spec.scenes} held-out scenes of each of {len(objects)} objects ...")
-        before = ev.per_object_scores(ev.evaluate_network(runner, model, scenes, spec.proposals), spec.proposals,
-                                      objects)
+        options = spec.proposal_options()
+        before = ev.per_object_scores(ev.evaluate_network(runner, model, scenes, spec.proposals, **options),
+                                      spec.proposals, objects)
         log("continuing from the checkpoint on the new objects' data ...")
         checkpoint = run_sequence(config, overwrite=True)
         log("evaluating the new checkpoint on the same scenes ...")
         after_model = GraspNet.from_checkpoint(checkpoint)
-        after = ev.per_object_scores(ev.evaluate_network(runner, after_model, scenes, spec.proposals),
+        after = ev.per_object_scores(ev.evaluate_network(runner, after_model, scenes, spec.proposals, **options),
                                      spec.proposals, objects)
     table = "\n".join(before_after_table(before, after, new_keys, old_keys, spec.proposals))
     result = TeachResult(checkpoint, new_keys, old_keys, before, after, table, notes)
@@ -328,7 +341,7 @@ def write_results(output: Path, spec: TeachSpec, request: Mapping[str, Any], res
     summary, the disjointness counts); ``scores.json`` last, since it marks the run finished."""
     text = [f"# Teaching {', '.join(result.new_objects)} to {spec.checkpoint}", "",
             f"{spec.trials} quasi-random trials per new object; {spec.scenes} held-out scenes per object (evaluation "
-            f"seed {spec.eval_seed}), top-{spec.proposals}; 95% Wilson intervals. New checkpoint: "
+            f"seed {spec.eval_seed}), top-{spec.proposals}{proposal_note(spec)}; 95% Wilson intervals. New checkpoint: "
             f"{result.checkpoint}", "", result.table, "", *[f"- {note}" for note in result.notes]]
     (output / "teach.md").write_text("\n".join(text) + "\n")
     scores = {"request": dict(request), "checkpoint": str(result.checkpoint), "new_objects": result.new_objects,
@@ -337,6 +350,15 @@ def write_results(output: Path, spec: TeachSpec, request: Mapping[str, Any], res
     tmp = output / "scores.json.tmp"
     tmp.write_text(json.dumps(scores, indent=1, default=str))
     tmp.replace(output / "scores.json")
+
+
+def proposal_note(spec: TeachSpec) -> str:
+    """How the proposals were ranked, for the report line (empty for the paper's plain top-k)."""
+    parts = ["test-time symmetries"] if spec.symmetries else []
+    if spec.min_distance_px > 0.0:
+        angle = "" if spec.min_angle_deg is None else f", {spec.min_angle_deg:g} degrees"
+        parts.append(f"distinct proposals ({spec.min_distance_px:g} px{angle})")
+    return f" ({', '.join(parts)})" if parts else ""
 
 
 def _require_int(name: str, value: Any, minimum: int) -> None:

@@ -16,7 +16,7 @@ import argparse
 import json
 from pathlib import Path
 
-from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, run_script
+from grasp_env.cli import add_pool_arguments, add_proposal_arguments, checking_input, require_at_least, run_script
 
 
 def main() -> int:
@@ -36,6 +36,7 @@ def main() -> int:
     parser.add_argument("--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against")
     parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
     parser.add_argument("--out", type=Path, help="write the scores and every scene's outcome as JSON")
+    add_proposal_arguments(parser)
     args = parser.parse_args()
     require_at_least(1, scenes=args.scenes, proposals=args.proposals, threads=args.threads)
     require_at_least(0, workers=args.workers)
@@ -49,6 +50,8 @@ def main() -> int:
     from learners.report import score_table_markdown
 
     torch.set_num_threads(args.threads)
+    with checking_input():
+        options = ev.proposal_options(args.symmetries, args.min_distance, args.min_angle)
     objects = list(dict.fromkeys(name for entry in args.objects for name in set_members(entry) or (entry,)))
     training = list(args.training_data)
     if args.checkpoint:
@@ -65,7 +68,7 @@ def main() -> int:
     with ev.TrialRunner({**env_kwargs, "objects": objects}, args.workers, backend=args.backend,
                         address=args.address) as runner:
         if args.checkpoint:
-            outcomes = ev.evaluate_network(runner, model, scenes, args.proposals)
+            outcomes = ev.evaluate_network(runner, model, scenes, args.proposals, **options)
         else:
             policy, draws = (QuasiRandomPolicy(), args.proposals) if args.policy == "quasi_random" else \
                 (PrincipalAxisPolicy(), 1)

@@ -19,7 +19,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from grasp_env.cli import checking_input, require_at_least, run_script
+from grasp_env.cli import add_proposal_arguments, checking_input, require_at_least, run_script
 
 
 def main() -> int:
@@ -47,6 +47,7 @@ def main() -> int:
     parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--no-progress", action="store_true")
+    add_proposal_arguments(parser)
     args = parser.parse_args()
 
     import torch
@@ -61,7 +62,8 @@ def main() -> int:
                          trials=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
                          scenes=args.scenes, proposals=args.proposals, eval_seed=args.eval_seed, robot=args.robot,
                          old_objects=tuple(args.old_objects) if args.old_objects else None, epochs=args.epochs,
-                         overrides=tuple(args.set), workers=args.workers)
+                         overrides=tuple(args.set), symmetries=args.symmetries, min_distance_px=args.min_distance,
+                         min_angle_deg=args.min_angle, workers=args.workers)
     try:
         result = teach(spec, collect, overwrite=args.overwrite, progress=not args.no_progress)
     except KeyboardInterrupt:
