@@ -34,6 +34,7 @@ from learners.data import GraspSceneDataset, augmentation_name, load_task_data, 
 from learners.ewc import OnlineEWC
 from learners.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model import GraspNet, GraspNetConfig, load_checkpoint, load_weights, save_checkpoint
+from learners.replay import ReplayBuffer, mix_batches
 from learners.training_checks import check_task_data, claim_output_dir, store_env_kwargs
 
 MODES = ("baseline", "transfer", "continual")
@@ -98,6 +99,30 @@ class EWCConfig:
 
 
 @dataclass
+class ReplayConfig:
+    """Experience replay (:mod:`learners.replay`): a reservoir of ``buffer_size`` scenes of the earlier tasks
+    (0: none), ``per_batch`` of them appended to each batch of a later task, drawn with ``seed``. The buffer lives
+    for one run: a run started from a checkpoint begins with an empty one."""
+
+    buffer_size: int = 0
+    per_batch: int = 0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("buffer_size", "per_batch", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"replay.{name}: expected an int >= 0, got {value!r}")
+        if (self.buffer_size == 0) != (self.per_batch == 0):
+            raise ValueError(f"replay: buffer_size ({self.buffer_size}) and per_batch ({self.per_batch}) are both 0 "
+                             "(no replay) or both positive")
+
+    @property
+    def enabled(self) -> bool:
+        return self.buffer_size > 0
+
+
+@dataclass
 class DataConfig:
     """Where each task's scenes come from: the task's own ``datasets``, else ``pattern`` formatted
     with each object name (e.g. ``runs/data/{object}.h5``), else the shared ``paths``; always
@@ -141,6 +166,7 @@ class SequenceConfig:
     train: TrainConfig = field(default_factory=TrainConfig)
     ewc: EWCConfig = field(default_factory=EWCConfig)
     data: DataConfig = field(default_factory=DataConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
     init_checkpoint: str | None = None
     name: str = "sequence"
 
@@ -377,10 +403,12 @@ def train_task(
     ewc: OnlineEWC | None = None,
     logger: TrainingLogger | None = None,
     task_name: str = "task",
+    replay: Iterator[tuple[torch.Tensor, GridTargets]] | None = None,
 ) -> list[dict[str, Any]]:
     """Train ``model`` on one task for ``config.epochs`` epochs and return one record per epoch
     (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
-    ``continual`` mode and not accepted otherwise. Flushes denormal floats to zero while it runs."""
+    ``continual`` mode and not accepted otherwise; ``replay`` (:meth:`learners.replay.ReplayBuffer.batches`)
+    appends its next batch to each batch of the task. Flushes denormal floats to zero while it runs."""
     if mode == "continual" and ewc is None:
         raise ValueError("continual mode needs an OnlineEWC object")
     if mode != "continual" and ewc is not None:
@@ -401,6 +429,8 @@ def train_task(
         sums = dict.fromkeys([*LOSS_TERMS, "ewc_penalty", "total"], 0.0)
         count = 0
         for images, targets in loader:
+            if replay is not None:
+                images, targets = mix_batches(images, targets, next(replay))
             images, targets = images.to(device), targets.to(device)
             terms = grasp_loss(model(images), targets, encoding, weights, model.config.angle_bins)
             penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
@@ -523,6 +553,7 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
 
     logger = TrainingLogger(output, tensorboard=train_cfg.tensorboard)
     checkpoint = output / "checkpoint.pt"
+    buffer = ReplayBuffer(config.replay.buffer_size, config.replay.seed) if config.replay.enabled else None
     try:
         for task in config.tasks:
             started = time.perf_counter()
@@ -530,15 +561,23 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
             train_data, val_data = load_task_data(paths, model.config, task.objects, config.data.val_fraction,
                                                   seed=train_cfg.seed + len(history), augment=config.data.augment)
             task_cfg = dataclasses.replace(train_cfg, epochs=task.epochs if task.epochs is not None else train_cfg.epochs)
+            replaying = buffer is not None and len(buffer) > 0  # nothing to replay during the first task
+            replayed = buffer.batches(model.config, config.replay.per_batch, config.data.augment,
+                                      config.replay.seed + len(history)) if replaying else None
             epochs = train_task(model, train_data, val_data, task.mode, task_cfg,
-                                ewc=ewc if task.mode == "continual" else None, logger=logger, task_name=task.name)
+                                ewc=ewc if task.mode == "continual" else None, logger=logger, task_name=task.name,
+                                replay=replayed)
             consolidate(ewc, model, train_data, task_cfg)
+            replay_record = {"replayed_scenes": buffer.object_counts()} if replaying else {}
+            if buffer is not None:
+                buffer.offer(train_data.scenes)
             history.append({
                 "task": task.name, "mode": task.mode, "objects": list(train_data.object_names),
                 "datasets": [str(p) for p in paths], "env_kwargs": store_env_kwargs(paths), "epochs": task_cfg.epochs,
                 "train_scenes": len(train_data), "val_scenes": len(val_data),
                 "train_trials": train_data.num_trials(), "seconds": time.perf_counter() - started,
                 "final": {k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},
+                **replay_record,
             })
             payload = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
