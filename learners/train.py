@@ -30,7 +30,7 @@ import yaml
 from tqdm.auto import tqdm
 
 from grasp_env.config import ConfigError, build, load_config
-from learners.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader
+from learners.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader, scenes_in_store
 from learners.ewc import OnlineEWC
 from learners.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model import GraspNet, GraspNetConfig, load_checkpoint, load_weights, save_checkpoint
@@ -101,8 +101,9 @@ class EWCConfig:
 @dataclass
 class ReplayConfig:
     """Experience replay (:mod:`learners.replay`): a reservoir of ``buffer_size`` scenes of the earlier tasks
-    (0: none), ``per_batch`` of them appended to each batch of a later task, drawn with ``seed``. The buffer lives
-    for one run: a run started from a checkpoint begins with an empty one."""
+    (0: none), ``per_batch`` of them appended to each batch of a later task, drawn with ``seed``. A run started
+    from a checkpoint first offers the buffer the scenes of the checkpoint's own tasks (from the stores its
+    history records, which must still be there)."""
 
     buffer_size: int = 0
     per_batch: int = 0
@@ -525,6 +526,7 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
     elif not isinstance(config, SequenceConfig):
         config = SequenceConfig.from_dict(config)
     check_sequence_data(config, require_both_labels)
+    buffer = replay_buffer(config)  # before the folder is claimed: a checkpoint's missing store is refused first
     output = claim_output_dir(config.output_dir, config.name, overwrite)
     config = dataclasses.replace(config, output_dir=str(output))
     train_cfg = config.train
@@ -553,7 +555,6 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
 
     logger = TrainingLogger(output, tensorboard=train_cfg.tensorboard)
     checkpoint = output / "checkpoint.pt"
-    buffer = ReplayBuffer(config.replay.buffer_size, config.replay.seed) if config.replay.enabled else None
     try:
         for task in config.tasks:
             started = time.perf_counter()
@@ -585,6 +586,28 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
     finally:
         logger.close()
     return checkpoint
+
+
+def replay_buffer(config: SequenceConfig) -> ReplayBuffer | None:
+    """The run's replay buffer (None without replay), already offered the scenes of ``init_checkpoint``'s tasks:
+    they are the earlier tasks of this run."""
+    if not config.replay.enabled:
+        return None
+    buffer = ReplayBuffer(config.replay.buffer_size, config.replay.seed)
+    if config.init_checkpoint:
+        for record in load_checkpoint(config.init_checkpoint)["history"]:
+            buffer.offer(recorded_task_scenes(record))
+    return buffer
+
+
+def recorded_task_scenes(record: Mapping[str, Any]) -> list:
+    """The training scenes of a finished task, from the stores and objects its history ``record`` names (all
+    its scenes: a validation split is not recorded); ConfigError naming a store that is gone."""
+    missing = [p for p in record.get("datasets", []) if not Path(p).is_file()]
+    if missing or not record.get("datasets"):
+        raise ConfigError(f"replay: the stores of the checkpoint's task {record.get('task')!r} are not found "
+                          f"({missing or 'none recorded'}); the buffer cannot hold its scenes")
+    return scenes_in_store(record["datasets"], record.get("objects"))
 
 
 def load_training_state(path: str | Path) -> tuple[GraspNet, OnlineEWC | None, list[dict[str, Any]], dict[str, Any]]:

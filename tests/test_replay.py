@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import pytest
 import torch
 
+from grasp_env.config import ConfigError
 from learners import train as training
 from learners.data import GraspSceneDataset, scenes_in_store
 from learners.model import GraspNetConfig
@@ -101,3 +102,25 @@ def test_a_later_tasks_batches_carry_the_earlier_tasks_scenes(tmp_path, monkeypa
     assert all(any(torch.equal(image, stored["bar"][i][0]) for i in range(8)) for image in replayed)
     assert not any(torch.equal(image, stored["block"][i][0]) for image in replayed for i in range(8))
     assert len({image.sum().item() for image in replayed}) == 5  # each pass through the buffer shows all 5
+
+
+def test_a_run_from_a_checkpoint_replays_the_checkpoints_own_tasks(tmp_path):
+    bar = SyntheticObject("bar", (220, 60, 60))
+    block = SyntheticObject("block", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any")
+    for i, obj in enumerate((bar, block)):
+        write_synthetic_dataset(tmp_path / f"{obj.name}.h5", [obj], num_scenes=6, image_size=32, trials_per_scene=6,
+                                seed=i)
+    base = {"name": "base", "output_dir": str(tmp_path / "base"), "model": CONFIG.to_dict(),
+            "train": {"epochs": 1, "seed": 0, "progress": False, "tensorboard": False},
+            "data": {"pattern": str(tmp_path / "{object}.h5"), "val_fraction": 0.0},
+            "tasks": [{"name": "bar", "mode": "baseline", "objects": ["bar"]}]}
+    checkpoint = run_sequence(base)
+    more = {**base, "output_dir": str(tmp_path / "more"), "model": None, "init_checkpoint": str(checkpoint),
+            "replay": {"buffer_size": 4, "per_batch": 1}, "tasks": [{"name": "block", "mode": "continual",
+                                                                     "objects": ["block"]}]}
+    history = torch.load(run_sequence(more), weights_only=True)["history"]
+    assert history[-1]["replayed_scenes"] == {"bar": 4}
+    (tmp_path / "bar.h5").unlink()
+    with pytest.raises(ConfigError, match=r"replay: the stores of the checkpoint's task 'bar' are not found"):
+        run_sequence({**more, "output_dir": str(tmp_path / "gone")})
+    assert not (tmp_path / "gone").exists()  # refused before anything is written
