@@ -25,7 +25,7 @@ from __future__ import annotations
 import errno
 import os
 import sys
-from argparse import ArgumentParser
+from argparse import ArgumentParser, Namespace
 from contextlib import contextmanager
 from typing import Callable, Iterator, NoReturn
 
@@ -123,3 +123,20 @@ def add_proposal_arguments(parser: ArgumentParser) -> None:
                         help="distinct proposals: drop one within PX pixels of a better one (0: plain top-k)")
     parser.add_argument("--min-angle", type=float, metavar="DEG",
                         help="with --min-distance: only when also turned by less than DEG degrees from it")
+
+
+def add_heldout_arguments(parser: ArgumentParser, seed_help: str = "evaluation seed (held-out scenes)") -> None:
+    """The options of a closed-loop evaluation on held-out scenes: ``--scenes``, ``--proposals``, ``--seed``,
+    ``--robot``, ``--threads`` and the proposal ranking's (:func:`add_proposal_arguments`)."""
+    parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
+    parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
+    parser.add_argument("--seed", type=int, default=1, help=seed_help)
+    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
+    parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
+    add_proposal_arguments(parser)
+
+
+def require_heldout_arguments(args: Namespace) -> None:
+    """Refuse counts out of range among the options of :func:`add_heldout_arguments` and ``--workers``."""
+    require_at_least(1, scenes=args.scenes, proposals=args.proposals, threads=args.threads)
+    require_at_least(0, workers=args.workers)

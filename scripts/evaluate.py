@@ -16,7 +16,8 @@ import argparse
 import json
 from pathlib import Path
 
-from grasp_env.cli import add_pool_arguments, add_proposal_arguments, checking_input, require_at_least, run_script
+from grasp_env.cli import (add_heldout_arguments, add_pool_arguments, checking_input, require_heldout_arguments,
+                           run_script)
 
 
 def main() -> int:
@@ -27,23 +28,17 @@ def main() -> int:
     parser.add_argument("--objects", nargs="+", default=["all"],
                         help="object names, sets (simple, complex, all), generated families (generated, "
                              "generated:hard, ...) or paths")
-    parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
-    parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
-    parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
+    add_heldout_arguments(parser, seed_help="evaluation seed (held-out scenes, random policies)")
     add_pool_arguments(parser)
-    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
     parser.add_argument("--image-size", type=int, default=64, help="for --policy (a checkpoint has its own)")
     parser.add_argument("--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
     parser.add_argument("--out", type=Path, help="write the scores and every scene's outcome as JSON")
-    add_proposal_arguments(parser)
     args = parser.parse_args()
-    require_at_least(1, scenes=args.scenes, proposals=args.proposals, threads=args.threads)
-    require_at_least(0, workers=args.workers)
+    require_heldout_arguments(args)
 
     import torch
 
-    from grasp_env.objects import set_members
+    from grasp_env.objects import expand_sets
     from grasp_env.policies import PrincipalAxisPolicy, QuasiRandomPolicy
     from learners import evaluate as ev
     from learners.model import GraspNet, load_checkpoint
@@ -52,7 +47,7 @@ def main() -> int:
     torch.set_num_threads(args.threads)
     with checking_input():
         options = ev.proposal_options(args.symmetries, args.min_distance, args.min_angle)
-    objects = list(dict.fromkeys(name for entry in args.objects for name in set_members(entry) or (entry,)))
+    objects = expand_sets(args.objects)
     training = list(args.training_data)
     if args.checkpoint:
         state = load_checkpoint(args.checkpoint)

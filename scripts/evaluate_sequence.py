@@ -17,7 +17,7 @@ import argparse
 import json
 from pathlib import Path
 
-from grasp_env.cli import add_proposal_arguments, checking_input, require_at_least, run_script
+from grasp_env.cli import add_heldout_arguments, checking_input, require_heldout_arguments, run_script
 
 
 def main() -> int:
@@ -26,21 +26,15 @@ def main() -> int:
     parser.add_argument("--runs", nargs="+", required=True, metavar="LABEL=FOLDER",
                         help="training-run folders (scripts/train.py output), each with a label")
     parser.add_argument("--objects", nargs="+", required=True, help="the objects scored (names, sets, families)")
-    parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
-    parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
-    parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes)")
-    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
+    add_heldout_arguments(parser)
     parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--out", type=Path, help="write the matrices, score tables and metrics as JSON")
-    add_proposal_arguments(parser)
     args = parser.parse_args()
-    require_at_least(1, scenes=args.scenes, proposals=args.proposals, threads=args.threads)
-    require_at_least(0, workers=args.workers)
+    require_heldout_arguments(args)
 
     import torch
 
-    from grasp_env.objects import set_members
+    from grasp_env.objects import expand_sets
     from learners import continual_eval as ce
     from learners import evaluate as ev
     from learners.model import GraspNet, load_checkpoint
@@ -55,7 +49,7 @@ def main() -> int:
             runs[label] = folder
         options = ev.proposal_options(args.symmetries, args.min_distance, args.min_angle)
         image_size = GraspNet.from_checkpoint(load_checkpoint(args.before)).config.image_size[0]
-        objects = list(dict.fromkeys(name for entry in args.objects for name in set_members(entry) or (entry,)))
+        objects = expand_sets(args.objects)
         results = ce.score_runs(args.before, runs, objects, args.scenes, args.seed,
                                 {"robot": args.robot, "image_size": image_size}, args.proposals, options, args.workers)
     print(f"from {args.before}: {args.scenes} held-out scenes per object, seed {args.seed}, top-{args.proposals}")

@@ -118,6 +118,8 @@ USER_ERRORS = {
     "collect.py": (["--objects", "bar", "--trials", "0", "--out", "a.h5"], ["trials_per_object", "got 0"]),
     "train.py": (["--config", "missing.yaml"], ["missing.yaml: no such file or directory"]),
     "evaluate.py": (["--checkpoint", "notes.txt"], ["notes.txt is not a GraspNet checkpoint", "a text file"]),
+    "evaluate_sequence.py": (["--before", "notes.txt", "--runs", "ewc", "--objects", "bar"],
+                             ["--runs: expected LABEL=FOLDER, got 'ewc'"]),
     "teach.py": (["--checkpoint", "notes.txt", "--objects", "bar", "--output-dir", "taught"],
                  ["notes.txt is not a GraspNet checkpoint", "a text file"]),
     "evaluate_clear.py": (["--checkpoint", "notes.txt"], ["notes.txt is not a GraspNet checkpoint", "a text file"]),

@@ -45,7 +45,7 @@ from grasp_env.objects.generated import (GENERATED_LIMITS, GeneratedFamily, gene
 from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
 from grasp_env.objects.primitives import (ABS, PINE, POLYPROPYLENE, RGBA, RUBBER, STEEL, WOOD, Box, ConvexMesh,
                                           Cylinder, Primitive, Prism, Sphere, Vec3)
-from grasp_env.objects.resolve import AnyObject, object_key, object_keys, resolve_objects, set_members
+from grasp_env.objects.resolve import AnyObject, expand_sets, object_key, object_keys, resolve_objects, set_members
 from grasp_env.objects.spec import (CATEGORIES, DEFAULT_RESTITUTION, DEFAULT_ROLLING_FRICTION,
                                     DEFAULT_SPINNING_FRICTION, MAX_PRIMITIVES, Category, ObjectSpec, ReferenceGrasp,
                                     place_on_table)
@@ -64,6 +64,6 @@ __all__ = [
     "fit_problems", "forget_cached_shapes", "generate_object", "generated_object", "get_object_pose",
     "get_object_spec", "is_closed_mesh", "is_generated_name", "load_user_object", "mass_offset_of", "measure_fit",
     "mesh_mass_properties", "object_key", "object_keys", "object_names", "parse_family", "place_on_table",
-    "read_obj", "reset_object_pose", "resolve_objects", "rotation_from_rpy", "set_members", "support_margin",
+    "read_obj", "expand_sets", "reset_object_pose", "resolve_objects", "rotation_from_rpy", "set_members", "support_margin",
     "world_vertices", "yaw_quaternion",
 ]

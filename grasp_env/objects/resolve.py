@@ -4,7 +4,7 @@ objects, and the stable key that identifies each object."""
 from __future__ import annotations
 
 import os
-from typing import Any, Mapping, Union
+from typing import Any, Iterable, Mapping, Union
 
 from grasp_env.conventions import OBJECT_SETS
 from grasp_env.errors import UserError
@@ -47,6 +47,12 @@ def set_members(entry: Any) -> tuple[str, ...] | None:
         return OBJECT_SETS[entry]
     family = parse_family(entry)
     return None if family is None else family.names()
+
+
+def expand_sets(entries: Iterable[str]) -> list[str]:
+    """Command-line object entries with each set name or generated family replaced by its members, each once, in
+    order (other entries, names or paths, as given)."""
+    return list(dict.fromkeys(name for entry in entries for name in set_members(entry) or (entry,)))
 
 
 def object_key(obj: Any) -> str:
