@@ -9,7 +9,8 @@ Modes (paper, sections 3.2 and 5):
 
 :func:`run_sequence` runs a whole task sequence from a :class:`SequenceConfig` (YAML under
 ``configs/sequence/``): after every task the EWC object is consolidated on that task's training scenes, so any
-checkpoint can later be taught a new object with only that object's data.
+checkpoint can later be taught a new object with only that object's data. With a ``replay`` section
+(:class:`ReplayConfig`, :mod:`learners.replay`) each later task's batches also carry scenes of the earlier tasks.
 """
 
 from __future__ import annotations
