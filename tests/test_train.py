@@ -190,11 +190,15 @@ def test_runs_are_repeatable_with_a_seed(stores, tmp_path):
 def test_config_files_parse_and_unknown_keys_are_rejected(stores, tmp_path):
     # configs/reproduce/ holds the experiment presets of scripts/reproduce.py (tests/test_reproduce.py).
     paths = sorted((REPO / "configs" / "sequence").glob("*.yaml"))
-    assert len(paths) == 3
+    assert len(paths) == 5
     for path in paths:
         config = SequenceConfig.from_yaml(path)
-        assert config.tasks and config.model is not None, path
-        assert config.tasks[0].mode == "baseline" and all(t.mode == "continual" for t in config.tasks[1:])
+        assert config.tasks, path
+        if config.init_checkpoint:  # a sequence continued from a trained network: its architecture, tasks continual
+            assert config.model is None and all(t.mode == "continual" for t in config.tasks), path
+        else:
+            assert config.model is not None and config.tasks[0].mode == "baseline", path
+            assert all(t.mode == "continual" for t in config.tasks[1:]), path
     bad = sequence_dict(stores, tmp_path / "x")
     bad["train"]["learning_rate"] = 0.1
     with pytest.raises(ValueError, match=r"unknown keys \['learning_rate'\] in train"):
