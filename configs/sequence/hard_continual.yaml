@@ -6,7 +6,7 @@
 #   python scripts/evaluate.py --checkpoint runs/best/train/joint/checkpoint.pt --objects generated:hard:120 \
 #       --scenes 10 --seed 2 --symmetries --min-distance 3 --min-angle 30
 # (then 30 scenes of seed 3 for the 11 lowest). Pooled over those 40 scenes their zero-shot success@4 is 0.70,
-# 0.70 and 0.72 (success@1 0.10, 0.10, 0.10): no object of the 120 reached the issue's <= 0.6 at success@4.
+# 0.70 and 0.725 (success@1 0.10, 0.10, 0.075): no object of the 120 reached the issue's <= 0.6 at success@4.
 # Their 1000 quasi-random trials each (the built-in objects' budget):
 #   python scripts/collect.py --objects gen_hard_026 gen_hard_086 gen_hard_100 --trials 1000 --trials-per-scene 10 \
 #       --seed 0 --image-size 64 --out runs/hard/data/grasps.h5
