@@ -325,3 +325,13 @@ def test_a_user_objects_heldout_scenes_do_not_depend_on_how_its_path_is_spelled(
     assert [s.scene for s in relative] == [s.scene for s in absolute]
     heavier = ev.make_heldout_scenes([{"path": "block.obj", "mass": 0.5}], 1, seed=5, env_kwargs=kwargs)
     assert heavier[0].seed != relative[0].seed  # another object, other scenes
+
+
+def test_proposal_options_are_converted_from_their_command_line_form_and_checked():
+    assert ev.proposal_options(True, 3.0, 30.0) == {"symmetries": True, "min_distance_px": 3.0,
+                                                    "min_angle": pytest.approx(np.pi / 6)}
+    assert ev.proposal_options() == {"symmetries": False, "min_distance_px": 0.0, "min_angle": float("inf")}
+    with pytest.raises(ValueError, match="min_distance_px: expected >= 0 pixels, got -1"):
+        ev.proposal_options(min_distance_px=-1)
+    with pytest.raises(ValueError, match=r"min_angle_deg: expected None or a value in \(0, 90\] degrees, got 120"):
+        ev.proposal_options(min_distance_px=3.0, min_angle_deg=120)

@@ -14,7 +14,7 @@ import torch
 
 from learners.model import GraspNetConfig, load_checkpoint
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
-from learners.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries
+from learners.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries, proposal_note
 from learners.train import run_sequence
 from learners.training_checks import OutputDirError
 
@@ -145,3 +145,10 @@ def test_the_teaching_folder_is_fresh_resumed_for_the_same_request_or_refused(tm
         TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t").request()  # workers do not shape the results
     with pytest.raises(ValueError, match=r"trials: expected an int >= 1, got 0"):
         TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", trials=0)
+    ranked = TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", symmetries=True, min_distance_px=3.0,
+                       min_angle_deg=30.0)
+    assert ranked.request() != TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t").request()  # not resumed
+    assert ranked.proposal_options()["symmetries"] and proposal_note(ranked) == \
+        " (test-time symmetries, distinct proposals (3 px, 30 degrees))"
+    with pytest.raises(ValueError, match="min_distance_px: expected >= 0 pixels, got -2"):
+        TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", min_distance_px=-2.0)
