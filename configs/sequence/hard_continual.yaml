@@ -15,7 +15,7 @@
 #   naive fine-tuning: ... --lambda-reg 0 --output-dir runs/hard/naive
 #   experience replay: ... --lambda-reg 0 --set replay.buffer_size=100 --set replay.per_batch=2 --output-dir runs/hard/replay
 #   joint training:    python scripts/train.py --config configs/sequence/hard_joint.yaml
-# Training, EWC and data settings: the best preset's (configs/reproduce/best.yaml), 7 epochs per continual task.
+# Training and data settings: the best preset's (configs/reproduce/best.yaml), 7 epochs per continual task; EWC below.
 name: hard_ewc
 output_dir: runs/hard/ewc
 init_checkpoint: runs/best/train/joint/checkpoint.pt
@@ -31,7 +31,10 @@ train:
   confidence_loss: bce
   seed: 0
   num_threads: 1
-ewc: {lambda_reg: 1000.0, gamma: 1.0}
+# lambda 100, chosen on validation scenes (seed 2, 20 per object) among the best preset's 1000, 100 and 10: gain /
+# forgetting (largest) at success@1 +0.017 / 0.004 (0.10), +0.200 / 0.012 (0.10), +0.333 / 0.069 (0.60); at
+# success@4 +0.100 / 0.023 (0.25), +0.083 / 0.000 (0.05), +0.167 / 0.015 (0.10)
+ewc: {lambda_reg: 100.0, gamma: 1.0}
 data:
   paths: [runs/hard/data/grasps.h5]
   val_fraction: 0.0
