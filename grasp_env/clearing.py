@@ -23,12 +23,12 @@ from __future__ import annotations
 
 import zlib
 from collections import Counter
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Sequence
 
 import numpy as np
 
-from grasp_env.conventions import SCENE_LAYOUTS, clearing_action
+from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.policies import GraspPolicy, NoGraspError
 from grasp_env.workers import EnvCache, EnvSpec
 
@@ -74,14 +74,38 @@ def round_seeds(seed: int, layout: str, rounds: int) -> list[tuple[int, int]]:
     return [(draw(r), draw(r, POLICY_ENTRY)) for r in range(int(rounds))]
 
 
-def run_round(env: Any, policy: GraspPolicy, seed: int, policy_seed: int) -> ClearingRound:
-    """One clearing round of ``policy`` on the GraspClear-v0 ``env`` from the scene of reset seed ``seed``."""
+@dataclass
+class ClearingStep:
+    """One image of a recorded round and what came of it: the RGB image and depth the policy saw, the camera's
+    intrinsics, the grasp tried (``[x, y, theta]``, None when the policy declined or the round had ended), its
+    outcome (``failure_reason`` "none" for a success), the object grasped, and the objects on the table."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    intrinsics: np.ndarray
+    objects: list[str]
+    grasp: np.ndarray | None = None
+    failure_reason: str | None = None
+    grasped: str | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.failure_reason == "none"
+
+
+def run_round(env: Any, policy: GraspPolicy, seed: int, policy_seed: int,
+              record: list[ClearingStep] | None = None) -> ClearingRound:
+    """One clearing round of ``policy`` on the GraspClear-v0 ``env`` from the scene of reset seed ``seed``.
+
+    With a list ``record``, appends a :class:`ClearingStep` per image the policy saw and one for the table at the
+    end (the round's outcome does not depend on it)."""
     rng = np.random.default_rng(policy_seed)
     observation, info = env.reset(seed=seed)
     objects = list(info["objects"])
     reasons: list[str] = []
     terminated = False
     while not terminated:
+        step = _clearing_step(observation, info) if record is not None else None
         try:
             action = clearing_action(np.asarray(policy(observation, info, rng), dtype=np.float32))
         except NoGraspError:
@@ -89,13 +113,42 @@ def run_round(env: Any, policy: GraspPolicy, seed: int, policy_seed: int) -> Cle
         observation, _, terminated, truncated, info = env.step(action)
         if info["grasps"] > len(reasons):
             reasons.append(str(info["failure_reason"]))
+            if step is not None:
+                step.grasp, step.failure_reason, step.grasped = action[:3].copy(), reasons[-1], info["grasped"]
+        if step is not None:
+            record.append(step)
         if truncated:
             raise RuntimeError("a GraspClear-v0 episode was truncated; its rounds end by the clearing rule only")
+    if record is not None:  # a decline returns the same image without describing it again: the last step's
+        record.append(_clearing_step(observation, info) if "depth" in info else replace(record[-1], grasp=None))
     return ClearingRound(seed=int(seed), policy_seed=int(policy_seed), objects=objects,
                          objects_total=int(info["objects_total"]), objects_cleared=int(info["objects_cleared"]),
                          objects_lost=int(info["objects_lost"]), grasps=int(info["grasps"]),
                          successes=int(info["successes"]), end_reason=str(info["end_reason"]),
                          failure_reasons=reasons)
+
+
+def _clearing_step(observation: np.ndarray, info: dict[str, Any]) -> ClearingStep:
+    return ClearingStep(rgb=np.asarray(observation[..., :3], dtype=np.uint8).copy(),
+                        depth=np.asarray(info["depth"]).copy(), intrinsics=np.asarray(info["intrinsics"]).copy(),
+                        objects=list(info["objects"]))
+
+
+def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, round_index: int = 0,
+                 env_id: str = QUALIFIED_CLEAR_ENV_ID) -> tuple[ClearingRound, list[ClearingStep]]:
+    """Round ``round_index`` of the benchmark of evaluation seed ``seed`` (the same seeds, so the same round as
+    the benchmark's on ``env_kwargs``'s layout), played here in an env made as a worker makes it, recorded step by
+    step (:func:`run_round`'s ``record``)."""
+    if isinstance(round_index, bool) or not isinstance(round_index, (int, np.integer)) or round_index < 0:
+        raise ValueError(f"round_index: expected an int >= 0, got {round_index!r}")
+    layout = env_kwargs.get("layout", "pile")
+    round_seed, policy_seed = round_seeds(seed, layout, round_index + 1)[round_index]
+    env = EnvSpec.of(env_id, env_kwargs).make()
+    try:
+        record: list[ClearingStep] = []
+        return run_round(env, policy, round_seed, policy_seed, record), record
+    finally:
+        env.close()
 
 
 @dataclass(frozen=True)

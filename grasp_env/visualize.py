@@ -12,9 +12,11 @@ from typing import TYPE_CHECKING, Sequence
 import cv2
 import numpy as np
 
+from grasp_env.conventions import action_to_pixel
 from grasp_env.gripper import GRIPPER_MAX_OPENING
 
 if TYPE_CHECKING:
+    from grasp_env.clearing import ClearingStep
     from grasp_env.store import GraspDataset
 
 SUCCESS_RGB = (0, 255, 0)
@@ -163,4 +165,29 @@ def dataset_contact_sheet(dataset: GraspDataset, max_scenes: int = 16, columns: 
         drawn = [draw_grasps(v, trials.pixel, trials.theta, trials.success, opening, scale=scale) for v in views]
         tiles.append(np.concatenate(drawn, axis=1))
         labels.append(f"{scene.object_name} #{row}: {int(trials.success.sum())}/{len(trials)}")
+    return contact_sheet(tiles, columns=min(columns, len(tiles)), labels=labels)
+
+
+def clearing_sheet(steps: Sequence[ClearingStep], scale: int = 3, columns: int = 6) -> np.ndarray:
+    """A recorded clearing round step by step (:func:`grasp_env.clearing.record_round`): each image the policy saw
+    with the grasp it chose drawn (green: the object lifted and taken away, red: a failure), labelled with the
+    step, the objects on the table and what came of the grasp (the object cleared, the failure, or a decline),
+    then the table at the end."""
+    if not steps:
+        raise ValueError("clearing_sheet: no steps recorded")
+    tiles, labels = [], []
+    for number, step in enumerate(steps, start=1):
+        rgb = _check_rgb(step.rgb, f"step {number}'s rgb")
+        if step.grasp is None:
+            tiles.append(draw_grasps(rgb, np.zeros((0, 2)), np.zeros(0), np.zeros(0, bool), 0.0, scale=scale))
+            last = number == len(steps)
+            labels.append(f"end: {len(step.objects)} left" if last else f"{number}: declined, {len(step.objects)} left")
+            continue
+        height, width = rgb.shape[:2]
+        pixel, theta = action_to_pixel(step.grasp, width, height)
+        opening = opening_in_pixels(step.intrinsics, step.depth, pixel[None], np.array([theta]))
+        tiles.append(draw_grasps(rgb, pixel[None], np.array([theta]), np.array([step.success]), opening,
+                                 scale=scale, thickness=2))
+        outcome = step.grasped if step.success else step.failure_reason
+        labels.append(f"{number}: {len(step.objects)} on table, {outcome}")
     return contact_sheet(tiles, columns=min(columns, len(tiles)), labels=labels)

@@ -27,6 +27,12 @@ from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, 
 METHODS = ("analytic", "quasi_random")
 
 
+def clearing_env_kwargs(args: argparse.Namespace, image_size: int, layout: str) -> dict[str, object]:
+    """GraspClear-v0's arguments for a method of images of ``image_size`` on ``layout``."""
+    return {"objects": args.objects, "robot": args.robot, "image_size": image_size,
+            "num_objects": args.num_objects, "layout": layout}
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS, help="baseline policies")
@@ -44,9 +50,13 @@ def main() -> int:
     parser.add_argument("--training-data", nargs="*", type=Path, default=[],
                         help="store files whose scene seeds the rounds must not share")
     parser.add_argument("--out", type=Path, help="write the scores and every round as JSON")
+    parser.add_argument("--pictures", type=Path,
+                        help="folder (e.g. runs/clear/pictures) for a PNG per method and layout of one benchmark "
+                             "round step by step, the chosen grasps drawn")
+    parser.add_argument("--picture-round", type=int, default=0, help="which round --pictures draws")
     args = parser.parse_args()
     require_at_least(1, rounds=args.rounds, num_objects=args.num_objects)
-    require_at_least(0, workers=args.workers)
+    require_at_least(0, workers=args.workers, picture_round=args.picture_round)
     if not args.methods and args.checkpoint is None:
         parser.error("nothing to evaluate: give --methods or --checkpoint")
 
@@ -81,8 +91,7 @@ def main() -> int:
     with open_pool(args.workers, args.backend, args.address) as pool:
         for name, (policy, size) in methods.items():
             for layout in args.layouts:
-                env_kwargs = {"objects": args.objects, "robot": args.robot, "image_size": size,
-                              "num_objects": args.num_objects, "layout": layout}
+                env_kwargs = clearing_env_kwargs(args, size, layout)
                 start = time.perf_counter()
                 rounds, stats = run_clearing(pool, policy, env_kwargs, args.rounds, args.seed)
                 scores = clearing_scores(rounds)
@@ -98,6 +107,18 @@ def main() -> int:
         retried = [r.to_dict() for r in pool.retries]
     for row in retried:
         print(f"retried: {row['item']}: {row['reason']}")
+    if args.pictures:
+        from grasp_env.clearing import record_round
+        from grasp_env.visualize import clearing_sheet, save_png
+
+        for name, (policy, size) in methods.items():
+            for layout in args.layouts:
+                env_kwargs = clearing_env_kwargs(args, size, layout)
+                played, steps = record_round(policy, env_kwargs, args.seed, args.picture_round)
+                path = save_png(args.pictures / f"{name}_{layout}_round{args.picture_round}.png",
+                                clearing_sheet(steps))
+                print(f"{path}: {layout} round {args.picture_round} of {name}, {played.objects_cleared} of "
+                      f"{played.objects_total} cleared in {played.grasps} grasps ({played.end_reason})")
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results,

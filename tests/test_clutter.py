@@ -245,3 +245,28 @@ def test_lifting_two_objects_at_once_is_the_failure_multiple_objects(make_env):
     assert reward == 0.0 and info["failure_reason"] == "multiple_objects"
     assert info["lifted"] == [1, 2] and info["grasped"] == "t_shape" and info["grasped_index"] in (1, 2)
     assert info["lift_height"] >= 0.1
+
+
+def test_a_recorded_round_is_the_benchmarks_round_and_its_sheet_draws_every_grasp():
+    from grasp_env.clearing import record_round
+    from grasp_env.visualize import FAILURE_RGB, SUCCESS_RGB, clearing_sheet
+
+    kwargs = dict(objects="box", robot="gripper", image_size=SIZE, num_objects=3, layout="packed")
+    job = ClearingJob(EnvSpec.of(f"grasp_env:{CLEAR_ENV_ID}", kwargs), ScriptedPolicy())
+    with open_pool(0) as pool:
+        (benchmark_round,), _ = run_all(pool, job, round_seeds(7, "packed", 2)[1:])
+    recorded, steps = record_round(ScriptedPolicy(), kwargs, seed=7, round_index=1)
+    assert recorded == benchmark_round
+    # One step per image the policy saw (each grasp, then the decline) and the table at the end.
+    assert len(steps) == recorded.grasps + (recorded.end_reason == "declined") + 1
+    tried = [s for s in steps if s.grasp is not None]
+    assert [s.failure_reason for s in tried] == recorded.failure_reasons
+    assert [len(s.objects) for s in steps[:2]] == [3, 3] and len(steps[-1].objects) == 3 - recorded.objects_cleared
+    assert all(s.grasped in s.objects for s in tried if s.success)
+    sheet = clearing_sheet(steps, scale=2, columns=len(steps))
+    tile = SIZE * 2
+    assert sheet.shape[0] < 2 * tile and sheet.shape[1] >= len(steps) * tile  # one row of upscaled tiles
+    colours = {tuple(c) for c in sheet.reshape(-1, 3)}
+    assert FAILURE_RGB in colours and SUCCESS_RGB in colours  # the first grasp misses, a later one clears a box
+    with pytest.raises(ValueError, match="round_index"):
+        record_round(ScriptedPolicy(), kwargs, seed=7, round_index=-1)
