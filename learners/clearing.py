@@ -68,12 +68,15 @@ def run_clearing(pool: WorkerPool, policy: Any, env_kwargs: Mapping[str, Any], r
 @dataclass
 class NetworkPolicy:
     """A GraspNet as a clearing policy: the most confident of its S x S proposals, or a decline
-    (``NoGraspError``) when that confidence is below ``threshold``. Holds the checkpoint (a plain dict of tensors,
+    (``NoGraspError``) when that confidence is below ``threshold``; with ``symmetries`` the confidences are averaged
+    over the 8 symmetries of the image (test-time augmentation, :meth:`learners.model.GraspNet.predict`). Holds
+    the checkpoint (a plain dict of tensors,
     :func:`learners.model.load_checkpoint`), so it pickles to workers anywhere; the network is built on first use
     with one torch thread."""
 
     checkpoint: Mapping[str, Any]
     threshold: float = 0.5
+    symmetries: bool = False
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.threshold) <= 1.0:
@@ -81,7 +84,7 @@ class NetworkPolicy:
         self._model: "GraspNet | None" = None
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"checkpoint": self.checkpoint, "threshold": self.threshold}
+        return {"checkpoint": self.checkpoint, "threshold": self.threshold, "symmetries": self.symmetries}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -99,13 +102,14 @@ class NetworkPolicy:
         return self._model
 
     def describe(self) -> dict[str, Any]:
-        return {"name": "graspnet", "threshold": self.threshold}
+        return {"name": "graspnet", "threshold": self.threshold, "symmetries": self.symmetries}
 
     def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
         from learners.model import proposals_to_actions
 
         model = self.model
-        best = model.propose_rgbd(np.asarray(observation[..., :3], dtype=np.uint8), info["depth"], top_k=1)[0][0]
+        best = model.propose_rgbd(np.asarray(observation[..., :3], dtype=np.uint8), info["depth"], top_k=1,
+                                  symmetries=self.symmetries)[0][0]
         if best.confidence < self.threshold:
             raise NoGraspError(f"the network's best confidence {best.confidence:.3f} is below {self.threshold}")
         return proposals_to_actions([best], model.config.image_size)[0]

@@ -38,6 +38,9 @@ def main() -> int:
     parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS, help="baseline policies")
     parser.add_argument("--checkpoint", type=Path, help="also a GraspNet checkpoint (learners.train)")
     parser.add_argument("--threshold", type=float, default=0.5, help="the network declines below this confidence")
+    parser.add_argument("--symmetries", action="store_true",
+                        help="the network's confidences averaged over the 8 symmetries of the image (test-time "
+                             "augmentation, the best preset's)")
     parser.add_argument("--layouts", nargs="+", default=["pile", "packed"], choices=["pile", "packed"])
     parser.add_argument("--rounds", type=int, default=100, help="rounds per layout and method")
     parser.add_argument("--num-objects", type=int, default=5, help="objects per round")
@@ -75,7 +78,8 @@ def main() -> int:
 
         state = load_checkpoint(args.checkpoint)
         size = GraspNetConfig.from_dict(state["model_config"]).image_size[0]
-        methods[f"graspnet@{args.threshold:g}"] = (NetworkPolicy(state, args.threshold), size)
+        label = f"graspnet@{args.threshold:g}" + ("+tta" if args.symmetries else "")
+        methods[label] = (NetworkPolicy(state, args.threshold, args.symmetries), size)
         training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
     if training:
         stored_seeds, _ = ev.store_scene_keys(sorted(set(training)))

@@ -224,6 +224,12 @@ def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its
         NetworkPolicy(checkpoint, threshold=min(1.0, best.confidence + 1e-3))(observation, info, None)
     with pytest.raises(ValueError, match="threshold"):
         NetworkPolicy(checkpoint, threshold=1.5)
+    # With test-time symmetries: the most confident cell of the prediction averaged over the 8 symmetries.
+    averaged = model.propose_rgbd(observation[..., :3], info["depth"], top_k=1, symmetries=True)[0][0]
+    assert averaged.confidence != best.confidence  # the averaged prediction is another one
+    tta = pickle.loads(pickle.dumps(NetworkPolicy(checkpoint, threshold=0.0, symmetries=True)))
+    assert np.array_equal(tta(observation, info, None), proposals_to_actions([averaged], (SIZE, SIZE))[0])
+    assert tta.describe()["symmetries"] is True
 
 
 #: A settled pile (collected with seed 0): a T-shape lying on another; the grasp below closes on the upper one.
