@@ -168,7 +168,7 @@ def dataset_contact_sheet(dataset: GraspDataset, max_scenes: int = 16, columns: 
     return contact_sheet(tiles, columns=min(columns, len(tiles)), labels=labels)
 
 
-def clearing_sheet(steps: Sequence[ClearingStep], scale: int = 3, columns: int = 6) -> np.ndarray:
+def clearing_sheet(steps: Sequence[ClearingStep], scale: int = 3, columns: int = 8) -> np.ndarray:
     """A recorded clearing round step by step (:func:`grasp_env.clearing.record_round`): each image the policy saw
     with the grasp it chose drawn (green: the object lifted and taken away, red: a failure), labelled with the
     step, the objects on the table and what came of the grasp (the object cleared, the failure, or a decline),

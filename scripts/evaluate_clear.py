@@ -3,6 +3,8 @@
     python scripts/evaluate_clear.py --rounds 100 --seed 1                       # analytic and quasi-random
     python scripts/evaluate_clear.py --rounds 100 --objects generated --out runs/clear/generated.json
     python scripts/evaluate_clear.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --threshold 0.5
+    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods \
+        --pictures runs/clear/pictures        # a best-preset network; round 0 of each layout drawn step by step
 
 Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
 seed (grasp_env.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
