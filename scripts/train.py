@@ -90,15 +90,22 @@ def overrides_from_args(args: argparse.Namespace) -> list:
     return overrides + args.set
 
 
+def override_key(override: tuple[str, object] | str) -> str:
+    """The config key of an override, given as a (key, value) pair or as --set's ``KEY=VALUE``."""
+    return override[0] if isinstance(override, tuple) else override.split("=", 1)[0].strip()
+
+
 def main() -> None:
     args = parse_args()
     single = None if args.config else single_task_values(args.mode, args.name, args.objects, args.epochs,
                                                          args.init_checkpoint)
     overrides = overrides_from_args(args)
-    config = load_config(SequenceConfig, args.config, overrides, values=single)
     if single is not None and not args.init_checkpoint:  # a new model of its data's image size (unless --set)
-        size = data_image_size(data_paths(config))
-        config = load_config(SequenceConfig, None, [("model.image_size", list(size)), *overrides], values=single)
+        # The data are found without the model's overrides: those may only fit the data's size (a conv head's grid).
+        data_only = [o for o in overrides if not override_key(o).startswith("model.")]
+        size = data_image_size(data_paths(load_config(SequenceConfig, None, data_only, values=single)))
+        overrides = [("model.image_size", list(size)), *overrides]
+    config = load_config(SequenceConfig, args.config, overrides, values=single)
     checkpoint = run_sequence(config, overwrite=args.overwrite)
     print(history_table(load_checkpoint(checkpoint)["history"]))
     print(f"checkpoint: {checkpoint}")

@@ -242,6 +242,10 @@ def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_it
     assert result.returncode == 0, result.stderr
     checkpoint = tmp_path / "first" / "checkpoint.pt"
     assert load_checkpoint(checkpoint)["model_config"]["image_size"] == [32, 32]
+    # a conv head whose grid fits only the data's size (8 x 8 cells at 32 px; 32 x 32 at the default 128)
+    result = run("--output-dir", "conv", "--set", "model.head=conv", "--set", "model.grid_size=8")
+    assert result.returncode == 0, result.stderr
+    assert load_checkpoint(tmp_path / "conv" / "checkpoint.pt")["model_config"]["image_size"] == [32, 32]
     before = checkpoint.read_bytes()
     result = run("--output-dir", "first", "--set", "train.seed=5")
     assert result.returncode == 2 and result.stderr.startswith("error: output folder first already holds a "
