@@ -6,7 +6,7 @@ A round's outcome depends on its seeds only (scenes and policies are seeded), so
 number of workers or backend.
 
 A policy is anything with the interface of :mod:`grasp_env.policies` (``policy(observation, info, rng)``, raising
-``NoGraspError`` to decline); :class:`NetworkPolicy` makes one of a GraspNet: its most confident cell, declining
+``NoGraspError`` to decline); :class:`ClearingNetworkPolicy` makes one of a GraspNet: its most confident cell, declining
 when that confidence is below ``threshold`` (VGN's rule ends a round when the network proposes nothing).
 
 Intervals (:func:`clearing_scores`) are 95% Wilson intervals on the pooled counts (grasps for GSR, objects for
@@ -66,7 +66,7 @@ def run_clearing(pool: WorkerPool, policy: Any, env_kwargs: Mapping[str, Any], r
 
 
 @dataclass
-class NetworkPolicy:
+class ClearingNetworkPolicy:
     """A GraspNet as a clearing policy: the most confident of its S x S proposals, or a decline
     (``NoGraspError``) when that confidence is below ``threshold``; with ``symmetries`` the confidences are averaged
     over the 8 symmetries of the image (test-time augmentation, :meth:`learners.model.GraspNet.predict`). Holds

@@ -68,7 +68,7 @@ def main() -> int:
     from grasp_env.clearing import round_seeds
     from grasp_env.workers import open_pool
     from learners import evaluate as ev
-    from learners.clearing import NetworkPolicy, baseline_policies, clearing_scores, run_clearing
+    from learners.clearing import ClearingNetworkPolicy, baseline_policies, clearing_scores, run_clearing
 
     methods: dict[str, tuple[object, int]] = {}
     training = list(args.training_data)
@@ -81,7 +81,7 @@ def main() -> int:
         state = load_checkpoint(args.checkpoint)
         size = GraspNetConfig.from_dict(state["model_config"]).image_size[0]
         label = f"graspnet@{args.threshold:g}" + ("+tta" if args.symmetries else "")
-        methods[label] = (NetworkPolicy(state, args.threshold, args.symmetries), size)
+        methods[label] = (ClearingNetworkPolicy(state, args.threshold, args.symmetries), size)
         training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
     if training:
         stored_seeds, _ = ev.store_scene_keys(sorted(set(training)))

@@ -207,7 +207,7 @@ def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its
 
     import torch
 
-    from learners.clearing import NetworkPolicy
+    from learners.clearing import ClearingNetworkPolicy
     from learners.model import GraspNet, GraspNetConfig, proposals_to_actions
 
     torch.manual_seed(0)
@@ -216,18 +216,18 @@ def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its
     env = make_env(CLEAR_ENV_ID, objects="box", robot="gripper", image_size=SIZE, num_objects=2, layout="packed")
     observation, info = env.reset(seed=0)
     best = model.eval().propose_rgbd(observation[..., :3], info["depth"], top_k=1)[0][0]
-    policy = NetworkPolicy(checkpoint, threshold=0.0)
+    policy = ClearingNetworkPolicy(checkpoint, threshold=0.0)
     action = policy(observation, info, np.random.default_rng(0))
     assert np.array_equal(action, proposals_to_actions([best], (SIZE, SIZE))[0])
     assert np.array_equal(pickle.loads(pickle.dumps(policy))(observation, info, None), action)  # as a worker gets it
     with pytest.raises(NoGraspError, match="below"):
-        NetworkPolicy(checkpoint, threshold=min(1.0, best.confidence + 1e-3))(observation, info, None)
+        ClearingNetworkPolicy(checkpoint, threshold=min(1.0, best.confidence + 1e-3))(observation, info, None)
     with pytest.raises(ValueError, match="threshold"):
-        NetworkPolicy(checkpoint, threshold=1.5)
+        ClearingNetworkPolicy(checkpoint, threshold=1.5)
     # With test-time symmetries: the most confident cell of the prediction averaged over the 8 symmetries.
     averaged = model.propose_rgbd(observation[..., :3], info["depth"], top_k=1, symmetries=True)[0][0]
     assert averaged.confidence != best.confidence  # the averaged prediction is another one
-    tta = pickle.loads(pickle.dumps(NetworkPolicy(checkpoint, threshold=0.0, symmetries=True)))
+    tta = pickle.loads(pickle.dumps(ClearingNetworkPolicy(checkpoint, threshold=0.0, symmetries=True)))
     assert np.array_equal(tta(observation, info, None), proposals_to_actions([averaged], (SIZE, SIZE))[0])
     assert tta.describe()["symmetries"] is True
 
