@@ -28,6 +28,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from grasp_env.collect_spec import check_int
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.policies import GraspPolicy, NoGraspError
 from grasp_env.workers import EnvCache, EnvSpec
@@ -59,12 +60,10 @@ class ClearingRound:
 
 def round_seeds(seed: int, layout: str, rounds: int) -> list[tuple[int, int]]:
     """The (env reset seed, policy seed) of each of ``rounds`` rounds on ``layout`` (module docstring)."""
-    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-        raise ValueError(f"seed: expected an int >= 0, got {seed!r}")
+    check_int("seed", seed, 0)
     if layout not in SCENE_LAYOUTS:
         raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {layout!r}")
-    if isinstance(rounds, bool) or not isinstance(rounds, (int, np.integer)) or rounds < 1:
-        raise ValueError(f"rounds: expected an int >= 1, got {rounds!r}")
+    check_int("rounds", rounds, 1)
     layout_key = zlib.crc32(layout.encode("ascii"))
 
     def draw(*entries: int) -> int:
@@ -139,8 +138,7 @@ def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, rou
     """Round ``round_index`` of the benchmark of evaluation seed ``seed`` (the same seeds, so the same round as
     the benchmark's on ``env_kwargs``'s layout), played here in an env made as a worker makes it, recorded step by
     step (:func:`run_round`'s ``record``)."""
-    if isinstance(round_index, bool) or not isinstance(round_index, (int, np.integer)) or round_index < 0:
-        raise ValueError(f"round_index: expected an int >= 0, got {round_index!r}")
+    check_int("round_index", round_index, 0)
     layout = env_kwargs.get("layout", "pile")
     round_seed, policy_seed = round_seeds(seed, layout, round_index + 1)[round_index]
     env = EnvSpec.of(env_id, env_kwargs).make()

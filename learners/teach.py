@@ -29,7 +29,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from grasp_env.collect_spec import CollectFn, CollectionSpec
+from grasp_env.collect_spec import CollectFn, CollectionSpec, check_int
 from grasp_env.config import load_config
 from grasp_env.errors import UserError
 from learners import evaluate as ev
@@ -95,11 +95,11 @@ class TeachSpec:
         if not self.objects:
             raise ValueError("objects: name at least one new object")
         for name in ("trials", "trials_per_scene", "scenes", "proposals"):
-            _require_int(name, getattr(self, name), 1)
+            check_int(name, getattr(self, name), 1)
         for name in ("seed", "eval_seed", "workers"):
-            _require_int(name, getattr(self, name), 0)
+            check_int(name, getattr(self, name), 0)
         if self.epochs is not None:
-            _require_int("epochs", self.epochs, 0)
+            check_int("epochs", self.epochs, 0)
         self.proposal_options()
 
     def proposal_options(self) -> dict[str, Any]:
@@ -359,8 +359,3 @@ def proposal_note(spec: TeachSpec) -> str:
         angle = "" if spec.min_angle_deg is None else f", {spec.min_angle_deg:g} degrees"
         parts.append(f"distinct proposals ({spec.min_distance_px:g} px{angle})")
     return f" ({', '.join(parts)})" if parts else ""
-
-
-def _require_int(name: str, value: Any, minimum: int) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
