@@ -18,7 +18,8 @@ This module is the one home of each of them; the docstrings elsewhere point here
 * **Actions.** The normalised action is ``[ax, ay, at]`` in ``[-1, 1]^3``: ``u = (ax + 1) / 2 * W``,
   ``v = (ay + 1) / 2 * H``, ``theta = pi * at``; ``theta`` is the image-plane angle of the jaw-closing
   axis measured from ``+u`` towards ``+v``. A two-jaw grasp is symmetric under ``theta + pi``: its
-  canonical angle lies in ``(-pi/2, pi/2]`` (:func:`canonical_theta`).
+  canonical angle lies in ``(-pi/2, pi/2]`` (:func:`canonical_theta`). Two grasps are near copies when they lie
+  closer than a distance in pixels and turn the jaws by less than an angle (:func:`near_grasps`).
 * **Depth channel.** The observation's fourth channel is
   ``D = round(255 * (depth - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN))``, clipped to [0, 255].
 * **Objects.** The paper's 11 objects in its order, and the named sets ``simple``, ``complex``, ``all``.
@@ -99,6 +100,25 @@ def wrap_angle(theta: Any) -> Any:
 def canonical_theta(theta: Any) -> Any:
     """The representative of a symmetric two-jaw grasp angle in ``(-pi/2, pi/2]`` (numpy, floats or torch)."""
     return _wrap(theta, math.pi / 2)
+
+
+def near_grasps(pixels: np.ndarray, thetas: np.ndarray, others: np.ndarray, other_thetas: np.ndarray,
+                min_distance: float, min_angle: float = math.inf) -> np.ndarray:
+    """Whether each grasp (continuous pixels ``(n, 2)``, angles ``(n,)`` in radians) is a near copy of one of the
+    ``others`` (``(m, 2)``, ``(m,)``): closer than ``min_distance`` pixels to it and turned by less than
+    ``min_angle`` (radians, the jaws symmetric under theta + pi; ``inf``: any turn). Bool ``(n,)``; all False when
+    there are no others. The arithmetic keeps the inputs' dtype."""
+    pixels, others = np.asarray(pixels).reshape(-1, 2), np.asarray(others).reshape(-1, 2)
+    thetas, other_thetas = np.asarray(thetas).reshape(-1), np.asarray(other_thetas).reshape(-1)
+    if len(thetas) != len(pixels) or len(other_thetas) != len(others):
+        raise ValueError(f"near_grasps: {len(pixels)} pixels with {len(thetas)} angles, {len(others)} others with "
+                         f"{len(other_thetas)} angles")
+    if not len(others):
+        return np.zeros(len(pixels), dtype=bool)
+    close = (pixels[:, None, 0] - others[None, :, 0]) ** 2 + (pixels[:, None, 1] - others[None, :, 1]) ** 2 \
+        < min_distance ** 2
+    turned = np.abs(canonical_theta(thetas[:, None] - other_thetas[None, :])) < min_angle
+    return np.any(close & turned, axis=1)
 
 
 def action_to_pixel(action: np.ndarray, width: int, height: int) -> tuple[np.ndarray, float]:

@@ -33,7 +33,7 @@ import torch
 from torch import nn
 
 from grasp_env.config import ConfigError, build
-from grasp_env.conventions import canonical_theta, wrap_angle
+from grasp_env.conventions import near_grasps, wrap_angle
 from grasp_env.errors import UserError
 
 THETA_ENCODINGS = ("direct", "cos_sin")
@@ -501,10 +501,10 @@ def _distinct_grasps(order: np.ndarray, u: np.ndarray, v: np.ndarray, theta: np.
                      min_angle: float, top_k: int | None) -> np.ndarray:
     """The candidates of ``order`` (best first) that are no near copy (closer than ``min_distance`` pixels and
     turned by less than ``min_angle``) of one kept before them, up to ``top_k`` of them."""
+    pixels = np.stack([u, v], axis=-1)
     kept: list[int] = []
     for j in order:
-        near = [m for m in kept if (u[j] - u[m]) ** 2 + (v[j] - v[m]) ** 2 < min_distance ** 2]
-        if all(abs(canonical_theta(theta[j] - theta[m])) >= min_angle for m in near):
+        if not near_grasps(pixels[j], theta[j], pixels[kept], theta[kept], min_distance, min_angle)[0]:
             kept.append(int(j))
             if top_k is not None and len(kept) == top_k:
                 break
