@@ -73,7 +73,10 @@ class GraspClearEnv(GraspTupleEnv):
     ``objects_lost``, ``objects_left``, ``grasps`` (grasps tried; a decline is none), ``successes``,
     ``consecutive_failures``, ``declined`` and ``end_reason`` (None until the end, then one of
     :data:`END_REASONS`): over rounds, the grasp success rate is ``sum(successes) / sum(grasps)`` and the
-    declutter rate ``sum(objects_cleared) / sum(objects_total)``. A step's info also holds GraspTuple-v0's
+    declutter rate ``sum(objects_cleared) / sum(objects_total)``. ``failed_grasps``: the grasps (``[x, y, theta]``
+    float32 actions, oldest first) tried and failed since the episode's last success (``[]`` at reset and after
+    a success), so that a policy, stateless, need not try one of them again on a scene that the failures left
+    nearly unchanged (:class:`grasp_env.policies.FailedGraspAvoidance`). A step's info also holds GraspTuple-v0's
     step info (``is_success``, ``grasped``, ``failure_reason``, ...), ``lost`` (the keys of the objects lost
     in this step) and the reset info of the new image (``scene``, ``objects``, ``depth``, ``mask``,
     ``segmentation``, ``intrinsics``, ``extrinsics``, ``object_poses``, ``settle``), so that a policy can choose
@@ -100,11 +103,13 @@ class GraspClearEnv(GraspTupleEnv):
         self.max_consecutive_failures = int(max_consecutive_failures)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self._counts: ClearingCounts | None = None
+        self._failed_grasps: list[np.ndarray] = []
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         observation, info = super().reset(seed=seed, options=options)
         self._counts = ClearingCounts(objects_total=len(self._scene.objects))
-        info.update(self._counts.to_info())
+        self._failed_grasps = []
+        info.update(self._episode_info())
         return observation, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -117,7 +122,7 @@ class GraspClearEnv(GraspTupleEnv):
         if action[3] < 0:
             counts.declined, counts.end_reason = True, "declined"
             self._awaiting_step = False
-            info = {"is_success": False, "lost": [], **counts.to_info()}
+            info = {"is_success": False, "lost": [], **self._episode_info()}
             return self._last_observation.copy(), 0.0, True, False, info
         info = self._grasp(action[:3])
         counts.grasps += 1
@@ -125,8 +130,10 @@ class GraspClearEnv(GraspTupleEnv):
             counts.successes += 1
             counts.objects_cleared += 1
             counts.consecutive_failures = 0
+            self._failed_grasps = []
         else:
             counts.consecutive_failures += 1
+            self._failed_grasps.append(action[:3].astype(np.float32))
         taken = [info["grasped_index"]] if info["is_success"] else []
         scene, settle, lost = self._settle_what_is_left(taken)
         counts.objects_lost += len(lost)
@@ -138,8 +145,12 @@ class GraspClearEnv(GraspTupleEnv):
             counts.end_reason = "failures"
         terminated = counts.end_reason is not None
         self._awaiting_step = not terminated
-        info.update(scene_info, settle=settle, lost=lost, **counts.to_info())
+        info.update(scene_info, settle=settle, lost=lost, **self._episode_info())
         return observation, float(info["is_success"]), terminated, False, info
+
+    def _episode_info(self) -> dict[str, Any]:
+        """The counts and the failed grasps since the last success (the class docstring's Info)."""
+        return {**self._counts.to_info(), "failed_grasps": list(self._failed_grasps)}
 
     def _settle_what_is_left(self, taken: Sequence[int]) -> tuple[Scene, dict, list[str]]:
         """Takes the lifted object away, puts the robot at home, lets the rest settle to rest and takes away what
