@@ -18,6 +18,10 @@ touch in a pile make one component: the height map cannot tell them apart.
   the minor principal axis of those pixels (across the object's long axis); among several objects, one grasp
   per object, the largest first (``order="largest"``) or the highest first (``"highest"``).
 
+In GraspClear-v0 a deterministic policy would try a failed grasp again on a scene that the failure left nearly
+unchanged: :class:`FailedGraspAvoidance` (``PrincipalAxisPolicy(avoid_failed=...)``) takes the best grasp that is
+no near copy of one failed since the last success (the env's ``info["failed_grasps"]``, :func:`failed_grasps`).
+
 Objects that touch in the image make one component. ``split_jump`` (m; off by default, so that single-object
 behaviour is unchanged) leaves out the pixels at a surface height jump larger than that before labelling, which
 separates an object lying against a taller one (:func:`height_jumps`). The clearing benchmark's analytic grasp
@@ -47,11 +51,13 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any, Mapping, NamedTuple, Protocol
 
+import math
+
 import cv2
 import numpy as np
 
 from grasp_env.camera import deproject
-from grasp_env.conventions import pixel_centres, pixel_to_action, wrap_angle
+from grasp_env.conventions import action_to_pixel, near_grasps, pixel_centres, pixel_to_action, wrap_angle
 from grasp_env.errors import UserError
 
 #: A surface this far above the table plane (m) or more is an object, not the table.
@@ -298,6 +304,61 @@ def camera_inputs(info: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray, np.n
 # Policies
 
 
+def failed_grasps(info: Mapping[str, Any]) -> np.ndarray:
+    """The grasps tried and failed since the last success of a GraspClear-v0 episode (``info["failed_grasps"]``)
+    as actions ``(k, 3)`` float32; none (``(0, 3)``) for an info without them (GraspTuple-v0's, one grasp per
+    episode)."""
+    failed = np.asarray(info.get("failed_grasps", ()), dtype=np.float32)
+    if failed.size and (failed.ndim != 2 or failed.shape[1] != 3):
+        raise ValueError(f"info['failed_grasps']: expected [x, y, theta] actions, got shape {failed.shape}")
+    return failed.reshape(-1, 3)
+
+
+@dataclass(frozen=True)
+class FailedGraspAvoidance:
+    """What a clearing policy does after a failed grasp: its next grasp on that table is none of those that
+    failed since the last success (:func:`failed_grasps`) again, nor a near copy of one (closer than
+    ``min_distance_px`` pixels and turned by less than ``min_angle`` radians, :func:`near_grasps`): it takes its
+    best grasp that is no such copy, and declines (:class:`NoGraspError`) when it has none. Deterministic policies
+    otherwise repeat a failed grasp on a scene that the failure left nearly unchanged.
+
+    :param min_distance_px: pixels, > 0.
+    :param min_angle: radians, in (0, pi/2], or ``math.inf`` for any turn (distance alone).
+    """
+
+    min_distance_px: float
+    min_angle: float = math.inf
+
+    def __post_init__(self) -> None:
+        if not (np.isfinite(self.min_distance_px) and self.min_distance_px > 0):
+            raise ValueError(f"min_distance_px: expected a distance in pixels > 0, got {self.min_distance_px!r}")
+        if not (0 < self.min_angle <= math.pi / 2 or self.min_angle == math.inf):
+            raise ValueError(f"min_angle: expected radians in (0, pi/2] or inf (any turn), got {self.min_angle!r}")
+
+    @classmethod
+    def in_degrees(cls, min_distance_px: float, min_angle_deg: float) -> "FailedGraspAvoidance":
+        """From the user-facing pixels and degrees (in (0, 90])."""
+        if not 0 < min_angle_deg <= 90:
+            raise ValueError(f"min_angle_deg: expected degrees in (0, 90], got {min_angle_deg!r}")
+        return cls(float(min_distance_px), math.radians(min_angle_deg))
+
+    def best_allowed(self, pixels: np.ndarray, thetas: np.ndarray, info: Mapping[str, Any], width: int,
+                     height: int) -> int:
+        """The index of the first of the candidate grasps (continuous pixels ``(n, 2)`` and angles ``(n,)`` in an
+        image of ``width`` x ``height``, best first) that is no near copy of a failed grasp of ``info``;
+        NoGraspError when every one is."""
+        failed = failed_grasps(info)
+        if not len(failed):
+            return 0
+        seen = [action_to_pixel(action, width, height) for action in failed]
+        near = near_grasps(pixels, thetas, np.array([p for p, _ in seen]), np.array([t for _, t in seen]),
+                           self.min_distance_px, self.min_angle)
+        if near.all():
+            raise NoGraspError(f"each of the {len(near)} candidate grasps is near one of the {len(failed)} that "
+                               "failed since the last success")
+        return int(np.argmin(near))
+
+
 class Proposal(NamedTuple):
     """A grasp chosen by a policy: the action and what it was derived from."""
 
@@ -388,20 +449,25 @@ class PrincipalAxisPolicy:
     """Analytic baseline: grasp at the centroid of an object's pixels, the jaws closing along the minor
     principal axis of those pixels (the jaws straddle the object's long axis). Among several objects (components
     of :func:`object_components`) one grasp per object, ranked by ``order``: ``"largest"`` (most pixels) or
-    ``"highest"`` (highest surface point) first; the policy's grasp is the first. Deterministic; ``rng`` is
-    accepted for a common interface and left untouched. ``split_jump``: see :func:`object_components`."""
+    ``"highest"`` (highest surface point) first; the policy's grasp is the first, or with ``avoid_failed`` the first that
+    is no near copy of a grasp failed since the last success (:class:`FailedGraspAvoidance`; in clutter the next
+    object's). Deterministic; ``rng`` is accepted for a common interface and left untouched. ``split_jump``: see
+    :func:`object_components`."""
 
     min_height: float = OBJECT_MIN_HEIGHT
     colour_tolerance: int | None = COLOUR_TOLERANCE
     order: str = "largest"
     min_component_fraction: float = MIN_COMPONENT_FRACTION
     split_jump: float | None = None
+    avoid_failed: FailedGraspAvoidance | None = None
 
     def __post_init__(self) -> None:
         if self.split_jump is not None and not self.split_jump > 0:
             raise ValueError(f"split_jump: expected a height (m) > 0 or None, got {self.split_jump!r}")
         if self.order not in OBJECT_ORDERS:
             raise ValueError(f"order: expected one of {list(OBJECT_ORDERS)}, got {self.order!r}")
+        if self.avoid_failed is not None and not isinstance(self.avoid_failed, FailedGraspAvoidance):
+            raise TypeError(f"avoid_failed: expected a FailedGraspAvoidance or None, got {self.avoid_failed!r}")
 
     def describe(self) -> dict[str, Any]:
         return {"name": "principal_axis", **asdict(self)}
@@ -440,4 +506,11 @@ class PrincipalAxisPolicy:
         return Proposal(pixel_to_action(centroid, theta, width, height), centroid, theta, box)
 
     def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
-        return self.propose(observation_rgb(observation), *camera_inputs(info)).action
+        if self.avoid_failed is None:
+            return self.propose(observation_rgb(observation), *camera_inputs(info)).action
+        depth, intrinsics, extrinsics = camera_inputs(info)
+        proposals = self.propose_all(observation_rgb(observation), depth, intrinsics, extrinsics)
+        best = self.avoid_failed.best_allowed(np.array([p.pixel for p in proposals]),
+                                              np.array([p.theta for p in proposals]), info, depth.shape[1],
+                                              depth.shape[0])
+        return proposals[best].action

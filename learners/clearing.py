@@ -9,20 +9,26 @@ A policy is anything with the interface of :mod:`grasp_env.policies` (``policy(o
 ``NoGraspError`` to decline); :class:`ClearingNetworkPolicy` makes one of a GraspNet: its most confident cell, declining
 when that confidence is below ``threshold`` (VGN's rule ends a round when the network proposes nothing).
 
+Deterministic policies repeat a failed grasp on a scene that the failure left nearly unchanged; with
+``avoid_failed`` (:class:`grasp_env.policies.FailedGraspAvoidance`, off by default) the network and the analytic
+baseline take their best grasp that is no near copy of one failed since the last success (GraspClear-v0's
+``info["failed_grasps"]``): the network its most confident other proposal, the analytic grasp in clutter the next
+object's.
+
 Intervals (:func:`clearing_scores`) are 95% Wilson intervals on the pooled counts (grasps for GSR, objects for
 DR), which treat the grasps (objects) as independent trials.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 import numpy as np
 
 from grasp_env.clearing import ClearingJob, ClearingRound, clearing_totals, round_seeds
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
-from grasp_env.policies import NoGraspError
+from grasp_env.policies import FailedGraspAvoidance, NoGraspError
 from grasp_env.workers import DriveStats, EnvSpec, WorkerPool, run_all
 from learners.evaluate import wilson_interval
 
@@ -36,14 +42,17 @@ if TYPE_CHECKING:
 ANALYTIC_ORDER = "highest"
 
 
-def baseline_policies() -> dict[str, Any]:
+def baseline_policies(avoid_failed: FailedGraspAvoidance | None = None) -> dict[str, Any]:
     """The benchmark's baselines by name: ``analytic`` (the principal-axis grasp of each segmented object, the
-    highest first) and ``quasi_random`` (the collector's policy on clutter: the paper's quasi-random grasp in the
-    box of one segmented object drawn uniformly, :func:`grasp_env.collect.clutter_quasi_random`)."""
+    highest first; with ``avoid_failed``, the first that is no near copy of a grasp failed since the last success)
+    and ``quasi_random`` (the collector's policy on clutter: the paper's quasi-random grasp in the box of one
+    segmented object drawn uniformly, :func:`grasp_env.collect.clutter_quasi_random`; random, so it does not
+    repeat itself)."""
     from grasp_env.collect import clutter_quasi_random
     from grasp_env.policies import CLUTTER_SPLIT_JUMP, PrincipalAxisPolicy
 
-    return {"analytic": PrincipalAxisPolicy(order=ANALYTIC_ORDER, split_jump=CLUTTER_SPLIT_JUMP),
+    return {"analytic": PrincipalAxisPolicy(order=ANALYTIC_ORDER, split_jump=CLUTTER_SPLIT_JUMP,
+                                            avoid_failed=avoid_failed),
             "quasi_random": clutter_quasi_random()}
 
 
@@ -69,7 +78,9 @@ def run_clearing(pool: WorkerPool, policy: Any, env_kwargs: Mapping[str, Any], r
 class ClearingNetworkPolicy:
     """A GraspNet as a clearing policy: the most confident of its S x S proposals, or a decline
     (``NoGraspError``) when that confidence is below ``threshold``; with ``symmetries`` the confidences are averaged
-    over the 8 symmetries of the image (test-time augmentation, :meth:`learners.model.GraspNet.predict`). Holds
+    over the 8 symmetries of the image (test-time augmentation, :meth:`learners.model.GraspNet.predict`); with
+    ``avoid_failed`` the most confident proposal that is no near copy of a grasp failed since the last success
+    (:class:`grasp_env.policies.FailedGraspAvoidance`; the threshold applies to it). Holds
     the checkpoint (a plain dict of tensors,
     :func:`learners.model.load_checkpoint`), so it pickles to workers anywhere; the network is built on first use
     with one torch thread."""
@@ -77,14 +88,18 @@ class ClearingNetworkPolicy:
     checkpoint: Mapping[str, Any]
     threshold: float = 0.5
     symmetries: bool = False
+    avoid_failed: FailedGraspAvoidance | None = None
 
     def __post_init__(self) -> None:
         if not 0.0 <= float(self.threshold) <= 1.0:
             raise ValueError(f"threshold: expected a confidence in [0, 1], got {self.threshold!r}")
+        if self.avoid_failed is not None and not isinstance(self.avoid_failed, FailedGraspAvoidance):
+            raise TypeError(f"avoid_failed: expected a FailedGraspAvoidance or None, got {self.avoid_failed!r}")
         self._model: "GraspNet | None" = None
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"checkpoint": self.checkpoint, "threshold": self.threshold, "symmetries": self.symmetries}
+        return {"checkpoint": self.checkpoint, "threshold": self.threshold, "symmetries": self.symmetries,
+                "avoid_failed": self.avoid_failed}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
@@ -102,14 +117,22 @@ class ClearingNetworkPolicy:
         return self._model
 
     def describe(self) -> dict[str, Any]:
-        return {"name": "graspnet", "threshold": self.threshold, "symmetries": self.symmetries}
+        avoid = None if self.avoid_failed is None else asdict(self.avoid_failed)
+        return {"name": "graspnet", "threshold": self.threshold, "symmetries": self.symmetries, "avoid_failed": avoid}
 
     def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
         from learners.model import proposals_to_actions
 
         model = self.model
-        best = model.propose_rgbd(np.asarray(observation[..., :3], dtype=np.uint8), info["depth"], top_k=1,
-                                  symmetries=self.symmetries)[0][0]
+        rgb = np.asarray(observation[..., :3], dtype=np.uint8)
+        if self.avoid_failed is None:
+            best = model.propose_rgbd(rgb, info["depth"], top_k=1, symmetries=self.symmetries)[0][0]
+        else:
+            candidates = model.propose_rgbd(rgb, info["depth"], symmetries=self.symmetries)[0]
+            height, width = model.config.image_size
+            best = candidates[self.avoid_failed.best_allowed(
+                np.array([[c.u, c.v] for c in candidates]), np.array([c.theta for c in candidates]), info, width,
+                height)]
         if best.confidence < self.threshold:
             raise NoGraspError(f"the network's best confidence {best.confidence:.3f} is below {self.threshold}")
         return proposals_to_actions([best], model.config.image_size)[0]

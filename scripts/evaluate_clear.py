@@ -5,6 +5,7 @@
     python scripts/evaluate_clear.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --threshold 0.5
     python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods \
         --pictures runs/clear/pictures        # a best-preset network; round 0 of each layout drawn step by step
+    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --avoid-failed 3 30
 
 Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
 seed (grasp_env.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
@@ -14,7 +15,11 @@ grasps and the declutter rate DR = objects cleared / objects placed, pooled over
 intervals; ``--out`` writes them and every round as JSON. The baselines (learners.clearing.baseline_policies): the
 analytic grasp (principal axis of each segmented object, the highest first) and the quasi-random policy on the box
 of one segmented object drawn uniformly; objects are the connected components of the height map, for the analytic
-grasp split where the surface jumps by more than 1 cm (chosen on validation seed 0).
+grasp split where the surface jumps by more than 1 cm (chosen on validation seed 0). With ``--avoid-failed PX DEG``
+the network and the analytic grasp never try again a grasp that failed since the last success, nor one closer than
+PX pixels to it and turned by less than DEG degrees (grasp_env.policies.FailedGraspAvoidance): they take their best
+other grasp; left out, they choose as before (a deterministic policy then repeats a failure on a scene the failure
+left unchanged).
 """
 
 from __future__ import annotations
@@ -43,6 +48,9 @@ def main() -> int:
     parser.add_argument("--symmetries", action="store_true",
                         help="the network's confidences averaged over the 8 symmetries of the image (test-time "
                              "augmentation, the best preset's)")
+    parser.add_argument("--avoid-failed", nargs=2, type=float, metavar=("PX", "DEG"),
+                        help="the network and the analytic grasp skip grasps closer than PX pixels to one failed "
+                             "since the last success and turned by less than DEG degrees (in (0, 90])")
     parser.add_argument("--layouts", nargs="+", default=["pile", "packed"], choices=["pile", "packed"])
     parser.add_argument("--rounds", type=int, default=100, help="rounds per layout and method")
     parser.add_argument("--num-objects", type=int, default=5, help="objects per round")
@@ -70,9 +78,13 @@ def main() -> int:
     from learners import evaluate as ev
     from learners.clearing import ClearingNetworkPolicy, baseline_policies, clearing_scores, run_clearing
 
+    from grasp_env.policies import FailedGraspAvoidance
+
+    with checking_input():
+        avoid = None if args.avoid_failed is None else FailedGraspAvoidance.in_degrees(*args.avoid_failed)
     methods: dict[str, tuple[object, int]] = {}
     training = list(args.training_data)
-    baselines = baseline_policies()
+    baselines = baseline_policies(avoid)
     for name in args.methods:
         methods[name] = (baselines[name], args.image_size)
     if args.checkpoint is not None:
@@ -81,7 +93,7 @@ def main() -> int:
         state = load_checkpoint(args.checkpoint)
         size = GraspNetConfig.from_dict(state["model_config"]).image_size[0]
         label = f"graspnet@{args.threshold:g}" + ("+tta" if args.symmetries else "")
-        methods[label] = (ClearingNetworkPolicy(state, args.threshold, args.symmetries), size)
+        methods[label] = (ClearingNetworkPolicy(state, args.threshold, args.symmetries, avoid), size)
         training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
     if training:
         stored_seeds, _ = ev.store_scene_keys(sorted(set(training)))

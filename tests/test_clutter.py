@@ -116,6 +116,25 @@ def test_a_clearing_episode_ends_when_the_policy_declines_or_the_table_is_clear(
     assert (info["objects_cleared"], info["objects_left"], info["grasps"]) == (1, 0, 1)
 
 
+def test_the_step_info_lists_the_grasps_failed_since_the_last_success(make_env):
+    env = make_env(CLEAR_ENV_ID, objects="box", robot="gripper", image_size=SIZE, num_objects=3, layout="packed",
+                   max_consecutive_failures=3)
+    _, info = env.reset(seed=2)
+    assert info["failed_grasps"] == []
+    other_miss = np.array([0.99, -0.99, 0.5], dtype=np.float32)  # another corner of the table
+    _, _, _, _, info = env.step(clearing_action(MISS))
+    assert len(info["failed_grasps"]) == 1 and np.array_equal(info["failed_grasps"][0], MISS)
+    _, _, _, _, info = env.step(clearing_action(other_miss))
+    assert info["failure_reason"] == "nothing_under_pixel"
+    assert np.array_equal(np.stack(info["failed_grasps"]), np.stack([MISS, other_miss]))
+    _, reward, terminated, _, info = env.step(clearing_action(object_grasp(info, 0)))
+    assert reward == 1.0 and not terminated and info["failed_grasps"] == []
+    _, _, _, _, info = env.step(clearing_action(MISS))
+    _, _, terminated, _, declined = env.step(DECLINE_ACTION)
+    assert terminated and len(declined["failed_grasps"]) == 1 and np.array_equal(declined["failed_grasps"][0], MISS)
+    assert env.reset(seed=2)[1]["failed_grasps"] == []
+
+
 class ScriptedPolicy:
     """Misses on its first call in a round, then grasps the first object on its true segment, and declines once
     one object is left: its counts per round are known from the env's outcomes."""
@@ -230,6 +249,48 @@ def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its
     tta = pickle.loads(pickle.dumps(ClearingNetworkPolicy(checkpoint, threshold=0.0, symmetries=True)))
     assert np.array_equal(tta(observation, info, None), proposals_to_actions([averaged], (SIZE, SIZE))[0])
     assert tta.describe()["symmetries"] is True
+
+
+def test_a_network_policy_avoiding_failed_grasps_takes_its_most_confident_other_proposal(make_env,
+                                                                                        one_torch_thread):
+    import math
+    import pickle
+
+    import torch
+
+    from grasp_env.conventions import action_to_pixel, canonical_theta
+    from grasp_env.policies import FailedGraspAvoidance
+    from learners.clearing import ClearingNetworkPolicy
+    from learners.model import GraspNet, GraspNetConfig, proposals_to_actions
+
+    torch.manual_seed(0)
+    model = GraspNet(GraspNetConfig(image_size=(SIZE, SIZE))).eval()
+    checkpoint = {"model_config": model.config.to_dict(), "model_state": model.state_dict()}
+    env = make_env(CLEAR_ENV_ID, objects="box", robot="gripper", image_size=SIZE, num_objects=2, layout="packed")
+    observation, info = env.reset(seed=0)
+    candidates = model.propose_rgbd(observation[..., :3], info["depth"])[0]
+    best_action = proposals_to_actions(candidates[:1], (SIZE, SIZE))[0]
+    avoid = FailedGraspAvoidance.in_degrees(4.0, 30.0)
+    on = ClearingNetworkPolicy(checkpoint, threshold=0.0, avoid_failed=avoid)
+    assert np.array_equal(on(observation, info, None), best_action)  # no failure yet
+    failed = {**info, "failed_grasps": [best_action]}
+    assert np.array_equal(ClearingNetworkPolicy(checkpoint, threshold=0.0)(observation, failed, None), best_action)
+    (u, v), theta = action_to_pixel(best_action, SIZE, SIZE)
+    expected = next(c for c in candidates if not (math.hypot(c.u - u, c.v - v) < 4.0
+                                                  and abs(canonical_theta(c.theta - theta)) < math.radians(30.0)))
+    assert expected != candidates[0]
+    expected_action = proposals_to_actions([expected], (SIZE, SIZE))[0]
+    worker = pickle.loads(pickle.dumps(on))  # as a worker gets it
+    assert np.array_equal(on(observation, failed, None), expected_action)
+    assert np.array_equal(worker(observation, failed, None), expected_action)
+    assert worker.describe()["avoid_failed"] == {"min_distance_px": 4.0, "min_angle": math.radians(30.0)}
+    # the threshold applies to the proposal taken: between the two confidences, only the avoiding policy declines
+    between = (expected.confidence + candidates[0].confidence) / 2
+    assert expected.confidence < between < candidates[0].confidence
+    with pytest.raises(NoGraspError, match="below"):
+        ClearingNetworkPolicy(checkpoint, threshold=between, avoid_failed=avoid)(observation, failed, None)
+    assert np.array_equal(ClearingNetworkPolicy(checkpoint, threshold=between)(observation, failed, None),
+                          best_action)
 
 
 #: A settled pile (collected with seed 0): a T-shape lying on another; the grasp below closes on the upper one.

@@ -6,13 +6,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasp_env.conventions import action_to_pixel
+import grasp_env.conventions
+from grasp_env.conventions import action_to_pixel, pixel_to_action
 from grasp_env.env import GraspTupleEnv
 from grasp_env.objects import get_object_spec, object_names, world_vertices
 import grasp_env.policies
-from grasp_env.policies import (BoundingBox, NoObjectFoundError, PrincipalAxisPolicy, QuasiRandomPolicy,
-                                best_overlap_box, mask_bounding_box, object_components, segment_object,
-                                selective_search_boxes, surface_heights)
+from grasp_env.policies import (BoundingBox, FailedGraspAvoidance, NoGraspError, NoObjectFoundError,
+                                PrincipalAxisPolicy, QuasiRandomPolicy, best_overlap_box, failed_grasps,
+                                mask_bounding_box, object_components, segment_object, selective_search_boxes,
+                                surface_heights)
 from grasp_env.testing import top_down_camera
 
 SIZE = 64
@@ -289,3 +291,56 @@ def test_objects_are_the_components_and_a_height_jump_splits_two_that_touch():
     assert proposals[0].pixel.tolist() == [25.5, 20.0]  # the tall block's centre, less its seam column
     with pytest.raises(ValueError, match="split_jump"):
         PrincipalAxisPolicy(split_jump=0.0)
+
+
+def test_near_grasps_are_close_and_turned_by_less_than_the_angle_the_jaws_symmetric():
+    others = np.array([[10.0, 10.0]])
+    pixels = np.array([[11.0, 10.0], [11.0, 10.0], [11.0, 10.0], [14.0, 10.0]])
+    # the same pixel turned by 20, 45 and 170 degrees (170: 10 degrees for two symmetric jaws), then 4 px away
+    thetas = np.radians([20.0, 45.0, 170.0, 0.0])
+    near = grasp_env.conventions.near_grasps(pixels, thetas, others, np.array([0.0]), 3.0, np.radians(30.0))
+    assert near.tolist() == [True, False, True, False]
+    assert grasp_env.conventions.near_grasps(pixels, thetas, others, np.array([0.0]), 3.0).tolist() == [
+        True, True, True, False]  # distance alone
+    assert not grasp_env.conventions.near_grasps(pixels, thetas, np.zeros((0, 2)), np.zeros(0), 3.0).any()
+
+
+def test_avoiding_failed_grasps_takes_the_next_objects_grasp_and_declines_when_each_failed():
+    scene = table_scene([(slice(8, 20), slice(8, 30), 0.06), (slice(30, 40), slice(10, 20), 0.04),
+                         (slice(44, 56), slice(36, 60), 0.02)])
+    observation, info = scene["observation"], scene["info"]
+    off = PrincipalAxisPolicy(order="highest")
+    on = PrincipalAxisPolicy(order="highest", avoid_failed=FailedGraspAvoidance.in_degrees(3.0, 30.0))
+    proposals = off.propose_all(None, info["depth"], info["intrinsics"], info["extrinsics"])
+    assert len(proposals) == 3
+    rng = np.random.default_rng(0)
+    first, second = proposals[0].action, proposals[1].action
+    assert np.array_equal(on(observation, info, rng), first)  # no failure (GraspTuple-v0's info has no list)
+    assert np.array_equal(on(observation, {**info, "failed_grasps": []}, rng), first)
+    failed = {**info, "failed_grasps": [first]}
+    assert np.array_equal(off(observation, failed, rng), first)  # off: the failure is tried again
+    assert np.array_equal(on(observation, failed, rng), second)
+    pixel, theta = proposals[0].pixel, proposals[0].theta
+    moved = pixel_to_action(pixel + [2.0, 0.0], theta + np.radians(20.0), SIZE, SIZE)  # a near copy
+    assert np.array_equal(on(observation, {**info, "failed_grasps": [moved]}, rng), second)
+    for other in (pixel_to_action(pixel, theta + np.radians(45.0), SIZE, SIZE),  # the jaws turned: another grasp
+                  pixel_to_action(pixel + [0.0, 4.0], theta, SIZE, SIZE)):  # 4 px away
+        assert np.array_equal(on(observation, {**info, "failed_grasps": [other]}, rng), first)
+    with pytest.raises(NoGraspError, match="each of the 3 candidate grasps is near one of the 3"):
+        on(observation, {**info, "failed_grasps": [p.action for p in proposals]}, rng)
+    assert on.describe()["avoid_failed"] == {"min_distance_px": 3.0, "min_angle": np.radians(30.0)}
+    assert off.describe()["avoid_failed"] is None
+
+
+def test_failed_grasp_avoidance_refuses_bad_settings_and_lists():
+    with pytest.raises(ValueError, match="min_distance_px: expected a distance in pixels > 0, got 0"):
+        FailedGraspAvoidance(0.0)
+    with pytest.raises(ValueError, match="min_angle_deg: expected degrees in \\(0, 90\\], got 120"):
+        FailedGraspAvoidance.in_degrees(3.0, 120)
+    with pytest.raises(ValueError, match="min_angle: expected radians"):
+        FailedGraspAvoidance(3.0, 2.0)
+    with pytest.raises(TypeError, match="avoid_failed: expected a FailedGraspAvoidance"):
+        PrincipalAxisPolicy(avoid_failed=(3.0, 30.0))
+    with pytest.raises(ValueError, match="expected \\[x, y, theta\\] actions, got shape \\(1, 2\\)"):
+        failed_grasps({"failed_grasps": [[0.1, 0.2]]})
+    assert failed_grasps({}).shape == (0, 3)
