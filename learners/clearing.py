@@ -2,8 +2,10 @@
 
 Rounds run on a pool of env workers (:mod:`grasp_env.workers`, local processes or Ray actors) as
 :class:`grasp_env.clearing.ClearingJob`: each worker keeps one GraspClear-v0 env and is sent two seeds per round.
-A round's outcome depends on its seeds only (scenes and policies are seeded), so the scores are the same for any
-number of workers or backend.
+Scenes and policies are seeded, so a round's outcome is meant to depend on its seeds only; measured, a pile round's
+can also depend on the rounds its worker's env played before, which rounds a worker gets depends on timing with
+2 workers or more (seed 0, 40 analytic pile rounds: 1 to 3 rounds differed between runs of the same code, about 0.01
+in GSR and DR), and with ``workers=0`` the rounds are the same run after run.
 
 A policy is anything with the interface of :mod:`grasp_env.policies` (``policy(observation, info, rng)``, raising
 ``NoGraspError`` to decline); :class:`ClearingNetworkPolicy` makes one of a GraspNet: its most confident cell, declining
@@ -28,7 +30,7 @@ import numpy as np
 
 from grasp_env.clearing import ClearingJob, ClearingRound, clearing_totals, round_seeds
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
-from grasp_env.policies import FailedGraspAvoidance, NoGraspError
+from grasp_env.policies import FailedGraspAvoidance, NoGraspError, failed_grasps
 from grasp_env.workers import DriveStats, EnvSpec, WorkerPool, run_all
 from learners.evaluate import wilson_interval
 
@@ -124,11 +126,11 @@ class ClearingNetworkPolicy:
         from learners.model import proposals_to_actions
 
         model = self.model
-        rgb = np.asarray(observation[..., :3], dtype=np.uint8)
-        if self.avoid_failed is None:
-            best = model.propose_rgbd(rgb, info["depth"], top_k=1, symmetries=self.symmetries)[0][0]
-        else:
-            candidates = model.propose_rgbd(rgb, info["depth"], symmetries=self.symmetries)[0]
+        avoiding = self.avoid_failed is not None and len(failed_grasps(info)) > 0
+        candidates = model.propose_rgbd(np.asarray(observation[..., :3], dtype=np.uint8), info["depth"],
+                                        top_k=None if avoiding else 1, symmetries=self.symmetries)[0]
+        best = candidates[0]
+        if avoiding:
             height, width = model.config.image_size
             best = candidates[self.avoid_failed.best_allowed(
                 np.array([[c.u, c.v] for c in candidates]), np.array([c.theta for c in candidates]), info, width,

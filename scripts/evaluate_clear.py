@@ -5,7 +5,8 @@
     python scripts/evaluate_clear.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --threshold 0.5
     python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods \
         --pictures runs/clear/pictures        # a best-preset network; round 0 of each layout drawn step by step
-    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --avoid-failed 3 30
+    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods --avoid-failed 3 30
+    python scripts/evaluate_clear.py --methods analytic --avoid-failed 10 90  # neither repeats a failed grasp
 
 Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
 seed (grasp_env.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
@@ -19,7 +20,9 @@ grasp split where the surface jumps by more than 1 cm (chosen on validation seed
 the network and the analytic grasp never try again a grasp that failed since the last success, nor one closer than
 PX pixels to it and turned by less than DEG degrees (grasp_env.policies.FailedGraspAvoidance): they take their best
 other grasp; left out, they choose as before (a deterministic policy then repeats a failure on a scene the failure
-left unchanged).
+left unchanged). The settings above were chosen on validation seed 0 (40 rounds per layout, GSR + DR summed over
+both layouts) for each method apart: 3 px and 30 degrees for the best-preset network, 10 px and 90 degrees for the
+analytic grasp.
 """
 
 from __future__ import annotations
