@@ -152,14 +152,17 @@ def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, rou
 @dataclass(frozen=True)
 class ClearingJob:
     """The benchmark's job for :mod:`grasp_env.workers`: ``job(envs, (seed, policy_seed))`` is :func:`run_round` of
-    ``policy`` on the worker's GraspClear-v0 env of ``env``."""
+    ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
+    (:meth:`grasp_env.workers.EnvCache.for_scene`: a reused world made a round depend on the rounds played before
+    it), so a round depends on its seeds only, as :func:`record_round` plays it."""
 
     env: EnvSpec
     policy: Any
 
     def __call__(self, envs: EnvCache, item: tuple[int, int]) -> ClearingRound:
         seed, policy_seed = item
-        return run_round(envs.get(self.env), self.policy, seed, policy_seed)
+        with envs.for_scene(self.env) as env:
+            return run_round(env, self.policy, seed, policy_seed)
 
 
 def clearing_totals(rounds: Sequence[ClearingRound]) -> dict[str, Any]:

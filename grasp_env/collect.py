@@ -178,7 +178,7 @@ class SceneJob:
 
     def env_spec(self, obj: int) -> EnvSpec:
         """The env of object ``obj`` alone (one per object, kept by each worker across its scenes); for a pile or
-        packed run, the one env of all the objects."""
+        packed run, the env of all the objects (made anew for each scene)."""
         if self.layout != "single":
             return EnvSpec.of(QUALIFIED_ENV_ID, self.env_kwargs())
         return EnvSpec.of(QUALIFIED_ENV_ID, {**self.env_kwargs(), "objects": [self.objects[obj]]})
@@ -194,21 +194,21 @@ class SceneJob:
 
     def __call__(self, envs: EnvCache, item: tuple[int, int, int]) -> tuple[SceneRecord, TrialTable]:
         index, obj, num_trials = item
-        env = envs.get(self.env_spec(obj))
         env_seed, rng = scene_seeds(self.seed, index)
-        _, info = env.reset(seed=env_seed)
-        scene = info["scene"]
         record: SceneRecord | None = None
         rows = []
-        for _ in range(num_trials):
-            observation, info = env.reset(options={"scene": scene})
-            if record is None:
-                record = self.scene_record(observation, info, env_seed)
-            action = self.policy(observation, info, rng)
-            _, _, _, _, outcome = env.step(action)
-            rows.append({"scene_index": index, "pixel": outcome["pixel"], "theta": outcome["theta"],
-                         "action": action, "success": outcome["is_success"], "grasp_pose": outcome["grasp_pose"],
-                         "failure_reason": outcome["failure_reason"], "lift_height": outcome["lift_height"]})
+        with envs.for_scene(self.env_spec(obj)) as env:  # a pile's own env: see EnvCache.for_scene
+            _, info = env.reset(seed=env_seed)
+            scene = info["scene"]
+            for _ in range(num_trials):
+                observation, info = env.reset(options={"scene": scene})
+                if record is None:
+                    record = self.scene_record(observation, info, env_seed)
+                action = self.policy(observation, info, rng)
+                _, _, _, _, outcome = env.step(action)
+                rows.append({"scene_index": index, "pixel": outcome["pixel"], "theta": outcome["theta"],
+                             "action": action, "success": outcome["is_success"], "grasp_pose": outcome["grasp_pose"],
+                             "failure_reason": outcome["failure_reason"], "lift_height": outcome["lift_height"]})
         assert record is not None, "a scene has at least one trial"
         return record, TrialTable.from_rows(rows)
 

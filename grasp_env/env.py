@@ -97,6 +97,14 @@ class GraspTupleEnv(gym.Env):
     from elsewhere is checked once, as a sampled one is (``steps`` then counts the check), and ``at_rest`` says
     whether it starts at rest: False for a scene that topples or slides.
 
+    With several objects per scene the physics of a pile (its drop, a grasp in it) also depends on the env's
+    history: a pybullet world's internal order of collision objects and contacts follows the collision-filter
+    changes made before, and contact-rich scenes follow that order (measured: 1 of 8 piles of 3 objects drawn
+    from the same seed came out otherwise in an env that had drawn 5 piles before). A pile is exactly
+    repeatable in a fresh env (``gymnasium.make``, then the same resets and steps), which is how the collector,
+    the evaluation and the clearing benchmark play every pile or packed scene
+    (:meth:`grasp_env.workers.EnvCache.for_scene`); single-object scenes keep one env across scenes.
+
     ## Rendering
     ``render_mode="rgb_array"``: ``render()`` returns the current third-person view (240 x 320 x 3 uint8).
     ``"rgb_array_list"``: ``step`` also records that view every ``1 / render_fps`` s of simulated time during

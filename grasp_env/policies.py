@@ -48,10 +48,9 @@ scripts/setup.sh does (setup.cfg says why).
 
 from __future__ import annotations
 
+import math
 from dataclasses import asdict, dataclass
 from typing import Any, Mapping, NamedTuple, Protocol
-
-import math
 
 import cv2
 import numpy as np

@@ -41,10 +41,12 @@ import traceback
 import warnings
 from abc import ABC, abstractmethod
 from collections import deque
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from multiprocessing.connection import Connection, wait
-from typing import Any, Callable, Hashable, Mapping, Protocol, Sequence
+from typing import Any, Callable, Hashable, Iterator, Mapping, Protocol, Sequence
 
+from grasp_env.conventions import CLEAR_ENV_ID, QUALIFIED_CLEAR_ENV_ID
 from grasp_env.errors import UserError
 
 #: The backends of :func:`open_pool`.
@@ -97,6 +99,12 @@ class EnvSpec:
     def kwargs(self) -> dict[str, Any]:
         return json.loads(self.kwargs_json)
 
+    @property
+    def several_objects_per_scene(self) -> bool:
+        """Whether the env's scenes hold several objects (a pile or packed layout, or a GraspClear-v0)."""
+        default = "pile" if self.env_id in (CLEAR_ENV_ID, QUALIFIED_CLEAR_ENV_ID) else "single"
+        return self.kwargs.get("layout", default) != "single"
+
     def make(self) -> Any:
         import gymnasium
 
@@ -120,6 +128,25 @@ class EnvCache:
         if spec not in self._envs:
             self._envs[spec] = spec.make()
         return self._envs[spec]
+
+    @contextmanager
+    def for_scene(self, spec: EnvSpec) -> Iterator[Any]:
+        """An env of ``spec`` for a job that plays one scene (or clearing round) from its start: the cached one
+        when a scene holds one object; a freshly made one, closed after the job, when it holds several (a pile
+        or packed layout, and every GraspClear-v0). A pybullet world's internal order (its collision objects
+        and contact manifolds, which every collision-filter change reshuffles) follows the world's history, and
+        the contact-rich physics of several objects follows that order: on a reused env a pile drawn from a
+        seed, and a clearing round, depended on the scenes the worker had played before (measured: 1 of 8 piles
+        of 3 objects, 1 of 12 analytic clearing rounds), and so on which items a worker happened to get. Made
+        afresh, the job's result depends on its item only, for any number of workers and either backend."""
+        if spec.several_objects_per_scene:
+            env = spec.make()
+            try:
+                yield env
+            finally:
+                env.close()
+        else:
+            yield self.get(spec)
 
     def __len__(self) -> int:
         return len(self._envs)

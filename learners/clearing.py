@@ -1,11 +1,10 @@
 """The clearing benchmark (VGN's clutter removal): R rounds of K objects per layout, GSR and DR with 95% intervals.
 
 Rounds run on a pool of env workers (:mod:`grasp_env.workers`, local processes or Ray actors) as
-:class:`grasp_env.clearing.ClearingJob`: each worker keeps one GraspClear-v0 env and is sent two seeds per round.
-Scenes and policies are seeded, so a round's outcome is meant to depend on its seeds only; measured, a pile round's
-can also depend on the rounds its worker's env played before, which rounds a worker gets depends on timing with
-2 workers or more (seed 0, 40 analytic pile rounds: 1 to 3 rounds differed between runs of the same code, about 0.01
-in GSR and DR), and with ``workers=0`` the rounds are the same run after run.
+:class:`grasp_env.clearing.ClearingJob`: a worker is sent two seeds per round and plays it in a GraspClear-v0 env made
+for that round (a pybullet world reused across rounds made a pile round depend on the rounds played before it, see
+ClearingJob). Scenes and policies are seeded, so a round's outcome depends on its seeds only and the scores are
+the same for any number of workers and either backend.
 
 A policy is anything with the interface of :mod:`grasp_env.policies` (``policy(observation, info, rng)``, raising
 ``NoGraspError`` to decline); :class:`ClearingNetworkPolicy` makes one of a GraspNet: its most confident cell, declining

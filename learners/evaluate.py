@@ -353,7 +353,8 @@ class SceneTrialsJob:
 
     def __call__(self, envs: EnvCache, item: tuple[dict, np.ndarray, int, bool]) -> tuple[list[bool], list[str]]:
         scene, actions, k, stop_at_success = item
-        return run_scene_trials(envs.get(self.env), scene, actions, k, stop_at_success)
+        with envs.for_scene(self.env) as env:  # made anew for a scene of several objects: EnvCache.for_scene
+            return run_scene_trials(env, scene, actions, k, stop_at_success)
 
 
 class TrialRunner:

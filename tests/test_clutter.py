@@ -337,3 +337,39 @@ def test_a_recorded_round_is_the_benchmarks_round_and_its_sheet_draws_every_gras
     assert FAILURE_RGB in colours and SUCCESS_RGB in colours  # the first grasp misses, a later one clears a box
     with pytest.raises(ValueError, match="round_index"):
         record_round(ScriptedPolicy(), kwargs, seed=7, round_index=-1)
+
+
+def test_a_clearing_round_does_not_depend_on_the_rounds_its_worker_played_before():
+    """Round 1 of seed 0 (3 objects in a pile, 32 px, the analytic grasp) ended otherwise when its worker's env
+    had played round 0 before it (every object cleared alone, two failures after round 0): a round now gets
+    an env of its own."""
+    from grasp_env.policies import CLUTTER_SPLIT_JUMP
+    from grasp_env.workers import EnvCache
+
+    spec = EnvSpec.of(f"grasp_env:{CLEAR_ENV_ID}", {"objects": "all", "robot": "gripper", "image_size": 32,
+                                                    "num_objects": 3, "layout": "pile"})
+    job = ClearingJob(spec, PrincipalAxisPolicy(order="highest", split_jump=CLUTTER_SPLIT_JUMP))
+    first, second = round_seeds(0, "pile", 2)
+    worker = EnvCache()
+    job(worker, first)
+    after_another = job(worker, second)
+    assert after_another == job(EnvCache(), second)
+    assert len(worker) == 0, "a clearing round's env is made for it, not cached"
+
+
+def test_scene_jobs_of_several_objects_get_an_env_of_their_own():
+    """The collector's and the evaluation's jobs play a pile or packed scene in an env made for it (the world's
+    history changes a pile's physics, EnvCache.for_scene) and keep one env per single-object spec."""
+    from grasp_env.collect import SceneJob, clutter_quasi_random
+    from grasp_env.workers import EnvCache
+    from learners.evaluate import SceneTrialsJob
+
+    for layout, num_objects, cached in (("single", 1, 1), ("packed", 2, 0)):
+        job = SceneJob(objects=("bar", "box"), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny",
+                       policy=clutter_quasi_random(), layout=layout, num_objects=num_objects)
+        worker = EnvCache()
+        record, trials = job(worker, (0, 0, 2))
+        assert len(trials.success) == 2 and len(worker) == cached, layout
+        SceneTrialsJob(job.env_spec(0))(worker, (record.scene, np.zeros((1, 3), np.float32), 1, True))
+        assert len(worker) == cached, layout
+        worker.close()
