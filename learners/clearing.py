@@ -22,8 +22,10 @@ DR), which treat the grasps (objects) as independent trials.
 
 from __future__ import annotations
 
+import time
 from dataclasses import asdict, dataclass
-from typing import TYPE_CHECKING, Any, Mapping, Sequence
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
 
 import numpy as np
 
@@ -31,7 +33,7 @@ from grasp_env.clearing import ClearingJob, ClearingRound, clearing_totals, roun
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
 from grasp_env.policies import FailedGraspAvoidance, NoGraspError, failed_grasps
 from grasp_env.workers import DriveStats, EnvSpec, WorkerPool, run_all
-from learners.evaluate import wilson_interval
+from learners.evaluate import check_disjoint, store_scene_keys, wilson_interval
 
 if TYPE_CHECKING:
     from learners.model import GraspNet
@@ -73,6 +75,62 @@ def run_clearing(pool: WorkerPool, policy: Any, env_kwargs: Mapping[str, Any], r
     items = round_seeds(seed, layout, rounds)
     labels = [f"{layout} round {r}" for r in range(rounds)]
     return run_all(pool, ClearingJob(EnvSpec.of(env_id, env_kwargs), policy), items, labels)
+
+
+#: The columns :func:`format_benchmark_row` fills, for a header above its rows.
+BENCHMARK_HEADER = (f"{'method':16s} {'layout':7s} {'GSR':>6s} {'95% CI':>15s} {'DR':>6s} {'95% CI':>15s} "
+                    f"{'grasps':>6s} {'ends (cleared/failures/declined)':>33s} {'wall s':>7s}")
+
+
+def check_rounds_held_out(stores: Sequence[str | Path], seed: int, layouts: Sequence[str], rounds: int) -> None:
+    """Raise a ValueError when a benchmark round's scene seed is also a training scene's of ``stores``."""
+    if not stores:
+        return
+    stored_seeds, _ = store_scene_keys(sorted({Path(p) for p in stores}))
+    for layout in layouts:
+        check_disjoint([s for s, _ in round_seeds(seed, layout, rounds)], stored_seeds.tolist())
+
+
+def run_benchmark(pool: WorkerPool, methods: Mapping[str, tuple[Any, Mapping[str, Any]]], layouts: Sequence[str],
+                  rounds: int, seed: int, log: Callable[[str], None] | None = None) -> dict[str, dict[str, Any]]:
+    """The clearing benchmark of every method on every layout: ``methods`` maps a name to its policy and the
+    GraspClear-v0 arguments it runs with (its image size, objects, robot, number of objects; the layout is set
+    here). Returns ``{name: {layout: {"scores", "wall_s", "worker_cpu_s", "policy", "rounds"}}}`` (JSON-able);
+    ``log`` gets one :func:`format_benchmark_row` per method and layout as it ends."""
+    results: dict[str, dict[str, Any]] = {}
+    for name, (policy, env_kwargs) in methods.items():
+        for layout in layouts:
+            start = time.perf_counter()
+            played, stats = run_clearing(pool, policy, {**env_kwargs, "layout": layout}, rounds, seed)
+            entry = {"scores": clearing_scores(played), "wall_s": time.perf_counter() - start,
+                     "worker_cpu_s": stats.worker_cpu_s, "policy": policy.describe(),
+                     "rounds": [r.to_dict() for r in played]}
+            results.setdefault(name, {})[layout] = entry
+            if log is not None:
+                log(format_benchmark_row(name, layout, entry))
+    return results
+
+
+def format_benchmark_row(name: str, layout: str, entry: Mapping[str, Any]) -> str:
+    """One line of a benchmark entry of :func:`run_benchmark` under :data:`BENCHMARK_HEADER`."""
+    scores = entry["scores"]
+    ends = "/".join(str(scores["end_reasons"].get(k, 0)) for k in ("cleared", "failures", "declined"))
+    gsr_ci = "[{:.3f}, {:.3f}]".format(*scores["gsr_ci95"]) if scores["gsr_ci95"] else "-"
+    return (f"{name:16s} {layout:7s} {scores['gsr']:6.3f} {gsr_ci:>15s} {scores['dr']:6.3f} "
+            f"{'[{:.3f}, {:.3f}]'.format(*scores['dr_ci95']):>15s} {scores['grasps']:6d} {ends:>33s} "
+            f"{entry['wall_s']:7.1f}")
+
+
+def draw_round(policy: Any, env_kwargs: Mapping[str, Any], seed: int, round_index: int, path: str | Path) \
+        -> tuple[ClearingRound, Path]:
+    """Play round ``round_index`` of the benchmark of ``seed`` on ``env_kwargs``'s layout again (the same seeds, so
+    the benchmark's round) and write it step by step as a PNG (:func:`grasp_env.visualize.clearing_sheet`: each
+    image with the chosen grasp drawn); returns the round and the file."""
+    from grasp_env.clearing import record_round
+    from grasp_env.visualize import clearing_sheet, save_png
+
+    played, steps = record_round(policy, dict(env_kwargs), seed, round_index)
+    return played, save_png(path, clearing_sheet(steps))
 
 
 @dataclass

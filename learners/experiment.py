@@ -40,9 +40,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import torch
 
-from grasp_env.collect_spec import CollectFn, CollectionSpec
+from grasp_env.collect_spec import CollectFn, CollectionSpec, check_int
 from grasp_env.config import build, load_config
-from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
+from grasp_env.conventions import COMPLEX_OBJECTS, SCENE_LAYOUTS, SIMPLE_OBJECTS
 from grasp_env.workers import check_backend
 from learners import evaluate as ev
 from learners.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
@@ -59,6 +59,10 @@ from learners.visual import VisualTrainConfig, describe, graspnet_with_backbone,
 #: The paper's order of the objects (section 5.2).
 FEATURE_SOURCES = ("grasping", "visual", "random")
 STRATEGIES = {"A": ("complex", "simple"), "B": ("simple", "complex")}
+CLUTTER_LAYOUTS = tuple(layout for layout in SCENE_LAYOUTS if layout != "single")
+#: The policy baselines of the clearing benchmark (:func:`learners.clearing.baseline_policies`), run when in
+#: ``baselines``.
+CLEARING_BASELINES = ("analytic", "quasi_random")
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -148,6 +152,72 @@ class GeneratedSpec:
 
 
 @dataclass
+class ClutterSpec:
+    """The clearing benchmark (VGN's clutter removal, :mod:`learners.clearing`): ``rounds`` rounds per layout of
+    ``num_objects`` objects drawn from the run's objects, for the final networks of ``methods`` and the run's
+    policy baselines (analytic, quasi-random), on held-out round seeds of the evaluation seed (0 rounds: skipped).
+
+    With ``trials_per_layout`` > 0 the run also collects that many quasi-random trials per layout (the collector's
+    clutter policy, ``trials_per_scene`` per scene, seed ``data_seed`` + the layout's place in ``layouts``) and
+    trains ``clutter``: one network on the single-object store and the clutter stores together (the run's model
+    and training, ``baseline_epochs``), evaluated on the single-object held-out scenes like the other methods and
+    benchmarked beside them (name it in ``methods``). A network declines below ``threshold`` (its best
+    confidence; 0: never); ``headline`` is the network the issue-11 figures are measured on;
+    ``generated_objects`` (a generated family, or None) runs the benchmark again on those objects, never trained
+    on, for the headline network and the policy baselines; each method of ``picture_methods`` has round
+    ``picture_round`` of each layout drawn step by step."""
+
+    rounds: int = 0
+    num_objects: int = 5
+    layouts: list[str] = field(default_factory=lambda: ["pile", "packed"])
+    methods: list[str] = field(default_factory=list)
+    threshold: float = 0.0
+    trials_per_layout: int = 0
+    trials_per_scene: int = 10
+    data_seed: int = 11
+    generated_objects: str | None = None
+    headline: str | None = None
+    picture_methods: list[str] = field(default_factory=list)
+    picture_round: int = 0
+
+    def __post_init__(self) -> None:
+        check_int("clutter.rounds", self.rounds, 0)
+        check_int("clutter.num_objects", self.num_objects, 2)
+        check_int("clutter.trials_per_layout", self.trials_per_layout, 0)
+        check_int("clutter.trials_per_scene", self.trials_per_scene, 1)
+        check_int("clutter.data_seed", self.data_seed, 0)
+        check_int("clutter.picture_round", self.picture_round, 0)
+        if not self.layouts or set(self.layouts) - set(CLUTTER_LAYOUTS) or len(set(self.layouts)) < len(self.layouts):
+            raise ValueError(f"clutter.layouts: expected distinct layouts among {list(CLUTTER_LAYOUTS)}, got "
+                             f"{self.layouts}")
+        if isinstance(self.threshold, bool) or not 0.0 <= float(self.threshold) <= 1.0:
+            raise ValueError(f"clutter.threshold: expected a confidence in [0, 1], got {self.threshold!r}")
+        if self.generated_objects is not None and not self.generated_objects.startswith("generated"):
+            raise ValueError(f"clutter.generated_objects: expected a generated family such as 'generated:eval', got "
+                             f"{self.generated_objects!r}")
+        if self.rounds and self.picture_round >= self.rounds:
+            raise ValueError(f"clutter.picture_round: expected a round below clutter.rounds = {self.rounds}, got "
+                             f"{self.picture_round}")
+        if self.headline is not None and self.headline not in self.methods:
+            raise ValueError(f"clutter.headline: expected one of clutter.methods {self.methods}, got {self.headline!r}")
+        unknown = set(self.picture_methods) - {*self.methods, *CLEARING_BASELINES}
+        if unknown:
+            raise ValueError(f"clutter.picture_methods: expected methods the benchmark runs ({self.methods} or "
+                             f"{list(CLEARING_BASELINES)}), got {sorted(unknown)}")
+
+    @property
+    def trains_network(self) -> bool:
+        """Whether the run collects clutter data and trains the ``clutter`` network."""
+        return self.trials_per_layout > 0
+
+    def collection(self, data: CollectionSpec, layout: str) -> CollectionSpec:
+        """The clutter collection of ``layout``: ``data``'s robot, image size, workers and backend."""
+        return dataclasses.replace(data, trials_per_object=self.trials_per_layout, trials_per_scene=self.trials_per_scene,
+                                   seed=self.data_seed + self.layouts.index(layout), min_positives=0,
+                                   max_extra_scenes=None, layout=layout, num_objects=self.num_objects)
+
+
+@dataclass
 class ExperimentConfig:
     """A whole reproduction run (see the module docstring). ``model``/``train``/``ewc`` are the learner's
     sections (:class:`learners.model.GraspNetConfig`, :class:`learners.train.TrainConfig`, ``EWCConfig``);
@@ -175,6 +245,7 @@ class ExperimentConfig:
     feature_sources: FeatureSourcesSpec = field(default_factory=FeatureSourcesSpec)
     pictures: PicturesSpec = field(default_factory=PicturesSpec)
     generated: GeneratedSpec = field(default_factory=GeneratedSpec)
+    clutter: ClutterSpec = field(default_factory=ClutterSpec)
     headline: str = "strategy_B"
     compare_with: list[str] = field(default_factory=list)
     justification: dict[str, str] = field(default_factory=dict)
@@ -204,6 +275,10 @@ class ExperimentConfig:
                             ("generated.methods", self.generated.methods), ("headline", [self.headline])):
             if set(chosen) - set(networks):
                 raise ValueError(f"{key}: expected methods this run trains ({networks}), got {chosen}")
+        clutter_networks = networks + (["clutter"] if self.clutter.trains_network else [])
+        if set(self.clutter.methods) - set(clutter_networks):
+            raise ValueError(f"clutter.methods: expected methods this run trains ({clutter_networks}; 'clutter' when "
+                             f"clutter.trials_per_layout > 0), got {self.clutter.methods}")
         if not 1 <= self.evaluation.proposals <= 64:
             raise ValueError(f"evaluation.proposals: expected 1..64, got {self.evaluation.proposals}")
         if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):
@@ -301,6 +376,7 @@ class _Context:
     log: Log
     results: dict[str, Any]
     final_checkpoints: dict[str, Path] = field(default_factory=dict)
+    clutter_stores: dict[str, Path] = field(default_factory=dict)
 
     def scenes_of(self, objects: Sequence[str]) -> list[ev.HeldOutScene]:
         return [s for s in self.scenes if s.object_name in objects]
@@ -349,6 +425,13 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
         store, summary = ensure_data(config, collect, data_fingerprint or {}, log)
         results["data"] = {"path": str(store), "summary": summary, "fingerprint": dict(data_fingerprint or {}),
                            "collection_seeds": f"scene i: SeedSequence([{config.data.seed}, i]) (grasp_env.collect)"}
+        clutter_stores: dict[str, Path] = {}
+        if config.clutter.rounds and config.clutter.trains_network:
+            collected = ensure_clutter_data(config, collect, data_fingerprint or {}, log)
+            clutter_stores = {layout: path for layout, (path, _) in collected.items()}
+            results["data"]["clutter"] = {
+                layout: {"path": str(path), "summary": summary, "seed": config.clutter.collection(config.data, layout).seed}
+                for layout, (path, summary) in collected.items()}
 
     env_kwargs = {"robot": config.evaluation.robot, "image_size": config.data.image_size}
     with log.stage("held-out scenes"):
@@ -362,7 +445,7 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
             "disjoint_from_training": disjoint}
 
     runner = config.evaluation.runner({**env_kwargs, "objects": config.all_objects})
-    ctx = _Context(config, run_dir, store, scenes, runner, log, results)
+    ctx = _Context(config, run_dir, store, scenes, runner, log, results, clutter_stores=clutter_stores)
     try:
         results["methods"], results["outcomes"], results["continual"], results["training"] = {}, {}, {}, {}
         checkpoints: dict[str, list[Path]] = {}
@@ -377,6 +460,7 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
             _run_policy_baselines(ctx)
         arm_trials = _run_arm_check(ctx)
         generated_trials = _run_generated(ctx)
+        _run_clutter(ctx)
         backbones = _run_feature_sources(ctx, checkpoints)
         if config.pictures.objects:
             with log.stage("feature pictures"):
@@ -436,13 +520,31 @@ def ensure_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mappi
     and the collector's summary."""
     from grasp_env.policies import QuasiRandomPolicy
 
-    log = log or Log()
-    spec = config.data
-    key = data_key(spec, config.all_objects, QuasiRandomPolicy().describe(), fingerprint)
-    path = Path(spec.cache_dir) / key / "grasps.h5"
+    return _ensure_store(config.data, config.all_objects, QuasiRandomPolicy().describe(), fingerprint,
+                         config.data.cache_dir, collect, log or Log())
+
+
+def ensure_clutter_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any],
+                        log: Log | None = None) -> dict[str, tuple[Path, dict]]:
+    """Collect (or resume/reuse) the clutter store of each of ``clutter.layouts``
+    (``<cache_dir>/<layout>_<data_key(...)>/grasps.h5``, :meth:`ClutterSpec.collection`); returns layout -> its
+    path and the collector's summary."""
+    from grasp_env.collect import clutter_quasi_random
+
+    policy = clutter_quasi_random().describe()
+    return {layout: _ensure_store(config.clutter.collection(config.data, layout), config.all_objects, policy,
+                                  fingerprint, config.data.cache_dir, collect, log or Log(), prefix=f"{layout}_")
+            for layout in config.clutter.layouts}
+
+
+def _ensure_store(spec: CollectionSpec, objects: Sequence[str], policy: Mapping[str, Any],
+                  fingerprint: Mapping[str, Any], cache_dir: str, collect: CollectFn, log: Log,
+                  prefix: str = "") -> tuple[Path, dict]:
+    key = prefix + data_key(spec, objects, policy, fingerprint)
+    path = Path(cache_dir) / key / "grasps.h5"
     path.parent.mkdir(parents=True, exist_ok=True)
     log(f"data: {path} ({'reusing/resuming' if path.exists() else 'collecting'})")
-    result = collect(path, list(config.all_objects), spec, progress=False)
+    result = collect(path, list(objects), spec, progress=False)
     summary = dict(result.summary)
     return Path(result.path), json.loads(json.dumps(summary, default=str))
 
@@ -639,6 +741,77 @@ def _run_generated(ctx: _Context) -> int:
         trials = runner.trials_run
     ctx.results["generated"] = out
     return trials
+
+
+def _run_clutter(ctx: _Context) -> None:
+    """The clearing benchmark of ``clutter.methods`` and the policy baselines on the run's objects (and on
+    ``clutter.generated_objects``), after training the ``clutter`` network when the run collected clutter data;
+    its rounds run on the evaluation's workers and one round per layout is drawn for ``clutter.picture_methods``."""
+    from grasp_env.objects.resolve import set_members
+    from learners.clearing import (BENCHMARK_HEADER, ClearingNetworkPolicy, baseline_policies, check_rounds_held_out,
+                                   draw_round, run_benchmark)
+    from learners.model import load_checkpoint
+
+    config, spec = ctx.config, ctx.config.clutter
+    if not spec.rounds:
+        return
+    if spec.trains_network:
+        _run_clutter_network(ctx)
+    policies: dict[str, Any] = {}
+    for label in spec.methods:
+        policies[label] = ClearingNetworkPolicy(load_checkpoint(ctx.final_checkpoints[label]), spec.threshold,
+                                                config.evaluation.test_time_symmetries)
+    baselines = baseline_policies()
+    policies.update({name: baselines[name] for name in CLEARING_BASELINES if name in config.baselines})
+    check_rounds_held_out([ctx.store, *ctx.clutter_stores.values()], config.evaluation.seed, spec.layouts, spec.rounds)
+    env_kwargs = {"robot": config.evaluation.robot, "image_size": config.data.image_size,
+                  "num_objects": spec.num_objects}
+    families = {"built-in": list(config.all_objects)}
+    if spec.generated_objects:
+        families["generated"] = list(set_members(spec.generated_objects))
+        trained = sorted(set(families["generated"]) & set(config.all_objects))
+        if trained:
+            raise ValueError(f"clutter.generated_objects {spec.generated_objects!r}: {trained} are also trained on")
+    out: dict[str, Any] = {"seed": config.evaluation.seed, "rounds": spec.rounds, "num_objects": spec.num_objects,
+                           "layouts": list(spec.layouts), "threshold": spec.threshold,
+                           "seed_rule": "round r of layout L: env reset seed from SeedSequence([seed, CLEARING_TAG, "
+                                        "crc32(L), r]), the policy's from the same with a last entry 1 "
+                                        "(grasp_env.clearing.round_seeds)",
+                           "families": {}, "pictures": {}}
+    for family, objects in families.items():
+        with ctx.log.stage(f"clearing benchmark, {family} objects"):
+            ctx.log("  " + BENCHMARK_HEADER)
+            methods = {name: (policy, {**env_kwargs, "objects": objects}) for name, policy in policies.items()
+                       if family == "built-in" or name in (spec.headline, *CLEARING_BASELINES)}
+            out["families"][family] = {
+                "objects": objects,
+                "methods": run_benchmark(ctx.runner.pool, methods, spec.layouts, spec.rounds, config.evaluation.seed,
+                                         log=lambda line: ctx.log("  " + line))}
+    with ctx.log.stage("clearing pictures"):
+        for name in spec.picture_methods:
+            for layout in spec.layouts:
+                file = f"clearing_{name}_{layout}.png"
+                played, _ = draw_round(policies[name], {**env_kwargs, "objects": families["built-in"], "layout": layout},
+                                       config.evaluation.seed, spec.picture_round, ctx.run_dir / file)
+                out["pictures"].setdefault(name, {})[layout] = {"file": file, "round": played.to_dict()}
+    ctx.results["clutter"] = out
+
+
+def _run_clutter_network(ctx: _Context) -> None:
+    """Train ``clutter`` (one task on the single-object store and the clutter stores) and evaluate it on the
+    single-object held-out scenes."""
+    config = ctx.config
+    datasets = [str(ctx.store), *(str(p) for p in ctx.clutter_stores.values())]
+    tasks = [{"name": "clutter_all", "mode": "baseline", "objects": None, "datasets": datasets,
+              "epochs": config.baseline_epochs}]
+    with ctx.log.stage("clutter network training"):
+        final = run_sequence(_sequence_dict(ctx, "clutter", tasks), **PIPELINE_TRAINING)
+    ctx.results["training"]["clutter"] = torch.load(final, weights_only=True)["history"]
+    with ctx.log.stage("clutter network evaluation"):
+        table, outcomes = ctx.evaluate_checkpoint(final, config.all_objects)
+    ctx.results["methods"]["clutter"] = table
+    ctx.results["outcomes"]["clutter"] = [o.to_dict() for o in outcomes]
+    ctx.final_checkpoints["clutter"] = final
 
 
 def _run_feature_sources(ctx: _Context, checkpoints: Mapping[str, list[Path]]) -> dict[str, Any]:

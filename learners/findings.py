@@ -60,6 +60,7 @@ def targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
             add(f"strategy {s}: EWC average forgetting below naive fine-tuning's", e - n, "EWC - naive < 0", e < n,
                 f"EWC {e:.3f}, naive {n:.3f}; learning accuracy EWC {la_e:.3f}, naive {la_n:.3f}")
     out += _issue10_targets(results)
+    out += _issue11_targets(results)
     curves = results.get("feature_sources", {}).get("curves", {})
     if "grasping" in curves:
         top = curves["grasping"][-1]
@@ -133,6 +134,46 @@ def _issue10_targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
         add("wall time after collection (s)", after, f"<= {WALL_BUDGET_S:.0f} on 2 cores", after <= WALL_BUDGET_S,
             "load average at start " + ", ".join(f"{v:.1f}" for v in results["machine"]["start"].get("load_average", [])),
             of_run=True)
+    return out
+
+
+#: Issue 11's figures to reach on ``clutter.headline`` (100 rounds of 5 objects): GSR and DR per layout.
+CLEARING_TARGETS = {"packed": {"gsr": 0.90, "dr": 0.88}, "pile": {"gsr": 0.75, "dr": 0.60}}
+
+
+def _issue11_targets(results: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Issue 11's figures on the clearing benchmark's headline network (on the built-in objects): GSR and DR per
+    layout, its GSR above the analytic grasp's, and its single-object figures not below the run's headline's."""
+    config = results["config"]
+    label = config.get("clutter", {}).get("headline")
+    clutter = results.get("clutter", {}).get("families", {}).get("built-in")
+    if not label or not clutter or label not in clutter["methods"]:
+        return []
+    out: list[dict[str, Any]] = []
+
+    def add(what: str, value: float, threshold: str, met: bool, detail: str = "") -> None:
+        out.append({"target": f"{label}: {what} (issue 11)", "value": value, "threshold": threshold, "met": met,
+                    "detail": detail})
+
+    rounds = results["clutter"]["rounds"]
+    for layout, run in clutter["methods"][label].items():
+        scores = run["scores"]
+        for rate, minimum in CLEARING_TARGETS.get(layout, {}).items():
+            low, high = scores[f"{rate}_ci95"] or (math.nan, math.nan)
+            add(f"{layout} {rate.upper()}", scores[rate], f">= {minimum}", scores[rate] >= minimum,
+                f"{rounds} rounds, 95% CI [{low:.3f}, {high:.3f}]")
+        analytic = clutter["methods"].get("analytic", {}).get(layout)
+        if analytic:
+            a = analytic["scores"]["gsr"]
+            add(f"{layout} GSR above the analytic grasp's", scores["gsr"] - a, "> 0", scores["gsr"] > a,
+                f"network {scores['gsr']:.3f}, analytic {a:.3f}")
+    methods, k = results["methods"], config["evaluation"]["proposals"]
+    reference = config.get("headline", "strategy_B")
+    if label != reference and label in methods and reference in methods:
+        for at in (1, k):
+            mine, theirs = ev.mean_success_at(methods[label], at), ev.mean_success_at(methods[reference], at)
+            add(f"single-object mean success@{at} not below {reference}'s", mine - theirs, ">= 0", mine >= theirs,
+                f"{label} {mine:.3f}, {reference} {theirs:.3f}")
     return out
 
 

@@ -34,7 +34,11 @@ METHOD_LABELS = {
     "strategy_B": "Strategy B (simple first, EWC)", "strategy_A": "Strategy A (complex first, EWC)",
     "naive_B": "Naive fine-tuning B (lambda 0)", "naive_A": "Naive fine-tuning A (lambda 0)",
     "joint": "Joint training (all objects)", "quasi_random": "Quasi-random policy", "analytic": "Analytic (principal axis)",
+    "clutter": "Joint training on single + clutter scenes",
 }
+#: Published clearing figures (GSR / DR, %) of 5-object rounds, for scale only: their objects are not this package's.
+PUBLISHED_CLEARING = {"VGN (Breyer et al. 2020)": {"packed": (74.5, 79.2), "pile": (60.7, 44.0)},
+                      "GIGA-HR (Jiang et al. 2021)": {"packed": (87.9, 86.0), "pile": (69.8, 51.1)}}
 SOURCE_LABELS = {"grasping": "Grasping Features", "visual": "Visual features", "random": "Random features"}
 
 
@@ -117,7 +121,7 @@ def headline_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) ->
 
 def findings_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
     """The issue's figures to reach, the paper's findings and the setup's deviations from the paper."""
-    md = ["## Figures to reach (issues 5 and 10) and agreement with the paper", "",
+    md = ["## Figures to reach (issues 5, 10 and 11) and agreement with the paper", "",
           "| target | measured | threshold | met | detail |", "|---|---|---|---|---|"]
     for t in results["targets"]:
         md.append(f"| {t['target']} | {_fmt(t['value'])} | {t['threshold']} | "
@@ -226,6 +230,63 @@ def generated_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -
         md.append(f"| {name} | " + " | ".join(f"{t[name]['success_at'][0]:.2f} / {t[name]['success_at'][k - 1]:.2f}"
                                               for t in methods.values()) + " |")
     return md + [""]
+
+
+def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
+    """The clearing benchmark (GSR and DR per method, layout and object family), the clutter network's data and a
+    round drawn step by step."""
+    clutter = results.get("clutter")
+    if not clutter:
+        return []
+    config = results["config"]
+    symmetries = config["evaluation"].get("test_time_symmetries")
+    published = "; ".join(f"{name}: " + ", ".join(f"{layout} {g} / {d}" for layout, (g, d) in rows.items())
+                          for name, rows in PUBLISHED_CLEARING.items())
+    rounds = clutter["rounds"]
+    threshold = f"below {clutter['threshold']:g}" if clutter["threshold"] > 0 else "below 0, so never"
+    md = ["## Clutter: the clearing benchmark", "",
+          f"{rounds} round{'s' if rounds != 1 else ''} per layout of {clutter['num_objects']} objects drawn from the object family "
+          "named in the table (`pile`: dropped together into a small region; `packed`: upright side by side), robot "
+          f"`{config['evaluation']['robot']}`, VGN's rule: a lifted object is taken away, a round ends when the "
+          "table is clear, after two failed grasps in a row, or when the policy declines (a network when its best "
+          f"confidence is {threshold}"
+          + (", confidences averaged over the 8 symmetries of the image" if symmetries else "")
+          + "; the analytic and quasi-random policies when they see no object). Round seeds are held out "
+          f"({clutter['seed_rule']}; seed {clutter['seed']}) and checked disjoint from every training store. "
+          "GSR = successes / grasps, DR = objects cleared / objects placed, pooled over the rounds, with 95% "
+          "Wilson intervals (grasps and objects taken as independent trials).", "",
+          f"Published figures, GSR / DR in %, for scale only (on their own objects, which differ from these): "
+          f"{published}.", ""]
+    data = results.get("data", {}).get("clutter")
+    if data:
+        md += ["The clutter network (`clutter`) is trained on the single-object store and these clutter stores "
+               "together (quasi-random grasps in the box of one segmented object drawn uniformly):", "",
+               "| layout | trials | success ratio | collection seed | store |", "|---|---|---|---|---|"]
+        for layout, entry in data.items():
+            summary = entry["summary"]
+            md.append(f"| {layout} | {summary['trials']} | {_fmt(summary['success_ratio'])} | {entry['seed']} | "
+                      f"`{entry['path']}` |")
+        md += [""]
+    md += ["| method | objects | layout | GSR | 95% CI | DR | 95% CI | grasps | rounds cleared / ended by 2 failures "
+           "/ declined |", "|---|---|---|---|---|---|---|---|---|"]
+    for family, entry in clutter["families"].items():
+        for method, layouts in entry["methods"].items():
+            for layout, run in layouts.items():
+                sc = run["scores"]
+                gsr_ci = "[{:.3f}, {:.3f}]".format(*sc["gsr_ci95"]) if sc["gsr_ci95"] else "-"
+                ends = " / ".join(str(sc["end_reasons"].get(k, 0)) for k in ("cleared", "failures", "declined"))
+                md.append(f"| {METHOD_LABELS.get(method, method)} | {family} ({len(entry['objects'])}) | {layout} | "
+                          f"{_fmt(sc['gsr'])} | {gsr_ci} | {_fmt(sc['dr'])} | "
+                          f"[{sc['dr_ci95'][0]:.3f}, {sc['dr_ci95'][1]:.3f}] | {sc['grasps']} | {ends} |")
+    md += [""]
+    for method, layouts in clutter.get("pictures", {}).items():
+        for layout, picture in layouts.items():
+            played = picture["round"]
+            md += [f"{METHOD_LABELS.get(method, method)}, {layout} round {config['clutter']['picture_round']} step by "
+                   f"step (green: lifted and taken away, red: failed): {played['objects_cleared']} of "
+                   f"{played['objects_total']} objects cleared in {played['grasps']} grasps, ended by "
+                   f"{played['end_reason']}.", "", f"![clearing {method} {layout}]({picture['file']})", ""]
+    return md
 
 
 def continual_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
@@ -371,7 +432,7 @@ def provenance_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) 
 
 #: The report's sections in order; each renders its part of the results as markdown lines.
 SECTIONS = (header_markdown, headline_markdown, comparison_markdown, findings_markdown, per_object_markdown,
-            arm_check_markdown, generated_markdown, continual_markdown, feature_sources_markdown, pictures_markdown, data_markdown, training_markdown,
+            arm_check_markdown, generated_markdown, clutter_markdown, continual_markdown, feature_sources_markdown, pictures_markdown, data_markdown, training_markdown,
             provenance_markdown)
 
 

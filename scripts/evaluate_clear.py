@@ -5,8 +5,8 @@
     python scripts/evaluate_clear.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --threshold 0.5
     python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods \
         --pictures runs/clear/pictures        # a best-preset network; round 0 of each layout drawn step by step
-    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods --avoid-failed 3 30
-    python scripts/evaluate_clear.py --methods analytic --avoid-failed 10 90  # neither repeats a failed grasp
+    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --avoid-failed 3 30 \
+        --analytic-avoid-failed 10 90                              # neither repeats a failed grasp
 
 Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
 seed (grasp_env.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
@@ -17,9 +17,9 @@ intervals; ``--out`` writes them and every round as JSON. The baselines (learner
 analytic grasp (principal axis of each segmented object, the highest first) and the quasi-random policy on the box
 of one segmented object drawn uniformly; objects are the connected components of the height map, for the analytic
 grasp split where the surface jumps by more than 1 cm (chosen on validation seed 0). With ``--avoid-failed PX DEG``
-the network and the analytic grasp never try again a grasp that failed since the last success, nor one closer than
-PX pixels to it and turned by less than DEG degrees (grasp_env.policies.FailedGraspAvoidance): they take their best
-other grasp; left out, they choose as before (a deterministic policy then repeats a failure on a scene the failure
+the network (``--analytic-avoid-failed PX DEG``: the analytic grasp) never tries again a grasp that failed since the
+last success, nor one closer than PX pixels to it and turned by less than DEG degrees
+(grasp_env.policies.FailedGraspAvoidance): it takes its best other grasp; left out, it chooses as before (a deterministic policy then repeats a failure on a scene the failure
 left unchanged). The settings above were chosen on validation seed 0 (40 rounds per layout, GSR + DR summed over
 both layouts) for each method apart: 3 px and 30 degrees for the best-preset network, 10 px and 90 degrees for the
 analytic grasp.
@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, run_script
@@ -37,10 +36,9 @@ from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, 
 METHODS = ("analytic", "quasi_random")
 
 
-def clearing_env_kwargs(args: argparse.Namespace, image_size: int, layout: str) -> dict[str, object]:
-    """GraspClear-v0's arguments for a method of images of ``image_size`` on ``layout``."""
-    return {"objects": args.objects, "robot": args.robot, "image_size": image_size,
-            "num_objects": args.num_objects, "layout": layout}
+def clearing_env_kwargs(args: argparse.Namespace, image_size: int) -> dict[str, object]:
+    """GraspClear-v0's arguments (all but the layout) for a method of images of ``image_size``."""
+    return {"objects": args.objects, "robot": args.robot, "image_size": image_size, "num_objects": args.num_objects}
 
 
 def main() -> int:
@@ -52,8 +50,10 @@ def main() -> int:
                         help="the network's confidences averaged over the 8 symmetries of the image (test-time "
                              "augmentation, the best preset's)")
     parser.add_argument("--avoid-failed", nargs=2, type=float, metavar=("PX", "DEG"),
-                        help="the network and the analytic grasp skip grasps closer than PX pixels to one failed "
-                             "since the last success and turned by less than DEG degrees (in (0, 90])")
+                        help="the network skips grasps closer than PX pixels to one failed since the last success "
+                             "and turned by less than DEG degrees (in (0, 90]); chosen: 3 30")
+    parser.add_argument("--analytic-avoid-failed", nargs=2, type=float, metavar=("PX", "DEG"),
+                        help="the same for the analytic grasp (in clutter: another object's grasp); chosen: 10 90")
     parser.add_argument("--layouts", nargs="+", default=["pile", "packed"], choices=["pile", "packed"])
     parser.add_argument("--rounds", type=int, default=100, help="rounds per layout and method")
     parser.add_argument("--num-objects", type=int, default=5, help="objects per round")
@@ -76,68 +76,45 @@ def main() -> int:
     if not args.methods and args.checkpoint is None:
         parser.error("nothing to evaluate: give --methods or --checkpoint")
 
-    from grasp_env.clearing import round_seeds
     from grasp_env.workers import open_pool
-    from learners import evaluate as ev
-    from learners.clearing import ClearingNetworkPolicy, baseline_policies, clearing_scores, run_clearing
+    from learners.clearing import BENCHMARK_HEADER, ClearingNetworkPolicy, baseline_policies, \
+        check_rounds_held_out, draw_round, run_benchmark
 
     from grasp_env.policies import FailedGraspAvoidance
 
     with checking_input():
-        avoid = None if args.avoid_failed is None else FailedGraspAvoidance.in_degrees(*args.avoid_failed)
-    methods: dict[str, tuple[object, int]] = {}
+        avoid, analytic_avoid = (None if value is None else FailedGraspAvoidance.in_degrees(*value)
+                                 for value in (args.avoid_failed, args.analytic_avoid_failed))
+    methods: dict[str, tuple[object, dict[str, object]]] = {}
     training = list(args.training_data)
-    baselines = baseline_policies(avoid)
+    baselines = baseline_policies(analytic_avoid)
     for name in args.methods:
-        methods[name] = (baselines[name], args.image_size)
+        methods[name] = (baselines[name], clearing_env_kwargs(args, args.image_size))
     if args.checkpoint is not None:
         from learners.model import GraspNetConfig, load_checkpoint
 
         state = load_checkpoint(args.checkpoint)
         size = GraspNetConfig.from_dict(state["model_config"]).image_size[0]
         label = f"graspnet@{args.threshold:g}" + ("+tta" if args.symmetries else "")
-        methods[label] = (ClearingNetworkPolicy(state, args.threshold, args.symmetries, avoid), size)
+        methods[label] = (ClearingNetworkPolicy(state, args.threshold, args.symmetries, avoid),
+                          clearing_env_kwargs(args, size))
         training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
-    if training:
-        stored_seeds, _ = ev.store_scene_keys(sorted(set(training)))
-        with checking_input():  # a round's scene seed that is also a training scene's
-            for layout in args.layouts:
-                ev.check_disjoint([s for s, _ in round_seeds(args.seed, layout, args.rounds)], stored_seeds.tolist())
+    with checking_input():  # a round's scene seed that is also a training scene's
+        check_rounds_held_out(training, args.seed, args.layouts, args.rounds)
 
-    results, rows = {}, []
     print(f"clearing benchmark: {args.rounds} rounds of {args.num_objects} objects from {args.objects}, seed "
           f"{args.seed}, robot {args.robot}, {args.workers} {args.backend} workers")
-    print(f"{'method':16s} {'layout':7s} {'GSR':>6s} {'95% CI':>15s} {'DR':>6s} {'95% CI':>15s} {'grasps':>6s} "
-          f"{'ends (cleared/failures/declined)':>33s} {'wall s':>7s}")
+    print(BENCHMARK_HEADER)
     with open_pool(args.workers, args.backend, args.address) as pool:
-        for name, (policy, size) in methods.items():
-            for layout in args.layouts:
-                env_kwargs = clearing_env_kwargs(args, size, layout)
-                start = time.perf_counter()
-                rounds, stats = run_clearing(pool, policy, env_kwargs, args.rounds, args.seed)
-                scores = clearing_scores(rounds)
-                wall = time.perf_counter() - start
-                ends = "/".join(str(scores["end_reasons"].get(k, 0)) for k in ("cleared", "failures", "declined"))
-                gsr_ci = "[{:.3f}, {:.3f}]".format(*scores["gsr_ci95"]) if scores["gsr_ci95"] else "-"
-                print(f"{name:16s} {layout:7s} {scores['gsr']:6.3f} {gsr_ci:>15s} {scores['dr']:6.3f} "
-                      f"{'[{:.3f}, {:.3f}]'.format(*scores['dr_ci95']):>15s} {scores['grasps']:6d} {ends:>33s} "
-                      f"{wall:7.1f}")
-                results.setdefault(name, {})[layout] = {
-                    "scores": scores, "wall_s": wall, "worker_cpu_s": stats.worker_cpu_s,
-                    "policy": policy.describe(), "rounds": [r.to_dict() for r in rounds]}
+        results = run_benchmark(pool, methods, args.layouts, args.rounds, args.seed, log=print)
         retried = [r.to_dict() for r in pool.retries]
     for row in retried:
         print(f"retried: {row['item']}: {row['reason']}")
     if args.pictures:
-        from grasp_env.clearing import record_round
-        from grasp_env.visualize import clearing_sheet, save_png
-
-        for name, (policy, size) in methods.items():
+        for name, (policy, env_kwargs) in methods.items():
             for layout in args.layouts:
-                env_kwargs = clearing_env_kwargs(args, size, layout)
-                played, steps = record_round(policy, env_kwargs, args.seed, args.picture_round)
-                path = save_png(args.pictures / f"{name}_{layout}_round{args.picture_round}.png",
-                                clearing_sheet(steps))
+                played, path = draw_round(policy, {**env_kwargs, "layout": layout}, args.seed, args.picture_round,
+                                          args.pictures / f"{name}_{layout}_round{args.picture_round}.png")
                 print(f"{path}: {layout} round {args.picture_round} of {name}, {played.objects_cleared} of "
                       f"{played.objects_total} cleared in {played.grasps} grasps ({played.end_reason})")
     if args.out:

@@ -38,6 +38,7 @@ def test_tiny_preset_writes_the_report_with_every_section_and_figure(tiny_run):
     text = (run_dir / "report.md").read_text()
     for heading in ("## Headline", "## Figures to reach", "## Per-object results", "## Continual learning",
                     "## Feature sources", "## Feature pictures", "## Data", "## Training",
+                    "## Clutter: the clearing benchmark",
                     "## Configuration, seeds, versions, timings"):
         assert heading in text
     for name, file in results["figures"].items():
@@ -46,7 +47,7 @@ def test_tiny_preset_writes_the_report_with_every_section_and_figure(tiny_run):
     assert set(results["figures"]) >= {"fig8_strategy_A", "fig8_strategy_B", "fig8_comparison", "learning_curves",
                                        "feature_pictures", "matrix_strategy_A", "matrix_naive_B"}
     assert set(results["methods"]) == {"strategy_A", "strategy_B", "naive_A", "naive_B", "joint", "quasi_random",
-                                       "analytic"}
+                                       "analytic", "clutter"}
     assert results["versions"]["torch"] and results["timings"]["data"] > 0 and results["wall_time_s"] > 0
     assert "wall time" in stdout and "Strategy B" in stdout
 
@@ -176,6 +177,21 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
                                     "evaluation": {**values["evaluation"], "arm_check": ["joint"]}})
     with pytest.raises(ValueError, match="augment must be"):
         ExperimentConfig.from_dict({**values, "augment": "sideways"})
+    clutter = values["clutter"]
+    with pytest.raises(ValueError, match=r"clutter.methods: expected methods this run trains .*got \['clutter'\]"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "trials_per_layout": 0, "methods": ["clutter"],
+                                                          "headline": None, "picture_methods": []}})
+    with pytest.raises(ValueError, match=r"clutter.layouts: expected distinct layouts among \['pile', 'packed'\], "
+                                         r"got \['single'\]"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "layouts": ["single"]}})
+    with pytest.raises(ValueError, match=r"clutter.picture_methods: .* got \['joint'\]"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "picture_methods": ["joint"]}})
+    with pytest.raises(ValueError, match=r"clutter.picture_round: expected a round below clutter.rounds = 1, got 1"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "picture_round": 1}})
+    with pytest.raises(ValueError, match=r"clutter.threshold: expected a confidence in \[0, 1\], got 2"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "threshold": 2}})
+    with pytest.raises(ValueError, match=r"clutter.num_objects: expected an int >= 2, got 1"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 1}})
 
 
 @pytest.mark.slow
@@ -211,6 +227,47 @@ def test_generated_objects_are_scored_zero_shot_beside_the_policy_baselines(tiny
         ev.heldout_seed(results["config"]["evaluation"]["seed"], n, 0) for n in generated["objects"]]
     assert generated["disjoint_from_training"]["shared_seeds"] == 0
     assert "## Generated objects, zero-shot" in (run_dir / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_run):
+    from grasp_env.clearing import round_seeds
+
+    run_dir, results, _ = tiny_run
+    config, clutter = results["config"]["clutter"], results["clutter"]
+    assert list(clutter["families"]) == ["built-in", "generated"]
+    assert list(clutter["families"]["built-in"]["methods"]) == ["strategy_B", "clutter", "analytic", "quasi_random"]
+    assert clutter["families"]["generated"]["objects"] == ["gen_eval_000", "gen_eval_001"]
+    stored, _ = ev.store_scene_keys([results["data"]["path"], *(d["path"] for d in results["data"]["clutter"].values())])
+    assert list(clutter["families"]["generated"]["methods"]) == ["clutter", "analytic", "quasi_random"]  # headline
+    for family, entry in clutter["families"].items():
+        assert list(entry["methods"])[-2:] == ["analytic", "quasi_random"], family
+        for method, layouts in entry["methods"].items():
+            assert list(layouts) == ["pile", "packed"]
+            for layout, run in layouts.items():
+                rounds, scores = run["rounds"], run["scores"]
+                assert [(r["seed"], r["policy_seed"]) for r in rounds] == [
+                    tuple(s) for s in round_seeds(clutter["seed"], layout, config["rounds"])]
+                assert not {r["seed"] for r in rounds} & set(stored.tolist())  # held out from every store
+                grasps, successes = sum(r["grasps"] for r in rounds), sum(r["successes"] for r in rounds)
+                assert scores["grasps"] == grasps and scores["successes"] == successes
+                assert scores["objects_total"] == config["num_objects"] * config["rounds"]
+                assert scores["dr"] == pytest.approx(sum(r["objects_cleared"] for r in rounds) / scores["objects_total"])
+                assert all(len(r["failure_reasons"]) == r["grasps"] for r in rounds)
+                assert all(set(r["objects"]) <= set(entry["objects"]) for r in rounds)
+    # the clutter network learned from the single-object store and both clutter stores, and is scored on single
+    # objects like every method
+    datasets = results["training"]["clutter"][0]["datasets"]
+    assert datasets == [results["data"]["path"], *(d["path"] for d in results["data"]["clutter"].values())]
+    assert [d["seed"] for d in results["data"]["clutter"].values()] == [11, 12]
+    assert all(d["summary"]["trials"] == config["trials_per_layout"] for d in results["data"]["clutter"].values())
+    assert ev.table_objects(results["methods"]["clutter"]) == ["bar", "cup"]
+    # the picture is the benchmark's round 0, drawn
+    text = (run_dir / "report.md").read_text()
+    for layout, picture in clutter["pictures"]["clutter"].items():
+        assert (run_dir / picture["file"]).read_bytes()[:4] == b"\x89PNG" and f"({picture['file']})" in text
+        assert picture["round"] == clutter["families"]["built-in"]["methods"]["clutter"][layout]["rounds"][0]
+    assert [t for t in results["targets"] if t["target"].startswith("clutter: pile GSR (issue 11)")]
 
 
 def test_presets_load_and_share_the_pipeline():

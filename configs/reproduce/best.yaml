@@ -79,6 +79,24 @@ generated:
   objects: generated:eval
   scenes_per_object: 20
   methods: [strategy_B, joint]
+# the clearing benchmark (learners.clearing, VGN's clutter removal; issue 11): 100 rounds of 5 objects per layout
+# for joint and `clutter` (this preset's model and training on the single-object store + 4000 quasi-random clutter
+# trials per layout, the same clutter data as the paper preset's), beside the policy baselines; the headline also
+# on the generated objects. Threshold 0 (never decline) chosen on validation seed 0 (20 rounds per layout, the
+# clutter network, GSR + DR over both layouts): 0 gave pile 0.624 / 0.580, packed 0.829 / 0.870; 0.03 gave pile
+# 0.655 / 0.570, packed 0.822 / 0.830; at 0.3 it declines every first image.
+clutter:
+  rounds: 100
+  num_objects: 5
+  layouts: [pile, packed]
+  methods: [joint, clutter]
+  threshold: 0.0
+  trials_per_layout: 4000
+  trials_per_scene: 10
+  data_seed: 11
+  generated_objects: generated:eval
+  headline: clutter
+  picture_methods: [clutter]
 headline: joint
 compare_with: [runs/paper]
 justification:

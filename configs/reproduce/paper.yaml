@@ -78,3 +78,19 @@ generated:
   objects: generated:eval
   scenes_per_object: 20
   methods: [strategy_B, joint]
+# the clearing benchmark (learners.clearing, VGN's clutter removal; issue 11): 100 rounds of 5 objects per layout
+# for strategy B and `clutter` (this preset's model and training on the single-object store + 4000 quasi-random
+# clutter trials per layout), beside the policy baselines; the headline also on the generated objects. The
+# threshold 0 (never decline) was chosen on validation seed 0 for the best preset's clutter network.
+clutter:
+  rounds: 100
+  num_objects: 5
+  layouts: [pile, packed]
+  methods: [strategy_B, clutter]
+  threshold: 0.0
+  trials_per_layout: 4000
+  trials_per_scene: 10
+  data_seed: 11
+  generated_objects: generated:eval
+  headline: clutter
+  picture_methods: [clutter]

@@ -77,3 +77,16 @@ generated:
   objects: generated:eval
   scenes_per_object: 3
   methods: [strategy_B]
+# the clearing benchmark (learners.clearing, VGN's clutter removal) on few rounds: strategy B and a network trained
+# on single + 200 clutter trials per layout, beside the policy baselines
+clutter:
+  rounds: 10
+  num_objects: 5
+  layouts: [pile, packed]
+  methods: [strategy_B, clutter]
+  threshold: 0.0
+  trials_per_layout: 200
+  trials_per_scene: 10
+  data_seed: 11
+  headline: clutter
+  picture_methods: [clutter]

@@ -52,3 +52,17 @@ generated:
   objects: generated:eval:2
   scenes_per_object: 1
   methods: [strategy_B, joint]
+# the clearing benchmark (learners.clearing): a clutter network trained on a few pile and packed trials beside
+# strategy B and the policy baselines, one round of two objects per layout, also on two generated objects
+clutter:
+  rounds: 1
+  num_objects: 2
+  layouts: [pile, packed]
+  methods: [strategy_B, clutter]
+  threshold: 0.0
+  trials_per_layout: 4
+  trials_per_scene: 2
+  data_seed: 11
+  generated_objects: generated:eval:2
+  headline: clutter
+  picture_methods: [clutter]
