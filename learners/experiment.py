@@ -641,15 +641,20 @@ def _run_naive(ctx: _Context, strategy: str, baseline_checkpoint: Path) -> None:
 
 def _run_joint(ctx: _Context) -> None:
     config = ctx.config
-    tasks = [{"name": "joint_all", "mode": "baseline", "objects": config.all_objects, "epochs": config.baseline_epochs}]
-    with ctx.log.stage("joint training"):
-        final = run_sequence(_sequence_dict(ctx, "joint", tasks), **PIPELINE_TRAINING)
-    ctx.results["training"]["joint"] = torch.load(final, weights_only=True)["history"]
-    with ctx.log.stage("joint evaluation"):
-        table, outcomes = ctx.evaluate_checkpoint(final, config.all_objects)
-    ctx.results["methods"]["joint"] = table
-    ctx.results["outcomes"]["joint"] = [o.to_dict() for o in outcomes]
-    ctx.final_checkpoints["joint"] = final
+    _train_and_evaluate(ctx, "joint", {"name": "joint_all", "mode": "baseline", "objects": config.all_objects,
+                                       "epochs": config.baseline_epochs})
+
+
+def _train_and_evaluate(ctx: _Context, label: str, task: dict[str, Any]) -> None:
+    """Train the one-task network ``label`` and evaluate it on the held-out scenes of every object."""
+    with ctx.log.stage(f"{label} training"):
+        final = run_sequence(_sequence_dict(ctx, label, [task]), **PIPELINE_TRAINING)
+    ctx.results["training"][label] = torch.load(final, weights_only=True)["history"]
+    with ctx.log.stage(f"{label} evaluation"):
+        table, outcomes = ctx.evaluate_checkpoint(final, ctx.config.all_objects)
+    ctx.results["methods"][label] = table
+    ctx.results["outcomes"][label] = [o.to_dict() for o in outcomes]
+    ctx.final_checkpoints[label] = final
 
 
 def _run_arm_check(ctx: _Context) -> int:
@@ -800,18 +805,9 @@ def _run_clutter(ctx: _Context) -> None:
 def _run_clutter_network(ctx: _Context) -> None:
     """Train ``clutter`` (one task on the single-object store and the clutter stores) and evaluate it on the
     single-object held-out scenes."""
-    config = ctx.config
     datasets = [str(ctx.store), *(str(p) for p in ctx.clutter_stores.values())]
-    tasks = [{"name": "clutter_all", "mode": "baseline", "objects": None, "datasets": datasets,
-              "epochs": config.baseline_epochs}]
-    with ctx.log.stage("clutter network training"):
-        final = run_sequence(_sequence_dict(ctx, "clutter", tasks), **PIPELINE_TRAINING)
-    ctx.results["training"]["clutter"] = torch.load(final, weights_only=True)["history"]
-    with ctx.log.stage("clutter network evaluation"):
-        table, outcomes = ctx.evaluate_checkpoint(final, config.all_objects)
-    ctx.results["methods"]["clutter"] = table
-    ctx.results["outcomes"]["clutter"] = [o.to_dict() for o in outcomes]
-    ctx.final_checkpoints["clutter"] = final
+    _train_and_evaluate(ctx, "clutter", {"name": "clutter_all", "mode": "baseline", "objects": None,
+                                         "datasets": datasets, "epochs": ctx.config.baseline_epochs})
 
 
 def _run_feature_sources(ctx: _Context, checkpoints: Mapping[str, list[Path]]) -> dict[str, Any]:
