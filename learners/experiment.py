@@ -160,9 +160,12 @@ class ClutterSpec:
     With ``trials_per_layout`` > 0 the run also collects that many quasi-random trials per layout (the collector's
     clutter policy, ``trials_per_scene`` per scene, seed ``data_seed`` + the layout's place in ``layouts``) and
     trains ``clutter``: one network on the single-object store and the clutter stores together (the run's model
-    and training, ``baseline_epochs``), evaluated on the single-object held-out scenes like the other methods and
+    and training, ``baseline_epochs`` from scratch, or ``continual_epochs`` from the weights of the run's final
+    network ``init_from``), evaluated on the single-object held-out scenes like the other methods and
     benchmarked beside them (name it in ``methods``). A network declines below ``threshold`` (its best
-    confidence; 0: never); ``headline`` is the network the issue-11 figures are measured on;
+    confidence; 0: never); with ``avoid_failed`` ([pixels, degrees]) it takes its best grasp that is no near copy
+    of one failed since the last success, and the analytic grasp with ``analytic_avoid_failed``
+    (:class:`grasp_env.policies.FailedGraspAvoidance`); ``headline`` is the network the issue-11 figures are measured on;
     ``generated_objects`` (a generated family, or None) runs the benchmark again on those objects, never trained
     on, for the headline network and the policy baselines; each method of ``picture_methods`` has round
     ``picture_round`` of each layout drawn step by step."""
@@ -175,6 +178,9 @@ class ClutterSpec:
     trials_per_layout: int = 0
     trials_per_scene: int = 10
     data_seed: int = 11
+    init_from: str | None = None
+    avoid_failed: list[float] | None = None
+    analytic_avoid_failed: list[float] | None = None
     generated_objects: str | None = None
     headline: str | None = None
     picture_methods: list[str] = field(default_factory=list)
@@ -200,10 +206,27 @@ class ClutterSpec:
                              f"{self.picture_round}")
         if self.headline is not None and self.headline not in self.methods:
             raise ValueError(f"clutter.headline: expected one of clutter.methods {self.methods}, got {self.headline!r}")
+        for key in ("avoid_failed", "analytic_avoid_failed"):
+            self.avoidance(key)  # a setting out of range is refused here
         unknown = set(self.picture_methods) - {*self.methods, *CLEARING_BASELINES}
         if unknown:
             raise ValueError(f"clutter.picture_methods: expected methods the benchmark runs ({self.methods} or "
                              f"{list(CLEARING_BASELINES)}), got {sorted(unknown)}")
+
+    def avoidance(self, key: str) -> Any:
+        """The :class:`grasp_env.policies.FailedGraspAvoidance` of ``avoid_failed`` or ``analytic_avoid_failed``
+        (None when unset)."""
+        from grasp_env.policies import FailedGraspAvoidance
+
+        value = getattr(self, key)
+        if value is None:
+            return None
+        if len(value) != 2:
+            raise ValueError(f"clutter.{key}: expected [pixels, degrees], got {value!r}")
+        try:
+            return FailedGraspAvoidance.in_degrees(*value)
+        except ValueError as error:
+            raise ValueError(f"clutter.{key}: {error}") from None
 
     @property
     def trains_network(self) -> bool:
@@ -275,6 +298,9 @@ class ExperimentConfig:
                             ("generated.methods", self.generated.methods), ("headline", [self.headline])):
             if set(chosen) - set(networks):
                 raise ValueError(f"{key}: expected methods this run trains ({networks}), got {chosen}")
+        if self.clutter.init_from is not None and self.clutter.init_from not in networks:
+            raise ValueError(f"clutter.init_from: expected a method this run trains ({networks}), got "
+                             f"{self.clutter.init_from!r}")
         clutter_networks = networks + (["clutter"] if self.clutter.trains_network else [])
         if set(self.clutter.methods) - set(clutter_networks):
             raise ValueError(f"clutter.methods: expected methods this run trains ({clutter_networks}; 'clutter' when "
@@ -645,10 +671,11 @@ def _run_joint(ctx: _Context) -> None:
                                        "epochs": config.baseline_epochs})
 
 
-def _train_and_evaluate(ctx: _Context, label: str, task: dict[str, Any]) -> None:
-    """Train the one-task network ``label`` and evaluate it on the held-out scenes of every object."""
+def _train_and_evaluate(ctx: _Context, label: str, task: dict[str, Any], init_checkpoint: Path | None = None) -> None:
+    """Train the one-task network ``label`` (from ``init_checkpoint``'s weights if given) and evaluate it on the
+    held-out scenes of every object."""
     with ctx.log.stage(f"{label} training"):
-        final = run_sequence(_sequence_dict(ctx, label, [task]), **PIPELINE_TRAINING)
+        final = run_sequence(_sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint), **PIPELINE_TRAINING)
     ctx.results["training"][label] = torch.load(final, weights_only=True)["history"]
     with ctx.log.stage(f"{label} evaluation"):
         table, outcomes = ctx.evaluate_checkpoint(final, ctx.config.all_objects)
@@ -765,8 +792,8 @@ def _run_clutter(ctx: _Context) -> None:
     policies: dict[str, Any] = {}
     for label in spec.methods:
         policies[label] = ClearingNetworkPolicy(load_checkpoint(ctx.final_checkpoints[label]), spec.threshold,
-                                                config.evaluation.test_time_symmetries)
-    baselines = baseline_policies()
+                                                config.evaluation.test_time_symmetries, spec.avoidance("avoid_failed"))
+    baselines = baseline_policies(spec.avoidance("analytic_avoid_failed"))
     policies.update({name: baselines[name] for name in CLEARING_BASELINES if name in config.baselines})
     check_rounds_held_out([ctx.store, *ctx.clutter_stores.values()], config.evaluation.seed, spec.layouts, spec.rounds)
     env_kwargs = {"robot": config.evaluation.robot, "image_size": config.data.image_size,
@@ -778,7 +805,8 @@ def _run_clutter(ctx: _Context) -> None:
         if trained:
             raise ValueError(f"clutter.generated_objects {spec.generated_objects!r}: {trained} are also trained on")
     out: dict[str, Any] = {"seed": config.evaluation.seed, "rounds": spec.rounds, "num_objects": spec.num_objects,
-                           "layouts": list(spec.layouts), "threshold": spec.threshold,
+                           "layouts": list(spec.layouts), "threshold": spec.threshold, "init_from": spec.init_from,
+                           "avoid_failed": spec.avoid_failed, "analytic_avoid_failed": spec.analytic_avoid_failed,
                            "seed_rule": "round r of layout L: env reset seed from SeedSequence([seed, CLEARING_TAG, "
                                         "crc32(L), r]), the policy's from the same with a last entry 1 "
                                         "(grasp_env.clearing.round_seeds)",
@@ -803,11 +831,14 @@ def _run_clutter(ctx: _Context) -> None:
 
 
 def _run_clutter_network(ctx: _Context) -> None:
-    """Train ``clutter`` (one task on the single-object store and the clutter stores) and evaluate it on the
-    single-object held-out scenes."""
+    """Train ``clutter`` (one task on the single-object store and the clutter stores, from scratch or from
+    ``clutter.init_from``'s weights) and evaluate it on the single-object held-out scenes."""
+    config, start = ctx.config, ctx.config.clutter.init_from
     datasets = [str(ctx.store), *(str(p) for p in ctx.clutter_stores.values())]
+    epochs = config.baseline_epochs if start is None else config.continual_epochs
     _train_and_evaluate(ctx, "clutter", {"name": "clutter_all", "mode": "baseline", "objects": None,
-                                         "datasets": datasets, "epochs": ctx.config.baseline_epochs})
+                                         "datasets": datasets, "epochs": epochs},
+                        init_checkpoint=None if start is None else ctx.final_checkpoints[start])
 
 
 def _run_feature_sources(ctx: _Context, checkpoints: Mapping[str, list[Path]]) -> dict[str, Any]:

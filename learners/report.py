@@ -255,12 +255,15 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
           f"({clutter['seed_rule']}; seed {clutter['seed']}) and checked disjoint from every training store. "
           "GSR = successes / grasps, DR = objects cleared / objects placed, pooled over the rounds, with 95% "
           "Wilson intervals (grasps and objects taken as independent trials).", "",
+          _avoidance_sentence(clutter), "",
           f"Published figures, GSR / DR in %, for scale only (on their own objects, which differ from these): "
           f"{published}.", ""]
     data = results.get("data", {}).get("clutter")
     if data:
+        start = clutter.get("init_from")
         md += ["The clutter network (`clutter`) is trained on the single-object store and these clutter stores "
-               "together (quasi-random grasps in the box of one segmented object drawn uniformly):", "",
+               "together (quasi-random grasps in the box of one segmented object drawn uniformly), "
+               + (f"starting from the weights of `{start}`:" if start else "from scratch:"), "",
                "| layout | trials | success ratio | collection seed | store |", "|---|---|---|---|---|"]
         for layout, entry in data.items():
             summary = entry["summary"]
@@ -287,6 +290,17 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
                    f"{played['objects_total']} objects cleared in {played['grasps']} grasps, ended by "
                    f"{played['end_reason']}.", "", f"![clearing {method} {layout}]({picture['file']})", ""]
     return md
+
+
+def _avoidance_sentence(clutter: Mapping[str, Any]) -> str:
+    """How the benchmark's policies treat a grasp that failed (GraspClear-v0's ``info["failed_grasps"]``)."""
+    parts = []
+    for who, key in (("the networks", "avoid_failed"), ("the analytic grasp", "analytic_avoid_failed")):
+        value = clutter.get(key)
+        parts.append(f"{who} take their best grasp that is no near copy of one failed since the last success "
+                     f"(closer than {value[0]:g} px and turned by less than {value[1]:g} degrees)" if value else
+                     f"{who} may repeat a failed grasp")
+    return "After a failure " + "; ".join(parts) + " (grasp_env.policies.FailedGraspAvoidance)."
 
 
 def continual_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:

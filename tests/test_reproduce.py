@@ -190,6 +190,10 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "picture_round": 1}})
     with pytest.raises(ValueError, match=r"clutter.threshold: expected a confidence in \[0, 1\], got 2"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "threshold": 2}})
+    with pytest.raises(ValueError, match=r"clutter.init_from: expected a method this run trains .* got 'clutter'"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "init_from": "clutter"}})
+    with pytest.raises(ValueError, match=r"clutter.avoid_failed: min_angle_deg: expected degrees in \(0, 90\], got 120"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "avoid_failed": [3, 120]}})
     with pytest.raises(ValueError, match=r"clutter.num_objects: expected an int >= 2, got 1"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 1}})
 
@@ -257,11 +261,16 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
                 assert all(set(r["objects"]) <= set(entry["objects"]) for r in rounds)
     # the clutter network learned from the single-object store and both clutter stores, and is scored on single
     # objects like every method
-    datasets = results["training"]["clutter"][0]["datasets"]
+    history = results["training"]["clutter"]  # from the joint network's weights: its task, then the clutter task
+    assert [h["task"] for h in history] == ["joint_all", "clutter_all"]
+    datasets = history[-1]["datasets"]
     assert datasets == [results["data"]["path"], *(d["path"] for d in results["data"]["clutter"].values())]
     assert [d["seed"] for d in results["data"]["clutter"].values()] == [11, 12]
     assert all(d["summary"]["trials"] == config["trials_per_layout"] for d in results["data"]["clutter"].values())
     assert ev.table_objects(results["methods"]["clutter"]) == ["bar", "cup"]
+    policies = clutter["families"]["built-in"]["methods"]
+    assert policies["clutter"]["pile"]["policy"]["avoid_failed"] is not None
+    assert policies["analytic"]["pile"]["policy"]["avoid_failed"] is not None
     # the picture is the benchmark's round 0, drawn
     text = (run_dir / "report.md").read_text()
     for layout, picture in clutter["pictures"]["clutter"].items():

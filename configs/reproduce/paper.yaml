@@ -91,6 +91,8 @@ clutter:
   trials_per_layout: 4000
   trials_per_scene: 10
   data_seed: 11
+  analytic_avoid_failed: [10, 90]   # chosen on validation seed 0 (best.yaml); avoid_failed, validated on the best
+                                    # preset's network only, stays off here
   generated_objects: generated:eval
   headline: clutter
   picture_methods: [clutter]

@@ -88,5 +88,7 @@ clutter:
   trials_per_layout: 200
   trials_per_scene: 10
   data_seed: 11
+  analytic_avoid_failed: [10, 90]   # chosen on validation seed 0 (best.yaml); avoid_failed, validated on the best
+                                    # preset's network only, stays off here
   headline: clutter
   picture_methods: [clutter]

@@ -63,6 +63,9 @@ clutter:
   trials_per_layout: 4
   trials_per_scene: 2
   data_seed: 11
+  init_from: joint
+  avoid_failed: [3, 30]
+  analytic_avoid_failed: [10, 90]
   generated_objects: generated:eval:2
   headline: clutter
   picture_methods: [clutter]
