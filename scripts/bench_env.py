@@ -32,6 +32,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -69,31 +70,39 @@ def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int, l
     in one env over all objects (``num_objects`` per scene in ``layout``) and splits their CPU time into settling
     (the physics of reset), render, the physics of the grasps and the rest (Python, planning, the policy). A
     "collector" trial is an on-object grasp on a scene replayed as the collector does: a new scene every
-    COLLECTOR_TRIALS_PER_SCENE trials, replayed for the others."""
-    env = gym.make("GraspTuple-v0", robot=robot, image_size=image_size, layout=layout, num_objects=num_objects)
-    sim = env.unwrapped.sim
-    rng = np.random.default_rng(seed)
-    env.action_space.seed(seed)
-    policy = PrincipalAxisPolicy()
-    observation, info = env.reset(seed=seed)
+    COLLECTOR_TRIALS_PER_SCENE trials (of several objects: in a newly made env, counted in the rest), replayed for
+    the others."""
+
+    def make_env() -> Any:
+        made = gym.make("GraspTuple-v0", robot=robot, image_size=image_size, layout=layout, num_objects=num_objects)
+        sim = made.unwrapped.sim
+        original_render, original_step = sim.render, sim.step
+
+        def timed_render(*args, **kwargs):
+            start = time.process_time()
+            result = original_render(*args, **kwargs)
+            cpu["render"] += time.process_time() - start
+            return result
+
+        def timed_step(count_: int = 1) -> None:
+            start = time.process_time()
+            original_step(count_)
+            cpu[phase] += time.process_time() - start
+            steps[phase] += count_
+
+        sim.render, sim.step = timed_render, timed_step
+        return made
+
     cpu = {"render": 0.0, "settle": 0.0, "grasp": 0.0}
     steps = {"settle": 0, "grasp": 0}
     phase = "settle"
-    original_render, original_step = sim.render, sim.step
-
-    def timed_render(*args, **kwargs):
-        start = time.process_time()
-        result = original_render(*args, **kwargs)
-        cpu["render"] += time.process_time() - start
-        return result
-
-    def timed_step(count_: int = 1) -> None:
-        start = time.process_time()
-        original_step(count_)
-        cpu[phase] += time.process_time() - start
-        steps[phase] += count_
-
-    sim.render, sim.step = timed_render, timed_step
+    rng = np.random.default_rng(seed)
+    policy = PrincipalAxisPolicy()
+    # The collector plays a scene of several objects in an env made for it (EnvCache.for_scene): so does this.
+    fresh_env_per_scene = kind == "collector" and layout != "single"
+    env = make_env()
+    env.action_space.seed(seed)
+    observation, info = env.reset(seed=seed)
     successes = 0
     wall, cpu_start = time.perf_counter(), time.process_time()
     for trial in range(count):
@@ -108,6 +117,10 @@ def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int, l
         phase = "settle"
         if kind == "collector" and (trial + 1) % COLLECTOR_TRIALS_PER_SCENE:
             observation, info = env.reset(options={"scene": info["scene"]})
+        elif fresh_env_per_scene:
+            env.close()
+            env = make_env()
+            observation, info = env.reset(seed=seed + trial + 1)
         else:
             observation, info = env.reset()
     total = time.process_time() - cpu_start
