@@ -36,6 +36,9 @@ METHOD_LABELS = {
     "joint": "Joint training (all objects)", "quasi_random": "Quasi-random policy", "analytic": "Analytic (principal axis)",
     "clutter": "Joint training on single + clutter scenes",
 }
+#: How a clearing round ended (GraspClear-v0's ``end_reason``), in words.
+ROUND_ENDS = {"cleared": "with the table clear", "failures": "after two failed grasps in a row",
+              "declined": "when the policy declined"}
 #: Published clearing figures (GSR / DR, %) of 5-object rounds, for scale only: their objects are not this package's.
 PUBLISHED_CLEARING = {"VGN (Breyer et al. 2020)": {"packed": (74.5, 79.2), "pile": (60.7, 44.0)},
                       "GIGA-HR (Jiang et al. 2021)": {"packed": (87.9, 86.0), "pile": (69.8, 51.1)}}
@@ -287,8 +290,9 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
             played = picture["round"]
             md += [f"{METHOD_LABELS.get(method, method)}, {layout} round {config['clutter']['picture_round']} step by "
                    f"step (green: lifted and taken away, red: failed): {played['objects_cleared']} of "
-                   f"{played['objects_total']} objects cleared in {played['grasps']} grasps, ended by "
-                   f"{played['end_reason']}.", "", f"![clearing {method} {layout}]({picture['file']})", ""]
+                   f"{played['objects_total']} objects cleared in {played['grasps']} grasps; the round ended "
+                   f"{ROUND_ENDS.get(played['end_reason'], played['end_reason'])}.", "",
+                   f"![clearing {method} {layout}]({picture['file']})", ""]
     return md
 
 
@@ -297,10 +301,10 @@ def _avoidance_sentence(clutter: Mapping[str, Any]) -> str:
     parts = []
     for who, key in (("the networks", "avoid_failed"), ("the analytic grasp", "analytic_avoid_failed")):
         value = clutter.get(key)
-        parts.append(f"{who} take their best grasp that is no near copy of one failed since the last success "
-                     f"(closer than {value[0]:g} px and turned by less than {value[1]:g} degrees)" if value else
-                     f"{who} may repeat a failed grasp")
-    return "After a failure " + "; ".join(parts) + " (grasp_env.policies.FailedGraspAvoidance)."
+        parts.append(f"{who} skip grasps closer than {value[0]:g} px to one failed since the last success and "
+                     f"turned by less than {value[1]:g} degrees from it" if value else f"{who} may repeat it")
+    return ("After a failed grasp " + "; ".join(parts) + " (grasp_env.policies.FailedGraspAvoidance: the best "
+            "other grasp is taken, and a policy with none left declines).")
 
 
 def continual_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
