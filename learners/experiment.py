@@ -805,8 +805,7 @@ def _run_clutter(ctx: _Context) -> None:
         if trained:
             raise ValueError(f"clutter.generated_objects {spec.generated_objects!r}: {trained} are also trained on")
     out: dict[str, Any] = {"seed": config.evaluation.seed, "rounds": spec.rounds, "num_objects": spec.num_objects,
-                           "layouts": list(spec.layouts), "threshold": spec.threshold, "init_from": spec.init_from,
-                           "avoid_failed": spec.avoid_failed, "analytic_avoid_failed": spec.analytic_avoid_failed,
+                           "layouts": list(spec.layouts), "threshold": spec.threshold,
                            "seed_rule": "round r of layout L: env reset seed from SeedSequence([seed, CLEARING_TAG, "
                                         "crc32(L), r]), the policy's from the same with a last entry 1 "
                                         "(grasp_env.clearing.round_seeds)",

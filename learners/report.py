@@ -258,12 +258,12 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
           f"({clutter['seed_rule']}; seed {clutter['seed']}) and checked disjoint from every training store. "
           "GSR = successes / grasps, DR = objects cleared / objects placed, pooled over the rounds, with 95% "
           "Wilson intervals (grasps and objects taken as independent trials).", "",
-          _avoidance_sentence(clutter), "",
+          _avoidance_sentence(config["clutter"]), "",
           f"Published figures, GSR / DR in %, for scale only (on their own objects, which differ from these): "
           f"{published}.", ""]
     data = results.get("data", {}).get("clutter")
     if data:
-        start = clutter.get("init_from")
+        start = config["clutter"].get("init_from")
         md += ["The clutter network (`clutter`) is trained on the single-object store and these clutter stores "
                "together (quasi-random grasps in the box of one segmented object drawn uniformly), "
                + (f"starting from the weights of `{start}`:" if start else "from scratch:"), "",
@@ -296,12 +296,14 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
     return md
 
 
-def _avoidance_sentence(clutter: Mapping[str, Any]) -> str:
-    """How the benchmark's policies treat a grasp that failed (GraspClear-v0's ``info["failed_grasps"]``)."""
+def _avoidance_sentence(settings: Mapping[str, Any]) -> str:
+    """How the benchmark's policies treat a grasp that failed (GraspClear-v0's ``info["failed_grasps"]``), from the
+    config's ``clutter`` section."""
     parts = []
-    for who, key in (("the networks", "avoid_failed"), ("the analytic grasp", "analytic_avoid_failed")):
-        value = clutter.get(key)
-        parts.append(f"{who} skip grasps closer than {value[0]:g} px to one failed since the last success and "
+    for who, skip, key in (("the networks", "skip", "avoid_failed"),
+                           ("the analytic grasp", "skips", "analytic_avoid_failed")):
+        value = settings.get(key)
+        parts.append(f"{who} {skip} grasps closer than {value[0]:g} px to one failed since the last success and "
                      f"turned by less than {value[1]:g} degrees from it" if value else f"{who} may repeat it")
     return ("After a failed grasp " + "; ".join(parts) + " (grasp_env.policies.FailedGraspAvoidance: the best "
             "other grasp is taken, and a policy with none left declines).")

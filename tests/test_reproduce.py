@@ -305,3 +305,24 @@ def test_config_names_are_unique_across_the_config_folders():
         assert name not in names, f"{path} and {names[name]} are both named {name!r}"
         names[name] = path
     assert {p.parent.name for p in names.values()} == {"reproduce", "sequence"}
+
+
+@pytest.mark.slow
+def test_a_rebuilt_report_states_the_clutter_settings_left_unset(tiny_run, tmp_path):
+    """results.json stores no number as null, so unset settings (None) are read from the config section, which
+    is read as written: a rebuilt report says the networks may repeat a failure and the network was trained from
+    scratch."""
+    import shutil
+
+    from learners.experiment import rebuild_report
+
+    run_dir, results, _ = tiny_run
+    copy = tmp_path / "tiny"
+    shutil.copytree(run_dir, copy)
+    stored = json.loads((copy / "results.json").read_text())
+    stored["config"]["clutter"].update(avoid_failed=None, analytic_avoid_failed=None, init_from=None)
+    (copy / "results.json").write_text(json.dumps(stored))
+    text = rebuild_report(copy).read_text()
+    assert "the networks may repeat it; the analytic grasp may repeat it" in text
+    assert "uniformly), from scratch:" in text
+    assert "starting from the weights of `joint`" in (run_dir / "report.md").read_text()
