@@ -95,7 +95,8 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
                  "strategies": ["B"], "baselines": ["joint", "analytic"], "baseline_epochs": 1, "continual_epochs": 1,
                  "feature_sources": {"sources": [], "trials_per_object": [4]}, "pictures": {"objects": []},
                  "compare_with": [], "generated": {"objects": "generated:eval:1", "scenes_per_object": 1,
-                                                   "methods": ["joint"]}}
+                                                   "methods": ["joint"]},
+                 "clutter": {"rounds": 0}}  # the clearing benchmark's stage: tests/test_reproduce.py (tiny preset)
     values = {**ExperimentConfig.from_yaml(BEST).to_dict(), **overrides}
     values["data"] = {**values["data"], "trials_per_object": 4, "trials_per_scene": 4, "image_size": 32,
                       "workers": 0, "cache_dir": str(tmp_path / "data")}
