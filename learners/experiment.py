@@ -160,8 +160,8 @@ class ClutterSpec:
     With ``trials_per_layout`` > 0 the run also collects that many quasi-random trials per layout (the collector's
     clutter policy, ``trials_per_scene`` per scene, seed ``data_seed`` + the layout's place in ``layouts``) and
     trains ``clutter``: one network on the single-object store and the clutter stores together (the run's model
-    and training, ``baseline_epochs`` from scratch, or ``continual_epochs`` from the weights of the run's final
-    network ``init_from``), evaluated on the single-object held-out scenes like the other methods and
+    and training, for ``epochs`` epochs: by default ``baseline_epochs`` from scratch, or ``continual_epochs`` from the
+    weights of the run's final network ``init_from``), evaluated on the single-object held-out scenes like the other methods and
     benchmarked beside them (name it in ``methods``). A network declines below ``threshold`` (its best
     confidence; 0: never); with ``avoid_failed`` ([pixels, degrees]) it takes its best grasp that is no near copy
     of one failed since the last success, and the analytic grasp with ``analytic_avoid_failed``
@@ -179,6 +179,7 @@ class ClutterSpec:
     trials_per_scene: int = 10
     data_seed: int = 11
     init_from: str | None = None
+    epochs: int | None = None
     avoid_failed: list[float] | None = None
     analytic_avoid_failed: list[float] | None = None
     generated_objects: str | None = None
@@ -193,6 +194,8 @@ class ClutterSpec:
         check_int("clutter.trials_per_scene", self.trials_per_scene, 1)
         check_int("clutter.data_seed", self.data_seed, 0)
         check_int("clutter.picture_round", self.picture_round, 0)
+        if self.epochs is not None:
+            check_int("clutter.epochs", self.epochs, 1)
         if not self.layouts or set(self.layouts) - set(CLUTTER_LAYOUTS) or len(set(self.layouts)) < len(self.layouts):
             raise ValueError(f"clutter.layouts: expected distinct layouts among {list(CLUTTER_LAYOUTS)}, got "
                              f"{self.layouts}")
@@ -834,7 +837,7 @@ def _run_clutter_network(ctx: _Context) -> None:
     ``clutter.init_from``'s weights) and evaluate it on the single-object held-out scenes."""
     config, start = ctx.config, ctx.config.clutter.init_from
     datasets = [str(ctx.store), *(str(p) for p in ctx.clutter_stores.values())]
-    epochs = config.baseline_epochs if start is None else config.continual_epochs
+    epochs = config.clutter.epochs or (config.baseline_epochs if start is None else config.continual_epochs)
     _train_and_evaluate(ctx, "clutter", {"name": "clutter_all", "mode": "baseline", "objects": None,
                                          "datasets": datasets, "epochs": epochs},
                         init_checkpoint=None if start is None else ctx.final_checkpoints[start])

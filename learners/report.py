@@ -264,8 +264,10 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
     data = results.get("data", {}).get("clutter")
     if data:
         start = config["clutter"].get("init_from")
+        epochs = results.get("training", {}).get("clutter", [{}])[-1].get("epochs")
         md += ["The clutter network (`clutter`) is trained on the single-object store and these clutter stores "
                "together (quasi-random grasps in the box of one segmented object drawn uniformly), "
+               + (f"for {epochs} epochs " if epochs else "")
                + (f"starting from the weights of `{start}`:" if start else "from scratch:"), "",
                "| layout | trials | success ratio | collection seed | store |", "|---|---|---|---|---|"]
         for layout, entry in data.items():

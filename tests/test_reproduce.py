@@ -194,6 +194,8 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "init_from": "clutter"}})
     with pytest.raises(ValueError, match=r"clutter.avoid_failed: min_angle_deg: expected degrees in \(0, 90\], got 120"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "avoid_failed": [3, 120]}})
+    with pytest.raises(ValueError, match=r"clutter.epochs: expected an int >= 1, got 0"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "epochs": 0}})
     with pytest.raises(ValueError, match=r"clutter.num_objects: expected an int >= 2, got 1"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 1}})
 
@@ -263,6 +265,8 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
     # objects like every method
     history = results["training"]["clutter"]  # from the joint network's weights: its task, then the clutter task
     assert [h["task"] for h in history] == ["joint_all", "clutter_all"]
+    assert history[-1]["epochs"] == config["epochs"] == 2 != results["config"]["continual_epochs"]
+    assert "for 2 epochs starting from the weights of `joint`" in (run_dir / "report.md").read_text()
     datasets = history[-1]["datasets"]
     assert datasets == [results["data"]["path"], *(d["path"] for d in results["data"]["clutter"].values())]
     assert [d["seed"] for d in results["data"]["clutter"].values()] == [11, 12]
@@ -324,5 +328,5 @@ def test_a_rebuilt_report_states_the_clutter_settings_left_unset(tiny_run, tmp_p
     (copy / "results.json").write_text(json.dumps(stored))
     text = rebuild_report(copy).read_text()
     assert "the networks may repeat it; the analytic grasp may repeat it" in text
-    assert "uniformly), from scratch:" in text
+    assert "uniformly), for 2 epochs from scratch:" in text
     assert "starting from the weights of `joint`" in (run_dir / "report.md").read_text()

@@ -64,6 +64,7 @@ clutter:
   trials_per_scene: 2
   data_seed: 11
   init_from: joint
+  epochs: 2
   avoid_failed: [3, 30]
   analytic_avoid_failed: [10, 90]
   generated_objects: generated:eval:2
