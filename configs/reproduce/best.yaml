@@ -80,27 +80,33 @@ generated:
   scenes_per_object: 20
   methods: [strategy_B, joint]
 # the clearing benchmark (learners.clearing, VGN's clutter removal; issue 11): 100 rounds of 5 objects per layout
-# for joint and `clutter` (the single-object store + 4000 quasi-random clutter trials per layout, the same clutter
-# data as the paper preset's, trained from joint's weights), beside the policy baselines; the headline also on the
-# generated objects. Chosen on validation seed 0 (never the report's seed 1; GSR / DR pile, GSR / DR packed, 40
-# rounds per layout unless said) and seed 2 for single objects (30 scenes per object, mean s@1 / s@4):
+# for joint and `clutter` (the single-object store + 12000 quasi-random clutter trials per layout, trained from
+# joint's weights for 14 epochs), beside the policy baselines; the headline also on the generated objects. Chosen
+# on validation seed 0 (never the report's seed 1; GSR / DR pile, GSR / DR packed, 40 rounds per layout unless said)
+# and seed 2 for single objects (30 scenes per object, mean s@1 / s@4):
 # - threshold 0 (never decline), on a clutter network trained from scratch, 20 rounds: 0 gave 0.624 / 0.580,
 #   0.829 / 0.870; 0.03 gave 0.655 / 0.570, 0.822 / 0.830; at 0.3 it declines every first image;
 # - init_from joint (7 epochs on single + clutter) over from scratch (15 epochs): clearing 0.766 / 0.820,
 #   0.866 / 0.870 vs 0.673 / 0.690, 0.846 / 0.905; single objects 0.912 / 0.997 vs 0.906 / 0.997 (joint itself
 #   0.942 / 0.994);
 # - avoid_failed 3 px / 30 deg (network, from scratch): sum of the four 3.148 vs off 3.114, 6/45 3.134, 10/90
-#   3.086; analytic_avoid_failed 10 px / 90 deg: 2.910 vs off 2.749, 3/30 2.848, 6/45 2.878.
+#   3.086; analytic_avoid_failed 10 px / 90 deg: 2.910 vs off 2.749, 3/30 2.848, 6/45 2.878;
+# - trials_per_layout 12000 and epochs 14 (from joint, avoid_failed 3/30, commit 755e6e7; the extra 8000 trials per
+#   layout of collection seeds 13 pile, 14 packed beside the 4000 of seeds 11 and 12): clearing 0.789 / 0.825,
+#   0.921 / 0.985, single objects 0.948 / 0.997; 4000 and 7 epochs (the earlier setting) 0.764 / 0.775,
+#   0.888 / 0.950, 0.936 / 0.988; 12000 and 7 epochs 0.789 / 0.825, 0.899 / 0.975, 0.894 / 0.985; 4000 and 14
+#   epochs 0.743 / 0.765, 0.937 / 0.965, 0.961 / 0.994 (joint itself 0.936 / 0.994 on single objects).
 clutter:
   rounds: 100
   num_objects: 5
   layouts: [pile, packed]
   methods: [joint, clutter]
   threshold: 0.0
-  trials_per_layout: 4000
+  trials_per_layout: 12000
   trials_per_scene: 10
   data_seed: 11
   init_from: joint
+  epochs: 14
   avoid_failed: [3, 30]
   analytic_avoid_failed: [10, 90]
   generated_objects: generated:eval
