@@ -111,14 +111,24 @@ def run_benchmark(pool: WorkerPool, methods: Mapping[str, tuple[Any, Mapping[str
     return results
 
 
+#: How a round can end (GraspClear-v0's ``end_reason``), in the order the benchmark's rows count them.
+END_ORDER = ("cleared", "failures", "declined")
+
+
+def score_cells(scores: Mapping[str, Any]) -> tuple[str, str, list[int]]:
+    """The GSR and DR intervals of :func:`clearing_scores` as text (``-`` for the GSR of no grasps) and the rounds
+    that ended in each way of :data:`END_ORDER`."""
+    gsr_ci = "[{:.3f}, {:.3f}]".format(*scores["gsr_ci95"]) if scores["gsr_ci95"] else "-"
+    dr_ci = "[{:.3f}, {:.3f}]".format(*scores["dr_ci95"])
+    return gsr_ci, dr_ci, [int(scores["end_reasons"].get(k, 0)) for k in END_ORDER]
+
+
 def format_benchmark_row(name: str, layout: str, entry: Mapping[str, Any]) -> str:
     """One line of a benchmark entry of :func:`run_benchmark` under :data:`BENCHMARK_HEADER`."""
     scores = entry["scores"]
-    ends = "/".join(str(scores["end_reasons"].get(k, 0)) for k in ("cleared", "failures", "declined"))
-    gsr_ci = "[{:.3f}, {:.3f}]".format(*scores["gsr_ci95"]) if scores["gsr_ci95"] else "-"
-    return (f"{name:16s} {layout:7s} {scores['gsr']:6.3f} {gsr_ci:>15s} {scores['dr']:6.3f} "
-            f"{'[{:.3f}, {:.3f}]'.format(*scores['dr_ci95']):>15s} {scores['grasps']:6d} {ends:>33s} "
-            f"{entry['wall_s']:7.1f}")
+    gsr_ci, dr_ci, ends = score_cells(scores)
+    return (f"{name:16s} {layout:7s} {scores['gsr']:6.3f} {gsr_ci:>15s} {scores['dr']:6.3f} {dr_ci:>15s} "
+            f"{scores['grasps']:6d} {'/'.join(map(str, ends)):>33s} {entry['wall_s']:7.1f}")
 
 
 def draw_round(policy: Any, env_kwargs: Mapping[str, Any], seed: int, round_index: int, path: str | Path) \

@@ -160,9 +160,9 @@ class ClutterSpec:
     With ``trials_per_layout`` > 0 the run also collects that many quasi-random trials per layout (the collector's
     clutter policy, ``trials_per_scene`` per scene, seed ``data_seed`` + the layout's place in ``layouts``) and
     trains ``clutter``: one network on the single-object store and the clutter stores together (the run's model
-    and training, for ``epochs`` epochs: by default ``baseline_epochs`` from scratch, or ``continual_epochs`` from the
-    weights of the run's final network ``init_from``), evaluated on the single-object held-out scenes like the other methods and
-    benchmarked beside them (name it in ``methods``). A network declines below ``threshold`` (its best
+    and training, for ``epochs`` epochs: by default ``baseline_epochs`` from scratch, or ``continual_epochs`` from
+    the weights of the run's final network ``init_from``), evaluated on the single-object held-out scenes like the
+    other methods and benchmarked beside them (name it in ``methods``). A network declines below ``threshold`` (its best
     confidence; 0: never); with ``avoid_failed`` ([pixels, degrees]) it takes its best grasp that is no near copy
     of one failed since the last success, and the analytic grasp with ``analytic_avoid_failed``
     (:class:`grasp_env.policies.FailedGraspAvoidance`); ``headline`` is the network the issue-11 figures are measured on;
@@ -560,9 +560,9 @@ def ensure_clutter_data(config: ExperimentConfig, collect: CollectFn, fingerprin
     path and the collector's summary."""
     from grasp_env.collect import clutter_quasi_random
 
-    policy = clutter_quasi_random().describe()
+    policy, log = clutter_quasi_random().describe(), log or Log()
     return {layout: _ensure_store(config.clutter.collection(config.data, layout), config.all_objects, policy,
-                                  fingerprint, config.data.cache_dir, collect, log or Log(), prefix=f"{layout}_")
+                                  fingerprint, config.data.cache_dir, collect, log, prefix=f"{layout}_")
             for layout in config.clutter.layouts}
 
 
@@ -834,7 +834,7 @@ def _run_clutter(ctx: _Context) -> None:
 
 def _run_clutter_network(ctx: _Context) -> None:
     """Train ``clutter`` (one task on the single-object store and the clutter stores, from scratch or from
-    ``clutter.init_from``'s weights) and evaluate it on the single-object held-out scenes."""
+    ``clutter.init_from``'s weights, for ``clutter.epochs``) and evaluate it on the single-object held-out scenes."""
     config, start = ctx.config, ctx.config.clutter.init_from
     datasets = [str(ctx.store), *(str(p) for p in ctx.clutter_stores.values())]
     epochs = config.clutter.epochs or (config.baseline_epochs if start is None else config.continual_epochs)

@@ -28,6 +28,7 @@ import yaml
 
 from learners import evaluate as ev
 from learners import figures as fig
+from learners.clearing import score_cells
 from learners.run_comparison import comparison_rows, pooled_interval
 
 METHOD_LABELS = {
@@ -281,11 +282,10 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
         for method, layouts in entry["methods"].items():
             for layout, run in layouts.items():
                 sc = run["scores"]
-                gsr_ci = "[{:.3f}, {:.3f}]".format(*sc["gsr_ci95"]) if sc["gsr_ci95"] else "-"
-                ends = " / ".join(str(sc["end_reasons"].get(k, 0)) for k in ("cleared", "failures", "declined"))
+                gsr_ci, dr_ci, ends = score_cells(sc)
                 md.append(f"| {METHOD_LABELS.get(method, method)} | {family} ({len(entry['objects'])}) | {layout} | "
-                          f"{_fmt(sc['gsr'])} | {gsr_ci} | {_fmt(sc['dr'])} | "
-                          f"[{sc['dr_ci95'][0]:.3f}, {sc['dr_ci95'][1]:.3f}] | {sc['grasps']} | {ends} |")
+                          f"{_fmt(sc['gsr'])} | {gsr_ci} | {_fmt(sc['dr'])} | {dr_ci} | {sc['grasps']} | "
+                          f"{' / '.join(map(str, ends))} |")
     md += [""]
     for method, layouts in clutter.get("pictures", {}).items():
         for layout, picture in layouts.items():

@@ -19,8 +19,8 @@ of one segmented object drawn uniformly; objects are the connected components of
 grasp split where the surface jumps by more than 1 cm (chosen on validation seed 0). With ``--avoid-failed PX DEG``
 the network (``--analytic-avoid-failed PX DEG``: the analytic grasp) never tries again a grasp that failed since the
 last success, nor one closer than PX pixels to it and turned by less than DEG degrees
-(grasp_env.policies.FailedGraspAvoidance): it takes its best other grasp; left out, it chooses as before (a deterministic policy then repeats a failure on a scene the failure
-left unchanged). The settings above were chosen on validation seed 0 (40 rounds per layout, GSR + DR summed over
+(grasp_env.policies.FailedGraspAvoidance): it takes its best other grasp; left out, it chooses as before (a
+deterministic policy then repeats a failure on a scene the failure left unchanged). The settings above were chosen on validation seed 0 (40 rounds per layout, GSR + DR summed over
 both layouts) for each method apart: 3 px and 30 degrees for the best-preset network, 10 px and 90 degrees for the
 analytic grasp.
 """
