@@ -11,8 +11,8 @@ __version__ = "0.1.0"
 from grasp_env.conventions import CLEAR_ENV_ID, ENV_ID
 
 if ENV_ID not in registry:
-    register(id=ENV_ID, entry_point="grasp_env.env:GraspTupleEnv")
+    register(id=ENV_ID, entry_point="grasp_env.envs.grasp_tuple:GraspTupleEnv")
 if CLEAR_ENV_ID not in registry:
-    register(id=CLEAR_ENV_ID, entry_point="grasp_env.clear_env:GraspClearEnv")
+    register(id=CLEAR_ENV_ID, entry_point="grasp_env.envs.grasp_clear:GraspClearEnv")
 
 __all__ = ["CLEAR_ENV_ID", "ENV_ID", "__version__"]

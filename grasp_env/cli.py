@@ -106,7 +106,7 @@ def run_script(main: Callable[[], int | None]) -> NoReturn:
 
 
 def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
-    """The worker pool's options (:func:`grasp_env.workers.open_pool`): ``--workers``, ``--backend``, ``--address``."""
+    """The worker pool's options (:func:`grasp_env.collection.workers.open_pool`): ``--workers``, ``--backend``, ``--address``."""
     parser.add_argument("--workers", type=int, default=workers, help="env workers, each with its own env (0: here)")
     parser.add_argument("--backend", default="local", choices=["local", "ray"],
                         help="local: worker processes here; ray: actors on a Ray cluster")
@@ -114,7 +114,7 @@ def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
 
 
 def add_proposal_arguments(parser: ArgumentParser) -> None:
-    """How a network's top-k proposals are ranked (``learners.evaluate.proposal_options``): ``--symmetries``,
+    """How a network's top-k proposals are ranked (``learners.evaluation.closed_loop.proposal_options``): ``--symmetries``,
     ``--min-distance``, ``--min-angle`` (the best preset's evaluation: ``--symmetries --min-distance 3
     --min-angle 30``)."""
     parser.add_argument("--symmetries", action="store_true",

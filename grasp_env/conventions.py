@@ -39,7 +39,7 @@ ENV_ID = "GraspTuple-v0"
 #: The same env with its module prefix: ``gymnasium.make`` imports ``grasp_env`` first (safe in a new process).
 QUALIFIED_ENV_ID = f"grasp_env:{ENV_ID}"
 
-#: The clearing env: one grasp per step until the table is clear (grasp_env.clear_env).
+#: The clearing env: one grasp per step until the table is clear (grasp_env.envs.grasp_clear).
 CLEAR_ENV_ID = "GraspClear-v0"
 QUALIFIED_CLEAR_ENV_ID = f"grasp_env:{CLEAR_ENV_ID}"
 

@@ -5,7 +5,7 @@ with random values that obey the store's conventions (its images mean nothing; u
 not learning). :func:`grasp_trials` turns labelled grasps (pixels, angles, outcomes) into a trial table, and
 :func:`top_down_camera` gives the camera of a scene seen straight from above, as the env's camera at rest
 sees the table; :mod:`learners.synthetic` builds learnable scenes from both. :class:`SyntheticSceneJob` is a job
-of the worker pool (:mod:`grasp_env.workers`) that returns such scenes without simulating anything: what a
+of the worker pool (:mod:`grasp_env.collection.workers`) that returns such scenes without simulating anything: what a
 driver costs per scene when its workers are infinitely fast.
 """
 

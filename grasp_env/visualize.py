@@ -13,10 +13,10 @@ import cv2
 import numpy as np
 
 from grasp_env.conventions import action_to_pixel
-from grasp_env.gripper import GRIPPER_MAX_OPENING
+from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
 
 if TYPE_CHECKING:
-    from grasp_env.clearing import ClearingStep
+    from grasp_env.collection.clearing import ClearingStep
     from grasp_env.store import GraspDataset
 
 SUCCESS_RGB = (0, 255, 0)
@@ -169,7 +169,7 @@ def dataset_contact_sheet(dataset: GraspDataset, max_scenes: int = 16, columns: 
 
 
 def clearing_sheet(steps: Sequence[ClearingStep], scale: int = 3, columns: int = 8) -> np.ndarray:
-    """A recorded clearing round step by step (:func:`grasp_env.clearing.record_round`): each image the policy saw
+    """A recorded clearing round step by step (:func:`grasp_env.collection.clearing.record_round`): each image the policy saw
     with the grasp it chose drawn (green: the object lifted and taken away, red: a failure), labelled with the
     step, the objects on the table and what came of the grasp (the object cleared, the failure, or a decline),
     then the table at the end."""

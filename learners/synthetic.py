@@ -16,11 +16,11 @@ from typing import TYPE_CHECKING, Sequence
 
 import numpy as np
 
-from learners.data import SceneSample
-from learners.evaluate import success_at_k
+from learners.model.data import SceneSample
+from learners.evaluation.closed_loop import success_at_k
 
 if TYPE_CHECKING:
-    from learners.model import GraspNet
+    from learners.model.network import GraspNet
 
 TABLE_DEPTH = 0.6  # metres from the camera to the table top
 TABLE_RGB = (110, 110, 110)
@@ -125,7 +125,7 @@ def synthetic_scenes(
 def synthetic_success_at(model: "GraspNet", scenes: Sequence[SyntheticScene], k: int = 1) -> float:
     """success@k of ``model`` on synthetic scenes judged offline: its ``k`` most confident grasps are labelled
     by the synthetic rule (:meth:`SyntheticScene.grasp_succeeds`) instead of being executed in the simulator,
-    and scored like the closed-loop evaluation (:func:`learners.evaluate.success_at_k` of the first-success
+    and scored like the closed-loop evaluation (:func:`learners.evaluation.closed_loop.success_at_k` of the first-success
     ranks)."""
     rgb = np.stack([s.sample.rgb for s in scenes])
     depth = np.stack([s.sample.depth for s in scenes])

@@ -1,4 +1,4 @@
-"""Collect a grasp dataset with the paper's quasi-random policy (thin over grasp_env.collect.collect).
+"""Collect a grasp dataset with the paper's quasi-random policy (thin over grasp_env.collection.collector.collect).
 
     python scripts/collect.py --objects bar --trials 1000 --trials-per-scene 10 --workers 2 --seed 0 \\
         --out runs/data/bar.h5
@@ -19,11 +19,11 @@ import sys
 from pathlib import Path
 
 from grasp_env.cli import DISK_FULL_ERRNOS, checking_input, os_error_message, run_script
-from grasp_env.collect import (BALANCE_THRESHOLD, CollectionSpec, clutter_quasi_random, collect,
+from grasp_env.collection.collector import (BALANCE_THRESHOLD, CollectionSpec, clutter_quasi_random, collect,
                               format_collection_summary)
 from grasp_env.errors import UserError
 from grasp_env.objects import resolve_objects
-from grasp_env.policies import BOX_METHODS, QuasiRandomPolicy
+from grasp_env.collection.policies import BOX_METHODS, QuasiRandomPolicy
 from grasp_env.store import DatasetError, GraspDataset
 
 

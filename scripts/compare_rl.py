@@ -1,6 +1,6 @@
 """Compare, at equal budgets of grasp trials, the supervised Grasping-Features pipeline, SB3 agents (PPO, SAC, PPO
 on the Grasping Features) and the random policy, on held-out scenes of the 6 simple objects
-(learners.comparison.run_comparison). Writes runs/<name>/: results.json, table.md, learning_curves.png, report.md.
+(learners.rl.comparison.run_comparison). Writes runs/<name>/: results.json, table.md, learning_curves.png, report.md.
 
     python scripts/compare_rl.py                                   # budgets 1000 3000 11000 (about an hour on 2 cores)
     python scripts/compare_rl.py --name rl_small --budgets 300 1000 --curve-points 600 --eval-scenes 10
@@ -8,7 +8,7 @@ on the Grasping Features) and the random policy, on held-out scenes of the 6 sim
     python scripts/compare_rl.py --config my_comparison.yaml --set eval_scenes=10   # any ComparisonConfig key
     python scripts/compare_rl.py --rebuild-report runs/rl_comparison
 
-The options override the --config file (default: learners.comparison.ComparisonConfig's defaults), then --set.
+The options override the --config file (default: learners.rl.comparison.ComparisonConfig's defaults), then --set.
 Run it in the background: nohup python scripts/compare_rl.py > runs/rl_comparison.log 2>&1 &
 """
 
@@ -20,8 +20,7 @@ from pathlib import Path
 
 from grasp_env.cli import run_script
 from grasp_env.config import load_config
-from learners import comparison
-
+from learners.rl import comparison
 #: Options that set the ComparisonConfig field of the same name.
 FIELD_OPTIONS = ("name", "output_root", "objects", "budgets", "curve_points", "agents", "rl_image_size", "eval_scenes",
                  "eval_seed", "eval_workers", "seed", "supervised_epochs", "gf_trials_per_object", "gf_checkpoint")
@@ -68,7 +67,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     config = config_from_args(args)
 
-    from grasp_env.collect import collect
+    from grasp_env.collection.collector import collect
 
     results = comparison.run_comparison(config, collect, log=lambda message: print(message, flush=True))
     print(comparison.comparison_table(results))

@@ -4,7 +4,7 @@
     python scripts/evaluate.py --policy analytic --objects simple --scenes 20 --image-size 64
     python scripts/evaluate.py --checkpoint ckpt.pt --objects hammer cup --training-data runs/data/<key>/grasps.h5
 
-For each object, ``--scenes`` held-out scenes (seeds from learners.evaluate.heldout_seed, never the collector's);
+For each object, ``--scenes`` held-out scenes (seeds from learners.evaluation.closed_loop.heldout_seed, never the collector's);
 on each scene the top-k proposals are tried in turn on the identical restored scene. The store files the checkpoint
 was trained on (from its history) and any --training-data are checked: a held-out scene sharing a seed or a pose
 with them is an error. Prints the per-object success@1..k with Wilson intervals; --out writes them as JSON.
@@ -23,8 +23,8 @@ from grasp_env.cli import (add_heldout_arguments, add_pool_arguments, checking_i
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     what = parser.add_mutually_exclusive_group(required=True)
-    what.add_argument("--checkpoint", type=Path, help="a GraspNet checkpoint (learners.train)")
-    what.add_argument("--policy", choices=["quasi_random", "analytic"], help="a grasp_env.policies baseline")
+    what.add_argument("--checkpoint", type=Path, help="a GraspNet checkpoint (learners.training.train)")
+    what.add_argument("--policy", choices=["quasi_random", "analytic"], help="a grasp_env.collection.policies baseline")
     parser.add_argument("--objects", nargs="+", default=["all"],
                         help="object names, sets (simple, complex, all), generated families (generated, "
                              "generated:hard, ...) or paths")
@@ -39,10 +39,10 @@ def main() -> int:
     import torch
 
     from grasp_env.objects import expand_sets
-    from grasp_env.policies import PrincipalAxisPolicy, QuasiRandomPolicy
-    from learners import evaluate as ev
-    from learners.model import GraspNet, load_checkpoint
-    from learners.report import score_table_markdown
+    from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
+    import learners.evaluation.closed_loop as ev
+    from learners.model.network import GraspNet, load_checkpoint
+    from learners.experiment.report import score_table_markdown
 
     torch.set_num_threads(args.threads)
     with checking_input():

@@ -9,17 +9,17 @@
         --analytic-avoid-failed 10 90                              # neither repeats a failed grasp
 
 Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
-seed (grasp_env.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
+seed (grasp_env.collection.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
 two grasps in a row fail, or it declines (the analytic and quasi-random policies decline when they see no object;
 a network when its best confidence is below ``--threshold``). Prints the grasp success rate GSR = successes /
 grasps and the declutter rate DR = objects cleared / objects placed, pooled over the rounds, with 95% Wilson
-intervals; ``--out`` writes them and every round as JSON. The baselines (learners.clearing.baseline_policies): the
+intervals; ``--out`` writes them and every round as JSON. The baselines (learners.evaluation.clearing.baseline_policies): the
 analytic grasp (principal axis of each segmented object, the highest first) and the quasi-random policy on the box
 of one segmented object drawn uniformly; objects are the connected components of the height map, for the analytic
 grasp split where the surface jumps by more than 1 cm (chosen on validation seed 0). With ``--avoid-failed PX DEG``
 the network (``--analytic-avoid-failed PX DEG``: the analytic grasp) never tries again a grasp that failed since the
 last success, nor one closer than PX pixels to it and turned by less than DEG degrees
-(grasp_env.policies.FailedGraspAvoidance): it takes its best other grasp; left out, it chooses as before (a
+(grasp_env.collection.policies.FailedGraspAvoidance): it takes its best other grasp; left out, it chooses as before (a
 deterministic policy then repeats a failure on a scene the failure left unchanged). The settings above were chosen on validation seed 0 (40 rounds per layout, GSR + DR summed over
 both layouts) for each method apart: 3 px and 30 degrees for the best-preset network, 10 px and 90 degrees for the
 analytic grasp.
@@ -44,7 +44,7 @@ def clearing_env_kwargs(args: argparse.Namespace, image_size: int) -> dict[str, 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS, help="baseline policies")
-    parser.add_argument("--checkpoint", type=Path, help="also a GraspNet checkpoint (learners.train)")
+    parser.add_argument("--checkpoint", type=Path, help="also a GraspNet checkpoint (learners.training.train)")
     parser.add_argument("--threshold", type=float, default=0.5, help="the network declines below this confidence")
     parser.add_argument("--symmetries", action="store_true",
                         help="the network's confidences averaged over the 8 symmetries of the image (test-time "
@@ -76,11 +76,11 @@ def main() -> int:
     if not args.methods and args.checkpoint is None:
         parser.error("nothing to evaluate: give --methods or --checkpoint")
 
-    from grasp_env.workers import open_pool
-    from learners.clearing import BENCHMARK_HEADER, ClearingNetworkPolicy, baseline_policies, \
+    from grasp_env.collection.workers import open_pool
+    from learners.evaluation.clearing import BENCHMARK_HEADER, ClearingNetworkPolicy, baseline_policies, \
         check_rounds_held_out, draw_round, run_benchmark
 
-    from grasp_env.policies import FailedGraspAvoidance
+    from grasp_env.collection.policies import FailedGraspAvoidance
 
     with checking_input():
         avoid, analytic_avoid = (None if value is None else FailedGraspAvoidance.in_degrees(*value)
@@ -91,7 +91,7 @@ def main() -> int:
     for name in args.methods:
         methods[name] = (baselines[name], clearing_env_kwargs(args, args.image_size))
     if args.checkpoint is not None:
-        from learners.model import GraspNetConfig, load_checkpoint
+        from learners.model.network import GraspNetConfig, load_checkpoint
 
         state = load_checkpoint(args.checkpoint)
         size = GraspNetConfig.from_dict(state["model_config"]).image_size[0]

@@ -1,4 +1,4 @@
-"""Learning gain beside forgetting of task sequences continued from one network (thin over learners.continual_eval).
+"""Learning gain beside forgetting of task sequences continued from one network (thin over learners.continual.scores).
 
     python scripts/evaluate_sequence.py --before runs/best/train/joint/checkpoint.pt \\
         --runs ewc=runs/hard/ewc naive=runs/hard/naive replay=runs/hard/replay joint=runs/hard/joint \\
@@ -35,9 +35,9 @@ def main() -> int:
     import torch
 
     from grasp_env.objects import expand_sets
-    from learners import continual_eval as ce
-    from learners import evaluate as ev
-    from learners.model import GraspNet, load_checkpoint
+    import learners.continual.scores as ce
+    import learners.evaluation.closed_loop as ev
+    from learners.model.network import GraspNet, load_checkpoint
 
     torch.set_num_threads(args.threads)
     with checking_input():

@@ -33,8 +33,8 @@ def main() -> int:
 
     import numpy as np
 
-    from grasp_env.env import GraspTupleEnv
-    from grasp_env.scenes import SETTLE_MAX_STEPS
+    from grasp_env.envs.grasp_tuple import GraspTupleEnv
+    from grasp_env.envs.scenes import SETTLE_MAX_STEPS
     from grasp_env.objects import mass_offset_of, measure_fit, resolve_objects, set_members, support_margin
 
     entries = [name for entry in args.objects for name in set_members(entry) or (entry,)]

@@ -1,4 +1,4 @@
-"""Reproduce the paper's experiment end to end and write runs/<name>/report.md + results.json (learners.experiment).
+"""Reproduce the paper's experiment end to end and write runs/<name>/report.md + results.json (learners.experiment.run).
 
     python scripts/reproduce.py --preset quick            # <= 5 min on 2 cores: the README's main job
     python scripts/reproduce.py --preset paper            # the full experiment (1000 trials per object)
@@ -45,9 +45,9 @@ def main() -> int:
     args = parser.parse_args()
 
     from grasp_env.config import load_config
-    from learners.experiment import ExperimentConfig, ensure_data, rebuild_report, run_experiment
-    from learners.provenance import grasp_env_fingerprint
-    from learners.report import headline
+    from learners.experiment.run import ExperimentConfig, ensure_data, rebuild_report, run_experiment
+    from learners.experiment.provenance import grasp_env_fingerprint
+    from learners.experiment.report import headline
 
     if args.rebuild_report:
         print(rebuild_report(args.rebuild_report, [str(p) for p in args.compare] if args.compare else None))
@@ -63,7 +63,7 @@ def main() -> int:
             overrides += [(f"data.{key}", getattr(args, key)), (f"evaluation.{key}", getattr(args, key))]
     config = load_config(ExperimentConfig, path, overrides + args.set)
 
-    from grasp_env.collect import collect, format_collection_summary
+    from grasp_env.collection.collector import collect, format_collection_summary
 
     if args.data_only:
         _, summary = ensure_data(config, collect, grasp_env_fingerprint())

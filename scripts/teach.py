@@ -1,4 +1,4 @@
-"""Teach a trained GraspNet checkpoint new objects, from the checkpoint alone (thin over learners.teach.teach).
+"""Teach a trained GraspNet checkpoint new objects, from the checkpoint alone (thin over learners.training.teach.teach).
 
     python scripts/teach.py --checkpoint runs/quick/train/strategy_B/checkpoint.pt --objects my_mug.obj \\
         --output-dir runs/teach/my_mug
@@ -43,7 +43,7 @@ def main() -> int:
     parser.add_argument("--epochs", type=int, help="epochs of the new task (default: the checkpoint's last "
                                                    "continual task's)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a training setting (learners.train.SequenceConfig), e.g. --set train.lr=0.0005")
+                        help="override a training setting (learners.training.train.SequenceConfig), e.g. --set train.lr=0.0005")
     parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
     parser.add_argument("--threads", type=int, default=1, help="torch threads")
     parser.add_argument("--no-progress", action="store_true")
@@ -52,8 +52,8 @@ def main() -> int:
 
     import torch
 
-    from grasp_env.collect import collect
-    from learners.teach import TeachSpec, teach
+    from grasp_env.collection.collector import collect
+    from learners.training.teach import TeachSpec, teach
 
     require_at_least(1, threads=args.threads)
     torch.set_num_threads(args.threads)

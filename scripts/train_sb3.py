@@ -1,4 +1,4 @@
-"""Train a Stable-Baselines3 agent on GraspTuple-v0 within a budget of grasp trials (learners.rl.train_agent).
+"""Train a Stable-Baselines3 agent on GraspTuple-v0 within a budget of grasp trials (learners.rl.agents.train_agent).
 
     python scripts/train_sb3.py --algo PPO --objects simple --budget 11000
     python scripts/train_sb3.py --algo SAC --budget 3000 --eval-at 1000 3000
@@ -15,8 +15,7 @@ import argparse
 import json
 
 from grasp_env.cli import checking_input, run_script
-from learners import rl
-
+import learners.rl.agents as rl
 #: For the help: the replay buffer of this script's default (the budget), and SB3's own default (what an off-policy
 #: agent gets in plain SB3: 10^6 transitions, observations stored twice).
 DEFAULT_BUFFER_MIB = rl.env_replay_buffer_bytes(11000, 64) / 2**20

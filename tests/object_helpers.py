@@ -9,8 +9,8 @@ import numpy as np
 import pybullet
 
 from grasp_env import objects as O
-from grasp_env.sim import asset_path
-from grasp_env.transforms import quaternion_to_matrix
+from grasp_env.sim.world import asset_path
+from grasp_env.sim.transforms import quaternion_to_matrix
 
 BLOCK_OBJ = asset_path("example_block.obj")
 MALLET_URDF = asset_path("example_mallet.urdf")

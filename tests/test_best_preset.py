@@ -1,6 +1,6 @@
 """The best preset (configs/reproduce/best.yaml): its settings reach the network and the evaluation in a run, each
 deviation from the paper carries its validation figure, and the report compares the run with another run's
-results (learners.run_comparison)."""
+results (learners.experiment.run_comparison)."""
 
 from __future__ import annotations
 
@@ -11,11 +11,11 @@ import shutil
 import pytest
 import torch
 
-from learners import evaluate as ev
-from learners.experiment import ExperimentConfig, rebuild_report, run_experiment
-from learners.findings import deviations
-from learners.model import GraspNet
-from learners.run_comparison import compare_runs, comparison_rows, pooled_interval
+import learners.evaluation.closed_loop as ev
+from learners.experiment.run import ExperimentConfig, rebuild_report, run_experiment
+from learners.experiment.findings import deviations
+from learners.model.network import GraspNet
+from learners.experiment.run_comparison import compare_runs, comparison_rows, pooled_interval
 
 from test_reproduce import REPO
 
@@ -81,7 +81,7 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
     """A tiny-scale run of the best preset: its network is the conv head with angle bins and harmonics, trained
     with the cross-entropy, every evaluation (held-out, arm check, generated objects) ranks with test-time
     symmetries and distinct proposals; rebuilding its report with another run compares the two."""
-    from grasp_env.collect import collect
+    from grasp_env.collection.collector import collect
 
     calls = []
     network_actions = ev.network_actions

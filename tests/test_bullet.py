@@ -1,4 +1,4 @@
-"""grasp_env.bullet: pybullet's own output quieted at the file-descriptor level, nothing else lost."""
+"""grasp_env.sim.bullet: pybullet's own output quieted at the file-descriptor level, nothing else lost."""
 
 import os
 import subprocess
@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from grasp_env.bullet import filtered_fd_output
+from grasp_env.sim.bullet import filtered_fd_output
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from grasp_env.clearing import ClearingJob, clearing_totals, round_seeds
+from grasp_env.collection.clearing import ClearingJob, clearing_totals, round_seeds
 from grasp_env.conventions import CLEAR_ENV_ID, DECLINE_ACTION, FAILURE_REASONS, clearing_action
-from grasp_env.policies import NoGraspError, PrincipalAxisPolicy
-from grasp_env.scenes import SCENE_REST_TOLERANCE
-from grasp_env.workers import EnvSpec, open_pool, run_all
+from grasp_env.collection.policies import NoGraspError, PrincipalAxisPolicy
+from grasp_env.envs.scenes import SCENE_REST_TOLERANCE
+from grasp_env.collection.workers import EnvSpec, open_pool, run_all
 
 SIZE = 48
 #: A corner of the image: the table, nothing under the pixel (a failure without physics).
@@ -178,15 +178,15 @@ def test_the_benchmark_counts_are_the_sums_of_its_rounds_on_a_scripted_policy():
     assert (totals["grasps"], totals["successes"], totals["objects_cleared"]) == (9, 6, 6)
     assert totals["end_reasons"] == {"declined": 3}
 
-    from learners.clearing import clearing_scores
-    from learners.evaluate import wilson_interval
+    from learners.evaluation.clearing import clearing_scores
+    from learners.evaluation.closed_loop import wilson_interval
 
     scores = clearing_scores(rounds)
     assert scores["gsr_ci95"] == list(wilson_interval(6, 9)) and scores["dr_ci95"] == list(wilson_interval(6, 9))
 
 
 def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp_path, make_env):
-    from grasp_env.collect import collect
+    from grasp_env.collection.collector import collect
     from grasp_env.store import GraspDataset
 
     path = tmp_path / "pile.h5"
@@ -211,8 +211,8 @@ def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp
                 assert outcome["is_success"] == bool(trials.success[row])
 
     # The learner reads the pile scenes as it reads single-object ones, named by their layout.
-    from learners.data import GraspSceneDataset, scenes_in_store
-    from learners.model import GraspNetConfig
+    from learners.model.data import GraspSceneDataset, scenes_in_store
+    from learners.model.network import GraspNetConfig
 
     refs = scenes_in_store([path], objects=["pile"])
     assert [ref.object_name for ref in refs] == ["pile", "pile"]
@@ -226,8 +226,8 @@ def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its
 
     import torch
 
-    from learners.clearing import ClearingNetworkPolicy
-    from learners.model import GraspNet, GraspNetConfig, proposals_to_actions
+    from learners.evaluation.clearing import ClearingNetworkPolicy
+    from learners.model.network import GraspNet, GraspNetConfig, proposals_to_actions
 
     torch.manual_seed(0)
     model = GraspNet(GraspNetConfig(image_size=(SIZE, SIZE)))
@@ -259,9 +259,9 @@ def test_a_network_policy_avoiding_failed_grasps_takes_its_most_confident_other_
     import torch
 
     from grasp_env.conventions import action_to_pixel, canonical_theta
-    from grasp_env.policies import FailedGraspAvoidance
-    from learners.clearing import ClearingNetworkPolicy
-    from learners.model import GraspNet, GraspNetConfig, proposals_to_actions
+    from grasp_env.collection.policies import FailedGraspAvoidance
+    from learners.evaluation.clearing import ClearingNetworkPolicy
+    from learners.model.network import GraspNet, GraspNetConfig, proposals_to_actions
 
     torch.manual_seed(0)
     model = GraspNet(GraspNetConfig(image_size=(SIZE, SIZE))).eval()
@@ -315,7 +315,7 @@ def test_lifting_two_objects_at_once_is_the_failure_multiple_objects(make_env):
 
 
 def test_a_recorded_round_is_the_benchmarks_round_and_its_sheet_draws_every_grasp():
-    from grasp_env.clearing import record_round
+    from grasp_env.collection.clearing import record_round
     from grasp_env.visualize import FAILURE_RGB, SUCCESS_RGB, clearing_sheet
 
     kwargs = dict(objects="box", robot="gripper", image_size=SIZE, num_objects=3, layout="packed")
@@ -343,8 +343,8 @@ def test_a_clearing_round_does_not_depend_on_the_rounds_its_worker_played_before
     """Round 1 of seed 0 (3 objects in a pile, 32 px, the analytic grasp) ended otherwise when its worker's env
     had played round 0 before it (every object cleared alone, two failures after round 0): a round now gets
     an env of its own."""
-    from grasp_env.policies import CLUTTER_SPLIT_JUMP
-    from grasp_env.workers import EnvCache
+    from grasp_env.collection.policies import CLUTTER_SPLIT_JUMP
+    from grasp_env.collection.workers import EnvCache
 
     spec = EnvSpec.of(f"grasp_env:{CLEAR_ENV_ID}", {"objects": "all", "robot": "gripper", "image_size": 32,
                                                     "num_objects": 3, "layout": "pile"})
@@ -360,9 +360,9 @@ def test_a_clearing_round_does_not_depend_on_the_rounds_its_worker_played_before
 def test_scene_jobs_of_several_objects_get_an_env_of_their_own():
     """The collector's and the evaluation's jobs play a pile or packed scene in an env made for it (the world's
     history changes a pile's physics, EnvCache.for_scene) and keep one env per single-object spec."""
-    from grasp_env.collect import SceneJob, clutter_quasi_random
-    from grasp_env.workers import EnvCache
-    from learners.evaluate import SceneTrialsJob
+    from grasp_env.collection.collector import SceneJob, clutter_quasi_random
+    from grasp_env.collection.workers import EnvCache
+    from learners.evaluation.closed_loop import SceneTrialsJob
 
     for layout, num_objects, cached in (("single", 1, 1), ("packed", 2, 0)):
         job = SceneJob(objects=("bar", "box"), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny",

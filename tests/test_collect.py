@@ -1,4 +1,4 @@
-"""Tests of the collector (grasp_env.collect, scripts/collect.py): exact round trip and replay, determinism
+"""Tests of the collector (grasp_env.collection.collector, scripts/collect.py): exact round trip and replay, determinism
 for any number of workers, SIGKILL/Ctrl-C of a real collector then resume, class balance, refusals."""
 
 from __future__ import annotations
@@ -14,12 +14,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasp_env.collect import CollectionPlan, WorkerCrashed, collect, scene_seeds
+from grasp_env.collection.collector import CollectionPlan, WorkerCrashed, collect, scene_seeds
 from grasp_env.store import CollectionMismatchError, GraspDataset, identity, parts_dir, scene_records_equal, \
     trial_tables_equal
-from grasp_env.env import GraspTupleEnv
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.objects import object_names
-from grasp_env.policies import QuasiRandomPolicy
+from grasp_env.collection.policies import QuasiRandomPolicy
 
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 64

@@ -1,4 +1,4 @@
-"""The typed spec of a collection run (grasp_env.collect_spec.CollectionSpec) and the two ways collect() takes it."""
+"""The typed spec of a collection run (grasp_env.collection.spec.CollectionSpec) and the two ways collect() takes it."""
 
 from __future__ import annotations
 
@@ -6,8 +6,8 @@ import dataclasses
 
 import pytest
 
-from grasp_env.collect import collect
-from grasp_env.collect_spec import CollectionSpec
+from grasp_env.collection.collector import collect
+from grasp_env.collection.spec import CollectionSpec
 from grasp_env.store import GraspDataset, trial_tables_equal
 
 

@@ -7,8 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from learners import comparison
-
+from learners.rl import comparison
 SIZE = 36  # the smallest image SB3's NatureCNN takes
 REPO = Path(__file__).resolve().parents[1]
 
@@ -31,7 +30,7 @@ def test_compare_script_keeps_the_default_agent_settings_under_its_options():
 
 
 def test_comparison_writes_the_table_and_curves_for_every_method(tmp_path):
-    from grasp_env.collect import collect
+    from grasp_env.collection.collector import collect
 
     config = comparison.ComparisonConfig(
         name="tiny", output_root=str(tmp_path), objects=["box"], budgets=[16, 32], curve_points=[24],

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from learners.continual_eval import continual_summary, learned_rows, summary_table
+from learners.continual.scores import continual_summary, learned_rows, summary_table
 
 
 def table(**scores: tuple[float, float]) -> dict:

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from grasp_env.store import GraspDataset
-from learners.data import (
+from learners.model.data import (
     GraspSceneDataset,
     StoreScene,
     collate_scenes,
@@ -22,8 +22,8 @@ from learners.data import (
     scenes_in_store,
     split_by_scene,
 )
-from learners.loss import build_targets
-from learners.model import GraspNetConfig, preprocess_rgbd
+from learners.model.loss import build_targets
+from learners.model.network import GraspNetConfig, preprocess_rgbd
 from learners.synthetic import SyntheticObject, synthetic_scene, trial_success, write_synthetic_dataset
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(16,))
@@ -92,7 +92,7 @@ def test_object_selection(store):
 
 def test_objects_are_selected_by_path_or_set_through_their_keys(tmp_path):
     from grasp_env.objects import object_key
-    from grasp_env.sim import asset_path
+    from grasp_env.sim.world import asset_path
 
     block = str(asset_path("example_block.obj"))
     stored = SyntheticObject(object_key(block), (60, 60, 220))  # the collector stores the key

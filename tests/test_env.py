@@ -11,7 +11,7 @@ import pytest
 
 import grasp_env
 from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, decode_depth, encode_depth
-from grasp_env.env import GraspTupleEnv
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.conventions import FAILURE_REASONS
 from grasp_env.objects import world_vertices
 
@@ -360,8 +360,8 @@ def test_sb3_ppo_cnn_policy_trains_on_the_env(make_env):
 @pytest.mark.parametrize("asset, mass", [("example_block.obj", 0.3), ("example_mallet.urdf", None)])
 def test_user_objects_load_rest_and_can_be_grasped(make_env, asset, mass, robot):
     from grasp_env.objects import object_key
-    from grasp_env.policies import PrincipalAxisPolicy
-    from grasp_env.sim import asset_path
+    from grasp_env.collection.policies import PrincipalAxisPolicy
+    from grasp_env.sim.world import asset_path
 
     entry = {"path": str(asset_path(asset)), "name": "mine"} if mass is None else \
         {"path": str(asset_path(asset)), "name": "mine", "mass": mass}
@@ -415,7 +415,7 @@ def write_random_meshes(directory, count: int, seed: int) -> list[dict]:
 
 def motion_over_a_second(environment: GraspTupleEnv) -> tuple[float, float]:
     """How far (m) and how much (deg) the current object moves over the next simulated second."""
-    from grasp_env.transforms import quaternion_angle
+    from grasp_env.sim.transforms import quaternion_angle
 
     sim, body = environment.sim, environment.object_body
     position, orientation = sim.base_pose(body)
@@ -426,7 +426,7 @@ def motion_over_a_second(environment: GraspTupleEnv) -> tuple[float, float]:
 
 
 def test_random_meshes_come_to_rest_and_their_replays_start_at_rest(tmp_path):
-    from grasp_env.scenes import REPLAY_STILL_STEPS
+    from grasp_env.envs.scenes import REPLAY_STILL_STEPS
 
     environment = GraspTupleEnv(objects=write_random_meshes(tmp_path, 8, seed=0), robot="gripper", image_size=32)
     for seed in range(12):
@@ -443,7 +443,7 @@ def test_random_meshes_come_to_rest_and_their_replays_start_at_rest(tmp_path):
 
 
 def test_a_drop_still_moving_at_the_cap_is_dropped_again_at_a_new_pose():
-    from grasp_env.sim import Settling
+    from grasp_env.sim.world import Settling
 
     def scene_and_settle(fail_first: bool) -> tuple[dict, dict]:
         environment = GraspTupleEnv(objects="box", robot="gripper", image_size=32)
@@ -469,7 +469,7 @@ def test_a_drop_still_moving_at_the_cap_is_dropped_again_at_a_new_pose():
 
 
 def test_an_object_that_never_rests_is_refused(monkeypatch):
-    import grasp_env.scenes as env_module
+    import grasp_env.envs.scenes as env_module
 
     monkeypatch.setattr(env_module, "SETTLE_MAX_STEPS", env_module.REPLAY_CHECK_STEPS)  # too short to accept a pose
     environment = GraspTupleEnv(objects="box", robot="gripper", image_size=32)
@@ -479,7 +479,7 @@ def test_an_object_that_never_rests_is_refused(monkeypatch):
 
 
 def test_a_replayed_scene_is_checked_for_rest_without_changing_the_trial():
-    from grasp_env.scenes import REPLAY_CHECK_STEPS, REPLAY_STILL_STEPS
+    from grasp_env.envs.scenes import REPLAY_CHECK_STEPS, REPLAY_STILL_STEPS
 
     sampler = GraspTupleEnv(objects="box", robot="gripper", image_size=48)
     obs, info = sampler.reset(seed=4)
@@ -496,7 +496,7 @@ def test_a_replayed_scene_is_checked_for_rest_without_changing_the_trial():
         assert again[1] == trial[1] and again[4]["lift_height"] == trial[4]["lift_height"]
 
     # The box stood on one edge, 30 degrees from its face, touching the table: it falls, and the replay says so.
-    from grasp_env.transforms import matrix_to_quaternion, quaternion_to_matrix
+    from grasp_env.sim.transforms import matrix_to_quaternion, quaternion_to_matrix
 
     tilt = np.array([np.sin(np.radians(15)), 0.0, 0.0, np.cos(np.radians(15))])
     tilted = matrix_to_quaternion(quaternion_to_matrix(tilt) @ quaternion_to_matrix(info["scene"]["orientation"]))

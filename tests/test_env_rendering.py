@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
-from grasp_env.env import GraspTupleEnv
-from grasp_env.policies import PrincipalAxisPolicy
-from grasp_env.sim import TIME_STEP
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
+from grasp_env.collection.policies import PrincipalAxisPolicy
+from grasp_env.sim.world import TIME_STEP
 from grasp_env.video import RecordEpisodeVideo
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -25,7 +25,7 @@ import json, os, warnings
 import gymnasium as gym
 from gymnasium.utils.env_checker import check_env
 import grasp_env
-from grasp_env.sim import DisplayUnavailableError
+from grasp_env.sim.world import DisplayUnavailableError
 
 messages = {}
 os.environ.pop("DISPLAY", None)

@@ -1,4 +1,4 @@
-"""Closed-loop evaluation (learners.evaluate): success@k counting on scripted outcomes, Wilson intervals,
+"""Closed-loop evaluation (learners.evaluation.closed_loop): success@k counting on scripted outcomes, Wilson intervals,
 held-out seeds disjoint from the collector's, continual-learning metrics on hand-computed matrices, and the
 real env: parallel workers give the same outcomes as one process, and the evaluation repeats by seed."""
 
@@ -13,8 +13,7 @@ import pytest
 import yaml
 from gymnasium import spaces
 
-from learners import evaluate as ev
-
+import learners.evaluation.closed_loop as ev
 REPO = Path(__file__).resolve().parents[1]
 SCRIPTED_ID = "ScriptedGraspTest-v0"
 
@@ -137,7 +136,7 @@ def test_wilson_interval_matches_known_values():
 
 
 def test_heldout_seeds_are_disjoint_from_the_collectors_seeds_of_every_preset():
-    from grasp_env.collect import scene_seeds
+    from grasp_env.collection.collector import scene_seeds
 
     for preset in ("tiny", "quick", "paper"):
         with open(REPO / "configs" / "reproduce" / f"{preset}.yaml") as f:
@@ -264,7 +263,7 @@ def test_heldout_scenes_repeat_by_seed_and_show_their_object(real_scenes):
 
 
 def test_policies_give_ranked_actions_repeatable_by_seed(real_scenes):
-    from grasp_env.policies import PrincipalAxisPolicy, QuasiRandomPolicy
+    from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
 
     first = ev.policy_actions(QuasiRandomPolicy(), real_scenes, 4, seed=7)
     assert all(a.shape == (4, 3) and len(np.unique(a, axis=0)) == 4 for a in first)
@@ -275,7 +274,7 @@ def test_policies_give_ranked_actions_repeatable_by_seed(real_scenes):
 
 
 def test_parallel_workers_give_the_same_outcomes_as_one_process(real_scenes):
-    from grasp_env.policies import QuasiRandomPolicy
+    from grasp_env.collection.policies import QuasiRandomPolicy
 
     actions = ev.policy_actions(QuasiRandomPolicy(), real_scenes, 4, seed=3)
     kwargs = {"robot": "gripper", "image_size": 32, "objects": ["bar", "box"]}
@@ -312,7 +311,7 @@ def test_a_user_objects_heldout_scenes_do_not_depend_on_how_its_path_is_spelled(
     import shutil
 
     from grasp_env.objects import object_key
-    from grasp_env.sim import asset_path
+    from grasp_env.sim.world import asset_path
 
     shutil.copy(asset_path("example_block.obj"), tmp_path / "block.obj")
     monkeypatch.chdir(tmp_path)

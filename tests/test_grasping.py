@@ -2,9 +2,9 @@
 
 import numpy as np
 
-import grasp_env.grasping as grasping
-from grasp_env.env import GraspTupleEnv
-from grasp_env.policies import PrincipalAxisPolicy
+import grasp_env.sim.grasping as grasping
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
+from grasp_env.collection.policies import PrincipalAxisPolicy
 
 
 def centred_grasps(robot: str, monkeypatch, full_hold: bool) -> list[tuple]:

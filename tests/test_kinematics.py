@@ -14,8 +14,7 @@ from hypothesis import assume, example, given, settings
 from hypothesis import strategies as st
 from pybullet_utils.bullet_client import BulletClient
 
-from grasp_env import kinematics as kin
-
+from grasp_env.sim import kinematics as kin
 REPO = Path(__file__).resolve().parents[1]
 TWO_PI = 2 * math.pi
 angles = st.floats(-math.pi, math.pi, allow_nan=False, allow_infinity=False)

@@ -123,7 +123,7 @@ def test_relative_and_from_imports_resolve_to_modules(tmp_path):
 
 def test_importing_all_of_learners_leaves_pybullet_out():
     imported, loaded = modules_after_importing("learners")
-    assert "learners.train" in imported and "learners.experiment" in imported
+    assert "learners.training.train" in imported and "learners.experiment.run" in imported
     assert "torch" in loaded  # the learner is torch ...
     assert "pybullet" not in loaded and "pybullet_utils" not in loaded  # ... reaching the simulator via grasp_env
 
@@ -138,7 +138,7 @@ def test_importing_all_of_grasp_env_leaves_torch_and_learners_out():
 @pytest.mark.parametrize("package", ["grasp_env", "learners"])
 def test_ray_is_imported_only_when_the_ray_backend_is_used(package):
     imported, loaded = modules_after_importing(package)
-    assert any(name.endswith(".workers") or name == "learners.evaluate" for name in imported)
+    assert any(name.endswith(".workers") or name == "learners.evaluation.closed_loop" for name in imported)
     assert "ray" not in loaded
 
 

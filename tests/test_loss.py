@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from learners.loss import GridTargets, LossWeights, build_targets, grasp_loss, stack_targets
+from learners.model.loss import GridTargets, LossWeights, build_targets, grasp_loss, stack_targets
 
 # 4 x 4 image, 2 x 2 grid of 2-pixel cells; cell (1, 0) has no trial, cell (1, 1) two trials.
 PIXELS = np.array([[1.0, 1.0], [3.0, 0.5], [2.5, 3.5], [3.5, 2.5]])

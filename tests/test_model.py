@@ -10,7 +10,7 @@ import pytest
 import torch
 
 from grasp_env.conventions import canonical_theta, wrap_angle
-from learners.model import (
+from learners.model.network import (
     GraspNet,
     GraspNetConfig,
     GraspProposal,
@@ -196,7 +196,7 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
     path = save_checkpoint(tmp_path / "model.pt", GraspNet(SMALL))
     state = load_checkpoint(path)
     other = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 24), fcc_hidden=(32,)))
-    from learners.model import load_weights
+    from learners.model.network import load_weights
 
     with pytest.raises(ValueError, match=r"shape mismatches \[backbone\.6\.weight: checkpoint \(16, 16, 3, 3\) vs model \(24, 16, 3, 3\)"):
         load_weights(other, state["model_state"])
@@ -211,7 +211,7 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
 def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(tmp_path):
     from grasp_env.store import write_dataset
     from grasp_env.testing import random_store_data
-    from learners.model import CHECKPOINT_VERSION, CheckpointError
+    from learners.model.network import CHECKPOINT_VERSION, CheckpointError
 
     from store_helpers import STORE_ATTRS
 

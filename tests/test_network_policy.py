@@ -1,4 +1,4 @@
-"""learners.policy.NetworkPolicy: a GraspNet as an exploring collector policy."""
+"""learners.training.policy.NetworkPolicy: a GraspNet as an exploring collector policy."""
 
 from __future__ import annotations
 
@@ -10,9 +10,9 @@ import pytest
 import torch
 
 from grasp_env.conventions import action_to_pixel
-from grasp_env.policies import QuasiRandomPolicy
-from learners.model import GraspNet, GraspNetConfig, proposals_to_actions
-from learners.policy import NetworkPolicy
+from grasp_env.collection.policies import QuasiRandomPolicy
+from learners.model.network import GraspNet, GraspNetConfig, proposals_to_actions
+from learners.training.policy import NetworkPolicy
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8,
                         conv_dilations=(1, 2), angle_bins=4)

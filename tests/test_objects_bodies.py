@@ -11,7 +11,7 @@ import pytest
 from pybullet_utils.bullet_client import BulletClient
 
 from grasp_env import objects as O
-from grasp_env.transforms import quaternion_to_matrix
+from grasp_env.sim.transforms import quaternion_to_matrix
 from object_helpers import (BLOCK_OBJ, PYBULLET_ANGLE_PRECISION, PYBULLET_POSITION_PRECISION, compound_spec,
                             object_pose_after_settling, pybullet_rotation, tilt)
 

@@ -28,8 +28,8 @@ def box_obj(path: Path, size: tuple[float, float, float]) -> Path:
 
 
 def test_the_workspace_is_the_envs():
-    from grasp_env import scenes as env
-    from grasp_env.robots import home_camera
+    from grasp_env.envs import scenes as env
+    from grasp_env.sim.robots import home_camera
 
     assert F.PLACEMENT_HALF_SIDE == env.PLACEMENT_HALF_SIDE
     camera = home_camera(64, 64)

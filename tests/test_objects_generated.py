@@ -104,7 +104,7 @@ def test_every_object_of_the_eval_set_fits_the_jaws_and_the_view(eval_set):
 def test_generated_objects_rest_in_view_and_a_centred_grasp_lifts_them(make_env):
     """Six objects (three compounds, three meshes), two drops each: every one rests upright on the table
     entirely inside the image; the principal-axis grasp lifts most of them."""
-    from grasp_env.policies import PrincipalAxisPolicy
+    from grasp_env.collection.policies import PrincipalAxisPolicy
 
     policy, rng = PrincipalAxisPolicy(), np.random.default_rng(0)
     lifted = {}

@@ -1,4 +1,4 @@
-"""Feature pictures (learners.pictures): the activation statistics on a constructed map, the feature map's
+"""Feature pictures (learners.experiment.pictures): the activation statistics on a constructed map, the feature map's
 scaling, and the pictures of a stored scene rendered clean and noisy."""
 
 from __future__ import annotations
@@ -6,9 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from learners import pictures
-
-
+from learners.experiment import pictures
 def test_peak_statistics_on_a_constructed_activation():
     activation = np.zeros((8, 8))
     mask = np.zeros((8, 8), np.uint8)
@@ -29,7 +27,7 @@ def test_peak_statistics_on_a_constructed_activation():
 def test_feature_map_is_scaled_to_the_image():
     import torch
 
-    from learners.model import GraspNet, GraspNetConfig
+    from learners.model.network import GraspNet, GraspNetConfig
 
     torch.manual_seed(0)
     backbone = GraspNet(GraspNetConfig(image_size=(32, 32), channels=(8, 8), grid_size=4)).backbone
@@ -45,9 +43,9 @@ def test_feature_map_is_scaled_to_the_image():
 def test_pictures_of_a_stored_scene_clean_and_noisy(tmp_path):
     import torch
 
-    from grasp_env.collect import CollectionSpec, collect
+    from grasp_env.collection.collector import CollectionSpec, collect
     from grasp_env.store import GraspDataset
-    from learners.model import GraspNet, GraspNetConfig
+    from learners.model.network import GraspNet, GraspNetConfig
 
     store = collect(tmp_path / "box.h5", ["box"], CollectionSpec(trials_per_object=6, trials_per_scene=2,
                                                                  image_size=32, workers=0), progress=False).path

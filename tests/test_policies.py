@@ -1,4 +1,4 @@
-"""Tests of grasp_env.policies: segmentation against the table, the quasi-random policy's box and draws,
+"""Tests of grasp_env.collection.policies: segmentation against the table, the quasi-random policy's box and draws,
 and the principal-axis baseline."""
 
 from __future__ import annotations
@@ -8,10 +8,10 @@ import pytest
 
 import grasp_env.conventions
 from grasp_env.conventions import action_to_pixel, pixel_to_action
-from grasp_env.env import GraspTupleEnv
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.objects import get_object_spec, object_names, world_vertices
-import grasp_env.policies
-from grasp_env.policies import (BoundingBox, FailedGraspAvoidance, NoGraspError, NoObjectFoundError,
+import grasp_env.collection.policies
+from grasp_env.collection.policies import (BoundingBox, FailedGraspAvoidance, NoGraspError, NoObjectFoundError,
                                 PrincipalAxisPolicy, QuasiRandomPolicy, best_overlap_box, failed_grasps,
                                 mask_bounding_box, object_components, segment_object, selective_search_boxes,
                                 surface_heights)
@@ -232,7 +232,7 @@ def test_selective_search_box_is_the_proposal_of_best_overlap_with_the_object(na
 
 
 def test_without_opencv_contrib_selective_search_names_the_extra(monkeypatch):
-    monkeypatch.delattr(grasp_env.policies.cv2, "ximgproc")
+    monkeypatch.delattr(grasp_env.collection.policies.cv2, "ximgproc")
     with pytest.raises(ImportError, match="selective_search extra"):
         QuasiRandomPolicy(box_method="selective_search")
     with pytest.raises(ImportError, match="opencv-contrib-python-headless"):

@@ -1,12 +1,12 @@
 """The success check discriminates: on every built-in object, in both robot modes, over several random
 poses, the known-good reference grasps succeed and the known-bad ones fail (each grasp tried on the
-identical restored scene). scripts/check_reference_grasps.py measures the rates over many more poses."""
+identical restored scene). scripts/bench/check_reference_grasps.py measures the rates over many more poses."""
 
 import pytest
 
-from grasp_env.env import GraspTupleEnv
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.objects import OBJECT_SETS
-from grasp_env.reference_grasps import try_reference_grasps
+from grasp_env.envs.reference_grasps import try_reference_grasps
 
 POSES = 3
 

@@ -9,12 +9,12 @@ import pytest
 import torch
 
 from grasp_env.config import ConfigError
-from learners import train as training
-from learners.data import GraspSceneDataset, scenes_in_store
-from learners.model import GraspNetConfig
-from learners.replay import ReplayBuffer
+import learners.training.train as training
+from learners.model.data import GraspSceneDataset, scenes_in_store
+from learners.model.network import GraspNetConfig
+from learners.continual.replay import ReplayBuffer
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
-from learners.train import ReplayConfig, run_sequence
+from learners.training.train import ReplayConfig, run_sequence
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
 

@@ -1,4 +1,4 @@
-"""The report (learners.report) and the findings it renders (learners.findings): targets computed from the
+"""The report (learners.experiment.report) and the findings it renders (learners.experiment.findings): targets computed from the
 results, tables and figures written, the report rebuilt identically from results.json."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ import json
 import numpy as np
 import pytest
 
-from learners import evaluate as ev
-from learners import findings, report
-from learners.experiment import rebuild_report
+import learners.evaluation.closed_loop as ev
+from learners.experiment import findings, report
+from learners.experiment.run import rebuild_report
 
 K = 4
 

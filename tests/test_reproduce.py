@@ -1,4 +1,4 @@
-"""The pipeline end to end (scripts/reproduce.py --preset tiny -> learners.experiment -> learners.report): the
+"""The pipeline end to end (scripts/reproduce.py --preset tiny -> learners.experiment.run -> learners.experiment.report): the
 report and results.json are produced, everything in them is consistent with the data and with recomputation,
 the held-out seeds are disjoint from the stored training seeds, and the data are reused by key."""
 
@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 import yaml
 
-from learners import evaluate as ev
-from learners.experiment import DataSpec, ExperimentConfig, ensure_data
-from learners.provenance import data_key
+import learners.evaluation.closed_loop as ev
+from learners.experiment.run import DataSpec, ExperimentConfig, ensure_data
+from learners.experiment.provenance import data_key
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "configs" / "reproduce" / "tiny.yaml"
@@ -121,7 +121,7 @@ def test_feature_sources_and_pictures(tiny_run):
 
 @pytest.mark.slow
 def test_data_are_reused_by_key(tiny_run):
-    from grasp_env.collect import collect
+    from grasp_env.collection.collector import collect
 
     _, results, _ = tiny_run
     values = yaml.safe_load(TINY.read_text())
@@ -237,7 +237,7 @@ def test_generated_objects_are_scored_zero_shot_beside_the_policy_baselines(tiny
 
 @pytest.mark.slow
 def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_run):
-    from grasp_env.clearing import round_seeds
+    from grasp_env.collection.clearing import round_seeds
 
     run_dir, results, _ = tiny_run
     config, clutter = results["config"]["clutter"], results["clutter"]
@@ -318,7 +318,7 @@ def test_a_rebuilt_report_states_the_clutter_settings_left_unset(tiny_run, tmp_p
     scratch."""
     import shutil
 
-    from learners.experiment import rebuild_report
+    from learners.experiment.run import rebuild_report
 
     run_dir, results, _ = tiny_run
     copy = tmp_path / "tiny"

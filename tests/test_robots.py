@@ -4,8 +4,8 @@ the camera at the same home pose, planned motions stay on their lines, unreachab
 import numpy as np
 import pytest
 
-from grasp_env import kinematics
-from grasp_env.robots import (
+from grasp_env.sim import kinematics
+from grasp_env.sim.robots import (
     FLANGE_TO_CAMERA,
     FLANGE_TO_TCP,
     MAX_FINGER_TRAVEL,
@@ -16,7 +16,7 @@ from grasp_env.robots import (
     home_tcp_pose,
     top_down_tcp_pose,
 )
-from grasp_env.sim import Simulation
+from grasp_env.sim.world import Simulation
 
 
 @pytest.fixture(params=["gripper", "ur10"])
@@ -100,8 +100,8 @@ def test_arm_tracks_the_plan_to_the_grasp():
 def test_gripper_urdf_matches_the_gripper_specification():
     import xml.etree.ElementTree as ET
 
-    from grasp_env import gripper
-    from grasp_env.sim import asset_path
+    from grasp_env.sim import gripper
+    from grasp_env.sim.world import asset_path
 
     root = ET.parse(asset_path("gripper.urdf")).getroot()
     for name in ("left_finger", "right_finger"):

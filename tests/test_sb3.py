@@ -17,10 +17,10 @@ import grasp_env  # noqa: F401
 from grasp_env.errors import UserError
 from grasp_env.conventions import decode_depth
 from grasp_env.conventions import FAILURE_REASONS
-from grasp_env.reference_grasps import reference_grasp_action
-from learners import rl
-from learners.evaluate import NO_PROPOSAL, TrialRunner, make_heldout_scenes
-from learners.model import GraspNet, GraspNetConfig, preprocess_rgbd, save_checkpoint
+from grasp_env.envs.reference_grasps import reference_grasp_action
+import learners.rl.agents as rl
+from learners.evaluation.closed_loop import NO_PROPOSAL, TrialRunner, make_heldout_scenes
+from learners.model.network import GraspNet, GraspNetConfig, preprocess_rgbd, save_checkpoint
 
 SIZE = 36  # the smallest image SB3's NatureCNN takes
 OBJECTS = ["box", "cylinder"]

@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from grasp_env.collect import collect
+from grasp_env.collection.collector import collect
 from grasp_env.conventions import encode_depth, rgbd_observation
 from grasp_env.store import GraspDataset, canonical_json, write_dataset
 from grasp_env.store.export import ExportError, export_dataset

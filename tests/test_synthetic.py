@@ -7,7 +7,7 @@ import math
 
 import pytest
 
-from learners.model import GraspProposal
+from learners.model.network import GraspProposal
 from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at
 
 BAR = SyntheticObject("bar", (200, 40, 40), grasp_axis="short")

@@ -1,4 +1,4 @@
-"""Teaching a checkpoint a new object from the checkpoint alone (learners.teach, scripts/teach.py): the whole flow
+"""Teaching a checkpoint a new object from the checkpoint alone (learners.training.teach, scripts/teach.py): the whole flow
 on a user OBJ written here, from a tiny checkpoint trained on synthetic scenes of two built-in objects; the
 folder's rules."""
 
@@ -12,11 +12,11 @@ from pathlib import Path
 import pytest
 import torch
 
-from learners.model import GraspNetConfig, load_checkpoint
+from learners.model.network import GraspNetConfig, load_checkpoint
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
-from learners.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries, proposal_note
-from learners.train import run_sequence
-from learners.training_checks import OutputDirError
+from learners.training.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries, proposal_note
+from learners.training.train import run_sequence
+from learners.training.checks import OutputDirError
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))

@@ -13,12 +13,12 @@ import pytest
 import torch
 import yaml
 
-from learners.data import GraspSceneDataset
-from learners.ewc import OnlineEWC
-from learners.loss import build_targets, stack_targets
-from learners.model import GraspNet, GraspNetConfig, load_checkpoint
+from learners.model.data import GraspSceneDataset
+from learners.continual.ewc import OnlineEWC
+from learners.model.loss import build_targets, stack_targets
+from learners.model.network import GraspNet, GraspNetConfig, load_checkpoint
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
-from learners.train import (
+from learners.training.train import (
     LOG_FIELDS,
     EWCConfig,
     SequenceConfig,
@@ -259,7 +259,7 @@ def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_it
 
 def test_a_task_from_a_checkpoint_takes_its_own_settings_unless_given(stores, tmp_path):
     from grasp_env.config import load_config
-    from learners.train import single_task_values
+    from learners.training.train import single_task_values
 
     values = sequence_dict(stores, tmp_path / "run")
     values["data"]["augment"] = "dihedral"
@@ -287,7 +287,7 @@ def test_a_user_objects_task_is_the_same_however_its_path_is_spelled(tmp_path, m
     import shutil
 
     from grasp_env.objects import object_key
-    from grasp_env.sim import asset_path
+    from grasp_env.sim.world import asset_path
 
     shutil.copy(asset_path("example_block.obj"), tmp_path / "block.obj")
     monkeypatch.chdir(tmp_path)

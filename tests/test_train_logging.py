@@ -13,10 +13,10 @@ import pytest
 import torch
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
-from learners.data import GraspSceneDataset
-from learners.model import GraspNet, GraspNetConfig
+from learners.model.data import GraspSceneDataset
+from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes
-from learners.train import LOG_FIELDS, TrainConfig, TrainingLogger, train_task
+from learners.training.train import LOG_FIELDS, TrainConfig, TrainingLogger, train_task
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
 NOT_SCALARS = ("task", "mode", "epoch")

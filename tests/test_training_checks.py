@@ -1,4 +1,4 @@
-"""What a training run checks before it writes anything (learners.training_checks, through run_sequence): its output
+"""What a training run checks before it writes anything (learners.training.checks, through run_sequence): its output
 folder is fresh or replaced only when asked, and its data hold scenes, both labels and the model's image size."""
 
 from __future__ import annotations
@@ -12,10 +12,10 @@ import pytest
 
 from grasp_env.store import CollectionWriter, TrialTable, write_dataset
 from grasp_env.testing import random_scene_record, random_store_data
-from learners.model import GraspNetConfig, load_checkpoint
+from learners.model.network import GraspNetConfig, load_checkpoint
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
-from learners.train import run_sequence
-from learners.training_checks import OutputDirError, TrainingDataError, claim_output_dir, data_image_size
+from learners.training.train import run_sequence
+from learners.training.checks import OutputDirError, TrainingDataError, claim_output_dir, data_image_size
 
 from store_helpers import STORE_ATTRS
 

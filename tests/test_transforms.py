@@ -1,4 +1,4 @@
-"""Tests of grasp_env.transforms: rotations and quaternions against pybullet's own."""
+"""Tests of grasp_env.sim.transforms: rotations and quaternions against pybullet's own."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pybullet
 import pytest
 
-from grasp_env.transforms import (matrix_to_quaternion, quaternion_angle, quaternion_to_matrix, rotation_from_rpy,
+from grasp_env.sim.transforms import (matrix_to_quaternion, quaternion_angle, quaternion_to_matrix, rotation_from_rpy,
                                   rpy_from_rotation, yaw_quaternion)
 from object_helpers import pybullet_rotation
 

@@ -6,7 +6,7 @@ import pytest
 from gymnasium.vector import AutoresetMode
 
 import grasp_env  # noqa: F401  (registers GraspTuple-v0)
-from learners.rl import SAME_STEP_VECTOR_KWARGS
+from learners.rl.agents import SAME_STEP_VECTOR_KWARGS
 
 SIZE = 32
 KWARGS = {"objects": ["box", "cylinder"], "robot": "gripper", "image_size": SIZE}

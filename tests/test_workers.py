@@ -1,4 +1,4 @@
-"""Tests of the worker pool (grasp_env.workers) on both backends, the Ray one on a local 2-CPU cluster started
+"""Tests of the worker pool (grasp_env.collection.workers) on both backends, the Ray one on a local 2-CPU cluster started
 here: the collection file is byte-identical for either backend and any worker count; a worker SIGKILLed
 mid-scene has its scenes run again and the file is still the same; a job's exception is not retried; each
 worker keeps one env per env spec; evaluation gives the outcomes of one process; bad backends are refused."""
@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 import grasp_env.store.attrs
-import grasp_env.workers
-from grasp_env.collect import SceneJob, collect
-from grasp_env.collect_spec import CollectionSpec
-from grasp_env.policies import QuasiRandomPolicy
-from grasp_env.workers import EnvSpec, JobFailed, check_backend, open_pool, run_all
+import grasp_env.collection.workers
+from grasp_env.collection.collector import SceneJob, collect
+from grasp_env.collection.spec import CollectionSpec
+from grasp_env.collection.policies import QuasiRandomPolicy
+from grasp_env.collection.workers import EnvSpec, JobFailed, check_backend, open_pool, run_all
 from worker_helpers import EnvProbe, FixedClock, KillingPolicy, import_ray, ray_runtime_env
 
 REPO = Path(__file__).resolve().parents[1]
@@ -126,8 +126,7 @@ def test_each_worker_keeps_one_env_per_spec_across_items(backend):
 
 @pytest.mark.slow
 def test_evaluation_on_ray_gives_the_outcomes_of_one_process(ray_cluster):
-    from learners import evaluate as ev
-
+    import learners.evaluation.closed_loop as ev
     kwargs = {"robot": "gripper", "image_size": 32}
     scenes = ev.make_heldout_scenes(["bar", "box"], 2, seed=4, env_kwargs=kwargs)
     actions = ev.policy_actions(QuasiRandomPolicy(), scenes, 4, seed=3)
@@ -145,7 +144,7 @@ def test_a_ray_pool_whose_actors_find_no_free_cpu_says_so_and_starts_when_one_fr
     holder = open_pool(2, "ray")
     try:
         run_all(holder, probe, [0, 1])  # its two actors are up and hold both CPUs
-        monkeypatch.setattr(grasp_env.workers, "RAY_START_WARNING_S", 0.5)
+        monkeypatch.setattr(grasp_env.collection.workers, "RAY_START_WARNING_S", 0.5)
         with open_pool(1, "ray") as waiting:
             waiting.submit(0, probe, 7, "probe 7")
             with pytest.warns(UserWarning, match=r"none of the 1 Ray actors started .* 0 of 2 CPUs free"):

@@ -10,7 +10,7 @@ import time
 import pytest
 
 import grasp_env.store.attrs
-from grasp_env.collect import collect
+from grasp_env.collection.collector import collect
 from grasp_env.store import parts_dir
 from worker_helpers import FixedClock, SlowPolicy, import_ray, ray_runtime_env
 

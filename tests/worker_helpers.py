@@ -14,8 +14,8 @@ from typing import Any
 
 import pytest
 
-from grasp_env.policies import QuasiRandomPolicy
-from grasp_env.workers import EnvCache, EnvSpec
+from grasp_env.collection.policies import QuasiRandomPolicy
+from grasp_env.collection.workers import EnvCache, EnvSpec
 
 TESTS = Path(__file__).resolve().parent
 

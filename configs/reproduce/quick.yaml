@@ -77,7 +77,7 @@ generated:
   objects: generated:eval
   scenes_per_object: 3
   methods: [strategy_B]
-# the clearing benchmark (learners.clearing, VGN's clutter removal) on few rounds: strategy B and a network trained
+# the clearing benchmark (learners.evaluation.clearing, VGN's clutter removal) on few rounds: strategy B and a network trained
 # on single + 200 clutter trials per layout, beside the policy baselines
 clutter:
   rounds: 10

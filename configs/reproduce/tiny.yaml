@@ -52,7 +52,7 @@ generated:
   objects: generated:eval:2
   scenes_per_object: 1
   methods: [strategy_B, joint]
-# the clearing benchmark (learners.clearing): a clutter network trained on a few pile and packed trials beside
+# the clearing benchmark (learners.evaluation.clearing): a clutter network trained on a few pile and packed trials beside
 # strategy B and the policy baselines, one round of two objects per layout, also on two generated objects
 clutter:
   rounds: 1

@@ -8,7 +8,7 @@ model:
   grid_size: 8
   channels: [16, 32, 64, 32]
   fcc_hidden: [256]
-  theta_encoding: cos_sin      # measured better than direct regression, see scripts/bench_learner.py
+  theta_encoding: cos_sin      # measured better than direct regression, see scripts/bench/bench_learner.py
   dropout: 0.0
   depth_scale: 0.05            # metres of height above the table that map to 1
 train:

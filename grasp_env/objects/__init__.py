@@ -28,7 +28,7 @@ One module per job, each importable on its own; this package re-exports their pu
 """
 
 from grasp_env.conventions import OBJECT_SETS
-from grasp_env.gripper import (  # the gripper the catalogue's design rules refer to
+from grasp_env.sim.gripper import (  # the gripper the catalogue's design rules refer to
     GRASP_DEPTH,
     GRIPPER_MAX_OPENING,
     MIN_FINGERTIP_HEIGHT,
@@ -45,13 +45,14 @@ from grasp_env.objects.generated import (GENERATED_LIMITS, GeneratedFamily, gene
 from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
 from grasp_env.objects.primitives import (ABS, PINE, POLYPROPYLENE, RGBA, RUBBER, STEEL, WOOD, Box, ConvexMesh,
                                           Cylinder, Primitive, Prism, Sphere, Vec3)
-from grasp_env.objects.resolve import AnyObject, expand_sets, object_key, object_keys, resolve_objects, set_members
+from grasp_env.objects.resolve import (AnyObject, expand_sets, object_key, object_keys, resolve_objects, set_members,
+                                      stored_object_names)
 from grasp_env.objects.spec import (CATEGORIES, DEFAULT_RESTITUTION, DEFAULT_ROLLING_FRICTION,
                                     DEFAULT_SPINNING_FRICTION, MAX_PRIMITIVES, Category, ObjectSpec, ReferenceGrasp,
                                     place_on_table)
 from grasp_env.objects.user import (DEFAULT_USER_FRICTION, DEFAULT_USER_MASS, ObjectFileNotFoundError, UserObject,
                                     load_user_object, read_obj)
-from grasp_env.transforms import rotation_from_rpy, yaw_quaternion
+from grasp_env.sim.transforms import rotation_from_rpy, yaw_quaternion
 
 __all__ = [
     "ABS", "AnyObject", "Box", "CATEGORIES", "COLOURS", "Category", "ConvexMesh", "Cylinder", "DEFAULT_RESTITUTION",
@@ -64,6 +65,7 @@ __all__ = [
     "fit_problems", "forget_cached_shapes", "generate_object", "generated_object", "get_object_pose",
     "get_object_spec", "is_closed_mesh", "is_generated_name", "load_user_object", "mass_offset_of", "measure_fit",
     "mesh_mass_properties", "object_key", "object_keys", "object_names", "parse_family", "place_on_table",
-    "read_obj", "expand_sets", "reset_object_pose", "resolve_objects", "rotation_from_rpy", "set_members", "support_margin",
+    "read_obj", "expand_sets", "reset_object_pose", "resolve_objects", "rotation_from_rpy", "set_members",
+    "stored_object_names", "support_margin",
     "world_vertices", "yaw_quaternion",
 ]

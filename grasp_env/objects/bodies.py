@@ -26,12 +26,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from grasp_env.bullet import BulletClient, pybullet
+from grasp_env.sim.bullet import BulletClient, pybullet
 from grasp_env.objects.primitives import Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, finite_vector
 from grasp_env.objects.resolve import AnyObject
 from grasp_env.objects.spec import ObjectSpec
 from grasp_env.objects.user import UserObject
-from grasp_env.transforms import matrix_to_quaternion, quaternion_to_matrix, rotation_from_rpy
+from grasp_env.sim.transforms import matrix_to_quaternion, quaternion_to_matrix, rotation_from_rpy
 
 HULL_MARGIN = 0.0005  # m, collision margin set on bodies with convex hulls (zero breaks pybullet ray tests)
 

@@ -12,7 +12,7 @@ from types import MappingProxyType
 from typing import Any, Mapping
 
 from grasp_env.conventions import OBJECT_SETS
-from grasp_env.gripper import GRIPPER_MAX_OPENING
+from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
 from grasp_env.objects.primitives import (ABS, PINE, POLYPROPYLENE, RGBA, STEEL, WOOD, Box, Cylinder, Primitive,
                                           Prism, Sphere)
 from grasp_env.objects.spec import Category, ObjectSpec, ReferenceGrasp, place_on_table
@@ -27,7 +27,7 @@ from grasp_env.objects.spec import Category, ObjectSpec, ReferenceGrasp, place_o
 #   (the chord along the closing axis, from the grasp point, exceeds the 42.5 mm half-opening; the
 #   force-limited descent stops there), or the gravity torque about the closing axis exceeds what
 #   friction on the pads can resist (the hammer's handle end), or a pad lands on the ball's shoulder.
-# All were checked in the env (scripts/check_reference_grasps.py, both robot modes, 20 poses each).
+# All were checked in the env (scripts/bench/check_reference_grasps.py, both robot modes, 20 poses each).
 # --------------------------------------------------------------------------------------------------
 
 _HALF_OPEN = 0.5 * GRIPPER_MAX_OPENING

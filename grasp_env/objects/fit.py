@@ -1,5 +1,5 @@
 """Whether an object fits the workspace: the camera's view at the home pose, a sane size and mass, and the
-gripper's stroke. Numpy only (the camera's numbers come from :mod:`grasp_env.robots`).
+gripper's stroke. Numpy only (the camera's numbers come from :mod:`grasp_env.sim.robots`).
 
 :func:`measure_fit` measures an object (:class:`ObjectFit`); :func:`fit_problems` compares the figures with
 :class:`FitLimits` and says what is wrong in numbers; :func:`check_fit` raises that as a UserError.
@@ -30,18 +30,18 @@ import numpy as np
 
 from grasp_env.conventions import DEPTH_MIN
 from grasp_env.errors import UserError
-from grasp_env.gripper import (GRASP_DEPTH, GRIP_FORCE, GRIPPER_MAX_OPENING, MIN_FINGERTIP_HEIGHT, PAD_FRICTION,
+from grasp_env.sim.gripper import (GRASP_DEPTH, GRIP_FORCE, GRIPPER_MAX_OPENING, MIN_FINGERTIP_HEIGHT, PAD_FRICTION,
                                PAD_WIDTH)
 from grasp_env.objects.mass import MassProperties
 from grasp_env.objects.primitives import Box
 from grasp_env.objects.spec import ObjectSpec
-from grasp_env.robots import CAMERA_FOV_Y_DEG, CAMERA_HEIGHT
+from grasp_env.sim.robots import CAMERA_FOV_Y_DEG, CAMERA_HEIGHT
 
 #: Objects are dropped uniformly in this square (half side, m) around the view centre (the env's starting
 #: state; tests/test_objects_fit.py checks that the env uses the same).
 PLACEMENT_HALF_SIDE = 0.08
-#: The camera takes surfaces lower than 5 mm above the table for the table (grasp_env.policies and
-#: grasp_env.grasping): an object must rise clearly above that to be seen.
+#: The camera takes surfaces lower than 5 mm above the table for the table (grasp_env.collection.policies and
+#: grasp_env.sim.grasping): an object must rise clearly above that to be seen.
 MIN_HEIGHT = 0.008
 #: The depth channel encodes depths from DEPTH_MIN: a surface higher than this above the table is clipped.
 MAX_HEIGHT = CAMERA_HEIGHT - DEPTH_MIN

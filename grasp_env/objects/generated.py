@@ -59,7 +59,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from grasp_env.errors import UserError
-from grasp_env.gripper import GRIPPER_MAX_OPENING
+from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
 from grasp_env.objects.fit import PLACEMENT_HALF_SIDE, FitLimits, fit_problems, measure_fit
 from grasp_env.objects.primitives import RGBA, Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, ring_mesh
 from grasp_env.objects.spec import ObjectSpec, place_on_table

@@ -16,7 +16,7 @@ from typing import Sequence
 
 import numpy as np
 
-from grasp_env.transforms import matrix_to_quaternion
+from grasp_env.sim.transforms import matrix_to_quaternion
 
 
 @dataclass(frozen=True, eq=False)

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
-from grasp_env.transforms import rotation_from_rpy
+from grasp_env.sim.transforms import rotation_from_rpy
 
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]

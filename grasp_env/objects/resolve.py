@@ -105,3 +105,28 @@ def _resolve(item: Any) -> list[AnyObject]:
 
 def _named(name: str) -> ObjectSpec:
     return generated_object(name) if is_generated_name(name) else get_object_spec(name)
+
+
+def stored_object_names(entries: Iterable[Any], held: Iterable[str]) -> list[str]:
+    """The names under which store files holding the objects ``held`` store the objects of ``entries`` (a task's
+    ``objects``): an entry they hold as is stays; a user object's path or dict, a set or a generated family becomes
+    its objects' stable keys (:func:`grasp_env.objects.object_keys`, what the collector stores), however the path
+    is spelled. Any other entry is kept as given (a name the files lack, for the caller to refuse); a user
+    object's file that is missing or unreadable raises its own error."""
+    held = set(held)
+    names: list[str] = []
+    for entry in entries:
+        if isinstance(entry, str) and entry in held:
+            names.append(entry)
+            continue
+        try:
+            names += object_keys(entry)
+        except ValueError:
+            if _names_a_file(entry):
+                raise
+            names.append(entry)
+    return list(dict.fromkeys(names))
+
+
+def _names_a_file(entry: Any) -> bool:
+    return isinstance(entry, Mapping) or str(entry).lower().endswith((".obj", ".urdf"))

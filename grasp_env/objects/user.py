@@ -24,7 +24,7 @@ from typing import Literal, Sequence
 
 import numpy as np
 
-from grasp_env.bullet import OwnedClient, pybullet
+from grasp_env.sim.bullet import OwnedClient, pybullet
 from grasp_env.errors import UserError
 from grasp_env.objects.fit import check_fit
 from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties

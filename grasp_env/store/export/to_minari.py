@@ -20,7 +20,7 @@ Episode ``i`` is trial ``i`` of the store (store order), one step long, as Grasp
 Images: Minari JPEG-encodes an image space (``Box(0, 255, (H >= 32, W >= 32, C), uint8)``) by default, which
 is lossy and fails on 4 channels (PIL: "cannot write mode RGBA as JPEG"); the export turns it off, so the
 observations are stored as raw uint8 arrays, bit-exact. Minari's HDF5 storage does not compress, so an
-export is much larger than the store (``scripts/bench_export.py`` measures it).
+export is much larger than the store (``scripts/bench/bench_export.py`` measures it).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ import gymnasium as gym
 import numpy as np
 
 from grasp_env.conventions import rgbd_observation
-from grasp_env.env import SCENE_KEYS
+from grasp_env.envs.grasp_tuple import SCENE_KEYS
 from grasp_env.store.export.records import (ExportError, TrialRecord, default_export_name, iter_trial_records,
                                             missing_extra_error, staged_directory)
 from grasp_env.store.reader import GraspDataset

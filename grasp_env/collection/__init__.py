@@ -1,0 +1,89 @@
+"""Collecting grasp trials: the typed spec of a run (spec), the grasp policies that read an image (policies), the
+supervised collector (collector), the pool of env workers, local or on Ray (workers), and clearing rounds on that
+pool (clearing).
+
+The names are loaded on first use, so that importing one module of the package (a constant of the gripper, the
+collection spec) does not load pybullet.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+from grasp_env.lazy import lazy_attribute
+
+if TYPE_CHECKING:
+    from grasp_env.collection.clearing import (
+        CLEARING_TAG, ClearingJob, ClearingRound, ClearingStep, POLICY_ENTRY, clearing_totals, record_round,
+        round_seeds, run_round
+    )
+    from grasp_env.collection.collector import (
+        BALANCE_THRESHOLD, CollectionPlan, CollectionResult, CollectionSpec, SceneJob, WorkerCrashed,
+        clutter_quasi_random, collect, format_collection_summary, normalise_objects, scene_seeds,
+        summarize_collection
+    )
+    from grasp_env.collection.policies import (
+        BOX_CHOICES, BOX_METHODS, BoundingBox, CLUTTER_SPLIT_JUMP, COLOUR_TOLERANCE, FailedGraspAvoidance,
+        GraspPolicy, MIN_COMPONENT_FRACTION, NoGraspError, NoObjectFoundError, OBJECT_MIN_HEIGHT, OBJECT_ORDERS,
+        PrincipalAxisPolicy, Proposal, QuasiRandomPolicy, SELECTIVE_SEARCH_MISSING,
+        SelectiveSearchUnavailableError, best_overlap_box, camera_inputs, components, failed_grasps,
+        height_jumps, largest_component, mask_bounding_box, object_components, object_pixels, observation_rgb,
+        segment_object, selective_search_available, selective_search_boxes, surface_heights
+    )
+    from grasp_env.collection.spec import (
+        CollectFn, check_int
+    )
+    from grasp_env.collection.workers import (
+        BACKENDS, DEFAULT_DEPTH, DriveStats, EnvCache, EnvSpec, Finished, Job, JobFailed, MAX_ATTEMPTS, POLL_S,
+        RAY_START_WARNING_S, RayEnvWorker, Retry, WorkerPool, check_backend, describe_exit, drive, open_pool,
+        run_all
+    )
+
+_EXPORTS: dict[str, tuple[str, ...]] = {
+    "grasp_env.collection.clearing": (
+        "CLEARING_TAG", "ClearingJob", "ClearingRound", "ClearingStep", "POLICY_ENTRY", "clearing_totals",
+        "record_round", "round_seeds", "run_round"
+    ),
+    "grasp_env.collection.collector": (
+        "BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob",
+        "WorkerCrashed", "clutter_quasi_random", "collect", "format_collection_summary", "normalise_objects",
+        "scene_seeds", "summarize_collection"
+    ),
+    "grasp_env.collection.policies": (
+        "BOX_CHOICES", "BOX_METHODS", "BoundingBox", "CLUTTER_SPLIT_JUMP", "COLOUR_TOLERANCE",
+        "FailedGraspAvoidance", "GraspPolicy", "MIN_COMPONENT_FRACTION", "NoGraspError", "NoObjectFoundError",
+        "OBJECT_MIN_HEIGHT", "OBJECT_ORDERS", "PrincipalAxisPolicy", "Proposal", "QuasiRandomPolicy",
+        "SELECTIVE_SEARCH_MISSING", "SelectiveSearchUnavailableError", "best_overlap_box", "camera_inputs",
+        "components", "failed_grasps", "height_jumps", "largest_component", "mask_bounding_box",
+        "object_components", "object_pixels", "observation_rgb", "segment_object", "selective_search_available",
+        "selective_search_boxes", "surface_heights"
+    ),
+    "grasp_env.collection.spec": (
+        "CollectFn", "check_int"
+    ),
+    "grasp_env.collection.workers": (
+        "BACKENDS", "DEFAULT_DEPTH", "DriveStats", "EnvCache", "EnvSpec", "Finished", "Job", "JobFailed",
+        "MAX_ATTEMPTS", "POLL_S", "RAY_START_WARNING_S", "RayEnvWorker", "Retry", "WorkerPool", "check_backend",
+        "describe_exit", "drive", "open_pool", "run_all"
+    ),
+}
+
+__all__ = [
+    "BACKENDS", "BALANCE_THRESHOLD", "BOX_CHOICES", "BOX_METHODS", "BoundingBox", "CLEARING_TAG",
+    "CLUTTER_SPLIT_JUMP", "COLOUR_TOLERANCE", "ClearingJob", "ClearingRound", "ClearingStep", "CollectFn",
+    "CollectionPlan", "CollectionResult", "CollectionSpec", "DEFAULT_DEPTH", "DriveStats", "EnvCache",
+    "EnvSpec", "FailedGraspAvoidance", "Finished", "GraspPolicy", "Job", "JobFailed", "MAX_ATTEMPTS",
+    "MIN_COMPONENT_FRACTION", "NoGraspError", "NoObjectFoundError", "OBJECT_MIN_HEIGHT", "OBJECT_ORDERS",
+    "POLICY_ENTRY", "POLL_S", "PrincipalAxisPolicy", "Proposal", "QuasiRandomPolicy", "RAY_START_WARNING_S",
+    "RayEnvWorker", "Retry", "SELECTIVE_SEARCH_MISSING", "SceneJob", "SelectiveSearchUnavailableError",
+    "WorkerCrashed", "WorkerPool", "best_overlap_box", "camera_inputs", "check_backend", "check_int",
+    "clearing_totals", "clutter_quasi_random", "collect", "components", "describe_exit", "drive",
+    "failed_grasps", "format_collection_summary", "height_jumps", "largest_component", "mask_bounding_box",
+    "normalise_objects", "object_components", "object_pixels", "observation_rgb", "open_pool", "record_round",
+    "round_seeds", "run_all", "run_round", "scene_seeds", "segment_object", "selective_search_available",
+    "selective_search_boxes", "summarize_collection", "surface_heights"
+]
+
+
+def __getattr__(name: str) -> Any:
+    return lazy_attribute(__name__, _EXPORTS, name)

@@ -1,0 +1,181 @@
+"""Clearing rounds: one policy clears one GraspClear-v0 table (VGN's clutter-removal protocol), on a worker pool.
+
+A **round** is one GraspClear-v0 episode from a seeded scene: the policy is called on each fresh image
+(``policy(observation, info, rng)``, the interface of :mod:`grasp_env.collection.policies`) and its grasp is tried; a policy
+that raises :class:`grasp_env.collection.policies.NoGraspError` (it sees no object, or none it would grasp) declines, which
+ends the round (:func:`grasp_env.conventions.clearing_action` of None). The round's counts are the env's last
+``info`` (:class:`grasp_env.envs.grasp_clear.ClearingCounts`).
+
+**Seeds.** Round ``r`` of a benchmark of evaluation seed ``s`` on layout ``L`` starts from the env reset seed of
+``SeedSequence([s, CLEARING_TAG, L, r])`` and draws the policy's randomness from ``SeedSequence([s, CLEARING_TAG,
+L, r, POLICY])`` (:func:`round_seeds`): a stream the collector (``SeedSequence([seed, i])``) and the single-object
+held-out scenes never draw from, so the benchmark's scenes are held out.
+
+**Scores** over rounds (:func:`clearing_totals`): the grasp success rate GSR = successes / grasps and the
+declutter rate DR = objects cleared / objects placed, pooled over the rounds (VGN's and GIGA's definitions; with
+the same number of objects per round the pooled DR is the mean of the per-round rates).
+
+:class:`ClearingJob` runs rounds on :mod:`grasp_env.collection.workers` (``job(envs, (round_seed, policy_seed))``): a worker
+gets two integers per round, never an image.
+"""
+
+from __future__ import annotations
+
+import zlib
+from collections import Counter
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any, Sequence
+
+import numpy as np
+
+from grasp_env.collection.spec import check_int
+from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
+from grasp_env.collection.policies import GraspPolicy, NoGraspError
+from grasp_env.collection.workers import EnvCache, EnvSpec
+
+#: Second entry of a clearing round's seed sequence (ASCII "CLEA"); the collector's sequences have no such entry.
+CLEARING_TAG = 0x434C4541
+#: Last entry of the sequence of the policy's generator in a round.
+POLICY_ENTRY = 1
+
+
+@dataclass
+class ClearingRound:
+    """What one round did: its seeds, the objects placed and cleared, the grasps tried and their outcomes."""
+
+    seed: int
+    policy_seed: int
+    objects: list[str]
+    objects_total: int
+    objects_cleared: int
+    objects_lost: int
+    grasps: int
+    successes: int
+    end_reason: str
+    failure_reasons: list[str] = field(default_factory=list)  # one per grasp tried, "none" for a success
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def round_seeds(seed: int, layout: str, rounds: int) -> list[tuple[int, int]]:
+    """The (env reset seed, policy seed) of each of ``rounds`` rounds on ``layout`` (module docstring)."""
+    check_int("seed", seed, 0)
+    if layout not in SCENE_LAYOUTS:
+        raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {layout!r}")
+    check_int("rounds", rounds, 1)
+    layout_key = zlib.crc32(layout.encode("ascii"))
+
+    def draw(*entries: int) -> int:
+        sequence = np.random.SeedSequence([int(seed), CLEARING_TAG, layout_key, *entries])
+        return int(sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
+
+    return [(draw(r), draw(r, POLICY_ENTRY)) for r in range(int(rounds))]
+
+
+@dataclass
+class ClearingStep:
+    """One image of a recorded round and what came of it: the RGB image and depth the policy saw, the camera's
+    intrinsics, the grasp tried (``[x, y, theta]``, None when the policy declined or the round had ended), its
+    outcome (``failure_reason`` "none" for a success), the object grasped, and the objects on the table."""
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    intrinsics: np.ndarray
+    objects: list[str]
+    grasp: np.ndarray | None = None
+    failure_reason: str | None = None
+    grasped: str | None = None
+
+    @property
+    def success(self) -> bool:
+        return self.failure_reason == "none"
+
+
+def run_round(env: Any, policy: GraspPolicy, seed: int, policy_seed: int,
+              record: list[ClearingStep] | None = None) -> ClearingRound:
+    """One clearing round of ``policy`` on the GraspClear-v0 ``env`` from the scene of reset seed ``seed``.
+
+    With a list ``record``, appends a :class:`ClearingStep` per image the policy saw and one for the table at the
+    end (the round's outcome does not depend on it)."""
+    rng = np.random.default_rng(policy_seed)
+    observation, info = env.reset(seed=seed)
+    objects = list(info["objects"])
+    reasons: list[str] = []
+    terminated = False
+    while not terminated:
+        step = _clearing_step(observation, info) if record is not None else None
+        try:
+            action = clearing_action(np.asarray(policy(observation, info, rng), dtype=np.float32))
+        except NoGraspError:
+            action = clearing_action(None)
+        observation, _, terminated, truncated, info = env.step(action)
+        if info["grasps"] > len(reasons):
+            reasons.append(str(info["failure_reason"]))
+            if step is not None:
+                step.grasp, step.failure_reason, step.grasped = action[:3].copy(), reasons[-1], info["grasped"]
+        if step is not None:
+            record.append(step)
+        if truncated:
+            raise RuntimeError("a GraspClear-v0 episode was truncated; its rounds end by the clearing rule only")
+    if record is not None:  # a decline returns the same image without describing it again: the last step's
+        record.append(_clearing_step(observation, info) if "depth" in info else replace(record[-1], grasp=None))
+    return ClearingRound(seed=int(seed), policy_seed=int(policy_seed), objects=objects,
+                         objects_total=int(info["objects_total"]), objects_cleared=int(info["objects_cleared"]),
+                         objects_lost=int(info["objects_lost"]), grasps=int(info["grasps"]),
+                         successes=int(info["successes"]), end_reason=str(info["end_reason"]),
+                         failure_reasons=reasons)
+
+
+def _clearing_step(observation: np.ndarray, info: dict[str, Any]) -> ClearingStep:
+    return ClearingStep(rgb=np.asarray(observation[..., :3], dtype=np.uint8).copy(),
+                        depth=np.asarray(info["depth"]).copy(), intrinsics=np.asarray(info["intrinsics"]).copy(),
+                        objects=list(info["objects"]))
+
+
+def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, round_index: int = 0,
+                 env_id: str = QUALIFIED_CLEAR_ENV_ID) -> tuple[ClearingRound, list[ClearingStep]]:
+    """Round ``round_index`` of the benchmark of evaluation seed ``seed`` (the same seeds, so the same round as
+    the benchmark's on ``env_kwargs``'s layout), played here in an env made as a worker makes it, recorded step by
+    step (:func:`run_round`'s ``record``)."""
+    check_int("round_index", round_index, 0)
+    layout = env_kwargs.get("layout", "pile")
+    round_seed, policy_seed = round_seeds(seed, layout, round_index + 1)[round_index]
+    env = EnvSpec.of(env_id, env_kwargs).make()
+    try:
+        record: list[ClearingStep] = []
+        return run_round(env, policy, round_seed, policy_seed, record), record
+    finally:
+        env.close()
+
+
+@dataclass(frozen=True)
+class ClearingJob:
+    """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is :func:`run_round` of
+    ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
+    (:meth:`grasp_env.collection.workers.EnvCache.for_scene`: a reused world made a round depend on the rounds played before
+    it), so a round depends on its seeds only, as :func:`record_round` plays it."""
+
+    env: EnvSpec
+    policy: Any
+
+    def __call__(self, envs: EnvCache, item: tuple[int, int]) -> ClearingRound:
+        seed, policy_seed = item
+        with envs.for_scene(self.env) as env:
+            return run_round(env, self.policy, seed, policy_seed)
+
+
+def clearing_totals(rounds: Sequence[ClearingRound]) -> dict[str, Any]:
+    """The pooled counts and rates of rounds: ``rounds``, ``grasps``, ``successes``, ``objects_total``,
+    ``objects_cleared``, ``objects_lost``, ``gsr``, ``dr``, and how the rounds ended and the grasps failed."""
+    if not rounds:
+        raise ValueError("clearing_totals: no rounds")
+    totals = {name: sum(getattr(r, name) for r in rounds)
+              for name in ("grasps", "successes", "objects_total", "objects_cleared", "objects_lost")}
+    return {
+        "rounds": len(rounds), **totals,
+        "gsr": totals["successes"] / totals["grasps"] if totals["grasps"] else float("nan"),
+        "dr": totals["objects_cleared"] / totals["objects_total"],
+        "end_reasons": dict(Counter(r.end_reason for r in rounds)),
+        "failure_reasons": dict(Counter(reason for r in rounds for reason in r.failure_reasons if reason != "none")),
+    }

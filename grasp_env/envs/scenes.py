@@ -1,0 +1,552 @@
+"""Scenes: the objects on the table when a grasp starts. Layouts, sampling, settling to rest, replay.
+
+**Layouts** (:data:`grasp_env.conventions.SCENE_LAYOUTS`; the envs' ``layout=`` and ``num_objects=``):
+
+* ``single``: one object dropped upright (at a random yaw) from 1 mm above a random point within 8 cm of
+  the view centre, as the env has always done; with the same seed it gives the same scene as before.
+* ``pile``: ``num_objects`` objects (drawn with replacement, as VGN draws its piles) dropped one after the
+  other, each at a uniformly random orientation with its lowest point 15 cm above the table (or 2 cm above the
+  pile), over a 6 cm square at the view centre inside a 28 cm square tray; each falls until at rest (at most
+  1 s, VGN's wait), then the tray is taken away and the pile settles (Breyer et al. 2020, "pile").
+* ``packed``: ``num_objects`` objects placed upright, each at a uniformly random yaw and a point within
+  12 cm of the view centre, rejected while it would come within 3 mm of an object already placed or reach out
+  of the camera's view (up to 50 tries per object), then let settle (VGN's "packed", which places objects
+  side by side without contact).
+
+**Settling to rest.** Whatever the layout, the objects fall until every one has been at rest
+(:data:`grasp_env.sim.world.REST_SPEED`, ``REST_ANGULAR_SPEED``) for ``SETTLE_STILL_STEPS`` steps in a row; that
+candidate is accepted once it stays put as a replay starts it: put there afresh, without velocities or the
+contacts built up while falling, every object lies within ``REST_DRIFT`` and ``REST_TURN`` of its pose, at
+rest, after ``REPLAY_STILL_STEPS`` steps at rest in a row or at most ``REPLAY_CHECK_STEPS``. A candidate that
+moves is settled on from where it goes. A pile or packed scene must also lie entirely in the camera's view
+(every vertex of every object projects into the image). Drops not accepted within ``SETTLE_MAX_STEPS`` (3 s)
+are drawn again (new poses from the same generator, so a scene is a function of the seed), up to
+``SETTLE_MAX_DROPS`` times (``CLUTTER_MAX_DROPS`` for a pile or packed scene).
+
+**Scene dicts** (what ``reset``'s ``info["scene"]`` gives and ``reset(options={"scene": ...})`` replays; JSON):
+a single-object scene is ``{"object": key, "position": [x, y, z], "orientation": [qx, qy, qz, qw]}`` (the pose
+of the object's centre-of-mass frame, as pybullet reports it), as it has always been; a scene of several
+objects is ``{"layout": "pile" | "packed", "objects": [<one such dict per object>, ...]}``. Replaying puts
+every object at its stored pose afresh, which is bit-identical to how the scene first started.
+
+**Bodies.** Bodies are made once per env and reused (pybullet's removeBody does not free a compound body's
+memory). A single-layout env makes each object's body when first drawn. An env of the pile or packed layout
+makes, when it is built, ``num_objects`` bodies of every object in the order of its objects (and the tray), so
+that a scene's bodies have the same ids in every env made with the same arguments, whatever it ran before:
+several objects in contact are simulated in the order of their ids.
+"""
+
+from __future__ import annotations
+
+from collections import Counter, OrderedDict
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from grasp_env.sim.camera import Camera
+from grasp_env.conventions import SCENE_LAYOUTS
+from grasp_env.objects import create_object_body, get_object_pose, reset_object_pose, world_vertices
+from grasp_env.objects.primitives import finite_vector
+from grasp_env.sim.robots import WORKSPACE_CENTRE
+from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
+from grasp_env.sim.bullet import pybullet
+from grasp_env.sim.transforms import quaternion_angle
+
+#: single: objects are dropped uniformly in this square (half side, m) around the camera's view centre.
+PLACEMENT_HALF_SIDE = 0.08
+#: Settling (see the module docstring).
+SETTLE_STILL_STEPS = 8
+REPLAY_STILL_STEPS = 24
+REPLAY_CHECK_STEPS = 48
+REST_DRIFT = 5e-4
+REST_TURN = float(np.radians(0.5))
+SETTLE_MAX_STEPS = 720
+SETTLE_MAX_DROPS = 5
+#: A pile or packed scene may be dropped this many times: a drop is drawn again when an object leaves the view
+#: (a sphere or a cylinder rolling off once the tray is taken away), which happens far more often than a single
+#: object failing to rest.
+CLUTTER_MAX_DROPS = 40
+#: How many scenes an env remembers as checked (settled here, or checked when first replayed).
+CHECKED_SCENES = 256
+#: Objects not in the scene wait out of collision far from the table, along x from here (m).
+PARKING_X = 100.0
+#: pybullet's default collision filter for dynamic bodies: group 1, colliding with everything.
+COLLISION_GROUP, COLLISION_MASK = 1, -1
+SCENE_KEYS = ("object", "position", "orientation")
+CLUTTER_SCENE_KEYS = ("layout", "objects")
+#: How far (m) a replayed scene's object may float above or sink into what supports it: a settled object
+#: touches it to within 0.02 mm (measured over the built-in and example objects).
+SCENE_REST_TOLERANCE = 0.002
+
+#: pile: the tray's inner half side and wall height (m), the half side of the square the objects are dropped
+#: over, the drop height of an object's lowest point above the table and above the pile, and the steps each
+#: drop may fall before the next (1 s).
+PILE_TRAY_HALF_SIDE = 0.14
+PILE_TRAY_WALL_HEIGHT = 0.30
+PILE_TRAY_WALL_THICKNESS = 0.01
+PILE_DROP_HALF_SIDE = 0.03
+PILE_DROP_HEIGHT = 0.15
+PILE_DROP_CLEARANCE = 0.02
+PILE_DROP_STEPS = 240
+#: packed: the half side of the square of the objects' origins (m), the gap kept to the objects already placed
+#: (m), and the tries per object.
+PACKED_HALF_SIDE = 0.12
+PACKED_GAP = 0.003
+PACKED_ATTEMPTS = 50
+
+
+# ----------------------------------------------------------------------------------------------------
+# Scene descriptions
+
+
+@dataclass(frozen=True)
+class PlacedObject:
+    """One object of a scene: its stable key and the pose of its body's base (centre-of-mass frame)."""
+
+    key: str
+    position: tuple[float, ...]
+    orientation: tuple[float, ...]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"object": self.key, "position": list(self.position), "orientation": list(self.orientation)}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """What lies on the table: the layout it was made with and its objects, in order."""
+
+    layout: str
+    objects: tuple[PlacedObject, ...]
+
+    @property
+    def keys(self) -> list[str]:
+        return [placed.key for placed in self.objects]
+
+    @property
+    def key(self) -> tuple:
+        """A hashable identity of the scene (its objects and their exact poses)."""
+        return tuple((o.key, *o.position, *o.orientation) for o in self.objects)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The JSON-able dict of the module docstring (a single-object dict for the single layout)."""
+        if self.layout == "single" and len(self.objects) == 1:
+            return self.objects[0].to_dict()
+        return {"layout": self.layout, "objects": [placed.to_dict() for placed in self.objects]}
+
+    def without(self, indices: Sequence[int]) -> "Scene":
+        """The scene with the objects at ``indices`` taken away."""
+        gone = set(indices)
+        return Scene(self.layout, tuple(o for i, o in enumerate(self.objects) if i not in gone))
+
+    @classmethod
+    def from_dict(cls, value: Any, known: Sequence[str]) -> "Scene":
+        """A scene dict checked (keys, objects among ``known``, finite poses, unit quaternions); its poses are
+        checked against the table once placed (:meth:`SceneWorld.check_rests`)."""
+        if isinstance(value, Mapping) and set(value) == set(SCENE_KEYS):
+            return cls("single", (_placed(value, known, "scene"),))
+        if not isinstance(value, Mapping) or set(value) != set(CLUTTER_SCENE_KEYS):
+            raise ValueError(f"a scene must be a dict with keys {list(SCENE_KEYS)} (one object) or "
+                             f"{list(CLUTTER_SCENE_KEYS)} (several; reset()'s info['scene']), got {value!r}")
+        layout = value["layout"]
+        if layout not in SCENE_LAYOUTS[1:]:
+            raise ValueError(f"scene layout must be one of {list(SCENE_LAYOUTS[1:])} in a scene of several "
+                             f"objects, got {layout!r}")
+        objects = value["objects"]
+        if not isinstance(objects, (list, tuple)) or not objects:
+            raise ValueError(f"scene objects must be a non-empty list of {{'object', 'position', 'orientation'}} "
+                             f"dicts, got {objects!r}")
+        placed = []
+        for i, entry in enumerate(objects):
+            if not isinstance(entry, Mapping) or set(entry) != set(SCENE_KEYS):
+                raise ValueError(f"scene object {i} must be a dict with keys {list(SCENE_KEYS)}, got {entry!r}")
+            placed.append(_placed(entry, known, f"scene object {i}"))
+        return cls(layout, tuple(placed))
+
+
+def _placed(entry: Mapping[str, Any], known: Sequence[str], what: str) -> PlacedObject:
+    key = entry["object"]
+    if not isinstance(key, str) or key not in known:
+        label = "scene object" if what == "scene" else what
+        raise ValueError(f"{label} {key!r} is not among this env's objects {list(known)}")
+    position = finite_vector(entry["position"], 3, f"{what} position")
+    orientation = finite_vector(entry["orientation"], 4, f"{what} orientation (a quaternion x, y, z, w)")
+    norm = float(np.linalg.norm(orientation))
+    if abs(norm - 1.0) > 1e-6:
+        raise ValueError(f"{what} orientation must be a unit quaternion (x, y, z, w), got {list(orientation)} "
+                         f"of norm {norm:.6g}")
+    return PlacedObject(key, tuple(position), tuple(orientation))
+
+
+def scene_objects(scene: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """The per-object dicts (``object``, ``position``, ``orientation``) of a scene dict of either form."""
+    return list(scene["objects"]) if "objects" in scene else [scene]
+
+
+# ----------------------------------------------------------------------------------------------------
+# The objects in one env's world
+
+
+class CheckedScenes:
+    """The last :data:`CHECKED_SCENES` scenes an env knows to start at rest or not (settled there, or checked
+    when first replayed). Plain data: it travels with an env's copies."""
+
+    def __init__(self) -> None:
+        self._entries: OrderedDict[tuple, bool] = OrderedDict()
+
+    def __contains__(self, scene: Scene) -> bool:
+        return scene.key in self._entries
+
+    def get(self, scene: Scene) -> bool:
+        self._entries.move_to_end(scene.key)
+        return self._entries[scene.key]
+
+    def remember(self, scene: Scene, at_rest: bool) -> None:
+        self._entries[scene.key] = at_rest
+        if len(self._entries) > CHECKED_SCENES:
+            self._entries.popitem(last=False)
+
+
+@dataclass(frozen=True)
+class Settled:
+    """The result of settling to rest: the scene accepted (None if none was within the budget) and the steps."""
+
+    scene: Scene | None
+    steps: int
+
+
+class SceneWorld:
+    """An env's objects in its physics world: their bodies, placing a scene, sampling one of the env's layout
+    and settling it to rest, checking a replayed one (see the module docstring).
+
+    :param sim: the env's simulation; ``camera``: its camera at home (what "in view" means).
+    :param objects: the env's objects (specs) and ``names`` their keys, in the same order.
+    :param layout: one of :data:`grasp_env.conventions.SCENE_LAYOUTS`; ``num_objects``: objects per scene.
+    :param robot_home: puts the robot at home with its jaws open (called before a scene is placed).
+    :param checked: the env's :class:`CheckedScenes`.
+    """
+
+    def __init__(self, sim: Simulation, camera: Camera, objects: Sequence[Any], names: Sequence[str], layout: str,
+                 num_objects: int, robot_home: Callable[[], None], checked: CheckedScenes) -> None:
+        self.sim = sim
+        self.camera = camera
+        self.objects = list(objects)
+        self.names = list(names)
+        self.layout = layout
+        self.num_objects = num_objects
+        self.robot_home = robot_home
+        self.checked = checked
+        self.bodies: dict[tuple[str, int], int] = {}  # (key, instance) -> body id, in creation order
+        self.tray: list[int] = []
+        self.active: list[int] = []  # the bodies of the scene placed last, in its order
+        if layout != "single":
+            self.tray = self._create_tray() if layout == "pile" else []
+            for name in self.names:
+                for instance in range(num_objects):
+                    self.create_body(name, instance)
+
+    # -- bodies
+
+    def spec(self, name: str) -> Any:
+        return self.objects[self.names.index(name)]
+
+    def create_body(self, name: str, instance: int = 0) -> int:
+        """Creates instance ``instance`` of ``name``'s body (once per env), out of the way, and returns its id."""
+        body = create_object_body(self.sim.client, self.spec(name), [PARKING_X - 1.0, 0.0, 0.0], 0.0)
+        self.bodies[(name, instance)] = body
+        return body
+
+    @property
+    def body_order(self) -> list[tuple[str, int]]:
+        """The bodies' (key, instance) in creation order: creating them in this order gives the same ids."""
+        return list(self.bodies)
+
+    def _create_tray(self) -> list[int]:
+        """The pile's tray: four static walls, parked out of collision."""
+        client, walls = self.sim.client, []
+        half, thick, height = PILE_TRAY_HALF_SIDE, PILE_TRAY_WALL_THICKNESS / 2, PILE_TRAY_WALL_HEIGHT / 2
+        for extents in ([half + 2 * thick, thick, height], [thick, half + 2 * thick, height]) * 2:
+            shape = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=extents)
+            wall = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, basePosition=[PARKING_X, -5, 0])
+            self.sim.set_collision_filter(wall, 0, 0)
+            walls.append(wall)
+        return walls
+
+    def _set_tray(self, present: bool) -> None:
+        half, thick = PILE_TRAY_HALF_SIDE, PILE_TRAY_WALL_THICKNESS / 2
+        cx, cy = WORKSPACE_CENTRE
+        offsets = [(0.0, half + thick), (half + thick, 0.0), (0.0, -half - thick), (-half - thick, 0.0)]
+        for index, (wall, (dx, dy)) in enumerate(zip(self.tray, offsets)):
+            if present:
+                self.sim.reset_base(wall, [cx + dx, cy + dy, PILE_TRAY_WALL_HEIGHT / 2], [0, 0, 0, 1])
+                self.sim.set_collision_filter(wall, COLLISION_GROUP, COLLISION_MASK)
+            else:
+                self.sim.set_collision_filter(wall, 0, 0)
+                self.sim.reset_base(wall, [PARKING_X + index, -5.0, 0.0], [0, 0, 0, 1])
+
+    def activate(self, names: Sequence[str]) -> list[int]:
+        """Parks every object body out of collision, then turns collisions on for the bodies of ``names``
+        (the j-th occurrence of a name is its instance j) and returns them in order."""
+        for index, body in enumerate(self.bodies.values()):
+            self.sim.set_collision_filter(body, 0, 0)
+            self.sim.reset_base(body, [PARKING_X + index, 0.0, 0.0], [0, 0, 0, 1])
+        seen: Counter[str] = Counter()
+        bodies = []
+        for name in names:
+            key = (name, seen[name])
+            seen[name] += 1
+            if key not in self.bodies:
+                if self.layout != "single" or key[1] > 0:
+                    raise ValueError(f"the scene holds {seen[name]} x {name!r}; this env has bodies for "
+                                     f"{self.num_objects if self.layout != 'single' else 1} of each object "
+                                     f"(num_objects={self.num_objects}, layout={self.layout!r})")
+                self.create_body(name)
+            body = self.bodies[key]
+            self.sim.set_collision_filter(body, COLLISION_GROUP, COLLISION_MASK)
+            bodies.append(body)
+        self.active = bodies
+        return bodies
+
+    def take_away(self, places: Sequence[int]) -> None:
+        """Parks the active objects at ``places`` out of collision (a lifted or lost object); the others stay
+        where they are, moving as they were."""
+        gone = set(places)
+        for place in sorted(gone):
+            body = self.active[place]
+            self.sim.set_collision_filter(body, 0, 0)
+            self.sim.reset_base(body, [PARKING_X + list(self.bodies.values()).index(body), 0.0, 0.0], [0, 0, 0, 1])
+        self.active = [body for place, body in enumerate(self.active) if place not in gone]
+
+    def place(self, scene: Scene) -> list[int]:
+        """Puts the scene's objects at their poses, at rest, with the robot at home; returns their bodies.
+
+        Every object is taken out of collision first, which drops all contacts (and their cached impulses)
+        left from earlier trials: a scene then starts from the same simulator state whether it was just
+        sampled or restored later, which is what makes replay bit-identical.
+        """
+        self.robot_home()
+        bodies = self.activate(scene.keys)
+        for body, placed in zip(bodies, scene.objects):
+            self.sim.reset_base(body, placed.position, placed.orientation)
+        return bodies
+
+    def current_scene(self, layout: str | None = None) -> Scene:
+        """The scene the active bodies make now (their poses from the simulation)."""
+        names = self._active_names()
+        objects = []
+        for name, body in zip(names, self.active):
+            position, orientation = self.sim.base_pose(body)
+            objects.append(PlacedObject(name, tuple(position), tuple(orientation)))
+        return Scene(layout or self.layout, tuple(objects))
+
+    def _active_names(self) -> list[str]:
+        by_body = {body: name for (name, _), body in self.bodies.items()}
+        return [by_body[body] for body in self.active]
+
+    def frame_poses(self) -> np.ndarray:
+        """The active objects' frame poses (x, y, z, qx, qy, qz, qw) in the world (their own frames), (K, 7)."""
+        poses = [np.concatenate(get_object_pose(self.sim.client, body, self.spec(name)))
+                 for name, body in zip(self._active_names(), self.active)]
+        return np.asarray(poses, dtype=np.float64).reshape(-1, 7)
+
+    # -- sampling
+
+    def sample(self, rng: np.random.Generator) -> tuple[Scene, dict]:
+        """A new scene of the env's layout drawn with ``rng``, settled to rest, and the settling report
+        ``{"steps", "drops", "at_rest"}``; RuntimeError if no drop comes to rest."""
+        if self.layout == "single":
+            return self._sample_single(rng)
+        names = [self.names[int(i)] for i in rng.integers(len(self.names), size=self.num_objects)]
+        drop_scene = self._drop_pile if self.layout == "pile" else self._drop_packed
+        steps = 0
+        for drop in range(1, CLUTTER_MAX_DROPS + 1):
+            self.robot_home()
+            bodies = self.activate(names)
+            dropped, used = drop_scene(names, bodies, rng)
+            steps += used
+            if not dropped:
+                continue
+            settled = self.settle_to_rest(SETTLE_MAX_STEPS, require_in_view=True)
+            steps += settled.steps
+            if settled.scene is not None:
+                self.checked.remember(settled.scene, True)
+                return settled.scene, {"steps": steps, "drops": drop, "at_rest": True}
+        raise RuntimeError(f"a {self.layout} of {names} did not come to rest in the camera's view in "
+                           f"{CLUTTER_MAX_DROPS} drops of up to {SETTLE_MAX_STEPS} steps; check the objects' mass, "
+                           "inertia and friction, or use fewer objects")
+
+    def _sample_single(self, rng: np.random.Generator) -> tuple[Scene, dict]:
+        """The single layout: one object dropped within PLACEMENT_HALF_SIDE of the view centre at a random yaw;
+        a drop not accepted within SETTLE_MAX_STEPS is dropped again at a new pose."""
+        name = self.names[int(rng.integers(len(self.objects)))]
+        self.robot_home()
+        (body,) = self.activate([name])
+        steps = 0
+        for drop in range(1, SETTLE_MAX_DROPS + 1):
+            position = [*(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)), 0.001]
+            reset_object_pose(self.sim.client, body, self.spec(name), position, float(rng.uniform(-np.pi, np.pi)))
+            settled = self.settle_to_rest(SETTLE_MAX_STEPS)
+            steps += settled.steps
+            if settled.scene is not None:
+                self.checked.remember(settled.scene, True)
+                return settled.scene, {"steps": steps, "drops": drop, "at_rest": True}
+        linear, angular = self.sim.base_velocity(body)
+        raise RuntimeError(
+            f"object {name!r} did not come to rest in {SETTLE_MAX_DROPS} drops of up to {SETTLE_MAX_STEPS} steps "
+            f"(last velocity {np.round(linear, 4).tolist()} m/s, {np.round(angular, 4).tolist()} rad/s); check "
+            "its mass, inertia and friction")
+
+    def _drop_pile(self, names: Sequence[str], bodies: Sequence[int], rng: np.random.Generator) -> tuple[bool, int]:
+        """Drops the objects one after the other into the tray (each falls until at rest, at most
+        PILE_DROP_STEPS), then takes the tray away. Returns (True, steps)."""
+        self._set_tray(True)
+        steps, top = 0, 0.0
+        for count, (name, body) in enumerate(zip(names, bodies), start=1):
+            orientation = random_quaternion(rng)
+            centre = WORKSPACE_CENTRE + rng.uniform(-PILE_DROP_HALF_SIDE, PILE_DROP_HALF_SIDE, 2)
+            points = world_vertices(self.spec(name), np.zeros(3), orientation)
+            low, high = points.min(axis=0), points.max(axis=0)
+            lowest = max(PILE_DROP_HEIGHT, top + PILE_DROP_CLEARANCE)
+            frame = [centre[0] - (low[0] + high[0]) / 2, centre[1] - (low[1] + high[1]) / 2, lowest - low[2]]
+            reset_object_pose(self.sim.client, body, self.spec(name), frame, orientation)
+            settling = self.sim.settle(list(bodies[:count]), PILE_DROP_STEPS, SETTLE_STILL_STEPS)
+            steps += settling.steps
+            top = max(top, *(self._vertices(n, b)[:, 2].max() for n, b in zip(names[:count], bodies[:count])))
+        self._set_tray(False)
+        return True, steps
+
+    def _drop_packed(self, names: Sequence[str], bodies: Sequence[int], rng: np.random.Generator) -> tuple[bool, int]:
+        """Places the objects upright one after the other at random points and yaws, keeping PACKED_GAP from
+        those placed and the whole object in view; (False, 0) when an object finds no place in its tries."""
+        client = self.sim.client
+        for count, (name, body) in enumerate(zip(names, bodies)):
+            for _ in range(PACKED_ATTEMPTS):
+                position = [*(WORKSPACE_CENTRE + rng.uniform(-PACKED_HALF_SIDE, PACKED_HALF_SIDE, 2)), 0.001]
+                reset_object_pose(client, body, self.spec(name), position, float(rng.uniform(-np.pi, np.pi)))
+                if not self.in_view(self._vertices(name, body)):
+                    continue
+                if all(not client.getClosestPoints(body, other, PACKED_GAP) for other in bodies[:count]):
+                    break
+            else:
+                return False, 0
+        return True, 0
+
+    # -- settling to rest
+
+    def settle_to_rest(self, budget: int, require_in_view: bool = False) -> Settled:
+        """Settles the active bodies from where they are until a candidate stays put as a replay
+        (:meth:`replay_stays_put`) within ``budget`` steps; with ``require_in_view`` the accepted scene must
+        also lie in the camera's view. These steps and those of the check are part of the budget."""
+        bodies = self.active
+        target: int | list[int] = bodies[0] if self.layout == "single" else list(bodies)
+        steps = 0
+        while budget > 0:
+            settling = self.sim.settle(target, budget, SETTLE_STILL_STEPS)
+            steps, budget = steps + settling.steps, budget - settling.steps
+            if not settling.at_rest:
+                break
+            scene = self.current_scene()
+            if budget < REPLAY_CHECK_STEPS:
+                break
+            stays, check_steps = self.replay_stays_put(scene)
+            steps, budget = steps + check_steps, budget - check_steps
+            if stays:  # at rest: a scene out of view will not come back into it
+                return Settled(scene if not require_in_view or self.scene_in_view() else None, steps)
+        return Settled(None, steps)
+
+    def replay_stays_put(self, scene: Scene) -> tuple[bool, int]:
+        """Places ``scene`` as a replay does and simulates it until every object has been at rest for
+        ``REPLAY_STILL_STEPS`` steps in a row, or for ``REPLAY_CHECK_STEPS``: whether each then lies within
+        ``REST_DRIFT`` and ``REST_TURN`` of its pose, at rest, and the steps taken. These steps are
+        bit-identical to the first steps of every replay of the scene."""
+        bodies = self.place(scene)
+        target: int | list[int] = bodies[0] if len(bodies) == 1 and self.layout == "single" else bodies
+        settling = self.sim.settle(target, REPLAY_CHECK_STEPS, REPLAY_STILL_STEPS)
+        stays = True
+        for body, placed in zip(bodies, scene.objects):
+            position, orientation = self.sim.base_pose(body)
+            drift = float(np.linalg.norm(np.subtract(position, placed.position)))
+            turn = quaternion_angle(orientation, placed.orientation)
+            at_rest = settling.at_rest or self.sim.at_rest(body, REST_SPEED, REST_ANGULAR_SPEED)
+            stays = stays and drift < REST_DRIFT and turn < REST_TURN and at_rest
+        return stays, settling.steps
+
+    def check_replayed(self, scene: Scene) -> dict:
+        """The settling report of a replayed scene: at rest if this env settled it or checked it before;
+        otherwise checked once (:meth:`replay_stays_put`, then placed again) and remembered."""
+        steps = 0
+        if scene not in self.checked:
+            stays, steps = self.replay_stays_put(scene)
+            self.checked.remember(scene, stays)
+            self.place(scene)
+        return {"steps": steps, "drops": 0, "at_rest": self.checked.get(scene)}
+
+    # -- views and checks
+
+    def _vertices(self, name: str, body: int) -> np.ndarray:
+        position, orientation = get_object_pose(self.sim.client, body, self.spec(name))
+        return world_vertices(self.spec(name), position, orientation)
+
+    def in_view(self, points: np.ndarray) -> bool:
+        """Whether every world point projects into the camera's image (at home)."""
+        pixels, depth = self.camera.world_to_pixel(np.asarray(points, dtype=np.float64))
+        width, height = self.camera.intrinsics.width, self.camera.intrinsics.height
+        return bool(np.all(depth > 0) and np.all((pixels >= 0) & (pixels <= [width, height])))
+
+    def scene_in_view(self) -> bool:
+        """Whether every active object lies entirely in the camera's view."""
+        return all(self.in_view(self._vertices(name, body)) for name, body in zip(self._active_names(), self.active))
+
+    def view_on_table(self) -> tuple[np.ndarray, np.ndarray]:
+        """The corners (x, y low and high, m) of the table area the camera sees at home (it looks straight down)."""
+        corners = np.array([[0.0, 0.0], [self.camera.intrinsics.width, self.camera.intrinsics.height]])
+        points = self.camera.pixel_to_world(corners, np.full(2, self.camera.pose[2, 3]))
+        return points[:, :2].min(axis=0), points[:, :2].max(axis=0)
+
+    def centre_in_view(self, position: Sequence[float]) -> bool:
+        low, high = self.view_on_table()
+        return bool(low[0] <= position[0] <= high[0] and low[1] <= position[1] <= high[1])
+
+    def check_rests(self, scene: Scene) -> None:
+        """A replayed scene (just placed) must be one a reset could have made: each object's centre in the
+        camera's view, not inside the table, and resting on the table or on another of its objects (touching,
+        within :data:`SCENE_REST_TOLERANCE`); objects may not overlap by more than that. ValueError otherwise."""
+        low, high = self.view_on_table()
+        several = len(scene.objects) > 1
+        for i, (placed, body) in enumerate(zip(scene.objects, self.active)):
+            label = f"scene object {i} ({placed.key!r})" if several else f"scene object {placed.key!r}"
+            x, y, z = placed.position
+            if not self.centre_in_view(placed.position):
+                raise ValueError(f"{label} has its centre at x, y = ({x:.3f}, {y:.3f}) m, outside the camera's "
+                                 f"view of the table (x in [{low[0]:.3f}, {high[0]:.3f}], y in "
+                                 f"[{low[1]:.3f}, {high[1]:.3f}] m)")
+            if z < 0.0:
+                raise ValueError(f"{label} has its centre {-z * 1000:.1f} mm below the table top (z = 0): it is "
+                                 "inside or under the table")
+            gap = self.sim.distance_to_table(body)
+            if gap < -SCENE_REST_TOLERANCE:
+                raise ValueError(f"{label} sinks {-gap * 1000:.1f} mm into the table (more than "
+                                 f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as "
+                                 "reset()'s info['scene']")
+            others = [self._distance(body, other) for j, other in enumerate(self.active) if j != i]
+            if gap > SCENE_REST_TOLERANCE and min(others, default=np.inf) > SCENE_REST_TOLERANCE:
+                what = "the table" + (" and the other objects" if several else "")
+                support = min([gap, *others])
+                raise ValueError(f"{label} floats {support * 1000:.1f} mm above {what} (more than "
+                                 f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as "
+                                 "reset()'s info['scene']")
+            for j, distance in zip([j for j in range(len(self.active)) if j != i], others):
+                if j > i and distance < -SCENE_REST_TOLERANCE:
+                    raise ValueError(f"{label} and scene object {j} ({scene.objects[j].key!r}) overlap by "
+                                     f"{-distance * 1000:.1f} mm (more than {SCENE_REST_TOLERANCE * 1000:.0f} mm)")
+
+    def _distance(self, body_a: int, body_b: int, max_distance: float = 0.05) -> float:
+        points = self.sim.client.getClosestPoints(body_a, body_b, max_distance)
+        return min((float(point[8]) for point in points), default=float("inf"))
+
+
+def random_quaternion(rng: np.random.Generator) -> np.ndarray:
+    """A uniformly random rotation as a unit quaternion (x, y, z, w) (four normal draws, normalised)."""
+    quaternion = rng.normal(size=4)
+    return quaternion / np.linalg.norm(quaternion)

@@ -1,0 +1,692 @@
+"""Stable-Baselines3 agents on GraspTuple-v0: training with a budget in grasp trials, the Grasping-Features
+extractor, the closed-loop evaluation callback and the memory arithmetic of replay buffers on images.
+
+One grasp trial is one env step and one episode (``terminated=True`` every step), so for RL the task is a
+contextual bandit: the discount and bootstrapping play no part, a trial budget is a step budget.
+
+**Budgets.** A training cycle is the trials an algorithm collects between two updates (on-policy:
+``n_steps * n_envs``; off-policy: ``train_freq * n_envs``). :func:`train_agent` trains for the largest whole
+number of cycles within the budget, so no trial is spent that the agent does not learn from and the budget is
+never exceeded; the trials actually used are recorded. Evaluations at budget ``b`` run on the last policy
+whose spent trials are ``<= b``.
+
+**Replay buffers on images.** SB3 keeps ``buffer_size`` observations (and as many next observations unless
+``optimize_memory_usage``). An episode here never truncates, so ``handle_timeout_termination`` is not needed
+and ``optimize_memory_usage=True`` (next observation = the slot after; irrelevant anyway, every transition is
+terminal) halves the memory. The default ``buffer_size`` is the whole budget: at 11,000 trials of 64 x 64 x 4
+uint8 images that is 11,000 * 16,384 B = 180 MB, at 128 x 128 it is 721 MB. SB3's own defaults (``buffer_size``
+10^6, ``optimize_memory_usage=False``), which a plain ``SAC("CnnPolicy", gym.make("GraspTuple-v0"))`` gets, take
+30.5 GiB at 64 x 64 and 122 GiB at 128 x 128 (:func:`env_replay_buffer_bytes`): numpy refuses the 128 px
+allocation at once, and the 64 px one is allocated lazily and runs out of memory as it fills (SB3 warns about
+it only when psutil is installed, as the rl extra does). Give such an agent ``buffer_size`` = the trials it
+will collect. :func:`replay_buffer_bytes` computes the figure exactly and :func:`build_agent` refuses a buffer
+above ``RLConfig.buffer_memory_gib`` (16 GiB: room on a 24 GiB machine for the networks, the workers and the
+system) or above the memory available.
+
+**Gymnasium vector envs.** ``gymnasium.make_vec("GraspTuple-v0", num_envs=N, vectorization_mode="sync" or
+"async")`` works. Gymnasium's vector envs take the autoreset mode from ``vector_kwargs`` (their default is
+``NEXT_STEP``) and overwrite ``metadata["autoreset_mode"]`` with it, so a single env cannot declare its own.
+With ``NEXT_STEP`` and one-step episodes every other step is a reset step (the action is ignored, the reward is
+0, ``terminated`` is False): half the steps do no grasp. Pass
+``vector_kwargs={"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}`` instead: every step is a
+grasp, the returned observation is already the next scene's and ``info["final_obs"]`` / ``info["final_info"]``
+hold the terminal ones (see :data:`SAME_STEP_VECTOR_KWARGS`). SB3's own ``VecEnv`` resets in the same step.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import importlib
+import json
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import torch
+from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback
+from stable_baselines3.common.env_util import make_vec_env
+from stable_baselines3.common.logger import configure
+from stable_baselines3.common.noise import NormalActionNoise
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
+from torch import nn
+
+from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID
+from grasp_env.errors import UserError
+from learners.evaluation.closed_loop import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
+                               make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
+from learners.model.network import load_backbone, load_checkpoint, preprocess_rgbd
+
+#: ``gymnasium.make_vec(..., vector_kwargs=SAME_STEP_VECTOR_KWARGS)``: every vector step is a grasp trial.
+SAME_STEP_VECTOR_KWARGS = {"autoreset_mode": AutoresetMode.SAME_STEP}
+#: Algorithms of stable-baselines3 with Box actions; sb3-contrib (in the rl extra) adds those of
+#: :data:`CONTRIB_CANDIDATES` that have a ``CnnPolicy`` (TQC, TRPO; CrossQ and ARS have none).
+SB3_ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
+CONTRIB_CANDIDATES = ("TQC", "TRPO", "CrossQ", "ARS")
+FEATURES = ("nature", "grasping")
+VEC_ENVS = {"subproc": SubprocVecEnv, "dummy": DummyVecEnv}
+
+#: Per-algorithm defaults for one-step episodes on 2 cores (any key can be overridden by ``algo_kwargs``).
+#: On-policy Gaussian policies start with std exp(-1) = 0.37: SB3's default std 1 on the [-1, 1] Box clips about
+#: a third of each coordinate's samples to the image border (P(|N(0, 1)| > 1) = 0.32), so most early grasps would
+#: aim at the border.
+ON_POLICY_DEFAULTS: dict[str, dict[str, Any]] = {
+    "PPO": {"n_steps": 128, "batch_size": 64, "n_epochs": 4, "policy_kwargs": {"log_std_init": -1.0}},
+    "A2C": {"n_steps": 32, "policy_kwargs": {"log_std_init": -1.0}},
+    "TRPO": {"n_steps": 128, "batch_size": 64, "policy_kwargs": {"log_std_init": -1.0}},
+}
+OFF_POLICY_DEFAULTS: dict[str, Any] = {"learning_starts": 256, "batch_size": 64, "train_freq": 1, "gradient_steps": 1}
+EXPLORATION_NOISE_STD = {"TD3": 0.3, "DDPG": 0.3}
+
+
+# --------------------------------------------------------------------------------------------
+# Algorithms
+# --------------------------------------------------------------------------------------------
+
+
+def _contrib_module() -> Any | None:
+    try:
+        return importlib.import_module("sb3_contrib")
+    except ImportError:
+        return None
+
+
+def _contrib_algorithms() -> dict[str, type[BaseAlgorithm]]:
+    contrib = _contrib_module()
+    if contrib is None:
+        return {}
+    found = {}
+    for name in CONTRIB_CANDIDATES:
+        cls = getattr(contrib, name, None)
+        if cls is not None and "CnnPolicy" in getattr(cls, "policy_aliases", {}):
+            found[name] = cls
+    return found
+
+
+def _unusable_contrib_reason(name: str) -> str:
+    """Why the sb3-contrib algorithm ``name`` (one of CONTRIB_CANDIDATES) cannot be used here."""
+    contrib = _contrib_module()
+    if contrib is None:
+        return f"algorithm {name!r} needs sb3-contrib, which is not installed (pip install sb3-contrib, or the rl extra)"
+    cls = getattr(contrib, name, None)
+    if cls is None:
+        return f"the installed sb3-contrib {getattr(contrib, '__version__', '')} has no algorithm {name!r}"
+    policies = ", ".join(getattr(cls, "policy_aliases", {})) or "none"
+    return (f"algorithm {name!r} of sb3-contrib has no CnnPolicy (its policies: {policies}), so it cannot learn from "
+            "GraspTuple-v0's RGBD images")
+
+
+def available_algorithms() -> list[str]:
+    """Names accepted by :func:`algorithm_class`: SB3's Box-action algorithms, plus sb3-contrib's when installed."""
+    return [*SB3_ALGORITHMS, *_contrib_algorithms()]
+
+
+def algorithm_class(name: str) -> type[BaseAlgorithm]:
+    """The SB3 (or sb3-contrib) class called ``name`` (case-insensitive)."""
+    import stable_baselines3
+
+    upper = {n.upper(): n for n in SB3_ALGORITHMS}
+    if name.upper() in upper:
+        return getattr(stable_baselines3, upper[name.upper()])
+    contrib = {n.upper(): cls for n, cls in _contrib_algorithms().items()}
+    if name.upper() in contrib:
+        return contrib[name.upper()]
+    candidate = {n.upper(): n for n in CONTRIB_CANDIDATES}.get(name.upper())
+    if candidate is not None:
+        raise UserError(f"{_unusable_contrib_reason(candidate)}; the algorithms that work: {available_algorithms()}")
+    raise UserError(f"unknown algorithm {name!r}; expected one of {available_algorithms()}")
+
+
+# --------------------------------------------------------------------------------------------
+# Grasping Features as an SB3 features extractor
+# --------------------------------------------------------------------------------------------
+
+
+class GraspFeaturesExtractor(BaseFeaturesExtractor):
+    """The learner's CNN (the Grasping Features) from a GraspNet checkpoint, followed by a trainable
+    ``Linear(features, features_dim) + ReLU``.
+
+    Input: SB3's channel-first image batch ``(N, 4, H, W)`` holding the env's raw uint8 values as floats, so the
+    policy needs ``normalize_images=False`` (:func:`grasping_policy_kwargs` sets it; a normalised input is
+    refused). The uint8 depth channel is decoded to metres with the env's encoding and the image goes through
+    the learner's own :func:`learners.model.network.preprocess_rgbd`, so the CNN sees exactly what it was trained on.
+
+    :param observation_space: ``Box(0, 255, (4, H, W), uint8)``, ``(H, W)`` the checkpoint's image size.
+    :param checkpoint: a GraspNet checkpoint (path or loaded dict).
+    :param fine_tune: False (default): the CNN is frozen, weights and BatchNorm statistics; True: trained by RL.
+    :param features_dim: width of the trainable projection.
+    """
+
+    def __init__(self, observation_space: spaces.Box, checkpoint: str | Path | Mapping[str, Any],
+                 fine_tune: bool = False, features_dim: int = 256) -> None:
+        backbone = load_backbone(checkpoint)
+        expected = (4, *backbone.config.image_size)
+        if not isinstance(observation_space, spaces.Box) or observation_space.dtype != np.uint8 \
+                or tuple(observation_space.shape) != expected:
+            raise ValueError(f"GraspFeaturesExtractor needs Box(0, 255, {expected}, uint8) observations (channel-"
+                             f"first, the checkpoint's image size {backbone.config.image_size}), "
+                             f"got {observation_space}")
+        if features_dim < 1:
+            raise ValueError(f"features_dim must be >= 1, got {features_dim}")
+        super().__init__(observation_space, features_dim)
+        self.backbone = backbone
+        self.fine_tune = bool(fine_tune)
+        self.depth_scale = backbone.config.depth_scale
+        for parameter in self.backbone.parameters():
+            parameter.requires_grad_(self.fine_tune)
+        self.projection = nn.Sequential(nn.Flatten(), nn.Linear(int(np.prod(backbone.output_shape)), features_dim),
+                                        nn.ReLU())
+        self.train(self.training)
+
+    def apply(self, fn: Callable[[nn.Module], None]) -> "GraspFeaturesExtractor":
+        """As ``nn.Module.apply`` but without the CNN: its weights come from the checkpoint, so initialisers
+        applied to the extractor (SB3's orthogonal init of on-policy policies) must not overwrite them."""
+        self.projection.apply(fn)
+        fn(self)
+        return self
+
+    def train(self, mode: bool = True) -> "GraspFeaturesExtractor":
+        """As ``nn.Module.train``; a frozen CNN stays in eval mode (its BatchNorm statistics never move)."""
+        super().train(mode)
+        if not self.fine_tune:
+            self.backbone.eval()
+        return self
+
+    def network_input(self, observations: torch.Tensor) -> torch.Tensor:
+        """SB3's ``(N, 4, H, W)`` float batch of raw uint8 values -> the CNN's normalised input."""
+        if observations.ndim != 4 or observations.shape[1] != 4:
+            raise ValueError(f"observations must have shape (N, 4, H, W), got {tuple(observations.shape)}")
+        if bool((observations != torch.round(observations)).any()) or bool((observations > 255).any()) \
+                or bool((observations < 0).any()):
+            raise ValueError("GraspFeaturesExtractor needs the raw uint8 values (0..255): build the policy with "
+                             "normalize_images=False (see grasping_policy_kwargs)")
+        rgb = observations[:, :3].permute(0, 2, 3, 1).to(torch.uint8)
+        # The env's decode_depth (grasp_env.sim.camera), in float64 like the numpy version, then float32.
+        depth = (DEPTH_MIN + observations[:, 3].double() / 255.0 * (DEPTH_MAX - DEPTH_MIN)).float()
+        return preprocess_rgbd(rgb, depth, self.depth_scale).to(observations.device)
+
+    def grasping_features(self, observations: torch.Tensor) -> torch.Tensor:
+        """The Grasping Features ``(N, C, h, w)`` of an SB3 observation batch."""
+        images = self.network_input(observations)
+        if self.fine_tune:
+            return self.backbone(images)
+        with torch.no_grad():
+            return self.backbone(images)
+
+    def forward(self, observations: torch.Tensor) -> torch.Tensor:
+        return self.projection(self.grasping_features(observations))
+
+
+def grasping_policy_kwargs(checkpoint: str | Path, fine_tune: bool = False, features_dim: int = 256) -> dict[str, Any]:
+    """``policy_kwargs`` for an SB3 ``CnnPolicy`` on Grasping Features (see :class:`GraspFeaturesExtractor`)."""
+    return {"features_extractor_class": GraspFeaturesExtractor,
+            "features_extractor_kwargs": {"checkpoint": str(checkpoint), "fine_tune": bool(fine_tune),
+                                          "features_dim": int(features_dim)},
+            "normalize_images": False}
+
+
+def checkpoint_image_size(checkpoint: str | Path) -> tuple[int, int]:
+    """The image size ``(H, W)`` a GraspNet checkpoint was trained on."""
+    return tuple(int(s) for s in load_checkpoint(checkpoint)["model_config"]["image_size"])
+
+
+# --------------------------------------------------------------------------------------------
+# Memory of replay buffers
+# --------------------------------------------------------------------------------------------
+
+
+def replay_buffer_bytes(buffer_size: int, observation_space: spaces.Box, action_space: spaces.Box, n_envs: int = 1,
+                        optimize_memory_usage: bool = True) -> int:
+    """Bytes of SB3's ``ReplayBuffer`` arrays: observations (twice without ``optimize_memory_usage``), actions,
+    rewards, dones and timeouts (float32), ``buffer_size // n_envs`` rows of ``n_envs``."""
+    if buffer_size < 1 or n_envs < 1:
+        raise ValueError(f"buffer_size and n_envs must be >= 1, got {buffer_size} and {n_envs}")
+    rows = max(buffer_size // n_envs, 1) * n_envs
+    observation = int(np.prod(observation_space.shape)) * np.dtype(observation_space.dtype).itemsize
+    action_itemsize = 4 if np.dtype(action_space.dtype) == np.float64 else np.dtype(action_space.dtype).itemsize
+    action = int(np.prod(action_space.shape)) * action_itemsize
+    return rows * (observation * (1 if optimize_memory_usage else 2) + action + 3 * 4)
+
+
+def env_replay_buffer_bytes(buffer_size: int, image_size: int, optimize_memory_usage: bool = True) -> int:
+    """:func:`replay_buffer_bytes` of GraspTuple-v0 at ``image_size`` (square RGBD uint8 images, 3 float32 actions).
+    SB3's defaults, ``buffer_size=10**6`` and ``optimize_memory_usage=False``, give 30.5 GiB at 64 px."""
+    observations = spaces.Box(0, 255, (image_size, image_size, 4), np.uint8)
+    return replay_buffer_bytes(buffer_size, observations, spaces.Box(-1.0, 1.0, (3,), np.float32), 1,
+                               optimize_memory_usage)
+
+
+def available_memory_bytes() -> int | None:
+    """The memory a new allocation can have without swapping: psutil's figure, else Linux's MemAvailable; None
+    when neither is known."""
+    try:
+        import psutil
+    except ImportError:
+        try:
+            with open("/proc/meminfo") as f:
+                fields = dict(line.split(":", 1) for line in f if ":" in line)
+            return int(fields["MemAvailable"].split()[0]) * 1024
+        except (OSError, KeyError, ValueError):
+            return None
+    return int(psutil.virtual_memory().available)
+
+
+# --------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class RLConfig:
+    """One SB3 training run on GraspTuple-v0.
+
+    :param algo: an algorithm of :func:`available_algorithms`.
+    :param objects: the env's ``objects`` (names or set names).
+    :param budget: grasp trials (env steps) the agent may spend.
+    :param image_size: the env's image side; None: 64 for SB3's NatureCNN, the checkpoint's for Grasping Features.
+    :param features: ``"nature"`` (SB3's CnnPolicy default) or ``"grasping"`` (:class:`GraspFeaturesExtractor`).
+    :param checkpoint: the GraspNet checkpoint for ``features="grasping"``.
+    :param fine_tune: train the Grasping-Features CNN too (default: frozen).
+    :param n_envs: env workers; ``vec_env``: ``"subproc"`` (one process each) or ``"dummy"`` (in this process).
+    :param seed: worker ``i`` resets first with ``seed + i``; the agent's torch seed.
+    :param buffer_size: replay buffer transitions (off-policy); None: the whole budget.
+    :param buffer_memory_gib: the most memory a replay buffer may take.
+    :param eval_at: budgets (trials) at which to evaluate; None: the budget only.
+    :param eval_scenes: held-out scenes per object; ``eval_attempts``: k of success@k.
+    :param eval_seed: seed of the held-out scenes (:func:`learners.evaluation.closed_loop.heldout_seed`; disjoint from training).
+    :param eval_workers: processes of the evaluation's :class:`learners.evaluation.closed_loop.TrialRunner` (0: in this one).
+    :param checkpoint_every: save the agent every this many trials (None: only at the end).
+    :param log_every: write SB3's training log (``logs/progress.csv``) about every this many trials.
+    :param num_threads: torch threads of the learner (None: torch's default). 1 by default: the env workers
+        have the other cores, and with more threads than free cores torch's convolutions run up to 50x slower.
+    :param algo_kwargs: extra keyword arguments of the algorithm (override the defaults).
+    """
+
+    algo: str = "PPO"
+    objects: str | list[str] = "simple"
+    budget: int = 11000
+    image_size: int | None = None
+    robot: str = "gripper"
+    features: str = "nature"
+    checkpoint: str | None = None
+    fine_tune: bool = False
+    features_dim: int = 256
+    n_envs: int = 2
+    vec_env: str = "subproc"
+    seed: int = 0
+    buffer_size: int | None = None
+    buffer_memory_gib: float = 16.0
+    eval_at: list[int] | None = None
+    eval_scenes: int = 20
+    eval_attempts: int = 4
+    eval_seed: int = 0
+    eval_workers: int = 0
+    checkpoint_every: int | None = None
+    log_every: int = 256
+    output_dir: str = "runs/sb3/default"
+    tensorboard: bool = True
+    num_threads: int | None = 1
+    device: str = "auto"
+    verbose: int = 0
+    algo_kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        from grasp_env.objects import resolve_objects  # (pybullet: imported when a config is made, not with rl)
+
+        algorithm_class(self.algo)  # validates the name
+        resolve_objects(self.objects)  # an unknown name here, not as a dead env worker later
+        if self.features not in FEATURES:
+            raise ValueError(f"features must be one of {FEATURES}, got {self.features!r}")
+        if self.features == "grasping":
+            if not self.checkpoint:
+                raise ValueError("features='grasping' needs a GraspNet checkpoint")
+            size = checkpoint_image_size(self.checkpoint)
+            if size[0] != size[1]:
+                raise ValueError(f"the checkpoint's image size {size} is not square; the env needs a square image")
+            if self.image_size is None:
+                self.image_size = size[0]
+            elif (self.image_size, self.image_size) != size:
+                raise ValueError(f"image_size {self.image_size} differs from the checkpoint's {size}")
+        elif self.image_size is None:
+            self.image_size = 64
+        if self.vec_env not in VEC_ENVS:
+            raise ValueError(f"vec_env must be one of {sorted(VEC_ENVS)}, got {self.vec_env!r}")
+        for name in ("budget", "n_envs", "eval_scenes", "eval_attempts", "features_dim", "log_every"):
+            if int(getattr(self, name)) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.eval_workers < 0:
+            raise ValueError(f"eval_workers must be >= 0, got {self.eval_workers}")
+        if self.seed < 0 or self.eval_seed < 0:
+            raise ValueError(f"seed and eval_seed must be >= 0, got {self.seed} and {self.eval_seed}")
+        if self.eval_at is not None:
+            self.eval_at = sorted(int(b) for b in self.eval_at)
+            if not self.eval_at or self.eval_at[0] < 1 or self.eval_at[-1] > self.budget:
+                raise ValueError(f"eval_at must be budgets in [1, budget={self.budget}], got {self.eval_at}")
+        if self.buffer_size is not None and self.buffer_size < 1:
+            raise ValueError(f"buffer_size must be >= 1 or None, got {self.buffer_size}")
+        if self.checkpoint_every is not None and self.checkpoint_every < 1:
+            raise ValueError(f"checkpoint_every must be >= 1 trials or None, got {self.checkpoint_every}")
+
+    @property
+    def env_kwargs(self) -> dict[str, Any]:
+        """The keyword arguments of ``gym.make(QUALIFIED_ENV_ID, ...)``."""
+        objects = self.objects if isinstance(self.objects, str) else list(self.objects)
+        return {"objects": objects, "robot": self.robot, "image_size": int(self.image_size), "render_mode": None}
+
+    def to_dict(self) -> dict[str, Any]:
+        return json.loads(json.dumps(asdict(self), default=str))
+
+
+# --------------------------------------------------------------------------------------------
+# Building and training
+# --------------------------------------------------------------------------------------------
+
+
+def make_training_env(config: RLConfig) -> VecEnv:
+    """``n_envs`` monitored GraspTuple-v0 envs (SubprocVecEnv or DummyVecEnv); worker ``i`` first resets with
+    ``seed + i`` and then draws its scenes from that stream."""
+    return make_vec_env(QUALIFIED_ENV_ID, n_envs=config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs,
+                        vec_env_cls=VEC_ENVS[config.vec_env])
+
+
+def algorithm_kwargs(config: RLConfig, env: VecEnv) -> dict[str, Any]:
+    """The keyword arguments :func:`build_agent` passes to the algorithm: the defaults for one-step episodes,
+    the replay buffer settings and the features extractor, then ``config.algo_kwargs``."""
+    cls = algorithm_class(config.algo)
+    kwargs: dict[str, Any] = {}
+    if issubclass(cls, OnPolicyAlgorithm):
+        kwargs.update(copy.deepcopy(ON_POLICY_DEFAULTS.get(cls.__name__, {})))
+    elif issubclass(cls, OffPolicyAlgorithm):
+        kwargs.update(OFF_POLICY_DEFAULTS)
+        kwargs.update(buffer_size=config.buffer_size or config.budget, optimize_memory_usage=True,
+                      replay_buffer_kwargs={"handle_timeout_termination": False})
+        if cls.__name__ in EXPLORATION_NOISE_STD:
+            dim = int(np.prod(env.action_space.shape))
+            kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), np.full(dim, EXPLORATION_NOISE_STD[cls.__name__]))
+    extra = dict(config.algo_kwargs)
+    # policy_kwargs merge: the defaults', then the Grasping Features', then the caller's.
+    policy_kwargs = {**kwargs.pop("policy_kwargs", {}),
+                     **(grasping_policy_kwargs(config.checkpoint, config.fine_tune, config.features_dim)
+                        if config.features == "grasping" else {}),
+                     **extra.pop("policy_kwargs", {})}
+    kwargs.update(extra)
+    if policy_kwargs:
+        kwargs["policy_kwargs"] = policy_kwargs
+    return kwargs
+
+
+def check_replay_memory(config: RLConfig, env: VecEnv, kwargs: Mapping[str, Any]) -> int | None:
+    """Bytes of the replay buffer ``kwargs`` ask for (None for on-policy); a UserError when they exceed
+    ``config.buffer_memory_gib`` or the memory available now (:func:`available_memory_bytes`)."""
+    if "buffer_size" not in kwargs:
+        return None
+    observation_space = env.observation_space
+    buffer_size, optimize = int(kwargs["buffer_size"]), bool(kwargs.get("optimize_memory_usage", False))
+    size = replay_buffer_bytes(buffer_size, observation_space, env.action_space, env.num_envs, optimize)
+    limit = config.buffer_memory_gib * 2**30
+    available = available_memory_bytes()
+    if size > limit or (available is not None and size > available):
+        over = f"buffer_memory_gib={config.buffer_memory_gib}" if size > limit else \
+            f"the {available / 2**30:.1f} GiB of memory available"
+        fits = int(min(limit, available if available is not None else limit) * buffer_size // size)
+        raise UserError(f"a replay buffer of {buffer_size} transitions of {observation_space.shape} "
+                        f"{observation_space.dtype} takes {size / 2**30:.1f} GiB > {over}: lower buffer_size (at "
+                        f"most {fits} fit; default: the budget) or image_size" +
+                        ("" if optimize else ", or set optimize_memory_usage=True (half the memory)"))
+    return size
+
+
+def tensorboard_available() -> bool:
+    try:
+        importlib.import_module("torch.utils.tensorboard")
+    except ImportError:
+        return False
+    return True
+
+
+def build_agent(config: RLConfig, env: VecEnv) -> BaseAlgorithm:
+    """The algorithm of ``config`` on ``env`` with a ``CnnPolicy``, its logger writing CSV (and TensorBoard
+    when installed) under ``output_dir``."""
+    cls = algorithm_class(config.algo)
+    kwargs = algorithm_kwargs(config, env)
+    check_replay_memory(config, env, kwargs)
+    model = cls("CnnPolicy", env, seed=config.seed, device=config.device, verbose=config.verbose, **kwargs)
+    formats = ["csv"] + (["tensorboard"] if config.tensorboard and tensorboard_available() else [])
+    model.set_logger(configure(str(Path(config.output_dir) / "logs"), formats))
+    return model
+
+
+def trials_per_cycle(model: BaseAlgorithm) -> int:
+    """Trials collected between two updates: ``n_steps * n_envs`` on-policy, ``train_freq * n_envs`` off-policy."""
+    if isinstance(model, OnPolicyAlgorithm):
+        return int(model.n_steps) * model.n_envs
+    if isinstance(model, OffPolicyAlgorithm):
+        if model.train_freq.unit.value != "step":
+            raise ValueError(f"train_freq must count steps for a trial budget, got {model.train_freq}")
+        return int(model.train_freq.frequency) * model.n_envs
+    return model.n_envs
+
+
+def usable_trials(budget: int, cycle: int) -> int:
+    """The trials of the whole cycles that fit in ``budget``; ValueError when not even one fits."""
+    if budget < cycle:
+        raise ValueError(f"a budget of {budget} trials is below one training cycle ({cycle} trials): raise the "
+                         f"budget or lower n_steps / n_envs")
+    return budget // cycle * cycle
+
+
+# --------------------------------------------------------------------------------------------
+# Evaluation: the supervised method's protocol (learners.evaluation.closed_loop), for SB3 agents
+# --------------------------------------------------------------------------------------------
+
+
+def agent_actions(model: BaseAlgorithm, scenes: Sequence[HeldOutScene], k: int = MAX_PROPOSALS,
+                  seed: int = 0) -> list[np.ndarray]:
+    """``(k, 3)`` ranked actions per held-out scene from an SB3 agent: rank 1 is the deterministic action (the
+    mode of the policy's distribution), ranks 2..k are sampled from the distribution (for a deterministic policy,
+    e.g. TD3's, they equal rank 1). Sampling is seeded per scene from :func:`learners.evaluation.closed_loop.policy_rng` and
+    leaves torch's global generator as it was."""
+    out = []
+    for scene in scenes:
+        best, _ = model.predict(scene.observation, deterministic=True)
+        rows = [np.asarray(best, dtype=np.float32).reshape(3)]
+        if k > 1:
+            torch_seed = int(policy_rng(seed, scene).integers(2**63))
+            with torch.random.fork_rng(devices=[]):
+                torch.manual_seed(torch_seed)
+                sampled, _ = model.predict(np.repeat(scene.observation[None], k - 1, axis=0), deterministic=False)
+            rows.extend(np.asarray(sampled, dtype=np.float32).reshape(k - 1, 3))
+        # SB3 clips a Gaussian policy's samples to the Box in float32; keep them exactly inside it.
+        out.append(np.clip(np.stack(rows), -1.0, 1.0))
+    return out
+
+
+def uniform_random_policy(observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
+    """The random policy: an action uniform in [-1, 1]^3 (a ``grasp_env.collection.policies``-style callable)."""
+    return rng.uniform(-1.0, 1.0, size=3).astype(np.float32)
+
+
+def scores_record(outcomes: Sequence[Any], objects: Sequence[str], k: int) -> dict[str, Any]:
+    """Mean success@1..k over objects (unweighted) and the per-object table of :func:`per_object_scores`."""
+    table = per_object_scores(outcomes, k, objects)
+    return {**{f"success@{j}": mean_success_at(table, j, objects) for j in range(1, k + 1)},
+            "eval_trials": int(sum(o.trials for o in outcomes)), "per_object": table}
+
+
+def evaluate_agent(model: BaseAlgorithm, runner: TrialRunner, scenes: Sequence[HeldOutScene],
+                   k: int = MAX_PROPOSALS, seed: int = 0) -> dict[str, Any]:
+    """Closed-loop success@1..k of an SB3 agent on held-out scenes (see :func:`agent_actions`)."""
+    objects = list(dict.fromkeys(s.object_name for s in scenes))
+    return scores_record(runner.run(scenes, agent_actions(model, scenes, k, seed), k), objects, k)
+
+
+def evaluate_random_policy(runner: TrialRunner, scenes: Sequence[HeldOutScene], k: int = MAX_PROPOSALS,
+                           seed: int = 0) -> dict[str, Any]:
+    """Closed-loop success@1..k of :func:`uniform_random_policy` on held-out scenes."""
+    objects = list(dict.fromkeys(s.object_name for s in scenes))
+    return scores_record(runner.run(scenes, policy_actions(uniform_random_policy, scenes, k, seed), k), objects, k)
+
+
+class BudgetEvaluationCallback(BaseCallback):
+    """Evaluates the agent (:func:`evaluate_agent`) at each budget of ``budgets`` (trials) on the last policy that
+    has spent at most that many trials, i.e. after that policy's update. Appends a row per budget to
+    ``<output_dir>/evaluations.csv`` and a record to ``self.records``, logs ``eval/success@j`` (to TensorBoard
+    too when it is on) and saves the agent as ``<output_dir>/checkpoints/budget_<b>.zip``.
+
+    :param scenes: the held-out scenes (:func:`learners.evaluation.closed_loop.make_heldout_scenes`).
+    :param runner: the :class:`learners.evaluation.closed_loop.TrialRunner` that executes the grasps.
+    """
+
+    def __init__(self, budgets: Sequence[int], scenes: Sequence[HeldOutScene], runner: TrialRunner, k: int,
+                 output_dir: str | Path, policy_seed: int = 0) -> None:
+        super().__init__()
+        self.pending = sorted(int(b) for b in budgets)
+        self.scenes, self.runner, self.k = list(scenes), runner, int(k)
+        self.output_dir = Path(output_dir)
+        self.policy_seed = int(policy_seed)
+        self.records: list[dict[str, Any]] = []
+        self.eval_seconds = 0.0
+        self._cycle = 1
+        self._started = 0.0
+
+    def _on_training_start(self) -> None:
+        self._cycle = trials_per_cycle(self.model)
+        self._started = time.perf_counter()
+
+    def _on_step(self) -> bool:
+        return True
+
+    def _on_rollout_start(self) -> None:
+        # The previous cycle's update is done here; the next cycle would spend more than the budgets below.
+        spent = self.model.num_timesteps
+        due = [b for b in self.pending if spent + self._cycle > b]
+        if due:
+            self._evaluate(due)
+
+    def _on_training_end(self) -> None:
+        if self.pending:
+            self._evaluate(list(self.pending))
+
+    def _evaluate(self, budgets: list[int]) -> None:
+        started = time.perf_counter()
+        train_seconds = started - self._started - self.eval_seconds
+        result = evaluate_agent(self.model, self.runner, self.scenes, self.k, self.policy_seed)
+        seconds = time.perf_counter() - started
+        self.eval_seconds += seconds
+        (self.output_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
+        for budget in budgets:
+            self.pending.remove(budget)
+            record = {"budget": budget, "trials": int(self.model.num_timesteps), "train_seconds": train_seconds,
+                      "eval_seconds": seconds, **result}
+            self.records.append(record)
+            self._append_csv(record)
+            self.model.save(self.output_dir / "checkpoints" / f"budget_{budget}.zip")
+        for j in range(1, self.k + 1):
+            self.logger.record(f"eval/success@{j}", result[f"success@{j}"])
+        self.logger.dump(self.model.num_timesteps)
+
+    def _append_csv(self, record: Mapping[str, Any]) -> None:
+        path = self.output_dir / "evaluations.csv"
+        row = {key: value for key, value in record.items() if key != "per_object"}
+        for name, values in record["per_object"].items():
+            row.update({f"{name}/success@{j + 1}": v for j, v in enumerate(values["success_at"])})
+        new = not path.exists()
+        with open(path, "a", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=list(row))
+            if new:
+                writer.writeheader()
+            writer.writerow(row)
+
+
+@dataclass
+class TrainingResult:
+    """What :func:`train_agent` did: the trials spent, the training wall time (without the evaluations), the
+    training throughput in env steps/s (updates included) and the evaluations."""
+
+    model_path: Path
+    trials: int
+    seconds: float
+    steps_per_s: float
+    evaluations: list[dict[str, Any]]
+    replay_buffer_bytes: int | None
+
+
+def train_agent(config: RLConfig) -> TrainingResult:
+    """Train ``config.algo`` on GraspTuple-v0 within ``config.budget`` trials (whole training cycles only), with
+    the evaluations of :class:`BudgetEvaluationCallback` on held-out scenes and checkpoints. Writes to
+    ``output_dir``: ``config.json``, ``logs/`` (SB3's ``progress.csv``, whose ``rollout/success_rate`` is the
+    training episodes' ``info["is_success"]``; TensorBoard when installed), ``evaluations.csv``,
+    ``checkpoints/``, ``model.zip`` and ``result.json``."""
+    output = Path(config.output_dir)
+    output.mkdir(parents=True, exist_ok=True)
+    (output / "config.json").write_text(json.dumps(config.to_dict(), indent=2))
+    if config.num_threads is not None:
+        torch.set_num_threads(config.num_threads)
+    env = make_training_env(config)
+    env_kwargs = {k: v for k, v in config.env_kwargs.items() if k != "objects"}
+    objects = list(env.get_attr("object_names")[0])
+    scenes = make_heldout_scenes(objects, config.eval_scenes, config.eval_seed, env_kwargs)
+    check_disjoint([s.seed for s in scenes], [config.seed + i for i in range(config.n_envs)], "reset seeds")
+    runner = TrialRunner({**env_kwargs, "objects": objects}, workers=config.eval_workers)
+    try:
+        model = build_agent(config, env)
+        cycle = trials_per_cycle(model)
+        trials = usable_trials(config.budget, cycle)
+        # SB3 counts log_interval in updates on-policy and in episodes (= trials here) off-policy.
+        log_interval = max(config.log_every // cycle, 1) if isinstance(model, OnPolicyAlgorithm) else config.log_every
+        budgets = config.eval_at or [config.budget]
+        evaluation = BudgetEvaluationCallback(budgets, scenes, runner, config.eval_attempts, output, config.seed)
+        callbacks: list[BaseCallback] = [evaluation]
+        if config.checkpoint_every:
+            callbacks.append(CheckpointCallback(max(config.checkpoint_every // config.n_envs, 1),
+                                                str(output / "checkpoints"), name_prefix=config.algo.lower()))
+        started = time.perf_counter()
+        model.learn(total_timesteps=trials, callback=CallbackList(callbacks), log_interval=log_interval)
+        seconds = time.perf_counter() - started
+        model_path = output / "model.zip"
+        model.save(model_path)
+        buffer = getattr(model, "replay_buffer", None)
+        buffer_bytes = None if buffer is None else int(sum(
+            getattr(buffer, name).nbytes for name in ("observations", "next_observations", "actions", "rewards",
+                                                      "dones", "timeouts") if getattr(buffer, name, None) is not None))
+    finally:
+        runner.close()
+        env.close()
+    train_seconds = seconds - evaluation.eval_seconds
+    result = TrainingResult(model_path=model_path, trials=int(model.num_timesteps), seconds=train_seconds,
+                            steps_per_s=model.num_timesteps / max(train_seconds, 1e-9),
+                            evaluations=evaluation.records, replay_buffer_bytes=buffer_bytes)
+    (output / "result.json").write_text(json.dumps({**asdict(result), "model_path": str(model_path)}, indent=2))
+    return result
+
+
+# --------------------------------------------------------------------------------------------
+# Throughput
+# --------------------------------------------------------------------------------------------
+
+
+def measure_env_throughput(env_kwargs: Mapping[str, Any], n_envs: int = 2, steps: int = 200, seed: int = 0,
+                           vec_env: str = "subproc") -> dict[str, float]:
+    """Env steps/s of ``n_envs`` SB3 vector workers with uniform random actions (no learning): the ceiling of RL
+    training throughput on this machine."""
+    env = make_vec_env(QUALIFIED_ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs), vec_env_cls=VEC_ENVS[vec_env])
+    try:
+        rng = np.random.default_rng(seed)
+        env.reset()
+        env.step(rng.uniform(-1, 1, (n_envs, 3)).astype(np.float32))  # workers warm
+        rounds = max(steps // n_envs, 1)
+        started = time.perf_counter()
+        for _ in range(rounds):
+            env.step(rng.uniform(-1, 1, (n_envs, 3)).astype(np.float32))
+        seconds = time.perf_counter() - started
+    finally:
+        env.close()
+    return {"n_envs": n_envs, "steps": rounds * n_envs, "seconds": seconds, "steps_per_s": rounds * n_envs / seconds}

@@ -1,0 +1,629 @@
+"""Baseline, transfer and continual training of GraspNet, task sequences, logging and metrics.
+
+Modes (paper, sections 3.2 and 5):
+
+* ``baseline``: the whole network is trained;
+* ``transfer``: the CNN backbone is frozen (``requires_grad=False`` and eval mode, so its weights *and*
+  its BatchNorm statistics stay bit-identical) and only the FCC head is trained;
+* ``continual``: transfer plus the online-EWC penalty of :class:`learners.continual.ewc.OnlineEWC` on the head.
+
+:func:`run_sequence` runs a whole task sequence from a :class:`SequenceConfig` (YAML under
+``configs/sequence/``): after every task the EWC object is consolidated on that task's training scenes, so any
+checkpoint can later be taught a new object with only that object's data. With a ``replay`` section
+(:class:`ReplayConfig`, :mod:`learners.continual.replay`) each later task's batches also carry scenes of the earlier tasks.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import math
+import time
+import warnings
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+import torch
+import yaml
+from tqdm.auto import tqdm
+
+from grasp_env.config import ConfigError, build, load_config
+from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader, scenes_in_store
+from learners.continual.ewc import OnlineEWC
+from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
+from learners.model.network import GraspNet, GraspNetConfig, load_checkpoint, load_weights, save_checkpoint
+from learners.continual.replay import ReplayBuffer, mix_batches
+from learners.training.checks import check_task_data, claim_output_dir, store_env_kwargs
+
+MODES = ("baseline", "transfer", "continual")
+#: How a pipeline (learners.experiment.run, learners.rl.comparison) runs :func:`run_sequence` in the run folder it owns:
+#: a rerun replaces its training files, and a task whose data hold one label only (an object no quasi-random
+#: trial grasped, in a small budget) is trained with a warning, as part of what the pipeline measures.
+PIPELINE_TRAINING = {"overwrite": True, "require_both_labels": False}
+
+
+# --------------------------------------------------------------------------------------------
+# Configuration
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class TrainConfig:
+    """Optimisation and loss settings (defaults as in the paper: Adam, lr 1e-3, betas (0.9, 0.999),
+    4 images per batch, 15 epochs for the baseline; tasks override ``epochs``)."""
+
+    lr: float = 1e-3
+    betas: tuple[float, float] = (0.9, 0.999)
+    weight_decay: float = 0.0
+    batch_size: int = 4
+    epochs: int = 15
+    lambda_position: float = 1.0
+    lambda_orientation: float = 1.0
+    lambda_confidence: float = 1.0
+    empty_cell_weight: float = 0.1
+    confidence_loss: str = "squared"
+    seed: int = 0
+    num_threads: int | None = None
+    device: str = "auto"
+    progress: bool = True
+    tensorboard: bool = True
+    fisher_batch_size: int = 32
+
+    def __post_init__(self) -> None:
+        self.betas = tuple(float(b) for b in self.betas)
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
+            raise ValueError(f"betas must be two numbers in [0, 1), got {self.betas}")
+        for name in ("batch_size", "epochs", "fisher_batch_size"):
+            if getattr(self, name) < (0 if name == "epochs" else 1):
+                raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
+        if self.num_threads is not None and self.num_threads < 1:
+            raise ValueError(f"num_threads must be >= 1 or null, got {self.num_threads}")
+        self.loss_weights  # validates the lambdas
+
+    @property
+    def loss_weights(self) -> LossWeights:
+        return LossWeights(self.lambda_position, self.lambda_orientation, self.lambda_confidence,
+                           self.empty_cell_weight, self.confidence_loss)
+
+
+@dataclass
+class EWCConfig:
+    """Online EWC (eq. 2): ``lambda_reg`` (0 = naive fine-tuning) and the Fisher decay ``gamma``."""
+
+    lambda_reg: float = 1000.0
+    gamma: float = 1.0
+
+
+@dataclass
+class ReplayConfig:
+    """Experience replay (:mod:`learners.continual.replay`): a reservoir of ``buffer_size`` scenes of the earlier tasks
+    (0: none), ``per_batch`` of them appended to each batch of a later task, drawn with ``seed``. A run started
+    from a checkpoint first offers the buffer the scenes of the checkpoint's own tasks (from the stores its
+    history records, which must still be there)."""
+
+    buffer_size: int = 0
+    per_batch: int = 0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("buffer_size", "per_batch", "seed"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ValueError(f"replay.{name}: expected an int >= 0, got {value!r}")
+        if (self.buffer_size == 0) != (self.per_batch == 0):
+            raise ValueError(f"replay: buffer_size ({self.buffer_size}) and per_batch ({self.per_batch}) are both 0 "
+                             "(no replay) or both positive")
+
+    @property
+    def enabled(self) -> bool:
+        return self.buffer_size > 0
+
+
+@dataclass
+class DataConfig:
+    """Where each task's scenes come from: the task's own ``datasets``, else ``pattern`` formatted
+    with each object name (e.g. ``runs/data/{object}.h5``), else the shared ``paths``; always
+    filtered by the task's ``objects``. Relative paths are relative to the working directory."""
+
+    paths: list[str] = field(default_factory=list)
+    pattern: str | None = None
+    val_fraction: float = 0.1
+    augment: bool | str = False  # see learners.model.data.augmentation_name
+
+    def __post_init__(self) -> None:
+        augmentation_name(self.augment)
+
+
+@dataclass
+class TaskSpec:
+    """One task of a sequence: a name, a mode, its objects (None: all in its files), its files, epochs."""
+
+    name: str
+    mode: str
+    objects: list[str] | None = None
+    datasets: list[str] | None = None
+    epochs: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.mode not in MODES:
+            raise ValueError(f"task {self.name!r}: mode must be one of {MODES}, got {self.mode!r}")
+        if self.epochs is not None and self.epochs < 0:
+            raise ValueError(f"task {self.name!r}: epochs must be >= 0, got {self.epochs}")
+
+
+@dataclass
+class SequenceConfig:
+    """A whole run: model, training, EWC and data settings, the task list and where to write.
+    ``model`` None means: the architecture of ``init_checkpoint``; ``output_dir`` None: a fresh folder
+    ``runs/train/<name>`` (numbered when taken, see :func:`learners.training.checks.claim_output_dir`)."""
+
+    tasks: list[TaskSpec]
+    output_dir: str | None = None
+    model: GraspNetConfig | None = field(default_factory=GraspNetConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+    ewc: EWCConfig = field(default_factory=EWCConfig)
+    data: DataConfig = field(default_factory=DataConfig)
+    replay: ReplayConfig = field(default_factory=ReplayConfig)
+    init_checkpoint: str | None = None
+    name: str = "sequence"
+
+    def __post_init__(self) -> None:
+        if not self.tasks:
+            raise ValueError("config needs a non-empty 'tasks' list")
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain dict (YAML- and checkpoint-safe)."""
+        out = {k: v for k, v in dataclasses.asdict(self).items() if k != "model"}
+        out["model"] = self.model.to_dict() if self.model is not None else None
+        out["train"]["betas"] = list(self.train.betas)
+        return out
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> "SequenceConfig":
+        """Build from a dict (a parsed YAML file) with :func:`grasp_env.config.build`: unknown keys and mistyped
+        values are refused at every level."""
+        return build(cls, values)
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "SequenceConfig":
+        return load_config(cls, path)
+
+
+#: The data settings that a task started from a checkpoint takes from it (the files are the new task's own).
+INHERITED_DATA_KEYS = ("augment", "val_fraction")
+#: Epochs of a single task when neither it nor (for one started from a checkpoint) the checkpoint's history says.
+DEFAULT_EPOCHS = {"baseline": 15, "transfer": 7, "continual": 7}
+
+
+def checkpoint_settings(state: Mapping[str, Any], path: str | Path = "the checkpoint") -> dict[str, dict[str, Any]]:
+    """The training (``train``), EWC (``ewc``) and data settings (:data:`INHERITED_DATA_KEYS`) that the run which
+    wrote checkpoint ``state`` used, as raw config sections. A checkpoint written before a setting was recorded
+    lacks it; that setting then takes its default here (``augment``: none) and a warning names it."""
+    config = state.get("train_config") or {}
+    sections = {"train": dict(config.get("train") or {}), "ewc": dict(config.get("ewc") or {}),
+                "data": {k: v for k, v in (config.get("data") or {}).items() if k in INHERITED_DATA_KEYS}}
+    missing = [f"data.{k}" for k in INHERITED_DATA_KEYS if k not in sections["data"]]
+    missing += [name for name in ("train", "ewc") if not sections[name]]
+    if missing:
+        warnings.warn(f"{path} does not record {missing} (written by an older version): they take their defaults "
+                      "(no augmentation); set them explicitly to teach it the way it was trained", stacklevel=2)
+    return sections
+
+
+def single_task_values(mode: str, name: str | None = None, objects: Sequence[str] | None = None,
+                       epochs: int | None = None, init_checkpoint: str | Path | None = None) -> dict[str, Any]:
+    """The raw config of a one-task sequence (for :func:`grasp_env.config.load_config`, whose overrides win): the
+    task, and with ``init_checkpoint`` the checkpoint's architecture (``model: None``) and its own training, EWC
+    and data settings (:func:`checkpoint_settings`: augmentation and validation fraction, not its files), so a new
+    object is taught the way the earlier ones were. Epochs default to those of the checkpoint's last task of the
+    same mode, else :data:`DEFAULT_EPOCHS`."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    name = name or mode
+    values: dict[str, Any] = {"name": name}
+    if init_checkpoint:
+        state = load_checkpoint(init_checkpoint)
+        values.update(model=None, init_checkpoint=str(init_checkpoint), **checkpoint_settings(state, init_checkpoint))
+        if epochs is None:
+            epochs = next((int(h["epochs"]) for h in reversed(state["history"])
+                           if h.get("mode") == mode and h.get("epochs") is not None), None)
+    epochs = DEFAULT_EPOCHS[mode] if epochs is None else epochs
+    values["tasks"] = [{"name": name, "mode": mode, "objects": None if objects is None else list(objects),
+                        "epochs": epochs}]
+    return values
+
+
+def resolve_device(name: str) -> torch.device:
+    """``"auto"``: CUDA when available, else CPU; otherwise the named torch device."""
+    if name == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(name)
+
+
+# --------------------------------------------------------------------------------------------
+# Metrics
+# --------------------------------------------------------------------------------------------
+
+
+def roc_auc(scores: np.ndarray, labels: np.ndarray, weights: np.ndarray | None = None) -> float:
+    """Area under the ROC curve (Mann-Whitney, ties count one half; optional sample weights);
+    NaN when one class is absent."""
+    scores = np.asarray(scores, dtype=np.float64).ravel()
+    labels = np.asarray(labels).astype(bool).ravel()
+    weights = np.ones_like(scores) if weights is None else np.asarray(weights, dtype=np.float64).ravel()
+    if not (len(scores) == len(labels) == len(weights)):
+        raise ValueError(f"got {len(scores)} scores, {len(labels)} labels and {len(weights)} weights")
+    unique, group = np.unique(scores, return_inverse=True)
+    pos = np.bincount(group, weights=weights * labels, minlength=len(unique))
+    neg = np.bincount(group, weights=weights * ~labels, minlength=len(unique))
+    total_pos, total_neg = pos.sum(), neg.sum()
+    if total_pos <= 0 or total_neg <= 0:
+        return float("nan")
+    neg_below = np.cumsum(neg) - neg
+    return float((pos * (neg_below + 0.5 * neg)).sum() / (total_pos * total_neg))
+
+
+def confidence_metrics(confidence: torch.Tensor, targets: GridTargets) -> dict[str, np.ndarray]:
+    """Per-trial scores of labelled cells: each trial is scored by its cell's predicted C ``(N, S, S)``, or by its
+    cell and angle bin's C for the per-bin confidences ``(N, S, S, B)`` of a binned network."""
+    if confidence.ndim == targets.confidence.ndim + 1:
+        n_s, n_f = targets.bin_success, targets.bin_failure
+    else:
+        n_s, n_f = targets.n_success, targets.n_failure
+    c = confidence.detach().cpu().numpy().ravel()
+    n_s = n_s.cpu().numpy().ravel()
+    n_f = n_f.cpu().numpy().ravel()
+    return {"scores": np.concatenate([c, c]), "labels": np.r_[np.ones_like(c), np.zeros_like(c)],
+            "weights": np.concatenate([n_s, n_f])}
+
+
+@torch.no_grad()
+def evaluate(model: GraspNet, data: GraspSceneDataset, weights: LossWeights, batch_size: int = 32) -> dict[str, float]:
+    """Loss terms averaged over images, and the confidence accuracy (threshold 0.5) and ROC AUC over
+    the labelled trials of ``data``, in eval mode (the mode is restored)."""
+    was_training = model.training
+    model.eval()
+    device = next(model.parameters()).device
+    sums = dict.fromkeys(LOSS_TERMS, 0.0)
+    parts: list[dict[str, np.ndarray]] = []
+    count = 0
+    try:
+        for images, targets in make_loader(data, batch_size, shuffle=False):
+            images, targets = images.to(device), targets.to(device)
+            grid = model(images)
+            terms = grasp_loss(grid, targets, model.config.theta_encoding, weights, model.config.angle_bins)
+            for k in sums:
+                sums[k] += float(terms[k]) * len(images)
+            count += len(images)
+            parts.append(confidence_metrics(grid[..., 2:] if model.config.angle_bins else grid[..., -1], targets))
+    finally:
+        model.train(was_training)
+    if count == 0:
+        raise ValueError("cannot evaluate on an empty data set")
+    scores, labels, w = (np.concatenate([p[k] for p in parts]) for k in ("scores", "labels", "weights"))
+    correct = ((scores > 0.5) == labels.astype(bool)) * w
+    return {**{k: v / count for k, v in sums.items()},
+            "accuracy": float(correct.sum() / w.sum()) if w.sum() > 0 else float("nan"),
+            "auc": roc_auc(scores, labels, w)}
+
+
+# --------------------------------------------------------------------------------------------
+# Logging
+# --------------------------------------------------------------------------------------------
+
+LOG_FIELDS = (
+    ["task", "mode", "epoch"]
+    + [f"train_{t}" for t in LOSS_TERMS] + ["ewc_penalty", "train_total"]
+    + [f"val_{t}" for t in LOSS_TERMS] + ["val_accuracy", "val_auc", "seconds", "images_per_s"]
+)
+
+
+class TrainingLogger:
+    """Per-epoch records to ``metrics.csv`` (always) and TensorBoard (when installed and enabled)."""
+
+    def __init__(self, directory: str | Path, tensorboard: bool = True) -> None:
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.csv_path = self.directory / "metrics.csv"
+        new = not self.csv_path.exists()
+        self._file = open(self.csv_path, "a", newline="")
+        self._csv = csv.DictWriter(self._file, fieldnames=LOG_FIELDS)
+        if new:
+            self._csv.writeheader()
+        self._writer = None
+        if tensorboard:
+            try:
+                from torch.utils.tensorboard import SummaryWriter
+            except ImportError:
+                warnings.warn("TensorBoard logging is on but tensorboard is not installed (pip install "
+                              "'grasp-features[tensorboard]'); logging to metrics.csv only", stacklevel=2)
+            else:
+                self._writer = SummaryWriter(str(self.directory / "tensorboard"))
+        self._step = 0
+
+    def log(self, record: Mapping[str, Any]) -> None:
+        """Write one epoch's record (keys of :data:`LOG_FIELDS`)."""
+        self._csv.writerow({k: record.get(k, "") for k in LOG_FIELDS})
+        self._file.flush()
+        self._step += 1
+        if self._writer is not None:
+            for key, value in record.items():
+                if isinstance(value, float) and math.isfinite(value):
+                    self._writer.add_scalar(f"{record.get('task', 'task')}/{key}", value, self._step)
+
+    def close(self) -> None:
+        self._file.close()
+        if self._writer is not None:
+            self._writer.close()
+
+
+# --------------------------------------------------------------------------------------------
+# Training
+# --------------------------------------------------------------------------------------------
+
+
+def set_mode(model: GraspNet, mode: str) -> list[torch.nn.Parameter]:
+    """Put ``model`` in training mode for ``mode`` and return the parameters to optimise."""
+    if mode not in MODES:
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    frozen = mode != "baseline"
+    for p in model.backbone.parameters():
+        p.requires_grad_(not frozen)
+    for p in model.head.parameters():
+        p.requires_grad_(True)
+    model.train()
+    if frozen:
+        model.backbone.eval()  # BatchNorm keeps its running statistics
+    return [p for p in model.parameters() if p.requires_grad]
+
+
+@contextmanager
+def _flushing_denormals() -> Iterator[None]:
+    """Denormal floats (tiny EWC gradients in Adam's moments) slow CPU training ~10x: flush them to
+    zero, and restore torch's default afterwards (a process-wide flag: left on, it breaks other code,
+    e.g. hypothesis refuses to generate floats)."""
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
+
+
+@_flushing_denormals()
+def train_task(
+    model: GraspNet,
+    train_data: GraspSceneDataset,
+    val_data: GraspSceneDataset | None,
+    mode: str,
+    config: TrainConfig,
+    *,
+    ewc: OnlineEWC | None = None,
+    logger: TrainingLogger | None = None,
+    task_name: str = "task",
+    replay: Iterator[tuple[torch.Tensor, GridTargets]] | None = None,
+) -> list[dict[str, Any]]:
+    """Train ``model`` on one task for ``config.epochs`` epochs and return one record per epoch
+    (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
+    ``continual`` mode and not accepted otherwise; ``replay`` (:meth:`learners.continual.replay.ReplayBuffer.batches`)
+    appends its next batch to each batch of the task. Flushes denormal floats to zero while it runs."""
+    if mode == "continual" and ewc is None:
+        raise ValueError("continual mode needs an OnlineEWC object")
+    if mode != "continual" and ewc is not None:
+        raise ValueError(f"ewc is only used in continual mode, not in {mode!r}")
+    if len(train_data) == 0:
+        raise ValueError(f"task {task_name!r} has no training scenes")
+    weights = config.loss_weights
+    encoding = model.config.theta_encoding
+    optimiser = torch.optim.Adam(set_mode(model, mode), lr=config.lr, betas=config.betas,
+                                 weight_decay=config.weight_decay)
+    loader = make_loader(train_data, config.batch_size, shuffle=True, seed=config.seed)
+    device = next(model.parameters()).device
+    history = []
+    bar = tqdm(total=config.epochs * len(loader), desc=task_name, disable=not config.progress, leave=False)
+    for epoch in range(1, config.epochs + 1):
+        set_mode(model, mode)
+        start = time.perf_counter()
+        sums = dict.fromkeys([*LOSS_TERMS, "ewc_penalty", "total"], 0.0)
+        count = 0
+        for images, targets in loader:
+            if replay is not None:
+                images, targets = mix_batches(images, targets, next(replay))
+            images, targets = images.to(device), targets.to(device)
+            terms = grasp_loss(model(images), targets, encoding, weights, model.config.angle_bins)
+            penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
+            total = terms["task"] + penalty
+            optimiser.zero_grad(set_to_none=True)
+            total.backward()
+            optimiser.step()
+            n = len(images)
+            for k in LOSS_TERMS:
+                sums[k] += float(terms[k].detach()) * n
+            sums["ewc_penalty"] += float(penalty.detach()) * n
+            sums["total"] += float(total.detach()) * n
+            count += n
+            bar.update(1)
+            bar.set_postfix(loss=f"{float(total.detach()):.3f}")
+        seconds = time.perf_counter() - start
+        record: dict[str, Any] = {"task": task_name, "mode": mode, "epoch": epoch,
+                                  **{f"train_{k}": sums[k] / count for k in LOSS_TERMS},
+                                  "ewc_penalty": sums["ewc_penalty"] / count, "train_total": sums["total"] / count,
+                                  "seconds": seconds, "images_per_s": count / seconds}
+        if val_data is not None and len(val_data) > 0:
+            record.update({f"val_{k}": v for k, v in evaluate(model, val_data, weights).items()})
+        history.append(record)
+        if logger is not None:
+            logger.log(record)
+    bar.close()
+    set_mode(model, mode)
+    return history
+
+
+def task_loss_fn(model: GraspNet, weights: LossWeights):
+    """The task loss as ``loss_fn(grid, targets) -> scalar`` for :meth:`OnlineEWC.consolidate`."""
+    encoding, bins = model.config.theta_encoding, model.config.angle_bins
+    return lambda grid, targets: grasp_loss(grid, targets, encoding, weights, bins)["task"]
+
+
+@_flushing_denormals()
+def consolidate(ewc: OnlineEWC, model: GraspNet, data: GraspSceneDataset, config: TrainConfig) -> None:
+    """Fold the Fisher of ``data`` (never augmented) into ``ewc`` and move its anchor to ``model``."""
+    loader = make_loader(data.without_augmentation(), config.fisher_batch_size, shuffle=False)
+    ewc.consolidate(model, loader, task_loss_fn(model, config.loss_weights))
+
+
+def task_paths(task: TaskSpec, data: DataConfig) -> list[str]:
+    """The store files of ``task`` (see :class:`DataConfig`)."""
+    if task.datasets:
+        return list(task.datasets)
+    if data.pattern:
+        if not task.objects:
+            raise ConfigError(f"task {task.name!r} needs 'objects' to fill the pattern {data.pattern!r}")
+        return [data.pattern.format(object=o) for o in task.objects]
+    if data.paths:
+        return list(data.paths)
+    raise ConfigError(f"task {task.name!r} has no data: give task datasets, data.pattern or data.paths")
+
+
+def data_paths(config: SequenceConfig) -> list[str]:
+    """Every store file of the run's tasks, in task order, each once."""
+    return list(dict.fromkeys(p for task in config.tasks for p in task_paths(task, config.data)))
+
+
+def check_sequence_data(config: SequenceConfig, require_both_labels: bool = True) -> None:
+    """Refuse, before anything is written, a run whose tasks cannot train on their data
+    (:func:`learners.training.checks.check_task_data`: objects, scenes, labels, image size of the model)."""
+    if config.init_checkpoint:
+        stored = GraspNetConfig.from_dict(load_checkpoint(config.init_checkpoint)["model_config"]).image_size
+        if config.model is not None and config.model.image_size != stored:
+            raise ConfigError(f"model.image_size {config.model.image_size} differs from {stored} of the "
+                              f"init_checkpoint {config.init_checkpoint}")
+        size = stored
+    elif config.model is None:
+        raise ConfigError("model config is null but no init_checkpoint is given")
+    else:
+        size = config.model.image_size
+    for task in config.tasks:
+        check_task_data(task.name, task_paths(task, config.data), task.objects, size, config.init_checkpoint,
+                        require_both_labels)
+
+
+def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, overwrite: bool = False,
+                 require_both_labels: bool = True) -> Path:
+    """Run every task of ``config`` in order and return the path of the final checkpoint.
+
+    Writes to ``output_dir``: ``metrics.csv`` (and TensorBoard logs), ``config.yaml``, one checkpoint
+    per task under ``tasks/NN_<name>.pt`` and the final ``checkpoint.pt``. Before it writes anything, it checks
+    the data (:func:`check_sequence_data`; ``require_both_labels=False`` only warns about a task whose data hold
+    no success or no failure) and claims the output folder: an existing non-empty one is refused unless
+    ``overwrite`` (its training files are then replaced), and without ``output_dir`` it is a fresh one.
+    """
+    if isinstance(config, (str, Path)):
+        config = SequenceConfig.from_yaml(config)
+    elif not isinstance(config, SequenceConfig):
+        config = SequenceConfig.from_dict(config)
+    check_sequence_data(config, require_both_labels)
+    buffer = replay_buffer(config)  # before the folder is claimed: a checkpoint's missing store is refused first
+    output = claim_output_dir(config.output_dir, config.name, overwrite)
+    config = dataclasses.replace(config, output_dir=str(output))
+    train_cfg = config.train
+    if train_cfg.num_threads is not None:
+        torch.set_num_threads(train_cfg.num_threads)
+    torch.manual_seed(train_cfg.seed)
+    device = resolve_device(train_cfg.device)
+
+    history: list[dict[str, Any]] = []
+    ewc = OnlineEWC(config.ewc.lambda_reg, config.ewc.gamma)
+    if config.init_checkpoint:
+        state = load_checkpoint(config.init_checkpoint)
+        model_cfg = config.model or GraspNetConfig.from_dict(state["model_config"])
+        model = GraspNet(model_cfg)
+        load_weights(model, state["model_state"])
+        history = list(state["history"])
+        if state.get("ewc"):
+            ewc.load_state_dict(state["ewc"])
+            ewc.lambda_reg, ewc.gamma = float(config.ewc.lambda_reg), float(config.ewc.gamma)
+    else:
+        model = GraspNet(config.model)
+    config = dataclasses.replace(config, model=model.config)
+    with open(output / "config.yaml", "w") as f:
+        yaml.safe_dump(config.to_dict(), f, sort_keys=False)
+    model.to(device)
+
+    logger = TrainingLogger(output, tensorboard=train_cfg.tensorboard)
+    checkpoint = output / "checkpoint.pt"
+    try:
+        for task in config.tasks:
+            started = time.perf_counter()
+            paths = task_paths(task, config.data)
+            train_data, val_data = load_task_data(paths, model.config, task.objects, config.data.val_fraction,
+                                                  seed=train_cfg.seed + len(history), augment=config.data.augment)
+            task_cfg = dataclasses.replace(train_cfg, epochs=task.epochs if task.epochs is not None else train_cfg.epochs)
+            replaying = buffer is not None and len(buffer) > 0  # nothing to replay during the first task
+            replayed = buffer.batches(model.config, config.replay.per_batch, config.data.augment,
+                                      config.replay.seed + len(history)) if replaying else None
+            epochs = train_task(model, train_data, val_data, task.mode, task_cfg,
+                                ewc=ewc if task.mode == "continual" else None, logger=logger, task_name=task.name,
+                                replay=replayed)
+            consolidate(ewc, model, train_data, task_cfg)
+            replay_record = {"replayed_scenes": buffer.object_counts()} if replaying else {}
+            if buffer is not None:
+                buffer.offer(train_data.scenes)
+            history.append({
+                "task": task.name, "mode": task.mode, "objects": list(train_data.object_names),
+                "datasets": [str(p) for p in paths], "env_kwargs": store_env_kwargs(paths), "epochs": task_cfg.epochs,
+                "train_scenes": len(train_data), "val_scenes": len(val_data),
+                "train_trials": train_data.num_trials(), "seconds": time.perf_counter() - started,
+                "final": {k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},
+                **replay_record,
+            })
+            payload = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
+            save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
+            save_checkpoint(checkpoint, model, **payload)
+    finally:
+        logger.close()
+    return checkpoint
+
+
+def replay_buffer(config: SequenceConfig) -> ReplayBuffer | None:
+    """The run's replay buffer (None without replay), already offered the scenes of ``init_checkpoint``'s tasks:
+    they are the earlier tasks of this run."""
+    if not config.replay.enabled:
+        return None
+    buffer = ReplayBuffer(config.replay.buffer_size, config.replay.seed)
+    if config.init_checkpoint:
+        for record in load_checkpoint(config.init_checkpoint)["history"]:
+            buffer.offer(recorded_task_scenes(record))
+    return buffer
+
+
+def recorded_task_scenes(record: Mapping[str, Any]) -> list:
+    """The training scenes of a finished task, from the stores and objects its history ``record`` names (all
+    its scenes: a validation split is not recorded); ConfigError naming a store that is gone."""
+    missing = [p for p in record.get("datasets", []) if not Path(p).is_file()]
+    if missing or not record.get("datasets"):
+        raise ConfigError(f"replay: the stores of the checkpoint's task {record.get('task')!r} are not found "
+                          f"({missing or 'none recorded'}); the buffer cannot hold its scenes")
+    return scenes_in_store(record["datasets"], record.get("objects"))
+
+
+def load_training_state(path: str | Path) -> tuple[GraspNet, OnlineEWC | None, list[dict[str, Any]], dict[str, Any]]:
+    """Model, EWC object (None if the checkpoint has none), task history and config of a checkpoint."""
+    state = load_checkpoint(path)
+    model = GraspNet.from_checkpoint(state)
+    ewc = OnlineEWC.from_state_dict(state["ewc"]) if state.get("ewc") else None
+    return model, ewc, list(state["history"]), dict(state["train_config"])
+
+
+def history_table(history: Iterable[Mapping[str, Any]], keys: Sequence[str] = ("val_task", "val_accuracy", "val_auc")) -> str:
+    """A short text table of the tasks of a history (for scripts)."""
+    lines = [f"{'task':<20} {'mode':<10} " + " ".join(f"{k:>12}" for k in keys)]
+    for record in history:
+        final = record.get("final", {})
+        values = " ".join(f"{final.get(k, float('nan')):>12.4f}" for k in keys)
+        lines.append(f"{record['task']:<20} {record['mode']:<10} {values}")
+    return "\n".join(lines)
