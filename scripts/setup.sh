@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
-# Creates .venv with everything the tests, the learner, the SB3 agents, videos, the Ray backend of the worker pool,
-# TensorBoard, the Minari export and selective search need, and .venv-lerobot for the LeRobot export (lerobot needs an older torch).
+# Everything: .venv with the env, the collector, the learner, the SB3 agents, videos, the Ray backend of the worker
+# pool, TensorBoard, the Minari export, selective search, the docs and the dev tools (tests, ruff, mypy, pre-commit),
+# and .venv-lerobot for the LeRobot export (lerobot needs an older torch). For less, see docs/getting-started.md.
 # torch is pinned to the CPU build first, so that the normal range in setup.cfg installs nothing more.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 python3 -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet torch==2.13.0
-.venv/bin/python -m pip install --quiet -e ".[learn,rl,test,video,ray,tensorboard,minari]"
+.venv/bin/python -m pip install --quiet -e ".[collect,learn,rl,test,video,ray,tensorboard,minari,docs,dev]"
 # Selective search: cv2.ximgproc is in opencv-contrib-python-headless, which ships the same cv2 package as
 # opencv-python-headless. Installed over it at the same version, its files replace the plain ones (both stay
 # recorded, so pip sees the requirement met and never reinstalls the plain wheel over it).
@@ -17,4 +18,4 @@ cv2_version=$(.venv/bin/python -c "from importlib.metadata import version; print
 python3 -m venv .venv-lerobot
 .venv-lerobot/bin/python -m pip install --quiet --upgrade pip
 .venv-lerobot/bin/python -m pip install --quiet torch==2.9.1 torchvision==0.24.1
-.venv-lerobot/bin/python -m pip install --quiet -e ".[lerobot,minari]"
+.venv-lerobot/bin/python -m pip install --quiet -e ".[collect,lerobot,minari]"

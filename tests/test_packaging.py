@@ -25,3 +25,18 @@ def test_wheel_install_makes_a_working_env(tmp_path):
                             env={"PYTHONPATH": str(target), "PATH": "/usr/bin:/bin"})
     assert result.returncode == 0, result.stderr
     assert "ok (32, 32, 4)" in result.stdout
+
+
+def test_the_wheel_ships_the_type_markers_and_needs_only_the_env_requirements(tmp_path):
+    """Type checkers read the packages' annotations (PEP 561), and the bare install is the env alone."""
+    import zipfile
+
+    subprocess.run([sys.executable, "-m", "pip", "wheel", str(ROOT), "--no-deps", "--no-build-isolation", "-q",
+                    "-w", str(tmp_path)], check=True, capture_output=True)
+    with zipfile.ZipFile(next(tmp_path.glob("*.whl"))) as wheel:
+        names = set(wheel.namelist())
+        metadata = next(wheel.read(n).decode() for n in names if n.endswith(".dist-info/METADATA"))
+    assert {"grasp_env/py.typed", "learners/py.typed"} <= names
+    required = sorted(line.split(":", 1)[1].split(">")[0].split("<")[0].strip()
+                      for line in metadata.splitlines() if line.startswith("Requires-Dist:") and "extra ==" not in line)
+    assert required == ["gymnasium", "numpy", "opencv-python-headless", "pybullet"]
