@@ -1,29 +1,9 @@
 """The supervised grasp collector: quasi-random grasp trials on GraspTuple-v0 scenes, stored crash-safely.
 
-One collection run writes one file (:class:`grasp_env.store.CollectionWriter`). Its scenes are numbered
-0, 1, 2, ...; scene ``i`` shows object ``objects[i % n]`` (the objects cycle) and is that object's scene
-number ``k = i // n``. Everything about scene ``i`` comes from ``numpy.random.SeedSequence([seed, i])``: the
-env's reset seed (the object's drop pose) and the policy's generator. A scene is settled once, then each of
-its trials starts from the replayed scene (``reset(options={"scene": ...})``), so every stored trial can be
-re-run exactly from the stored scene and action. The content of a file therefore depends on the arguments
-only, not on the number of worker processes, on their scheduling, or on how often the run was interrupted
-and resumed: the same arguments give the same file (up to its creation time and versions) for any W.
-
-Per object, ``trials_per_object`` trials are spread over ``ceil(trials / trials_per_scene)`` base scenes (the last one
-takes the remainder). Class balance: with ``min_positives > 0``, an object whose success ratio on its base
-scenes is below ``balance_threshold`` (5%) and which has fewer than ``min_positives`` successes gets extra
-scenes of ``trials_per_scene`` trials (its scene numbers k = base, base + 1, ...), stored in order until the
-successes reach ``min_positives`` or ``max_extra_scenes`` were added. Extras computed in parallel beyond the
-stopping point are dropped, so the extras stored are the same for any W.
-
-The scenes run on a pool of env workers (:mod:`grasp_env.collection.workers`): ``workers = W >= 1`` workers on the
-``local`` backend (processes on this machine) or the ``ray`` backend (actors on a Ray cluster, ``address`` to join
-one); ``workers = 0`` runs in this process. Each worker keeps one env per object alive across its scenes and is
-sent scene numbers, never images; the driver (this process) stores each scene as it comes back. A worker that dies
-mid-scene (a crash inside pybullet, a SIGKILL, a lost Ray node) is replaced and its scenes run again elsewhere; the
-summary lists them under ``retried``, and the file is the same as without the fault. Ctrl-C stops the workers,
-writes the complete scenes and re-raises; rerunning with the same arguments resumes (after a SIGKILL of the driver
-too: at most the scenes in flight are lost).
+One run writes one file (:class:`grasp_env.store.CollectionWriter`). Scene ``i`` shows object ``objects[i % n]``
+and takes every seed from ``numpy.random.SeedSequence([seed, i])``; its trials start from the replayed scene. A
+file's content is a function of the arguments alone (not of the workers, their scheduling, faults or resumes);
+the same arguments resume an interrupted file. Seeding, class balance and resuming: docs/design/collection.md.
 """
 
 from __future__ import annotations
@@ -136,12 +116,8 @@ class CollectionPlan:
 
 def clutter_quasi_random() -> QuasiRandomPolicy:
     """The collector's policy on pile and packed scenes: the paper's quasi-random grasp in the box of one segmented
-    object drawn uniformly. A box per object keeps each trial what it is on a single object (a point in one
-    object's box, a uniform angle), so that clutter and single-object trials mix in one training set; one box
-    around all the objects would spend more trials on the table between them. Objects are the plain components of
-    the height map: splitting them at height jumps (``split_jump``, which helps the analytic grasp) lowered this
-    policy's clearing success on validation seed 0 (pile 0.024 vs 0.104, packed 0.070 vs 0.140; one box around
-    all: 0.106 and 0.089)."""
+    object drawn uniformly, objects being the plain components of the height map (no ``split_jump``; why:
+    docs/design/policies.md)."""
     return QuasiRandomPolicy(boxes="per_object")
 
 
@@ -361,14 +337,14 @@ class _Run:
 def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: CollectionSpec | None = None, *,
             policy: GraspPolicy | None = None, progress: bool = True, snapshot_interval_s: float = 30.0,
             **spec_fields: Any) -> CollectionResult:
-    """Collect (or resume collecting) a grasp dataset at ``path``; see the module docstring.
+    """Collect (or resume collecting) a grasp dataset at ``path`` (docs/design/collection.md).
 
     :param objects: object names, set names, paths or user-object dicts (as for the env); scenes cycle through them.
     :param spec: trials, seed, robot, image size, class balance, renderer, workers and their backend
         (:class:`CollectionSpec`).
     :param spec_fields: fields of ``spec`` set by name (on the default spec when ``spec`` is None); ``trials``
-        is accepted for ``trials_per_object``, so ``collect(path, objects, trials=..., trials_per_scene=...,
-        seed=..., workers=...)`` works as it always did.
+        is accepted for ``trials_per_object``: ``collect(path, objects, trials=..., trials_per_scene=...,
+        seed=..., workers=...)``.
     :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
     :param progress: show a tqdm bar (trials/s and the running success ratio) on stderr.
     :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did; the

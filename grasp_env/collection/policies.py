@@ -1,49 +1,11 @@
 """Grasp policies that read an RGBD image: the paper's quasi-random policy and an analytic baseline.
 
-Both find the objects by segmenting the image against the table: the table is the plane z = 0 of the
-world, so a pixel whose surface, deprojected with its metric depth and the camera's intrinsics and
-extrinsics, lies more than ``min_height`` (5 mm) above it belongs to an object. Pixels whose colour
-differs from the table's are counted too (a secondary cue for surfaces lower than 5 mm, such as a thin
-blade or a bevel down to the table). Each 8-connected component of those pixels is an object
-(:func:`object_components`: the largest, and every other of at least ``MIN_COMPONENT_FRACTION`` of the image,
-so that specks are not objects); on a single-object scene the object is the largest component. Objects that
-touch in a pile make one component: the height map cannot tell them apart.
-
-- :class:`QuasiRandomPolicy` (section 3.1 of the paper): a bounding box around the object, a grasp point
-  drawn uniformly inside it and theta drawn uniformly from (-pi, pi]. The box is the segmented object's
-  (``box_method="segmentation"``) or, as in the paper, a selective-search proposal (``"selective_search"``).
-  Among several objects (``boxes``): the largest's box (``"largest"``, the default, what a single-object scene
-  has), the box of one object drawn uniformly (``"per_object"``), or one box around them all (``"all"``).
-- :class:`PrincipalAxisPolicy`: grasp at the centroid of an object's pixels with the jaws closing along
-  the minor principal axis of those pixels (across the object's long axis); among several objects, one grasp
-  per object, the largest first (``order="largest"``) or the highest first (``"highest"``).
-
-In GraspClear-v0 a deterministic policy would try a failed grasp again on a scene that the failure left nearly
-unchanged: :class:`FailedGraspAvoidance` (``PrincipalAxisPolicy(avoid_failed=...)``) takes the best grasp that is
-no near copy of one failed since the last success (the env's ``info["failed_grasps"]``, :func:`failed_grasps`).
-
-Objects that touch in the image make one component. ``split_jump`` (m; off by default, so that single-object
-behaviour is unchanged) leaves out the pixels at a surface height jump larger than that before labelling, which
-separates an object lying against a taller one (:func:`height_jumps`). The clearing benchmark's analytic grasp
-uses ``split_jump=0.01, order="highest"``, chosen on validation seed 0 (20 rounds per layout;
-scripts/evaluate_clear.py).
-
-A policy is called as ``policy(observation, info, rng) -> action`` with the env's reset observation and
-info (``depth``, ``intrinsics``, ``extrinsics``) and a ``numpy.random.Generator``, the only source of its
-randomness; it returns the normalised action (float32, shape (3,)) of ``grasp_env.sim.camera``. A policy that has
-no grasp to propose raises :class:`NoGraspError` (:class:`NoObjectFoundError` when it sees no object): in
-GraspClear-v0 that is a decline (:mod:`grasp_env.collection.clearing`).
-
-Selective search. The paper's boxes come from selective search (Uijlings et al., 2013); the paper says no more
-than "a bounding box generated around the object using selective search", so which proposal is "the box around
-the object" is chosen here by Uijlings et al.'s own measure of how well a proposal locates an object, the
-overlap (intersection over union) of the proposal's box with the object's box: the proposal of best overlap with
-the box of the segmented object (:func:`best_overlap_box`). OpenCV ranks the proposals by hierarchy level times
-a random number from a generator that cannot be seeded from here, so their order changes from call to call
-while the set does not; the choice uses the set only (ties: the smaller box, then the first in (x, y, w, h)
-order), so a policy's draws still depend on its ``rng`` alone. OpenCV's implementation is in ``cv2.ximgproc``,
-which only opencv-contrib-python(-headless) has: the ``selective_search`` extra, installed as
-scripts/setup.sh does (setup.cfg says why).
+A policy is called as ``policy(observation, info, rng) -> action`` with the env's reset observation and info
+(``depth``, ``intrinsics``, ``extrinsics``) and a ``numpy.random.Generator``, its only source of randomness; it
+returns the normalised action (float32, shape (3,)) of :mod:`grasp_env.conventions`, or raises
+:class:`NoGraspError` (:class:`NoObjectFoundError` when it sees no object) when it has no grasp to propose.
+Objects are found by segmenting the image against the table (:func:`object_components`). Why each threshold is
+what it is, and how selective search picks its box: docs/design/policies.md.
 """
 
 from __future__ import annotations
@@ -67,11 +29,9 @@ BOX_METHODS = ("segmentation", "selective_search")
 #: Which box among several objects (QuasiRandomPolicy.boxes) and which object first (PrincipalAxisPolicy.order).
 BOX_CHOICES = ("largest", "per_object", "all")
 OBJECT_ORDERS = ("largest", "highest")
-#: A component other than the largest is an object when it covers at least this fraction of the image (4 pixels
-#: of 64 x 64, 16 of 128 x 128): the smallest built-in object seen from home covers about 60 pixels of 64 x 64.
+#: A component other than the largest is an object when it covers at least this fraction of the image.
 MIN_COMPONENT_FRACTION = 0.001
-#: The height jump (m) that separates touching objects on clutter (``split_jump``): chosen on validation seed 0 of
-#: the clearing benchmark (20 rounds of 5 objects per layout) among 0.005, 0.01, 0.02 and None.
+#: The height jump (m) that separates touching objects in clutter (``split_jump``; docs/design/policies.md).
 CLUTTER_SPLIT_JUMP = 0.01
 SELECTIVE_SEARCH_MISSING = ("box_method='selective_search' needs cv2.ximgproc, which only "
                             "opencv-contrib-python-headless has: install the selective_search extra as "
@@ -186,7 +146,7 @@ def object_pixels(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndar
         rgb = np.asarray(rgb)
         if rgb.shape != heights.shape + (3,):
             raise ValueError(f"rgb: expected shape {heights.shape + (3,)}, got {rgb.shape}")
-        # A sparse grid of table pixels is plenty for a median colour, and 10x faster than all of them.
+        # A sparse grid of table pixels is plenty for a median colour, and faster than all of them.
         on_table = np.abs(heights[::3, ::3]) < min_height / 2
         if on_table.any():
             table_colour = np.median(rgb[::3, ::3][on_table], axis=0)
@@ -372,11 +332,9 @@ class QuasiRandomPolicy:
     """The paper's quasi-random policy: a grasp point uniform in a box around the object, theta uniform in (-pi, pi].
 
     :param box_method: ``"segmentation"``: the box of the object segmented against the table; ``"selective_search"``:
-        the selective-search proposal of best overlap with that box (both in the module docstring).
+        the selective-search proposal of best overlap with that box (:func:`best_overlap_box`).
     :param margin_px: pixels added on every side of the segmented box (cut to the image), so that the box also
-        holds the rim of the object's silhouette that covers a pixel without covering its centre (the renderer
-        samples pixel centres). Measured on the built-in objects, a footprint vertex lies up to 1.3 px outside
-        the box of the rendered mask (the triangle's corners); 2 px covers that.
+        holds the rim of the object's silhouette that covers a pixel without covering its centre.
     :param min_height: the segmentation's height threshold above the table (m).
     :param colour_tolerance: the segmentation's colour threshold, or None for depth alone.
     :param boxes: among several objects (components), the box of the largest (``"largest"``), of one drawn

@@ -13,7 +13,7 @@ import numpy as np
 from grasp_env.conventions import SCENE_LAYOUTS
 from grasp_env.collection.workers import check_backend
 
-#: The success ratio below which ``min_positives`` takes effect (issue 3: "when it falls below 5%").
+#: The success ratio below which ``min_positives`` takes effect (docs/design/collection.md).
 BALANCE_THRESHOLD = 0.05
 
 
