@@ -1,32 +1,9 @@
-"""One pool of env workers for every job that runs many scenes: collection (:mod:`grasp_env.collection.collector`), evaluation
-(``learners.evaluation.closed_loop.TrialRunner``) and any job that runs several steps on one env (a clearing episode).
+"""One pool of env workers for every job that runs many scenes (collection, evaluation, clearing rounds).
 
-* A **job** is a picklable callable ``job(envs, item) -> result`` (:class:`Job`). It is pickled once and shipped
-  once to each worker that runs it, so it may hold something large (a policy with a network). An **item** is
-  the small input of one task: a scene's index or seed, its replay dict, a few actions; never an image. Results
-  stream back to the driver as they finish.
-* Each worker keeps its envs alive across items in an :class:`EnvCache`, one env per :class:`EnvSpec`
-  (Gymnasium id + keyword arguments), built on first use.
-* **Backends** (:func:`open_pool`): ``local`` (the default) runs ``workers`` processes on this machine
-  (forkserver, one pipe each); ``ray`` runs ``workers`` actors on a Ray cluster (``pip install
-  "grasp-features[ray]"``; ray is imported only here and only then). ``address`` joins a running cluster
-  (``"auto"``, ``"host:6379"``: ``ray.init(address=...)``); without one a new local cluster is started for the
-  pool's lifetime (``ray.init(address="local")``: plain ``ray.init()`` would join one that ``ray start`` made on
-  this machine); a process already connected to Ray keeps its connection. ``workers=0`` runs the items in this
-  process, one at a time, with no backend.
-* Each worker has up to ``depth`` (2) items queued, so that it starts its next item while the driver stores
-  the last result.
-* **Faults.** A worker that dies (its process killed or crashed, its Ray actor killed, its node lost) is
-  replaced, and its unfinished items are run again by the workers left: nothing is lost, and a result is
-  never delivered twice. :attr:`WorkerPool.retries` says what was run again and why. An item whose worker died
-  under it ``max_attempts`` (3) times raises :class:`WorkerCrashed`; an exception raised by the job itself is
-  not retried and raises :class:`JobFailed` with the worker's traceback (in this process: the exception).
-
-A result's content depends on the items only (jobs are deterministic by their items), so it is the same for
-any backend, number of workers, scheduling or retries; the driver orders what needs an order.
-
-This module imports neither the simulator nor gymnasium until a worker builds an env, so configs can check a
-backend without them.
+A job is a picklable ``job(envs, item) -> result``, deterministic by its small item (a seed, a replay dict, never
+an image); each worker keeps its envs in an :class:`EnvCache`. Backends (:func:`open_pool`): ``local`` processes,
+``ray`` actors, or ``workers=0`` in this process. A dead worker's items run again elsewhere (:class:`WorkerCrashed`
+after ``max_attempts``); a job's own exception raises :class:`JobFailed`. Rationale: docs/design/workers.md.
 """
 
 from __future__ import annotations
@@ -62,8 +39,8 @@ RAY_START_WARNING_S = 60.0
 
 
 def check_backend(backend: str, address: str | None, workers: int) -> None:
-    """Raise UserError (a ValueError) unless ``backend``, ``address`` and ``workers`` go together (see the module
-    docstring)."""
+    """Raise UserError (a ValueError) unless ``backend``, ``address`` and ``workers`` go together (see
+    :func:`open_pool`)."""
     if backend not in BACKENDS:
         raise UserError(f"backend: expected one of {list(BACKENDS)}, got {backend!r}")
     if address is not None:
@@ -133,12 +110,8 @@ class EnvCache:
     def for_scene(self, spec: EnvSpec) -> Iterator[Any]:
         """An env of ``spec`` for a job that plays one scene (or clearing round) from its start: the cached one
         when a scene holds one object; a freshly made one, closed after the job, when it holds several (a pile
-        or packed layout, and every GraspClear-v0). A pybullet world's internal order (its collision objects
-        and contact manifolds, which every collision-filter change reshuffles) follows the world's history, and
-        the contact-rich physics of several objects follows that order: on a reused env a pile drawn from a
-        seed, and a clearing round, depended on the scenes the worker had played before (measured: 1 of 8 piles
-        of 3 objects, 1 of 12 analytic clearing rounds), and so on which items a worker happened to get. Made
-        afresh, the job's result depends on its item only, for any number of workers and either backend."""
+        or packed layout, and every GraspClear-v0), whose physics would otherwise depend on the scenes played
+        before it (docs/design/workers.md). The job's result then depends on its item only."""
         if spec.several_objects_per_scene:
             env = spec.make()
             try:
@@ -307,7 +280,7 @@ class WorkerPool(ABC):
 
 def open_pool(workers: int, backend: str = "local", address: str | None = None, depth: int = DEFAULT_DEPTH,
               max_attempts: int = MAX_ATTEMPTS) -> WorkerPool:
-    """A pool of ``workers`` env workers on ``backend`` (``workers=0``: in this process); see the module docstring."""
+    """A pool of ``workers`` env workers on ``backend`` (``workers=0``: in this process); docs/design/workers.md."""
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise ValueError(f"workers: expected an int >= 0, got {workers!r}")
     for name, value in (("depth", depth), ("max_attempts", max_attempts)):

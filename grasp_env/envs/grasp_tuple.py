@@ -99,8 +99,7 @@ class GraspTupleEnv(gym.Env):
 
     With several objects per scene the physics of a pile (its drop, a grasp in it) also depends on the env's
     history: a pybullet world's internal order of collision objects and contacts follows the collision-filter
-    changes made before, and contact-rich scenes follow that order (measured: 1 of 8 piles of 3 objects drawn
-    from the same seed came out otherwise in an env that had drawn 5 piles before). A pile is exactly
+    changes made before, and contact-rich scenes follow that order (docs/design/scenes.md). A pile is exactly
     repeatable in a fresh env (``gymnasium.make``, then the same resets and steps), which is how the collector,
     the evaluation and the clearing benchmark play every pile or packed scene
     (:meth:`grasp_env.collection.workers.EnvCache.for_scene`); single-object scenes keep one env across scenes.

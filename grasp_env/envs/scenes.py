@@ -1,39 +1,10 @@
 """Scenes: the objects on the table when a grasp starts. Layouts, sampling, settling to rest, replay.
 
-**Layouts** (:data:`grasp_env.conventions.SCENE_LAYOUTS`; the envs' ``layout=`` and ``num_objects=``):
-
-* ``single``: one object dropped upright (at a random yaw) from 1 mm above a random point within 8 cm of
-  the view centre, as the env has always done; with the same seed it gives the same scene as before.
-* ``pile``: ``num_objects`` objects (drawn with replacement, as VGN draws its piles) dropped one after the
-  other, each at a uniformly random orientation with its lowest point 15 cm above the table (or 2 cm above the
-  pile), over a 6 cm square at the view centre inside a 28 cm square tray; each falls until at rest (at most
-  1 s, VGN's wait), then the tray is taken away and the pile settles (Breyer et al. 2020, "pile").
-* ``packed``: ``num_objects`` objects placed upright, each at a uniformly random yaw and a point within
-  12 cm of the view centre, rejected while it would come within 3 mm of an object already placed or reach out
-  of the camera's view (up to 50 tries per object), then let settle (VGN's "packed", which places objects
-  side by side without contact).
-
-**Settling to rest.** Whatever the layout, the objects fall until every one has been at rest
-(:data:`grasp_env.sim.world.REST_SPEED`, ``REST_ANGULAR_SPEED``) for ``SETTLE_STILL_STEPS`` steps in a row; that
-candidate is accepted once it stays put as a replay starts it: put there afresh, without velocities or the
-contacts built up while falling, every object lies within ``REST_DRIFT`` and ``REST_TURN`` of its pose, at
-rest, after ``REPLAY_STILL_STEPS`` steps at rest in a row or at most ``REPLAY_CHECK_STEPS``. A candidate that
-moves is settled on from where it goes. A pile or packed scene must also lie entirely in the camera's view
-(every vertex of every object projects into the image). Drops not accepted within ``SETTLE_MAX_STEPS`` (3 s)
-are drawn again (new poses from the same generator, so a scene is a function of the seed), up to
-``SETTLE_MAX_DROPS`` times (``CLUTTER_MAX_DROPS`` for a pile or packed scene).
-
-**Scene dicts** (what ``reset``'s ``info["scene"]`` gives and ``reset(options={"scene": ...})`` replays; JSON):
-a single-object scene is ``{"object": key, "position": [x, y, z], "orientation": [qx, qy, qz, qw]}`` (the pose
-of the object's centre-of-mass frame, as pybullet reports it), as it has always been; a scene of several
-objects is ``{"layout": "pile" | "packed", "objects": [<one such dict per object>, ...]}``. Replaying puts
-every object at its stored pose afresh, which is bit-identical to how the scene first started.
-
-**Bodies.** Bodies are made once per env and reused (pybullet's removeBody does not free a compound body's
-memory). A single-layout env makes each object's body when first drawn. An env of the pile or packed layout
-makes, when it is built, ``num_objects`` bodies of every object in the order of its objects (and the tray), so
-that a scene's bodies have the same ids in every env made with the same arguments, whatever it ran before:
-several objects in contact are simulated in the order of their ids.
+Layouts (:data:`grasp_env.conventions.SCENE_LAYOUTS`): ``single``, ``pile``, ``packed``. A sampled scene is a
+function of the generator, at rest (it stays put when replayed) and, with several objects, entirely in view; a
+drop that is not is drawn again, up to ``SETTLE_MAX_DROPS`` (``CLUTTER_MAX_DROPS``), then RuntimeError. A scene
+dict (``info["scene"]``) is ``{"object", "position", "orientation"}`` for one object, ``{"layout", "objects": [...]}``
+for several; replaying it is bit-identical. Bodies are made once per env. Rationale: docs/design/scenes.md.
 """
 
 from __future__ import annotations
@@ -56,7 +27,8 @@ from grasp_env.sim.transforms import quaternion_angle
 
 #: single: objects are dropped uniformly in this square (half side, m) around the camera's view centre.
 PLACEMENT_HALF_SIDE = 0.08
-#: Settling (see the module docstring).
+#: Settling to rest: steps at rest in a row, the replay check's steps and tolerances (m, rad), the step and drop
+#: caps (docs/design/scenes.md).
 SETTLE_STILL_STEPS = 8
 REPLAY_STILL_STEPS = 24
 REPLAY_CHECK_STEPS = 48
@@ -64,9 +36,7 @@ REST_DRIFT = 5e-4
 REST_TURN = float(np.radians(0.5))
 SETTLE_MAX_STEPS = 720
 SETTLE_MAX_DROPS = 5
-#: A pile or packed scene may be dropped this many times: a drop is drawn again when an object leaves the view
-#: (a sphere or a cylinder rolling off once the tray is taken away), which happens far more often than a single
-#: object failing to rest.
+#: A pile or packed scene may be dropped this many times (a drop is drawn again when an object leaves the view).
 CLUTTER_MAX_DROPS = 40
 #: How many scenes an env remembers as checked (settled here, or checked when first replayed).
 CHECKED_SCENES = 256
@@ -76,8 +46,7 @@ PARKING_X = 100.0
 COLLISION_GROUP, COLLISION_MASK = 1, -1
 SCENE_KEYS = ("object", "position", "orientation")
 CLUTTER_SCENE_KEYS = ("layout", "objects")
-#: How far (m) a replayed scene's object may float above or sink into what supports it: a settled object
-#: touches it to within 0.02 mm (measured over the built-in and example objects).
+#: How far (m) a replayed scene's object may float above or sink into what supports it.
 SCENE_REST_TOLERANCE = 0.002
 
 #: pile: the tray's inner half side and wall height (m), the half side of the square the objects are dropped
@@ -130,7 +99,7 @@ class Scene:
         return tuple((o.key, *o.position, *o.orientation) for o in self.objects)
 
     def to_dict(self) -> dict[str, Any]:
-        """The JSON-able dict of the module docstring (a single-object dict for the single layout)."""
+        """The JSON-able scene dict (a single-object dict for the single layout; docs/design/scenes.md)."""
         if self.layout == "single" and len(self.objects) == 1:
             return self.objects[0].to_dict()
         return {"layout": self.layout, "objects": [placed.to_dict() for placed in self.objects]}
@@ -218,7 +187,7 @@ class Settled:
 
 class SceneWorld:
     """An env's objects in its physics world: their bodies, placing a scene, sampling one of the env's layout
-    and settling it to rest, checking a replayed one (see the module docstring).
+    and settling it to rest, checking a replayed one (docs/design/scenes.md).
 
     :param sim: the env's simulation; ``camera``: its camera at home (what "in view" means).
     :param objects: the env's objects (specs) and ``names`` their keys, in the same order.
