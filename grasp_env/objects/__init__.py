@@ -1,30 +1,8 @@
 """The objects to grasp: primitives -> compound rigid bodies (the paper's Shape Decomposition).
 
-One module per job, each importable on its own; this package re-exports their public names, so
-``from grasp_env.objects import X`` works for all of them.
-
-- :mod:`~grasp_env.objects.mass`: :class:`MassProperties` (mass, COM, inertia; combined with the
-  parallel-axis theorem), closed forms for boxes and closed meshes. Numpy only.
-- :mod:`~grasp_env.objects.primitives`: :class:`Box`, :class:`Cylinder`, :class:`Sphere`, :class:`Prism`,
-  :class:`ConvexMesh` with their exact mass properties, bounding boxes and surface meshes; material
-  densities. Numpy only.
-- :mod:`~grasp_env.objects.spec`: :class:`ObjectSpec`, a named compound of primitives (and hidden ballast)
-  with friction, restitution and :class:`ReferenceGrasp` s, in the object frame (see that module);
-  :func:`place_on_table`.
-- :mod:`~grasp_env.objects.catalogue`: the paper's 11 objects, each built from one readable dimension
-  table (``OBJECT_TABLES``); :func:`build_object_spec` rebuilds one with changed entries for tuning.
-- :mod:`~grasp_env.objects.fit`: whether an object fits the workspace (the camera's view, a sane size and
-  mass, the jaws' stroke): :func:`measure_fit`, :func:`check_fit`.
-- :mod:`~grasp_env.objects.user`: :class:`UserObject` from the user's ``.obj`` meshes or ``.urdf`` files,
-  checked with :func:`check_fit` when loaded.
-- :mod:`~grasp_env.objects.generated`: seeded families of objects nobody designed (random compounds and
-  superquadric meshes): ``"generated"``, ``"generated:train"``, ``"generated:hard"``, ... and their names.
-- :mod:`~grasp_env.objects.resolve`: :func:`resolve_objects` turns names, set names, generated families,
-  paths and dicts into a list of objects (what ``objects=`` of the env and the collector accepts);
-  :func:`object_key` is an object's stable identity (the name of a built-in or generated object, a user
-  object's name with a hash of its file and loading arguments).
-- :mod:`~grasp_env.objects.bodies`: :func:`create_object_body` builds any of them in a ``BulletClient``
-  (shapes cached per client), and the object-frame pose of a body.
+One module per job (mass, primitives, spec, catalogue, fit, user, generated, resolve, bodies), each importable
+on its own; this package re-exports their public names, so ``from grasp_env.objects import X`` works for all of
+them. What each holds: docs/design/objects.md.
 """
 
 from grasp_env.conventions import OBJECT_SETS

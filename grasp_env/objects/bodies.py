@@ -1,16 +1,9 @@
 """Objects as pybullet bodies: creating them in a ``BulletClient``, their pose, their shapes.
 
-:func:`create_object_body` builds any object (built-in, OBJ, URDF). Collision/visual shapes are cached
-per client, so re-creating the same object every episode costs little (0.3-1.3 ms) and creates no new
-shapes. pybullet itself keeps its per-body copy of the compound for every body created and removed,
-until ``resetSimulation``: measured 0.9 KB per body for a one-primitive object, 7 KB for the
-16-primitive cup, 4 KB per ``loadURDF``. An env that must run 10^5 episodes can park bodies instead.
-
-pybullet details worth knowing: ``getBasePositionAndOrientation`` reports the base *inertial* frame (the
-centre of mass), not the object frame; use :func:`get_object_pose` / :func:`reset_object_pose`. After
-``resetSimulation`` the cached shape ids are gone: call :func:`forget_cached_shapes` first. Prisms and
-convex meshes are meshes, which pybullet's shape arrays take only from files: they are written once per
-process to a temporary folder.
+:func:`create_object_body` builds any object (built-in, OBJ, URDF), with collision and visual shapes cached per
+client. ``getBasePositionAndOrientation`` reports the centre-of-mass frame: use :func:`get_object_pose` /
+:func:`reset_object_pose` for the object frame, and call :func:`forget_cached_shapes` before ``resetSimulation``.
+Costs and pybullet's memory per body: docs/design/objects.md.
 """
 
 from __future__ import annotations

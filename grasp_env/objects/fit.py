@@ -1,23 +1,10 @@
 """Whether an object fits the workspace: the camera's view at the home pose, a sane size and mass, and the
 gripper's stroke. Numpy only (the camera's numbers come from :mod:`grasp_env.sim.robots`).
 
-:func:`measure_fit` measures an object (:class:`ObjectFit`); :func:`fit_problems` compares the figures with
-:class:`FitLimits` and says what is wrong in numbers; :func:`check_fit` raises that as a UserError.
-:func:`grasp_env.objects.load_user_object` checks every user object when it is loaded, so an object that
-cannot be seen or grasped is refused before any data is collected with it.
-
-The measures, in the object frame (z up, resting on the table at z = 0):
-
-- **size**: the bounding box's extents; the **footprint radius**: how far the footprint reaches from the
-  object-frame origin (the point the env drops at a random position, with a random yaw);
-- **view**: dropped ``PLACEMENT_HALF_SIDE`` off the view centre along an image axis, at any yaw, the object
-  must lie inside the camera's view at its top's height (the view narrows towards the camera);
-- **narrowest grasp**: the gripper closes a pair of pads ``PAD_WIDTH`` wide, their tips ``GRASP_DEPTH``
-  below the surface seen (never lower than ``MIN_FINGERTIP_HEIGHT``). For every closing direction and every
-  strip of the footprint as wide as a pad, the part of the object inside the strip and above the fingertips
-  (for a grasp at the strip's highest point) spans some width along the closing axis; the narrowest such
-  width is what the open jaws must straddle. It is measured on a height map of the object's surface
-  (what the camera sees: overhangs count as solid), to within :data:`GRID` (about one cell each side).
+:func:`measure_fit` measures an object in its frame (:class:`ObjectFit`: size, footprint radius, view margin,
+narrowest grasp width on a height map to within :data:`GRID`); :func:`fit_problems` compares the figures with
+:class:`FitLimits` and says what is wrong in numbers; :func:`check_fit` raises that as a UserError. What each
+measure means and why the limits are what they are: docs/design/objects.md.
 """
 
 from __future__ import annotations
@@ -138,7 +125,7 @@ def surface_height_map(vertices: np.ndarray, triangles: np.ndarray, cell: float
 
 def narrowest_grasp(points: np.ndarray, heights: np.ndarray, cell: float, directions: int = DIRECTIONS
                     ) -> tuple[float, float, tuple[float, float]]:
-    """The narrowest width the open jaws must straddle (see the module docstring), from surface points
+    """The narrowest width the open jaws must straddle (docs/design/objects.md), from surface points
     (N, 2) with their heights (N,) sampled at most ``cell / 2`` apart: (width, closing yaw, strip centre).
 
     A strip counts if the object is there under its centre line and the sides the pads meet are square to

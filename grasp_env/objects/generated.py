@@ -1,50 +1,10 @@
 """Objects nobody designed: seeded families of random compounds of primitives and random convex meshes.
 
-Numpy only: the generator makes :class:`~grasp_env.objects.spec.ObjectSpec` s, which
-:mod:`~grasp_env.objects.bodies` builds like the built-in objects.
-
-**Two kinds** (even indices compounds, odd ones meshes; the hard family: compounds only):
-
-- *compound*: 2 to 4 parts side by side along x on the table (boxes, upright cylinders, rods lying along x,
-  prisms of random convex outline), each touching the next, sometimes a box, cylinder or ball on top of
-  one; the parts never overlap (their bounding boxes are disjoint), so the mass properties are exact.
-  One part is made dense (wood to lead) so that the centre of mass lies where the family wants it;
-- *mesh*: a superquadric (boxy to round, in each direction) cut flat at the bottom, as a
-  :class:`~grasp_env.objects.primitives.ConvexMesh`; a hidden ballast sphere inside moves its centre of
-  mass along its length.
-
-**Every object** is checked as it is made (rejected and redrawn from its own stream otherwise): it fits
-:data:`GENERATED_LIMITS` (:mod:`~grasp_env.objects.fit`: 15 mm to 0.3 m tall, at most 1 kg, entirely in the
-camera's view wherever the env drops it, a grasp at most 70 mm wide within the grasp depth), and it rests
-stably: its centre of mass lies at least :data:`STABILITY_MARGIN` inside its support polygon (so no ball
-alone, no rod alone, nothing that rolls away).
-
-**Centre of mass.** ``mass_offset`` is how far along x the centre of mass lies from the footprint's centre,
-as a fraction of the footprint's half-length along x: 0 centred, 1 at the end. Each family draws it from its
-:class:`Profile`'s range unless it is fixed. The hard family's objects are hammers nobody
-designed: compounds 13 to 18 cm long whose last part is a dense head (up to lead) on a light handle 12 to
-22 mm high, at least 0.5 kg, the centre of mass 0.7 to 0.85 of the half-length off centre (the hammer's is
-0.72). A mesh's ballast is a sphere inside it of at most tungsten's density.
-
-**Families and names.** Object ``i`` of a family is drawn from its own generator,
-``SeedSequence([GENERATOR_TAG, GENERATOR_VERSION, *stream, mass offset, i])``, so it never depends on how many
-objects the family has, and different streams never share an object:
-
-============================  ==========================  ====================================================
-``objects=``                  names                       what
-============================  ==========================  ====================================================
-``"generated"``               ``gen_eval_000`` ...        the evaluation set (``"generated:eval"``, 24 objects)
-``"generated:train[:n]"``     ``gen_train_000`` ...       a training set (default 200), disjoint from eval
-``"generated:eval[:n]"``      ``gen_eval_000`` ...        the evaluation set (default 24)
-``"generated:hard[:n]"``      ``gen_hard_000`` ...        strongly off-centre mass (0.7 to 0.85), 24
-``"generated:<seed>:<n>"``    ``gen_s<seed>_000`` ...     a custom family of ``n`` objects
-``{"generated": s, "count":   ``gen_<s>_m<pct>_000`` ...  a family (``s``: a split or a seed) with a fixed
-n, "mass_offset": f}``                                    mass offset ``f`` (a multiple of 0.01 in [0, 0.9])
-============================  ==========================  ====================================================
-
-A name alone (``"gen_eval_007"``) is that one object. Names start with ``gen_``; built-in names do not, and
-user objects' keys hold an ``@``. Changing the generator changes what a name means: bump
-:data:`GENERATOR_VERSION` (it enters every stream) when it does.
+Numpy only: makes :class:`~grasp_env.objects.spec.ObjectSpec` s that fit :data:`GENERATED_LIMITS` and rest stably
+(:data:`STABILITY_MARGIN`). A family is named as in :data:`FAMILY_FORMS` (``"generated"``, ``"generated:hard:24"``,
+...); object ``i`` is drawn from ``SeedSequence([GENERATOR_TAG, GENERATOR_VERSION, *stream, mass offset, i])``, so
+a name such as ``gen_eval_007`` always means the same object: bump :data:`GENERATOR_VERSION` when the generator
+changes. The kinds, the hard family and why: docs/design/generated_objects.md.
 """
 
 from __future__ import annotations
@@ -94,11 +54,11 @@ FAMILY_FORMS = ("generated", "generated:train[:<count>]", "generated:eval[:<coun
 @dataclass(frozen=True)
 class Profile:
     """What a family's objects are drawn from: the kinds (object ``i`` is ``kinds[i % len(kinds)]``), the
-    length along x (m), the height of a compound's parts on the table (m), the mass offset range (see the
-    module docstring) and the least mass (kg). ``dense_end``: a compound's last part is a head, short (12 to
-    25 % of the length), 45 to 65 mm wide, up to 1.6 times the parts' height, and the dense one; its other
-    parts (``part_width`` wide) are light and carry nothing on top (a hammer's head and handle); otherwise any
-    part may be made dense."""
+    length along x (m), the height of a compound's parts on the table (m), the mass offset range (the centre of
+    mass's distance from the footprint's centre along x, a fraction of the half-length) and the least mass
+    (kg). ``dense_end``: a compound's last part is a head, short (12 to 25 % of the length), 45 to 65 mm wide,
+    up to 1.6 times the parts' height, and the dense one; its other parts (``part_width`` wide) are light and
+    carry nothing on top (a hammer's head and handle); otherwise any part may be made dense."""
 
     kinds: tuple[str, ...] = ("compound", "mesh")
     length: tuple[float, float] = (0.06, 0.14)

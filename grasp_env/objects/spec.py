@@ -1,17 +1,10 @@
 """The object specification: a named rigid compound of primitives with its surface properties and
 reference grasps (the paper's Shape Decomposition).
 
-The object frame: z up; the object rests in its stable upright pose on the table when its frame is at
-z = 0 with only a yaw rotation (its lowest point at z = 0); the origin is at the centre of the axis-aligned
-bounding box of its footprint. Reference grasps are given in this frame; :func:`place_on_table` moves
-primitives designed in any frame into it.
-
-Mass: a compound's mass properties are the sum of its primitives' and its ballast's (masses hidden inside
-it, which build no shape). The built-in objects never overlap their primitives (tests check it), so the sum
-is the solid's. Overlapping primitives would count twice.
-
-Identity: a spec's :attr:`ObjectSpec.key` is its name (a built-in or generated name, see
-:func:`grasp_env.objects.object_key`).
+The object frame: z up, the object resting upright on the table at z = 0, the origin at the centre of its
+footprint's bounding box; reference grasps are in this frame (:func:`place_on_table` moves primitives into it).
+Mass properties are the sum of the primitives' and the ballast's (primitives must not overlap). A spec's
+:attr:`ObjectSpec.key` is its name. Details: docs/design/objects.md.
 """
 
 from __future__ import annotations

@@ -1,15 +1,9 @@
 """User objects: the user's ``.obj`` meshes and ``.urdf`` files, read into :class:`UserObject`.
 
-An OBJ's collision shape is the convex hull of the mesh; its mass is the user's, spread uniformly over
-the mesh volume (closed mesh, :func:`grasp_env.objects.mass.mesh_mass_properties`) or its bounding box.
-A URDF keeps its own masses and inertias; its bounds come from pybullet (one private DIRECT client).
-
-Identity: a user object's :attr:`UserObject.key` is ``name@hash``, the hash taken over the file's bytes (a
-URDF's with the mesh files it names) and the loading arguments (scale, mass, friction, colour): however its
-path is spelled, the same object has the same key, and an edited file has another.
-
-Every user object is checked against the workspace when it is loaded (:func:`grasp_env.objects.fit.check_fit`):
-one too large to be seen, too small, too heavy or too wide for the jaws is refused with the figures.
+An OBJ's collision shape is the convex hull of the mesh, its mass the user's over the mesh volume or bounding
+box; a URDF keeps its own masses and inertias. :attr:`UserObject.key` is ``name@hash`` of the file's bytes and
+the loading arguments. Every user object is checked with :func:`grasp_env.objects.fit.check_fit` when loaded, and
+refused with the figures when it does not fit. Details: docs/design/objects.md.
 """
 
 from __future__ import annotations

@@ -1,17 +1,9 @@
 """Executes one grasp trial and judges it: descend, close, lift, hold; success and the failure reason.
 
-Success rule: the object's rise above its resting height is at least ``SUCCESS_LIFT`` (0.10 m) and
-both fingers still touch it at the end of a ``HOLD_TIME`` (0.5 s) hold at the lifted pose. The hold
-ends early once the object has been at rest in the jaws (every velocity component below
-``grasp_env.sim.world.REST_SPEED`` and ``REST_ANGULAR_SPEED``, as for an object at rest on the table) for
-``HOLD_STILL_STEPS`` consecutive steps (0.1 s): the robot does not move during the hold, so the rest
-of it cannot change the outcome of a still object (no free-gripper outcome changed on 4400 replayed trials,
-scripts/bench/validate_physics.py). An object that turns, swings or creeps in the jaws is held the whole
-0.5 s: a scissors creeping at 4.5 mm/s for 0.14 s, then slipping out, was seen.
-
-Among several objects (a pile, a packed scene) the grasped object is the one between both jaws once they
-closed; the descent stops on the table or when it pushes on the objects with more than ``BLOCKED_FORCE`` in
-all. Two or more objects raised by ``SUCCESS_LIFT`` at the end are the failure ``"multiple_objects"``.
+Success: the object rises at least ``SUCCESS_LIFT`` (m) above its resting height and both fingers still touch it
+after a ``HOLD_TIME`` (s) hold, which ends early once the object has been at rest in the jaws for
+``HOLD_STILL_STEPS``. Among several objects the grasped one is between both jaws once they closed; lifting two or
+more is the failure ``"multiple_objects"``. Rationale and validation: docs/design/grasping.md.
 """
 
 from __future__ import annotations
