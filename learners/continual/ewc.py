@@ -1,17 +1,9 @@
 """Online elastic weight consolidation (EWC) on the FCC head, eq. (2) of the paper.
 
-Kirkpatrick et al. 2017 as modified by Huszar 2018 ("online EWC"): one anchor (the weights after
-the latest task) and one diagonal Fisher accumulated over all previous tasks,
-
-    F <- gamma * F + F_task,    anchor <- p after the task,
-    penalty(p) = lambda_reg * sum_n F_n (p_n - anchor_n)^2    (eq. 2 with W = diag(F), no 1/2 factor).
-
-Fisher estimator: the *empirical* Fisher, the mean over the task's training images of the squared
-per-image gradient of the task loss (eq. 1 on that one image, all its labelled trials), computed
-with ``torch.func.vmap(torch.func.grad(...))`` in eval mode. It is not the square of the mean gradient.
-
-Hooks (as in Avalanche's EWC plugin): call :meth:`OnlineEWC.consolidate` after a task and add
-:meth:`OnlineEWC.penalty` to the loss before ``backward``.
+One anchor and one diagonal empirical Fisher accumulated over the tasks (``F <- gamma * F + F_task``);
+``penalty(p) = lambda_reg * sum_n F_n (p_n - anchor_n)^2``. Hooks, as in Avalanche's EWC plugin: call
+:meth:`OnlineEWC.consolidate` after a task and add :meth:`OnlineEWC.penalty` to the loss before ``backward``.
+The estimator and its references: docs/design/network.md.
 """
 
 from __future__ import annotations

@@ -1,27 +1,9 @@
 """Grid targets from labelled trials and the loss of eq. (1) of the paper.
 
-Targets. Every trial of a scene is a target of that scene's one image. A trial at pixel ``(u, v)``
-falls in one cell (see :mod:`learners.model.network`). Per cell:
-
-* confidence target: the success rate of the cell's trials (1 or 0 with one trial; with several
-  trials, their mean);
-* position and orientation targets: the mean over the cell's *successful* trials of the relative
-  position and of the angle encoding (``cos 2theta, sin 2theta`` averaged as vectors; for ``direct``
-  the mean of the angles reduced to ``(-pi/2, pi/2]``, since theta and theta + pi are one grasp).
-
-With squared errors, regressing one prediction onto the cell means gives the same gradient as the
-average of the per-trial squared errors of that cell; the two values differ only by the (constant)
-within-cell variance, which is not added.
-
-Loss (eq. 1), per image, summed over the S x S cells, then averaged over the images of the batch::
-
-    position    = lambda_position    * sum_cells [has success] ((x - x^)^2 + (y - y^)^2)
-    orientation = lambda_orientation * sum_cells [has success] e_theta
-    confidence  = lambda_confidence  * sum_cells w_cell (C - C^)^2
-
-with ``e_theta = (theta - theta^)^2`` for ``direct`` and ``(c - cos 2theta^)^2 + (s - sin 2theta^)^2``
-for ``cos_sin``; ``w_cell = 1`` for a labelled cell and ``empty_cell_weight`` (towards C = 0) for a cell
-without any trial.
+:func:`scene_targets` turns a scene's trials into per-cell targets: the confidence target is the success rate of
+the cell's trials, the position and angle targets the means over its successful trials. :func:`grasp_loss`
+returns eq. (1)'s weighted ``position``, ``orientation`` and ``confidence`` terms and their sum ``task``, summed
+over cells and averaged over images. The formulas and why cell means suffice: docs/design/loss.md.
 """
 
 from __future__ import annotations

@@ -1,22 +1,10 @@
 """GraspNet: a CNN backbone (the Grasping Features) and a fully connected cascade (FCC) head that
 predicts an S x S grid of grasp tuples [x, y, theta, C] (paper, section 3).
 
-Conventions (shared with the env and the store; the pixel, angle and action ones are written out in
-:mod:`grasp_env.conventions`, the one home of each):
-
-* Images are channel-last ``(H, W, C)`` outside torch and channel-first ``(N, 4, H, W)`` inside.
-* Pixel coordinates are continuous ``(u, v)``: ``u`` along the width, ``v`` along the height.
-* The grid has ``S x S`` cells over the image. A pixel ``(u, v)`` falls in the cell
-  ``(row, col) = (floor(v * S / H), floor(u * S / W))``; its position relative to the cell is
-  ``x = u * S / W - col`` and ``y = v * S / H - row``, both in ``[0, 1)``.
-* ``theta`` is the image-plane angle of the jaw-closing axis from ``+u`` towards ``+v``; a two-jaw
-  gripper is symmetric, so ``theta`` and ``theta + pi`` are the same grasp.
-* The env action is ``[2u/W - 1, 2v/H - 1, theta/pi]``.
-
-Image normalisation (:func:`preprocess_rgbd`, used by training and by the evaluation alike): RGB is
-mapped to ``(rgb / 255 - 0.5) / 0.25``; the depth channel becomes a height above the table,
-``(median(depth) - depth) / depth_scale``, where the per-image median is the table level (the table
-fills most of a top-down image) and ``depth_scale`` defaults to 0.05 m, so a 5 cm tall object reads 1.
+Images are channel-first ``(N, 4, H, W)`` here; pixel ``(u, v)`` falls in cell ``(floor(v * S / H),
+floor(u * S / W))`` with relative position in ``[0, 1)^2`` (the other conventions: :mod:`grasp_env.conventions`).
+:func:`preprocess_rgbd` is the one input normalisation of training and evaluation. The grid, the normalisation
+and the settings' reasons: docs/design/network.md.
 """
 
 from __future__ import annotations
@@ -61,8 +49,8 @@ class GraspNetConfig:
     :param channels: output channels of the strided 3x3 conv blocks (each halves the resolution).
     :param fcc_hidden: widths of the hidden layers of the FCC head.
     :param theta_encoding: ``"cos_sin"`` (predict ``cos 2theta, sin 2theta``, symmetric under
-        ``theta + pi``; the default, chosen by measurement, see ``scripts/bench/bench_learner.py``) or
-        ``"direct"`` (the paper's direct regression of theta).
+        ``theta + pi``; the default, docs/design/network.md) or ``"direct"`` (the paper's direct regression of
+        theta).
     :param dropout: dropout probability before each FCC layer.
     :param depth_scale: metres of height that map to 1 in the depth channel.
     :param head: ``"fcc"`` (the paper's fully connected cascade over the flattened Grasping Features) or
@@ -202,7 +190,12 @@ def preprocess_rgbd(
     depth_scale: float = DEFAULT_DEPTH_SCALE,
 ) -> torch.Tensor:
     """Turn uint8 RGB ``(H, W, 3)`` or ``(N, H, W, 3)`` and metric depth ``(H, W)`` or ``(N, H, W)``
-    (float, metres) into the network input ``(N, 4, H, W)`` float32 (see the module docstring)."""
+    (float, metres) into the network input ``(N, 4, H, W)`` float32: RGB as ``(rgb / 255 - 0.5) / 0.25``, depth
+    as the height above the image's median depth (the table), ``(median(depth) - depth) / depth_scale``.
+
+    :raises TypeError: RGB not uint8, or depth not floating point.
+    :raises ValueError: wrong shapes, non-finite depth, or ``depth_scale <= 0``.
+    """
     rgb_t = torch.as_tensor(rgb)
     depth_t = torch.as_tensor(depth)
     if rgb_t.dtype != torch.uint8:

@@ -1,18 +1,9 @@
 """Visual features: the same CNN as GraspNet's backbone, trained for image recognition instead of grasping.
 
-This is the "visual features" source of the paper's comparison (section 4.1): the backbone
-(:class:`learners.model.network.Backbone`, the same architecture and input normalisation as the Grasping Features)
-is trained on the same renders as the grasping network, with labels from the simulator instead of grasp
-outcomes:
-
-* **classification** of the object: global average pooling of the feature map -> a linear layer -> the
-  object's class (cross-entropy);
-* **segmentation** of the object: a 1x1 convolution of the feature map -> a logit per feature cell,
-  upsampled bilinearly to the image -> binary cross-entropy against the simulator's object mask.
-
-The loss is their sum (``segmentation_weight`` scales the second). After training only the backbone is
-kept: :func:`graspnet_with_backbone` puts it (or a randomly initialised one, the third source) into a
-:class:`~learners.model.network.GraspNet` whose FCC head is then trained for grasping with the backbone frozen.
+The "visual features" source of the paper's comparison (section 4.1): the backbone is trained on the renders to
+classify and segment the object (labels from the simulator); :func:`graspnet_with_backbone` then puts it (or a
+random one) into a :class:`~learners.model.network.GraspNet` whose head is trained with the backbone frozen.
+Details: docs/design/network.md.
 """
 
 from __future__ import annotations

@@ -1,36 +1,10 @@
 """Stable-Baselines3 agents on GraspTuple-v0: training with a budget in grasp trials, the Grasping-Features
-extractor, the closed-loop evaluation callback and the memory arithmetic of replay buffers on images.
+extractor, the closed-loop evaluation callback and the memory of replay buffers on images.
 
-One grasp trial is one env step and one episode (``terminated=True`` every step), so for RL the task is a
-contextual bandit: the discount and bootstrapping play no part, a trial budget is a step budget.
-
-**Budgets.** A training cycle is the trials an algorithm collects between two updates (on-policy:
-``n_steps * n_envs``; off-policy: ``train_freq * n_envs``). :func:`train_agent` trains for the largest whole
-number of cycles within the budget, so no trial is spent that the agent does not learn from and the budget is
-never exceeded; the trials actually used are recorded. Evaluations at budget ``b`` run on the last policy
-whose spent trials are ``<= b``.
-
-**Replay buffers on images.** SB3 keeps ``buffer_size`` observations (and as many next observations unless
-``optimize_memory_usage``). An episode here never truncates, so ``handle_timeout_termination`` is not needed
-and ``optimize_memory_usage=True`` (next observation = the slot after; irrelevant anyway, every transition is
-terminal) halves the memory. The default ``buffer_size`` is the whole budget: at 11,000 trials of 64 x 64 x 4
-uint8 images that is 11,000 * 16,384 B = 180 MB, at 128 x 128 it is 721 MB. SB3's own defaults (``buffer_size``
-10^6, ``optimize_memory_usage=False``), which a plain ``SAC("CnnPolicy", gym.make("GraspTuple-v0"))`` gets, take
-30.5 GiB at 64 x 64 and 122 GiB at 128 x 128 (:func:`env_replay_buffer_bytes`): numpy refuses the 128 px
-allocation at once, and the 64 px one is allocated lazily and runs out of memory as it fills (SB3 warns about
-it only when psutil is installed, as the rl extra does). Give such an agent ``buffer_size`` = the trials it
-will collect. :func:`replay_buffer_bytes` computes the figure exactly and :func:`build_agent` refuses a buffer
-above ``RLConfig.buffer_memory_gib`` (16 GiB: room on a 24 GiB machine for the networks, the workers and the
-system) or above the memory available.
-
-**Gymnasium vector envs.** ``gymnasium.make_vec("GraspTuple-v0", num_envs=N, vectorization_mode="sync" or
-"async")`` works. Gymnasium's vector envs take the autoreset mode from ``vector_kwargs`` (their default is
-``NEXT_STEP``) and overwrite ``metadata["autoreset_mode"]`` with it, so a single env cannot declare its own.
-With ``NEXT_STEP`` and one-step episodes every other step is a reset step (the action is ignored, the reward is
-0, ``terminated`` is False): half the steps do no grasp. Pass
-``vector_kwargs={"autoreset_mode": gymnasium.vector.AutoresetMode.SAME_STEP}`` instead: every step is a
-grasp, the returned observation is already the next scene's and ``info["final_obs"]`` / ``info["final_info"]``
-hold the terminal ones (see :data:`SAME_STEP_VECTOR_KWARGS`). SB3's own ``VecEnv`` resets in the same step.
+One grasp trial is one env step and one episode, so a trial budget is a step budget: :func:`train_agent` trains
+whole update cycles within it. :func:`build_agent` refuses a replay buffer (:func:`replay_buffer_bytes`) above
+``RLConfig.buffer_memory_gib`` or the memory available. For vector envs pass :data:`SAME_STEP_VECTOR_KWARGS`.
+The arithmetic and the defaults' reasons: docs/design/rl_memory.md.
 """
 
 from __future__ import annotations
@@ -75,9 +49,8 @@ FEATURES = ("nature", "grasping")
 VEC_ENVS = {"subproc": SubprocVecEnv, "dummy": DummyVecEnv}
 
 #: Per-algorithm defaults for one-step episodes on 2 cores (any key can be overridden by ``algo_kwargs``).
-#: On-policy Gaussian policies start with std exp(-1) = 0.37: SB3's default std 1 on the [-1, 1] Box clips about
-#: a third of each coordinate's samples to the image border (P(|N(0, 1)| > 1) = 0.32), so most early grasps would
-#: aim at the border.
+#: On-policy Gaussian policies start with std exp(-1), not SB3's 1, which would clip a third of each coordinate's
+#: samples to the image border (docs/design/rl_memory.md).
 ON_POLICY_DEFAULTS: dict[str, dict[str, Any]] = {
     "PPO": {"n_steps": 128, "batch_size": 64, "n_epochs": 4, "policy_kwargs": {"log_std_init": -1.0}},
     "A2C": {"n_steps": 32, "policy_kwargs": {"log_std_init": -1.0}},
@@ -258,7 +231,9 @@ def replay_buffer_bytes(buffer_size: int, observation_space: spaces.Box, action_
 
 def env_replay_buffer_bytes(buffer_size: int, image_size: int, optimize_memory_usage: bool = True) -> int:
     """:func:`replay_buffer_bytes` of GraspTuple-v0 at ``image_size`` (square RGBD uint8 images, 3 float32 actions).
-    SB3's defaults, ``buffer_size=10**6`` and ``optimize_memory_usage=False``, give 30.5 GiB at 64 px."""
+
+    :param buffer_size: transitions held; ``optimize_memory_usage``: SB3's flag (False stores next observations).
+    :returns: bytes (worked figures in docs/design/rl_memory.md)."""
     observations = spaces.Box(0, 255, (image_size, image_size, 4), np.uint8)
     return replay_buffer_bytes(buffer_size, observations, spaces.Box(-1.0, 1.0, (3,), np.float32), 1,
                                optimize_memory_usage)
@@ -306,7 +281,7 @@ class RLConfig:
     :param checkpoint_every: save the agent every this many trials (None: only at the end).
     :param log_every: write SB3's training log (``logs/progress.csv``) about every this many trials.
     :param num_threads: torch threads of the learner (None: torch's default). 1 by default: the env workers
-        have the other cores, and with more threads than free cores torch's convolutions run up to 50x slower.
+        have the other cores (docs/design/rl_memory.md).
     :param algo_kwargs: extra keyword arguments of the algorithm (override the defaults).
     """
 
