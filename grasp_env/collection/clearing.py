@@ -1,22 +1,10 @@
 """Clearing rounds: one policy clears one GraspClear-v0 table (VGN's clutter-removal protocol), on a worker pool.
 
-A **round** is one GraspClear-v0 episode from a seeded scene: the policy is called on each fresh image
-(``policy(observation, info, rng)``, the interface of :mod:`grasp_env.collection.policies`) and its grasp is tried; a policy
-that raises :class:`grasp_env.collection.policies.NoGraspError` (it sees no object, or none it would grasp) declines, which
-ends the round (:func:`grasp_env.conventions.clearing_action` of None). The round's counts are the env's last
-``info`` (:class:`grasp_env.envs.grasp_clear.ClearingCounts`).
-
-**Seeds.** Round ``r`` of a benchmark of evaluation seed ``s`` on layout ``L`` starts from the env reset seed of
-``SeedSequence([s, CLEARING_TAG, L, r])`` and draws the policy's randomness from ``SeedSequence([s, CLEARING_TAG,
-L, r, POLICY])`` (:func:`round_seeds`): a stream the collector (``SeedSequence([seed, i])``) and the single-object
-held-out scenes never draw from, so the benchmark's scenes are held out.
-
-**Scores** over rounds (:func:`clearing_totals`): the grasp success rate GSR = successes / grasps and the
-declutter rate DR = objects cleared / objects placed, pooled over the rounds (VGN's and GIGA's definitions; with
-the same number of objects per round the pooled DR is the mean of the per-round rates).
-
-:class:`ClearingJob` runs rounds on :mod:`grasp_env.collection.workers` (``job(envs, (round_seed, policy_seed))``): a worker
-gets two integers per round, never an image.
+A round is one GraspClear-v0 episode from a seeded scene; a policy that raises
+:class:`~grasp_env.collection.policies.NoGraspError` declines, which ends it. Round ``r`` on layout ``L`` of
+evaluation seed ``s`` is seeded from ``SeedSequence([s, CLEARING_TAG, L, r])`` (:func:`round_seeds`), a stream no
+training data draws from. :func:`clearing_totals` pools GSR and DR over rounds; :class:`ClearingJob` runs rounds on
+:mod:`grasp_env.collection.workers`. Protocol and rationale: docs/design/clearing.md.
 """
 
 from __future__ import annotations
@@ -59,7 +47,8 @@ class ClearingRound:
 
 
 def round_seeds(seed: int, layout: str, rounds: int) -> list[tuple[int, int]]:
-    """The (env reset seed, policy seed) of each of ``rounds`` rounds on ``layout`` (module docstring)."""
+    """The (env reset seed, policy seed) of each of ``rounds`` rounds on ``layout``: ``SeedSequence([seed,
+    CLEARING_TAG, layout, r])`` and the same with ``POLICY`` appended."""
     check_int("seed", seed, 0)
     if layout not in SCENE_LAYOUTS:
         raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {layout!r}")
@@ -153,8 +142,8 @@ def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, rou
 class ClearingJob:
     """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is :func:`run_round` of
     ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
-    (:meth:`grasp_env.collection.workers.EnvCache.for_scene`: a reused world made a round depend on the rounds played before
-    it), so a round depends on its seeds only, as :func:`record_round` plays it."""
+    (:meth:`grasp_env.collection.workers.EnvCache.for_scene`), so a round depends on its seeds only, as
+    :func:`record_round` plays it."""
 
     env: EnvSpec
     policy: Any

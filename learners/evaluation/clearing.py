@@ -1,23 +1,10 @@
 """The clearing benchmark (VGN's clutter removal): R rounds of K objects per layout, GSR and DR with 95% intervals.
 
-Rounds run on a pool of env workers (:mod:`grasp_env.collection.workers`, local processes or Ray actors) as
-:class:`grasp_env.collection.clearing.ClearingJob`: a worker is sent two seeds per round and plays it in a GraspClear-v0 env made
-for that round (a pybullet world reused across rounds made a pile round depend on the rounds played before it, see
-ClearingJob). Scenes and policies are seeded, so a round's outcome depends on its seeds only and the scores are
-the same for any number of workers and either backend.
-
-A policy is anything with the interface of :mod:`grasp_env.collection.policies` (``policy(observation, info, rng)``, raising
-``NoGraspError`` to decline); :class:`ClearingNetworkPolicy` makes one of a GraspNet: its most confident cell, declining
-when that confidence is below ``threshold`` (VGN's rule ends a round when the network proposes nothing).
-
-Deterministic policies repeat a failed grasp on a scene that the failure left nearly unchanged; with
-``avoid_failed`` (:class:`grasp_env.collection.policies.FailedGraspAvoidance`, off by default) the network and the analytic
-baseline take their best grasp that is no near copy of one failed since the last success (GraspClear-v0's
-``info["failed_grasps"]``): the network its most confident other proposal, the analytic grasp in clutter the next
-object's.
-
-Intervals (:func:`clearing_scores`) are 95% Wilson intervals on the pooled counts (grasps for GSR, objects for
-DR), which treat the grasps (objects) as independent trials.
+Rounds run on a worker pool as :class:`grasp_env.collection.clearing.ClearingJob`, so the scores depend on the
+seeds only. A policy has the interface of :mod:`grasp_env.collection.policies`; :class:`ClearingNetworkPolicy`
+makes one of a GraspNet (its most confident cell, declining below ``threshold``), :func:`baseline_policies` the
+analytic and quasi-random ones. :func:`clearing_scores` adds Wilson intervals on the pooled counts. How the
+settings were chosen: docs/design/clearing.md.
 """
 
 from __future__ import annotations
@@ -39,9 +26,8 @@ if TYPE_CHECKING:
     from learners.model.network import GraspNet
 
 
-#: The analytic grasp's order on clutter (grasp_env.collection.policies.PrincipalAxisPolicy): chosen with its split_jump
-#: (grasp_env.collection.policies.CLUTTER_SPLIT_JUMP) on validation seed 0 (20 rounds of 5 objects per layout, never the
-#: report's seed) over "highest" and "largest".
+#: The analytic grasp's order on clutter (grasp_env.collection.policies.PrincipalAxisPolicy), chosen with its
+#: split_jump (docs/design/clearing.md).
 ANALYTIC_ORDER = "highest"
 
 

@@ -1,25 +1,9 @@
 """Closed-loop evaluation of grasp policies in GraspTuple-v0 on held-out scenes, and continual-learning metrics.
 
-The procedure (paper, section 5.2):
-
-* **Held-out scenes.** For each object, ``n`` scenes whose env reset seeds come from
-  ``SeedSequence([seed, HELDOUT_TAG, object_key(name), number])`` (:func:`heldout_seed`), a stream that the
-  collector never draws from (it uses ``SeedSequence([seed, i])``). :func:`check_disjoint` verifies it
-  against the seeds (and the object poses) actually stored in the training files, and raises otherwise.
-* **Top-k trials.** A policy gives each scene up to ``k`` (4) actions in rank order (a network: its S x S
-  proposals sorted by confidence). Rank 1 is tried on the scene; if it fails, the scene is restored exactly
-  (``reset(options={"scene": ...})``) and rank 2 is tried, and so on until a success or ``k`` attempts.
-  Stopping at the first success loses nothing: success@k only asks whether one of the first k succeeded.
-* **Scores.** success@k = the fraction of scenes whose first success has rank <= k (:func:`success_at_k`);
-  per object with the number of scenes and a 95% Wilson score interval (:func:`wilson_interval`).
-* **Parallel and repeatable.** :class:`TrialRunner` runs scenes on a pool of ``workers`` env workers
-  (:mod:`grasp_env.collection.workers`: local processes or Ray actors), each with its own env built by
-  ``gymnasium.make("grasp_env:GraspTuple-v0", ...)``; a worker is sent the scene's replay dict and actions,
-  not its images. Scene replay is bit-identical, so the outcomes depend on the seeds only, not on the number
-  of workers, the backend, or a worker that died and had its scenes run again. The workers never import torch
-  (this module imports it lazily), so each uses one thread for the simulation and nothing else.
-
-Continual-learning metrics over ``R[i][j]`` (score on object j after task i) are :func:`continual_metrics`.
+Held-out scenes come from their own seed stream (:func:`heldout_seed`), checked disjoint from the training files
+(:func:`check_disjoint`). A policy's ranked actions are tried on the restored scene until a success or ``k``
+attempts (:class:`TrialRunner`, on a worker pool; outcomes depend on the seeds only). Scores: :func:`success_at_k`
+with :func:`wilson_interval`; :func:`continual_metrics` over ``R[i][j]``. The procedure: docs/design/evaluation.md.
 """
 
 from __future__ import annotations

@@ -1,23 +1,10 @@
 """Teaching a trained GraspNet new objects from its checkpoint alone: collect, continue, evaluate before and after.
 
-:func:`teach` is the whole flow of ``scripts/teach.py``, in an output folder of its own:
-
-1. **Collect** ``trials`` quasi-random trials of each new object (a user's ``.obj``/``.urdf`` file, a generated or
-   built-in name) into ``data/grasps.h5`` at the checkpoint's image size, with the collector the caller passes
-   (``grasp_env.collection.collector.collect``: crash-safe, resumed by the same command).
-2. **Held-out scenes** of the new objects and of the old ones (the checkpoint's objects, from its task history),
-   from the evaluation seed's own stream (:func:`learners.evaluation.closed_loop.heldout_seed`, by each object's stable key),
-   checked disjoint from the checkpoint's training stores and the new one.
-3. **Before**: the checkpoint's network on those scenes (top-k, closed loop).
-4. **Continue** from the checkpoint with one continual task on the new objects' data: the CNN frozen, online EWC
-   with the checkpoint's Fisher and anchor, and the checkpoint's own training, EWC and data settings
-   (:func:`learners.training.train.single_task_values`; ``overrides`` win). The new checkpoint is ``checkpoint.pt``.
-5. **After**: the new network on the same scenes; per object success@1 and success@k before and after with 95%
-   Wilson intervals, as ``teach.md`` (the table printed) and ``scores.json``.
-
-The folder is claimed first: an absent or empty one is used, one holding an unfinished teaching run of the same
-request is resumed (collection goes on where it stopped; training and evaluation run again), and anything else is
-refused unless ``overwrite`` (which replaces what this flow writes and nothing else).
+:func:`teach` is the whole flow of ``scripts/teach.py`` in an output folder of its own: collect quasi-random trials
+of the new objects, evaluate the checkpoint on held-out scenes of the new and old objects, continue it with one
+continual task in its own settings, evaluate again, and write ``teach.md``, ``scores.json`` and ``checkpoint.pt``.
+An unfinished run of the same request is resumed; any other non-empty folder is refused unless ``overwrite``.
+The steps in full: docs/design/teaching.md.
 """
 
 from __future__ import annotations
@@ -132,7 +119,7 @@ class TeachResult:
 
 def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progress: bool = True,
           log: Callable[[str], None] = print) -> TeachResult:
-    """Teach ``spec.checkpoint`` the objects ``spec.objects`` (see the module docstring) with the collector
+    """Teach ``spec.checkpoint`` the objects ``spec.objects`` (docs/design/teaching.md) with the collector
     ``collect`` (``grasp_env.collection.collector.collect``); ``log`` is told each step."""
     state = load_checkpoint(spec.checkpoint)
     model = GraspNet.from_checkpoint(state)
