@@ -1,19 +1,8 @@
 """The grasp store: HDF5 files of scenes (images, camera, object, replay seed) and their grasp trials.
 
-One module per job; this package re-exports their public names (``from grasp_env.store import X``).
-
-- :mod:`~grasp_env.store.schema`: the layout of a file (schema version 1), :class:`SceneRecord` and
-  :class:`TrialTable` (a file's rows in memory, checked on construction), :class:`DatasetError`. Numpy only.
-- :mod:`~grasp_env.store.attrs`: file attributes and provenance (versions, commit, creation time, sources).
-- :mod:`~grasp_env.store.atomic`: atomic, durable file replacement.
-- :mod:`~grasp_env.store.write`: :func:`write_dataset`, a complete file written atomically.
-- :mod:`~grasp_env.store.reader`: :class:`GraspDataset`, the validating reader.
-- :mod:`~grasp_env.store.tools`: :func:`merge_datasets`, :func:`select_objects`, :func:`split_dataset`.
-- :mod:`~grasp_env.store.collection_writer`: :class:`CollectionWriter`, the crash-safe journalled writer
-  of a collection run.
-- :mod:`~grasp_env.store.summary`: :func:`summarize` and :func:`format_summary`.
-
-Random records for tests of code that reads the store: :mod:`grasp_env.testing`.
+One module per job (schema, attrs, atomic, write, reader, tools, collection_writer, summary, export); this package
+re-exports their public names (``from grasp_env.store import X``). Random records for tests of code that reads the
+store: :mod:`grasp_env.testing`. What each module holds: docs/design/store.md.
 """
 
 from grasp_env.store.attrs import default_attrs, identity

@@ -99,7 +99,7 @@ def _is_part(path: Path) -> bool:
 
 
 class CollectionWriter:
-    """Crash-safe writer of one collection run (see the module docstring for the design).
+    """Crash-safe writer of one collection run (the design: the module docstring, docs/design/store.md).
 
     ``path`` holds a valid file from the constructor on. A path that exists with other arguments is
     refused (CollectionMismatchError); with the same arguments the run resumes and ``completed`` lists

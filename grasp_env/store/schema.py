@@ -1,37 +1,11 @@
 """The store's schema (version 2; version 1 files read too): the layout of a file, its attributes, and its records
 in memory.
 
-Layout of a file (first axis = scene for ``/scenes``, trial for ``/trials``)::
-
-    /scenes/rgb (N,H,W,3) uint8        /trials/scene_index (T,) int64 (row in /scenes, non-decreasing)
-    /scenes/depth (N,H,W) float32 [m]  /trials/pixel (T,2) float32 (u, v)
-    /scenes/mask (N,H,W) uint8 {0,1}   /trials/theta (T,) float32 [rad]
-    /scenes/intrinsics (N,3,3) float64 /trials/action (T,3) float32 in [-1, 1]
-    /scenes/extrinsics (N,4,4) float64 /trials/success (T,) bool
-    /scenes/object_name (N,) utf-8     /trials/grasp_pose (T,7) float64 (x, y, z, qx, qy, qz, qw)
-    /scenes/object_pose (N,7) float64  /trials/failure_reason (T,) utf-8
-    /scenes/seed (N,) int64            /trials/lift_height (T,) float32 [m]
-    /scenes/scene (N,) utf-8 JSON
-    /scenes/collection_index (N,) int64   index of the scene in the collection run that made it
-    /scenes/source (N,) int64             index into the ``sources`` attribute (which run made it)
-    /scenes/layout (N,) utf-8             "single", "pile" or "packed" (version 2)
-    /scenes/objects (N,) utf-8 JSON       the keys of the scene's objects, in the scene's order (version 2)
-    /scenes/object_poses (N,) utf-8 JSON  each object's frame pose [x, y, z, qx, qy, qz, qw] (version 2)
-
-**Scenes of several objects** (version 2): ``object_name`` is the scene's layout (``"pile"``, ``"packed"``), so that
-everything that groups scenes by object groups cluttered scenes by layout; ``object_pose`` is NaN (there is no one
-object); ``objects`` and ``object_poses`` name and place each object, and ``scene`` (the env's replay dict) holds
-every object's pose. A version-1 file reads as single-object scenes: ``layout`` "single", ``objects`` =
-``[object_name]``, ``object_poses`` = ``[object_pose]``. Files are written as version 2.
-
-Images are chunked one scene per chunk; every dataset is compressed and Fletcher-32 checksummed, so a
-corrupted chunk raises instead of returning wrong pixels. Strings are fixed-length UTF-8 so that they
-compress. File attributes (see ``REQUIRED_ATTRS``) make a file self-describing; dict/list attributes are
-stored as JSON and named in the ``json_attrs`` attribute.
-
-:class:`SceneRecord` and :class:`TrialTable` are a file's rows in memory; they check dtypes and shapes on
-construction and refuse lossy conversions. This module is numpy only: reading and writing files is
-:mod:`grasp_env.store.reader` and :mod:`grasp_env.store.write`.
+:data:`SCENE_SPEC` and :data:`TRIAL_SPEC` give each dataset's dtype and shape (``/scenes/...`` per scene,
+``/trials/...`` per trial); :data:`REQUIRED_ATTRS` the file attributes. A scene of several objects stores its
+layout as ``object_name`` and its objects in ``objects`` / ``object_poses``; a version-1 file reads as single-object
+scenes. :class:`SceneRecord` and :class:`TrialTable` check dtypes and shapes and refuse lossy conversions. Numpy
+only. The layout table and the storage choices: docs/design/store.md.
 """
 
 from __future__ import annotations
@@ -178,7 +152,7 @@ class SceneRecord:
 
     A single-object scene needs only the first nine fields (``layout``, ``objects`` and ``object_poses`` follow
     from them); a scene of several objects has ``object_name`` = its layout, ``object_pose`` NaN, and its objects'
-    keys and frame poses in ``objects`` and ``object_poses`` (the module docstring)."""
+    keys and frame poses in ``objects`` and ``object_poses`` (docs/design/store.md)."""
 
     rgb: np.ndarray          # (H, W, 3) uint8
     depth: np.ndarray        # (H, W) float32, metres

@@ -1,32 +1,10 @@
 """Export a store file to a LeRobotDataset (format v3.0 of lerobot 0.4): :func:`export_lerobot`.
 
-The export is written with lerobot's own API (``LeRobotDataset.create``, ``add_frame``, ``save_episode``,
-``finalize``), locally only, and loads with ``LeRobotDataset(repo_id, root=out)``. Episode ``i`` is trial
-``i`` of the store (store order), one frame long; its task is ``"grasp the <object>"``. The features:
-
-- ``observation.images.rgb`` image (H, W, 3): the scene's RGB.
-- ``observation.images.depth`` image (H, W, 3): the env's uint8 depth channel
-  (:func:`grasp_env.conventions.encode_depth`, 1.4 mm steps) in all three channels, since LeRobot images are
-  3-channel uint8; ``observation.depth`` float32 (H, W): the exact metric depth (m).
-- ``observation.images.mask`` image (H, W, 3): the object's pixels, 1 on the object and 0 elsewhere (as the
-  store has them) in all three channels. An image rather than a (H, W) array: LeRobot keeps statistics of an
-  array per element and rewrites them all after every episode (for ``observation.depth`` alone, at 128 x 128,
-  0.9 s of the 1.3 s an episode took under cProfile), of an image per channel. Images are PNG
-  (``use_videos=False``): lossless.
-- ``action`` float32 (3,): the stored normalised action ``[x, y, theta]``; ``next.reward`` float32 (1,):
-  1.0 for a success, else 0.0; ``next.done`` bool (1,): always true; ``next.success`` bool (1,).
-- ``grasp.pixel`` float32 (2,), ``grasp.theta`` float32 (1,), ``grasp.pose`` float64 (7,),
-  ``grasp.lift_height`` float32 (1,), ``grasp.failure_reason`` string.
-- ``object.name`` string, ``object.pose`` float64 (7,), ``scene.seed`` int64 (the scene's env reset seed),
-  ``scene.row`` and ``scene.collection_index`` int64, ``scene.json`` string (the scene's replay record),
-  ``camera.intrinsics`` float64 (3, 3), ``camera.extrinsics`` float64 (4, 4), ``trial.index`` int64.
-
-LeRobotDataset hands images out as float32 tensors in [0, 1] (``round(255 * x)`` gives the stored uint8
-exactly) and, like ``torch.tensor`` on Python floats, float64 features as float32 tensors; the exact float64
-values are in ``dataset.hf_dataset.with_format(None)`` (the parquet columns, as Python floats).
-
-lerobot needs its own torch (``lerobot`` 0.4 wants torch < 2.11); scripts/setup.sh makes ``.venv-lerobot``
-for it. lerobot is imported when an export runs, never by ``import grasp_env``.
+Episode ``i`` is trial ``i`` of the store, one frame long, written locally with lerobot's own API and loaded with
+``LeRobotDataset(repo_id, root=out)``; images (RGB, the uint8 depth channel, the mask) are lossless PNG, the exact
+metric depth and every trial and scene field are features of their own. lerobot needs its own torch
+(``.venv-lerobot``, made by scripts/setup.sh) and is imported only when an export runs. The features and why they
+are shaped so: docs/design/store.md.
 """
 
 from __future__ import annotations

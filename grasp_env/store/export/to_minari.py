@@ -1,26 +1,9 @@
 """Export a store file to Minari (Farama's dataset standard for Gymnasium): :func:`export_minari`.
 
-The export is a Minari datasets root (``MINARI_DATASETS_PATH=out``) holding one dataset, ``dataset_id``
-(default ``grasp-features/<store name>-v0``), in Minari's HDF5 storage; ``minari.load_dataset(dataset_id)``
-reads it and ``dataset.recover_environment()`` builds GraspTuple-v0 with the store's env arguments.
-Episode ``i`` is trial ``i`` of the store (store order), one step long, as GraspTuple-v0 records it:
-
-- ``observations`` (2, H, W, 4) uint8: the env's observation of the scene (R, G, B and the depth channel of
-  :func:`grasp_env.conventions.rgbd_observation`) at reset and, as the env's terminal observation, again.
-- ``actions`` (1, 3) float32: the stored normalised action; ``rewards`` (1,): 1.0 for a success, else 0.0;
-  ``terminations`` [True]; ``truncations`` [False].
-- ``infos``, one row per observation as Minari's convention has it: ``depth`` (2, H, W) float32, the exact
-  metric depth (m) that the env reports in ``info["depth"]``, and ``mask`` (2, H, W) uint8, the object's pixels.
-- Episode metadata (``dataset.storage.get_episode_metadata([i])``): Minari's own ``seed`` (the scene's env
-  reset seed) and, for the env's scenes, ``options = {"scene": scene}``, the reset options that replay the
-  scene exactly; then ``trial``, ``scene_row``, ``collection_index``, ``object``, ``scene`` (JSON),
-  ``success``, ``failure_reason``, ``pixel``, ``theta``, ``grasp_pose``, ``lift_height``, ``object_pose``,
-  ``intrinsics`` and ``extrinsics``.
-
-Images: Minari JPEG-encodes an image space (``Box(0, 255, (H >= 32, W >= 32, C), uint8)``) by default, which
-is lossy and fails on 4 channels (PIL: "cannot write mode RGBA as JPEG"); the export turns it off, so the
-observations are stored as raw uint8 arrays, bit-exact. Minari's HDF5 storage does not compress, so an
-export is much larger than the store (``scripts/bench/bench_export.py`` measures it).
+The export is a Minari datasets root (``MINARI_DATASETS_PATH=out``) holding one dataset, ``dataset_id`` (default
+``grasp-features/<store name>-v0``); episode ``i`` is trial ``i`` of the store, one step long, as GraspTuple-v0
+records it, with the scene's replay options in its metadata. Observations are raw uint8 arrays, bit-exact
+(Minari's JPEG encoding is turned off). The episode layout: docs/design/store.md.
 """
 
 from __future__ import annotations
@@ -116,7 +99,7 @@ def _chunks(records: Iterator[TrialRecord], size: int) -> Iterator[Sequence[Tria
 
 def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: str | None = None) -> Path:
     """Export the store file ``store`` as the Minari dataset ``dataset_id`` in the new datasets root ``out``
-    (see the module docstring for the layout). Returns ``out``.
+    (layout: docs/design/store.md). Returns ``out``.
 
     The store's env (its ``env_id`` and ``env_kwargs``) is built once, for its spaces and spec, so its objects
     must load here."""
