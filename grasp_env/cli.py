@@ -1,23 +1,9 @@
 """How every script reports errors: a user's mistake as one line, a bug with its traceback.
 
-    if __name__ == "__main__":
-        run_script(main)
-
-:func:`run_script` calls ``main()`` and exits with what it returns (None: 0). A user error is printed to
-stderr as ``error: <message>``, exit status 2 (argparse's status for a bad argument). A user error is
-
-* a :class:`grasp_env.errors.UserError`: the project's own error classes derive from it (the store's
-  ``DatasetError`` and ``CollectionMismatchError``, the writer's lock, ``ConfigError``,
-  ``ObjectFileNotFoundError``, ``NoObjectFoundError``, the learner's checkpoint and training-data errors) and
-  so do unknown object names;
-* a ValueError or TypeError raised inside a :func:`checking_input` block, where a script builds its settings
-  from its arguments (``CollectionSpec(...)``, ``RLConfig(...)``): there they can only be about the arguments;
-* an OSError about a path or the disk: no such file, a directory where a file was expected (or the reverse),
-  permission denied, a file that exists, no space left, disk quota, file too large, read-only file system.
-
-Anything else is a bug and propagates with its traceback; so does a user error when the environment variable
-``GRASP_DEBUG`` is set (to anything but ``0``). Ctrl-C (KeyboardInterrupt) is left to the script: by default
-Python's, and the collector finalises what it stored and exits 130.
+:func:`run_script` calls ``main()`` and exits with what it returns; a user error (a
+:class:`grasp_env.errors.UserError`, a ValueError or TypeError inside :func:`checking_input`, an OSError about a
+path or the disk) is printed as ``error: <message>`` with exit status 2; anything else propagates with its
+traceback, and so does a user error when ``GRASP_DEBUG`` is set. What counts as a user error and why: docs/design/cli.md.
 """
 
 from __future__ import annotations

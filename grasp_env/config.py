@@ -1,17 +1,9 @@
 """Typed configuration: dataclasses built from YAML mappings and ``key.sub=value`` overrides.
 
-Every script that takes a config reads it with :func:`load_config`: a YAML file (or a mapping) is turned
-into the config's dataclass, nested dataclasses included; unknown keys are refused with a message that names
-them and the valid ones, and every value is checked against its field's type annotation (an int where a
-float is expected is taken as that float; a YAML list where a tuple is expected becomes the tuple; ``null``
-only where the annotation allows None). An override is ``a.b.c=VALUE`` (``VALUE`` read as YAML, so
-``x=[1, 2]``, ``y=true``, ``z=null`` work) or a ``("a.b.c", value)`` pair with the value as is (what a
-script's flags map to). It changes one value of the effective config: a section or mapping the file leaves
-out starts from the field's default, so ``ewc.lambda_reg=0`` keeps the default ``gamma``; a list element is
-named by its index (``tasks.0.epochs=3``).
-
-Generic (dataclasses, typing and PyYAML only, and :mod:`grasp_env.errors`), so both ``grasp_env`` and ``learners``
-use it.
+:func:`load_config` turns a YAML file (or a mapping) into the config's dataclass, refusing unknown keys and values
+that do not match a field's annotation; an override ``a.b.c=VALUE`` (YAML) or ``("a.b.c", value)`` changes one value
+of the effective config. Generic (dataclasses, typing, PyYAML and :mod:`grasp_env.errors`), so both ``grasp_env``
+and ``learners`` use it. The rules in full: docs/design/cli.md.
 """
 
 from __future__ import annotations

@@ -1,29 +1,9 @@
 """The conventions every layer shares (the env, the store, the learner, the scripts): numpy only.
 
-This module is the one home of each of them; the docstrings elsewhere point here.
-
-* **Env ids.** :data:`ENV_ID` (one grasp per episode) and :data:`CLEAR_ENV_ID` (clearing a table, one grasp per
-  step) are the registered ids; :data:`QUALIFIED_ENV_ID` and :data:`QUALIFIED_CLEAR_ENV_ID` also import the
-  package (``gymnasium.make("grasp_env:GraspTuple-v0")``), which is what code that may run in a fresh worker
-  process uses.
-* **Scene layouts.** :data:`SCENE_LAYOUTS`: ``single`` (one object), ``pile`` (objects dropped together into a
-  tray that is then removed), ``packed`` (objects upright side by side, not touching).
-* **Clearing actions.** GraspClear-v0's action is the grasp tuple and a fourth component: ``>= 0`` grasps,
-  ``< 0`` declines (ends the episode without a grasp): :func:`clearing_action`, :data:`DECLINE_ACTION`.
-* **Pixels.** Pixel coordinates are continuous ``(u, v)``: ``u`` along the image width (column), ``v``
-  along the height (row). Pixel ``(row i, col j)`` covers ``u in [j, j+1)``, ``v in [i, i+1)``; its
-  centre is ``(j + 0.5, i + 0.5)``. The camera frame follows OpenCV: ``x`` towards ``+u``, ``y``
-  towards ``+v``, ``z`` along the viewing direction; ``depth`` is the ``z`` coordinate of a point in
-  that frame (not the ray length).
-* **Actions.** The normalised action is ``[ax, ay, at]`` in ``[-1, 1]^3``: ``u = (ax + 1) / 2 * W``,
-  ``v = (ay + 1) / 2 * H``, ``theta = pi * at``; ``theta`` is the image-plane angle of the jaw-closing
-  axis measured from ``+u`` towards ``+v``. A two-jaw grasp is symmetric under ``theta + pi``: its
-  canonical angle lies in ``(-pi/2, pi/2]`` (:func:`canonical_theta`). Two grasps are near copies when they lie
-  closer than a distance in pixels and turn the jaws by less than an angle (:func:`near_grasps`).
-* **Depth channel.** The observation's fourth channel is
-  ``D = round(255 * (depth - DEPTH_MIN) / (DEPTH_MAX - DEPTH_MIN))``, clipped to [0, 255].
-* **Objects.** The paper's 11 objects in its order, and the named sets ``simple``, ``complex``, ``all``.
-* **Failure reasons** of a grasp trial, in display order.
+This module is the one home of each: the env ids, the scene layouts, clearing actions, continuous pixel
+coordinates ``(u, v)`` and the OpenCV camera frame, the normalised action ``[ax, ay, at]`` and its angle
+symmetry, the depth channel's encoding, the object sets and the failure reasons. The conventions written out:
+docs/design/conventions.md.
 """
 
 from __future__ import annotations
