@@ -1,16 +1,10 @@
 """pybullet, imported and connected quietly, and a client that belongs to one env only.
 
-pybullet writes to the C-level streams, where ``contextlib.redirect_stdout`` cannot reach: its build
-time to stderr when the module is imported, and ``argv[0]=`` to stdout on every connect (once per env,
-so once per worker and scene batch in a multi-worker run). :func:`filtered_fd_output` redirects the file
-descriptor itself around those two calls and writes back every other line, so a real message is never
-lost. Every grasp_env module imports pybullet and ``BulletClient`` from here.
-
-:class:`OwnedClient` is the one connection of one :class:`grasp_env.sim.world.Simulation`. pybullet_utils'
-``BulletClient`` holds nothing but the connection's number, and its finaliser disconnects that number: a
-copied or unpickled client would drive the original's physics server, and disconnect it (or a later env's
-that was given the same number) when garbage-collected. An ``OwnedClient`` refuses to be copied or pickled;
-the env makes its copies by building a world of its own (see ``GraspTupleEnv.__getstate__``).
+:func:`filtered_fd_output` redirects the C-level file descriptors around pybullet's import and connect and writes
+back every line but its banners. :class:`OwnedClient` is the one connection of one
+:class:`grasp_env.sim.world.Simulation` and refuses to be copied or pickled (a copy would drive, and on garbage
+collection disconnect, the original's server). Every grasp_env module imports pybullet and ``BulletClient`` from
+here. Why: docs/design/simulation.md.
 """
 
 from __future__ import annotations

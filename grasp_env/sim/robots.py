@@ -1,13 +1,10 @@
 """The robots: a UR-10 arm carrying the jaw gripper, and a free-floating copy of the same gripper.
 
-Both share the gripper URDF (same fingers, same camera, hence the same image geometry) and the
-same grasp planner: the planner (:class:`GraspPlanner`) solves the UR-10's inverse kinematics for every
-waypoint in numpy, so a grasp is reachable, or "unreachable", identically in both modes. Both start a
-grasp at rest at its pre-grasp pose, 10 cm above the grasp (the way there from home, above everything,
-touches nothing: none of 753 arm approaches along the joint-space path did, and skipping it changes
-about 1% of the arm's outcomes, scripts/bench/validate_physics.py). They differ only in how the descent,
-lift and hold are executed: the arm follows the joint paths with its joint motors; the free gripper
-follows the Cartesian TCP waypoints through a fixed constraint.
+Both share the gripper URDF (hence the same image geometry) and the same grasp planner (:class:`GraspPlanner`:
+the UR-10's inverse kinematics for every waypoint), so a grasp is reachable identically in both modes, and both
+start a grasp at rest at its pre-grasp pose, 10 cm above the grasp. The arm executes the joint paths with its
+motors, the free gripper the TCP waypoints through a constraint. Why and how it was validated:
+docs/design/simulation.md.
 """
 
 from __future__ import annotations
