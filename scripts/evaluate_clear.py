@@ -3,9 +3,9 @@
     python scripts/evaluate_clear.py --rounds 100 --seed 1                       # analytic and quasi-random
     python scripts/evaluate_clear.py --rounds 100 --objects generated --out runs/clear/generated.json
     python scripts/evaluate_clear.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --threshold 0.5
-    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods \
+    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods \\
         --pictures runs/clear/pictures        # a best-preset network; round 0 of each layout drawn step by step
-    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --avoid-failed 3 30 \
+    python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --avoid-failed 3 30 \\
         --analytic-avoid-failed 10 90                              # neither repeats a failed grasp
 
 Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
@@ -16,13 +16,12 @@ grasps and the declutter rate DR = objects cleared / objects placed, pooled over
 intervals; ``--out`` writes them and every round as JSON. The baselines (learners.evaluation.clearing.baseline_policies): the
 analytic grasp (principal axis of each segmented object, the highest first) and the quasi-random policy on the box
 of one segmented object drawn uniformly; objects are the connected components of the height map, for the analytic
-grasp split where the surface jumps by more than 1 cm (chosen on validation seed 0). With ``--avoid-failed PX DEG``
-the network (``--analytic-avoid-failed PX DEG``: the analytic grasp) never tries again a grasp that failed since the
-last success, nor one closer than PX pixels to it and turned by less than DEG degrees
-(grasp_env.collection.policies.FailedGraspAvoidance): it takes its best other grasp; left out, it chooses as before (a
-deterministic policy then repeats a failure on a scene the failure left unchanged). The settings above were chosen on validation seed 0 (40 rounds per layout, GSR + DR summed over
-both layouts) for each method apart: 3 px and 30 degrees for the best-preset network, 10 px and 90 degrees for the
-analytic grasp.
+grasp split where the surface jumps by more than 1 cm. With ``--avoid-failed PX DEG`` the network
+(``--analytic-avoid-failed PX DEG``: the analytic grasp) never tries again a grasp that failed since the last
+success, nor one closer than PX pixels to it and turned by less than DEG degrees
+(grasp_env.collection.policies.FailedGraspAvoidance): it takes its best other grasp; left out, a deterministic
+policy may repeat a failure on a scene the failure left unchanged. How the settings in the examples were chosen:
+docs/design/clearing.md.
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
     python scripts/train.py --config configs/sequence/paper_simple_first.yaml [--data-pattern runs/data/{object}.h5]
     python scripts/train.py --mode baseline --data runs/data/bar.h5 runs/data/box.h5 --output-dir runs/train/base
-    python scripts/train.py --mode continual --init-checkpoint runs/train/base/checkpoint.pt \
+    python scripts/train.py --mode continual --init-checkpoint runs/train/base/checkpoint.pt \\
         --data runs/data/cup.h5 --objects cup --epochs 7 --output-dir runs/train/base_cup
 
 A single task started from a checkpoint keeps its architecture, task history, Fisher and anchor, and takes the
