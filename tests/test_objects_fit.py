@@ -1,6 +1,6 @@
 """Tests of grasp_env.objects.fit: the workspace it checks against is the env's, the built-in objects fit with
 their known narrowest grasps, and user objects that cannot be seen or grasped are refused when loaded, with
-the figures (issue 13: a 1 m cube, ``scale: 1000``)."""
+the figures (a 1 m cube, ``scale: 1000``)."""
 
 from __future__ import annotations
 

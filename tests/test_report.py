@@ -96,7 +96,7 @@ def test_targets_are_computed_from_the_results(results):
     assert gf_random["value"] == pytest.approx(-0.1) and gf_random["met"] is False
 
 
-def test_issue10_targets_are_measured_on_the_headline_method(results):
+def test_run_targets_are_measured_on_the_headline_method(results):
     results["config"].update(headline="joint", data={"trials_per_object": 1000})
     results["methods"]["joint"] = table_from_ranks({"bar": [1] * 9 + [3], "cup": [1] * 6 + [2] * 4})
     results["methods"]["analytic"] = table_from_ranks({"bar": [1] * 10, "cup": [0] * 10})

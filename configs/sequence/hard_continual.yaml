@@ -1,4 +1,4 @@
-# Issue 10 part 5: a continual sequence whose every task is hard for the network it continues, the best preset's
+# A continual sequence whose every task is hard for the network it continues, the best preset's
 # joint network (run `python scripts/reproduce.py --preset best` first: it writes the checkpoint and the 11 objects'
 # store named below). Three generated hammers with strongly off-centre mass, one task each, chosen as the three
 # hardest of gen_hard_000..119 for that network on validation scenes only (evaluation seeds 2 and 3, never the
@@ -6,7 +6,7 @@
 #   python scripts/evaluate.py --checkpoint runs/best/train/joint/checkpoint.pt --objects generated:hard:120 \
 #       --scenes 10 --seed 2 --symmetries --min-distance 3 --min-angle 30
 # (then 30 scenes of seed 3 for the 11 lowest). Pooled over those 40 scenes their zero-shot success@4 is 0.70,
-# 0.70 and 0.725 (success@1 0.10, 0.10, 0.075): no object of the 120 reached the issue's <= 0.6 at success@4.
+# 0.70 and 0.725 (success@1 0.10, 0.10, 0.075): none of the 120 was as hard as the zero-shot success@4 <= 0.6 aimed for.
 # Their 1000 quasi-random trials each (the built-in objects' budget):
 #   python scripts/collect.py --objects gen_hard_026 gen_hard_086 gen_hard_100 --trials 1000 --trials-per-scene 10 \
 #       --seed 0 --image-size 64 --out runs/hard/data/grasps.h5

@@ -1,4 +1,4 @@
-"""Learning gain beside forgetting for task sequences continued from one network (issue 10, part 5).
+"""Learning gain beside forgetting for task sequences continued from one network.
 
 Each compared run (a :func:`learners.training.train.run_sequence` folder: online EWC, naive fine-tuning, replay, or a joint
 network trained on everything at once) is scored as a continual-learning matrix ``R``: row 0 is the network the

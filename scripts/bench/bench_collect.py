@@ -1,4 +1,4 @@
-"""Benchmark of the collector (issue 3's figures), robot="gripper":
+"""Benchmark of the collector, robot="gripper", against its targets (docs/design/benchmarks.md):
 
 - 1000 trials of one object with 1 and 2 workers, and the speed-up; the CPU time of those trials in
   this process (workers=0), which other programs on the machine do not inflate as they do wall time;
@@ -12,7 +12,7 @@ second of that process) for this grasp_env and for the one in DIR (e.g. main exp
 ``git archive main | tar -x -C DIR``), alternating the two in fresh processes, on --object and on all
 objects, and prints them side by side with their ratio.
 
-    python scripts/bench/bench_collect.py                         # the issue's sizes (a few minutes)
+    python scripts/bench/bench_collect.py                         # the full sizes (a few minutes)
     python scripts/bench/bench_collect.py --trials 200 --no-full  # a quick look
     python scripts/bench/bench_collect.py --baseline runs/physics/main_code --baseline-only
 
@@ -39,7 +39,7 @@ TARGET_ONE_OBJECT_S = 30.0
 TARGET_SPEEDUP = 1.7
 TARGET_FULL_S = 360.0
 TARGET_RATIO = (0.03, 0.60)
-TARGET_PER_WORKER = 150.0  # trials per CPU second of one worker (issue 12)
+TARGET_PER_WORKER = 150.0  # trials per CPU second of one worker
 
 
 def fresh(path: Path) -> Path:

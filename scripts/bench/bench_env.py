@@ -46,7 +46,7 @@ TARGETS = {("episode", "gripper"): 60.0, ("episode", "ur10"): 30.0, ("on_object"
 #: The collector's trials per scene (scripts/collect.py's default): a "collector" trial settles a new scene once
 #: every this many trials.
 COLLECTOR_TRIALS_PER_SCENE = 10
-#: --clutter: a clutter trial may cost at most this many single-object trials (issue 11).
+#: --clutter: a clutter trial may cost at most this many single-object trials.
 CLUTTER_COST_TARGET = 2.0
 
 

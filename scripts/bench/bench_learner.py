@@ -1,7 +1,7 @@
 """Learner figures: parameter count, training throughput, inference latency, and the paper's whole
 schedule on synthetic store files of the paper's size (11 objects x 100 scenes x 10 trials, 128 x 128).
 
-    python scripts/bench/bench_learner.py                   # the figures of issue 4
+    python scripts/bench/bench_learner.py                   # speed, size and the paper schedule
     python scripts/bench/bench_learner.py --compare-theta   # also: direct vs (cos 2theta, sin 2theta) encoding
     python scripts/bench/bench_learner.py --compare-ewc     # also: forgetting against lambda_reg
 

@@ -1,4 +1,4 @@
-"""Benchmark of the worker pool (grasp_env.collection.workers, issue 12's figures), robot="gripper", the quasi-random policy:
+"""Benchmark of the worker pool (grasp_env.collection.workers), robot="gripper", the quasi-random policy:
 
 - the same collection (``--trials`` trials of ``--object``) side by side in one run on the local backend with 1
   and 2 workers and on the ray backend with 2 workers on a local Ray cluster of 2 CPUs (started here), in

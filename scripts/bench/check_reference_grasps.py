@@ -1,6 +1,6 @@
 """Success rates of every built-in object's reference grasps over many random poses, in both robot modes.
 
-Targets (issue 2): known-good grasps succeed on at least 95% of poses, known-bad on at most 5%.
+Targets: known-good grasps succeed on at least 95% of poses, known-bad on at most 5%.
 
     python scripts/bench/check_reference_grasps.py --poses 40 [--objects hammer cup] [--robots gripper ur10]
 """
