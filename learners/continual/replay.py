@@ -1,11 +1,8 @@
 """Experience replay: a fixed-size buffer of earlier tasks' scenes, mixed into every batch of a later task.
 
-The standard continual-learning baseline beside online EWC (Chaudhry et al., 2019, "On tiny episodic memories in
-continual learning"): after each task the buffer is offered that task's training scenes and keeps a uniform sample
-of every scene offered so far (reservoir sampling, seeded), never more than ``capacity``; while a later task trains,
-each batch of its own scenes is joined by ``per_batch`` scenes drawn from the buffer (with the task's augmentation),
-so the loss keeps seeing the earlier objects. The buffer holds references to the scenes (store file and index),
-not their pixels.
+After each task the buffer is offered that task's training scenes and keeps a seeded reservoir sample of at most
+``capacity`` of all scenes offered; a later task's batches are joined by ``per_batch`` scenes from it. It holds
+scene references (store file and index), not pixels. Background: docs/design/training.md.
 """
 
 from __future__ import annotations

@@ -1,12 +1,8 @@
 """Torch data over the grasp store: one item per scene (its image and all its trials as grid targets).
 
-* Lazy: a store file is opened on first access; each scene is decoded and preprocessed once and then
-  kept in memory (a task of ~100 scenes of 128 x 128 takes ~25 MB), so epochs never re-read HDF5.
-* Split by scene, never by trial, stratified by object (:func:`split_by_scene`).
-* Optional augmentation: a random rotation by k * 90 degrees of a square image (:func:`rotate90`), and
-  optionally a left-right mirror (:func:`mirror`), or a rotation by any angle about the principal point
-  (:func:`rotate_about_centre`), with the trials' pixels and angles transformed with the image. Off by
-  default; never used for validation.
+Store files are opened lazily and each scene is decoded and preprocessed once, then kept in memory; splits are by
+scene, stratified by object (:func:`split_by_scene`); augmentation (:func:`rotate90`, :func:`mirror`,
+:func:`rotate_about_centre`) is off by default and never applied to validation. Details: docs/design/training.md.
 """
 
 from __future__ import annotations

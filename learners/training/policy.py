@@ -1,16 +1,9 @@
 """A trained GraspNet as a grasp policy of the collector, with exploration, for on-policy data collection.
 
-:class:`NetworkPolicy` is called like the policies of :mod:`grasp_env.collection.policies`: ``policy(observation, info, rng)
--> action``, with the env's reset observation and info and a ``numpy.random.Generator`` (its only source of
-randomness). Per call it ranks the network's candidates and draws one of the best ``top_m`` with probabilities
-``softmax(C / temperature)``; with probability ``explore`` it draws a quasi-random grasp instead (the paper's
-collector policy, :class:`grasp_env.collection.policies.QuasiRandomPolicy`). With ``jitter="cell"`` the drawn grasp is moved
-to a uniform point of its cell (and, for a binned network, a uniform angle of its bin), so its label is a sample
-of what the cell's confidence estimates.
-
-Collecting with it corrects the network's own false positives: the grasps it ranks first are the ones tried.
-The policy is picklable (it carries the checkpoint's weights, not a module) so the collector's worker processes
-can run it; each builds its network on first use, with one torch thread.
+:class:`NetworkPolicy` is called like the policies of :mod:`grasp_env.collection.policies` (``policy(observation,
+info, rng) -> action``, all randomness from ``rng``): it draws one of its ``top_m`` best candidates by
+``softmax(C / temperature)``, or with probability ``explore`` a quasi-random grasp. It is picklable (it carries the
+checkpoint's weights) and builds its network on first use. Why: docs/design/training.md.
 """
 
 from __future__ import annotations

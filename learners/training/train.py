@@ -1,16 +1,9 @@
 """Baseline, transfer and continual training of GraspNet, task sequences, logging and metrics.
 
-Modes (paper, sections 3.2 and 5):
-
-* ``baseline``: the whole network is trained;
-* ``transfer``: the CNN backbone is frozen (``requires_grad=False`` and eval mode, so its weights *and*
-  its BatchNorm statistics stay bit-identical) and only the FCC head is trained;
-* ``continual``: transfer plus the online-EWC penalty of :class:`learners.continual.ewc.OnlineEWC` on the head.
-
-:func:`run_sequence` runs a whole task sequence from a :class:`SequenceConfig` (YAML under
-``configs/sequence/``): after every task the EWC object is consolidated on that task's training scenes, so any
-checkpoint can later be taught a new object with only that object's data. With a ``replay`` section
-(:class:`ReplayConfig`, :mod:`learners.continual.replay`) each later task's batches also carry scenes of the earlier tasks.
+Modes (paper, sections 3.2 and 5): ``baseline`` trains the whole network; ``transfer`` freezes the CNN backbone
+(weights and BatchNorm statistics) and trains the FCC head; ``continual`` adds the online-EWC penalty
+(:class:`learners.continual.ewc.OnlineEWC`). :func:`run_sequence` runs a :class:`SequenceConfig` (YAML under
+``configs/sequence/``), consolidating EWC after every task. Details: docs/design/training.md.
 """
 
 from __future__ import annotations
