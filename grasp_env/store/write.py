@@ -15,11 +15,8 @@ from grasp_env.store.attrs import complete_attrs, encode_attrs, source_entry
 from grasp_env.store.schema import (IMAGE_FIELDS, SCENE_SPEC, SCHEMA, SCHEMA_VERSION, STR, TRIAL_SPEC, SceneRecord,
                                     TrialTable, coerce_array, scene_field_value)
 
-# Compression of every dataset: gzip level 4 + shuffle. Measured by scripts/bench/bench_dataset.py (128x128,
-# 100 scenes x 10 trials, TinyRenderer scenes): gzip-4 0.36 MB per 1000 trials, written in 0.08 s; lzf 0.56 MB
-# in 0.05 s; gzip-6 0.33 MB in 0.10 s. gzip is 36% smaller than lzf for a negligible time, and unlike lzf
-# (an h5py-only filter) every HDF5 tool and language can read it. On 100 GraspTuple-v0 renders (robot="gripper",
-# simple objects): gzip-4 0.31 MB per 1000 trials, lzf 0.50 MB.
+# Compression of every dataset: gzip level 4 + shuffle, readable by every HDF5 tool (why, and the figures that
+# chose it: docs/design/store.md).
 DEFAULT_COMPRESSION: tuple[str, int | None] = ("gzip", 4)
 
 
