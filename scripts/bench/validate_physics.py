@@ -34,7 +34,7 @@ from grasp_env.conventions import OBJECT_SETS
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.collection.policies import QuasiRandomPolicy
 
-from bench_env import on_object_action  # scripts/ is on the path of a script
+from bench_env import on_object_action  # a script's own folder (scripts/bench/) is on its path
 
 #: Failure reasons decided before any physics runs: trials with them agree trivially.
 NO_PHYSICS = ("nothing_under_pixel", "unreachable")
