@@ -87,7 +87,7 @@ def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, pa
 
 
 def plot_matrix(entry: Mapping[str, Any], k: int, title: str, path: Path) -> Path:
-    """Heatmap of R[i][j] = success@k on object j after task i (blank: not evaluated)."""
+    """Heatmap of ``R[i][j]`` = success@k on object j after task i (blank: not evaluated)."""
     plt = _plt()
     matrix = np.array(entry["matrix"][str(k)], dtype=np.float64)
     fig, ax = plt.subplots(figsize=(0.65 * matrix.shape[1] + 2.5, 0.45 * matrix.shape[0] + 1.8))

@@ -312,7 +312,7 @@ def _avoidance_sentence(settings: Mapping[str, Any]) -> str:
 
 
 def continual_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> list[str]:
-    """The continual-learning metrics (defined in the text) and each run's matrix R[i][j]."""
+    """The continual-learning metrics (defined in the text) and each run's matrix ``R[i][j]``."""
     continual = results.get("continual", {})
     if not continual:
         return []

@@ -54,9 +54,10 @@ class ComparisonConfig:
     :param agents: keys of :data:`COMPARISON_AGENTS`.
     :param rl_image_size: the image side of the NatureCNN agents (PPO+GF uses its checkpoint's, 128).
     :param supervised_image_size: the image side of the supervised network (the paper preset's).
-    :param gf_objects / gf_trials_per_object: the data the Grasping Features of PPO+GF are trained on
-        (other objects than ``objects``: the transfer setting; not counted in the budgets). ``gf_checkpoint``
-        reuses a trained GraspNet instead.
+    :param gf_objects: the objects the Grasping Features of PPO+GF are trained on (other objects than
+        ``objects``: the transfer setting; not counted in the budgets). ``gf_checkpoint`` reuses a trained
+        GraspNet instead.
+    :param gf_trials_per_object: the trials per object of that training.
     """
 
     name: str = "rl_comparison"
