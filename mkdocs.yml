@@ -2,7 +2,6 @@ site_name: grasp-features
 site_description: >-
   A Gymnasium grasping environment on pybullet and a grasp learner with Grasping Features: baseline training,
   transfer with the CNN frozen and continual learning with online EWC.
-repo_name: grasp-features
 docs_dir: docs
 strict: true
 validation:
