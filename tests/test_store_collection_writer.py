@@ -272,3 +272,69 @@ def test_a_journal_of_single_scene_parts_written_before_batches_resumes(tmp_path
         resumed.add_scenes([(i, *scene_for(i)) for i in range(5, N_SCENES)])
     with GraspDataset(path) as ds, GraspDataset(uninterrupted(tmp_path / "reference.h5")) as ref:
         assert_same_content(ds, ref)
+
+
+def test_a_store_being_written_says_so_with_the_scenes_its_journal_holds(tmp_path):
+    """While a collector holds the lock, a reader sees the file's scenes, the journal's and that it is being
+    written (not an unfinished collection to rerun); once finalized, neither."""
+    from grasp_env.store import collection_state, format_summary, journal_status, summarize
+    from learners.training.checks import read_store_counts
+
+    path = tmp_path / "grasps.h5"
+    with CollectionWriter(path, WRITER_ATTRS, COLLECTION, snapshot_interval_s=1e9) as writer:
+        for index in range(3):
+            writer.add_scene(index, *scene_for(index))
+        assert journal_status(path).scenes == 3 and journal_status(path).writing
+        with GraspDataset(path) as ds:
+            summary = summarize(ds)
+        assert summary["scenes"] == 0 and summary["journal_scenes"] == 3 and summary["being_written"]
+        assert "being written by a running collection; its journal holds 3 more scenes" in format_summary(summary)
+        note = read_store_counts(path).unfinished_note()
+        assert "being written" in note and "3 more in its journal" in note and "rerun" not in note
+    assert journal_status(path) == type(journal_status(path))(0, False)
+    with GraspDataset(path) as ds:
+        assert collection_state(summarize(ds)) == "" and ds.num_scenes == 3
+
+
+def test_an_interrupted_store_advises_a_rerun_and_counts_its_journal(tmp_path):
+    from learners.training.checks import read_store_counts
+
+    path = tmp_path / "grasps.h5"
+    writer = CollectionWriter(path, WRITER_ATTRS, COLLECTION, snapshot_interval_s=1e9)
+    for index in range(2):
+        writer.add_scene(index, *scene_for(index))
+    writer._unlock()  # the collector died: its lock is gone, its journal stays
+    note = read_store_counts(path).unfinished_note()
+    assert "unfinished collection" in note and "2 more in its journal" in note and "rerun" in note
+
+
+def table_scene(scene: SceneRecord, rng: np.random.Generator) -> SceneRecord:
+    """The scene with images like a camera's: a flat table with one box on it (random pixels do not compress, a
+    rendered scene does)."""
+    import dataclasses
+
+    height, width = scene.depth.shape
+    x0, y0 = rng.integers(5, width // 2), rng.integers(5, height // 2)
+    rgb = np.full((height, width, 3), (200, 170, 130), np.uint8)
+    depth = np.full((height, width), 0.7, np.float32)
+    mask = np.zeros((height, width), np.uint8)
+    rgb[y0:y0 + 20, x0:x0 + 12] = (40, 90, 200)
+    depth[y0:y0 + 20, x0:x0 + 12] = 0.65
+    mask[y0:y0 + 20, x0:x0 + 12] = 1
+    return dataclasses.replace(scene, rgb=rgb, depth=depth, mask=mask)
+
+
+def test_the_journal_takes_about_the_finished_files_size_per_scene(tmp_path):
+    """A full disk meets the journal first: a journaled scene must not cost many times its stored size."""
+    rng = np.random.default_rng(0)
+    path = tmp_path / "grasps.h5"
+    height, width = 64, 64
+    attrs = {**STORE_ATTRS, "image_height": height, "image_width": width}
+    collection = {**COLLECTION, "trials": 10 * TRIALS_PER_SCENE}
+    with CollectionWriter(path, attrs, collection, snapshot_interval_s=1e9) as writer:
+        for index in range(10):
+            scene, trials = random_scene_record(rng, index, height, width, TRIALS_PER_SCENE)
+            writer.add_scene(index, table_scene(scene, rng), trials)
+        journal = sum(p.stat().st_size for p in parts_dir(path).glob("scene_*.npz"))
+    stored = path.stat().st_size
+    assert journal <= 2.0 * stored, (journal, stored)

@@ -6,18 +6,18 @@ store: :mod:`grasp_env.testing`. What each module holds: docs/design/store.md.
 """
 
 from grasp_env.store.attrs import default_attrs, identity
-from grasp_env.store.collection_writer import CollectionWriter, parts_dir
+from grasp_env.store.collection_writer import CollectionWriter, JournalStatus, journal_status, parts_dir
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import (IMAGE_FIELDS, KNOWN_FAILURE_REASONS, REQUIRED_ATTRS, RESERVED_ATTRS,
                                     SCENE_EXTRA_SPEC, SCENE_SPEC, SCHEMA, SCHEMA_VERSION, TRIAL_SPEC, VOLATILE_ATTRS,
                                     CollectionMismatchError, DatasetError, SceneRecord, TrialTable, canonical_json,
                                     scene_records_equal, trial_tables_equal)
-from grasp_env.store.summary import format_success_comparison, format_summary, summarize
+from grasp_env.store.summary import collection_state, format_success_comparison, format_summary, summarize
 from grasp_env.store.tools import merge_datasets, select_objects, split_dataset
 from grasp_env.store.write import DEFAULT_COMPRESSION, write_dataset
 
 __all__ = [
-    "CollectionMismatchError", "CollectionWriter", "DEFAULT_COMPRESSION", "DatasetError", "GraspDataset",
+    "CollectionMismatchError", "CollectionWriter", "JournalStatus", "collection_state", "journal_status", "DEFAULT_COMPRESSION", "DatasetError", "GraspDataset",
     "IMAGE_FIELDS", "KNOWN_FAILURE_REASONS", "REQUIRED_ATTRS", "RESERVED_ATTRS", "SCENE_EXTRA_SPEC", "SCENE_SPEC",
     "SCHEMA", "SCHEMA_VERSION", "SceneRecord", "TRIAL_SPEC", "TrialTable", "VOLATILE_ATTRS", "canonical_json",
     "default_attrs", "format_success_comparison", "format_summary", "identity", "merge_datasets", "parts_dir",

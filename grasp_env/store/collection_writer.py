@@ -17,6 +17,7 @@ import json
 import os
 import time
 import warnings
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -58,7 +59,7 @@ def _write_part(directory: Path, entries: Sequence[tuple[int, SceneRecord, Trial
     trials = TrialTable.concat([table for _, _, table in entries])
     arrays.update({f"trial_{name}": getattr(trials, name) for name in TRIAL_SPEC})
     with open(tmp, "wb") as fh:
-        np.savez(fh, **arrays)
+        np.savez_compressed(fh, **arrays)  # about the store's size per scene (the images are most of it)
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, final)
@@ -91,6 +92,49 @@ def _read_part(path: Path) -> list[tuple[int, SceneRecord, TrialTable]]:
                              seed=int(seeds[i]), scene=json.loads(str(scenes[i])), **extra)
         out.append((int(index), record, trials.select(trials.scene_index == index)))
     return out
+
+
+@dataclass(frozen=True)
+class JournalStatus:
+    """The journal beside a store file: how many scenes it holds that the file does not yet show, and whether a
+    collector is writing the file now (it holds the journal's lock).
+
+    :param scenes: scenes journaled and not yet in the file (0 without a journal).
+    :param writing: True while a :class:`CollectionWriter` holds the lock.
+    """
+
+    scenes: int
+    writing: bool
+
+
+def journal_status(path: str | os.PathLike) -> JournalStatus:
+    """What the journal of the store file at ``path`` holds, read without disturbing a running collector.
+
+    :param path: the store file (its journal is ``<path>.parts/``).
+    :returns: the journal's pending scenes and whether a collector holds its lock; ``JournalStatus(0, False)``
+        when there is no journal.
+    """
+    directory = parts_dir(path)
+    if not directory.is_dir():
+        return JournalStatus(0, False)
+    scenes = 0
+    for part in sorted(directory.iterdir()):
+        if _is_part(part):
+            try:
+                scenes += len(_part_indices(part))
+            except (OSError, ValueError, KeyError):
+                continue  # a part being replaced as we read: counted on the next look
+    writing = False
+    lock = directory / "lock"
+    if lock.exists():
+        fd = os.open(lock, os.O_RDONLY)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            writing = True
+        finally:
+            os.close(fd)
+    return JournalStatus(scenes, writing)
 
 
 def _is_part(path: Path) -> bool:

@@ -7,6 +7,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from grasp_env.store.collection_writer import journal_status
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import KNOWN_FAILURE_REASONS
 
@@ -26,20 +27,34 @@ def summarize(ds: GraspDataset) -> dict[str, Any]:
     order = {r: i for i, r in enumerate(KNOWN_FAILURE_REASONS)}
     failure_counts = dict(sorted(zip(reasons.tolist(), counts.tolist()), key=lambda kv: (order.get(kv[0], 99), kv[0])))
     size = ds.path.stat().st_size
+    journal = journal_status(ds.path)
     return {"path": str(ds.path), "scenes": ds.num_scenes, "trials": ds.num_trials,
             "success_ratio": float(trials.success.mean()) if len(trials) else float("nan"),
             "objects": per_object, "failure_reasons": failure_counts, "bytes": size,
             "bytes_per_1000_trials": size / ds.num_trials * 1000 if ds.num_trials else float("nan"),
             "image_size": ds.image_size, "complete": ds.attrs["complete"], "env_id": ds.attrs["env_id"],
-            "renderer": ds.attrs["renderer"], "created": ds.attrs["created"]}
+            "renderer": ds.attrs["renderer"], "created": ds.attrs["created"],
+            "journal_scenes": journal.scenes, "being_written": journal.writing}
+
+
+def collection_state(summary: Mapping[str, Any]) -> str:
+    """How far the collection of a summarized file is, in words: ``""`` for a finished one; otherwise whether a
+    collector is writing it now and how many more scenes its journal holds than the file shows."""
+    if summary["complete"]:
+        return ""
+    journal = summary.get("journal_scenes", 0)
+    pending = f"; its journal holds {journal} more scenes" if journal else ""
+    if summary.get("being_written"):
+        return f"being written by a running collection{pending}"
+    return f"unfinished collection{pending}"
 
 
 def format_summary(summary: Mapping[str, Any]) -> str:
     """The summary of ``summarize`` as readable text."""
+    state = collection_state(summary)
     lines = [
         f"{summary['path']}: {summary['env_id']} ({summary['renderer']}), images {summary['image_size'][0]}x"
-        f"{summary['image_size'][1]}, created {summary['created']}" + ("" if summary["complete"] else
-                                                                          "  [INCOMPLETE collection]"),
+        f"{summary['image_size'][1]}, created {summary['created']}" + (f"  [{state}]" if state else ""),
         f"{summary['scenes']} scenes, {summary['trials']} trials, success ratio {summary['success_ratio']:.3f}",
         f"size {summary['bytes'] / 1e6:.3f} MB, {summary['bytes_per_1000_trials'] / 1e6:.3f} MB per 1000 trials",
         f"{'object':<20} {'scenes':>7} {'trials':>7} {'success':>8} {'ratio':>6}",

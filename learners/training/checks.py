@@ -101,15 +101,22 @@ class StoreCounts:
     complete: bool
     collection: Mapping[str, Any]
     objects: Mapping[str, Mapping[str, int]]
+    journal_scenes: int = 0
+    being_written: bool = False
 
     def unfinished_note(self) -> str:
-        """Why the file holds fewer scenes than asked for, and how to finish it."""
+        """Why the file holds fewer scenes than asked for, and what to do: wait for the collector writing it,
+        or rerun the command that collected it to resume."""
         scenes = sum(row["scenes"] for row in self.objects.values())
         arguments = ", ".join(f"{key} {self.collection[key]}" for key in ("objects", "trials", "trials_per_scene",
                                                                          "seed") if key in self.collection)
-        return (f"{self.path} is an unfinished collection ({scenes} scenes stored so far; collection: {arguments}): "
-                "rerun the command that collected it (scripts/collect.py or scripts/reproduce.py, same arguments) "
-                "to resume it")
+        journal = f", {self.journal_scenes} more in its journal" if self.journal_scenes else ""
+        if self.being_written:
+            return (f"{self.path} is being written by a running collection ({scenes} scenes in the file{journal}; "
+                    f"collection: {arguments}): wait for it to finish")
+        return (f"{self.path} is an unfinished collection ({scenes} scenes stored so far{journal}; collection: "
+                f"{arguments}): rerun the command that collected it (scripts/collect.py or scripts/reproduce.py, "
+                "same arguments) to resume it")
 
 
 def read_store_counts(path: str | Path) -> StoreCounts:
@@ -122,7 +129,8 @@ def read_store_counts(path: str | Path) -> StoreCounts:
     return StoreCounts(Path(path), tuple(int(s) for s in summary["image_size"]), bool(summary["complete"]),
                        dict(collection) if isinstance(collection, Mapping) else {},
                        {name: {k: int(row[k]) for k in ("scenes", "trials", "successes")}
-                        for name, row in summary["objects"].items()})
+                        for name, row in summary["objects"].items()},
+                       int(summary["journal_scenes"]), bool(summary["being_written"]))
 
 
 def store_env_kwargs(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
