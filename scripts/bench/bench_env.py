@@ -20,6 +20,8 @@ versions measurement by measurement in fresh processes, and prints them side by 
     python scripts/bench/bench_env.py                                   # all figures
     python scripts/bench/bench_env.py --baseline runs/physics/main_code --trials 300 --skip-extras
     python scripts/bench/bench_env.py --clutter --trials 200                  # pile and packed beside single, 5 objects
+    python scripts/bench/bench_env.py --trials 1 --image-size 32 --memory-episodes 2 --warmup-episodes 1 \
+        --random-trials 1                                               # every code path in seconds, not figures
 """
 
 from __future__ import annotations
@@ -103,6 +105,9 @@ def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int, l
     env = make_env()
     env.action_space.seed(seed)
     observation, info = env.reset(seed=seed)
+    # The first scene's settling and render happen before the clock starts: they are not counted.
+    cpu.update(render=0.0, settle=0.0, grasp=0.0)
+    steps.update(settle=0, grasp=0)
     successes = 0
     wall, cpu_start = time.perf_counter(), time.process_time()
     for trial in range(count):
@@ -136,11 +141,11 @@ def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int, l
     }
 
 
-def memory_growth(episodes: int, seed: int) -> tuple[float, float]:
-    """RSS after a warm-up of 200 episodes and after ``episodes`` more (MB), robot="gripper"."""
+def memory_growth(episodes: int, seed: int, warmup: int = 200) -> tuple[float, float]:
+    """RSS after a warm-up of ``warmup`` episodes and after ``episodes`` more (MB), robot="gripper"."""
     env = gym.make("GraspTuple-v0", robot="gripper")
     env.reset(seed=seed)
-    for _ in range(200):
+    for _ in range(warmup):
         env.step(env.action_space.sample())
         env.reset()
     before = rss_mb()
@@ -225,6 +230,7 @@ def main() -> None:
     parser.add_argument("--baseline", type=Path, default=None, help="a folder holding another grasp_env to compare")
     parser.add_argument("--skip-extras", action="store_true", help="only the trial rates (no memory, no random rates)")
     parser.add_argument("--memory-episodes", type=int, default=10000)
+    parser.add_argument("--warmup-episodes", type=int, default=200, help="episodes before the memory is first read")
     parser.add_argument("--random-trials", type=int, default=1000, help="random-action trials per object")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--clutter", action="store_true",
@@ -236,7 +242,8 @@ def main() -> None:
     parser.add_argument("--layout", default="single", help=argparse.SUPPRESS)
     args = parser.parse_args()
     require_at_least(1, trials=args.trials, image_size=args.image_size, num_objects=args.num_objects)
-    require_at_least(0, memory_episodes=args.memory_episodes, random_trials=args.random_trials)
+    require_at_least(0, memory_episodes=args.memory_episodes, random_trials=args.random_trials,
+                     warmup_episodes=args.warmup_episodes)
 
     if args.measure:
         robot, kind = args.measure.split(":")
@@ -268,9 +275,9 @@ def main() -> None:
         return
 
     if args.memory_episodes:
-        before, after = memory_growth(args.memory_episodes, args.seed)
-        print(f"memory: RSS {before:.1f} MB after warm-up, {after:.1f} MB after {args.memory_episodes} more episodes:"
-              f" growth {after - before:+.1f} MB")
+        before, after = memory_growth(args.memory_episodes, args.seed, args.warmup_episodes)
+        print(f"memory: RSS {before:.1f} MB after a warm-up of {args.warmup_episodes} episodes, {after:.1f} MB after "
+              f"{args.memory_episodes} more episodes: growth {after - before:+.1f} MB")
     if args.random_trials:
         print(f"success of uniformly random actions ({args.random_trials} trials per object, robot=gripper):")
         for name, rate in random_success_per_object(args.random_trials, args.seed).items():
