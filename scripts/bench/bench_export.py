@@ -1,9 +1,10 @@
 """Benchmark of the store's exports: export speed (trials/s) and size on disk per 1000 trials, per format.
 
     .venv-lerobot/bin/python scripts/bench/bench_export.py [--store PATH] [--trials 100] [--size 128] [--formats ...]
+                                                          [--out-dir runs/bench_export]
 
 Without --store, collects a store first (every built-in object, --trials trials each, 10 per scene, seed 0,
-robot "gripper") under runs/bench_export/. The formats default to those this interpreter can export (lerobot
+robot "gripper") under --out-dir. The formats default to those this interpreter can export (lerobot
 needs .venv-lerobot; minari is in both venvs). Each export goes to a fresh folder beside the store.
 """
 
@@ -31,6 +32,8 @@ def main() -> None:
     parser.add_argument("--store", type=Path, default=None)
     parser.add_argument("--trials", type=int, default=100, help="trials per object of the collected store")
     parser.add_argument("--size", type=int, default=128)
+    parser.add_argument("--out-dir", type=Path, default=Path("runs/bench_export"),
+                        help="where the collected store goes (without --store)")
     parser.add_argument("--formats", nargs="+", choices=EXPORT_FORMATS,
                         default=[f for f in EXPORT_FORMATS if importlib.util.find_spec(f) is not None])
     args = parser.parse_args()
@@ -38,7 +41,7 @@ def main() -> None:
     require_at_least(8, size=args.size)
     store = args.store
     if store is None:
-        store = Path(f"runs/bench_export/all_{args.trials}_{args.size}.h5")
+        store = args.out_dir / f"all_{args.trials}_{args.size}.h5"
         store.parent.mkdir(parents=True, exist_ok=True)
         collect(store, "all", trials=args.trials, trials_per_scene=10, seed=0, workers=1, image_size=args.size,
                 progress=False)
