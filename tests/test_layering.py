@@ -1,5 +1,6 @@
 """The layering rule: scripts/ -> learners/ -> grasp_env/, grasp_env free of torch, learners free of pybullet,
-and no import circle inside a package.
+and no import circle inside a package; and the size rule: no module over MAX_MODULE_LINES lines, no package folder
+with more than MAX_MODULES_PER_FOLDER modules.
 
 The imports are checked two ways: what a fresh interpreter holds after importing every module of a package
 (``sys.modules``), and the module graph parsed from the sources with ``ast`` (every import statement, those
@@ -17,6 +18,11 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parents[1]
+PACKAGES = ("grasp_env", "learners")
+#: A module past this many lines is two things sharing a room (DESIGN.md): split it.
+MAX_MODULE_LINES = 700
+#: A folder of more modules than this (its __init__ not counted) wants sub-packages.
+MAX_MODULES_PER_FOLDER = 12
 
 IMPORT_ALL = """
 import importlib, json, pkgutil, sys
@@ -153,3 +159,47 @@ def test_no_arrow_points_up():
 @pytest.mark.parametrize("package", ["grasp_env", "learners"])
 def test_no_import_circle_inside_a_package(package):
     assert import_circles(import_graph(package)) == []
+
+
+def long_modules(root: Path, packages: tuple[str, ...], limit: int) -> dict[str, int]:
+    """Path (relative to ``root``) -> lines, of every module of ``packages`` longer than ``limit`` lines."""
+    lengths = {path.relative_to(root).as_posix(): len(path.read_text().splitlines())
+               for package in packages for path in sorted((root / package).rglob("*.py"))}
+    return {path: lines for path, lines in lengths.items() if lines > limit}
+
+
+def crowded_folders(root: Path, packages: tuple[str, ...], limit: int) -> dict[str, list[str]]:
+    """Folder (relative to ``root``) -> its modules, of every folder of ``packages`` (at any depth) that holds more
+    than ``limit`` modules besides its ``__init__.py``."""
+    folders = {path.parent for package in packages for path in (root / package).rglob("*.py")}
+    crowded = {}
+    for folder in sorted(folders):
+        modules = sorted(path.name for path in folder.glob("*.py") if path.name != "__init__.py")
+        if len(modules) > limit:
+            crowded[folder.relative_to(root).as_posix()] = modules
+    return crowded
+
+
+def test_the_size_checks_name_the_offending_files_and_folders(tmp_path):
+    (tmp_path / "pkg" / "sub").mkdir(parents=True)
+    (tmp_path / "pkg" / "__init__.py").write_text("")
+    (tmp_path / "pkg" / "long.py").write_text("x = 1\n" * 4)
+    (tmp_path / "pkg" / "short.py").write_text("x = 1\n" * 3)
+    for name in ("__init__", "a", "b", "c"):
+        (tmp_path / "pkg" / "sub" / f"{name}.py").write_text("")
+    assert long_modules(tmp_path, ("pkg",), 3) == {"pkg/long.py": 4}
+    assert crowded_folders(tmp_path, ("pkg",), 2) == {"pkg/sub": ["a.py", "b.py", "c.py"]}
+    assert crowded_folders(tmp_path, ("pkg",), 3) == {}  # __init__.py is the package, not one of its modules
+
+
+def test_no_module_is_longer_than_the_limit():
+    long = long_modules(REPO, PACKAGES, MAX_MODULE_LINES)
+    assert not long, (f"modules over {MAX_MODULE_LINES} lines (split them): "
+                      + ", ".join(f"{path} ({lines} lines)" for path, lines in long.items()))
+
+
+def test_no_package_folder_holds_more_modules_than_the_limit():
+    crowded = crowded_folders(REPO, PACKAGES, MAX_MODULES_PER_FOLDER)
+    assert not crowded, (f"folders of more than {MAX_MODULES_PER_FOLDER} modules (give them sub-packages): "
+                         + "; ".join(f"{folder} ({len(modules)}: {', '.join(modules)})"
+                                     for folder, modules in crowded.items()))
