@@ -5,9 +5,7 @@ from __future__ import annotations
 
 import errno
 import fcntl
-import os
 import subprocess
-import sys
 from pathlib import Path
 
 import pytest
@@ -15,8 +13,8 @@ import pytest
 from grasp_env.cli import checking_input, require_at_least, run_script, user_error_message
 from grasp_env.errors import UserError
 from grasp_env.store import parts_dir
+from script_helpers import all_scripts, finish, start_script
 
-REPO = Path(__file__).resolve().parents[1]
 #: What pybullet prints on the C-level streams when it loads (not the script's own output).
 PYBULLET_BANNERS = ("pybullet build time", "argv[0]=")
 
@@ -78,17 +76,6 @@ def test_checking_input_makes_the_checks_of_arguments_user_errors():
     with pytest.raises(UserError, match=r"^--scenes: expected an int >= 1, got 0$"):
         require_at_least(1, proposals=4, workers=None, scenes=0)
     require_at_least(0, workers=0)
-
-
-def start_script(name: str, *args: str, cwd: Path) -> subprocess.Popen:
-    env = {k: v for k, v in os.environ.items() if k != "GRASP_DEBUG"}
-    return subprocess.Popen([sys.executable, str(REPO / "scripts" / name), *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=cwd, env=env)
-
-
-def finish(proc: subprocess.Popen, timeout: float = 300) -> subprocess.CompletedProcess:
-    out, err = proc.communicate(timeout=timeout)
-    return subprocess.CompletedProcess(proc.args, proc.returncode, out, err)
 
 
 def script(name: str, *args: str, cwd: Path) -> subprocess.CompletedProcess:
@@ -153,7 +140,7 @@ def user_error_runs(bad_files) -> dict[str, subprocess.CompletedProcess]:
 
 
 def test_every_script_is_covered():
-    assert set(USER_ERRORS) == {p.name for p in (REPO / "scripts").glob("*.py")}
+    assert set(USER_ERRORS) == {p.name for p in all_scripts()}
 
 
 @pytest.mark.parametrize("name", sorted(USER_ERRORS))

@@ -117,7 +117,7 @@ def test_urdf_carries_the_limits_and_masses(arm) -> None:
 
 
 def test_committed_urdf_is_what_the_builder_generates() -> None:
-    builder = runpy.run_path(str(REPO / "scripts" / "build_ur10_urdf.py"), run_name="build_ur10_urdf")
+    builder = runpy.run_path(str(REPO / "scripts" / "bench" / "build_ur10_urdf.py"), run_name="build_ur10_urdf")
     assert kin.URDF_PATH.read_text() == builder["build_urdf"]()
 
 
