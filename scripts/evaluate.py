@@ -41,7 +41,7 @@ def main() -> int:
     from grasp_env.objects import expand_sets
     from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
     import learners.evaluation.closed_loop as ev
-    from learners.model.network import GraspNet, load_checkpoint
+    from learners.model.checkpoint import load_checkpoint, load_model, trained_datasets
     from learners.experiment.report import score_table_markdown
 
     torch.set_num_threads(args.threads)
@@ -51,9 +51,9 @@ def main() -> int:
     training = list(args.training_data)
     if args.checkpoint:
         state = load_checkpoint(args.checkpoint)
-        model = GraspNet.from_checkpoint(state)
+        model = load_model(state)
         image_size = model.config.image_size[0]
-        training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
+        training += [Path(p) for p in trained_datasets(state.history) if Path(p).is_file()]
     else:
         image_size = args.image_size
     env_kwargs = {"robot": args.robot, "image_size": image_size}

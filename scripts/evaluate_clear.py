@@ -91,14 +91,14 @@ def main() -> int:
     for name in args.methods:
         methods[name] = (baselines[name], clearing_env_kwargs(args, args.image_size))
     if args.checkpoint is not None:
-        from learners.model.network import GraspNetConfig, load_checkpoint
+        from learners.model.checkpoint import load_checkpoint, trained_datasets
 
         state = load_checkpoint(args.checkpoint)
-        size = GraspNetConfig.from_dict(state["model_config"]).image_size[0]
+        size = state.model_config.image_size[0]
         label = f"graspnet@{args.threshold:g}" + ("+tta" if args.symmetries else "")
         methods[label] = (ClearingNetworkPolicy(state, args.threshold, args.symmetries, avoid),
                           clearing_env_kwargs(args, size))
-        training += [Path(p) for h in state["history"] for p in h.get("datasets", []) if Path(p).is_file()]
+        training += [Path(p) for p in trained_datasets(state.history) if Path(p).is_file()]
     with checking_input():  # a round's scene seed that is also a training scene's
         check_rounds_held_out(training, args.seed, args.layouts, args.rounds)
 

@@ -37,7 +37,7 @@ def main() -> int:
     from grasp_env.objects import expand_sets
     import learners.continual.scores as ce
     import learners.evaluation.closed_loop as ev
-    from learners.model.network import GraspNet, load_checkpoint
+    from learners.model.checkpoint import load_model
 
     torch.set_num_threads(args.threads)
     with checking_input():
@@ -48,7 +48,7 @@ def main() -> int:
                 raise ValueError(f"--runs: expected LABEL=FOLDER, got {entry!r}")
             runs[label] = folder
         options = ev.proposal_options(args.symmetries, args.min_distance, args.min_angle)
-        image_size = GraspNet.from_checkpoint(load_checkpoint(args.before)).config.image_size[0]
+        image_size = load_model(args.before).config.image_size[0]
         objects = expand_sets(args.objects)
         results = ce.score_runs(args.before, runs, objects, args.scenes, args.seed,
                                 {"robot": args.robot, "image_size": image_size}, args.proposals, options, args.workers)

@@ -28,7 +28,7 @@ from pathlib import Path
 from grasp_env.cli import run_script
 from grasp_env.config import load_config
 from learners.model.data import AUGMENTATIONS
-from learners.model.network import load_checkpoint
+from learners.model.checkpoint import load_checkpoint
 from learners.training.train import MODES, SequenceConfig, data_paths, history_table, run_sequence, single_task_values
 from learners.training.checks import data_image_size
 
@@ -107,7 +107,7 @@ def main() -> None:
         overrides = [("model.image_size", list(size)), *overrides]
     config = load_config(SequenceConfig, args.config, overrides, values=single)
     checkpoint = run_sequence(config, overwrite=args.overwrite)
-    print(history_table(load_checkpoint(checkpoint)["history"]))
+    print(history_table(load_checkpoint(checkpoint).history))
     print(f"checkpoint: {checkpoint}")
 
 

@@ -9,12 +9,11 @@ import math
 import shutil
 
 import pytest
-import torch
 
 import learners.evaluation.closed_loop as ev
 from learners.experiment.run import ExperimentConfig, rebuild_report, run_experiment
 from learners.experiment.findings import deviations
-from learners.model.network import GraspNet
+from learners.model.checkpoint import load_checkpoint, load_model
 from learners.experiment.run_comparison import compare_runs, comparison_rows, pooled_interval
 
 from test_reproduce import REPO
@@ -105,9 +104,9 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
     run_dir = run_experiment(values, collect, quiet=True)
 
     checkpoint = run_dir / "train" / "joint" / "checkpoint.pt"
-    joint = GraspNet.from_checkpoint(checkpoint)
+    joint = load_model(checkpoint)
     assert (joint.config.head, joint.config.angle_bins, joint.config.angle_harmonics) == ("conv", 16, 2)
-    assert torch.load(checkpoint, weights_only=True)["train_config"]["train"]["confidence_loss"] == "bce"
+    assert load_checkpoint(checkpoint).train_config["train"]["confidence_loss"] == "bce"
     results = json.loads((run_dir / "results.json").read_text())
     assert {c[0].head for c in calls} == {"conv"} and {(c[0].angle_bins, c[0].angle_harmonics) for c in calls} == {(16, 2)}
     assert {json.dumps(c[2], sort_keys=True) for c in calls} == {json.dumps(

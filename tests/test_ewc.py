@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import copy
-import io
 
 import pytest
 import torch
 
 from learners.model.data import GraspSceneDataset, make_loader
 from learners.continual.ewc import OnlineEWC, empirical_fisher
+from learners.model.checkpoint import load_checkpoint, save_checkpoint
 from learners.model.loss import LossWeights, grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes
@@ -103,14 +103,12 @@ def test_online_accumulation_keeps_one_anchor_and_a_decayed_fisher_sum():
     torch.testing.assert_close(ewc.anchor["head.3.bias"], model.head[-1].bias.detach())
 
 
-def test_state_dict_round_trip_through_a_weights_only_file():
+def test_state_dict_round_trip_through_a_weights_only_file(tmp_path):
     model = trained_model()
     ewc = OnlineEWC(lambda_reg=3.0, gamma=0.9)
     ewc.consolidate(model, make_loader(dataset(RED_BAR, 4, seed=1), 4, shuffle=False), loss_fn)
-    buffer = io.BytesIO()
-    torch.save(ewc.state_dict(), buffer)
-    buffer.seek(0)
-    restored = OnlineEWC.from_state_dict(torch.load(buffer, weights_only=True))
+    path = save_checkpoint(tmp_path / "model.pt", model, ewc_state=ewc.state_dict())
+    restored = OnlineEWC.from_state_dict(load_checkpoint(path).ewc.to_dict())  # read with weights_only=True
     assert (restored.lambda_reg, restored.gamma, restored.num_tasks) == (3.0, 0.9, 1)
     with torch.no_grad():
         model.head[1].weight.mul_(1.1)

@@ -10,6 +10,7 @@ import pytest
 import torch
 
 from grasp_env.conventions import canonical_theta, wrap_angle
+from learners.model.checkpoint import load_backbone, load_checkpoint, load_model, save_checkpoint
 from learners.model.network import (
     GraspNet,
     GraspNetConfig,
@@ -18,12 +19,9 @@ from learners.model.network import (
     decode_grid,
     dihedral_prediction,
     prediction_to_proposals,
-    load_backbone,
-    load_checkpoint,
     pixel_to_cell,
     preprocess_rgbd,
     proposals_to_actions,
-    save_checkpoint,
 )
 
 SMALL = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
@@ -182,10 +180,11 @@ def test_checkpoint_round_trip_gives_bit_identical_predictions(tmp_path):
     model.eval()
     x = random_images(3, seed=2)
     path = save_checkpoint(tmp_path / "model.pt", model, history=[{"task": "a", "mode": "baseline"}],
-                           train_config={"lr": 1e-3}, ewc_state={"fisher": {}, "anchor": {}})
-    state = torch.load(path, weights_only=True)  # plain dicts only
-    assert state["history"] == [{"task": "a", "mode": "baseline"}] and state["train_config"] == {"lr": 1e-3}
-    loaded = GraspNet.from_checkpoint(path).eval()
+                           train_config={"lr": 1e-3})
+    state = load_checkpoint(path)  # weights_only: plain dicts only
+    assert [record.to_dict() for record in state.history] == [{"task": "a", "mode": "baseline"}]
+    assert state.train_config == {"lr": 1e-3} and state.ewc is None
+    loaded = load_model(path).eval()
     assert loaded.config == SMALL
     assert torch.equal(loaded(x), model(x))
     backbone = load_backbone(path).eval()
@@ -196,13 +195,13 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
     path = save_checkpoint(tmp_path / "model.pt", GraspNet(SMALL))
     state = load_checkpoint(path)
     other = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 24), fcc_hidden=(32,)))
-    from learners.model.network import load_weights
+    from learners.model.checkpoint import load_weights
 
     with pytest.raises(ValueError, match=r"shape mismatches \[backbone\.6\.weight: checkpoint \(16, 16, 3, 3\) vs model \(24, 16, 3, 3\)"):
-        load_weights(other, state["model_state"])
+        load_weights(other, state.model_state)
     deeper = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32, 32)))
     with pytest.raises(ValueError, match=r"missing keys \['head\.5\.bias', 'head\.5\.weight'\], shape mismatches \[head\.3\.weight: checkpoint \(80, 32\) vs model \(32, 32\)"):
-        load_weights(deeper, state["model_state"])
+        load_weights(deeper, state.model_state)
     with pytest.raises(ValueError, match="not a GraspNet checkpoint"):
         torch.save({"weights": 1}, tmp_path / "other.pt")
         load_checkpoint(tmp_path / "other.pt")
@@ -211,7 +210,7 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
 def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(tmp_path):
     from grasp_env.store import write_dataset
     from grasp_env.testing import random_store_data
-    from learners.model.network import CHECKPOINT_VERSION, CheckpointError
+    from learners.model.checkpoint import CHECKPOINT_VERSION, CheckpointError
 
     from store_helpers import STORE_ATTRS
 
@@ -224,7 +223,7 @@ def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(t
         archive.writestr("policy.pth", b"x")
     torch.save({"weights": 1}, tmp_path / "state_dict.pt")
     path = save_checkpoint(tmp_path / "model.pt", GraspNet(SMALL))
-    state = torch.load(path, weights_only=True)
+    state = load_checkpoint(path).to_dict()
     torch.save({**state, "version": CHECKPOINT_VERSION + 1}, tmp_path / "newer.pt")
     torch.save({k: v for k, v in state.items() if k != "model_state"}, tmp_path / "truncated.pt")
     torch.save({**state, "model_config": {**state["model_config"], "kernel": 5}}, tmp_path / "other_config.pt")

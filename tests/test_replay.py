@@ -11,6 +11,7 @@ import torch
 from grasp_env.config import ConfigError
 import learners.training.train as training
 from learners.model.data import GraspSceneDataset, scenes_in_store
+from learners.model.checkpoint import load_checkpoint
 from learners.model.network import GraspNetConfig
 from learners.continual.replay import ReplayBuffer
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
@@ -93,8 +94,9 @@ def test_a_later_tasks_batches_carry_the_earlier_tasks_scenes(tmp_path, monkeypa
               "replay": {"buffer_size": 5, "per_batch": 2, "seed": 1},
               "tasks": [{"name": "bar", "mode": "baseline", "objects": ["bar"]},
                         {"name": "block", "mode": "continual", "objects": ["block"]}]}
-    history = torch.load(run_sequence(config), weights_only=True)["history"]
-    assert "replayed_scenes" not in history[0] and history[1]["replayed_scenes"] == {"bar": 5}
+    history = load_checkpoint(run_sequence(config)).history
+    assert history[0].replayed_scenes is None and history[1].replayed_scenes == {"bar": 5}
+    assert "replayed_scenes" not in history[0].to_dict()
     assert len(seen) == 4  # only the second task's 8 scenes (batches of 2) are joined by replayed ones
     assert all(own == 2 and len(extra) in (1, 2) for own, extra in seen)
     stored = {name: GraspSceneDataset(scenes_in_store([tmp_path / f"{name}.h5"]), CONFIG) for name in ("bar", "block")}
@@ -118,8 +120,8 @@ def test_a_run_from_a_checkpoint_replays_the_checkpoints_own_tasks(tmp_path):
     more = {**base, "output_dir": str(tmp_path / "more"), "model": None, "init_checkpoint": str(checkpoint),
             "replay": {"buffer_size": 4, "per_batch": 1}, "tasks": [{"name": "block", "mode": "continual",
                                                                      "objects": ["block"]}]}
-    history = torch.load(run_sequence(more), weights_only=True)["history"]
-    assert history[-1]["replayed_scenes"] == {"bar": 4}
+    history = load_checkpoint(run_sequence(more)).history
+    assert history[-1].replayed_scenes == {"bar": 4}
     (tmp_path / "bar.h5").unlink()
     with pytest.raises(ConfigError, match=r"replay: the stores of the checkpoint's task 'bar' are not found"):
         run_sequence({**more, "output_dir": str(tmp_path / "gone")})

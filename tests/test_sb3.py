@@ -20,7 +20,8 @@ from grasp_env.conventions import FAILURE_REASONS
 from grasp_env.envs.reference_grasps import reference_grasp_action
 import learners.rl.agents as rl
 from learners.evaluation.closed_loop import NO_PROPOSAL, TrialRunner, make_heldout_scenes
-from learners.model.network import GraspNet, GraspNetConfig, preprocess_rgbd, save_checkpoint
+from learners.model.checkpoint import save_checkpoint
+from learners.model.network import GraspNet, GraspNetConfig, preprocess_rgbd
 
 SIZE = 36  # the smallest image SB3's NatureCNN takes
 OBJECTS = ["box", "cylinder"]

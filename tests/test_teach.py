@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 import torch
 
-from learners.model.network import GraspNetConfig, load_checkpoint
+from learners.model.checkpoint import load_checkpoint
+from learners.model.network import GraspNetConfig
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
 from learners.training.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries, proposal_note
 from learners.training.train import run_sequence
@@ -80,19 +81,19 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
     before = load_checkpoint(checkpoint)
 
     # the new object was taught as one continual task from the checkpoint, with its own history and Fisher
-    assert [h["task"] for h in state["history"]] == ["base", "box", "teach_little_block"]
-    assert state["history"][-1]["objects"] == [key] and state["history"][-1]["mode"] == "continual"
-    assert state["ewc"]["num_tasks"] == 3
-    for name, value in before["model_state"].items():
+    assert [h.name for h in state.history] == ["base", "box", "teach_little_block"]
+    assert state.history[-1].objects == (key,) and state.history[-1].mode == "continual"
+    assert state.ewc.num_tasks == 3
+    for name, value in before.model_state.items():
         if name.startswith("backbone."):
-            assert torch.equal(state["model_state"][name], value), name  # the CNN stays frozen
-    assert any(not torch.equal(state["model_state"][n], v) for n, v in before["model_state"].items()
+            assert torch.equal(state.model_state[name], value), name  # the CNN stays frozen
+    assert any(not torch.equal(state.model_state[n], v) for n, v in before.model_state.items()
                if n.startswith("head."))
     # in the checkpoint's own settings: augmentation, validation fraction, EWC, its last continual task's epochs
-    settings = state["train_config"]
+    settings = state.train_config
     assert settings["data"]["augment"] == "dihedral" and settings["data"]["val_fraction"] == 0.25
     assert settings["ewc"] == {"lambda_reg": 50.0, "gamma": 0.9}
-    assert state["history"][-1]["epochs"] == 2
+    assert state.history[-1].epochs == 2
 
     # the new object and the old ones, on the same held-out scenes before and after
     scores = json.loads((out / "scores.json").read_text())
@@ -107,7 +108,7 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
 
     # the new checkpoint records where its user object is, so it can be taught (and evaluated) again from itself
     block = str(tmp_path / "little_block.obj")
-    assert state["history"][-1]["env_kwargs"][0]["objects"] == [block]
+    assert state.history[-1].env_kwargs[0]["objects"] == [block]
     assert old_object_entries([key, "bar"], state) == [block, "bar"]
     (tmp_path / "little_block.obj").write_text(BLOCK_OBJ.replace("0.06", "0.07"))  # edited: another object
     with pytest.raises(TeachError, match=rf"objects \['{key}'\] are neither built-in .* --old-objects"):

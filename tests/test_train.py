@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import itertools
 import subprocess
 import sys
@@ -16,7 +17,8 @@ import yaml
 from learners.model.data import GraspSceneDataset
 from learners.continual.ewc import OnlineEWC
 from learners.model.loss import build_targets, stack_targets
-from learners.model.network import GraspNet, GraspNetConfig, load_checkpoint
+from learners.model.checkpoint import load_checkpoint
+from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
 from learners.training.train import (
     LOG_FIELDS,
@@ -145,12 +147,12 @@ def test_confidence_metrics_score_each_labelled_trial_by_its_cell():
 def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores, tmp_path):
     checkpoint = run_sequence(sequence_dict(stores, tmp_path / "run"))
     assert checkpoint == tmp_path / "run" / "checkpoint.pt"
-    state = torch.load(checkpoint, weights_only=True)
-    assert [h["task"] for h in state["history"]] == ["base", "block"]
-    assert [h["mode"] for h in state["history"]] == ["baseline", "continual"]
-    assert state["history"][1]["objects"] == ["block"] and state["history"][1]["train_scenes"] == 8
-    assert state["ewc"]["num_tasks"] == 2 and set(state["ewc"]["fisher"]) == set(state["ewc"]["anchor"])
-    assert all(k.startswith("head.") for k in state["ewc"]["fisher"])
+    state = load_checkpoint(checkpoint)
+    assert [h.name for h in state.history] == ["base", "block"]
+    assert [h.mode for h in state.history] == ["baseline", "continual"]
+    assert state.history[1].objects == ("block",) and state.history[1].train_scenes == 8
+    assert state.ewc.num_tasks == 2 and set(state.ewc.fisher) == set(state.ewc.anchor)
+    assert all(k.startswith("head.") for k in state.ewc.fisher)
     assert sorted(p.name for p in (tmp_path / "run" / "tasks").iterdir()) == ["01_base.pt", "02_block.pt"]
     with open(tmp_path / "run" / "metrics.csv") as f:
         rows = list(csv.DictReader(f))
@@ -169,10 +171,11 @@ def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores,
     more.update(model=None, init_checkpoint=str(checkpoint),
                 tasks=[{"name": "bar_again", "mode": "continual", "objects": ["bar"], "epochs": 1}])
     second = load_checkpoint(run_sequence(more))
-    assert [h["task"] for h in second["history"]] == ["base", "block", "bar_again"]
-    assert second["ewc"]["num_tasks"] == 3
+    assert [h.name for h in second.history] == ["base", "block", "bar_again"]
+    assert repr(second.history[:2]) == repr(state.history)  # the checkpoint's own records, continued unchanged
+    assert second.ewc.num_tasks == 3
     for key, value in model.backbone.state_dict().items():
-        assert torch.equal(second["model_state"][f"backbone.{key}"], value)
+        assert torch.equal(second.model_state[f"backbone.{key}"], value)
 
     # a mismatched architecture is refused with the offending keys
     mismatched = dict(more, model={**CONFIG.to_dict(), "fcc_hidden": [16]}, output_dir=str(tmp_path / "bad"))
@@ -183,8 +186,8 @@ def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores,
 def test_runs_are_repeatable_with_a_seed(stores, tmp_path):
     first = load_checkpoint(run_sequence(sequence_dict(stores, tmp_path / "a")))
     second = load_checkpoint(run_sequence(sequence_dict(stores, tmp_path / "b")))
-    for key, value in first["model_state"].items():
-        assert torch.equal(value, second["model_state"][key]), key
+    for key, value in first.model_state.items():
+        assert torch.equal(value, second.model_state[key]), key
 
 
 def test_config_files_parse_and_unknown_keys_are_rejected(stores, tmp_path):
@@ -225,8 +228,8 @@ def test_training_script_single_tasks_from_the_command_line(stores, tmp_path):
     assert result.returncode == 0, result.stderr
     assert "block" in result.stdout and "checkpoint:" in result.stdout
     state = load_checkpoint(tmp_path / "cli_block" / "checkpoint.pt")
-    assert [h["task"] for h in state["history"]] == ["base", "block"]
-    assert state["ewc"]["lambda_reg"] == 50.0  # carried over from the first run
+    assert [h.name for h in state.history] == ["base", "block"]
+    assert state.ewc.lambda_reg == 50.0  # carried over from the first run
     result = run("--mode", "baseline")
     assert result.returncode != 0 and "--mode needs --data" in result.stderr
 
@@ -241,11 +244,11 @@ def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_it
     result = run("--output-dir", "first")
     assert result.returncode == 0, result.stderr
     checkpoint = tmp_path / "first" / "checkpoint.pt"
-    assert load_checkpoint(checkpoint)["model_config"]["image_size"] == [32, 32]
+    assert load_checkpoint(checkpoint).model_config.image_size == (32, 32)
     # a conv head whose grid fits only the data's size (8 x 8 cells at 32 px; 32 x 32 at the default 128)
     result = run("--output-dir", "conv", "--set", "model.head=conv", "--set", "model.grid_size=8")
     assert result.returncode == 0, result.stderr
-    assert load_checkpoint(tmp_path / "conv" / "checkpoint.pt")["model_config"]["image_size"] == [32, 32]
+    assert load_checkpoint(tmp_path / "conv" / "checkpoint.pt").model_config.image_size == (32, 32)
     before = checkpoint.read_bytes()
     result = run("--output-dir", "first", "--set", "train.seed=5")
     assert result.returncode == 2 and result.stderr.startswith("error: output folder first already holds a "
@@ -275,9 +278,9 @@ def test_a_task_from_a_checkpoint_takes_its_own_settings_unless_given(stores, tm
     assert given.data.augment == "rotations" and given.ewc.lambda_reg == 0.0 and given.tasks[0].epochs == 4
 
     # a checkpoint written before the data settings were recorded: their defaults, and a warning naming them
-    old = torch.load(checkpoint, weights_only=True)
-    del old["train_config"]["data"]
-    torch.save(old, tmp_path / "old.pt")
+    state = load_checkpoint(checkpoint)
+    old = dataclasses.replace(state, train_config={k: v for k, v in state.train_config.items() if k != "data"})
+    old.save(tmp_path / "old.pt")
     with pytest.warns(UserWarning, match=r"does not record \['data.augment', 'data.val_fraction'\]"):
         values_old = single_task_values("continual", "more", ["bar"], None, tmp_path / "old.pt")
     assert load_config(SequenceConfig, None, values=values_old).data.augment is False
@@ -301,6 +304,6 @@ def test_a_user_objects_task_is_the_same_however_its_path_is_spelled(tmp_path, m
                       tasks=[{"name": "block", "mode": "baseline", "objects": [spelling], "epochs": 1}])
         runs[spelling] = load_checkpoint(run_sequence(values))
     for state in runs.values():
-        assert state["history"][0]["objects"] == [key] and state["history"][0]["train_scenes"] == 5
-        for name, value in state["model_state"].items():  # the same scenes, split and seed: the same weights
-            assert torch.equal(value, runs["block.obj"]["model_state"][name]), name
+        assert state.history[0].objects == (key,) and state.history[0].train_scenes == 5
+        for name, value in state.model_state.items():  # the same scenes, split and seed: the same weights
+            assert torch.equal(value, runs["block.obj"].model_state[name]), name

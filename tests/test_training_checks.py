@@ -12,7 +12,8 @@ import pytest
 
 from grasp_env.store import CollectionWriter, TrialTable, write_dataset
 from grasp_env.testing import random_scene_record, random_store_data
-from learners.model.network import GraspNetConfig, load_checkpoint
+from learners.model.checkpoint import load_checkpoint
+from learners.model.network import GraspNetConfig
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
 from learners.training.train import run_sequence
 from learners.training.checks import OutputDirError, TrainingDataError, claim_output_dir, data_image_size
@@ -74,7 +75,7 @@ def test_without_an_output_folder_each_run_gets_a_fresh_one(bar_store, tmp_path,
     first = run_sequence(one_task([bar_store], None))
     second = run_sequence(one_task([bar_store], None))
     assert first == Path("runs/train/tiny/checkpoint.pt") and second == Path("runs/train/tiny_2/checkpoint.pt")
-    assert load_checkpoint(second)["train_config"]["output_dir"] == "runs/train/tiny_2"
+    assert load_checkpoint(second).train_config["output_dir"] == "runs/train/tiny_2"
     assert first.is_file() and second.is_file()
 
 

@@ -17,7 +17,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 import learners.evaluation.closed_loop as ev
-from learners.model.network import GraspNet, load_checkpoint
+from learners.model.checkpoint import Checkpoint, load_checkpoint, load_model, trained_objects
 
 
 def run_task_checkpoints(run_dir: str | Path) -> list[Path]:
@@ -26,11 +26,6 @@ def run_task_checkpoints(run_dir: str | Path) -> list[Path]:
     if not paths:
         raise ValueError(f"{run_dir}: expected a training run's folder with tasks/NN_<name>.pt checkpoints, found none")
     return paths
-
-
-def trained_objects(history: Sequence[Mapping[str, Any]]) -> list[str]:
-    """The objects a task history trained on, in the order its tasks first taught them."""
-    return list(dict.fromkeys(name for record in history for name in record.get("objects", [])))
 
 
 def learned_rows(objects: Sequence[str], before: Sequence[str], run_tasks: Sequence[Sequence[str]]) -> list[int]:
@@ -56,23 +51,23 @@ def score_runs(before: str | Path, runs: Mapping[str, str | Path], objects: Sequ
     success@1..k and :func:`learners.evaluation.closed_loop.continual_metrics` at success@1 and success@k."""
     options = dict(options or {})
     start = load_checkpoint(before)
-    before_objects = trained_objects(start["history"])
+    before_objects = trained_objects(start.history)
     scenes = ev.make_heldout_scenes(list(objects), scenes_per_object, seed, env_kwargs)
     results: dict[str, Any] = {"before": str(before), "objects": list(objects), "scenes_per_object": scenes_per_object,
                                "seed": seed, "proposals": proposals, "runs": {}}
     with ev.TrialRunner({**env_kwargs, "objects": list(objects)}, workers) as runner:
-        def scores(state: Mapping[str, Any]) -> dict[str, Any]:
-            outcomes = ev.evaluate_network(runner, GraspNet.from_checkpoint(state), scenes, proposals, **options)
+        def scores(state: Checkpoint) -> dict[str, Any]:
+            outcomes = ev.evaluate_network(runner, load_model(state), scenes, proposals, **options)
             return ev.per_object_scores(outcomes, proposals, objects)
 
         first_row = scores(start)
         for label, run_dir in runs.items():
             states = [load_checkpoint(path) for path in run_task_checkpoints(run_dir)]
-            history = states[-1]["history"]
+            history = states[-1].history
             own = history[len(history) - len(states):]  # the tasks this run added
-            learned_at = learned_rows(objects, before_objects, [record["objects"] for record in own])
+            learned_at = learned_rows(objects, before_objects, [record.objects or () for record in own])
             rows = [first_row, *(scores(state) for state in states)]
-            results["runs"][label] = {"run": str(run_dir), "tasks": [record["task"] for record in own],
+            results["runs"][label] = {"run": str(run_dir), "tasks": [record.name for record in own],
                                       "learned_at": learned_at, "rows": rows,
                                       **continual_summary(rows, objects, learned_at, proposals)}
     return results

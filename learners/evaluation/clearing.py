@@ -36,6 +36,7 @@ from grasp_env.collection.workers import DriveStats, EnvSpec, WorkerPool, run_al
 from learners.evaluation.closed_loop import check_disjoint, store_scene_keys, wilson_interval
 
 if TYPE_CHECKING:
+    from learners.model.checkpoint import Checkpoint
     from learners.model.network import GraspNet
 
 
@@ -150,11 +151,11 @@ class ClearingNetworkPolicy:
     over the 8 symmetries of the image (test-time augmentation, :meth:`learners.model.network.GraspNet.predict`); with
     ``avoid_failed`` the most confident proposal that is no near copy of a grasp failed since the last success
     (:class:`grasp_env.collection.policies.FailedGraspAvoidance`; the threshold applies to it). Holds
-    the checkpoint (a plain dict of tensors,
-    :func:`learners.model.network.load_checkpoint`), so it pickles to workers anywhere; the network is built on first use
+    the checkpoint (a :class:`learners.model.checkpoint.Checkpoint` of tensors and plain values, or a mapping with its
+    ``model_config`` and ``model_state``), so it pickles to workers anywhere; the network is built on first use
     with one torch thread."""
 
-    checkpoint: Mapping[str, Any]
+    checkpoint: Checkpoint | Mapping[str, Any]
     threshold: float = 0.5
     symmetries: bool = False
     avoid_failed: FailedGraspAvoidance | None = None
@@ -179,10 +180,10 @@ class ClearingNetworkPolicy:
         if self._model is None:
             import torch
 
-            from learners.model.network import GraspNet
+            from learners.model.checkpoint import load_model
 
             torch.set_num_threads(1)
-            self._model = GraspNet.from_checkpoint(self.checkpoint).eval()
+            self._model = load_model(self.checkpoint).eval()
         return self._model
 
     def describe(self) -> dict[str, Any]:

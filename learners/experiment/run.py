@@ -47,7 +47,8 @@ from grasp_env.collection.workers import check_backend
 import learners.evaluation.closed_loop as ev
 from learners.model.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
 from learners.experiment.findings import add_findings
-from learners.model.network import GraspNet, GraspNetConfig, load_backbone
+from learners.model.checkpoint import load_backbone, load_checkpoint, load_model
+from learners.model.network import GraspNet, GraspNetConfig
 from learners.experiment.pictures import compute_pictures
 from learners.experiment.provenance import data_key, machine, versions
 from learners.experiment.report import read_results, write_report
@@ -411,7 +412,7 @@ class _Context:
         return [s for s in self.scenes if s.object_name in objects]
 
     def evaluate_checkpoint(self, path: Path, objects: Sequence[str]) -> tuple[dict, list[ev.SceneOutcome]]:
-        model = GraspNet.from_checkpoint(path)
+        model = load_model(path)
         return self.evaluate_model(model, objects)
 
     def evaluate_model(self, model: GraspNet, objects: Sequence[str]) -> tuple[dict, list[ev.SceneOutcome]]:
@@ -627,7 +628,7 @@ def _run_strategy(ctx: _Context, strategy: str) -> list[Path]:
     base, rest, tasks = _strategy_tasks(config, strategy)
     with ctx.log.stage(f"{label} training"):
         final = run_sequence(_sequence_dict(ctx, label, tasks), **PIPELINE_TRAINING)
-    history = torch.load(final, weights_only=True)["history"]
+    history = [record.to_dict() for record in load_checkpoint(final).history]
     ctx.results["training"][label] = history
     checkpoints = _task_checkpoints(final.parent, len(tasks))
     objects = [*base, *rest]
@@ -652,7 +653,7 @@ def _run_naive(ctx: _Context, strategy: str, baseline_checkpoint: Path) -> None:
     with ctx.log.stage(f"{label} training"):
         final = run_sequence(_sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0, init_checkpoint=baseline_checkpoint),
                              **PIPELINE_TRAINING)
-    ctx.results["training"][label] = torch.load(final, weights_only=True)["history"][1:]
+    ctx.results["training"][label] = [record.to_dict() for record in load_checkpoint(final).history][1:]
     checkpoints = _task_checkpoints(final.parent, len(tasks) - 1)
     objects = [*base, *rest]
     rows = [ctx.results["continual"][f"strategy_{strategy}"]["rows"][0]]  # the shared baseline checkpoint
@@ -679,7 +680,7 @@ def _train_and_evaluate(ctx: _Context, label: str, task: dict[str, Any], init_ch
     held-out scenes of every object."""
     with ctx.log.stage(f"{label} training"):
         final = run_sequence(_sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint), **PIPELINE_TRAINING)
-    ctx.results["training"][label] = torch.load(final, weights_only=True)["history"]
+    ctx.results["training"][label] = [record.to_dict() for record in load_checkpoint(final).history]
     with ctx.log.stage(f"{label} evaluation"):
         table, outcomes = ctx.evaluate_checkpoint(final, ctx.config.all_objects)
     ctx.results["methods"][label] = table
@@ -701,7 +702,7 @@ def _run_arm_check(ctx: _Context) -> int:
     with ctx.log.stage("UR-10 arm check"), ev.TrialRunner(env_kwargs, pool=ctx.runner.pool) as arm:
         for label in labels:
             objects = ev.table_objects(ctx.results["methods"][label])
-            model = GraspNet.from_checkpoint(ctx.final_checkpoints[label])
+            model = load_model(ctx.final_checkpoints[label])
             outcomes = ev.evaluate_network(arm, model, ctx.scenes_of(objects), k, **config.evaluation.proposal_options())
             free = {(o["object"], o["number"]): ev.SceneOutcome.from_dict(o) for o in ctx.results["outcomes"][label]}
             same = [free[(o.object_name, o.number)].first_success == o.first_success for o in outcomes]
@@ -762,7 +763,7 @@ def _run_generated(ctx: _Context) -> int:
         scenes = ev.make_heldout_scenes(objects, spec.scenes_per_object, config.evaluation.seed, env_kwargs)
         out["disjoint_from_training"] = ev.check_heldout_against_training(scenes, [ctx.store])
         for label in spec.methods:
-            model = GraspNet.from_checkpoint(ctx.final_checkpoints[label])
+            model = load_model(ctx.final_checkpoints[label])
             outcomes = ev.evaluate_network(runner, model, scenes, k, **config.evaluation.proposal_options())
             out["methods"][label] = ev.per_object_scores(outcomes, k, objects)
             out["outcomes"][label] = [o.to_dict() for o in outcomes]
@@ -785,7 +786,6 @@ def _run_clutter(ctx: _Context) -> None:
     from grasp_env.objects.resolve import set_members
     from learners.evaluation.clearing import (BENCHMARK_HEADER, ClearingNetworkPolicy, baseline_policies, check_rounds_held_out,
                                    draw_round, run_benchmark)
-    from learners.model.network import load_checkpoint
 
     config, spec = ctx.config, ctx.config.clutter
     if not spec.rounds:

@@ -22,34 +22,21 @@ fills most of a top-down image) and ``depth_scale`` defaults to 0.05 m, so a 5 c
 from __future__ import annotations
 
 import math
-import warnings
-import zipfile
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 import torch
 from torch import nn
 
-from grasp_env.config import ConfigError, build
+from grasp_env.config import build
 from grasp_env.conventions import near_grasps, wrap_angle
-from grasp_env.errors import UserError
 
 THETA_ENCODINGS = ("direct", "cos_sin")
 HEADS = ("fcc", "conv")
 RGB_MEAN = 0.5
 RGB_STD = 0.25
 DEFAULT_DEPTH_SCALE = 0.05
-CHECKPOINT_FORMAT = "grasp-features/graspnet"
-CHECKPOINT_VERSION = 1
-#: What a checkpoint is, for error messages.
-CHECKPOINT_EXPECTED = (f"a GraspNet checkpoint (format {CHECKPOINT_FORMAT!r}, version {CHECKPOINT_VERSION}, written "
-                       "by learners.model.network.save_checkpoint, e.g. runs/train/<run>/checkpoint.pt)")
-
-
-class CheckpointError(UserError):
-    """A file that is not a GraspNet checkpoint of this version, or whose weights do not fit the model."""
 
 
 @dataclass(frozen=True)
@@ -430,14 +417,6 @@ class GraspNet(nn.Module):
         """:meth:`propose` from uint8 RGB and metric depth (one image or a batch)."""
         return self.propose(self.preprocess(rgb, depth), top_k, symmetries, min_distance_px, min_angle)
 
-    @classmethod
-    def from_checkpoint(cls, checkpoint: str | Path | Mapping[str, Any], map_location: str = "cpu") -> "GraspNet":
-        """Rebuild the network saved by :func:`save_checkpoint`."""
-        state = checkpoint if isinstance(checkpoint, Mapping) else load_checkpoint(checkpoint, map_location)
-        model = cls(GraspNetConfig.from_dict(state["model_config"]))
-        load_weights(model, state["model_state"])
-        return model
-
     def _device(self) -> torch.device:
         return next(self.parameters()).device
 
@@ -557,125 +536,3 @@ def proposals_to_actions(proposals: Sequence[GraspProposal], image_size: tuple[i
     if actions.size and (np.abs(actions) > 1.0 + 1e-6).any():
         raise ValueError(f"proposals fall outside the image {width} x {height}: {actions[np.abs(actions).max(1) > 1]}")
     return actions
-
-
-# --------------------------------------------------------------------------------------------
-# Checkpoints: plain dicts of tensors and Python values, loadable with torch.load(weights_only=True)
-# --------------------------------------------------------------------------------------------
-
-
-def check_state_dict(module: nn.Module, state: Mapping[str, torch.Tensor], what: str = "model") -> None:
-    """Raise ValueError naming the missing, unexpected and wrongly shaped keys if ``state`` does not
-    fit ``module``."""
-    own = module.state_dict()
-    missing = sorted(set(own) - set(state))
-    unexpected = sorted(set(state) - set(own))
-    shapes = [f"{k}: checkpoint {tuple(state[k].shape)} vs {what} {tuple(own[k].shape)}"
-              for k in own if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
-    if missing or unexpected or shapes:
-        parts = []
-        if missing:
-            parts.append(f"missing keys {missing}")
-        if unexpected:
-            parts.append(f"unexpected keys {unexpected}")
-        if shapes:
-            parts.append("shape mismatches [" + "; ".join(shapes) + "]")
-        raise CheckpointError(f"checkpoint weights do not match the {what} architecture: " + ", ".join(parts))
-
-
-def load_weights(module: nn.Module, state: Mapping[str, torch.Tensor], what: str = "model") -> None:
-    """``module.load_state_dict(state)`` after :func:`check_state_dict`."""
-    check_state_dict(module, state, what)
-    module.load_state_dict(state)
-
-
-def save_checkpoint(
-    path: str | Path,
-    model: GraspNet,
-    *,
-    ewc_state: Mapping[str, Any] | None = None,
-    train_config: Mapping[str, Any] | None = None,
-    history: Sequence[Mapping[str, Any]] = (),
-) -> Path:
-    """Write weights, model config, training config, task history and EWC state (Fisher, anchor)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    payload = {
-        "format": CHECKPOINT_FORMAT,
-        "version": CHECKPOINT_VERSION,
-        "model_config": model.config.to_dict(),
-        "model_state": {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
-        "train_config": dict(train_config or {}),
-        "history": [dict(h) for h in history],
-        "ewc": dict(ewc_state) if ewc_state is not None else None,
-    }
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    torch.save(payload, tmp)
-    tmp.replace(path)
-    return path
-
-
-def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Read a checkpoint written by :func:`save_checkpoint`, only ever with ``torch.load(weights_only=True)``.
-    A missing file is a FileNotFoundError; anything but a GraspNet checkpoint of this version (another file, a
-    pickled module, another format or version, a model config this code does not know) a CheckpointError."""
-    path = Path(path)
-    if not path.is_file():
-        raise FileNotFoundError(f"no checkpoint at {path}" + (" (a folder)" if path.is_dir() else ""))
-    try:
-        with warnings.catch_warnings():  # torch's notes on pickle protocols: the error below says it all
-            warnings.simplefilter("ignore")
-            state = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception:  # noqa: BLE001 - whatever torch.load cannot read as tensors and plain values is no checkpoint
-        # torch's own message advises weights_only=False, an unsafe load of a file of unknown origin: not passed on
-        kind = _non_torch_kind(path)
-        raise CheckpointError(f"{path} is not {CHECKPOINT_EXPECTED}: " + (
-            f"{kind}, not a torch file" if kind else "it is a pickle that torch's safe loader (weights_only=True) "
-            "refuses: it holds more than tensors and plain values (a whole pickled module?) or was not written by "
-            "torch.save; this code never unpickles such a file, which could run any code")) from None
-    if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        held = f"a dict of keys {sorted(map(str, state))[:8]}" if isinstance(state, dict) else f"a {type(state).__name__}"
-        raise CheckpointError(f"{path} is not {CHECKPOINT_EXPECTED}: it is a torch file holding {held}")
-    if state.get("version") != CHECKPOINT_VERSION:
-        raise CheckpointError(f"{path} is a GraspNet checkpoint of version {state.get('version')!r}; this code reads "
-                              f"version {CHECKPOINT_VERSION}")
-    missing = [k for k in ("model_config", "model_state", "history") if k not in state]
-    if missing:
-        raise CheckpointError(f"{path} is a truncated GraspNet checkpoint: it lacks {missing}")
-    try:
-        GraspNetConfig.from_dict(state["model_config"])
-    except ConfigError as err:
-        raise CheckpointError(f"{path}: its model config does not fit this version's GraspNetConfig ({err})") from None
-    return state
-
-
-def _non_torch_kind(path: Path) -> str | None:
-    """What a file seems to be from its first bytes, in words; None for a torch file (a zip holding a data.pkl)
-    or a pickle."""
-    with open(path, "rb") as f:
-        head = f.read(8)
-    if not head:
-        return "the file is empty"
-    if head.startswith(b"\x89HDF"):
-        return "it is an HDF5 file (a grasp store? stores go to --data or --training-data)"
-    if zipfile.is_zipfile(path):
-        with zipfile.ZipFile(path) as archive:
-            if any(name.endswith("data.pkl") for name in archive.namelist()):
-                return None
-        return "it is a zip archive (an SB3 agent's model.zip?)"
-    if head[0] == 0x80:  # the PROTO opcode that starts every pickle of protocol 2 or later
-        return None
-    if all(32 <= b < 127 or b in b"\t\r\n" for b in head):
-        return "it is a text file"
-    return "it is a file of another kind"
-
-
-def load_backbone(checkpoint: str | Path | Mapping[str, Any], map_location: str = "cpu") -> Backbone:
-    """Only the CNN (the Grasping Features extractor) of a checkpoint, e.g. for an SB3 features
-    extractor. ``backbone.config`` holds the architecture; ``backbone.output_shape`` the feature shape."""
-    state = checkpoint if isinstance(checkpoint, Mapping) else load_checkpoint(checkpoint, map_location)
-    backbone = Backbone(GraspNetConfig.from_dict(state["model_config"]))
-    prefix = "backbone."
-    weights = {k[len(prefix):]: v for k, v in state["model_state"].items() if k.startswith(prefix)}
-    load_weights(backbone, weights, "backbone")
-    return backbone

@@ -27,7 +27,8 @@ import torch
 from torch import nn
 from torch.nn import functional as F
 
-from learners.model.network import Backbone, GraspNet, GraspNetConfig, load_weights, preprocess_rgbd
+from learners.model.checkpoint import load_weights
+from learners.model.network import Backbone, GraspNet, GraspNetConfig, preprocess_rgbd
 
 
 @dataclass(frozen=True)

@@ -63,7 +63,8 @@ from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID
 from grasp_env.errors import UserError
 from learners.evaluation.closed_loop import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
                                make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
-from learners.model.network import load_backbone, load_checkpoint, preprocess_rgbd
+from learners.model.checkpoint import load_backbone, load_checkpoint
+from learners.model.network import preprocess_rgbd
 
 #: ``gymnasium.make_vec(..., vector_kwargs=SAME_STEP_VECTOR_KWARGS)``: every vector step is a grasp trial.
 SAME_STEP_VECTOR_KWARGS = {"autoreset_mode": AutoresetMode.SAME_STEP}
@@ -235,7 +236,7 @@ def grasping_policy_kwargs(checkpoint: str | Path, fine_tune: bool = False, feat
 
 def checkpoint_image_size(checkpoint: str | Path) -> tuple[int, int]:
     """The image size ``(H, W)`` a GraspNet checkpoint was trained on."""
-    return tuple(int(s) for s in load_checkpoint(checkpoint)["model_config"]["image_size"])
+    return tuple(int(s) for s in load_checkpoint(checkpoint).model_config.image_size)
 
 
 # --------------------------------------------------------------------------------------------

@@ -17,7 +17,7 @@ from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
 from learners.evaluation.closed_loop import (MAX_PROPOSALS, TrialRunner, check_heldout_against_training, evaluate_network,
                                make_heldout_scenes)
 from learners.experiment.figures import Curve, plot_learning_curves
-from learners.model.network import GraspNet
+from learners.model.checkpoint import load_model
 from learners.experiment.provenance import machine, versions
 from learners.rl.agents import RLConfig, evaluate_random_policy, measure_env_throughput, scores_record, train_agent
 from learners.training.train import PIPELINE_TRAINING, run_sequence
@@ -177,7 +177,7 @@ def run_comparison(config: ComparisonConfig, collect: CollectFn, log: Callable[[
             trained = _train_supervised(config, collect, f"simple_{budget}", objects, per_object,
                                         config.supervised_image_size)
             disjoint = check_heldout_against_training(scenes_sup, [trained["store"]])
-            model = GraspNet.from_checkpoint(trained["checkpoint"])
+            model = load_model(trained["checkpoint"])
             outcomes = evaluate_network(runner, model, scenes_sup, config.k)
             points.append({"budget": budget, "trials": per_object * len(objects),
                            "train_seconds": trained["collect_seconds"] + trained["train_seconds"],

@@ -24,7 +24,8 @@ import torch
 
 from grasp_env.conventions import pixel_to_action
 from grasp_env.collection.policies import QuasiRandomPolicy, camera_inputs, observation_rgb
-from learners.model.network import GraspNet, GraspNetConfig, load_weights, prediction_to_proposals
+from learners.model.checkpoint import Checkpoint, load_weights
+from learners.model.network import GraspNet, GraspNetConfig, prediction_to_proposals
 
 JITTERS = ("none", "cell")
 
@@ -32,8 +33,8 @@ JITTERS = ("none", "cell")
 class NetworkPolicy:
     """A GraspNet checkpoint as an exploring grasp policy (see the module docstring).
 
-    :param checkpoint: a checkpoint as :func:`learners.model.network.load_checkpoint` returns it (or any mapping with
-        ``model_config`` and ``model_state``).
+    :param checkpoint: a checkpoint as :func:`learners.model.checkpoint.load_checkpoint` returns it (or any mapping
+        with ``model_config`` and ``model_state``).
     :param top_m: the number of best candidates the grasp is drawn from (1: always the best).
     :param temperature: of the softmax over their confidences (> 0).
     :param explore: the probability of a quasi-random grasp instead.
@@ -42,7 +43,7 @@ class NetworkPolicy:
     :param min_distance_px: see :func:`learners.model.network.prediction_to_proposals`.
     """
 
-    def __init__(self, checkpoint: Mapping[str, Any], top_m: int = 8, temperature: float = 0.1, explore: float = 0.1,
+    def __init__(self, checkpoint: Checkpoint | Mapping[str, Any], top_m: int = 8, temperature: float = 0.1, explore: float = 0.1,
                  jitter: str = "cell", symmetries: bool = False, min_distance_px: float = 0.0) -> None:
         if isinstance(top_m, bool) or not isinstance(top_m, int) or top_m < 1:
             raise ValueError(f"top_m: expected an int >= 1, got {top_m!r}")
@@ -52,11 +53,15 @@ class NetworkPolicy:
             raise ValueError(f"explore: expected a probability in [0, 1], got {explore!r}")
         if jitter not in JITTERS:
             raise ValueError(f"jitter: expected one of {JITTERS}, got {jitter!r}")
-        if "model_config" not in checkpoint or "model_state" not in checkpoint:
-            raise ValueError("checkpoint: expected a mapping with 'model_config' and 'model_state' "
-                             "(as learners.model.network.load_checkpoint returns)")
-        self.model_config = dict(checkpoint["model_config"])
-        self.model_state = {k: v.detach().cpu().clone() for k, v in checkpoint["model_state"].items()}
+        if isinstance(checkpoint, Checkpoint):
+            model_config, model_state = checkpoint.model_config.to_dict(), checkpoint.model_state
+        elif isinstance(checkpoint, Mapping) and "model_config" in checkpoint and "model_state" in checkpoint:
+            model_config, model_state = checkpoint["model_config"], checkpoint["model_state"]
+        else:
+            raise ValueError("checkpoint: expected a Checkpoint (as learners.model.checkpoint.load_checkpoint returns) "
+                             "or a mapping with 'model_config' and 'model_state'")
+        self.model_config = dict(model_config)
+        self.model_state = {k: v.detach().cpu().clone() for k, v in model_state.items()}
         self.top_m, self.temperature, self.explore = top_m, float(temperature), float(explore)
         self.jitter, self.symmetries, self.min_distance_px = jitter, bool(symmetries), float(min_distance_px)
         self.quasi_random = QuasiRandomPolicy()

@@ -33,7 +33,8 @@ from grasp_env.collection.spec import CollectFn, CollectionSpec, check_int
 from grasp_env.config import load_config
 from grasp_env.errors import UserError
 import learners.evaluation.closed_loop as ev
-from learners.model.network import GraspNet, load_checkpoint
+from learners.model.checkpoint import (Checkpoint, TaskRecord, load_checkpoint, load_model, trained_datasets,
+                                      trained_objects)
 from learners.training.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values
 from learners.training.checks import TRAINING_OUTPUTS, OutputDirError, remove_outputs, store_env_kwargs
 
@@ -135,9 +136,9 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     """Teach ``spec.checkpoint`` the objects ``spec.objects`` (see the module docstring) with the collector
     ``collect`` (``grasp_env.collection.collector.collect``); ``log`` is told each step."""
     state = load_checkpoint(spec.checkpoint)
-    model = GraspNet.from_checkpoint(state)
+    model = load_model(state)
     (new_entries, new_keys), (old_entries, old_keys) = teaching_objects(spec, state)
-    robot = spec.robot or checkpoint_robot(state["history"])
+    robot = spec.robot or checkpoint_robot(state.history)
     request = {**spec.request(), "object_keys": new_keys}  # a user object however its path is spelled
     output = claim_teach_dir(Path(spec.output_dir), request, overwrite, log)
 
@@ -153,11 +154,11 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     check_sequence_data(config)  # e.g. no successful trial of a new object: refused before anything is evaluated
     env_kwargs = {"robot": robot, "image_size": height}
     scenes = ev.make_heldout_scenes(new_entries + old_entries, spec.scenes, spec.eval_seed, env_kwargs)
-    recorded = list(dict.fromkeys(p for h in state["history"] for p in h.get("datasets", [])))
+    recorded = trained_datasets(state.history)
     training = [p for p in recorded if Path(p).is_file()]
     disjoint = ev.check_heldout_against_training(scenes, [*training, str(store)])
-    notes = ["online EWC from the checkpoint: " + (f"the Fisher of {state['ewc']['num_tasks']} earlier tasks"
-                                                     if state.get("ewc") else "none recorded (no penalty)")]
+    notes = ["online EWC from the checkpoint: " + (f"the Fisher of {state.ewc.num_tasks} earlier tasks"
+                                                     if state.ewc is not None else "none recorded (no penalty)")]
     if len(training) < len(recorded):
         notes.append("some of the checkpoint's training stores were not found here: the held-out scenes were "
                      "checked against the others and the new store only")
@@ -170,7 +171,7 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
         log("continuing from the checkpoint on the new objects' data ...")
         checkpoint = run_sequence(config, overwrite=True)
         log("evaluating the new checkpoint on the same scenes ...")
-        after_model = GraspNet.from_checkpoint(checkpoint)
+        after_model = load_model(checkpoint)
         after = ev.per_object_scores(ev.evaluate_network(runner, after_model, scenes, spec.proposals, **options),
                                      spec.proposals, objects)
     table = "\n".join(before_after_table(before, after, new_keys, old_keys, spec.proposals))
@@ -179,8 +180,8 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     return result
 
 
-def teaching_objects(spec: TeachSpec, state: Mapping[str, Any]) -> tuple[tuple[list[Any], list[str]],
-                                                                        tuple[list[Any], list[str]]]:
+def teaching_objects(spec: TeachSpec, state: Checkpoint) -> tuple[tuple[list[Any], list[str]],
+                                                                 tuple[list[Any], list[str]]]:
     """``((new entries, new keys), (old entries, old keys))``: the new objects of ``spec`` for the collector and
     the env, and the old ones to evaluate (``spec.old_objects``, else the checkpoint's objects that are not new)."""
     from grasp_env.objects import object_keys
@@ -190,7 +191,7 @@ def teaching_objects(spec: TeachSpec, state: Mapping[str, Any]) -> tuple[tuple[l
     if spec.old_objects is not None:
         old_entries = user_entries(spec.old_objects)
         return (new_entries, new_keys), (old_entries, object_keys(old_entries))
-    old_keys = [key for key in checkpoint_objects(state["history"]) if key not in new_keys]
+    old_keys = [key for key in checkpoint_objects(state.history) if key not in new_keys]
     return (new_entries, new_keys), (old_object_entries(old_keys, state), old_keys)
 
 
@@ -211,19 +212,19 @@ def user_entries(entries: Sequence[str]) -> list[str]:
     return list(dict.fromkeys(out))
 
 
-def checkpoint_objects(history: Sequence[Mapping[str, Any]]) -> list[str]:
+def checkpoint_objects(history: Sequence[TaskRecord]) -> list[str]:
     """The objects (stable keys) a checkpoint was trained on, in the order its tasks first taught them."""
-    return list(dict.fromkeys(name for record in history for name in record.get("objects", [])))
+    return trained_objects(history)
 
 
-def old_object_entries(keys: Sequence[str], state: Mapping[str, Any]) -> list[Any]:
+def old_object_entries(keys: Sequence[str], state: Checkpoint) -> list[Any]:
     """An entry the env resolves for each old object key: a built-in or generated name as it is; a user object
     through the object entries its training stores recorded (:func:`recorded_object_entries`). TeachError for one
     not found."""
     from grasp_env.objects import is_generated_name, object_names
 
     known = set(object_names())
-    recorded = recorded_object_entries(state["history"])
+    recorded = recorded_object_entries(state.history)
     entries, missing = [], []
     for key in keys:
         if key in known or is_generated_name(key):
@@ -239,7 +240,7 @@ def old_object_entries(keys: Sequence[str], state: Mapping[str, Any]) -> list[An
     return entries
 
 
-def recorded_object_entries(history: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def recorded_object_entries(history: Sequence[TaskRecord]) -> dict[str, Any]:
     """Stable key -> object entry, for the user objects whose entries ``history`` records (:func:`recorded_env_kwargs`)
     and whose files are still there unchanged (an entry recorded as a relative path is tried from here)."""
     from grasp_env.objects import object_key
@@ -255,7 +256,7 @@ def recorded_object_entries(history: Sequence[Mapping[str, Any]]) -> dict[str, A
     return found
 
 
-def checkpoint_robot(history: Sequence[Mapping[str, Any]]) -> str:
+def checkpoint_robot(history: Sequence[TaskRecord]) -> str:
     """The robot of the checkpoint's training data (the first recorded), else ``gripper``."""
     for env_kwargs in recorded_env_kwargs(history):
         if env_kwargs.get("robot"):
@@ -263,15 +264,15 @@ def checkpoint_robot(history: Sequence[Mapping[str, Any]]) -> str:
     return "gripper"
 
 
-def recorded_env_kwargs(history: Sequence[Mapping[str, Any]]) -> list[Mapping[str, Any]]:
+def recorded_env_kwargs(history: Sequence[TaskRecord]) -> list[Mapping[str, Any]]:
     """The env arguments of the stores each task of ``history`` was trained on: as the checkpoint records them
     (``env_kwargs``), or for a checkpoint written before it did, read from those stores still found here."""
     return [kwargs for record in history
-            for kwargs in (record["env_kwargs"] if "env_kwargs" in record else
-                           store_env_kwargs(record.get("datasets", [])))]
+            for kwargs in (record.env_kwargs if record.env_kwargs is not None else
+                           store_env_kwargs(record.datasets or ()))]
 
 
-def _stored_env_entries(history: Sequence[Mapping[str, Any]]) -> list[Any]:
+def _stored_env_entries(history: Sequence[TaskRecord]) -> list[Any]:
     return [entry for kwargs in recorded_env_kwargs(history) for entry in kwargs.get("objects", [])]
 
 

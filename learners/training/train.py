@@ -34,7 +34,8 @@ from grasp_env.config import ConfigError, build, load_config
 from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader, scenes_in_store
 from learners.continual.ewc import OnlineEWC
 from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
-from learners.model.network import GraspNet, GraspNetConfig, load_checkpoint, load_weights, save_checkpoint
+from learners.model.checkpoint import Checkpoint, TaskRecord, load_checkpoint, load_model, load_weights, save_checkpoint
+from learners.model.network import GraspNet, GraspNetConfig
 from learners.continual.replay import ReplayBuffer, mix_batches
 from learners.training.checks import check_task_data, claim_output_dir, store_env_kwargs
 
@@ -200,11 +201,11 @@ INHERITED_DATA_KEYS = ("augment", "val_fraction")
 DEFAULT_EPOCHS = {"baseline": 15, "transfer": 7, "continual": 7}
 
 
-def checkpoint_settings(state: Mapping[str, Any], path: str | Path = "the checkpoint") -> dict[str, dict[str, Any]]:
+def checkpoint_settings(state: Checkpoint, path: str | Path = "the checkpoint") -> dict[str, dict[str, Any]]:
     """The training (``train``), EWC (``ewc``) and data settings (:data:`INHERITED_DATA_KEYS`) that the run which
     wrote checkpoint ``state`` used, as raw config sections. A checkpoint written before a setting was recorded
     lacks it; that setting then takes its default here (``augment``: none) and a warning names it."""
-    config = state.get("train_config") or {}
+    config = state.train_config
     sections = {"train": dict(config.get("train") or {}), "ewc": dict(config.get("ewc") or {}),
                 "data": {k: v for k, v in (config.get("data") or {}).items() if k in INHERITED_DATA_KEYS}}
     missing = [f"data.{k}" for k in INHERITED_DATA_KEYS if k not in sections["data"]]
@@ -230,8 +231,8 @@ def single_task_values(mode: str, name: str | None = None, objects: Sequence[str
         state = load_checkpoint(init_checkpoint)
         values.update(model=None, init_checkpoint=str(init_checkpoint), **checkpoint_settings(state, init_checkpoint))
         if epochs is None:
-            epochs = next((int(h["epochs"]) for h in reversed(state["history"])
-                           if h.get("mode") == mode and h.get("epochs") is not None), None)
+            epochs = next((int(record.epochs) for record in reversed(state.history)
+                           if record.mode == mode and record.epochs is not None), None)
     epochs = DEFAULT_EPOCHS[mode] if epochs is None else epochs
     values["tasks"] = [{"name": name, "mode": mode, "objects": None if objects is None else list(objects),
                         "epochs": epochs}]
@@ -498,7 +499,7 @@ def check_sequence_data(config: SequenceConfig, require_both_labels: bool = True
     """Refuse, before anything is written, a run whose tasks cannot train on their data
     (:func:`learners.training.checks.check_task_data`: objects, scenes, labels, image size of the model)."""
     if config.init_checkpoint:
-        stored = GraspNetConfig.from_dict(load_checkpoint(config.init_checkpoint)["model_config"]).image_size
+        stored = load_checkpoint(config.init_checkpoint).model_config.image_size
         if config.model is not None and config.model.image_size != stored:
             raise ConfigError(f"model.image_size {config.model.image_size} differs from {stored} of the "
                               f"init_checkpoint {config.init_checkpoint}")
@@ -536,16 +537,15 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
     torch.manual_seed(train_cfg.seed)
     device = resolve_device(train_cfg.device)
 
-    history: list[dict[str, Any]] = []
+    history: list[TaskRecord] = []
     ewc = OnlineEWC(config.ewc.lambda_reg, config.ewc.gamma)
     if config.init_checkpoint:
         state = load_checkpoint(config.init_checkpoint)
-        model_cfg = config.model or GraspNetConfig.from_dict(state["model_config"])
-        model = GraspNet(model_cfg)
-        load_weights(model, state["model_state"])
-        history = list(state["history"])
-        if state.get("ewc"):
-            ewc.load_state_dict(state["ewc"])
+        model = GraspNet(config.model or state.model_config)
+        load_weights(model, state.model_state)
+        history = list(state.history)
+        if state.ewc is not None:
+            ewc.load_state_dict(state.ewc.to_dict())
             ewc.lambda_reg, ewc.gamma = float(config.ewc.lambda_reg), float(config.ewc.gamma)
     else:
         model = GraspNet(config.model)
@@ -570,17 +570,17 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
                                 ewc=ewc if task.mode == "continual" else None, logger=logger, task_name=task.name,
                                 replay=replayed)
             consolidate(ewc, model, train_data, task_cfg)
-            replay_record = {"replayed_scenes": buffer.object_counts()} if replaying else {}
+            replayed_scenes = buffer.object_counts() if replaying else None
             if buffer is not None:
                 buffer.offer(train_data.scenes)
-            history.append({
-                "task": task.name, "mode": task.mode, "objects": list(train_data.object_names),
-                "datasets": [str(p) for p in paths], "env_kwargs": store_env_kwargs(paths), "epochs": task_cfg.epochs,
-                "train_scenes": len(train_data), "val_scenes": len(val_data),
-                "train_trials": train_data.num_trials(), "seconds": time.perf_counter() - started,
-                "final": {k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},
-                **replay_record,
-            })
+            history.append(TaskRecord(
+                name=task.name, mode=task.mode, objects=tuple(train_data.object_names),
+                datasets=tuple(str(p) for p in paths), env_kwargs=tuple(store_env_kwargs(paths)),
+                epochs=task_cfg.epochs, train_scenes=len(train_data), val_scenes=len(val_data),
+                train_trials=train_data.num_trials(), seconds=time.perf_counter() - started,
+                final={k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},
+                replayed_scenes=replayed_scenes,
+            ))
             payload = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
             save_checkpoint(checkpoint, model, **payload)
@@ -596,34 +596,35 @@ def replay_buffer(config: SequenceConfig) -> ReplayBuffer | None:
         return None
     buffer = ReplayBuffer(config.replay.buffer_size, config.replay.seed)
     if config.init_checkpoint:
-        for record in load_checkpoint(config.init_checkpoint)["history"]:
+        for record in load_checkpoint(config.init_checkpoint).history:
             buffer.offer(recorded_task_scenes(record))
     return buffer
 
 
-def recorded_task_scenes(record: Mapping[str, Any]) -> list:
+def recorded_task_scenes(record: TaskRecord) -> list:
     """The training scenes of a finished task, from the stores and objects its history ``record`` names (all
     its scenes: a validation split is not recorded); ConfigError naming a store that is gone."""
-    missing = [p for p in record.get("datasets", []) if not Path(p).is_file()]
-    if missing or not record.get("datasets"):
-        raise ConfigError(f"replay: the stores of the checkpoint's task {record.get('task')!r} are not found "
+    datasets = list(record.datasets or ())
+    missing = [p for p in datasets if not Path(p).is_file()]
+    if missing or not datasets:
+        raise ConfigError(f"replay: the stores of the checkpoint's task {record.name!r} are not found "
                           f"({missing or 'none recorded'}); the buffer cannot hold its scenes")
-    return scenes_in_store(record["datasets"], record.get("objects"))
+    return scenes_in_store(datasets, None if record.objects is None else list(record.objects))
 
 
-def load_training_state(path: str | Path) -> tuple[GraspNet, OnlineEWC | None, list[dict[str, Any]], dict[str, Any]]:
+def load_training_state(path: str | Path) -> tuple[GraspNet, OnlineEWC | None, list[TaskRecord], dict[str, Any]]:
     """Model, EWC object (None if the checkpoint has none), task history and config of a checkpoint."""
     state = load_checkpoint(path)
-    model = GraspNet.from_checkpoint(state)
-    ewc = OnlineEWC.from_state_dict(state["ewc"]) if state.get("ewc") else None
-    return model, ewc, list(state["history"]), dict(state["train_config"])
+    model = load_model(state)
+    ewc = OnlineEWC.from_state_dict(state.ewc.to_dict()) if state.ewc is not None else None
+    return model, ewc, list(state.history), dict(state.train_config)
 
 
-def history_table(history: Iterable[Mapping[str, Any]], keys: Sequence[str] = ("val_task", "val_accuracy", "val_auc")) -> str:
+def history_table(history: Iterable[TaskRecord], keys: Sequence[str] = ("val_task", "val_accuracy", "val_auc")) -> str:
     """A short text table of the tasks of a history (for scripts)."""
     lines = [f"{'task':<20} {'mode':<10} " + " ".join(f"{k:>12}" for k in keys)]
     for record in history:
-        final = record.get("final", {})
+        final = record.final or {}
         values = " ".join(f"{final.get(k, float('nan')):>12.4f}" for k in keys)
-        lines.append(f"{record['task']:<20} {record['mode']:<10} {values}")
+        lines.append(f"{record.name:<20} {record.mode:<10} {values}")
     return "\n".join(lines)

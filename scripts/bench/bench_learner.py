@@ -24,6 +24,7 @@ from grasp_env.cli import require_at_least, run_script
 from learners.model.data import GraspSceneDataset, make_loader
 from learners.continual.ewc import OnlineEWC
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
+from learners.model.checkpoint import load_checkpoint
 from learners.model.loss import grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
@@ -103,11 +104,10 @@ def bench_schedule(config: GraspNetConfig, folder: Path, scenes_per_object: int,
     start = time.perf_counter()
     checkpoint = run_sequence(sequence)
     total = time.perf_counter() - start
-    history = torch.load(checkpoint, weights_only=True)["history"]
-    for task in history:
-        final = task["final"]
-        print(f"  {task['task']:<18} {task['mode']:<10} {task['epochs']:>2} epochs {task['train_scenes']:>4} scenes "
-              f"{task['train_trials']:>5} trials {task['seconds']:6.1f} s  val loss {final['val_task']:.3f} "
+    for task in load_checkpoint(checkpoint).history:
+        final = task.final or {}
+        print(f"  {task.name:<18} {task.mode:<10} {task.epochs:>2} epochs {task.train_scenes:>4} scenes "
+              f"{task.train_trials:>5} trials {task.seconds:6.1f} s  val loss {final['val_task']:.3f} "
               f"acc {final['val_accuracy']:.3f} auc {final['val_auc']:.3f}")
     print(f"paper schedule (6 objects x 15 epochs, then 5 tasks x 7 epochs, 2 threads): {total:.1f} s = {total / 60:.2f} min")
 
