@@ -9,6 +9,7 @@ from pathlib import Path
 import pytest
 import torch
 
+from grasp_env.errors import UserError
 from learners.continual.ewc import OnlineEWC
 from learners.model.checkpoint import (
     CHECKPOINT_FORMAT,
@@ -16,6 +17,7 @@ from learners.model.checkpoint import (
     Checkpoint,
     CheckpointError,
     EWCState,
+    NonFiniteWeightsError,
     TaskRecord,
     load_checkpoint,
     load_model,
@@ -173,6 +175,28 @@ def test_a_network_policy_takes_a_loaded_checkpoint_as_its_stored_dict(tmp_path)
     typed = NetworkPolicy(loaded)
     plain = NetworkPolicy({"model_config": CONFIG.to_dict(), "model_state": loaded.model_state})
     assert typed.describe() == plain.describe()
+
+
+@pytest.mark.parametrize("where", ["model_state", "ewc"])
+def test_a_checkpoint_with_non_finite_weights_is_refused_naming_the_file(tmp_path, where):
+    net = model()
+    ewc = ewc_state(net)
+    if where == "model_state":
+        with torch.no_grad():
+            net.head[1].weight[0, 0] = float("nan")
+        bad = "head.1.weight"
+    else:
+        name = next(iter(ewc["fisher"]))
+        ewc["fisher"][name][..., 0] = float("inf")
+        bad = f"ewc.fisher.{name}"
+    path = save_checkpoint(tmp_path / "diverged.pt", net, ewc_state=ewc)
+    with pytest.raises(NonFiniteWeightsError) as caught:
+        load_checkpoint(path)
+    assert isinstance(caught.value, CheckpointError) and isinstance(caught.value, UserError)
+    message = str(caught.value)
+    assert message.startswith(f"{path} holds non-finite values (NaN or infinity) in {bad}"), message
+    with pytest.raises(NonFiniteWeightsError):
+        load_model(path)
 
 
 def test_a_malformed_history_or_ewc_state_is_refused_naming_the_file(tmp_path):

@@ -4,7 +4,7 @@ loss (loss), torch data over the grasp store (data) and visual features for imag
 
 from learners.model.checkpoint import (
     CHECKPOINT_EXPECTED, CHECKPOINT_FORMAT, CHECKPOINT_VERSION, Checkpoint, CheckpointError, EWCState,
-    TaskRecord, check_state_dict, load_backbone, load_checkpoint, load_model, load_weights,
+    NonFiniteWeightsError, TaskRecord, check_state_dict, load_backbone, load_checkpoint, load_model, load_weights,
     save_checkpoint, trained_datasets, trained_objects
 )
 from learners.model.data import (
@@ -29,7 +29,7 @@ __all__ = [
     "AUGMENTATIONS", "Backbone", "CHECKPOINT_EXPECTED", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION",
     "CONFIDENCE_LOSSES", "Checkpoint", "CheckpointError", "ConvHead", "DEFAULT_DEPTH_SCALE", "EWCState",
     "FCCHead", "GraspNet", "GraspNetConfig", "GraspProposal", "GraspSceneDataset", "GridPrediction",
-    "GridTargets", "HEADS", "LOSS_TERMS", "LossWeights", "RGB_MEAN", "RGB_STD",
+    "GridTargets", "HEADS", "LOSS_TERMS", "LossWeights", "NonFiniteWeightsError", "RGB_MEAN", "RGB_STD",
     "RecognitionData", "RecognitionNet", "SceneRef", "SceneSample", "StoreScene", "THETA_ENCODINGS",
     "TaskRecord", "VisualTrainConfig", "angle_bin_of", "augmentation_name", "binned_confidence_loss",
     "build_targets", "check_state_dict", "collate_scenes", "decode_grid", "describe", "dihedral_prediction",

@@ -41,6 +41,10 @@ class CheckpointError(UserError):
     """A file that is not a GraspNet checkpoint of this version, or whose weights do not fit the model."""
 
 
+class NonFiniteWeightsError(CheckpointError):
+    """A checkpoint whose weights (or EWC Fisher and anchor) hold NaN or infinite values."""
+
+
 # --------------------------------------------------------------------------------------------
 # The task history
 # --------------------------------------------------------------------------------------------
@@ -355,6 +359,16 @@ class Checkpoint:
         tmp.replace(path)
         return path
 
+    def non_finite_tensors(self) -> list[str]:
+        """The names of the weights (and EWC Fisher and anchor tensors, as ``ewc.fisher.<name>``) holding a NaN or an
+        infinity, in stored order; empty for a sound checkpoint."""
+        tensors = dict(self.model_state)
+        if self.ewc is not None:
+            tensors.update({f"ewc.{part}.{name}": t for part in ("fisher", "anchor")
+                            for name, t in getattr(self.ewc, part).items()})
+        return [name for name, t in tensors.items()
+                if (t.is_floating_point() or t.is_complex()) and not bool(torch.isfinite(t).all())]
+
 
 def save_checkpoint(
     path: str | Path,
@@ -383,6 +397,7 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     :raises CheckpointError: anything but a GraspNet checkpoint of this version (another file, a pickled module,
         another format or version, a model config this code does not know, a malformed history); the message starts
         with ``path``.
+    :raises NonFiniteWeightsError: its weights or EWC tensors hold NaN or infinite values (a diverged run).
     """
     path = Path(path)
     if not path.is_file():
@@ -401,7 +416,14 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
         held = f"a dict of keys {sorted(map(str, state))[:8]}" if isinstance(state, dict) else f"a {type(state).__name__}"
         raise CheckpointError(f"{path} is not {CHECKPOINT_EXPECTED}: it is a torch file holding {held}")
-    return Checkpoint.from_dict(state, path)
+    checkpoint = Checkpoint.from_dict(state, path)
+    bad = checkpoint.non_finite_tensors()
+    if bad:
+        shown = ", ".join(bad[:5]) + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
+        raise NonFiniteWeightsError(f"{path} holds non-finite values (NaN or infinity) in {shown}: the training run "
+                                    "that wrote it diverged; use an earlier checkpoint of the run (tasks/NN_<task>.pt) "
+                                    "or train again (e.g. with a lower train.lr)")
+    return checkpoint
 
 
 def _non_torch_kind(path: Path) -> str | None:
