@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import ast
 import dataclasses
 import math
 from pathlib import Path
@@ -223,3 +224,22 @@ def test_the_old_names_are_importable_from_the_model_package():
                  "CheckpointError", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CHECKPOINT_EXPECTED"):
         assert getattr(model_package, name) is getattr(checkpoint_module, name), name
         assert name in model_package.__all__
+
+
+def _torch_loads(path: Path) -> list[int]:
+    """Lines of ``path`` that call ``torch.load`` (or import ``load`` from torch)."""
+    lines = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Attribute) and node.attr == "load" and isinstance(node.value, ast.Name) \
+                and node.value.id == "torch":
+            lines.append(node.lineno)
+        elif isinstance(node, ast.ImportFrom) and node.module == "torch" and any(a.name == "load" for a in node.names):
+            lines.append(node.lineno)
+    return lines
+
+
+def test_only_the_checkpoint_module_calls_torch_load():
+    found = {str(path.relative_to(REPO)): _torch_loads(path)
+             for folder in ("grasp_env", "learners", "scripts", "tests") for path in sorted((REPO / folder).rglob("*.py"))}
+    calling = {path: lines for path, lines in found.items() if lines}
+    assert list(calling) == ["learners/model/checkpoint.py"] and len(calling["learners/model/checkpoint.py"]) == 1
