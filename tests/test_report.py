@@ -141,6 +141,8 @@ def test_report_files_tables_and_rebuild(results, tmp_path):
     # The R matrix of strategy B and its metrics.
     assert "| baseline_simple | 1.00 | 0.00 | 1.000 |" in text and "| cup | 1.00 | 0.90 | 0.950 |" in text
     assert "Chaudhry" in text and "Lopez-Paz" in text
+    # One row per training task, from the task records of the run's checkpoint.
+    assert "| strategy_B | baseline_simple | baseline | 2/0 | 20 | 1 | n/a | n/a | 0.5 |" in text
     stored = json.loads((tmp_path / "results.json").read_text())
     assert stored["targets"] == json.loads(json.dumps(report._json_safe(results["targets"])))
     assert stored["continual"]["strategy_A"]["matrix"]["4"][0] == [pytest.approx(0.5), 0.0]

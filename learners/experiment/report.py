@@ -30,6 +30,7 @@ import learners.evaluation.closed_loop as ev
 import learners.experiment.figures as fig
 from learners.evaluation.clearing import score_cells
 from learners.experiment.run_comparison import comparison_rows, pooled_interval
+from learners.model.checkpoint import TaskRecord
 
 METHOD_LABELS = {
     "strategy_B": "Strategy B (simple first, EWC)", "strategy_A": "Strategy A (complex first, EWC)",
@@ -265,7 +266,8 @@ def clutter_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) -> 
     data = results.get("data", {}).get("clutter")
     if data:
         start = config["clutter"].get("init_from")
-        epochs = results.get("training", {}).get("clutter", [{}])[-1].get("epochs")
+        clutter_history = results.get("training", {}).get("clutter")
+        epochs = TaskRecord.from_dict(clutter_history[-1]).epochs if clutter_history else None
         md += ["The clutter network (`clutter`) is trained on the single-object store and these clutter stores "
                "together (quasi-random grasps in the box of one segmented object drawn uniformly), "
                + (f"for {epochs} epochs " if epochs else "")
@@ -431,11 +433,11 @@ def training_markdown(results: Mapping[str, Any], figures: Mapping[str, str]) ->
     md = ["## Training", "", "| run | task | mode | scenes (train/val) | trials | epochs | val AUC | val accuracy | s |",
           "|---|---|---|---|---|---|---|---|---|"]
     for run, history in results.get("training", {}).items():
-        for h in history:
-            final = h.get("final", {})
-            md.append(f"| {run} | {h['task']} | {h['mode']} | {h['train_scenes']}/{h['val_scenes']} | {h['train_trials']} "
-                      f"| {h['epochs']} | {_fmt(final.get('val_auc', math.nan))} | {_fmt(final.get('val_accuracy', math.nan))} "
-                      f"| {h['seconds']:.1f} |")
+        for h in map(TaskRecord.from_dict, history):
+            final = h.final or {}
+            md.append(f"| {run} | {h.name} | {h.mode} | {h.train_scenes}/{h.val_scenes} | {h.train_trials} "
+                      f"| {h.epochs} | {_fmt(final.get('val_auc', math.nan))} | {_fmt(final.get('val_accuracy', math.nan))} "
+                      f"| {h.seconds:.1f} |")
     return md
 
 
