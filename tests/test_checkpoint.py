@@ -89,7 +89,7 @@ def assert_same_stored(a, b, where="") -> None:
 def test_a_task_record_round_trips_through_its_stored_dict():
     for stored in (RECORD, OLD_RECORD, {"task": "a", "mode": "baseline"}, {**OLD_RECORD, "lr_used": 0.001}):
         record = TaskRecord.from_dict(stored)
-        assert_same_stored(record.to_dict(), stored)  # the same keys in the same order: a continued history is unchanged
+        assert_same_stored(record.to_dict(), stored)  # same keys, same order: a continued history is unchanged
         assert TaskRecord.from_dict(record.to_dict()) == record
     record = TaskRecord.from_dict(RECORD)
     assert (record.name, record.mode, record.objects, record.datasets) == ("block", "continual", ("block",),
@@ -206,7 +206,8 @@ def test_a_malformed_history_or_ewc_state_is_refused_naming_the_file(tmp_path):
         "no_task.pt": ({**stored, "history": [OLD_RECORD, {"mode": "baseline"}]},
                        r"task 2 of its history is unreadable: lacks \['task'\]"),
         "history.pt": ({**stored, "history": {"task": "a"}}, "its task history is not a list"),
-        "ewc.pt": ({**stored, "ewc": {"fisher": {}, "anchor": {}}}, r"its EWC state is unreadable: lacks \['lambda_reg'"),
+        "ewc.pt": ({**stored, "ewc": {"fisher": {}, "anchor": {}}},
+                   r"its EWC state is unreadable: lacks \['lambda_reg'"),
         "weights.pt": ({**stored, "model_state": {"head.1.weight": [1.0]}}, "its weights are unreadable"),
     }
     for name, (values, match) in cases.items():
@@ -239,7 +240,7 @@ def _torch_loads(path: Path) -> list[int]:
 
 
 def test_only_the_checkpoint_module_calls_torch_load():
-    found = {str(path.relative_to(REPO)): _torch_loads(path)
-             for folder in ("grasp_env", "learners", "scripts", "tests") for path in sorted((REPO / folder).rglob("*.py"))}
+    found = {str(path.relative_to(REPO)): _torch_loads(path) for folder in ("grasp_env", "learners", "scripts", "tests")
+             for path in sorted((REPO / folder).rglob("*.py"))}
     calling = {path: lines for path, lines in found.items() if lines}
     assert list(calling) == ["learners/model/checkpoint.py"] and len(calling["learners/model/checkpoint.py"]) == 1

@@ -93,6 +93,8 @@ class TaskRecord:
         trained; None: no replay in this task.
     :param extra: keys of the stored record that this version does not know, kept so that a checkpoint continued
         from this one keeps them.
+    :raises ValueError: a field of the wrong type (a count that is no int >= 0, objects that are no list of
+        strings, ...), naming its key.
     """
 
     name: str

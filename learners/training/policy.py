@@ -43,8 +43,9 @@ class NetworkPolicy:
     :param min_distance_px: see :func:`learners.model.network.prediction_to_proposals`.
     """
 
-    def __init__(self, checkpoint: Checkpoint | Mapping[str, Any], top_m: int = 8, temperature: float = 0.1, explore: float = 0.1,
-                 jitter: str = "cell", symmetries: bool = False, min_distance_px: float = 0.0) -> None:
+    def __init__(self, checkpoint: Checkpoint | Mapping[str, Any], top_m: int = 8, temperature: float = 0.1,
+                 explore: float = 0.1, jitter: str = "cell", symmetries: bool = False,
+                 min_distance_px: float = 0.0) -> None:
         if isinstance(top_m, bool) or not isinstance(top_m, int) or top_m < 1:
             raise ValueError(f"top_m: expected an int >= 1, got {top_m!r}")
         if not temperature > 0:
