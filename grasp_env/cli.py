@@ -30,6 +30,7 @@ from contextlib import contextmanager
 from typing import Callable, Iterator, NoReturn
 
 from grasp_env.errors import UserError
+from grasp_env.validate import check_int
 
 USER_ERROR_STATUS = 2
 DEBUG_VARIABLE = "GRASP_DEBUG"
@@ -87,8 +88,8 @@ def require_at_least(minimum: int, **options: int | None) -> None:
     """UserError naming the first option (as its flag ``--name-of-it``) whose value is below ``minimum``; a None
     value (an option left out) is not checked."""
     for name, value in options.items():
-        if value is not None and value < minimum:
-            raise UserError(f"--{name.replace('_', '-')}: expected an int >= {minimum}, got {value}")
+        if value is not None:
+            check_int(f"--{name.replace('_', '-')}", value, minimum, error=UserError)
 
 
 def run_script(main: Callable[[], int | None]) -> NoReturn:

@@ -14,6 +14,7 @@ import numpy as np
 
 from grasp_env.conventions import action_to_pixel
 from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
+from grasp_env.validate import check_int
 
 if TYPE_CHECKING:
     from grasp_env.collection.clearing import ClearingStep
@@ -68,8 +69,7 @@ def draw_grasps(rgb: np.ndarray, pixels: np.ndarray, thetas: np.ndarray, success
     jaw = np.maximum(opening / 3, 3.0) if jaw_px is None else np.broadcast_to(np.asarray(jaw_px, float), (n,))
     if not (np.isfinite(pixels).all() and np.isfinite(thetas).all() and np.isfinite(opening).all()):
         raise ValueError("draw_grasps: pixels, thetas and opening_px must be finite")
-    if not isinstance(scale, (int, np.integer)) or scale < 1:
-        raise ValueError(f"scale: expected an int >= 1, got {scale!r}")
+    check_int("scale", scale, 1)
     out = np.ascontiguousarray(image.repeat(scale, axis=0).repeat(scale, axis=1))
     one = 1 << _SHIFT
 

@@ -51,7 +51,7 @@ def test_a_full_buffer_is_not_refilled_by_a_small_later_task():
 
 
 def test_bad_buffer_settings_are_refused_with_the_value():
-    with pytest.raises(ValueError, match="capacity: expected an int >= 1 scenes, got 0"):
+    with pytest.raises(ValueError, match=r"capacity: expected an int >= 1 \(scenes\), got 0"):
         ReplayBuffer(0)
     with pytest.raises(ValueError, match=r"replay: buffer_size \(8\) and per_batch \(0\)"):
         ReplayConfig(buffer_size=8, per_batch=0)

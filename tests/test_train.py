@@ -108,7 +108,7 @@ def test_modes_and_ewc_go_together():
         train_task(model, data, None, "continual", TrainConfig(epochs=1, **QUIET))
     with pytest.raises(ValueError, match="only used in continual mode"):
         train_task(model, data, None, "transfer", TrainConfig(epochs=1, **QUIET), ewc=OnlineEWC())
-    with pytest.raises(ValueError, match="mode must be one of"):
+    with pytest.raises(ValueError, match=r"mode: expected one of \['baseline', 'transfer', 'continual'\], got 'finetune'"):
         train_task(model, data, None, "finetune", TrainConfig(epochs=1, **QUIET))
 
 
@@ -205,7 +205,7 @@ def test_config_files_parse_and_unknown_keys_are_rejected(stores, tmp_path):
         SequenceConfig.from_dict(bad)
     bad = sequence_dict(stores, tmp_path / "x")
     bad["tasks"][0]["mode"] = "joint"
-    with pytest.raises(ValueError, match="mode must be one of"):
+    with pytest.raises(ValueError, match=r"task '\w+' mode: expected one of \[.*\], got 'joint'"):
         SequenceConfig.from_dict(bad)
 
 

@@ -31,7 +31,7 @@ if TYPE_CHECKING:
         segment_object, selective_search_available, selective_search_boxes, surface_heights
     )
     from grasp_env.collection.spec import (
-        CollectFn, check_int
+        CollectFn
     )
     from grasp_env.collection.workers import (
         BACKENDS, DEFAULT_DEPTH, DriveStats, EnvCache, EnvSpec, Finished, Job, JobFailed, MAX_ATTEMPTS, POLL_S,
@@ -59,7 +59,7 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
         "selective_search_boxes", "surface_heights"
     ),
     "grasp_env.collection.spec": (
-        "CollectFn", "check_int"
+        "CollectFn",
     ),
     "grasp_env.collection.workers": (
         "BACKENDS", "DEFAULT_DEPTH", "DriveStats", "EnvCache", "EnvSpec", "Finished", "Job", "JobFailed",
@@ -76,7 +76,7 @@ __all__ = [
     "MIN_COMPONENT_FRACTION", "NoGraspError", "NoObjectFoundError", "OBJECT_MIN_HEIGHT", "OBJECT_ORDERS",
     "POLICY_ENTRY", "POLL_S", "PrincipalAxisPolicy", "Proposal", "QuasiRandomPolicy", "RAY_START_WARNING_S",
     "RayEnvWorker", "Retry", "SELECTIVE_SEARCH_MISSING", "SceneJob", "SelectiveSearchUnavailableError",
-    "WorkerCrashed", "WorkerPool", "best_overlap_box", "camera_inputs", "check_backend", "check_int",
+    "WorkerCrashed", "WorkerPool", "best_overlap_box", "camera_inputs", "check_backend",
     "clearing_totals", "clutter_quasi_random", "collect", "components", "describe_exit", "drive",
     "failed_grasps", "format_collection_summary", "height_jumps", "largest_component", "mask_bounding_box",
     "normalise_objects", "object_components", "object_pixels", "observation_rgb", "open_pool", "record_round",

@@ -28,10 +28,10 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from grasp_env.collection.spec import check_int
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.collection.policies import GraspPolicy, NoGraspError
 from grasp_env.collection.workers import EnvCache, EnvSpec
+from grasp_env.validate import check_choice, check_int
 
 #: Second entry of a clearing round's seed sequence (ASCII "CLEA"); the collector's sequences have no such entry.
 CLEARING_TAG = 0x434C4541
@@ -61,8 +61,7 @@ class ClearingRound:
 def round_seeds(seed: int, layout: str, rounds: int) -> list[tuple[int, int]]:
     """The (env reset seed, policy seed) of each of ``rounds`` rounds on ``layout`` (module docstring)."""
     check_int("seed", seed, 0)
-    if layout not in SCENE_LAYOUTS:
-        raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {layout!r}")
+    check_choice("layout", layout, SCENE_LAYOUTS)
     check_int("rounds", rounds, 1)
     layout_key = zlib.crc32(layout.encode("ascii"))
 

@@ -47,6 +47,7 @@ from grasp_env.sim.robots import ROBOTS
 from grasp_env.sim.world import RENDERERS
 from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
 from grasp_env.collection.workers import EnvCache, EnvSpec, WorkerCrashed, drive, open_pool
+from grasp_env.validate import check_choice
 
 __all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob", "WorkerCrashed",
            "clutter_quasi_random", "collect", "format_collection_summary", "normalise_objects", "scene_seeds",
@@ -390,10 +391,8 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
     entries = normalise_objects(objects)
     keys = tuple(object_key(obj) for obj in resolve_objects(entries))  # as the env's info["object"] names them
     names = keys if spec.layout == "single" else (spec.layout,)  # a clutter run's one "object" is its layout
-    if spec.robot not in ROBOTS:
-        raise ValueError(f"robot: expected one of {sorted(ROBOTS)}, got {spec.robot!r}")
-    if spec.renderer not in RENDERERS:
-        raise ValueError(f"renderer: expected one of {sorted(RENDERERS)}, got {spec.renderer!r}")
+    check_choice("robot", spec.robot, sorted(ROBOTS))
+    check_choice("renderer", spec.renderer, sorted(RENDERERS))
     trials, trials_per_scene, workers = spec.trials_per_object, spec.trials_per_scene, spec.workers
     height, width = spec.image_shape
     if policy is None:

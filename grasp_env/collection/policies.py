@@ -58,6 +58,7 @@ import numpy as np
 from grasp_env.sim.camera import deproject
 from grasp_env.conventions import action_to_pixel, near_grasps, pixel_centres, pixel_to_action, wrap_angle
 from grasp_env.errors import UserError
+from grasp_env.validate import check_choice, check_int
 
 #: A surface this far above the table plane (m) or more is an object, not the table.
 OBJECT_MIN_HEIGHT = 0.005
@@ -393,14 +394,11 @@ class QuasiRandomPolicy:
     split_jump: float | None = None
 
     def __post_init__(self) -> None:
-        if self.box_method not in BOX_METHODS:
-            raise ValueError(f"box_method: expected one of {list(BOX_METHODS)}, got {self.box_method!r}")
-        if self.boxes not in BOX_CHOICES:
-            raise ValueError(f"boxes: expected one of {list(BOX_CHOICES)}, got {self.boxes!r}")
+        check_choice("box_method", self.box_method, BOX_METHODS)
+        check_choice("boxes", self.boxes, BOX_CHOICES)
         if self.box_method == "selective_search" and not selective_search_available():
             raise SelectiveSearchUnavailableError(SELECTIVE_SEARCH_MISSING)
-        if isinstance(self.margin_px, bool) or not isinstance(self.margin_px, int) or self.margin_px < 0:
-            raise ValueError(f"margin_px: expected an int >= 0, got {self.margin_px!r}")
+        check_int("margin_px", self.margin_px, 0)
         if not (np.isfinite(self.min_height) and self.min_height > 0):
             raise ValueError(f"min_height: expected a positive height in metres, got {self.min_height!r}")
 
@@ -463,8 +461,7 @@ class PrincipalAxisPolicy:
     def __post_init__(self) -> None:
         if self.split_jump is not None and not self.split_jump > 0:
             raise ValueError(f"split_jump: expected a height (m) > 0 or None, got {self.split_jump!r}")
-        if self.order not in OBJECT_ORDERS:
-            raise ValueError(f"order: expected one of {list(OBJECT_ORDERS)}, got {self.order!r}")
+        check_choice("order", self.order, OBJECT_ORDERS)
         if self.avoid_failed is not None and not isinstance(self.avoid_failed, FailedGraspAvoidance):
             raise TypeError(f"avoid_failed: expected a FailedGraspAvoidance or None, got {self.avoid_failed!r}")
 

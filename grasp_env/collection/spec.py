@@ -12,16 +12,10 @@ import numpy as np
 
 from grasp_env.conventions import SCENE_LAYOUTS
 from grasp_env.collection.workers import check_backend
+from grasp_env.validate import check_choice, check_float, check_int
 
 #: The success ratio below which ``min_positives`` takes effect (issue 3: "when it falls below 5%").
 BALANCE_THRESHOLD = 0.05
-
-
-def check_int(name: str, value: Any, minimum: int) -> int:
-    """``value`` as an int, or a ValueError naming ``name`` when it is not an int >= ``minimum``."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name}: expected an int >= {minimum}, got {value!r}")
-    return int(value)
 
 
 @dataclass(frozen=True)
@@ -65,8 +59,7 @@ class CollectionSpec:
     num_objects: int = 1
 
     def __post_init__(self) -> None:
-        if self.layout not in SCENE_LAYOUTS:
-            raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {self.layout!r}")
+        check_choice("layout", self.layout, SCENE_LAYOUTS)
         check_int("num_objects", self.num_objects, 1)
         if self.layout == "single" and self.num_objects != 1:
             raise ValueError(f"num_objects: layout 'single' holds one object, got {self.num_objects}; give layout "
@@ -79,8 +72,7 @@ class CollectionSpec:
         check_backend(self.backend, self.address, self.workers)
         if self.max_extra_scenes is not None:
             check_int("max_extra_scenes", self.max_extra_scenes, 0)
-        if isinstance(self.balance_threshold, bool) or not 0.0 <= float(self.balance_threshold) <= 1.0:
-            raise ValueError(f"balance_threshold: expected a ratio in [0, 1], got {self.balance_threshold!r}")
+        check_float("balance_threshold", self.balance_threshold, 0, 1, note="a ratio")
         self.image_shape  # validates image_size
 
     @property

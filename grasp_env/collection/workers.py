@@ -48,6 +48,7 @@ from typing import Any, Callable, Hashable, Iterator, Mapping, Protocol, Sequenc
 
 from grasp_env.conventions import CLEAR_ENV_ID, QUALIFIED_CLEAR_ENV_ID
 from grasp_env.errors import UserError
+from grasp_env.validate import check_choice, check_int
 
 #: The backends of :func:`open_pool`.
 BACKENDS = ("local", "ray")
@@ -64,8 +65,7 @@ RAY_START_WARNING_S = 60.0
 def check_backend(backend: str, address: str | None, workers: int) -> None:
     """Raise UserError (a ValueError) unless ``backend``, ``address`` and ``workers`` go together (see the module
     docstring)."""
-    if backend not in BACKENDS:
-        raise UserError(f"backend: expected one of {list(BACKENDS)}, got {backend!r}")
+    check_choice("backend", backend, BACKENDS, error=UserError)
     if address is not None:
         if not isinstance(address, str) or not address.strip():
             raise UserError(f"address: expected a Ray address such as 'auto' or 'host:6379', got {address!r}")
@@ -308,11 +308,9 @@ class WorkerPool(ABC):
 def open_pool(workers: int, backend: str = "local", address: str | None = None, depth: int = DEFAULT_DEPTH,
               max_attempts: int = MAX_ATTEMPTS) -> WorkerPool:
     """A pool of ``workers`` env workers on ``backend`` (``workers=0``: in this process); see the module docstring."""
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
-        raise ValueError(f"workers: expected an int >= 0, got {workers!r}")
-    for name, value in (("depth", depth), ("max_attempts", max_attempts)):
-        if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-            raise ValueError(f"{name}: expected an int >= 1, got {value!r}")
+    workers = check_int("workers", workers, 0)
+    depth = check_int("depth", depth, 1)
+    max_attempts = check_int("max_attempts", max_attempts, 1)
     check_backend(backend, address, workers)
     if workers == 0:
         return _InProcessPool()

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
-from numbers import Integral
 from typing import Any, Sequence
 
 import numpy as np
@@ -11,6 +10,7 @@ from gymnasium import spaces
 
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.envs.scenes import SETTLE_MAX_STEPS, Scene
+from grasp_env.validate import check_int
 
 #: VGN's and GIGA's rule: a round ends after this many failed grasps in a row.
 MAX_CONSECUTIVE_FAILURES = 2
@@ -94,9 +94,7 @@ class GraspClearEnv(GraspTupleEnv):
                  image_size: int | tuple[int, int] = 128, observation_mode: str = "uint8", depth_noise: float = 0.0, render_mode: str | None = None,
                  renderer: str = "tiny", num_objects: int = 5, layout: str = "pile",
                  max_consecutive_failures: int = MAX_CONSECUTIVE_FAILURES) -> None:
-        if isinstance(max_consecutive_failures, bool) or not isinstance(max_consecutive_failures, Integral) \
-                or max_consecutive_failures < 1:
-            raise ValueError(f"max_consecutive_failures must be an int >= 1, got {max_consecutive_failures!r}")
+        check_int("max_consecutive_failures", max_consecutive_failures, 1)
         super().__init__(objects=objects, robot=robot, image_size=image_size, observation_mode=observation_mode,
                          depth_noise=depth_noise, render_mode=render_mode, renderer=renderer,
                          num_objects=num_objects, layout=layout)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from numbers import Integral, Real
+from numbers import Real
 from typing import Any, Callable, Sequence
 
 import gymnasium as gym
@@ -18,6 +18,7 @@ from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
 from grasp_env.envs.scenes import PLACEMENT_HALF_SIDE, SCENE_KEYS, CheckedScenes, Scene, SceneWorld
 from grasp_env.sim.world import RENDERERS, Simulation
 from grasp_env.sim.transforms import matrix_to_pose
+from grasp_env.validate import check_choice, check_float, check_int, message
 
 __all__ = ["GraspTupleEnv", "PLACEMENT_HALF_SIDE", "SCENE_KEYS"]
 
@@ -163,22 +164,16 @@ class GraspTupleEnv(gym.Env):
         num_objects: int = 1,
         layout: str = "single",
     ) -> None:
-        _check_choice("robot", robot, sorted(ROBOTS))
-        _check_choice("observation_mode", observation_mode, ["uint8", "float32"])
-        if render_mode is not None:
-            _check_choice("render_mode", render_mode, self.metadata["render_modes"], "None or ")
-        _check_choice("renderer", renderer, sorted(RENDERERS))
-        _check_choice("layout", layout, list(SCENE_LAYOUTS))
-        if isinstance(num_objects, bool) or not isinstance(num_objects, Integral) or num_objects < 1:
-            raise ValueError(f"num_objects must be an int >= 1 (objects per scene), got {num_objects!r}")
+        check_choice("robot", robot, sorted(ROBOTS), type_error=TypeError)
+        check_choice("observation_mode", observation_mode, ["uint8", "float32"], type_error=TypeError)
+        check_choice("render_mode", render_mode, self.metadata["render_modes"], optional=True, type_error=TypeError)
+        check_choice("renderer", renderer, sorted(RENDERERS), type_error=TypeError)
+        check_choice("layout", layout, list(SCENE_LAYOUTS), type_error=TypeError)
+        check_int("num_objects", num_objects, 1, note="objects per scene")
         if layout == "single" and num_objects != 1:
             raise ValueError(f"layout='single' holds one object, got num_objects={num_objects}; give "
                              f"layout='pile' or 'packed' for scenes of several objects")
-        if isinstance(depth_noise, bool) or not isinstance(depth_noise, Real):
-            raise TypeError(f"depth_noise must be a number (a standard deviation in m), got "
-                            f"{type(depth_noise).__name__}: {depth_noise!r}")
-        if not np.isfinite(depth_noise) or depth_noise < 0:
-            raise ValueError(f"depth_noise must be a finite standard deviation >= 0 (m), got {depth_noise!r}")
+        check_float("depth_noise", depth_noise, 0, note="a standard deviation in m", type_error=TypeError)
         self.height, self.width = _image_height_width(image_size)
         self.objects = resolve_objects(objects)
         self.object_names = [object_key(spec) for spec in self.objects]  # what info["object"] names
@@ -495,23 +490,15 @@ class GraspTupleEnv(gym.Env):
         return observation
 
 
-def _check_choice(what: str, value: Any, choices: list[str], also: str = "") -> None:
-    """A TypeError for a value that is not a string, a ValueError for one not among ``choices``."""
-    if not isinstance(value, str):
-        raise TypeError(f"{what} must be {also}one of {choices} (a string), got {type(value).__name__}: {value!r}")
-    if value not in choices:
-        raise ValueError(f"{what} must be {also}one of {choices}, got {value!r}")
-
-
 def _image_height_width(image_size: Any) -> tuple[int, int]:
     """(height, width) from ``image_size``: an int, or a (height, width) pair of ints, each >= 8."""
     pair = tuple(image_size) if isinstance(image_size, (tuple, list, np.ndarray)) else (image_size, image_size)
     whole = [isinstance(v, Real) and not isinstance(v, (bool, np.bool_)) and float(v).is_integer() for v in pair]
     if len(pair) != 2 or not all(whole):
-        raise ValueError(f"image_size must be an int or (height, width) of ints, e.g. 128 or (96, 128); got "
-                         f"{image_size!r}")
+        raise ValueError(message("image_size", "an int or (height, width) of ints, e.g. 128 or (96, 128)",
+                                 image_size))
     if min(pair) < 8:
-        raise ValueError(f"image_size must be at least 8 pixels on each side, got {image_size!r}")
+        raise ValueError(message("image_size", "at least 8 pixels on each side", image_size))
     return int(pair[0]), int(pair[1])
 
 

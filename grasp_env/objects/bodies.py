@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import atexit
 import hashlib
-import math
 import os
 import shutil
 import tempfile
@@ -32,6 +31,7 @@ from grasp_env.objects.resolve import AnyObject
 from grasp_env.objects.spec import ObjectSpec
 from grasp_env.objects.user import UserObject
 from grasp_env.sim.transforms import matrix_to_quaternion, quaternion_to_matrix, rotation_from_rpy
+from grasp_env.validate import check_float
 
 HULL_MARGIN = 0.0005  # m, collision margin set on bodies with convex hulls (zero breaks pybullet ray tests)
 
@@ -66,9 +66,7 @@ def create_object_body(client: BulletClient, obj: AnyObject, position: Sequence[
     if not isinstance(obj, (ObjectSpec, UserObject)):
         raise TypeError(f"obj must be an ObjectSpec or UserObject, got {type(obj).__name__}")
     pos = np.asarray(finite_vector(position, 3, "position"))
-    yaw = float(yaw)
-    if not math.isfinite(yaw):
-        raise ValueError(f"yaw must be finite, got {yaw!r}")
+    yaw = check_float("yaw", float(yaw))
     rotation = rotation_from_rpy((0.0, 0.0, yaw))
     link_pos, link_rot = _link_frame(obj)
     base_position = (pos + rotation @ link_pos).tolist()

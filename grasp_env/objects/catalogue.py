@@ -16,6 +16,7 @@ from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
 from grasp_env.objects.primitives import (ABS, PINE, POLYPROPYLENE, RGBA, STEEL, WOOD, Box, Cylinder, Primitive,
                                           Prism, Sphere)
 from grasp_env.objects.spec import Category, ObjectSpec, ReferenceGrasp, place_on_table
+from grasp_env.validate import check_float
 
 # --------------------------------------------------------------------------------------------------
 # The paper's 11 objects. One table per object: every dimension (m), density (kg/m^3) and friction.
@@ -321,9 +322,7 @@ def build_object_spec(name: str, **overrides: float) -> ObjectSpec:
     if unknown:
         raise ValueError(f"{name}: unknown table entries {unknown}; valid entries: {sorted(table)}")
     for key, value in overrides.items():
-        table[key] = float(value)
-        if not (math.isfinite(table[key]) and table[key] >= 0.0):
-            raise ValueError(f"{name}.{key} must be finite and >= 0, got {value!r}")
+        table[key] = check_float(f"{name}.{key}", float(value), 0)
     parts, grasps, description = _BUILDERS[name](table)
     parts, grasps = place_on_table(parts, grasps)
     category: Category = "simple" if name in OBJECT_SETS["simple"] else "complex"

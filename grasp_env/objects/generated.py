@@ -59,6 +59,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from grasp_env.errors import UserError
+from grasp_env.validate import check_int, message
 from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
 from grasp_env.objects.fit import PLACEMENT_HALF_SIDE, FitLimits, fit_problems, measure_fit
 from grasp_env.objects.primitives import RGBA, Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, ring_mesh
@@ -136,15 +137,12 @@ class GeneratedFamily:
     def __post_init__(self) -> None:
         if isinstance(self.stream, str):
             if self.stream not in SPLITS:
-                raise UserError(f"a generated family's stream is one of {list(SPLITS)} or a seed >= 0, "
-                                 f"got {self.stream!r}")
-        elif isinstance(self.stream, bool) or not isinstance(self.stream, (int, np.integer)) or self.stream < 0:
-            raise UserError(f"a generated family's seed must be an int >= 0, got {self.stream!r}")
+                raise UserError(message("a generated family's stream", f"one of {list(SPLITS)} or a seed >= 0",
+                                        self.stream))
         else:
-            object.__setattr__(self, "stream", int(self.stream))
-        if isinstance(self.count, bool) or not isinstance(self.count, (int, np.integer)) or self.count < 1:
-            raise UserError(f"a generated family's count must be an int >= 1, got {self.count!r}")
-        object.__setattr__(self, "count", int(self.count))
+            object.__setattr__(self, "stream", check_int("a generated family's seed", self.stream, 0,
+                                                         error=UserError))
+        object.__setattr__(self, "count", check_int("a generated family's count", self.count, 1, error=UserError))
         if self.mass_offset is not None:
             percent = round(float(self.mass_offset) * 100.0)
             if not (0 <= percent <= 90 and math.isclose(percent / 100.0, float(self.mass_offset), abs_tol=1e-9)):

@@ -9,7 +9,6 @@ forms live with the primitives (:mod:`grasp_env.objects.primitives`).
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Sequence
@@ -17,6 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from grasp_env.sim.transforms import matrix_to_quaternion
+from grasp_env.validate import check_positive
 
 
 @dataclass(frozen=True, eq=False)
@@ -28,8 +28,7 @@ class MassProperties:
     inertia: np.ndarray
 
     def __post_init__(self) -> None:
-        if not (math.isfinite(self.mass) and self.mass > 0.0):
-            raise ValueError(f"mass must be positive and finite, got {self.mass!r}")
+        check_positive("mass", self.mass)
         object.__setattr__(self, "com", np.asarray(self.com, dtype=float).reshape(3))
         inertia = np.asarray(self.inertia, dtype=float).reshape(3, 3)
         object.__setattr__(self, "inertia", 0.5 * (inertia + inertia.T))

@@ -18,6 +18,7 @@ import numpy as np
 
 from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
 from grasp_env.sim.transforms import rotation_from_rpy
+from grasp_env.validate import check_positive
 
 Vec3 = tuple[float, float, float]
 RGBA = tuple[float, float, float, float]
@@ -45,14 +46,6 @@ def finite_vector(value: Any, length: int, what: str) -> tuple[float, ...]:
     return values
 
 
-def positive_float(value: Any, what: str) -> float:
-    """``value`` as a positive finite float; a ValueError naming ``what`` otherwise."""
-    v = float(value)
-    if not (math.isfinite(v) and v > 0.0):
-        raise ValueError(f"{what} must be positive and finite, got {value!r}")
-    return v
-
-
 @dataclass(frozen=True, kw_only=True)
 class Primitive:
     """Common fields: pose in the object frame, density (kg/m^3) or mass (kg), colour.
@@ -77,9 +70,9 @@ class Primitive:
             raise ValueError(f"give exactly one of density and mass, got density={self.density!r}, "
                              f"mass={self.mass!r}")
         if self.density is not None:
-            object.__setattr__(self, "density", positive_float(self.density, "density"))
+            object.__setattr__(self, "density", check_positive("density", self.density))
         else:
-            object.__setattr__(self, "mass", positive_float(self.mass, "mass"))
+            object.__setattr__(self, "mass", check_positive("mass", self.mass))
 
     # -- geometry in the primitive's own frame (overridden by each shape) --
     @property
@@ -166,7 +159,7 @@ class Box(Primitive):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        size = tuple(positive_float(s, "box size") for s in finite_vector(self.size, 3, "size"))
+        size = tuple(check_positive("box size", s) for s in finite_vector(self.size, 3, "size"))
         object.__setattr__(self, "size", size)
 
     @property
@@ -196,8 +189,8 @@ class Cylinder(Primitive):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "radius", positive_float(self.radius, "cylinder radius"))
-        object.__setattr__(self, "height", positive_float(self.height, "cylinder height"))
+        object.__setattr__(self, "radius", check_positive("cylinder radius", self.radius))
+        object.__setattr__(self, "height", check_positive("cylinder height", self.height))
 
     @property
     def volume(self) -> float:
@@ -230,7 +223,7 @@ class Sphere(Primitive):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        object.__setattr__(self, "radius", positive_float(self.radius, "sphere radius"))
+        object.__setattr__(self, "radius", check_positive("sphere radius", self.radius))
 
     @property
     def volume(self) -> float:
@@ -271,7 +264,7 @@ class Prism(Primitive):
         if len(verts) < 3:
             raise ValueError(f"a prism needs at least 3 vertices, got {len(verts)}")
         object.__setattr__(self, "vertices", verts)
-        object.__setattr__(self, "height", positive_float(self.height, "prism height"))
+        object.__setattr__(self, "height", check_positive("prism height", self.height))
         p = np.asarray(verts)
         edges = np.roll(p, -1, axis=0) - p
         turns = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]

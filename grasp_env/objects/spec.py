@@ -24,7 +24,8 @@ from typing import Literal, Sequence, get_args
 import numpy as np
 
 from grasp_env.objects.mass import MassProperties
-from grasp_env.objects.primitives import Primitive, positive_float
+from grasp_env.objects.primitives import Primitive
+from grasp_env.validate import check_choice, check_float, check_positive
 
 DEFAULT_SPINNING_FRICTION = 0.001  # m (pybullet: torque = coefficient * normal force)
 DEFAULT_ROLLING_FRICTION = 0.0001  # m
@@ -45,10 +46,7 @@ class ReferenceGrasp:
 
     def __post_init__(self) -> None:
         for what in ("x", "y", "yaw"):
-            value = float(getattr(self, what))
-            if not math.isfinite(value):
-                raise ValueError(f"reference grasp {what} must be finite, got {getattr(self, what)!r}")
-            object.__setattr__(self, what, value)
+            object.__setattr__(self, what, check_float(f"reference grasp {what}", float(getattr(self, what))))
         object.__setattr__(self, "expect_success", bool(self.expect_success))
 
     def in_world(self, position: Sequence[float], yaw: float) -> tuple[float, float, float]:
@@ -91,8 +89,7 @@ class ObjectSpec:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ValueError(f"object name must be a non-empty string, got {self.name!r}")
-        if self.category not in CATEGORIES:
-            raise ValueError(f"category must be one of {list(CATEGORIES)}, got {self.category!r}")
+        check_choice("category", self.category, CATEGORIES)
         object.__setattr__(self, "primitives", tuple(self.primitives))
         object.__setattr__(self, "ballast", tuple(self.ballast))
         object.__setattr__(self, "reference_grasps", tuple(self.reference_grasps))
@@ -101,12 +98,10 @@ class ObjectSpec:
         if len(self.primitives) > MAX_PRIMITIVES:
             raise ValueError(f"{self.name}: at most {MAX_PRIMITIVES} primitives per object (pybullet's limit), "
                              f"got {len(self.primitives)}")
-        positive_float(self.lateral_friction, "lateral_friction")
+        check_positive("lateral_friction", self.lateral_friction)
         for what in ("spinning_friction", "rolling_friction"):
-            if not (math.isfinite(getattr(self, what)) and getattr(self, what) >= 0.0):
-                raise ValueError(f"{what} must be >= 0, got {getattr(self, what)!r}")
-        if not 0.0 <= self.restitution <= 1.0:
-            raise ValueError(f"restitution must lie in [0, 1], got {self.restitution!r}")
+            check_float(what, getattr(self, what), 0)
+        check_float("restitution", self.restitution, 0, 1)
         lo, hi = self.aabb
         centre = 0.5 * (lo[:2] + hi[:2])
         if abs(lo[2]) > _TOLERANCE or np.abs(centre).max() > _TOLERANCE:

@@ -26,9 +26,10 @@ import numpy as np
 
 from grasp_env.sim.bullet import OwnedClient, pybullet
 from grasp_env.errors import UserError
+from grasp_env.validate import check_positive
 from grasp_env.objects.fit import check_fit
 from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
-from grasp_env.objects.primitives import RGBA, Vec3, finite_vector, positive_float
+from grasp_env.objects.primitives import RGBA, Vec3, finite_vector
 from grasp_env.objects.spec import (DEFAULT_RESTITUTION, DEFAULT_ROLLING_FRICTION, DEFAULT_SPINNING_FRICTION,
                                     Category, ReferenceGrasp)
 
@@ -136,9 +137,9 @@ def load_user_object(path: str | os.PathLike[str], *, mass: float | None = None,
     kind = p.suffix.lower().lstrip(".")
     if kind not in ("obj", "urdf"):
         raise ValueError(f"a user object must be a .obj or .urdf file, got {str(path)!r}")
-    scale = positive_float(scale, "scale")
+    scale = check_positive("scale", scale)
     if friction is not None:
-        friction = positive_float(friction, "friction")
+        friction = check_positive("friction", friction)
     name = name if name is not None else p.stem
     if not isinstance(name, str) or not name:
         raise ValueError(f"object name must be a non-empty string, got {name!r}")
@@ -150,7 +151,7 @@ def load_user_object(path: str | os.PathLike[str], *, mass: float | None = None,
         lo, hi = verts.min(axis=0), verts.max(axis=0)
         offset = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
         verts = verts - offset
-        total = DEFAULT_USER_MASS if mass is None else positive_float(mass, "mass")
+        total = DEFAULT_USER_MASS if mass is None else check_positive("mass", mass)
         if is_closed_mesh(tris):
             props = mesh_mass_properties(verts, tris, total)
         else:

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from grasp_env.conventions import wrap_angle
+from grasp_env.validate import check_float
 
 #: OpenCV camera frame -> OpenGL eye frame (y up, looking down -z).
 _CV_TO_GL = np.diag([1.0, -1.0, -1.0])
@@ -39,8 +40,7 @@ class CameraIntrinsics:
             raise ValueError(f"image size must be positive, got {self.width} x {self.height}")
         if not 0.0 < self.near < self.far:
             raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
-        if not 0.0 < self.fov_y_deg < 180.0:
-            raise ValueError(f"fov_y_deg must lie in (0, 180), got {self.fov_y_deg}")
+        check_float("fov_y_deg", self.fov_y_deg, 0, 180, exclusive_minimum=True, exclusive_maximum=True)
 
     @property
     def focal_length(self) -> float:

@@ -19,6 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_env.validate import check_positive
+
 __all__ = [
     "DH_D",
     "DH_A",
@@ -143,12 +145,6 @@ def _as_limits(limits: np.ndarray | None) -> np.ndarray:
     if np.any(arr[0] > arr[1]) or np.any(arr[0] < JOINT_LIMITS[0]) or np.any(arr[1] > JOINT_LIMITS[1]):
         raise ValueError(f"limits must satisfy -2pi <= lower <= upper <= 2pi per joint, got {arr}")
     return arr
-
-
-def _positive(value: float, name: str) -> float:
-    if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
 
 
 # --- forward kinematics ------------------------------------------------------------------------
@@ -462,8 +458,8 @@ def joint_space_path(
     """
     start = _as_joints(q_start, "q_start")
     goal = _as_joints(q_goal, "q_goal")
-    dt = _positive(dt, "dt")
-    if _positive(speed_scale, "speed_scale") > 1:
+    dt = check_positive("dt", dt)
+    if check_positive("speed_scale", speed_scale) > 1:
         raise ValueError(f"speed_scale must be in (0, 1], got {speed_scale!r}")
     accel = JOINT_ACCELERATION_LIMITS if acceleration_limits is None else np.asarray(acceleration_limits, float)
     if accel.shape != (6,) or not np.all(np.isfinite(accel) & (accel > 0)):
@@ -505,9 +501,9 @@ def cartesian_line_path(
     seed = _as_joints(q_start, "q_start")
     start = _as_transform(pose_start, "pose_start")
     goal = _as_transform(pose_goal, "pose_goal")
-    speed = _positive(speed, "speed")
-    dt = _positive(dt, "dt")
-    acceleration = _positive(acceleration, "acceleration")
+    speed = check_positive("speed", speed)
+    dt = check_positive("dt", dt)
+    acceleration = check_positive("acceleration", acceleration)
     limits = _as_limits(limits)
     if pose_error(start, goal)[1] > 1e-6:
         raise ValueError("pose_goal must have the orientation of pose_start (the TCP keeps a constant orientation)")

@@ -21,6 +21,7 @@ import numpy as np
 
 from grasp_env.sim.bullet import OwnedClient, pybullet
 from grasp_env.sim.camera import Camera
+from grasp_env.validate import check_choice
 
 #: Simulation time step (s) and solver iterations: 240 Hz is pybullet's tuned default.
 TIME_STEP = 1.0 / 240.0
@@ -102,8 +103,7 @@ class Simulation:
     """
 
     def __init__(self, gui: bool = False, renderer: str = "tiny") -> None:
-        if not isinstance(renderer, str) or renderer not in RENDERERS:
-            raise ValueError(f"renderer must be one of {sorted(RENDERERS)}, got {renderer!r}")
+        check_choice("renderer", renderer, sorted(RENDERERS))
         if gui:
             check_gui_display()
         self.renderer = renderer

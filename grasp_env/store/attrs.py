@@ -13,6 +13,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from grasp_env.store.schema import RESERVED_ATTRS, VOLATILE_ATTRS, canonical_json
+from grasp_env.validate import check_int
 
 
 @functools.lru_cache(maxsize=1)
@@ -57,10 +58,7 @@ def complete_attrs(attrs: Mapping[str, Any], image_size: tuple[int, int] | None)
             if image_size is None:
                 raise ValueError(f"attrs: {key!r} is required when there are no scenes")
             out[key] = image_size[0] if key == "image_height" else image_size[1]
-        value = out[key]
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value <= 0:
-            raise ValueError(f"attrs[{key!r}]: expected a positive int, got {value!r}")
-        out[key] = int(value)
+        out[key] = check_int(f"attrs[{key!r}]", out[key], 1)
     if image_size is not None and image_size != (out["image_height"], out["image_width"]):
         raise ValueError(f"attrs: image size {(out['image_height'], out['image_width'])} "
                          f"differs from the scenes' {image_size}")

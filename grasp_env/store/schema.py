@@ -46,6 +46,7 @@ import numpy as np
 
 from grasp_env.conventions import FAILURE_REASONS, SCENE_LAYOUTS
 from grasp_env.errors import UserError
+from grasp_env.validate import check_choice
 
 SCHEMA = "grasp_features.dataset"
 SCHEMA_VERSION = 2
@@ -231,8 +232,7 @@ class SceneRecord:
         self._check_objects()
 
     def _check_objects(self) -> None:
-        if self.layout not in SCENE_LAYOUTS:
-            raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {self.layout!r}")
+        check_choice("layout", self.layout, SCENE_LAYOUTS)
         single = self.layout == "single"
         if self.objects is None:
             if not single:

@@ -22,6 +22,7 @@ import torch
 from torch import nn
 from torch.func import functional_call, grad, vmap
 
+from grasp_env.validate import check_float
 from learners.model.loss import GridTargets
 
 #: loss_fn(grid (N, S, S, K), targets batched) -> scalar; on a batch of one it is that image's loss.
@@ -78,8 +79,7 @@ class OnlineEWC:
     def __init__(self, lambda_reg: float = 1000.0, gamma: float = 1.0, prefix: str = "head.") -> None:
         if not lambda_reg >= 0.0:
             raise ValueError(f"lambda_reg must be >= 0, got {lambda_reg}")
-        if not 0.0 <= gamma <= 1.0:
-            raise ValueError(f"gamma must lie in [0, 1], got {gamma}")
+        check_float("gamma", gamma, 0, 1)
         self.lambda_reg = float(lambda_reg)
         self.gamma = float(gamma)
         self.prefix = prefix

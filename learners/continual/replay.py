@@ -16,6 +16,7 @@ from typing import Iterator, Sequence
 import numpy as np
 import torch
 
+from grasp_env.validate import check_int
 from learners.model.data import GraspSceneDataset, SceneRef, make_loader
 from learners.model.loss import GridTargets
 from learners.model.network import GraspNetConfig
@@ -25,9 +26,7 @@ class ReplayBuffer:
     """A reservoir of at most ``capacity`` scenes of the tasks offered so far (:meth:`offer`), seeded by ``seed``."""
 
     def __init__(self, capacity: int, seed: int = 0) -> None:
-        if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity < 1:
-            raise ValueError(f"capacity: expected an int >= 1 scenes, got {capacity!r}")
-        self.capacity = capacity
+        self.capacity = check_int("capacity", capacity, 1, note="scenes")
         self.scenes: list[SceneRef] = []
         self.offered = 0
         self._rng = np.random.default_rng(seed)

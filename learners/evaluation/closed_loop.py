@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from grasp_env.conventions import QUALIFIED_ENV_ID
+from grasp_env.validate import check_int
 from grasp_env.collection.workers import DriveStats, EnvCache, EnvSpec, Retry, WorkerPool, check_backend, open_pool, run_all
 
 if TYPE_CHECKING:
@@ -64,17 +65,15 @@ def object_key(name: str) -> int:
 
 def heldout_seed(seed: int, object_name: str, number: int) -> int:
     """The env reset seed (an int in [0, 2^63)) of held-out scene ``number`` of ``object_name``."""
-    for label, value in (("seed", seed), ("number", number)):
-        if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
-            raise ValueError(f"{label}: expected an int >= 0, got {value!r}")
+    check_int("seed", seed, 0)
+    check_int("number", number, 0)
     sequence = np.random.SeedSequence([int(seed), HELDOUT_TAG, object_key(object_name), int(number)])
     return int(sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
 
 
 def heldout_seeds(seed: int, objects: Sequence[str], scenes_per_object: int) -> dict[str, list[int]]:
     """Per object, the reset seeds of its ``scenes_per_object`` held-out scenes."""
-    if scenes_per_object < 1:
-        raise ValueError(f"scenes_per_object: expected an int >= 1, got {scenes_per_object!r}")
+    check_int("scenes_per_object", scenes_per_object, 1)
     return {name: [heldout_seed(seed, name, k) for k in range(scenes_per_object)] for name in objects}
 
 
@@ -216,8 +215,7 @@ def first_success_ranks(outcomes: Sequence[SceneOutcome]) -> np.ndarray:
 def success_at_k(ranks: Sequence[int] | np.ndarray, k_max: int = MAX_PROPOSALS) -> np.ndarray:
     """success@1..k_max (float64, shape (k_max,)) from the first-success ranks (1-based, 0 = none)."""
     ranks = np.asarray(ranks, dtype=np.int64).reshape(-1)
-    if k_max < 1:
-        raise ValueError(f"k_max: expected an int >= 1, got {k_max!r}")
+    check_int("k_max", k_max, 1)
     if len(ranks) == 0:
         raise ValueError("success@k of zero scenes is undefined")
     if (ranks < 0).any():
@@ -374,8 +372,7 @@ class TrialRunner:
 
     def __init__(self, env_kwargs: Mapping[str, Any], workers: int = 0, env_id: str = QUALIFIED_ENV_ID,
                  backend: str = "local", address: str | None = None, pool: WorkerPool | None = None) -> None:
-        if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
-            raise ValueError(f"workers: expected an int >= 0, got {workers!r}")
+        check_int("workers", workers, 0)
         check_backend(backend, address, workers)
         self.env_kwargs = dict(env_kwargs)
         self.workers = workers

@@ -24,6 +24,7 @@ from torch.utils.data import DataLoader, Dataset
 
 from learners.model.loss import GridTargets, build_targets, stack_targets
 from grasp_env.conventions import wrap_angle
+from grasp_env.validate import check_float
 from learners.model.network import GraspNetConfig, preprocess_rgbd
 
 
@@ -102,8 +103,7 @@ def split_by_scene(
 ) -> tuple[list[SceneRef], list[SceneRef]]:
     """Split scenes (never trials) into train and validation, per object: ``round(val_fraction * n)``
     scenes of each object (at least one when ``val_fraction > 0`` and the object has two or more)."""
-    if not 0.0 <= val_fraction < 1.0:
-        raise ValueError(f"val_fraction must lie in [0, 1), got {val_fraction}")
+    check_float("val_fraction", val_fraction, 0, 1, exclusive_maximum=True)
     rng = np.random.default_rng(seed)
     by_object: dict[str, list[SceneRef]] = defaultdict(list)
     for scene in scenes:

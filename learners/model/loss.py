@@ -33,6 +33,7 @@ import numpy as np
 import torch
 
 from grasp_env.conventions import canonical_theta
+from grasp_env.validate import check_choice
 from learners.model.network import THETA_ENCODINGS, angle_bin_of, pixel_to_cell
 
 
@@ -138,8 +139,7 @@ class LossWeights:
         for name in ("lambda_position", "lambda_orientation", "lambda_confidence", "empty_cell_weight"):
             if not getattr(self, name) >= 0.0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
-        if self.confidence_loss not in CONFIDENCE_LOSSES:
-            raise ValueError(f"confidence_loss must be one of {CONFIDENCE_LOSSES}, got {self.confidence_loss!r}")
+        check_choice("confidence_loss", self.confidence_loss, CONFIDENCE_LOSSES)
 
 
 LOSS_TERMS = ("position", "orientation", "confidence", "task")
@@ -163,8 +163,7 @@ def grasp_loss(
     any trial are pulled towards 0 with ``empty_cell_weight`` (per slot); the other slots without trials have
     no target.
     """
-    if theta_encoding not in THETA_ENCODINGS:
-        raise ValueError(f"theta_encoding must be one of {THETA_ENCODINGS}, got {theta_encoding!r}")
+    check_choice("theta_encoding", theta_encoding, THETA_ENCODINGS)
     expected_k = 2 + angle_bins if angle_bins else 4 if theta_encoding == "direct" else 5
     if grid.ndim != 4 or grid.shape[-1] != expected_k or grid.shape[:3] != targets.confidence.shape \
             or targets.bin_success.shape[-1] != angle_bins:

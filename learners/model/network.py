@@ -35,6 +35,7 @@ from torch import nn
 from grasp_env.config import ConfigError, build
 from grasp_env.conventions import near_grasps, wrap_angle
 from grasp_env.errors import UserError
+from grasp_env.validate import check_choice, check_float, check_int, is_int, message
 
 THETA_ENCODINGS = ("direct", "cos_sin")
 HEADS = ("fcc", "conv")
@@ -108,10 +109,8 @@ class GraspNetConfig:
             raise ValueError(f"channels must be a non-empty list of positive ints, got {self.channels}")
         if any(c < 1 for c in self.fcc_hidden):
             raise ValueError(f"fcc_hidden widths must be positive, got {self.fcc_hidden}")
-        if self.theta_encoding not in THETA_ENCODINGS:
-            raise ValueError(f"theta_encoding must be one of {THETA_ENCODINGS}, got {self.theta_encoding!r}")
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"dropout must lie in [0, 1), got {self.dropout}")
+        check_choice("theta_encoding", self.theta_encoding, THETA_ENCODINGS)
+        check_float("dropout", self.dropout, 0, 1, exclusive_maximum=True)
         if not self.depth_scale > 0.0:
             raise ValueError(f"depth_scale must be > 0 metres, got {self.depth_scale}")
         downsample = 2 ** len(self.channels)
@@ -120,8 +119,7 @@ class GraspNetConfig:
                 f"image_size {self.image_size} is too small for {len(self.channels)} stride-2 blocks "
                 f"(needs >= {downsample} pixels per side)"
             )
-        if self.head not in HEADS:
-            raise ValueError(f"head must be one of {HEADS}, got {self.head!r}")
+        check_choice("head", self.head, HEADS)
         if self.conv_width < 1 or any(d < 1 for d in self.conv_dilations):
             raise ValueError(f"conv_width and conv_dilations must be positive, got {self.conv_width}, "
                              f"{self.conv_dilations}")
@@ -129,14 +127,13 @@ class GraspNetConfig:
             raise ValueError(f"the conv head predicts one cell per feature-map position: grid_size {self.grid_size} "
                              f"must equal the feature map {self.feature_size} of {len(self.channels)} stride-2 blocks "
                              f"on {self.image_size} images")
-        if isinstance(self.angle_bins, bool) or not isinstance(self.angle_bins, int) or self.angle_bins < 0 \
-                or self.angle_bins % 2:
-            raise ValueError(f"angle_bins must be 0 or an even int >= 2 (a quarter turn shifts the bins by "
-                             f"angle_bins / 2), got {self.angle_bins!r}")
-        if isinstance(self.angle_harmonics, bool) or not isinstance(self.angle_harmonics, int) \
-                or self.angle_harmonics < 0 or (self.angle_harmonics and not self.angle_bins):
-            raise ValueError(f"angle_harmonics must be an int >= 0, and needs angle_bins > 0, got "
-                             f"{self.angle_harmonics!r} with angle_bins {self.angle_bins}")
+        if not is_int(self.angle_bins) or self.angle_bins < 0 or self.angle_bins % 2:
+            raise ValueError(message("angle_bins", "0 or an even int >= 2 (a quarter turn shifts the bins by "
+                                     "angle_bins / 2)", self.angle_bins))
+        check_int("angle_harmonics", self.angle_harmonics, 0)
+        if self.angle_harmonics and not self.angle_bins:
+            raise ValueError(message("angle_harmonics", "0 without angle_bins (harmonics of the angle bins)",
+                                     self.angle_harmonics))
 
     @property
     def feature_size(self) -> tuple[int, int]:

@@ -61,6 +61,7 @@ from torch import nn
 
 from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID
 from grasp_env.errors import UserError
+from grasp_env.validate import check_choice
 from learners.evaluation.closed_loop import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
                                make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
 from learners.model.network import load_backbone, load_checkpoint, preprocess_rgbd
@@ -343,8 +344,7 @@ class RLConfig:
 
         algorithm_class(self.algo)  # validates the name
         resolve_objects(self.objects)  # an unknown name here, not as a dead env worker later
-        if self.features not in FEATURES:
-            raise ValueError(f"features must be one of {FEATURES}, got {self.features!r}")
+        check_choice("features", self.features, FEATURES)
         if self.features == "grasping":
             if not self.checkpoint:
                 raise ValueError("features='grasping' needs a GraspNet checkpoint")
@@ -357,8 +357,7 @@ class RLConfig:
                 raise ValueError(f"image_size {self.image_size} differs from the checkpoint's {size}")
         elif self.image_size is None:
             self.image_size = 64
-        if self.vec_env not in VEC_ENVS:
-            raise ValueError(f"vec_env must be one of {sorted(VEC_ENVS)}, got {self.vec_env!r}")
+        check_choice("vec_env", self.vec_env, sorted(VEC_ENVS))
         for name in ("budget", "n_envs", "eval_scenes", "eval_attempts", "features_dim", "log_every"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

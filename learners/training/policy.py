@@ -24,6 +24,7 @@ import torch
 
 from grasp_env.conventions import pixel_to_action
 from grasp_env.collection.policies import QuasiRandomPolicy, camera_inputs, observation_rgb
+from grasp_env.validate import check_choice, check_int
 from learners.model.network import GraspNet, GraspNetConfig, load_weights, prediction_to_proposals
 
 JITTERS = ("none", "cell")
@@ -44,14 +45,12 @@ class NetworkPolicy:
 
     def __init__(self, checkpoint: Mapping[str, Any], top_m: int = 8, temperature: float = 0.1, explore: float = 0.1,
                  jitter: str = "cell", symmetries: bool = False, min_distance_px: float = 0.0) -> None:
-        if isinstance(top_m, bool) or not isinstance(top_m, int) or top_m < 1:
-            raise ValueError(f"top_m: expected an int >= 1, got {top_m!r}")
+        check_int("top_m", top_m, 1)
         if not temperature > 0:
             raise ValueError(f"temperature: expected a number > 0, got {temperature!r}")
         if not 0.0 <= explore <= 1.0:
             raise ValueError(f"explore: expected a probability in [0, 1], got {explore!r}")
-        if jitter not in JITTERS:
-            raise ValueError(f"jitter: expected one of {JITTERS}, got {jitter!r}")
+        check_choice("jitter", jitter, JITTERS)
         if "model_config" not in checkpoint or "model_state" not in checkpoint:
             raise ValueError("checkpoint: expected a mapping with 'model_config' and 'model_state' "
                              "(as learners.model.network.load_checkpoint returns)")

@@ -29,9 +29,10 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
-from grasp_env.collection.spec import CollectFn, CollectionSpec, check_int
+from grasp_env.collection.spec import CollectFn, CollectionSpec
 from grasp_env.config import load_config
 from grasp_env.errors import UserError
+from grasp_env.validate import check_int
 import learners.evaluation.closed_loop as ev
 from learners.model.network import GraspNet, load_checkpoint
 from learners.training.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values

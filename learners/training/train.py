@@ -31,6 +31,7 @@ import yaml
 from tqdm.auto import tqdm
 
 from grasp_env.config import ConfigError, build, load_config
+from grasp_env.validate import check_choice, check_int
 from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader, scenes_in_store
 from learners.continual.ewc import OnlineEWC
 from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
@@ -112,9 +113,7 @@ class ReplayConfig:
 
     def __post_init__(self) -> None:
         for name in ("buffer_size", "per_batch", "seed"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ValueError(f"replay.{name}: expected an int >= 0, got {value!r}")
+            check_int(f"replay.{name}", getattr(self, name), 0)
         if (self.buffer_size == 0) != (self.per_batch == 0):
             raise ValueError(f"replay: buffer_size ({self.buffer_size}) and per_batch ({self.per_batch}) are both 0 "
                              "(no replay) or both positive")
@@ -150,8 +149,7 @@ class TaskSpec:
     epochs: int | None = None
 
     def __post_init__(self) -> None:
-        if self.mode not in MODES:
-            raise ValueError(f"task {self.name!r}: mode must be one of {MODES}, got {self.mode!r}")
+        check_choice(f"task {self.name!r} mode", self.mode, MODES)
         if self.epochs is not None and self.epochs < 0:
             raise ValueError(f"task {self.name!r}: epochs must be >= 0, got {self.epochs}")
 
@@ -222,8 +220,7 @@ def single_task_values(mode: str, name: str | None = None, objects: Sequence[str
     and data settings (:func:`checkpoint_settings`: augmentation and validation fraction, not its files), so a new
     object is taught the way the earlier ones were. Epochs default to those of the checkpoint's last task of the
     same mode, else :data:`DEFAULT_EPOCHS`."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    check_choice("mode", mode, MODES)
     name = name or mode
     values: dict[str, Any] = {"name": name}
     if init_checkpoint:
@@ -369,8 +366,7 @@ class TrainingLogger:
 
 def set_mode(model: GraspNet, mode: str) -> list[torch.nn.Parameter]:
     """Put ``model`` in training mode for ``mode`` and return the parameters to optimise."""
-    if mode not in MODES:
-        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    check_choice("mode", mode, MODES)
     frozen = mode != "baseline"
     for p in model.backbone.parameters():
         p.requires_grad_(not frozen)

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from grasp_env.store.export.records import ExportError, MissingExtraError
+from grasp_env.validate import check_choice
 
 EXPORT_FORMATS = ("lerobot", "minari")
 
@@ -24,12 +25,11 @@ def export_dataset(store: str | os.PathLike, fmt: str, out: str | os.PathLike, *
 
     ``options`` go to the format's exporter (:func:`~grasp_env.store.export.to_lerobot.export_lerobot`,
     :func:`~grasp_env.store.export.to_minari.export_minari`). Returns ``out``."""
+    check_choice("format", fmt, EXPORT_FORMATS, error=ExportError)
     if fmt == "lerobot":
         from grasp_env.store.export.to_lerobot import export_lerobot as exporter
-    elif fmt == "minari":
-        from grasp_env.store.export.to_minari import export_minari as exporter
     else:
-        raise ExportError(f"format: expected one of {list(EXPORT_FORMATS)}, got {fmt!r}")
+        from grasp_env.store.export.to_minari import export_minari as exporter
     return exporter(store, out, **options)
 
 
