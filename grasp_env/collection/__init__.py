@@ -14,8 +14,7 @@ from grasp_env.lazy import lazy_attribute
 
 if TYPE_CHECKING:
     from grasp_env.collection.clearing import (
-        CLEARING_TAG, ClearingJob, ClearingRound, ClearingStep, POLICY_ENTRY, clearing_totals, record_round,
-        round_seeds, run_round
+        ClearingJob, ClearingRound, ClearingStep, clearing_totals, record_round, round_seeds, run_round
     )
     from grasp_env.collection.collector import (
         BALANCE_THRESHOLD, CollectionPlan, CollectionResult, CollectionSpec, SceneJob, WorkerCrashed,
@@ -41,8 +40,8 @@ if TYPE_CHECKING:
 
 _EXPORTS: dict[str, tuple[str, ...]] = {
     "grasp_env.collection.clearing": (
-        "CLEARING_TAG", "ClearingJob", "ClearingRound", "ClearingStep", "POLICY_ENTRY", "clearing_totals",
-        "record_round", "round_seeds", "run_round"
+        "ClearingJob", "ClearingRound", "ClearingStep", "clearing_totals", "record_round", "round_seeds",
+        "run_round"
     ),
     "grasp_env.collection.collector": (
         "BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob",
@@ -69,12 +68,12 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
 }
 
 __all__ = [
-    "BACKENDS", "BALANCE_THRESHOLD", "BOX_CHOICES", "BOX_METHODS", "BoundingBox", "CLEARING_TAG",
+    "BACKENDS", "BALANCE_THRESHOLD", "BOX_CHOICES", "BOX_METHODS", "BoundingBox",
     "CLUTTER_SPLIT_JUMP", "COLOUR_TOLERANCE", "ClearingJob", "ClearingRound", "ClearingStep", "CollectFn",
     "CollectionPlan", "CollectionResult", "CollectionSpec", "DEFAULT_DEPTH", "DriveStats", "EnvCache",
     "EnvSpec", "FailedGraspAvoidance", "Finished", "GraspPolicy", "Job", "JobFailed", "MAX_ATTEMPTS",
     "MIN_COMPONENT_FRACTION", "NoGraspError", "NoObjectFoundError", "OBJECT_MIN_HEIGHT", "OBJECT_ORDERS",
-    "POLICY_ENTRY", "POLL_S", "PrincipalAxisPolicy", "Proposal", "QuasiRandomPolicy", "RAY_START_WARNING_S",
+    "POLL_S", "PrincipalAxisPolicy", "Proposal", "QuasiRandomPolicy", "RAY_START_WARNING_S",
     "RayEnvWorker", "Retry", "SELECTIVE_SEARCH_MISSING", "SceneJob", "SelectiveSearchUnavailableError",
     "WorkerCrashed", "WorkerPool", "best_overlap_box", "camera_inputs", "check_backend",
     "clearing_totals", "clutter_quasi_random", "collect", "components", "describe_exit", "drive",

@@ -31,12 +31,9 @@ import numpy as np
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.collection.policies import GraspPolicy, NoGraspError
 from grasp_env.collection.workers import EnvCache, EnvSpec
+from grasp_env.seeds import CLEARING_POLICY_ENTRY, CLEARING_TAG, reset_seed
 from grasp_env.validate import check_choice, check_int
 
-#: Second entry of a clearing round's seed sequence (ASCII "CLEA"); the collector's sequences have no such entry.
-CLEARING_TAG = 0x434C4541
-#: Last entry of the sequence of the policy's generator in a round.
-POLICY_ENTRY = 1
 
 
 @dataclass
@@ -66,10 +63,9 @@ def round_seeds(seed: int, layout: str, rounds: int) -> list[tuple[int, int]]:
     layout_key = zlib.crc32(layout.encode("ascii"))
 
     def draw(*entries: int) -> int:
-        sequence = np.random.SeedSequence([int(seed), CLEARING_TAG, layout_key, *entries])
-        return int(sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        return reset_seed(np.random.SeedSequence([int(seed), CLEARING_TAG, layout_key, *entries]))
 
-    return [(draw(r), draw(r, POLICY_ENTRY)) for r in range(int(rounds))]
+    return [(draw(r), draw(r, CLEARING_POLICY_ENTRY)) for r in range(int(rounds))]
 
 
 @dataclass

@@ -47,6 +47,7 @@ from grasp_env.sim.robots import ROBOTS
 from grasp_env.sim.world import RENDERERS
 from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
 from grasp_env.collection.workers import EnvCache, EnvSpec, WorkerCrashed, drive, open_pool
+from grasp_env.seeds import reset_seed
 from grasp_env.validate import check_choice
 
 __all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob", "WorkerCrashed",
@@ -149,8 +150,7 @@ def clutter_quasi_random() -> QuasiRandomPolicy:
 def scene_seeds(seed: int, index: int) -> tuple[int, np.random.Generator]:
     """The env reset seed (int in [0, 2^63)) and the policy's generator of scene ``index``."""
     env_sequence, policy_sequence = np.random.SeedSequence([seed, index]).spawn(2)
-    env_seed = int(env_sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
-    return env_seed, np.random.default_rng(policy_sequence)
+    return reset_seed(env_sequence), np.random.default_rng(policy_sequence)
 
 
 # ----------------------------------------------------------------------------------------------------

@@ -59,17 +59,14 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from grasp_env.errors import UserError
+from grasp_env.seeds import GENERATED_CUSTOM_STREAM, GENERATED_SPLITS, GENERATOR_TAG
 from grasp_env.validate import check_int, message
 from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
 from grasp_env.objects.fit import PLACEMENT_HALF_SIDE, FitLimits, fit_problems, measure_fit
 from grasp_env.objects.primitives import RGBA, Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, ring_mesh
 from grasp_env.objects.spec import ObjectSpec, place_on_table
 
-GENERATOR_TAG = 0x47454E  # "GEN"
 GENERATOR_VERSION = 1
-#: The seed-stream codes of the named splits; a custom seed's stream is ``(CUSTOM_STREAM, seed)``.
-SPLITS: Mapping[str, int] = {"train": 1, "eval": 2, "hard": 3}
-CUSTOM_STREAM = 4
 DEFAULT_COUNTS: Mapping[str, int] = {"train": 200, "eval": 24, "hard": 24}
 #: What every generated object must fit: a grasp of at most 70 mm (the catalogue's design rule), entirely in
 #: view at the corner of the placement area, 15 mm to 0.3 m tall, at most 1 kg.
@@ -136,9 +133,9 @@ class GeneratedFamily:
 
     def __post_init__(self) -> None:
         if isinstance(self.stream, str):
-            if self.stream not in SPLITS:
-                raise UserError(message("a generated family's stream", f"one of {list(SPLITS)} or a seed >= 0",
-                                        self.stream))
+            if self.stream not in GENERATED_SPLITS:
+                raise UserError(message("a generated family's stream",
+                                        f"one of {list(GENERATED_SPLITS)} or a seed >= 0", self.stream))
         else:
             object.__setattr__(self, "stream", check_int("a generated family's seed", self.stream, 0,
                                                          error=UserError))
@@ -178,7 +175,7 @@ def parse_family(entry: Any) -> GeneratedFamily | None:
         return None
     parts = entry.split(":")[1:] or ["eval"]
     try:
-        if parts[0] in SPLITS and len(parts) <= 2:
+        if parts[0] in GENERATED_SPLITS and len(parts) <= 2:
             return GeneratedFamily(parts[0], int(parts[1]) if len(parts) == 2 else DEFAULT_COUNTS[parts[0]])
         if len(parts) == 2 and parts[0].isdigit():
             return GeneratedFamily(int(parts[0]), int(parts[1]))
@@ -200,7 +197,7 @@ def generated_object(name: str) -> ObjectSpec:
         raise UserError(f"{name!r} is no generated object's name (gen_<split or s<seed>>[_m<percent>]_<index>, "
                          f"e.g. gen_eval_007)")
     split, seed, percent, index = match.groups()
-    stream: tuple[int, ...] = (SPLITS[split],) if seed is None else (CUSTOM_STREAM, int(seed))
+    stream: tuple[int, ...] = (GENERATED_SPLITS[split],) if seed is None else (GENERATED_CUSTOM_STREAM, int(seed))
     profile = PROFILES.get(split, DEFAULT_PROFILE)
     if percent is not None:
         profile = replace(profile, mass_offset=(int(percent) / 100.0,) * 2)

@@ -34,6 +34,7 @@ from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from grasp_env.conventions import QUALIFIED_ENV_ID
+from grasp_env.seeds import HELDOUT_TAG, POLICY_TAG, reset_seed
 from grasp_env.validate import check_int
 from grasp_env.collection.workers import DriveStats, EnvCache, EnvSpec, Retry, WorkerPool, check_backend, open_pool, run_all
 
@@ -42,10 +43,6 @@ if TYPE_CHECKING:
 
 #: The paper's number of proposals tried per scene.
 MAX_PROPOSALS = 4
-#: Second entry of the held-out seed sequence (ASCII "HELD"); the collector's sequences have no such entry.
-HELDOUT_TAG = 0x48454C44
-#: Second entry of the sequence of a random policy's generator on a held-out scene (ASCII "POLI").
-POLICY_TAG = 0x504F4C49
 #: z of the two-sided 95% normal interval.
 Z_95 = 1.959963984540054
 #: Recorded for a rank the policy could not propose (e.g. it found no object): counts as a failure, no trial.
@@ -67,8 +64,7 @@ def heldout_seed(seed: int, object_name: str, number: int) -> int:
     """The env reset seed (an int in [0, 2^63)) of held-out scene ``number`` of ``object_name``."""
     check_int("seed", seed, 0)
     check_int("number", number, 0)
-    sequence = np.random.SeedSequence([int(seed), HELDOUT_TAG, object_key(object_name), int(number)])
-    return int(sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
+    return reset_seed(np.random.SeedSequence([int(seed), HELDOUT_TAG, object_key(object_name), int(number)]))
 
 
 def heldout_seeds(seed: int, objects: Sequence[str], scenes_per_object: int) -> dict[str, list[int]]:
