@@ -9,6 +9,7 @@ import numpy as np
 
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import KNOWN_FAILURE_REASONS
+from grasp_env.tables import markdown_table
 
 
 def summarize(ds: GraspDataset) -> dict[str, Any]:
@@ -60,12 +61,9 @@ def format_success_comparison(summaries: Mapping[str, Mapping[str, Any]]) -> str
     def cell(row: Mapping[str, Any] | None) -> str:
         return "-" if row is None else f"{row['success_ratio']:.3f} ({row['successes']}/{row['trials']})"
 
-    lines = ["| object | " + " | ".join(labels) + " |", "|---" * (len(labels) + 1) + "|"]
-    for name in objects:
-        cells = (cell(summaries[label]["objects"].get(name)) for label in labels)
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+    rows = [[name, *(cell(summaries[label]["objects"].get(name)) for label in labels)] for name in objects]
     totals = {label: {"success_ratio": s["success_ratio"], "trials": s["trials"],
                       "successes": sum(row["successes"] for row in s["objects"].values())}
               for label, s in summaries.items()}
-    lines.append("| all | " + " | ".join(cell(totals[label]) for label in labels) + " |")
-    return "\n".join(lines)
+    rows.append(["all", *(cell(totals[label]) for label in labels)])
+    return "\n".join(markdown_table(["object", *labels], rows))

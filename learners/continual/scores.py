@@ -16,6 +16,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from grasp_env.tables import markdown_table
 import learners.evaluation.closed_loop as ev
 from learners.model.network import GraspNet, load_checkpoint
 
@@ -96,24 +97,22 @@ def continual_summary(rows: Sequence[Mapping[str, Any]], objects: Sequence[str],
 def summary_table(results: Mapping[str, Any]) -> list[str]:
     """Markdown rows: per run, at success@1 and success@k, the mean learning gain of the objects its tasks taught,
     the mean and largest forgetting of the objects learned before its last task, and the mean final score."""
-    k = results["proposals"]
-    header = "| run | tasks | " + " | ".join(f"gain s@{i} | forgetting s@{i} (max) | final s@{i}"
-                                           for i in sorted({1, k})) + " |"
-    lines = [header, "|---" * (2 + 3 * len(sorted({1, k}))) + "|"]
+    ks = sorted({1, results["proposals"]})
+    header = ["run", "tasks",
+              *(title for i in ks for title in (f"gain s@{i}", f"forgetting s@{i} (max)", f"final s@{i}"))]
+    rows = []
     for label, run in results["runs"].items():
-        cells = []
-        for i in sorted({1, k}):
+        cells: list[Any] = [label, len(run["tasks"])]
+        for i in ks:
             m = run["metrics"][str(i)]
-            cells.append(f"{m['average_learning_gain']:+.3f} | {m['average_forgetting']:.3f} "
-                         f"({m['max_forgetting']:.2f}) | {m['average_final']:.3f}")
-        lines.append(f"| {label} | {len(run['tasks'])} | " + " | ".join(cells) + " |")
-    return lines
+            cells += [f"{m['average_learning_gain']:+.3f}",
+                      f"{m['average_forgetting']:.3f} ({m['max_forgetting']:.2f})", f"{m['average_final']:.3f}"]
+        rows.append(cells)
+    return markdown_table(header, rows)
 
 
 def matrix_table(results: Mapping[str, Any], label: str, k: int) -> list[str]:
     """Markdown rows of one run's success@k matrix: a row per network (before, then after each task)."""
     run, objects = results["runs"][label], results["objects"]
-    lines = ["| after | " + " | ".join(objects) + " |", "|---" * (1 + len(objects)) + "|"]
-    for name, row in zip(["(start)", *run["tasks"]], run["matrix"][str(k)]):
-        lines.append(f"| {name} | " + " | ".join(f"{v:.2f}" for v in row) + " |")
-    return lines
+    networks = zip(["(start)", *run["tasks"]], run["matrix"][str(k)])
+    return markdown_table(["after", *objects], ([name, *(f"{v:.2f}" for v in row)] for name, row in networks))

@@ -33,6 +33,7 @@ from grasp_env.collection.clearing import ClearingJob, ClearingRound, clearing_t
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
 from grasp_env.collection.policies import FailedGraspAvoidance, NoGraspError, failed_grasps
 from grasp_env.collection.workers import DriveStats, EnvSpec, WorkerPool, run_all
+from grasp_env.tables import interval
 from learners.evaluation.closed_loop import check_disjoint, store_scene_keys, wilson_interval
 
 if TYPE_CHECKING:
@@ -118,8 +119,8 @@ END_ORDER = ("cleared", "failures", "declined")
 def score_cells(scores: Mapping[str, Any]) -> tuple[str, str, list[int]]:
     """The GSR and DR intervals of :func:`clearing_scores` as text (``-`` for the GSR of no grasps) and the rounds
     that ended in each way of :data:`END_ORDER`."""
-    gsr_ci = "[{:.3f}, {:.3f}]".format(*scores["gsr_ci95"]) if scores["gsr_ci95"] else "-"
-    dr_ci = "[{:.3f}, {:.3f}]".format(*scores["dr_ci95"])
+    gsr_ci = interval(*scores["gsr_ci95"], digits=3) if scores["gsr_ci95"] else "-"
+    dr_ci = interval(*scores["dr_ci95"], digits=3)
     return gsr_ci, dr_ci, [int(scores["end_reasons"].get(k, 0)) for k in END_ORDER]
 
 

@@ -14,6 +14,7 @@ from typing import Any, Callable, Mapping, Sequence
 
 from grasp_env.collection.spec import CollectFn, CollectionSpec
 from grasp_env.conventions import COMPLEX_OBJECTS, SIMPLE_OBJECTS
+from grasp_env.tables import markdown_table
 from learners.evaluation.closed_loop import (MAX_PROPOSALS, TrialRunner, check_heldout_against_training, evaluate_network,
                                make_heldout_scenes)
 from learners.experiment.figures import Curve, plot_learning_curves
@@ -241,10 +242,9 @@ def comparison_table(results: Mapping[str, Any]) -> str:
     config = results["config"]
     k = config["k"]
     budgets = config["budgets"]
-    header = "| method | " + " | ".join(f"{b} trials: s@1 / s@{k} (wall)" for b in budgets) + " |"
-    lines = [header, "|---|" + "---|" * len(budgets)]
+    rows = []
     for name, method in results["methods"].items():
-        cells = []
+        cells = [name]
         for budget in budgets:
             point = _point_at(method["points"], budget)
             if point is None:
@@ -258,8 +258,8 @@ def comparison_table(results: Mapping[str, Any]) -> str:
             else:
                 wall = f" ({point['train_seconds']:.0f} s)"
             cells.append(f"{point['success@1']:.3f} / {point[f'success@{k}']:.3f}{wall}")
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+        rows.append(cells)
+    return "\n".join(markdown_table(["method", *(f"{b} trials: s@1 / s@{k} (wall)" for b in budgets)], rows))
 
 
 def comparison_curves(results: Mapping[str, Any]) -> dict[str, list[Curve]]:
@@ -302,15 +302,14 @@ def write_comparison_report(results: Mapping[str, Any], run_dir: Path) -> Path:
     lines += ["", "## Per object at the largest budget", ""]
     top = results["config"]["budgets"][-1]
     names = results["config"]["objects"]
-    lines.append("| method | " + " | ".join(names) + " |")
-    lines.append("|---|" + "---|" * len(names))
+    rows = []
     for name, method in results["methods"].items():
         point = _point_at(method["points"], top)
         if point is None:
             continue
-        cells = [f"{point['per_object'][o]['success_at'][0]:.2f} / {point['per_object'][o]['success_at'][-1]:.2f}"
-                 for o in names]
-        lines.append(f"| {name} | " + " | ".join(cells) + " |")
+        rows.append([name, *(f"{point['per_object'][o]['success_at'][0]:.2f} / "
+                             f"{point['per_object'][o]['success_at'][-1]:.2f}" for o in names)])
+    lines += markdown_table(["method", *names], rows)
     lines += ["", f"Wall time of the whole comparison: {results.get('wall_time_s', float('nan')):.0f} s. "
               f"Load average at the start / end: {results['machine_start'].get('load_average')} / "
               f"{results.get('machine_end', {}).get('load_average')}.", ""]

@@ -32,6 +32,7 @@ from typing import Any, Callable, Mapping, Sequence
 from grasp_env.collection.spec import CollectFn, CollectionSpec
 from grasp_env.config import load_config
 from grasp_env.errors import UserError
+from grasp_env.tables import interval_cell, markdown_table
 from grasp_env.validate import check_int
 import learners.evaluation.closed_loop as ev
 from learners.model.network import GraspNet, load_checkpoint
@@ -314,8 +315,7 @@ def teaching_config(spec: TeachSpec, new_keys: Sequence[str], store: Path, outpu
 
 
 def _cell(row: Mapping[str, Any], k: int) -> str:
-    low, high = row["ci95"][k - 1]
-    return f"{row['success_at'][k - 1]:.2f} [{low:.2f}, {high:.2f}]"
+    return interval_cell(row["success_at"][k - 1], *row["ci95"][k - 1])
 
 
 def before_after_table(before: Mapping[str, Any], after: Mapping[str, Any], new: Sequence[str],
@@ -323,17 +323,13 @@ def before_after_table(before: Mapping[str, Any], after: Mapping[str, Any], new:
     """Markdown rows: per object (new, then old) success@1 and success@k before and after (95% Wilson intervals),
     and the mean over the new and over the old objects."""
     ks = sorted({1, k})
-    lines = ["| object | | scenes | " + " | ".join(f"s@{i} before | s@{i} after" for i in ks) + " |",
-             "|---" * (3 + 2 * len(ks)) + "|"]
-    for role, names in (("new", new), ("old", old)):
-        for name in names:
-            cells = " | ".join(f"{_cell(before[name], i)} | {_cell(after[name], i)}" for i in ks)
-            lines.append(f"| {name} | {role} | {before[name]['n']} | {cells} |")
-    for role, names in (("new", new), ("old", old)):
-        if names:
-            means = " | ".join(f"{ev.mean_success_at(table, i, names):.3f}" for i in ks for table in (before, after))
-            lines.append(f"| **mean ({role}, {len(names)})** | | {sum(before[n]['n'] for n in names)} | {means} |")
-    return lines
+    header = ["object", "", "scenes", *(f"s@{i} {when}" for i in ks for when in ("before", "after"))]
+    rows = [[name, role, before[name]["n"], *(_cell(table[name], i) for i in ks for table in (before, after))]
+            for role, names in (("new", new), ("old", old)) for name in names]
+    rows += [[f"**mean ({role}, {len(names)})**", "", sum(before[n]["n"] for n in names),
+              *(f"{ev.mean_success_at(table, i, names):.3f}" for i in ks for table in (before, after))]
+             for role, names in (("new", new), ("old", old)) if names]
+    return markdown_table(header, rows)
 
 
 def write_results(output: Path, spec: TeachSpec, request: Mapping[str, Any], result: TeachResult,
