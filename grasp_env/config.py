@@ -16,13 +16,14 @@ use it.
 
 from __future__ import annotations
 
+import argparse
 import copy
 import dataclasses
 import numbers
 import os
 import types
 import typing
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, TypeVar, Union
 
 import yaml
@@ -89,6 +90,34 @@ def build(cls: type[T], values: Any, where: str = "") -> T:
     docstring); ``where`` names the section in error messages (empty: the top level, called ``config``). A
     ValueError of a dataclass's own checks comes out as a ConfigError naming its section."""
     return _convert(cls, values, where)
+
+
+def flag_overrides(args: argparse.Namespace | Mapping[str, Any],
+                   keys: Mapping[str, str | Sequence[str]] | Sequence[str]) -> list[tuple[str, Any]]:
+    """The ``(key, value)`` overrides that a script's command-line options stand for, for :func:`load_config`.
+
+    :param args: the parsed options (``argparse.Namespace``) or a mapping of them.
+    :param keys: option (its argparse ``dest``) -> the config key it sets, or several keys it sets to the same
+        value (``{"workers": ("data.workers", "evaluation.workers")}``); a sequence of option names: each sets
+        the key of its own name.
+    :returns: one override per key of every option given (not None), in the order of ``keys``; a path (or a list
+        of paths) as its string(s).
+    :raises KeyError: for an option ``args`` does not hold.
+    """
+    values = vars(args) if isinstance(args, argparse.Namespace) else args
+    targets = {name: name for name in keys} if not isinstance(keys, Mapping) else keys
+    overrides: list[tuple[str, Any]] = []
+    for option, key_or_keys in targets.items():
+        value = values[option]
+        if value is None:
+            continue
+        if isinstance(value, os.PathLike):
+            value = os.fspath(value)
+        elif isinstance(value, list):
+            value = [os.fspath(v) if isinstance(v, os.PathLike) else v for v in value]
+        for key in ([key_or_keys] if isinstance(key_or_keys, str) else key_or_keys):
+            overrides.append((key, value))
+    return overrides
 
 
 def to_raw(value: Any) -> Any:

@@ -19,7 +19,7 @@ import json
 from pathlib import Path
 
 from grasp_env.cli import run_script
-from grasp_env.config import load_config
+from grasp_env.config import flag_overrides, load_config
 from learners.rl import comparison
 #: Options that set the ComparisonConfig field of the same name.
 FIELD_OPTIONS = ("name", "output_root", "objects", "budgets", "curve_points", "agents", "rl_image_size", "eval_scenes",
@@ -54,7 +54,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 def config_from_args(args: argparse.Namespace) -> comparison.ComparisonConfig:
     """The comparison's config: the file, the options given (``--agent-kwargs`` merged per agent into the
     config's agent settings), then ``--set``."""
-    overrides: list = [(name, getattr(args, name)) for name in FIELD_OPTIONS if getattr(args, name) is not None]
+    overrides: list = flag_overrides(args, FIELD_OPTIONS)
     overrides += [(f"agent_kwargs.{agent}.{key}", value) for agent, kwargs in args.agent_kwargs.items()
                   for key, value in kwargs.items()]
     return load_config(comparison.ComparisonConfig, args.config, overrides + args.set)

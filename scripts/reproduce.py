@@ -22,6 +22,10 @@ from grasp_env.cli import run_script
 
 REPO = Path(__file__).resolve().parents[1]
 PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "paper", "best")}
+#: Options that set config values: option -> the key (or keys) it sets.
+FLAG_KEYS = {"name": "name", "output_root": "output_root", "compare": "compare_with",
+             "workers": ("data.workers", "evaluation.workers"), "backend": ("data.backend", "evaluation.backend"),
+             "address": ("data.address", "evaluation.address")}
 
 
 def main() -> int:
@@ -44,7 +48,7 @@ def main() -> int:
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
 
-    from grasp_env.config import load_config
+    from grasp_env.config import flag_overrides, load_config
     from learners.experiment.run import ExperimentConfig, ensure_data, rebuild_report, run_experiment
     from learners.experiment.provenance import grasp_env_fingerprint
     from learners.experiment.report import headline
@@ -53,15 +57,8 @@ def main() -> int:
         print(rebuild_report(args.rebuild_report, [str(p) for p in args.compare] if args.compare else None))
         return 0
     path = PRESETS[args.preset] if args.preset else args.config
-    overrides: list = [("name", args.name)] if args.name else []
-    overrides += [("output_root", args.output_root)] if args.output_root else []
-    overrides += [("compare_with", [str(p) for p in args.compare])] if args.compare else []
-    if args.workers is not None:
-        overrides += [("data.workers", args.workers), ("evaluation.workers", args.workers)]
-    for key in ("backend", "address"):
-        if getattr(args, key) is not None:
-            overrides += [(f"data.{key}", getattr(args, key)), (f"evaluation.{key}", getattr(args, key))]
-    config = load_config(ExperimentConfig, path, overrides + args.set)
+    overrides = flag_overrides(args, FLAG_KEYS)
+    config = load_config(ExperimentConfig, path, [*overrides, *args.set])
 
     from grasp_env.collection.collector import collect, format_collection_summary
 

@@ -26,7 +26,7 @@ import argparse
 from pathlib import Path
 
 from grasp_env.cli import run_script
-from grasp_env.config import load_config
+from grasp_env.config import flag_overrides, load_config
 from learners.model.data import AUGMENTATIONS
 from learners.model.network import load_checkpoint
 from learners.training.train import MODES, SequenceConfig, data_paths, history_table, run_sequence, single_task_values
@@ -72,7 +72,8 @@ def parse_args() -> argparse.Namespace:
 #: Options that set one config value: option -> dotted key.
 FLAG_KEYS = {"lambda_reg": "ewc.lambda_reg", "gamma": "ewc.gamma", "threads": "train.num_threads",
              "device": "train.device", "seed": "train.seed", "theta_encoding": "model.theta_encoding",
-             "data_pattern": "data.pattern", "init_checkpoint": "init_checkpoint", "output_dir": "output_dir"}
+             "data_pattern": "data.pattern", "init_checkpoint": "init_checkpoint", "output_dir": "output_dir",
+             "augment": "data.augment"}
 
 
 def overrides_from_args(args: argparse.Namespace) -> list:
@@ -82,9 +83,7 @@ def overrides_from_args(args: argparse.Namespace) -> list:
         overrides.append(("data.paths", list(args.data)))
         if args.mode is None:
             overrides.append(("data.pattern", None))
-    overrides += [(key, getattr(args, flag)) for flag, key in FLAG_KEYS.items() if getattr(args, flag) is not None]
-    if args.augment is not None:
-        overrides.append(("data.augment", args.augment))
+    overrides += flag_overrides(args, FLAG_KEYS)
     if args.no_progress:
         overrides.append(("train.progress", False))
     return overrides + args.set

@@ -9,7 +9,7 @@ from typing import Any
 import pytest
 import yaml
 
-from grasp_env.config import ConfigError, apply_overrides, load_config, parse_override, to_raw
+from grasp_env.config import ConfigError, apply_overrides, flag_overrides, load_config, parse_override, to_raw
 
 
 @dataclass
@@ -137,3 +137,18 @@ def test_a_config_round_trips_through_raw_data(tmp_path):
     raw = to_raw(config)
     assert raw["inner"]["sizes"] == [3] and raw["tasks"] == [{"name": "a", "epochs": 2}]
     assert load_config(Outer, write(tmp_path, raw)) == config
+
+
+def test_flag_overrides_map_the_options_given_to_their_keys_in_order():
+    import argparse
+
+    args = argparse.Namespace(workers=0, backend=None, steps=3, out=Path("runs/x"), compare=[Path("a"), "b"])
+    keys = {"steps": "steps", "workers": ("data.workers", "evaluation.workers"), "backend": "data.backend",
+            "out": "output_dir", "compare": "compare_with"}
+    assert flag_overrides(args, keys) == [("steps", 3), ("data.workers", 0), ("evaluation.workers", 0),
+                                          ("output_dir", "runs/x"), ("compare_with", ["a", "b"])]
+    assert flag_overrides({"steps": 3, "backend": None}, ["backend", "steps"]) == [("steps", 3)]
+    config = load_config(Outer, None, flag_overrides(argparse.Namespace(steps=7, name=None), ["steps", "name"]))
+    assert config.steps == 7
+    with pytest.raises(KeyError):
+        flag_overrides(argparse.Namespace(), ["steps"])
