@@ -97,6 +97,18 @@ def wrap_angle(theta: Any) -> Any:
     return _wrap(theta, math.pi)
 
 
+def wrap_low(theta: float, half_period: float = math.pi) -> float:
+    """``theta`` wrapped to ``[-half_period, half_period)``, the lower end closed where :func:`wrap_angle` closes the
+    upper one: ``(theta + half_period) % (2 * half_period) - half_period`` in Python floats, so that a joint angle
+    or a wrist roll computed with it keeps its last bit.
+
+    :param theta: an angle (radians).
+    :param half_period: half the period (``pi``: angles; ``pi / 2``: the roll of a symmetric two-jaw gripper).
+    :returns: the wrapped angle.
+    """
+    return (theta + half_period) % (2.0 * half_period) - half_period
+
+
 def canonical_theta(theta: Any) -> Any:
     """The representative of a symmetric two-jaw grasp angle in ``(-pi/2, pi/2]`` (numpy, floats or torch)."""
     return _wrap(theta, math.pi / 2)

@@ -1,5 +1,7 @@
 """The camera model: pixel <-> world <-> action conversions, and agreement with pybullet's renderer."""
 
+import math
+
 import numpy as np
 import pybullet
 import pytest
@@ -7,7 +9,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from grasp_env.sim.camera import CameraIntrinsics
-from grasp_env.conventions import action_to_pixel, pixel_to_action, wrap_angle
+from grasp_env.conventions import action_to_pixel, pixel_to_action, wrap_angle, wrap_low
 from grasp_env.sim.robots import home_camera
 from grasp_env.sim.world import Simulation
 
@@ -66,6 +68,14 @@ def test_wrap_angle_range():
     assert np.all(wrapped > -np.pi) and np.all(wrapped <= np.pi)
     np.testing.assert_allclose(np.cos(wrapped), np.cos(angles), atol=1e-12)
     assert wrap_angle(-np.pi) == pytest.approx(np.pi)
+
+
+def test_wrap_low_closes_the_lower_end():
+    for angle in np.linspace(-10, 10, 1001):
+        for half in (np.pi, np.pi / 2):
+            wrapped = wrap_low(float(angle), half)
+            assert -half <= wrapped < half and math.isclose(math.cos(2 * np.pi / (2 * half) * (wrapped - angle)), 1.0)
+    assert wrap_low(np.pi) == -np.pi and wrap_low(np.pi / 2, np.pi / 2) == -np.pi / 2
 
 
 def test_invalid_intrinsics_are_refused():

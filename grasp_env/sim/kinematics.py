@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_env.conventions import wrap_low
 from grasp_env.validate import check_positive
 
 __all__ = [
@@ -256,7 +257,7 @@ def _singular_wrist_q6(
     if low > 1.0 + _DOMAIN_SLACK or high < -1.0 - _DOMAIN_SLACK or low > high:
         return q6_seed
     gamma = math.atan2(A, B)
-    delta = (q6_seed - gamma + math.pi) % (2 * math.pi) - math.pi
+    delta = wrap_low(q6_seed - gamma, math.pi)
     smallest = math.acos(max(-1.0, min(high, 1.0)))
     largest = math.acos(max(-1.0, min(low, 1.0)))
     magnitude = min(max(abs(delta), smallest), largest)

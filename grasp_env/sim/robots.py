@@ -21,6 +21,7 @@ from typing import Callable
 import numpy as np
 
 import grasp_env.sim.kinematics as kinematics
+from grasp_env.conventions import wrap_low
 from grasp_env.sim.bullet import pybullet
 from grasp_env.sim.camera import Camera, CameraIntrinsics
 from grasp_env.sim.gripper import FINGER_SPEED, GRIP_FORCE, GRIPPER_MAX_OPENING, PAD_FRICTION
@@ -72,7 +73,7 @@ def top_down_tcp_pose(position: np.ndarray, closing_direction: np.ndarray) -> np
     """
     local = DOWN.T @ np.asarray(closing_direction, dtype=np.float64)
     roll = float(np.arctan2(local[1], local[0]))
-    roll = (roll + np.pi / 2.0) % np.pi - np.pi / 2.0
+    roll = wrap_low(roll, np.pi / 2.0)
     pose = np.eye(4)
     pose[:3, :3] = DOWN @ rotation_z(roll)
     pose[:3, 3] = position
