@@ -25,7 +25,7 @@ from __future__ import annotations
 import errno
 import os
 import sys
-from argparse import ArgumentParser, Namespace
+from argparse import ArgumentParser
 from contextlib import contextmanager
 from typing import Callable, Iterator, NoReturn
 
@@ -112,32 +112,3 @@ def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
     parser.add_argument("--backend", default="local", choices=["local", "ray"],
                         help="local: worker processes here; ray: actors on a Ray cluster")
     parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
-
-
-def add_proposal_arguments(parser: ArgumentParser) -> None:
-    """How a network's top-k proposals are ranked (``learners.evaluation.closed_loop.proposal_options``): ``--symmetries``,
-    ``--min-distance``, ``--min-angle`` (the best preset's evaluation: ``--symmetries --min-distance 3
-    --min-angle 30``)."""
-    parser.add_argument("--symmetries", action="store_true",
-                        help="average the network's outputs over the image's 8 symmetries (test-time augmentation)")
-    parser.add_argument("--min-distance", type=float, default=0.0, metavar="PX",
-                        help="distinct proposals: drop one within PX pixels of a better one (0: plain top-k)")
-    parser.add_argument("--min-angle", type=float, metavar="DEG",
-                        help="with --min-distance: only when also turned by less than DEG degrees from it")
-
-
-def add_heldout_arguments(parser: ArgumentParser, seed_help: str = "evaluation seed (held-out scenes)") -> None:
-    """The options of a closed-loop evaluation on held-out scenes: ``--scenes``, ``--proposals``, ``--seed``,
-    ``--robot``, ``--threads`` and the proposal ranking's (:func:`add_proposal_arguments`)."""
-    parser.add_argument("--scenes", type=int, default=50, help="held-out scenes per object")
-    parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per scene")
-    parser.add_argument("--seed", type=int, default=1, help=seed_help)
-    parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
-    parser.add_argument("--threads", type=int, default=1, help="torch threads of this process")
-    add_proposal_arguments(parser)
-
-
-def require_heldout_arguments(args: Namespace) -> None:
-    """Refuse counts out of range among the options of :func:`add_heldout_arguments` and ``--workers``."""
-    require_at_least(1, scenes=args.scenes, proposals=args.proposals, threads=args.threads)
-    require_at_least(0, workers=args.workers)

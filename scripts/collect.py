@@ -18,7 +18,7 @@ import dataclasses
 import sys
 from pathlib import Path
 
-from grasp_env.cli import DISK_FULL_ERRNOS, checking_input, os_error_message, run_script
+from grasp_env.cli import DISK_FULL_ERRNOS, add_pool_arguments, checking_input, os_error_message, run_script
 from grasp_env.collection.collector import (BALANCE_THRESHOLD, CollectionSpec, clutter_quasi_random, collect,
                               format_collection_summary)
 from grasp_env.errors import UserError
@@ -34,10 +34,7 @@ def main() -> int:
                              "generated:train, generated:hard, ...) or .urdf/.obj paths")
     parser.add_argument("--trials", type=int, required=True, help="grasp trials per object")
     parser.add_argument("--trials-per-scene", type=int, default=10)
-    parser.add_argument("--workers", type=int, default=1, help="env workers (0: in this process)")
-    parser.add_argument("--backend", default="local", choices=["local", "ray"],
-                        help="local: worker processes here; ray: actors on a Ray cluster")
-    parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
+    add_pool_arguments(parser, workers=1)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", type=Path, required=True, help="the HDF5 file to write (or resume)")
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])

@@ -16,8 +16,8 @@ import argparse
 import json
 from pathlib import Path
 
-from grasp_env.cli import (add_heldout_arguments, add_pool_arguments, checking_input, require_heldout_arguments,
-                           run_script)
+from grasp_env.cli import add_pool_arguments, checking_input, run_script
+from learners.cli import add_heldout_arguments, require_heldout_arguments
 
 
 def main() -> int:

@@ -32,6 +32,7 @@ import json
 from pathlib import Path
 
 from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, run_script
+from learners.cli import add_symmetries_argument
 
 METHODS = ("analytic", "quasi_random")
 
@@ -46,9 +47,7 @@ def main() -> int:
     parser.add_argument("--methods", nargs="*", default=list(METHODS), choices=METHODS, help="baseline policies")
     parser.add_argument("--checkpoint", type=Path, help="also a GraspNet checkpoint (learners.training.train)")
     parser.add_argument("--threshold", type=float, default=0.5, help="the network declines below this confidence")
-    parser.add_argument("--symmetries", action="store_true",
-                        help="the network's confidences averaged over the 8 symmetries of the image (test-time "
-                             "augmentation, the best preset's)")
+    add_symmetries_argument(parser)
     parser.add_argument("--avoid-failed", nargs=2, type=float, metavar=("PX", "DEG"),
                         help="the network skips grasps closer than PX pixels to one failed since the last success "
                              "and turned by less than DEG degrees (in (0, 90]); chosen: 3 30")

@@ -19,7 +19,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from grasp_env.cli import add_proposal_arguments, checking_input, require_at_least, run_script
+from grasp_env.cli import checking_input, require_at_least, run_script
+from learners.cli import add_proposal_arguments, add_threads_argument
 
 
 def main() -> int:
@@ -45,7 +46,7 @@ def main() -> int:
     parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                         help="override a training setting (learners.training.train.SequenceConfig), e.g. --set train.lr=0.0005")
     parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
-    parser.add_argument("--threads", type=int, default=1, help="torch threads")
+    add_threads_argument(parser)
     parser.add_argument("--no-progress", action="store_true")
     add_proposal_arguments(parser)
     args = parser.parse_args()

@@ -27,6 +27,7 @@ from pathlib import Path
 
 from grasp_env.cli import run_script
 from grasp_env.config import flag_overrides, load_config
+from learners.cli import add_threads_argument
 from learners.model.data import AUGMENTATIONS
 from learners.model.network import load_checkpoint
 from learners.training.train import MODES, SequenceConfig, data_paths, history_table, run_sequence, single_task_values
@@ -55,7 +56,7 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--augment", nargs="?", const="rotations", choices=AUGMENTATIONS,
                         help="training augmentation (alone: rotations); default: the config's, or for a task from "
                              "--init-checkpoint the checkpoint's own")
-    parser.add_argument("--threads", type=int, help="CPU threads")
+    add_threads_argument(parser, default=None)
     parser.add_argument("--device", help="auto, cpu, cuda, cuda:1, ...")
     parser.add_argument("--seed", type=int)
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
