@@ -29,6 +29,7 @@ from argparse import ArgumentParser
 from contextlib import contextmanager
 from typing import Callable, Iterator, NoReturn
 
+from grasp_env.collection.workers import BACKENDS
 from grasp_env.errors import UserError
 from grasp_env.validate import check_int
 
@@ -109,6 +110,6 @@ def run_script(main: Callable[[], int | None]) -> NoReturn:
 def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
     """The worker pool's options (:func:`grasp_env.collection.workers.open_pool`): ``--workers``, ``--backend``, ``--address``."""
     parser.add_argument("--workers", type=int, default=workers, help="env workers, each with its own env (0: here)")
-    parser.add_argument("--backend", default="local", choices=["local", "ray"],
+    parser.add_argument("--backend", default="local", choices=list(BACKENDS),
                         help="local: worker processes here; ray: actors on a Ray cluster")
     parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")

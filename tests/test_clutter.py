@@ -9,7 +9,8 @@ from grasp_env.collection.clearing import ClearingJob, clearing_totals, round_se
 from grasp_env.conventions import CLEAR_ENV_ID, DECLINE_ACTION, FAILURE_REASONS, clearing_action
 from grasp_env.collection.policies import NoGraspError, PrincipalAxisPolicy
 from grasp_env.envs.scenes import SCENE_REST_TOLERANCE
-from grasp_env.collection.workers import EnvSpec, open_pool, run_all
+from grasp_env.collection.pool import EnvSpec, run_all
+from grasp_env.collection.workers import open_pool
 
 SIZE = 48
 #: A corner of the image: the table, nothing under the pixel (a failure without physics).
@@ -344,7 +345,7 @@ def test_a_clearing_round_does_not_depend_on_the_rounds_its_worker_played_before
     had played round 0 before it (every object cleared alone, two failures after round 0): a round now gets
     an env of its own."""
     from grasp_env.collection.policies import CLUTTER_SPLIT_JUMP
-    from grasp_env.collection.workers import EnvCache
+    from grasp_env.collection.pool import EnvCache
 
     spec = EnvSpec.of(f"grasp_env:{CLEAR_ENV_ID}", {"objects": "all", "robot": "gripper", "image_size": 32,
                                                     "num_objects": 3, "layout": "pile"})
@@ -361,7 +362,7 @@ def test_scene_jobs_of_several_objects_get_an_env_of_their_own():
     """The collector's and the evaluation's jobs play a pile or packed scene in an env made for it (the world's
     history changes a pile's physics, EnvCache.for_scene) and keep one env per single-object spec."""
     from grasp_env.collection.collector import SceneJob, clutter_quasi_random
-    from grasp_env.collection.workers import EnvCache
+    from grasp_env.collection.pool import EnvCache
     from learners.evaluation.closed_loop import SceneTrialsJob
 
     for layout, num_objects, cached in (("single", 1, 1), ("packed", 2, 0)):

@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 import grasp_env.store.attrs
-import grasp_env.collection.workers
+import grasp_env.collection.ray_pool
 from grasp_env.collection.collector import SceneJob, collect
 from grasp_env.collection.spec import CollectionSpec
 from grasp_env.collection.policies import QuasiRandomPolicy
-from grasp_env.collection.workers import EnvSpec, JobFailed, check_backend, open_pool, run_all
+from grasp_env.collection.pool import EnvSpec, JobFailed, run_all
+from grasp_env.collection.workers import check_backend, open_pool
 from worker_helpers import EnvProbe, FixedClock, KillingPolicy, import_ray, ray_runtime_env
 
 REPO = Path(__file__).resolve().parents[1]
@@ -144,7 +145,7 @@ def test_a_ray_pool_whose_actors_find_no_free_cpu_says_so_and_starts_when_one_fr
     holder = open_pool(2, "ray")
     try:
         run_all(holder, probe, [0, 1])  # its two actors are up and hold both CPUs
-        monkeypatch.setattr(grasp_env.collection.workers, "RAY_START_WARNING_S", 0.5)
+        monkeypatch.setattr(grasp_env.collection.ray_pool, "RAY_START_WARNING_S", 0.5)
         with open_pool(1, "ray") as waiting:
             waiting.submit(0, probe, 7, "probe 7")
             with pytest.warns(UserWarning, match=r"none of the 1 Ray actors started .* 0 of 2 CPUs free"):

@@ -15,7 +15,7 @@ from typing import Any
 import pytest
 
 from grasp_env.collection.policies import QuasiRandomPolicy
-from grasp_env.collection.workers import EnvCache, EnvSpec
+from grasp_env.collection.pool import EnvCache, EnvSpec
 
 TESTS = Path(__file__).resolve().parent
 

@@ -32,10 +32,18 @@ if TYPE_CHECKING:
     from grasp_env.collection.spec import (
         CollectFn
     )
+    from grasp_env.collection.local_pool import (
+        LocalPool, describe_exit
+    )
+    from grasp_env.collection.pool import (
+        DEFAULT_DEPTH, DriveStats, EnvCache, EnvSpec, Finished, InProcessPool, Job, JobFailed, MAX_ATTEMPTS, POLL_S,
+        Retry, WorkerPool, WorkerState, drive, run_all
+    )
+    from grasp_env.collection.ray_pool import (
+        RAY_START_WARNING_S, RayEnvWorker, RayPool
+    )
     from grasp_env.collection.workers import (
-        BACKENDS, DEFAULT_DEPTH, DriveStats, EnvCache, EnvSpec, Finished, Job, JobFailed, MAX_ATTEMPTS, POLL_S,
-        RAY_START_WARNING_S, RayEnvWorker, Retry, WorkerPool, check_backend, describe_exit, drive, open_pool,
-        run_all
+        BACKENDS, check_backend, open_pool
     )
 
 _EXPORTS: dict[str, tuple[str, ...]] = {
@@ -60,27 +68,34 @@ _EXPORTS: dict[str, tuple[str, ...]] = {
     "grasp_env.collection.spec": (
         "CollectFn",
     ),
+    "grasp_env.collection.local_pool": (
+        "LocalPool", "describe_exit"
+    ),
+    "grasp_env.collection.pool": (
+        "DEFAULT_DEPTH", "DriveStats", "EnvCache", "EnvSpec", "Finished", "InProcessPool", "Job", "JobFailed",
+        "MAX_ATTEMPTS", "POLL_S", "Retry", "WorkerPool", "WorkerState", "drive", "run_all"
+    ),
+    "grasp_env.collection.ray_pool": (
+        "RAY_START_WARNING_S", "RayEnvWorker", "RayPool"
+    ),
     "grasp_env.collection.workers": (
-        "BACKENDS", "DEFAULT_DEPTH", "DriveStats", "EnvCache", "EnvSpec", "Finished", "Job", "JobFailed",
-        "MAX_ATTEMPTS", "POLL_S", "RAY_START_WARNING_S", "RayEnvWorker", "Retry", "WorkerPool", "check_backend",
-        "describe_exit", "drive", "open_pool", "run_all"
+        "BACKENDS", "check_backend", "open_pool"
     ),
 }
 
 __all__ = [
-    "BACKENDS", "BALANCE_THRESHOLD", "BOX_CHOICES", "BOX_METHODS", "BoundingBox",
-    "CLUTTER_SPLIT_JUMP", "COLOUR_TOLERANCE", "ClearingJob", "ClearingRound", "ClearingStep", "CollectFn",
-    "CollectionPlan", "CollectionResult", "CollectionSpec", "DEFAULT_DEPTH", "DriveStats", "EnvCache",
-    "EnvSpec", "FailedGraspAvoidance", "Finished", "GraspPolicy", "Job", "JobFailed", "MAX_ATTEMPTS",
-    "MIN_COMPONENT_FRACTION", "NoGraspError", "NoObjectFoundError", "OBJECT_MIN_HEIGHT", "OBJECT_ORDERS",
-    "POLL_S", "PrincipalAxisPolicy", "Proposal", "QuasiRandomPolicy", "RAY_START_WARNING_S",
-    "RayEnvWorker", "Retry", "SELECTIVE_SEARCH_MISSING", "SceneJob", "SelectiveSearchUnavailableError",
-    "WorkerCrashed", "WorkerPool", "best_overlap_box", "camera_inputs", "check_backend",
-    "clearing_totals", "clutter_quasi_random", "collect", "components", "describe_exit", "drive",
-    "failed_grasps", "format_collection_summary", "height_jumps", "largest_component", "mask_bounding_box",
-    "normalise_objects", "object_components", "object_pixels", "observation_rgb", "open_pool", "record_round",
-    "round_seeds", "run_all", "run_round", "scene_seeds", "segment_object", "selective_search_available",
-    "selective_search_boxes", "summarize_collection", "surface_heights"
+    "BACKENDS", "BALANCE_THRESHOLD", "BOX_CHOICES", "BOX_METHODS", "BoundingBox", "CLUTTER_SPLIT_JUMP",
+    "COLOUR_TOLERANCE", "ClearingJob", "ClearingRound", "ClearingStep", "CollectFn", "CollectionPlan",
+    "CollectionResult", "CollectionSpec", "DEFAULT_DEPTH", "DriveStats", "EnvCache", "EnvSpec", "FailedGraspAvoidance",
+    "Finished", "GraspPolicy", "InProcessPool", "Job", "JobFailed", "LocalPool", "MAX_ATTEMPTS",
+    "MIN_COMPONENT_FRACTION", "NoGraspError", "NoObjectFoundError", "OBJECT_MIN_HEIGHT", "OBJECT_ORDERS", "POLL_S",
+    "PrincipalAxisPolicy", "Proposal", "QuasiRandomPolicy", "RAY_START_WARNING_S", "RayEnvWorker", "RayPool", "Retry",
+    "SELECTIVE_SEARCH_MISSING", "SceneJob", "SelectiveSearchUnavailableError", "WorkerCrashed", "WorkerPool",
+    "WorkerState", "best_overlap_box", "camera_inputs", "check_backend", "clearing_totals", "clutter_quasi_random",
+    "collect", "components", "describe_exit", "drive", "failed_grasps", "format_collection_summary", "height_jumps",
+    "largest_component", "mask_bounding_box", "normalise_objects", "object_components", "object_pixels",
+    "observation_rgb", "open_pool", "record_round", "round_seeds", "run_all", "run_round", "scene_seeds",
+    "segment_object", "selective_search_available", "selective_search_boxes", "summarize_collection", "surface_heights"
 ]
 
 

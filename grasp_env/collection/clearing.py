@@ -30,7 +30,7 @@ import numpy as np
 
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.collection.policies import GraspPolicy, NoGraspError
-from grasp_env.collection.workers import EnvCache, EnvSpec
+from grasp_env.collection.pool import EnvCache, EnvSpec
 from grasp_env.seeds import CLEARING_POLICY_ENTRY, CLEARING_TAG, reset_seed
 from grasp_env.validate import check_choice, check_int
 
@@ -148,7 +148,7 @@ def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, rou
 class ClearingJob:
     """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is :func:`run_round` of
     ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
-    (:meth:`grasp_env.collection.workers.EnvCache.for_scene`: a reused world made a round depend on the rounds played before
+    (:meth:`grasp_env.collection.pool.EnvCache.for_scene`: a reused world made a round depend on the rounds played before
     it), so a round depends on its seeds only, as :func:`record_round` plays it."""
 
     env: EnvSpec

@@ -46,7 +46,8 @@ from grasp_env.collection.policies import GraspPolicy, QuasiRandomPolicy
 from grasp_env.sim.robots import ROBOTS
 from grasp_env.sim.world import RENDERERS
 from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
-from grasp_env.collection.workers import EnvCache, EnvSpec, WorkerCrashed, drive, open_pool
+from grasp_env.collection.pool import EnvCache, EnvSpec, WorkerCrashed, drive
+from grasp_env.collection.workers import open_pool
 from grasp_env.seeds import reset_seed
 from grasp_env.validate import check_choice
 
@@ -340,7 +341,7 @@ class _Run:
 
     def next_item(self) -> tuple[int, tuple[int, int, int], str] | None:
         """The next scene to collect as ``(index, (index, object, trials), label)`` (what
-        :func:`grasp_env.collection.workers.drive` asks for), or None for now."""
+        :func:`grasp_env.collection.pool.drive` asks for), or None for now."""
         if self.pending:
             index = self.pending.pop()
             return self._item(index, self.plan.trials_in(index))
@@ -373,7 +374,7 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
     :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
     :param progress: show a tqdm bar (trials/s and the running success ratio) on stderr.
     :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did; the
-        scenes ``retried`` after a worker died; the ``pool``'s costs, :class:`grasp_env.collection.workers.DriveStats`).
+        scenes ``retried`` after a worker died; the ``pool``'s costs, :class:`grasp_env.collection.pool.DriveStats`).
 
     An existing file (or journal) made with other arguments raises CollectionMismatchError; one made with
     the same arguments is resumed. KeyboardInterrupt stops the workers, writes the complete scenes

@@ -104,7 +104,7 @@ class GraspTupleEnv(gym.Env):
     from the same seed came out otherwise in an env that had drawn 5 piles before). A pile is exactly
     repeatable in a fresh env (``gymnasium.make``, then the same resets and steps), which is how the collector,
     the evaluation and the clearing benchmark play every pile or packed scene
-    (:meth:`grasp_env.collection.workers.EnvCache.for_scene`); single-object scenes keep one env across scenes.
+    (:meth:`grasp_env.collection.pool.EnvCache.for_scene`); single-object scenes keep one env across scenes.
 
     ## Rendering
     ``render_mode="rgb_array"``: ``render()`` returns the current third-person view (240 x 320 x 3 uint8).

@@ -32,7 +32,7 @@ import numpy as np
 from grasp_env.collection.clearing import ClearingJob, ClearingRound, clearing_totals, round_seeds
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
 from grasp_env.collection.policies import FailedGraspAvoidance, NoGraspError, failed_grasps
-from grasp_env.collection.workers import DriveStats, EnvSpec, WorkerPool, run_all
+from grasp_env.collection.pool import DriveStats, EnvSpec, WorkerPool, run_all
 from grasp_env.tables import interval
 from learners.evaluation.closed_loop import check_disjoint, store_scene_keys, wilson_interval
 

@@ -36,7 +36,8 @@ import numpy as np
 from grasp_env.conventions import QUALIFIED_ENV_ID
 from grasp_env.seeds import HELDOUT_TAG, POLICY_TAG, reset_seed
 from grasp_env.validate import check_int
-from grasp_env.collection.workers import DriveStats, EnvCache, EnvSpec, Retry, WorkerPool, check_backend, open_pool, run_all
+from grasp_env.collection.pool import DriveStats, EnvCache, EnvSpec, Retry, WorkerPool, run_all
+from grasp_env.collection.workers import check_backend, open_pool
 
 if TYPE_CHECKING:
     from learners.model.network import GraspNet

@@ -36,7 +36,8 @@ from grasp_env.cli import require_at_least, run_script
 from grasp_env.collection.collector import CollectionSpec, collect
 from grasp_env.store import CollectionWriter, GraspDataset, parts_dir, scene_records_equal, trial_tables_equal
 from grasp_env.testing import SyntheticSceneJob
-from grasp_env.collection.workers import DEFAULT_DEPTH, drive, open_pool
+from grasp_env.collection.pool import DEFAULT_DEPTH, drive
+from grasp_env.collection.workers import open_pool
 
 TARGET_LOCAL_SPEEDUP = 1.8
 TARGET_RAY_VS_LOCAL = 0.85
