@@ -16,15 +16,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from grasp_env.collection.spec import check_int
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.collection.policies import GraspPolicy, NoGraspError
-from grasp_env.collection.workers import EnvCache, EnvSpec
+from grasp_env.collection.pool import EnvCache, EnvSpec
+from grasp_env.seeds import CLEARING_POLICY_ENTRY, CLEARING_TAG, reset_seed
+from grasp_env.validate import check_choice, check_int
 
-#: Second entry of a clearing round's seed sequence (ASCII "CLEA"); the collector's sequences have no such entry.
-CLEARING_TAG = 0x434C4541
-#: Last entry of the sequence of the policy's generator in a round.
-POLICY_ENTRY = 1
 
 
 @dataclass
@@ -50,16 +47,14 @@ def round_seeds(seed: int, layout: str, rounds: int) -> list[tuple[int, int]]:
     """The (env reset seed, policy seed) of each of ``rounds`` rounds on ``layout``: ``SeedSequence([seed,
     CLEARING_TAG, layout, r])`` and the same with ``POLICY`` appended."""
     check_int("seed", seed, 0)
-    if layout not in SCENE_LAYOUTS:
-        raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {layout!r}")
+    check_choice("layout", layout, SCENE_LAYOUTS)
     check_int("rounds", rounds, 1)
     layout_key = zlib.crc32(layout.encode("ascii"))
 
     def draw(*entries: int) -> int:
-        sequence = np.random.SeedSequence([int(seed), CLEARING_TAG, layout_key, *entries])
-        return int(sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
+        return reset_seed(np.random.SeedSequence([int(seed), CLEARING_TAG, layout_key, *entries]))
 
-    return [(draw(r), draw(r, POLICY_ENTRY)) for r in range(int(rounds))]
+    return [(draw(r), draw(r, CLEARING_POLICY_ENTRY)) for r in range(int(rounds))]
 
 
 @dataclass
@@ -142,7 +137,7 @@ def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, rou
 class ClearingJob:
     """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is :func:`run_round` of
     ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
-    (:meth:`grasp_env.collection.workers.EnvCache.for_scene`), so a round depends on its seeds only, as
+    (:meth:`grasp_env.collection.pool.EnvCache.for_scene`), so a round depends on its seeds only, as
     :func:`record_round` plays it."""
 
     env: EnvSpec

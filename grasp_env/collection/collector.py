@@ -26,7 +26,10 @@ from grasp_env.collection.policies import GraspPolicy, QuasiRandomPolicy
 from grasp_env.sim.robots import ROBOTS
 from grasp_env.sim.world import RENDERERS
 from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
-from grasp_env.collection.workers import EnvCache, EnvSpec, WorkerCrashed, drive, open_pool
+from grasp_env.collection.pool import EnvCache, EnvSpec, WorkerCrashed, drive
+from grasp_env.collection.workers import open_pool
+from grasp_env.seeds import reset_seed
+from grasp_env.validate import check_choice
 
 __all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob", "WorkerCrashed",
            "clutter_quasi_random", "collect", "format_collection_summary", "normalise_objects", "scene_seeds",
@@ -124,8 +127,7 @@ def clutter_quasi_random() -> QuasiRandomPolicy:
 def scene_seeds(seed: int, index: int) -> tuple[int, np.random.Generator]:
     """The env reset seed (int in [0, 2^63)) and the policy's generator of scene ``index``."""
     env_sequence, policy_sequence = np.random.SeedSequence([seed, index]).spawn(2)
-    env_seed = int(env_sequence.generate_state(1, np.uint64)[0] >> np.uint64(1))
-    return env_seed, np.random.default_rng(policy_sequence)
+    return reset_seed(env_sequence), np.random.default_rng(policy_sequence)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -315,7 +317,7 @@ class _Run:
 
     def next_item(self) -> tuple[int, tuple[int, int, int], str] | None:
         """The next scene to collect as ``(index, (index, object, trials), label)`` (what
-        :func:`grasp_env.collection.workers.drive` asks for), or None for now."""
+        :func:`grasp_env.collection.pool.drive` asks for), or None for now."""
         if self.pending:
             index = self.pending.pop()
             return self._item(index, self.plan.trials_in(index))
@@ -348,7 +350,7 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
     :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
     :param progress: show a tqdm bar (trials/s and the running success ratio) on stderr.
     :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did; the
-        scenes ``retried`` after a worker died; the ``pool``'s costs, :class:`grasp_env.collection.workers.DriveStats`).
+        scenes ``retried`` after a worker died; the ``pool``'s costs, :class:`grasp_env.collection.pool.DriveStats`).
 
     An existing file (or journal) made with other arguments raises CollectionMismatchError; one made with
     the same arguments is resumed. KeyboardInterrupt stops the workers, writes the complete scenes
@@ -366,10 +368,8 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
     entries = normalise_objects(objects)
     keys = tuple(object_key(obj) for obj in resolve_objects(entries))  # as the env's info["object"] names them
     names = keys if spec.layout == "single" else (spec.layout,)  # a clutter run's one "object" is its layout
-    if spec.robot not in ROBOTS:
-        raise ValueError(f"robot: expected one of {sorted(ROBOTS)}, got {spec.robot!r}")
-    if spec.renderer not in RENDERERS:
-        raise ValueError(f"renderer: expected one of {sorted(RENDERERS)}, got {spec.renderer!r}")
+    check_choice("robot", spec.robot, sorted(ROBOTS))
+    check_choice("renderer", spec.renderer, sorted(RENDERERS))
     trials, trials_per_scene, workers = spec.trials_per_object, spec.trials_per_scene, spec.workers
     height, width = spec.image_shape
     if policy is None:

@@ -19,6 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from grasp_env.conventions import wrap_low
+from grasp_env.validate import check_positive
+
 __all__ = [
     "DH_D",
     "DH_A",
@@ -145,12 +148,6 @@ def _as_limits(limits: np.ndarray | None) -> np.ndarray:
     return arr
 
 
-def _positive(value: float, name: str) -> float:
-    if not (isinstance(value, (int, float, np.floating, np.integer)) and math.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
-
-
 # --- forward kinematics ------------------------------------------------------------------------
 def _dh_transforms(q: np.ndarray) -> np.ndarray:
     """The six DH link transforms for joint angles q of shape (..., 6): (..., 6, 4, 4)."""
@@ -260,7 +257,7 @@ def _singular_wrist_q6(
     if low > 1.0 + _DOMAIN_SLACK or high < -1.0 - _DOMAIN_SLACK or low > high:
         return q6_seed
     gamma = math.atan2(A, B)
-    delta = (q6_seed - gamma + math.pi) % (2 * math.pi) - math.pi
+    delta = wrap_low(q6_seed - gamma, math.pi)
     smallest = math.acos(max(-1.0, min(high, 1.0)))
     largest = math.acos(max(-1.0, min(low, 1.0)))
     magnitude = min(max(abs(delta), smallest), largest)
@@ -462,8 +459,8 @@ def joint_space_path(
     """
     start = _as_joints(q_start, "q_start")
     goal = _as_joints(q_goal, "q_goal")
-    dt = _positive(dt, "dt")
-    if _positive(speed_scale, "speed_scale") > 1:
+    dt = check_positive("dt", dt)
+    if check_positive("speed_scale", speed_scale) > 1:
         raise ValueError(f"speed_scale must be in (0, 1], got {speed_scale!r}")
     accel = JOINT_ACCELERATION_LIMITS if acceleration_limits is None else np.asarray(acceleration_limits, float)
     if accel.shape != (6,) or not np.all(np.isfinite(accel) & (accel > 0)):
@@ -505,9 +502,9 @@ def cartesian_line_path(
     seed = _as_joints(q_start, "q_start")
     start = _as_transform(pose_start, "pose_start")
     goal = _as_transform(pose_goal, "pose_goal")
-    speed = _positive(speed, "speed")
-    dt = _positive(dt, "dt")
-    acceleration = _positive(acceleration, "acceleration")
+    speed = check_positive("speed", speed)
+    dt = check_positive("dt", dt)
+    acceleration = check_positive("acceleration", acceleration)
     limits = _as_limits(limits)
     if pose_error(start, goal)[1] > 1e-6:
         raise ValueError("pose_goal must have the orientation of pose_start (the TCP keeps a constant orientation)")
