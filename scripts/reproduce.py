@@ -45,9 +45,11 @@ def main() -> int:
     args = parser.parse_args()
 
     from grasp_env.config import load_config
-    from learners.experiment.run import ExperimentConfig, ensure_data, rebuild_report, run_experiment
+    from learners.experiment.config import ExperimentConfig
     from learners.experiment.provenance import grasp_env_fingerprint
     from learners.experiment.report import headline
+    from learners.experiment.run import rebuild_report, run_experiment
+    from learners.experiment.stages.data import ensure_data
 
     if args.rebuild_report:
         print(rebuild_report(args.rebuild_report, [str(p) for p in args.compare] if args.compare else None))

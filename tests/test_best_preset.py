@@ -4,6 +4,7 @@ results (learners.experiment.run_comparison)."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import shutil
@@ -12,10 +13,11 @@ import pytest
 import torch
 
 import learners.evaluation.closed_loop as ev
-from learners.experiment.run import ExperimentConfig, rebuild_report, run_experiment
+from learners.experiment.config import ExperimentConfig
 from learners.experiment.findings import deviations
+from learners.experiment.run import rebuild_report, run_experiment
+from learners.experiment.run_comparison import ComparedRun, compare_runs, comparison_rows, pooled_interval
 from learners.model.network import GraspNet
-from learners.experiment.run_comparison import compare_runs, comparison_rows, pooled_interval
 
 from test_reproduce import REPO
 
@@ -32,9 +34,8 @@ def _outcomes(name: str, first_successes: list[int | None]) -> list[ev.SceneOutc
     return out
 
 
-def _run(name: str, tables: dict, seeds: dict, image_size: int = 64) -> dict:
-    return {"name": name, "preset": name, "methods": tables, "heldout": {"seeds": seeds},
-            "config": {"evaluation": {"proposals": 4}, "data": {"image_size": image_size}}}
+def _run(name: str, tables: dict, seeds: dict, image_size: int = 64) -> ComparedRun:
+    return ComparedRun(name, name, 4, image_size, seeds, tables)
 
 
 def test_comparison_rows_hold_each_runs_scores_and_wilson_intervals():
@@ -46,28 +47,28 @@ def test_comparison_rows_hold_each_runs_scores_and_wilson_intervals():
     this = _run("best", {"joint": table(b), "analytic": table(a), "quasi_random": {"bar": table(a)["bar"]}},
                 {**seeds, "cup": [5, 6, 7, 9]})
     comparison = compare_runs(this, {"paper": other})
-    assert [(c["run"], c["method"]) for c in comparison["columns"]] == [
+    assert [(c.run, c.method) for c in comparison.columns] == [
         ("paper", "strategy_B"), ("paper", "joint"), ("best", "joint"), ("best", "analytic"), ("best", "quasi_random")]
-    assert comparison["same_scenes"] == {"paper": False} and comparison["objects"] == ["bar", "cup"]
-    rows = {row["object"]: row["cells"] for row in comparison_rows(comparison)}
+    assert comparison.same_scenes == {"paper": False} and comparison.objects == ("bar", "cup")
+    rows = {row.object: row.cells for row in comparison_rows(comparison)}
     assert list(rows) == ["bar", "cup", "mean"]
     # strategy B of the other run on the cup: first success only at rank 4 on one scene, at rank 1 on another
-    assert rows["cup"][0][1]["value"] == 0.25 and rows["cup"][0][4]["value"] == 0.5
-    assert rows["cup"][0][4]["ci95"] == pytest.approx(ev.wilson_interval(2, 4))
+    assert rows["cup"][0][1].value == 0.25 and rows["cup"][0][4].value == 0.5
+    assert rows["cup"][0][4].ci95 == pytest.approx(ev.wilson_interval(2, 4))
     # the mean row pools the scenes: 3 + 1 first-try successes of 8 for strategy B
-    assert rows["mean"][0][1]["value"] == pytest.approx((0.5 + 0.25) / 2)
-    assert rows["mean"][0][1]["ci95"] == pytest.approx(ev.wilson_interval(3, 8))
-    assert rows["mean"][2][4]["ci95"] == pooled_interval(table(b), 4, ["bar", "cup"]) == pytest.approx(
+    assert rows["mean"][0][1].value == pytest.approx((0.5 + 0.25) / 2)
+    assert rows["mean"][0][1].ci95 == pytest.approx(ev.wilson_interval(3, 8))
+    assert rows["mean"][2][4].ci95 == pooled_interval(table(b), 4, ["bar", "cup"]) == pytest.approx(
         ev.wilson_interval(5, 8))
     # a column without the cup has no cup cell and no mean
-    assert rows["cup"][4] is None and rows["mean"][4] is None and rows["bar"][4][1]["value"] == 0.5
+    assert rows["cup"][4] is None and rows["mean"][4] is None and rows["bar"][4][1].value == 0.5
     with pytest.raises(ValueError, match="proposals"):
-        compare_runs(this, {"paper": {**other, "config": {**other["config"], "evaluation": {"proposals": 1}}}})
+        compare_runs(this, {"paper": dataclasses.replace(other, proposals=1)})
 
 
 def test_every_learner_deviation_of_the_best_preset_quotes_its_validation_figure():
     config = ExperimentConfig.from_yaml(BEST)
-    found = deviations(config.to_dict())
+    found = deviations(config)
     learner = [d for d in found if "chosen on validation" in d]
     assert len(learner) == 6, found  # conv head, angle bins, harmonics, cross-entropy, TTA, distinct proposals
     for key, text in config.justification.items():
@@ -115,7 +116,7 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
     assert {"gen_eval_000"} in [c[1] for c in calls], "the generated objects are ranked the same way"
     assert len(calls) == 2 + 1 + 1 + 1  # strategy B's two tasks, joint, its UR-10 arm check, the generated objects
     assert any("chosen on validation" in d for d in results["deviations"])
-    assert any(t["target"].startswith("joint: mean success@1 (issue 10)") for t in results["targets"])
+    assert any(t["target"] == "joint: mean success@1" for t in results["targets"])
 
     # Another run (here: a copy renamed, its joint network's cup made to fail) read back for the comparison.
     other = tmp_path / "other"

@@ -17,11 +17,11 @@ def test_peak_statistics_on_a_constructed_activation():
     success = np.array([True, False, False])
     stats = pictures.peak_statistics(activation, mask, pixels, success)
     on_object = (15 * 0.5 + 1.0) / 16
-    assert stats["mean_on_object"] == pytest.approx(on_object)
-    assert stats["mean_at_successes"] == pytest.approx(1.0)
-    assert stats["mean_at_failures"] == pytest.approx((0.5 + 0.0) / 2)
-    assert stats["success_to_object_ratio"] == pytest.approx(1.0 / on_object)
-    assert stats["peak_on_object"] and stats["peak_to_nearest_success_px"] == pytest.approx(0.0)
+    assert stats.mean_on_object == pytest.approx(on_object)
+    assert stats.mean_at_successes == pytest.approx(1.0)
+    assert stats.mean_at_failures == pytest.approx((0.5 + 0.0) / 2)
+    assert stats.success_to_object_ratio == pytest.approx(1.0 / on_object)
+    assert stats.peak_on_object and stats.peak_to_nearest_success_px == pytest.approx(0.0)
 
 
 def test_feature_map_is_scaled_to_the_image():
@@ -53,13 +53,13 @@ def test_pictures_of_a_stored_scene_clean_and_noisy(tmp_path):
     backbone = GraspNet(GraspNetConfig(image_size=(32, 32), channels=(8, 8), grid_size=4)).backbone
     out = pictures.compute_pictures(store, ["box"], {"random": backbone}, {"robot": "gripper", "image_size": 32},
                                     depth_noise=0.01, noise_seed=3, depth_scale=0.05, out_file=tmp_path / "f.npz")
-    assert out["file"] == "f.npz" and out["sources"] == ["random"]
-    assert [p["key"] for p in out["panels"]] == ["box_clean", "box_noisy"]
+    assert out.file == "f.npz" and out.sources == ("random",)
+    assert [p.key for p in out.panels] == ["box_clean", "box_noisy"]
     with GraspDataset(store) as dataset:
         trials = dataset.trials()
         successes = [int(trials.success[trials.scene_index == r].sum()) for r in dataset.scenes_of_object("box")]
-        chosen = out["panels"][0]["scene_row"]
-        assert successes[chosen] == max(successes) == out["panels"][0]["successes"]
+        chosen = out.panels[0].scene_row
+        assert successes[chosen] == max(successes) == out.panels[0].successes
         record = dataset.scene(chosen)
     with np.load(tmp_path / "f.npz") as arrays:
         assert np.array_equal(arrays["box_clean_depth"], record.depth)

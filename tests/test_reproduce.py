@@ -14,8 +14,9 @@ import pytest
 import yaml
 
 import learners.evaluation.closed_loop as ev
-from learners.experiment.run import DataSpec, ExperimentConfig, ensure_data
+from learners.experiment.config import DataSpec, ExperimentConfig
 from learners.experiment.provenance import data_key
+from learners.experiment.stages.data import ensure_data
 
 REPO = Path(__file__).resolve().parents[1]
 TINY = REPO / "configs" / "reproduce" / "tiny.yaml"
@@ -280,7 +281,7 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
     for layout, picture in clutter["pictures"]["clutter"].items():
         assert (run_dir / picture["file"]).read_bytes()[:4] == b"\x89PNG" and f"({picture['file']})" in text
         assert picture["round"] == clutter["families"]["built-in"]["methods"]["clutter"][layout]["rounds"][0]
-    assert [t for t in results["targets"] if t["target"].startswith("clutter: pile GSR (issue 11)")]
+    assert [t for t in results["targets"] if t["target"] == "clutter: pile GSR"]
 
 
 def test_presets_load_and_share_the_pipeline():

@@ -1,7 +1,6 @@
 """The figures of the reports (matplotlib, Agg backend): success bars per object, grouped comparisons, the
-continual-learning matrix, learning curves and feature pictures. Each function draws what it is given (tables,
-curves, arrays) into one PNG and returns its path; the names shown for methods and sources come in as ``labels``.
-"""
+continual-learning matrix, learning curves and feature pictures. Each function draws what it is given into one
+PNG and returns its path."""
 
 from __future__ import annotations
 
@@ -12,6 +11,9 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 import learners.evaluation.closed_loop as ev
+from learners.experiment.pictures import PicturesResult
+
+#: The bar colour of each rank, first success at rank 1 darkest.
 RANK_COLOURS = ("#1b5e20", "#43a047", "#a5d6a7", "#e8f5e9")
 
 
@@ -25,7 +27,13 @@ def _plt():
 
 
 def plot_success_histogram(table: Mapping[str, Any], title: str, path: Path) -> Path:
-    """Stacked bars per object: success@1, then what ranks 2, 3, 4 add, with the Wilson interval of success@k_max."""
+    """Stacked bars per object: success@1, then what each further rank adds, with the Wilson interval of the
+    last rank's success.
+
+    :param table: a score table (:func:`learners.evaluation.closed_loop.per_object_scores`).
+    :param title: the figure's title.
+    :param path: the PNG written.
+    :returns: ``path``."""
     plt = _plt()
     names = ev.table_objects(table)
     k = len(table[names[0]]["success_at"])
@@ -55,8 +63,15 @@ def plot_success_histogram(table: Mapping[str, Any], title: str, path: Path) -> 
 
 def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, path: Path,
                  objects: list[str] | None = None, labels: Mapping[str, str] | None = None) -> Path:
-    """Grouped bars of success@k per object (in ``objects`` order, default: first appearance), one bar per
-    method (named by ``labels``, default: its key), with Wilson intervals."""
+    """Grouped bars of success@k per object, one bar per method, with Wilson intervals.
+
+    :param tables: method -> its score table.
+    :param k: the rank.
+    :param title: the figure's title.
+    :param path: the PNG written.
+    :param objects: the objects' order (None: first appearance).
+    :param labels: method -> its name in the legend (default: the method).
+    :returns: ``path``."""
     labels = labels or {}
     plt = _plt()
     methods = list(tables)
@@ -86,10 +101,18 @@ def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, pa
 
 
 
-def plot_matrix(entry: Mapping[str, Any], k: int, title: str, path: Path) -> Path:
-    """Heatmap of R[i][j] = success@k on object j after task i (blank: not evaluated)."""
+def plot_matrix(matrix: Sequence[Sequence[float]], objects: Sequence[str], tasks: Sequence[str], title: str,
+                path: Path) -> Path:
+    """Heatmap of a continual-learning matrix.
+
+    :param matrix: ``R[i][j]``, the score on object j after task i (NaN: not evaluated, drawn blank).
+    :param objects: the columns' objects.
+    :param tasks: the rows' tasks.
+    :param title: the figure's title.
+    :param path: the PNG written.
+    :returns: ``path``."""
     plt = _plt()
-    matrix = np.array(entry["matrix"][str(k)], dtype=np.float64)
+    matrix = np.array(matrix, dtype=np.float64)
     fig, ax = plt.subplots(figsize=(0.65 * matrix.shape[1] + 2.5, 0.45 * matrix.shape[0] + 1.8))
     image = ax.imshow(np.ma.masked_invalid(matrix), vmin=0, vmax=1, cmap="viridis")
     for i in range(matrix.shape[0]):
@@ -97,8 +120,8 @@ def plot_matrix(entry: Mapping[str, Any], k: int, title: str, path: Path) -> Pat
             if np.isfinite(matrix[i, j]):
                 ax.text(j, i, f"{matrix[i, j]:.2f}", ha="center", va="center", fontsize=7,
                         color="white" if matrix[i, j] < 0.6 else "black")
-    ax.set_xticks(range(matrix.shape[1]), entry["objects"], rotation=45, ha="right", fontsize=8)
-    ax.set_yticks(range(matrix.shape[0]), [f"after {t}" for t in entry["tasks"]], fontsize=8)
+    ax.set_xticks(range(matrix.shape[1]), list(objects), rotation=45, ha="right", fontsize=8)
+    ax.set_yticks(range(matrix.shape[0]), [f"after {t}" for t in tasks], fontsize=8)
     ax.set_title(title, fontsize=9)
     fig.colorbar(image, ax=ax, fraction=0.03)
     fig.tight_layout()
@@ -110,9 +133,14 @@ def plot_matrix(entry: Mapping[str, Any], k: int, title: str, path: Path) -> Pat
 
 @dataclass
 class Curve:
-    """One line of a learning-curve panel: ``ys`` against ``xs``, with an optional band ``(low, high)``; a
-    ``level`` curve (a method that does not learn, e.g. the random policy) is a dotted horizontal line at
-    ``ys[0]``."""
+    """One line of a learning-curve panel.
+
+    :param label: its legend entry.
+    :param xs: the data sizes.
+    :param ys: the success at each.
+    :param band: ``(low, high)`` drawn shaded around it (None: none).
+    :param level: draw a dotted horizontal line at ``ys[0]`` (a method that does not learn).
+    """
 
     label: str
     xs: Sequence[float]
@@ -123,8 +151,15 @@ class Curve:
 
 def plot_learning_curves(panels: Mapping[str, Sequence[Curve]], path: Path, xlabel: str, ylabel: str,
                          title: str | None = None, xmax: float | None = None) -> Path:
-    """Success against training data on a log x axis: one panel per entry of ``panels`` (its title -> its
-    curves), sharing the y axis in [0, 1]; the legend on the last panel."""
+    """Success against training data on a log x axis, one panel per entry, sharing the y axis in [0, 1].
+
+    :param panels: a panel's title -> its curves.
+    :param path: the PNG written.
+    :param xlabel: the x axis's label.
+    :param ylabel: the y axis's label.
+    :param title: the figure's title (None: none).
+    :param xmax: the x axis's right end (None: automatic).
+    :returns: ``path``."""
     plt = _plt()
     figure, axes = plt.subplots(1, len(panels), figsize=(5.5 * len(panels), 3.8), sharey=True, squeeze=False)
     for axis, (panel_title, curves) in zip(axes[0], panels.items()):
@@ -152,21 +187,26 @@ def plot_learning_curves(panels: Mapping[str, Sequence[Curve]], path: Path, xlab
     return path
 
 
-def plot_feature_pictures(pictures: Mapping[str, Any], arrays: Mapping[str, np.ndarray], path: Path,
+def plot_feature_pictures(pictures: PicturesResult, arrays: Mapping[str, np.ndarray], path: Path,
                           labels: Mapping[str, str] | None = None) -> Path:
-    """Rows: each object clean and noisy (``pictures`` and ``arrays`` of :func:`learners.experiment.pictures.compute_pictures`);
-    columns: RGB, depth, then each source's activations (named by ``labels``), trials on top."""
+    """Rows: each object clean and noisy; columns: RGB, depth, then each source's activations, trials on top.
+
+    :param pictures: the panels (:func:`learners.experiment.pictures.compute_pictures`).
+    :param arrays: the arrays of its ``.npz`` file.
+    :param path: the PNG written.
+    :param labels: source -> its name in the figure (default: the source).
+    :returns: ``path``."""
     labels = labels or {}
     plt = _plt()
-    sources = [s for s in ("visual", "grasping", "random") if s in pictures["sources"]]
-    panels = pictures["panels"]
+    sources = [s for s in ("visual", "grasping", "random") if s in pictures.sources]
+    panels = pictures.panels
     columns = 2 + len(sources)
     fig, axes = plt.subplots(len(panels), columns, figsize=(2.3 * columns, 2.3 * len(panels)), squeeze=False)
     for r, panel in enumerate(panels):
-        key = panel["key"]
+        key = panel.key
         pixels, success = arrays[f"{key}_pixels"], arrays[f"{key}_success"]
         depth = arrays[f"{key}_depth"]
-        images = [(arrays[f"{key}_rgb"], None, "RGB"), (depth, "gray_r", f"depth ({panel['variant']})")]
+        images = [(arrays[f"{key}_rgb"], None, "RGB"), (depth, "gray_r", f"depth ({panel.variant})")]
         images += [(arrays[f"{key}_{s}"], "inferno", labels.get(s, s)) for s in sources]
         for c, (image, cmap, label) in enumerate(images):
             ax = axes[r, c]
@@ -180,10 +220,10 @@ def plot_feature_pictures(pictures: Mapping[str, Any], arrays: Mapping[str, np.n
             ax.set_xticks([])
             ax.set_yticks([])
             if c >= 2:
-                stats = panel["statistics"][sources[c - 2]]
-                label += f"\nsucc/object {stats['success_to_object_ratio']:.2f}"
+                stats = panel.statistics[sources[c - 2]]
+                label += f"\nsucc/object {stats.success_to_object_ratio:.2f}"
             ax.set_title(label if r == 0 or c >= 2 else "", fontsize=7)
-        axes[r, 0].set_ylabel(f"{panel['object']}\n{panel['variant']}", fontsize=8)
+        axes[r, 0].set_ylabel(f"{panel.object}\n{panel.variant}", fontsize=8)
     fig.suptitle("Input, visual features and Grasping Features (green: successful trials, red: failed)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=120)

@@ -1,0 +1,56 @@
+"""The baseline stages beside the continual strategies: joint training on every object and the collector's
+policies (quasi-random: ``proposals`` draws per scene; analytic principal axis: its one deterministic grasp)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Sequence
+
+import learners.evaluation.closed_loop as ev
+from learners.experiment.config import ExperimentConfig
+from learners.experiment.context import RunContext
+from learners.experiment.records import MethodResult, ScoreTable
+from learners.experiment.stages.training import train_and_evaluate
+
+#: The policy baselines, in the order they run.
+POLICY_BASELINES = ("quasi_random", "analytic")
+
+
+def run_joint(ctx: RunContext) -> tuple[MethodResult, Path]:
+    """:param ctx: the run.
+    :returns: the evaluation of ``joint`` (one baseline task on every object) and its final checkpoint."""
+    config = ctx.config
+    return train_and_evaluate(ctx, "joint", {"name": "joint_all", "mode": "baseline", "objects": config.all_objects,
+                                             "epochs": config.baseline_epochs})
+
+
+def policy_baseline(config: ExperimentConfig, name: str, runner: ev.TrialRunner, scenes: Sequence[ev.HeldOutScene],
+                    objects: Sequence[str]) -> tuple[ScoreTable, list[ev.SceneOutcome]]:
+    """:param config: the run's configuration (proposals, evaluation seed).
+    :param name: ``quasi_random`` or ``analytic``.
+    :param runner: the trial runner of ``scenes``.
+    :param scenes: held-out scenes.
+    :param objects: their objects, the table's rows.
+    :returns: the policy's score table (its description under ``_policy``) and the scenes' outcomes."""
+    from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
+
+    k = config.evaluation.proposals
+    policy, draws = {"quasi_random": (QuasiRandomPolicy(), k), "analytic": (PrincipalAxisPolicy(), 1)}[name]
+    outcomes = runner.run(scenes, ev.policy_actions(policy, scenes, draws, config.evaluation.seed), k)
+    table: dict[str, Any] = ev.per_object_scores(outcomes, k, objects)
+    table["_policy"] = {**policy.describe(), "proposals_per_scene": draws}
+    return table, outcomes
+
+
+def run_policy_baselines(ctx: RunContext) -> dict[str, MethodResult]:
+    """:param ctx: the run.
+    :returns: the evaluation of each policy baseline named in ``baselines``, in :data:`POLICY_BASELINES` order."""
+    config = ctx.config
+    out: dict[str, MethodResult] = {}
+    for name in POLICY_BASELINES:
+        if name not in config.baselines:
+            continue
+        with ctx.log.stage(f"{name} evaluation"):
+            table, outcomes = policy_baseline(config, name, ctx.runner, ctx.scenes, config.all_objects)
+        out[name] = MethodResult(table, tuple(outcomes))
+    return out

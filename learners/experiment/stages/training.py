@@ -1,0 +1,66 @@
+"""Training a network in the run's folder and evaluating it: what the strategy, baseline and clutter stages
+share."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from learners.experiment.context import RunContext
+from learners.experiment.records import MethodResult, TaskHistory
+from learners.training.train import PIPELINE_TRAINING, run_sequence
+
+
+def sequence_dict(ctx: RunContext, name: str, tasks: list[dict[str, Any]], lambda_reg: float | None = None,
+                  init_checkpoint: Path | None = None) -> dict[str, Any]:
+    """:param ctx: the run.
+    :param name: the sequence's name; it trains in ``<run_dir>/train/<name>``.
+    :param tasks: its tasks (:func:`learners.training.train.run_sequence`).
+    :param lambda_reg: online EWC's weight (None: the run's ``ewc``).
+    :param init_checkpoint: the weights it starts from (None: the run's model, initialised afresh).
+    :returns: the sequence's configuration, on the run's store, training and augmentation."""
+    config = ctx.config
+    ewc = dict(config.ewc)
+    if lambda_reg is not None:
+        ewc["lambda_reg"] = lambda_reg
+    train = {"progress": False, "tensorboard": False, **config.train}
+    return {"name": name, "output_dir": str(ctx.run_dir / "train" / name),
+            "model": None if init_checkpoint else config.model_config.to_dict(), "train": train, "ewc": ewc,
+            "data": {"paths": [str(ctx.store)], "val_fraction": config.val_fraction, "augment": config.augment},
+            "init_checkpoint": str(init_checkpoint) if init_checkpoint else None, "tasks": tasks}
+
+
+def train_sequence(sequence: dict[str, Any]) -> tuple[Path, tuple[TaskHistory, ...]]:
+    """:param sequence: a sequence's configuration (:func:`sequence_dict`).
+    :returns: its final checkpoint and the training history that checkpoint holds."""
+    final = run_sequence(sequence, **PIPELINE_TRAINING)
+    return final, tuple(torch.load(final, weights_only=True)["history"])
+
+
+def task_checkpoints(train_dir: Path, count: int) -> list[Path]:
+    """:param train_dir: a sequence's training folder.
+    :param count: the tasks it trained.
+    :returns: the checkpoint after each task, in task order.
+    :raises RuntimeError: when the folder holds another number of task checkpoints."""
+    paths = sorted((train_dir / "tasks").glob("*.pt"))
+    if len(paths) != count:
+        raise RuntimeError(f"expected {count} task checkpoints in {train_dir / 'tasks'}, found {len(paths)}")
+    return paths
+
+
+def train_and_evaluate(ctx: RunContext, label: str, task: dict[str, Any],
+                       init_checkpoint: Path | None = None) -> tuple[MethodResult, Path]:
+    """Train the one-task network ``label`` and evaluate it on the held-out scenes of every object.
+
+    :param ctx: the run.
+    :param label: the method's name (its training folder and stage names).
+    :param task: its one task.
+    :param init_checkpoint: the weights it starts from (None: from scratch).
+    :returns: its evaluation and its final checkpoint."""
+    with ctx.log.stage(f"{label} training"):
+        final, history = train_sequence(sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint))
+    with ctx.log.stage(f"{label} evaluation"):
+        table, outcomes = ctx.evaluate_checkpoint(final, ctx.config.all_objects)
+    return MethodResult(table, tuple(outcomes), history), final
