@@ -3,13 +3,11 @@
 # preset's report layout (strategies A and B, naive fine-tuning, joint training, the policy baselines, feature
 # sources), compared with runs/paper (run `--preset paper` first):
 #   python scripts/reproduce.py --preset best          (report in runs/best/)
-# Its headline method is joint training (the issue-10 figures are measured on it): every setting below marked
+# Its headline method is joint training (the headline targets are measured on it): every setting below marked
 # "chosen" was picked by training a joint network on those 1000 trials per object and evaluating it on
-# validation scenes of evaluation seed 2 (and 3), never the report's seed 1, with a research driver outside the
-# repository (exp.py: train_task on the store, learners.evaluation.closed_loop on make_heldout_scenes of that seed):
-#   exp.py NAME --data <the store> --model '{...}' --train '{...}' [--tta] [--min-dist D --min-angle A]
-# (30 scenes per object unless said; figures are mean success@1 / mean success@4 / lowest object success@4 over
-# the 11 objects). The report lists each as a deviation from the paper with its figure (`justification`).
+# validation scenes of evaluation seed 2 (and 3), never the report's seed 1 (30 scenes per object unless said;
+# figures are mean success@1 / mean success@4 / lowest object success@4 over the 11 objects). The report lists
+# each as a deviation from the paper with its figure (`justification`).
 # Measured but not in this preset: rounds of on-policy collection (500 quasi-random trials per object, then two
 # rounds of 250 collected by the current network with exploration, within the same 1000 per object) reached
 # 0.958 / 1.000 / 1.00 (0.971 / 1.000 / 1.00 on 50 scenes) with the conv head without angle bins, but the
@@ -79,7 +77,7 @@ generated:
   objects: generated:eval
   scenes_per_object: 20
   methods: [strategy_B, joint]
-# the clearing benchmark (learners.evaluation.clearing, VGN's clutter removal; issue 11): 100 rounds of 5 objects per layout
+# the clearing benchmark (learners.evaluation.clearing, VGN's clutter removal): 100 rounds of 5 objects per layout
 # for joint and `clutter` (the single-object store + 12000 quasi-random clutter trials per layout, trained from
 # joint's weights for 14 epochs), beside the policy baselines; the headline also on the generated objects. Chosen
 # on validation seed 0 (never the report's seed 1; GSR / DR pile, GSR / DR packed, 40 rounds per layout unless said)

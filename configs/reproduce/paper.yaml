@@ -78,7 +78,7 @@ generated:
   objects: generated:eval
   scenes_per_object: 20
   methods: [strategy_B, joint]
-# the clearing benchmark (learners.evaluation.clearing, VGN's clutter removal; issue 11): 100 rounds of 5 objects per layout
+# the clearing benchmark (learners.evaluation.clearing, VGN's clutter removal): 100 rounds of 5 objects per layout
 # for strategy B and `clutter` (this preset's model and training on the single-object store + 4000 quasi-random
 # clutter trials per layout), beside the policy baselines; the headline also on the generated objects. The
 # threshold 0 (never decline) was chosen on validation seed 0 for the best preset's clutter network.
