@@ -22,7 +22,8 @@ PACKAGES = ("grasp-features", "torch", "numpy", "pybullet", "gymnasium", "h5py",
 
 
 def versions() -> dict[str, str]:
-    """Versions of Python, the packages that shape the results, and the git commit."""
+    """:returns: the versions of Python and of :data:`PACKAGES` (``not installed`` for a missing one) and the
+        git commit of this package's checkout (marked when it has uncommitted changes; ``unknown`` without git)."""
     out = {"python": platform.python_version()}
     for package in PACKAGES:
         try:
@@ -42,7 +43,8 @@ def versions() -> dict[str, str]:
 
 
 def machine() -> dict[str, Any]:
-    """What the timings ran on (CPU count, load average: other processes inflate timings)."""
+    """:returns: what the timings run on: ``platform``, ``cpu_count``, ``torch_threads`` and, where the system
+        tells, ``cpus_available`` and ``load_average`` (1, 5, 15 min)."""
     info: dict[str, Any] = {"platform": platform.platform(), "cpu_count": os.cpu_count(),
                             "torch_threads": torch.get_num_threads()}
     try:
@@ -57,7 +59,7 @@ def machine() -> dict[str, Any]:
 
 
 def grasp_env_fingerprint() -> dict[str, str]:
-    """A hash of the grasp_env package's sources and assets: the data depend on them, not only on the arguments."""
+    """:returns: grasp_env's version and a hash of its sources and assets (``.py``, ``.urdf``, ``.obj``)."""
     import grasp_env
 
     root = Path(grasp_env.__file__).parent
@@ -70,8 +72,12 @@ def grasp_env_fingerprint() -> dict[str, str]:
 
 def data_key(spec: CollectionSpec, objects: Sequence[str], policy: Mapping[str, Any],
              fingerprint: Mapping[str, Any]) -> str:
-    """The cache directory name of a collection: readable sizes and a hash of everything that shapes its content
-    (the objects, :meth:`CollectionSpec.content`, the policy and the caller's ``fingerprint``; not the workers)."""
+    """:param spec: the collection.
+    :param objects: its objects, in order.
+    :param policy: the collection policy's description.
+    :param fingerprint: the caller's facts that shape the data beside the arguments.
+    :returns: the cache folder's name: readable sizes and a hash of everything that shapes the content (the
+        objects, :meth:`CollectionSpec.content`, the policy, the fingerprint; not the workers)."""
     content = {"objects": list(objects), **spec.content(), "policy": dict(policy), "fingerprint": dict(fingerprint)}
     digest = hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:12]
     height, width = spec.image_shape
