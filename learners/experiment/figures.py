@@ -112,16 +112,16 @@ def plot_matrix(matrix: Sequence[Sequence[float]], objects: Sequence[str], tasks
     :param path: the PNG written.
     :returns: ``path``."""
     plt = _plt()
-    matrix = np.array(matrix, dtype=np.float64)
-    fig, ax = plt.subplots(figsize=(0.65 * matrix.shape[1] + 2.5, 0.45 * matrix.shape[0] + 1.8))
-    image = ax.imshow(np.ma.masked_invalid(matrix), vmin=0, vmax=1, cmap="viridis")
-    for i in range(matrix.shape[0]):
-        for j in range(matrix.shape[1]):
-            if np.isfinite(matrix[i, j]):
-                ax.text(j, i, f"{matrix[i, j]:.2f}", ha="center", va="center", fontsize=7,
-                        color="white" if matrix[i, j] < 0.6 else "black")
-    ax.set_xticks(range(matrix.shape[1]), list(objects), rotation=45, ha="right", fontsize=8)
-    ax.set_yticks(range(matrix.shape[0]), [f"after {t}" for t in tasks], fontsize=8)
+    values = np.array(matrix, dtype=np.float64)
+    fig, ax = plt.subplots(figsize=(0.65 * values.shape[1] + 2.5, 0.45 * values.shape[0] + 1.8))
+    image = ax.imshow(np.ma.masked_invalid(values), vmin=0, vmax=1, cmap="viridis")
+    for i in range(values.shape[0]):
+        for j in range(values.shape[1]):
+            if np.isfinite(values[i, j]):
+                ax.text(j, i, f"{values[i, j]:.2f}", ha="center", va="center", fontsize=7,
+                        color="white" if values[i, j] < 0.6 else "black")
+    ax.set_xticks(range(values.shape[1]), list(objects), rotation=45, ha="right", fontsize=8)
+    ax.set_yticks(range(values.shape[0]), [f"after {t}" for t in tasks], fontsize=8)
     ax.set_title(title, fontsize=9)
     fig.colorbar(image, ax=ax, fraction=0.03)
     fig.tight_layout()

@@ -238,7 +238,7 @@ def _load(hint: Any, value: Any, where: str) -> Any:
         return ExperimentConfig.from_dict(value)
     if hint is ev.SceneOutcome:
         return ev.SceneOutcome.from_dict(value)
-    if dataclasses.is_dataclass(hint):
+    if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return _load_dataclass(hint, value, where)
     if origin in (AbcMapping, dict):
         if not isinstance(value, AbcMapping):

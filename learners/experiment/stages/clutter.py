@@ -249,8 +249,8 @@ def clutter_markdown(clutter: ClutterResult, config: ExperimentConfig, stores: M
                           f"{fmt(sc['gsr'])} | {gsr_ci} | {fmt(sc['dr'])} | {dr_ci} | {sc['grasps']} | "
                           f"{' / '.join(map(str, ends))} |")
     md += [""]
-    for method, layouts in clutter.pictures.items():
-        for layout, picture in layouts.items():
+    for method, drawn in clutter.pictures.items():
+        for layout, picture in drawn.items():
             played = picture.round
             md += [f"{method_label(method)}, {layout} round {config.clutter.picture_round} step by "
                    f"step (green: lifted and taken away, red: failed): {played['objects_cleared']} of "
