@@ -42,7 +42,7 @@ def main() -> int:
     from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
     import learners.evaluation.closed_loop as ev
     from learners.model.network import GraspNet, load_checkpoint
-    from learners.experiment.report import score_table_markdown
+    from learners.experiment.markdown import score_table_markdown
 
     torch.set_num_threads(args.threads)
     with checking_input():
