@@ -33,6 +33,7 @@ def main() -> int:
     parser.add_argument("--image-size", type=int, default=64, help="for --policy (a checkpoint has its own)")
     parser.add_argument("--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against")
     parser.add_argument("--out", type=Path, help="write the scores and every scene's outcome as JSON")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     args = parser.parse_args()
     require_heldout_arguments(args)
 
@@ -44,6 +45,10 @@ def main() -> int:
     from learners.model.checkpoint import load_checkpoint, load_model, trained_datasets
     from learners.experiment.markdown import score_table_markdown
 
+    from grasp_env.outputs import atomic_write_text, claim_output_file
+
+    if args.out:
+        claim_output_file(args.out, args.overwrite)  # before the evaluation, not after it
     torch.set_num_threads(args.threads)
     with checking_input():
         options = ev.proposal_options(args.symmetries, args.min_distance, args.min_angle)
@@ -77,8 +82,7 @@ def main() -> int:
     for row in retried:
         print(f"retried: {row['item']}: {row['reason']}")
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "scores": table,
+        atomic_write_text(args.out, json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "scores": table,
                                         "disjoint": checked, "outcomes": [o.to_dict() for o in outcomes],
                                         "retried": retried}, indent=1))
     return 0

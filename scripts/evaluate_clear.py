@@ -64,6 +64,7 @@ def main() -> int:
     parser.add_argument("--training-data", nargs="*", type=Path, default=[],
                         help="store files whose scene seeds the rounds must not share")
     parser.add_argument("--out", type=Path, help="write the scores and every round as JSON")
+    parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     parser.add_argument("--pictures", type=Path,
                         help="folder (e.g. runs/clear/pictures) for a PNG per method and layout of one benchmark "
                              "round step by step, the chosen grasps drawn")
@@ -73,6 +74,13 @@ def main() -> int:
     require_at_least(0, workers=args.workers, picture_round=args.picture_round)
     if not args.methods and args.checkpoint is None:
         parser.error("nothing to evaluate: give --methods or --checkpoint")
+
+    from grasp_env.outputs import atomic_write_text, check_writable_dir, claim_output_file
+
+    if args.out:
+        claim_output_file(args.out, args.overwrite)  # before the benchmark, not after it
+    if args.pictures:
+        check_writable_dir(args.pictures)
 
     from grasp_env.collection.workers import open_pool
     from learners.evaluation.clearing import BENCHMARK_HEADER, ClearingNetworkPolicy, baseline_policies, \
@@ -116,8 +124,7 @@ def main() -> int:
                 print(f"{path}: {layout} round {args.picture_round} of {name}, {played.objects_cleared} of "
                       f"{played.objects_total} cleared in {played.grasps} grasps ({played.end_reason})")
     if args.out:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results,
+        atomic_write_text(args.out, json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results,
                                         "retried": retried}, indent=1))
     return 0
 

@@ -45,6 +45,8 @@ def main() -> int:
                         help="another run's directory (its results.json) to compare with; replaces the config's "
                              "compare_with (repeatable)")
     parser.add_argument("--data-only", action="store_true", help="collect (or check) the data and stop")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace a finished run of the same name (without it, such a run is refused at once)")
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
 
@@ -70,7 +72,7 @@ def main() -> int:
         return 0
     started = time.perf_counter()
     run_dir = run_experiment(config, collect, data_fingerprint=grasp_env_fingerprint(), preset=args.preset or str(path),
-                             quiet=args.quiet)
+                             quiet=args.quiet, overwrite=args.overwrite)
     print(headline(run_dir))
     print(f"process wall time (report writing included): {time.perf_counter() - started:.0f} s")
     return 0

@@ -51,6 +51,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--num-threads", type=int, default=1, help="torch threads of the learner")
     parser.add_argument("--algo-kwargs", type=json.loads, default={}, help='JSON, e.g. \'{"learning_rate": 1e-4}\'')
     parser.add_argument("--output", help="output directory (default runs/sb3/<algo>)")
+    parser.add_argument("--overwrite", action="store_true",
+                        help="replace a trained agent in --output (without it, such a folder is refused at once)")
     parser.add_argument("--no-tensorboard", action="store_true")
     parser.add_argument("--verbose", type=int, default=0)
     return parser.parse_args(argv)
@@ -71,7 +73,7 @@ def main(argv: list[str] | None = None) -> int:
             checkpoint_every=args.checkpoint_every, num_threads=args.num_threads, algo_kwargs=args.algo_kwargs,
             output_dir=args.output or f"runs/sb3/{args.algo.lower()}", tensorboard=not args.no_tensorboard,
             verbose=args.verbose)
-    result = rl.train_agent(config)
+    result = rl.train_agent(config, overwrite=args.overwrite)
     print(f"{config.algo}: {result.trials} trials in {result.seconds:.0f} s ({result.steps_per_s:.1f} env steps/s, "
           f"updates included, evaluations excluded)")
     if result.replay_buffer_bytes is not None:

@@ -26,11 +26,11 @@ TINY = REPO / "configs" / "reproduce" / "tiny.yaml"
 def tiny_run(tmp_path_factory) -> tuple[Path, dict, str]:
     root = tmp_path_factory.mktemp("reproduce")
     command = [sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", "--output-root", str(root),
-               "--set", f"data.cache_dir={root / 'data'}", "--quiet"]
+               "--set", f"data.cache_dir={root / 'data'}", "--set", f"compare_with=[{root / 'no_such_run'}]", "--quiet"]
     done = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     run_dir = root / "tiny"
-    return run_dir, json.loads((run_dir / "results.json").read_text()), done.stdout
+    return run_dir, json.loads((run_dir / "results.json").read_text()), done.stdout + done.stderr
 
 
 @pytest.mark.slow
@@ -331,3 +331,34 @@ def test_a_rebuilt_report_states_the_clutter_settings_left_unset(tiny_run, tmp_p
     assert "the networks may repeat it; the analytic grasp may repeat it" in text
     assert "uniformly), for 2 epochs from scratch:" in text
     assert "starting from the weights of `joint`" in (run_dir / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_a_run_to_compare_with_that_is_missing_is_skipped_with_a_note(tiny_run):
+    run_dir, results, output = tiny_run
+    assert "note: comparison skipped for" in output and "no_such_run" in output
+    assert results["config"]["compare_with"] == []
+
+
+@pytest.mark.slow
+def test_a_finished_run_is_never_replaced_without_overwrite(tiny_run):
+    run_dir, _, _ = tiny_run
+    before = {name: (run_dir / name).read_bytes() for name in ("results.json", "report.md")}
+    command = [sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", "--output-root",
+               str(run_dir.parent), "--set", f"data.cache_dir={run_dir.parent / 'data'}", "--set", "train.seed=1"]
+    done = subprocess.run(command, cwd=run_dir.parent, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines() == [
+        f"error: {run_dir} already holds a finished reproduction run (report.md, results.json); refusing to replace "
+        "it: give another name or folder, or --overwrite to replace it"]
+    assert {name: (run_dir / name).read_bytes() for name in before} == before
+
+
+def test_runs_to_compare_with_split_into_present_and_missing(tmp_path):
+    from learners.experiment.run import split_compared_runs
+
+    (tmp_path / "done").mkdir()
+    (tmp_path / "done" / "results.json").write_text("{}")
+    (tmp_path / "started").mkdir()
+    dirs = [tmp_path / "started", tmp_path / "done", tmp_path / "absent"]
+    assert split_compared_runs(dirs) == ([str(tmp_path / "done")], [str(tmp_path / "started"), str(tmp_path / "absent")])

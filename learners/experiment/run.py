@@ -29,6 +29,7 @@ import learners.experiment.stages.feature_sources as feature_sources
 import learners.experiment.stages.generated as generated
 import learners.experiment.stages.strategies as strategies
 from grasp_env.collection.spec import CollectFn
+from grasp_env.outputs import claim_run_dir
 from learners.experiment.config import ExperimentConfig
 from learners.experiment.context import Log, RunContext
 from learners.experiment.findings import add_findings
@@ -38,12 +39,16 @@ from learners.experiment.results import MachineRecord, RunResults, read_results
 from learners.experiment.run_comparison import compare_runs
 from learners.experiment.stages.data import ensure_clutter_data, ensure_data
 
-__all__ = ["ensure_clutter_data", "ensure_data", "load_compared_runs", "rebuild_report", "run_experiment"]
+__all__ = ["FINISHED_RUN_FILES", "ensure_clutter_data", "ensure_data", "load_compared_runs", "rebuild_report",
+           "run_experiment", "split_compared_runs"]
+
+#: The files a finished run leaves in its folder: a folder holding one is never written into without ``overwrite``.
+FINISHED_RUN_FILES = ("results.json", "report.md")
 
 
 def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, collect: CollectFn,
                    data_fingerprint: Mapping[str, Any] | None = None, preset: str | None = None,
-                   quiet: bool = False) -> Path:
+                   quiet: bool = False, overwrite: bool = False) -> Path:
     """Run the whole experiment and write its report.
 
     :param config: the configuration, a mapping of it or a YAML preset's path.
@@ -53,25 +58,31 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
         (the object definitions); part of the cache key.
     :param preset: the preset's name, recorded.
     :param quiet: print no progress.
+    :param overwrite: replace a finished run of the same name (else refused before any work).
     :returns: the run's folder, ``<output_root>/<name>``.
-    :raises FileNotFoundError: when a run of ``compare_with`` has no ``results.json`` (before any work).
-    :raises ValueError: for an invalid configuration."""
+    :raises grasp_env.outputs.OutputExistsError: when the run's folder holds a finished run and not ``overwrite``.
+    :raises grasp_env.outputs.OutputNotWritableError: when the run's folder cannot be written.
+    :raises ValueError: for an invalid configuration.
+
+    A run of ``compare_with`` without ``results.json`` is left out of the comparison, and the log says so."""
     if isinstance(config, (str, Path)):
         config = ExperimentConfig.from_yaml(config)
     elif not isinstance(config, ExperimentConfig):
         config = ExperimentConfig.from_dict(config)
-    missing = [d for d in config.compare_with if not (Path(d) / "results.json").is_file()]
-    if missing:
-        raise FileNotFoundError(f"compare_with: no results.json in {missing}; run those presets first or leave them "
-                                "out (--set compare_with=[])")
     log = Log(quiet)
+    run_dir = claim_run_dir(Path(config.output_root) / config.name, FINISHED_RUN_FILES, overwrite,
+                            "a finished reproduction run")
+    present, missing = split_compared_runs(config.compare_with)
+    if missing:
+        print(f"note: comparison skipped for {', '.join(missing)}: no results.json there (run that preset first, "
+              f"then scripts/reproduce.py --rebuild-report {run_dir} --compare {' '.join(missing)} to add it)",
+              file=sys.stderr)
+        config = dataclasses.replace(config, compare_with=present)
     started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
     machine_start = machine()
     train_cfg = config.train_config
     if train_cfg.num_threads is not None:
         torch.set_num_threads(train_cfg.num_threads)
-    run_dir = Path(config.output_root) / config.name
-    run_dir.mkdir(parents=True, exist_ok=True)
     run_versions = versions()
 
     with log.stage("data"):
@@ -130,6 +141,13 @@ def rebuild_report(run_dir: str | Path, compare_with: Sequence[str | Path] | Non
     results = read_results(run_dir)
     others = results.config.compare_with if compare_with is None else compare_with
     return write_report(add_findings(with_comparison(results, others)), Path(run_dir))
+
+
+def split_compared_runs(run_dirs: Sequence[str | Path]) -> tuple[list[str], list[str]]:
+    """:param run_dirs: the folders of the runs to compare with.
+    :returns: those that hold a ``results.json`` and those that do not, each in the given order."""
+    present = [str(d) for d in run_dirs if (Path(d) / "results.json").is_file()]
+    return present, [str(d) for d in run_dirs if str(d) not in present]
 
 
 def load_compared_runs(run_dirs: Sequence[str | Path]) -> dict[str, RunResults]:

@@ -35,11 +35,13 @@ from torch import nn
 
 from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID
 from grasp_env.errors import UserError
+from grasp_env.outputs import claim_run_dir
 from grasp_env.validate import check_choice
 from learners.evaluation.closed_loop import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
                                make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
 from learners.model.checkpoint import load_backbone, load_checkpoint
 from learners.model.network import preprocess_rgbd
+from learners.training.checks import remove_outputs
 
 #: ``gymnasium.make_vec(..., vector_kwargs=SAME_STEP_VECTOR_KWARGS)``: every vector step is a grasp trial.
 SAME_STEP_VECTOR_KWARGS = {"autoreset_mode": AutoresetMode.SAME_STEP}
@@ -594,14 +596,29 @@ class TrainingResult:
     replay_buffer_bytes: int | None
 
 
-def train_agent(config: RLConfig) -> TrainingResult:
+#: What :func:`train_agent` writes in its output folder; a folder holding a finished agent is never replaced
+#: without ``overwrite``.
+AGENT_OUTPUTS = ("config.json", "logs", "evaluations.csv", "checkpoints", "model.zip", "result.json")
+FINISHED_AGENT_FILES = ("model.zip", "result.json")
+
+
+def train_agent(config: RLConfig, overwrite: bool = False) -> TrainingResult:
     """Train ``config.algo`` on GraspTuple-v0 within ``config.budget`` trials (whole training cycles only), with
-    the evaluations of :class:`BudgetEvaluationCallback` on held-out scenes and checkpoints. Writes to
-    ``output_dir``: ``config.json``, ``logs/`` (SB3's ``progress.csv``, whose ``rollout/success_rate`` is the
-    training episodes' ``info["is_success"]``; TensorBoard when installed), ``evaluations.csv``,
-    ``checkpoints/``, ``model.zip`` and ``result.json``."""
-    output = Path(config.output_dir)
-    output.mkdir(parents=True, exist_ok=True)
+    the evaluations of :class:`BudgetEvaluationCallback` on held-out scenes and checkpoints.
+
+    Writes to ``output_dir``: ``config.json``, ``logs/`` (SB3's ``progress.csv``, whose ``rollout/success_rate``
+    is the training episodes' ``info["is_success"]``; TensorBoard when installed), ``evaluations.csv``,
+    ``checkpoints/``, ``model.zip`` and ``result.json``.
+
+    :param config: the agent, its env and its budget.
+    :param overwrite: replace a finished agent in ``output_dir`` (its files in :data:`AGENT_OUTPUTS`; other files
+        stay); without it such a folder is refused before any work.
+    :returns: the trained agent's figures.
+    :raises grasp_env.outputs.OutputExistsError: when ``output_dir`` holds a finished agent and not ``overwrite``.
+    :raises grasp_env.outputs.OutputNotWritableError: when ``output_dir`` cannot be written.
+    """
+    output = claim_run_dir(config.output_dir, FINISHED_AGENT_FILES, overwrite, "a trained agent")
+    remove_outputs(output, AGENT_OUTPUTS)  # an interrupted or replaced run's files, never mixed with this one's
     (output / "config.json").write_text(json.dumps(config.to_dict(), indent=2))
     if config.num_threads is not None:
         torch.set_num_threads(config.num_threads)
