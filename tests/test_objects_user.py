@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from grasp_env import objects as O
+from grasp_env.errors import UserError
 from object_helpers import BLOCK_OBJ, MALLET_URDF, object_pose_after_settling, tilt
 
 
@@ -54,3 +55,69 @@ def test_user_urdf_friction_override(table_world):
     (mallet,) = O.resolve_objects({"path": str(MALLET_URDF), "friction": 0.95})
     body = O.create_object_body(table_world, mallet, (0, 0, 0), 0)
     assert [table_world.getDynamicsInfo(body, link)[1] for link in (-1, 0)] == pytest.approx([0.95, 0.95])
+
+
+ONE_FACE = "v 0 0 0\nv 0.03 0 0\nv 0 0.03 0\nf 1 2 3\n"
+FLAT = "v 0 0 0\nv 0.03 0 0\nv 0.03 0.03 0\nv 0 0.03 0\nf 1 2 3\nf 1 3 4\n"
+# a tetrahedron's corners, but only one of its faces: pybullet's hull of that face is flat
+ONE_FACE_OF_FOUR = "v 0 0 0\nv 0.03 0 0\nv 0 0.03 0\nv 0 0 0.03\nf 1 2 3\n"
+NO_FACES = "v 0 0 0\nv 0.03 0 0\nv 0 0.03 0\nv 0 0 0.03\n"
+NUMPY_OR_CONVERSION = ("zero-size array", "could not convert", "identity", "Traceback")
+
+
+def urdf_with(path, collision: str):
+    path.write_text(f"""<robot name="{path.stem}"><link name="body">
+  <inertial><mass value="0.1"/><inertia ixx="1e-4" ixy="0" ixz="0" iyy="1e-4" iyz="0" izz="1e-4"/></inertial>
+  <collision><geometry>{collision}</geometry></collision></link></robot>""")
+    return path
+
+
+@pytest.mark.parametrize("text, problem", [
+    (ONE_FACE, r"needs at least 4 vertices, found 3"),
+    (FLAT, r"the mesh has no volume: the 4 vertices of its 2 faces lie in one plane"),
+    (ONE_FACE_OF_FOUR, r"the mesh has no volume: the 3 vertices of its 1 face lie in one plane"),
+    (NO_FACES, r"the mesh has no faces"),
+])
+def test_an_obj_that_cannot_be_a_solid_is_refused_naming_the_file(tmp_path, text, problem):
+    path = tmp_path / "sheet.obj"
+    path.write_text(text)
+    with pytest.raises(UserError, match=problem) as error:
+        O.load_user_object(path)
+    assert str(path) in str(error.value)
+    assert not any(word in str(error.value) for word in NUMPY_OR_CONVERSION)
+
+
+@pytest.mark.parametrize("mesh, geometry, problem", [
+    (ONE_FACE, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* needs at least 4 vertices"),
+    (FLAT, '<mesh filename="m.obj" scale="1 1 1"/>', r"the collision mesh 'm\.obj': .* the mesh has no volume"),
+    (ONE_FACE_OF_FOUR, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* the mesh has no volume"),
+    (NO_FACES, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* the mesh has no faces"),
+    # pybullet reads a scale it cannot parse as 0 (with a warning): an object of collision margins
+    (None, '<mesh filename="m.obj" scale="abc"/>', r"the collision mesh 'm\.obj' has scale='abc'; it must be 1 or "
+                                                   r"3 non-zero numbers"),
+    (None, '<mesh filename="m.obj" scale="0.01 0 0.01"/>', r"has scale='0\.01 0 0\.01'; it must be 1 or 3 non-zero"),
+    (None, '<box size="0.05 abc 0.05"/>', r"a collision <box> has size='0\.05 abc 0\.05'; it must be 3 positive "
+                                          r"numbers"),
+    (None, '<cylinder radius="0.02" length="-1"/>', r"a collision <cylinder> has length='-1'; it must be 1 positive "
+                                                    r"number"),
+    (None, '<mesh filename="missing.obj"/>', r"pybullet cannot load .* \(mesh files not found next to it: "
+                                             r"\['missing\.obj'\]\)"),
+])
+def test_a_urdf_whose_geometry_cannot_work_is_refused_naming_the_file(tmp_path, mesh, geometry, problem):
+    (tmp_path / "m.obj").write_text(mesh or "o block\n" + "".join(
+        f"v {x} {y} {z}\n" for z in (0, 0.04) for x, y in ((0, 0), (0.03, 0), (0.03, 0.03), (0, 0.03)))
+        + "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    path = urdf_with(tmp_path / "thing.urdf", geometry)
+    with pytest.raises(UserError, match=problem) as error:
+        O.load_user_object(path)
+    assert str(path) in str(error.value)
+    assert not any(word in str(error.value) for word in NUMPY_OR_CONVERSION)
+
+
+@pytest.mark.parametrize("argument", [{"scale": "abc"}, {"mass": "abc"}, {"friction": "x"}, {"scale": -2.0},
+                                      {"rgba": "red"}])
+def test_a_loading_argument_that_is_no_number_is_refused_naming_the_file(argument):
+    (name, value), = argument.items()
+    with pytest.raises(UserError, match=rf"example_block\.obj'.*{name} must be .*{value!r}") as error:
+        O.load_user_object(BLOCK_OBJ, **argument)
+    assert not any(word in str(error.value) for word in NUMPY_OR_CONVERSION)

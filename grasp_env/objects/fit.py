@@ -108,6 +108,26 @@ class ObjectFit:
         return self.size[2]
 
 
+@dataclass(frozen=True, eq=False)
+class HeightMap:
+    """An object's surface as the camera sees it at rest: the highest point above each sample of a grid,
+    ``spacing`` apart (m), over its footprint, with the object-frame origin's drop point at x = y = 0 and the
+    table at z = 0: sample x (C,), y (R,) and heights (R, C), 0 where nothing is; ``at_rest``: False when the
+    object was still moving when it was mapped."""
+
+    xs: np.ndarray
+    ys: np.ndarray
+    heights: np.ndarray
+    spacing: float
+    at_rest: bool = True
+
+
+def grasp_cell(extent: float) -> float:
+    """The cell (m) the narrowest grasp is measured on for an object ``extent`` (m) across; its height map is
+    sampled half a cell apart."""
+    return max(GRID, float(extent) / MAX_CELLS)
+
+
 def surface_height_map(vertices: np.ndarray, triangles: np.ndarray, cell: float
                        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The highest surface point above each cell of a grid over the footprint of a triangle mesh: the
@@ -143,8 +163,10 @@ def narrowest_grasp(points: np.ndarray, heights: np.ndarray, cell: float, direct
 
     A strip counts if the object is there under its centre line and the sides the pads meet are square to
     the closing axis to within ``FACE_SLOPE`` (a corner met at 45 degrees squeezes out of the jaws)."""
-    points = np.asarray(points, dtype=float)
-    heights = np.asarray(heights, dtype=float)
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    heights = np.asarray(heights, dtype=float).reshape(-1)
+    if not len(points):
+        return math.inf, 0.0, (0.0, 0.0)
     band = max(1, int(round(PAD_WIDTH / cell)) // 2 * 2 + 1)  # odd: a centre row
     candidates = []
     for yaw in np.arange(directions) * math.pi / directions:
@@ -198,20 +220,42 @@ def _surface(obj: Measurable) -> tuple[np.ndarray, np.ndarray]:
 
 
 def measure_fit(obj: Measurable) -> ObjectFit:
-    """Measure ``obj`` (a built-in, generated or user object) for :func:`fit_problems`."""
+    """Measure ``obj`` (a built-in, generated or user object) for :func:`fit_problems`: its surface mesh, or
+    the :class:`HeightMap` it carries as ``height_map`` (a URDF's collision shapes where it comes to rest)."""
+    mass = obj.mass_properties.mass if obj.mass_properties is not None else None
+    surface = getattr(obj, "height_map", None)
+    if surface is not None:
+        return _measure_height_map(surface, mass)
     vertices, triangles = _surface(obj)
     lo, hi = vertices.min(axis=0), vertices.max(axis=0)
-    extent = float(np.max(hi[:2] - lo[:2]))
-    cell = max(GRID, extent / MAX_CELLS)
+    cell = grasp_cell(np.max(hi[:2] - lo[:2]))
     width, yaw, point = None, 0.0, (0.0, 0.0)
     if cell <= PAD_WIDTH / 5.0:
         xs, ys, heights = surface_height_map(vertices, triangles, 0.5 * cell)
         px, py = np.meshgrid(xs, ys)
         covered = heights > 0.0
         width, yaw, point = narrowest_grasp(np.c_[px[covered], py[covered]], heights[covered], cell)
-    mass = obj.mass_properties.mass if obj.mass_properties is not None else None
     return ObjectFit(size=tuple((hi - lo).tolist()), footprint_radius=float(np.hypot(*vertices[:, :2].T).max()),
                      grasp_width=width, grasp_yaw=yaw, grasp_point=point, mass=mass)
+
+
+def _measure_height_map(surface: HeightMap, mass: float | None) -> ObjectFit:
+    """:func:`measure_fit` of a height map: each sample stands for a square ``spacing`` wide around it."""
+    px, py = np.meshgrid(surface.xs, surface.ys)
+    heights = np.asarray(surface.heights, dtype=float)
+    covered = heights > 0.0
+    if not covered.any():
+        return ObjectFit(size=(0.0, 0.0, 0.0), footprint_radius=0.0, grasp_width=math.inf, grasp_yaw=0.0,
+                         grasp_point=(0.0, 0.0), mass=mass)
+    x, y, half = px[covered], py[covered], 0.5 * surface.spacing
+    size = (float(np.ptp(x)) + surface.spacing, float(np.ptp(y)) + surface.spacing, float(heights.max()))
+    radius = float(np.hypot(np.abs(x) + half, np.abs(y) + half).max())
+    cell = 2.0 * surface.spacing
+    width, yaw, point = None, 0.0, (0.0, 0.0)
+    if cell <= PAD_WIDTH / 5.0:
+        width, yaw, point = narrowest_grasp(np.c_[x, y], heights[covered], cell)
+    return ObjectFit(size=size, footprint_radius=radius, grasp_width=width, grasp_yaw=yaw, grasp_point=point,
+                     mass=mass)
 
 
 def fit_problems(fit: ObjectFit, limits: FitLimits = FitLimits()) -> list[str]:
@@ -245,6 +289,9 @@ def check_fit(obj: Measurable, limits: FitLimits = FitLimits()) -> ObjectFit:
     fit = measure_fit(obj)
     problems = fit_problems(fit, limits)
     if problems:
+        surface = getattr(obj, "height_map", None)
         raise UserError(f"object {obj.name!r} does not fit the workspace: " + "; ".join(problems)
-                         + (f" (scale {obj.scale:g})" if getattr(obj, "scale", 1.0) != 1.0 else ""))
+                         + (f" (scale {obj.scale:g})" if getattr(obj, "scale", 1.0) != 1.0 else "")
+                         + (" (placed upright on the table it was still moving when the settling ended, and was "
+                            "measured where it was then)" if surface is not None and not surface.at_rest else ""))
     return fit
