@@ -45,6 +45,26 @@ QUALIFIED_CLEAR_ENV_ID = f"grasp_env:{CLEAR_ENV_ID}"
 
 #: How the objects of a scene are laid out (the envs' ``layout=``); ``single`` holds one object.
 SCENE_LAYOUTS: tuple[str, ...] = ("single", "pile", "packed")
+#: The most objects a scene of each layout holds (the envs' ``num_objects=``): with more, a pile spreads out of
+#: the camera's view and is dropped again and again, and packed objects find no place in it
+#: (scripts/bench/bench_scene_size.py measures both).
+MAX_SCENE_OBJECTS: Mapping[str, int] = MappingProxyType({"single": 1, "pile": 10, "packed": 6})
+
+
+def check_num_objects(num_objects: Any, layout: str, what: str = "num_objects") -> int:
+    """``num_objects`` as an int from 1 to ``MAX_SCENE_OBJECTS[layout]``; a ValueError naming ``what``, the value
+    and that range otherwise (``layout`` must be one of :data:`SCENE_LAYOUTS`)."""
+    most = MAX_SCENE_OBJECTS[layout]
+    if isinstance(num_objects, (bool, np.bool_)) or not isinstance(num_objects, (int, np.integer)) \
+            or not 1 <= num_objects <= most:
+        if layout == "single":
+            raise ValueError(f"{what}: layout 'single' holds one object, got {num_objects!r}; give layout 'pile' "
+                             f"(1 to {MAX_SCENE_OBJECTS['pile']} objects) or 'packed' (1 to "
+                             f"{MAX_SCENE_OBJECTS['packed']}) for scenes of several objects")
+        raise ValueError(f"{what} must be an int from 1 to {most} for layout {layout!r} (more do not fit the "
+                         f"camera's view), got {num_objects!r}")
+    return int(num_objects)
+
 
 #: The metric depth range (m, along the optical axis) encoded by the env's uint8 depth channel.
 DEPTH_MIN, DEPTH_MAX = 0.25, 0.60

@@ -61,7 +61,8 @@ def main() -> int:
                               balance_threshold=args.balance_threshold, max_extra_scenes=args.max_extra_scenes,
                               workers=args.workers, backend=args.backend, address=args.address,
                               layout=args.layout,
-                              num_objects=args.num_objects or (1 if args.layout == "single" else 5))
+                              num_objects=(args.num_objects if args.num_objects is not None
+                                           else 1 if args.layout == "single" else 5))
         resolve_objects(args.objects)
         base = QuasiRandomPolicy() if args.layout == "single" else clutter_quasi_random()
         policy = dataclasses.replace(base, box_method=args.box_method)

@@ -182,6 +182,15 @@ def test_collect_reports_its_user_errors_and_never_touches_the_file(bad_files, t
                                  cwd=tmp_path), "another CollectionWriter is writing this file")
 
 
+def test_collect_refuses_a_pile_of_no_objects_instead_of_making_it_one_of_five(tmp_path):
+    for count, most in (("0", 10), ("-3", 10), ("11", 10)):
+        assert_user_error(script("collect.py", "--objects", "bar", "--trials", "4", "--layout", "pile", "--num-objects",
+                                 count, "--workers", "0", "--image-size", "32", "--out", "a.h5", "--no-progress",
+                                 cwd=tmp_path), f"num_objects must be an int from 1 to {most} for layout 'pile'",
+                          f"got {count}")
+    assert not (tmp_path / "a.h5").exists()
+
+
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (a device that is always full)")
 def test_a_full_disk_is_a_user_error(tmp_path):
     result = script("evaluate.py", "--policy", "analytic", "--objects", "bar", "--scenes", "1", "--workers", "0",

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import gymnasium as gym
 import numpy as np
 import pytest
 
 from grasp_env.collection.clearing import ClearingJob, clearing_totals, round_seeds
-from grasp_env.conventions import CLEAR_ENV_ID, DECLINE_ACTION, FAILURE_REASONS, clearing_action
+from grasp_env.conventions import (CLEAR_ENV_ID, DECLINE_ACTION, ENV_ID, FAILURE_REASONS, MAX_SCENE_OBJECTS,
+                                   clearing_action)
 from grasp_env.collection.policies import NoGraspError, PrincipalAxisPolicy
+from grasp_env.envs import scenes
 from grasp_env.envs.scenes import SCENE_REST_TOLERANCE
 from grasp_env.collection.workers import EnvSpec, open_pool, run_all
 
@@ -373,3 +376,26 @@ def test_scene_jobs_of_several_objects_get_an_env_of_their_own():
         SceneTrialsJob(job.env_spec(0))(worker, (record.scene, np.zeros((1, 3), np.float32), 1, True))
         assert len(worker) == cached, layout
         worker.close()
+
+
+@pytest.mark.parametrize("layout", ["pile", "packed"])
+@pytest.mark.parametrize("env_id", [ENV_ID, CLEAR_ENV_ID])
+def test_num_objects_outside_what_fits_the_view_is_refused_when_the_env_is_made(layout, env_id):
+    most = MAX_SCENE_OBJECTS[layout]
+    for count in (0, -1, most + 1, 30):  # 30: a pile of them had not been made after 240 s
+        with pytest.raises(ValueError, match=rf"num_objects must be an int from 1 to {most} for layout '{layout}' "
+                                             rf"\(more do not fit the camera's view\), got {count}$"):
+            gym.make(env_id, objects="simple", robot="gripper", image_size=SIZE, layout=layout, num_objects=count)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("layout", ["pile", "packed"])
+def test_the_most_objects_a_layout_holds_make_scenes_in_view(make_env, layout):
+    env = make_env(objects="all", robot="gripper", image_size=SIZE, layout=layout,
+                   num_objects=MAX_SCENE_OBJECTS[layout])
+    for seed in range(3):
+        _, info = env.reset(seed=seed)
+        assert len(info["objects"]) == MAX_SCENE_OBJECTS[layout] and info["settle"]["at_rest"]
+        assert info["settle"]["drops"] <= scenes.CLUTTER_MAX_DROPS // 4  # far from the last drop allowed
+        assert env.unwrapped.world.scene_in_view()
+

@@ -44,3 +44,12 @@ def test_collect_takes_a_spec_or_its_fields_by_keyword(tmp_path):
         collect(tmp_path / "x.h5", ["box"], spec, trails=3)
     with pytest.raises(TypeError, match="trials or trials_per_object"):
         collect(tmp_path / "x.h5", ["box"], trials=3, trials_per_object=3)
+
+
+def test_spec_refuses_scenes_of_more_objects_than_fit_the_view():
+    for layout, most in (("pile", 10), ("packed", 6)):
+        assert CollectionSpec(layout=layout, num_objects=most).num_objects == most
+        for count in (0, -2, most + 1):
+            with pytest.raises(ValueError, match=rf"num_objects must be an int from 1 to {most} for layout '{layout}'"
+                                                 rf" .*, got {count}$"):
+                CollectionSpec(layout=layout, num_objects=count)

@@ -198,6 +198,8 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "epochs": 0}})
     with pytest.raises(ValueError, match=r"clutter.num_objects: expected an int >= 2, got 1"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 1}})
+    with pytest.raises(ValueError, match=r"clutter.num_objects must be an int from 1 to 6 for layout 'packed' .*got 7"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 7, "layouts": ["pile", "packed"]}})
 
 
 @pytest.mark.slow

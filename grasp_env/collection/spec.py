@@ -10,7 +10,7 @@ from typing import Any, Protocol, Sequence
 
 import numpy as np
 
-from grasp_env.conventions import SCENE_LAYOUTS
+from grasp_env.conventions import SCENE_LAYOUTS, check_num_objects
 from grasp_env.collection.workers import check_backend
 
 #: The success ratio below which ``min_positives`` takes effect (issue 3: "when it falls below 5%").
@@ -67,6 +67,8 @@ class CollectionSpec:
     def __post_init__(self) -> None:
         if self.layout not in SCENE_LAYOUTS:
             raise ValueError(f"layout: expected one of {list(SCENE_LAYOUTS)}, got {self.layout!r}")
+        if self.layout != "single":
+            check_num_objects(self.num_objects, self.layout)  # 1 to MAX_SCENE_OBJECTS[layout]
         check_int("num_objects", self.num_objects, 1)
         if self.layout == "single" and self.num_objects != 1:
             raise ValueError(f"num_objects: layout 'single' holds one object, got {self.num_objects}; give layout "

@@ -11,7 +11,8 @@ import numpy as np
 from gymnasium import spaces
 
 from grasp_env.sim.camera import Camera, CameraIntrinsics
-from grasp_env.conventions import SCENE_LAYOUTS, action_to_pixel, pixel_index, pixel_to_action, rgbd_observation
+from grasp_env.conventions import (SCENE_LAYOUTS, action_to_pixel, check_num_objects, pixel_index, pixel_to_action,
+                                   rgbd_observation)
 from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
 from grasp_env.objects import object_key, resolve_objects
 from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
@@ -137,7 +138,8 @@ class GraspTupleEnv(gym.Env):
       :func:`grasp_env.objects.resolve_objects`). ``info["object"]`` and a scene's ``"object"`` are the
       object's stable key (:func:`grasp_env.objects.object_key`: a built-in's or generated object's name,
       ``name@hash`` of a user object's file and arguments).
-    - ``num_objects``: objects per scene (1 for the single layout); ``layout``: ``"single"`` (default),
+    - ``num_objects``: objects per scene (1 for the single layout; 1 to 10 for a pile, 1 to 6 packed:
+      :data:`grasp_env.conventions.MAX_SCENE_OBJECTS`); ``layout``: ``"single"`` (default),
       ``"pile"`` or ``"packed"`` (:mod:`grasp_env.envs.scenes`).
     - ``robot``: ``"ur10"`` (the arm, default) or ``"gripper"`` (a free-floating copy of the same gripper
       and camera for fast data collection; the same planner decides reachability).
@@ -169,9 +171,11 @@ class GraspTupleEnv(gym.Env):
             _check_choice("render_mode", render_mode, self.metadata["render_modes"], "None or ")
         _check_choice("renderer", renderer, sorted(RENDERERS))
         _check_choice("layout", layout, list(SCENE_LAYOUTS))
-        if isinstance(num_objects, bool) or not isinstance(num_objects, Integral) or num_objects < 1:
+        if layout != "single":
+            check_num_objects(num_objects, layout)  # 1 to MAX_SCENE_OBJECTS[layout]
+        elif isinstance(num_objects, bool) or not isinstance(num_objects, Integral) or num_objects < 1:
             raise ValueError(f"num_objects must be an int >= 1 (objects per scene), got {num_objects!r}")
-        if layout == "single" and num_objects != 1:
+        elif num_objects != 1:
             raise ValueError(f"layout='single' holds one object, got num_objects={num_objects}; give "
                              f"layout='pile' or 'packed' for scenes of several objects")
         if isinstance(depth_noise, bool) or not isinstance(depth_noise, Real):

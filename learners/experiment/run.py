@@ -42,7 +42,7 @@ import torch
 
 from grasp_env.collection.spec import CollectFn, CollectionSpec, check_int
 from grasp_env.config import build, load_config
-from grasp_env.conventions import COMPLEX_OBJECTS, SCENE_LAYOUTS, SIMPLE_OBJECTS
+from grasp_env.conventions import COMPLEX_OBJECTS, SCENE_LAYOUTS, SIMPLE_OBJECTS, check_num_objects
 from grasp_env.collection.workers import check_backend
 import learners.evaluation.closed_loop as ev
 from learners.model.data import GraspSceneDataset, augmentation_name, scenes_in_store, split_by_scene
@@ -199,6 +199,8 @@ class ClutterSpec:
         if not self.layouts or set(self.layouts) - set(CLUTTER_LAYOUTS) or len(set(self.layouts)) < len(self.layouts):
             raise ValueError(f"clutter.layouts: expected distinct layouts among {list(CLUTTER_LAYOUTS)}, got "
                              f"{self.layouts}")
+        for layout in self.layouts:  # every layout's scenes hold num_objects objects
+            check_num_objects(self.num_objects, layout, "clutter.num_objects")
         if isinstance(self.threshold, bool) or not 0.0 <= float(self.threshold) <= 1.0:
             raise ValueError(f"clutter.threshold: expected a confidence in [0, 1], got {self.threshold!r}")
         if self.generated_objects is not None and not self.generated_objects.startswith("generated"):
