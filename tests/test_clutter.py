@@ -399,3 +399,20 @@ def test_the_most_objects_a_layout_holds_make_scenes_in_view(make_env, layout):
         assert info["settle"]["drops"] <= scenes.CLUTTER_MAX_DROPS // 4  # far from the last drop allowed
         assert env.unwrapped.world.scene_in_view()
 
+
+@pytest.mark.parametrize("layout, patch, reason", [
+    ("packed", "in_view", r"3 times an object found no place in view in 50 tries"),
+    ("pile", "scene_in_view", r"3 times it came to rest out of the camera's view"),
+    ("pile", "SETTLE_MAX_STEPS", r"3 times it was still moving after 10 steps"),
+])
+def test_a_scene_never_accepted_ends_after_the_last_drop_with_the_reasons(make_env, monkeypatch, layout, patch,
+                                                                          reason):
+    monkeypatch.setattr(scenes, "CLUTTER_MAX_DROPS", 3)
+    if patch == "SETTLE_MAX_STEPS":
+        monkeypatch.setattr(scenes, "SETTLE_MAX_STEPS", 10)
+    else:
+        monkeypatch.setattr(scenes.SceneWorld, patch, lambda *args: False)
+    env = make_env(objects="box", robot="gripper", image_size=SIZE, layout=layout, num_objects=2)
+    with pytest.raises(RuntimeError, match=rf"a {layout} of 2 objects .* was drawn 3 times \(\d+ physics steps\) and "
+                                           rf"never accepted: {reason}; use fewer or smaller objects"):
+        env.reset(seed=0)

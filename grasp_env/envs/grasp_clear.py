@@ -161,7 +161,8 @@ class GraspClearEnv(GraspTupleEnv):
         world.take_away(taken)
         self.robot.reset_home()
         steps, at_rest, lost = 0, True, []
-        while True:
+        rounds = len(keep) + 1  # each round but the last takes at least one object away
+        for _ in range(rounds):
             if not world.active:
                 scene = world.current_scene(self._scene.layout)
                 break
@@ -180,6 +181,9 @@ class GraspClearEnv(GraspTupleEnv):
             lost += [keep[place] for place in gone]
             keep = [name for place, name in enumerate(keep) if place not in set(gone)]
             world.take_away(gone)
+        else:
+            raise RuntimeError(f"the objects left on the table ({keep}) were settled {rounds} times without all "
+                               "coming to rest in view")
         if at_rest and scene.objects:
             self._checked_scenes.remember(scene, True)
         return scene, {"steps": steps, "drops": 0, "at_rest": at_rest}, lost

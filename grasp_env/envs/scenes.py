@@ -214,6 +214,7 @@ class Settled:
 
     scene: Scene | None
     steps: int
+    out_of_view: bool = False  # no scene because the one at rest does not lie in the camera's view
 
 
 class SceneWorld:
@@ -360,21 +361,26 @@ class SceneWorld:
         names = [self.names[int(i)] for i in rng.integers(len(self.names), size=self.num_objects)]
         drop_scene = self._drop_pile if self.layout == "pile" else self._drop_packed
         steps = 0
+        rejected: Counter[str] = Counter()  # why each drop was drawn again
         for drop in range(1, CLUTTER_MAX_DROPS + 1):
             self.robot_home()
             bodies = self.activate(names)
             dropped, used = drop_scene(names, bodies, rng)
             steps += used
             if not dropped:
+                rejected[f"an object found no place in view in {PACKED_ATTEMPTS} tries"] += 1
                 continue
             settled = self.settle_to_rest(SETTLE_MAX_STEPS, require_in_view=True)
             steps += settled.steps
             if settled.scene is not None:
                 self.checked.remember(settled.scene, True)
                 return settled.scene, {"steps": steps, "drops": drop, "at_rest": True}
-        raise RuntimeError(f"a {self.layout} of {names} did not come to rest in the camera's view in "
-                           f"{CLUTTER_MAX_DROPS} drops of up to {SETTLE_MAX_STEPS} steps; check the objects' mass, "
-                           "inertia and friction, or use fewer objects")
+            rejected["it came to rest out of the camera's view" if settled.out_of_view
+                     else f"it was still moving after {SETTLE_MAX_STEPS} steps"] += 1
+        reasons = "; ".join(f"{count} time{'s' if count != 1 else ''} {why}" for why, count in rejected.most_common())
+        raise RuntimeError(f"a {self.layout} of {len(names)} objects {names} was drawn {CLUTTER_MAX_DROPS} times "
+                           f"({steps} physics steps) and never accepted: {reasons}; use fewer or smaller objects, or "
+                           "check the objects' mass, inertia and friction")
 
     def _sample_single(self, rng: np.random.Generator) -> tuple[Scene, dict]:
         """The single layout: one object dropped within PLACEMENT_HALF_SIDE of the view centre at a random yaw;
@@ -452,7 +458,9 @@ class SceneWorld:
             stays, check_steps = self.replay_stays_put(scene)
             steps, budget = steps + check_steps, budget - check_steps
             if stays:  # at rest: a scene out of view will not come back into it
-                return Settled(scene if not require_in_view or self.scene_in_view() else None, steps)
+                if require_in_view and not self.scene_in_view():
+                    return Settled(None, steps, out_of_view=True)
+                return Settled(scene, steps)
         return Settled(None, steps)
 
     def replay_stays_put(self, scene: Scene) -> tuple[bool, int]:
