@@ -11,7 +11,8 @@ import numpy as np
 from gymnasium import spaces
 
 from grasp_env.sim.camera import Camera, CameraIntrinsics
-from grasp_env.conventions import SCENE_LAYOUTS, action_to_pixel, pixel_index, pixel_to_action, rgbd_observation
+from grasp_env.conventions import (SCENE_LAYOUTS, action_to_pixel, check_num_objects, pixel_index, pixel_to_action,
+                                   rgbd_observation)
 from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
 from grasp_env.objects import object_key, resolve_objects
 from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
@@ -137,7 +138,8 @@ class GraspTupleEnv(gym.Env):
       :func:`grasp_env.objects.resolve_objects`). ``info["object"]`` and a scene's ``"object"`` are the
       object's stable key (:func:`grasp_env.objects.object_key`: a built-in's or generated object's name,
       ``name@hash`` of a user object's file and arguments).
-    - ``num_objects``: objects per scene (1 for the single layout); ``layout``: ``"single"`` (default),
+    - ``num_objects``: objects per scene (1 for the single layout; 1 to 10 for a pile, 1 to 6 packed:
+      :data:`grasp_env.conventions.MAX_SCENE_OBJECTS`); ``layout``: ``"single"`` (default),
       ``"pile"`` or ``"packed"`` (:mod:`grasp_env.envs.scenes`).
     - ``robot``: ``"ur10"`` (the arm, default) or ``"gripper"`` (a free-floating copy of the same gripper
       and camera for fast data collection; the same planner decides reachability).
@@ -168,7 +170,10 @@ class GraspTupleEnv(gym.Env):
         check_choice("render_mode", render_mode, self.metadata["render_modes"], optional=True, type_error=TypeError)
         check_choice("renderer", renderer, sorted(RENDERERS), type_error=TypeError)
         check_choice("layout", layout, list(SCENE_LAYOUTS), type_error=TypeError)
-        check_int("num_objects", num_objects, 1, note="objects per scene")
+        if layout != "single":
+            check_num_objects(num_objects, layout)  # 1 to MAX_SCENE_OBJECTS[layout]
+        else:
+            check_int("num_objects", num_objects, 1, note="objects per scene")
         if layout == "single" and num_objects != 1:
             raise ValueError(f"layout='single' holds one object, got num_objects={num_objects}; give "
                              f"layout='pile' or 'packed' for scenes of several objects")

@@ -12,7 +12,7 @@ import learners.evaluation.closed_loop as ev
 from grasp_env.collection.spec import CollectionSpec, check_int
 from grasp_env.collection.workers import check_backend
 from grasp_env.config import build, load_config
-from grasp_env.conventions import COMPLEX_OBJECTS, SCENE_LAYOUTS, SIMPLE_OBJECTS
+from grasp_env.conventions import COMPLEX_OBJECTS, SCENE_LAYOUTS, SIMPLE_OBJECTS, check_num_objects
 from learners.model.data import augmentation_name
 from learners.model.network import GraspNetConfig
 from learners.training.train import EWCConfig, TrainConfig
@@ -193,6 +193,8 @@ class ClutterSpec:
     def __post_init__(self) -> None:
         check_int("clutter.rounds", self.rounds, 0)
         check_int("clutter.num_objects", self.num_objects, 2)
+        for layout in self.layouts:  # every layout's scenes hold num_objects objects
+            check_num_objects(self.num_objects, layout, "clutter.num_objects")
         check_int("clutter.trials_per_layout", self.trials_per_layout, 0)
         check_int("clutter.trials_per_scene", self.trials_per_scene, 1)
         check_int("clutter.data_seed", self.data_seed, 0)
