@@ -12,8 +12,9 @@ import errno
 import os
 import sys
 from argparse import ArgumentParser
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from typing import Callable, Iterator, NoReturn
+from typing import NoReturn
 
 from grasp_env.collection.workers import BACKENDS
 from grasp_env.errors import UserError
@@ -24,8 +25,21 @@ DEBUG_VARIABLE = "GRASP_DEBUG"
 #: OSError classes that name a path the user gave (also when raised with a message only).
 PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError, FileExistsError)
 #: errno values of an OSError about the user's paths or disk (h5py raises a plain OSError with these).
-USER_ERRNOS = frozenset({errno.ENOENT, errno.EISDIR, errno.ENOTDIR, errno.EACCES, errno.EPERM, errno.EEXIST,
-                         errno.ENAMETOOLONG, errno.ENOSPC, errno.EDQUOT, errno.EFBIG, errno.EROFS})
+USER_ERRNOS = frozenset(
+    {
+        errno.ENOENT,
+        errno.EISDIR,
+        errno.ENOTDIR,
+        errno.EACCES,
+        errno.EPERM,
+        errno.EEXIST,
+        errno.ENAMETOOLONG,
+        errno.ENOSPC,
+        errno.EDQUOT,
+        errno.EFBIG,
+        errno.EROFS,
+    }
+)
 #: errno values of a full disk (or quota): what is stored stays, and a rerun can go on once there is room.
 DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
 
@@ -96,6 +110,10 @@ def run_script(main: Callable[[], int | None]) -> NoReturn:
 def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
     """The worker pool's options (:func:`grasp_env.collection.workers.open_pool`): ``--workers``, ``--backend``, ``--address``."""
     parser.add_argument("--workers", type=int, default=workers, help="env workers, each with its own env (0: here)")
-    parser.add_argument("--backend", default="local", choices=list(BACKENDS),
-                        help="local: worker processes here; ray: actors on a Ray cluster")
+    parser.add_argument(
+        "--backend",
+        default="local",
+        choices=list(BACKENDS),
+        help="local: worker processes here; ray: actors on a Ray cluster",
+    )
     parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")

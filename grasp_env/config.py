@@ -31,8 +31,12 @@ class ConfigError(UserError):
     """A config key or value that does not fit its dataclass; the message says where and what was expected."""
 
 
-def load_config(cls: type[T], path: str | os.PathLike | None = None, overrides: Iterable[Override] = (),
-                values: Mapping[str, Any] | None = None) -> T:
+def load_config(
+    cls: type[T],
+    path: str | os.PathLike | None = None,
+    overrides: Iterable[Override] = (),
+    values: Mapping[str, Any] | None = None,
+) -> T:
     """The dataclass ``cls`` built from the YAML file at ``path`` (or from ``values``; neither: all defaults)
     with ``overrides`` applied in order; ConfigError on an unknown key or a value of the wrong type."""
     if path is not None and values is not None:
@@ -84,8 +88,9 @@ def build(cls: type[T], values: Any, where: str = "") -> T:
     return _convert(cls, values, where)
 
 
-def flag_overrides(args: argparse.Namespace | Mapping[str, Any],
-                   keys: Mapping[str, str | Sequence[str]] | Sequence[str]) -> list[tuple[str, Any]]:
+def flag_overrides(
+    args: argparse.Namespace | Mapping[str, Any], keys: Mapping[str, str | Sequence[str]] | Sequence[str]
+) -> list[tuple[str, Any]]:
     """The ``(key, value)`` overrides that a script's command-line options stand for, for :func:`load_config`.
 
     :param args: the parsed options (``argparse.Namespace``) or a mapping of them.
@@ -107,7 +112,7 @@ def flag_overrides(args: argparse.Namespace | Mapping[str, Any],
             value = os.fspath(value)
         elif isinstance(value, list):
             value = [os.fspath(v) if isinstance(v, os.PathLike) else v for v in value]
-        for key in ([key_or_keys] if isinstance(key_or_keys, str) else key_or_keys):
+        for key in [key_or_keys] if isinstance(key_or_keys, str) else key_or_keys:
             overrides.append((key, value))
     return overrides
 
@@ -167,16 +172,18 @@ def _set(hint: Any, container: Any, parts: list[str], value: Any, key: str, wher
     if dataclasses.is_dataclass(hint):
         fields = _init_fields(hint)
         if head not in fields:
-            raise ConfigError(f"override {key!r}: unknown key {head!r} in {_label(where)}; expected one of "
-                              f"{sorted(fields)}")
+            raise ConfigError(
+                f"override {key!r}: unknown key {head!r} in {_label(where)}; expected one of {sorted(fields)}"
+            )
         child_hint = _hints(hint)[head]
         if rest and head not in container:
             default = _field_default(fields[head])
             container[head] = {} if default is dataclasses.MISSING else default
     elif isinstance(container, list):
         if not head.lstrip("-").isdigit() or not -len(container) <= int(head) < len(container):
-            raise ConfigError(f"override {key!r}: {_label(where)} is a list of {len(container)}; {head!r} is not "
-                              "one of its indices")
+            raise ConfigError(
+                f"override {key!r}: {_label(where)} is a list of {len(container)}; {head!r} is not one of its indices"
+            )
         child_hint = typing.get_args(hint)[0] if typing.get_args(hint) else Any
         if not rest:
             container[int(head)] = value
@@ -289,8 +296,11 @@ def _convert(hint: Any, value: Any, where: str) -> Any:
             return tuple(_convert(args[0], v, f"{_label(where)}[{i}]") for i, v in enumerate(value))
         if args and len(args) != len(value):
             raise ConfigError(f"{_label(where)}: expected {len(args)} values, got {value!r}")
-        return tuple(_convert(a, v, f"{_label(where)}[{i}]") for i, (a, v) in enumerate(zip(args, value))) \
-            if args else tuple(value)
+        return (
+            tuple(_convert(a, v, f"{_label(where)}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+            if args
+            else tuple(value)
+        )
     if origin in (dict, Mapping):
         key_hint, value_hint = args if len(args) == 2 else (Any, Any)
         return {_convert(key_hint, k, where): _convert(value_hint, v, _join(where, str(k))) for k, v in value.items()}
@@ -301,10 +311,14 @@ def _build_dataclass(cls: type, values: Mapping[str, Any], where: str) -> Any:
     fields = _init_fields(cls)
     unknown = set(values) - set(fields)
     if unknown:
-        raise ConfigError(f"unknown keys {sorted(map(str, unknown))} in {_label(where)}; expected some of "
-                          f"{sorted(fields)}")
-    missing = [name for name, f in fields.items() if name not in values
-               and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING]
+        raise ConfigError(
+            f"unknown keys {sorted(map(str, unknown))} in {_label(where)}; expected some of {sorted(fields)}"
+        )
+    missing = [
+        name
+        for name, f in fields.items()
+        if name not in values and f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+    ]
     if missing:
         raise ConfigError(f"{_label(where)}: missing required keys {missing}")
     hints = _hints(cls)

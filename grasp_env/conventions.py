@@ -9,8 +9,9 @@ docs/design/conventions.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from types import MappingProxyType
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -35,14 +36,21 @@ def check_num_objects(num_objects: Any, layout: str, what: str = "num_objects") 
     """``num_objects`` as an int from 1 to ``MAX_SCENE_OBJECTS[layout]``; a ValueError naming ``what``, the value
     and that range otherwise (``layout`` must be one of :data:`SCENE_LAYOUTS`)."""
     most = MAX_SCENE_OBJECTS[layout]
-    if isinstance(num_objects, (bool, np.bool_)) or not isinstance(num_objects, (int, np.integer)) \
-            or not 1 <= num_objects <= most:
+    if (
+        isinstance(num_objects, (bool, np.bool_))
+        or not isinstance(num_objects, (int, np.integer))
+        or not 1 <= num_objects <= most
+    ):
         if layout == "single":
-            raise ValueError(f"{what}: layout 'single' holds one object, got {num_objects!r}; give layout 'pile' "
-                             f"(1 to {MAX_SCENE_OBJECTS['pile']} objects) or 'packed' (1 to "
-                             f"{MAX_SCENE_OBJECTS['packed']}) for scenes of several objects")
-        raise ValueError(f"{what}: expected an int from 1 to {most} for layout {layout!r} (more do not fit the "
-                         f"camera's view), got {num_objects!r}")
+            raise ValueError(
+                f"{what}: layout 'single' holds one object, got {num_objects!r}; give layout 'pile' "
+                f"(1 to {MAX_SCENE_OBJECTS['pile']} objects) or 'packed' (1 to "
+                f"{MAX_SCENE_OBJECTS['packed']}) for scenes of several objects"
+            )
+        raise ValueError(
+            f"{what}: expected an int from 1 to {most} for layout {layout!r} (more do not fit the "
+            f"camera's view), got {num_objects!r}"
+        )
     return int(num_objects)
 
 
@@ -52,11 +60,13 @@ DEPTH_MIN, DEPTH_MAX = 0.25, 0.60
 SIMPLE_OBJECTS: tuple[str, ...] = ("bar", "sphere", "triangle", "cylinder", "box", "t_shape")
 COMPLEX_OBJECTS: tuple[str, ...] = ("hammer", "modified_t_shape", "modified_box", "cup", "scissors")
 #: The named object sets ``objects=`` accepts, in the paper's order.
-OBJECT_SETS: Mapping[str, tuple[str, ...]] = MappingProxyType({
-    "simple": SIMPLE_OBJECTS,
-    "complex": COMPLEX_OBJECTS,
-    "all": SIMPLE_OBJECTS + COMPLEX_OBJECTS,
-})
+OBJECT_SETS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "simple": SIMPLE_OBJECTS,
+        "complex": COMPLEX_OBJECTS,
+        "all": SIMPLE_OBJECTS + COMPLEX_OBJECTS,
+    }
+)
 
 #: The failure reasons reported in ``info["failure_reason"]``.
 FAILURE_REASONS: tuple[str, ...] = (
@@ -114,8 +124,14 @@ def canonical_theta(theta: Any) -> Any:
     return _wrap(theta, math.pi / 2)
 
 
-def near_grasps(pixels: np.ndarray, thetas: np.ndarray, others: np.ndarray, other_thetas: np.ndarray,
-                min_distance: float, min_angle: float = math.inf) -> np.ndarray:
+def near_grasps(
+    pixels: np.ndarray,
+    thetas: np.ndarray,
+    others: np.ndarray,
+    other_thetas: np.ndarray,
+    min_distance: float,
+    min_angle: float = math.inf,
+) -> np.ndarray:
     """Whether each grasp (continuous pixels ``(n, 2)``, angles ``(n,)`` in radians) is a near copy of one of the
     ``others`` (``(m, 2)``, ``(m,)``): closer than ``min_distance`` pixels to it and turned by less than
     ``min_angle`` (radians, the jaws symmetric under theta + pi; ``inf``: any turn). Bool ``(n,)``; all False when
@@ -123,12 +139,15 @@ def near_grasps(pixels: np.ndarray, thetas: np.ndarray, others: np.ndarray, othe
     pixels, others = np.asarray(pixels).reshape(-1, 2), np.asarray(others).reshape(-1, 2)
     thetas, other_thetas = np.asarray(thetas).reshape(-1), np.asarray(other_thetas).reshape(-1)
     if len(thetas) != len(pixels) or len(other_thetas) != len(others):
-        raise ValueError(f"near_grasps: {len(pixels)} pixels with {len(thetas)} angles, {len(others)} others with "
-                         f"{len(other_thetas)} angles")
+        raise ValueError(
+            f"near_grasps: {len(pixels)} pixels with {len(thetas)} angles, {len(others)} others with "
+            f"{len(other_thetas)} angles"
+        )
     if not len(others):
         return np.zeros(len(pixels), dtype=bool)
-    close = (pixels[:, None, 0] - others[None, :, 0]) ** 2 + (pixels[:, None, 1] - others[None, :, 1]) ** 2 \
-        < min_distance ** 2
+    close = (pixels[:, None, 0] - others[None, :, 0]) ** 2 + (
+        pixels[:, None, 1] - others[None, :, 1]
+    ) ** 2 < min_distance**2
     turned = np.abs(canonical_theta(thetas[:, None] - other_thetas[None, :])) < min_angle
     return np.any(close & turned, axis=1)
 

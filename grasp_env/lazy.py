@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import importlib
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 
 def lazy_attribute(package: str, exports: Mapping[str, tuple[str, ...]], name: str) -> Any:

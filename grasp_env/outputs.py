@@ -52,14 +52,20 @@ def claim_output_file(path: str | os.PathLike[str], overwrite: bool = False, fla
     if target.is_dir():
         raise OutputNotWritableError(f"{target} is a folder; expected the path of a file to write")
     if target.exists() and not overwrite:
-        raise OutputExistsError(f"{target} already exists; refusing to replace it: give another path, or {flag} "
-                                "to replace it")
+        raise OutputExistsError(
+            f"{target} already exists; refusing to replace it: give another path, or {flag} to replace it"
+        )
     check_writable_dir(target.parent if str(target.parent) else Path("."))
     return target
 
 
-def claim_run_dir(folder: str | os.PathLike[str], finished: Iterable[str], overwrite: bool = False,
-                  what: str = "a finished run", flag: str = "--overwrite") -> Path:
+def claim_run_dir(
+    folder: str | os.PathLike[str],
+    finished: Iterable[str],
+    overwrite: bool = False,
+    what: str = "a finished run",
+    flag: str = "--overwrite",
+) -> Path:
     """Check, before any work, that a program may write its run into ``folder``.
 
     A folder without any of the ``finished`` files (absent, empty, or an interrupted run's leftovers, which the
@@ -77,8 +83,10 @@ def claim_run_dir(folder: str | os.PathLike[str], finished: Iterable[str], overw
     path = Path(folder)
     held = sorted(name for name in finished if (path / name).exists()) if path.is_dir() else []
     if held and not overwrite:
-        raise OutputExistsError(f"{path} already holds {what} ({', '.join(held)}); refusing to replace it: give "
-                                f"another name or folder, or {flag} to replace it")
+        raise OutputExistsError(
+            f"{path} already holds {what} ({', '.join(held)}); refusing to replace it: give "
+            f"another name or folder, or {flag} to replace it"
+        )
     return check_writable_dir(path)
 
 

@@ -21,7 +21,7 @@ holds. A new stream takes a new tag here.
 
 from __future__ import annotations
 
-from typing import Mapping
+from collections.abc import Mapping
 
 import numpy as np
 
@@ -41,8 +41,12 @@ GENERATED_SPLITS: Mapping[str, int] = {"train": 1, "eval": 2, "hard": 3}
 GENERATED_CUSTOM_STREAM = 4
 
 #: Every tag, by name (they are distinct).
-STREAM_TAGS: Mapping[str, int] = {"heldout": HELDOUT_TAG, "policy": POLICY_TAG, "clearing": CLEARING_TAG,
-                                  "generator": GENERATOR_TAG}
+STREAM_TAGS: Mapping[str, int] = {
+    "heldout": HELDOUT_TAG,
+    "policy": POLICY_TAG,
+    "clearing": CLEARING_TAG,
+    "generator": GENERATOR_TAG,
+}
 
 
 def reset_seed(sequence: np.random.SeedSequence) -> int:

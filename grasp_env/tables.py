@@ -5,7 +5,8 @@ Standard library only, so ``grasp_env`` (a store's summary), ``learners`` and th
 
 from __future__ import annotations
 
-from typing import Any, Iterable, Sequence
+from collections.abc import Iterable, Sequence
+from typing import Any
 
 
 def markdown_row(cells: Iterable[Any]) -> str:

@@ -11,8 +11,9 @@ driver costs per scene when its workers are infinitely fast.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -23,8 +24,9 @@ from grasp_env.store.schema import SceneRecord, TrialTable
 SUCCESS_LIFT_HEIGHT = 0.12
 
 
-def top_down_camera(height: int, width: int, focal_length: float, position: Sequence[float]
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def top_down_camera(
+    height: int, width: int, focal_length: float, position: Sequence[float]
+) -> tuple[np.ndarray, np.ndarray]:
     """Intrinsics K (3, 3) and camera-to-world extrinsics (4, 4) of a pinhole camera at ``position`` looking
     straight down: its optical axis along world -z, the image's +u along world +x and +v along world -y,
     the principal point at the image centre, ``focal_length`` in pixels."""
@@ -35,8 +37,14 @@ def top_down_camera(height: int, width: int, focal_length: float, position: Sequ
     return intrinsics, extrinsics
 
 
-def grasp_trials(scene_index: np.ndarray, pixels: np.ndarray, thetas: np.ndarray, successes: np.ndarray,
-                 image_size: tuple[int, int], failure_reason: str = "missed") -> TrialTable:
+def grasp_trials(
+    scene_index: np.ndarray,
+    pixels: np.ndarray,
+    thetas: np.ndarray,
+    successes: np.ndarray,
+    image_size: tuple[int, int],
+    failure_reason: str = "missed",
+) -> TrialTable:
     """Trials of labelled grasps at ``pixels`` (T, 2) with ``thetas`` (T,): actions by the convention of
     :func:`grasp_env.conventions.pixel_to_action`, failures named ``failure_reason``, successes lifted
     :data:`SUCCESS_LIFT_HEIGHT`, grasp poses left at zero (no simulator placed a gripper)."""
@@ -46,15 +54,25 @@ def grasp_trials(scene_index: np.ndarray, pixels: np.ndarray, thetas: np.ndarray
     successes = np.asarray(successes, dtype=bool).reshape(-1)
     actions = pixel_to_action(pixels.T.astype(np.float64), thetas.astype(np.float64), width, height).T
     return TrialTable(
-        scene_index=np.asarray(scene_index, dtype=np.int64), pixel=pixels, theta=thetas, action=actions,
-        success=successes, grasp_pose=np.zeros((len(pixels), 7)),
+        scene_index=np.asarray(scene_index, dtype=np.int64),
+        pixel=pixels,
+        theta=thetas,
+        action=actions,
+        success=successes,
+        grasp_pose=np.zeros((len(pixels), 7)),
         failure_reason=np.where(successes, "none", failure_reason).astype(str),
         lift_height=np.where(successes, SUCCESS_LIFT_HEIGHT, 0.0).astype(np.float32),
     )
 
 
-def random_scene_record(rng: np.random.Generator, index: int = 0, height: int = 32, width: int = 32,
-                        trials_per_scene: int = 5, object_name: str = "box") -> tuple[SceneRecord, TrialTable]:
+def random_scene_record(
+    rng: np.random.Generator,
+    index: int = 0,
+    height: int = 32,
+    width: int = 32,
+    trials_per_scene: int = 5,
+    object_name: str = "box",
+) -> tuple[SceneRecord, TrialTable]:
     """A scene and its trials with every field random but valid (random images, camera 0.7 m above the
     table, pose, seed, actions, outcomes, failure reasons, lift heights), for tests of the store."""
     rgb = rng.integers(0, 256, size=(height, width, 3), dtype=np.uint8)
@@ -70,18 +88,38 @@ def random_scene_record(rng: np.random.Generator, index: int = 0, height: int = 
     reasons = rng.choice(np.array(FAILURE_REASONS[1:]), size=trials_per_scene)
     grasp = rng.normal(size=(trials_per_scene, 7))
     grasp[:, 3:] /= np.linalg.norm(grasp[:, 3:], axis=1, keepdims=True)
-    scene = SceneRecord(rgb=rgb, depth=depth, mask=mask, intrinsics=intrinsics, extrinsics=extrinsics,
-                        object_name=object_name, object_pose=pose, seed=int(rng.integers(0, 2**62)),
-                        scene={"object": object_name, "pose": pose.tolist(), "index": index})
-    trials = TrialTable(scene_index=np.full(trials_per_scene, index), pixel=pixel.astype(np.float32),
-                        theta=(np.pi * action[:, 2]).astype(np.float32), action=action, success=success,
-                        grasp_pose=grasp, failure_reason=np.where(success, "none", reasons),
-                        lift_height=np.where(success, rng.uniform(0.1, 0.2, trials_per_scene), 0.0).astype(np.float32))
+    scene = SceneRecord(
+        rgb=rgb,
+        depth=depth,
+        mask=mask,
+        intrinsics=intrinsics,
+        extrinsics=extrinsics,
+        object_name=object_name,
+        object_pose=pose,
+        seed=int(rng.integers(0, 2**62)),
+        scene={"object": object_name, "pose": pose.tolist(), "index": index},
+    )
+    trials = TrialTable(
+        scene_index=np.full(trials_per_scene, index),
+        pixel=pixel.astype(np.float32),
+        theta=(np.pi * action[:, 2]).astype(np.float32),
+        action=action,
+        success=success,
+        grasp_pose=grasp,
+        failure_reason=np.where(success, "none", reasons),
+        lift_height=np.where(success, rng.uniform(0.1, 0.2, trials_per_scene), 0.0).astype(np.float32),
+    )
     return scene, trials
 
 
-def random_store_data(n_scenes: int, seed: int = 0, height: int = 24, width: int = 40, trials_per_scene: int = 4,
-                      objects: Sequence[str] = ("box", "mug")) -> tuple[list[SceneRecord], TrialTable]:
+def random_store_data(
+    n_scenes: int,
+    seed: int = 0,
+    height: int = 24,
+    width: int = 40,
+    trials_per_scene: int = 4,
+    objects: Sequence[str] = ("box", "mug"),
+) -> tuple[list[SceneRecord], TrialTable]:
     """``n_scenes`` scenes of :func:`random_scene_record` (objects in turn) and their trials, repeatable by
     ``seed``: what :func:`grasp_env.store.write_dataset` takes."""
     rng = np.random.default_rng(seed)

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Collection, TypeVar
+from collections.abc import Collection
+from typing import Any, TypeVar
 
 T = TypeVar("T")
 
@@ -27,8 +28,9 @@ def message(name: str, expected: str, value: Any) -> str:
     return f"{name}: expected {expected}, got {value!r}"
 
 
-def bounds_text(minimum: Any = None, maximum: Any = None, exclusive_minimum: bool = False,
-                exclusive_maximum: bool = False) -> str:
+def bounds_text(
+    minimum: Any = None, maximum: Any = None, exclusive_minimum: bool = False, exclusive_maximum: bool = False
+) -> str:
     """The range part of an expectation: ``" >= 1"``, ``" > 0"``, ``" <= 5"``, ``" in [0, 1]"``, ``" in (0, 1)"``
     (empty without bounds)."""
     if minimum is not None and maximum is not None:
@@ -50,9 +52,16 @@ def is_real(value: Any) -> bool:
     return isinstance(value, numbers.Real) and not isinstance(value, bool)
 
 
-def check_int(name: str, value: Any, minimum: int | None = None, maximum: int | None = None, *,
-              note: str | None = None, error: type[Exception] = ValueError,
-              type_error: type[Exception] | None = None) -> int:
+def check_int(
+    name: str,
+    value: Any,
+    minimum: int | None = None,
+    maximum: int | None = None,
+    *,
+    note: str | None = None,
+    error: type[Exception] = ValueError,
+    type_error: type[Exception] | None = None,
+) -> int:
     """``value`` as an ``int``, checked to be an integer (not a bool) in ``[minimum, maximum]``.
 
     :param name: what the message calls the value.
@@ -73,9 +82,18 @@ def check_int(name: str, value: Any, minimum: int | None = None, maximum: int | 
     return int(value)
 
 
-def check_float(name: str, value: Any, minimum: float | None = None, maximum: float | None = None, *,
-                exclusive_minimum: bool = False, exclusive_maximum: bool = False, note: str | None = None,
-                error: type[Exception] = ValueError, type_error: type[Exception] | None = None) -> float:
+def check_float(
+    name: str,
+    value: Any,
+    minimum: float | None = None,
+    maximum: float | None = None,
+    *,
+    exclusive_minimum: bool = False,
+    exclusive_maximum: bool = False,
+    note: str | None = None,
+    error: type[Exception] = ValueError,
+    type_error: type[Exception] | None = None,
+) -> float:
     """``value`` as a ``float``, checked to be a finite real number (not a bool) within the bounds.
 
     :param name: what the message calls the value.
@@ -90,8 +108,11 @@ def check_float(name: str, value: Any, minimum: float | None = None, maximum: fl
     :returns: ``float(value)``.
     :raises error: ``"<name>: expected a finite number > 0 (m), got <value>"`` and the like.
     """
-    expected = ("a finite number" + bounds_text(minimum, maximum, exclusive_minimum, exclusive_maximum)
-                + (f" ({note})" if note else ""))
+    expected = (
+        "a finite number"
+        + bounds_text(minimum, maximum, exclusive_minimum, exclusive_maximum)
+        + (f" ({note})" if note else "")
+    )
     if not is_real(value):
         raise (type_error or error)(message(name, expected, value))
     number = float(value)
@@ -111,8 +132,15 @@ def check_positive(name: str, value: Any, *, note: str | None = None, error: typ
     return check_float(name, value, 0, exclusive_minimum=True, note=note, error=error)
 
 
-def check_choice(name: str, value: T, choices: Collection[Any], *, optional: bool = False,
-                 error: type[Exception] = ValueError, type_error: type[Exception] | None = None) -> T:
+def check_choice(
+    name: str,
+    value: T,
+    choices: Collection[Any],
+    *,
+    optional: bool = False,
+    error: type[Exception] = ValueError,
+    type_error: type[Exception] | None = None,
+) -> T:
     """``value``, checked to be one of ``choices`` (or None, when ``optional``).
 
     :param name: what the message calls the value.

@@ -30,7 +30,9 @@ class RecordEpisodeVideo(RecordVideo):
         frames = rendered if isinstance(rendered, list) else [rendered]
         if not all(isinstance(frame, np.ndarray) for frame in frames):
             self.stop_recording()
-            logger.warn(f"Recording stopped: render() must return numpy arrays (or lists of them), got "
-                        f"{type(rendered).__name__}")
+            logger.warn(
+                f"Recording stopped: render() must return numpy arrays (or lists of them), got "
+                f"{type(rendered).__name__}"
+            )
             return
         self.recorded_frames.extend(frames)

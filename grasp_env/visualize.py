@@ -6,8 +6,9 @@ along (cos theta, sin theta) in (u, v), i.e. from +u towards +v (clockwise on sc
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -32,8 +33,13 @@ def _check_rgb(image: np.ndarray, name: str = "rgb") -> np.ndarray:
     return image
 
 
-def opening_in_pixels(intrinsics: np.ndarray, depth: np.ndarray, pixels: np.ndarray, thetas: np.ndarray,
-                      opening_m: float = GRIPPER_MAX_OPENING) -> np.ndarray:
+def opening_in_pixels(
+    intrinsics: np.ndarray,
+    depth: np.ndarray,
+    pixels: np.ndarray,
+    thetas: np.ndarray,
+    opening_m: float = GRIPPER_MAX_OPENING,
+) -> np.ndarray:
     """Length in pixels of an opening of ``opening_m`` along each grasp's jaw axis at the depth under it."""
     pixels = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
     thetas = np.asarray(thetas, dtype=np.float64).reshape(-1)
@@ -45,9 +51,16 @@ def opening_in_pixels(intrinsics: np.ndarray, depth: np.ndarray, pixels: np.ndar
     return opening_m / z * np.hypot(fx * np.cos(thetas), fy * np.sin(thetas))
 
 
-def draw_grasps(rgb: np.ndarray, pixels: np.ndarray, thetas: np.ndarray, success: np.ndarray,
-                opening_px: float | np.ndarray, jaw_px: float | np.ndarray | None = None, scale: int = 1,
-                thickness: int = 1) -> np.ndarray:
+def draw_grasps(
+    rgb: np.ndarray,
+    pixels: np.ndarray,
+    thetas: np.ndarray,
+    success: np.ndarray,
+    opening_px: float | np.ndarray,
+    jaw_px: float | np.ndarray | None = None,
+    scale: int = 1,
+    thickness: int = 1,
+) -> np.ndarray:
     """A copy of ``rgb`` (upscaled ``scale`` times, nearest) with each grasp drawn.
 
     A grasp is a line of length ``opening_px`` (image pixels) along its jaw-closing axis, centred on its
@@ -85,8 +98,15 @@ def draw_grasps(rgb: np.ndarray, pixels: np.ndarray, thetas: np.ndarray, success
         ends = [centre - axis * opening[k] / 2, centre + axis * opening[k] / 2]
         cv2.line(out, point(ends[0]), point(ends[1]), colour, thickness, cv2.LINE_8, _SHIFT)
         for end in ends:
-            cv2.line(out, point(end - across * jaw[k] / 2), point(end + across * jaw[k] / 2), colour,
-                     thickness + 1, cv2.LINE_8, _SHIFT)
+            cv2.line(
+                out,
+                point(end - across * jaw[k] / 2),
+                point(end + across * jaw[k] / 2),
+                colour,
+                thickness + 1,
+                cv2.LINE_8,
+                _SHIFT,
+            )
     return out
 
 
@@ -106,8 +126,13 @@ def depth_to_rgb(depth: np.ndarray, near: float | None = None, far: float | None
     return coloured
 
 
-def contact_sheet(tiles: Sequence[np.ndarray], columns: int, labels: Sequence[str] | None = None,
-                  pad: int = 4, background: tuple[int, int, int] = (255, 255, 255)) -> np.ndarray:
+def contact_sheet(
+    tiles: Sequence[np.ndarray],
+    columns: int,
+    labels: Sequence[str] | None = None,
+    pad: int = 4,
+    background: tuple[int, int, int] = (255, 255, 255),
+) -> np.ndarray:
     """Tiles (RGB uint8, any sizes) in a grid of ``columns``, each with an optional label above it."""
     if not tiles:
         raise ValueError("contact_sheet: no tiles")
@@ -126,9 +151,10 @@ def contact_sheet(tiles: Sequence[np.ndarray], columns: int, labels: Sequence[st
         top = pad + (i // columns) * (cell_h + pad)
         left = pad + (i % columns) * (cell_w + pad)
         if labels is not None:
-            cv2.putText(sheet, labels[i], (left, top + label_h - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1,
-                        cv2.LINE_AA)
-        sheet[top + label_h: top + label_h + tile.shape[0], left: left + tile.shape[1]] = tile
+            cv2.putText(
+                sheet, labels[i], (left, top + label_h - 4), cv2.FONT_HERSHEY_SIMPLEX, 0.35, (0, 0, 0), 1, cv2.LINE_AA
+            )
+        sheet[top + label_h : top + label_h + tile.shape[0], left : left + tile.shape[1]] = tile
     return sheet
 
 
@@ -152,8 +178,9 @@ def spread_rows(object_names: np.ndarray, count: int) -> np.ndarray:
     return np.asarray(picked[:count], dtype=np.int64)
 
 
-def dataset_contact_sheet(dataset: GraspDataset, max_scenes: int = 16, columns: int = 4, scale: int = 2,
-                          with_depth: bool = True) -> np.ndarray:
+def dataset_contact_sheet(
+    dataset: GraspDataset, max_scenes: int = 16, columns: int = 4, scale: int = 2, with_depth: bool = True
+) -> np.ndarray:
     """Contact sheet of a dataset's scenes (spread over objects): RGB (and depth) with their grasps drawn."""
     if dataset.num_scenes == 0:
         raise ValueError(f"{dataset.path}: no scenes to draw")
@@ -186,8 +213,11 @@ def clearing_sheet(steps: Sequence[ClearingStep], scale: int = 3, columns: int =
         height, width = rgb.shape[:2]
         pixel, theta = action_to_pixel(step.grasp, width, height)
         opening = opening_in_pixels(step.intrinsics, step.depth, pixel[None], np.array([theta]))
-        tiles.append(draw_grasps(rgb, pixel[None], np.array([theta]), np.array([step.success]), opening,
-                                 scale=scale, thickness=2))
+        tiles.append(
+            draw_grasps(
+                rgb, pixel[None], np.array([theta]), np.array([step.success]), opening, scale=scale, thickness=2
+            )
+        )
         outcome = step.grasped if step.success else step.failure_reason
         labels.append(f"{number}: {len(step.objects)} on table, {outcome}")
     return contact_sheet(tiles, columns=min(columns, len(tiles)), labels=labels)

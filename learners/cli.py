@@ -14,8 +14,11 @@ def add_symmetries_argument(parser: ArgumentParser) -> None:
 
     :param parser: the script's parser, given the option.
     """
-    parser.add_argument("--symmetries", action="store_true",
-                        help="average the network's outputs over the image's 8 symmetries (test-time augmentation)")
+    parser.add_argument(
+        "--symmetries",
+        action="store_true",
+        help="average the network's outputs over the image's 8 symmetries (test-time augmentation)",
+    )
 
 
 def add_threads_argument(parser: ArgumentParser, default: int | None = 1) -> None:
@@ -35,10 +38,19 @@ def add_proposal_arguments(parser: ArgumentParser) -> None:
     :param parser: the script's parser, given the options.
     """
     add_symmetries_argument(parser)
-    parser.add_argument("--min-distance", type=float, default=0.0, metavar="PX",
-                        help="distinct proposals: drop one within PX pixels of a better one (0: plain top-k)")
-    parser.add_argument("--min-angle", type=float, metavar="DEG",
-                        help="with --min-distance: only when also turned by less than DEG degrees from it")
+    parser.add_argument(
+        "--min-distance",
+        type=float,
+        default=0.0,
+        metavar="PX",
+        help="distinct proposals: drop one within PX pixels of a better one (0: plain top-k)",
+    )
+    parser.add_argument(
+        "--min-angle",
+        type=float,
+        metavar="DEG",
+        help="with --min-distance: only when also turned by less than DEG degrees from it",
+    )
 
 
 def add_heldout_arguments(parser: ArgumentParser, seed_help: str = "evaluation seed (held-out scenes)") -> None:

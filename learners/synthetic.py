@@ -10,14 +10,15 @@ store file; :func:`synthetic_scenes` keeps them in memory.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Sequence
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from learners.model.data import SceneSample
 from learners.evaluation.closed_loop import success_at_k
+from learners.model.data import SceneSample
 
 if TYPE_CHECKING:
     from learners.model.network import GraspNet
@@ -62,7 +63,9 @@ def render_object(
     return (np.clip(rgb, 0, 255).astype(np.uint8), depth.astype(np.float32), mask.astype(np.uint8))
 
 
-def trial_success(obj: SyntheticObject, mask: np.ndarray, phi: float, pixels: np.ndarray, thetas: np.ndarray) -> np.ndarray:
+def trial_success(
+    obj: SyntheticObject, mask: np.ndarray, phi: float, pixels: np.ndarray, thetas: np.ndarray
+) -> np.ndarray:
     """The rule that labels synthetic trials (see the module docstring)."""
     rows = np.floor(pixels[:, 1]).astype(int)
     cols = np.floor(pixels[:, 0]).astype(int)
@@ -90,14 +93,13 @@ class SyntheticScene:
         n = self.mask.shape[0]
         inside = ((pixels >= 0) & (pixels < n)).all(axis=1)
         result = np.zeros(len(pixels), dtype=bool)
-        result[inside] = trial_success(self.obj, self.mask, self.phi, pixels[inside],
-                                       np.asarray(thetas, dtype=np.float64).reshape(-1)[inside])
+        result[inside] = trial_success(
+            self.obj, self.mask, self.phi, pixels[inside], np.asarray(thetas, dtype=np.float64).reshape(-1)[inside]
+        )
         return result
 
 
-def synthetic_scene(
-    obj: SyntheticObject, image_size: int, num_trials: int, rng: np.random.Generator
-) -> SyntheticScene:
+def synthetic_scene(obj: SyntheticObject, image_size: int, num_trials: int, rng: np.random.Generator) -> SyntheticScene:
     """One scene with ``num_trials`` quasi-random trials."""
     margin = obj.length * image_size / 2 + 1
     centre = tuple(rng.uniform(margin, image_size - margin, size=2))
@@ -109,8 +111,7 @@ def synthetic_scene(
     pixels = rng.uniform(low, high, size=(num_trials, 2)).astype(np.float32)
     thetas = (-rng.uniform(-math.pi, math.pi, size=num_trials)).astype(np.float32)  # in (-pi, pi]
     successes = trial_success(obj, mask, phi, pixels.astype(np.float64), thetas.astype(np.float64))
-    sample = SceneSample(rgb=rgb, depth=depth, pixels=pixels, thetas=thetas, successes=successes,
-                         object_name=obj.name)
+    sample = SceneSample(rgb=rgb, depth=depth, pixels=pixels, thetas=thetas, successes=successes, object_name=obj.name)
     return SyntheticScene(sample=sample, obj=obj, mask=mask, centre=(float(centre[0]), float(centre[1])), phi=phi)
 
 
@@ -122,7 +123,7 @@ def synthetic_scenes(
     return [synthetic_scene(obj, image_size, trials_per_scene, rng) for _ in range(num_scenes)]
 
 
-def synthetic_success_at(model: "GraspNet", scenes: Sequence[SyntheticScene], k: int = 1) -> float:
+def synthetic_success_at(model: GraspNet, scenes: Sequence[SyntheticScene], k: int = 1) -> float:
     """success@k of ``model`` on synthetic scenes judged offline: its ``k`` most confident grasps are labelled
     by the synthetic rule (:meth:`SyntheticScene.grasp_succeeds`) instead of being executed in the simulator,
     and scored like the closed-loop evaluation (:func:`learners.evaluation.closed_loop.success_at_k` of the first-success
@@ -158,17 +159,35 @@ def write_synthetic_dataset(
             scene_seed = int(rng.integers(2**31))
             generated = synthetic_scene(obj, n, trials_per_scene, np.random.default_rng(scene_seed))
             sample, half = generated.sample, generated.phi / 2
-            scenes.append(SceneRecord(
-                rgb=sample.rgb, depth=sample.depth, mask=generated.mask, intrinsics=intrinsics,
-                extrinsics=extrinsics, object_name=obj.name,
-                object_pose=np.array([*generated.centre, obj.height / 2, 0.0, 0.0, math.sin(half), math.cos(half)]),
-                seed=scene_seed, scene={"synthetic": True, "object": obj.name, "phi": generated.phi},
-            ))
-            trial_parts.append(grasp_trials(np.full(len(sample.thetas), len(scenes) - 1), sample.pixels,
-                                            sample.thetas, sample.successes, (n, n)))
+            scenes.append(
+                SceneRecord(
+                    rgb=sample.rgb,
+                    depth=sample.depth,
+                    mask=generated.mask,
+                    intrinsics=intrinsics,
+                    extrinsics=extrinsics,
+                    object_name=obj.name,
+                    object_pose=np.array([*generated.centre, obj.height / 2, 0.0, 0.0, math.sin(half), math.cos(half)]),
+                    seed=scene_seed,
+                    scene={"synthetic": True, "object": obj.name, "phi": generated.phi},
+                )
+            )
+            trial_parts.append(
+                grasp_trials(
+                    np.full(len(sample.thetas), len(scenes) - 1), sample.pixels, sample.thetas, sample.successes, (n, n)
+                )
+            )
     trials = TrialTable.concat(trial_parts)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_dataset(path, scenes, trials, {"env_id": "synthetic", "env_kwargs": {"seed": seed, "trials_per_scene": trials_per_scene},
-                                        "renderer": "learners.synthetic"})
+    write_dataset(
+        path,
+        scenes,
+        trials,
+        {
+            "env_id": "synthetic",
+            "env_kwargs": {"seed": seed, "trials_per_scene": trials_per_scene},
+            "renderer": "learners.synthetic",
+        },
+    )
     return path

@@ -21,16 +21,36 @@ from pathlib import Path
 from grasp_env.cli import run_script
 from grasp_env.config import flag_overrides, load_config
 from learners.rl import comparison
+
 #: Options that set the ComparisonConfig field of the same name.
-FIELD_OPTIONS = ("name", "output_root", "objects", "budgets", "curve_points", "agents", "rl_image_size", "eval_scenes",
-                 "eval_seed", "eval_workers", "seed", "supervised_epochs", "gf_trials_per_object", "gf_checkpoint")
+FIELD_OPTIONS = (
+    "name",
+    "output_root",
+    "objects",
+    "budgets",
+    "curve_points",
+    "agents",
+    "rl_image_size",
+    "eval_scenes",
+    "eval_seed",
+    "eval_workers",
+    "seed",
+    "supervised_epochs",
+    "gf_trials_per_object",
+    "gf_checkpoint",
+)
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--config", type=Path, help="a YAML mapping of ComparisonConfig keys")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config entry (YAML value), e.g. --set eval_workers=0")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config entry (YAML value), e.g. --set eval_workers=0",
+    )
     parser.add_argument("--name")
     parser.add_argument("--output-root")
     parser.add_argument("--objects", nargs="+")
@@ -45,8 +65,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--supervised-epochs", type=int)
     parser.add_argument("--gf-trials-per-object", type=int)
     parser.add_argument("--gf-checkpoint", help="a GraspNet checkpoint trained on other objects, for PPO+GF")
-    parser.add_argument("--agent-kwargs", type=json.loads, default={},
-                        help='JSON per agent, merged into the defaults, e.g. \'{"SAC": {"batch_size": 32}}\'')
+    parser.add_argument(
+        "--agent-kwargs",
+        type=json.loads,
+        default={},
+        help='JSON per agent, merged into the defaults, e.g. \'{"SAC": {"batch_size": 32}}\'',
+    )
     parser.add_argument("--rebuild-report", type=Path, metavar="RUN_DIR", help="redraw a finished run's report")
     return parser.parse_args(argv)
 
@@ -55,8 +79,11 @@ def config_from_args(args: argparse.Namespace) -> comparison.ComparisonConfig:
     """The comparison's config: the file, the options given (``--agent-kwargs`` merged per agent into the
     config's agent settings), then ``--set``."""
     overrides: list = flag_overrides(args, FIELD_OPTIONS)
-    overrides += [(f"agent_kwargs.{agent}.{key}", value) for agent, kwargs in args.agent_kwargs.items()
-                  for key, value in kwargs.items()]
+    overrides += [
+        (f"agent_kwargs.{agent}.{key}", value)
+        for agent, kwargs in args.agent_kwargs.items()
+        for key, value in kwargs.items()
+    ]
     return load_config(comparison.ComparisonConfig, args.config, overrides + args.set)
 
 

@@ -34,14 +34,23 @@ def main() -> None:
     for trial in range(args.trials):
         action = env.action_space.sample()
         _, reward, _, _, step_info = env.step(action)
-        print(f"trial {trial}: {info['object']:17s} action {np.round(action, 2)} -> reward {reward:.0f} "
-              f"({step_info['failure_reason']}, lift {step_info['lift_height']:.3f} m)")
+        print(
+            f"trial {trial}: {info['object']:17s} action {np.round(action, 2)} -> reward {reward:.0f} "
+            f"({step_info['failure_reason']}, lift {step_info['lift_height']:.3f} m)"
+        )
         depth = decode_depth(obs[..., 3])
         opening = opening_in_pixels(info["intrinsics"], depth, step_info["pixel"][None], step_info["theta"][None])
-        rgb = draw_grasps(obs[..., :3], step_info["pixel"][None], step_info["theta"][None],
-                          np.array([reward > 0]), opening, scale=2)
-        depth_tile = draw_grasps(depth_to_rgb(depth), step_info["pixel"][None], step_info["theta"][None],
-                                 np.array([reward > 0]), opening, scale=2)
+        rgb = draw_grasps(
+            obs[..., :3], step_info["pixel"][None], step_info["theta"][None], np.array([reward > 0]), opening, scale=2
+        )
+        depth_tile = draw_grasps(
+            depth_to_rgb(depth),
+            step_info["pixel"][None],
+            step_info["theta"][None],
+            np.array([reward > 0]),
+            opening,
+            scale=2,
+        )
         tiles += [rgb, depth_tile]
         labels += [f"{info['object']} {step_info['failure_reason']}", "depth"]
         obs, info = env.reset()

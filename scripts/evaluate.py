@@ -25,13 +25,18 @@ def main() -> int:
     what = parser.add_mutually_exclusive_group(required=True)
     what.add_argument("--checkpoint", type=Path, help="a GraspNet checkpoint (learners.training.train)")
     what.add_argument("--policy", choices=["quasi_random", "analytic"], help="a grasp_env.collection.policies baseline")
-    parser.add_argument("--objects", nargs="+", default=["all"],
-                        help="object names, sets (simple, complex, all), generated families (generated, "
-                             "generated:hard, ...) or paths")
+    parser.add_argument(
+        "--objects",
+        nargs="+",
+        default=["all"],
+        help="object names, sets (simple, complex, all), generated families (generated, generated:hard, ...) or paths",
+    )
     add_heldout_arguments(parser, seed_help="evaluation seed (held-out scenes, random policies)")
     add_pool_arguments(parser)
     parser.add_argument("--image-size", type=int, default=64, help="for --policy (a checkpoint has its own)")
-    parser.add_argument("--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against")
+    parser.add_argument(
+        "--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against"
+    )
     parser.add_argument("--out", type=Path, help="write the scores and every scene's outcome as JSON")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     args = parser.parse_args()
@@ -39,13 +44,12 @@ def main() -> int:
 
     import torch
 
-    from grasp_env.objects import expand_sets
-    from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
     import learners.evaluation.closed_loop as ev
-    from learners.model.checkpoint import load_checkpoint, load_model, trained_datasets
-    from learners.experiment.markdown import score_table_markdown
-
+    from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
+    from grasp_env.objects import expand_sets
     from grasp_env.outputs import atomic_write_text, claim_output_file
+    from learners.experiment.markdown import score_table_markdown
+    from learners.model.checkpoint import load_checkpoint, load_model, trained_datasets
 
     if args.out:
         claim_output_file(args.out, args.overwrite)  # before the evaluation, not after it
@@ -65,26 +69,40 @@ def main() -> int:
     scenes = ev.make_heldout_scenes(objects, args.scenes, args.seed, env_kwargs)
     with checking_input():  # a held-out scene that is also a training scene
         checked = ev.check_heldout_against_training(scenes, sorted(set(training))) if training else None
-    with ev.TrialRunner({**env_kwargs, "objects": objects}, args.workers, backend=args.backend,
-                        address=args.address) as runner:
+    with ev.TrialRunner(
+        {**env_kwargs, "objects": objects}, args.workers, backend=args.backend, address=args.address
+    ) as runner:
         if args.checkpoint:
             outcomes = ev.evaluate_network(runner, model, scenes, args.proposals, **options)
         else:
-            policy, draws = (QuasiRandomPolicy(), args.proposals) if args.policy == "quasi_random" else \
-                (PrincipalAxisPolicy(), 1)
+            policy, draws = (
+                (QuasiRandomPolicy(), args.proposals) if args.policy == "quasi_random" else (PrincipalAxisPolicy(), 1)
+            )
             outcomes = runner.run(scenes, ev.policy_actions(policy, scenes, draws, args.seed), args.proposals)
         retried = [r.to_dict() for r in runner.retries]
     table = ev.per_object_scores(outcomes, args.proposals)  # rows: the objects' keys, in the order given
-    print(f"{args.checkpoint or args.policy}: {args.scenes} held-out scenes per object, seed {args.seed}, "
-          f"top-{args.proposals}, robot {args.robot}; "
-          + (f"disjoint from {checked['training_scenes']} training scenes" if checked else "no training data checked"))
+    print(
+        f"{args.checkpoint or args.policy}: {args.scenes} held-out scenes per object, seed {args.seed}, "
+        f"top-{args.proposals}, robot {args.robot}; "
+        + (f"disjoint from {checked['training_scenes']} training scenes" if checked else "no training data checked")
+    )
     print("\n".join(score_table_markdown(table, args.proposals)))
     for row in retried:
         print(f"retried: {row['item']}: {row['reason']}")
     if args.out:
-        atomic_write_text(args.out, json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "scores": table,
-                                        "disjoint": checked, "outcomes": [o.to_dict() for o in outcomes],
-                                        "retried": retried}, indent=1))
+        atomic_write_text(
+            args.out,
+            json.dumps(
+                {
+                    "args": {k: str(v) for k, v in vars(args).items()},
+                    "scores": table,
+                    "disjoint": checked,
+                    "outcomes": [o.to_dict() for o in outcomes],
+                    "retried": retried,
+                },
+                indent=1,
+            ),
+        )
     return 0
 
 

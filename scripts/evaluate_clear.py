@@ -47,27 +47,49 @@ def main() -> int:
     parser.add_argument("--checkpoint", type=Path, help="also a GraspNet checkpoint (learners.training.train)")
     parser.add_argument("--threshold", type=float, default=0.5, help="the network declines below this confidence")
     add_symmetries_argument(parser)
-    parser.add_argument("--avoid-failed", nargs=2, type=float, metavar=("PX", "DEG"),
-                        help="the network skips grasps closer than PX pixels to one failed since the last success "
-                             "and turned by less than DEG degrees (in (0, 90]); chosen: 3 30")
-    parser.add_argument("--analytic-avoid-failed", nargs=2, type=float, metavar=("PX", "DEG"),
-                        help="the same for the analytic grasp (in clutter: another object's grasp); chosen: 10 90")
+    parser.add_argument(
+        "--avoid-failed",
+        nargs=2,
+        type=float,
+        metavar=("PX", "DEG"),
+        help="the network skips grasps closer than PX pixels to one failed since the last success "
+        "and turned by less than DEG degrees (in (0, 90]); chosen: 3 30",
+    )
+    parser.add_argument(
+        "--analytic-avoid-failed",
+        nargs=2,
+        type=float,
+        metavar=("PX", "DEG"),
+        help="the same for the analytic grasp (in clutter: another object's grasp); chosen: 10 90",
+    )
     parser.add_argument("--layouts", nargs="+", default=["pile", "packed"], choices=["pile", "packed"])
     parser.add_argument("--rounds", type=int, default=100, help="rounds per layout and method")
     parser.add_argument("--num-objects", type=int, default=5, help="objects per round")
-    parser.add_argument("--objects", nargs="+", default=["all"],
-                        help="object names, sets (simple, complex, all), generated families (generated, ...) or paths")
+    parser.add_argument(
+        "--objects",
+        nargs="+",
+        default=["all"],
+        help="object names, sets (simple, complex, all), generated families (generated, ...) or paths",
+    )
     parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
     add_pool_arguments(parser)
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
     parser.add_argument("--image-size", type=int, default=64, help="for the baselines (a checkpoint has its own)")
-    parser.add_argument("--training-data", nargs="*", type=Path, default=[],
-                        help="store files whose scene seeds the rounds must not share")
+    parser.add_argument(
+        "--training-data",
+        nargs="*",
+        type=Path,
+        default=[],
+        help="store files whose scene seeds the rounds must not share",
+    )
     parser.add_argument("--out", type=Path, help="write the scores and every round as JSON")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
-    parser.add_argument("--pictures", type=Path,
-                        help="folder (e.g. runs/clear/pictures) for a PNG per method and layout of one benchmark "
-                             "round step by step, the chosen grasps drawn")
+    parser.add_argument(
+        "--pictures",
+        type=Path,
+        help="folder (e.g. runs/clear/pictures) for a PNG per method and layout of one benchmark "
+        "round step by step, the chosen grasps drawn",
+    )
     parser.add_argument("--picture-round", type=int, default=0, help="which round --pictures draws")
     args = parser.parse_args()
     require_at_least(1, rounds=args.rounds, num_objects=args.num_objects)
@@ -82,15 +104,22 @@ def main() -> int:
     if args.pictures:
         check_writable_dir(args.pictures)
 
-    from grasp_env.collection.workers import open_pool
-    from learners.evaluation.clearing import BENCHMARK_HEADER, ClearingNetworkPolicy, baseline_policies, \
-        check_rounds_held_out, draw_round, run_benchmark
-
     from grasp_env.collection.policies import FailedGraspAvoidance
+    from grasp_env.collection.workers import open_pool
+    from learners.evaluation.clearing import (
+        BENCHMARK_HEADER,
+        ClearingNetworkPolicy,
+        baseline_policies,
+        check_rounds_held_out,
+        draw_round,
+        run_benchmark,
+    )
 
     with checking_input():
-        avoid, analytic_avoid = (None if value is None else FailedGraspAvoidance.in_degrees(*value)
-                                 for value in (args.avoid_failed, args.analytic_avoid_failed))
+        avoid, analytic_avoid = (
+            None if value is None else FailedGraspAvoidance.in_degrees(*value)
+            for value in (args.avoid_failed, args.analytic_avoid_failed)
+        )
     methods: dict[str, tuple[object, dict[str, object]]] = {}
     training = list(args.training_data)
     baselines = baseline_policies(analytic_avoid)
@@ -102,14 +131,18 @@ def main() -> int:
         state = load_checkpoint(args.checkpoint)
         size = state.model_config.image_size[0]
         label = f"graspnet@{args.threshold:g}" + ("+tta" if args.symmetries else "")
-        methods[label] = (ClearingNetworkPolicy(state, args.threshold, args.symmetries, avoid),
-                          clearing_env_kwargs(args, size))
+        methods[label] = (
+            ClearingNetworkPolicy(state, args.threshold, args.symmetries, avoid),
+            clearing_env_kwargs(args, size),
+        )
         training += [Path(p) for p in trained_datasets(state.history) if Path(p).is_file()]
     with checking_input():  # a round's scene seed that is also a training scene's
         check_rounds_held_out(training, args.seed, args.layouts, args.rounds)
 
-    print(f"clearing benchmark: {args.rounds} rounds of {args.num_objects} objects from {args.objects}, seed "
-          f"{args.seed}, robot {args.robot}, {args.workers} {args.backend} workers")
+    print(
+        f"clearing benchmark: {args.rounds} rounds of {args.num_objects} objects from {args.objects}, seed "
+        f"{args.seed}, robot {args.robot}, {args.workers} {args.backend} workers"
+    )
     print(BENCHMARK_HEADER)
     with open_pool(args.workers, args.backend, args.address) as pool:
         results = run_benchmark(pool, methods, args.layouts, args.rounds, args.seed, log=print)
@@ -119,13 +152,24 @@ def main() -> int:
     if args.pictures:
         for name, (policy, env_kwargs) in methods.items():
             for layout in args.layouts:
-                played, path = draw_round(policy, {**env_kwargs, "layout": layout}, args.seed, args.picture_round,
-                                          args.pictures / f"{name}_{layout}_round{args.picture_round}.png")
-                print(f"{path}: {layout} round {args.picture_round} of {name}, {played.objects_cleared} of "
-                      f"{played.objects_total} cleared in {played.grasps} grasps ({played.end_reason})")
+                played, path = draw_round(
+                    policy,
+                    {**env_kwargs, "layout": layout},
+                    args.seed,
+                    args.picture_round,
+                    args.pictures / f"{name}_{layout}_round{args.picture_round}.png",
+                )
+                print(
+                    f"{path}: {layout} round {args.picture_round} of {name}, {played.objects_cleared} of "
+                    f"{played.objects_total} cleared in {played.grasps} grasps ({played.end_reason})"
+                )
     if args.out:
-        atomic_write_text(args.out, json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "results": results,
-                                        "retried": retried}, indent=1))
+        atomic_write_text(
+            args.out,
+            json.dumps(
+                {"args": {k: str(v) for k, v in vars(args).items()}, "results": results, "retried": retried}, indent=1
+            ),
+        )
     return 0
 
 

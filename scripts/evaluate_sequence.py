@@ -24,8 +24,13 @@ from learners.cli import add_heldout_arguments, require_heldout_arguments
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--before", type=Path, required=True, help="the network the sequences start from")
-    parser.add_argument("--runs", nargs="+", required=True, metavar="LABEL=FOLDER",
-                        help="training-run folders (scripts/train.py output), each with a label")
+    parser.add_argument(
+        "--runs",
+        nargs="+",
+        required=True,
+        metavar="LABEL=FOLDER",
+        help="training-run folders (scripts/train.py output), each with a label",
+    )
     parser.add_argument("--objects", nargs="+", required=True, help="the objects scored (names, sets, families)")
     add_heldout_arguments(parser)
     parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
@@ -35,9 +40,9 @@ def main() -> int:
 
     import torch
 
-    from grasp_env.objects import expand_sets
     import learners.continual.scores as ce
     import learners.evaluation.closed_loop as ev
+    from grasp_env.objects import expand_sets
     from learners.model.checkpoint import load_model
 
     torch.set_num_threads(args.threads)
@@ -51,8 +56,17 @@ def main() -> int:
         options = ev.proposal_options(args.symmetries, args.min_distance, args.min_angle)
         image_size = load_model(args.before).config.image_size[0]
         objects = expand_sets(args.objects)
-        results = ce.score_runs(args.before, runs, objects, args.scenes, args.seed,
-                                {"robot": args.robot, "image_size": image_size}, args.proposals, options, args.workers)
+        results = ce.score_runs(
+            args.before,
+            runs,
+            objects,
+            args.scenes,
+            args.seed,
+            {"robot": args.robot, "image_size": image_size},
+            args.proposals,
+            options,
+            args.workers,
+        )
     print(f"from {args.before}: {args.scenes} held-out scenes per object, seed {args.seed}, top-{args.proposals}")
     print("\n".join(ce.summary_table(results)))
     for label in runs:

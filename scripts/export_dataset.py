@@ -23,9 +23,12 @@ def main() -> None:
     parser.add_argument("store", type=Path, help="the HDF5 grasp store to export")
     parser.add_argument("--format", required=True, choices=EXPORT_FORMATS)
     parser.add_argument("--out", type=Path, required=True, help="the directory to create")
-    parser.add_argument("--name", default=None,
-                        help="LeRobot repo_id (default grasp-features/<store name>) or Minari dataset_id "
-                             "(default grasp-features/<store name>-v0)")
+    parser.add_argument(
+        "--name",
+        default=None,
+        help="LeRobot repo_id (default grasp-features/<store name>) or Minari dataset_id "
+        "(default grasp-features/<store name>-v0)",
+    )
     args = parser.parse_args()
     options = {} if args.name is None else {"repo_id" if args.format == "lerobot" else "dataset_id": args.name}
     started = time.perf_counter()

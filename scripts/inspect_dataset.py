@@ -1,6 +1,6 @@
 """Summary of a grasp dataset and a contact sheet of its scenes with their grasps drawn.
 
-    python scripts/inspect_dataset.py PATH [--sheet OUT.png] [--max-scenes N] [--columns C] [--scale S]
+python scripts/inspect_dataset.py PATH [--sheet OUT.png] [--max-scenes N] [--columns C] [--scale S]
 """
 
 from __future__ import annotations

@@ -59,23 +59,29 @@ def main() -> int:
                 drift.append(moved)
         finally:
             env.close()
-        row = {"object": obj.key, "size_mm": [round(v * 1000) for v in fit.size],
-               "mass_g": None if fit.mass is None else round(fit.mass * 1000),
-               "grasp_mm": None if fit.grasp_width is None else round(fit.grasp_width * 1000),
-               "settle_mean": float(np.mean(steps)), "settle_max": int(max(steps)),
-               "redrawn": int(sum(redrawn)),
-               "drift_mm": round(1000 * max(drift), 2)}
+        row = {
+            "object": obj.key,
+            "size_mm": [round(v * 1000) for v in fit.size],
+            "mass_g": None if fit.mass is None else round(fit.mass * 1000),
+            "grasp_mm": None if fit.grasp_width is None else round(fit.grasp_width * 1000),
+            "settle_mean": float(np.mean(steps)),
+            "settle_max": int(max(steps)),
+            "redrawn": int(sum(redrawn)),
+            "drift_mm": round(1000 * max(drift), 2),
+        }
         if getattr(obj, "category", "") in ("simple", "complex", "generated"):
             row["mass_offset"] = round(mass_offset_of(obj), 2)
             row["support_mm"] = round(support_margin(obj) * 1000, 1)
         rows.append(row)
         print(" ".join(f"{k}={v}" for k, v in row.items()), flush=True)
     mean_steps = np.mean([r["settle_mean"] for r in rows])
-    print(f"{len(rows)} objects, {args.drops} drops each: settling took {mean_steps:.0f} "
-          f"steps on average, at most {max(r['settle_max'] for r in rows)}; {sum(r['redrawn'] for r in rows)} drops "
-          f"were still moving at the cap ({SETTLE_MAX_STEPS} steps) and dropped again; put back at rest, a stored "
-          f"scene moved at most "
-          f"{max(r['drift_mm'] for r in rows)} mm in {args.after_steps} steps")
+    print(
+        f"{len(rows)} objects, {args.drops} drops each: settling took {mean_steps:.0f} "
+        f"steps on average, at most {max(r['settle_max'] for r in rows)}; {sum(r['redrawn'] for r in rows)} drops "
+        f"were still moving at the cap ({SETTLE_MAX_STEPS} steps) and dropped again; put back at rest, a stored "
+        f"scene moved at most "
+        f"{max(r['drift_mm'] for r in rows)} mm in {args.after_steps} steps"
+    )
     if args.out:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps({"args": {k: str(v) for k, v in vars(args).items()}, "objects": rows}, indent=1))

@@ -23,9 +23,14 @@ from grasp_env.cli import run_script
 REPO = Path(__file__).resolve().parents[1]
 PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "paper", "best")}
 #: Options that set config values: option -> the key (or keys) it sets.
-FLAG_KEYS = {"name": "name", "output_root": "output_root", "compare": "compare_with",
-             "workers": ("data.workers", "evaluation.workers"), "backend": ("data.backend", "evaluation.backend"),
-             "address": ("data.address", "evaluation.address")}
+FLAG_KEYS = {
+    "name": "name",
+    "output_root": "output_root",
+    "compare": "compare_with",
+    "workers": ("data.workers", "evaluation.workers"),
+    "backend": ("data.backend", "evaluation.backend"),
+    "address": ("data.address", "evaluation.address"),
+}
 
 
 def main() -> int:
@@ -39,14 +44,27 @@ def main() -> int:
     parser.add_argument("--workers", type=int, help="collection and evaluation env workers")
     parser.add_argument("--backend", choices=["local", "ray"], help="where the workers run (default: the config's)")
     parser.add_argument("--address", help="the Ray cluster to join ('auto', host:6379); none starts a local one")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config entry (YAML value), e.g. --set ewc.lambda_reg=10000 --set augment=true")
-    parser.add_argument("--compare", action="append", type=Path, metavar="RUN_DIR",
-                        help="another run's directory (its results.json) to compare with; replaces the config's "
-                             "compare_with (repeatable)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config entry (YAML value), e.g. --set ewc.lambda_reg=10000 --set augment=true",
+    )
+    parser.add_argument(
+        "--compare",
+        action="append",
+        type=Path,
+        metavar="RUN_DIR",
+        help="another run's directory (its results.json) to compare with; replaces the config's "
+        "compare_with (repeatable)",
+    )
     parser.add_argument("--data-only", action="store_true", help="collect (or check) the data and stop")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="replace a finished run of the same name (without it, such a run is refused at once)")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a finished run of the same name (without it, such a run is refused at once)",
+    )
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
 
@@ -71,8 +89,14 @@ def main() -> int:
         print(format_collection_summary(summary))
         return 0
     started = time.perf_counter()
-    run_dir = run_experiment(config, collect, data_fingerprint=grasp_env_fingerprint(), preset=args.preset or str(path),
-                             quiet=args.quiet, overwrite=args.overwrite)
+    run_dir = run_experiment(
+        config,
+        collect,
+        data_fingerprint=grasp_env_fingerprint(),
+        preset=args.preset or str(path),
+        quiet=args.quiet,
+        overwrite=args.overwrite,
+    )
     print(headline(run_dir))
     print(f"process wall time (report writing included): {time.perf_counter() - started:.0f} s")
     return 0

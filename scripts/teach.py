@@ -26,9 +26,12 @@ from learners.cli import add_proposal_arguments, add_threads_argument
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--checkpoint", type=Path, required=True, help="the GraspNet checkpoint to teach")
-    parser.add_argument("--objects", nargs="+", required=True,
-                        help="the new objects: .obj/.urdf paths, generated names (gen_eval_003) or families, "
-                             "built-in names")
+    parser.add_argument(
+        "--objects",
+        nargs="+",
+        required=True,
+        help="the new objects: .obj/.urdf paths, generated names (gen_eval_003) or families, built-in names",
+    )
     parser.add_argument("--trials", type=int, default=300, help="quasi-random trials collected per new object")
     parser.add_argument("--output-dir", type=Path, required=True, help="where the data, checkpoint and scores go")
     parser.add_argument("--overwrite", action="store_true", help="replace what an earlier run wrote to --output-dir")
@@ -38,13 +41,22 @@ def main() -> int:
     parser.add_argument("--proposals", type=int, default=4, help="k: proposals tried per held-out scene")
     parser.add_argument("--eval-seed", type=int, default=1, help="evaluation seed (held-out scenes)")
     parser.add_argument("--robot", choices=["gripper", "ur10"], help="default: the checkpoint's training data's")
-    parser.add_argument("--old-objects", nargs="+",
-                        help="the old objects to evaluate (default: the checkpoint's; needed only for user objects "
-                             "whose files its training stores no longer lead to)")
-    parser.add_argument("--epochs", type=int, help="epochs of the new task (default: the checkpoint's last "
-                                                   "continual task's)")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a training setting (learners.training.train.SequenceConfig), e.g. --set train.lr=0.0005")
+    parser.add_argument(
+        "--old-objects",
+        nargs="+",
+        help="the old objects to evaluate (default: the checkpoint's; needed only for user objects "
+        "whose files its training stores no longer lead to)",
+    )
+    parser.add_argument(
+        "--epochs", type=int, help="epochs of the new task (default: the checkpoint's last continual task's)"
+    )
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a training setting (learners.training.train.SequenceConfig), e.g. --set train.lr=0.0005",
+    )
     parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
     add_threads_argument(parser)
     parser.add_argument("--no-progress", action="store_true")
@@ -59,17 +71,33 @@ def main() -> int:
     require_at_least(1, threads=args.threads)
     torch.set_num_threads(args.threads)
     with checking_input():
-        spec = TeachSpec(checkpoint=str(args.checkpoint), objects=tuple(args.objects), output_dir=str(args.output_dir),
-                         trials=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
-                         scenes=args.scenes, proposals=args.proposals, eval_seed=args.eval_seed, robot=args.robot,
-                         old_objects=tuple(args.old_objects) if args.old_objects else None, epochs=args.epochs,
-                         overrides=tuple(args.set), symmetries=args.symmetries, min_distance_px=args.min_distance,
-                         min_angle_deg=args.min_angle, workers=args.workers)
+        spec = TeachSpec(
+            checkpoint=str(args.checkpoint),
+            objects=tuple(args.objects),
+            output_dir=str(args.output_dir),
+            trials=args.trials,
+            trials_per_scene=args.trials_per_scene,
+            seed=args.seed,
+            scenes=args.scenes,
+            proposals=args.proposals,
+            eval_seed=args.eval_seed,
+            robot=args.robot,
+            old_objects=tuple(args.old_objects) if args.old_objects else None,
+            epochs=args.epochs,
+            overrides=tuple(args.set),
+            symmetries=args.symmetries,
+            min_distance_px=args.min_distance,
+            min_angle_deg=args.min_angle,
+            workers=args.workers,
+        )
     try:
         result = teach(spec, collect, overwrite=args.overwrite, progress=not args.no_progress)
     except KeyboardInterrupt:
-        print(f"\ninterrupted: the trials collected so far are kept in {args.output_dir}; rerun the same command to "
-              "resume", file=sys.stderr)
+        print(
+            f"\ninterrupted: the trials collected so far are kept in {args.output_dir}; rerun the same command to "
+            "resume",
+            file=sys.stderr,
+        )
         return 130
     print(result.table)
     for note in result.notes:

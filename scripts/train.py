@@ -28,10 +28,10 @@ from pathlib import Path
 from grasp_env.cli import run_script
 from grasp_env.config import flag_overrides, load_config
 from learners.cli import add_threads_argument
-from learners.model.data import AUGMENTATIONS
 from learners.model.checkpoint import load_checkpoint
-from learners.training.train import MODES, SequenceConfig, data_paths, history_table, run_sequence, single_task_values
+from learners.model.data import AUGMENTATIONS
 from learners.training.checks import data_image_size
+from learners.training.train import MODES, SequenceConfig, data_paths, history_table, run_sequence, single_task_values
 
 
 def parse_args() -> argparse.Namespace:
@@ -40,28 +40,51 @@ def parse_args() -> argparse.Namespace:
     parser.add_argument("--mode", choices=MODES, help="train one task in this mode instead of a config")
     parser.add_argument("--data", nargs="+", help="store files (for --mode, or replacing the config's data.paths)")
     parser.add_argument("--data-pattern", help="store file per object, e.g. runs/data/{object}.h5")
-    parser.add_argument("--objects", nargs="+", help="objects of the single task: names as stored, sets, families or "
-                                                          "the .obj/.urdf paths collected (default: all in --data)")
+    parser.add_argument(
+        "--objects",
+        nargs="+",
+        help="objects of the single task: names as stored, sets, families or "
+        "the .obj/.urdf paths collected (default: all in --data)",
+    )
     parser.add_argument("--name", help="name of the single task (default: the mode)")
-    parser.add_argument("--epochs", type=int, help="epochs of the single task (default: the checkpoint's last task's "
-                                                   "of the mode, else 15 baseline, 7 otherwise)")
+    parser.add_argument(
+        "--epochs",
+        type=int,
+        help="epochs of the single task (default: the checkpoint's last task's "
+        "of the mode, else 15 baseline, 7 otherwise)",
+    )
     parser.add_argument("--init-checkpoint", help="start from this checkpoint (weights, history, EWC state)")
-    parser.add_argument("--output-dir", help="where metrics, config and checkpoints go (default: the config's, "
-                                              "else a fresh runs/train/<name>[_N])")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="replace the training files of an existing --output-dir (otherwise refused)")
+    parser.add_argument(
+        "--output-dir",
+        help="where metrics, config and checkpoints go (default: the config's, else a fresh runs/train/<name>[_N])",
+    )
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace the training files of an existing --output-dir (otherwise refused)",
+    )
     parser.add_argument("--lambda-reg", type=float, help="EWC weight (0: naive fine-tuning)")
     parser.add_argument("--gamma", type=float, help="online EWC decay of the previous Fisher")
     parser.add_argument("--theta-encoding", choices=("cos_sin", "direct"), help="model theta encoding")
-    parser.add_argument("--augment", nargs="?", const="rotations", choices=AUGMENTATIONS,
-                        help="training augmentation (alone: rotations); default: the config's, or for a task from "
-                             "--init-checkpoint the checkpoint's own")
+    parser.add_argument(
+        "--augment",
+        nargs="?",
+        const="rotations",
+        choices=AUGMENTATIONS,
+        help="training augmentation (alone: rotations); default: the config's, or for a task from "
+        "--init-checkpoint the checkpoint's own",
+    )
     add_threads_argument(parser, default=None)
     parser.add_argument("--device", help="auto, cpu, cuda, cuda:1, ...")
     parser.add_argument("--seed", type=int)
     parser.add_argument("--no-progress", action="store_true", help="no tqdm bar")
-    parser.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                        help="override a config entry (YAML value), e.g. --set train.lr=0.0005 --set tasks.0.epochs=3")
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config entry (YAML value), e.g. --set train.lr=0.0005 --set tasks.0.epochs=3",
+    )
     args = parser.parse_args()
     if (args.config is None) == (args.mode is None):
         parser.error("give exactly one of --config or --mode")
@@ -71,10 +94,18 @@ def parse_args() -> argparse.Namespace:
 
 
 #: Options that set one config value: option -> dotted key.
-FLAG_KEYS = {"lambda_reg": "ewc.lambda_reg", "gamma": "ewc.gamma", "threads": "train.num_threads",
-             "device": "train.device", "seed": "train.seed", "theta_encoding": "model.theta_encoding",
-             "data_pattern": "data.pattern", "init_checkpoint": "init_checkpoint", "output_dir": "output_dir",
-             "augment": "data.augment"}
+FLAG_KEYS = {
+    "lambda_reg": "ewc.lambda_reg",
+    "gamma": "ewc.gamma",
+    "threads": "train.num_threads",
+    "device": "train.device",
+    "seed": "train.seed",
+    "theta_encoding": "model.theta_encoding",
+    "data_pattern": "data.pattern",
+    "init_checkpoint": "init_checkpoint",
+    "output_dir": "output_dir",
+    "augment": "data.augment",
+}
 
 
 def overrides_from_args(args: argparse.Namespace) -> list:
@@ -97,8 +128,11 @@ def override_key(override: tuple[str, object] | str) -> str:
 
 def main() -> None:
     args = parse_args()
-    single = None if args.config else single_task_values(args.mode, args.name, args.objects, args.epochs,
-                                                         args.init_checkpoint)
+    single = (
+        None
+        if args.config
+        else single_task_values(args.mode, args.name, args.objects, args.epochs, args.init_checkpoint)
+    )
     overrides = overrides_from_args(args)
     if single is not None and not args.init_checkpoint:  # a new model of its data's image size (unless --set)
         # The data are found without the model's overrides: those may only fit the data's size (a conv head's grid).

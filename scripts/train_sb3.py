@@ -14,13 +14,15 @@ from __future__ import annotations
 import argparse
 import json
 
+import learners.rl as rl
 from grasp_env.cli import checking_input, run_script
-import learners.rl.agents as rl
+
 #: For the help: the replay buffer of this script's default (the budget), and SB3's own default (what an off-policy
 #: agent gets in plain SB3: 10^6 transitions, observations stored twice).
 DEFAULT_BUFFER_MIB = rl.env_replay_buffer_bytes(11000, 64) / 2**20
-SB3_DEFAULT_BUFFER_GIB = {size: rl.env_replay_buffer_bytes(10**6, size, optimize_memory_usage=False) / 2**30
-                          for size in (64, 128)}
+SB3_DEFAULT_BUFFER_GIB = {
+    size: rl.env_replay_buffer_bytes(10**6, size, optimize_memory_usage=False) / 2**30 for size in (64, 128)
+}
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
@@ -37,22 +39,28 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--n-envs", type=int, default=2)
     parser.add_argument("--vec-env", default="subproc", choices=sorted(rl.VEC_ENVS))
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--buffer-size", type=int,
-                        help="replay buffer transitions of an off-policy agent (SAC, TD3, DDPG, TQC); default and "
-                             f"recommended: the whole budget (11000 trials at 64 px: {DEFAULT_BUFFER_MIB:.0f} MiB). SB3's own default, "
-                             f"10^6, takes {SB3_DEFAULT_BUFFER_GIB[64]:.1f} GiB at 64 px and "
-                             f"{SB3_DEFAULT_BUFFER_GIB[128]:.0f} GiB at 128 px; a buffer above the memory "
-                             "available is refused")
+    parser.add_argument(
+        "--buffer-size",
+        type=int,
+        help="replay buffer transitions of an off-policy agent (SAC, TD3, DDPG, TQC); default and "
+        f"recommended: the whole budget (11000 trials at 64 px: {DEFAULT_BUFFER_MIB:.0f} MiB). SB3's own default, "
+        f"10^6, takes {SB3_DEFAULT_BUFFER_GIB[64]:.1f} GiB at 64 px and "
+        f"{SB3_DEFAULT_BUFFER_GIB[128]:.0f} GiB at 128 px; a buffer above the memory "
+        "available is refused",
+    )
     parser.add_argument("--eval-at", type=int, nargs="+", help="budgets to evaluate at (default: the budget)")
     parser.add_argument("--eval-scenes", type=int, default=20, help="held-out scenes per object")
     parser.add_argument("--eval-seed", type=int, default=0)
     parser.add_argument("--eval-workers", type=int, default=0)
     parser.add_argument("--checkpoint-every", type=int, help="save every this many trials")
     parser.add_argument("--num-threads", type=int, default=1, help="torch threads of the learner")
-    parser.add_argument("--algo-kwargs", type=json.loads, default={}, help='JSON, e.g. \'{"learning_rate": 1e-4}\'')
+    parser.add_argument("--algo-kwargs", type=json.loads, default={}, help="JSON, e.g. '{\"learning_rate\": 1e-4}'")
     parser.add_argument("--output", help="output directory (default runs/sb3/<algo>)")
-    parser.add_argument("--overwrite", action="store_true",
-                        help="replace a trained agent in --output (without it, such a folder is refused at once)")
+    parser.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="replace a trained agent in --output (without it, such a folder is refused at once)",
+    )
     parser.add_argument("--no-tensorboard", action="store_true")
     parser.add_argument("--verbose", type=int, default=0)
     return parser.parse_args(argv)
@@ -66,16 +74,34 @@ def main(argv: list[str] | None = None) -> int:
     objects = args.objects[0] if len(args.objects) == 1 else args.objects
     with checking_input():
         config = rl.RLConfig(
-            algo=args.algo, objects=objects, budget=args.budget, image_size=args.image_size, robot=args.robot,
-            features=args.features, checkpoint=args.checkpoint, fine_tune=args.fine_tune, n_envs=args.n_envs,
-            vec_env=args.vec_env, seed=args.seed, buffer_size=args.buffer_size, eval_at=args.eval_at,
-            eval_scenes=args.eval_scenes, eval_seed=args.eval_seed, eval_workers=args.eval_workers,
-            checkpoint_every=args.checkpoint_every, num_threads=args.num_threads, algo_kwargs=args.algo_kwargs,
-            output_dir=args.output or f"runs/sb3/{args.algo.lower()}", tensorboard=not args.no_tensorboard,
-            verbose=args.verbose)
+            algo=args.algo,
+            objects=objects,
+            budget=args.budget,
+            image_size=args.image_size,
+            robot=args.robot,
+            features=args.features,
+            checkpoint=args.checkpoint,
+            fine_tune=args.fine_tune,
+            n_envs=args.n_envs,
+            vec_env=args.vec_env,
+            seed=args.seed,
+            buffer_size=args.buffer_size,
+            eval_at=args.eval_at,
+            eval_scenes=args.eval_scenes,
+            eval_seed=args.eval_seed,
+            eval_workers=args.eval_workers,
+            checkpoint_every=args.checkpoint_every,
+            num_threads=args.num_threads,
+            algo_kwargs=args.algo_kwargs,
+            output_dir=args.output or f"runs/sb3/{args.algo.lower()}",
+            tensorboard=not args.no_tensorboard,
+            verbose=args.verbose,
+        )
     result = rl.train_agent(config, overwrite=args.overwrite)
-    print(f"{config.algo}: {result.trials} trials in {result.seconds:.0f} s ({result.steps_per_s:.1f} env steps/s, "
-          f"updates included, evaluations excluded)")
+    print(
+        f"{config.algo}: {result.trials} trials in {result.seconds:.0f} s ({result.steps_per_s:.1f} env steps/s, "
+        f"updates included, evaluations excluded)"
+    )
     if result.replay_buffer_bytes is not None:
         print(f"replay buffer: {result.replay_buffer_bytes / 2**20:.1f} MiB")
     for record in result.evaluations:

@@ -9,8 +9,8 @@ import numpy as np
 import pybullet
 
 from grasp_env import objects as O
-from grasp_env.sim.world import asset_path
 from grasp_env.sim.transforms import quaternion_to_matrix
+from grasp_env.sim.world import asset_path
 
 BLOCK_OBJ = asset_path("example_block.obj")
 MALLET_URDF = asset_path("example_mallet.urdf")
@@ -29,10 +29,11 @@ def inside(primitive: O.Primitive, points: np.ndarray) -> np.ndarray:
     if isinstance(primitive, O.Box):
         return np.all(np.abs(local) <= 0.5 * np.asarray(primitive.size), axis=1)
     if isinstance(primitive, O.Cylinder):
-        return (local[:, 0] ** 2 + local[:, 1] ** 2 <= primitive.radius ** 2) & \
-            (np.abs(local[:, 2]) <= 0.5 * primitive.height)
+        return (local[:, 0] ** 2 + local[:, 1] ** 2 <= primitive.radius**2) & (
+            np.abs(local[:, 2]) <= 0.5 * primitive.height
+        )
     if isinstance(primitive, O.Sphere):
-        return np.einsum("ij,ij->i", local, local) <= primitive.radius ** 2
+        return np.einsum("ij,ij->i", local, local) <= primitive.radius**2
     if isinstance(primitive, O.Prism):
         ok = np.abs(local[:, 2]) <= 0.5 * primitive.height
         v = np.asarray(primitive.vertices)
@@ -64,8 +65,13 @@ def compound_spec() -> O.ObjectSpec:
         O.Box(size=(0.10, 0.04, 0.03), position=(0.02, 0.0, 0.03), rpy=(0.3, -0.2, 0.7), density=700.0),
         O.Cylinder(radius=0.02, height=0.06, position=(-0.07, 0.03, 0.04), rpy=(1.0, 0.2, 0.0), mass=0.3),
         O.Sphere(radius=0.025, position=(0.0, 0.08, 0.03), density=7850.0),
-        O.Prism(vertices=((0.0, 0.0), (0.05, 0.0), (0.01, 0.04)), height=0.02, position=(0.04, -0.09, 0.02),
-                rpy=(0.0, 0.5, 0.3), density=1000.0),
+        O.Prism(
+            vertices=((0.0, 0.0), (0.05, 0.0), (0.01, 0.04)),
+            height=0.02,
+            position=(0.04, -0.09, 0.02),
+            rpy=(0.0, 0.5, 0.3),
+            density=1000.0,
+        ),
     ]
     placed, _ = O.place_on_table(parts)
     return O.ObjectSpec(name="compound", category="user", primitives=placed)

@@ -51,8 +51,14 @@ def script_env() -> dict[str, str]:
 def start_script(script: str | Path, *args: str, cwd: Path) -> subprocess.Popen:
     """``python <script> <args>`` started in ``cwd``; ``script`` is a path or a name for :func:`script_path`."""
     path = script if isinstance(script, Path) else script_path(script)
-    return subprocess.Popen([sys.executable, str(path), *args], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                            text=True, cwd=cwd, env=script_env())
+    return subprocess.Popen(
+        [sys.executable, str(path), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=cwd,
+        env=script_env(),
+    )
 
 
 def finish(proc: subprocess.Popen, timeout: float = 300) -> subprocess.CompletedProcess:
@@ -74,8 +80,9 @@ def run_script(script: str | Path, *args: str, cwd: Path, timeout: float = 300) 
 def run_ok(script: str | Path, *args: str, cwd: Path, timeout: float = 300) -> str:
     """The stdout of a run that must exit 0 with no traceback (its output is in the message when it does not)."""
     done = run_script(script, *args, cwd=cwd, timeout=timeout)
-    assert done.returncode == 0 and "Traceback" not in done.stderr, \
+    assert done.returncode == 0 and "Traceback" not in done.stderr, (
         f"{' '.join(map(str, done.args))} exited {done.returncode}:\n{done.stdout}\n{done.stderr}"
+    )
     return done.stdout
 
 

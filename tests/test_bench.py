@@ -11,18 +11,29 @@ import re
 
 import numpy as np
 import pytest
-
-from grasp_env.objects import OBJECT_SETS
-from grasp_env.store import GraspDataset, TrialTable, write_dataset
-from grasp_env.testing import random_scene_record
 from script_helpers import REPO, bench_programs, lines_starting, numbers, one_line, run_ok, run_script
 from store_helpers import STORE_ATTRS
 from worker_helpers import import_ray
 
+from grasp_env.objects import OBJECT_SETS
+from grasp_env.store import GraspDataset, TrialTable, write_dataset
+from grasp_env.testing import random_scene_record
+
 #: The programs each test below runs; a new program in scripts/bench/ needs a test of its tiny run.
-TESTED = {"bench_collect.py", "bench_dataset.py", "bench_env.py", "bench_export.py", "bench_kinematics.py",
-          "bench_learner.py", "bench_workers.py", "build_ur10_urdf.py", "check_reference_grasps.py",
-          "compare_box_methods.py", "mode_agreement.py", "validate_physics.py"}
+TESTED = {
+    "bench_collect.py",
+    "bench_dataset.py",
+    "bench_env.py",
+    "bench_export.py",
+    "bench_kinematics.py",
+    "bench_learner.py",
+    "bench_workers.py",
+    "build_ur10_urdf.py",
+    "check_reference_grasps.py",
+    "compare_box_methods.py",
+    "mode_agreement.py",
+    "validate_physics.py",
+}
 ALL_OBJECTS = list(OBJECT_SETS["all"])
 
 
@@ -49,10 +60,26 @@ def not_negative(text: str) -> list[float]:
 @pytest.mark.slow
 def test_bench_collect_prints_its_figures_and_writes_its_stores(tmp_path):
     out = tmp_path / "out"
-    stdout = run_ok("bench_collect.py", "--objects", "bar", "--trials", "20", "--trials-per-scene", "5",
-                    "--image-size", "32", "--out-dir", str(out), cwd=tmp_path)
-    rates = re.search(r"^20 trials of bar: 1 worker ([\d.]+) s \(([\d.]+) trials/s\), "
-                      r"2 workers ([\d.]+) s \(([\d.]+) trials/s\)", stdout, re.MULTILINE)
+    stdout = run_ok(
+        "bench_collect.py",
+        "--objects",
+        "bar",
+        "--trials",
+        "20",
+        "--trials-per-scene",
+        "5",
+        "--image-size",
+        "32",
+        "--out-dir",
+        str(out),
+        cwd=tmp_path,
+    )
+    rates = re.search(
+        r"^20 trials of bar: 1 worker ([\d.]+) s \(([\d.]+) trials/s\), "
+        r"2 workers ([\d.]+) s \(([\d.]+) trials/s\)",
+        stdout,
+        re.MULTILINE,
+    )
     assert rates and all(float(figure) > 0 for figure in rates.groups()[1::2]), stdout  # trials/s of 1 and 2 workers
     assert not_negative(one_line(stdout, "speed-up of 2 workers over 1:"))[2] > 0  # after the 2 and the 1
     positive(one_line(stdout, "projected 11 objects x 1000 trials"))
@@ -71,9 +98,23 @@ def test_bench_collect_prints_its_figures_and_writes_its_stores(tmp_path):
 def test_bench_collect_compares_with_a_baseline_grasp_env(tmp_path):
     """This checkout as its own baseline: each side measured in a fresh process with its own files."""
     out = tmp_path / "out"
-    stdout = run_ok("bench_collect.py", "--baseline", str(REPO), "--baseline-only", "--trials", "10",
-                    "--trials-per-scene", "5", "--image-size", "32", "--baseline-trials-per-object", "1",
-                    "--out-dir", str(out), cwd=tmp_path)
+    stdout = run_ok(
+        "bench_collect.py",
+        "--baseline",
+        str(REPO),
+        "--baseline-only",
+        "--trials",
+        "10",
+        "--trials-per-scene",
+        "5",
+        "--image-size",
+        "32",
+        "--baseline-trials-per-object",
+        "1",
+        "--out-dir",
+        str(out),
+        cwd=tmp_path,
+    )
     for objects, trials in (("bar", 10), ("all", len(ALL_OBJECTS))):
         row = one_line(stdout, f"{objects} ")
         assert row.split()[1:3] == [str(trials), "trials:"], row
@@ -88,8 +129,22 @@ def test_bench_collect_compares_with_a_baseline_grasp_env(tmp_path):
 def test_bench_workers_prints_every_figure_and_its_backends_agree(tmp_path):
     import_ray()
     out = tmp_path / "out"
-    stdout = run_ok("bench_workers.py", "--trials", "10", "--trials-per-scene", "5", "--image-size", "32",
-                    "--rounds", "1", "--ceiling-scenes", "8", "--out-dir", str(out), cwd=tmp_path)
+    stdout = run_ok(
+        "bench_workers.py",
+        "--trials",
+        "10",
+        "--trials-per-scene",
+        "5",
+        "--image-size",
+        "32",
+        "--rounds",
+        "1",
+        "--ceiling-scenes",
+        "8",
+        "--out-dir",
+        str(out),
+        cwd=tmp_path,
+    )
     assert "every run wrote the same scenes and trials: yes" in stdout
     for configuration in ("local x1", "local x2", "ray x2"):
         # trials/s, per worker CPU, the driver's time and CPU per scene, all CPU per trial
@@ -112,8 +167,22 @@ def test_compare_box_methods_tabulates_the_stores_it_collects(tmp_path):
     from grasp_env.collection.policies import BOX_METHODS
 
     out = tmp_path / "out"
-    stdout = run_ok("compare_box_methods.py", "--objects", "bar", "--trials", "4", "--trials-per-scene", "2",
-                    "--workers", "0", "--image-size", "32", "--out-dir", str(out), cwd=tmp_path)
+    stdout = run_ok(
+        "compare_box_methods.py",
+        "--objects",
+        "bar",
+        "--trials",
+        "4",
+        "--trials-per-scene",
+        "2",
+        "--workers",
+        "0",
+        "--image-size",
+        "32",
+        "--out-dir",
+        str(out),
+        cwd=tmp_path,
+    )
     assert one_line(stdout, "| object |") == "| object | " + " | ".join(BOX_METHODS) + " |"
     for row in (one_line(stdout, "| bar |"), one_line(stdout, "| all |")):
         cells = [cell.strip() for cell in row.strip("|").split("|")][1:]
@@ -129,8 +198,9 @@ def test_compare_box_methods_tabulates_the_stores_it_collects(tmp_path):
 def test_bench_learner_runs_every_measurement_on_its_tiny_budget(tmp_path):
     import yaml
 
-    stdout = run_ok("bench_learner.py", "--tiny", "--compare-theta", "--compare-ewc", "--workdir", str(tmp_path),
-                    cwd=tmp_path)
+    stdout = run_ok(
+        "bench_learner.py", "--tiny", "--compare-theta", "--compare-ewc", "--workdir", str(tmp_path), cwd=tmp_path
+    )
     total, backbone, head = numbers(one_line(stdout, "parameters:"))[:3]
     assert total == backbone + head > 0
     assert numbers(one_line(stdout, "training (forward + backward + Adam").rsplit(":", 1)[1])[0] > 0
@@ -155,8 +225,9 @@ def test_bench_learner_runs_every_measurement_on_its_tiny_budget(tmp_path):
 def check_dataset_figures(stdout: str, label: str, scenes: int, trials: int, raw_per_scene: int) -> None:
     first = one_line(stdout, f"{label}: ")  # after pybullet's banner, when it rendered
     assert first.startswith(f"{label}: {scenes} scenes, {trials} trials, raw images "), first
-    assert numbers(first.rsplit("raw images", 1)[1])[0] == pytest.approx(raw_per_scene * scenes / trials * 1e-3,
-                                                                          abs=0.006)
+    assert numbers(first.rsplit("raw images", 1)[1])[0] == pytest.approx(
+        raw_per_scene * scenes / trials * 1e-3, abs=0.006
+    )
     for name in ("gzip-1", "gzip-4", "gzip-6", "lzf"):
         row = one_line(stdout, name + " ")
         megabytes, _, _, rate = not_negative(row.split(maxsplit=1)[1])  # MB/1000 trials, write s, read s, MB/s
@@ -166,8 +237,9 @@ def check_dataset_figures(stdout: str, label: str, scenes: int, trials: int, raw
 
 @pytest.mark.parametrize("images", ["render", "random"])
 def test_bench_dataset_prints_a_row_per_compression(tmp_path, images):
-    stdout = run_ok("bench_dataset.py", "--scenes", "3", "--trials-per-scene", "2", "--size", "32", "--images", images,
-                    cwd=tmp_path)
+    stdout = run_ok(
+        "bench_dataset.py", "--scenes", "3", "--trials-per-scene", "2", "--size", "32", "--images", images, cwd=tmp_path
+    )
     check_dataset_figures(stdout, f"{images} 32x32", 3, 6, 32 * 32 * (3 + 4 + 1))  # rgb, depth float32, mask
     assert not list(tmp_path.iterdir())  # its files went to a temporary folder of its own
 
@@ -176,8 +248,12 @@ def test_bench_dataset_reencodes_an_existing_store(tmp_path):
     rng = np.random.default_rng(0)
     data = [random_scene_record(rng, i, 24, 24, 3) for i in range(2)]
     store = tmp_path / "store.h5"
-    write_dataset(store, [scene for scene, _ in data],
-                  TrialTable.concat([trials.with_scene_index(i) for i, (_, trials) in enumerate(data)]), STORE_ATTRS)
+    write_dataset(
+        store,
+        [scene for scene, _ in data],
+        TrialTable.concat([trials.with_scene_index(i) for i, (_, trials) in enumerate(data)]),
+        STORE_ATTRS,
+    )
     stdout = run_ok("bench_dataset.py", "--from", str(store), cwd=tmp_path)
     check_dataset_figures(stdout, str(store), 2, 6, 24 * 24 * (3 + 4 + 1))
 
@@ -187,8 +263,9 @@ def test_bench_export_exports_the_store_it_collects(tmp_path):
     if not formats:
         pytest.skip("no export format is installed in this interpreter")
     out = tmp_path / "out"
-    stdout = run_ok("bench_export.py", "--trials", "1", "--size", "32", "--out-dir", str(out), "--formats", *formats,
-                    cwd=tmp_path)
+    stdout = run_ok(
+        "bench_export.py", "--trials", "1", "--size", "32", "--out-dir", str(out), "--formats", *formats, cwd=tmp_path
+    )
     store = out / "all_1_32.h5"
     with GraspDataset(store) as ds:
         assert ds.num_trials == len(ALL_OBJECTS) and ds.image_size == (32, 32)
@@ -202,8 +279,19 @@ def test_bench_export_exports_the_store_it_collects(tmp_path):
 
 
 # --- the env, the kinematics, the physics --------------------------------------------------------------------------
-ENV_COLUMNS = ("per_cpu_s", "per_wall_s", "ms", "settle_ms", "render_ms", "grasp_ms", "rest_ms", "settle_steps",
-               "grasp_steps", "step_us", "success")
+ENV_COLUMNS = (
+    "per_cpu_s",
+    "per_wall_s",
+    "ms",
+    "settle_ms",
+    "render_ms",
+    "grasp_ms",
+    "rest_ms",
+    "settle_steps",
+    "grasp_steps",
+    "step_us",
+    "success",
+)
 
 
 def env_rows(stdout: str, label: str) -> dict[tuple[str, str], dict[str, float]]:
@@ -212,7 +300,7 @@ def env_rows(stdout: str, label: str) -> dict[tuple[str, str], dict[str, float]]
     rows = {}
     for line in lines_starting(stdout, label + " "):
         parts = line.split()
-        row = dict(zip(ENV_COLUMNS, map(float, parts[3:3 + len(ENV_COLUMNS)]), strict=True))
+        row = dict(zip(ENV_COLUMNS, map(float, parts[3 : 3 + len(ENV_COLUMNS)]), strict=True))
         assert row["per_cpu_s"] > 0 and row["per_wall_s"] > 0 and row["ms"] > 0 and row["step_us"] > 0, line
         split = [row[k] for k in ("settle_ms", "render_ms", "grasp_ms", "rest_ms")]
         assert min(split) >= 0 and sum(split) == pytest.approx(row["ms"], abs=0.08), line
@@ -224,14 +312,32 @@ def env_rows(stdout: str, label: str) -> dict[tuple[str, str], dict[str, float]]
 @pytest.mark.slow
 def test_bench_env_prints_every_figure_and_agrees_with_its_baseline(tmp_path):
     """This checkout as its own baseline: same seeds, same code, so the same physics steps and successes."""
-    stdout = run_ok("bench_env.py", "--trials", "1", "--image-size", "32", "--baseline", str(REPO),
-                    "--memory-episodes", "2", "--warmup-episodes", "1", "--random-trials", "1", cwd=tmp_path)
+    stdout = run_ok(
+        "bench_env.py",
+        "--trials",
+        "1",
+        "--image-size",
+        "32",
+        "--baseline",
+        str(REPO),
+        "--memory-episodes",
+        "2",
+        "--warmup-episodes",
+        "1",
+        "--random-trials",
+        "1",
+        cwd=tmp_path,
+    )
     this, baseline = env_rows(stdout, "this"), env_rows(stdout, "baseline")
-    assert set(this) == set(baseline) == {(robot, kind) for robot in ("gripper", "ur10")
-                                          for kind in ("episode", "on_object")}
+    assert (
+        set(this)
+        == set(baseline)
+        == {(robot, kind) for robot in ("gripper", "ur10") for kind in ("episode", "on_object")}
+    )
     for key, row in this.items():
-        assert {k: row[k] for k in ("settle_steps", "grasp_steps", "success")} == \
-            {k: baseline[key][k] for k in ("settle_steps", "grasp_steps", "success")}, key
+        assert {k: row[k] for k in ("settle_steps", "grasp_steps", "success")} == {
+            k: baseline[key][k] for k in ("settle_steps", "grasp_steps", "success")
+        }, key
     assert len(lines_starting(stdout, "gripper ")) + len(lines_starting(stdout, "ur10 ")) == 4  # the speed-ups
     before, warmup, after, more, growth = numbers(one_line(stdout, "memory: RSS"))
     assert (warmup, more) == (1, 2) and before > 0 and growth == pytest.approx(after - before, abs=0.11)
@@ -249,8 +355,9 @@ def test_bench_env_measures_the_uniform_trials(tmp_path):
 
 @pytest.mark.slow
 def test_bench_env_prices_clutter_against_single_objects(tmp_path):
-    stdout = run_ok("bench_env.py", "--clutter", "--trials", "2", "--image-size", "32", "--num-objects", "2",
-                    cwd=tmp_path)
+    stdout = run_ok(
+        "bench_env.py", "--clutter", "--trials", "2", "--image-size", "32", "--num-objects", "2", cwd=tmp_path
+    )
     single = env_rows(stdout, "single")
     for layout in ("pile", "packed"):
         rows = env_rows(stdout, layout)
@@ -258,8 +365,9 @@ def test_bench_env_prices_clutter_against_single_objects(tmp_path):
         for kind in ("episode", "collector"):
             cost = one_line(stdout, f"gripper  {kind:10s} {layout} costs")
             ratio = numbers(cost.split("costs", 1)[1])[0]
-            assert ratio == pytest.approx(rows[("gripper", kind)]["ms"] / single[("gripper", kind)]["ms"], rel=0.01,
-                                          abs=0.01), cost
+            assert ratio == pytest.approx(
+                rows[("gripper", kind)]["ms"] / single[("gripper", kind)]["ms"], rel=0.01, abs=0.01
+            ), cost
 
 
 def test_bench_kinematics_prints_microseconds_per_call(tmp_path):
@@ -278,16 +386,18 @@ def test_build_ur10_urdf_writes_the_committed_file_and_checks_it(tmp_path):
     urdf = tmp_path / "ur10.urdf"
     assert run_ok("build_ur10_urdf.py", "--output", str(urdf), cwd=tmp_path).strip() == f"wrote {urdf}"
     assert urdf.read_text() == URDF_PATH.read_text()
-    assert run_ok("build_ur10_urdf.py", "--check", "--output", str(urdf), cwd=tmp_path).strip() == \
-        f"{urdf} is up to date"
+    assert (
+        run_ok("build_ur10_urdf.py", "--check", "--output", str(urdf), cwd=tmp_path).strip() == f"{urdf} is up to date"
+    )
     urdf.write_text(urdf.read_text().replace('name="ur10"', 'name="ur5"'))
     stale = run_script("build_ur10_urdf.py", "--check", "--output", str(urdf), cwd=tmp_path)
     assert stale.returncode == 1 and f"{urdf} is out of date" in stale.stderr
 
 
 def test_check_reference_grasps_prints_a_rate_per_grasp_and_the_worst(tmp_path):
-    stdout = run_ok("check_reference_grasps.py", "--poses", "2", "--objects", "bar", "--robots", "gripper", "ur10",
-                    cwd=tmp_path)
+    stdout = run_ok(
+        "check_reference_grasps.py", "--poses", "2", "--objects", "bar", "--robots", "gripper", "ur10", cwd=tmp_path
+    )
     rows = [line.split() for line in lines_starting(stdout, "bar ")]
     assert {row[1] for row in rows} == {"gripper", "ur10"} and {row[2] for row in rows} == {"good", "bad"}
     rates = {kind: [float(row[3]) for row in rows if row[2] == kind] for kind in ("good", "bad")}
@@ -309,8 +419,20 @@ def test_mode_agreement_counts_every_grasp_once(tmp_path):
 def test_validate_physics_replays_its_own_record_identically(tmp_path):
     """A record replayed by the code that made it agrees on every trial, whole outcome included."""
     record = tmp_path / "record.json"
-    stdout = run_ok("validate_physics.py", "record", str(record), "--objects", "bar", "--gripper-scenes", "1",
-                    "--ur10-scenes", "1", "--trials-per-scene", "1", cwd=tmp_path)
+    stdout = run_ok(
+        "validate_physics.py",
+        "record",
+        str(record),
+        "--objects",
+        "bar",
+        "--gripper-scenes",
+        "1",
+        "--ur10-scenes",
+        "1",
+        "--trials-per-scene",
+        "1",
+        cwd=tmp_path,
+    )
     trials = json.loads(record.read_text())["trials"]
     assert len(trials) == 4  # 2 robots x 1 scene x (1 quasi-random + 1 on-object grasp)
     assert "recorded 4 trials ({'gripper': 2, 'ur10': 2})" in stdout

@@ -10,6 +10,7 @@ import math
 import shutil
 
 import pytest
+from test_reproduce import REPO
 
 import learners.evaluation.closed_loop as ev
 from learners.experiment.config import ExperimentConfig
@@ -17,8 +18,6 @@ from learners.experiment.findings import deviations
 from learners.experiment.run import rebuild_report, run_experiment
 from learners.experiment.run_comparison import ComparedRun, compare_runs, comparison_rows, pooled_interval
 from learners.model.checkpoint import load_checkpoint, load_model
-
-from test_reproduce import REPO
 
 BEST = REPO / "configs" / "reproduce" / "best.yaml"
 
@@ -28,8 +27,7 @@ def _outcomes(name: str, first_successes: list[int | None]) -> list[ev.SceneOutc
     out = []
     for number, rank in enumerate(first_successes):
         successes = [False] * 4 if rank is None else [False] * (rank - 1) + [True]
-        out.append(ev.SceneOutcome(name, number, number, successes, ["missed"] * (len(successes) - (rank is not None))
-                                   ))
+        out.append(ev.SceneOutcome(name, number, number, successes, ["missed"] * (len(successes) - (rank is not None))))
     return out
 
 
@@ -40,14 +38,22 @@ def _run(name: str, tables: dict, seeds: dict, image_size: int = 64) -> Compared
 def test_comparison_rows_hold_each_runs_scores_and_wilson_intervals():
     a = {"bar": _outcomes("bar", [1, 1, 2, None]), "cup": _outcomes("cup", [None, None, 4, 1])}
     b = {"bar": _outcomes("bar", [1, 1, 1, 1]), "cup": _outcomes("cup", [2, None, None, None])}
-    table = lambda outcomes: ev.per_object_scores([o for group in outcomes.values() for o in group], 4)  # noqa: E731
+    table = lambda outcomes: ev.per_object_scores([o for group in outcomes.values() for o in group], 4)
     seeds = {"bar": [1, 2, 3, 4], "cup": [5, 6, 7, 8]}
     other = _run("paper", {"strategy_B": table(a), "joint": table(b)}, seeds)
-    this = _run("best", {"joint": table(b), "analytic": table(a), "quasi_random": {"bar": table(a)["bar"]}},
-                {**seeds, "cup": [5, 6, 7, 9]})
+    this = _run(
+        "best",
+        {"joint": table(b), "analytic": table(a), "quasi_random": {"bar": table(a)["bar"]}},
+        {**seeds, "cup": [5, 6, 7, 9]},
+    )
     comparison = compare_runs(this, {"paper": other})
     assert [(c.run, c.method) for c in comparison.columns] == [
-        ("paper", "strategy_B"), ("paper", "joint"), ("best", "joint"), ("best", "analytic"), ("best", "quasi_random")]
+        ("paper", "strategy_B"),
+        ("paper", "joint"),
+        ("best", "joint"),
+        ("best", "analytic"),
+        ("best", "quasi_random"),
+    ]
     assert comparison.same_scenes == {"paper": False} and comparison.objects == ("bar", "cup")
     rows = {row.object: row.cells for row in comparison_rows(comparison)}
     assert list(rows) == ["bar", "cup", "mean"]
@@ -57,8 +63,11 @@ def test_comparison_rows_hold_each_runs_scores_and_wilson_intervals():
     # the mean row pools the scenes: 3 + 1 first-try successes of 8 for strategy B
     assert rows["mean"][0][1].value == pytest.approx((0.5 + 0.25) / 2)
     assert rows["mean"][0][1].ci95 == pytest.approx(ev.wilson_interval(3, 8))
-    assert rows["mean"][2][4].ci95 == pooled_interval(table(b), 4, ["bar", "cup"]) == pytest.approx(
-        ev.wilson_interval(5, 8))
+    assert (
+        rows["mean"][2][4].ci95
+        == pooled_interval(table(b), 4, ["bar", "cup"])
+        == pytest.approx(ev.wilson_interval(5, 8))
+    )
     # a column without the cup has no cup cell and no mean
     assert rows["cup"][4] is None and rows["mean"][4] is None and rows["bar"][4][1].value == 0.5
     with pytest.raises(ValueError, match="proposals"):
@@ -91,15 +100,30 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
         return network_actions(model, scenes, k, **options)
 
     monkeypatch.setattr(ev, "network_actions", recording)
-    overrides = {"name": "best_tiny", "output_root": str(tmp_path), "simple_objects": ["bar"], "complex_objects": ["cup"],
-                 "strategies": ["B"], "baselines": ["joint", "analytic"], "baseline_epochs": 1, "continual_epochs": 1,
-                 "feature_sources": {"sources": [], "trials_per_object": [4]}, "pictures": {"objects": []},
-                 "compare_with": [], "generated": {"objects": "generated:eval:1", "scenes_per_object": 1,
-                                                   "methods": ["joint"]},
-                 "clutter": {"rounds": 0}}  # the clearing benchmark's stage: tests/test_reproduce.py (tiny preset)
+    overrides = {
+        "name": "best_tiny",
+        "output_root": str(tmp_path),
+        "simple_objects": ["bar"],
+        "complex_objects": ["cup"],
+        "strategies": ["B"],
+        "baselines": ["joint", "analytic"],
+        "baseline_epochs": 1,
+        "continual_epochs": 1,
+        "feature_sources": {"sources": [], "trials_per_object": [4]},
+        "pictures": {"objects": []},
+        "compare_with": [],
+        "generated": {"objects": "generated:eval:1", "scenes_per_object": 1, "methods": ["joint"]},
+        "clutter": {"rounds": 0},
+    }  # the clearing benchmark's stage: tests/test_reproduce.py (tiny preset)
     values = {**ExperimentConfig.from_yaml(BEST).to_dict(), **overrides}
-    values["data"] = {**values["data"], "trials_per_object": 4, "trials_per_scene": 4, "image_size": 32,
-                      "workers": 0, "cache_dir": str(tmp_path / "data")}
+    values["data"] = {
+        **values["data"],
+        "trials_per_object": 4,
+        "trials_per_scene": 4,
+        "image_size": 32,
+        "workers": 0,
+        "cache_dir": str(tmp_path / "data"),
+    }
     values["model"] = {**values["model"], "grid_size": 8, "channels": [8, 16], "conv_width": 8}
     values["evaluation"] = {**values["evaluation"], "scenes_per_object": 1, "workers": 0, "arm_check": ["joint"]}
     run_dir = run_experiment(values, collect, quiet=True)
@@ -109,9 +133,12 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
     assert (joint.config.head, joint.config.angle_bins, joint.config.angle_harmonics) == ("conv", 16, 2)
     assert load_checkpoint(checkpoint).train_config["train"]["confidence_loss"] == "bce"
     results = json.loads((run_dir / "results.json").read_text())
-    assert {c[0].head for c in calls} == {"conv"} and {(c[0].angle_bins, c[0].angle_harmonics) for c in calls} == {(16, 2)}
-    assert {json.dumps(c[2], sort_keys=True) for c in calls} == {json.dumps(
-        {"symmetries": True, "min_distance_px": 3.0, "min_angle": math.radians(30.0)}, sort_keys=True)}
+    assert {c[0].head for c in calls} == {"conv"} and {(c[0].angle_bins, c[0].angle_harmonics) for c in calls} == {
+        (16, 2)
+    }
+    assert {json.dumps(c[2], sort_keys=True) for c in calls} == {
+        json.dumps({"symmetries": True, "min_distance_px": 3.0, "min_angle": math.radians(30.0)}, sort_keys=True)
+    }
     assert {"gen_eval_000"} in [c[1] for c in calls], "the generated objects are ranked the same way"
     assert len(calls) == 2 + 1 + 1 + 1  # strategy B's two tasks, joint, its UR-10 arm check, the generated objects
     assert any("chosen on validation" in d for d in results["deviations"])
@@ -127,7 +154,9 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
     (other / "results.json").write_text(json.dumps(stored))
     text = rebuild_report(run_dir, [other]).read_text()
     section = text.split("## Presets side by side", 1)[1].split("\n## ", 1)[0]
-    assert "other: Joint training (all objects) s@1" in section and "best_tiny: Analytic (principal axis) s@1" in section
+    assert (
+        "other: Joint training (all objects) s@1" in section and "best_tiny: Analytic (principal axis) s@1" in section
+    )
     assert "`other` was evaluated on the same held-out scenes" in section
     cup_row = next(line for line in section.splitlines() if line.startswith("| cup |"))
     assert cup_row.split(" | ")[1] == "0.00 [0.00, 0.79]"

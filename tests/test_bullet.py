@@ -13,12 +13,14 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def test_making_and_using_envs_prints_nothing_of_pybullets():
-    code = ("import gymnasium as gym, grasp_env\n"
-            "for _ in range(2):\n"
-            "    env = gym.make('GraspTuple-v0', robot='gripper', image_size=32)\n"
-            "    env.reset(seed=0)\n"
-            "    env.close()\n"
-            "print('done')\n")
+    code = (
+        "import gymnasium as gym, grasp_env\n"
+        "for _ in range(2):\n"
+        "    env = gym.make('GraspTuple-v0', robot='gripper', image_size=32)\n"
+        "    env.reset(seed=0)\n"
+        "    env.close()\n"
+        "print('done')\n"
+    )
     result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=ROOT, check=True)
     assert result.stdout == "done\n"  # no "argv[0]=" per connect
     assert "pybullet build time" not in result.stderr and "argv" not in result.stderr

@@ -8,8 +8,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from grasp_env.sim.camera import CameraIntrinsics
 from grasp_env.conventions import action_to_pixel, pixel_to_action, wrap_angle, wrap_low
+from grasp_env.sim.camera import CameraIntrinsics
 from grasp_env.sim.robots import home_camera
 from grasp_env.sim.world import Simulation
 

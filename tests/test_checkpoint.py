@@ -36,17 +36,37 @@ CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), 
 
 #: A history entry as run_sequence writes it today (a continual task with replay).
 RECORD = {
-    "task": "block", "mode": "continual", "objects": ["block"], "datasets": ["runs/data/block.h5"],
+    "task": "block",
+    "mode": "continual",
+    "objects": ["block"],
+    "datasets": ["runs/data/block.h5"],
     "env_kwargs": [{"objects": ["block"], "robot": "gripper", "image_size": 32, "renderer": "tiny"}],
-    "epochs": 2, "train_scenes": 8, "val_scenes": 2, "train_trials": 64, "seconds": 1.25,
-    "final": {"task": "block", "mode": "continual", "epoch": 2, "val_task": 0.5, "val_accuracy": 0.75,
-              "val_auc": float("nan")},
+    "epochs": 2,
+    "train_scenes": 8,
+    "val_scenes": 2,
+    "train_trials": 64,
+    "seconds": 1.25,
+    "final": {
+        "task": "block",
+        "mode": "continual",
+        "epoch": 2,
+        "val_task": 0.5,
+        "val_accuracy": 0.75,
+        "val_auc": float("nan"),
+    },
     "replayed_scenes": {"bar": 4},
 }
 #: A history entry as a version before env arguments and replay were recorded wrote it.
 OLD_RECORD = {
-    "task": "base", "mode": "baseline", "objects": ["bar", "box"], "datasets": ["gone/bar.h5", "gone/box.h5"],
-    "epochs": 3, "train_scenes": 10, "val_scenes": 2, "train_trials": 80, "seconds": 2.5,
+    "task": "base",
+    "mode": "baseline",
+    "objects": ["bar", "box"],
+    "datasets": ["gone/bar.h5", "gone/box.h5"],
+    "epochs": 3,
+    "train_scenes": 10,
+    "val_scenes": 2,
+    "train_trials": 80,
+    "seconds": 2.5,
     "final": {"val_task": 0.25, "val_accuracy": 0.5, "val_auc": 0.5},
 }
 
@@ -92,8 +112,12 @@ def test_a_task_record_round_trips_through_its_stored_dict():
         assert_same_stored(record.to_dict(), stored)  # same keys, same order: a continued history is unchanged
         assert TaskRecord.from_dict(record.to_dict()) == record
     record = TaskRecord.from_dict(RECORD)
-    assert (record.name, record.mode, record.objects, record.datasets) == ("block", "continual", ("block",),
-                                                                         ("runs/data/block.h5",))
+    assert (record.name, record.mode, record.objects, record.datasets) == (
+        "block",
+        "continual",
+        ("block",),
+        ("runs/data/block.h5",),
+    )
     assert (record.epochs, record.train_scenes, record.train_trials, record.seconds) == (2, 8, 64, 1.25)
     assert record.env_kwargs[0]["robot"] == "gripper" and record.replayed_scenes == {"bar": 4}
     old = TaskRecord.from_dict(OLD_RECORD)
@@ -103,13 +127,16 @@ def test_a_task_record_round_trips_through_its_stored_dict():
         old.name = "other"  # type: ignore[misc]
 
 
-@pytest.mark.parametrize("stored, match", [
-    ({"mode": "baseline"}, r"lacks \['task'\]"),
-    ({"task": "a", "mode": "baseline", "objects": "bar"}, "objects: expected a list of strings"),
-    ({"task": "a", "mode": "baseline", "epochs": 1.5}, "epochs: expected an int >= 0"),
-    ({"task": "a", "mode": "baseline", "env_kwargs": {"robot": "ur10"}}, "env_kwargs: expected a list of mappings"),
-    ("base", "expected a mapping"),
-])
+@pytest.mark.parametrize(
+    "stored, match",
+    [
+        ({"mode": "baseline"}, r"lacks \['task'\]"),
+        ({"task": "a", "mode": "baseline", "objects": "bar"}, "objects: expected a list of strings"),
+        ({"task": "a", "mode": "baseline", "epochs": 1.5}, "epochs: expected an int >= 0"),
+        ({"task": "a", "mode": "baseline", "env_kwargs": {"robot": "ur10"}}, "env_kwargs: expected a list of mappings"),
+        ("base", "expected a mapping"),
+    ],
+)
 def test_a_malformed_task_record_is_refused_naming_the_key(stored, match):
     with pytest.raises(ValueError, match=match):
         TaskRecord.from_dict(stored)
@@ -125,8 +152,9 @@ def test_a_checkpoint_round_trips_through_its_dict_and_its_file(tmp_path):
     assert (stored["format"], stored["version"]) == (CHECKPOINT_FORMAT, CHECKPOINT_VERSION)
     assert_same_stored(Checkpoint.from_dict(stored).to_dict(), stored)
 
-    path = save_checkpoint(tmp_path / "run" / "checkpoint.pt", net, ewc_state=ewc, train_config=train_config,
-                           history=history)
+    path = save_checkpoint(
+        tmp_path / "run" / "checkpoint.pt", net, ewc_state=ewc, train_config=train_config, history=history
+    )
     assert path == tmp_path / "run" / "checkpoint.pt" and not path.with_suffix(".pt.tmp").exists()
     loaded = load_checkpoint(path)
     assert_same_stored(loaded.to_dict(), stored)
@@ -142,10 +170,15 @@ def test_a_checkpoint_of_an_older_version_loads_and_keeps_its_records(tmp_path):
     config = CONFIG.to_dict()
     for later in ("angle_bins", "angle_harmonics"):  # settings added after the first checkpoints were written
         del config[later]
-    old = {"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, "model_config": config,
-           "model_state": {k: v.clone() for k, v in net.state_dict().items()},
-           "train_config": {"name": "old", "train": {"lr": 1e-3}, "ewc": {"lambda_reg": 50.0, "gamma": 1.0}},
-           "history": [dict(OLD_RECORD)], "ewc": None}
+    old = {
+        "format": CHECKPOINT_FORMAT,
+        "version": CHECKPOINT_VERSION,
+        "model_config": config,
+        "model_state": {k: v.clone() for k, v in net.state_dict().items()},
+        "train_config": {"name": "old", "train": {"lr": 1e-3}, "ewc": {"lambda_reg": 50.0, "gamma": 1.0}},
+        "history": [dict(OLD_RECORD)],
+        "ewc": None,
+    }
     torch.save(old, tmp_path / "old.pt")
     loaded = load_checkpoint(tmp_path / "old.pt")
     assert loaded.model_config == CONFIG and loaded.ewc is None
@@ -158,8 +191,11 @@ def test_a_checkpoint_of_an_older_version_loads_and_keeps_its_records(tmp_path):
 
 
 def test_the_history_readers_read_the_typed_records():
-    history = [TaskRecord.from_dict(OLD_RECORD), TaskRecord.from_dict(RECORD),
-               TaskRecord("more", "continual", objects=("bar", "cup"), datasets=("runs/data/block.h5",))]
+    history = [
+        TaskRecord.from_dict(OLD_RECORD),
+        TaskRecord.from_dict(RECORD),
+        TaskRecord("more", "continual", objects=("bar", "cup"), datasets=("runs/data/block.h5",)),
+    ]
     assert trained_objects(history) == ["bar", "box", "block", "cup"]
     assert trained_datasets(history) == ["gone/bar.h5", "gone/box.h5", "runs/data/block.h5"]
     assert trained_objects([TaskRecord("a", "baseline")]) == [] == trained_datasets([TaskRecord("a", "baseline")])
@@ -203,11 +239,15 @@ def test_a_checkpoint_with_non_finite_weights_is_refused_naming_the_file(tmp_pat
 def test_a_malformed_history_or_ewc_state_is_refused_naming_the_file(tmp_path):
     stored = Checkpoint.from_model(model(), history=[OLD_RECORD]).to_dict()
     cases = {
-        "no_task.pt": ({**stored, "history": [OLD_RECORD, {"mode": "baseline"}]},
-                       r"task 2 of its history is unreadable: lacks \['task'\]"),
+        "no_task.pt": (
+            {**stored, "history": [OLD_RECORD, {"mode": "baseline"}]},
+            r"task 2 of its history is unreadable: lacks \['task'\]",
+        ),
         "history.pt": ({**stored, "history": {"task": "a"}}, "its task history is not a list"),
-        "ewc.pt": ({**stored, "ewc": {"fisher": {}, "anchor": {}}},
-                   r"its EWC state is unreadable: lacks \['lambda_reg'"),
+        "ewc.pt": (
+            {**stored, "ewc": {"fisher": {}, "anchor": {}}},
+            r"its EWC state is unreadable: lacks \['lambda_reg'",
+        ),
         "weights.pt": ({**stored, "model_state": {"head.1.weight": [1.0]}}, "its weights are unreadable"),
     }
     for name, (values, match) in cases.items():
@@ -221,8 +261,17 @@ def test_the_old_names_are_importable_from_the_model_package():
     import learners.model as model_package
     import learners.model.checkpoint as checkpoint_module
 
-    for name in ("load_checkpoint", "save_checkpoint", "load_backbone", "load_weights", "check_state_dict",
-                 "CheckpointError", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "CHECKPOINT_EXPECTED"):
+    for name in (
+        "load_checkpoint",
+        "save_checkpoint",
+        "load_backbone",
+        "load_weights",
+        "check_state_dict",
+        "CheckpointError",
+        "CHECKPOINT_FORMAT",
+        "CHECKPOINT_VERSION",
+        "CHECKPOINT_EXPECTED",
+    ):
         assert getattr(model_package, name) is getattr(checkpoint_module, name), name
         assert name in model_package.__all__
 
@@ -231,8 +280,12 @@ def _torch_loads(path: Path) -> list[int]:
     """Lines of ``path`` that call ``torch.load`` (or import ``load`` from torch)."""
     lines = []
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
-        if isinstance(node, ast.Attribute) and node.attr == "load" and isinstance(node.value, ast.Name) \
-                and node.value.id == "torch":
+        if (
+            isinstance(node, ast.Attribute)
+            and node.attr == "load"
+            and isinstance(node.value, ast.Name)
+            and node.value.id == "torch"
+        ):
             lines.append(node.lineno)
         elif isinstance(node, ast.ImportFrom) and node.module == "torch" and any(a.name == "load" for a in node.names):
             lines.append(node.lineno)
@@ -240,7 +293,10 @@ def _torch_loads(path: Path) -> list[int]:
 
 
 def test_only_the_checkpoint_module_calls_torch_load():
-    found = {str(path.relative_to(REPO)): _torch_loads(path) for folder in ("grasp_env", "learners", "scripts", "tests")
-             for path in sorted((REPO / folder).rglob("*.py"))}
+    found = {
+        str(path.relative_to(REPO)): _torch_loads(path)
+        for folder in ("grasp_env", "learners", "scripts", "tests")
+        for path in sorted((REPO / folder).rglob("*.py"))
+    }
     calling = {path: lines for path, lines in found.items() if lines}
     assert list(calling) == ["learners/model/checkpoint.py"] and len(calling["learners/model/checkpoint.py"]) == 1

@@ -9,11 +9,11 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from script_helpers import all_scripts, finish, start_script
 
 from grasp_env.cli import checking_input, require_at_least, run_script, user_error_message
 from grasp_env.errors import UserError
 from grasp_env.store import parts_dir
-from script_helpers import all_scripts, finish, start_script
 
 #: What pybullet prints on the C-level streams when it loads (not the script's own output).
 PYBULLET_BANNERS = ("pybullet build time", "argv[0]=")
@@ -29,13 +29,16 @@ def exit_of(main, capsys) -> tuple[int, str]:
 def raising(error: BaseException):
     def main():
         raise error
+
     return main
 
 
 def test_a_user_error_is_one_line_and_status_2_and_a_bug_keeps_its_traceback(capsys, monkeypatch):
     monkeypatch.delenv("GRASP_DEBUG", raising=False)
-    assert exit_of(raising(UserError("trials: expected an int >= 1, got 0")), capsys) == \
-        (2, "error: trials: expected an int >= 1, got 0\n")
+    assert exit_of(raising(UserError("trials: expected an int >= 1, got 0")), capsys) == (
+        2,
+        "error: trials: expected an int >= 1, got 0\n",
+    )
     with pytest.raises(ValueError, match="operands could not be broadcast"):  # a bug's ValueError is not the user's
         run_script(raising(ValueError("operands could not be broadcast")))
     with pytest.raises(KeyError):
@@ -59,10 +62,14 @@ def test_os_errors_about_paths_and_the_disk_are_the_users(tmp_path):
     except OSError as err:
         assert user_error_message(err) == f"{tmp_path}: is a directory"
     # h5py's full disk: a plain OSError with errno 28 and a message over two lines
-    full = OSError(errno.ENOSPC, "Unable to synchronously create file (file write failed: time = Tue\n, "
-                                 "filename = 'a.h5', errno = 28)")
-    assert user_error_message(full) == ("no space left on device (Unable to synchronously create file (file write "
-                                        "failed: time = Tue , filename = 'a.h5', errno = 28))")
+    full = OSError(
+        errno.ENOSPC,
+        "Unable to synchronously create file (file write failed: time = Tue\n, filename = 'a.h5', errno = 28)",
+    )
+    assert user_error_message(full) == (
+        "no space left on device (Unable to synchronously create file (file write "
+        "failed: time = Tue , filename = 'a.h5', errno = 28))"
+    )
     assert user_error_message(FileNotFoundError("no checkpoint at x.pt")) == "no checkpoint at x.pt"
     assert user_error_message(OSError(errno.EIO, "Input/output error")) is None  # not the user's to fix
     assert user_error_message(ConnectionResetError(errno.ECONNRESET, "reset")) is None
@@ -105,10 +112,14 @@ USER_ERRORS = {
     "collect.py": (["--objects", "bar", "--trials", "0", "--out", "a.h5"], ["trials_per_object", "got 0"]),
     "train.py": (["--config", "missing.yaml"], ["missing.yaml: no such file or directory"]),
     "evaluate.py": (["--checkpoint", "notes.txt"], ["notes.txt is not a GraspNet checkpoint", "a text file"]),
-    "evaluate_sequence.py": (["--before", "notes.txt", "--runs", "ewc", "--objects", "bar"],
-                             ["--runs: expected LABEL=FOLDER, got 'ewc'"]),
-    "teach.py": (["--checkpoint", "notes.txt", "--objects", "bar", "--output-dir", "taught"],
-                 ["notes.txt is not a GraspNet checkpoint", "a text file"]),
+    "evaluate_sequence.py": (
+        ["--before", "notes.txt", "--runs", "ewc", "--objects", "bar"],
+        ["--runs: expected LABEL=FOLDER, got 'ewc'"],
+    ),
+    "teach.py": (
+        ["--checkpoint", "notes.txt", "--objects", "bar", "--output-dir", "taught"],
+        ["notes.txt is not a GraspNet checkpoint", "a text file"],
+    ),
     "evaluate_clear.py": (["--checkpoint", "notes.txt"], ["notes.txt is not a GraspNet checkpoint", "a text file"]),
     "train_sb3.py": (["--algo", "ARS"], ["'ARS' of sb3-contrib has no CnnPolicy", "'PPO'"]),
     "reproduce.py": (["--preset", "tiny", "--set", "nosuch=1"], ["unknown key 'nosuch'"]),
@@ -151,35 +162,92 @@ def test_each_script_reports_a_user_error_as_one_line(name, user_error_runs):
 def test_collect_reports_its_user_errors_and_never_touches_the_file(bad_files, tmp_path):
     corrupt = bad_files / "corrupt.h5"
     before = corrupt.read_bytes()
-    assert_user_error(script("collect.py", "--objects", "bar", "--trials", "4", "--out", str(corrupt), cwd=tmp_path),
-                      "exists but is not a readable grasp dataset", "refusing to overwrite it")
+    assert_user_error(
+        script("collect.py", "--objects", "bar", "--trials", "4", "--out", str(corrupt), cwd=tmp_path),
+        "exists but is not a readable grasp dataset",
+        "refusing to overwrite it",
+    )
     assert corrupt.read_bytes() == before
-    assert_user_error(script("collect.py", "--objects", "nosuch", "--trials", "4", "--out", "a.h5", cwd=tmp_path),
-                      "unknown object 'nosuch'")
-    assert_user_error(script("collect.py", "--objects", "missing.obj", "--trials", "4", "--out", "a.h5",
-                             cwd=tmp_path), "object file not found: 'missing.obj'")
+    assert_user_error(
+        script("collect.py", "--objects", "nosuch", "--trials", "4", "--out", "a.h5", cwd=tmp_path),
+        "unknown object 'nosuch'",
+    )
+    assert_user_error(
+        script("collect.py", "--objects", "missing.obj", "--trials", "4", "--out", "a.h5", cwd=tmp_path),
+        "object file not found: 'missing.obj'",
+    )
     assert not (tmp_path / "a.h5").exists()
     # A second writer on the same file: the first holds the journal's lock.
     out = tmp_path / "held.h5"
     parts_dir(out).mkdir()
     with open(parts_dir(out) / "lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        assert_user_error(script("collect.py", "--objects", "bar", "--trials", "4", "--trials-per-scene", "4",
-                                 "--workers", "0", "--image-size", "32", "--out", str(out), "--no-progress",
-                                 cwd=tmp_path), "another CollectionWriter is writing this file")
+        assert_user_error(
+            script(
+                "collect.py",
+                "--objects",
+                "bar",
+                "--trials",
+                "4",
+                "--trials-per-scene",
+                "4",
+                "--workers",
+                "0",
+                "--image-size",
+                "32",
+                "--out",
+                str(out),
+                "--no-progress",
+                cwd=tmp_path,
+            ),
+            "another CollectionWriter is writing this file",
+        )
 
 
 def test_collect_refuses_a_pile_of_no_objects_instead_of_making_it_one_of_five(tmp_path):
     for count, most in (("0", 10), ("-3", 10), ("11", 10)):
-        assert_user_error(script("collect.py", "--objects", "bar", "--trials", "4", "--layout", "pile", "--num-objects",
-                                 count, "--workers", "0", "--image-size", "32", "--out", "a.h5", "--no-progress",
-                                 cwd=tmp_path), f"num_objects: expected an int from 1 to {most} for layout 'pile'",
-                          f"got {count}")
+        assert_user_error(
+            script(
+                "collect.py",
+                "--objects",
+                "bar",
+                "--trials",
+                "4",
+                "--layout",
+                "pile",
+                "--num-objects",
+                count,
+                "--workers",
+                "0",
+                "--image-size",
+                "32",
+                "--out",
+                "a.h5",
+                "--no-progress",
+                cwd=tmp_path,
+            ),
+            f"num_objects: expected an int from 1 to {most} for layout 'pile'",
+            f"got {count}",
+        )
     assert not (tmp_path / "a.h5").exists()
 
 
 @pytest.mark.skipif(not Path("/dev/full").exists(), reason="needs /dev/full (a device that is always full)")
 def test_a_full_disk_is_a_user_error(tmp_path):
-    result = script("evaluate.py", "--policy", "analytic", "--objects", "bar", "--scenes", "1", "--workers", "0",
-                    "--image-size", "32", "--out", "/dev/full", cwd=tmp_path)
+    result = script(
+        "evaluate.py",
+        "--policy",
+        "analytic",
+        "--objects",
+        "bar",
+        "--scenes",
+        "1",
+        "--workers",
+        "0",
+        "--image-size",
+        "32",
+        "--out",
+        "/dev/full",
+        cwd=tmp_path,
+    )
     assert_user_error(result, "no space left on device")

@@ -7,13 +7,19 @@ import numpy as np
 import pytest
 
 from grasp_env.collection.clearing import ClearingJob, clearing_totals, round_seeds
-from grasp_env.conventions import (CLEAR_ENV_ID, DECLINE_ACTION, ENV_ID, FAILURE_REASONS, MAX_SCENE_OBJECTS,
-                                   clearing_action)
 from grasp_env.collection.policies import NoGraspError, PrincipalAxisPolicy
-from grasp_env.envs import scenes
-from grasp_env.envs.scenes import SCENE_REST_TOLERANCE
 from grasp_env.collection.pool import EnvSpec, run_all
 from grasp_env.collection.workers import open_pool
+from grasp_env.conventions import (
+    CLEAR_ENV_ID,
+    DECLINE_ACTION,
+    ENV_ID,
+    FAILURE_REASONS,
+    MAX_SCENE_OBJECTS,
+    clearing_action,
+)
+from grasp_env.envs import scenes
+from grasp_env.envs.scenes import SCENE_REST_TOLERANCE
 
 SIZE = 48
 #: A corner of the image: the table, nothing under the pixel (a failure without physics).
@@ -121,8 +127,15 @@ def test_a_clearing_episode_ends_when_the_policy_declines_or_the_table_is_clear(
 
 
 def test_the_step_info_lists_the_grasps_failed_since_the_last_success(make_env):
-    env = make_env(CLEAR_ENV_ID, objects="box", robot="gripper", image_size=SIZE, num_objects=3, layout="packed",
-                   max_consecutive_failures=3)
+    env = make_env(
+        CLEAR_ENV_ID,
+        objects="box",
+        robot="gripper",
+        image_size=SIZE,
+        num_objects=3,
+        layout="packed",
+        max_consecutive_failures=3,
+    )
     _, info = env.reset(seed=2)
     assert info["failed_grasps"] == []
     other_miss = np.array([0.99, -0.99, 0.5], dtype=np.float32)  # another corner of the table
@@ -194,8 +207,18 @@ def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp
     from grasp_env.store import GraspDataset
 
     path = tmp_path / "pile.h5"
-    result = collect(path, "simple", trials=4, trials_per_scene=2, seed=0, workers=0, layout="pile",
-                     num_objects=2, image_size=SIZE, progress=False)
+    result = collect(
+        path,
+        "simple",
+        trials=4,
+        trials_per_scene=2,
+        seed=0,
+        workers=0,
+        layout="pile",
+        num_objects=2,
+        image_size=SIZE,
+        progress=False,
+    )
     assert list(result.summary["objects"]) == ["pile"]
     env = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=2, layout="pile")
     with GraspDataset(path) as ds:
@@ -224,8 +247,7 @@ def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp
     assert image.shape == (4, SIZE, SIZE) and image.isfinite().all()
 
 
-def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its_threshold(make_env,
-                                                                                            one_torch_thread):
+def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its_threshold(make_env, one_torch_thread):
     import pickle
 
     import torch
@@ -255,15 +277,14 @@ def test_a_network_policy_proposes_its_most_confident_cell_or_declines_below_its
     assert tta.describe()["symmetries"] is True
 
 
-def test_a_network_policy_avoiding_failed_grasps_takes_its_most_confident_other_proposal(make_env,
-                                                                                        one_torch_thread):
+def test_a_network_policy_avoiding_failed_grasps_takes_its_most_confident_other_proposal(make_env, one_torch_thread):
     import math
     import pickle
 
     import torch
 
-    from grasp_env.conventions import action_to_pixel, canonical_theta
     from grasp_env.collection.policies import FailedGraspAvoidance
+    from grasp_env.conventions import action_to_pixel, canonical_theta
     from learners.evaluation.clearing import ClearingNetworkPolicy
     from learners.model.network import GraspNet, GraspNetConfig, proposals_to_actions
 
@@ -280,8 +301,11 @@ def test_a_network_policy_avoiding_failed_grasps_takes_its_most_confident_other_
     failed = {**info, "failed_grasps": [best_action]}
     assert np.array_equal(ClearingNetworkPolicy(checkpoint, threshold=0.0)(observation, failed, None), best_action)
     (u, v), theta = action_to_pixel(best_action, SIZE, SIZE)
-    expected = next(c for c in candidates if not (math.hypot(c.u - u, c.v - v) < 4.0
-                                                  and abs(canonical_theta(c.theta - theta)) < math.radians(30.0)))
+    expected = next(
+        c
+        for c in candidates
+        if not (math.hypot(c.u - u, c.v - v) < 4.0 and abs(canonical_theta(c.theta - theta)) < math.radians(30.0))
+    )
     assert expected != candidates[0]
     expected_action = proposals_to_actions([expected], (SIZE, SIZE))[0]
     worker = pickle.loads(pickle.dumps(on))  # as a worker gets it
@@ -293,18 +317,30 @@ def test_a_network_policy_avoiding_failed_grasps_takes_its_most_confident_other_
     assert expected.confidence < between < candidates[0].confidence
     with pytest.raises(NoGraspError, match="below"):
         ClearingNetworkPolicy(checkpoint, threshold=between, avoid_failed=avoid)(observation, failed, None)
-    assert np.array_equal(ClearingNetworkPolicy(checkpoint, threshold=between)(observation, failed, None),
-                          best_action)
+    assert np.array_equal(ClearingNetworkPolicy(checkpoint, threshold=between)(observation, failed, None), best_action)
 
 
 #: A settled pile (collected with seed 0): a T-shape lying on another; the grasp below closes on the upper one.
-STACKED_T_SHAPES = {"layout": "pile", "objects": [
-    {"object": "cylinder", "position": [0.8099728464159562, -0.03386295057208653, 0.02998916228827543],
-     "orientation": [-0.5882810654380886, -0.39233321581138736, -0.3929160982830848, 0.5878919760705362]},
-    {"object": "t_shape", "position": [0.6291517066891115, -0.00853542940221191, 0.014989811964559481],
-     "orientation": [-0.12525681853201473, 0.9921243517162524, 8.651996482115959e-07, 1.1920377601092754e-05]},
-    {"object": "t_shape", "position": [0.649330362677124, -0.05966495714774802, 0.04498058826846266],
-     "orientation": [-0.5896660684305124, 0.8076471551648351, -9.638170782414162e-06, 2.007378721029133e-05]}]}
+STACKED_T_SHAPES = {
+    "layout": "pile",
+    "objects": [
+        {
+            "object": "cylinder",
+            "position": [0.8099728464159562, -0.03386295057208653, 0.02998916228827543],
+            "orientation": [-0.5882810654380886, -0.39233321581138736, -0.3929160982830848, 0.5878919760705362],
+        },
+        {
+            "object": "t_shape",
+            "position": [0.6291517066891115, -0.00853542940221191, 0.014989811964559481],
+            "orientation": [-0.12525681853201473, 0.9921243517162524, 8.651996482115959e-07, 1.1920377601092754e-05],
+        },
+        {
+            "object": "t_shape",
+            "position": [0.649330362677124, -0.05966495714774802, 0.04498058826846266],
+            "orientation": [-0.5896660684305124, 0.8076471551648351, -9.638170782414162e-06, 2.007378721029133e-05],
+        },
+    ],
+}
 STACKED_GRASP = np.array([-0.21522082388401031, -0.16015420854091644, -0.7020480036735535], dtype=np.float32)
 
 
@@ -350,8 +386,10 @@ def test_a_clearing_round_does_not_depend_on_the_rounds_its_worker_played_before
     from grasp_env.collection.policies import CLUTTER_SPLIT_JUMP
     from grasp_env.collection.pool import EnvCache
 
-    spec = EnvSpec.of(f"grasp_env:{CLEAR_ENV_ID}", {"objects": "all", "robot": "gripper", "image_size": 32,
-                                                    "num_objects": 3, "layout": "pile"})
+    spec = EnvSpec.of(
+        f"grasp_env:{CLEAR_ENV_ID}",
+        {"objects": "all", "robot": "gripper", "image_size": 32, "num_objects": 3, "layout": "pile"},
+    )
     job = ClearingJob(spec, PrincipalAxisPolicy(order="highest", split_jump=CLUTTER_SPLIT_JUMP))
     first, second = round_seeds(0, "pile", 2)
     worker = EnvCache()
@@ -369,8 +407,16 @@ def test_scene_jobs_of_several_objects_get_an_env_of_their_own():
     from learners.evaluation.closed_loop import SceneTrialsJob
 
     for layout, num_objects, cached in (("single", 1, 1), ("packed", 2, 0)):
-        job = SceneJob(objects=("bar", "box"), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny",
-                       policy=clutter_quasi_random(), layout=layout, num_objects=num_objects)
+        job = SceneJob(
+            objects=("bar", "box"),
+            seed=0,
+            robot="gripper",
+            image_size=(32, 32),
+            renderer="tiny",
+            policy=clutter_quasi_random(),
+            layout=layout,
+            num_objects=num_objects,
+        )
         worker = EnvCache()
         record, trials = job(worker, (0, 0, 2))
         assert len(trials.success) == 2 and len(worker) == cached, layout
@@ -384,16 +430,20 @@ def test_scene_jobs_of_several_objects_get_an_env_of_their_own():
 def test_num_objects_outside_what_fits_the_view_is_refused_when_the_env_is_made(layout, env_id):
     most = MAX_SCENE_OBJECTS[layout]
     for count in (0, -1, most + 1, 30):  # 30: a pile of them had not been made after 240 s
-        with pytest.raises(ValueError, match=rf"num_objects: expected an int from 1 to {most} for layout '{layout}' "
-                                             rf"\(more do not fit the camera's view\), got {count}$"):
+        with pytest.raises(
+            ValueError,
+            match=rf"num_objects: expected an int from 1 to {most} for layout '{layout}' "
+            rf"\(more do not fit the camera's view\), got {count}$",
+        ):
             gym.make(env_id, objects="simple", robot="gripper", image_size=SIZE, layout=layout, num_objects=count)
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("layout", ["pile", "packed"])
 def test_the_most_objects_a_layout_holds_make_scenes_in_view(make_env, layout):
-    env = make_env(objects="all", robot="gripper", image_size=SIZE, layout=layout,
-                   num_objects=MAX_SCENE_OBJECTS[layout])
+    env = make_env(
+        objects="all", robot="gripper", image_size=SIZE, layout=layout, num_objects=MAX_SCENE_OBJECTS[layout]
+    )
     for seed in range(3):
         _, info = env.reset(seed=seed)
         assert len(info["objects"]) == MAX_SCENE_OBJECTS[layout] and info["settle"]["at_rest"]
@@ -401,19 +451,24 @@ def test_the_most_objects_a_layout_holds_make_scenes_in_view(make_env, layout):
         assert env.unwrapped.world.scene_in_view()
 
 
-@pytest.mark.parametrize("layout, patch, reason", [
-    ("packed", "in_view", r"3 times an object found no place in view in 50 tries"),
-    ("pile", "scene_in_view", r"3 times it came to rest out of the camera's view"),
-    ("pile", "SETTLE_MAX_STEPS", r"3 times it was still moving after 10 steps"),
-])
-def test_a_scene_never_accepted_ends_after_the_last_drop_with_the_reasons(make_env, monkeypatch, layout, patch,
-                                                                          reason):
+@pytest.mark.parametrize(
+    "layout, patch, reason",
+    [
+        ("packed", "in_view", r"3 times an object found no place in view in 50 tries"),
+        ("pile", "scene_in_view", r"3 times it came to rest out of the camera's view"),
+        ("pile", "SETTLE_MAX_STEPS", r"3 times it was still moving after 10 steps"),
+    ],
+)
+def test_a_scene_never_accepted_ends_after_the_last_drop_with_the_reasons(make_env, monkeypatch, layout, patch, reason):
     monkeypatch.setattr(scenes, "CLUTTER_MAX_DROPS", 3)
     if patch == "SETTLE_MAX_STEPS":
         monkeypatch.setattr(scenes, "SETTLE_MAX_STEPS", 10)
     else:
         monkeypatch.setattr(scenes.SceneWorld, patch, lambda *args: False)
     env = make_env(objects="box", robot="gripper", image_size=SIZE, layout=layout, num_objects=2)
-    with pytest.raises(RuntimeError, match=rf"a {layout} of 2 objects .* was drawn 3 times \(\d+ physics steps\) and "
-                                           rf"never accepted: {reason}; use fewer or smaller objects"):
+    with pytest.raises(
+        RuntimeError,
+        match=rf"a {layout} of 2 objects .* was drawn 3 times \(\d+ physics steps\) and "
+        rf"never accepted: {reason}; use fewer or smaller objects",
+    ):
         env.reset(seed=0)

@@ -15,11 +15,17 @@ import numpy as np
 import pytest
 
 from grasp_env.collection.collector import CollectionPlan, WorkerCrashed, collect, scene_seeds
-from grasp_env.store import CollectionMismatchError, GraspDataset, identity, parts_dir, scene_records_equal, \
-    trial_tables_equal
+from grasp_env.collection.policies import QuasiRandomPolicy
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.objects import object_names
-from grasp_env.collection.policies import QuasiRandomPolicy
+from grasp_env.store import (
+    CollectionMismatchError,
+    GraspDataset,
+    identity,
+    parts_dir,
+    scene_records_equal,
+    trial_tables_equal,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 64
@@ -45,10 +51,25 @@ def run_collect(path: Path, workers: int = 0, **overrides) -> dict:
 
 
 def script_command(path: Path, workers: int = 2) -> list[str]:
-    return [sys.executable, str(REPO / "scripts" / "collect.py"), "--objects", *KILL_ARGS["objects"],
-            "--trials", str(KILL_ARGS["trials"]), "--trials-per-scene", str(KILL_ARGS["trials_per_scene"]),
-            "--seed", str(KILL_ARGS["seed"]), "--workers", str(workers), "--image-size", str(SIZE),
-            "--out", str(path), "--no-progress"]
+    return [
+        sys.executable,
+        str(REPO / "scripts" / "collect.py"),
+        "--objects",
+        *KILL_ARGS["objects"],
+        "--trials",
+        str(KILL_ARGS["trials"]),
+        "--trials-per-scene",
+        str(KILL_ARGS["trials_per_scene"]),
+        "--seed",
+        str(KILL_ARGS["seed"]),
+        "--workers",
+        str(workers),
+        "--image-size",
+        str(SIZE),
+        "--out",
+        str(path),
+        "--no-progress",
+    ]
 
 
 def descendants(pid: int) -> set[int]:
@@ -83,7 +104,7 @@ def stored_scene_count(path: Path) -> int:
     try:
         with GraspDataset(path) as ds:
             return ds.num_scenes + parts
-    except Exception:  # noqa: BLE001 - mid-rewrite: count later
+    except Exception:
         return parts
 
 
@@ -100,14 +121,19 @@ def reference(tmp_path_factory) -> Path:
 
 def test_a_small_collection_of_every_object_round_trips_and_replays_exactly(tmp_path):
     seed = 11
-    summary = collect(tmp_path / "all.h5", "all", trials=2, trials_per_scene=2, seed=seed, workers=0,
-                      image_size=SIZE, progress=False).summary
+    summary = collect(
+        tmp_path / "all.h5", "all", trials=2, trials_per_scene=2, seed=seed, workers=0, image_size=SIZE, progress=False
+    ).summary
     names = object_names()
     policy = QuasiRandomPolicy()
     with GraspDataset(tmp_path / "all.h5") as ds:
         assert ds.attrs["complete"] and ds.num_scenes == len(names) and ds.num_trials == 2 * len(names)
-        assert ds.attrs["env_kwargs"] == {"objects": list(names), "robot": "gripper", "image_size": [SIZE, SIZE],
-                                          "renderer": "tiny"}
+        assert ds.attrs["env_kwargs"] == {
+            "objects": list(names),
+            "robot": "gripper",
+            "image_size": [SIZE, SIZE],
+            "renderer": "tiny",
+        }
         assert ds.attrs["collection"]["policy"] == policy.describe()
         assert ds.object_names.tolist() == list(names)  # scene i shows objects[i % n]
         for row in range(ds.num_scenes):
@@ -212,8 +238,14 @@ def test_ctrl_c_writes_the_complete_scenes_and_a_rerun_finishes(tmp_path, refere
     path = tmp_path / "interrupted.h5"
     # Its own session, so that the SIGINT goes to the whole group, as a terminal's Ctrl-C does.
     # A runner started in the background inherits SIGINT ignored; a Ctrl-C test needs it at its default.
-    proc = subprocess.Popen(script_command(path), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    proc = subprocess.Popen(
+        script_command(path),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.monotonic() + 60
     while stored_scene_count(path) < 4 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.02)
@@ -262,26 +294,61 @@ def test_a_rerun_of_a_finished_collection_adds_nothing_and_other_arguments_are_r
 
 
 def test_the_collect_script_passes_its_box_method_to_the_policy(tmp_path):
-    args = ["--objects", "bar", "--trials", "2", "--trials-per-scene", "2", "--seed", "4", "--workers", "0",
-            "--image-size", str(SIZE), "--no-progress"]
-    run = subprocess.run([sys.executable, str(REPO / "scripts" / "collect.py"), *args, "--box-method",
-                          "selective_search", "--out", str(tmp_path / "ss.h5")], capture_output=True, text=True)
+    args = [
+        "--objects",
+        "bar",
+        "--trials",
+        "2",
+        "--trials-per-scene",
+        "2",
+        "--seed",
+        "4",
+        "--workers",
+        "0",
+        "--image-size",
+        str(SIZE),
+        "--no-progress",
+    ]
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "collect.py"),
+            *args,
+            "--box-method",
+            "selective_search",
+            "--out",
+            str(tmp_path / "ss.h5"),
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert run.returncode == 0, run.stderr
-    collect(tmp_path / "direct.h5", ["bar"], trials=2, trials_per_scene=2, seed=4, workers=0, image_size=SIZE,
-            progress=False, policy=QuasiRandomPolicy(box_method="selective_search"))
+    collect(
+        tmp_path / "direct.h5",
+        ["bar"],
+        trials=2,
+        trials_per_scene=2,
+        seed=4,
+        workers=0,
+        image_size=SIZE,
+        progress=False,
+        policy=QuasiRandomPolicy(box_method="selective_search"),
+    )
     with GraspDataset(tmp_path / "ss.h5") as ds:
         assert ds.attrs["collection"]["policy"] == QuasiRandomPolicy(box_method="selective_search").describe()
     assert_same_content(tmp_path / "ss.h5", tmp_path / "direct.h5")
 
 
 def test_bad_arguments_are_refused(tmp_path):
-    for overrides, error, message in [({"trials": 0}, ValueError, "trials"),
-                                      ({"trials_per_scene": 1.5}, ValueError, "trials_per_scene"),
-                                      ({"seed": -1}, ValueError, "seed"),
-                                      ({"objects": [3]}, TypeError, "objects"),
-                                      ({"objects": ["vase"]}, ValueError, "vase"),
-                                      ({"robot": "arm"}, ValueError, "robot"),
-                                      ({"min_positives": -2}, ValueError, "min_positives")]:
+    for overrides, error, message in [
+        ({"trials": 0}, ValueError, "trials"),
+        ({"trials_per_scene": 1.5}, ValueError, "trials_per_scene"),
+        ({"seed": -1}, ValueError, "seed"),
+        ({"objects": [3]}, TypeError, "objects"),
+        ({"objects": ["vase"]}, ValueError, "vase"),
+        ({"robot": "arm"}, ValueError, "robot"),
+        ({"min_positives": -2}, ValueError, "min_positives"),
+    ]:
         with pytest.raises(error, match=message):
             run_collect(tmp_path / "bad.h5", **overrides)
     with pytest.raises(ValueError, match="workers"):
@@ -301,8 +368,15 @@ def positives_per_scene(path: Path) -> tuple[np.ndarray, np.ndarray]:
 @pytest.mark.slow
 def test_min_positives_adds_the_fewest_extra_scenes_the_same_for_any_workers(tmp_path):
     # balance_threshold=1 makes any ratio "low"; 4 base trials of the box hold fewer than 4 successes.
-    args = {"objects": ["box"], "trials": 4, "trials_per_scene": 2, "seed": 3, "min_positives": 4,
-            "balance_threshold": 1.0, "max_extra_scenes": 40}
+    args = {
+        "objects": ["box"],
+        "trials": 4,
+        "trials_per_scene": 2,
+        "seed": 3,
+        "min_positives": 4,
+        "balance_threshold": 1.0,
+        "max_extra_scenes": 40,
+    }
     summary = run_collect(tmp_path / "w0.h5", workers=0, **args)
     row = summary["objects"]["box"]
     assert row["base_trials"] == 4 and row["base_successes"] < 4 and row["extra_scenes"] > 0
@@ -315,10 +389,24 @@ def test_min_positives_adds_the_fewest_extra_scenes_the_same_for_any_workers(tmp
 
 
 def test_extra_scenes_stop_at_the_cap_and_need_a_low_ratio(tmp_path):
-    capped = run_collect(tmp_path / "capped.h5", objects=["box"], trials=4, trials_per_scene=2, min_positives=1000,
-                         balance_threshold=1.0, max_extra_scenes=2)
+    capped = run_collect(
+        tmp_path / "capped.h5",
+        objects=["box"],
+        trials=4,
+        trials_per_scene=2,
+        min_positives=1000,
+        balance_threshold=1.0,
+        max_extra_scenes=2,
+    )
     assert capped["objects"]["box"]["extra_scenes"] == 2 and capped["scenes"] == 4
     assert "cap of 2 extra scenes" in capped["objects"]["box"]["balance"]
-    off = run_collect(tmp_path / "off.h5", objects=["box"], trials=4, trials_per_scene=2, min_positives=1000,
-                      balance_threshold=0.0, max_extra_scenes=2)
+    off = run_collect(
+        tmp_path / "off.h5",
+        objects=["box"],
+        trials=4,
+        trials_per_scene=2,
+        min_positives=1000,
+        balance_threshold=0.0,
+        max_extra_scenes=2,
+    )
     assert off["objects"]["box"]["extra_scenes"] == 0 and off["scenes"] == 2

@@ -12,9 +12,17 @@ from grasp_env.store import GraspDataset, trial_tables_equal
 
 
 def test_spec_checks_its_fields_by_name():
-    for field, value in (("trials_per_object", 0), ("trials_per_scene", 1.5), ("seed", -1), ("workers", -1),
-                         ("min_positives", True), ("max_extra_scenes", -3), ("balance_threshold", 1.5),
-                         ("image_size", 4), ("image_size", (32, 32, 3))):
+    for field, value in (
+        ("trials_per_object", 0),
+        ("trials_per_scene", 1.5),
+        ("seed", -1),
+        ("workers", -1),
+        ("min_positives", True),
+        ("max_extra_scenes", -3),
+        ("balance_threshold", 1.5),
+        ("image_size", 4),
+        ("image_size", (32, 32, 3)),
+    ):
         with pytest.raises(ValueError, match=field):
             CollectionSpec(**{field: value})
 
@@ -25,15 +33,25 @@ def test_spec_content_is_what_shapes_the_data():
     assert CollectionSpec(max_extra_scenes=0).extra_scene_cap == 0
     assert "workers" not in spec.content() and spec.content()["trials"] == 25
     assert dataclasses.replace(spec, workers=4).content() == spec.content()
-    assert all(dataclasses.replace(spec, **{f: v}).content() != spec.content()
-               for f, v in (("seed", 1), ("robot", "ur10"), ("renderer", "opengl"), ("min_positives", 2)))
+    assert all(
+        dataclasses.replace(spec, **{f: v}).content() != spec.content()
+        for f, v in (("seed", 1), ("robot", "ur10"), ("renderer", "opengl"), ("min_positives", 2))
+    )
 
 
 def test_collect_takes_a_spec_or_its_fields_by_keyword(tmp_path):
     spec = CollectionSpec(trials_per_object=4, trials_per_scene=2, seed=3, image_size=32, workers=0)
     by_spec = collect(tmp_path / "spec.h5", ["box"], spec, progress=False)
-    by_keyword = collect(tmp_path / "keyword.h5", objects=["box"], trials=4, trials_per_scene=2, seed=3,
-                         image_size=32, workers=0, progress=False)
+    by_keyword = collect(
+        tmp_path / "keyword.h5",
+        objects=["box"],
+        trials=4,
+        trials_per_scene=2,
+        seed=3,
+        image_size=32,
+        workers=0,
+        progress=False,
+    )
     with GraspDataset(by_spec.path) as a, GraspDataset(by_keyword.path) as b:
         assert trial_tables_equal(a.trials(), b.trials())
         assert a.attrs["collection"] == b.attrs["collection"]
@@ -50,6 +68,9 @@ def test_spec_refuses_scenes_of_more_objects_than_fit_the_view():
     for layout, most in (("pile", 10), ("packed", 6)):
         assert CollectionSpec(layout=layout, num_objects=most).num_objects == most
         for count in (0, -2, most + 1):
-            with pytest.raises(ValueError, match=rf"num_objects: expected an int from 1 to {most} for layout '{layout}'"
-                                                 rf" .*, got {count}$"):
+            with pytest.raises(
+                ValueError,
+                match=rf"num_objects: expected an int from 1 to {most} for layout '{layout}'"
+                rf" .*, got {count}$",
+            ):
                 CollectionSpec(layout=layout, num_objects=count)

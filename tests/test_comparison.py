@@ -8,6 +8,7 @@ from pathlib import Path
 import pytest
 
 from learners.rl import comparison
+
 SIZE = 36  # the smallest image SB3's NatureCNN takes
 REPO = Path(__file__).resolve().parents[1]
 
@@ -33,12 +34,26 @@ def test_comparison_writes_the_table_and_curves_for_every_method(tmp_path):
     from grasp_env.collection.collector import collect
 
     config = comparison.ComparisonConfig(
-        name="tiny", output_root=str(tmp_path), objects=["box"], budgets=[16, 32], curve_points=[24],
-        agents=["PPO", "PPO+GF"], vec_env="dummy", eval_workers=0, rl_image_size=SIZE, supervised_image_size=32,
-        eval_scenes=1, trials_per_scene=8,
-        collect_workers=0, supervised_epochs=1, supervised_threads=1, gf_objects=["cylinder"],
-        gf_trials_per_object=8, throughput_steps=4, agent_kwargs={"PPO": {"n_steps": 4, "batch_size": 8},
-                                                                  "PPO+GF": {"n_steps": 4, "batch_size": 8}})
+        name="tiny",
+        output_root=str(tmp_path),
+        objects=["box"],
+        budgets=[16, 32],
+        curve_points=[24],
+        agents=["PPO", "PPO+GF"],
+        vec_env="dummy",
+        eval_workers=0,
+        rl_image_size=SIZE,
+        supervised_image_size=32,
+        eval_scenes=1,
+        trials_per_scene=8,
+        collect_workers=0,
+        supervised_epochs=1,
+        supervised_threads=1,
+        gf_objects=["cylinder"],
+        gf_trials_per_object=8,
+        throughput_steps=4,
+        agent_kwargs={"PPO": {"n_steps": 4, "batch_size": 8}, "PPO+GF": {"n_steps": 4, "batch_size": 8}},
+    )
     results = comparison.run_comparison(config, collect, log=lambda message: None)
     run_dir = tmp_path / "tiny"
     assert set(results["methods"]) == {"random", "supervised", "PPO", "PPO+GF"}

@@ -66,8 +66,7 @@ def test_overrides_parse_yaml_values_and_dotted_keys():
 
 def test_file_and_overrides_build_nested_typed_dataclasses(tmp_path):
     path = write(tmp_path, {"steps": 3, "inner": {"rate": 1, "sizes": [4, 5, 6]}, "tasks": [{"name": "t0"}]})
-    config = load_config(Outer, path, ["inner.pair=[0.5, 0.6]", ("name", "given"), "tasks.0.epochs=7",
-                                       "mode=dihedral"])
+    config = load_config(Outer, path, ["inner.pair=[0.5, 0.6]", ("name", "given"), "tasks.0.epochs=7", "mode=dihedral"])
     assert config.steps == 3 and config.name == "given" and config.mode == "dihedral"
     assert isinstance(config.inner, Inner) and config.inner.rate == 1.0 and isinstance(config.inner.rate, float)
     assert config.inner.sizes == (4, 5, 6) and config.inner.pair == (0.5, 0.6)
@@ -88,8 +87,11 @@ def test_an_override_of_a_section_the_file_leaves_out_starts_from_its_default():
 def test_unknown_keys_are_refused_with_the_key_and_the_valid_ones(tmp_path):
     with pytest.raises(ConfigError, match=r"unknown keys \['stepz'\] in config; expected some of \[.*'steps'"):
         load_config(Outer, write(tmp_path, {"stepz": 3}))
-    with pytest.raises(ConfigError, match=r"unknown keys \['rat'\] in inner; expected some of \['label', 'pair', "
-                                          r"'rate', 'sizes'\]"):
+    with pytest.raises(
+        ConfigError,
+        match=r"unknown keys \['rat'\] in inner; expected some of \['label', 'pair', "
+        r"'rate', 'sizes'\]",
+    ):
         load_config(Outer, values={"inner": {"rat": 1}})
     with pytest.raises(ConfigError, match=r"override 'inner.rat': unknown key 'rat' in inner; expected one of"):
         load_config(Outer, overrides=["inner.rat=1"])
@@ -100,17 +102,19 @@ def test_unknown_keys_are_refused_with_the_key_and_the_valid_ones(tmp_path):
 
 
 def test_values_of_the_wrong_type_are_refused_with_where_and_what(tmp_path):
-    cases = [({"steps": "ten"}, r"steps: expected an int, got 'ten'"),
-             ({"steps": 2.5}, r"steps: expected an int, got 2.5"),
-             ({"flag": 1}, r"flag: expected true or false, got 1"),
-             ({"steps": True}, r"steps: expected an int, got True"),
-             ({"inner": {"rate": "fast"}}, r"inner.rate: expected a number, got 'fast'"),
-             ({"inner": {"sizes": [1, "b"]}}, r"inner.sizes\[1\]: expected an int, got 'b'"),
-             ({"inner": {"pair": [1.0]}}, r"inner.pair: expected 2 values"),
-             ({"inner": 3}, r"inner: expected a mapping of Inner's keys, got 3"),
-             ({"inner": None}, r"inner: expected a mapping of Inner's keys, got None"),
-             ({"mode": 3}, r"mode: expected true or false or a string, got 3"),
-             ({"tasks": {"name": "a"}}, r"tasks: expected a list of a mapping of Task's keys")]
+    cases = [
+        ({"steps": "ten"}, r"steps: expected an int, got 'ten'"),
+        ({"steps": 2.5}, r"steps: expected an int, got 2.5"),
+        ({"flag": 1}, r"flag: expected true or false, got 1"),
+        ({"steps": True}, r"steps: expected an int, got True"),
+        ({"inner": {"rate": "fast"}}, r"inner.rate: expected a number, got 'fast'"),
+        ({"inner": {"sizes": [1, "b"]}}, r"inner.sizes\[1\]: expected an int, got 'b'"),
+        ({"inner": {"pair": [1.0]}}, r"inner.pair: expected 2 values"),
+        ({"inner": 3}, r"inner: expected a mapping of Inner's keys, got 3"),
+        ({"inner": None}, r"inner: expected a mapping of Inner's keys, got None"),
+        ({"mode": 3}, r"mode: expected true or false or a string, got 3"),
+        ({"tasks": {"name": "a"}}, r"tasks: expected a list of a mapping of Task's keys"),
+    ]
     for values, message in cases:
         with pytest.raises(ConfigError, match=message):
             load_config(Outer, write(tmp_path, values))
@@ -143,10 +147,20 @@ def test_flag_overrides_map_the_options_given_to_their_keys_in_order():
     import argparse
 
     args = argparse.Namespace(workers=0, backend=None, steps=3, out=Path("runs/x"), compare=[Path("a"), "b"])
-    keys = {"steps": "steps", "workers": ("data.workers", "evaluation.workers"), "backend": "data.backend",
-            "out": "output_dir", "compare": "compare_with"}
-    assert flag_overrides(args, keys) == [("steps", 3), ("data.workers", 0), ("evaluation.workers", 0),
-                                          ("output_dir", "runs/x"), ("compare_with", ["a", "b"])]
+    keys = {
+        "steps": "steps",
+        "workers": ("data.workers", "evaluation.workers"),
+        "backend": "data.backend",
+        "out": "output_dir",
+        "compare": "compare_with",
+    }
+    assert flag_overrides(args, keys) == [
+        ("steps", 3),
+        ("data.workers", 0),
+        ("evaluation.workers", 0),
+        ("output_dir", "runs/x"),
+        ("compare_with", ["a", "b"]),
+    ]
     assert flag_overrides({"steps": 3, "backend": None}, ["backend", "steps"]) == [("steps", 3)]
     config = load_config(Outer, None, flag_overrides(argparse.Namespace(steps=7, name=None), ["steps", "name"]))
     assert config.steps == 7

@@ -18,9 +18,11 @@ def test_an_object_is_learned_by_the_starting_network_or_the_first_task_that_tra
 
 
 def test_gain_is_what_an_objects_own_task_added_and_forgetting_what_the_later_ones_took():
-    rows = [table(bar=(0.9, 1.0), h1=(0.2, 0.5), h2=(0.1, 0.4)),   # the starting network
-            table(bar=(0.8, 0.9), h1=(0.7, 0.9), h2=(0.2, 0.5)),   # after task h1
-            table(bar=(0.8, 0.8), h1=(0.6, 0.7), h2=(0.5, 0.9))]   # after task h2
+    rows = [
+        table(bar=(0.9, 1.0), h1=(0.2, 0.5), h2=(0.1, 0.4)),  # the starting network
+        table(bar=(0.8, 0.9), h1=(0.7, 0.9), h2=(0.2, 0.5)),  # after task h1
+        table(bar=(0.8, 0.8), h1=(0.6, 0.7), h2=(0.5, 0.9)),
+    ]  # after task h2
     found = continual_summary(rows, ["bar", "h1", "h2"], [0, 1, 2], proposals=2)
     assert found["matrix"]["2"] == [[1.0, 0.5, 0.4], [0.9, 0.9, 0.5], [0.8, 0.7, 0.9]]
     at2 = found["metrics"]["2"]

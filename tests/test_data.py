@@ -12,9 +12,9 @@ from grasp_env.store import GraspDataset
 from learners.model.data import (
     GraspSceneDataset,
     StoreScene,
+    augmentation_name,
     collate_scenes,
     load_task_data,
-    augmentation_name,
     make_loader,
     mirror,
     rotate90,
@@ -96,8 +96,9 @@ def test_objects_are_selected_by_path_or_set_through_their_keys(tmp_path):
 
     block = str(asset_path("example_block.obj"))
     stored = SyntheticObject(object_key(block), (60, 60, 220))  # the collector stores the key
-    path = write_synthetic_dataset(tmp_path / "keys.h5", [stored, BAR], num_scenes=4, image_size=32,
-                                   trials_per_scene=2, seed=0)
+    path = write_synthetic_dataset(
+        tmp_path / "keys.h5", [stored, BAR], num_scenes=4, image_size=32, trials_per_scene=2, seed=0
+    )
     assert {s.object_name for s in scenes_in_store([path], objects=[block])} == {stored.name}
     assert {s.object_name for s in scenes_in_store([path], objects=[stored.name, "bar"])} == {stored.name, "bar"}
     with pytest.raises(ValueError, match=r"objects \['box', 'cylinder', .*\] are not in the data"):
@@ -120,7 +121,9 @@ def test_rotation_moves_pixels_and_angles_with_the_image(k):
     assert ((thetas > -math.pi) & (thetas <= math.pi)).all()
     # the image content under each trial moves with the trial
     old = image[:, np.floor(sample.pixels[:, 1]).astype(int), np.floor(sample.pixels[:, 0]).astype(int)]
-    new = rotated[:, np.minimum(np.floor(pixels[:, 1]), 31).astype(int), np.minimum(np.floor(pixels[:, 0]), 31).astype(int)]
+    new = rotated[
+        :, np.minimum(np.floor(pixels[:, 1]), 31).astype(int), np.minimum(np.floor(pixels[:, 0]), 31).astype(int)
+    ]
     torch.testing.assert_close(new, old, rtol=0, atol=0)
     # the labels stay true for the rotated object: a quarter turn of the image turns the bar by -pi/2
     rotated_mask = np.rot90(scene.mask, k)
@@ -164,8 +167,11 @@ def test_rotation_by_any_angle_moves_pixels_and_angles_with_the_image():
     angle = 0.7
     turned, pixels, thetas = rotate_about_centre(image, sample.pixels, sample.thetas, angle)
     v, u = np.mgrid[0:32, 0:32] + 0.5
-    back = np.stack([u - 16, v - 16], -1) @ np.array([[math.cos(angle), -math.sin(angle)],
-                                                      [math.sin(angle), math.cos(angle)]]) + 16
+    back = (
+        np.stack([u - 16, v - 16], -1)
+        @ np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
+        + 16
+    )
     source = np.clip(np.floor(back).astype(int), 0, 31)
     turned_mask = scene.mask[source[..., 1], source[..., 0]]
     labels = trial_success(BAR, turned_mask, scene.phi + angle, pixels, thetas)

@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 
 import grasp_env
-from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, decode_depth, encode_depth
+from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, FAILURE_REASONS, decode_depth, encode_depth
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
-from grasp_env.conventions import FAILURE_REASONS
 from grasp_env.objects import world_vertices
 
 
@@ -36,8 +35,18 @@ def episode_digest(seed: int, episodes: int, robot: str = "gripper") -> str:
         theta = environment.action_space.sample()[2]
         action = np.array([2 * centre[0] / 48 - 1, 2 * centre[1] / 48 - 1, theta], dtype=np.float32)
         obs, reward, terminated, truncated, step_info = environment.step(action)
-        digest.update(repr((reward, terminated, truncated, step_info["failure_reason"],
-                            step_info["lift_height"], step_info["grasp_pose"].tolist())).encode())
+        digest.update(
+            repr(
+                (
+                    reward,
+                    terminated,
+                    truncated,
+                    step_info["failure_reason"],
+                    step_info["lift_height"],
+                    step_info["grasp_pose"].tolist(),
+                )
+            ).encode()
+        )
         obs, info = environment.reset()
     environment.close()
     return digest.hexdigest()
@@ -138,8 +147,13 @@ def test_same_seed_same_episodes_within_process():
 
 def test_same_seed_same_episodes_across_processes():
     code = "from tests.test_env import episode_digest; print(episode_digest(11, 4))"
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                            cwd=str(__import__('pathlib').Path(__file__).resolve().parents[1]))
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=str(__import__("pathlib").Path(__file__).resolve().parents[1]),
+    )
     assert result.stdout.strip().splitlines()[-1] == episode_digest(11, 4)
 
 
@@ -213,7 +227,11 @@ def test_unknown_object_lists_valid_names():
         ({"render_mode": True}, TypeError, "render_mode: expected None or one of"),
         ({"renderer": "vulkan"}, ValueError, r"renderer: expected one of \['opengl', 'tiny'\]"),
         ({"renderer": None}, TypeError, "renderer: expected one of"),
-        ({"depth_noise": -1.0}, ValueError, r"depth_noise: expected a finite number >= 0 \(a standard deviation in m\), got -1.0"),
+        (
+            {"depth_noise": -1.0},
+            ValueError,
+            r"depth_noise: expected a finite number >= 0 \(a standard deviation in m\), got -1.0",
+        ),
         ({"depth_noise": "0.01"}, TypeError, "depth_noise: expected a finite number"),
         ({"depth_noise": None}, TypeError, "depth_noise: expected a finite number"),
         ({"image_size": (64, 48, 3)}, ValueError, r"int or \(height, width\).*\(64, 48, 3\)"),
@@ -359,12 +377,15 @@ def test_sb3_ppo_cnn_policy_trains_on_the_env(make_env):
 @pytest.mark.parametrize("robot", ["gripper", "ur10"])
 @pytest.mark.parametrize("asset, mass", [("example_block.obj", 0.3), ("example_mallet.urdf", None)])
 def test_user_objects_load_rest_and_can_be_grasped(make_env, asset, mass, robot):
-    from grasp_env.objects import object_key
     from grasp_env.collection.policies import PrincipalAxisPolicy
+    from grasp_env.objects import object_key
     from grasp_env.sim.world import asset_path
 
-    entry = {"path": str(asset_path(asset)), "name": "mine"} if mass is None else \
-        {"path": str(asset_path(asset)), "name": "mine", "mass": mass}
+    entry = (
+        {"path": str(asset_path(asset)), "name": "mine"}
+        if mass is None
+        else {"path": str(asset_path(asset)), "name": "mine", "mass": mass}
+    )
     environment = make_env(objects=[entry], robot=robot)
     policy = PrincipalAxisPolicy()
     rng = np.random.default_rng(0)
@@ -374,8 +395,9 @@ def test_user_objects_load_rest_and_can_be_grasped(make_env, asset, mass, robot)
         assert info["object"] == object_key(entry) and info["object"].startswith("mine@")  # name@content hash
         assert info["mask"].sum() > 20
         if mass is not None:
-            assert environment.unwrapped.sim.client.getDynamicsInfo(environment.unwrapped.object_body, -1)[0] == \
-                pytest.approx(mass)
+            assert environment.unwrapped.sim.client.getDynamicsInfo(environment.unwrapped.object_body, -1)[
+                0
+            ] == pytest.approx(mass)
         wins += environment.step(policy(obs, info, rng))[1]
     assert wins == 3, "a centred grasp across the minor axis lifts the user's object"
     environment.close()
@@ -391,12 +413,46 @@ def write_random_meshes(directory, count: int, seed: int) -> list[dict]:
     centre of mass lies off the footprint's centre."""
     rng = np.random.default_rng(seed)
     t = (1 + 5**0.5) / 2
-    vertices = np.array([[-1, t, 0], [1, t, 0], [-1, -t, 0], [1, -t, 0], [0, -1, t], [0, 1, t], [0, -1, -t],
-                         [0, 1, -t], [t, 0, -1], [t, 0, 1], [-t, 0, -1], [-t, 0, 1]], dtype=float)
+    vertices = np.array(
+        [
+            [-1, t, 0],
+            [1, t, 0],
+            [-1, -t, 0],
+            [1, -t, 0],
+            [0, -1, t],
+            [0, 1, t],
+            [0, -1, -t],
+            [0, 1, -t],
+            [t, 0, -1],
+            [t, 0, 1],
+            [-t, 0, -1],
+            [-t, 0, 1],
+        ],
+        dtype=float,
+    )
     vertices /= np.linalg.norm(vertices, axis=1, keepdims=True)
-    faces = [[0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-             [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-             [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1]]
+    faces = [
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ]
     entries = []
     for index in range(count):
         v = vertices * rng.uniform(0.6, 1.4, (len(vertices), 1))
@@ -407,8 +463,10 @@ def write_random_meshes(directory, count: int, seed: int) -> list[dict]:
         angle = rng.uniform(0, np.pi)
         v = v @ (np.eye(3) + np.sin(angle) * k + (1 - np.cos(angle)) * k @ k).T
         path = directory / f"rock{index}.obj"
-        path.write_text("".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in v)
-                        + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces))
+        path.write_text(
+            "".join(f"v {x:.6f} {y:.6f} {z:.6f}\n" for x, y, z in v)
+            + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces)
+        )
         entries.append({"path": str(path), "mass": float(rng.uniform(0.05, 0.5)), "name": f"rock{index}"})
     return entries
 
@@ -421,8 +479,9 @@ def motion_over_a_second(environment: GraspTupleEnv) -> tuple[float, float]:
     position, orientation = sim.base_pose(body)
     sim.step(int(round(1.0 / sim.time_step)))
     new_position, new_orientation = sim.base_pose(body)
-    return float(np.linalg.norm(np.subtract(new_position, position))), \
-        float(np.degrees(quaternion_angle(new_orientation, orientation)))
+    return float(np.linalg.norm(np.subtract(new_position, position))), float(
+        np.degrees(quaternion_angle(new_orientation, orientation))
+    )
 
 
 def test_random_meshes_come_to_rest_and_their_replays_start_at_rest(tmp_path):

@@ -12,8 +12,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.collection.policies import PrincipalAxisPolicy
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
 
 ROOT = Path(__file__).resolve().parents[1]
 

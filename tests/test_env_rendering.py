@@ -7,13 +7,12 @@ import sys
 import warnings
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.passive_env_checker import env_render_passive_checker
 
-from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.collection.policies import PrincipalAxisPolicy
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.sim.world import TIME_STEP
 from grasp_env.video import RecordEpisodeVideo
 
@@ -54,8 +53,9 @@ print(json.dumps(messages))
 
 @pytest.mark.skipif(Path("/tmp/.X11-unix/X97").exists(), reason="an X server listens on :97 here")
 def test_human_mode_without_a_display_raises_instead_of_ending_the_process():
-    result = subprocess.run([sys.executable, "-c", HEADLESS_SCRIPT], capture_output=True, text=True, cwd=ROOT,
-                            timeout=120)
+    result = subprocess.run(
+        [sys.executable, "-c", HEADLESS_SCRIPT], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
     assert result.returncode == 0, f"the process ended: {result.stdout} {result.stderr}"
     messages = json.loads(result.stdout.strip().splitlines()[-1])
     assert "DISPLAY is not set" in messages["unset"] and "rgb_array" in messages["unset"]
@@ -102,7 +102,9 @@ def test_a_recorded_episode_shows_the_gripper_going_down_and_the_object_rising(m
 
     environment = RecordEpisodeVideo(
         make_env(robot="gripper", objects="box", image_size=48, render_mode="rgb_array_list"),
-        str(tmp_path / "videos"), episode_trigger=lambda episode: True)
+        str(tmp_path / "videos"),
+        episode_trigger=lambda episode: True,
+    )
     obs, info = environment.reset(seed=0)
     _, reward, _, _, step_info = environment.step(PrincipalAxisPolicy()(obs, info, np.random.default_rng(0)))
     environment.close()

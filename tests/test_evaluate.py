@@ -14,6 +14,7 @@ import yaml
 from gymnasium import spaces
 
 import learners.evaluation.closed_loop as ev
+
 REPO = Path(__file__).resolve().parents[1]
 SCRIPTED_ID = "ScriptedGraspTest-v0"
 
@@ -40,8 +41,13 @@ class ScriptedGraspEnv(gymnasium.Env):
         success = bool(np.isclose(action[0], self.scene["good_x"]))
         self.executed.append((self.scene["object"], self.scene["number"], float(action[0])))
         self.scene = None
-        return np.zeros((4, 4, 4), np.uint8), float(success), True, False, {
-            "is_success": success, "failure_reason": "none" if success else "missed"}
+        return (
+            np.zeros((4, 4, 4), np.uint8),
+            float(success),
+            True,
+            False,
+            {"is_success": success, "failure_reason": "none" if success else "missed"},
+        )
 
 
 if SCRIPTED_ID not in gymnasium.registry:
@@ -50,10 +56,17 @@ if SCRIPTED_ID not in gymnasium.registry:
 
 def scripted_scene(name: str, number: int, good_x: float) -> ev.HeldOutScene:
     blank = np.zeros((4, 4))
-    return ev.HeldOutScene(object_name=name, number=number, seed=100 + number,
-                           scene={"object": name, "number": number, "good_x": good_x},
-                           observation=np.zeros((4, 4, 4), np.uint8), depth=blank, mask=blank.astype(np.uint8),
-                           intrinsics=np.eye(3), extrinsics=np.eye(4))
+    return ev.HeldOutScene(
+        object_name=name,
+        number=number,
+        seed=100 + number,
+        scene={"object": name, "number": number, "good_x": good_x},
+        observation=np.zeros((4, 4, 4), np.uint8),
+        depth=blank,
+        mask=blank.astype(np.uint8),
+        intrinsics=np.eye(3),
+        extrinsics=np.eye(4),
+    )
 
 
 def ranked(xs: list[float]) -> np.ndarray:
@@ -78,19 +91,32 @@ def test_success_at_k_counts_first_success_ranks():
 def test_runner_tries_ranks_in_order_on_replayed_scenes_and_stops_at_first_success():
     # Good action at rank 2 for the bar, never for the box, rank 1 for scene 2, and a policy that gave
     # only two proposals for the last scene (ranks 3-4 are counted as failures without a trial).
-    scenes = [scripted_scene("bar", 0, 0.2), scripted_scene("box", 1, 0.9), scripted_scene("bar", 2, 0.1),
-              scripted_scene("box", 3, 0.7)]
-    actions = [ranked([0.1, 0.2, 0.3, 0.4]), ranked([0.1, 0.2, 0.3, 0.4]), ranked([0.1, 0.2, 0.3, 0.4]),
-               ranked([0.5, 0.6])]
+    scenes = [
+        scripted_scene("bar", 0, 0.2),
+        scripted_scene("box", 1, 0.9),
+        scripted_scene("bar", 2, 0.1),
+        scripted_scene("box", 3, 0.7),
+    ]
+    actions = [
+        ranked([0.1, 0.2, 0.3, 0.4]),
+        ranked([0.1, 0.2, 0.3, 0.4]),
+        ranked([0.1, 0.2, 0.3, 0.4]),
+        ranked([0.5, 0.6]),
+    ]
     with ev.TrialRunner({}, workers=0, env_id=SCRIPTED_ID) as runner:
         outcomes = runner.run(scenes, actions, k=4)
         executed = list(runner.pool.envs.get(runner.job.env).unwrapped.executed)
     assert [o.successes for o in outcomes] == [[False, True], [False] * 4, [True], [False] * 4]
     assert outcomes[3].failure_reasons == ["missed", "missed", ev.NO_PROPOSAL, ev.NO_PROPOSAL]
     assert [o.first_success for o in outcomes] == [2, None, 1, None]
-    assert executed == [("bar", 0, pytest.approx(0.1)), ("bar", 0, pytest.approx(0.2)),
-                        *[("box", 1, pytest.approx(x)) for x in (0.1, 0.2, 0.3, 0.4)],
-                        ("bar", 2, pytest.approx(0.1)), ("box", 3, pytest.approx(0.5)), ("box", 3, pytest.approx(0.6))]
+    assert executed == [
+        ("bar", 0, pytest.approx(0.1)),
+        ("bar", 0, pytest.approx(0.2)),
+        *[("box", 1, pytest.approx(x)) for x in (0.1, 0.2, 0.3, 0.4)],
+        ("bar", 2, pytest.approx(0.1)),
+        ("box", 3, pytest.approx(0.5)),
+        ("box", 3, pytest.approx(0.6)),
+    ]
     assert runner.trials_run == 2 + 4 + 1 + 2
     table = ev.per_object_scores(outcomes, 4, ["bar", "box"])
     assert table["bar"]["n"] == 2 and table["bar"]["success_at"] == [0.5, 1.0, 1.0, 1.0]
@@ -175,22 +201,36 @@ def test_check_against_training_store_catches_a_shared_seed_or_pose(tmp_path):
     rng = np.random.default_rng(0)
     scene, trials = random_scene_record(rng, 0)
     heldout_seed = ev.heldout_seed(1, "box", 0)
-    heldout = [dataclasses.replace(scripted_scene("box", 0, 0.0), seed=heldout_seed,
-                                   scene={"object": "box", "position": [0.6, 0.0, 0.01]})]
+    heldout = [
+        dataclasses.replace(
+            scripted_scene("box", 0, 0.0), seed=heldout_seed, scene={"object": "box", "position": [0.6, 0.0, 0.01]}
+        )
+    ]
     clean = tmp_path / "clean.h5"
     write_dataset(clean, [scene], trials, {"env_id": "test", "env_kwargs": {}, "renderer": "test"})
     assert ev.check_heldout_against_training(heldout, [clean])["shared_seeds"] == 0
 
     same_seed = tmp_path / "same_seed.h5"
-    write_dataset(same_seed, [dataclasses.replace(scene, seed=heldout_seed)], trials,
-                  {"env_id": "test", "env_kwargs": {}, "renderer": "test"})
+    write_dataset(
+        same_seed,
+        [dataclasses.replace(scene, seed=heldout_seed)],
+        trials,
+        {"env_id": "test", "env_kwargs": {}, "renderer": "test"},
+    )
     with pytest.raises(ValueError, match="reset seeds"):
         ev.check_heldout_against_training(heldout, [same_seed])
 
     same_pose = tmp_path / "same_pose.h5"
-    write_dataset(same_pose, [dataclasses.replace(scene, scene={"object": "box", "position": [0.6, 0.0, 0.01],
-                                                                "orientation": [0, 0, 0, 1]})],
-                  TrialTable.concat([trials]), {"env_id": "test", "env_kwargs": {}, "renderer": "test"})
+    write_dataset(
+        same_pose,
+        [
+            dataclasses.replace(
+                scene, scene={"object": "box", "position": [0.6, 0.0, 0.01], "orientation": [0, 0, 0, 1]}
+            )
+        ],
+        TrialTable.concat([trials]),
+        {"env_id": "test", "env_kwargs": {}, "renderer": "test"},
+    )
     with pytest.raises(ValueError, match="pose"):
         ev.check_heldout_against_training(heldout, [same_pose])
 
@@ -202,9 +242,7 @@ def test_check_against_training_store_catches_a_shared_seed_or_pose(tmp_path):
 def test_continual_metrics_match_hand_computed_values():
     # 3 tasks x 4 objects: objects 0, 1 learned at task 0 (baseline), 2 at task 1, 3 at task 2; NaN = not seen.
     nan = np.nan
-    matrix = np.array([[0.8, 0.6, nan, nan],
-                       [0.7, 0.7, 0.9, nan],
-                       [0.5, 0.65, 0.6, 1.0]])
+    matrix = np.array([[0.8, 0.6, nan, nan], [0.7, 0.7, 0.9, nan], [0.5, 0.65, 0.6, 1.0]])
     metrics = ev.continual_metrics(matrix, [0, 0, 1, 2])
     assert metrics["average_final"] == pytest.approx((0.5 + 0.65 + 0.6 + 1.0) / 4)
     # BWT over objects 0-2: (0.5 - 0.8) + (0.65 - 0.6) + (0.6 - 0.9) = -0.55, / 3
@@ -222,9 +260,7 @@ def test_continual_metrics_match_hand_computed_values():
 
 def test_learning_gain_is_what_each_task_adds_to_its_own_object():
     # Strategy runs evaluate every object after every task, so the score before a task is known.
-    matrix = np.array([[0.8, 0.2, 0.3],
-                       [0.7, 0.6, 0.35],
-                       [0.7, 0.5, 0.3]])
+    matrix = np.array([[0.8, 0.2, 0.3], [0.7, 0.6, 0.35], [0.7, 0.5, 0.3]])
     metrics = ev.continual_metrics(matrix, [0, 1, 2])
     assert metrics["learning_gain"] == pytest.approx({1: 0.6 - 0.2, 2: 0.3 - 0.35})
     assert metrics["average_learning_gain"] == pytest.approx((0.4 - 0.05) / 2)
@@ -286,8 +322,11 @@ def test_parallel_workers_give_the_same_outcomes_as_one_process(real_scenes):
         again = runner.run(real_scenes, actions, 4, stop_at_success=False)
     assert [o.to_dict() for o in serial] == [o.to_dict() for o in parallel] == [o.to_dict() for o in again]
     assert all(len(o.successes) == 4 for o in serial)
-    assert all(r in ("none", "nothing_under_pixel", "unreachable", "table_collision", "missed", "slipped")
-               for o in serial for r in o.failure_reasons)
+    assert all(
+        r in ("none", "nothing_under_pixel", "unreachable", "table_collision", "missed", "slipped")
+        for o in serial
+        for r in o.failure_reasons
+    )
 
 
 def test_evaluate_script_scores_a_policy_and_writes_json(tmp_path):
@@ -296,9 +335,27 @@ def test_evaluate_script_scores_a_policy_and_writes_json(tmp_path):
     import sys
 
     out = tmp_path / "scores.json"
-    done = subprocess.run([sys.executable, str(REPO / "scripts" / "evaluate.py"), "--policy", "analytic",
-                           "--objects", "bar", "--scenes", "2", "--workers", "0", "--image-size", "32",
-                           "--out", str(out)], capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "evaluate.py"),
+            "--policy",
+            "analytic",
+            "--objects",
+            "bar",
+            "--scenes",
+            "2",
+            "--workers",
+            "0",
+            "--image-size",
+            "32",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr[-2000:]
     result = json.loads(out.read_text())
     assert result["scores"]["bar"]["n"] == 2 and result["scores"]["bar"]["trials"] == 2
@@ -327,8 +384,11 @@ def test_a_user_objects_heldout_scenes_do_not_depend_on_how_its_path_is_spelled(
 
 
 def test_proposal_options_are_converted_from_their_command_line_form_and_checked():
-    assert ev.proposal_options(True, 3.0, 30.0) == {"symmetries": True, "min_distance_px": 3.0,
-                                                    "min_angle": pytest.approx(np.pi / 6)}
+    assert ev.proposal_options(True, 3.0, 30.0) == {
+        "symmetries": True,
+        "min_distance_px": 3.0,
+        "min_angle": pytest.approx(np.pi / 6),
+    }
     assert ev.proposal_options() == {"symmetries": False, "min_distance_px": 0.0, "min_angle": float("inf")}
     with pytest.raises(ValueError, match="min_distance_px: expected >= 0 pixels, got -1"):
         ev.proposal_options(min_distance_px=-1)

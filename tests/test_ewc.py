@@ -7,9 +7,9 @@ import copy
 import pytest
 import torch
 
-from learners.model.data import GraspSceneDataset, make_loader
 from learners.continual.ewc import OnlineEWC, empirical_fisher
 from learners.model.checkpoint import load_checkpoint, save_checkpoint
+from learners.model.data import GraspSceneDataset, make_loader
 from learners.model.loss import LossWeights, grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes
@@ -61,7 +61,9 @@ def test_fisher_is_the_mean_of_squared_per_image_gradients():
         torch.testing.assert_close(fisher[name], expected[name], rtol=1e-4, atol=1e-9)
     # and it is not the square of the mean gradient
     model.eval()
-    mean_loss = sum(loss_fn(model(data[i][0][None]), type(data[i][1])(*(t[None] for t in data[i][1]))) for i in range(len(data))) / len(data)
+    mean_loss = sum(
+        loss_fn(model(data[i][0][None]), type(data[i][1])(*(t[None] for t in data[i][1]))) for i in range(len(data))
+    ) / len(data)
     mean_grad = torch.autograd.grad(mean_loss, model.head[-1].weight)[0]
     assert not torch.allclose(fisher["head.3.weight"], mean_grad**2, rtol=0.1)
 

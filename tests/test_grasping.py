@@ -3,8 +3,8 @@
 import numpy as np
 
 import grasp_env.sim.grasping as grasping
-from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.collection.policies import PrincipalAxisPolicy
+from grasp_env.envs.grasp_tuple import GraspTupleEnv
 
 
 def centred_grasps(robot: str, monkeypatch, full_hold: bool) -> list[tuple]:

@@ -15,6 +15,7 @@ from hypothesis import strategies as st
 from pybullet_utils.bullet_client import BulletClient
 
 from grasp_env.sim import kinematics as kin
+
 REPO = Path(__file__).resolve().parents[1]
 TWO_PI = 2 * math.pi
 angles = st.floats(-math.pi, math.pi, allow_nan=False, allow_infinity=False)
@@ -81,7 +82,9 @@ def link_pose(client: BulletClient, body: int, link: int) -> np.ndarray:
 def test_urdf_tool0_and_link_frames_match_the_dh_model(arm) -> None:
     client, body, links = arm
     rng = np.random.default_rng(0)
-    revolute = [j for j in range(client.getNumJoints(body)) if client.getJointInfo(body, j)[2] == pybullet.JOINT_REVOLUTE]
+    revolute = [
+        j for j in range(client.getNumJoints(body)) if client.getJointInfo(body, j)[2] == pybullet.JOINT_REVOLUTE
+    ]
     assert [client.getJointInfo(body, j)[1].decode() for j in revolute] == list(kin.JOINT_NAMES)
     link_names = ["shoulder_link", "upper_arm_link", "forearm_link", "wrist_1_link", "wrist_2_link", "wrist_3_link"]
     for _ in range(300):
@@ -90,7 +93,9 @@ def test_urdf_tool0_and_link_frames_match_the_dh_model(arm) -> None:
             client.resetJointState(body, j, angle)
         # pybullet hands back link orientations with about 1e-7 of rounding: the 1e-6 bound is ample
         # for the model but meaningful (a wrong offset or sign is off by millimetres or radians).
-        position_error, rotation_error = kin.pose_error(link_pose(client, body, links["tool0"]), kin.forward_kinematics(q))
+        position_error, rotation_error = kin.pose_error(
+            link_pose(client, body, links["tool0"]), kin.forward_kinematics(q)
+        )
         assert position_error < 1e-6 and rotation_error < 1e-6
         frames = kin.joint_frames(q)
         for i, name in enumerate(link_names):  # link i+1 = DH frame i turned by q_{i+1}
@@ -173,8 +178,11 @@ def test_ik_finds_every_branch_and_returns_the_nearest(q: np.ndarray, seed: np.n
     assert distance == pytest.approx(brute_force_nearest_distance(solutions, seed, kin.JOINT_LIMITS), abs=1e-9)
 
 
-@given(q=joint_vectors, seed=st.lists(st.floats(-6.0, 6.0), min_size=6, max_size=6).map(np.array),
-       half_width=st.floats(1.0, 2 * math.pi))
+@given(
+    q=joint_vectors,
+    seed=st.lists(st.floats(-6.0, 6.0), min_size=6, max_size=6).map(np.array),
+    half_width=st.floats(1.0, 2 * math.pi),
+)
 @settings(max_examples=200, deadline=None)
 def test_ik_respects_a_working_range_and_picks_the_nearest_inside(q, seed, half_width) -> None:
     # away from the wrist singularity, where the solutions are finitely many (see the test below)

@@ -37,8 +37,9 @@ print(json.dumps({"imported": names, "modules": sorted(sys.modules)}))
 def modules_after_importing(package: str) -> tuple[list[str], set[str]]:
     """(the package's modules, every top-level module in ``sys.modules``) after a fresh interpreter imported
     all of the package."""
-    run = subprocess.run([sys.executable, "-c", IMPORT_ALL, package], capture_output=True, text=True, cwd=REPO,
-                         timeout=300)
+    run = subprocess.run(
+        [sys.executable, "-c", IMPORT_ALL, package], capture_output=True, text=True, cwd=REPO, timeout=300
+    )
     assert run.returncode == 0, run.stderr
     result = json.loads(run.stdout.strip().splitlines()[-1])
     return result["imported"], {name.split(".")[0] for name in result["modules"]}
@@ -74,8 +75,10 @@ def import_graph(package: str) -> dict[str, set[str]]:
     """Module -> the modules of the same package it imports (``from a import b`` counts as a.b when that is
     a module, else as a)."""
     files = module_files(package)
-    return {module: {name for name in imported_names(module, path) if name in files and name != module}
-            for module, path in files.items()}
+    return {
+        module: {name for name in imported_names(module, path) if name in files and name != module}
+        for module, path in files.items()
+    }
 
 
 def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -121,8 +124,10 @@ def test_the_circle_finder_finds_circles_and_only_circles():
 
 def test_relative_and_from_imports_resolve_to_modules(tmp_path):
     source = tmp_path / "mod.py"
-    source.write_text("from . import sibling\nfrom ..other import thing\nimport pkg.a as a\n"
-                      "def f():\n    from pkg.sub import helper\n")
+    source.write_text(
+        "from . import sibling\nfrom ..other import thing\nimport pkg.a as a\n"
+        "def f():\n    from pkg.sub import helper\n"
+    )
     names = imported_names("pkg.sub.mod", source)
     assert {"pkg.sub.sibling", "pkg.other", "pkg.other.thing", "pkg.a", "pkg.sub.helper"} <= names
 
@@ -163,8 +168,11 @@ def test_no_import_circle_inside_a_package(package):
 
 def long_modules(root: Path, packages: tuple[str, ...], limit: int) -> dict[str, int]:
     """Path (relative to ``root``) -> lines, of every module of ``packages`` longer than ``limit`` lines."""
-    lengths = {path.relative_to(root).as_posix(): len(path.read_text().splitlines())
-               for package in packages for path in sorted((root / package).rglob("*.py"))}
+    lengths = {
+        path.relative_to(root).as_posix(): len(path.read_text().splitlines())
+        for package in packages
+        for path in sorted((root / package).rglob("*.py"))
+    }
     return {path: lines for path, lines in lengths.items() if lines > limit}
 
 
@@ -194,12 +202,13 @@ def test_the_size_checks_name_the_offending_files_and_folders(tmp_path):
 
 def test_no_module_is_longer_than_the_limit():
     long = long_modules(REPO, PACKAGES, MAX_MODULE_LINES)
-    assert not long, (f"modules over {MAX_MODULE_LINES} lines (split them): "
-                      + ", ".join(f"{path} ({lines} lines)" for path, lines in long.items()))
+    assert not long, f"modules over {MAX_MODULE_LINES} lines (split them): " + ", ".join(
+        f"{path} ({lines} lines)" for path, lines in long.items()
+    )
 
 
 def test_no_package_folder_holds_more_modules_than_the_limit():
     crowded = crowded_folders(REPO, PACKAGES, MAX_MODULES_PER_FOLDER)
-    assert not crowded, (f"folders of more than {MAX_MODULES_PER_FOLDER} modules (give them sub-packages): "
-                         + "; ".join(f"{folder} ({len(modules)}: {', '.join(modules)})"
-                                     for folder, modules in crowded.items()))
+    assert not crowded, f"folders of more than {MAX_MODULES_PER_FOLDER} modules (give them sub-packages): " + "; ".join(
+        f"{folder} ({len(modules)}: {', '.join(modules)})" for folder, modules in crowded.items()
+    )

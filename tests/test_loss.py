@@ -35,12 +35,22 @@ def test_targets_of_a_tiny_example():
 
 
 def test_loss_equals_the_hand_computed_value_cos_sin():
-    grid = torch.tensor([[[[0.4, 0.7, 0.9, 0.5, 0.8], [0.1, 0.2, 0.3, 0.4, 0.6]],
-                          [[0.5, 0.5, 0.0, 1.0, 0.3], [0.2, 0.9, -0.6, -0.7, 0.5]]]])
+    grid = torch.tensor(
+        [
+            [
+                [[0.4, 0.7, 0.9, 0.5, 0.8], [0.1, 0.2, 0.3, 0.4, 0.6]],
+                [[0.5, 0.5, 0.0, 1.0, 0.3], [0.2, 0.9, -0.6, -0.7, 0.5]],
+            ]
+        ]
+    )
     terms = grasp_loss(grid, stack_targets([tiny_targets()]), "cos_sin", WEIGHTS)
     position = 2.0 * ((0.4 - 0.5) ** 2 + (0.7 - 0.5) ** 2 + (0.2 - 0.25) ** 2 + (0.9 - 0.75) ** 2)
-    orientation = 0.5 * ((0.9 - math.cos(0.6)) ** 2 + (0.5 - math.sin(0.6)) ** 2
-                         + (-0.6 - math.cos(4.0)) ** 2 + (-0.7 - math.sin(4.0)) ** 2)
+    orientation = 0.5 * (
+        (0.9 - math.cos(0.6)) ** 2
+        + (0.5 - math.sin(0.6)) ** 2
+        + (-0.6 - math.cos(4.0)) ** 2
+        + (-0.7 - math.sin(4.0)) ** 2
+    )
     confidence = 3.0 * ((0.8 - 1.0) ** 2 + (0.6 - 0.0) ** 2 + (0.5 - 0.5) ** 2 + 0.25 * (0.3 - 0.0) ** 2)
     assert terms["position"].item() == pytest.approx(position, rel=1e-5)
     assert terms["orientation"].item() == pytest.approx(orientation, rel=1e-5)
@@ -55,8 +65,7 @@ def test_loss_equals_the_hand_computed_value_cos_sin():
 
 
 def test_loss_equals_the_hand_computed_value_direct():
-    grid = torch.tensor([[[[0.4, 0.7, 0.2, 0.8], [0.1, 0.2, 3.0, 0.6]],
-                          [[0.5, 0.5, 1.0, 0.3], [0.2, 0.9, -1.0, 0.5]]]])
+    grid = torch.tensor([[[[0.4, 0.7, 0.2, 0.8], [0.1, 0.2, 3.0, 0.6]], [[0.5, 0.5, 1.0, 0.3], [0.2, 0.9, -1.0, 0.5]]]])
     terms = grasp_loss(grid, stack_targets([tiny_targets()]), "direct", WEIGHTS)
     orientation = 0.5 * ((0.2 - 0.3) ** 2 + (-1.0 - (2.0 - math.pi)) ** 2)
     assert terms["orientation"].item() == pytest.approx(orientation, rel=1e-5)
@@ -134,10 +143,15 @@ def test_binned_loss_equals_the_hand_computed_value(kind):
     targets = stack_targets([build_targets(PIXELS, THETAS, SUCCESSES, (4, 4), 2, angle_bins=2)])
     terms = grasp_loss(grid, targets, "cos_sin", weights, angle_bins=2)
     if kind == "squared":  # slots with trials: (0,0,1) rate 1, (0,1,1) rate 0, (1,1,0) rate 1/2; cell (1,0) empty
-        confidence = (0.9 - 1) ** 2 + 0.3 ** 2 + (0.7 - 0.5) ** 2 + 0.25 * (0.1 ** 2 + 0.4 ** 2)
+        confidence = (0.9 - 1) ** 2 + 0.3**2 + (0.7 - 0.5) ** 2 + 0.25 * (0.1**2 + 0.4**2)
     else:
-        confidence = (-math.log(0.9) - math.log(1 - 0.3) - math.log(0.7) - math.log(1 - 0.7)
-                      - 0.25 * (math.log(1 - 0.1) + math.log(1 - 0.4)))
+        confidence = (
+            -math.log(0.9)
+            - math.log(1 - 0.3)
+            - math.log(0.7)
+            - math.log(1 - 0.7)
+            - 0.25 * (math.log(1 - 0.1) + math.log(1 - 0.4))
+        )
     position = 2.0 * ((0.4 - 0.5) ** 2 + (0.7 - 0.5) ** 2 + (0.2 - 0.25) ** 2 + (0.9 - 0.75) ** 2)
     assert terms["confidence"].item() == pytest.approx(3.0 * confidence, rel=1e-5)
     assert terms["position"].item() == pytest.approx(position, rel=1e-5)

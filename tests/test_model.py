@@ -17,9 +17,8 @@ from learners.model.network import (
     GraspProposal,
     angle_bin_of,
     decode_grid,
-    dihedral_prediction,
-    prediction_to_proposals,
     pixel_to_cell,
+    prediction_to_proposals,
     preprocess_rgbd,
     proposals_to_actions,
 )
@@ -39,7 +38,9 @@ def test_preprocess_normalises_colour_and_depth_to_height_above_table():
     depth[2, 3] = 0.62  # 2 cm below it
     x = preprocess_rgbd(rgb, depth, depth_scale=0.05)
     assert x.shape == (1, 4, 6, 8) and x.dtype == torch.float32
-    np.testing.assert_allclose(x[0, :3, 0, 0].numpy(), [(1 - 0.5) / 0.25, (0 - 0.5) / 0.25, (128 / 255 - 0.5) / 0.25], atol=1e-6)
+    np.testing.assert_allclose(
+        x[0, :3, 0, 0].numpy(), [(1 - 0.5) / 0.25, (0 - 0.5) / 0.25, (128 / 255 - 0.5) / 0.25], atol=1e-6
+    )
     assert x[0, 3, 0, 0] == 0.0
     assert x[0, 3, 1, 2].item() == pytest.approx(1.0, rel=1e-5)
     assert x[0, 3, 2, 3].item() == pytest.approx(-0.4, rel=1e-4)
@@ -98,7 +99,9 @@ def test_angle_helpers():
 
 def test_forward_shapes_ranges_and_features():
     for encoding, k in (("cos_sin", 5), ("direct", 4)):
-        config = GraspNetConfig(image_size=(32, 48), grid_size=3, channels=(8, 16), fcc_hidden=(16, 16), theta_encoding=encoding)
+        config = GraspNetConfig(
+            image_size=(32, 48), grid_size=3, channels=(8, 16), fcc_hidden=(16, 16), theta_encoding=encoding
+        )
         model = GraspNet(config)
         x = torch.randn(2, 4, 32, 48)
         grid = model(x)
@@ -179,8 +182,9 @@ def test_checkpoint_round_trip_gives_bit_identical_predictions(tmp_path):
     model(random_images(8, seed=1))  # move the BatchNorm running statistics away from their init
     model.eval()
     x = random_images(3, seed=2)
-    path = save_checkpoint(tmp_path / "model.pt", model, history=[{"task": "a", "mode": "baseline"}],
-                           train_config={"lr": 1e-3})
+    path = save_checkpoint(
+        tmp_path / "model.pt", model, history=[{"task": "a", "mode": "baseline"}], train_config={"lr": 1e-3}
+    )
     state = load_checkpoint(path)  # weights_only: plain dicts only
     assert [record.to_dict() for record in state.history] == [{"task": "a", "mode": "baseline"}]
     assert state.train_config == {"lr": 1e-3} and state.ewc is None
@@ -197,10 +201,16 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
     other = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 24), fcc_hidden=(32,)))
     from learners.model.checkpoint import load_weights
 
-    with pytest.raises(ValueError, match=r"shape mismatches \[backbone\.6\.weight: checkpoint \(16, 16, 3, 3\) vs model \(24, 16, 3, 3\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"shape mismatches \[backbone\.6\.weight: checkpoint \(16, 16, 3, 3\) vs model \(24, 16, 3, 3\)",
+    ):
         load_weights(other, state.model_state)
     deeper = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32, 32)))
-    with pytest.raises(ValueError, match=r"missing keys \['head\.5\.bias', 'head\.5\.weight'\], shape mismatches \[head\.3\.weight: checkpoint \(80, 32\) vs model \(32, 32\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"missing keys \['head\.5\.bias', 'head\.5\.weight'\], shape mismatches \[head\.3\.weight: checkpoint \(80, 32\) vs model \(32, 32\)",
+    ):
         load_weights(deeper, state.model_state)
     with pytest.raises(ValueError, match="not a GraspNet checkpoint"):
         torch.save({"weights": 1}, tmp_path / "other.pt")
@@ -208,17 +218,18 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
 
 
 def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(tmp_path):
+    from store_helpers import STORE_ATTRS
+
     from grasp_env.store import write_dataset
     from grasp_env.testing import random_store_data
     from learners.model.checkpoint import CHECKPOINT_VERSION, CheckpointError
-
-    from store_helpers import STORE_ATTRS
 
     (tmp_path / "notes.txt").write_text("not a checkpoint\n")
     (tmp_path / "empty.pt").write_bytes(b"")
     torch.save(torch.nn.Linear(2, 2), tmp_path / "module.pt")  # a whole pickled module: loading it runs code
     write_dataset(tmp_path / "store.h5", *random_store_data(1), STORE_ATTRS)
     import zipfile
+
     with zipfile.ZipFile(tmp_path / "model.zip", "w") as archive:  # what an SB3 agent saves
         archive.writestr("policy.pth", b"x")
     torch.save({"weights": 1}, tmp_path / "state_dict.pt")
@@ -235,7 +246,7 @@ def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(t
         "model.zip": "it is a zip archive (an SB3 agent's model.zip?), not a torch file",
         "state_dict.pt": "it is a torch file holding a dict of keys ['weights']",
         "newer.pt": f"is a GraspNet checkpoint of version {CHECKPOINT_VERSION + 1}; this code reads version "
-                    f"{CHECKPOINT_VERSION}",
+        f"{CHECKPOINT_VERSION}",
         "truncated.pt": "is a truncated GraspNet checkpoint: it lacks ['model_state']",
         "other_config.pt": "its model config does not fit this version's GraspNetConfig (unknown keys ['kernel']",
     }
@@ -251,8 +262,9 @@ def test_a_file_that_is_not_a_checkpoint_is_named_so_and_never_loaded_unsafely(t
         load_checkpoint(tmp_path / "missing.pt")
 
 
-BINNED = GraspNetConfig(image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8,
-                        conv_dilations=(1, 2), angle_bins=4)
+BINNED = GraspNetConfig(
+    image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8, conv_dilations=(1, 2), angle_bins=4
+)
 
 
 def test_angle_bins_hold_both_ends_of_a_grasp_and_propose_their_centres():
@@ -302,11 +314,14 @@ def test_symmetrised_prediction_turns_and_mirrors_with_the_image(config):
     torch.testing.assert_close(turned.u, expect[1], atol=1e-4, rtol=0)
     torch.testing.assert_close(turned.v, n - expect[0], atol=1e-4, rtol=0)
     if bins:
-        torch.testing.assert_close(turned.confidence, expect[3][..., (torch.arange(bins) + bins // 2) % bins],
-                                   atol=1e-6, rtol=0)
+        torch.testing.assert_close(
+            turned.confidence, expect[3][..., (torch.arange(bins) + bins // 2) % bins], atol=1e-6, rtol=0
+        )
     else:
         torch.testing.assert_close(turned.confidence, expect[3], atol=1e-6, rtol=0)
-        torch.testing.assert_close(torch.cos(2 * turned.theta), torch.cos(2 * (expect[2] - math.pi / 2)), atol=1e-4, rtol=0)
+        torch.testing.assert_close(
+            torch.cos(2 * turned.theta), torch.cos(2 * (expect[2] - math.pi / 2)), atol=1e-4, rtol=0
+        )
     # a mirror image: cells mirror, u -> N - u, theta -> pi - theta
     mirrored = model.predict(torch.flip(x, dims=(-1,)), symmetries=True)
     flip = [torch.flip(t, dims=(2,)) for t in (base.u, base.v, base.theta, base.confidence)]
@@ -335,8 +350,16 @@ def test_spread_out_proposals_keep_their_distance_in_confidence_order():
 
 
 def test_angle_harmonics_give_each_cell_a_smooth_confidence_over_the_bins():
-    config = GraspNetConfig(image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8,
-                            conv_dilations=(1,), angle_bins=16, angle_harmonics=1)
+    config = GraspNetConfig(
+        image_size=(32, 32),
+        grid_size=8,
+        channels=(8, 16),
+        head="conv",
+        conv_width=8,
+        conv_dilations=(1,),
+        angle_bins=16,
+        angle_harmonics=1,
+    )
     torch.manual_seed(2)
     model = GraspNet(config).eval()
     x = random_images(1, config)

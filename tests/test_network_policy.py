@@ -9,13 +9,14 @@ import numpy as np
 import pytest
 import torch
 
-from grasp_env.conventions import action_to_pixel
 from grasp_env.collection.policies import QuasiRandomPolicy
+from grasp_env.conventions import action_to_pixel
 from learners.model.network import GraspNet, GraspNetConfig, proposals_to_actions
 from learners.training.policy import NetworkPolicy
 
-CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8,
-                        conv_dilations=(1, 2), angle_bins=4)
+CONFIG = GraspNetConfig(
+    image_size=(32, 32), grid_size=8, channels=(8, 16), head="conv", conv_width=8, conv_dilations=(1, 2), angle_bins=4
+)
 
 
 def scene() -> tuple[np.ndarray, dict]:
@@ -29,8 +30,11 @@ def scene() -> tuple[np.ndarray, dict]:
     depth[12:20, 10:22] -= 0.02
     rgb = np.full((size, size, 3), (186, 162, 124), dtype=np.uint8)
     observation = np.concatenate([rgb, np.zeros((size, size, 1), np.uint8)], axis=-1)
-    return observation, {"depth": depth, "intrinsics": np.array([[f, 0, 16], [0, f, 16], [0, 0, 1.0]]),
-                         "extrinsics": extrinsics}
+    return observation, {
+        "depth": depth,
+        "intrinsics": np.array([[f, 0, 16], [0, f, 16], [0, 0, 1.0]]),
+        "extrinsics": extrinsics,
+    }
 
 
 @pytest.fixture(scope="module")
@@ -88,8 +92,15 @@ def test_policy_survives_pickling_for_worker_processes(checkpoint):
     np.testing.assert_array_equal(np.array(a), np.array(b))
 
 
-@pytest.mark.parametrize("kwargs, match", [({"top_m": 0}, "top_m"), ({"temperature": 0.0}, "temperature"),
-                                           ({"explore": 1.5}, "explore"), ({"jitter": "pixel"}, "jitter")])
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        ({"top_m": 0}, "top_m"),
+        ({"temperature": 0.0}, "temperature"),
+        ({"explore": 1.5}, "explore"),
+        ({"jitter": "pixel"}, "jitter"),
+    ],
+)
 def test_bad_settings_are_rejected(checkpoint, kwargs, match):
     with pytest.raises(ValueError, match=match):
         NetworkPolicy(checkpoint, **kwargs)

@@ -8,12 +8,19 @@ import math
 import numpy as np
 import pybullet
 import pytest
+from object_helpers import (
+    BLOCK_OBJ,
+    PYBULLET_ANGLE_PRECISION,
+    PYBULLET_POSITION_PRECISION,
+    compound_spec,
+    object_pose_after_settling,
+    pybullet_rotation,
+    tilt,
+)
 from pybullet_utils.bullet_client import BulletClient
 
 from grasp_env import objects as O
 from grasp_env.sim.transforms import quaternion_to_matrix
-from object_helpers import (BLOCK_OBJ, PYBULLET_ANGLE_PRECISION, PYBULLET_POSITION_PRECISION, compound_spec,
-                            object_pose_after_settling, pybullet_rotation, tilt)
 
 
 @pytest.mark.parametrize("name", O.object_names())
@@ -25,8 +32,9 @@ def test_pybullet_uses_the_computed_mass_com_and_inertia(table_world, name):
     info = table_world.getDynamicsInfo(body, -1)
     assert info[0] == pytest.approx(props.mass)
     assert info[1] == pytest.approx(spec.lateral_friction)
-    assert (info[6], info[7], info[5]) == pytest.approx((spec.rolling_friction, spec.spinning_friction,
-                                                         spec.restitution))
+    assert (info[6], info[7], info[5]) == pytest.approx(
+        (spec.rolling_friction, spec.spinning_friction, spec.restitution)
+    )
     r_yaw = pybullet_rotation((0, 0, yaw))
     com_world, com_orn = table_world.getBasePositionAndOrientation(body)
     np.testing.assert_allclose(com_world, position + r_yaw @ props.com, atol=PYBULLET_POSITION_PRECISION)
@@ -93,8 +101,7 @@ def test_world_vertices_bound_the_body(table_world):
         if name in ("bar", "modified_box"):
             np.testing.assert_allclose(vertices.min(axis=0), lo, atol=1e-6)
             np.testing.assert_allclose(vertices.max(axis=0), hi, atol=1e-6)
-        np.testing.assert_allclose(O.world_vertices(spec, position, 0.6), vertices,
-                                   atol=0.2 * PYBULLET_ANGLE_PRECISION)
+        np.testing.assert_allclose(O.world_vertices(spec, position, 0.6), vertices, atol=0.2 * PYBULLET_ANGLE_PRECISION)
         table_world.removeBody(body)
 
 
@@ -104,12 +111,14 @@ def test_reset_object_pose_round_trips(table_world):
     O.reset_object_pose(table_world, body, spec, (0.1, 0.2, 0.0), 1.3)
     position, orn = O.get_object_pose(table_world, body, spec)
     np.testing.assert_allclose(position, [0.1, 0.2, 0.0], atol=PYBULLET_POSITION_PRECISION)
-    np.testing.assert_allclose(quaternion_to_matrix(orn), pybullet_rotation((0, 0, 1.3)),
-                               atol=PYBULLET_ANGLE_PRECISION)
+    np.testing.assert_allclose(quaternion_to_matrix(orn), pybullet_rotation((0, 0, 1.3)), atol=PYBULLET_ANGLE_PRECISION)
     quaternion = pybullet.getQuaternionFromEuler((0.1, 0.2, 0.3))
     O.reset_object_pose(table_world, body, spec, (0.0, 0.0, 0.2), quaternion)
-    np.testing.assert_allclose(quaternion_to_matrix(O.get_object_pose(table_world, body, spec)[1]),
-                               pybullet_rotation((0.1, 0.2, 0.3)), atol=PYBULLET_ANGLE_PRECISION)
+    np.testing.assert_allclose(
+        quaternion_to_matrix(O.get_object_pose(table_world, body, spec)[1]),
+        pybullet_rotation((0.1, 0.2, 0.3)),
+        atol=PYBULLET_ANGLE_PRECISION,
+    )
 
 
 def test_recreating_bodies_reuses_shapes_and_leaves_no_bodies(table_world):
@@ -131,6 +140,7 @@ def test_recreating_bodies_reuses_shapes_and_leaves_no_bodies(table_world):
 
 def test_fresh_bodies_are_independent_of_history():
     """The same object created at the same pose moves identically whatever the client did before."""
+
     def trajectory(history: bool) -> list:
         client = BulletClient(connection_mode=pybullet.DIRECT)
         client.setGravity(0, 0, -9.81)

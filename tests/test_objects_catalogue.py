@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from object_helpers import inside
 
 from grasp_env import objects as O
-from object_helpers import inside
 
 
 def test_axis_aligned_objects_keep_their_axes_as_principal_axes():
@@ -63,7 +63,7 @@ def test_builtin_colours_are_distinct():
         main[name] = np.array(max(volumes, key=volumes.get)[:3])
     names = list(main)
     for i, a in enumerate(names):
-        for b in names[i + 1:]:
+        for b in names[i + 1 :]:
             assert np.abs(main[a] - main[b]).max() > 0.15, (a, b)
 
 

@@ -10,12 +10,12 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from object_helpers import BLOCK_OBJ, MALLET_URDF
 
 from grasp_env import objects as O
 from grasp_env.conventions import ENV_ID
 from grasp_env.errors import UserError
 from grasp_env.objects import fit as F
-from object_helpers import BLOCK_OBJ, MALLET_URDF
 
 
 def box_obj(path: Path, size: tuple[float, float, float]) -> Path:
@@ -43,9 +43,14 @@ def test_the_workspace_is_the_envs():
 
 def test_built_in_objects_fit_with_their_known_narrowest_grasp():
     expected = {  # m: what the open jaws straddle at best
-        "bar": 0.025, "box": 0.050, "cylinder": 0.060, "t_shape": 0.030, "hammer": 0.030, "cup": 0.015,
+        "bar": 0.025,
+        "box": 0.050,
+        "cylinder": 0.060,
+        "t_shape": 0.030,
+        "hammer": 0.030,
+        "cup": 0.015,
         # the ball's slice at the fingertips, GRASP_DEPTH below its top
-        "sphere": 2.0 * math.sqrt(0.0325 ** 2 - (0.0325 - O.GRASP_DEPTH) ** 2),
+        "sphere": 2.0 * math.sqrt(0.0325**2 - (0.0325 - O.GRASP_DEPTH) ** 2),
     }
     for name in O.object_names():
         fit = O.check_fit(O.get_object_spec(name))
@@ -56,33 +61,54 @@ def test_built_in_objects_fit_with_their_known_narrowest_grasp():
 
 def test_a_1m_cube_is_refused_with_its_figures(tmp_path):
     cube = box_obj(tmp_path / "cube.obj", (1.0, 1.0, 1.0))
-    with pytest.raises(UserError, match=r"object 'cube' does not fit the workspace: it is 1\.000 m tall; the depth "
-                                         r"channel reaches 0\.30 m above the table; its footprint \(1\.000 m x 1\.000 "
-                                         r"m\) reaches 0\.707 m from its centre; .* at most 0\.0[0-9]+ m to stay in "
-                                         r"the camera's view; its narrowest cross-section within the grasp depth is "
-                                         r"1000 mm wide; the jaws open 85 mm"):
+    with pytest.raises(
+        UserError,
+        match=r"object 'cube' does not fit the workspace: it is 1\.000 m tall; the depth "
+        r"channel reaches 0\.30 m above the table; its footprint \(1\.000 m x 1\.000 "
+        r"m\) reaches 0\.707 m from its centre; .* at most 0\.0[0-9]+ m to stay in "
+        r"the camera's view; its narrowest cross-section within the grasp depth is "
+        r"1000 mm wide; the jaws open 85 mm",
+    ):
         O.load_user_object(cube)
 
 
 def test_scale_1000_is_refused_by_the_env_and_the_resolver(tmp_path):
     entry = {"path": str(BLOCK_OBJ), "scale": 1000}
-    with pytest.raises(ValueError, match=r"'example_block' does not fit the workspace: it is 100\.000 m tall.* "
-                                         r"\(scale 1000\)"):
+    with pytest.raises(
+        ValueError,
+        match=r"'example_block' does not fit the workspace: it is 100\.000 m tall.* "
+        r"\(scale 1000\)",
+    ):
         O.resolve_objects(entry)
     with pytest.raises(ValueError, match="does not fit the workspace"):
         gym.make(ENV_ID, objects=[entry])
 
 
-@pytest.mark.parametrize("size, mass, problem", [
-    ((0.12, 0.12, 0.02), None, r"its narrowest cross-section within the grasp depth is 12\d mm wide; the jaws open "
-                               r"85 mm$"),
-    ((0.04, 0.04, 0.002), None, r"it is 2\.0 mm tall; the camera sees objects from 8 mm up \(lower surfaces pass "
-                                r"for the table\); no part of it can be taken between the jaws"),  # below the tips
-    ((0.04, 0.04, 0.05), 50.0, r"it weighs 50\.00 kg; the jaws' friction holds at most 8\.2 kg$"),
-    ((0.14, 0.04, 0.25), None, r"its footprint \(0\.140 m x 0\.040 m\) reaches 0\.073 m from its centre; dropped "
-                               r"0\.080 m off the view centre it must reach at most 0\.044 m to stay in the camera's "
-                               r"view$"),
-])
+@pytest.mark.parametrize(
+    "size, mass, problem",
+    [
+        (
+            (0.12, 0.12, 0.02),
+            None,
+            r"its narrowest cross-section within the grasp depth is 12\d mm wide; the jaws open "
+            r"85 mm$",
+        ),
+        (
+            (0.04, 0.04, 0.002),
+            None,
+            r"it is 2\.0 mm tall; the camera sees objects from 8 mm up \(lower surfaces pass "
+            r"for the table\); no part of it can be taken between the jaws",
+        ),  # below the tips
+        ((0.04, 0.04, 0.05), 50.0, r"it weighs 50\.00 kg; the jaws' friction holds at most 8\.2 kg$"),
+        (
+            (0.14, 0.04, 0.25),
+            None,
+            r"its footprint \(0\.140 m x 0\.040 m\) reaches 0\.073 m from its centre; dropped "
+            r"0\.080 m off the view centre it must reach at most 0\.044 m to stay in the camera's "
+            r"view$",
+        ),
+    ],
+)
 def test_each_limit_is_named_alone(tmp_path, size, mass, problem):
     path = box_obj(tmp_path / "thing.obj", size)
     with pytest.raises(ValueError, match=r"'thing' does not fit the workspace: " + problem) as error:
@@ -104,8 +130,9 @@ def box_faces(corner: tuple[float, float, float], size: tuple[float, float, floa
     (x0, y0, z0), (dx, dy, dz) = corner, size
     corners = [(x0 + i * dx, y0 + j * dy, z0 + k * dz) for k in (0, 1) for i, j in ((0, 0), (1, 0), (1, 1), (0, 1))]
     faces = [(1, 4, 3, 2), (5, 6, 7, 8), (1, 2, 6, 5), (2, 3, 7, 6), (3, 4, 8, 7), (4, 1, 5, 8)]
-    return "".join(f"v {a} {b} {c}\n" for a, b, c in corners) + \
-        "".join("f " + " ".join(str(first - 1 + i) for i in face) + "\n" for face in faces)
+    return "".join(f"v {a} {b} {c}\n" for a, b, c in corners) + "".join(
+        "f " + " ".join(str(first - 1 + i) for i in face) + "\n" for face in faces
+    )
 
 
 def mesh_urdf(path: Path, mesh: str, scale: str = "1 1 1", rpy: str = "0 0 0") -> Path:
@@ -121,8 +148,12 @@ def mesh_urdf(path: Path, mesh: str, scale: str = "1 1 1", rpy: str = "0 0 0") -
 def plate_with_post(folder: Path) -> Path:
     """A 100 x 100 x 10 mm plate with a 20 x 20 x 30 mm post on its middle, as two OBJ objects (pybullet makes
     one convex hull of each), in a URDF: its bounding box is 100 mm wide, its top 20 mm."""
-    (folder / "plate_post.obj").write_text("o plate\n" + box_faces((-0.05, -0.05, 0.0), (0.1, 0.1, 0.01), 1)
-                                           + "o post\n" + box_faces((-0.01, -0.01, 0.01), (0.02, 0.02, 0.03), 9))
+    (folder / "plate_post.obj").write_text(
+        "o plate\n"
+        + box_faces((-0.05, -0.05, 0.0), (0.1, 0.1, 0.01), 1)
+        + "o post\n"
+        + box_faces((-0.01, -0.01, 0.01), (0.02, 0.02, 0.03), 9)
+    )
     return mesh_urdf(folder / "plate_post.urdf", "plate_post.obj")
 
 
@@ -135,8 +166,11 @@ def test_a_urdf_is_measured_by_its_collision_meshes_not_its_bounding_box(tmp_pat
     assert 0.100 <= fit.size[0] <= 0.105 and 0.100 <= fit.size[1] <= 0.105
 
     (tmp_path / "cube.obj").write_text(box_faces((-0.05, -0.05, -0.05), (0.1, 0.1, 0.1), 1))
-    with pytest.raises(UserError, match=r"object 'cube' does not fit the workspace: .*its narrowest cross-section "
-                                        r"within the grasp depth is 10\d mm wide; the jaws open 85 mm"):
+    with pytest.raises(
+        UserError,
+        match=r"object 'cube' does not fit the workspace: .*its narrowest cross-section "
+        r"within the grasp depth is 10\d mm wide; the jaws open 85 mm",
+    ):
         O.load_user_object(mesh_urdf(tmp_path / "cube.urdf", "cube.obj"))
 
 
@@ -162,8 +196,11 @@ def test_a_urdf_is_measured_where_it_comes_to_rest(tmp_path):
     # stands, but placed on the table it falls flat
     (tmp_path / "plate.obj").write_text(box_faces((-0.05, -0.006, -0.05), (0.1, 0.012, 0.1), 1))
     path = mesh_urdf(tmp_path / "leaning_plate.urdf", "plate.obj", rpy="0.2618 0 0")
-    with pytest.raises(UserError, match=r"narrowest cross-section within the grasp depth "
-                                        r"is 1\d\d mm wide"):
+    with pytest.raises(
+        UserError,
+        match=r"narrowest cross-section within the grasp depth "
+        r"is 1\d\d mm wide",
+    ):
         O.load_user_object(path)
 
 

@@ -10,11 +10,11 @@ import sys
 
 import numpy as np
 import pytest
+from object_helpers import density_of, inside, solid_points, tilt
 
 from grasp_env import objects as O
 from grasp_env.objects import generated as G
 from grasp_env.objects.fit import view_half_width
-from object_helpers import density_of, inside, solid_points, tilt
 
 EVAL_COUNT = G.DEFAULT_COUNTS["eval"]
 
@@ -38,13 +38,23 @@ def test_family_strings_and_dicts_name_their_objects():
     assert single is O.resolve_objects("generated:7:2")[1]  # a name alone is that object
     assert single.category == "generated" and single.key == single.name == "gen_s7_001"
     assert not any(name.startswith(G.PREFIX) for name in O.object_names())  # never a built-in's name
-    for bad in ("generated:foo", "generated:7", "generated:train:0", "generated:eval:2:3",
-                {"generated": 7}, {"generated": "eval", "mass_offset": 0.123}, {"generated": "test"},
-                {"generated": 7, "count": 2, "colour": "red"}):
+    for bad in (
+        "generated:foo",
+        "generated:7",
+        "generated:train:0",
+        "generated:eval:2:3",
+        {"generated": 7},
+        {"generated": "eval", "mass_offset": 0.123},
+        {"generated": "test"},
+        {"generated": 7, "count": 2, "colour": "red"},
+    ):
         with pytest.raises(ValueError, match="generated|mass_offset|count|stream|seed"):
             O.resolve_objects(bad)
-    with pytest.raises(ValueError, match=r"unknown object 'gen_eval_x'.*generated families: generated, "
-                                         r"generated:train\[:<count>\]"):
+    with pytest.raises(
+        ValueError,
+        match=r"unknown object 'gen_eval_x'.*generated families: generated, "
+        r"generated:train\[:<count>\]",
+    ):
         O.resolve_objects("gen_eval_x")
 
 
@@ -58,12 +68,15 @@ def test_the_same_name_makes_the_same_object_in_any_process():
         assert a.mass == b.mass
         np.testing.assert_array_equal(a.mass_properties.com, b.mass_properties.com)
         np.testing.assert_array_equal(a.mass_properties.inertia, b.mass_properties.inertia)
-    code = ("import sys; from grasp_env.objects import generated_object as g; o = g(sys.argv[1]); "
-            "print(repr((o.primitives, o.ballast, o.mass_properties.inertia.tolist())))")
+    code = (
+        "import sys; from grasp_env.objects import generated_object as g; o = g(sys.argv[1]); "
+        "print(repr((o.primitives, o.ballast, o.mass_properties.inertia.tolist())))"
+    )
     done = subprocess.run([sys.executable, "-c", code, "gen_eval_001"], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr[-2000:]
-    assert done.stdout.strip().splitlines()[-1] == repr((first[1].primitives, first[1].ballast,
-                                                         first[1].mass_properties.inertia.tolist()))
+    assert done.stdout.strip().splitlines()[-1] == repr(
+        (first[1].primitives, first[1].ballast, first[1].mass_properties.inertia.tolist())
+    )
 
 
 def test_train_eval_and_custom_families_share_no_object():
@@ -133,7 +146,7 @@ def test_centres_of_mass_are_where_the_family_puts_them(table_world):
         masses, centres = [], []
         for part in obj.primitives:
             inner = points[inside(part, points)]
-            masses.append(density_of(part) * len(inner) * 0.002 ** 3)
+            masses.append(density_of(part) * len(inner) * 0.002**3)
             centres.append(inner.mean(axis=0))
         masses += [b.total_mass for b in obj.ballast]
         centres += [np.asarray(b.position) for b in obj.ballast]
@@ -143,8 +156,9 @@ def test_centres_of_mass_are_where_the_family_puts_them(table_world):
         body = O.create_object_body(table_world, obj, (0.0, 0.0, 0.0), 0.0)
         assert table_world.getDynamicsInfo(body, -1)[0] == pytest.approx(obj.mass)
         assert len(table_world.getCollisionShapeData(body, -1)) == len(obj.primitives)
-        np.testing.assert_allclose(table_world.getBasePositionAndOrientation(body)[0], obj.mass_properties.com,
-                                   atol=1e-6)
+        np.testing.assert_allclose(
+            table_world.getBasePositionAndOrientation(body)[0], obj.mass_properties.com, atol=1e-6
+        )
     for obj in hard:
         assert 0.7 - 1e-9 <= O.mass_offset_of(obj) <= 0.85 + 1e-9 and obj.mass >= 0.5 and not obj.ballast
     assert len(weighted.ballast) == 1 and O.mass_offset_of(weighted) > 0.1

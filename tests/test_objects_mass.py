@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
+from object_helpers import BLOCK_OBJ, compound_spec, density_of, inside, pybullet_rotation
 
 from grasp_env import objects as O
-from object_helpers import BLOCK_OBJ, compound_spec, density_of, inside, pybullet_rotation
 
 
 def test_box_cylinder_sphere_closed_forms():
@@ -17,17 +17,22 @@ def test_box_cylinder_sphere_closed_forms():
     box = O.Box(size=(a, b, c), density=rho).mass_properties()
     m = rho * a * b * c
     assert box.mass == pytest.approx(m)
-    np.testing.assert_allclose(np.diag(box.inertia), m / 12 * np.array([b*b + c*c, a*a + c*c, a*a + b*b]), rtol=1e-12)
+    np.testing.assert_allclose(
+        np.diag(box.inertia), m / 12 * np.array([b * b + c * c, a * a + c * c, a * a + b * b]), rtol=1e-12
+    )
 
     r, h = 0.02, 0.07
     cyl = O.Cylinder(radius=r, height=h, mass=0.3).mass_properties()
-    np.testing.assert_allclose(np.diag(cyl.inertia), 0.3 * np.array([(3*r*r + h*h) / 12, (3*r*r + h*h) / 12, r*r / 2]),
-                               rtol=1e-12)
+    np.testing.assert_allclose(
+        np.diag(cyl.inertia),
+        0.3 * np.array([(3 * r * r + h * h) / 12, (3 * r * r + h * h) / 12, r * r / 2]),
+        rtol=1e-12,
+    )
 
     sph = O.Sphere(radius=0.03, density=rho).mass_properties()
-    m = rho * 4 / 3 * math.pi * 0.03 ** 3
+    m = rho * 4 / 3 * math.pi * 0.03**3
     assert sph.mass == pytest.approx(m)
-    np.testing.assert_allclose(sph.inertia, np.eye(3) * 0.4 * m * 0.03 ** 2, rtol=1e-12)
+    np.testing.assert_allclose(sph.inertia, np.eye(3) * 0.4 * m * 0.03**2, rtol=1e-12)
 
 
 def test_equilateral_triangular_prism_closed_form():
@@ -54,9 +59,10 @@ def test_rotated_box_and_parallel_axis():
     np.testing.assert_allclose(axes @ np.diag(body.principal_moments) @ axes.T, body.inertia, atol=1e-15)
     # two point-like spheres at +-d along x: I_yy = I_zz = 2 (2/5 m r^2 + m d^2), I_xx = 2 (2/5 m r^2)
     m, rad, d = 0.5, 0.001, 0.1
-    pair = O.MassProperties.combine([O.Sphere(radius=rad, mass=m, position=(s * d, 0, 0)).mass_properties()
-                                     for s in (-1, 1)])
-    j = 0.4 * m * rad ** 2
+    pair = O.MassProperties.combine(
+        [O.Sphere(radius=rad, mass=m, position=(s * d, 0, 0)).mass_properties() for s in (-1, 1)]
+    )
+    j = 0.4 * m * rad**2
     np.testing.assert_allclose(pair.com, 0.0, atol=1e-15)
     np.testing.assert_allclose(np.diag(pair.inertia), [2 * j, 2 * (j + m * d * d), 2 * (j + m * d * d)], rtol=1e-12)
 
@@ -109,8 +115,10 @@ def test_non_convex_mesh_integral(tmp_path):
     profile = [(0, 0), (0.2, 0), (0.2, 0.1), (0.1, 0.1), (0.1, 0.2), (0, 0.2)]  # in (x, z), counter-clockwise
     lines = [f"v {x} {y} {z}" for y in (0.0, 0.1) for x, z in profile]
     n = len(profile)
-    faces = ["f " + " ".join(str(i + 1) for i in (0, 1, 2, 3, 4, 5)),  # y = 0 side, facing -y
-             "f " + " ".join(str(n + i + 1) for i in (5, 4, 3, 2, 1, 0))]
+    faces = [
+        "f " + " ".join(str(i + 1) for i in (0, 1, 2, 3, 4, 5)),  # y = 0 side, facing -y
+        "f " + " ".join(str(n + i + 1) for i in (5, 4, 3, 2, 1, 0)),
+    ]
     for i in range(n):
         j = (i + 1) % n
         faces.append(f"f {i + 1} {n + i + 1} {n + j + 1} {j + 1}")
@@ -123,16 +131,22 @@ def test_non_convex_mesh_integral(tmp_path):
 
 
 def test_every_primitive_mesh_is_closed_and_encloses_its_volume():
-    parts = [O.Box(size=(0.1, 0.04, 0.03), rpy=(0.3, -0.2, 0.7), position=(0.01, 0.0, 0.02), density=700.0),
-             O.Cylinder(radius=0.02, height=0.06, rpy=(1.0, 0.2, 0.0), density=700.0),
-             O.Sphere(radius=0.025, position=(0.0, 0.08, 0.03), density=700.0),
-             O.Prism(vertices=((0.0, 0.0), (0.05, 0.0), (0.01, 0.04)), height=0.02, density=700.0)]
+    parts = [
+        O.Box(size=(0.1, 0.04, 0.03), rpy=(0.3, -0.2, 0.7), position=(0.01, 0.0, 0.02), density=700.0),
+        O.Cylinder(radius=0.02, height=0.06, rpy=(1.0, 0.2, 0.0), density=700.0),
+        O.Sphere(radius=0.025, position=(0.0, 0.08, 0.03), density=700.0),
+        O.Prism(vertices=((0.0, 0.0), (0.05, 0.0), (0.01, 0.04)), height=0.02, density=700.0),
+    ]
     for part in parts:
         vertices, triangles = part.mesh()
         assert O.is_closed_mesh(triangles)
         props = O.mesh_mass_properties(vertices, triangles, 1.0)
-        volume = np.einsum("ij,ij->i", vertices[triangles[:, 0]],
-                           np.cross(vertices[triangles[:, 1]], vertices[triangles[:, 2]])).sum() / 6.0
+        volume = (
+            np.einsum(
+                "ij,ij->i", vertices[triangles[:, 0]], np.cross(vertices[triangles[:, 1]], vertices[triangles[:, 2]])
+            ).sum()
+            / 6.0
+        )
         # polygons of 32 sides inside the round surfaces: at most 2 % less volume
         assert part.volume * 0.98 <= volume <= part.volume * (1 + 1e-12), type(part).__name__
         np.testing.assert_allclose(props.com, part.mass_properties().com, atol=1e-12)
@@ -161,6 +175,6 @@ def test_a_superquadric_ellipsoid_cut_flat_encloses_the_analytic_volume():
     a, b, c, cut = 0.05, 0.03, 0.02, 0.5
     vertices, triangles = superquadric_mesh((a, b, c), (1.0, 1.0), cut, segments=48, rings=24)
     mesh = O.ConvexMesh(vertices=vertices, triangles=triangles, density=1000.0)
-    exact = math.pi * a * b * c * ((1 + cut) - (1 + cut ** 3) / 3)  # the ellipsoid above z = -cut * c
+    exact = math.pi * a * b * c * ((1 + cut) - (1 + cut**3) / 3)  # the ellipsoid above z = -cut * c
     assert 0.97 * exact <= mesh.volume <= exact
     assert vertices[:, 2].min() == pytest.approx(-cut * c) and vertices[:, 2].max() == pytest.approx(c)

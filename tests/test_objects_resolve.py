@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
+from object_helpers import BLOCK_OBJ, MALLET_URDF
 
 from grasp_env import objects as O
-from object_helpers import BLOCK_OBJ, MALLET_URDF
 
 
 def test_resolve_names_sets_and_lists():

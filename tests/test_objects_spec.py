@@ -38,8 +38,13 @@ def test_ballast_adds_mass_but_must_lie_inside_the_object():
     spec = O.ObjectSpec(name="weighted", category="generated", primitives=shell, ballast=(weight,))
     assert spec.mass == pytest.approx(shell[0].total_mass + 0.2)
     assert spec.mass_properties.com[0] == pytest.approx(0.2 * 0.04 / spec.mass)
-    np.testing.assert_array_equal(spec.vertices, O.ObjectSpec(name="plain", category="simple",
-                                                              primitives=shell).vertices)  # no shape of its own
+    np.testing.assert_array_equal(
+        spec.vertices, O.ObjectSpec(name="plain", category="simple", primitives=shell).vertices
+    )  # no shape of its own
     with pytest.raises(ValueError, match="ballast at .* reaches outside the object's bounding box"):
-        O.ObjectSpec(name="leaky", category="generated", primitives=shell,
-                     ballast=(O.Sphere(radius=0.005, position=(0.06, 0.0, 0.015), mass=0.2),))
+        O.ObjectSpec(
+            name="leaky",
+            category="generated",
+            primitives=shell,
+            ballast=(O.Sphere(radius=0.005, position=(0.06, 0.0, 0.015), mass=0.2),),
+        )

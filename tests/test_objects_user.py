@@ -6,15 +6,16 @@ import math
 
 import numpy as np
 import pytest
+from object_helpers import BLOCK_OBJ, MALLET_URDF, object_pose_after_settling, tilt
 
 from grasp_env import objects as O
 from grasp_env.errors import UserError
-from object_helpers import BLOCK_OBJ, MALLET_URDF, object_pose_after_settling, tilt
 
 
 def test_user_obj_loads_with_its_mass_and_rests_on_the_table(table_world):
-    default, custom = O.resolve_objects([str(BLOCK_OBJ), {"path": BLOCK_OBJ, "mass": 0.35, "scale": 0.8,
-                                                          "name": "small", "friction": 0.9}])
+    default, custom = O.resolve_objects(
+        [str(BLOCK_OBJ), {"path": BLOCK_OBJ, "mass": 0.35, "scale": 0.8, "name": "small", "friction": 0.9}]
+    )
     assert default.mass == pytest.approx(O.DEFAULT_USER_MASS)
     assert custom.mass == pytest.approx(0.35)
     np.testing.assert_allclose(custom.aabb[0], [-0.016, -0.016, 0.0], atol=1e-12)
@@ -72,12 +73,15 @@ def urdf_with(path, collision: str):
     return path
 
 
-@pytest.mark.parametrize("text, problem", [
-    (ONE_FACE, r"needs at least 4 vertices, found 3"),
-    (FLAT, r"the mesh has no volume: the 4 vertices of its 2 faces lie in one plane"),
-    (ONE_FACE_OF_FOUR, r"the mesh has no volume: the 3 vertices of its 1 face lie in one plane"),
-    (NO_FACES, r"the mesh has no faces"),
-])
+@pytest.mark.parametrize(
+    "text, problem",
+    [
+        (ONE_FACE, r"needs at least 4 vertices, found 3"),
+        (FLAT, r"the mesh has no volume: the 4 vertices of its 2 faces lie in one plane"),
+        (ONE_FACE_OF_FOUR, r"the mesh has no volume: the 3 vertices of its 1 face lie in one plane"),
+        (NO_FACES, r"the mesh has no faces"),
+    ],
+)
 def test_an_obj_that_cannot_be_a_solid_is_refused_naming_the_file(tmp_path, text, problem):
     path = tmp_path / "sheet.obj"
     path.write_text(text)
@@ -87,26 +91,52 @@ def test_an_obj_that_cannot_be_a_solid_is_refused_naming_the_file(tmp_path, text
     assert not any(word in str(error.value) for word in NUMPY_OR_CONVERSION)
 
 
-@pytest.mark.parametrize("mesh, geometry, problem", [
-    (ONE_FACE, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* needs at least 4 vertices"),
-    (FLAT, '<mesh filename="m.obj" scale="1 1 1"/>', r"the collision mesh 'm\.obj': .* the mesh has no volume"),
-    (ONE_FACE_OF_FOUR, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* the mesh has no volume"),
-    (NO_FACES, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* the mesh has no faces"),
-    # pybullet reads a scale it cannot parse as 0 (with a warning): an object of collision margins
-    (None, '<mesh filename="m.obj" scale="abc"/>', r"the collision mesh 'm\.obj' has scale='abc'; it must be 1 or "
-                                                   r"3 non-zero numbers"),
-    (None, '<mesh filename="m.obj" scale="0.01 0 0.01"/>', r"has scale='0\.01 0 0\.01'; it must be 1 or 3 non-zero"),
-    (None, '<box size="0.05 abc 0.05"/>', r"a collision <box> has size='0\.05 abc 0\.05'; it must be 3 positive "
-                                          r"numbers"),
-    (None, '<cylinder radius="0.02" length="-1"/>', r"a collision <cylinder> has length='-1'; it must be 1 positive "
-                                                    r"number"),
-    (None, '<mesh filename="missing.obj"/>', r"pybullet cannot load .* \(mesh files not found next to it: "
-                                             r"\['missing\.obj'\]\)"),
-])
+@pytest.mark.parametrize(
+    "mesh, geometry, problem",
+    [
+        (ONE_FACE, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* needs at least 4 vertices"),
+        (FLAT, '<mesh filename="m.obj" scale="1 1 1"/>', r"the collision mesh 'm\.obj': .* the mesh has no volume"),
+        (ONE_FACE_OF_FOUR, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* the mesh has no volume"),
+        (NO_FACES, '<mesh filename="m.obj"/>', r"the collision mesh 'm\.obj': .* the mesh has no faces"),
+        # pybullet reads a scale it cannot parse as 0 (with a warning): an object of collision margins
+        (
+            None,
+            '<mesh filename="m.obj" scale="abc"/>',
+            r"the collision mesh 'm\.obj' has scale='abc'; it must be 1 or "
+            r"3 non-zero numbers",
+        ),
+        (
+            None,
+            '<mesh filename="m.obj" scale="0.01 0 0.01"/>',
+            r"has scale='0\.01 0 0\.01'; it must be 1 or 3 non-zero",
+        ),
+        (
+            None,
+            '<box size="0.05 abc 0.05"/>',
+            r"a collision <box> has size='0\.05 abc 0\.05'; it must be 3 positive "
+            r"numbers",
+        ),
+        (
+            None,
+            '<cylinder radius="0.02" length="-1"/>',
+            r"a collision <cylinder> has length='-1'; it must be 1 positive "
+            r"number",
+        ),
+        (
+            None,
+            '<mesh filename="missing.obj"/>',
+            r"pybullet cannot load .* \(mesh files not found next to it: "
+            r"\['missing\.obj'\]\)",
+        ),
+    ],
+)
 def test_a_urdf_whose_geometry_cannot_work_is_refused_naming_the_file(tmp_path, mesh, geometry, problem):
-    (tmp_path / "m.obj").write_text(mesh or "o block\n" + "".join(
-        f"v {x} {y} {z}\n" for z in (0, 0.04) for x, y in ((0, 0), (0.03, 0), (0.03, 0.03), (0, 0.03)))
-        + "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n")
+    (tmp_path / "m.obj").write_text(
+        mesh
+        or "o block\n"
+        + "".join(f"v {x} {y} {z}\n" for z in (0, 0.04) for x, y in ((0, 0), (0.03, 0), (0.03, 0.03), (0, 0.03)))
+        + "f 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 2 3 7 6\nf 3 4 8 7\nf 4 1 5 8\n"
+    )
     path = urdf_with(tmp_path / "thing.urdf", geometry)
     with pytest.raises(UserError, match=problem) as error:
         O.load_user_object(path)
@@ -114,10 +144,11 @@ def test_a_urdf_whose_geometry_cannot_work_is_refused_naming_the_file(tmp_path, 
     assert not any(word in str(error.value) for word in NUMPY_OR_CONVERSION)
 
 
-@pytest.mark.parametrize("argument", [{"scale": "abc"}, {"mass": "abc"}, {"friction": "x"}, {"scale": -2.0},
-                                      {"rgba": "red"}])
+@pytest.mark.parametrize(
+    "argument", [{"scale": "abc"}, {"mass": "abc"}, {"friction": "x"}, {"scale": -2.0}, {"rgba": "red"}]
+)
 def test_a_loading_argument_that_is_no_number_is_refused_naming_the_file(argument):
-    (name, value), = argument.items()
+    ((name, value),) = argument.items()
     with pytest.raises(UserError, match=rf"example_block\.obj'.*{name} must be .*{value!r}") as error:
         O.load_user_object(BLOCK_OBJ, **argument)
     assert not any(word in str(error.value) for word in NUMPY_OR_CONVERSION)

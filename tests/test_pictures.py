@@ -7,6 +7,8 @@ import numpy as np
 import pytest
 
 from learners.experiment import pictures
+
+
 def test_peak_statistics_on_a_constructed_activation():
     activation = np.zeros((8, 8))
     mask = np.zeros((8, 8), np.uint8)
@@ -47,12 +49,24 @@ def test_pictures_of_a_stored_scene_clean_and_noisy(tmp_path):
     from grasp_env.store import GraspDataset
     from learners.model.network import GraspNet, GraspNetConfig
 
-    store = collect(tmp_path / "box.h5", ["box"], CollectionSpec(trials_per_object=6, trials_per_scene=2,
-                                                                 image_size=32, workers=0), progress=False).path
+    store = collect(
+        tmp_path / "box.h5",
+        ["box"],
+        CollectionSpec(trials_per_object=6, trials_per_scene=2, image_size=32, workers=0),
+        progress=False,
+    ).path
     torch.manual_seed(0)
     backbone = GraspNet(GraspNetConfig(image_size=(32, 32), channels=(8, 8), grid_size=4)).backbone
-    out = pictures.compute_pictures(store, ["box"], {"random": backbone}, {"robot": "gripper", "image_size": 32},
-                                    depth_noise=0.01, noise_seed=3, depth_scale=0.05, out_file=tmp_path / "f.npz")
+    out = pictures.compute_pictures(
+        store,
+        ["box"],
+        {"random": backbone},
+        {"robot": "gripper", "image_size": 32},
+        depth_noise=0.01,
+        noise_seed=3,
+        depth_scale=0.05,
+        out_file=tmp_path / "f.npz",
+    )
     assert out.file == "f.npz" and out.sources == ("random",)
     assert [p.key for p in out.panels] == ["box_clean", "box_noisy"]
     with GraspDataset(store) as dataset:
@@ -67,5 +81,13 @@ def test_pictures_of_a_stored_scene_clean_and_noisy(tmp_path):
         assert np.std(noise) == pytest.approx(0.01, rel=0.25)
         assert arrays["box_noisy_random"].shape == (32, 32) and arrays["box_clean_pixels"].shape == (2, 2)
     with pytest.raises(ValueError, match="'cup' has no scenes"):
-        pictures.compute_pictures(store, ["cup"], {"random": backbone}, {"robot": "gripper", "image_size": 32},
-                                  depth_noise=0.01, noise_seed=3, depth_scale=0.05, out_file=tmp_path / "g.npz")
+        pictures.compute_pictures(
+            store,
+            ["cup"],
+            {"random": backbone},
+            {"robot": "gripper", "image_size": 32},
+            depth_noise=0.01,
+            noise_seed=3,
+            depth_scale=0.05,
+            out_file=tmp_path / "g.npz",
+        )

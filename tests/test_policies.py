@@ -6,23 +6,38 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+import grasp_env.collection.policies
 import grasp_env.conventions
+from grasp_env.collection.policies import (
+    BoundingBox,
+    FailedGraspAvoidance,
+    NoGraspError,
+    NoObjectFoundError,
+    PrincipalAxisPolicy,
+    QuasiRandomPolicy,
+    best_overlap_box,
+    failed_grasps,
+    mask_bounding_box,
+    object_components,
+    segment_object,
+    selective_search_boxes,
+    surface_heights,
+)
 from grasp_env.conventions import action_to_pixel, pixel_to_action
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.objects import get_object_spec, object_names, world_vertices
-import grasp_env.collection.policies
-from grasp_env.collection.policies import (BoundingBox, FailedGraspAvoidance, NoGraspError, NoObjectFoundError,
-                                PrincipalAxisPolicy, QuasiRandomPolicy, best_overlap_box, failed_grasps,
-                                mask_bounding_box, object_components, segment_object, selective_search_boxes,
-                                surface_heights)
 from grasp_env.testing import top_down_camera
 
 SIZE = 64
 TABLE_RGB = (186, 162, 124)
 
 
-def table_scene(blocks: list[tuple[slice, slice, float]], size: int = SIZE, table_height: float = 0.55,
-                colour_patches: list[tuple[slice, slice]] = ()) -> dict:
+def table_scene(
+    blocks: list[tuple[slice, slice, float]],
+    size: int = SIZE,
+    table_height: float = 0.55,
+    colour_patches: list[tuple[slice, slice]] = (),
+) -> dict:
     """An env-like (observation, info) of a flat table with raised blocks (rows, cols, height in m) and flat
     patches of another colour, seen from ``table_height`` above by a 45-degree camera looking straight down."""
     focal_length = 0.5 * size / np.tan(np.deg2rad(45) / 2)
@@ -63,9 +78,13 @@ def test_surface_heights_deproject_the_table_to_zero_and_blocks_to_their_height(
 
 
 def test_segmentation_takes_the_largest_component_above_5_mm():
-    scene = table_scene([(slice(10, 30), slice(20, 35), 0.04),   # the object
-                             (slice(50, 52), slice(5, 7), 0.01),     # a small speck: not the largest
-                             (slice(40, 48), slice(40, 48), 0.004)])  # 4 mm: table, not object
+    scene = table_scene(
+        [
+            (slice(10, 30), slice(20, 35), 0.04),  # the object
+            (slice(50, 52), slice(5, 7), 0.01),  # a small speck: not the largest
+            (slice(40, 48), slice(40, 48), 0.004),
+        ]
+    )  # 4 mm: table, not object
     info = scene["info"]
     mask = segment_object(None, info["depth"], info["intrinsics"], info["extrinsics"])
     expected = np.zeros((SIZE, SIZE), np.uint8)
@@ -126,8 +145,11 @@ def test_quasi_random_draws_are_uniform_in_the_box_and_in_theta():
     assert box.contains(pixels).all()
     assert (thetas > -np.pi).all() and (thetas <= np.pi).all()
     # Uniform: each of 4 equal bins of u, v and theta holds a quarter (binomial sd ~27 of 1000).
-    for values, lo, hi in ((pixels[:, 0], box.x, box.x + box.width), (pixels[:, 1], box.y, box.y + box.height),
-                           (thetas, -np.pi, np.pi)):
+    for values, lo, hi in (
+        (pixels[:, 0], box.x, box.x + box.width),
+        (pixels[:, 1], box.y, box.y + box.height),
+        (thetas, -np.pi, np.pi),
+    ):
         counts = np.histogram(values, bins=4, range=(lo, hi))[0]
         assert np.all(np.abs(counts - 1000) < 120), counts
     # The action is the proposal's pixel and theta in the env's convention, float32.
@@ -191,8 +213,13 @@ def test_box_overlap_is_intersection_over_union():
 
 def test_the_best_overlap_proposal_does_not_depend_on_the_proposals_order():
     target = BoundingBox(10, 10, 20, 20)
-    proposals = [BoundingBox(0, 0, 64, 64), BoundingBox(11, 10, 20, 20), BoundingBox(9, 10, 20, 20),
-                 BoundingBox(10, 10, 19, 20), BoundingBox(30, 30, 5, 5)]
+    proposals = [
+        BoundingBox(0, 0, 64, 64),
+        BoundingBox(11, 10, 20, 20),
+        BoundingBox(9, 10, 20, 20),
+        BoundingBox(10, 10, 19, 20),
+        BoundingBox(30, 30, 5, 5),
+    ]
     # (11, 10) and (9, 10) overlap 19/21 of a union; (10, 10, 19, 20) overlaps 19/20: it wins.
     rng = np.random.default_rng(0)
     for _ in range(10):
@@ -276,10 +303,14 @@ def test_principal_axis_lifts_the_bar_and_the_rotated_grasp_does_not():
 
 
 def test_objects_are_the_components_and_a_height_jump_splits_two_that_touch():
-    scene = table_scene([(slice(10, 30), slice(10, 20), 0.02),    # a low block ...
-                         (slice(10, 30), slice(20, 30), 0.06),    # ... against a tall one: one component
-                         (slice(45, 55), slice(40, 56), 0.03),    # apart: its own component
-                         (slice(60, 61), slice(2, 3), 0.02)])     # a one-pixel speck (< 0.1% of the image)
+    scene = table_scene(
+        [
+            (slice(10, 30), slice(10, 20), 0.02),  # a low block ...
+            (slice(10, 30), slice(20, 30), 0.06),  # ... against a tall one: one component
+            (slice(45, 55), slice(40, 56), 0.03),  # apart: its own component
+            (slice(60, 61), slice(2, 3), 0.02),
+        ]
+    )  # a one-pixel speck (< 0.1% of the image)
     info = scene["info"]
     found, _ = object_components(None, info["depth"], info["intrinsics"], info["extrinsics"])
     assert [int(mask.sum()) for mask in found] == [400, 160]
@@ -301,13 +332,18 @@ def test_near_grasps_are_close_and_turned_by_less_than_the_angle_the_jaws_symmet
     near = grasp_env.conventions.near_grasps(pixels, thetas, others, np.array([0.0]), 3.0, np.radians(30.0))
     assert near.tolist() == [True, False, True, False]
     assert grasp_env.conventions.near_grasps(pixels, thetas, others, np.array([0.0]), 3.0).tolist() == [
-        True, True, True, False]  # distance alone
+        True,
+        True,
+        True,
+        False,
+    ]  # distance alone
     assert not grasp_env.conventions.near_grasps(pixels, thetas, np.zeros((0, 2)), np.zeros(0), 3.0).any()
 
 
 def test_avoiding_failed_grasps_takes_the_next_objects_grasp_and_declines_when_each_failed():
-    scene = table_scene([(slice(8, 20), slice(8, 30), 0.06), (slice(30, 40), slice(10, 20), 0.04),
-                         (slice(44, 56), slice(36, 60), 0.02)])
+    scene = table_scene(
+        [(slice(8, 20), slice(8, 30), 0.06), (slice(30, 40), slice(10, 20), 0.04), (slice(44, 56), slice(36, 60), 0.02)]
+    )
     observation, info = scene["observation"], scene["info"]
     off = PrincipalAxisPolicy(order="highest")
     on = PrincipalAxisPolicy(order="highest", avoid_failed=FailedGraspAvoidance.in_degrees(3.0, 30.0))
@@ -323,8 +359,10 @@ def test_avoiding_failed_grasps_takes_the_next_objects_grasp_and_declines_when_e
     pixel, theta = proposals[0].pixel, proposals[0].theta
     moved = pixel_to_action(pixel + [2.0, 0.0], theta + np.radians(20.0), SIZE, SIZE)  # a near copy
     assert np.array_equal(on(observation, {**info, "failed_grasps": [moved]}, rng), second)
-    for other in (pixel_to_action(pixel, theta + np.radians(45.0), SIZE, SIZE),  # the jaws turned: another grasp
-                  pixel_to_action(pixel + [0.0, 4.0], theta, SIZE, SIZE)):  # 4 px away
+    for other in (
+        pixel_to_action(pixel, theta + np.radians(45.0), SIZE, SIZE),  # the jaws turned: another grasp
+        pixel_to_action(pixel + [0.0, 4.0], theta, SIZE, SIZE),
+    ):  # 4 px away
         assert np.array_equal(on(observation, {**info, "failed_grasps": [other]}, rng), first)
     with pytest.raises(NoGraspError, match="each of the 3 candidate grasps is near one of the 3"):
         on(observation, {**info, "failed_grasps": [p.action for p in proposals]}, rng)

@@ -5,8 +5,8 @@ identical restored scene). scripts/bench/check_reference_grasps.py measures the 
 import pytest
 
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
-from grasp_env.objects import OBJECT_SETS
 from grasp_env.envs.reference_grasps import try_reference_grasps
+from grasp_env.objects import OBJECT_SETS
 
 POSES = 3
 
@@ -24,4 +24,5 @@ def test_good_grasps_succeed_and_bad_grasps_fail(name, robot):
         expected = [result.grasp.expect_success] * POSES
         assert result.successes == expected, (
             f"{name} ({robot}): {result.grasp.note!r} expected success={result.grasp.expect_success}, "
-            f"got {result.successes} ({result.reasons})")
+            f"got {result.successes} ({result.reasons})"
+        )

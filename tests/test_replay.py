@@ -8,12 +8,12 @@ from dataclasses import dataclass
 import pytest
 import torch
 
-from grasp_env.config import ConfigError
 import learners.training.train as training
-from learners.model.data import GraspSceneDataset, scenes_in_store
-from learners.model.checkpoint import load_checkpoint
-from learners.model.network import GraspNetConfig
+from grasp_env.config import ConfigError
 from learners.continual.replay import ReplayBuffer
+from learners.model.checkpoint import load_checkpoint
+from learners.model.data import GraspSceneDataset, scenes_in_store
+from learners.model.network import GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
 from learners.training.train import ReplayConfig, run_sequence
 
@@ -75,11 +75,14 @@ def test_replayed_batches_come_from_the_kept_scenes():
 
 
 def test_a_later_tasks_batches_carry_the_earlier_tasks_scenes(tmp_path, monkeypatch):
-    objects = (SyntheticObject("bar", (220, 60, 60)),
-               SyntheticObject("block", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any"))
+    objects = (
+        SyntheticObject("bar", (220, 60, 60)),
+        SyntheticObject("block", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any"),
+    )
     for i, obj in enumerate(objects):
-        write_synthetic_dataset(tmp_path / f"{obj.name}.h5", [obj], num_scenes=8, image_size=32, trials_per_scene=6,
-                                seed=i)
+        write_synthetic_dataset(
+            tmp_path / f"{obj.name}.h5", [obj], num_scenes=8, image_size=32, trials_per_scene=6, seed=i
+        )
     seen: list[tuple[int, torch.Tensor]] = []  # (own scenes, replayed images) of each mixed batch
     mix = training.mix_batches
 
@@ -88,12 +91,19 @@ def test_a_later_tasks_batches_carry_the_earlier_tasks_scenes(tmp_path, monkeypa
         return mix(images, targets, replayed)
 
     monkeypatch.setattr(training, "mix_batches", spying_mix)
-    config = {"name": "replay", "output_dir": str(tmp_path / "run"), "model": CONFIG.to_dict(),
-              "train": {"epochs": 1, "batch_size": 2, "seed": 0, "progress": False, "tensorboard": False},
-              "ewc": {"lambda_reg": 0.0}, "data": {"pattern": str(tmp_path / "{object}.h5"), "val_fraction": 0.0},
-              "replay": {"buffer_size": 5, "per_batch": 2, "seed": 1},
-              "tasks": [{"name": "bar", "mode": "baseline", "objects": ["bar"]},
-                        {"name": "block", "mode": "continual", "objects": ["block"]}]}
+    config = {
+        "name": "replay",
+        "output_dir": str(tmp_path / "run"),
+        "model": CONFIG.to_dict(),
+        "train": {"epochs": 1, "batch_size": 2, "seed": 0, "progress": False, "tensorboard": False},
+        "ewc": {"lambda_reg": 0.0},
+        "data": {"pattern": str(tmp_path / "{object}.h5"), "val_fraction": 0.0},
+        "replay": {"buffer_size": 5, "per_batch": 2, "seed": 1},
+        "tasks": [
+            {"name": "bar", "mode": "baseline", "objects": ["bar"]},
+            {"name": "block", "mode": "continual", "objects": ["block"]},
+        ],
+    }
     history = load_checkpoint(run_sequence(config)).history
     assert history[0].replayed_scenes is None and history[1].replayed_scenes == {"bar": 5}
     assert "replayed_scenes" not in history[0].to_dict()
@@ -110,16 +120,26 @@ def test_a_run_from_a_checkpoint_replays_the_checkpoints_own_tasks(tmp_path):
     bar = SyntheticObject("bar", (220, 60, 60))
     block = SyntheticObject("block", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any")
     for i, obj in enumerate((bar, block)):
-        write_synthetic_dataset(tmp_path / f"{obj.name}.h5", [obj], num_scenes=6, image_size=32, trials_per_scene=6,
-                                seed=i)
-    base = {"name": "base", "output_dir": str(tmp_path / "base"), "model": CONFIG.to_dict(),
-            "train": {"epochs": 1, "seed": 0, "progress": False, "tensorboard": False},
-            "data": {"pattern": str(tmp_path / "{object}.h5"), "val_fraction": 0.0},
-            "tasks": [{"name": "bar", "mode": "baseline", "objects": ["bar"]}]}
+        write_synthetic_dataset(
+            tmp_path / f"{obj.name}.h5", [obj], num_scenes=6, image_size=32, trials_per_scene=6, seed=i
+        )
+    base = {
+        "name": "base",
+        "output_dir": str(tmp_path / "base"),
+        "model": CONFIG.to_dict(),
+        "train": {"epochs": 1, "seed": 0, "progress": False, "tensorboard": False},
+        "data": {"pattern": str(tmp_path / "{object}.h5"), "val_fraction": 0.0},
+        "tasks": [{"name": "bar", "mode": "baseline", "objects": ["bar"]}],
+    }
     checkpoint = run_sequence(base)
-    more = {**base, "output_dir": str(tmp_path / "more"), "model": None, "init_checkpoint": str(checkpoint),
-            "replay": {"buffer_size": 4, "per_batch": 1}, "tasks": [{"name": "block", "mode": "continual",
-                                                                     "objects": ["block"]}]}
+    more = {
+        **base,
+        "output_dir": str(tmp_path / "more"),
+        "model": None,
+        "init_checkpoint": str(checkpoint),
+        "replay": {"buffer_size": 4, "per_batch": 1},
+        "tasks": [{"name": "block", "mode": "continual", "objects": ["block"]}],
+    }
     history = load_checkpoint(run_sequence(more)).history
     assert history[-1].replayed_scenes == {"bar": 4}
     (tmp_path / "bar.h5").unlink()

@@ -23,21 +23,30 @@ def table_from_ranks(ranks_by_object: dict[str, list[int]]) -> dict:
     for name, ranks in ranks_by_object.items():
         for number, rank in enumerate(ranks):
             successes = [False] * (rank - 1) + [True] if rank else [False] * K
-            outcomes.append(ev.SceneOutcome(name, number, number, successes,
-                                            ["none" if s else "missed" for s in successes]))
+            outcomes.append(
+                ev.SceneOutcome(name, number, number, successes, ["none" if s else "missed" for s in successes])
+            )
     return ev.per_object_scores(outcomes, K, list(ranks_by_object))
 
 
 def continual_entry(rows: list[dict], tasks: list[str], objects: list[str], learned_at: list[int]) -> dict:
-    matrices = {str(k): [[row.get(n, {}).get("success_at", [np.nan] * K)[k - 1] for n in objects] for row in rows]
-                for k in range(1, K + 1)}
+    matrices = {
+        str(k): [[row.get(n, {}).get("success_at", [np.nan] * K)[k - 1] for n in objects] for row in rows]
+        for k in range(1, K + 1)
+    }
     metrics = {}
     for k in ("1", str(K)):
         m = ev.continual_metrics(np.array(matrices[k]), learned_at)
         m["forgetting"] = {objects[j]: v for j, v in m["forgetting"].items()}
         metrics[k] = m
-    return {"tasks": tasks, "objects": objects, "learned_at": learned_at, "matrix": matrices, "rows": rows,
-            "metrics": metrics}
+    return {
+        "tasks": tasks,
+        "objects": objects,
+        "learned_at": learned_at,
+        "matrix": matrices,
+        "rows": rows,
+        "metrics": metrics,
+    }
 
 
 @pytest.fixture
@@ -48,35 +57,83 @@ def results() -> dict:
     a_base = table_from_ranks({"cup": [1] * 5 + [0] * 5, "bar": [0] * 10})
     a_final = table_from_ranks({"cup": [1] * 3 + [0] * 7, "bar": [1] * 8 + [0] * 2})
     n_final = table_from_ranks({"bar": [1] * 4 + [0] * 6, "cup": [1] * 10})
-    curves = {source: [{"trials_per_object": n, "train_trials": 2 * n, "train_scenes": n // 5,
-                        "mean_success_at": [v / 2, v, v, v], "per_object": table_from_ranks({"cup": [1] * int(10 * v)
-                                                                                             + [0] * (10 - int(10 * v))})}
-                       for n, v in ((10, value), (20, value + 0.1))]
-              for source, value in (("grasping", 0.5), ("visual", 0.3), ("random", 0.6))}
+    curves = {
+        source: [
+            {
+                "trials_per_object": n,
+                "train_trials": 2 * n,
+                "train_scenes": n // 5,
+                "mean_success_at": [v / 2, v, v, v],
+                "per_object": table_from_ranks({"cup": [1] * int(10 * v) + [0] * (10 - int(10 * v))}),
+            }
+            for n, v in ((10, value), (20, value + 0.1))
+        ]
+        for source, value in (("grasping", 0.5), ("visual", 0.3), ("random", 0.6))
+    }
     timing = {"data": 1.0, "strategy_B training": 2.0}
     load = {"cpu_count": 2, "cpus_available": 2, "load_average": [1.0, 1.0, 1.0]}
     return {
-        "name": "unit", "preset": "unit", "started": "2026-01-01T00:00:00+00:00", "command": ["test"],
-        "config": {"evaluation": {"proposals": K, "scenes_per_object": 10, "robot": "gripper"},
-                   "pictures": {"depth_noise": 0.003}},
-        "versions": {"python": "3"}, "machine": {"start": load, "end": load}, "timings": timing, "wall_time_s": 3.0,
+        "name": "unit",
+        "preset": "unit",
+        "started": "2026-01-01T00:00:00+00:00",
+        "command": ["test"],
+        "config": {
+            "evaluation": {"proposals": K, "scenes_per_object": 10, "robot": "gripper"},
+            "pictures": {"depth_noise": 0.003},
+        },
+        "versions": {"python": "3"},
+        "machine": {"start": load, "end": load},
+        "timings": timing,
+        "wall_time_s": 3.0,
         "trials_executed_in_evaluation": 123,
-        "data": {"path": "x.h5", "collection_seeds": "rule", "fingerprint": {},
-                 "summary": {"scenes": 4, "trials": 40, "success_ratio": 0.1,
-                             "objects": {"bar": {"scenes": 2, "trials": 20, "successes": 2, "success_ratio": 0.1},
-                                         "cup": {"scenes": 2, "trials": 20, "successes": 2, "success_ratio": 0.1}}}},
-        "heldout": {"seed": 1, "scenes_per_object": 10, "seed_rule": "rule", "seeds": {"bar": [1], "cup": [2]},
-                    "disjoint_from_training": {"training_scenes": 4, "shared_seeds": 0, "shared_poses": 0}},
+        "data": {
+            "path": "x.h5",
+            "collection_seeds": "rule",
+            "fingerprint": {},
+            "summary": {
+                "scenes": 4,
+                "trials": 40,
+                "success_ratio": 0.1,
+                "objects": {
+                    "bar": {"scenes": 2, "trials": 20, "successes": 2, "success_ratio": 0.1},
+                    "cup": {"scenes": 2, "trials": 20, "successes": 2, "success_ratio": 0.1},
+                },
+            },
+        },
+        "heldout": {
+            "seed": 1,
+            "scenes_per_object": 10,
+            "seed_rule": "rule",
+            "seeds": {"bar": [1], "cup": [2]},
+            "disjoint_from_training": {"training_scenes": 4, "shared_seeds": 0, "shared_poses": 0},
+        },
         "methods": {"strategy_A": a_final, "strategy_B": b_final, "naive_B": n_final},
         "continual": {
             "strategy_B": continual_entry([b_base, b_final], ["baseline_simple", "cup"], ["bar", "cup"], [0, 1]),
             "strategy_A": continual_entry([a_base, a_final], ["baseline_complex", "bar"], ["cup", "bar"], [0, 1]),
             "naive_B": continual_entry([b_base, n_final], ["baseline_simple", "cup"], ["bar", "cup"], [0, 1]),
         },
-        "feature_sources": {"new_objects": ["cup"], "pretraining_objects": ["bar"], "trials_per_object": [10, 20],
-                            "epochs": 1, "curves": curves},
-        "training": {"strategy_B": [{"task": "baseline_simple", "mode": "baseline", "train_scenes": 2, "val_scenes": 0,
-                                     "train_trials": 20, "epochs": 1, "seconds": 0.5, "final": {}}]},
+        "feature_sources": {
+            "new_objects": ["cup"],
+            "pretraining_objects": ["bar"],
+            "trials_per_object": [10, 20],
+            "epochs": 1,
+            "curves": curves,
+        },
+        "training": {
+            "strategy_B": [
+                {
+                    "task": "baseline_simple",
+                    "mode": "baseline",
+                    "train_scenes": 2,
+                    "val_scenes": 0,
+                    "train_trials": 20,
+                    "epochs": 1,
+                    "seconds": 0.5,
+                    "final": {},
+                }
+            ]
+        },
     }
 
 
@@ -103,10 +160,16 @@ def test_headline_targets_are_measured_on_the_headline_method(results):
     results["methods"]["joint"] = table_from_ranks({"bar": [1] * 9 + [3], "cup": [1] * 6 + [2] * 4})
     results["methods"]["analytic"] = table_from_ranks({"bar": [1] * 10, "cup": [0] * 10})
     results["generated"] = {
-        "family": "generated:eval:2", "objects": ["gen_eval_000", "gen_eval_001"], "scenes_per_object": 10,
-        "methods": {"joint": table_from_ranks({"gen_eval_000": [1] * 9 + [0], "gen_eval_001": [1] * 8 + [2, 2]}),
-                    "analytic": table_from_ranks({"gen_eval_000": [1] * 10, "gen_eval_001": [1] * 5 + [0] * 5})},
-        "outcomes": {}, "disjoint_from_training": {"shared_seeds": 0}}
+        "family": "generated:eval:2",
+        "objects": ["gen_eval_000", "gen_eval_001"],
+        "scenes_per_object": 10,
+        "methods": {
+            "joint": table_from_ranks({"gen_eval_000": [1] * 9 + [0], "gen_eval_001": [1] * 8 + [2, 2]}),
+            "analytic": table_from_ranks({"gen_eval_000": [1] * 10, "gen_eval_001": [1] * 5 + [0] * 5}),
+        },
+        "outcomes": {},
+        "disjoint_from_training": {"shared_seeds": 0},
+    }
     found = findings.targets(from_json(results))
     by_name = {t.target.removeprefix("joint: ").removeprefix("the run: "): t for t in found}
     assert by_name["mean success@1"].value == pytest.approx((0.9 + 0.6) / 2) and not by_name["mean success@1"].met
@@ -117,7 +180,9 @@ def test_headline_targets_are_measured_on_the_headline_method(results):
     assert by_name["generated objects, zero-shot mean success@1"].value == pytest.approx(0.85)
     above = by_name["generated objects, zero-shot mean success@1 above the analytic grasp's"]
     assert above.value == pytest.approx(0.85 - 0.75) and above.met
-    assert by_name["trials per built-in object"].met and "the run: trials per built-in object" in [t.target for t in found]
+    assert by_name["trials per built-in object"].met and "the run: trials per built-in object" in [
+        t.target for t in found
+    ]
     assert by_name["wall time after collection (s)"].value == pytest.approx(2.0)
 
 
@@ -132,8 +197,15 @@ def test_report_files_tables_and_rebuild(results, tmp_path):
     typed = findings.add_findings(from_json(results))
     path = report.write_report(typed, tmp_path)
     text = path.read_text()
-    for name in ("fig8_strategy_A", "fig8_strategy_B", "fig8_comparison", "methods_success4", "matrix_strategy_B",
-                 "matrix_naive_B", "learning_curves"):
+    for name in (
+        "fig8_strategy_A",
+        "fig8_strategy_B",
+        "fig8_comparison",
+        "methods_success4",
+        "matrix_strategy_B",
+        "matrix_naive_B",
+        "learning_curves",
+    ):
         png = tmp_path / f"{name}.png"
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
         assert f"({name}.png)" in text
@@ -158,10 +230,12 @@ def test_report_files_tables_and_rebuild(results, tmp_path):
 
 def test_paper_observations_on_bar_and_cylinder(results):
     results["config"]["simple_objects"] = ["bar", "cylinder", "box"]
-    results["methods"]["strategy_A"] = table_from_ranks({"bar": [1] * 5 + [0] * 5, "cylinder": [1] * 6 + [0] * 4,
-                                                         "box": [1] * 9 + [0]})
-    results["methods"]["strategy_B"] = table_from_ranks({"bar": [1] * 7 + [0] * 3, "cylinder": [1] * 5 + [0] * 5,
-                                                         "box": [1] * 10})
+    results["methods"]["strategy_A"] = table_from_ranks(
+        {"bar": [1] * 5 + [0] * 5, "cylinder": [1] * 6 + [0] * 4, "box": [1] * 9 + [0]}
+    )
+    results["methods"]["strategy_B"] = table_from_ranks(
+        {"bar": [1] * 7 + [0] * 3, "cylinder": [1] * 5 + [0] * 5, "box": [1] * 10}
+    )
     degrade, reduce = findings.paper_observations(from_json(results))
     assert degrade.agrees is True and "mean over A's simple objects 0.67" in degrade.measured
     assert reduce.agrees is False and "cylinder B 0.50 vs A 0.60" in reduce.measured

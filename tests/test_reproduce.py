@@ -25,8 +25,19 @@ TINY = REPO / "configs" / "reproduce" / "tiny.yaml"
 @pytest.fixture(scope="module")
 def tiny_run(tmp_path_factory) -> tuple[Path, dict, str]:
     root = tmp_path_factory.mktemp("reproduce")
-    command = [sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", "--output-root", str(root),
-               "--set", f"data.cache_dir={root / 'data'}", "--set", f"compare_with=[{root / 'no_such_run'}]", "--quiet"]
+    command = [
+        sys.executable,
+        str(REPO / "scripts" / "reproduce.py"),
+        "--preset",
+        "tiny",
+        "--output-root",
+        str(root),
+        "--set",
+        f"data.cache_dir={root / 'data'}",
+        "--set",
+        f"compare_with=[{root / 'no_such_run'}]",
+        "--quiet",
+    ]
     done = subprocess.run(command, cwd=root, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     run_dir = root / "tiny"
@@ -37,18 +48,41 @@ def tiny_run(tmp_path_factory) -> tuple[Path, dict, str]:
 def test_tiny_preset_writes_the_report_with_every_section_and_figure(tiny_run):
     run_dir, results, stdout = tiny_run
     text = (run_dir / "report.md").read_text()
-    for heading in ("## Headline", "## Figures to reach", "## Per-object results", "## Continual learning",
-                    "## Feature sources", "## Feature pictures", "## Data", "## Training",
-                    "## Clutter: the clearing benchmark",
-                    "## Configuration, seeds, versions, timings"):
+    for heading in (
+        "## Headline",
+        "## Figures to reach",
+        "## Per-object results",
+        "## Continual learning",
+        "## Feature sources",
+        "## Feature pictures",
+        "## Data",
+        "## Training",
+        "## Clutter: the clearing benchmark",
+        "## Configuration, seeds, versions, timings",
+    ):
         assert heading in text
     for name, file in results["figures"].items():
         assert (run_dir / file).read_bytes()[:4] == b"\x89PNG", name
         assert f"({file})" in text
-    assert set(results["figures"]) >= {"fig8_strategy_A", "fig8_strategy_B", "fig8_comparison", "learning_curves",
-                                       "feature_pictures", "matrix_strategy_A", "matrix_naive_B"}
-    assert set(results["methods"]) == {"strategy_A", "strategy_B", "naive_A", "naive_B", "joint", "quasi_random",
-                                       "analytic", "clutter"}
+    assert set(results["figures"]) >= {
+        "fig8_strategy_A",
+        "fig8_strategy_B",
+        "fig8_comparison",
+        "learning_curves",
+        "feature_pictures",
+        "matrix_strategy_A",
+        "matrix_naive_B",
+    }
+    assert set(results["methods"]) == {
+        "strategy_A",
+        "strategy_B",
+        "naive_A",
+        "naive_B",
+        "joint",
+        "quasi_random",
+        "analytic",
+        "clutter",
+    }
     assert results["versions"]["torch"] and results["timings"]["data"] > 0 and results["wall_time_s"] > 0
     assert "wall time" in stdout and "Strategy B" in stdout
 
@@ -67,8 +101,11 @@ def test_scores_cover_every_object_with_the_configured_scenes(tiny_run):
             outcomes = [ev.SceneOutcome.from_dict(o) for o in results["outcomes"][method] if o["object"] == name]
             assert ev.success_at_k(ev.first_success_ranks(outcomes), 4).tolist() == pytest.approx(row["success_at"])
     assert results["methods"]["analytic"]["_policy"]["proposals_per_scene"] == 1
-    assert all(len(o["successes"]) == 1 or o["failure_reasons"][1:] == [ev.NO_PROPOSAL] * 3
-               for o in results["outcomes"]["analytic"] if not o["successes"][0])
+    assert all(
+        len(o["successes"]) == 1 or o["failure_reasons"][1:] == [ev.NO_PROPOSAL] * 3
+        for o in results["outcomes"]["analytic"]
+        if not o["successes"][0]
+    )
 
 
 @pytest.mark.slow
@@ -95,7 +132,8 @@ def test_continual_matrices_and_metrics_are_consistent(tiny_run):
         metrics = ev.continual_metrics(matrix, entry["learned_at"])
         assert entry["metrics"]["4"]["average_final"] == pytest.approx(metrics["average_final"])
         assert entry["metrics"]["4"]["forgetting"] == pytest.approx(
-            {entry["objects"][j]: v for j, v in metrics["forgetting"].items()})
+            {entry["objects"][j]: v for j, v in metrics["forgetting"].items()}
+        )
         final = results["methods"][label]
         assert matrix[-1].tolist() == pytest.approx([final[n]["success_at"][3] for n in entry["objects"]])
     # Naive fine-tuning starts from the same baseline checkpoint: its first row is the strategy's.
@@ -142,18 +180,35 @@ def test_data_are_reused_by_key(tiny_run):
 def test_data_key_changes_with_every_collection_argument():
     spec = DataSpec(trials_per_object=8, trials_per_scene=4, image_size=32)
     base = data_key(spec, ["bar", "cup"], {"name": "quasi_random"}, {"sources": "a"})
-    changed = [data_key(DataSpec(**{**spec.__dict__, field: value}), ["bar", "cup"], {"name": "quasi_random"},
-                        {"sources": "a"})
-               for field, value in (("trials_per_object", 9), ("trials_per_scene", 2), ("seed", 1),
-                                    ("image_size", 48), ("robot", "ur10"), ("min_positives", 5),
-                                    ("balance_threshold", 0.1), ("max_extra_scenes", 3), ("renderer", "opengl"))]
-    changed += [data_key(spec, ["cup", "bar"], {"name": "quasi_random"}, {"sources": "a"}),
-                data_key(spec, ["bar", "cup"], {"name": "other"}, {"sources": "a"}),
-                data_key(spec, ["bar", "cup"], {"name": "quasi_random"}, {"sources": "b"})]
+    changed = [
+        data_key(
+            DataSpec(**{**spec.__dict__, field: value}), ["bar", "cup"], {"name": "quasi_random"}, {"sources": "a"}
+        )
+        for field, value in (
+            ("trials_per_object", 9),
+            ("trials_per_scene", 2),
+            ("seed", 1),
+            ("image_size", 48),
+            ("robot", "ur10"),
+            ("min_positives", 5),
+            ("balance_threshold", 0.1),
+            ("max_extra_scenes", 3),
+            ("renderer", "opengl"),
+        )
+    ]
+    changed += [
+        data_key(spec, ["cup", "bar"], {"name": "quasi_random"}, {"sources": "a"}),
+        data_key(spec, ["bar", "cup"], {"name": "other"}, {"sources": "a"}),
+        data_key(spec, ["bar", "cup"], {"name": "quasi_random"}, {"sources": "b"}),
+    ]
     assert len({base, *changed}) == len(changed) + 1
     # Worker count is not part of the content.
-    assert data_key(DataSpec(**{**spec.__dict__, "workers": 7}), ["bar", "cup"], {"name": "quasi_random"},
-                    {"sources": "a"}) == base
+    assert (
+        data_key(
+            DataSpec(**{**spec.__dict__, "workers": 7}), ["bar", "cup"], {"name": "quasi_random"}, {"sources": "a"}
+        )
+        == base
+    )
 
 
 def test_config_rejects_unknown_keys_and_impossible_sizes():
@@ -169,21 +224,36 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
     with pytest.raises(ValueError, match=r"data.workers: expected an int, got 'two'"):
         ExperimentConfig.from_dict({**values, "data": {**values["data"], "workers": "two"}})
     with pytest.raises(ValueError, match="trials_per_object"):
-        ExperimentConfig.from_dict({**values, "feature_sources": {**values["feature_sources"],
-                                                                  "trials_per_object": [4, 9]}})
+        ExperimentConfig.from_dict(
+            {**values, "feature_sources": {**values["feature_sources"], "trials_per_object": [4, 9]}}
+        )
     with pytest.raises(ValueError, match="both simple and complex"):
         ExperimentConfig.from_dict({**values, "complex_objects": ["bar"]})
     with pytest.raises(ValueError, match=r"arm_check: expected methods this run trains .*'joint'\]"):
-        ExperimentConfig.from_dict({**values, "baselines": ["naive"],
-                                    "evaluation": {**values["evaluation"], "arm_check": ["joint"]}})
+        ExperimentConfig.from_dict(
+            {**values, "baselines": ["naive"], "evaluation": {**values["evaluation"], "arm_check": ["joint"]}}
+        )
     with pytest.raises(ValueError, match="augment must be"):
         ExperimentConfig.from_dict({**values, "augment": "sideways"})
     clutter = values["clutter"]
     with pytest.raises(ValueError, match=r"clutter.methods: expected methods this run trains .*got \['clutter'\]"):
-        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "trials_per_layout": 0, "methods": ["clutter"],
-                                                          "headline": None, "picture_methods": []}})
-    with pytest.raises(ValueError, match=r"clutter.layouts: expected distinct layouts among \['pile', 'packed'\], "
-                                         r"got \['single'\]"):
+        ExperimentConfig.from_dict(
+            {
+                **values,
+                "clutter": {
+                    **clutter,
+                    "trials_per_layout": 0,
+                    "methods": ["clutter"],
+                    "headline": None,
+                    "picture_methods": [],
+                },
+            }
+        )
+    with pytest.raises(
+        ValueError,
+        match=r"clutter.layouts: expected distinct layouts among \['pile', 'packed'\], "
+        r"got \['single'\]",
+    ):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "layouts": ["single"]}})
     with pytest.raises(ValueError, match=r"clutter.picture_methods: .* got \['joint'\]"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "picture_methods": ["joint"]}})
@@ -193,13 +263,17 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "threshold": 2}})
     with pytest.raises(ValueError, match=r"clutter.init_from: expected a method this run trains .* got 'clutter'"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "init_from": "clutter"}})
-    with pytest.raises(ValueError, match=r"clutter.avoid_failed: min_angle_deg: expected degrees in \(0, 90\], got 120"):
+    with pytest.raises(
+        ValueError, match=r"clutter.avoid_failed: min_angle_deg: expected degrees in \(0, 90\], got 120"
+    ):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "avoid_failed": [3, 120]}})
     with pytest.raises(ValueError, match=r"clutter.epochs: expected an int >= 1, got 0"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "epochs": 0}})
     with pytest.raises(ValueError, match=r"clutter.num_objects: expected an int >= 2, got 1"):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 1}})
-    with pytest.raises(ValueError, match=r"clutter.num_objects: expected an int from 1 to 6 for layout 'packed' .*got 7"):
+    with pytest.raises(
+        ValueError, match=r"clutter.num_objects: expected an int from 1 to 6 for layout 'packed' .*got 7"
+    ):
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 7, "layouts": ["pile", "packed"]}})
 
 
@@ -212,7 +286,7 @@ def test_arm_check_reruns_the_final_network_on_the_same_scenes_with_the_ur10(tin
     free = results["outcomes"]["strategy_B"]
     arm = entry["outcomes"]
     assert [(o["object"], o["number"], o["seed"]) for o in arm] == [(o["object"], o["number"], o["seed"]) for o in free]
-    first = lambda o: o["successes"].index(True) if True in o["successes"] else None  # noqa: E731
+    first = lambda o: o["successes"].index(True) if True in o["successes"] else None
     assert entry["same_first_success"] == pytest.approx(np.mean([first(a) == first(f) for a, f in zip(arm, free)]))
     scenes = results["config"]["evaluation"]["scenes_per_object"]
     assert sorted(entry["table"]) == ["bar", "cup"] and all(row["n"] == scenes for row in entry["table"].values())
@@ -229,11 +303,14 @@ def test_generated_objects_are_scored_zero_shot_beside_the_policy_baselines(tiny
     for label, table in generated["methods"].items():
         assert ev.table_objects(table) == generated["objects"] and all(table[n]["n"] == 1 for n in generated["objects"])
         outcomes = [ev.SceneOutcome.from_dict(o) for o in generated["outcomes"][label]]
-        assert ev.per_object_scores(outcomes, 4, generated["objects"])["gen_eval_001"]["successes"] == \
-            table["gen_eval_001"]["successes"]
+        assert (
+            ev.per_object_scores(outcomes, 4, generated["objects"])["gen_eval_001"]["successes"]
+            == table["gen_eval_001"]["successes"]
+        )
     # their own held-out scenes: the seeds of the generated names, disjoint from the training store
     assert [o["seed"] for o in generated["outcomes"]["joint"]] == [
-        ev.heldout_seed(results["config"]["evaluation"]["seed"], n, 0) for n in generated["objects"]]
+        ev.heldout_seed(results["config"]["evaluation"]["seed"], n, 0) for n in generated["objects"]
+    ]
     assert generated["disjoint_from_training"]["shared_seeds"] == 0
     assert "## Generated objects, zero-shot" in (run_dir / "report.md").read_text()
 
@@ -247,7 +324,9 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
     assert list(clutter["families"]) == ["built-in", "generated"]
     assert list(clutter["families"]["built-in"]["methods"]) == ["strategy_B", "clutter", "analytic", "quasi_random"]
     assert clutter["families"]["generated"]["objects"] == ["gen_eval_000", "gen_eval_001"]
-    stored, _ = ev.store_scene_keys([results["data"]["path"], *(d["path"] for d in results["data"]["clutter"].values())])
+    stored, _ = ev.store_scene_keys(
+        [results["data"]["path"], *(d["path"] for d in results["data"]["clutter"].values())]
+    )
     assert list(clutter["families"]["generated"]["methods"]) == ["clutter", "analytic", "quasi_random"]  # headline
     for family, entry in clutter["families"].items():
         assert list(entry["methods"])[-2:] == ["analytic", "quasi_random"], family
@@ -256,12 +335,15 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
             for layout, run in layouts.items():
                 rounds, scores = run["rounds"], run["scores"]
                 assert [(r["seed"], r["policy_seed"]) for r in rounds] == [
-                    tuple(s) for s in round_seeds(clutter["seed"], layout, config["rounds"])]
+                    tuple(s) for s in round_seeds(clutter["seed"], layout, config["rounds"])
+                ]
                 assert not {r["seed"] for r in rounds} & set(stored.tolist())  # held out from every store
                 grasps, successes = sum(r["grasps"] for r in rounds), sum(r["successes"] for r in rounds)
                 assert scores["grasps"] == grasps and scores["successes"] == successes
                 assert scores["objects_total"] == config["num_objects"] * config["rounds"]
-                assert scores["dr"] == pytest.approx(sum(r["objects_cleared"] for r in rounds) / scores["objects_total"])
+                assert scores["dr"] == pytest.approx(
+                    sum(r["objects_cleared"] for r in rounds) / scores["objects_total"]
+                )
                 assert all(len(r["failure_reasons"]) == r["grasps"] for r in rounds)
                 assert all(set(r["objects"]) <= set(entry["objects"]) for r in rounds)
     # the clutter network learned from the single-object store and both clutter stores, and is scored on single
@@ -287,11 +369,25 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
 
 
 def test_presets_load_and_share_the_pipeline():
-    configs = {p: ExperimentConfig.from_yaml(REPO / "configs" / "reproduce" / f"{p}.yaml") for p in ("tiny", "quick", "paper", "best")}
+    configs = {
+        p: ExperimentConfig.from_yaml(REPO / "configs" / "reproduce" / f"{p}.yaml")
+        for p in ("tiny", "quick", "paper", "best")
+    }
     quick, paper = configs["quick"], configs["paper"]
     # The quick preset is the paper's pipeline on less data: same stages, model, optimiser and epochs.
-    for field in ("simple_objects", "complex_objects", "strategies", "baselines", "model", "train", "ewc",
-                  "baseline_epochs", "continual_epochs", "val_fraction", "augment"):
+    for field in (
+        "simple_objects",
+        "complex_objects",
+        "strategies",
+        "baselines",
+        "model",
+        "train",
+        "ewc",
+        "baseline_epochs",
+        "continual_epochs",
+        "val_fraction",
+        "augment",
+    ):
         assert getattr(quick, field) == getattr(paper, field), field
     assert paper.data.trials_per_object == 1000 and paper.evaluation.scenes_per_object >= 50
     assert paper.feature_sources.trials_per_object == [100, 300, 1000]
@@ -346,13 +442,24 @@ def test_a_run_to_compare_with_that_is_missing_is_skipped_with_a_note(tiny_run):
 def test_a_finished_run_is_never_replaced_without_overwrite(tiny_run):
     run_dir, _, _ = tiny_run
     before = {name: (run_dir / name).read_bytes() for name in ("results.json", "report.md")}
-    command = [sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", "--output-root",
-               str(run_dir.parent), "--set", f"data.cache_dir={run_dir.parent / 'data'}", "--set", "train.seed=1"]
+    command = [
+        sys.executable,
+        str(REPO / "scripts" / "reproduce.py"),
+        "--preset",
+        "tiny",
+        "--output-root",
+        str(run_dir.parent),
+        "--set",
+        f"data.cache_dir={run_dir.parent / 'data'}",
+        "--set",
+        "train.seed=1",
+    ]
     done = subprocess.run(command, cwd=run_dir.parent, capture_output=True, text=True, timeout=120)
     assert done.returncode == 2 and "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines() == [
         f"error: {run_dir} already holds a finished reproduction run (report.md, results.json); refusing to replace "
-        "it: give another name or folder, or --overwrite to replace it"]
+        "it: give another name or folder, or --overwrite to replace it"
+    ]
     assert {name: (run_dir / name).read_bytes() for name in before} == before
 
 
@@ -363,4 +470,7 @@ def test_runs_to_compare_with_split_into_present_and_missing(tmp_path):
     (tmp_path / "done" / "results.json").write_text("{}")
     (tmp_path / "started").mkdir()
     dirs = [tmp_path / "started", tmp_path / "done", tmp_path / "absent"]
-    assert split_compared_runs(dirs) == ([str(tmp_path / "done")], [str(tmp_path / "started"), str(tmp_path / "absent")])
+    assert split_compared_runs(dirs) == (
+        [str(tmp_path / "done")],
+        [str(tmp_path / "started"), str(tmp_path / "absent")],
+    )

@@ -9,9 +9,9 @@ from grasp_env.sim.robots import (
     FLANGE_TO_CAMERA,
     FLANGE_TO_TCP,
     MAX_FINGER_TRAVEL,
+    UR10,
     FreeGripper,
     GraspPlanner,
-    UR10,
     home_camera,
     home_tcp_pose,
     top_down_tcp_pose,
@@ -45,7 +45,9 @@ def test_urdf_offsets_match_the_constants(robot):
 def test_arm_home_is_the_kinematic_home():
     sim = Simulation()
     arm = UR10(sim)
-    np.testing.assert_allclose(kinematics.forward_kinematics(arm.q_home, tool=FLANGE_TO_TCP), home_tcp_pose(), atol=1e-9)
+    np.testing.assert_allclose(
+        kinematics.forward_kinematics(arm.q_home, tool=FLANGE_TO_TCP), home_tcp_pose(), atol=1e-9
+    )
     sim.close()
 
 
@@ -60,10 +62,13 @@ def test_planned_lines_are_straight_and_reach_the_grasp(target):
         # The interpolation between IK knots strays from the line by less than 0.2 mm, keeps the orientation.
         assert np.abs(reached[:, :3, 3] - poses[:, :3, 3]).max() < 2e-4
         assert np.abs(reached[:, :3, :3] - grasp[:3, :3]).max() < 1e-3
-    np.testing.assert_allclose(kinematics.forward_kinematics(plan.descend_joints[-1], tool=FLANGE_TO_TCP), grasp, atol=1e-6)
+    np.testing.assert_allclose(
+        kinematics.forward_kinematics(plan.descend_joints[-1], tool=FLANGE_TO_TCP), grasp, atol=1e-6
+    )
     # The arm's pre-grasp configuration is where the descent starts.
-    np.testing.assert_allclose(kinematics.forward_kinematics(plan.pregrasp_joints, tool=FLANGE_TO_TCP),
-                               plan.pregrasp_tcp, atol=1e-6)
+    np.testing.assert_allclose(
+        kinematics.forward_kinematics(plan.pregrasp_joints, tool=FLANGE_TO_TCP), plan.pregrasp_tcp, atol=1e-6
+    )
 
 
 def test_unreachable_grasps_get_no_plan():

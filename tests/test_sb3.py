@@ -3,7 +3,9 @@ evaluated on held-out scenes through ``is_success``; the Grasping-Features extra
 replay-buffer memory is what the formula says."""
 
 import csv
+import dataclasses
 import json
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -14,30 +16,44 @@ from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.preprocessing import preprocess_obs
 
 import grasp_env  # noqa: F401
-from grasp_env.errors import UserError
-from grasp_env.conventions import decode_depth
-from grasp_env.conventions import FAILURE_REASONS
+import learners.rl as rl
+from grasp_env.conventions import FAILURE_REASONS, decode_depth
 from grasp_env.envs.reference_grasps import reference_grasp_action
-import learners.rl.agents as rl
+from grasp_env.errors import UserError
 from learners.evaluation.closed_loop import NO_PROPOSAL, TrialRunner, make_heldout_scenes
-from learners.model.checkpoint import save_checkpoint
+from learners.model.checkpoint import load_backbone, save_checkpoint
 from learners.model.network import GraspNet, GraspNetConfig, preprocess_rgbd
 
 SIZE = 36  # the smallest image SB3's NatureCNN takes
 OBJECTS = ["box", "cylinder"]
 #: Short runs: 2 workers in this process, tiny cycles and buffers.
-SHORT = {"PPO": {"n_steps": 16, "batch_size": 16, "n_epochs": 1}, "A2C": {"n_steps": 8},
-         "SAC": {"learning_starts": 16, "batch_size": 8}, "TD3": {"learning_starts": 16, "batch_size": 8},
-         "DDPG": {"learning_starts": 16, "batch_size": 8}}
+SHORT = {
+    "PPO": {"n_steps": 16, "batch_size": 16, "n_epochs": 1},
+    "A2C": {"n_steps": 8},
+    "SAC": {"learning_starts": 16, "batch_size": 8},
+    "TD3": {"learning_starts": 16, "batch_size": 8},
+    "DDPG": {"learning_starts": 16, "batch_size": 8},
+}
 
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def short_config(tmp_path, algo: str, **overrides) -> rl.RLConfig:
-    values = dict(algo=algo, objects=OBJECTS, budget=64, image_size=SIZE, n_envs=2, vec_env="dummy", eval_at=[32, 64],
-                  eval_scenes=2, output_dir=str(tmp_path / algo), algo_kwargs=SHORT.get(algo, {}), tensorboard=False,
-                  log_every=16)
+    values = dict(
+        algo=algo,
+        objects=OBJECTS,
+        budget=64,
+        image_size=SIZE,
+        n_envs=2,
+        vec_env="dummy",
+        eval_at=[32, 64],
+        eval_scenes=2,
+        output_dir=str(tmp_path / algo),
+        algo_kwargs=SHORT.get(algo, {}),
+        tensorboard=False,
+        log_every=16,
+    )
     values.update(overrides)
     return rl.RLConfig(**values)
 
@@ -85,7 +101,23 @@ def test_budget_counts_whole_cycles_and_evaluates_the_last_policy_within_each_bu
     assert result.trials == 96
     assert [(r["budget"], r["trials"]) for r in result.evaluations] == [(50, 32), (100, 96)]
     with pytest.raises(ValueError, match="below one training cycle"):
-        rl.train_agent(short_config(tmp_path, "PPO", budget=20, eval_at=None))
+        rl.train_agent(short_config(tmp_path / "small", "PPO", budget=20, eval_at=None))
+
+
+def test_a_trained_agent_is_never_replaced_without_overwrite(tmp_path):
+    from grasp_env.outputs import OutputExistsError
+
+    config = short_config(tmp_path, "PPO", budget=32, eval_at=None, eval_scenes=1)
+    rl.train_agent(config)
+    output = Path(config.output_dir)
+    before = {name: (output / name).read_bytes() for name in ("model.zip", "result.json", "config.json")}
+    with pytest.raises(OutputExistsError, match="already holds a trained agent .*model.zip, result.json.*--overwrite"):
+        rl.train_agent(dataclasses.replace(config, seed=1))
+    assert {name: (output / name).read_bytes() for name in before} == before
+    (output / "checkpoints" / "stale.zip").write_bytes(b"stale")
+    rl.train_agent(dataclasses.replace(config, seed=1), overwrite=True)
+    assert json.loads((output / "config.json").read_text())["seed"] == 1
+    assert not (output / "checkpoints" / "stale.zip").exists()  # the replaced run's files are gone, not mixed in
 
 
 def test_evaluation_counts_ranks_from_is_success_on_the_restored_scenes(make_env):
@@ -168,8 +200,9 @@ def test_extractor_gives_the_learners_grasping_features_inside_an_sb3_policy(che
     assert isinstance(extractor, rl.GraspFeaturesExtractor)
     # The learner's way: uint8 RGB and metric depth decoded with the env's encoding -> preprocess -> CNN.
     with torch.no_grad():
-        expected = net.features(preprocess_rgbd(grasp_obs[..., :3], decode_depth(grasp_obs[..., 3]),
-                                                net.config.depth_scale))
+        expected = net.features(
+            preprocess_rgbd(grasp_obs[..., :3], decode_depth(grasp_obs[..., 3]), net.config.depth_scale)
+        )
     # SB3's way: the observation through the policy's own transposition and preprocessing.
     tensor, _ = policy.obs_to_tensor(grasp_obs)
     prepared = preprocess_obs(tensor, policy.observation_space, normalize_images=policy.normalize_images)
@@ -198,14 +231,24 @@ def test_extractor_refuses_normalised_images_and_wrong_shapes(checkpoint, grasp_
 @pytest.mark.parametrize("fine_tune", [False, True])
 def test_frozen_features_stay_bit_identical_and_fine_tuned_ones_learn(tmp_path, checkpoint, fine_tune):
     path, _ = checkpoint
-    config = short_config(tmp_path, "PPO", features="grasping", checkpoint=str(path), fine_tune=fine_tune,
-                          features_dim=32, image_size=None, budget=32, eval_at=None)
+    config = short_config(
+        tmp_path,
+        "PPO",
+        features="grasping",
+        checkpoint=str(path),
+        fine_tune=fine_tune,
+        features_dim=32,
+        image_size=None,
+        budget=32,
+        eval_at=None,
+    )
     env = rl.make_training_env(config)
     model = rl.build_agent(config, env)
     extractor = model.policy.features_extractor
-    original = rl.load_backbone(path).state_dict()
-    assert all(torch.equal(v, original[k]) for k, v in extractor.backbone.state_dict().items()), \
+    original = load_backbone(path).state_dict()
+    assert all(torch.equal(v, original[k]) for k, v in extractor.backbone.state_dict().items()), (
         "the policy starts from the checkpoint's CNN (SB3's initialisation must not touch it)"
+    )
     projection = parameters(extractor.projection)
     model.learn(total_timesteps=32)
     env.close()
@@ -231,8 +274,9 @@ def test_replay_buffer_bytes_match_sb3s_arrays(make_env, optimize):
     arrays = [buffer.observations, buffer.actions, buffer.rewards, buffer.dones, buffer.timeouts]
     if not optimize:
         arrays.append(buffer.next_observations)
-    assert rl.replay_buffer_bytes(1000, model.observation_space, model.action_space, 1, optimize) == \
-        sum(a.nbytes for a in arrays)
+    assert rl.replay_buffer_bytes(1000, model.observation_space, model.action_space, 1, optimize) == sum(
+        a.nbytes for a in arrays
+    )
 
 
 def test_a_replay_buffer_above_the_memory_limit_is_refused_before_it_is_allocated(tmp_path, monkeypatch):
@@ -243,10 +287,13 @@ def test_a_replay_buffer_above_the_memory_limit_is_refused_before_it_is_allocate
             rl.build_agent(config, env)
         # Below the limit, but above the memory this machine has free: refused too (SB3 allocates it lazily and
         # the process would die as the buffer fills).
-        monkeypatch.setattr(rl, "available_memory_bytes", lambda: 2**29)
+        monkeypatch.setattr(rl.agents, "available_memory_bytes", lambda: 2**29)
         config = short_config(tmp_path, "SAC", buffer_size=2 * 10**5, buffer_memory_gib=16.0)
-        with pytest.raises(UserError, match=r"takes 1.0 GiB > the 0.5 GiB of memory available: lower buffer_size "
-                                            r"\(at most 1\d{5} fit"):
+        with pytest.raises(
+            UserError,
+            match=r"takes 1.0 GiB > the 0.5 GiB of memory available: lower buffer_size "
+            r"\(at most 1\d{5} fit",
+        ):
             rl.build_agent(config, env)
     finally:
         env.close()
@@ -267,8 +314,14 @@ def test_sb3s_default_buffer_size_and_what_a_plain_sb3_user_is_told(make_env, mo
 
 def test_policy_kwargs_merge_defaults_grasping_features_and_the_callers(tmp_path, checkpoint):
     path, _ = checkpoint
-    config = short_config(tmp_path, "PPO", features="grasping", checkpoint=str(path), image_size=None,
-                          algo_kwargs={"n_steps": 8, "policy_kwargs": {"net_arch": [16]}})
+    config = short_config(
+        tmp_path,
+        "PPO",
+        features="grasping",
+        checkpoint=str(path),
+        image_size=None,
+        algo_kwargs={"n_steps": 8, "policy_kwargs": {"net_arch": [16]}},
+    )
     kwargs = rl.algorithm_kwargs(config, env=None)
     assert kwargs["n_steps"] == 8 and kwargs["n_epochs"] == rl.ON_POLICY_DEFAULTS["PPO"]["n_epochs"]
     assert kwargs["policy_kwargs"]["log_std_init"] == -1.0 and kwargs["policy_kwargs"]["net_arch"] == [16]
@@ -292,9 +345,11 @@ def test_an_sb3_contrib_algorithm_without_a_cnn_policy_is_refused_for_that_reaso
     # (It used to say that sb3-contrib was not installed, with sb3-contrib installed.)
     with pytest.raises(UserError) as caught:
         rl.algorithm_class(algo)
-    assert str(caught.value) == (f"algorithm {algo!r} of sb3-contrib has no CnnPolicy (its policies: {policies}), so "
-                                 "it cannot learn from GraspTuple-v0's RGBD images; the algorithms that work: "
-                                 f"{rl.available_algorithms()}")
+    assert str(caught.value) == (
+        f"algorithm {algo!r} of sb3-contrib has no CnnPolicy (its policies: {policies}), so "
+        "it cannot learn from GraspTuple-v0's RGBD images; the algorithms that work: "
+        f"{rl.available_algorithms()}"
+    )
 
 
 def test_an_unknown_object_is_refused_when_the_config_is_made(tmp_path):

@@ -11,7 +11,6 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-
 from script_helpers import REPO, all_scripts, run_script
 
 SCRIPTS = all_scripts()

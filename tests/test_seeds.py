@@ -9,8 +9,12 @@ from grasp_env import seeds
 
 
 def test_the_tags_are_distinct_and_keep_their_values():
-    assert seeds.STREAM_TAGS == {"heldout": 0x48454C44, "policy": 0x504F4C49, "clearing": 0x434C4541,
-                                 "generator": 0x47454E}
+    assert seeds.STREAM_TAGS == {
+        "heldout": 0x48454C44,
+        "policy": 0x504F4C49,
+        "clearing": 0x434C4541,
+        "generator": 0x47454E,
+    }
     assert len(set(seeds.STREAM_TAGS.values())) == len(seeds.STREAM_TAGS)
     assert dict(seeds.GENERATED_SPLITS) == {"train": 1, "eval": 2, "hard": 3}
     assert seeds.GENERATED_CUSTOM_STREAM not in seeds.GENERATED_SPLITS.values()

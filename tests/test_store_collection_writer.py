@@ -12,18 +12,29 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from store_helpers import STORE_ATTRS
 
-from grasp_env.store import (VOLATILE_ATTRS, CollectionMismatchError, CollectionWriter, DatasetError, GraspDataset,
-                             SceneRecord, TrialTable, parts_dir, scene_records_equal, trial_tables_equal)
+from grasp_env.store import (
+    VOLATILE_ATTRS,
+    CollectionMismatchError,
+    CollectionWriter,
+    DatasetError,
+    GraspDataset,
+    SceneRecord,
+    TrialTable,
+    parts_dir,
+    scene_records_equal,
+    trial_tables_equal,
+)
 from grasp_env.store.schema import TRIAL_SPEC
 from grasp_env.testing import random_scene_record
-from store_helpers import STORE_ATTRS
 
 REPO = Path(__file__).resolve().parents[1]
 
 
 def assert_same_content(a: GraspDataset, b: GraspDataset) -> None:
     """Every array equal, every attribute equal except the volatile ones (creation time, versions)."""
+
     def stable(attrs: dict) -> dict:
         out = {k: v for k, v in attrs.items() if k not in VOLATILE_ATTRS}
         out["sources"] = [{k: v for k, v in s.items() if k not in VOLATILE_ATTRS} for s in attrs["sources"]]
@@ -39,8 +50,15 @@ def assert_same_content(a: GraspDataset, b: GraspDataset) -> None:
 
 
 HEIGHT, WIDTH, TRIALS_PER_SCENE, N_SCENES = 16, 20, 3, 40
-COLLECTION = {"objects": ["box"], "trials": N_SCENES * TRIALS_PER_SCENE, "trials_per_scene": TRIALS_PER_SCENE,
-              "seed": 7, "workers": 1, "policy": "quasi_random", "min_positives": 0}
+COLLECTION = {
+    "objects": ["box"],
+    "trials": N_SCENES * TRIALS_PER_SCENE,
+    "trials_per_scene": TRIALS_PER_SCENE,
+    "seed": 7,
+    "workers": 1,
+    "policy": "quasi_random",
+    "min_positives": 0,
+}
 WRITER_ATTRS = {**STORE_ATTRS, "image_height": HEIGHT, "image_width": WIDTH}
 
 
@@ -50,9 +68,9 @@ def scene_for(index: int, seed: int = 7) -> tuple[SceneRecord, TrialTable]:
 
 
 # A collector in a subprocess: prints "ready <completed>" once the writer exists, then each index once stored.
-WRITER_SCRIPT = r"""
+WRITER_SCRIPT = rf"""
 import json, sys, time
-sys.path.insert(0, {tests!r})
+sys.path.insert(0, {str(Path(__file__).parent)!r})
 from test_store_collection_writer import COLLECTION, N_SCENES, WRITER_ATTRS, scene_for
 from grasp_env.store import CollectionWriter
 path, delay = sys.argv[1], float(sys.argv[2])
@@ -69,14 +87,19 @@ except KeyboardInterrupt:
     print("interrupted", flush=True)
     sys.exit(130)
 print("done", flush=True)
-""".format(tests=str(Path(__file__).parent))
+"""
 
 
 def start_writer(path: Path, delay: float = 0.0) -> subprocess.Popen:
     # A runner started in the background inherits SIGINT ignored; Ctrl-C tests need it at its default.
-    return subprocess.Popen([sys.executable, "-c", WRITER_SCRIPT, str(path), str(delay)], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, cwd=REPO,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    return subprocess.Popen(
+        [sys.executable, "-c", WRITER_SCRIPT, str(path), str(delay)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=REPO,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
 
 
 def stored_lines(output: str) -> tuple[list[int] | None, list[int]]:
@@ -243,8 +266,7 @@ def test_a_batch_of_scenes_is_stored_as_the_same_scenes_one_by_one(tmp_path: Pat
         for start, stop in ((0, 1), (1, 8), (8, 9), (9, 25), (25, N_SCENES)):
             writer.add_scenes([(i, *scene_for(i)) for i in order[start:stop]])
         assert len(list(writer.parts.glob("scene_*.npz"))) == 5  # one journal part (one fsync) per batch
-        assert trial_tables_equal(writer.stored_trials(), TrialTable.concat(
-            [scene_for(i)[1] for i in range(N_SCENES)]))
+        assert trial_tables_equal(writer.stored_trials(), TrialTable.concat([scene_for(i)[1] for i in range(N_SCENES)]))
         with pytest.raises(ValueError, match="scene 3 is already stored"):
             writer.add_scenes([(3, *scene_for(3))])
         with pytest.raises(ValueError, match="scene 41 is already stored"):
@@ -260,10 +282,15 @@ def test_a_journal_of_single_scene_parts_written_before_batches_resumes(tmp_path
     killed.close()  # as if killed after its start: the journal stays
     for index in range(5):  # parts as journaled before batches: one scene each, without a batch axis
         scene, trials = scene_for(index)
-        arrays = {name: getattr(scene, name) for name in ("rgb", "depth", "mask", "intrinsics", "extrinsics",
-                                                          "object_pose")}
-        arrays.update(object_name=np.asarray(scene.object_name), seed=np.asarray(scene.seed, dtype=np.int64),
-                      scene=np.asarray(json.dumps(scene.scene, sort_keys=True)), index=np.asarray(index, dtype=np.int64))
+        arrays = {
+            name: getattr(scene, name) for name in ("rgb", "depth", "mask", "intrinsics", "extrinsics", "object_pose")
+        }
+        arrays.update(
+            object_name=np.asarray(scene.object_name),
+            seed=np.asarray(scene.seed, dtype=np.int64),
+            scene=np.asarray(json.dumps(scene.scene, sort_keys=True)),
+            index=np.asarray(index, dtype=np.int64),
+        )
         arrays.update({f"trial_{name}": getattr(trials, name) for name in TRIAL_SPEC})
         np.savez(parts_dir(path) / f"scene_{index:09d}.npz", **arrays)
     with CollectionWriter(path, WRITER_ATTRS, COLLECTION) as resumed:
@@ -318,9 +345,9 @@ def table_scene(scene: SceneRecord, rng: np.random.Generator) -> SceneRecord:
     rgb = np.full((height, width, 3), (200, 170, 130), np.uint8)
     depth = np.full((height, width), 0.7, np.float32)
     mask = np.zeros((height, width), np.uint8)
-    rgb[y0:y0 + 20, x0:x0 + 12] = (40, 90, 200)
-    depth[y0:y0 + 20, x0:x0 + 12] = 0.65
-    mask[y0:y0 + 20, x0:x0 + 12] = 1
+    rgb[y0 : y0 + 20, x0 : x0 + 12] = (40, 90, 200)
+    depth[y0 : y0 + 20, x0 : x0 + 12] = 0.65
+    mask[y0 : y0 + 20, x0 : x0 + 12] = 1
     return dataclasses.replace(scene, rgb=rgb, depth=depth, mask=mask)
 
 

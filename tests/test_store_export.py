@@ -36,11 +36,19 @@ def store_trials(path: Path) -> list[dict]:
     with GraspDataset(path) as ds:
         trials = ds.trials()
         scenes = [ds.scene(row) for row in range(ds.num_scenes)]
-        return [{"trial": i, "row": int(trials.scene_index[i]), "scene": scenes[trials.scene_index[i]],
-                 "collection_index": int(ds.collection_indices[trials.scene_index[i]]),
-                 **{name: getattr(trials, name)[i] for name in ("pixel", "theta", "action", "success", "grasp_pose",
-                                                                "failure_reason", "lift_height")}}
-                for i in range(len(trials))]
+        return [
+            {
+                "trial": i,
+                "row": int(trials.scene_index[i]),
+                "scene": scenes[trials.scene_index[i]],
+                "collection_index": int(ds.collection_indices[trials.scene_index[i]]),
+                **{
+                    name: getattr(trials, name)[i]
+                    for name in ("pixel", "theta", "action", "success", "grasp_pose", "failure_reason", "lift_height")
+                },
+            }
+            for i in range(len(trials))
+        ]
 
 
 def exact(a, b) -> bool:
@@ -53,9 +61,23 @@ def exact(a, b) -> bool:
 
 def test_a_minari_export_loads_with_minari_equals_the_store_and_recovers_the_env(store, tmp_path, monkeypatch):
     import minari
+
     out = tmp_path / "minari"
-    run = subprocess.run([sys.executable, str(REPO / "scripts" / "export_dataset.py"), str(store), "--format",
-                          "minari", "--out", "minari"], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "export_dataset.py"),
+            str(store),
+            "--format",
+            "minari",
+            "--out",
+            "minari",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert run.returncode == 0, run.stderr  # a relative --out too
     monkeypatch.setenv("MINARI_DATASETS_PATH", str(out))
     dataset = minari.load_dataset("grasp-features/grasps-v0")
@@ -75,8 +97,10 @@ def test_a_minari_export_loads_with_minari_equals_the_store_and_recovers_the_env
         assert episode.rewards.tolist() == [float(want["success"])]
         assert episode.terminations.tolist() == [True] and episode.truncations.tolist() == [False]
         assert meta["seed"] == scene.seed
-        assert {"object": meta["options"]["scene"]["object"],
-                **{k: meta["options"]["scene"][k].tolist() for k in ("position", "orientation")}} == scene.scene
+        assert {
+            "object": meta["options"]["scene"]["object"],
+            **{k: meta["options"]["scene"][k].tolist() for k in ("position", "orientation")},
+        } == scene.scene
         assert meta["trial"] == want["trial"] and meta["scene_row"] == want["row"]
         assert meta["collection_index"] == want["collection_index"] and meta["object"] == scene.object_name
         assert meta["scene"] == canonical_json(scene.scene) and bool(meta["success"]) == want["success"]
@@ -109,8 +133,12 @@ def test_export_refusals_name_the_problem_and_leave_nothing_behind(store, tmp_pa
     # A store whose images the env cannot observe fails before any export is visible.
     scenes, trials = random_store_data(2, height=24, width=40)
     odd = tmp_path / "odd.h5"
-    write_dataset(odd, scenes, trials, {"env_id": "GraspTuple-v0", "renderer": "tiny",
-                                        "env_kwargs": {"objects": ["box"], "image_size": [32, 32]}})
+    write_dataset(
+        odd,
+        scenes,
+        trials,
+        {"env_id": "GraspTuple-v0", "renderer": "tiny", "env_kwargs": {"objects": ["box"], "image_size": [32, 32]}},
+    )
     with pytest.raises(ExportError, match=r"observes Box\(0, 255, \(32, 32, 4\)"):
         export_dataset(odd, "minari", tmp_path / "odd_export")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["odd.h5", "taken"]
@@ -139,8 +167,10 @@ def test_a_lerobot_export_loads_with_lerobot_and_equals_the_store(store, tmp_pat
             pytest.fail(message)
         pytest.skip(message)
     out, dump = tmp_path / "lerobot", tmp_path / "frames.npz"
-    for command in ([str(REPO / "scripts" / "export_dataset.py"), str(store), "--format", "lerobot", "--out", str(out)],
-                    [str(REPO / "tests" / "lerobot_readback.py"), str(out), "grasp-features/grasps", str(dump)]):
+    for command in (
+        [str(REPO / "scripts" / "export_dataset.py"), str(store), "--format", "lerobot", "--out", str(out)],
+        [str(REPO / "tests" / "lerobot_readback.py"), str(out), "grasp-features/grasps", str(dump)],
+    ):
         run = subprocess.run([str(LEROBOT_PYTHON), *command], capture_output=True, text=True, cwd=REPO, timeout=300)
         assert run.returncode == 0, run.stderr[-3000:]
     frames = np.load(dump)

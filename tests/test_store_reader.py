@@ -10,11 +10,17 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-
-from grasp_env.store import (TRIAL_SPEC, DatasetError, GraspDataset, scene_records_equal, trial_tables_equal,
-                             write_dataset)
-from grasp_env.testing import random_store_data
 from store_helpers import STORE_ATTRS
+
+from grasp_env.store import (
+    TRIAL_SPEC,
+    DatasetError,
+    GraspDataset,
+    scene_records_equal,
+    trial_tables_equal,
+    write_dataset,
+)
+from grasp_env.testing import random_store_data
 
 
 def _first_scene_rgb(ds: GraspDataset, queue) -> None:
@@ -89,9 +95,18 @@ def corrupt_bad_scene_index(path: Path) -> str:
     return "scene_index out of range"
 
 
-@pytest.mark.parametrize("corrupt", [corrupt_truncated, corrupt_random_bytes, corrupt_other_version,
-                                     corrupt_missing_dataset, corrupt_other_schema, corrupt_wrong_shape,
-                                     corrupt_bad_scene_index])
+@pytest.mark.parametrize(
+    "corrupt",
+    [
+        corrupt_truncated,
+        corrupt_random_bytes,
+        corrupt_other_version,
+        corrupt_missing_dataset,
+        corrupt_other_schema,
+        corrupt_wrong_shape,
+        corrupt_bad_scene_index,
+    ],
+)
 def test_bad_files_raise_dataset_error_naming_file_and_problem(good_file: Path, corrupt) -> None:
     problem = corrupt(good_file)
     with pytest.raises(DatasetError, match=problem) as info:
@@ -120,9 +135,18 @@ def test_a_schema_v1_file_written_with_h5py_alone_reads_exactly(tmp_path: Path) 
     """The on-disk layout is the contract: a file laid out as grasp_env.store.schema documents it, written
     without the store's writer (no compression, h5py's default chunking), reads back every value."""
     scenes, trials = random_store_data(2, height=6, width=5, trials_per_scene=3, objects=("box", "tasse à café"))
-    attrs = {"env_id": "GraspTuple-v0", "env_kwargs": {"robot": "gripper", "noise": [0.1]}, "renderer": "tiny",
-             "image_height": 6, "image_width": 5, "package_version": "0.1.0", "created": "2024-05-01T12:00:00+00:00",
-             "collection": {"seed": 3}, "complete": True, "sources": [{"env_id": "GraspTuple-v0", "file": "a.h5"}]}
+    attrs = {
+        "env_id": "GraspTuple-v0",
+        "env_kwargs": {"robot": "gripper", "noise": [0.1]},
+        "renderer": "tiny",
+        "image_height": 6,
+        "image_width": 5,
+        "package_version": "0.1.0",
+        "created": "2024-05-01T12:00:00+00:00",
+        "collection": {"seed": 3},
+        "complete": True,
+        "sources": [{"env_id": "GraspTuple-v0", "file": "a.h5"}],
+    }
 
     def utf8(values) -> np.ndarray:
         encoded = [v.encode("utf-8") for v in values]
@@ -135,8 +159,15 @@ def test_a_schema_v1_file_written_with_h5py_alone_reads_exactly(tmp_path: Path) 
             f.attrs[key] = json.dumps(value) if isinstance(value, (dict, list)) else value
         f.attrs["json_attrs"] = json.dumps(["collection", "env_kwargs", "sources"])
         group = f.create_group("scenes")
-        for name, dtype in (("rgb", np.uint8), ("depth", np.float32), ("mask", np.uint8), ("intrinsics", np.float64),
-                            ("extrinsics", np.float64), ("object_pose", np.float64), ("seed", np.int64)):
+        for name, dtype in (
+            ("rgb", np.uint8),
+            ("depth", np.float32),
+            ("mask", np.uint8),
+            ("intrinsics", np.float64),
+            ("extrinsics", np.float64),
+            ("object_pose", np.float64),
+            ("seed", np.int64),
+        ):
             group[name] = np.stack([np.asarray(getattr(s, name), dtype=dtype) for s in scenes])
         group["object_name"] = utf8([s.object_name for s in scenes])
         group["scene"] = utf8([json.dumps(s.scene) for s in scenes])

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import numpy as np
+from store_helpers import STORE_ATTRS
 
 from grasp_env.store import GraspDataset, format_success_comparison, summarize, write_dataset
 from grasp_env.testing import random_store_data
-from store_helpers import STORE_ATTRS
 
 
 def test_the_success_comparison_lists_every_object_of_every_file(tmp_path):
@@ -17,8 +17,9 @@ def test_the_success_comparison_lists_every_object_of_every_file(tmp_path):
         with GraspDataset(tmp_path / f"{label}.h5") as ds:
             summaries[label] = summarize(ds)
         names = np.array([s.object_name for s in scenes])[trials.scene_index]
-        counts[label] = {name: (int(trials.success[names == name].sum()), int((names == name).sum()))
-                         for name in objects}
+        counts[label] = {
+            name: (int(trials.success[names == name].sum()), int((names == name).sum())) for name in objects
+        }
         counts[label]["all"] = (int(trials.success.sum()), len(trials))
     lines = format_success_comparison(summaries).splitlines()
     assert lines[:2] == ["| object | first | second |", "|---|---|---|"]

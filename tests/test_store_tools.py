@@ -6,11 +6,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from grasp_env.store import (GraspDataset, TrialTable, merge_datasets, scene_records_equal, select_objects,
-                             split_dataset, trial_tables_equal, write_dataset)
-from grasp_env.testing import random_store_data
 from store_helpers import STORE_ATTRS
+
+from grasp_env.store import (
+    GraspDataset,
+    TrialTable,
+    merge_datasets,
+    scene_records_equal,
+    select_objects,
+    split_dataset,
+    trial_tables_equal,
+    write_dataset,
+)
+from grasp_env.testing import random_store_data
 
 
 def test_merge_select_split_keep_everything_and_split_by_scene(tmp_path: Path) -> None:
@@ -53,8 +61,9 @@ def test_merge_select_split_keep_everything_and_split_by_scene(tmp_path: Path) -
         for name in ("box", "mug", "bar"):  # stratified: every object's scenes are cut by the fractions
             counts = [int(np.isin(picked, m.scenes_of_object(name)).sum()) for picked in rows.values()]
             assert sum(counts) == len(m.scenes_of_object(name)) and counts[0] >= counts[2]
-        again = split_dataset(tmp_path / "m.h5", {tmp_path / f"x{i}.h5": f for i, f in enumerate(outputs.values())},
-                              seed=3)
+        again = split_dataset(
+            tmp_path / "m.h5", {tmp_path / f"x{i}.h5": f for i, f in enumerate(outputs.values())}, seed=3
+        )
         assert all(np.array_equal(x, y) for x, y in zip(rows.values(), again.values()))
 
         by_object = split_dataset(tmp_path / "m.h5", {tmp_path / "o1.h5": ["box"], tmp_path / "o2.h5": ["mug", "bar"]})

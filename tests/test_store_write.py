@@ -7,12 +7,19 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-
-from grasp_env.store.schema import JSON_SCENE_FIELDS
-from grasp_env.store import (SCENE_SPEC, TRIAL_SPEC, GraspDataset, TrialTable, scene_records_equal, trial_tables_equal,
-                             write_dataset)
-from grasp_env.testing import random_store_data
 from store_helpers import STORE_ATTRS
+
+from grasp_env.store import (
+    SCENE_SPEC,
+    TRIAL_SPEC,
+    GraspDataset,
+    TrialTable,
+    scene_records_equal,
+    trial_tables_equal,
+    write_dataset,
+)
+from grasp_env.store.schema import JSON_SCENE_FIELDS
+from grasp_env.testing import random_store_data
 
 
 def test_round_trip_is_exact_for_every_field_dtype_and_shape(tmp_path: Path) -> None:
@@ -55,14 +62,20 @@ def test_empty_dataset_round_trips(tmp_path: Path) -> None:
         assert len(ds.trials()) == 0 and list(ds.iter_scenes()) == []
 
 
-@pytest.mark.parametrize("change, error, message", [
-    (lambda s, t: (s, t.with_scene_index(t.scene_index[::-1])), ValueError, "non-decreasing"),
-    (lambda s, t: (s, TrialTable(**{**vars(t), "failure_reason": np.full(len(t), "missed")})), ValueError,
-     "success"),
-    (lambda s, t: (s, TrialTable(**{**vars(t), "action": t.action * 3})), ValueError, r"action.*\[-1, 1\]"),
-    (lambda s, t: (s, TrialTable(**{**vars(t), "pixel": t.pixel + 100})), ValueError, "pixel"),
-    (lambda s, t: (s, t.with_scene_index(7)), ValueError, "scene_index"),
-])
+@pytest.mark.parametrize(
+    "change, error, message",
+    [
+        (lambda s, t: (s, t.with_scene_index(t.scene_index[::-1])), ValueError, "non-decreasing"),
+        (
+            lambda s, t: (s, TrialTable(**{**vars(t), "failure_reason": np.full(len(t), "missed")})),
+            ValueError,
+            "success",
+        ),
+        (lambda s, t: (s, TrialTable(**{**vars(t), "action": t.action * 3})), ValueError, r"action.*\[-1, 1\]"),
+        (lambda s, t: (s, TrialTable(**{**vars(t), "pixel": t.pixel + 100})), ValueError, "pixel"),
+        (lambda s, t: (s, t.with_scene_index(7)), ValueError, "scene_index"),
+    ],
+)
 def test_write_rejects_inconsistent_trials(tmp_path: Path, change, error, message) -> None:
     scenes, trials = random_store_data(3)
     scenes, trials = change(scenes, trials)

@@ -22,9 +22,19 @@ class RankedProposals:
         for scene, plan in zip(scenes, plans):
             u, v = scene.centre
             across = scene.phi + math.pi / 2
-            self.proposals.append([GraspProposal(u=u if on else 0.5, v=v if on else 0.5,
-                                                 theta=across if good else scene.phi, confidence=1.0, row=0, col=0)
-                                   for on, good in plan])
+            self.proposals.append(
+                [
+                    GraspProposal(
+                        u=u if on else 0.5,
+                        v=v if on else 0.5,
+                        theta=across if good else scene.phi,
+                        confidence=1.0,
+                        row=0,
+                        col=0,
+                    )
+                    for on, good in plan
+                ]
+            )
 
     def propose_rgbd(self, rgb, depth, top_k):
         assert len(rgb) == len(depth) == len(self.proposals)
@@ -35,6 +45,7 @@ def test_synthetic_success_at_k_counts_the_first_good_proposal_within_k():
     scenes = synthetic_scenes(BAR, 4, image_size=32, seed=0)
     good, along, off = (True, True), (True, False), (False, True)
     # First success at rank 1, 2, 4 and never.
-    model = RankedProposals(scenes, [[good, off, off, off], [along, good, off, off], [off, along, off, good],
-                                     [off, along, off, along]])
+    model = RankedProposals(
+        scenes, [[good, off, off, off], [along, good, off, off], [off, along, off, good], [off, along, off, along]]
+    )
     assert [synthetic_success_at(model, scenes, k) for k in (1, 2, 3, 4)] == pytest.approx([0.25, 0.5, 0.5, 0.75])

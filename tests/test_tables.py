@@ -9,7 +9,11 @@ from grasp_env.tables import interval, interval_cell, markdown_row, markdown_tab
 
 def test_a_table_is_its_header_the_separator_and_its_rows():
     assert markdown_table(["object", "", "n"], [["bar", "new", 10], ["box", "", 0]]) == [
-        "| object | | n |", "|---|---|---|", "| bar | new | 10 |", "| box | | 0 |"]
+        "| object | | n |",
+        "|---|---|---|",
+        "| bar | new | 10 |",
+        "| box | | 0 |",
+    ]
     assert markdown_table(["a"], []) == ["| a |", "|---|"]
     assert markdown_row([0.5, None]) == "| 0.5 | None |"
 

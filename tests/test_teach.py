@@ -15,15 +15,17 @@ import torch
 from learners.model.checkpoint import load_checkpoint
 from learners.model.network import GraspNetConfig
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
+from learners.training.checks import OutputDirError
 from learners.training.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries, proposal_note
 from learners.training.train import run_sequence
-from learners.training.checks import OutputDirError
 
 REPO = Path(__file__).resolve().parents[1]
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
 # Built-in names, so that the sim can evaluate the checkpoint's old objects.
-OLD = (SyntheticObject("bar", (220, 60, 60)), SyntheticObject("box", (60, 60, 220), length=0.3, width=0.3,
-                                                              grasp_axis="any"))
+OLD = (
+    SyntheticObject("bar", (220, 60, 60)),
+    SyntheticObject("box", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any"),
+)
 # A 30 mm x 30 mm x 60 mm block with its faces pointing outwards.
 BLOCK_OBJ = """o little_block
 v -0.015 -0.015 0
@@ -49,21 +51,33 @@ def checkpoint(tmp_path_factory) -> Path:
     augmentation, validation fraction 0.25, lambda_reg 50 and 2-epoch continual tasks."""
     folder = tmp_path_factory.mktemp("teach_checkpoint")
     for i, obj in enumerate(OLD):
-        write_synthetic_dataset(folder / f"{obj.name}.h5", [obj], num_scenes=8, image_size=32, trials_per_scene=8,
-                                seed=i)
-    return run_sequence({
-        "name": "tiny", "output_dir": str(folder / "run"), "model": CONFIG.to_dict(),
-        "train": {"epochs": 1, "seed": 3, "num_threads": 1, "progress": False, "tensorboard": False},
-        "ewc": {"lambda_reg": 50.0, "gamma": 0.9},
-        "data": {"pattern": str(folder / "{object}.h5"), "val_fraction": 0.25, "augment": "dihedral"},
-        "tasks": [{"name": "base", "mode": "baseline", "objects": ["bar"], "epochs": 1},
-                  {"name": "box", "mode": "continual", "objects": ["box"], "epochs": 2}],
-    })
+        write_synthetic_dataset(
+            folder / f"{obj.name}.h5", [obj], num_scenes=8, image_size=32, trials_per_scene=8, seed=i
+        )
+    return run_sequence(
+        {
+            "name": "tiny",
+            "output_dir": str(folder / "run"),
+            "model": CONFIG.to_dict(),
+            "train": {"epochs": 1, "seed": 3, "num_threads": 1, "progress": False, "tensorboard": False},
+            "ewc": {"lambda_reg": 50.0, "gamma": 0.9},
+            "data": {"pattern": str(folder / "{object}.h5"), "val_fraction": 0.25, "augment": "dihedral"},
+            "tasks": [
+                {"name": "base", "mode": "baseline", "objects": ["bar"], "epochs": 1},
+                {"name": "box", "mode": "continual", "objects": ["box"], "epochs": 2},
+            ],
+        }
+    )
 
 
 def run_teach(cwd: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, str(REPO / "scripts" / "teach.py"), *args, "--no-progress"],
-                          capture_output=True, text=True, timeout=300, cwd=cwd)
+    return subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "teach.py"), *args, "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=cwd,
+    )
 
 
 @pytest.mark.slow
@@ -72,8 +86,20 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
 
     (tmp_path / "little_block.obj").write_text(BLOCK_OBJ)
     key = object_key(str(tmp_path / "little_block.obj"))
-    args = ("--checkpoint", str(checkpoint), "--objects", "little_block.obj", "--trials", "20", "--scenes", "2",
-            "--workers", "0", "--output-dir", "taught")
+    args = (
+        "--checkpoint",
+        str(checkpoint),
+        "--objects",
+        "little_block.obj",
+        "--trials",
+        "20",
+        "--scenes",
+        "2",
+        "--workers",
+        "0",
+        "--output-dir",
+        "taught",
+    )
     result = run_teach(tmp_path, *args)
     assert result.returncode == 0, result.stderr
     out = tmp_path / "taught"
@@ -87,8 +113,7 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
     for name, value in before.model_state.items():
         if name.startswith("backbone."):
             assert torch.equal(state.model_state[name], value), name  # the CNN stays frozen
-    assert any(not torch.equal(state.model_state[n], v) for n, v in before.model_state.items()
-               if n.startswith("head."))
+    assert any(not torch.equal(state.model_state[n], v) for n, v in before.model_state.items() if n.startswith("head."))
     # in the checkpoint's own settings: augmentation, validation fraction, EWC, its last continual task's epochs
     settings = state.train_config
     assert settings["data"]["augment"] == "dihedral" and settings["data"]["val_fraction"] == 0.25
@@ -142,14 +167,19 @@ def test_the_teaching_folder_is_fresh_resumed_for_the_same_request_or_refused(tm
         claim_teach_dir(folder, spec.request(), overwrite=False)
     claim_teach_dir(folder, other.request(), overwrite=True)
     assert sorted(p.name for p in folder.iterdir()) == ["notes.txt", "teach.json"]  # only teaching's outputs went
-    assert TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", workers=5).request() == \
-        TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t").request()  # workers do not shape the results
+    assert (
+        TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", workers=5).request()
+        == TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t").request()
+    )  # workers do not shape the results
     with pytest.raises(ValueError, match=r"trials: expected an int >= 1, got 0"):
         TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", trials=0)
-    ranked = TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", symmetries=True, min_distance_px=3.0,
-                       min_angle_deg=30.0)
+    ranked = TeachSpec(
+        checkpoint="c.pt", objects=("x",), output_dir="t", symmetries=True, min_distance_px=3.0, min_angle_deg=30.0
+    )
     assert ranked.request() != TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t").request()  # not resumed
-    assert ranked.proposal_options()["symmetries"] and proposal_note(ranked) == \
-        " (test-time symmetries, distinct proposals (3 px, 30 degrees))"
+    assert (
+        ranked.proposal_options()["symmetries"]
+        and proposal_note(ranked) == " (test-time symmetries, distinct proposals (3 px, 30 degrees))"
+    )
     with pytest.raises(ValueError, match="min_distance_px: expected >= 0 pixels, got -2"):
         TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", min_distance_px=-2.0)

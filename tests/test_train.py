@@ -14,10 +14,10 @@ import pytest
 import torch
 import yaml
 
-from learners.model.data import GraspSceneDataset
 from learners.continual.ewc import OnlineEWC
-from learners.model.loss import build_targets, stack_targets
 from learners.model.checkpoint import load_checkpoint
+from learners.model.data import GraspSceneDataset
+from learners.model.loss import build_targets, stack_targets
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
 from learners.training.train import (
@@ -52,7 +52,9 @@ def state_copy(module: torch.nn.Module) -> dict[str, torch.Tensor]:
 def stores(tmp_path_factory):
     folder = tmp_path_factory.mktemp("stores")
     for i, obj in enumerate((BAR, BLOCK)):
-        write_synthetic_dataset(folder / f"{obj.name}.h5", [obj], num_scenes=10, image_size=32, trials_per_scene=8, seed=i)
+        write_synthetic_dataset(
+            folder / f"{obj.name}.h5", [obj], num_scenes=10, image_size=32, trials_per_scene=8, seed=i
+        )
     return folder
 
 
@@ -64,8 +66,10 @@ def sequence_dict(stores: Path, output: Path, **train) -> dict:
         "train": {"epochs": 2, "seed": 3, "num_threads": 2, **QUIET, **train},
         "ewc": {"lambda_reg": 50.0, "gamma": 0.9},
         "data": {"pattern": str(stores / "{object}.h5"), "val_fraction": 0.2},
-        "tasks": [{"name": "base", "mode": "baseline", "objects": ["bar"], "epochs": 2},
-                  {"name": "block", "mode": "continual", "objects": ["block"], "epochs": 2}],
+        "tasks": [
+            {"name": "base", "mode": "baseline", "objects": ["bar"], "epochs": 2},
+            {"name": "block", "mode": "continual", "objects": ["block"], "epochs": 2},
+        ],
     }
 
 
@@ -110,7 +114,9 @@ def test_modes_and_ewc_go_together():
         train_task(model, data, None, "continual", TrainConfig(epochs=1, **QUIET))
     with pytest.raises(ValueError, match="only used in continual mode"):
         train_task(model, data, None, "transfer", TrainConfig(epochs=1, **QUIET), ewc=OnlineEWC())
-    with pytest.raises(ValueError, match=r"mode: expected one of \['baseline', 'transfer', 'continual'\], got 'finetune'"):
+    with pytest.raises(
+        ValueError, match=r"mode: expected one of \['baseline', 'transfer', 'continual'\], got 'finetune'"
+    ):
         train_task(model, data, None, "finetune", TrainConfig(epochs=1, **QUIET))
 
 
@@ -135,8 +141,17 @@ def test_roc_auc_matches_pair_counting_with_ties_and_weights():
 
 def test_confidence_metrics_score_each_labelled_trial_by_its_cell():
     # cell (0, 0): 2 successes, 1 failure; cell (1, 1): 1 failure; cell (0, 1) empty, ignored
-    targets = stack_targets([build_targets(np.array([[0.5, 0.5], [1.0, 1.5], [1.5, 0.2], [3.0, 3.0]]),
-                                           np.zeros(4), np.array([True, True, False, False]), (4, 4), 2)])
+    targets = stack_targets(
+        [
+            build_targets(
+                np.array([[0.5, 0.5], [1.0, 1.5], [1.5, 0.2], [3.0, 3.0]]),
+                np.zeros(4),
+                np.array([True, True, False, False]),
+                (4, 4),
+                2,
+            )
+        ]
+    )
     confidence = torch.tensor([[[0.7, 0.9], [0.1, 0.2]]])
     parts = confidence_metrics(confidence, targets)
     keep = parts["weights"] > 0
@@ -159,7 +174,14 @@ def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores,
     assert [r["task"] for r in rows] == ["base", "base", "block", "block"]
     assert list(rows[0]) == LOG_FIELDS
     for row in rows:
-        for key in ("train_position", "train_orientation", "train_confidence", "ewc_penalty", "val_task", "val_accuracy"):
+        for key in (
+            "train_position",
+            "train_orientation",
+            "train_confidence",
+            "ewc_penalty",
+            "val_task",
+            "val_accuracy",
+        ):
             assert np.isfinite(float(row[key])), key
     assert float(rows[0]["ewc_penalty"]) == 0.0 and float(rows[3]["ewc_penalty"]) > 0.0
     saved = SequenceConfig.from_yaml(tmp_path / "run" / "config.yaml")
@@ -168,8 +190,11 @@ def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores,
     # teach a third task from the checkpoint, with only that task's data
     model, ewc, history, _ = load_training_state(checkpoint)
     more = sequence_dict(stores, tmp_path / "more")
-    more.update(model=None, init_checkpoint=str(checkpoint),
-                tasks=[{"name": "bar_again", "mode": "continual", "objects": ["bar"], "epochs": 1}])
+    more.update(
+        model=None,
+        init_checkpoint=str(checkpoint),
+        tasks=[{"name": "bar_again", "mode": "continual", "objects": ["bar"], "epochs": 1}],
+    )
     second = load_checkpoint(run_sequence(more))
     assert [h.name for h in second.history] == ["base", "block", "bar_again"]
     assert repr(second.history[:2]) == repr(state.history)  # the checkpoint's own records, continued unchanged
@@ -218,13 +243,30 @@ def test_training_script_single_tasks_from_the_command_line(stores, tmp_path):
     tiny = sequence_dict(stores, tmp_path / "cli_base")
     tiny["tasks"] = tiny["tasks"][:1]
     config.write_text(yaml.safe_dump(tiny))
-    run = lambda *args: subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), *args, "--no-progress"],
-                                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    run = lambda *args: subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "train.py"), *args, "--no-progress"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     result = run("--config", str(config))
     assert result.returncode == 0, result.stderr
     base = tmp_path / "cli_base" / "checkpoint.pt"
-    result = run("--mode", "continual", "--init-checkpoint", str(base), "--data", str(stores / "block.h5"),
-                 "--epochs", "1", "--name", "block", "--output-dir", str(tmp_path / "cli_block"))
+    result = run(
+        "--mode",
+        "continual",
+        "--init-checkpoint",
+        str(base),
+        "--data",
+        str(stores / "block.h5"),
+        "--epochs",
+        "1",
+        "--name",
+        "block",
+        "--output-dir",
+        str(tmp_path / "cli_block"),
+    )
     assert result.returncode == 0, result.stderr
     assert "block" in result.stdout and "checkpoint:" in result.stdout
     state = load_checkpoint(tmp_path / "cli_block" / "checkpoint.pt")
@@ -236,10 +278,26 @@ def test_training_script_single_tasks_from_the_command_line(stores, tmp_path):
 
 @pytest.mark.slow
 def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_its_data(stores, tmp_path):
-    run = lambda *args: subprocess.run([sys.executable, str(REPO / "scripts" / "train.py"), "--mode", "baseline",
-                                        "--data", str(stores / "bar.h5"), "--epochs", "1", "--no-progress",
-                                        "--set", "model.channels=[8, 16]", *args],
-                                       capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    run = lambda *args: subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "train.py"),
+            "--mode",
+            "baseline",
+            "--data",
+            str(stores / "bar.h5"),
+            "--epochs",
+            "1",
+            "--no-progress",
+            "--set",
+            "model.channels=[8, 16]",
+            *args,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
     # No image size given: the model's is the data's (32 px here; the default, 128, would not fit them).
     result = run("--output-dir", "first")
     assert result.returncode == 0, result.stderr
@@ -251,8 +309,9 @@ def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_it
     assert load_checkpoint(tmp_path / "conv" / "checkpoint.pt").model_config.image_size == (32, 32)
     before = checkpoint.read_bytes()
     result = run("--output-dir", "first", "--set", "train.seed=5")
-    assert result.returncode == 2 and result.stderr.startswith("error: output folder first already holds a "
-                                                               "training run"), result.stderr
+    assert result.returncode == 2 and result.stderr.startswith(
+        "error: output folder first already holds a training run"
+    ), result.stderr
     assert "--overwrite" in result.stderr and "Traceback" not in result.stderr
     assert checkpoint.read_bytes() == before  # nothing written, nothing lost
     result = run("--output-dir", "first", "--set", "train.seed=5", "--overwrite")
@@ -267,14 +326,22 @@ def test_a_task_from_a_checkpoint_takes_its_own_settings_unless_given(stores, tm
     values = sequence_dict(stores, tmp_path / "run")
     values["data"]["augment"] = "dihedral"
     checkpoint = run_sequence(values)
-    inherited = load_config(SequenceConfig, None, [("data.paths", [str(stores / "bar.h5")])],
-                            values=single_task_values("continual", "more", ["bar"], None, checkpoint))
+    inherited = load_config(
+        SequenceConfig,
+        None,
+        [("data.paths", [str(stores / "bar.h5")])],
+        values=single_task_values("continual", "more", ["bar"], None, checkpoint),
+    )
     assert inherited.data.augment == "dihedral" and inherited.data.val_fraction == 0.2
     assert inherited.data.pattern is None and inherited.data.paths == [str(stores / "bar.h5")]  # its own files
     assert inherited.ewc == EWCConfig(50.0, 0.9) and inherited.train.seed == 3 and inherited.model is None
     assert inherited.tasks[0].epochs == 2  # the checkpoint's last continual task's
-    given = load_config(SequenceConfig, None, [("data.augment", "rotations"), ("ewc.lambda_reg", 0.0)],
-                        values=single_task_values("continual", "more", ["bar"], 4, checkpoint))
+    given = load_config(
+        SequenceConfig,
+        None,
+        [("data.augment", "rotations"), ("ewc.lambda_reg", 0.0)],
+        values=single_task_values("continual", "more", ["bar"], 4, checkpoint),
+    )
     assert given.data.augment == "rotations" and given.ewc.lambda_reg == 0.0 and given.tasks[0].epochs == 4
 
     # a checkpoint written before the data settings were recorded: their defaults, and a warning naming them
@@ -300,8 +367,10 @@ def test_a_user_objects_task_is_the_same_however_its_path_is_spelled(tmp_path, m
     runs = {}
     for spelling in ("block.obj", str(tmp_path / "block.obj"), "./block.obj"):
         values = sequence_dict(tmp_path, tmp_path / f"run{len(runs)}")
-        values.update(data={"paths": [str(tmp_path / "both.h5")], "val_fraction": 0.2},
-                      tasks=[{"name": "block", "mode": "baseline", "objects": [spelling], "epochs": 1}])
+        values.update(
+            data={"paths": [str(tmp_path / "both.h5")], "val_fraction": 0.2},
+            tasks=[{"name": "block", "mode": "baseline", "objects": [spelling], "epochs": 1}],
+        )
         runs[spelling] = load_checkpoint(run_sequence(values))
     for state in runs.values():
         assert state.history[0].objects == (key,) and state.history[0].train_scenes == 5

@@ -9,16 +9,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from store_helpers import STORE_ATTRS
 
 from grasp_env.store import CollectionWriter, TrialTable, write_dataset
 from grasp_env.testing import random_scene_record, random_store_data
 from learners.model.checkpoint import load_checkpoint
 from learners.model.network import GraspNetConfig
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
-from learners.training.train import run_sequence
 from learners.training.checks import OutputDirError, TrainingDataError, claim_output_dir, data_image_size
-
-from store_helpers import STORE_ATTRS
+from learners.training.train import run_sequence
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16), fcc_hidden=(16,))
 BAR = SyntheticObject("bar", (220, 60, 60))
@@ -31,11 +30,14 @@ def bar_store(tmp_path_factory) -> Path:
 
 
 def one_task(data: list[Path], output: Path | None, **model) -> dict:
-    return {"name": "tiny", "output_dir": None if output is None else str(output),
-            "model": {**CONFIG.to_dict(), **model},
-            "train": {"epochs": 1, "seed": 0, "num_threads": 1, "progress": False, "tensorboard": False},
-            "data": {"paths": [str(p) for p in data], "val_fraction": 0.2},
-            "tasks": [{"name": "base", "mode": "baseline", "epochs": 1}]}
+    return {
+        "name": "tiny",
+        "output_dir": None if output is None else str(output),
+        "model": {**CONFIG.to_dict(), **model},
+        "train": {"epochs": 1, "seed": 0, "num_threads": 1, "progress": False, "tensorboard": False},
+        "data": {"paths": [str(p) for p in data], "val_fraction": 0.2},
+        "tasks": [{"name": "base", "mode": "baseline", "epochs": 1}],
+    }
 
 
 def folder_bytes(folder: Path) -> dict[str, bytes]:
@@ -46,8 +48,11 @@ def test_an_output_folder_that_holds_a_run_is_refused_and_kept_byte_for_byte(bar
     run = tmp_path / "run"
     run_sequence(one_task([bar_store], run))
     before = folder_bytes(run)
-    with pytest.raises(OutputDirError, match=r"already holds a training run \(checkpoint.pt, config.yaml, "
-                                             r"metrics.csv, tasks/\); refusing to replace it.*--overwrite"):
+    with pytest.raises(
+        OutputDirError,
+        match=r"already holds a training run \(checkpoint.pt, config.yaml, "
+        r"metrics.csv, tasks/\); refusing to replace it.*--overwrite",
+    ):
         run_sequence(one_task([bar_store], run))
     assert folder_bytes(run) == before
     (tmp_path / "notes").mkdir()
@@ -81,8 +86,12 @@ def test_without_an_output_folder_each_run_gets_a_fresh_one(bar_store, tmp_path,
 
 def with_successes(trials: TrialTable, success: np.ndarray) -> TrialTable:
     """``trials`` with these outcomes (and the failure reasons and lift heights that go with them)."""
-    return dataclasses.replace(trials, success=success, failure_reason=np.where(success, "none", "slipped"),
-                               lift_height=np.where(success, 0.15, 0.0).astype(np.float32))
+    return dataclasses.replace(
+        trials,
+        success=success,
+        failure_reason=np.where(success, "none", "slipped"),
+        lift_height=np.where(success, 0.15, 0.0).astype(np.float32),
+    )
 
 
 def store_without_successes(path: Path) -> Path:
@@ -93,8 +102,11 @@ def store_without_successes(path: Path) -> Path:
 
 def test_data_without_a_successful_grasp_is_refused_with_the_counts(tmp_path):
     store = store_without_successes(tmp_path / "failures.h5")
-    with pytest.raises(TrainingDataError, match=r"task 'base': its data hold no successful grasp \(successes per "
-                                                r"object: bar 0 of 24\).*predicts failure everywhere"):
+    with pytest.raises(
+        TrainingDataError,
+        match=r"task 'base': its data hold no successful grasp \(successes per "
+        r"object: bar 0 of 24\).*predicts failure everywhere",
+    ):
         run_sequence(one_task([store], tmp_path / "run"))
     assert not (tmp_path / "run").exists()  # refused before anything was written
     with pytest.warns(UserWarning, match="no successful grasp"):  # a pipeline may train it anyway, warned
@@ -102,16 +114,22 @@ def test_data_without_a_successful_grasp_is_refused_with_the_counts(tmp_path):
 
 
 def test_data_of_another_image_size_is_refused_naming_both(bar_store, tmp_path):
-    with pytest.raises(TrainingDataError, match=r"bar.h5 holds 32x32 images, but model.image_size is 64x64.*"
-                                                r"--set model.image_size=\[32, 32\]"):
+    with pytest.raises(
+        TrainingDataError,
+        match=r"bar.h5 holds 32x32 images, but model.image_size is 64x64.*"
+        r"--set model.image_size=\[32, 32\]",
+    ):
         run_sequence(one_task([bar_store], tmp_path / "run", image_size=[64, 64]))
     assert not (tmp_path / "run").exists()
     checkpoint = run_sequence(one_task([bar_store], tmp_path / "base"))
     larger = write_synthetic_dataset(tmp_path / "bar64.h5", [BAR], num_scenes=3, image_size=64, trials_per_scene=4)
     more = {**one_task([larger], tmp_path / "more"), "model": None, "init_checkpoint": str(checkpoint)}
     more["tasks"] = [{"name": "bar64", "mode": "continual", "epochs": 1}]
-    with pytest.raises(TrainingDataError, match=r"bar64.h5 holds 64x64 images, but the checkpoint .*base/checkpoint.pt "
-                                                r"was trained on 32x32"):
+    with pytest.raises(
+        TrainingDataError,
+        match=r"bar64.h5 holds 64x64 images, but the checkpoint .*base/checkpoint.pt "
+        r"was trained on 32x32",
+    ):
         run_sequence(more)
     assert data_image_size([bar_store]) == (32, 32)
     with pytest.raises(TrainingDataError, match=r"different sizes: .*bar.h5 32x32, .*bar64.h5 64x64"):
@@ -134,13 +152,19 @@ def unfinished_store(path: Path, scenes: int) -> Path:
 
 def test_an_unfinished_collection_says_that_rerunning_its_command_resumes_it(tmp_path):
     empty = unfinished_store(tmp_path / "empty.h5", scenes=0)
-    with pytest.raises(TrainingDataError, match=r"no scenes in .*empty.h5 is an unfinished collection \(0 scenes "
-                                                r"stored so far; collection: objects \['bar'\], trials 40, "
-                                                r"trials_per_scene 4, seed 3\): rerun the command that collected it"):
+    with pytest.raises(
+        TrainingDataError,
+        match=r"no scenes in .*empty.h5 is an unfinished collection \(0 scenes "
+        r"stored so far; collection: objects \['bar'\], trials 40, "
+        r"trials_per_scene 4, seed 3\): rerun the command that collected it",
+    ):
         run_sequence(one_task([empty], tmp_path / "run"))
     partial = unfinished_store(tmp_path / "partial.h5", scenes=3)
-    with pytest.warns(UserWarning, match=r"task 'base' trains on the scenes stored so far. .*partial.h5 is an "
-                                         r"unfinished collection \(3 scenes stored so far"):
+    with pytest.warns(
+        UserWarning,
+        match=r"task 'base' trains on the scenes stored so far. .*partial.h5 is an "
+        r"unfinished collection \(3 scenes stored so far",
+    ):
         assert run_sequence(one_task([partial], tmp_path / "run")).is_file()
 
 

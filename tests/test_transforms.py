@@ -7,10 +7,16 @@ import math
 import numpy as np
 import pybullet
 import pytest
-
-from grasp_env.sim.transforms import (matrix_to_quaternion, quaternion_angle, quaternion_to_matrix, rotation_from_rpy,
-                                  rpy_from_rotation, yaw_quaternion)
 from object_helpers import pybullet_rotation
+
+from grasp_env.sim.transforms import (
+    matrix_to_quaternion,
+    quaternion_angle,
+    quaternion_to_matrix,
+    rotation_from_rpy,
+    rpy_from_rotation,
+    yaw_quaternion,
+)
 
 
 @pytest.mark.parametrize("rpy", [(0.3, -0.7, 1.1), (1.2, 0.4, -2.0), (0.0, 0.0, 2.5)])
@@ -23,12 +29,15 @@ def test_rotations_agree_with_pybullet(rpy):
     assert min(np.abs(np.subtract(q, q_pb)).max(), np.abs(np.add(q, q_pb)).max()) < 1e-9
 
 
-@pytest.mark.parametrize("rpy", [(0.3, -0.7, 1.1), (-2.9, 1.4, -3.0), (0.0, 0.0, 2.5), (math.pi / 2, 0.0, -math.pi / 2)])
+@pytest.mark.parametrize(
+    "rpy", [(0.3, -0.7, 1.1), (-2.9, 1.4, -3.0), (0.0, 0.0, 2.5), (math.pi / 2, 0.0, -math.pi / 2)]
+)
 def test_rpy_from_rotation_inverts_rotation_from_rpy_and_agrees_with_pybullet(rpy):
     r = pybullet_rotation(rpy)
     np.testing.assert_allclose(rpy_from_rotation(r), rpy, atol=1e-12)
-    np.testing.assert_allclose(rpy_from_rotation(r), pybullet.getEulerFromQuaternion(matrix_to_quaternion(r)),
-                               atol=1e-6)  # pybullet computes in float32
+    np.testing.assert_allclose(
+        rpy_from_rotation(r), pybullet.getEulerFromQuaternion(matrix_to_quaternion(r)), atol=1e-6
+    )  # pybullet computes in float32
 
 
 def test_yaw_quaternion_is_pybullets():

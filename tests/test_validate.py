@@ -23,15 +23,18 @@ def test_check_int_returns_an_int_and_takes_numpy_integers():
     assert value == 7 and type(value) is int
 
 
-@pytest.mark.parametrize("value, minimum, maximum, text", [
-    (0, 1, None, "n: expected an int >= 1, got 0"),
-    (11, 0, 10, r"n: expected an int in \[0, 10\], got 11"),
-    (6, None, 5, "n: expected an int <= 5, got 6"),
-    (True, 0, None, "n: expected an int >= 0, got True"),
-    (np.bool_(True), 0, None, "n: expected an int >= 0, got"),
-    (2.0, 0, None, "n: expected an int >= 0, got 2.0"),
-    ("3", 0, None, "n: expected an int >= 0, got '3'"),
-])
+@pytest.mark.parametrize(
+    "value, minimum, maximum, text",
+    [
+        (0, 1, None, "n: expected an int >= 1, got 0"),
+        (11, 0, 10, r"n: expected an int in \[0, 10\], got 11"),
+        (6, None, 5, "n: expected an int <= 5, got 6"),
+        (True, 0, None, "n: expected an int >= 0, got True"),
+        (np.bool_(True), 0, None, "n: expected an int >= 0, got"),
+        (2.0, 0, None, "n: expected an int >= 0, got 2.0"),
+        ("3", 0, None, "n: expected an int >= 0, got '3'"),
+    ],
+)
 def test_check_int_refuses_what_is_no_int_in_range(value, minimum, maximum, text):
     with pytest.raises(ValueError, match=f"^{text}"):
         check_int("n", value, minimum, maximum)

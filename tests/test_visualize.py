@@ -10,12 +10,18 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from store_helpers import STORE_ATTRS
 
 from grasp_env.store import GraspDataset, summarize, write_dataset
 from grasp_env.testing import random_store_data
-from grasp_env.visualize import (FAILURE_RGB, SUCCESS_RGB, contact_sheet, dataset_contact_sheet, draw_grasps,
-                                 opening_in_pixels)
-from store_helpers import STORE_ATTRS
+from grasp_env.visualize import (
+    FAILURE_RGB,
+    SUCCESS_RGB,
+    contact_sheet,
+    dataset_contact_sheet,
+    draw_grasps,
+    opening_in_pixels,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -30,7 +36,7 @@ def colour_at(image: np.ndarray, u: float, v: float) -> tuple[int, ...]:
 
 def coloured_near(image: np.ndarray, u: float, v: float, colour: tuple[int, int, int], radius: int = 1) -> bool:
     i, j = int(np.floor(v)), int(np.floor(u))
-    patch = image[max(0, i - radius): i + radius + 1, max(0, j - radius): j + radius + 1].reshape(-1, 3)
+    patch = image[max(0, i - radius) : i + radius + 1, max(0, j - radius) : j + radius + 1].reshape(-1, 3)
     return bool((patch == colour).all(axis=1).any())
 
 
@@ -87,13 +93,26 @@ def test_contact_sheet_and_inspect_script(tmp_path: Path) -> None:
         summary = summarize(ds)
     assert contact_sheet([grey(4, 4)] * 3, columns=2, pad=1).shape == (2 * 5 + 1, 2 * 5 + 1, 3)
     out = tmp_path / "sheet.png"
-    run = subprocess.run([sys.executable, str(REPO / "scripts" / "inspect_dataset.py"), str(path), "--sheet",
-                          str(out), "--max-scenes", "4"], capture_output=True, text=True, timeout=60)
+    run = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "inspect_dataset.py"),
+            str(path),
+            "--sheet",
+            str(out),
+            "--max-scenes",
+            "4",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert run.returncode == 0, run.stderr
     assert cv2.imread(str(out)) is not None
     for name in ("box", "mug"):
-        expected = trials.success[np.isin(trials.scene_index, [i for i, s in enumerate(scenes)
-                                                                if s.object_name == name])].mean()
+        expected = trials.success[
+            np.isin(trials.scene_index, [i for i, s in enumerate(scenes) if s.object_name == name])
+        ].mean()
         assert abs(summary["objects"][name]["success_ratio"] - expected) < 1e-12
         assert f"{expected:.3f}" in run.stdout
     assert f"{len(scenes)} scenes, {len(trials)} trials" in run.stdout

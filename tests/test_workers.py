@@ -11,21 +11,29 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from worker_helpers import EnvProbe, FixedClock, KillingPolicy, import_ray, ray_runtime_env
 
-import grasp_env.store.attrs
 import grasp_env.collection.ray_pool
+import grasp_env.store.attrs
 from grasp_env.collection.collector import SceneJob, collect
-from grasp_env.collection.spec import CollectionSpec
 from grasp_env.collection.policies import QuasiRandomPolicy
 from grasp_env.collection.pool import EnvSpec, JobFailed, run_all
+from grasp_env.collection.spec import CollectionSpec
 from grasp_env.collection.workers import check_backend, open_pool
-from worker_helpers import EnvProbe, FixedClock, KillingPolicy, import_ray, ray_runtime_env
 
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 64
 #: 2 objects x 3 base scenes of 3 trials, and extra scenes (balance_threshold=1 makes every ratio low).
-ARGS = {"objects": ["bar", "box"], "trials": 9, "trials_per_scene": 3, "seed": 7, "min_positives": 3,
-        "balance_threshold": 1.0, "max_extra_scenes": 2, "image_size": SIZE}
+ARGS = {
+    "objects": ["bar", "box"],
+    "trials": 9,
+    "trials_per_scene": 3,
+    "seed": 7,
+    "min_positives": 3,
+    "balance_threshold": 1.0,
+    "max_extra_scenes": 2,
+    "image_size": SIZE,
+}
 
 
 @pytest.fixture(scope="module")
@@ -61,8 +69,7 @@ def reference(tmp_path_factory) -> bytes:
 
 
 @pytest.mark.slow
-def test_the_file_is_byte_identical_for_either_backend_and_any_worker_count(backend, reference, tmp_path,
-                                                                            fixed_clock):
+def test_the_file_is_byte_identical_for_either_backend_and_any_worker_count(backend, reference, tmp_path, fixed_clock):
     for workers in (1, 2):
         path = tmp_path / f"{backend}_{workers}.h5"
         summary = collect(path, workers=workers, backend=backend, progress=False, **ARGS).summary
@@ -72,13 +79,13 @@ def test_the_file_is_byte_identical_for_either_backend_and_any_worker_count(back
 
 
 @pytest.mark.slow
-def test_a_worker_killed_mid_scene_has_its_scenes_run_again_and_nothing_is_lost(backend, reference, tmp_path,
-                                                                               fixed_clock):
+def test_a_worker_killed_mid_scene_has_its_scenes_run_again_and_nothing_is_lost(
+    backend, reference, tmp_path, fixed_clock
+):
     marker = tmp_path / "killed"
     # The 5th grasp in a worker is the 2nd trial of its 2nd scene.
     policy = KillingPolicy(str(marker), kill_at=5)
-    summary = collect(tmp_path / "killed.h5", workers=2, backend=backend, policy=policy, progress=False,
-                      **ARGS).summary
+    summary = collect(tmp_path / "killed.h5", workers=2, backend=backend, policy=policy, progress=False, **ARGS).summary
     assert marker.exists(), "no worker was killed"
     running = [r for r in summary["retried"] if r["reason"].endswith("while running it")]
     assert len(running) == 1 and running[0]["item"].startswith("scene ")
@@ -89,8 +96,9 @@ def test_a_worker_killed_mid_scene_has_its_scenes_run_again_and_nothing_is_lost(
 
 
 def test_a_job_that_raises_fails_the_run_with_its_traceback_and_is_not_retried():
-    job = SceneJob(objects=("bar",), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny",
-                   policy=QuasiRandomPolicy())
+    job = SceneJob(
+        objects=("bar",), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny", policy=QuasiRandomPolicy()
+    )
     with open_pool(1) as pool:
         pool.submit(0, job, (0, 3, 1), "scene 0 of object 3")  # there is no object 3
         with pytest.raises(JobFailed, match=r"(?s)scene 0 of object 3 failed in worker \d+.*IndexError"):
@@ -101,8 +109,9 @@ def test_a_job_that_raises_fails_the_run_with_its_traceback_and_is_not_retried()
 
 @pytest.mark.slow
 def test_a_job_that_raises_on_ray_fails_the_run_with_its_traceback(ray_cluster):
-    job = SceneJob(objects=("bar",), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny",
-                   policy=QuasiRandomPolicy())
+    job = SceneJob(
+        objects=("bar",), seed=0, robot="gripper", image_size=(32, 32), renderer="tiny", policy=QuasiRandomPolicy()
+    )
     with open_pool(1, "ray") as pool:
         with pytest.raises(JobFailed, match=r"(?s)scene 0 of object 3 failed in Ray actor pid \d+.*IndexError"):
             run_all(pool, job, [(0, 3, 1)], ["scene 0 of object 3"])
@@ -128,6 +137,7 @@ def test_each_worker_keeps_one_env_per_spec_across_items(backend):
 @pytest.mark.slow
 def test_evaluation_on_ray_gives_the_outcomes_of_one_process(ray_cluster):
     import learners.evaluation.closed_loop as ev
+
     kwargs = {"robot": "gripper", "image_size": 32}
     scenes = ev.make_heldout_scenes(["bar", "box"], 2, seed=4, env_kwargs=kwargs)
     actions = ev.policy_actions(QuasiRandomPolicy(), scenes, 4, seed=3)
@@ -163,10 +173,12 @@ def test_a_ray_pool_whose_actors_find_no_free_cpu_says_so_and_starts_when_one_fr
 def test_backends_addresses_and_workers_that_do_not_go_together_are_refused():
     check_backend("local", None, 0)
     check_backend("ray", "auto", 4)
-    for args, message in [(("slurm", None, 2), "backend: expected one of"),
-                          (("local", "auto", 2), "only the ray backend joins a cluster"),
-                          (("ray", "", 2), "address: expected a Ray address"),
-                          (("ray", None, 0), "the ray backend needs workers >= 1")]:
+    for args, message in [
+        (("slurm", None, 2), "backend: expected one of"),
+        (("local", "auto", 2), "only the ray backend joins a cluster"),
+        (("ray", "", 2), "address: expected a Ray address"),
+        (("ray", None, 0), "the ray backend needs workers >= 1"),
+    ]:
         with pytest.raises(ValueError, match=message):
             check_backend(*args)
     with pytest.raises(ValueError, match="backend"):
@@ -180,17 +192,36 @@ def test_backends_addresses_and_workers_that_do_not_go_together_are_refused():
 
 
 def test_collect_script_refuses_an_address_without_the_ray_backend(tmp_path):
-    done = subprocess.run([sys.executable, str(REPO / "scripts" / "collect.py"), "--objects", "bar", "--trials", "2",
-                           "--address", "auto", "--out", str(tmp_path / "x.h5"), "--no-progress"],
-                          capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "scripts" / "collect.py"),
+            "--objects",
+            "bar",
+            "--trials",
+            "2",
+            "--address",
+            "auto",
+            "--out",
+            str(tmp_path / "x.h5"),
+            "--no-progress",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode != 0 and "only the ray backend joins a cluster" in done.stderr
     assert not (tmp_path / "x.h5").exists()
 
 
 def test_reproduce_passes_the_backend_down_to_the_collection_and_the_evaluation():
     def run(*flags: str) -> subprocess.CompletedProcess:
-        return subprocess.run([sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", *flags,
-                               "--data-only"], capture_output=True, text=True, timeout=120)
+        return subprocess.run(
+            [sys.executable, str(REPO / "scripts" / "reproduce.py"), "--preset", "tiny", *flags, "--data-only"],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
 
     # The tiny preset runs in this process (workers 0): the ray backend needs workers, in either section.
     done = run("--backend", "ray")

@@ -8,11 +8,11 @@ import threading
 import time
 
 import pytest
+from worker_helpers import FixedClock, SlowPolicy, import_ray, ray_runtime_env
 
 import grasp_env.store.attrs
 from grasp_env.collection.collector import collect
 from grasp_env.store import parts_dir
-from worker_helpers import FixedClock, SlowPolicy, import_ray, ray_runtime_env
 
 ARGS = {"objects": ["bar", "box"], "trials": 30, "trials_per_scene": 3, "seed": 2, "image_size": 48}
 

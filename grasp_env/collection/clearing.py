@@ -11,17 +11,17 @@ from __future__ import annotations
 
 import zlib
 from collections import Counter
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
-from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.collection.policies import GraspPolicy, NoGraspError
 from grasp_env.collection.pool import EnvCache, EnvSpec
+from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID, SCENE_LAYOUTS, clearing_action
 from grasp_env.seeds import CLEARING_POLICY_ENTRY, CLEARING_TAG, reset_seed
 from grasp_env.validate import check_choice, check_int
-
 
 
 @dataclass
@@ -76,8 +76,9 @@ class ClearingStep:
         return self.failure_reason == "none"
 
 
-def run_round(env: Any, policy: GraspPolicy, seed: int, policy_seed: int,
-              record: list[ClearingStep] | None = None) -> ClearingRound:
+def run_round(
+    env: Any, policy: GraspPolicy, seed: int, policy_seed: int, record: list[ClearingStep] | None = None
+) -> ClearingRound:
     """One clearing round of ``policy`` on the GraspClear-v0 ``env`` from the scene of reset seed ``seed``.
 
     With a list ``record``, appends a :class:`ClearingStep` per image the policy saw and one for the table at the
@@ -104,21 +105,36 @@ def run_round(env: Any, policy: GraspPolicy, seed: int, policy_seed: int,
             raise RuntimeError("a GraspClear-v0 episode was truncated; its rounds end by the clearing rule only")
     if record is not None:  # a decline returns the same image without describing it again: the last step's
         record.append(_clearing_step(observation, info) if "depth" in info else replace(record[-1], grasp=None))
-    return ClearingRound(seed=int(seed), policy_seed=int(policy_seed), objects=objects,
-                         objects_total=int(info["objects_total"]), objects_cleared=int(info["objects_cleared"]),
-                         objects_lost=int(info["objects_lost"]), grasps=int(info["grasps"]),
-                         successes=int(info["successes"]), end_reason=str(info["end_reason"]),
-                         failure_reasons=reasons)
+    return ClearingRound(
+        seed=int(seed),
+        policy_seed=int(policy_seed),
+        objects=objects,
+        objects_total=int(info["objects_total"]),
+        objects_cleared=int(info["objects_cleared"]),
+        objects_lost=int(info["objects_lost"]),
+        grasps=int(info["grasps"]),
+        successes=int(info["successes"]),
+        end_reason=str(info["end_reason"]),
+        failure_reasons=reasons,
+    )
 
 
 def _clearing_step(observation: np.ndarray, info: dict[str, Any]) -> ClearingStep:
-    return ClearingStep(rgb=np.asarray(observation[..., :3], dtype=np.uint8).copy(),
-                        depth=np.asarray(info["depth"]).copy(), intrinsics=np.asarray(info["intrinsics"]).copy(),
-                        objects=list(info["objects"]))
+    return ClearingStep(
+        rgb=np.asarray(observation[..., :3], dtype=np.uint8).copy(),
+        depth=np.asarray(info["depth"]).copy(),
+        intrinsics=np.asarray(info["intrinsics"]).copy(),
+        objects=list(info["objects"]),
+    )
 
 
-def record_round(policy: GraspPolicy, env_kwargs: dict[str, Any], seed: int, round_index: int = 0,
-                 env_id: str = QUALIFIED_CLEAR_ENV_ID) -> tuple[ClearingRound, list[ClearingStep]]:
+def record_round(
+    policy: GraspPolicy,
+    env_kwargs: dict[str, Any],
+    seed: int,
+    round_index: int = 0,
+    env_id: str = QUALIFIED_CLEAR_ENV_ID,
+) -> tuple[ClearingRound, list[ClearingStep]]:
     """Round ``round_index`` of the benchmark of evaluation seed ``seed`` (the same seeds, so the same round as
     the benchmark's on ``env_kwargs``'s layout), played here in an env made as a worker makes it, recorded step by
     step (:func:`run_round`'s ``record``)."""
@@ -154,10 +170,13 @@ def clearing_totals(rounds: Sequence[ClearingRound]) -> dict[str, Any]:
     ``objects_cleared``, ``objects_lost``, ``gsr``, ``dr``, and how the rounds ended and the grasps failed."""
     if not rounds:
         raise ValueError("clearing_totals: no rounds")
-    totals = {name: sum(getattr(r, name) for r in rounds)
-              for name in ("grasps", "successes", "objects_total", "objects_cleared", "objects_lost")}
+    totals = {
+        name: sum(getattr(r, name) for r in rounds)
+        for name in ("grasps", "successes", "objects_total", "objects_cleared", "objects_lost")
+    }
     return {
-        "rounds": len(rounds), **totals,
+        "rounds": len(rounds),
+        **totals,
         "gsr": totals["successes"] / totals["grasps"] if totals["grasps"] else float("nan"),
         "dr": totals["objects_cleared"] / totals["objects_total"],
         "end_reasons": dict(Counter(r.end_reason for r in rounds)),

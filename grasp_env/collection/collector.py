@@ -19,21 +19,32 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from grasp_env.collection.policies import GraspPolicy, QuasiRandomPolicy
+from grasp_env.collection.pool import EnvCache, EnvSpec, WorkerCrashed, drive
 from grasp_env.collection.spec import BALANCE_THRESHOLD, CollectionSpec
+from grasp_env.collection.workers import open_pool
 from grasp_env.conventions import ENV_ID, QUALIFIED_ENV_ID
 from grasp_env.objects import object_key, resolve_objects, set_members
-from grasp_env.collection.policies import GraspPolicy, QuasiRandomPolicy
+from grasp_env.seeds import reset_seed
 from grasp_env.sim.robots import ROBOTS
 from grasp_env.sim.world import RENDERERS
 from grasp_env.store import CollectionWriter, GraspDataset, SceneRecord, TrialTable
-from grasp_env.collection.pool import EnvCache, EnvSpec, WorkerCrashed, drive
-from grasp_env.collection.workers import open_pool
-from grasp_env.seeds import reset_seed
 from grasp_env.validate import check_choice
 
-__all__ = ["BALANCE_THRESHOLD", "CollectionPlan", "CollectionResult", "CollectionSpec", "SceneJob", "WorkerCrashed",
-           "clutter_quasi_random", "collect", "format_collection_summary", "normalise_objects", "scene_seeds",
-           "summarize_collection"]
+__all__ = [
+    "BALANCE_THRESHOLD",
+    "CollectionPlan",
+    "CollectionResult",
+    "CollectionSpec",
+    "SceneJob",
+    "WorkerCrashed",
+    "clutter_quasi_random",
+    "collect",
+    "format_collection_summary",
+    "normalise_objects",
+    "scene_seeds",
+    "summarize_collection",
+]
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -47,8 +58,10 @@ def normalise_objects(objects: str | Sequence[Any]) -> list[str | dict]:
     if isinstance(objects, (str, os.PathLike, Mapping)):
         objects = [objects]
     if not isinstance(objects, (list, tuple)):
-        raise TypeError(f"objects: expected a name, a set name, a path, a dict or a list of those, got "
-                        f"{type(objects).__name__} {objects!r}")
+        raise TypeError(
+            f"objects: expected a name, a set name, a path, a dict or a list of those, got "
+            f"{type(objects).__name__} {objects!r}"
+        )
     out: list[str | dict] = []
     for entry in objects:
         if isinstance(entry, os.PathLike):
@@ -61,8 +74,10 @@ def normalise_objects(objects: str | Sequence[Any]) -> list[str | dict]:
         elif isinstance(entry, Mapping):
             out.append({k: (os.fspath(v) if isinstance(v, os.PathLike) else v) for k, v in entry.items()})
         else:
-            raise TypeError(f"objects: entries must be names, paths or user-object dicts (recorded in the file), "
-                            f"got {type(entry).__name__} {entry!r}")
+            raise TypeError(
+                f"objects: entries must be names, paths or user-object dicts (recorded in the file), "
+                f"got {type(entry).__name__} {entry!r}"
+            )
     if not out:
         raise ValueError("objects: expected at least one object")
     return out
@@ -73,11 +88,11 @@ class CollectionPlan:
     """The scenes of a collection run and what each holds (pure bookkeeping, no simulation)."""
 
     object_names: tuple[str, ...]
-    trials: int                 # per object, on the base scenes
+    trials: int  # per object, on the base scenes
     trials_per_scene: int
     min_positives: int = 0
     balance_threshold: float = BALANCE_THRESHOLD
-    max_extra_scenes: int = 0   # per object
+    max_extra_scenes: int = 0  # per object
 
     @property
     def num_objects(self) -> int:
@@ -113,8 +128,12 @@ class CollectionPlan:
 
     def needs_extras(self, base_trials: int, base_successes: int) -> bool:
         """Whether an object with these base counts gets extra scenes."""
-        return (self.min_positives > 0 and self.max_extra_scenes > 0 and base_successes < self.min_positives
-                and base_successes < self.balance_threshold * base_trials)
+        return (
+            self.min_positives > 0
+            and self.max_extra_scenes > 0
+            and base_successes < self.min_positives
+            and base_successes < self.balance_threshold * base_trials
+        )
 
 
 def clutter_quasi_random() -> QuasiRandomPolicy:
@@ -139,7 +158,7 @@ class SceneJob:
     """Collects any scene of a run: ``job(envs, (index, obj, num_trials))`` is scene ``index`` (of object
     ``obj``) and its trials. Picklable; shipped once to each worker, with its policy."""
 
-    objects: tuple[Any, ...]   # normalised entries, one per object
+    objects: tuple[Any, ...]  # normalised entries, one per object
     seed: int
     robot: str
     image_size: tuple[int, int]
@@ -151,8 +170,13 @@ class SceneJob:
     def env_kwargs(self) -> dict[str, Any]:
         """The env arguments recorded in the file (with all the run's objects)."""
         clutter = {} if self.layout == "single" else {"layout": self.layout, "num_objects": self.num_objects}
-        return {"objects": list(self.objects), "robot": self.robot, "image_size": list(self.image_size),
-                "renderer": self.renderer, **clutter}
+        return {
+            "objects": list(self.objects),
+            "robot": self.robot,
+            "image_size": list(self.image_size),
+            "renderer": self.renderer,
+            **clutter,
+        }
 
     def env_spec(self, obj: int) -> EnvSpec:
         """The env of object ``obj`` alone (one per object, kept by each worker across its scenes); for a pile or
@@ -163,12 +187,25 @@ class SceneJob:
 
     def scene_record(self, observation: np.ndarray, info: Mapping[str, Any], env_seed: int) -> SceneRecord:
         """The stored record of a scene from its reset (a pile or packed scene is named by its layout, schema v2)."""
-        common = dict(rgb=observation[..., :3].copy(), depth=info["depth"], mask=info["mask"],
-                      intrinsics=info["intrinsics"], extrinsics=info["extrinsics"], seed=env_seed, scene=info["scene"])
+        common = dict(
+            rgb=observation[..., :3].copy(),
+            depth=info["depth"],
+            mask=info["mask"],
+            intrinsics=info["intrinsics"],
+            extrinsics=info["extrinsics"],
+            seed=env_seed,
+            scene=info["scene"],
+        )
         if self.layout == "single":
             return SceneRecord(**common, object_name=info["object"], object_pose=info["object_pose"])
-        return SceneRecord(**common, object_name=self.layout, object_pose=np.full(7, np.nan), layout=self.layout,
-                           objects=tuple(info["objects"]), object_poses=info["object_poses"])
+        return SceneRecord(
+            **common,
+            object_name=self.layout,
+            object_pose=np.full(7, np.nan),
+            layout=self.layout,
+            objects=tuple(info["objects"]),
+            object_poses=info["object_poses"],
+        )
 
     def __call__(self, envs: EnvCache, item: tuple[int, int, int]) -> tuple[SceneRecord, TrialTable]:
         index, obj, num_trials = item
@@ -184,9 +221,18 @@ class SceneJob:
                     record = self.scene_record(observation, info, env_seed)
                 action = self.policy(observation, info, rng)
                 _, _, _, _, outcome = env.step(action)
-                rows.append({"scene_index": index, "pixel": outcome["pixel"], "theta": outcome["theta"],
-                             "action": action, "success": outcome["is_success"], "grasp_pose": outcome["grasp_pose"],
-                             "failure_reason": outcome["failure_reason"], "lift_height": outcome["lift_height"]})
+                rows.append(
+                    {
+                        "scene_index": index,
+                        "pixel": outcome["pixel"],
+                        "theta": outcome["theta"],
+                        "action": action,
+                        "success": outcome["is_success"],
+                        "grasp_pose": outcome["grasp_pose"],
+                        "failure_reason": outcome["failure_reason"],
+                        "lift_height": outcome["lift_height"],
+                    }
+                )
         assert record is not None, "a scene has at least one trial"
         return record, TrialTable.from_rows(rows)
 
@@ -206,8 +252,8 @@ class _ObjectState:
     extras_finished: bool = False
     extras_stored: int = 0
     extra_successes: int = 0
-    next_extra: int = 0       # scene number of the next extra to dispatch
-    in_flight: int = 0        # extras dispatched and not returned
+    next_extra: int = 0  # scene number of the next extra to dispatch
+    in_flight: int = 0  # extras dispatched and not returned
     buffer: dict[int, tuple[SceneRecord, TrialTable]] = field(default_factory=dict)
 
     @property
@@ -323,8 +369,12 @@ class _Run:
             return self._item(index, self.plan.trials_in(index))
         for obj, state in enumerate(self.states):
             limit = self.plan.base_scenes + self.plan.max_extra_scenes
-            if state.extras_active and not state.extras_finished and state.in_flight < self.window \
-                    and state.next_extra < limit:
+            if (
+                state.extras_active
+                and not state.extras_finished
+                and state.in_flight < self.window
+                and state.next_extra < limit
+            ):
                 index = self.plan.index_of(obj, state.next_extra)
                 state.next_extra += 1
                 state.in_flight += 1
@@ -336,9 +386,16 @@ class _Run:
         return index, (index, obj, trials), f"scene {index} (object {self.plan.object_names[obj]!r}, {trials} trials)"
 
 
-def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: CollectionSpec | None = None, *,
-            policy: GraspPolicy | None = None, progress: bool = True, snapshot_interval_s: float = 30.0,
-            **spec_fields: Any) -> CollectionResult:
+def collect(
+    path: str | os.PathLike,
+    objects: str | Sequence[Any],
+    spec: CollectionSpec | None = None,
+    *,
+    policy: GraspPolicy | None = None,
+    progress: bool = True,
+    snapshot_interval_s: float = 30.0,
+    **spec_fields: Any,
+) -> CollectionResult:
     """Collect (or resume collecting) a grasp dataset at ``path`` (docs/design/collection.md).
 
     :param objects: object names, set names, paths or user-object dicts (as for the env); scenes cycle through them.
@@ -362,8 +419,10 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
         spec_fields["trials_per_object"] = spec_fields.pop("trials")
     unknown = set(spec_fields) - {f.name for f in dataclasses.fields(CollectionSpec)}
     if unknown:
-        raise TypeError(f"collect: unknown arguments {sorted(unknown)}; CollectionSpec fields are "
-                        f"{[f.name for f in dataclasses.fields(CollectionSpec)]}")
+        raise TypeError(
+            f"collect: unknown arguments {sorted(unknown)}; CollectionSpec fields are "
+            f"{[f.name for f in dataclasses.fields(CollectionSpec)]}"
+        )
     spec = dataclasses.replace(spec or CollectionSpec(), **spec_fields)
     entries = normalise_objects(objects)
     keys = tuple(object_key(obj) for obj in resolve_objects(entries))  # as the env's info["object"] names them
@@ -374,23 +433,52 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
     height, width = spec.image_shape
     if policy is None:
         policy = QuasiRandomPolicy() if spec.layout == "single" else clutter_quasi_random()
-    job = SceneJob(objects=tuple(entries), seed=spec.seed, robot=spec.robot, image_size=(height, width),
-                   renderer=spec.renderer, policy=policy, layout=spec.layout, num_objects=spec.num_objects)
-    plan = CollectionPlan(object_names=names, trials=trials, trials_per_scene=trials_per_scene,
-                          min_positives=spec.min_positives, balance_threshold=float(spec.balance_threshold),
-                          max_extra_scenes=spec.extra_scene_cap)
-    attrs = {"env_id": ENV_ID, "env_kwargs": job.env_kwargs(), "renderer": spec.renderer, "image_height": height,
-             "image_width": width}
-    collection = {"objects": list(names), "trials": trials, "trials_per_scene": trials_per_scene, "seed": spec.seed,
-                  "policy": policy.describe(), "min_positives": spec.min_positives,
-                  "balance_threshold": float(spec.balance_threshold), "max_extra_scenes": spec.extra_scene_cap,
-                  "scenes": "scene i: objects[i % len(objects)], env reset seed and policy rng from "
-                            "SeedSequence([seed, i]).spawn(2); every trial on the replayed scene"}
+    job = SceneJob(
+        objects=tuple(entries),
+        seed=spec.seed,
+        robot=spec.robot,
+        image_size=(height, width),
+        renderer=spec.renderer,
+        policy=policy,
+        layout=spec.layout,
+        num_objects=spec.num_objects,
+    )
+    plan = CollectionPlan(
+        object_names=names,
+        trials=trials,
+        trials_per_scene=trials_per_scene,
+        min_positives=spec.min_positives,
+        balance_threshold=float(spec.balance_threshold),
+        max_extra_scenes=spec.extra_scene_cap,
+    )
+    attrs = {
+        "env_id": ENV_ID,
+        "env_kwargs": job.env_kwargs(),
+        "renderer": spec.renderer,
+        "image_height": height,
+        "image_width": width,
+    }
+    collection = {
+        "objects": list(names),
+        "trials": trials,
+        "trials_per_scene": trials_per_scene,
+        "seed": spec.seed,
+        "policy": policy.describe(),
+        "min_positives": spec.min_positives,
+        "balance_threshold": float(spec.balance_threshold),
+        "max_extra_scenes": spec.extra_scene_cap,
+        "scenes": "scene i: objects[i % len(objects)], env reset seed and policy rng from "
+        "SeedSequence([seed, i]).spawn(2); every trial on the replayed scene",
+    }
     if spec.layout != "single":
-        collection.update(layout=spec.layout, num_objects=spec.num_objects, scene_objects=list(keys),
-                          scenes=f"scene i: {spec.num_objects} objects drawn from scene_objects in a {spec.layout}, "
-                                 "env reset seed and policy rng from SeedSequence([seed, i]).spawn(2); every trial "
-                                 "on the replayed scene")
+        collection.update(
+            layout=spec.layout,
+            num_objects=spec.num_objects,
+            scene_objects=list(keys),
+            scenes=f"scene i: {spec.num_objects} objects drawn from scene_objects in a {spec.layout}, "
+            "env reset seed and policy rng from SeedSequence([seed, i]).spawn(2); every trial "
+            "on the replayed scene",
+        )
     start = time.monotonic()
     bar = None
     with CollectionWriter(path, attrs, collection, snapshot_interval_s=snapshot_interval_s) as writer:
@@ -400,8 +488,13 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
             from tqdm import tqdm
 
             extra_trials = sum(state.extras_stored for state in run.states) * trials_per_scene
-            bar = tqdm(total=trials * len(names) + extra_trials, initial=run.trials_stored, unit="trial",
-                       desc=Path(path).name, dynamic_ncols=True)
+            bar = tqdm(
+                total=trials * len(names) + extra_trials,
+                initial=run.trials_stored,
+                unit="trial",
+                desc=Path(path).name,
+                dynamic_ncols=True,
+            )
             run.progress = bar
         try:
             with open_pool(workers, spec.backend, spec.address) as pool:
@@ -412,10 +505,17 @@ def collect(path: str | os.PathLike, objects: str | Sequence[Any], spec: Collect
                 bar.close()
     elapsed = time.monotonic() - start
     summary = summarize_collection(Path(path), plan, run.states)
-    summary.update(elapsed_s=elapsed, new_trials=run.new_trials, resumed_scenes=resumed_scenes,
-                   trials_per_s=run.new_trials / elapsed if elapsed > 0 else float("nan"),
-                   dropped_extra_trials=run.dropped_extra_trials, workers=workers, backend=spec.backend,
-                   retried=retries, pool=stats.to_dict())
+    summary.update(
+        elapsed_s=elapsed,
+        new_trials=run.new_trials,
+        resumed_scenes=resumed_scenes,
+        trials_per_s=run.new_trials / elapsed if elapsed > 0 else float("nan"),
+        dropped_extra_trials=run.dropped_extra_trials,
+        workers=workers,
+        backend=spec.backend,
+        retried=retries,
+        pool=stats.to_dict(),
+    )
     return CollectionResult(Path(path), summary)
 
 
@@ -428,15 +528,19 @@ def _balance_note(plan: CollectionPlan, state: _ObjectState) -> str:
     if state.extras_stored:
         reached = state.successes >= plan.min_positives
         how = "reached" if reached else f"stopped at the cap of {plan.max_extra_scenes} extra scenes, short of"
-        return (f"ratio {ratio:.3f} < {plan.balance_threshold:g}: {state.extras_stored} extra scenes "
-                f"({state.extras_stored * plan.trials_per_scene} trials) collected; {how} min_positives="
-                f"{plan.min_positives} ({state.successes} positives)")
+        return (
+            f"ratio {ratio:.3f} < {plan.balance_threshold:g}: {state.extras_stored} extra scenes "
+            f"({state.extras_stored * plan.trials_per_scene} trials) collected; {how} min_positives="
+            f"{plan.min_positives} ({state.successes} positives)"
+        )
     if ratio < plan.balance_threshold:
         if plan.min_positives == 0:
             return f"ratio {ratio:.3f} < {plan.balance_threshold:g} and min_positives=0: nothing done"
         if state.base_successes >= plan.min_positives:
-            return f"ratio {ratio:.3f} < {plan.balance_threshold:g}, but {state.base_successes} >= " \
-                   f"min_positives={plan.min_positives} positives: nothing needed"
+            return (
+                f"ratio {ratio:.3f} < {plan.balance_threshold:g}, but {state.base_successes} >= "
+                f"min_positives={plan.min_positives} positives: nothing needed"
+            )
         if plan.max_extra_scenes == 0:
             return f"ratio {ratio:.3f} < {plan.balance_threshold:g} and max_extra_scenes=0: nothing done"
     return "not needed"
@@ -451,11 +555,16 @@ def summarize_collection(path: Path, plan: CollectionPlan, states: Sequence[_Obj
         extra_trials = state.extras_stored * plan.trials_per_scene
         trials = state.base_trials + extra_trials
         per_object[name] = {
-            "scenes": state.base_done + state.extras_stored, "trials": trials, "successes": state.successes,
+            "scenes": state.base_done + state.extras_stored,
+            "trials": trials,
+            "successes": state.successes,
             "success_ratio": state.successes / trials if trials else float("nan"),
-            "base_trials": state.base_trials, "base_successes": state.base_successes,
+            "base_trials": state.base_trials,
+            "base_successes": state.base_successes,
             "base_success_ratio": state.base_successes / state.base_trials if state.base_trials else float("nan"),
-            "extra_scenes": state.extras_stored, "extra_trials": extra_trials, "balance": _balance_note(plan, state),
+            "extra_scenes": state.extras_stored,
+            "extra_trials": extra_trials,
+            "balance": _balance_note(plan, state),
         }
     with GraspDataset(path) as ds:
         num_scenes, num_trials = ds.num_scenes, ds.num_trials
@@ -466,10 +575,16 @@ def summarize_collection(path: Path, plan: CollectionPlan, states: Sequence[_Obj
         reasons, counts = np.unique(trials.failure_reason[object_of_trial == name], return_counts=True)
         row["failure_reasons"] = dict(zip(reasons.tolist(), counts.tolist()))
     size = path.stat().st_size
-    return {"path": str(path), "scenes": num_scenes, "trials": num_trials, "successes": successes,
-            "success_ratio": successes / num_trials if num_trials else float("nan"), "bytes": size,
-            "bytes_per_1000_trials": size / num_trials * 1000 if num_trials else float("nan"),
-            "objects": per_object}
+    return {
+        "path": str(path),
+        "scenes": num_scenes,
+        "trials": num_trials,
+        "successes": successes,
+        "success_ratio": successes / num_trials if num_trials else float("nan"),
+        "bytes": size,
+        "bytes_per_1000_trials": size / num_trials * 1000 if num_trials else float("nan"),
+        "objects": per_object,
+    }
 
 
 def format_collection_summary(summary: Mapping[str, Any]) -> str:
@@ -480,14 +595,18 @@ def format_collection_summary(summary: Mapping[str, Any]) -> str:
         f"({summary['bytes_per_1000_trials'] / 1e6:.3f} MB per 1000 trials)",
     ]
     if "elapsed_s" in summary:
-        lines.append(f"this run: {summary['new_trials']} new trials in {summary['elapsed_s']:.1f} s "
-                     f"({summary['trials_per_s']:.1f} trials/s, {summary['workers']} workers, backend "
-                     f"{summary['backend']}); "
-                     f"{summary['resumed_scenes']} scenes were already stored")
+        lines.append(
+            f"this run: {summary['new_trials']} new trials in {summary['elapsed_s']:.1f} s "
+            f"({summary['trials_per_s']:.1f} trials/s, {summary['workers']} workers, backend "
+            f"{summary['backend']}); "
+            f"{summary['resumed_scenes']} scenes were already stored"
+        )
     for row in summary.get("retried", []):
         lines.append(f"retried: {row['item']}: {row['reason']}")
     lines.append(f"{'object':<18} {'scenes':>6} {'trials':>6} {'succ':>5} {'ratio':>6} {'base ratio':>10}  balance")
     for name, row in summary["objects"].items():
-        lines.append(f"{name:<18} {row['scenes']:>6} {row['trials']:>6} {row['successes']:>5} "
-                     f"{row['success_ratio']:>6.3f} {row['base_success_ratio']:>10.3f}  {row['balance']}")
+        lines.append(
+            f"{name:<18} {row['scenes']:>6} {row['trials']:>6} {row['successes']:>5} "
+            f"{row['success_ratio']:>6.3f} {row['base_success_ratio']:>10.3f}  {row['balance']}"
+        )
     return "\n".join(lines)

@@ -15,6 +15,7 @@ from typing import Any
 
 from grasp_env.collection.pool import POLL_S, Finished, Job, JobFailed, Task, WorkerPool, WorkerState
 
+
 def _local_worker_main(conn: Connection) -> None:
     """A worker process: install jobs and run items until told to stop or the driver goes away."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the driver's to handle
@@ -33,7 +34,7 @@ def _local_worker_main(conn: Connection) -> None:
                 continue
             try:
                 reply: tuple = ("ok", *state.run(key, payload))
-            except Exception:  # noqa: BLE001 - reported to the driver, which raises
+            except Exception:
                 reply = ("error", traceback.format_exc())
             try:
                 conn.send(reply)

@@ -11,15 +11,16 @@ what it is, and how selective search picks its box: docs/design/policies.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
-from typing import Any, Mapping, NamedTuple, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import cv2
 import numpy as np
 
-from grasp_env.sim.camera import deproject
 from grasp_env.conventions import action_to_pixel, near_grasps, pixel_centres, pixel_to_action, wrap_angle
 from grasp_env.errors import UserError
+from grasp_env.sim.camera import deproject
 from grasp_env.validate import check_choice, check_int
 
 #: A surface this far above the table plane (m) or more is an object, not the table.
@@ -34,10 +35,12 @@ OBJECT_ORDERS = ("largest", "highest")
 MIN_COMPONENT_FRACTION = 0.001
 #: The height jump (m) that separates touching objects in clutter (``split_jump``; docs/design/policies.md).
 CLUTTER_SPLIT_JUMP = 0.01
-SELECTIVE_SEARCH_MISSING = ("box_method='selective_search' needs cv2.ximgproc, which only "
-                            "opencv-contrib-python-headless has: install the selective_search extra as "
-                            "scripts/setup.sh does (over opencv-python-headless, same version, --no-deps "
-                            "--force-reinstall)")
+SELECTIVE_SEARCH_MISSING = (
+    "box_method='selective_search' needs cv2.ximgproc, which only "
+    "opencv-contrib-python-headless has: install the selective_search extra as "
+    "scripts/setup.sh does (over opencv-python-headless, same version, --no-deps "
+    "--force-reinstall)"
+)
 
 
 class NoGraspError(UserError):
@@ -55,8 +58,7 @@ class SelectiveSearchUnavailableError(UserError, ImportError):
 class GraspPolicy(Protocol):
     """What the collector and the evaluation call."""
 
-    def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
-        ...
+    def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray: ...
 
     def describe(self) -> dict[str, Any]:
         """A JSON-serialisable description (name and parameters), recorded with the data."""
@@ -134,9 +136,14 @@ def largest_component(mask: np.ndarray) -> np.ndarray:
     return (labels == biggest).astype(np.uint8)
 
 
-def object_pixels(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-                  min_height: float = OBJECT_MIN_HEIGHT, colour_tolerance: int | None = COLOUR_TOLERANCE
-                  ) -> tuple[np.ndarray, np.ndarray]:
+def object_pixels(
+    rgb: np.ndarray | None,
+    depth: np.ndarray,
+    intrinsics: np.ndarray,
+    extrinsics: np.ndarray,
+    min_height: float = OBJECT_MIN_HEIGHT,
+    colour_tolerance: int | None = COLOUR_TOLERANCE,
+) -> tuple[np.ndarray, np.ndarray]:
     """The pixels of objects (bool (H, W)): higher than ``min_height`` above the table or (when ``rgb`` is given
     and ``colour_tolerance`` is not None) of a colour unlike the table's; and the surface heights (m). The
     table's colour is the median colour of the pixels that lie on the table plane (within ``min_height / 2``);
@@ -157,9 +164,14 @@ def object_pixels(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndar
     return candidates, heights
 
 
-def segment_object(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-                   min_height: float = OBJECT_MIN_HEIGHT,
-                   colour_tolerance: int | None = COLOUR_TOLERANCE) -> np.ndarray:
+def segment_object(
+    rgb: np.ndarray | None,
+    depth: np.ndarray,
+    intrinsics: np.ndarray,
+    extrinsics: np.ndarray,
+    min_height: float = OBJECT_MIN_HEIGHT,
+    colour_tolerance: int | None = COLOUR_TOLERANCE,
+) -> np.ndarray:
     """The object's pixels (uint8 mask, 1 = object): the largest 8-connected component of
     :func:`object_pixels`."""
     return largest_component(object_pixels(rgb, depth, intrinsics, extrinsics, min_height, colour_tolerance)[0])
@@ -192,10 +204,16 @@ def height_jumps(heights: np.ndarray, objects: np.ndarray, jump: float) -> np.nd
     return edges
 
 
-def object_components(rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-                      min_height: float = OBJECT_MIN_HEIGHT, colour_tolerance: int | None = COLOUR_TOLERANCE,
-                      min_fraction: float = MIN_COMPONENT_FRACTION, split_jump: float | None = None
-                      ) -> tuple[list[np.ndarray], np.ndarray]:
+def object_components(
+    rgb: np.ndarray | None,
+    depth: np.ndarray,
+    intrinsics: np.ndarray,
+    extrinsics: np.ndarray,
+    min_height: float = OBJECT_MIN_HEIGHT,
+    colour_tolerance: int | None = COLOUR_TOLERANCE,
+    min_fraction: float = MIN_COMPONENT_FRACTION,
+    split_jump: float | None = None,
+) -> tuple[list[np.ndarray], np.ndarray]:
     """The objects seen (one uint8 mask per component of :func:`object_pixels`, largest first: the largest, and
     each other covering at least ``min_fraction`` of the image) and the surface heights (m). With ``split_jump``
     (m), pixels at a height jump larger than that (:func:`height_jumps`) are left out first, so that objects that
@@ -296,14 +314,15 @@ class FailedGraspAvoidance:
             raise ValueError(f"min_angle: expected radians in (0, pi/2] or inf (any turn), got {self.min_angle!r}")
 
     @classmethod
-    def in_degrees(cls, min_distance_px: float, min_angle_deg: float) -> "FailedGraspAvoidance":
+    def in_degrees(cls, min_distance_px: float, min_angle_deg: float) -> FailedGraspAvoidance:
         """From the user-facing pixels and degrees (in (0, 90])."""
         if not 0 < min_angle_deg <= 90:
             raise ValueError(f"min_angle_deg: expected degrees in (0, 90], got {min_angle_deg!r}")
         return cls(float(min_distance_px), math.radians(min_angle_deg))
 
-    def best_allowed(self, pixels: np.ndarray, thetas: np.ndarray, info: Mapping[str, Any], width: int,
-                     height: int) -> int:
+    def best_allowed(
+        self, pixels: np.ndarray, thetas: np.ndarray, info: Mapping[str, Any], width: int, height: int
+    ) -> int:
         """The index of the first of the candidate grasps (continuous pixels ``(n, 2)`` and angles ``(n,)`` in an
         image of ``width`` x ``height``, best first) that is no near copy of a failed grasp of ``info``;
         NoGraspError when every one is."""
@@ -311,11 +330,19 @@ class FailedGraspAvoidance:
         if not len(failed):
             return 0
         seen = [action_to_pixel(action, width, height) for action in failed]
-        near = near_grasps(pixels, thetas, np.array([p for p, _ in seen]), np.array([t for _, t in seen]),
-                           self.min_distance_px, self.min_angle)
+        near = near_grasps(
+            pixels,
+            thetas,
+            np.array([p for p, _ in seen]),
+            np.array([t for _, t in seen]),
+            self.min_distance_px,
+            self.min_angle,
+        )
         if near.all():
-            raise NoGraspError(f"each of the {len(near)} candidate grasps is near one of the {len(failed)} that "
-                               "failed since the last success")
+            raise NoGraspError(
+                f"each of the {len(near)} candidate grasps is near one of the {len(failed)} that "
+                "failed since the last success"
+            )
         return int(np.argmin(near))
 
 
@@ -323,9 +350,9 @@ class Proposal(NamedTuple):
     """A grasp chosen by a policy: the action and what it was derived from."""
 
     action: np.ndarray  # (3,) float32, normalised
-    pixel: np.ndarray   # (2,) float64, continuous (u, v)
-    theta: float        # radians, (-pi, pi]
-    box: BoundingBox    # the box the grasp point was drawn in (the object's box for the baseline)
+    pixel: np.ndarray  # (2,) float64, continuous (u, v)
+    theta: float  # radians, (-pi, pi]
+    box: BoundingBox  # the box the grasp point was drawn in (the object's box for the baseline)
 
 
 @dataclass(frozen=True)
@@ -363,16 +390,30 @@ class QuasiRandomPolicy:
     def describe(self) -> dict[str, Any]:
         return {"name": "quasi_random", **asdict(self)}
 
-    def box(self, rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-            rng: np.random.Generator | None = None) -> BoundingBox:
+    def box(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        intrinsics: np.ndarray,
+        extrinsics: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> BoundingBox:
         """The box the grasp point is drawn in (``boxes="per_object"`` draws the object with ``rng`` when there
         are several)."""
         height, width = np.shape(depth)
         if self.boxes == "largest":
             mask = segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
         else:
-            found, _ = object_components(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance,
-                                         self.min_component_fraction, self.split_jump)
+            found, _ = object_components(
+                rgb,
+                depth,
+                intrinsics,
+                extrinsics,
+                self.min_height,
+                self.colour_tolerance,
+                self.min_component_fraction,
+                self.split_jump,
+            )
             if self.boxes == "all" or len(found) <= 1:
                 mask = np.any(found, axis=0) if found else np.zeros((height, width), np.uint8)
             else:
@@ -384,8 +425,14 @@ class QuasiRandomPolicy:
             box = best_overlap_box(selective_search_boxes(rgb), box)
         return box.grown(self.margin_px, width, height)
 
-    def propose(self, rgb: np.ndarray, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-                rng: np.random.Generator) -> Proposal:
+    def propose(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        intrinsics: np.ndarray,
+        extrinsics: np.ndarray,
+        rng: np.random.Generator,
+    ) -> Proposal:
         """A grasp for the image; all randomness from ``rng``."""
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng: expected a numpy.random.Generator, got {type(rng).__name__}")
@@ -426,11 +473,20 @@ class PrincipalAxisPolicy:
     def describe(self) -> dict[str, Any]:
         return {"name": "principal_axis", **asdict(self)}
 
-    def propose_all(self, rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray,
-                    extrinsics: np.ndarray) -> list[Proposal]:
+    def propose_all(
+        self, rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray
+    ) -> list[Proposal]:
         """One grasp per object seen, in ``order``; NoObjectFoundError when there is none."""
-        found, heights = object_components(rgb, depth, intrinsics, extrinsics, self.min_height,
-                                           self.colour_tolerance, self.min_component_fraction, self.split_jump)
+        found, heights = object_components(
+            rgb,
+            depth,
+            intrinsics,
+            extrinsics,
+            self.min_height,
+            self.colour_tolerance,
+            self.min_component_fraction,
+            self.split_jump,
+        )
         if not found:
             raise NoObjectFoundError("no object pixels in the image (nothing above the table)")
         if self.order == "highest":
@@ -438,12 +494,19 @@ class PrincipalAxisPolicy:
             found = [found[i] for i in np.argsort(-np.asarray(tops), kind="stable")]
         return [self._grasp_of(mask) for mask in found]
 
-    def propose(self, rgb: np.ndarray | None, depth: np.ndarray, intrinsics: np.ndarray, extrinsics: np.ndarray,
-                rng: np.random.Generator | None = None) -> Proposal:
+    def propose(
+        self,
+        rgb: np.ndarray | None,
+        depth: np.ndarray,
+        intrinsics: np.ndarray,
+        extrinsics: np.ndarray,
+        rng: np.random.Generator | None = None,
+    ) -> Proposal:
         """The grasp for the image (of the first object in ``order``)."""
         if self.order == "largest" and self.split_jump is None:  # one segmentation only
-            return self._grasp_of(segment_object(rgb, depth, intrinsics, extrinsics, self.min_height,
-                                                 self.colour_tolerance))
+            return self._grasp_of(
+                segment_object(rgb, depth, intrinsics, extrinsics, self.min_height, self.colour_tolerance)
+            )
         return self.propose_all(rgb, depth, intrinsics, extrinsics)[0]
 
     @staticmethod
@@ -464,7 +527,11 @@ class PrincipalAxisPolicy:
             return self.propose(observation_rgb(observation), *camera_inputs(info)).action
         depth, intrinsics, extrinsics = camera_inputs(info)
         proposals = self.propose_all(observation_rgb(observation), depth, intrinsics, extrinsics)
-        best = self.avoid_failed.best_allowed(np.array([p.pixel for p in proposals]),
-                                              np.array([p.theta for p in proposals]), info, depth.shape[1],
-                                              depth.shape[0])
+        best = self.avoid_failed.best_allowed(
+            np.array([p.pixel for p in proposals]),
+            np.array([p.theta for p in proposals]),
+            info,
+            depth.shape[1],
+            depth.shape[0],
+        )
         return proposals[best].action

@@ -16,9 +16,10 @@ import time
 import traceback
 from abc import ABC, abstractmethod
 from collections import deque
+from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Callable, Hashable, Iterator, Mapping, Protocol, Sequence
+from typing import Any, Protocol
 
 from grasp_env.conventions import CLEAR_ENV_ID, QUALIFIED_CLEAR_ENV_ID
 
@@ -42,12 +43,13 @@ class EnvSpec:
     kwargs_json: str
 
     @classmethod
-    def of(cls, env_id: str, kwargs: Mapping[str, Any]) -> "EnvSpec":
+    def of(cls, env_id: str, kwargs: Mapping[str, Any]) -> EnvSpec:
         try:
             return cls(env_id, json.dumps(dict(kwargs), sort_keys=True, default=_json_scalar))
         except TypeError as err:
-            raise TypeError(f"env kwargs: expected JSON-able values (they key a worker's envs), got {kwargs!r}: "
-                            f"{err}") from None
+            raise TypeError(
+                f"env kwargs: expected JSON-able values (they key a worker's envs), got {kwargs!r}: {err}"
+            ) from None
 
     @property
     def kwargs(self) -> dict[str, Any]:
@@ -132,7 +134,7 @@ class WorkerState:
         """Add the pickled job ``payload``; a job that does not unpickle here fails each of its items."""
         try:
             self.add(key, pickle.loads(payload))
-        except Exception:  # noqa: BLE001 - reported by every run of the job
+        except Exception:
             self._broken[key] = traceback.format_exc()
 
     def run(self, key: int, item: Any) -> tuple[Any, float]:
@@ -245,14 +247,15 @@ class WorkerPool(ABC):
             return
         tasks[0].attempts += 1
         if tasks[0].attempts >= self.max_attempts:
-            raise WorkerCrashed(f"{reason} while running {tasks[0].label}; a worker died under it "
-                                f"{tasks[0].attempts} times (max_attempts={self.max_attempts})")
+            raise WorkerCrashed(
+                f"{reason} while running {tasks[0].label}; a worker died under it "
+                f"{tasks[0].attempts} times (max_attempts={self.max_attempts})"
+            )
         for i, task in enumerate(tasks):
-            self.retries.append(Retry(task.label, reason + (" while running it" if i == 0 else
-                                                            " with it queued")))
+            self.retries.append(Retry(task.label, reason + (" while running it" if i == 0 else " with it queued")))
         self._queue.extendleft(reversed(tasks))
 
-    def __enter__(self) -> "WorkerPool":
+    def __enter__(self) -> WorkerPool:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -275,20 +278,31 @@ class DriveStats:
     driver_cpu_s: float = 0.0
     worker_cpu_s: float = 0.0
 
-    def add(self, other: "DriveStats") -> None:
+    def add(self, other: DriveStats) -> None:
         for name in ("items", "wall_s", "driver_s", "driver_cpu_s", "worker_cpu_s"):
             setattr(self, name, getattr(self, name) + getattr(other, name))
 
     def to_dict(self) -> dict[str, float]:
         per = 1 / self.items if self.items else float("nan")
-        return {"items": self.items, "wall_s": self.wall_s, "driver_s": self.driver_s,
-                "driver_cpu_s": self.driver_cpu_s, "worker_cpu_s": self.worker_cpu_s,
-                "driver_s_per_item": self.driver_s * per, "driver_cpu_s_per_item": self.driver_cpu_s * per,
-                "worker_cpu_s_per_item": self.worker_cpu_s * per}
+        return {
+            "items": self.items,
+            "wall_s": self.wall_s,
+            "driver_s": self.driver_s,
+            "driver_cpu_s": self.driver_cpu_s,
+            "worker_cpu_s": self.worker_cpu_s,
+            "driver_s_per_item": self.driver_s * per,
+            "driver_cpu_s_per_item": self.driver_cpu_s * per,
+            "worker_cpu_s_per_item": self.worker_cpu_s * per,
+        }
 
 
-def drive(pool: WorkerPool, job: Job, next_item: Callable[[], tuple[Hashable, Any, str] | None],
-          accept: Callable[[Hashable, Any], None], flush: Callable[[], None] | None = None) -> DriveStats:
+def drive(
+    pool: WorkerPool,
+    job: Job,
+    next_item: Callable[[], tuple[Hashable, Any, str] | None],
+    accept: Callable[[Hashable, Any], None],
+    flush: Callable[[], None] | None = None,
+) -> DriveStats:
     """Keep ``pool`` full from ``next_item()`` (``(tag, item, label)``, or None for nothing now) and hand each
     result to ``accept(tag, result)`` as it arrives, until nothing is in flight and ``next_item`` has nothing.
     ``flush()`` follows each batch of results that arrived together (to store them with one fsync)."""
@@ -317,8 +331,9 @@ def drive(pool: WorkerPool, job: Job, next_item: Callable[[], tuple[Hashable, An
     return stats
 
 
-def run_all(pool: WorkerPool, job: Job, items: Sequence[Any], labels: Sequence[str] | None = None
-            ) -> tuple[list[Any], DriveStats]:
+def run_all(
+    pool: WorkerPool, job: Job, items: Sequence[Any], labels: Sequence[str] | None = None
+) -> tuple[list[Any], DriveStats]:
     """``[job(envs, item) for item in items]`` on ``pool`` (in the order of ``items``), and what it cost."""
     results: dict[int, Any] = {}
     pending = iter(range(len(items)))

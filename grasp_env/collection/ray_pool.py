@@ -29,8 +29,9 @@ class _RayConnection:
         try:
             import ray
         except ImportError as err:
-            raise UserError("backend 'ray': Ray is not installed here: pip install -e '.[ray]' (or pip install ray)"
-                            ) from err
+            raise UserError(
+                "backend 'ray': Ray is not installed here: pip install -e '.[ray]' (or pip install ray)"
+            ) from err
         if not ray.is_initialized():
             options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
             if address is None:  # "local": a new cluster even if `ray start` made one here (init() would join it)
@@ -85,16 +86,23 @@ class RayPool(WorkerPool):
     def __init__(self, workers: int, address: str | None, depth: int, max_attempts: int) -> None:
         super().__init__(workers, depth, max_attempts)
         self._ray = ray = _RayConnection.acquire(address, workers)
-        self._lost = (ray.exceptions.RayActorError, ray.exceptions.WorkerCrashedError,
-                      ray.exceptions.ObjectLostError, ray.exceptions.NodeDiedError)
+        self._lost = (
+            ray.exceptions.RayActorError,
+            ray.exceptions.WorkerCrashedError,
+            ray.exceptions.ObjectLostError,
+            ray.exceptions.NodeDiedError,
+        )
         self._actor_class = ray.remote(num_cpus=1, max_restarts=0, max_task_retries=0)(RayEnvWorker)
         self._payloads: dict[int, Any] = {}
         self._actors: list[_Actor] = []
         try:
             cpus = ray.cluster_resources().get("CPU", 0)
             if workers > cpus:
-                warnings.warn(f"workers={workers} but the Ray cluster has {cpus:g} CPUs: the actors beyond them wait "
-                              "for CPUs, the others do the work", stacklevel=3)
+                warnings.warn(
+                    f"workers={workers} but the Ray cluster has {cpus:g} CPUs: the actors beyond them wait "
+                    "for CPUs, the others do the work",
+                    stacklevel=3,
+                )
             self._actors = [self._start() for _ in range(workers)]
         except BaseException:
             self.close()
@@ -128,8 +136,9 @@ class RayPool(WorkerPool):
     def wait(self, timeout: float = POLL_S) -> list[Finished]:
         ray = self._ray
         self._dispatch()
-        refs = [ref for a in self._actors for ref in a.tasks] + \
-               [a.ready_ref for a in self._actors if a.ready_ref is not None]
+        refs = [ref for a in self._actors for ref in a.tasks] + [
+            a.ready_ref for a in self._actors if a.ready_ref is not None
+        ]
         if not refs:
             return []
         first, _ = ray.wait(refs, num_returns=1, timeout=timeout)
@@ -158,28 +167,36 @@ class RayPool(WorkerPool):
         return finished
 
     def _warn_if_none_started(self) -> None:
-        if self._warned or any(a.ready_ref is None for a in self._actors) or \
-                time.monotonic() - self._opened < RAY_START_WARNING_S:
+        if (
+            self._warned
+            or any(a.ready_ref is None for a in self._actors)
+            or time.monotonic() - self._opened < RAY_START_WARNING_S
+        ):
             return
         self._warned = True
         free = self._ray.available_resources().get("CPU", 0)
-        warnings.warn(f"none of the {self.workers} Ray actors started in {RAY_START_WARNING_S:g} s: the cluster has "
-                      f"{free:g} of {self._ray.cluster_resources().get('CPU', 0):g} CPUs free (another pool or job "
-                      "holding them?); waiting on", stacklevel=3)
+        warnings.warn(
+            f"none of the {self.workers} Ray actors started in {RAY_START_WARNING_S:g} s: the cluster has "
+            f"{free:g} of {self._ray.cluster_resources().get('CPU', 0):g} CPUs free (another pool or job "
+            "holding them?); waiting on",
+            stacklevel=3,
+        )
 
     def _started(self, actor: _Actor) -> None:
         try:
             pid, host = self._ray.get(actor.ready_ref)
         except self._lost as err:
-            raise WorkerCrashed(f"a Ray actor died before it started ({_first_line(err)}); is grasp-features "
-                                f"installed, at this version, on every node?\n{err}") from None
+            raise WorkerCrashed(
+                f"a Ray actor died before it started ({_first_line(err)}); is grasp-features "
+                f"installed, at this version, on every node?\n{err}"
+            ) from None
         actor.ready_ref, actor.name = None, f"Ray actor pid {pid} on {host}"
 
     def _replace(self, actor: _Actor, reason: str) -> None:
         tasks = list(actor.tasks.values())
         try:
             self._ray.kill(actor.handle, no_restart=True)
-        except Exception:  # noqa: BLE001 - it is gone already
+        except Exception:
             pass
         self._actors[self._actors.index(actor)] = self._start()
         self._requeue(tasks, reason)
@@ -188,7 +205,7 @@ class RayPool(WorkerPool):
         for actor in self._actors:
             try:
                 self._ray.kill(actor.handle, no_restart=True)
-            except Exception:  # noqa: BLE001 - gone already
+            except Exception:
                 pass
         self._actors.clear()
         self._queue.clear()

@@ -4,14 +4,15 @@ configs (``learners.experiment.run.DataSpec`` builds on it) can hold and check o
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol, Sequence
+from typing import Any, Protocol
 
 import numpy as np
 
-from grasp_env.conventions import SCENE_LAYOUTS, check_num_objects
 from grasp_env.collection.workers import check_backend
+from grasp_env.conventions import SCENE_LAYOUTS, check_num_objects
 from grasp_env.validate import check_choice, check_float, check_int
 
 #: The success ratio below which ``min_positives`` takes effect (docs/design/collection.md).
@@ -64,8 +65,10 @@ class CollectionSpec:
             check_num_objects(self.num_objects, self.layout)  # 1 to MAX_SCENE_OBJECTS[layout]
         check_int("num_objects", self.num_objects, 1)
         if self.layout == "single" and self.num_objects != 1:
-            raise ValueError(f"num_objects: layout 'single' holds one object, got {self.num_objects}; give layout "
-                             f"'pile' or 'packed' for scenes of several objects")
+            raise ValueError(
+                f"num_objects: layout 'single' holds one object, got {self.num_objects}; give layout "
+                f"'pile' or 'packed' for scenes of several objects"
+            )
         check_int("trials_per_object", self.trials_per_object, 1)
         check_int("trials_per_scene", self.trials_per_scene, 1)
         check_int("seed", self.seed, 0)
@@ -99,12 +102,18 @@ class CollectionSpec:
         """The fields that shape the data (all but ``workers``, ``backend``, ``address``), JSON-able: what a cache
         key hashes."""
         height, width = self.image_shape
-        return {"trials": int(self.trials_per_object), "trials_per_scene": int(self.trials_per_scene),
-                "seed": int(self.seed), "robot": self.robot,
-                "image_size": height if height == width else [height, width],
-                "min_positives": int(self.min_positives), "balance_threshold": float(self.balance_threshold),
-                "max_extra_scenes": self.extra_scene_cap, "renderer": self.renderer,
-                **({} if self.layout == "single" else {"layout": self.layout, "num_objects": int(self.num_objects)})}
+        return {
+            "trials": int(self.trials_per_object),
+            "trials_per_scene": int(self.trials_per_scene),
+            "seed": int(self.seed),
+            "robot": self.robot,
+            "image_size": height if height == width else [height, width],
+            "min_positives": int(self.min_positives),
+            "balance_threshold": float(self.balance_threshold),
+            "max_extra_scenes": self.extra_scene_cap,
+            "renderer": self.renderer,
+            **({} if self.layout == "single" else {"layout": self.layout, "num_objects": int(self.num_objects)}),
+        }
 
 
 class CollectFn(Protocol):

@@ -49,14 +49,20 @@ def check_backend(backend: str, address: str | None, workers: int) -> None:
         if not isinstance(address, str) or not address.strip():
             raise UserError(f"address: expected a Ray address such as 'auto' or 'host:6379', got {address!r}")
         if backend != "ray":
-            raise UserError(f"address: only the ray backend joins a cluster, got address={address!r} with "
-                            f"backend={backend!r}")
+            raise UserError(
+                f"address: only the ray backend joins a cluster, got address={address!r} with backend={backend!r}"
+            )
     if backend == "ray" and workers == 0:
         raise UserError("workers: the ray backend needs workers >= 1 (workers=0 runs in this process)")
 
 
-def open_pool(workers: int, backend: str = "local", address: str | None = None, depth: int = DEFAULT_DEPTH,
-              max_attempts: int = MAX_ATTEMPTS) -> WorkerPool:
+def open_pool(
+    workers: int,
+    backend: str = "local",
+    address: str | None = None,
+    depth: int = DEFAULT_DEPTH,
+    max_attempts: int = MAX_ATTEMPTS,
+) -> WorkerPool:
     """A pool of ``workers`` env workers on ``backend`` (``workers=0``: in this process); see the module docstring."""
     workers = check_int("workers", workers, 0)
     depth = check_int("depth", depth, 1)

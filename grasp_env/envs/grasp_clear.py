@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -90,14 +91,31 @@ class GraspClearEnv(GraspTupleEnv):
     ``max_consecutive_failures`` (2).
     """
 
-    def __init__(self, objects: str | Sequence[Any] = "all", robot: str = "ur10",
-                 image_size: int | tuple[int, int] = 128, observation_mode: str = "uint8", depth_noise: float = 0.0, render_mode: str | None = None,
-                 renderer: str = "tiny", num_objects: int = 5, layout: str = "pile",
-                 max_consecutive_failures: int = MAX_CONSECUTIVE_FAILURES) -> None:
+    def __init__(
+        self,
+        objects: str | Sequence[Any] = "all",
+        robot: str = "ur10",
+        image_size: int | tuple[int, int] = 128,
+        observation_mode: str = "uint8",
+        depth_noise: float = 0.0,
+        render_mode: str | None = None,
+        renderer: str = "tiny",
+        num_objects: int = 5,
+        layout: str = "pile",
+        max_consecutive_failures: int = MAX_CONSECUTIVE_FAILURES,
+    ) -> None:
         check_int("max_consecutive_failures", max_consecutive_failures, 1)
-        super().__init__(objects=objects, robot=robot, image_size=image_size, observation_mode=observation_mode,
-                         depth_noise=depth_noise, render_mode=render_mode, renderer=renderer,
-                         num_objects=num_objects, layout=layout)
+        super().__init__(
+            objects=objects,
+            robot=robot,
+            image_size=image_size,
+            observation_mode=observation_mode,
+            depth_noise=depth_noise,
+            render_mode=render_mode,
+            renderer=renderer,
+            num_objects=num_objects,
+            layout=layout,
+        )
         self.max_consecutive_failures = int(max_consecutive_failures)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
         self._counts: ClearingCounts | None = None
@@ -113,8 +131,9 @@ class GraspClearEnv(GraspTupleEnv):
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         self._check_open()
         if not self._awaiting_step:
-            raise RuntimeError("step() called without a scene to clear: call reset() first (the episode ended, "
-                               "or none began)")
+            raise RuntimeError(
+                "step() called without a scene to clear: call reset() first (the episode ended, or none began)"
+            )
         action = self._validated_action(action, 4, "[x, y, theta, grasp (>= 0) or decline (< 0)]")
         counts = self._counts
         if action[3] < 0:
@@ -172,16 +191,20 @@ class GraspClearEnv(GraspTupleEnv):
                 scene = world.current_scene(self._scene.layout)
                 world.place(scene)
             scene = Scene(self._scene.layout, scene.objects)
-            gone = [place for place, placed in enumerate(scene.objects)
-                    if placed.position[2] < 0.0 or not world.centre_in_view(placed.position)]
+            gone = [
+                place
+                for place, placed in enumerate(scene.objects)
+                if placed.position[2] < 0.0 or not world.centre_in_view(placed.position)
+            ]
             if not gone:
                 break
             lost += [keep[place] for place in gone]
             keep = [name for place, name in enumerate(keep) if place not in set(gone)]
             world.take_away(gone)
         else:
-            raise RuntimeError(f"the objects left on the table ({keep}) were settled {rounds} times without all "
-                               "coming to rest in view")
+            raise RuntimeError(
+                f"the objects left on the table ({keep}) were settled {rounds} times without all coming to rest in view"
+            )
         if at_rest and scene.objects:
             self._checked_scenes.remember(scene, True)
         return scene, {"steps": steps, "drops": 0, "at_rest": at_rest}, lost

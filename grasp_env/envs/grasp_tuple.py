@@ -2,26 +2,32 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from numbers import Real
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from grasp_env.sim.camera import Camera, CameraIntrinsics
-from grasp_env.conventions import (SCENE_LAYOUTS, action_to_pixel, check_num_objects, pixel_index, pixel_to_action,
-                                   rgbd_observation)
-from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
-from grasp_env.objects import object_key, resolve_objects
-from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
+from grasp_env.conventions import (
+    SCENE_LAYOUTS,
+    action_to_pixel,
+    check_num_objects,
+    pixel_index,
+    pixel_to_action,
+    rgbd_observation,
+)
 from grasp_env.envs.scenes import PLACEMENT_HALF_SIDE, SCENE_KEYS, CheckedScenes, Scene, SceneWorld
-from grasp_env.sim.world import RENDERERS, Simulation
+from grasp_env.objects import object_key, resolve_objects
+from grasp_env.sim.camera import Camera, CameraIntrinsics
+from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
+from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
 from grasp_env.sim.transforms import matrix_to_pose
+from grasp_env.sim.world import RENDERERS, Simulation
 from grasp_env.validate import check_choice, check_float, check_int, message
 
-__all__ = ["GraspTupleEnv", "PLACEMENT_HALF_SIDE", "SCENE_KEYS"]
+__all__ = ["PLACEMENT_HALF_SIDE", "SCENE_KEYS", "GraspTupleEnv"]
 
 #: What the env holds that lives in its physics server: a copy builds these anew (see ``__getstate__``).
 _WORLD_ATTRIBUTES = ("sim", "robot", "planner", "executor", "world")
@@ -175,8 +181,10 @@ class GraspTupleEnv(gym.Env):
         else:
             check_int("num_objects", num_objects, 1, note="objects per scene")
         if layout == "single" and num_objects != 1:
-            raise ValueError(f"layout='single' holds one object, got num_objects={num_objects}; give "
-                             f"layout='pile' or 'packed' for scenes of several objects")
+            raise ValueError(
+                f"layout='single' holds one object, got num_objects={num_objects}; give "
+                f"layout='pile' or 'packed' for scenes of several objects"
+            )
         check_float("depth_noise", depth_noise, 0, note="a standard deviation in m", type_error=TypeError)
         self.height, self.width = _image_height_width(image_size)
         self.objects = resolve_objects(objects)
@@ -216,8 +224,16 @@ class GraspTupleEnv(gym.Env):
             self.robot = ROBOTS[self.robot_name](self.sim)
             self.planner = GraspPlanner(self.sim.time_step)
             self.executor = GraspExecutor(self.sim, self.robot, self.planner)
-            self.world = SceneWorld(self.sim, self.camera, self.objects, self.object_names, self.layout,
-                                    self.num_objects, self.robot.reset_home, self._checked_scenes)
+            self.world = SceneWorld(
+                self.sim,
+                self.camera,
+                self.objects,
+                self.object_names,
+                self.layout,
+                self.num_objects,
+                self.robot.reset_home,
+                self._checked_scenes,
+            )
         except BaseException:
             self.sim.close()
             raise
@@ -227,13 +243,18 @@ class GraspTupleEnv(gym.Env):
 
     def __getstate__(self) -> dict[str, Any]:
         if self.render_mode == "human":
-            raise TypeError("an env with render_mode='human' holds the pybullet GUI window (one per process) "
-                            "and cannot be copied or pickled; make another with gymnasium.make (render_mode="
-                            "'rgb_array' renders off screen)")
+            raise TypeError(
+                "an env with render_mode='human' holds the pybullet GUI window (one per process) "
+                "and cannot be copied or pickled; make another with gymnasium.make (render_mode="
+                "'rgb_array' renders off screen)"
+            )
         state = {key: value for key, value in self.__dict__.items() if key not in _WORLD_ATTRIBUTES}
         if not self._closed:
-            state["_world"] = {"bodies": self.world.body_order, "steps_taken": self.sim.steps_taken,
-                               "kinematic_state": None if self._awaiting_step else self.sim.kinematic_state()}
+            state["_world"] = {
+                "bodies": self.world.body_order,
+                "steps_taken": self.sim.steps_taken,
+                "kinematic_state": None if self._awaiting_step else self.sim.kinematic_state(),
+            }
         return state
 
     def __setstate__(self, state: dict[str, Any]) -> None:
@@ -263,8 +284,10 @@ class GraspTupleEnv(gym.Env):
         if options is None:
             options = {}
         elif not isinstance(options, Mapping):
-            raise TypeError(f"reset options must be a dict such as {{'scene': info['scene']}} or None, got "
-                            f"{type(options).__name__}: {options!r}")
+            raise TypeError(
+                f"reset options must be a dict such as {{'scene': info['scene']}} or None, got "
+                f"{type(options).__name__}: {options!r}"
+            )
         unknown = set(options) - {"scene"}
         if unknown:
             raise ValueError(f"unknown reset options {sorted(map(str, unknown))}; the only option is 'scene'")
@@ -427,8 +450,7 @@ class GraspTupleEnv(gym.Env):
 
     def _check_open(self) -> None:
         if self._closed:
-            raise RuntimeError(f"this {type(self).__name__} is closed; reset() reopens it (with a new physics "
-                               "server)")
+            raise RuntimeError(f"this {type(self).__name__} is closed; reset() reopens it (with a new physics server)")
 
     def _third_person_frame(self) -> np.ndarray:
         return self.sim.render(_third_person_camera(), segmentation=False)[0]
@@ -456,17 +478,21 @@ class GraspTupleEnv(gym.Env):
         if not np.all(np.isfinite(array)):
             raise ValueError(f"action must be finite, got {array.tolist()}")
         if np.any(np.abs(array) > 1.0):
-            raise ValueError(f"action must lie in [-1, 1]^{size} (x, y in the image, theta / pi"
-                             f"{', grasp or decline' if size == 4 else ''}), got {array.tolist()}")
+            raise ValueError(
+                f"action must lie in [-1, 1]^{size} (x, y in the image, theta / pi"
+                f"{', grasp or decline' if size == 4 else ''}), got {array.tolist()}"
+            )
         return array
 
     def _replayable_scene(self, value: Any) -> Scene:
         """A scene dict checked and parsed; a single-layout env replays single-object scenes only."""
         scene = Scene.from_dict(value, self.object_names)
         if self.layout == "single" and scene.layout != "single":
-            raise ValueError(f"a scene of layout {scene.layout!r} ({len(scene.objects)} objects) needs an env made "
-                             f"with layout='pile' or 'packed' (and num_objects >= the count of each object); this "
-                             f"env's layout is 'single'")
+            raise ValueError(
+                f"a scene of layout {scene.layout!r} ({len(scene.objects)} objects) needs an env made "
+                f"with layout='pile' or 'packed' (and num_objects >= the count of each object); this "
+                f"env's layout is 'single'"
+            )
         return scene
 
     def _render_scene(self, scene: Scene) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -499,8 +525,7 @@ def _image_height_width(image_size: Any) -> tuple[int, int]:
     pair = tuple(image_size) if isinstance(image_size, (tuple, list, np.ndarray)) else (image_size, image_size)
     whole = [isinstance(v, Real) and not isinstance(v, (bool, np.bool_)) and float(v).is_integer() for v in pair]
     if len(pair) != 2 or not all(whole):
-        raise ValueError(message("image_size", "an int or (height, width) of ints, e.g. 128 or (96, 128)",
-                                 image_size))
+        raise ValueError(message("image_size", "an int or (height, width) of ints, e.g. 128 or (96, 128)", image_size))
     if min(pair) < 8:
         raise ValueError(message("image_size", "at least 8 pixels on each side", image_size))
     return int(pair[0]), int(pair[1])
@@ -518,4 +543,3 @@ def _third_person_camera() -> Camera:
     pose[:3, :3] = np.column_stack([right, down, forward])
     pose[:3, 3] = eye
     return Camera(CameraIntrinsics(320, 240, 50.0, 0.05, 5.0), pose)
-

@@ -10,20 +10,20 @@ for several; replaying it is bit-identical. Bodies are made once per env. Ration
 from __future__ import annotations
 
 from collections import Counter, OrderedDict
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
-from grasp_env.sim.camera import Camera
 from grasp_env.conventions import SCENE_LAYOUTS
 from grasp_env.objects import create_object_body, get_object_pose, reset_object_pose, world_vertices
 from grasp_env.objects.primitives import finite_vector
-from grasp_env.sim.robots import WORKSPACE_CENTRE
-from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
 from grasp_env.sim.bullet import pybullet
+from grasp_env.sim.camera import Camera
+from grasp_env.sim.robots import WORKSPACE_CENTRE
 from grasp_env.sim.transforms import quaternion_angle
+from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
 
 #: single: objects are dropped uniformly in this square (half side, m) around the camera's view centre.
 PLACEMENT_HALF_SIDE = 0.08
@@ -104,28 +104,33 @@ class Scene:
             return self.objects[0].to_dict()
         return {"layout": self.layout, "objects": [placed.to_dict() for placed in self.objects]}
 
-    def without(self, indices: Sequence[int]) -> "Scene":
+    def without(self, indices: Sequence[int]) -> Scene:
         """The scene with the objects at ``indices`` taken away."""
         gone = set(indices)
         return Scene(self.layout, tuple(o for i, o in enumerate(self.objects) if i not in gone))
 
     @classmethod
-    def from_dict(cls, value: Any, known: Sequence[str]) -> "Scene":
+    def from_dict(cls, value: Any, known: Sequence[str]) -> Scene:
         """A scene dict checked (keys, objects among ``known``, finite poses, unit quaternions); its poses are
         checked against the table once placed (:meth:`SceneWorld.check_rests`)."""
         if isinstance(value, Mapping) and set(value) == set(SCENE_KEYS):
             return cls("single", (_placed(value, known, "scene"),))
         if not isinstance(value, Mapping) or set(value) != set(CLUTTER_SCENE_KEYS):
-            raise ValueError(f"a scene must be a dict with keys {list(SCENE_KEYS)} (one object) or "
-                             f"{list(CLUTTER_SCENE_KEYS)} (several; reset()'s info['scene']), got {value!r}")
+            raise ValueError(
+                f"a scene must be a dict with keys {list(SCENE_KEYS)} (one object) or "
+                f"{list(CLUTTER_SCENE_KEYS)} (several; reset()'s info['scene']), got {value!r}"
+            )
         layout = value["layout"]
         if layout not in SCENE_LAYOUTS[1:]:
-            raise ValueError(f"scene layout must be one of {list(SCENE_LAYOUTS[1:])} in a scene of several "
-                             f"objects, got {layout!r}")
+            raise ValueError(
+                f"scene layout must be one of {list(SCENE_LAYOUTS[1:])} in a scene of several objects, got {layout!r}"
+            )
         objects = value["objects"]
         if not isinstance(objects, (list, tuple)) or not objects:
-            raise ValueError(f"scene objects must be a non-empty list of {{'object', 'position', 'orientation'}} "
-                             f"dicts, got {objects!r}")
+            raise ValueError(
+                f"scene objects must be a non-empty list of {{'object', 'position', 'orientation'}} "
+                f"dicts, got {objects!r}"
+            )
         placed = []
         for i, entry in enumerate(objects):
             if not isinstance(entry, Mapping) or set(entry) != set(SCENE_KEYS):
@@ -143,8 +148,9 @@ def _placed(entry: Mapping[str, Any], known: Sequence[str], what: str) -> Placed
     orientation = finite_vector(entry["orientation"], 4, f"{what} orientation (a quaternion x, y, z, w)")
     norm = float(np.linalg.norm(orientation))
     if abs(norm - 1.0) > 1e-6:
-        raise ValueError(f"{what} orientation must be a unit quaternion (x, y, z, w), got {list(orientation)} "
-                         f"of norm {norm:.6g}")
+        raise ValueError(
+            f"{what} orientation must be a unit quaternion (x, y, z, w), got {list(orientation)} of norm {norm:.6g}"
+        )
     return PlacedObject(key, tuple(position), tuple(orientation))
 
 
@@ -197,8 +203,17 @@ class SceneWorld:
     :param checked: the env's :class:`CheckedScenes`.
     """
 
-    def __init__(self, sim: Simulation, camera: Camera, objects: Sequence[Any], names: Sequence[str], layout: str,
-                 num_objects: int, robot_home: Callable[[], None], checked: CheckedScenes) -> None:
+    def __init__(
+        self,
+        sim: Simulation,
+        camera: Camera,
+        objects: Sequence[Any],
+        names: Sequence[str],
+        layout: str,
+        num_objects: int,
+        robot_home: Callable[[], None],
+        checked: CheckedScenes,
+    ) -> None:
         self.sim = sim
         self.camera = camera
         self.objects = list(objects)
@@ -268,9 +283,11 @@ class SceneWorld:
             seen[name] += 1
             if key not in self.bodies:
                 if self.layout != "single" or key[1] > 0:
-                    raise ValueError(f"the scene holds {seen[name]} x {name!r}; this env has bodies for "
-                                     f"{self.num_objects if self.layout != 'single' else 1} of each object "
-                                     f"(num_objects={self.num_objects}, layout={self.layout!r})")
+                    raise ValueError(
+                        f"the scene holds {seen[name]} x {name!r}; this env has bodies for "
+                        f"{self.num_objects if self.layout != 'single' else 1} of each object "
+                        f"(num_objects={self.num_objects}, layout={self.layout!r})"
+                    )
                 self.create_body(name)
             body = self.bodies[key]
             self.sim.set_collision_filter(body, COLLISION_GROUP, COLLISION_MASK)
@@ -316,8 +333,10 @@ class SceneWorld:
 
     def frame_poses(self) -> np.ndarray:
         """The active objects' frame poses (x, y, z, qx, qy, qz, qw) in the world (their own frames), (K, 7)."""
-        poses = [np.concatenate(get_object_pose(self.sim.client, body, self.spec(name)))
-                 for name, body in zip(self._active_names(), self.active)]
+        poses = [
+            np.concatenate(get_object_pose(self.sim.client, body, self.spec(name)))
+            for name, body in zip(self._active_names(), self.active)
+        ]
         return np.asarray(poses, dtype=np.float64).reshape(-1, 7)
 
     # -- sampling
@@ -344,12 +363,17 @@ class SceneWorld:
             if settled.scene is not None:
                 self.checked.remember(settled.scene, True)
                 return settled.scene, {"steps": steps, "drops": drop, "at_rest": True}
-            rejected["it came to rest out of the camera's view" if settled.out_of_view
-                     else f"it was still moving after {SETTLE_MAX_STEPS} steps"] += 1
+            rejected[
+                "it came to rest out of the camera's view"
+                if settled.out_of_view
+                else f"it was still moving after {SETTLE_MAX_STEPS} steps"
+            ] += 1
         reasons = "; ".join(f"{count} time{'s' if count != 1 else ''} {why}" for why, count in rejected.most_common())
-        raise RuntimeError(f"a {self.layout} of {len(names)} objects {names} was drawn {CLUTTER_MAX_DROPS} times "
-                           f"({steps} physics steps) and never accepted: {reasons}; use fewer or smaller objects, or "
-                           "check the objects' mass, inertia and friction")
+        raise RuntimeError(
+            f"a {self.layout} of {len(names)} objects {names} was drawn {CLUTTER_MAX_DROPS} times "
+            f"({steps} physics steps) and never accepted: {reasons}; use fewer or smaller objects, or "
+            "check the objects' mass, inertia and friction"
+        )
 
     def _sample_single(self, rng: np.random.Generator) -> tuple[Scene, dict]:
         """The single layout: one object dropped within PLACEMENT_HALF_SIDE of the view centre at a random yaw;
@@ -370,7 +394,8 @@ class SceneWorld:
         raise RuntimeError(
             f"object {name!r} did not come to rest in {SETTLE_MAX_DROPS} drops of up to {SETTLE_MAX_STEPS} steps "
             f"(last velocity {np.round(linear, 4).tolist()} m/s, {np.round(angular, 4).tolist()} rad/s); check "
-            "its mass, inertia and friction")
+            "its mass, inertia and friction"
+        )
 
     def _drop_pile(self, names: Sequence[str], bodies: Sequence[int], rng: np.random.Generator) -> tuple[bool, int]:
         """Drops the objects one after the other into the tray (each falls until at rest, at most
@@ -495,28 +520,38 @@ class SceneWorld:
             label = f"scene object {i} ({placed.key!r})" if several else f"scene object {placed.key!r}"
             x, y, z = placed.position
             if not self.centre_in_view(placed.position):
-                raise ValueError(f"{label} has its centre at x, y = ({x:.3f}, {y:.3f}) m, outside the camera's "
-                                 f"view of the table (x in [{low[0]:.3f}, {high[0]:.3f}], y in "
-                                 f"[{low[1]:.3f}, {high[1]:.3f}] m)")
+                raise ValueError(
+                    f"{label} has its centre at x, y = ({x:.3f}, {y:.3f}) m, outside the camera's "
+                    f"view of the table (x in [{low[0]:.3f}, {high[0]:.3f}], y in "
+                    f"[{low[1]:.3f}, {high[1]:.3f}] m)"
+                )
             if z < 0.0:
-                raise ValueError(f"{label} has its centre {-z * 1000:.1f} mm below the table top (z = 0): it is "
-                                 "inside or under the table")
+                raise ValueError(
+                    f"{label} has its centre {-z * 1000:.1f} mm below the table top (z = 0): it is "
+                    "inside or under the table"
+                )
             gap = self.sim.distance_to_table(body)
             if gap < -SCENE_REST_TOLERANCE:
-                raise ValueError(f"{label} sinks {-gap * 1000:.1f} mm into the table (more than "
-                                 f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as "
-                                 "reset()'s info['scene']")
+                raise ValueError(
+                    f"{label} sinks {-gap * 1000:.1f} mm into the table (more than "
+                    f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as "
+                    "reset()'s info['scene']"
+                )
             others = [self._distance(body, other) for j, other in enumerate(self.active) if j != i]
             if gap > SCENE_REST_TOLERANCE and min(others, default=np.inf) > SCENE_REST_TOLERANCE:
                 what = "the table" + (" and the other objects" if several else "")
                 support = min([gap, *others])
-                raise ValueError(f"{label} floats {support * 1000:.1f} mm above {what} (more than "
-                                 f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as "
-                                 "reset()'s info['scene']")
+                raise ValueError(
+                    f"{label} floats {support * 1000:.1f} mm above {what} (more than "
+                    f"{SCENE_REST_TOLERANCE * 1000:.0f} mm): a scene must be a settled one, as "
+                    "reset()'s info['scene']"
+                )
             for j, distance in zip([j for j in range(len(self.active)) if j != i], others):
                 if j > i and distance < -SCENE_REST_TOLERANCE:
-                    raise ValueError(f"{label} and scene object {j} ({scene.objects[j].key!r}) overlap by "
-                                     f"{-distance * 1000:.1f} mm (more than {SCENE_REST_TOLERANCE * 1000:.0f} mm)")
+                    raise ValueError(
+                        f"{label} and scene object {j} ({scene.objects[j].key!r}) overlap by "
+                        f"{-distance * 1000:.1f} mm (more than {SCENE_REST_TOLERANCE * 1000:.0f} mm)"
+                    )
 
     def _distance(self, body_a: int, body_b: int, max_distance: float = 0.05) -> float:
         points = self.sim.client.getClosestPoints(body_a, body_b, max_distance)

@@ -14,21 +14,22 @@ import os
 import shutil
 import tempfile
 import weakref
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-from grasp_env.sim.bullet import BulletClient, pybullet
 from grasp_env.objects.primitives import Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, finite_vector
 from grasp_env.objects.resolve import AnyObject
 from grasp_env.objects.spec import ObjectSpec
 from grasp_env.objects.user import UserObject
+from grasp_env.sim.bullet import BulletClient, pybullet
 from grasp_env.sim.transforms import matrix_to_quaternion, quaternion_to_matrix, rotation_from_rpy
 from grasp_env.validate import check_float
 
 HULL_MARGIN = 0.0005  # m, collision margin set on bodies with convex hulls (zero breaks pybullet ray tests)
 
-_SHAPES: "weakref.WeakKeyDictionary[BulletClient, dict[Any, tuple[int, int]]]" = weakref.WeakKeyDictionary()
+_SHAPES: weakref.WeakKeyDictionary[BulletClient, dict[Any, tuple[int, int]]] = weakref.WeakKeyDictionary()
 
 
 def _link_frame(obj: AnyObject) -> tuple[np.ndarray, np.ndarray]:
@@ -45,8 +46,9 @@ def _link_frame(obj: AnyObject) -> tuple[np.ndarray, np.ndarray]:
     return props.com, props.principal_axes
 
 
-def create_object_body(client: BulletClient, obj: AnyObject, position: Sequence[float] = (0.0, 0.0, 0.0),
-                       yaw: float = 0.0) -> int:
+def create_object_body(
+    client: BulletClient, obj: AnyObject, position: Sequence[float] = (0.0, 0.0, 0.0), yaw: float = 0.0
+) -> int:
     """Create ``obj`` as one rigid body with its object frame at ``position`` (x, y, z), rotated ``yaw``
     about z; with z = 0 it rests on the table. Returns the pybullet body id.
 
@@ -65,10 +67,18 @@ def create_object_body(client: BulletClient, obj: AnyObject, position: Sequence[
     base_position = (pos + rotation @ link_pos).tolist()
     base_orientation = matrix_to_quaternion(rotation @ link_rot)
     if isinstance(obj, UserObject) and obj.kind == "urdf":
-        body = client.loadURDF(obj.path, basePosition=base_position, baseOrientation=base_orientation,
-                               globalScaling=obj.scale, flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
-        dynamics: dict[str, float] = {"spinningFriction": obj.spinning_friction,
-                                      "rollingFriction": obj.rolling_friction, "restitution": obj.restitution}
+        body = client.loadURDF(
+            obj.path,
+            basePosition=base_position,
+            baseOrientation=base_orientation,
+            globalScaling=obj.scale,
+            flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES,
+        )
+        dynamics: dict[str, float] = {
+            "spinningFriction": obj.spinning_friction,
+            "rollingFriction": obj.rolling_friction,
+            "restitution": obj.restitution,
+        }
         if obj.lateral_friction is not None:
             dynamics["lateralFriction"] = obj.lateral_friction
         for link in range(-1, client.getNumJoints(body)):
@@ -77,12 +87,20 @@ def create_object_body(client: BulletClient, obj: AnyObject, position: Sequence[
     collision, visual = _cached_shapes(client, obj)
     props = obj.mass_properties
     assert props is not None
-    body = client.createMultiBody(baseMass=props.mass, baseCollisionShapeIndex=collision,
-                                  baseVisualShapeIndex=visual, basePosition=base_position,
-                                  baseOrientation=base_orientation)
-    dynamics = {"localInertiaDiagonal": props.principal_moments.tolist(), "lateralFriction": obj.lateral_friction,
-                "spinningFriction": obj.spinning_friction, "rollingFriction": obj.rolling_friction,
-                "restitution": obj.restitution}
+    body = client.createMultiBody(
+        baseMass=props.mass,
+        baseCollisionShapeIndex=collision,
+        baseVisualShapeIndex=visual,
+        basePosition=base_position,
+        baseOrientation=base_orientation,
+    )
+    dynamics = {
+        "localInertiaDiagonal": props.principal_moments.tolist(),
+        "lateralFriction": obj.lateral_friction,
+        "spinningFriction": obj.spinning_friction,
+        "rollingFriction": obj.rolling_friction,
+        "restitution": obj.restitution,
+    }
     if isinstance(obj, UserObject) or any(isinstance(p, (Prism, ConvexMesh)) for p in obj.primitives):
         dynamics["collisionMargin"] = HULL_MARGIN
     client.changeDynamics(body, -1, **dynamics)
@@ -105,22 +123,35 @@ def _create_shapes(client: BulletClient, obj: AnyObject) -> tuple[int, int]:
         orientation = matrix_to_quaternion(to_link)
         # the convex hull is inflated by the margin: lift it so that it rests on the table
         lifted = frame + to_link @ np.array([0.0, 0.0, HULL_MARGIN])
-        collision = client.createCollisionShape(pybullet.GEOM_MESH, fileName=obj.path, meshScale=scale,
-                                                collisionFramePosition=lifted.tolist(),
-                                                collisionFrameOrientation=orientation)
-        visual = client.createVisualShape(pybullet.GEOM_MESH, fileName=obj.path, meshScale=scale,
-                                          visualFramePosition=frame.tolist(), visualFrameOrientation=orientation,
-                                          rgbaColor=list(obj.rgba))
+        collision = client.createCollisionShape(
+            pybullet.GEOM_MESH,
+            fileName=obj.path,
+            meshScale=scale,
+            collisionFramePosition=lifted.tolist(),
+            collisionFrameOrientation=orientation,
+        )
+        visual = client.createVisualShape(
+            pybullet.GEOM_MESH,
+            fileName=obj.path,
+            meshScale=scale,
+            visualFramePosition=frame.tolist(),
+            visualFrameOrientation=orientation,
+            rgbaColor=list(obj.rgba),
+        )
     else:
         positions = [(to_link @ (np.asarray(p.position) - link_pos)).tolist() for p in obj.primitives]
         orientations = [list(matrix_to_quaternion(to_link @ p.rotation)) for p in obj.primitives]
         collision = client.createCollisionShapeArray(
-            collisionFramePositions=positions, collisionFrameOrientations=orientations,
-            **_shape_arrays([_primitive_shape(p, collision=True) for p in obj.primitives]))
+            collisionFramePositions=positions,
+            collisionFrameOrientations=orientations,
+            **_shape_arrays([_primitive_shape(p, collision=True) for p in obj.primitives]),
+        )
         visual = client.createVisualShapeArray(
-            visualFramePositions=positions, visualFrameOrientations=orientations,
+            visualFramePositions=positions,
+            visualFrameOrientations=orientations,
             rgbaColors=[list(p.rgba) for p in obj.primitives],
-            **_shape_arrays([_primitive_shape(p, collision=False) for p in obj.primitives]))
+            **_shape_arrays([_primitive_shape(p, collision=False) for p in obj.primitives]),
+        )
     if collision < 0 or visual < 0:
         raise RuntimeError(f"pybullet could not create the shapes of {obj.name!r}")
     return collision, visual
@@ -162,22 +193,25 @@ def cached_shape_count(client: BulletClient) -> int:
     return len(_SHAPES.get(client, {}))
 
 
-def get_object_pose(client: BulletClient, body: int, obj: AnyObject
-                    ) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+def get_object_pose(
+    client: BulletClient, body: int, obj: AnyObject
+) -> tuple[np.ndarray, tuple[float, float, float, float]]:
     """World pose (position (3,), quaternion (x, y, z, w)) of the object frame of ``body`` (created from
     ``obj``). Not ``getBasePositionAndOrientation``, which reports the COM frame."""
     com_pos, com_orn = client.getBasePositionAndOrientation(body)
     local_pos, local_orn = client.getDynamicsInfo(body, -1)[3:5]  # inertial frame in the link frame
-    link_world_pos, link_world_orn = client.multiplyTransforms(com_pos, com_orn,
-                                                               *client.invertTransform(local_pos, local_orn))
+    link_world_pos, link_world_orn = client.multiplyTransforms(
+        com_pos, com_orn, *client.invertTransform(local_pos, local_orn)
+    )
     link_pos, link_rot = _link_frame(obj)
     rotation = quaternion_to_matrix(link_world_orn) @ link_rot.T
     position = np.asarray(link_world_pos) - rotation @ link_pos
     return position, matrix_to_quaternion(rotation)
 
 
-def reset_object_pose(client: BulletClient, body: int, obj: AnyObject, position: Sequence[float],
-                      orientation: float | Sequence[float]) -> None:
+def reset_object_pose(
+    client: BulletClient, body: int, obj: AnyObject, position: Sequence[float], orientation: float | Sequence[float]
+) -> None:
     """Teleport ``body`` so that its object frame is at ``position`` with ``orientation`` (a yaw or a
     quaternion (x, y, z, w)), and zero its velocity."""
     pos = np.asarray(finite_vector(position, 3, "position"))

@@ -17,11 +17,17 @@ import numpy as np
 
 from grasp_env.conventions import DEPTH_MIN
 from grasp_env.errors import UserError
-from grasp_env.sim.gripper import (GRASP_DEPTH, GRIP_FORCE, GRIPPER_MAX_OPENING, MIN_FINGERTIP_HEIGHT, PAD_FRICTION,
-                               PAD_WIDTH)
 from grasp_env.objects.mass import MassProperties
 from grasp_env.objects.primitives import Box
 from grasp_env.objects.spec import ObjectSpec
+from grasp_env.sim.gripper import (
+    GRASP_DEPTH,
+    GRIP_FORCE,
+    GRIPPER_MAX_OPENING,
+    MIN_FINGERTIP_HEIGHT,
+    PAD_FRICTION,
+    PAD_WIDTH,
+)
 from grasp_env.sim.robots import CAMERA_FOV_Y_DEG, CAMERA_HEIGHT
 
 #: Objects are dropped uniformly in this square (half side, m) around the view centre (the env's starting
@@ -115,8 +121,9 @@ def grasp_cell(extent: float) -> float:
     return max(GRID, float(extent) / MAX_CELLS)
 
 
-def surface_height_map(vertices: np.ndarray, triangles: np.ndarray, cell: float
-                       ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def surface_height_map(
+    vertices: np.ndarray, triangles: np.ndarray, cell: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The highest surface point above each cell of a grid over the footprint of a triangle mesh: the
     cell centres' x (C,) and y (R,) and the heights (R, C), 0 where the mesh covers no cell centre."""
     v = np.asarray(vertices, dtype=float)
@@ -143,8 +150,9 @@ def surface_height_map(vertices: np.ndarray, triangles: np.ndarray, cell: float
     return xs, ys, heights
 
 
-def narrowest_grasp(points: np.ndarray, heights: np.ndarray, cell: float, directions: int = DIRECTIONS
-                    ) -> tuple[float, float, tuple[float, float]]:
+def narrowest_grasp(
+    points: np.ndarray, heights: np.ndarray, cell: float, directions: int = DIRECTIONS
+) -> tuple[float, float, tuple[float, float]]:
     """The narrowest width the open jaws must straddle (docs/design/objects.md), from surface points
     (N, 2) with their heights (N,) sampled at most ``cell / 2`` apart: (width, closing yaw, strip centre).
 
@@ -179,8 +187,9 @@ def narrowest_grasp(points: np.ndarray, heights: np.ndarray, cell: float, direct
         if not usable.any():
             continue
         widths = np.where(usable, (last_hi - first_lo + 1) * cell, np.inf)
-        centres = (u.min() + 0.5 * (first_lo + last_hi + 1) * cell)[:, None] * along \
-            + (w.min() + (np.arange(len(widths)) + 0.5) * cell)[:, None] * across  # window k: rows k .. k + band - 1
+        centres = (u.min() + 0.5 * (first_lo + last_hi + 1) * cell)[:, None] * along + (
+            w.min() + (np.arange(len(widths)) + 0.5) * cell
+        )[:, None] * across  # window k: rows k .. k + band - 1
         candidates.append((widths, np.full(len(widths), yaw), centres))
     if not candidates:
         return math.inf, 0.0, (0.0, 0.0)
@@ -202,8 +211,10 @@ def _surface(obj: Measurable) -> tuple[np.ndarray, np.ndarray]:
         lo, hi = obj.aabb
         meshes = [Box(size=tuple(np.maximum(hi - lo, 1e-9)), position=tuple(0.5 * (lo + hi)), mass=1.0).mesh()]
     offsets = np.cumsum([0] + [len(v) for v, _ in meshes[:-1]])
-    return (np.concatenate([v for v, _ in meshes]),
-            np.concatenate([np.asarray(t, dtype=int) + o for (_, t), o in zip(meshes, offsets)]))
+    return (
+        np.concatenate([v for v, _ in meshes]),
+        np.concatenate([np.asarray(t, dtype=int) + o for (_, t), o in zip(meshes, offsets)]),
+    )
 
 
 def measure_fit(obj: Measurable) -> ObjectFit:
@@ -222,8 +233,14 @@ def measure_fit(obj: Measurable) -> ObjectFit:
         px, py = np.meshgrid(xs, ys)
         covered = heights > 0.0
         width, yaw, point = narrowest_grasp(np.c_[px[covered], py[covered]], heights[covered], cell)
-    return ObjectFit(size=tuple((hi - lo).tolist()), footprint_radius=float(np.hypot(*vertices[:, :2].T).max()),
-                     grasp_width=width, grasp_yaw=yaw, grasp_point=point, mass=mass)
+    return ObjectFit(
+        size=tuple((hi - lo).tolist()),
+        footprint_radius=float(np.hypot(*vertices[:, :2].T).max()),
+        grasp_width=width,
+        grasp_yaw=yaw,
+        grasp_point=point,
+        mass=mass,
+    )
 
 
 def _measure_height_map(surface: HeightMap, mass: float | None) -> ObjectFit:
@@ -232,8 +249,14 @@ def _measure_height_map(surface: HeightMap, mass: float | None) -> ObjectFit:
     heights = np.asarray(surface.heights, dtype=float)
     covered = heights > 0.0
     if not covered.any():
-        return ObjectFit(size=(0.0, 0.0, 0.0), footprint_radius=0.0, grasp_width=math.inf, grasp_yaw=0.0,
-                         grasp_point=(0.0, 0.0), mass=mass)
+        return ObjectFit(
+            size=(0.0, 0.0, 0.0),
+            footprint_radius=0.0,
+            grasp_width=math.inf,
+            grasp_yaw=0.0,
+            grasp_point=(0.0, 0.0),
+            mass=mass,
+        )
     x, y, half = px[covered], py[covered], 0.5 * surface.spacing
     size = (float(np.ptp(x)) + surface.spacing, float(np.ptp(y)) + surface.spacing, float(heights.max()))
     radius = float(np.hypot(np.abs(x) + half, np.abs(y) + half).max())
@@ -241,8 +264,7 @@ def _measure_height_map(surface: HeightMap, mass: float | None) -> ObjectFit:
     width, yaw, point = None, 0.0, (0.0, 0.0)
     if cell <= PAD_WIDTH / 5.0:
         width, yaw, point = narrowest_grasp(np.c_[x, y], heights[covered], cell)
-    return ObjectFit(size=size, footprint_radius=radius, grasp_width=width, grasp_yaw=yaw, grasp_point=point,
-                     mass=mass)
+    return ObjectFit(size=size, footprint_radius=radius, grasp_width=width, grasp_yaw=yaw, grasp_point=point, mass=mass)
 
 
 def fit_problems(fit: ObjectFit, limits: FitLimits = FitLimits()) -> list[str]:
@@ -251,20 +273,26 @@ def fit_problems(fit: ObjectFit, limits: FitLimits = FitLimits()) -> list[str]:
     problems = []
     x, y, z = fit.size
     if z < limits.min_height:
-        problems.append(f"it is {z * 1000:.1f} mm tall; the camera sees objects from {limits.min_height * 1000:.0f} "
-                        f"mm up (lower surfaces pass for the table)")
+        problems.append(
+            f"it is {z * 1000:.1f} mm tall; the camera sees objects from {limits.min_height * 1000:.0f} "
+            f"mm up (lower surfaces pass for the table)"
+        )
     if z > limits.max_height:
         problems.append(f"it is {z:.3f} m tall; the depth channel reaches {limits.max_height:.2f} m above the table")
     reach = view_half_width(min(z, limits.max_height)) - limits.placement_offset
     if fit.footprint_radius > reach:
-        problems.append(f"its footprint ({x:.3f} m x {y:.3f} m) reaches {fit.footprint_radius:.3f} m from its "
-                        f"centre; dropped {limits.placement_offset:.3f} m off the view centre it must reach at most "
-                        f"{reach:.3f} m to stay in the camera's view")
+        problems.append(
+            f"its footprint ({x:.3f} m x {y:.3f} m) reaches {fit.footprint_radius:.3f} m from its "
+            f"centre; dropped {limits.placement_offset:.3f} m off the view centre it must reach at most "
+            f"{reach:.3f} m to stay in the camera's view"
+        )
     if fit.grasp_width is not None and fit.grasp_width > limits.opening:
-        problems.append(f"its narrowest cross-section within the grasp depth is {fit.grasp_width * 1000:.0f} mm "
-                        f"wide; the jaws open {limits.opening * 1000:.0f} mm" if math.isfinite(fit.grasp_width) else
-                        "no part of it can be taken between the jaws (no strip as wide as a pad with sides the "
-                        "pads can grip)")
+        problems.append(
+            f"its narrowest cross-section within the grasp depth is {fit.grasp_width * 1000:.0f} mm "
+            f"wide; the jaws open {limits.opening * 1000:.0f} mm"
+            if math.isfinite(fit.grasp_width)
+            else "no part of it can be taken between the jaws (no strip as wide as a pad with sides the pads can grip)"
+        )
     if fit.mass is not None and fit.mass > limits.max_mass:
         problems.append(f"it weighs {fit.mass:.2f} kg; the jaws' friction holds at most {limits.max_mass:.1f} kg")
     return problems
@@ -277,8 +305,15 @@ def check_fit(obj: Measurable, limits: FitLimits = FitLimits()) -> ObjectFit:
     problems = fit_problems(fit, limits)
     if problems:
         surface = getattr(obj, "height_map", None)
-        raise UserError(f"object {obj.name!r} does not fit the workspace: " + "; ".join(problems)
-                         + (f" (scale {obj.scale:g})" if getattr(obj, "scale", 1.0) != 1.0 else "")
-                         + (" (placed upright on the table it was still moving when the settling ended, and was "
-                            "measured where it was then)" if surface is not None and not surface.at_rest else ""))
+        raise UserError(
+            f"object {obj.name!r} does not fit the workspace: "
+            + "; ".join(problems)
+            + (f" (scale {obj.scale:g})" if getattr(obj, "scale", 1.0) != 1.0 else "")
+            + (
+                " (placed upright on the table it was still moving when the settling ended, and was "
+                "measured where it was then)"
+                if surface is not None and not surface.at_rest
+                else ""
+            )
+        )
     return fit

@@ -12,26 +12,31 @@ from __future__ import annotations
 import colorsys
 import math
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from grasp_env.errors import UserError
-from grasp_env.seeds import GENERATED_CUSTOM_STREAM, GENERATED_SPLITS, GENERATOR_TAG
-from grasp_env.validate import check_int, message
-from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
 from grasp_env.objects.fit import PLACEMENT_HALF_SIDE, FitLimits, fit_problems, measure_fit
 from grasp_env.objects.primitives import RGBA, Box, ConvexMesh, Cylinder, Primitive, Prism, Sphere, ring_mesh
 from grasp_env.objects.spec import ObjectSpec, place_on_table
+from grasp_env.seeds import GENERATED_CUSTOM_STREAM, GENERATED_SPLITS, GENERATOR_TAG
+from grasp_env.sim.gripper import GRIPPER_MAX_OPENING
+from grasp_env.validate import check_int, message
 
 GENERATOR_VERSION = 1
 DEFAULT_COUNTS: Mapping[str, int] = {"train": 200, "eval": 24, "hard": 24}
 #: What every generated object must fit: a grasp of at most 70 mm (the catalogue's design rule), entirely in
 #: view at the corner of the placement area, 15 mm to 0.3 m tall, at most 1 kg.
-GENERATED_LIMITS = FitLimits(opening=GRIPPER_MAX_OPENING - 0.015,
-                             placement_offset=PLACEMENT_HALF_SIDE * math.sqrt(2.0), min_height=0.015, max_mass=1.0)
+GENERATED_LIMITS = FitLimits(
+    opening=GRIPPER_MAX_OPENING - 0.015,
+    placement_offset=PLACEMENT_HALF_SIDE * math.sqrt(2.0),
+    min_height=0.015,
+    max_mass=1.0,
+)
 STABILITY_MARGIN = 0.006  # m: the centre of mass lies this far inside the support polygon, at least
 MAX_ATTEMPTS = 1000
 DENSITY_RANGE = (400.0, 1200.0)  # kg/m^3 of the light material (wood, plastics)
@@ -41,8 +46,14 @@ BALLAST_MAX_DENSITY = 19300.0  # kg/m^3, tungsten
 FRICTION_RANGE = (0.5, 0.8)
 PREFIX = "gen_"
 _NAME = re.compile(r"^gen_(train|eval|hard|s(\d+))(?:_m(\d\d))?_(\d{3,})$")
-FAMILY_FORMS = ("generated", "generated:train[:<count>]", "generated:eval[:<count>]", "generated:hard[:<count>]",
-                "generated:<seed>:<count>", "{'generated': <split or seed>, 'count': <n>, 'mass_offset': <f>}")
+FAMILY_FORMS = (
+    "generated",
+    "generated:train[:<count>]",
+    "generated:eval[:<count>]",
+    "generated:hard[:<count>]",
+    "generated:<seed>:<count>",
+    "{'generated': <split or seed>, 'count': <n>, 'mass_offset': <f>}",
+)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -71,14 +82,22 @@ class Profile:
             raise ValueError(f"kinds must be 'compound' and/or 'mesh', got {self.kinds!r}")
         low, high = self.mass_offset
         if not 0.0 <= low <= high < 1.0:
-            raise ValueError(f"mass_offset must be a range (low, high) with 0 <= low <= high < 1, got "
-                             f"{self.mass_offset!r}")
+            raise ValueError(
+                f"mass_offset must be a range (low, high) with 0 <= low <= high < 1, got {self.mass_offset!r}"
+            )
 
 
 #: The profiles of the named splits; custom seeds use DEFAULT_PROFILE.
 DEFAULT_PROFILE = Profile()
-HARD_PROFILE = Profile(kinds=("compound",), length=(0.13, 0.18), part_width=(0.02, 0.035),
-                       part_height=(0.012, 0.022), mass_offset=(0.7, 0.85), min_mass=0.5, dense_end=True)
+HARD_PROFILE = Profile(
+    kinds=("compound",),
+    length=(0.13, 0.18),
+    part_width=(0.02, 0.035),
+    part_height=(0.012, 0.022),
+    mass_offset=(0.7, 0.85),
+    min_mass=0.5,
+    dense_end=True,
+)
 PROFILES: Mapping[str, Profile] = {"train": DEFAULT_PROFILE, "eval": DEFAULT_PROFILE, "hard": HARD_PROFILE}
 
 
@@ -94,11 +113,13 @@ class GeneratedFamily:
     def __post_init__(self) -> None:
         if isinstance(self.stream, str):
             if self.stream not in GENERATED_SPLITS:
-                raise UserError(message("a generated family's stream",
-                                        f"one of {list(GENERATED_SPLITS)} or a seed >= 0", self.stream))
+                raise UserError(
+                    message(
+                        "a generated family's stream", f"one of {list(GENERATED_SPLITS)} or a seed >= 0", self.stream
+                    )
+                )
         else:
-            object.__setattr__(self, "stream", check_int("a generated family's seed", self.stream, 0,
-                                                         error=UserError))
+            object.__setattr__(self, "stream", check_int("a generated family's seed", self.stream, 0, error=UserError))
         object.__setattr__(self, "count", check_int("a generated family's count", self.count, 1, error=UserError))
         if self.mass_offset is not None:
             percent = round(float(self.mass_offset) * 100.0)
@@ -154,15 +175,17 @@ def generated_object(name: str) -> ObjectSpec:
     """The generated object called ``name`` (made once per process, then shared)."""
     match = _NAME.match(name) if isinstance(name, str) else None
     if match is None:
-        raise UserError(f"{name!r} is no generated object's name (gen_<split or s<seed>>[_m<percent>]_<index>, "
-                         f"e.g. gen_eval_007)")
+        raise UserError(
+            f"{name!r} is no generated object's name (gen_<split or s<seed>>[_m<percent>]_<index>, e.g. gen_eval_007)"
+        )
     split, seed, percent, index = match.groups()
     stream: tuple[int, ...] = (GENERATED_SPLITS[split],) if seed is None else (GENERATED_CUSTOM_STREAM, int(seed))
     profile = PROFILES.get(split, DEFAULT_PROFILE)
     if percent is not None:
         profile = replace(profile, mass_offset=(int(percent) / 100.0,) * 2)
-    sequence = np.random.SeedSequence([GENERATOR_TAG, GENERATOR_VERSION, *stream,
-                                       0 if percent is None else 1 + int(percent), int(index)])
+    sequence = np.random.SeedSequence(
+        [GENERATOR_TAG, GENERATOR_VERSION, *stream, 0 if percent is None else 1 + int(percent), int(index)]
+    )
     kind = profile.kinds[int(index) % len(profile.kinds)]
     return generate_object(name, np.random.default_rng(sequence), kind, profile)
 
@@ -171,8 +194,9 @@ def generated_object(name: str) -> ObjectSpec:
 # The generator
 
 
-def generate_object(name: str, rng: np.random.Generator, kind: str = "compound",
-                    profile: Profile = DEFAULT_PROFILE) -> ObjectSpec:
+def generate_object(
+    name: str, rng: np.random.Generator, kind: str = "compound", profile: Profile = DEFAULT_PROFILE
+) -> ObjectSpec:
     """One random object of ``kind`` (``"compound"`` or ``"mesh"``) drawn from ``rng`` as ``profile`` says
     (its mass offset drawn uniformly from the profile's range); redrawn until it fits :data:`GENERATED_LIMITS`,
     rests stably and weighs at least the profile's least mass. RuntimeError if :data:`MAX_ATTEMPTS` draws all
@@ -190,10 +214,19 @@ def generate_object(name: str, rng: np.random.Generator, kind: str = "compound",
         placed, _ = place_on_table(parts)
         shift = np.asarray(placed[0].position) - np.asarray(parts[0].position)
         ballast = tuple(replace(b, position=tuple(np.asarray(b.position) + shift)) for b in ballast)
-        spec = ObjectSpec(name=name, category="generated", primitives=placed, ballast=ballast,
-                          lateral_friction=float(rng.uniform(*FRICTION_RANGE)), description=description)
-        if spec.mass < profile.min_mass or support_margin(spec) < STABILITY_MARGIN \
-                or fit_problems(measure_fit(spec), GENERATED_LIMITS):
+        spec = ObjectSpec(
+            name=name,
+            category="generated",
+            primitives=placed,
+            ballast=ballast,
+            lateral_friction=float(rng.uniform(*FRICTION_RANGE)),
+            description=description,
+        )
+        if (
+            spec.mass < profile.min_mass
+            or support_margin(spec) < STABILITY_MARGIN
+            or fit_problems(measure_fit(spec), GENERATED_LIMITS)
+        ):
             continue
         return replace(spec, description=f"{description}; mass offset {mass_offset_of(spec):.2f}")
     raise RuntimeError(f"{name}: no {kind} fit the limits in {MAX_ATTEMPTS} draws ({profile})")
@@ -216,8 +249,9 @@ def support_margin(spec: ObjectSpec) -> float:
     com = spec.mass_properties.com[:2]
     edges = np.roll(hull, -1, axis=0) - hull
     # counter-clockwise hull: the inside is to the left of every edge
-    distances = (edges[:, 0] * (com[1] - hull[:, 1]) - edges[:, 1] * (com[0] - hull[:, 0])) \
-        / np.linalg.norm(edges, axis=1)
+    distances = (edges[:, 0] * (com[1] - hull[:, 1]) - edges[:, 1] * (com[0] - hull[:, 0])) / np.linalg.norm(
+        edges, axis=1
+    )
     return float(distances.min())
 
 
@@ -230,8 +264,11 @@ def _convex_hull_2d(points: np.ndarray) -> np.ndarray:
     def half(sequence: list) -> list:
         out: list = []
         for p in sequence:
-            while len(out) >= 2 and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1])
-                                     - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0])) <= 0.0:
+            while (
+                len(out) >= 2
+                and ((out[-1][0] - out[-2][0]) * (p[1] - out[-2][1]) - (out[-1][1] - out[-2][1]) * (p[0] - out[-2][0]))
+                <= 0.0
+            ):
                 out.pop()
             out.append(p)
         return out
@@ -247,8 +284,9 @@ def _colour(rng: np.random.Generator, hue: float | None = None) -> RGBA:
     return (r, g, b, 1.0)
 
 
-def _compound(rng: np.random.Generator, target: float, profile: Profile
-              ) -> tuple[tuple[Primitive, ...], tuple[Primitive, ...], str] | None:
+def _compound(
+    rng: np.random.Generator, target: float, profile: Profile
+) -> tuple[tuple[Primitive, ...], tuple[Primitive, ...], str] | None:
     """Parts along x, as long and tall as ``profile`` says, one of them dense enough that the mass offset is
     ``target`` (None if none can be)."""
     count = int(rng.integers(2, 5))
@@ -294,8 +332,16 @@ def _compound(rng: np.random.Generator, target: float, profile: Profile
     return tuple(parts), (), f"generated compound: {', '.join(kinds)}"
 
 
-def _table_part(rng: np.random.Generator, kind: str, length: float, width: float, height: float, y: float,
-                density: float, rgba: RGBA) -> Primitive:
+def _table_part(
+    rng: np.random.Generator,
+    kind: str,
+    length: float,
+    width: float,
+    height: float,
+    y: float,
+    density: float,
+    rgba: RGBA,
+) -> Primitive:
     """A part standing on the table, ``length`` along x and ``width`` along y, centred at (0, y)."""
     if kind == "box":
         return Box(size=(length, width, height), position=(0.0, y, height / 2), density=density, rgba=rgba)
@@ -303,8 +349,14 @@ def _table_part(rng: np.random.Generator, kind: str, length: float, width: float
         return Cylinder(radius=width / 2, height=height, position=(0.0, y, height / 2), density=density, rgba=rgba)
     if kind == "rod":  # lying along x
         radius = 0.5 * min(width, height)
-        return Cylinder(radius=radius, height=length, position=(0.0, y, radius), rpy=(0.0, math.pi / 2, 0.0),
-                        density=density, rgba=rgba)
+        return Cylinder(
+            radius=radius,
+            height=length,
+            position=(0.0, y, radius),
+            rpy=(0.0, math.pi / 2, 0.0),
+            density=density,
+            rgba=rgba,
+        )
     # a prism: square ends (the neighbours meet flat faces), a bulge on either long side
     a, b = (float(v) for v in rng.uniform(0.3, 0.45, 2) * width)
     outline = [(-length / 2, -a), (length / 2, -b), (length / 2, b), (-length / 2, a)]
@@ -331,8 +383,12 @@ def _top_part(rng: np.random.Generator, host: Primitive, density: float, rgba: R
     if kind == "box":
         size = rng.uniform(0.4, 1.0, 2) * 2 * half
         height = float(rng.uniform(0.01, 0.04))
-        return Box(size=(float(size[0]), float(size[1]), height), position=(cx, cy, top + height / 2),
-                   density=density, rgba=rgba)
+        return Box(
+            size=(float(size[0]), float(size[1]), height),
+            position=(cx, cy, top + height / 2),
+            density=density,
+            rgba=rgba,
+        )
     radius = float(rng.uniform(0.4, 1.0) * half.min())
     if kind == "cylinder":
         height = float(rng.uniform(0.01, 0.04))
@@ -340,8 +396,9 @@ def _top_part(rng: np.random.Generator, host: Primitive, density: float, rgba: R
     return Sphere(radius=radius, position=(cx, cy, top + radius), density=density, rgba=rgba)
 
 
-def _with_dense_part(rng: np.random.Generator, parts: list[Primitive], target: float, candidates: Sequence[int]
-                     ) -> list[Primitive] | None:
+def _with_dense_part(
+    rng: np.random.Generator, parts: list[Primitive], target: float, candidates: Sequence[int]
+) -> list[Primitive] | None:
     """``parts`` with one of the ``candidates`` (tried in random order) given the density that puts the centre
     of mass ``target`` of the half-length from the footprint's centre, towards that part; None if none can."""
     lo = min(p.aabb()[0][0] for p in parts)
@@ -365,8 +422,13 @@ def _with_dense_part(rng: np.random.Generator, parts: list[Primitive], target: f
     return None
 
 
-def superquadric_mesh(half_sizes: tuple[float, float, float], exponents: tuple[float, float], cut: float,
-                      segments: int = 24, rings: int = 10) -> tuple[np.ndarray, np.ndarray]:
+def superquadric_mesh(
+    half_sizes: tuple[float, float, float],
+    exponents: tuple[float, float],
+    cut: float,
+    segments: int = 24,
+    rings: int = 10,
+) -> tuple[np.ndarray, np.ndarray]:
     """A superquadric ``|x/a|^(2/e) ...`` with half sizes (a, b, c) and exponents (vertical, horizontal) in
     (0, 1] (convex: boxy to round), cut flat at ``z = -cut * c`` (``cut`` in [0, 1)): vertices and outward
     triangles of a closed convex mesh (base ring, ``rings`` latitudes, a pole)."""
@@ -380,15 +442,20 @@ def superquadric_mesh(half_sizes: tuple[float, float, float], exponents: tuple[f
     latitudes = np.linspace(bottom, math.pi / 2, rings + 1)[:-1]
     longitudes = np.linspace(0.0, 2 * math.pi, segments, endpoint=False)
     radius = power(np.cos(latitudes), vertical)[:, None]
-    ring_points = np.stack([a * radius * power(np.cos(longitudes), horizontal)[None],
-                            b * radius * power(np.sin(longitudes), horizontal)[None],
-                            np.broadcast_to(c * power(np.sin(latitudes), vertical)[:, None], (rings, segments))],
-                           axis=-1)
+    ring_points = np.stack(
+        [
+            a * radius * power(np.cos(longitudes), horizontal)[None],
+            b * radius * power(np.sin(longitudes), horizontal)[None],
+            np.broadcast_to(c * power(np.sin(latitudes), vertical)[:, None], (rings, segments)),
+        ],
+        axis=-1,
+    )
     return ring_mesh(ring_points, None, (0.0, 0.0, c))
 
 
-def _mesh(rng: np.random.Generator, target: float, profile: Profile
-          ) -> tuple[tuple[Primitive, ...], tuple[Primitive, ...], str] | None:
+def _mesh(
+    rng: np.random.Generator, target: float, profile: Profile
+) -> tuple[tuple[Primitive, ...], tuple[Primitive, ...], str] | None:
     """A cut superquadric as long as ``profile`` says with a ballast sphere inside putting the mass offset at
     ``target`` (None if it cannot)."""
     a = 0.5 * float(rng.uniform(*profile.length))
@@ -397,12 +464,18 @@ def _mesh(rng: np.random.Generator, target: float, profile: Profile
     cut = float(rng.uniform(0.0, 0.6))
     vertices, triangles = superquadric_mesh((a, b, c), (vertical, horizontal), cut)
     try:
-        shell = ConvexMesh(vertices=tuple(map(tuple, vertices)), triangles=tuple(map(tuple, triangles)),
-                           density=float(rng.uniform(*DENSITY_RANGE)), rgba=_colour(rng))
+        shell = ConvexMesh(
+            vertices=tuple(map(tuple, vertices)),
+            triangles=tuple(map(tuple, triangles)),
+            density=float(rng.uniform(*DENSITY_RANGE)),
+            rgba=_colour(rng),
+        )
     except ValueError:  # a draw whose polygons are not convex enough
         return None
-    description = (f"generated superquadric: half sizes {a * 1000:.0f} x {b * 1000:.0f} x {c * 1000:.0f} mm, "
-                   f"exponents {vertical:.2f}/{horizontal:.2f}, cut at {cut:.2f}")
+    description = (
+        f"generated superquadric: half sizes {a * 1000:.0f} x {b * 1000:.0f} x {c * 1000:.0f} mm, "
+        f"exponents {vertical:.2f}/{horizontal:.2f}, cut at {cut:.2f}"
+    )
     if target <= 0.0:
         return (shell,), (), description
     ballast = _ballast(shell, 1.0 if rng.random() < 0.5 else -1.0, target)
@@ -415,8 +488,9 @@ def _ballast(shell: ConvexMesh, side: float, target: float) -> Sphere | None:
     """The sphere inside ``shell`` on its long axis, as far towards ``side`` as it fits, that puts the mass
     offset at ``target``; None if that takes more than tungsten's density."""
     vertices, triangles = shell.local_mesh()
-    normals = np.cross(vertices[triangles[:, 1]] - vertices[triangles[:, 0]],
-                       vertices[triangles[:, 2]] - vertices[triangles[:, 0]])
+    normals = np.cross(
+        vertices[triangles[:, 1]] - vertices[triangles[:, 0]], vertices[triangles[:, 2]] - vertices[triangles[:, 0]]
+    )
     normals /= np.linalg.norm(normals, axis=1)[:, None]
     offsets = np.einsum("ij,ij->i", normals, vertices[triangles[:, 0]])
     lo, hi = shell.aabb()
@@ -433,6 +507,7 @@ def _ballast(shell: ConvexMesh, side: float, target: float) -> Sphere | None:
     if side * (x - goal) <= 0.0:
         return None
     mass = props.mass * (goal - props.com[0]) / (x - goal)
-    sphere = Sphere(radius=radius, position=(float(x), 0.0, float(z)), mass=float(max(mass, 1e-9)),
-                    rgba=(0.2, 0.2, 0.2, 1.0))
+    sphere = Sphere(
+        radius=radius, position=(float(x), 0.0, float(z)), mass=float(max(mass, 1e-9)), rgba=(0.2, 0.2, 0.2, 1.0)
+    )
     return sphere if 0.0 < mass <= BALLAST_MAX_DENSITY * sphere.volume else None

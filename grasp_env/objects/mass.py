@@ -9,9 +9,9 @@ forms live with the primitives (:mod:`grasp_env.objects.primitives`).
 from __future__ import annotations
 
 import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
-from typing import Sequence
 
 import numpy as np
 
@@ -34,7 +34,7 @@ class MassProperties:
         object.__setattr__(self, "inertia", 0.5 * (inertia + inertia.T))
 
     @staticmethod
-    def combine(parts: Sequence["MassProperties"]) -> "MassProperties":
+    def combine(parts: Sequence[MassProperties]) -> MassProperties:
         """Mass properties of a rigid union of parts (parallel-axis theorem)."""
         if not parts:
             raise ValueError("cannot combine an empty list of mass properties")
@@ -46,11 +46,10 @@ class MassProperties:
             inertia += p.inertia + p.mass * (float(d @ d) * np.eye(3) - np.outer(d, d))
         return MassProperties(mass, com, inertia)
 
-    def transformed(self, position: Sequence[float], rotation: np.ndarray) -> "MassProperties":
+    def transformed(self, position: Sequence[float], rotation: np.ndarray) -> MassProperties:
         """The same body moved by ``rotation`` then ``position`` (a frame change)."""
         r = np.asarray(rotation, dtype=float)
-        return MassProperties(self.mass, r @ self.com + np.asarray(position, dtype=float),
-                              r @ self.inertia @ r.T)
+        return MassProperties(self.mass, r @ self.com + np.asarray(position, dtype=float), r @ self.inertia @ r.T)
 
     @property
     def principal_moments(self) -> np.ndarray:
@@ -107,8 +106,12 @@ def mesh_mass_properties(vertices: np.ndarray, triangles: np.ndarray, mass: floa
         raise ValueError("the mesh encloses no volume")
     first = (det[:, None] * (a + b + c)).sum(axis=0) / 24.0
     s = a + b + c
-    second = np.einsum("i,ij,ik->jk", det, a, a) + np.einsum("i,ij,ik->jk", det, b, b) \
-        + np.einsum("i,ij,ik->jk", det, c, c) + np.einsum("i,ij,ik->jk", det, s, s)
+    second = (
+        np.einsum("i,ij,ik->jk", det, a, a)
+        + np.einsum("i,ij,ik->jk", det, b, b)
+        + np.einsum("i,ij,ik->jk", det, c, c)
+        + np.einsum("i,ij,ik->jk", det, s, s)
+    )
     second /= 120.0  # integral of x x^T over the solid (signed)
     density = mass / volume  # the sign cancels for inward-oriented meshes
     com = first / volume
@@ -116,8 +119,7 @@ def mesh_mass_properties(vertices: np.ndarray, triangles: np.ndarray, mass: floa
     return MassProperties(mass, com, np.trace(covariance) * np.eye(3) - covariance)
 
 
-def box_mass_properties(size: Sequence[float], mass: float, centre: Sequence[float] = (0, 0, 0)
-                        ) -> MassProperties:
+def box_mass_properties(size: Sequence[float], mass: float, centre: Sequence[float] = (0, 0, 0)) -> MassProperties:
     """Mass properties of a solid axis-aligned box of full extents ``size``."""
     x, y, z = (float(s) for s in size)
     inertia = mass / 12.0 * np.diag([y * y + z * z, x * x + z * z, x * x + y * y])

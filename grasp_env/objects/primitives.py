@@ -67,8 +67,7 @@ class Primitive:
             raise ValueError(f"rgba components must lie in [0, 1], got {self.rgba!r}")
         object.__setattr__(self, "rgba", rgba)
         if (self.density is None) == (self.mass is None):
-            raise ValueError(f"give exactly one of density and mass, got density={self.density!r}, "
-                             f"mass={self.mass!r}")
+            raise ValueError(f"give exactly one of density and mass, got density={self.density!r}, mass={self.mass!r}")
         if self.density is not None:
             object.__setattr__(self, "density", check_positive("density", self.density))
         else:
@@ -194,10 +193,10 @@ class Cylinder(Primitive):
 
     @property
     def volume(self) -> float:
-        return math.pi * self.radius ** 2 * self.height
+        return math.pi * self.radius**2 * self.height
 
     def _local_unit_inertia(self) -> np.ndarray:
-        r2, h2 = self.radius ** 2, self.height ** 2
+        r2, h2 = self.radius**2, self.height**2
         return np.diag([(3 * r2 + h2) / 12.0, (3 * r2 + h2) / 12.0, r2 / 2.0])
 
     def _local_points(self) -> np.ndarray:
@@ -211,7 +210,7 @@ class Cylinder(Primitive):
 
     def aabb(self) -> tuple[np.ndarray, np.ndarray]:
         axis = self.rotation[:, 2]
-        half = 0.5 * self.height * np.abs(axis) + self.radius * np.sqrt(np.clip(1.0 - axis ** 2, 0.0, 1.0))
+        half = 0.5 * self.height * np.abs(axis) + self.radius * np.sqrt(np.clip(1.0 - axis**2, 0.0, 1.0))
         return np.asarray(self.position) - half, np.asarray(self.position) + half
 
 
@@ -227,10 +226,10 @@ class Sphere(Primitive):
 
     @property
     def volume(self) -> float:
-        return 4.0 / 3.0 * math.pi * self.radius ** 3
+        return 4.0 / 3.0 * math.pi * self.radius**3
 
     def _local_unit_inertia(self) -> np.ndarray:
-        return np.eye(3) * 0.4 * self.radius ** 2
+        return np.eye(3) * 0.4 * self.radius**2
 
     def _local_points(self) -> np.ndarray:
         lat = np.linspace(-0.5 * math.pi, 0.5 * math.pi, _CIRCLE_SEGMENTS // 2 + 1)
@@ -292,8 +291,10 @@ class Prism(Primitive):
         centroid = (areas[:, None] * (a + b + c)).sum(axis=0) / (3.0 * area)
         s = a + b + c
         # integral of x x^T over a triangle: A/12 (sum v v^T + (sum v)(sum v)^T)
-        second = sum(areas[i] / 12.0 * (np.outer(a, a) + np.outer(b[i], b[i]) + np.outer(c[i], c[i])
-                                        + np.outer(s[i], s[i])) for i in range(len(areas)))
+        second = sum(
+            areas[i] / 12.0 * (np.outer(a, a) + np.outer(b[i], b[i]) + np.outer(c[i], c[i]) + np.outer(s[i], s[i]))
+            for i in range(len(areas))
+        )
         return area, centroid, second - area * np.outer(centroid, centroid)
 
     def _local_centroid(self) -> np.ndarray:
@@ -304,11 +305,13 @@ class Prism(Primitive):
         area, _, s = self._polygon_moments()
         h = self.height
         z2 = h * h / 12.0  # mean of z^2 over the height
-        return np.array([
-            [s[1, 1] / area + z2, -s[0, 1] / area, 0.0],
-            [-s[0, 1] / area, s[0, 0] / area + z2, 0.0],
-            [0.0, 0.0, (s[0, 0] + s[1, 1]) / area],
-        ])
+        return np.array(
+            [
+                [s[1, 1] / area + z2, -s[0, 1] / area, 0.0],
+                [-s[0, 1] / area, s[0, 0] / area + z2, 0.0],
+                [0.0, 0.0, (s[0, 0] + s[1, 1]) / area],
+            ]
+        )
 
     def _local_points(self) -> np.ndarray:
         p = np.asarray(self.vertices)
@@ -330,11 +333,13 @@ class Prism(Primitive):
         hulls by their collision margin."""
         return self.inset(margin).local_mesh()
 
-    def inset(self, distance: float) -> "Prism":
+    def inset(self, distance: float) -> Prism:
         """The prism shrunk by ``distance`` on every face (same pose and mass)."""
         if 2.0 * distance >= self.height:
-            raise ValueError(f"a prism {self.height} m thick cannot be shrunk by {distance} m per face "
-                             f"(pybullet's hull margin); make it thicker")
+            raise ValueError(
+                f"a prism {self.height} m thick cannot be shrunk by {distance} m per face "
+                f"(pybullet's hull margin); make it thicker"
+            )
         p = np.asarray(self.vertices)
         edges = np.roll(p, -1, axis=0) - p
         normals = np.stack([edges[:, 1], -edges[:, 0]], axis=1) / np.linalg.norm(edges, axis=1)[:, None]
@@ -371,13 +376,24 @@ class ConvexMesh(Primitive):
         object.__setattr__(self, "vertices", verts)
         object.__setattr__(self, "triangles", tris)
         v, t = np.asarray(verts), np.asarray(tris, dtype=int).reshape(-1, 3)
-        if len(v) < 4 or len(t) < 4 or t.min() < 0 or t.max() >= len(v) or np.any(t[:, 0] == t[:, 1]) \
-                or np.any(t[:, 1] == t[:, 2]) or np.any(t[:, 0] == t[:, 2]):
-            raise ValueError(f"a convex mesh needs at least 4 vertices and 4 triangles of 3 distinct existing "
-                             f"vertices, got {len(v)} vertices and triangles {t.tolist()[:4]}...")
+        if (
+            len(v) < 4
+            or len(t) < 4
+            or t.min() < 0
+            or t.max() >= len(v)
+            or np.any(t[:, 0] == t[:, 1])
+            or np.any(t[:, 1] == t[:, 2])
+            or np.any(t[:, 0] == t[:, 2])
+        ):
+            raise ValueError(
+                f"a convex mesh needs at least 4 vertices and 4 triangles of 3 distinct existing "
+                f"vertices, got {len(v)} vertices and triangles {t.tolist()[:4]}..."
+            )
         if not is_closed_mesh(t):
-            raise ValueError("a convex mesh must be closed and consistently oriented (every edge shared by two "
-                             "triangles, traversed once each way)")
+            raise ValueError(
+                "a convex mesh must be closed and consistently oriented (every edge shared by two "
+                "triangles, traversed once each way)"
+            )
         normals = np.cross(v[t[:, 1]] - v[t[:, 0]], v[t[:, 2]] - v[t[:, 0]])
         lengths = np.linalg.norm(normals, axis=1)
         if np.any(lengths <= 0.0):
@@ -385,8 +401,9 @@ class ConvexMesh(Primitive):
         size = float(np.ptp(v, axis=0).max())
         outside = np.einsum("fj,vfj->vf", normals / lengths[:, None], v[:, None, :] - v[t[:, 0]][None])
         if outside.max() > self.CONVEXITY_TOLERANCE * size:
-            raise ValueError(f"the mesh is not convex with outward faces: a vertex lies {outside.max():.3g} m "
-                             f"outside a face's plane")
+            raise ValueError(
+                f"the mesh is not convex with outward faces: a vertex lies {outside.max():.3g} m outside a face's plane"
+            )
 
     def _arrays(self) -> tuple[np.ndarray, np.ndarray]:
         return np.asarray(self.vertices), np.asarray(self.triangles, dtype=int)
@@ -420,6 +437,8 @@ class ConvexMesh(Primitive):
             planes = normals[np.any(t == i, axis=1)]
             moved[i] = v[i] + np.linalg.lstsq(planes, np.full(len(planes), -float(margin)), rcond=None)[0]
         if np.ptp(v, axis=0).min() < 4.0 * margin:
-            raise ValueError(f"a mesh {np.ptp(v, axis=0).min():.4f} m thick cannot be shrunk by {margin} m per "
-                             f"face (pybullet's hull margin); make it thicker")
+            raise ValueError(
+                f"a mesh {np.ptp(v, axis=0).min():.4f} m thick cannot be shrunk by {margin} m per "
+                f"face (pybullet's hull margin); make it thicker"
+            )
         return moved, t

@@ -4,7 +4,8 @@ objects, and the stable key that identifies each object."""
 from __future__ import annotations
 
 import os
-from typing import Any, Iterable, Mapping, Union
+from collections.abc import Iterable, Mapping
+from typing import Any, Union
 
 from grasp_env.conventions import OBJECT_SETS
 from grasp_env.errors import UserError
@@ -86,21 +87,24 @@ def _resolve(item: Any) -> list[AnyObject]:
             return [_named(item)]
         if item.lower().endswith((".obj", ".urdf")):
             return [load_user_object(item)]
-        raise UserError(f"{unknown_object_message(item)}; generated families: {', '.join(FAMILY_FORMS)}, or "
-                        f"one generated object's name such as gen_eval_007")
+        raise UserError(
+            f"{unknown_object_message(item)}; generated families: {', '.join(FAMILY_FORMS)}, or "
+            f"one generated object's name such as gen_eval_007"
+        )
     if isinstance(item, Mapping):
         family = parse_family(item)
         if family is not None:
             return family.objects()
         unknown = sorted(set(item) - set(_USER_KEYS))
         if unknown or "path" not in item:
-            raise UserError(f"a user object dict needs 'path' and may have {list(_USER_KEYS[1:])} (a generated "
-                            f"family dict: 'generated', 'count', 'mass_offset'); got keys {sorted(item)}")
+            raise UserError(
+                f"a user object dict needs 'path' and may have {list(_USER_KEYS[1:])} (a generated "
+                f"family dict: 'generated', 'count', 'mass_offset'); got keys {sorted(item)}"
+            )
         return [load_user_object(item["path"], **{k: v for k, v in item.items() if k != "path"})]
     if isinstance(item, (list, tuple)):
         return [obj for sub in item for obj in _resolve(sub)]
-    raise TypeError(f"objects must be a name, a path, a dict or a list of those, got {type(item).__name__}: "
-                    f"{item!r}")
+    raise TypeError(f"objects must be a name, a path, a dict or a list of those, got {type(item).__name__}: {item!r}")
 
 
 def _named(name: str) -> ObjectSpec:

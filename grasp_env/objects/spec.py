@@ -10,9 +10,10 @@ Mass properties are the sum of the primitives' and the ballast's (primitives mus
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from functools import cached_property
-from typing import Literal, Sequence, get_args
+from typing import Literal, get_args
 
 import numpy as np
 
@@ -45,8 +46,11 @@ class ReferenceGrasp:
     def in_world(self, position: Sequence[float], yaw: float) -> tuple[float, float, float]:
         """World (x, y, closing-axis yaw) of this grasp for an object at ``position`` with ``yaw``."""
         c, s = math.cos(yaw), math.sin(yaw)
-        return (float(position[0]) + c * self.x - s * self.y, float(position[1]) + s * self.x + c * self.y,
-                float(yaw) + self.yaw)
+        return (
+            float(position[0]) + c * self.x - s * self.y,
+            float(position[1]) + s * self.x + c * self.y,
+            float(yaw) + self.yaw,
+        )
 
 
 Category = Literal["simple", "complex", "user", "generated"]
@@ -89,8 +93,10 @@ class ObjectSpec:
         if not self.primitives or not all(isinstance(p, Primitive) for p in self.primitives):
             raise ValueError(f"{self.name}: primitives must be a non-empty sequence of Primitive")
         if len(self.primitives) > MAX_PRIMITIVES:
-            raise ValueError(f"{self.name}: at most {MAX_PRIMITIVES} primitives per object (pybullet's limit), "
-                             f"got {len(self.primitives)}")
+            raise ValueError(
+                f"{self.name}: at most {MAX_PRIMITIVES} primitives per object (pybullet's limit), "
+                f"got {len(self.primitives)}"
+            )
         check_positive("lateral_friction", self.lateral_friction)
         for what in ("spinning_friction", "rolling_friction"):
             check_float(what, getattr(self, what), 0)
@@ -98,16 +104,20 @@ class ObjectSpec:
         lo, hi = self.aabb
         centre = 0.5 * (lo[:2] + hi[:2])
         if abs(lo[2]) > _TOLERANCE or np.abs(centre).max() > _TOLERANCE:
-            raise ValueError(f"{self.name}: the lowest point must be at z = 0 and the footprint centred at the "
-                             f"origin, got z_min={lo[2]:.6f}, footprint centre={tuple(np.round(centre, 6))}; "
-                             f"use place_on_table()")
+            raise ValueError(
+                f"{self.name}: the lowest point must be at z = 0 and the footprint centred at the "
+                f"origin, got z_min={lo[2]:.6f}, footprint centre={tuple(np.round(centre, 6))}; "
+                f"use place_on_table()"
+            )
         for weight in self.ballast:
             if not isinstance(weight, Primitive):
                 raise ValueError(f"{self.name}: ballast must be a sequence of Primitive, got {weight!r}")
             w_lo, w_hi = weight.aabb()
             if np.any(w_lo < lo - _TOLERANCE) or np.any(w_hi > hi + _TOLERANCE):
-                raise ValueError(f"{self.name}: ballast at {weight.position} reaches outside the object's bounding "
-                                 f"box {lo.round(4).tolist()} .. {hi.round(4).tolist()}")
+                raise ValueError(
+                    f"{self.name}: ballast at {weight.position} reaches outside the object's bounding "
+                    f"box {lo.round(4).tolist()} .. {hi.round(4).tolist()}"
+                )
 
     @property
     def key(self) -> str:
@@ -142,14 +152,16 @@ class ObjectSpec:
         return tuple(g for g in self.reference_grasps if not g.expect_success)
 
 
-def place_on_table(primitives: Sequence[Primitive], grasps: Sequence[ReferenceGrasp] = ()
-                   ) -> tuple[tuple[Primitive, ...], tuple[ReferenceGrasp, ...]]:
+def place_on_table(
+    primitives: Sequence[Primitive], grasps: Sequence[ReferenceGrasp] = ()
+) -> tuple[tuple[Primitive, ...], tuple[ReferenceGrasp, ...]]:
     """Translate primitives (and grasps given in the same frame) into the object-frame convention:
     lowest point at z = 0, footprint bounding-box centre at the origin."""
     lo = np.min([p.aabb()[0] for p in primitives], axis=0)
     hi = np.max([p.aabb()[1] for p in primitives], axis=0)
     shift = np.array([-0.5 * (lo[0] + hi[0]), -0.5 * (lo[1] + hi[1]), -lo[2]])
     moved = tuple(replace(p, position=tuple(np.asarray(p.position) + shift)) for p in primitives)
-    moved_grasps = tuple(ReferenceGrasp(g.x + shift[0], g.y + shift[1], g.yaw, g.expect_success, g.note)
-                         for g in grasps)
+    moved_grasps = tuple(
+        ReferenceGrasp(g.x + shift[0], g.y + shift[1], g.yaw, g.expect_success, g.note) for g in grasps
+    )
     return moved, moved_grasps

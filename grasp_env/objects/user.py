@@ -13,21 +13,27 @@ import json
 import math
 import os
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
-from grasp_env.sim.bullet import OwnedClient, pybullet
 from grasp_env.errors import UserError
-from grasp_env.validate import check_positive, message
 from grasp_env.objects.fit import HeightMap, check_fit, grasp_cell
 from grasp_env.objects.mass import MassProperties, box_mass_properties, is_closed_mesh, mesh_mass_properties
 from grasp_env.objects.primitives import RGBA, Vec3, finite_vector
-from grasp_env.objects.spec import (DEFAULT_RESTITUTION, DEFAULT_ROLLING_FRICTION, DEFAULT_SPINNING_FRICTION,
-                                    Category, ReferenceGrasp)
+from grasp_env.objects.spec import (
+    DEFAULT_RESTITUTION,
+    DEFAULT_ROLLING_FRICTION,
+    DEFAULT_SPINNING_FRICTION,
+    Category,
+    ReferenceGrasp,
+)
+from grasp_env.sim.bullet import OwnedClient, pybullet
 from grasp_env.sim.world import TABLE_CENTRE_XY, Simulation
+from grasp_env.validate import check_positive, message
 
 DEFAULT_USER_MASS = 0.2  # kg, for an OBJ when the user gives none
 DEFAULT_USER_FRICTION = 0.8
@@ -124,9 +130,15 @@ def read_obj(path: str | os.PathLike[str]) -> tuple[np.ndarray, np.ndarray]:
     return v, t
 
 
-def load_user_object(path: str | os.PathLike[str], *, mass: float | None = None, scale: float = 1.0,
-                     name: str | None = None, friction: float | None = None,
-                     rgba: Sequence[float] | None = None) -> UserObject:
+def load_user_object(
+    path: str | os.PathLike[str],
+    *,
+    mass: float | None = None,
+    scale: float = 1.0,
+    name: str | None = None,
+    friction: float | None = None,
+    rgba: Sequence[float] | None = None,
+) -> UserObject:
     """Read a user's ``.obj`` or ``.urdf`` file into a :class:`UserObject`.
 
     :param mass: OBJ only: total mass in kg (default 0.2). A URDF keeps the masses it declares.
@@ -170,18 +182,36 @@ def load_user_object(path: str | os.PathLike[str], *, mass: float | None = None,
         except (TypeError, ValueError) as e:
             raise UserError(f"{str(p)!r}: {e}") from None
         friction = friction if friction is not None else DEFAULT_USER_FRICTION
-        obj = UserObject(name=name, kind="obj", path=str(p.resolve()), scale=scale, user_mass=total,
-                         lateral_friction=friction, rgba=colour,
-                         content_hash=_content_hash(p, kind, scale, total, friction, colour), offset=tuple(offset),
-                         vertices=verts, triangles=tris, mass_properties=props)
+        obj = UserObject(
+            name=name,
+            kind="obj",
+            path=str(p.resolve()),
+            scale=scale,
+            user_mass=total,
+            lateral_friction=friction,
+            rgba=colour,
+            content_hash=_content_hash(p, kind, scale, total, friction, colour),
+            offset=tuple(offset),
+            vertices=verts,
+            triangles=tris,
+            mass_properties=props,
+        )
     else:
         _check_urdf_geometry(p, scale)
         lo, hi = _urdf_bounds(p, scale)
         offset = np.array([0.5 * (lo[0] + hi[0]), 0.5 * (lo[1] + hi[1]), lo[2]])
         corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
-        obj = UserObject(name=name, kind="urdf", path=str(p.resolve()), scale=scale, lateral_friction=friction,
-                         content_hash=_content_hash(p, kind, scale, None, friction, None), offset=tuple(offset),
-                         vertices=corners - offset, height_map=_urdf_rest_height_map(p, scale, offset, friction))
+        obj = UserObject(
+            name=name,
+            kind="urdf",
+            path=str(p.resolve()),
+            scale=scale,
+            lateral_friction=friction,
+            content_hash=_content_hash(p, kind, scale, None, friction, None),
+            offset=tuple(offset),
+            vertices=corners - offset,
+            height_map=_urdf_rest_height_map(p, scale, offset, friction),
+        )
     check_fit(obj)
     return obj
 
@@ -199,18 +229,22 @@ def _check_mesh_volume(vertices: np.ndarray, triangles: np.ndarray, what: str) -
     collides with the convex hull of the faces' vertices: a single face or a flat sheet has none)."""
     triangles = np.asarray(triangles, dtype=int).reshape(-1, 3)
     if not len(triangles):
-        raise UserError(f"{what}: the mesh has no faces ('f' lines); pybullet builds its collision shape from "
-                        "the faces' vertices")
+        raise UserError(
+            f"{what}: the mesh has no faces ('f' lines); pybullet builds its collision shape from the faces' vertices"
+        )
     used = np.asarray(vertices, dtype=float)[np.unique(triangles)]
     spread = np.linalg.svd(used - used.mean(axis=0), compute_uv=False) if len(used) >= 3 else np.zeros(3)
     if len(used) < 4 or spread[-1] <= FLAT_MESH_TOLERANCE * max(spread[0], 1e-300):
-        raise UserError(f"{what}: the mesh has no volume: the {len(used)} vertices of its {len(triangles)} "
-                        f"face{'s' if len(triangles) != 1 else ''} lie in one plane (a solid needs at least 4 "
-                        "vertices off any one plane)")
+        raise UserError(
+            f"{what}: the mesh has no volume: the {len(used)} vertices of its {len(triangles)} "
+            f"face{'s' if len(triangles) != 1 else ''} lie in one plane (a solid needs at least 4 "
+            "vertices off any one plane)"
+        )
 
 
-def _content_hash(path: Path, kind: str, scale: float, mass: float | None, friction: float | None,
-                  rgba: Sequence[float] | None) -> str:
+def _content_hash(
+    path: Path, kind: str, scale: float, mass: float | None, friction: float | None, rgba: Sequence[float] | None
+) -> str:
     """The hash in a user object's key: the file's bytes (a URDF's with those of the mesh files it names that
     exist) and the loading arguments."""
     digest = hashlib.sha256()
@@ -220,8 +254,13 @@ def _content_hash(path: Path, kind: str, scale: float, mass: float | None, frict
         files += sorted({(path.parent / n).resolve() for n in names if n and (path.parent / n).is_file()})
     for f in files:
         digest.update(f.read_bytes())
-    arguments = {"kind": kind, "scale": scale, "mass": mass, "friction": friction,
-                 "rgba": None if rgba is None else list(rgba)}
+    arguments = {
+        "kind": kind,
+        "scale": scale,
+        "mass": mass,
+        "friction": friction,
+        "rgba": None if rgba is None else list(rgba),
+    }
     digest.update(json.dumps(arguments, sort_keys=True).encode())
     return digest.hexdigest()[:KEY_HASH_DIGITS]
 
@@ -235,8 +274,10 @@ def _urdf_bounds(path: Path, scale: float) -> tuple[np.ndarray, np.ndarray]:
             body = client.loadURDF(str(path), globalScaling=scale)
         except pybullet.error as e:
             missing = [name for name, found in _urdf_mesh_files(path) if found is None]
-            raise UserError(f"pybullet cannot load {str(path)!r}: {e}"
-                            + (f" (mesh files not found next to it: {missing})" if missing else "")) from None
+            raise UserError(
+                f"pybullet cannot load {str(path)!r}: {e}"
+                + (f" (mesh files not found next to it: {missing})" if missing else "")
+            ) from None
         boxes = [client.getAABB(body, link) for link in range(-1, client.getNumJoints(body))]
         lo = np.min([b[0] for b in boxes], axis=0)
         hi = np.max([b[1] for b in boxes], axis=0)
@@ -258,8 +299,16 @@ def _mesh_file(path: Path, mesh: ET.Element) -> Path | None:
     return candidate if local and candidate.is_file() else None
 
 
-def _numbers(element: ET.Element, attribute: str, lengths: tuple[int, ...], path: Path, what: str,
-             default: str | None = None, nonzero: bool = False, positive: bool = False) -> tuple[float, ...]:
+def _numbers(
+    element: ET.Element,
+    attribute: str,
+    lengths: tuple[int, ...],
+    path: Path,
+    what: str,
+    default: str | None = None,
+    nonzero: bool = False,
+    positive: bool = False,
+) -> tuple[float, ...]:
     """An attribute of a URDF element as ``lengths`` finite numbers; a UserError naming the file otherwise
     (pybullet itself reads such a value as zeros, with a warning at most)."""
     raw = element.get(attribute, default)
@@ -269,13 +318,19 @@ def _numbers(element: ET.Element, attribute: str, lengths: tuple[int, ...], path
         values = tuple(float(v) for v in raw.split())
     except ValueError:
         values = ()
-    valid = len(values) in lengths and all(math.isfinite(v) for v in values) \
-        and not (nonzero and any(v == 0.0 for v in values)) and not (positive and any(v <= 0.0 for v in values))
+    valid = (
+        len(values) in lengths
+        and all(math.isfinite(v) for v in values)
+        and not (nonzero and any(v == 0.0 for v in values))
+        and not (positive and any(v <= 0.0 for v in values))
+    )
     if not valid:
         kind = "positive" if positive else "non-zero" if nonzero else "finite"
         count = " or ".join(str(n) for n in lengths)
-        raise UserError(f"{str(path)!r}: {what} has {attribute}={raw!r}; it must be {count} {kind} number"
-                        f"{'s' if lengths != (1,) else ''}")
+        raise UserError(
+            f"{str(path)!r}: {what} has {attribute}={raw!r}; it must be {count} {kind} number"
+            f"{'s' if lengths != (1,) else ''}"
+        )
     return values
 
 
@@ -304,8 +359,9 @@ def _check_urdf_geometry(path: Path, scale: float) -> None:
             elif shape.tag == "mesh":
                 name, found = shape.get("filename", ""), _mesh_file(path, shape)
                 what = f"the collision mesh {name!r}"
-                mesh_scale = np.broadcast_to(_numbers(shape, "scale", (1, 3), path, what, default="1 1 1",
-                                                      nonzero=True), 3)
+                mesh_scale = np.broadcast_to(
+                    _numbers(shape, "scale", (1, 3), path, what, default="1 1 1", nonzero=True), 3
+                )
                 if found is not None and found.suffix.lower() == ".obj":
                     try:
                         vertices, triangles = read_obj(found)
@@ -323,11 +379,18 @@ def _urdf_rest_height_map(path: Path, scale: float, offset: np.ndarray, friction
         client = sim.client
         assert client is not None
         drop = np.array([TABLE_CENTRE_XY[0], TABLE_CENTRE_XY[1], REST_DROP_HEIGHT])
-        body = client.loadURDF(str(path), basePosition=(drop - offset).tolist(), globalScaling=scale,
-                               flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES)
+        body = client.loadURDF(
+            str(path),
+            basePosition=(drop - offset).tolist(),
+            globalScaling=scale,
+            flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES,
+        )
         links = range(-1, client.getNumJoints(body))
-        dynamics: dict[str, float] = {"spinningFriction": DEFAULT_SPINNING_FRICTION,
-                                      "rollingFriction": DEFAULT_ROLLING_FRICTION, "restitution": DEFAULT_RESTITUTION}
+        dynamics: dict[str, float] = {
+            "spinningFriction": DEFAULT_SPINNING_FRICTION,
+            "rollingFriction": DEFAULT_ROLLING_FRICTION,
+            "restitution": DEFAULT_RESTITUTION,
+        }
         if friction is not None:
             dynamics["lateralFriction"] = friction
         for link in links:
@@ -346,11 +409,18 @@ def _urdf_rest_height_map(path: Path, scale: float, offset: np.ndarray, friction
         ends = np.c_[px.ravel(), py.ravel(), np.full(px.size, lo[2] - 0.01)]
         heights = np.zeros(px.size)
         for first in range(0, px.size, RAY_BATCH):
-            hits = client.rayTestBatch(starts[first:first + RAY_BATCH].tolist(), ends[first:first + RAY_BATCH].tolist())
+            hits = client.rayTestBatch(
+                starts[first : first + RAY_BATCH].tolist(), ends[first : first + RAY_BATCH].tolist()
+            )
             for index, hit in enumerate(hits, start=first):
                 if hit[0] == body:
                     heights[index] = max(hit[3][2], 0.0)
-        return HeightMap(xs=axes[0] - drop[0], ys=axes[1] - drop[1], heights=heights.reshape(px.shape),
-                         spacing=spacing, at_rest=settling.at_rest)
+        return HeightMap(
+            xs=axes[0] - drop[0],
+            ys=axes[1] - drop[1],
+            heights=heights.reshape(px.shape),
+            spacing=spacing,
+            at_rest=settling.at_rest,
+        )
     finally:
         sim.close()

@@ -13,8 +13,9 @@ import ctypes
 import os
 import sys
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
-from typing import Iterator, NoReturn
+from typing import NoReturn
 
 #: The lines pybullet writes on its own: the banner when imported, the argument echo when connecting.
 IMPORT_BANNER = "pybullet build time:"
@@ -62,8 +63,11 @@ def filtered_fd_output(fd: int, dropped_prefixes: tuple[str, ...]) -> Iterator[N
             os.dup2(saved, fd)
             os.close(saved)
             capture.seek(0)
-            kept = [line for line in capture.read().splitlines(keepends=True)
-                    if not line.lstrip().decode(errors="replace").startswith(dropped_prefixes)]
+            kept = [
+                line
+                for line in capture.read().splitlines(keepends=True)
+                if not line.lstrip().decode(errors="replace").startswith(dropped_prefixes)
+            ]
             if kept:
                 os.write(fd, b"".join(kept))
 
@@ -91,11 +95,13 @@ class OwnedClient(BulletClient):
         return self._client
 
     def _refuse_copy(self, *args: object) -> NoReturn:
-        raise TypeError("a pybullet client cannot be copied or pickled: the copy would drive (and, when "
-                        "garbage-collected, disconnect) the same physics server; copy the env instead, "
-                        "or make a new one with gymnasium.make")
+        raise TypeError(
+            "a pybullet client cannot be copied or pickled: the copy would drive (and, when "
+            "garbage-collected, disconnect) the same physics server; copy the env instead, "
+            "or make a new one with gymnasium.make"
+        )
 
     __copy__ = __deepcopy__ = __reduce_ex__ = __reduce__ = _refuse_copy
 
 
-__all__ = ["BulletClient", "CONNECT_ECHO", "IMPORT_BANNER", "OwnedClient", "filtered_fd_output", "pybullet"]
+__all__ = ["CONNECT_ECHO", "IMPORT_BANNER", "BulletClient", "OwnedClient", "filtered_fd_output", "pybullet"]

@@ -123,8 +123,9 @@ class Camera:
         return wrap_angle(float(np.arctan2(local[1], local[0])))
 
 
-def deproject(pixel: np.ndarray, depth: np.ndarray | float, intrinsics: np.ndarray,
-              camera_to_world: np.ndarray) -> np.ndarray:
+def deproject(
+    pixel: np.ndarray, depth: np.ndarray | float, intrinsics: np.ndarray, camera_to_world: np.ndarray
+) -> np.ndarray:
     """Continuous pixels ``(..., 2)`` with depths ``(...)`` -> world points ``(..., 3)``, for a camera given
     by its K matrix and camera-to-world transform (as the store keeps them)."""
     pixel = np.asarray(pixel, dtype=np.float64)

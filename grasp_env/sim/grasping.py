@@ -8,17 +8,17 @@ more is the failure ``"multiple_objects"``. Rationale and validation: docs/desig
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Sequence
 
 import numpy as np
 
+from grasp_env.conventions import pixel_index
 from grasp_env.sim.camera import Camera
-from grasp_env.conventions import FAILURE_REASONS, pixel_index
 from grasp_env.sim.gripper import GRASP_DEPTH, MIN_FINGERTIP_HEIGHT
 from grasp_env.sim.robots import JAWS_MOVING_SPEED, GraspPlanner, Robot, top_down_tcp_pose
-from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
 from grasp_env.sim.transforms import quaternion_to_matrix
+from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
 
 SUCCESS_LIFT = 0.10  # m
 HOLD_TIME = 0.5  # s
@@ -28,7 +28,10 @@ CLOSE_TIMEOUT = 0.5  # s
 CLOSED_OPENING = 0.002  # m: jaws closer than this hold nothing
 GRIP_NORMAL_COSINE = 0.5  # a pad grips when its contact normal lies within 60 degrees of the closing axis
 CHECK_EVERY = 8  # steps between checks for a dropped object during lift and hold
-HOLD_STILL_STEPS = 24  # steps at rest in the jaws (grasp_env.sim.world.REST_SPEED, REST_ANGULAR_SPEED) that end the hold
+HOLD_STILL_STEPS = (
+    24  # steps at rest in the jaws (grasp_env.sim.world.REST_SPEED, REST_ANGULAR_SPEED) that end the hold
+)
+
 
 @dataclass
 class GraspOutcome:
@@ -43,7 +46,9 @@ class GraspOutcome:
     lifted: tuple[int, ...] = ()  # the objects raised by at least SUCCESS_LIFT at the end
 
 
-def grasp_pose_from_pixel(camera: Camera, depth: np.ndarray, pixel: np.ndarray, theta: float) -> tuple[np.ndarray, bool]:
+def grasp_pose_from_pixel(
+    camera: Camera, depth: np.ndarray, pixel: np.ndarray, theta: float
+) -> tuple[np.ndarray, bool]:
     """The top-down TCP pose for the grasp tuple (pixel, theta) on a metric depth image.
 
     Returns the pose and whether there is an object under the pixel (a surface above the table).
@@ -96,15 +101,16 @@ class GraspExecutor:
         grasped: int | None = None
 
         def rises() -> list[float]:
-            return [float(client.getBasePositionAndOrientation(body)[0][2] - rest)
-                    for body, rest in zip(bodies, resting_heights)]
+            return [
+                float(client.getBasePositionAndOrientation(body)[0][2] - rest)
+                for body, rest in zip(bodies, resting_heights)
+            ]
 
         def outcome(success: bool, reason: str, lift: list[float] | None = None) -> GraspOutcome:
             lift = rises() if lift is None else lift
             lifted = tuple(i for i, rise in enumerate(lift) if rise >= SUCCESS_LIFT)
             height = lift[grasped] if grasped is not None else max(lift)
-            return GraspOutcome(success, reason, grasp_tcp, height, self.sim.steps_taken - start_steps, grasped,
-                                lifted)
+            return GraspOutcome(success, reason, grasp_tcp, height, self.sim.steps_taken - start_steps, grasped, lifted)
 
         plan = self.planner.plan(grasp_tcp)
         if plan is None:

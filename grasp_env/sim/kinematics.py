@@ -23,26 +23,26 @@ from grasp_env.conventions import wrap_low
 from grasp_env.validate import check_positive
 
 __all__ = [
-    "DH_D",
     "DH_A",
     "DH_ALPHA",
-    "JOINT_NAMES",
-    "JOINT_LIMITS",
-    "JOINT_VELOCITY_LIMITS",
+    "DH_D",
+    "ELBOW_UP_WRIST_DOWN_SEED",
     "JOINT_ACCELERATION_LIMITS",
     "JOINT_EFFORT_LIMITS",
+    "JOINT_LIMITS",
+    "JOINT_NAMES",
+    "JOINT_VELOCITY_LIMITS",
     "LINK_MASSES",
-    "ELBOW_UP_WRIST_DOWN_SEED",
     "URDF_PATH",
+    "cartesian_line_path",
     "forward_kinematics",
-    "joint_frames",
-    "jacobian",
+    "home_configuration",
     "inverse_kinematics",
     "inverse_kinematics_all",
-    "home_configuration",
-    "pose_error",
+    "jacobian",
+    "joint_frames",
     "joint_space_path",
-    "cartesian_line_path",
+    "pose_error",
 ]
 
 # --- The public UR10 (CB-series) DH parameters -------------------------------------------------
@@ -88,6 +88,7 @@ _QUINTIC_PEAK_ACCELERATION = 10.0 / math.sqrt(3.0)
 # the arm allows (q6 would otherwise come from rounding noise).
 _WRIST_SINGULAR_SIN = 1e-12
 _NEAR_WRIST_SINGULAR_SIN = 1e-6
+
 
 def _dh_basis() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Constant (6, 4, 4) arrays C, S, K with T_{i-1,i}(q) = cos(q_i) C_i + sin(q_i) S_i + K_i."""
@@ -291,8 +292,12 @@ def _ik_branches(flange: np.ndarray, q6_if_singular: float, near_singular: bool 
         if not singular:
             wrists += [(math.atan2(sign * sin5, z_z1), math.atan2(-y_z1 * sign, x_z1 * sign)) for sign in (1.0, -1.0)]
         else:
-            wrists.append((0.0 if z_z1 > 0 else math.pi,
-                           _singular_wrist_q6(q6_if_singular, c1, s1, (wx, wy, wz), (x0, x1, x2), (y0, y1, y2))))
+            wrists.append(
+                (
+                    0.0 if z_z1 > 0 else math.pi,
+                    _singular_wrist_q6(q6_if_singular, c1, s1, (wx, wy, wz), (x0, x1, x2), (y0, y1, y2)),
+                )
+            )
         for q5, q6 in wrists:
             s5, c5 = math.sin(q5), math.cos(q5)
             s6, c6 = math.sin(q6), math.cos(q6)
@@ -511,7 +516,9 @@ def cartesian_line_path(
     flange_offset = np.eye(4) if tool is None else _inverse_transform(_as_transform(tool, "tool"))
     delta = goal[:3, 3] - start[:3, 3]
     length = float(np.linalg.norm(delta))
-    duration = max(_QUINTIC_PEAK_VELOCITY * length / speed, math.sqrt(_QUINTIC_PEAK_ACCELERATION * length / acceleration))
+    duration = max(
+        _QUINTIC_PEAK_VELOCITY * length / speed, math.sqrt(_QUINTIC_PEAK_ACCELERATION * length / acceleration)
+    )
     s = _quintic(_sample_times(duration, dt))
     s[-1] = 1.0
     max_step = JOINT_VELOCITY_LIMITS * dt

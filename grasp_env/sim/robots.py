@@ -11,9 +11,9 @@ from __future__ import annotations
 
 import tempfile
 import xml.etree.ElementTree as ET
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
 
 import numpy as np
 
@@ -22,8 +22,8 @@ from grasp_env.conventions import wrap_low
 from grasp_env.sim.bullet import pybullet
 from grasp_env.sim.camera import Camera, CameraIntrinsics
 from grasp_env.sim.gripper import FINGER_SPEED, GRIP_FORCE, GRIPPER_MAX_OPENING, PAD_FRICTION
-from grasp_env.sim.world import Simulation, asset_path
 from grasp_env.sim.transforms import matrix_to_pose, pose_matrix, rotation_x, rotation_z, translation
+from grasp_env.sim.world import Simulation, asset_path
 
 #: Gripper geometry, as in ``assets/gripper.urdf`` (tests check the two agree).
 FLANGE_TO_TCP = translation([0.0, 0.0, 0.135])
@@ -105,8 +105,9 @@ def line_waypoints(start: np.ndarray, goal: np.ndarray, speed: float, dt: float)
     return poses
 
 
-def solve_line(q_start: np.ndarray, tcp_poses: np.ndarray, knot_spacing: float = 0.02,
-               max_joint_step: float = 0.2) -> np.ndarray | None:
+def solve_line(
+    q_start: np.ndarray, tcp_poses: np.ndarray, knot_spacing: float = 0.02, max_joint_step: float = 0.2
+) -> np.ndarray | None:
     """Joint targets for TCP waypoints on a line, or None if a waypoint is unreachable or the arm
     would jump between IK branches.
 
@@ -136,8 +137,14 @@ class GraspPlanner:
     """Plans a grasp with the UR-10's kinematics: joint-space approach to a pre-grasp above the grasp,
     a straight descent, and a straight lift."""
 
-    def __init__(self, time_step: float, approach_height: float = 0.10, lift_height: float = 0.15,
-                 descend_speed: float = 0.5, lift_speed: float = 0.5) -> None:
+    def __init__(
+        self,
+        time_step: float,
+        approach_height: float = 0.10,
+        lift_height: float = 0.15,
+        descend_speed: float = 0.5,
+        lift_speed: float = 0.5,
+    ) -> None:
         self.time_step = time_step
         self.approach_height = approach_height
         self.lift_height = lift_height
@@ -235,8 +242,12 @@ class Robot:
         target = MAX_FINGER_TRAVEL if open_jaws else 0.0
         for joint in self.finger_joints:
             self.sim.client.setJointMotorControl2(
-                self.body, joint, pybullet.POSITION_CONTROL, targetPosition=target,
-                force=GRIP_FORCE, maxVelocity=FINGER_SPEED,
+                self.body,
+                joint,
+                pybullet.POSITION_CONTROL,
+                targetPosition=target,
+                force=GRIP_FORCE,
+                maxVelocity=FINGER_SPEED,
             )
 
     def _reset_jaws_open(self) -> None:
@@ -287,8 +298,15 @@ class FreeGripper(Robot):
         # Constraint frames are relative to the base's centre of mass: pin the flange origin instead.
         self._com_offset = np.array(sim.client.getDynamicsInfo(self.body, -1)[3])
         self.constraint = sim.client.createConstraint(
-            self.body, -1, -1, -1, pybullet.JOINT_FIXED, [0, 0, 0],
-            parentFramePosition=-self._com_offset, childFramePosition=position, childFrameOrientation=orientation,
+            self.body,
+            -1,
+            -1,
+            -1,
+            pybullet.JOINT_FIXED,
+            [0, 0, 0],
+            parentFramePosition=-self._com_offset,
+            childFramePosition=position,
+            childFrameOrientation=orientation,
         )
         self.reset_home()
 
@@ -372,8 +390,11 @@ class UR10(Robot):
         self.sim = sim
         self.body = sim.client.loadURDF(str(_merged_arm_urdf()), [0, 0, 0], [0, 0, 0, 1], useFixedBase=True)
         client = sim.client
-        self.arm_joints = [j for j in range(client.getNumJoints(self.body))
-                           if client.getJointInfo(self.body, j)[2] == pybullet.JOINT_REVOLUTE]
+        self.arm_joints = [
+            j
+            for j in range(client.getNumJoints(self.body))
+            if client.getJointInfo(self.body, j)[2] == pybullet.JOINT_REVOLUTE
+        ]
         if len(self.arm_joints) != 6:
             raise RuntimeError(f"expected 6 revolute joints in the UR-10 URDF, found {len(self.arm_joints)}")
         self._find_links()
@@ -383,14 +404,16 @@ class UR10(Robot):
         self.q_home = GraspPlanner(sim.time_step).q_home
         self._motor_settings = {
             "forces": kinematics.JOINT_EFFORT_LIMITS.tolist(),
-            "positionGains": [self.POSITION_GAIN] * 6, "velocityGains": [self.VELOCITY_GAIN] * 6,
+            "positionGains": [self.POSITION_GAIN] * 6,
+            "velocityGains": [self.VELOCITY_GAIN] * 6,
         }
         self._set_motors = sim.direct("setJointMotorControlArray")
         self.reset_home()
 
     def _command_joints(self, q: np.ndarray) -> None:
-        self._set_motors(self.body, self.arm_joints, pybullet.POSITION_CONTROL, targetPositions=q.tolist(),
-                         **self._motor_settings)
+        self._set_motors(
+            self.body, self.arm_joints, pybullet.POSITION_CONTROL, targetPositions=q.tolist(), **self._motor_settings
+        )
 
     def joint_positions(self) -> np.ndarray:
         """The arm's six joint angles."""

@@ -4,7 +4,7 @@ angles are extrinsic rotations about x, then y, then z (URDF's ``rpy``), so R = 
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -57,13 +57,21 @@ def matrix_to_quaternion(rotation: np.ndarray) -> np.ndarray:
 def rotation_from_rpy(rpy: Sequence[float]) -> np.ndarray:
     """Rotation matrix Rz(yaw) @ Ry(pitch) @ Rx(roll), as ``pybullet.getQuaternionFromEuler``."""
     roll, pitch, yaw = (float(a) for a in rpy)
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    return np.array([
-        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-        [-sp, cp * sr, cp * cr],
-    ])
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    )
 
 
 def rpy_from_rotation(rotation: np.ndarray) -> tuple[float, float, float]:

@@ -12,10 +12,11 @@ import functools
 import os
 import sys
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -61,8 +62,10 @@ class DisplayUnavailableError(RuntimeError):
     """The pybullet GUI (``render_mode="human"``) was asked for where no display can be opened."""
 
 
-_HEADLESS_ADVICE = ("use render_mode='rgb_array' (one frame per render()) or 'rgb_array_list' (the frames of "
-                    "the motion), which render off screen, or run under a display (e.g. xvfb-run python ...)")
+_HEADLESS_ADVICE = (
+    "use render_mode='rgb_array' (one frame per render()) or 'rgb_array_list' (the frames of "
+    "the motion), which render off screen, or run under a display (e.g. xvfb-run python ...)"
+)
 
 
 def check_gui_display() -> None:
@@ -75,20 +78,26 @@ def check_gui_display() -> None:
         return
     display = os.environ.get("DISPLAY", "")
     if not display:
-        raise DisplayUnavailableError(f"render_mode='human' opens the pybullet GUI, which needs an X display, "
-                                      f"but DISPLAY is not set on this machine: {_HEADLESS_ADVICE}")
+        raise DisplayUnavailableError(
+            f"render_mode='human' opens the pybullet GUI, which needs an X display, "
+            f"but DISPLAY is not set on this machine: {_HEADLESS_ADVICE}"
+        )
     library = ctypes.util.find_library("X11")
     if library is None:
-        raise DisplayUnavailableError(f"render_mode='human' opens the pybullet GUI, which needs libX11, and "
-                                      f"libX11 is not installed: {_HEADLESS_ADVICE}")
+        raise DisplayUnavailableError(
+            f"render_mode='human' opens the pybullet GUI, which needs libX11, and "
+            f"libX11 is not installed: {_HEADLESS_ADVICE}"
+        )
     xlib = ctypes.CDLL(library)
     xlib.XOpenDisplay.restype = ctypes.c_void_p
     xlib.XOpenDisplay.argtypes = [ctypes.c_char_p]
     xlib.XCloseDisplay.argtypes = [ctypes.c_void_p]
     handle = xlib.XOpenDisplay(display.encode())
     if not handle:
-        raise DisplayUnavailableError(f"render_mode='human' opens the pybullet GUI, but the X display "
-                                      f"DISPLAY={display!r} cannot be opened: {_HEADLESS_ADVICE}")
+        raise DisplayUnavailableError(
+            f"render_mode='human' opens the pybullet GUI, but the X display "
+            f"DISPLAY={display!r} cannot be opened: {_HEADLESS_ADVICE}"
+        )
     xlib.XCloseDisplay(handle)
 
 
@@ -146,7 +155,9 @@ class Simulation:
             baseVisualShapeIndex=visual,
             basePosition=(TABLE_CENTRE_XY[0], TABLE_CENTRE_XY[1], -half[2]),
         )
-        client.changeDynamics(table, -1, lateralFriction=TABLE_FRICTION, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING)
+        client.changeDynamics(
+            table, -1, lateralFriction=TABLE_FRICTION, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING
+        )
         return table
 
     def step(self, count: int = 1) -> None:
@@ -248,8 +259,13 @@ class Simulation:
         state = []
         for body in self._body_ids():
             joints = client.getJointStates(body, list(range(client.getNumJoints(body)))) or []
-            state.append({"base": client.getBasePositionAndOrientation(body), "velocity": client.getBaseVelocity(body),
-                          "joints": [joint[:2] for joint in joints]})
+            state.append(
+                {
+                    "base": client.getBasePositionAndOrientation(body),
+                    "velocity": client.getBaseVelocity(body),
+                    "joints": [joint[:2] for joint in joints],
+                }
+            )
         return state
 
     def restore_kinematic_state(self, state: list[dict[str, Any]]) -> None:

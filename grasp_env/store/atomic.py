@@ -7,8 +7,8 @@ import contextlib
 import functools
 import os
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 
 def fsync_path(path: Path, directory: bool = False) -> None:

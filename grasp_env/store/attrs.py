@@ -6,9 +6,10 @@ from __future__ import annotations
 import functools
 import json
 import subprocess
+from collections.abc import Mapping
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -30,8 +31,14 @@ def package_version() -> str:
 @functools.lru_cache(maxsize=1)
 def _git_commit() -> str:
     try:
-        out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=Path(__file__).parent, capture_output=True,
-                             text=True, timeout=5, check=True)
+        out = subprocess.run(
+            ["git", "rev-parse", "HEAD"],
+            cwd=Path(__file__).parent,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=True,
+        )
         return out.stdout.strip()
     except (OSError, subprocess.SubprocessError):
         return "unknown"
@@ -60,8 +67,9 @@ def complete_attrs(attrs: Mapping[str, Any], image_size: tuple[int, int] | None)
             out[key] = image_size[0] if key == "image_height" else image_size[1]
         out[key] = check_int(f"attrs[{key!r}]", out[key], 1)
     if image_size is not None and image_size != (out["image_height"], out["image_width"]):
-        raise ValueError(f"attrs: image size {(out['image_height'], out['image_width'])} "
-                         f"differs from the scenes' {image_size}")
+        raise ValueError(
+            f"attrs: image size {(out['image_height'], out['image_width'])} differs from the scenes' {image_size}"
+        )
     for key in ("env_id", "renderer"):
         if not isinstance(out.get(key), str):
             raise ValueError(f"attrs[{key!r}]: expected a string, got {out.get(key)!r}")

@@ -17,19 +17,28 @@ import json
 import os
 import time
 import warnings
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
 from grasp_env.store.atomic import atomic_replace, fsync_path
 from grasp_env.store.attrs import complete_attrs, describe_difference, identity, source_entry
 from grasp_env.store.reader import GraspDataset
-from grasp_env.store.schema import (SCENE_SPEC_V2_FIELDS, TRIAL_SPEC, VOLATILE_ATTRS, CollectionMismatchError,
-                                    DatasetError, SceneRecord, TrialTable, canonical_json, scene_field_value)
+from grasp_env.store.schema import (
+    SCENE_SPEC_V2_FIELDS,
+    TRIAL_SPEC,
+    VOLATILE_ATTRS,
+    CollectionMismatchError,
+    DatasetError,
+    SceneRecord,
+    TrialTable,
+    canonical_json,
+    scene_field_value,
+)
 from grasp_env.store.write import DEFAULT_COMPRESSION, filter_kwargs, write_h5
-
 
 _PART_PREFIX = "scene_"
 _PART_SUFFIX = ".npz"
@@ -51,11 +60,17 @@ def _write_part(directory: Path, entries: Sequence[tuple[int, SceneRecord, Trial
     tmp = final.with_name(final.name + ".tmp")
     scenes = [scene for _, scene, _ in entries]
     arrays = {name: np.stack([getattr(scene, name) for scene in scenes]) for name in _SCENE_ARRAYS}
-    arrays.update(object_name=np.asarray([scene.object_name for scene in scenes]),
-                  seed=np.asarray([scene.seed for scene in scenes], dtype=np.int64),
-                  index=np.asarray([index for index, _, _ in entries], dtype=np.int64))
-    arrays.update({name: np.asarray([scene_field_value(scene, name) for scene in scenes])
-                   for name in ("scene", *SCENE_SPEC_V2_FIELDS)})
+    arrays.update(
+        object_name=np.asarray([scene.object_name for scene in scenes]),
+        seed=np.asarray([scene.seed for scene in scenes], dtype=np.int64),
+        index=np.asarray([index for index, _, _ in entries], dtype=np.int64),
+    )
+    arrays.update(
+        {
+            name: np.asarray([scene_field_value(scene, name) for scene in scenes])
+            for name in ("scene", *SCENE_SPEC_V2_FIELDS)
+        }
+    )
     trials = TrialTable.concat([table for _, _, table in entries])
     arrays.update({f"trial_{name}": getattr(trials, name) for name in TRIAL_SPEC})
     with open(tmp, "wb") as fh:
@@ -85,11 +100,24 @@ def _read_part(path: Path) -> list[tuple[int, SceneRecord, TrialTable]]:
         clutter = {name: take(name) for name in SCENE_SPEC_V2_FIELDS if name in z.files}  # absent in v1 parts
     out = []
     for i, index in enumerate(indices.tolist()):
-        extra = {} if not clutter else {
-            "layout": str(clutter["layout"][i]), "objects": tuple(json.loads(str(clutter["objects"][i]))),
-            "object_poses": np.asarray(json.loads(str(clutter["object_poses"][i])), dtype=np.float64).reshape(-1, 7)}
-        record = SceneRecord(**{name: images[name][i] for name in _SCENE_ARRAYS}, object_name=str(names[i]),
-                             seed=int(seeds[i]), scene=json.loads(str(scenes[i])), **extra)
+        extra = (
+            {}
+            if not clutter
+            else {
+                "layout": str(clutter["layout"][i]),
+                "objects": tuple(json.loads(str(clutter["objects"][i]))),
+                "object_poses": np.asarray(json.loads(str(clutter["object_poses"][i])), dtype=np.float64).reshape(
+                    -1, 7
+                ),
+            }
+        )
+        record = SceneRecord(
+            **{name: images[name][i] for name in _SCENE_ARRAYS},
+            object_name=str(names[i]),
+            seed=int(seeds[i]),
+            scene=json.loads(str(scenes[i])),
+            **extra,
+        )
         out.append((int(index), record, trials.select(trials.scene_index == index)))
     return out
 
@@ -138,7 +166,7 @@ def journal_status(path: str | os.PathLike) -> JournalStatus:
 
 
 def _is_part(path: Path) -> bool:
-    stem = path.name[len(_PART_PREFIX):-len(_PART_SUFFIX)]
+    stem = path.name[len(_PART_PREFIX) : -len(_PART_SUFFIX)]
     return path.name.startswith(_PART_PREFIX) and path.name.endswith(_PART_SUFFIX) and stem.isdigit()
 
 
@@ -155,9 +183,15 @@ class CollectionWriter:
     One writer per path at a time (enforced with a lock); call it from one process.
     """
 
-    def __init__(self, path: str | os.PathLike, attrs: Mapping[str, Any], collection: Mapping[str, Any],
-                 snapshot_interval_s: float = 30.0, snapshot_every: int | None = None,
-                 compression: tuple[str, int | None] = DEFAULT_COMPRESSION) -> None:
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        attrs: Mapping[str, Any],
+        collection: Mapping[str, Any],
+        snapshot_interval_s: float = 30.0,
+        snapshot_every: int | None = None,
+        compression: tuple[str, int | None] = DEFAULT_COMPRESSION,
+    ) -> None:
         """``snapshot_interval_s``/``snapshot_every``: rewrite ``path`` after that many seconds/scenes
         (the journal makes every scene durable regardless; snapshots only refresh what ``path`` shows).
         The interval grows to at least 20x the last rewrite's duration, so rewriting costs <= 5%."""
@@ -181,8 +215,9 @@ class CollectionWriter:
                 with GraspDataset(self.path) as ds:
                     stored = ds.attrs
             except DatasetError as err:
-                raise DatasetError(self.path, f"exists but is not a readable grasp dataset ({err.problem}); "
-                                              "refusing to overwrite it") from err
+                raise DatasetError(
+                    self.path, f"exists but is not a readable grasp dataset ({err.problem}); refusing to overwrite it"
+                ) from err
             self._refuse_if_different(self.path, stored, requested)
         self.parts.mkdir(exist_ok=True)
         self._lock()
@@ -215,8 +250,11 @@ class CollectionWriter:
             attrs = {**requested, **{k: stored[k] for k in VOLATILE_ATTRS if k in stored}}
             for key in ("package_version", "git_commit"):
                 if stored.get(key) != requested.get(key):
-                    warnings.warn(f"{self.path}: resuming a collection started with {key}={stored.get(key)!r} "
-                                  f"using {requested.get(key)!r}; the file keeps the original", stacklevel=3)
+                    warnings.warn(
+                        f"{self.path}: resuming a collection started with {key}={stored.get(key)!r} "
+                        f"using {requested.get(key)!r}; the file keeps the original",
+                        stacklevel=3,
+                    )
         if not manifest_path.exists():
             atomic_replace(manifest_path, lambda tmp: tmp.write_text(canonical_json(attrs)), self.parts)
         return attrs
@@ -226,9 +264,11 @@ class CollectionWriter:
     def _refuse_if_different(where: Path, stored: Mapping[str, Any], requested: Mapping[str, Any]) -> None:
         if canonical_json(identity(stored)) != canonical_json(identity(requested)):
             raise CollectionMismatchError(
-                where, "was collected with different arguments, refusing to overwrite it or mix data: "
+                where,
+                "was collected with different arguments, refusing to overwrite it or mix data: "
                 f"{describe_difference(identity(stored), identity(requested))}. Use another output path, "
-                "or delete the file (and its .parts/ journal) to start over.")
+                "or delete the file (and its .parts/ journal) to start over.",
+            )
 
     def _lock(self) -> None:
         fd = os.open(self.parts / "lock", os.O_RDWR | os.O_CREAT, 0o644)
@@ -270,10 +310,11 @@ class CollectionWriter:
                 continue
             try:
                 indices = [index for index, _, _ in _read_part(p)]
-            except Exception as err:  # noqa: BLE001 - fsync makes this a disk fault; recollect its scenes
+            except Exception as err:
                 p.rename(p.with_name(p.name + ".corrupt"))
-                warnings.warn(f"{p}: unreadable journal entry ({err}); its scenes will be collected again",
-                              stacklevel=3)
+                warnings.warn(
+                    f"{p}: unreadable journal entry ({err}); its scenes will be collected again", stacklevel=3
+                )
                 continue
             if set(indices) <= stored:  # a snapshot took them in; it died before removing the part
                 p.unlink()
@@ -284,12 +325,13 @@ class CollectionWriter:
         journal = self._journal()
         base: GraspDataset | None = GraspDataset(self.path) if self.path.exists() else None
         try:
-            rows: dict[int, tuple[str, Any]] = {int(c): ("file", r) for r, c in enumerate(base.collection_indices)} \
-                if base else {}
+            rows: dict[int, tuple[str, Any]] = (
+                {int(c): ("file", r) for r, c in enumerate(base.collection_indices)} if base else {}
+            )
             for p in journal:
                 try:
                     entries = _read_part(p)
-                except Exception as err:  # noqa: BLE001 - any unreadable journal entry
+                except Exception as err:
                     raise DatasetError(p, f"unreadable journal entry: {err}") from err
                 for index, scene, table in entries:
                     rows.setdefault(index, ("part", (scene, table)))
@@ -307,9 +349,13 @@ class CollectionWriter:
 
             attrs = {**self.attrs, "complete": complete, "sources": [source_entry(self.attrs)]}
             n = len(order)
-            atomic_replace(self.path, lambda tmp: write_h5(tmp, n, scene_at, trials, attrs, np.asarray(order),
-                                                             np.zeros(n, dtype=np.int64), self._compression),
-                            self.parts)
+            atomic_replace(
+                self.path,
+                lambda tmp: write_h5(
+                    tmp, n, scene_at, trials, attrs, np.asarray(order), np.zeros(n, dtype=np.int64), self._compression
+                ),
+                self.parts,
+            )
         finally:
             if base is not None:
                 base.close()
@@ -338,16 +384,19 @@ class CollectionWriter:
             if isinstance(index, (bool, np.bool_)) or not isinstance(index, (int, np.integer)) or index < 0:
                 raise ValueError(f"index: expected a non-negative int, got {index!r}")
             if index in self.completed or index in seen:
-                raise ValueError(f"scene {index} is already stored in {self.path} (check `completed` before "
-                                 "collecting)")
+                raise ValueError(
+                    f"scene {index} is already stored in {self.path} (check `completed` before collecting)"
+                )
             seen.add(int(index))
             if not isinstance(scene, SceneRecord) or not isinstance(trials, TrialTable):
                 raise TypeError("add_scene: expected a SceneRecord and a TrialTable")
             if scene.image_size != size:
                 raise ValueError(f"scene {index}: image size {scene.image_size}, collection is {size}")
             if len(trials) and not (trials.scene_index == index).all():
-                raise ValueError(f"scene {index}: trials.scene_index must all equal {index}, got "
-                                 f"{np.unique(trials.scene_index).tolist()}")
+                raise ValueError(
+                    f"scene {index}: trials.scene_index must all equal {index}, got "
+                    f"{np.unique(trials.scene_index).tolist()}"
+                )
             trials.check_semantics(size)
         _write_part(self.parts, [(int(index), scene, trials) for index, scene, trials in entries])
         self.completed |= seen

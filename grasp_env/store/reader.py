@@ -7,16 +7,28 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+from collections.abc import Iterator
 from pathlib import Path
-from typing import Any, Iterator
+from typing import Any
 
 import h5py
 import numpy as np
 
 from grasp_env.store.attrs import decode_attrs
-from grasp_env.store.schema import (IMAGE_FIELDS, READABLE_VERSIONS, REQUIRED_ATTRS, SCENE_EXTRA_SPEC, SCENE_SPEC,
-                                    SCENE_SPEC_V2_FIELDS, SCHEMA, STR, TRIAL_SPEC, DatasetError, SceneRecord,
-                                    TrialTable)
+from grasp_env.store.schema import (
+    IMAGE_FIELDS,
+    READABLE_VERSIONS,
+    REQUIRED_ATTRS,
+    SCENE_EXTRA_SPEC,
+    SCENE_SPEC,
+    SCENE_SPEC_V2_FIELDS,
+    SCHEMA,
+    STR,
+    TRIAL_SPEC,
+    DatasetError,
+    SceneRecord,
+    TrialTable,
+)
 
 
 class GraspDataset:
@@ -50,8 +62,9 @@ class GraspDataset:
                 self._file = h5py.File(self.path, "r")
             except OSError as err:
                 size = self.path.stat().st_size
-                raise DatasetError(self.path, f"not a readable HDF5 file ({size} bytes; truncated or "
-                                              f"corrupt?): {err}") from err
+                raise DatasetError(
+                    self.path, f"not a readable HDF5 file ({size} bytes; truncated or corrupt?): {err}"
+                ) from err
             self._pid = os.getpid()
         return self._file
 
@@ -59,8 +72,9 @@ class GraspDataset:
         try:
             return self._h5()[dataset][index]
         except (OSError, ValueError, KeyError) as err:
-            raise DatasetError(self.path, f"cannot read {dataset}{'' if index == () else f'[{index}]'} "
-                                          f"(corrupt data?): {err}") from err
+            raise DatasetError(
+                self.path, f"cannot read {dataset}{'' if index == () else f'[{index}]'} (corrupt data?): {err}"
+            ) from err
 
     def _validate_and_load(self) -> None:
         f = self._h5()
@@ -68,20 +82,24 @@ class GraspDataset:
             raw_attrs = dict(f.attrs)
         except OSError as err:
             raise DatasetError(self.path, f"cannot read file attributes (corrupt?): {err}") from err
+
         def plain(value: Any) -> Any:
             return value.item() if isinstance(value, np.generic) else value
 
         schema = plain(raw_attrs.get("schema"))
         if not isinstance(schema, str) or schema != SCHEMA:
-            raise DatasetError(self.path, f"not a grasp dataset (attribute schema={schema!r}, "
-                                          f"expected {SCHEMA!r})")
+            raise DatasetError(self.path, f"not a grasp dataset (attribute schema={schema!r}, expected {SCHEMA!r})")
         version = plain(raw_attrs.get("schema_version"))
         if version not in READABLE_VERSIONS:
-            raise DatasetError(self.path, f"schema_version {version!r} is not supported (this reader "
-                                          f"reads versions {', '.join(map(str, READABLE_VERSIONS))})")
+            raise DatasetError(
+                self.path,
+                f"schema_version {version!r} is not supported (this reader "
+                f"reads versions {', '.join(map(str, READABLE_VERSIONS))})",
+            )
         self.schema_version: int = int(version)
-        scene_spec = {name: spec for name, spec in SCENE_SPEC.items()
-                      if version >= 2 or name not in SCENE_SPEC_V2_FIELDS}
+        scene_spec = {
+            name: spec for name, spec in SCENE_SPEC.items() if version >= 2 or name not in SCENE_SPEC_V2_FIELDS
+        }
         try:
             self.attrs: dict[str, Any] = decode_attrs(raw_attrs)
         except (ValueError, KeyError, TypeError) as err:
@@ -103,12 +121,16 @@ class GraspDataset:
                     raise DatasetError(self.path, f"missing dataset {key} (required by schema v{version})")
                 shape = tuple(height if d == "H" else width if d == "W" else d for d in tail)
                 if obj.ndim != 1 + len(shape) or obj.shape[1:] != shape:
-                    raise DatasetError(self.path, f"dataset {key} has shape {obj.shape}, expected (n, "
-                                                  f"{', '.join(map(str, shape))})")
+                    raise DatasetError(
+                        self.path, f"dataset {key} has shape {obj.shape}, expected (n, {', '.join(map(str, shape))})"
+                    )
                 kind_ok = obj.dtype.kind == "S" if dtype is STR else obj.dtype == np.dtype(dtype)
                 if not kind_ok:
-                    raise DatasetError(self.path, f"dataset {key} has dtype {obj.dtype}, expected "
-                                                  f"{'utf-8 string' if dtype is STR else np.dtype(dtype)}")
+                    raise DatasetError(
+                        self.path,
+                        f"dataset {key} has dtype {obj.dtype}, expected "
+                        f"{'utf-8 string' if dtype is STR else np.dtype(dtype)}",
+                    )
                 lengths.setdefault(group, {})[name] = obj.shape[0]
         for group, by_name in lengths.items():
             if len(set(by_name.values())) > 1:
@@ -131,8 +153,10 @@ class GraspDataset:
             raise DatasetError(self.path, f"malformed trials: {err}") from err
         index = self._trials.scene_index
         if len(index) and (index.min() < 0 or index.max() >= self.num_scenes):
-            raise DatasetError(self.path, f"/trials/scene_index out of range [0, {self.num_scenes}) "
-                                          f"(min {index.min()}, max {index.max()})")
+            raise DatasetError(
+                self.path,
+                f"/trials/scene_index out of range [0, {self.num_scenes}) (min {index.min()}, max {index.max()})",
+            )
         if len(index) > 1 and (np.diff(index) < 0).any():
             raise DatasetError(self.path, "/trials/scene_index is not sorted (trials must be grouped by scene)")
         self._offsets = np.searchsorted(index, np.arange(self.num_scenes + 1))
@@ -141,8 +165,9 @@ class GraspDataset:
             raise DatasetError(self.path, f"attribute sources: expected a JSON list, got {sources!r}")
         src = self.scene_sources
         if self.num_scenes and (src.min() < 0 or src.max() >= len(sources)):
-            raise DatasetError(self.path, f"/scenes/source refers outside the {len(sources)} entries of "
-                                          "the sources attribute")
+            raise DatasetError(
+                self.path, f"/scenes/source refers outside the {len(sources)} entries of the sources attribute"
+            )
         self.sources: list[dict] = sources
 
     # -- access
@@ -163,17 +188,28 @@ class GraspDataset:
                 parsed[name] = json.loads(small[name][i])
             except ValueError as err:
                 raise DatasetError(self.path, f"/scenes/{name}[{i}] is not valid JSON: {err}") from err
-        clutter = {} if self.schema_version < 2 else {"layout": str(small["layout"][i]),
-                                                       "objects": tuple(parsed["objects"]),
-                                                       "object_poses": np.asarray(parsed["object_poses"],
-                                                                                  dtype=np.float64).reshape(-1, 7)}
+        clutter = (
+            {}
+            if self.schema_version < 2
+            else {
+                "layout": str(small["layout"][i]),
+                "objects": tuple(parsed["objects"]),
+                "object_poses": np.asarray(parsed["object_poses"], dtype=np.float64).reshape(-1, 7),
+            }
+        )
         try:
             return SceneRecord(
-                rgb=self._read("/scenes/rgb", i), depth=self._read("/scenes/depth", i),
-                mask=self._read("/scenes/mask", i), intrinsics=small["intrinsics"][i].copy(),
-                extrinsics=small["extrinsics"][i].copy(), object_name=str(small["object_name"][i]),
-                object_pose=small["object_pose"][i].copy(), seed=int(small["seed"][i]), scene=parsed["scene"],
-                **clutter)
+                rgb=self._read("/scenes/rgb", i),
+                depth=self._read("/scenes/depth", i),
+                mask=self._read("/scenes/mask", i),
+                intrinsics=small["intrinsics"][i].copy(),
+                extrinsics=small["extrinsics"][i].copy(),
+                object_name=str(small["object_name"][i]),
+                object_pose=small["object_pose"][i].copy(),
+                seed=int(small["seed"][i]),
+                scene=parsed["scene"],
+                **clutter,
+            )
         except (TypeError, ValueError) as err:
             raise DatasetError(self.path, f"/scenes row {i} is malformed: {err}") from err
 

@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -29,8 +30,18 @@ READABLE_VERSIONS = (1, 2)
 
 # Attributes every file carries. Those in VOLATILE_ATTRS may differ between runs of the same collection.
 REQUIRED_ATTRS = (
-    "schema", "schema_version", "env_id", "env_kwargs", "renderer", "image_height", "image_width",
-    "package_version", "created", "collection", "complete", "sources",
+    "schema",
+    "schema_version",
+    "env_id",
+    "env_kwargs",
+    "renderer",
+    "image_height",
+    "image_width",
+    "package_version",
+    "created",
+    "collection",
+    "complete",
+    "sources",
 )
 RESERVED_ATTRS = ("schema", "schema_version", "json_attrs", "sources", "complete")
 VOLATILE_ATTRS = ("created", "package_version", "git_commit")
@@ -58,7 +69,7 @@ def coerce_array(name: str, value: Any, dtype: Any, tail: tuple[int, ...], batch
     """Return ``value`` as an array of ``dtype`` and shape ``(n, *tail)`` (or ``tail``); raise if lossy."""
     arr = np.asarray(value)
     expected_ndim = len(tail) + (1 if batched else 0)
-    shape_ok = arr.ndim == expected_ndim and tuple(arr.shape[expected_ndim - len(tail):]) == tail
+    shape_ok = arr.ndim == expected_ndim and tuple(arr.shape[expected_ndim - len(tail) :]) == tail
     if not shape_ok:
         want = ("(n, " + ", ".join(map(str, tail)) + ")") if batched else str(tail)
         raise ValueError(f"{name}: expected shape {want}, got {arr.shape}")
@@ -122,7 +133,7 @@ TRIAL_SPEC: dict[str, tuple[Any, tuple]] = {
 IMAGE_FIELDS = ("rgb", "depth", "mask")
 
 
-def scene_field_value(record: "SceneRecord", name: str) -> Any:
+def scene_field_value(record: SceneRecord, name: str) -> Any:
     """The value a file stores for the SceneRecord field ``name`` (JSON strings for :data:`JSON_SCENE_FIELDS`)."""
     value = getattr(record, name)
     if name == "objects":
@@ -155,18 +166,18 @@ class SceneRecord:
     from them); a scene of several objects has ``object_name`` = its layout, ``object_pose`` NaN, and its objects'
     keys and frame poses in ``objects`` and ``object_poses`` (docs/design/store.md)."""
 
-    rgb: np.ndarray          # (H, W, 3) uint8
-    depth: np.ndarray        # (H, W) float32, metres
-    mask: np.ndarray         # (H, W) uint8, 1 = object pixel
-    intrinsics: np.ndarray   # (3, 3) float64, K
-    extrinsics: np.ndarray   # (4, 4) float64, camera-to-world
+    rgb: np.ndarray  # (H, W, 3) uint8
+    depth: np.ndarray  # (H, W) float32, metres
+    mask: np.ndarray  # (H, W) uint8, 1 = object pixel
+    intrinsics: np.ndarray  # (3, 3) float64, K
+    extrinsics: np.ndarray  # (4, 4) float64, camera-to-world
     object_name: str
     object_pose: np.ndarray  # (7,) float64, x y z qx qy qz qw
     seed: int
-    scene: dict              # the env's scene description (JSON-serialisable)
+    scene: dict  # the env's scene description (JSON-serialisable)
     layout: str = "single"
-    objects: tuple[str, ...] | None = None     # default: (object_name,)
-    object_poses: np.ndarray | None = None     # (K, 7) float64; default: object_pose[None]
+    objects: tuple[str, ...] | None = None  # default: (object_name,)
+    object_poses: np.ndarray | None = None  # (K, 7) float64; default: object_pose[None]
 
     def __post_init__(self) -> None:
         rgb = np.asarray(self.rgb)
@@ -216,11 +227,14 @@ class SceneRecord:
         if not self.objects or not all(isinstance(k, str) and k and "\0" not in k for k in self.objects):
             raise ValueError(f"objects: expected non-empty keys without NUL, got {self.objects!r}")
         if single and self.objects != (self.object_name,):
-            raise ValueError(f"objects: a single-object scene holds (object_name,) = ({self.object_name!r},), "
-                             f"got {self.objects!r}")
+            raise ValueError(
+                f"objects: a single-object scene holds (object_name,) = ({self.object_name!r},), got {self.objects!r}"
+            )
         if not single and self.object_name != self.layout:
-            raise ValueError(f"object_name: a scene of several objects is named by its layout {self.layout!r}, "
-                             f"got {self.object_name!r}")
+            raise ValueError(
+                f"object_name: a scene of several objects is named by its layout {self.layout!r}, "
+                f"got {self.object_name!r}"
+            )
         if self.object_poses is None:
             if not single:
                 raise ValueError(f"object_poses: a {self.layout} scene needs its objects' poses")
@@ -239,14 +253,14 @@ class SceneRecord:
 class TrialTable:
     """Grasp trials as parallel numpy arrays (one row per trial); see TRIAL_SPEC for dtypes."""
 
-    scene_index: np.ndarray     # (T,) int64
-    pixel: np.ndarray           # (T, 2) float32, (u, v)
-    theta: np.ndarray           # (T,) float32, radians
-    action: np.ndarray          # (T, 3) float32, normalised action
-    success: np.ndarray         # (T,) bool
-    grasp_pose: np.ndarray      # (T, 7) float64, world TCP pose
+    scene_index: np.ndarray  # (T,) int64
+    pixel: np.ndarray  # (T, 2) float32, (u, v)
+    theta: np.ndarray  # (T,) float32, radians
+    action: np.ndarray  # (T, 3) float32, normalised action
+    success: np.ndarray  # (T,) bool
+    grasp_pose: np.ndarray  # (T, 7) float64, world TCP pose
     failure_reason: np.ndarray  # (T,) str
-    lift_height: np.ndarray     # (T,) float32, metres
+    lift_height: np.ndarray  # (T,) float32, metres
 
     def __post_init__(self) -> None:
         for name, (dtype, tail) in TRIAL_SPEC.items():
@@ -261,8 +275,12 @@ class TrialTable:
     @classmethod
     def empty(cls) -> TrialTable:
         """A table with no trials."""
-        return cls(**{name: np.zeros((0, *tail), dtype=("<U1" if dt is STR else dt))
-                      for name, (dt, tail) in TRIAL_SPEC.items()})
+        return cls(
+            **{
+                name: np.zeros((0, *tail), dtype=("<U1" if dt is STR else dt))
+                for name, (dt, tail) in TRIAL_SPEC.items()
+            }
+        )
 
     @classmethod
     def concat(cls, tables: Sequence[TrialTable]) -> TrialTable:
@@ -312,15 +330,19 @@ class TrialTable:
         if (self.pixel < 0).any():
             raise ValueError(f"pixel: negative coordinates (min {self.pixel.min()})")
         if image_size is not None and ((self.pixel[:, 0] > image_size[1]) | (self.pixel[:, 1] > image_size[0])).any():
-            raise ValueError(f"pixel: coordinates beyond the image (W, H) = {image_size[::-1]} "
-                             f"(max u {self.pixel[:, 0].max()}, max v {self.pixel[:, 1].max()})")
+            raise ValueError(
+                f"pixel: coordinates beyond the image (W, H) = {image_size[::-1]} "
+                f"(max u {self.pixel[:, 0].max()}, max v {self.pixel[:, 1].max()})"
+            )
         if (self.scene_index < 0).any():
             raise ValueError(f"scene_index: negative values (min {self.scene_index.min()})")
         mismatch = self.success != (self.failure_reason == "none")
         if mismatch.any():
             i = int(np.flatnonzero(mismatch)[0])
-            raise ValueError(f"trial {i}: success={bool(self.success[i])} but failure_reason="
-                             f"{self.failure_reason[i]!r} (\"none\" iff success)")
+            raise ValueError(
+                f"trial {i}: success={bool(self.success[i])} but failure_reason="
+                f'{self.failure_reason[i]!r} ("none" iff success)'
+            )
         if (np.char.str_len(self.failure_reason) == 0).any() or any("\0" in r for r in self.failure_reason):
             raise ValueError("failure_reason: empty strings or NUL characters")
 

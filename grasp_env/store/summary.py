@@ -3,7 +3,8 @@ success ratios per object of several files side by side."""
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 
@@ -21,21 +22,34 @@ def summarize(ds: GraspDataset) -> dict[str, Any]:
     for name in sorted(set(ds.object_names.tolist())):
         sel = object_of_trial == name
         n = int(sel.sum())
-        per_object[name] = {"scenes": int((ds.object_names == name).sum()), "trials": n,
-                            "successes": int(trials.success[sel].sum()),
-                            "success_ratio": float(trials.success[sel].mean()) if n else float("nan")}
+        per_object[name] = {
+            "scenes": int((ds.object_names == name).sum()),
+            "trials": n,
+            "successes": int(trials.success[sel].sum()),
+            "success_ratio": float(trials.success[sel].mean()) if n else float("nan"),
+        }
     reasons, counts = np.unique(trials.failure_reason, return_counts=True)
     order = {r: i for i, r in enumerate(KNOWN_FAILURE_REASONS)}
     failure_counts = dict(sorted(zip(reasons.tolist(), counts.tolist()), key=lambda kv: (order.get(kv[0], 99), kv[0])))
     size = ds.path.stat().st_size
     journal = journal_status(ds.path)
-    return {"path": str(ds.path), "scenes": ds.num_scenes, "trials": ds.num_trials,
-            "success_ratio": float(trials.success.mean()) if len(trials) else float("nan"),
-            "objects": per_object, "failure_reasons": failure_counts, "bytes": size,
-            "bytes_per_1000_trials": size / ds.num_trials * 1000 if ds.num_trials else float("nan"),
-            "image_size": ds.image_size, "complete": ds.attrs["complete"], "env_id": ds.attrs["env_id"],
-            "renderer": ds.attrs["renderer"], "created": ds.attrs["created"],
-            "journal_scenes": journal.scenes, "being_written": journal.writing}
+    return {
+        "path": str(ds.path),
+        "scenes": ds.num_scenes,
+        "trials": ds.num_trials,
+        "success_ratio": float(trials.success.mean()) if len(trials) else float("nan"),
+        "objects": per_object,
+        "failure_reasons": failure_counts,
+        "bytes": size,
+        "bytes_per_1000_trials": size / ds.num_trials * 1000 if ds.num_trials else float("nan"),
+        "image_size": ds.image_size,
+        "complete": ds.attrs["complete"],
+        "env_id": ds.attrs["env_id"],
+        "renderer": ds.attrs["renderer"],
+        "created": ds.attrs["created"],
+        "journal_scenes": journal.scenes,
+        "being_written": journal.writing,
+    }
 
 
 def collection_state(summary: Mapping[str, Any]) -> str:
@@ -61,8 +75,9 @@ def format_summary(summary: Mapping[str, Any]) -> str:
         f"{'object':<20} {'scenes':>7} {'trials':>7} {'success':>8} {'ratio':>6}",
     ]
     for name, row in summary["objects"].items():
-        lines.append(f"{name:<20} {row['scenes']:>7} {row['trials']:>7} {row['successes']:>8} "
-                     f"{row['success_ratio']:>6.3f}")
+        lines.append(
+            f"{name:<20} {row['scenes']:>7} {row['trials']:>7} {row['successes']:>8} {row['success_ratio']:>6.3f}"
+        )
     lines.append("failure reasons: " + ", ".join(f"{k} {v}" for k, v in summary["failure_reasons"].items()))
     return "\n".join(lines)
 
@@ -77,8 +92,13 @@ def format_success_comparison(summaries: Mapping[str, Mapping[str, Any]]) -> str
         return "-" if row is None else f"{row['success_ratio']:.3f} ({row['successes']}/{row['trials']})"
 
     rows = [[name, *(cell(summaries[label]["objects"].get(name)) for label in labels)] for name in objects]
-    totals = {label: {"success_ratio": s["success_ratio"], "trials": s["trials"],
-                      "successes": sum(row["successes"] for row in s["objects"].values())}
-              for label, s in summaries.items()}
+    totals = {
+        label: {
+            "success_ratio": s["success_ratio"],
+            "trials": s["trials"],
+            "successes": sum(row["successes"] for row in s["objects"].values()),
+        }
+        for label, s in summaries.items()
+    }
     rows.append(["all", *(cell(totals[label]) for label in labels)])
     return "\n".join(markdown_table(["object", *labels], rows))

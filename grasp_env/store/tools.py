@@ -5,8 +5,9 @@ from __future__ import annotations
 
 import contextlib
 import os
+from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -17,8 +18,13 @@ from grasp_env.store.schema import TrialTable, canonical_json
 from grasp_env.store.write import DEFAULT_COMPRESSION, write_h5
 
 
-def _copy_rows(output: Path, parts: Sequence[tuple[GraspDataset, np.ndarray]], attrs: dict[str, Any],
-               source_of: Sequence[np.ndarray], overwrite: bool) -> None:
+def _copy_rows(
+    output: Path,
+    parts: Sequence[tuple[GraspDataset, np.ndarray]],
+    attrs: dict[str, Any],
+    source_of: Sequence[np.ndarray],
+    overwrite: bool,
+) -> None:
     """Write the rows ``rows`` of each dataset, in order, to ``output`` (atomically)."""
     if output.exists() and not overwrite:
         raise FileExistsError(f"{output}: exists (pass overwrite=True to replace it)")
@@ -33,9 +39,19 @@ def _copy_rows(output: Path, parts: Sequence[tuple[GraspDataset, np.ndarray]], a
     trials = TrialTable.concat(tables)
     source = np.concatenate([np.asarray(s, dtype=np.int64) for s in source_of]) if source_of else np.zeros(0, np.int64)
     n = len(plan)
-    atomic_replace(output, lambda tmp: write_h5(tmp, n, lambda i: plan[i][0].scene(plan[i][1]), trials, attrs,
-                                                  np.asarray(collection_index, dtype=np.int64), source,
-                                                  DEFAULT_COMPRESSION))
+    atomic_replace(
+        output,
+        lambda tmp: write_h5(
+            tmp,
+            n,
+            lambda i: plan[i][0].scene(plan[i][1]),
+            trials,
+            attrs,
+            np.asarray(collection_index, dtype=np.int64),
+            source,
+            DEFAULT_COMPRESSION,
+        ),
+    )
 
 
 def merge_datasets(inputs: Sequence[str | os.PathLike], output: str | os.PathLike, overwrite: bool = False) -> None:
@@ -53,11 +69,18 @@ def merge_datasets(inputs: Sequence[str | os.PathLike], output: str | os.PathLik
         for ds in datasets[1:]:
             for key in ("env_id", "renderer", "image_height", "image_width"):
                 if ds.attrs[key] != first.attrs[key]:
-                    raise ValueError(f"merge_datasets: {ds.path} has {key}={ds.attrs[key]!r} but "
-                                     f"{first.path} has {first.attrs[key]!r}")
-        common_kwargs = {k: v for k, v in first.attrs["env_kwargs"].items()
-                         if all(k in ds.attrs["env_kwargs"] and canonical_json(ds.attrs["env_kwargs"][k])
-                                == canonical_json(v) for ds in datasets)}
+                    raise ValueError(
+                        f"merge_datasets: {ds.path} has {key}={ds.attrs[key]!r} but "
+                        f"{first.path} has {first.attrs[key]!r}"
+                    )
+        common_kwargs = {
+            k: v
+            for k, v in first.attrs["env_kwargs"].items()
+            if all(
+                k in ds.attrs["env_kwargs"] and canonical_json(ds.attrs["env_kwargs"][k]) == canonical_json(v)
+                for ds in datasets
+            )
+        }
         sources, source_of = [], []
         for ds in datasets:
             offset = len(sources)
@@ -76,19 +99,24 @@ def merge_datasets(inputs: Sequence[str | os.PathLike], output: str | os.PathLik
 
 def _subset_attrs(ds: GraspDataset, description: dict[str, Any]) -> dict[str, Any]:
     attrs = dict(ds.attrs)
-    attrs.update(created=default_attrs()["created"], package_version=package_version(),
-                 collection={**description, "from": ds.path.name, "from_collection": ds.attrs["collection"]})
+    attrs.update(
+        created=default_attrs()["created"],
+        package_version=package_version(),
+        collection={**description, "from": ds.path.name, "from_collection": ds.attrs["collection"]},
+    )
     return attrs
 
 
-def _write_subset(ds: GraspDataset, rows: np.ndarray, output: Path, description: dict[str, Any],
-                  overwrite: bool) -> None:
+def _write_subset(
+    ds: GraspDataset, rows: np.ndarray, output: Path, description: dict[str, Any], overwrite: bool
+) -> None:
     rows = np.sort(np.asarray(rows, dtype=np.int64))
     _copy_rows(output, [(ds, rows)], _subset_attrs(ds, description), [ds.scene_sources[rows]], overwrite)
 
 
-def select_objects(input: str | os.PathLike, output: str | os.PathLike, names: Sequence[str],
-                   overwrite: bool = False) -> None:
+def select_objects(
+    input: str | os.PathLike, output: str | os.PathLike, names: Sequence[str], overwrite: bool = False
+) -> None:
     """Write the scenes (and their trials) of the named objects to ``output``, in their original order."""
     if isinstance(names, str):
         names = [names]
@@ -116,8 +144,12 @@ def _fraction_rows(ds: GraspDataset, fractions: Sequence[float], seed: int) -> l
     return [np.sort(np.asarray(rows, dtype=np.int64)) for rows in out]
 
 
-def split_dataset(input: str | os.PathLike, outputs: Mapping[str | os.PathLike, float | Sequence[str]],
-                  seed: int = 0, overwrite: bool = False) -> dict[Path, np.ndarray]:
+def split_dataset(
+    input: str | os.PathLike,
+    outputs: Mapping[str | os.PathLike, float | Sequence[str]],
+    seed: int = 0,
+    overwrite: bool = False,
+) -> dict[Path, np.ndarray]:
     """Split by scene (never by trial) into several files; return each output's rows of the input.
 
     ``outputs`` maps each output path either to a fraction (all fractions > 0 summing to 1; every
@@ -130,8 +162,10 @@ def split_dataset(input: str | os.PathLike, outputs: Mapping[str | os.PathLike, 
     by_fraction = all(isinstance(v, (float, int)) and not isinstance(v, bool) for v in values)
     by_object = all(isinstance(v, (list, tuple)) and all(isinstance(n, str) for n in v) for v in values)
     if not (by_fraction or by_object):
-        raise TypeError("split_dataset: outputs must map every path to a fraction, or every path to a list "
-                        f"of object names; got {values!r}")
+        raise TypeError(
+            "split_dataset: outputs must map every path to a fraction, or every path to a list "
+            f"of object names; got {values!r}"
+        )
     paths = [Path(p) for p in outputs]
     with GraspDataset(input) as ds:
         if by_fraction:

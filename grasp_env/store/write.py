@@ -4,16 +4,27 @@
 from __future__ import annotations
 
 import os
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import h5py
 import numpy as np
 
 from grasp_env.store.atomic import atomic_replace
 from grasp_env.store.attrs import complete_attrs, encode_attrs, source_entry
-from grasp_env.store.schema import (IMAGE_FIELDS, SCENE_SPEC, SCHEMA, SCHEMA_VERSION, STR, TRIAL_SPEC, SceneRecord,
-                                    TrialTable, coerce_array, scene_field_value)
+from grasp_env.store.schema import (
+    IMAGE_FIELDS,
+    SCENE_SPEC,
+    SCHEMA,
+    SCHEMA_VERSION,
+    STR,
+    TRIAL_SPEC,
+    SceneRecord,
+    TrialTable,
+    coerce_array,
+    scene_field_value,
+)
 
 # Compression of every dataset: gzip level 4 + shuffle, readable by every HDF5 tool (why, and the figures that
 # chose it: docs/design/store.md).
@@ -25,8 +36,12 @@ def filter_kwargs(compression: tuple[str, int | None]) -> dict[str, Any]:
     name, level = compression
     if name not in ("gzip", "lzf"):
         raise ValueError(f"compression: expected 'gzip' or 'lzf', got {name!r}")
-    return {"compression": name, "compression_opts": level if name == "gzip" else None,
-            "shuffle": True, "fletcher32": True}
+    return {
+        "compression": name,
+        "compression_opts": level if name == "gzip" else None,
+        "shuffle": True,
+        "fletcher32": True,
+    }
 
 
 def _str_array(values: np.ndarray) -> np.ndarray:
@@ -40,13 +55,19 @@ def _write_array(group: h5py.Group, name: str, data: np.ndarray, is_str: bool, f
         data = data.astype(h5py.string_dtype("utf-8", data.dtype.itemsize))
     row_bytes = max(1, data.dtype.itemsize * int(np.prod(data.shape[1:])))
     rows = max(1, min(len(data), 2**18 // row_bytes))  # chunks of about 256 KiB
-    group.create_dataset(name, data=data, chunks=(rows, *data.shape[1:]),
-                         maxshape=(None, *data.shape[1:]), **filters)
+    group.create_dataset(name, data=data, chunks=(rows, *data.shape[1:]), maxshape=(None, *data.shape[1:]), **filters)
 
 
-def write_h5(path: Path, num_scenes: int, scene_at: Callable[[int], SceneRecord], trials: TrialTable,
-              attrs: Mapping[str, Any], collection_index: np.ndarray, source: np.ndarray,
-              compression: tuple[str, int | None]) -> None:
+def write_h5(
+    path: Path,
+    num_scenes: int,
+    scene_at: Callable[[int], SceneRecord],
+    trials: TrialTable,
+    attrs: Mapping[str, Any],
+    collection_index: np.ndarray,
+    source: np.ndarray,
+    compression: tuple[str, int | None],
+) -> None:
     """Write a complete file (not atomically); ``scene_at(i)`` is called once per row, in order."""
     height, width = attrs["image_height"], attrs["image_width"]
     filters = filter_kwargs(compression)
@@ -62,8 +83,9 @@ def write_h5(path: Path, num_scenes: int, scene_at: Callable[[int], SceneRecord]
         for name in IMAGE_FIELDS:
             dtype, tail = SCENE_SPEC[name]
             shape = tuple(height if d == "H" else width if d == "W" else d for d in tail)
-            images[name] = scenes.create_dataset(name, shape=(num_scenes, *shape), dtype=dtype,
-                                                 chunks=(1, *shape), maxshape=(None, *shape), **filters)
+            images[name] = scenes.create_dataset(
+                name, shape=(num_scenes, *shape), dtype=dtype, chunks=(1, *shape), maxshape=(None, *shape), **filters
+            )
         for i in range(num_scenes):
             record = scene_at(i)
             if record.image_size != (height, width):
@@ -92,8 +114,13 @@ def _check_trials_for_file(trials: TrialTable, num_scenes: int, image_size: tupl
         raise ValueError("trials.scene_index: must be non-decreasing (trials grouped by scene, in order)")
 
 
-def write_dataset(path: str | os.PathLike, scenes: Sequence[SceneRecord], trials: TrialTable,
-                  attrs: Mapping[str, Any], compression: tuple[str, int | None] = DEFAULT_COMPRESSION) -> None:
+def write_dataset(
+    path: str | os.PathLike,
+    scenes: Sequence[SceneRecord],
+    trials: TrialTable,
+    attrs: Mapping[str, Any],
+    compression: tuple[str, int | None] = DEFAULT_COMPRESSION,
+) -> None:
     """Write a complete dataset atomically (temp file + os.replace; replaces an existing file).
 
     ``attrs`` needs env_id, env_kwargs (dict) and renderer; image size, package_version, created and
@@ -106,5 +133,9 @@ def write_dataset(path: str | os.PathLike, scenes: Sequence[SceneRecord], trials
     full["complete"] = True
     full["sources"] = [source_entry(full)]
     n = len(scenes)
-    atomic_replace(path, lambda tmp: write_h5(tmp, n, scenes.__getitem__, trials, full, np.arange(n),
-                                                np.zeros(n, dtype=np.int64), compression))
+    atomic_replace(
+        path,
+        lambda tmp: write_h5(
+            tmp, n, scenes.__getitem__, trials, full, np.arange(n), np.zeros(n, dtype=np.int64), compression
+        ),
+    )

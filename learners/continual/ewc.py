@@ -8,7 +8,8 @@ The estimator and its references: docs/design/network.md.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
+from typing import Any
 
 import torch
 from torch import nn
@@ -30,7 +31,9 @@ def regularised_parameters(model: nn.Module, prefix: str) -> dict[str, nn.Parame
     return params
 
 
-def empirical_fisher(model: nn.Module, batches: Batches, loss_fn: LossFn, prefix: str = "head.") -> dict[str, torch.Tensor]:
+def empirical_fisher(
+    model: nn.Module, batches: Batches, loss_fn: LossFn, prefix: str = "head."
+) -> dict[str, torch.Tensor]:
     """Mean over all images in ``batches`` of the squared per-image gradients of ``loss_fn`` with
     respect to the ``prefix`` parameters, evaluated in eval mode (the mode is restored)."""
     names = list(regularised_parameters(model, prefix))
@@ -124,7 +127,7 @@ class OnlineEWC:
         self.fisher, self.anchor, self.num_tasks = fisher, anchor, int(state["num_tasks"])
 
     @classmethod
-    def from_state_dict(cls, state: Mapping[str, Any]) -> "OnlineEWC":
+    def from_state_dict(cls, state: Mapping[str, Any]) -> OnlineEWC:
         ewc = cls()
         ewc.load_state_dict(state)
         return ewc
@@ -132,8 +135,11 @@ class OnlineEWC:
     def _check_names(self, params: Mapping[str, torch.Tensor]) -> None:
         missing = sorted(set(self.fisher) - set(params))
         extra = sorted(set(params) - set(self.fisher))
-        shapes = [f"{n}: EWC {tuple(self.fisher[n].shape)} vs model {tuple(params[n].shape)}"
-                  for n in self.fisher if n in params and self.fisher[n].shape != params[n].shape]
+        shapes = [
+            f"{n}: EWC {tuple(self.fisher[n].shape)} vs model {tuple(params[n].shape)}"
+            for n in self.fisher
+            if n in params and self.fisher[n].shape != params[n].shape
+        ]
         if missing or extra or shapes:
             raise ValueError(
                 f"EWC state does not match the model's {self.prefix!r} parameters: "

@@ -8,7 +8,7 @@ scene references (store file and index), not pixels. Background: docs/design/tra
 from __future__ import annotations
 
 from collections import Counter
-from typing import Iterator, Sequence
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 import torch
@@ -47,8 +47,9 @@ class ReplayBuffer:
         """Scenes kept per object."""
         return dict(sorted(Counter(scene.object_name for scene in self.scenes).items()))
 
-    def batches(self, config: GraspNetConfig, per_batch: int, augment: bool | str = False,
-                seed: int = 0) -> Iterator[tuple[torch.Tensor, GridTargets]]:
+    def batches(
+        self, config: GraspNetConfig, per_batch: int, augment: bool | str = False, seed: int = 0
+    ) -> Iterator[tuple[torch.Tensor, GridTargets]]:
         """An endless stream of ``per_batch``-scene batches of the kept scenes (reshuffled on each pass, seeded)."""
         if not self.scenes:
             raise ValueError("the replay buffer is empty: offer a task's scenes first")
@@ -59,9 +60,12 @@ class ReplayBuffer:
             passes += 1
 
 
-def mix_batches(images: torch.Tensor, targets: GridTargets, replayed: tuple[torch.Tensor, GridTargets]
-                ) -> tuple[torch.Tensor, GridTargets]:
+def mix_batches(
+    images: torch.Tensor, targets: GridTargets, replayed: tuple[torch.Tensor, GridTargets]
+) -> tuple[torch.Tensor, GridTargets]:
     """A task's batch with a batch of replayed scenes appended (images and every target field)."""
     extra_images, extra_targets = replayed
-    return (torch.cat([images, extra_images.to(images.device)]),
-            GridTargets(*(torch.cat([a, b.to(a.device)]) for a, b in zip(targets, extra_targets))))
+    return (
+        torch.cat([images, extra_images.to(images.device)]),
+        GridTargets(*(torch.cat([a, b.to(a.device)]) for a, b in zip(targets, extra_targets))),
+    )

@@ -10,16 +10,17 @@ settings were chosen: docs/design/clearing.md.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from grasp_env.collection.clearing import ClearingJob, ClearingRound, clearing_totals, round_seeds
-from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
 from grasp_env.collection.policies import FailedGraspAvoidance, NoGraspError, failed_grasps
 from grasp_env.collection.pool import DriveStats, EnvSpec, WorkerPool, run_all
+from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
 from grasp_env.tables import interval
 from learners.evaluation.closed_loop import check_disjoint, store_scene_keys, wilson_interval
 
@@ -42,9 +43,10 @@ def baseline_policies(avoid_failed: FailedGraspAvoidance | None = None) -> dict[
     from grasp_env.collection.collector import clutter_quasi_random
     from grasp_env.collection.policies import CLUTTER_SPLIT_JUMP, PrincipalAxisPolicy
 
-    return {"analytic": PrincipalAxisPolicy(order=ANALYTIC_ORDER, split_jump=CLUTTER_SPLIT_JUMP,
-                                            avoid_failed=avoid_failed),
-            "quasi_random": clutter_quasi_random()}
+    return {
+        "analytic": PrincipalAxisPolicy(order=ANALYTIC_ORDER, split_jump=CLUTTER_SPLIT_JUMP, avoid_failed=avoid_failed),
+        "quasi_random": clutter_quasi_random(),
+    }
 
 
 def clearing_scores(rounds: Sequence[ClearingRound]) -> dict[str, Any]:
@@ -55,8 +57,14 @@ def clearing_scores(rounds: Sequence[ClearingRound]) -> dict[str, Any]:
     return totals
 
 
-def run_clearing(pool: WorkerPool, policy: Any, env_kwargs: Mapping[str, Any], rounds: int, seed: int,
-                 env_id: str = QUALIFIED_CLEAR_ENV_ID) -> tuple[list[ClearingRound], DriveStats]:
+def run_clearing(
+    pool: WorkerPool,
+    policy: Any,
+    env_kwargs: Mapping[str, Any],
+    rounds: int,
+    seed: int,
+    env_id: str = QUALIFIED_CLEAR_ENV_ID,
+) -> tuple[list[ClearingRound], DriveStats]:
     """``rounds`` clearing rounds of ``policy`` on ``pool`` in GraspClear-v0 made with ``env_kwargs`` (its
     ``layout`` picks the held-out seeds, :func:`grasp_env.collection.clearing.round_seeds`), in round order."""
     layout = env_kwargs.get("layout", "pile")
@@ -66,8 +74,10 @@ def run_clearing(pool: WorkerPool, policy: Any, env_kwargs: Mapping[str, Any], r
 
 
 #: The columns :func:`format_benchmark_row` fills, for a header above its rows.
-BENCHMARK_HEADER = (f"{'method':16s} {'layout':7s} {'GSR':>6s} {'95% CI':>15s} {'DR':>6s} {'95% CI':>15s} "
-                    f"{'grasps':>6s} {'ends (cleared/failures/declined)':>33s} {'wall s':>7s}")
+BENCHMARK_HEADER = (
+    f"{'method':16s} {'layout':7s} {'GSR':>6s} {'95% CI':>15s} {'DR':>6s} {'95% CI':>15s} "
+    f"{'grasps':>6s} {'ends (cleared/failures/declined)':>33s} {'wall s':>7s}"
+)
 
 
 def check_rounds_held_out(stores: Sequence[str | Path], seed: int, layouts: Sequence[str], rounds: int) -> None:
@@ -79,8 +89,14 @@ def check_rounds_held_out(stores: Sequence[str | Path], seed: int, layouts: Sequ
         check_disjoint([s for s, _ in round_seeds(seed, layout, rounds)], stored_seeds.tolist())
 
 
-def run_benchmark(pool: WorkerPool, methods: Mapping[str, tuple[Any, Mapping[str, Any]]], layouts: Sequence[str],
-                  rounds: int, seed: int, log: Callable[[str], None] | None = None) -> dict[str, dict[str, Any]]:
+def run_benchmark(
+    pool: WorkerPool,
+    methods: Mapping[str, tuple[Any, Mapping[str, Any]]],
+    layouts: Sequence[str],
+    rounds: int,
+    seed: int,
+    log: Callable[[str], None] | None = None,
+) -> dict[str, dict[str, Any]]:
     """The clearing benchmark of every method on every layout: ``methods`` maps a name to its policy and the
     GraspClear-v0 arguments it runs with (its image size, objects, robot, number of objects; the layout is set
     here). Returns ``{name: {layout: {"scores", "wall_s", "worker_cpu_s", "policy", "rounds"}}}`` (JSON-able);
@@ -90,9 +106,13 @@ def run_benchmark(pool: WorkerPool, methods: Mapping[str, tuple[Any, Mapping[str
         for layout in layouts:
             start = time.perf_counter()
             played, stats = run_clearing(pool, policy, {**env_kwargs, "layout": layout}, rounds, seed)
-            entry = {"scores": clearing_scores(played), "wall_s": time.perf_counter() - start,
-                     "worker_cpu_s": stats.worker_cpu_s, "policy": policy.describe(),
-                     "rounds": [r.to_dict() for r in played]}
+            entry = {
+                "scores": clearing_scores(played),
+                "wall_s": time.perf_counter() - start,
+                "worker_cpu_s": stats.worker_cpu_s,
+                "policy": policy.describe(),
+                "rounds": [r.to_dict() for r in played],
+            }
             results.setdefault(name, {})[layout] = entry
             if log is not None:
                 log(format_benchmark_row(name, layout, entry))
@@ -115,12 +135,15 @@ def format_benchmark_row(name: str, layout: str, entry: Mapping[str, Any]) -> st
     """One line of a benchmark entry of :func:`run_benchmark` under :data:`BENCHMARK_HEADER`."""
     scores = entry["scores"]
     gsr_ci, dr_ci, ends = score_cells(scores)
-    return (f"{name:16s} {layout:7s} {scores['gsr']:6.3f} {gsr_ci:>15s} {scores['dr']:6.3f} {dr_ci:>15s} "
-            f"{scores['grasps']:6d} {'/'.join(map(str, ends)):>33s} {entry['wall_s']:7.1f}")
+    return (
+        f"{name:16s} {layout:7s} {scores['gsr']:6.3f} {gsr_ci:>15s} {scores['dr']:6.3f} {dr_ci:>15s} "
+        f"{scores['grasps']:6d} {'/'.join(map(str, ends)):>33s} {entry['wall_s']:7.1f}"
+    )
 
 
-def draw_round(policy: Any, env_kwargs: Mapping[str, Any], seed: int, round_index: int, path: str | Path) \
-        -> tuple[ClearingRound, Path]:
+def draw_round(
+    policy: Any, env_kwargs: Mapping[str, Any], seed: int, round_index: int, path: str | Path
+) -> tuple[ClearingRound, Path]:
     """Play round ``round_index`` of the benchmark of ``seed`` on ``env_kwargs``'s layout again (the same seeds, so
     the benchmark's round) and write it step by step as a PNG (:func:`grasp_env.visualize.clearing_sheet`: each
     image with the chosen grasp drawn); returns the round and the file."""
@@ -152,18 +175,22 @@ class ClearingNetworkPolicy:
             raise ValueError(f"threshold: expected a confidence in [0, 1], got {self.threshold!r}")
         if self.avoid_failed is not None and not isinstance(self.avoid_failed, FailedGraspAvoidance):
             raise TypeError(f"avoid_failed: expected a FailedGraspAvoidance or None, got {self.avoid_failed!r}")
-        self._model: "GraspNet | None" = None
+        self._model: GraspNet | None = None
 
     def __getstate__(self) -> dict[str, Any]:
-        return {"checkpoint": self.checkpoint, "threshold": self.threshold, "symmetries": self.symmetries,
-                "avoid_failed": self.avoid_failed}
+        return {
+            "checkpoint": self.checkpoint,
+            "threshold": self.threshold,
+            "symmetries": self.symmetries,
+            "avoid_failed": self.avoid_failed,
+        }
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self.__dict__.update(state)
         self._model = None
 
     @property
-    def model(self) -> "GraspNet":
+    def model(self) -> GraspNet:
         if self._model is None:
             import torch
 
@@ -182,14 +209,24 @@ class ClearingNetworkPolicy:
 
         model = self.model
         avoiding = self.avoid_failed is not None and len(failed_grasps(info)) > 0
-        candidates = model.propose_rgbd(np.asarray(observation[..., :3], dtype=np.uint8), info["depth"],
-                                        top_k=None if avoiding else 1, symmetries=self.symmetries)[0]
+        candidates = model.propose_rgbd(
+            np.asarray(observation[..., :3], dtype=np.uint8),
+            info["depth"],
+            top_k=None if avoiding else 1,
+            symmetries=self.symmetries,
+        )[0]
         best = candidates[0]
         if avoiding:
             height, width = model.config.image_size
-            best = candidates[self.avoid_failed.best_allowed(
-                np.array([[c.u, c.v] for c in candidates]), np.array([c.theta for c in candidates]), info, width,
-                height)]
+            best = candidates[
+                self.avoid_failed.best_allowed(
+                    np.array([[c.u, c.v] for c in candidates]),
+                    np.array([c.theta for c in candidates]),
+                    info,
+                    width,
+                    height,
+                )
+            ]
         if best.confidence < self.threshold:
             raise NoGraspError(f"the network's best confidence {best.confidence:.3f} is below {self.threshold}")
         return proposals_to_actions([best], model.config.image_size)[0]

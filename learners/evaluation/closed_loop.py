@@ -11,17 +11,18 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Iterable, Mapping, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from grasp_env.collection.pool import DriveStats, EnvCache, EnvSpec, Retry, WorkerPool, run_all
+from grasp_env.collection.workers import check_backend, open_pool
 from grasp_env.conventions import QUALIFIED_ENV_ID
 from grasp_env.seeds import HELDOUT_TAG, POLICY_TAG, reset_seed
 from grasp_env.validate import check_int
-from grasp_env.collection.pool import DriveStats, EnvCache, EnvSpec, Retry, WorkerPool, run_all
-from grasp_env.collection.workers import check_backend, open_pool
 
 if TYPE_CHECKING:
     from learners.model.network import GraspNet
@@ -62,8 +63,10 @@ def check_disjoint(heldout: Iterable[int], training: Iterable[int], what: str = 
     """Raise ValueError naming the overlap if any held-out value is also a training value."""
     overlap = sorted(set(int(s) for s in heldout) & set(int(s) for s in training))
     if overlap:
-        raise ValueError(f"held-out {what} overlap the training {what}: {overlap[:5]}"
-                         f"{' ...' if len(overlap) > 5 else ''} ({len(overlap)} in common)")
+        raise ValueError(
+            f"held-out {what} overlap the training {what}: {overlap[:5]}"
+            f"{' ...' if len(overlap) > 5 else ''} ({len(overlap)} in common)"
+        )
 
 
 def store_scene_keys(paths: Iterable[str | Path]) -> tuple[np.ndarray, set[tuple]]:
@@ -110,8 +113,14 @@ class HeldOutScene:
 
     def info(self) -> dict[str, Any]:
         """The fields of the env's reset info that the policies read."""
-        return {"scene": self.scene, "depth": self.depth, "mask": self.mask, "intrinsics": self.intrinsics,
-                "extrinsics": self.extrinsics, "object": self.object_name}
+        return {
+            "scene": self.scene,
+            "depth": self.depth,
+            "mask": self.mask,
+            "intrinsics": self.intrinsics,
+            "extrinsics": self.extrinsics,
+            "object": self.object_name,
+        }
 
 
 def make_env(env_kwargs: Mapping[str, Any], env_id: str = QUALIFIED_ENV_ID) -> Any:
@@ -120,8 +129,13 @@ def make_env(env_kwargs: Mapping[str, Any], env_id: str = QUALIFIED_ENV_ID) -> A
     return EnvSpec.of(env_id, env_kwargs).make()
 
 
-def make_heldout_scenes(objects: Sequence[Any], scenes_per_object: int, seed: int, env_kwargs: Mapping[str, Any],
-                        env_id: str = QUALIFIED_ENV_ID) -> list[HeldOutScene]:
+def make_heldout_scenes(
+    objects: Sequence[Any],
+    scenes_per_object: int,
+    seed: int,
+    env_kwargs: Mapping[str, Any],
+    env_id: str = QUALIFIED_ENV_ID,
+) -> list[HeldOutScene]:
     """Sample the held-out scenes (object by object, each with its own env of that one object): scene
     ``k`` of an object is ``reset(seed=heldout_seed(seed, key, k))`` with the object's stable key (the env's
     ``object_names``: grasp_env.objects.object_key), which is also the scenes' ``object_name``."""
@@ -134,9 +148,19 @@ def make_heldout_scenes(objects: Sequence[Any], scenes_per_object: int, seed: in
             (name,) = env.unwrapped.object_names
             for number, env_seed in enumerate(heldout_seeds(seed, [name], scenes_per_object)[name]):
                 observation, info = env.reset(seed=env_seed)
-                scenes.append(HeldOutScene(object_name=name, number=number, seed=env_seed, scene=info["scene"],
-                                           observation=observation, depth=info["depth"], mask=info["mask"],
-                                           intrinsics=info["intrinsics"], extrinsics=info["extrinsics"]))
+                scenes.append(
+                    HeldOutScene(
+                        object_name=name,
+                        number=number,
+                        seed=env_seed,
+                        scene=info["scene"],
+                        observation=observation,
+                        depth=info["depth"],
+                        mask=info["mask"],
+                        intrinsics=info["intrinsics"],
+                        extrinsics=info["extrinsics"],
+                    )
+                )
         finally:
             env.close()
     return scenes
@@ -149,9 +173,11 @@ def check_heldout_against_training(scenes: Sequence[HeldOutScene], training_path
     check_disjoint([s.seed for s in scenes], seeds.tolist(), "reset seeds")
     shared = [s for s in scenes if scene_pose_key(s.scene) in poses]
     if shared:
-        raise ValueError(f"held-out scenes {[(s.object_name, s.number) for s in shared[:5]]} have the same object "
-                         "pose as a training scene")
-    return {"heldout_scenes": len(scenes), "training_scenes": int(len(seeds)), "shared_seeds": 0, "shared_poses": 0}
+        raise ValueError(
+            f"held-out scenes {[(s.object_name, s.number) for s in shared[:5]]} have the same object "
+            "pose as a training scene"
+        )
+    return {"heldout_scenes": len(scenes), "training_scenes": len(seeds), "shared_seeds": 0, "shared_poses": 0}
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -179,13 +205,23 @@ class SceneOutcome:
         return sum(reason != NO_PROPOSAL for reason in self.failure_reasons)
 
     def to_dict(self) -> dict[str, Any]:
-        return {"object": self.object_name, "number": self.number, "seed": self.seed,
-                "successes": list(self.successes), "failure_reasons": list(self.failure_reasons)}
+        return {
+            "object": self.object_name,
+            "number": self.number,
+            "seed": self.seed,
+            "successes": list(self.successes),
+            "failure_reasons": list(self.failure_reasons),
+        }
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> "SceneOutcome":
-        return cls(values["object"], int(values["number"]), int(values["seed"]), [bool(s) for s in values["successes"]],
-                   [str(r) for r in values["failure_reasons"]])
+    def from_dict(cls, values: Mapping[str, Any]) -> SceneOutcome:
+        return cls(
+            values["object"],
+            int(values["number"]),
+            int(values["seed"]),
+            [bool(s) for s in values["successes"]],
+            [str(r) for r in values["failure_reasons"]],
+        )
 
 
 def first_success_ranks(outcomes: Sequence[SceneOutcome]) -> np.ndarray:
@@ -217,8 +253,9 @@ def wilson_interval(successes: int, n: int, z: float = Z_95) -> tuple[float, flo
     return (0.0 if successes == 0 else centre - half), (1.0 if successes == n else centre + half)
 
 
-def per_object_scores(outcomes: Sequence[SceneOutcome], k_max: int = MAX_PROPOSALS,
-                      objects: Sequence[str] | None = None) -> dict[str, dict[str, Any]]:
+def per_object_scores(
+    outcomes: Sequence[SceneOutcome], k_max: int = MAX_PROPOSALS, objects: Sequence[str] | None = None
+) -> dict[str, dict[str, Any]]:
     """Per object (in ``objects`` order, default: first appearance): ``n`` scenes, ``success_at`` (k = 1..k_max),
     ``successes`` counts, ``ci95`` Wilson intervals per k, ``trials`` executed and the failure reasons of the
     executed trials."""
@@ -234,9 +271,14 @@ def per_object_scores(outcomes: Sequence[SceneOutcome], k_max: int = MAX_PROPOSA
         for o in group:
             for r in o.failure_reasons:
                 reasons[r] = reasons.get(r, 0) + 1
-        table[name] = {"n": len(group), "success_at": success_at_k(ranks, k_max).tolist(), "successes": counts,
-                       "ci95": [list(wilson_interval(c, len(group))) for c in counts],
-                       "trials": int(sum(o.trials for o in group)), "outcomes": dict(sorted(reasons.items()))}
+        table[name] = {
+            "n": len(group),
+            "success_at": success_at_k(ranks, k_max).tolist(),
+            "successes": counts,
+            "ci95": [list(wilson_interval(c, len(group))) for c in counts],
+            "trials": int(sum(o.trials for o in group)),
+            "outcomes": dict(sorted(reasons.items())),
+        }
     return table
 
 
@@ -255,9 +297,15 @@ def mean_success_at(table: Mapping[str, Mapping[str, Any]], k: int, objects: Seq
 # Policies -> ranked actions per scene
 
 
-def network_actions(model: "GraspNet", scenes: Sequence[HeldOutScene], k: int = MAX_PROPOSALS,
-                    batch_size: int = 64, symmetries: bool = False, min_distance_px: float = 0.0,
-                    min_angle: float = math.inf) -> list[np.ndarray]:
+def network_actions(
+    model: GraspNet,
+    scenes: Sequence[HeldOutScene],
+    k: int = MAX_PROPOSALS,
+    batch_size: int = 64,
+    symmetries: bool = False,
+    min_distance_px: float = 0.0,
+    min_angle: float = math.inf,
+) -> list[np.ndarray]:
     """The network's ``k`` most confident proposals per scene as env actions ``(k, 3)`` (eval mode); see
     :meth:`learners.model.network.GraspNet.propose` for ``symmetries`` (test-time augmentation), ``min_distance_px``
     and ``min_angle`` (proposals that are distinct grasps)."""
@@ -265,23 +313,29 @@ def network_actions(model: "GraspNet", scenes: Sequence[HeldOutScene], k: int = 
 
     actions: list[np.ndarray] = []
     for start in range(0, len(scenes), batch_size):
-        batch = scenes[start:start + batch_size]
+        batch = scenes[start : start + batch_size]
         rgb = np.stack([s.rgb for s in batch])
         depth = np.stack([s.depth for s in batch])
-        for proposals in model.propose_rgbd(rgb, depth, top_k=k, symmetries=symmetries,
-                                            min_distance_px=min_distance_px, min_angle=min_angle):
+        for proposals in model.propose_rgbd(
+            rgb, depth, top_k=k, symmetries=symmetries, min_distance_px=min_distance_px, min_angle=min_angle
+        ):
             actions.append(proposals_to_actions(proposals, model.config.image_size))
     return actions
 
 
 def policy_rng(seed: int, scene: HeldOutScene) -> np.random.Generator:
     """The generator a random policy uses on ``scene`` (from the evaluation seed and the scene's identity)."""
-    return np.random.default_rng(np.random.SeedSequence([int(seed), POLICY_TAG, object_key(scene.object_name),
-                                                         scene.number]))
+    return np.random.default_rng(
+        np.random.SeedSequence([int(seed), POLICY_TAG, object_key(scene.object_name), scene.number])
+    )
 
 
-def policy_actions(policy: Callable[[np.ndarray, Mapping[str, Any], np.random.Generator], np.ndarray],
-                   scenes: Sequence[HeldOutScene], k: int, seed: int) -> list[np.ndarray]:
+def policy_actions(
+    policy: Callable[[np.ndarray, Mapping[str, Any], np.random.Generator], np.ndarray],
+    scenes: Sequence[HeldOutScene],
+    k: int,
+    seed: int,
+) -> list[np.ndarray]:
     """``k`` actions per scene from a ``grasp_env.collection.policies`` policy (``policy(observation, info, rng)``), each
     drawn in turn from the scene's :func:`policy_rng`. A policy that finds no object gives no action
     (``grasp_env.collection.policies.NoObjectFoundError``); its ranks then count as failures without a trial."""
@@ -304,8 +358,9 @@ def policy_actions(policy: Callable[[np.ndarray, Mapping[str, Any], np.random.Ge
 # Running trials
 
 
-def run_scene_trials(env: Any, scene: Mapping[str, Any], actions: np.ndarray, k: int,
-                     stop_at_success: bool = True) -> tuple[list[bool], list[str]]:
+def run_scene_trials(
+    env: Any, scene: Mapping[str, Any], actions: np.ndarray, k: int, stop_at_success: bool = True
+) -> tuple[list[bool], list[str]]:
     """Try ``actions`` in order on the restored ``scene`` (each on a fresh replay) until a success (if
     ``stop_at_success``) or ``k`` ranks; ranks beyond the given actions are recorded as :data:`NO_PROPOSAL`."""
     successes, reasons = [], []
@@ -351,8 +406,15 @@ class TrialRunner:
     runs cost.
     """
 
-    def __init__(self, env_kwargs: Mapping[str, Any], workers: int = 0, env_id: str = QUALIFIED_ENV_ID,
-                 backend: str = "local", address: str | None = None, pool: WorkerPool | None = None) -> None:
+    def __init__(
+        self,
+        env_kwargs: Mapping[str, Any],
+        workers: int = 0,
+        env_id: str = QUALIFIED_ENV_ID,
+        backend: str = "local",
+        address: str | None = None,
+        pool: WorkerPool | None = None,
+    ) -> None:
         check_int("workers", workers, 0)
         check_backend(backend, address, workers)
         self.env_kwargs = dict(env_kwargs)
@@ -367,7 +429,7 @@ class TrialRunner:
         self._owns_pool = pool is None
         self._retries_before_close: list[Retry] = []
 
-    def __enter__(self) -> "TrialRunner":
+    def __enter__(self) -> TrialRunner:
         return self
 
     def __exit__(self, *exc: Any) -> None:
@@ -391,13 +453,20 @@ class TrialRunner:
     def retries(self) -> list[Retry]:
         return list(self._pool.retries) if self._pool is not None else list(self._retries_before_close)
 
-    def run(self, scenes: Sequence[HeldOutScene], actions: Sequence[np.ndarray], k: int = MAX_PROPOSALS,
-            stop_at_success: bool = True) -> list[SceneOutcome]:
+    def run(
+        self,
+        scenes: Sequence[HeldOutScene],
+        actions: Sequence[np.ndarray],
+        k: int = MAX_PROPOSALS,
+        stop_at_success: bool = True,
+    ) -> list[SceneOutcome]:
         """The outcome of each scene's ranked ``actions`` (``(m, 3)`` each, m may be < k), in scene order."""
         if len(scenes) != len(actions):
             raise ValueError(f"got {len(scenes)} scenes but {len(actions)} action lists")
-        items = [(scene.scene, np.asarray(acts, dtype=np.float32).reshape(-1, 3)[:k], k, stop_at_success)
-                 for scene, acts in zip(scenes, actions)]
+        items = [
+            (scene.scene, np.asarray(acts, dtype=np.float32).reshape(-1, 3)[:k], k, stop_at_success)
+            for scene, acts in zip(scenes, actions)
+        ]
         labels = [f"held-out scene {s.number} of {s.object_name!r}" for s in scenes]
         results, stats = run_all(self.pool, self.job, items, labels)
         self.stats.add(stats)
@@ -406,8 +475,9 @@ class TrialRunner:
         return outcomes
 
 
-def proposal_options(symmetries: bool = False, min_distance_px: float = 0.0,
-                     min_angle_deg: float | None = None) -> dict[str, Any]:
+def proposal_options(
+    symmetries: bool = False, min_distance_px: float = 0.0, min_angle_deg: float | None = None
+) -> dict[str, Any]:
     """The proposal keyword arguments of :func:`evaluate_network` from their user-facing form (``min_angle_deg``
     None: distance alone), ValueError naming a value out of range."""
     if min_distance_px < 0.0:
@@ -418,12 +488,19 @@ def proposal_options(symmetries: bool = False, min_distance_px: float = 0.0,
     return {"symmetries": bool(symmetries), "min_distance_px": float(min_distance_px), "min_angle": angle}
 
 
-def evaluate_network(runner: TrialRunner, model: "GraspNet", scenes: Sequence[HeldOutScene],
-                     k: int = MAX_PROPOSALS, symmetries: bool = False, min_distance_px: float = 0.0,
-                     min_angle: float = math.inf) -> list[SceneOutcome]:
+def evaluate_network(
+    runner: TrialRunner,
+    model: GraspNet,
+    scenes: Sequence[HeldOutScene],
+    k: int = MAX_PROPOSALS,
+    symmetries: bool = False,
+    min_distance_px: float = 0.0,
+    min_angle: float = math.inf,
+) -> list[SceneOutcome]:
     """Closed-loop top-k evaluation of a network on ``scenes`` (the proposal options: :func:`network_actions`)."""
-    actions = network_actions(model, scenes, k, symmetries=symmetries, min_distance_px=min_distance_px,
-                              min_angle=min_angle)
+    actions = network_actions(
+        model, scenes, k, symmetries=symmetries, min_distance_px=min_distance_px, min_angle=min_angle
+    )
     return runner.run(scenes, actions, k)
 
 
@@ -455,15 +532,18 @@ def continual_metrics(matrix: np.ndarray, learned_at: Sequence[int]) -> dict[str
     if learned_at.shape != (objects,) or (learned_at < 0).any() or (learned_at >= tasks).any():
         raise ValueError(f"learned_at: expected {objects} task indices in [0, {tasks}), got {learned_at.tolist()}")
     for j in range(objects):
-        column = matrix[learned_at[j]:, j]
+        column = matrix[learned_at[j] :, j]
         if not np.isfinite(column).all():
             raise ValueError(f"matrix column {j} has non-finite entries at or after its task {learned_at[j]}")
     final = matrix[-1]
     earlier = np.flatnonzero(learned_at < tasks - 1)
     transfer = [final[j] - matrix[learned_at[j], j] for j in earlier]
-    forgetting = {int(j): float(np.max(matrix[learned_at[j]:tasks - 1, j]) - final[j]) for j in earlier}
-    gain = {int(j): float(matrix[learned_at[j], j] - matrix[learned_at[j] - 1, j]) for j in range(objects)
-            if learned_at[j] >= 1 and np.isfinite(matrix[learned_at[j] - 1, j])}
+    forgetting = {int(j): float(np.max(matrix[learned_at[j] : tasks - 1, j]) - final[j]) for j in earlier}
+    gain = {
+        int(j): float(matrix[learned_at[j], j] - matrix[learned_at[j] - 1, j])
+        for j in range(objects)
+        if learned_at[j] >= 1 and np.isfinite(matrix[learned_at[j] - 1, j])
+    }
     return {
         "average_final": float(np.mean(final)),
         "backward_transfer": float(np.mean(transfer)) if transfer else float("nan"),

@@ -4,9 +4,10 @@ with a section per stage, each checked when it is built."""
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import learners.evaluation.closed_loop as ev
 from grasp_env.collection.spec import CollectionSpec, check_int
@@ -142,8 +143,9 @@ class GeneratedSpec:
         if self.scenes_per_object < 0:
             raise ValueError(f"generated.scenes_per_object: expected >= 0, got {self.scenes_per_object}")
         if not self.objects.startswith("generated"):
-            raise ValueError(f"generated.objects: expected a generated family such as 'generated:eval', got "
-                             f"{self.objects!r}")
+            raise ValueError(
+                f"generated.objects: expected a generated family such as 'generated:eval', got {self.objects!r}"
+            )
 
 
 @dataclass
@@ -202,24 +204,31 @@ class ClutterSpec:
         if self.epochs is not None:
             check_int("clutter.epochs", self.epochs, 1)
         if not self.layouts or set(self.layouts) - set(CLUTTER_LAYOUTS) or len(set(self.layouts)) < len(self.layouts):
-            raise ValueError(f"clutter.layouts: expected distinct layouts among {list(CLUTTER_LAYOUTS)}, got "
-                             f"{self.layouts}")
+            raise ValueError(
+                f"clutter.layouts: expected distinct layouts among {list(CLUTTER_LAYOUTS)}, got {self.layouts}"
+            )
         if isinstance(self.threshold, bool) or not 0.0 <= float(self.threshold) <= 1.0:
             raise ValueError(f"clutter.threshold: expected a confidence in [0, 1], got {self.threshold!r}")
         if self.generated_objects is not None and not self.generated_objects.startswith("generated"):
-            raise ValueError(f"clutter.generated_objects: expected a generated family such as 'generated:eval', got "
-                             f"{self.generated_objects!r}")
+            raise ValueError(
+                f"clutter.generated_objects: expected a generated family such as 'generated:eval', got "
+                f"{self.generated_objects!r}"
+            )
         if self.rounds and self.picture_round >= self.rounds:
-            raise ValueError(f"clutter.picture_round: expected a round below clutter.rounds = {self.rounds}, got "
-                             f"{self.picture_round}")
+            raise ValueError(
+                f"clutter.picture_round: expected a round below clutter.rounds = {self.rounds}, got "
+                f"{self.picture_round}"
+            )
         if self.headline is not None and self.headline not in self.methods:
             raise ValueError(f"clutter.headline: expected one of clutter.methods {self.methods}, got {self.headline!r}")
         for key in ("avoid_failed", "analytic_avoid_failed"):
             self.avoidance(key)
         unknown = set(self.picture_methods) - {*self.methods, *CLEARING_BASELINES}
         if unknown:
-            raise ValueError(f"clutter.picture_methods: expected methods the benchmark runs ({self.methods} or "
-                             f"{list(CLEARING_BASELINES)}), got {sorted(unknown)}")
+            raise ValueError(
+                f"clutter.picture_methods: expected methods the benchmark runs ({self.methods} or "
+                f"{list(CLEARING_BASELINES)}), got {sorted(unknown)}"
+            )
 
     def avoidance(self, key: str) -> Any:
         """:param key: ``avoid_failed`` or ``analytic_avoid_failed``.
@@ -246,9 +255,16 @@ class ClutterSpec:
         """:param data: the run's single-object collection (its robot, image size, workers and backend are kept).
         :param layout: one of ``layouts``.
         :returns: the clutter collection of ``layout``."""
-        return dataclasses.replace(data, trials_per_object=self.trials_per_layout, trials_per_scene=self.trials_per_scene,
-                                   seed=self.data_seed + self.layouts.index(layout), min_positives=0,
-                                   max_extra_scenes=None, layout=layout, num_objects=self.num_objects)
+        return dataclasses.replace(
+            data,
+            trials_per_object=self.trials_per_layout,
+            trials_per_scene=self.trials_per_scene,
+            seed=self.data_seed + self.layouts.index(layout),
+            min_positives=0,
+            max_extra_scenes=None,
+            layout=layout,
+            num_objects=self.num_objects,
+        )
 
 
 @dataclass
@@ -314,8 +330,9 @@ class ExperimentConfig:
         if set(self.baselines) - set(BASELINES):
             raise ValueError(f"baselines: expected some of {sorted(BASELINES)}, got {self.baselines}")
         if set(self.feature_sources.sources) - set(FEATURE_SOURCES):
-            raise ValueError(f"feature_sources.sources: expected some of {FEATURE_SOURCES}, got "
-                             f"{self.feature_sources.sources}")
+            raise ValueError(
+                f"feature_sources.sources: expected some of {FEATURE_SOURCES}, got {self.feature_sources.sources}"
+            )
         if "grasping" in self.feature_sources.sources and "B" not in self.strategies:
             raise ValueError("the grasping feature source is strategy B's baseline CNN: keep strategy B")
         if not self.simple_objects or not self.complex_objects:
@@ -325,22 +342,30 @@ class ExperimentConfig:
             raise ValueError(f"objects {sorted(overlap)} are both simple and complex")
         augmentation_name(self.augment)
         networks = self.trained_methods
-        for key, chosen in (("evaluation.arm_check", self.evaluation.arm_check),
-                            ("generated.methods", self.generated.methods), ("headline", [self.headline])):
+        for key, chosen in (
+            ("evaluation.arm_check", self.evaluation.arm_check),
+            ("generated.methods", self.generated.methods),
+            ("headline", [self.headline]),
+        ):
             if set(chosen) - set(networks):
                 raise ValueError(f"{key}: expected methods this run trains ({networks}), got {chosen}")
         if self.clutter.init_from is not None and self.clutter.init_from not in networks:
-            raise ValueError(f"clutter.init_from: expected a method this run trains ({networks}), got "
-                             f"{self.clutter.init_from!r}")
+            raise ValueError(
+                f"clutter.init_from: expected a method this run trains ({networks}), got {self.clutter.init_from!r}"
+            )
         clutter_networks = networks + (["clutter"] if self.clutter.trains_network else [])
         if set(self.clutter.methods) - set(clutter_networks):
-            raise ValueError(f"clutter.methods: expected methods this run trains ({clutter_networks}; 'clutter' when "
-                             f"clutter.trials_per_layout > 0), got {self.clutter.methods}")
+            raise ValueError(
+                f"clutter.methods: expected methods this run trains ({clutter_networks}; 'clutter' when "
+                f"clutter.trials_per_layout > 0), got {self.clutter.methods}"
+            )
         if not 1 <= self.evaluation.proposals <= 64:
             raise ValueError(f"evaluation.proposals: expected 1..64, got {self.evaluation.proposals}")
         if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):
-            raise ValueError(f"feature_sources.trials_per_object {self.feature_sources.trials_per_object} must lie in "
-                             f"(0, data.trials_per_object = {self.data.trials_per_object}]")
+            raise ValueError(
+                f"feature_sources.trials_per_object {self.feature_sources.trials_per_object} must lie in "
+                f"(0, data.trials_per_object = {self.data.trials_per_object}]"
+            )
         self.model_config
         self.train_config
         self.ewc_config
@@ -377,14 +402,14 @@ class ExperimentConfig:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> "ExperimentConfig":
+    def from_dict(cls, values: Mapping[str, Any]) -> ExperimentConfig:
         """:param values: a parsed YAML mapping.
         :returns: the configuration (:func:`grasp_env.config.build`).
         :raises ValueError: for unknown keys and mistyped values, in every section."""
         return build(cls, values)
 
     @classmethod
-    def from_yaml(cls, path: str | Path) -> "ExperimentConfig":
+    def from_yaml(cls, path: str | Path) -> ExperimentConfig:
         """:param path: a YAML preset.
         :returns: the configuration (:func:`grasp_env.config.load_config`)."""
         return load_config(cls, path)

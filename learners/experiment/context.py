@@ -4,9 +4,10 @@ methods evaluated so far (:class:`RunContext`), and the log that times the stage
 from __future__ import annotations
 
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import learners.evaluation.closed_loop as ev
 from learners.experiment.config import ExperimentConfig
@@ -31,7 +32,7 @@ class Log:
         if not self.quiet:
             print(f"[{time.perf_counter() - self.start:7.1f} s] {message}", flush=True)
 
-    def stage(self, name: str) -> "StageTimer":
+    def stage(self, name: str) -> StageTimer:
         """:param name: the stage's name in the timings (a stage run twice adds up).
         :returns: a context manager that logs the stage's start and end and records its seconds."""
         return StageTimer(self, name)
@@ -43,7 +44,7 @@ class StageTimer:
     def __init__(self, log: Log, name: str) -> None:
         self.log, self.name = log, name
 
-    def __enter__(self) -> "StageTimer":
+    def __enter__(self) -> StageTimer:
         self.started = time.perf_counter()
         self.log(f"{self.name} ...")
         return self

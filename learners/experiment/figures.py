@@ -4,9 +4,10 @@ PNG and returns its path."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -41,17 +42,32 @@ def plot_success_histogram(table: Mapping[str, Any], title: str, path: Path) -> 
     bottom = np.zeros(len(names))
     for rank in range(k):
         values = np.array([table[n]["success_at"][rank] for n in names])
-        ax.bar(names, values - bottom, bottom=bottom, color=RANK_COLOURS[rank % 4], edgecolor="black", linewidth=0.4,
-               label=f"success with {rank + 1} proposal{'s' if rank else ''}")
+        ax.bar(
+            names,
+            values - bottom,
+            bottom=bottom,
+            color=RANK_COLOURS[rank % 4],
+            edgecolor="black",
+            linewidth=0.4,
+            label=f"success with {rank + 1} proposal{'s' if rank else ''}",
+        )
         bottom = values
     lo = np.array([table[n]["ci95"][-1][0] for n in names])
     hi = np.array([table[n]["ci95"][-1][1] for n in names])
-    ax.errorbar(np.arange(len(names)), bottom, yerr=[bottom - lo, hi - bottom], fmt="none", ecolor="black", capsize=3,
-                linewidth=0.8)
+    ax.errorbar(
+        np.arange(len(names)),
+        bottom,
+        yerr=[bottom - lo, hi - bottom],
+        fmt="none",
+        ecolor="black",
+        capsize=3,
+        linewidth=0.8,
+    )
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("success rate")
-    ax.set_title(f"{title}\nN = {table[names[0]]['n']} scenes per object; bars: 95% Wilson CI of success@{k}",
-                 fontsize=9)
+    ax.set_title(
+        f"{title}\nN = {table[names[0]]['n']} scenes per object; bars: 95% Wilson CI of success@{k}", fontsize=9
+    )
     ax.tick_params(axis="x", rotation=35, labelsize=8)
     ax.legend(fontsize=7, loc="lower right")
     fig.tight_layout()
@@ -60,9 +76,14 @@ def plot_success_histogram(table: Mapping[str, Any], title: str, path: Path) -> 
     return path
 
 
-
-def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, path: Path,
-                 objects: list[str] | None = None, labels: Mapping[str, str] | None = None) -> Path:
+def plot_grouped(
+    tables: Mapping[str, Mapping[str, Any]],
+    k: int,
+    title: str,
+    path: Path,
+    objects: list[str] | None = None,
+    labels: Mapping[str, str] | None = None,
+) -> Path:
     """Grouped bars of success@k per object, one bar per method, with Wilson intervals.
 
     :param tables: method -> its score table.
@@ -100,9 +121,9 @@ def plot_grouped(tables: Mapping[str, Mapping[str, Any]], k: int, title: str, pa
     return path
 
 
-
-def plot_matrix(matrix: Sequence[Sequence[float]], objects: Sequence[str], tasks: Sequence[str], title: str,
-                path: Path) -> Path:
+def plot_matrix(
+    matrix: Sequence[Sequence[float]], objects: Sequence[str], tasks: Sequence[str], title: str, path: Path
+) -> Path:
     """Heatmap of a continual-learning matrix.
 
     :param matrix: ``R[i][j]``, the score on object j after task i (NaN: not evaluated, drawn blank).
@@ -118,8 +139,15 @@ def plot_matrix(matrix: Sequence[Sequence[float]], objects: Sequence[str], tasks
     for i in range(values.shape[0]):
         for j in range(values.shape[1]):
             if np.isfinite(values[i, j]):
-                ax.text(j, i, f"{values[i, j]:.2f}", ha="center", va="center", fontsize=7,
-                        color="white" if values[i, j] < 0.6 else "black")
+                ax.text(
+                    j,
+                    i,
+                    f"{values[i, j]:.2f}",
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="white" if values[i, j] < 0.6 else "black",
+                )
     ax.set_xticks(range(values.shape[1]), list(objects), rotation=45, ha="right", fontsize=8)
     ax.set_yticks(range(values.shape[0]), [f"after {t}" for t in tasks], fontsize=8)
     ax.set_title(title, fontsize=9)
@@ -128,7 +156,6 @@ def plot_matrix(matrix: Sequence[Sequence[float]], objects: Sequence[str], tasks
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-
 
 
 @dataclass
@@ -149,8 +176,14 @@ class Curve:
     level: bool = False
 
 
-def plot_learning_curves(panels: Mapping[str, Sequence[Curve]], path: Path, xlabel: str, ylabel: str,
-                         title: str | None = None, xmax: float | None = None) -> Path:
+def plot_learning_curves(
+    panels: Mapping[str, Sequence[Curve]],
+    path: Path,
+    xlabel: str,
+    ylabel: str,
+    title: str | None = None,
+    xmax: float | None = None,
+) -> Path:
     """Success against training data on a log x axis, one panel per entry, sharing the y axis in [0, 1].
 
     :param panels: a panel's title -> its curves.
@@ -167,7 +200,7 @@ def plot_learning_curves(panels: Mapping[str, Sequence[Curve]], path: Path, xlab
             if curve.level:
                 axis.axhline(curve.ys[0], color="grey", linestyle=":", label=curve.label)
                 continue
-            line, = axis.plot(curve.xs, curve.ys, marker="o", label=curve.label)
+            (line,) = axis.plot(curve.xs, curve.ys, marker="o", label=curve.label)
             if curve.band is not None:
                 axis.fill_between(curve.xs, curve.band[0], curve.band[1], color=line.get_color(), alpha=0.15)
         axis.set_xscale("log")
@@ -187,8 +220,9 @@ def plot_learning_curves(panels: Mapping[str, Sequence[Curve]], path: Path, xlab
     return path
 
 
-def plot_feature_pictures(pictures: PicturesResult, arrays: Mapping[str, np.ndarray], path: Path,
-                          labels: Mapping[str, str] | None = None) -> Path:
+def plot_feature_pictures(
+    pictures: PicturesResult, arrays: Mapping[str, np.ndarray], path: Path, labels: Mapping[str, str] | None = None
+) -> Path:
     """Rows: each object clean and noisy; columns: RGB, depth, then each source's activations, trials on top.
 
     :param pictures: the panels (:func:`learners.experiment.pictures.compute_pictures`).
@@ -210,13 +244,26 @@ def plot_feature_pictures(pictures: PicturesResult, arrays: Mapping[str, np.ndar
         images += [(arrays[f"{key}_{s}"], "inferno", labels.get(s, s)) for s in sources]
         for c, (image, cmap, label) in enumerate(images):
             ax = axes[r, c]
-            ax.imshow(image, cmap=cmap, vmin=np.percentile(depth, 1) if c == 1 else None,
-                      vmax=np.percentile(depth, 99) if c == 1 else None, interpolation="nearest")
+            ax.imshow(
+                image,
+                cmap=cmap,
+                vmin=np.percentile(depth, 1) if c == 1 else None,
+                vmax=np.percentile(depth, 99) if c == 1 else None,
+                interpolation="nearest",
+            )
             if c != 1:
-                ax.scatter(pixels[success, 0] - 0.5, pixels[success, 1] - 0.5, s=14, c="lime", marker="o",
-                           edgecolors="black", linewidths=0.4)
-                ax.scatter(pixels[~success, 0] - 0.5, pixels[~success, 1] - 0.5, s=10, c="red", marker="x",
-                           linewidths=0.8)
+                ax.scatter(
+                    pixels[success, 0] - 0.5,
+                    pixels[success, 1] - 0.5,
+                    s=14,
+                    c="lime",
+                    marker="o",
+                    edgecolors="black",
+                    linewidths=0.4,
+                )
+                ax.scatter(
+                    pixels[~success, 0] - 0.5, pixels[~success, 1] - 0.5, s=10, c="red", marker="x", linewidths=0.8
+                )
             ax.set_xticks([])
             ax.set_yticks([])
             if c >= 2:
@@ -229,4 +276,3 @@ def plot_feature_pictures(pictures: PicturesResult, arrays: Mapping[str, np.ndar
     fig.savefig(path, dpi=120)
     plt.close(fig)
     return path
-

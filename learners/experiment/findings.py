@@ -32,9 +32,12 @@ WALL_BUDGET_S = 1800.0
 def add_findings(results: RunResults) -> RunResults:
     """:param results: a run's results.
     :returns: them with their targets, paper observations and deviations derived afresh."""
-    return dataclasses.replace(results, targets=tuple(targets(results)),
-                               paper_observations=tuple(paper_observations(results)),
-                               deviations=tuple(deviations(results.config)))
+    return dataclasses.replace(
+        results,
+        targets=tuple(targets(results)),
+        paper_observations=tuple(paper_observations(results)),
+        deviations=tuple(deviations(results.config)),
+    )
 
 
 def targets(results: RunResults) -> list[Target]:
@@ -75,35 +78,64 @@ def headline_targets(results: RunResults) -> list[Target]:
     add("mean success@1", mean1, f">= {FIRST_TRY_MEAN}", mean1 >= FIRST_TRY_MEAN)
     if "analytic" in methods:
         analytic = methods["analytic"].table
-        behind = [n for n in names if table[n]["success_at"][0] < analytic[n]["success_at"][0] - FIRST_TRY_MARGIN - 1e-9]
-        add(f"objects with success@1 at most {FIRST_TRY_MARGIN} below the analytic grasp's", len(names) - len(behind),
-            f">= {len(names) - 1} of {len(names)}", len(behind) <= 1,
-            "behind: " + (", ".join(f"{n} {table[n]['success_at'][0]:.2f} vs {analytic[n]['success_at'][0]:.2f}"
-                                    for n in behind) or "none"))
+        behind = [
+            n for n in names if table[n]["success_at"][0] < analytic[n]["success_at"][0] - FIRST_TRY_MARGIN - 1e-9
+        ]
+        add(
+            f"objects with success@1 at most {FIRST_TRY_MARGIN} below the analytic grasp's",
+            len(names) - len(behind),
+            f">= {len(names) - 1} of {len(names)}",
+            len(behind) <= 1,
+            "behind: "
+            + (
+                ", ".join(f"{n} {table[n]['success_at'][0]:.2f} vs {analytic[n]['success_at'][0]:.2f}" for n in behind)
+                or "none"
+            ),
+        )
     tables = {"free gripper": table}
     arm = results.arm_check.methods.get(label) if results.arm_check else None
     if arm:
         tables["UR-10 arm check"] = arm.table
     for where, t in tables.items():
         worst = min(ev.table_objects(t), key=lambda n: t[n]["success_at"][k - 1])
-        add(f"success@{k} on every object, {where}", t[worst]["success_at"][k - 1], f">= {EVERY_OBJECT_AT_K}",
-            t[worst]["success_at"][k - 1] >= EVERY_OBJECT_AT_K, f"lowest: {worst}")
+        add(
+            f"success@{k} on every object, {where}",
+            t[worst]["success_at"][k - 1],
+            f">= {EVERY_OBJECT_AT_K}",
+            t[worst]["success_at"][k - 1] >= EVERY_OBJECT_AT_K,
+            f"lowest: {worst}",
+        )
     generated = results.generated
     if generated is not None and label in generated.methods:
         g1 = ev.mean_success_at(generated.methods[label], 1)
-        add("generated objects, zero-shot mean success@1", g1, f">= {GENERATED_FIRST_TRY}", g1 >= GENERATED_FIRST_TRY,
-            f"{len(ev.table_objects(generated.methods[label]))} objects of {generated.family}")
+        add(
+            "generated objects, zero-shot mean success@1",
+            g1,
+            f">= {GENERATED_FIRST_TRY}",
+            g1 >= GENERATED_FIRST_TRY,
+            f"{len(ev.table_objects(generated.methods[label]))} objects of {generated.family}",
+        )
         if "analytic" in generated.methods:
             a1 = ev.mean_success_at(generated.methods["analytic"], 1)
-            add("generated objects, zero-shot mean success@1 above the analytic grasp's", g1 - a1, "> 0", g1 > a1,
-                f"network {g1:.3f}, analytic {a1:.3f}")
+            add(
+                "generated objects, zero-shot mean success@1 above the analytic grasp's",
+                g1 - a1,
+                "> 0",
+                g1 > a1,
+                f"network {g1:.3f}, analytic {a1:.3f}",
+            )
     trials = config.data.trials_per_object
     add("trials per built-in object", trials, f"<= {TRIAL_BUDGET}", trials <= TRIAL_BUDGET, of_run=True)
     if "data" in results.timings:
         after = results.wall_time_s - results.timings["data"]
-        add("wall time after collection (s)", after, f"<= {WALL_BUDGET_S:.0f} on 2 cores", after <= WALL_BUDGET_S,
+        add(
+            "wall time after collection (s)",
+            after,
+            f"<= {WALL_BUDGET_S:.0f} on 2 cores",
+            after <= WALL_BUDGET_S,
             "load average at start " + ", ".join(f"{v:.1f}" for v in results.machine.start.get("load_average", [])),
-            of_run=True)
+            of_run=True,
+        )
     return out
 
 
@@ -120,26 +152,55 @@ def _learner_deviations(config: ExperimentConfig) -> list[str]:
     why = config.justification
     found: list[tuple[str, str]] = []
     if model.head == "conv":
-        found.append(("model.head", "a fully convolutional head (the same weights score every cell) instead of the "
-                      "paper's fully connected cascade over the flattened Grasping Features"))
+        found.append(
+            (
+                "model.head",
+                "a fully convolutional head (the same weights score every cell) instead of the "
+                "paper's fully connected cascade over the flattened Grasping Features",
+            )
+        )
     if model.angle_bins:
-        found.append(("model.angle_bins", f"one confidence per (cell, angle bin), {model.angle_bins} bins, instead "
-                      "of one angle and one confidence per cell (Pinto and Gupta, 2016)"))
+        found.append(
+            (
+                "model.angle_bins",
+                f"one confidence per (cell, angle bin), {model.angle_bins} bins, instead "
+                "of one angle and one confidence per cell (Pinto and Gupta, 2016)",
+            )
+        )
     if model.angle_harmonics:
-        found.append(("model.angle_harmonics", f"each cell's confidence over the angle a Fourier series in 2 theta "
-                      f"of order {model.angle_harmonics}, read at the bins' centres"))
+        found.append(
+            (
+                "model.angle_harmonics",
+                f"each cell's confidence over the angle a Fourier series in 2 theta "
+                f"of order {model.angle_harmonics}, read at the bins' centres",
+            )
+        )
     if train.confidence_loss != "squared":
-        found.append(("train.confidence_loss", f"the confidence's loss is {train.confidence_loss} (binary cross-"
-                      "entropy on the logit) instead of the squared error of eq. (1)"))
+        found.append(
+            (
+                "train.confidence_loss",
+                f"the confidence's loss is {train.confidence_loss} (binary cross-"
+                "entropy on the logit) instead of the squared error of eq. (1)",
+            )
+        )
     if evaluation.test_time_symmetries:
-        found.append(("evaluation.test_time_symmetries", "the network's outputs are averaged over the 8 symmetries "
-                      "of the image at test time"))
+        found.append(
+            (
+                "evaluation.test_time_symmetries",
+                "the network's outputs are averaged over the 8 symmetries of the image at test time",
+            )
+        )
     if evaluation.min_distance_px:
         angle = evaluation.min_angle_deg
-        found.append(("evaluation.min_distance_px", f"the top-k are distinct grasps: a proposal within "
-                      f"{evaluation.min_distance_px:g} px of a better one"
-                      + (f" and turned by less than {angle:g} degrees from it" if angle is not None else "")
-                      + " is skipped (the paper ranks cells by confidence alone)"))
+        found.append(
+            (
+                "evaluation.min_distance_px",
+                f"the top-k are distinct grasps: a proposal within "
+                f"{evaluation.min_distance_px:g} px of a better one"
+                + (f" and turned by less than {angle:g} degrees from it" if angle is not None else "")
+                + " is skipped (the paper ranks cells by confidence alone)",
+            )
+        )
     return [text + (f"; chosen on validation: {why[key]}" if key in why else "") for key, text in found]
 
 
@@ -151,25 +212,39 @@ def deviations(config: ExperimentConfig) -> list[str]:
     if augmentation == "rotations":
         out.append("training images are augmented by random quarter-turn rotations (the paper does not augment)")
     elif augmentation == "dihedral":
-        out.append("training images are augmented by random quarter-turn rotations and left-right mirroring "
-                   "(the paper does not augment)")
+        out.append(
+            "training images are augmented by random quarter-turn rotations and left-right mirroring "
+            "(the paper does not augment)"
+        )
     train = config.train_config
-    weights = {"position": train.lambda_position, "orientation": train.lambda_orientation,
-               "confidence": train.lambda_confidence}
+    weights = {
+        "position": train.lambda_position,
+        "orientation": train.lambda_orientation,
+        "confidence": train.lambda_confidence,
+    }
     if any(w != 1.0 for w in weights.values()):
-        out.append("eq. (1) weights " + ", ".join(f"lambda_{n} = {w:g}" for n, w in weights.items())
-                   + " (the paper gives no values)")
+        out.append(
+            "eq. (1) weights "
+            + ", ".join(f"lambda_{n} = {w:g}" for n, w in weights.items())
+            + " (the paper gives no values)"
+        )
     if config.model_config.theta_encoding == "cos_sin" and not config.model_config.angle_bins:
         out.append("the FCC predicts (cos 2theta, sin 2theta) instead of regressing theta directly (eq. 1)")
     out.append(f"online EWC lambda_reg = {config.ewc.get('lambda_reg')} (the paper gives no value)")
     if config.evaluation.robot == "gripper" or config.data.robot == "gripper":
         arm = config.evaluation.arm_check
-        out.append("grasps are executed by the free-floating gripper (robot='gripper', the same gripper, camera and "
-                   "reachability as the UR-10 arm) in pybullet, not by the UR-10 in Gazebo"
-                   + (f"; the final networks of {', '.join(arm)} are also run by the UR-10 arm (see its section)"
-                      if arm else ""))
+        out.append(
+            "grasps are executed by the free-floating gripper (robot='gripper', the same gripper, camera and "
+            "reachability as the UR-10 arm) in pybullet, not by the UR-10 in Gazebo"
+            + (
+                f"; the final networks of {', '.join(arm)} are also run by the UR-10 arm (see its section)"
+                if arm
+                else ""
+            )
+        )
     out.append("the quasi-random policy's box comes from a depth/colour segmentation, not selective search")
     out.append("one object per scene: the paper's Fig. 3 shows a set of real objects; here every picture has one")
-    out.append(f"images are {config.data.image_size} x {config.data.image_size} "
-               "pixels (the paper does not state its size)")
+    out.append(
+        f"images are {config.data.image_size} x {config.data.image_size} pixels (the paper does not state its size)"
+    )
     return out

@@ -13,9 +13,13 @@ from learners.experiment.records import ScoreTable
 
 #: The methods' names in the report.
 METHOD_LABELS = {
-    "strategy_B": "Strategy B (simple first, EWC)", "strategy_A": "Strategy A (complex first, EWC)",
-    "naive_B": "Naive fine-tuning B (lambda 0)", "naive_A": "Naive fine-tuning A (lambda 0)",
-    "joint": "Joint training (all objects)", "quasi_random": "Quasi-random policy", "analytic": "Analytic (principal axis)",
+    "strategy_B": "Strategy B (simple first, EWC)",
+    "strategy_A": "Strategy A (complex first, EWC)",
+    "naive_B": "Naive fine-tuning B (lambda 0)",
+    "naive_A": "Naive fine-tuning A (lambda 0)",
+    "joint": "Joint training (all objects)",
+    "quasi_random": "Quasi-random policy",
+    "analytic": "Analytic (principal axis)",
     "clutter": "Joint training on single + clutter scenes",
 }
 
@@ -40,15 +44,20 @@ def score_table_markdown(table: ScoreTable, k: int) -> list[str]:
     :param k: the proposals per scene.
     :returns: the markdown lines of one row per object (scenes, trials, success@1..k, the Wilson intervals of
         success@1 and success@k) and a mean row."""
-    lines = ["| object | N | trials | " + " | ".join(f"s@{i}" for i in range(1, k + 1))
-             + f" | 95% CI s@1 | 95% CI s@{k} |", "|---" * (k + 5) + "|"]
+    lines = [
+        "| object | N | trials | " + " | ".join(f"s@{i}" for i in range(1, k + 1)) + f" | 95% CI s@1 | 95% CI s@{k} |",
+        "|---" * (k + 5) + "|",
+    ]
     for name in ev.table_objects(table):
         row = table[name]
         cells = " | ".join(fmt(v) for v in row["success_at"])
-        lines.append(f"| {name} | {row['n']} | {row['trials']} | {cells} | [{row['ci95'][0][0]:.2f}, "
-                     f"{row['ci95'][0][1]:.2f}] | [{row['ci95'][-1][0]:.2f}, {row['ci95'][-1][1]:.2f}] |")
+        lines.append(
+            f"| {name} | {row['n']} | {row['trials']} | {cells} | [{row['ci95'][0][0]:.2f}, "
+            f"{row['ci95'][0][1]:.2f}] | [{row['ci95'][-1][0]:.2f}, {row['ci95'][-1][1]:.2f}] |"
+        )
     names = ev.table_objects(table)
     means = " | ".join(fmt(ev.mean_success_at(table, i, names)) for i in range(1, k + 1))
-    lines.append(f"| **mean** | {sum(table[n]['n'] for n in names)} | {sum(table[n]['trials'] for n in names)} | "
-                 f"{means} | | |")
+    lines.append(
+        f"| **mean** | {sum(table[n]['n'] for n in names)} | {sum(table[n]['trials'] for n in names)} | {means} | | |"
+    )
     return lines

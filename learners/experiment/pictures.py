@@ -9,9 +9,10 @@ figure is :func:`learners.experiment.figures.plot_feature_pictures`).
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -91,15 +92,18 @@ def feature_map(backbone: Backbone, rgb: np.ndarray, depth: np.ndarray, depth_sc
             features = backbone(preprocess_rgbd(rgb, depth, depth_scale))
     finally:
         backbone.train(was_training)
-    activation = F.interpolate(features.mean(dim=1, keepdim=True), size=depth.shape, mode="bilinear",
-                               align_corners=False)[0, 0].numpy().astype(np.float64)
+    activation = (
+        F.interpolate(features.mean(dim=1, keepdim=True), size=depth.shape, mode="bilinear", align_corners=False)[0, 0]
+        .numpy()
+        .astype(np.float64)
+    )
     span = activation.max() - activation.min()
     return (activation - activation.min()) / span if span > 0 else np.zeros_like(activation)
 
 
-
-def peak_statistics(activation: np.ndarray, mask: np.ndarray, pixels: np.ndarray,
-                    success: np.ndarray) -> PeakStatistics:
+def peak_statistics(
+    activation: np.ndarray, mask: np.ndarray, pixels: np.ndarray, success: np.ndarray
+) -> PeakStatistics:
     """:param activation: a feature map (H, W).
     :param mask: the object's mask (H, W), non-zero on the object.
     :param pixels: the trials' pixels (N, 2), (column, row).
@@ -112,18 +116,29 @@ def peak_statistics(activation: np.ndarray, mask: np.ndarray, pixels: np.ndarray
     on_object = float(activation[mask > 0].mean()) if mask.any() else math.nan
     peak_row, peak_col = np.unravel_index(int(np.argmax(activation)), activation.shape)
     good = pixels[success]
-    distance = (float(np.min(np.hypot(good[:, 0] - (peak_col + 0.5), good[:, 1] - (peak_row + 0.5))))
-                if len(good) else math.nan)
-    return PeakStatistics(on_object, float(at[success].mean()) if success.any() else math.nan,
-                          float(at[~success].mean()) if (~success).any() else math.nan,
-                          (float(at[success].mean()) / on_object if success.any() and on_object > 0 else math.nan),
-                          bool(mask[peak_row, peak_col] > 0), distance)
+    distance = (
+        float(np.min(np.hypot(good[:, 0] - (peak_col + 0.5), good[:, 1] - (peak_row + 0.5)))) if len(good) else math.nan
+    )
+    return PeakStatistics(
+        on_object,
+        float(at[success].mean()) if success.any() else math.nan,
+        float(at[~success].mean()) if (~success).any() else math.nan,
+        (float(at[success].mean()) / on_object if success.any() and on_object > 0 else math.nan),
+        bool(mask[peak_row, peak_col] > 0),
+        distance,
+    )
 
 
-
-def compute_pictures(store: str | Path, objects: Sequence[str], backbones: Mapping[str, Backbone],
-                     env_kwargs: Mapping[str, Any], depth_noise: float, noise_seed: int, depth_scale: float,
-                     out_file: str | Path) -> PicturesResult:
+def compute_pictures(
+    store: str | Path,
+    objects: Sequence[str],
+    backbones: Mapping[str, Backbone],
+    env_kwargs: Mapping[str, Any],
+    depth_noise: float,
+    noise_seed: int,
+    depth_scale: float,
+    out_file: str | Path,
+) -> PicturesResult:
     """For each of ``objects``: its scene in ``store`` with the most successful trials, as stored (clean) and
     rendered again with depth noise; the feature map of every backbone on both. Saves the images, masks, trials
     and maps to ``out_file``.
@@ -159,8 +174,10 @@ def compute_pictures(store: str | Path, objects: Sequence[str], backbones: Mappi
                 observation, info = env.reset(options={"scene": record.scene})
             finally:
                 env.close()
-            for variant, rgb, depth in (("clean", record.rgb, record.depth),
-                                        ("noisy", observation[..., :3], info["depth"])):
+            for variant, rgb, depth in (
+                ("clean", record.rgb, record.depth),
+                ("noisy", observation[..., :3], info["depth"]),
+            ):
                 key = f"{name}_{variant}"
                 arrays[f"{key}_rgb"], arrays[f"{key}_depth"] = rgb, depth
                 arrays[f"{key}_mask"] = record.mask
@@ -170,9 +187,20 @@ def compute_pictures(store: str | Path, objects: Sequence[str], backbones: Mappi
                 for source, backbone in backbones.items():
                     activation = feature_map(backbone, rgb, depth, depth_scale)
                     arrays[f"{key}_{source}"] = activation
-                    stats[source] = peak_statistics(activation, record.mask, arrays[f"{key}_pixels"],
-                                                    arrays[f"{key}_success"])
-                panels.append(PicturePanel(key, name, variant, row, len(scene_trials), int(scene_trials.success.sum()),
-                                           depth_noise if variant == "noisy" else 0.0, stats))
+                    stats[source] = peak_statistics(
+                        activation, record.mask, arrays[f"{key}_pixels"], arrays[f"{key}_success"]
+                    )
+                panels.append(
+                    PicturePanel(
+                        key,
+                        name,
+                        variant,
+                        row,
+                        len(scene_trials),
+                        int(scene_trials.success.sum()),
+                        depth_noise if variant == "noisy" else 0.0,
+                        stats,
+                    )
+                )
     np.savez_compressed(out_file, **arrays)
     return PicturesResult(out_file.name, tuple(backbones), tuple(panels))

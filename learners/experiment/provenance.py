@@ -8,22 +8,22 @@ import json
 import os
 import platform
 import subprocess
+from collections.abc import Mapping, Sequence
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import torch
 
 from grasp_env.collection.spec import CollectionSpec
 
 #: The packages whose versions shape the results.
-PACKAGES = ("grasp-features", "torch", "numpy", "pybullet", "gymnasium", "h5py", "opencv-python-headless",
-            "matplotlib")
+PACKAGES = ("grasp-features", "torch", "numpy", "pybullet", "gymnasium", "h5py", "opencv-python-headless", "matplotlib")
 
 
 def versions() -> dict[str, str]:
     """:returns: the versions of Python and of :data:`PACKAGES` (``not installed`` for a missing one) and the
-        git commit of this package's checkout (marked when it has uncommitted changes; ``unknown`` without git)."""
+    git commit of this package's checkout (marked when it has uncommitted changes; ``unknown`` without git)."""
     out = {"python": platform.python_version()}
     for package in PACKAGES:
         try:
@@ -32,10 +32,15 @@ def versions() -> dict[str, str]:
             out[package] = "not installed"
     try:
         root = Path(__file__).resolve().parent
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
-                                timeout=10).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=10).stdout.strip()
+        commit = subprocess.run(
+            ["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=10,
+        ).stdout.strip()
         out["git_commit"] = (commit or "unknown") + (" (with uncommitted changes)" if dirty else "")
     except (OSError, subprocess.SubprocessError):
         out["git_commit"] = "unknown"
@@ -44,9 +49,12 @@ def versions() -> dict[str, str]:
 
 def machine() -> dict[str, Any]:
     """:returns: what the timings run on: ``platform``, ``cpu_count``, ``torch_threads`` and, where the system
-        tells, ``cpus_available`` and ``load_average`` (1, 5, 15 min)."""
-    info: dict[str, Any] = {"platform": platform.platform(), "cpu_count": os.cpu_count(),
-                            "torch_threads": torch.get_num_threads()}
+    tells, ``cpus_available`` and ``load_average`` (1, 5, 15 min)."""
+    info: dict[str, Any] = {
+        "platform": platform.platform(),
+        "cpu_count": os.cpu_count(),
+        "torch_threads": torch.get_num_threads(),
+    }
     try:
         info["cpus_available"] = len(os.sched_getaffinity(0))
     except AttributeError:
@@ -70,8 +78,9 @@ def grasp_env_fingerprint() -> dict[str, str]:
     return {"grasp_env_version": grasp_env.__version__, "grasp_env_sources_sha256": digest.hexdigest()[:16]}
 
 
-def data_key(spec: CollectionSpec, objects: Sequence[str], policy: Mapping[str, Any],
-             fingerprint: Mapping[str, Any]) -> str:
+def data_key(
+    spec: CollectionSpec, objects: Sequence[str], policy: Mapping[str, Any], fingerprint: Mapping[str, Any]
+) -> str:
     """:param spec: the collection.
     :param objects: its objects, in order.
     :param policy: the collection policy's description.

@@ -9,8 +9,9 @@ The payloads other packages define keep their own shapes: a score table is
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -44,16 +45,21 @@ class ContinualResult:
     metrics: Mapping[int, Mapping[str, Any]]
 
 
-def continual_result(rows: Sequence[ScoreTable], tasks: Sequence[str], objects: Sequence[str],
-                     learned_at: Sequence[int], k: int) -> ContinualResult:
+def continual_result(
+    rows: Sequence[ScoreTable], tasks: Sequence[str], objects: Sequence[str], learned_at: Sequence[int], k: int
+) -> ContinualResult:
     """:param rows: the score table after each task (objects it was not evaluated on are missing).
     :param tasks: the task names.
     :param objects: the matrix's columns.
     :param learned_at: per object, the task that teaches it.
     :param k: the proposals per scene.
     :returns: the matrices at every k and the metrics at 1 and k."""
-    matrix = {kk: tuple(tuple(row.get(name, {}).get("success_at", [math.nan] * k)[kk - 1] for name in objects)
-                        for row in rows) for kk in range(1, k + 1)}
+    matrix = {
+        kk: tuple(
+            tuple(row.get(name, {}).get("success_at", [math.nan] * k)[kk - 1] for name in objects) for row in rows
+        )
+        for kk in range(1, k + 1)
+    }
     metrics: dict[int, Mapping[str, Any]] = {}
     for kk in (1, k):
         found = ev.continual_metrics(np.array(matrix[kk]), learned_at)

@@ -11,8 +11,8 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Mapping
 
 import yaml
 
@@ -34,15 +34,20 @@ def header_markdown(results: RunResults) -> list[str]:
     """:param results: a run's results.
     :returns: the title, the run (preset, start, wall time, machine load) and the command."""
     start, end = results.machine.start, results.machine.end
-    return [f"# Reproduction report: {results.name}", "",
-            f"Preset `{results.preset}`, started {results.started} UTC, wall time "
-            f"**{results.wall_time_s:.0f} s** ({results.wall_time_s / 60:.1f} min) on "
-            f"{start.get('cpus_available', start['cpu_count'])} CPUs "
-            f"(load average at start {', '.join(f'{v:.1f}' for v in start.get('load_average', []))}, "
-            f"at end {', '.join(f'{v:.1f}' for v in end.get('load_average', []))}; a load above "
-            "the CPU count means other processes shared the machine and inflated the timings).", "",
-            f"Command: `{' '.join(results.command)}`. Every number below is computed by the run "
-            "(`results.json` holds them all, with every scene's outcome).", ""]
+    return [
+        f"# Reproduction report: {results.name}",
+        "",
+        f"Preset `{results.preset}`, started {results.started} UTC, wall time "
+        f"**{results.wall_time_s:.0f} s** ({results.wall_time_s / 60:.1f} min) on "
+        f"{start.get('cpus_available', start['cpu_count'])} CPUs "
+        f"(load average at start {', '.join(f'{v:.1f}' for v in start.get('load_average', []))}, "
+        f"at end {', '.join(f'{v:.1f}' for v in end.get('load_average', []))}; a load above "
+        "the CPU count means other processes shared the machine and inflated the timings).",
+        "",
+        f"Command: `{' '.join(results.command)}`. Every number below is computed by the run "
+        "(`results.json` holds them all, with every scene's outcome).",
+        "",
+    ]
 
 
 def headline_markdown(results: RunResults, figures: Mapping[str, str]) -> list[str]:
@@ -51,19 +56,25 @@ def headline_markdown(results: RunResults, figures: Mapping[str, str]) -> list[s
     :returns: the mean success@1..k of every method, its weakest object, and the strategies' figures."""
     evaluation = results.config.evaluation
     k = evaluation.proposals
-    md = ["## Headline", "",
-          f"Closed-loop evaluation on {evaluation.scenes_per_object} held-out scenes per object "
-          f"(robot `{evaluation.robot}`): the top-{k} proposals are tried in turn on the identical "
-          f"restored scene; success@k = at least one of the first k succeeded. Mean over objects:", "",
-          "| method | " + " | ".join(f"mean s@{i}" for i in range(1, k + 1)) + " | lowest object s@%d |" % k,
-          "|---" * (k + 2) + "|"]
+    md = [
+        "## Headline",
+        "",
+        f"Closed-loop evaluation on {evaluation.scenes_per_object} held-out scenes per object "
+        f"(robot `{evaluation.robot}`): the top-{k} proposals are tried in turn on the identical "
+        f"restored scene; success@k = at least one of the first k succeeded. Mean over objects:",
+        "",
+        "| method | " + " | ".join(f"mean s@{i}" for i in range(1, k + 1)) + " | lowest object s@%d |" % k,
+        "|---" * (k + 2) + "|",
+    ]
     for method, result in results.methods.items():
         table = result.table
         names = ev.table_objects(table)
         worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
-        md.append(f"| {method_label(method)} | "
-                  + " | ".join(fmt(ev.mean_success_at(table, i, names)) for i in range(1, k + 1))
-                  + f" | {worst} {table[worst]['success_at'][k - 1]:.2f} |")
+        md.append(
+            f"| {method_label(method)} | "
+            + " | ".join(fmt(ev.mean_success_at(table, i, names)) for i in range(1, k + 1))
+            + f" | {worst} {table[worst]['success_at'][k - 1]:.2f} |"
+        )
     md += [""]
     for name in ("fig8_strategy_A", "fig8_strategy_B", "fig8_comparison"):
         if name in figures:
@@ -74,16 +85,24 @@ def headline_markdown(results: RunResults, figures: Mapping[str, str]) -> list[s
 def findings_markdown(results: RunResults) -> list[str]:
     """:param results: a run's results, with their findings.
     :returns: the targets, the paper's findings and the setup's deviations from the paper."""
-    md = ["## Figures to reach and agreement with the paper", "",
-          "| target | measured | threshold | met | detail |", "|---|---|---|---|---|"]
+    md = [
+        "## Figures to reach and agreement with the paper",
+        "",
+        "| target | measured | threshold | met | detail |",
+        "|---|---|---|---|---|",
+    ]
     for t in results.targets:
         md.append(f"| {t.target} | {fmt(t.value)} | {t.threshold} | {'yes' if t.met else 'no'} | {t.detail} |")
     if results.paper_observations:
         md += ["", "| the paper's finding (section 5.2) | measured here | agrees |", "|---|---|---|"]
         md += [f"| {o.claim} | {o.measured} | {'yes' if o.agrees else 'no'} |" for o in results.paper_observations]
     md += ["", "Deviations of this setup from the paper's:", ""] + [f"- {d}" for d in results.deviations]
-    md += ["", "A target that is not met is a disagreement with the paper (or a property of this simulator and its "
-           "data sizes); it is reported as measured, never tuned away.", ""]
+    md += [
+        "",
+        "A target that is not met is a disagreement with the paper (or a property of this simulator and its "
+        "data sizes); it is reported as measured, never tuned away.",
+        "",
+    ]
     return md
 
 
@@ -106,27 +125,46 @@ def per_object_markdown(results: RunResults, figures: Mapping[str, str]) -> list
 def training_markdown(results: RunResults) -> list[str]:
     """:param results: a run's results.
     :returns: one row per training task of every trained method."""
-    md = ["## Training", "", "| run | task | mode | scenes (train/val) | trials | epochs | val AUC | val accuracy | s |",
-          "|---|---|---|---|---|---|---|---|---|"]
+    md = [
+        "## Training",
+        "",
+        "| run | task | mode | scenes (train/val) | trials | epochs | val AUC | val accuracy | s |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for run, result in results.methods.items():
         for h in result.training or ():
             final = h.get("final", {})
-            md.append(f"| {run} | {h['task']} | {h['mode']} | {h['train_scenes']}/{h['val_scenes']} | {h['train_trials']} "
-                      f"| {h['epochs']} | {fmt(final.get('val_auc', math.nan))} | {fmt(final.get('val_accuracy', math.nan))} "
-                      f"| {h['seconds']:.1f} |")
+            md.append(
+                f"| {run} | {h['task']} | {h['mode']} | {h['train_scenes']}/{h['val_scenes']} | {h['train_trials']} "
+                f"| {h['epochs']} | {fmt(final.get('val_auc', math.nan))} | {fmt(final.get('val_accuracy', math.nan))} "
+                f"| {h['seconds']:.1f} |"
+            )
     return md
 
 
 def provenance_markdown(results: RunResults) -> list[str]:
     """:param results: a run's results.
     :returns: the configuration, the stage timings, the versions and the machine."""
-    md = ["", "## Configuration, seeds, versions, timings", "", "```yaml",
-          yaml.safe_dump(results.config.to_dict(), sort_keys=False).rstrip(), "```", "", "| stage | seconds |",
-          "|---|---|"]
+    md = [
+        "",
+        "## Configuration, seeds, versions, timings",
+        "",
+        "```yaml",
+        yaml.safe_dump(results.config.to_dict(), sort_keys=False).rstrip(),
+        "```",
+        "",
+        "| stage | seconds |",
+        "|---|---|",
+    ]
     md += [f"| {stage} | {seconds:.1f} |" for stage, seconds in results.timings.items()]
-    md += [f"| **total** | {results.wall_time_s:.1f} |", "",
-           f"Grasp trials executed by the evaluation: {results.trials_executed_in_evaluation}.", "",
-           "| package | version |", "|---|---|"]
+    md += [
+        f"| **total** | {results.wall_time_s:.1f} |",
+        "",
+        f"Grasp trials executed by the evaluation: {results.trials_executed_in_evaluation}.",
+        "",
+        "| package | version |",
+        "|---|---|",
+    ]
     md += [f"| {package} | {version} |" for package, version in results.versions.items()]
     md += ["", f"Machine: `{json.dumps({'start': results.machine.start, 'end': results.machine.end})}`", ""]
     return md
@@ -167,8 +205,14 @@ def make_figures(results: RunResults, run_dir: Path) -> dict[str, str]:
     k = config.evaluation.proposals
     order = [*config.simple_objects, *config.complex_objects] or None
     figures = strategy_figures(results.methods, k, order, run_dir)
-    fig.plot_grouped({label: m.table for label, m in results.methods.items()}, k, f"All methods, success@{k}",
-                     run_dir / "methods_success4.png", objects=order, labels=METHOD_LABELS)
+    fig.plot_grouped(
+        {label: m.table for label, m in results.methods.items()},
+        k,
+        f"All methods, success@{k}",
+        run_dir / "methods_success4.png",
+        objects=order,
+        labels=METHOD_LABELS,
+    )
     figures["methods_success4"] = "methods_success4.png"
     figures.update(matrix_figures(results.methods, k, run_dir))
     if results.feature_sources is not None:
@@ -199,12 +243,16 @@ def headline(run_dir: str | Path) -> str:
     run_dir = Path(run_dir)
     results = read_results(run_dir)
     k = results.config.evaluation.proposals
-    lines = [f"{run_dir / 'report.md'}: wall time {results.wall_time_s:.0f} s",
-             f"{'method':<34}" + "".join(f"{f'mean s@{i}':>11}" for i in range(1, k + 1))]
+    lines = [
+        f"{run_dir / 'report.md'}: wall time {results.wall_time_s:.0f} s",
+        f"{'method':<34}" + "".join(f"{f'mean s@{i}':>11}" for i in range(1, k + 1)),
+    ]
     for method, result in results.methods.items():
         names = ev.table_objects(result.table)
-        lines.append(f"{method_label(method):<34}"
-                     + "".join(f"{ev.mean_success_at(result.table, i, names):>11.3f}" for i in range(1, k + 1)))
+        lines.append(
+            f"{method_label(method):<34}"
+            + "".join(f"{ev.mean_success_at(result.table, i, names):>11.3f}" for i in range(1, k + 1))
+        )
     for t in results.targets:
         lines.append(f"[{'met' if t.met else 'NOT met'}] {t.target}: {fmt(t.value)} ({t.threshold}) {t.detail}")
     return "\n".join(lines)

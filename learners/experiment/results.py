@@ -18,11 +18,12 @@ import json
 import math
 import types
 import typing
+from collections.abc import Mapping
 from collections.abc import Mapping as AbcMapping
 from collections.abc import Sequence as AbcSequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping, Union
+from typing import Any, Union
 
 import numpy as np
 
@@ -108,8 +109,14 @@ class RunResults:
 
     def compared(self) -> ComparedRun:
         """:returns: what :func:`learners.experiment.run_comparison.compare_runs` reads of this run."""
-        return ComparedRun(self.name, self.preset, self.config.evaluation.proposals, self.config.data.image_size,
-                           self.heldout.seeds, {label: m.table for label, m in self.methods.items()})
+        return ComparedRun(
+            self.name,
+            self.preset,
+            self.config.evaluation.proposals,
+            self.config.data.image_size,
+            self.heldout.seeds,
+            {label: m.table for label, m in self.methods.items()},
+        )
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -126,8 +133,11 @@ def to_json(value: Any) -> Any:
     if isinstance(value, ev.SceneOutcome):
         return value.to_dict()
     if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return {f.name: to_json(getattr(value, f.name)) for f in dataclasses.fields(value)
-                if not (f.default is None and getattr(value, f.name) is None)}
+        return {
+            f.name: to_json(getattr(value, f.name))
+            for f in dataclasses.fields(value)
+            if not (f.default is None and getattr(value, f.name) is None)
+        }
     if isinstance(value, AbcMapping):
         return {str(k): to_json(v) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
@@ -150,8 +160,9 @@ def _results_to_json(results: RunResults) -> dict[str, Any]:
         if f.name == "methods":
             out["methods"] = {label: to_json(m.table) for label, m in value.items()}
             for part in METHOD_PARTS:
-                out[part] = {label: to_json(getattr(m, part)) for label, m in value.items()
-                             if getattr(m, part) is not None}
+                out[part] = {
+                    label: to_json(getattr(m, part)) for label, m in value.items() if getattr(m, part) is not None
+                }
         elif not (f.default is None and value is None):
             out[f.name] = to_json(value)
     return out
@@ -185,9 +196,17 @@ def from_json(stored: Mapping[str, Any]) -> RunResults:
         if unknown:
             raise ValueError(f"results.{part}: methods {unknown} have no entry in results.methods")
     hints = _hints(MethodResult)
-    methods = {label: MethodResult(_raw(table), **{
-        part: _load(hints[part], parts[part][label], f"results.{part}.{label}") for part in METHOD_PARTS
-        if label in parts[part]}) for label, table in tables.items()}
+    methods = {
+        label: MethodResult(
+            _raw(table),
+            **{
+                part: _load(hints[part], parts[part][label], f"results.{part}.{label}")
+                for part in METHOD_PARTS
+                if label in parts[part]
+            },
+        )
+        for label, table in tables.items()
+    }
     return _load_dataclass(RunResults, stored, "results", methods=methods)
 
 

@@ -14,9 +14,10 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
+from collections.abc import Mapping, Sequence
 from datetime import datetime, timezone
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import torch
 
@@ -39,16 +40,28 @@ from learners.experiment.results import MachineRecord, RunResults, read_results
 from learners.experiment.run_comparison import compare_runs
 from learners.experiment.stages.data import ensure_clutter_data, ensure_data
 
-__all__ = ["FINISHED_RUN_FILES", "ensure_clutter_data", "ensure_data", "load_compared_runs", "rebuild_report",
-           "run_experiment", "split_compared_runs"]
+__all__ = [
+    "FINISHED_RUN_FILES",
+    "ensure_clutter_data",
+    "ensure_data",
+    "load_compared_runs",
+    "rebuild_report",
+    "run_experiment",
+    "split_compared_runs",
+]
 
 #: The files a finished run leaves in its folder: a folder holding one is never written into without ``overwrite``.
 FINISHED_RUN_FILES = ("results.json", "report.md")
 
 
-def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, collect: CollectFn,
-                   data_fingerprint: Mapping[str, Any] | None = None, preset: str | None = None,
-                   quiet: bool = False, overwrite: bool = False) -> Path:
+def run_experiment(
+    config: ExperimentConfig | Mapping[str, Any] | str | Path,
+    collect: CollectFn,
+    data_fingerprint: Mapping[str, Any] | None = None,
+    preset: str | None = None,
+    quiet: bool = False,
+    overwrite: bool = False,
+) -> Path:
     """Run the whole experiment and write its report.
 
     :param config: the configuration, a mapping of it or a YAML preset's path.
@@ -70,13 +83,16 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
     elif not isinstance(config, ExperimentConfig):
         config = ExperimentConfig.from_dict(config)
     log = Log(quiet)
-    run_dir = claim_run_dir(Path(config.output_root) / config.name, FINISHED_RUN_FILES, overwrite,
-                            "a finished reproduction run")
+    run_dir = claim_run_dir(
+        Path(config.output_root) / config.name, FINISHED_RUN_FILES, overwrite, "a finished reproduction run"
+    )
     present, missing = split_compared_runs(config.compare_with)
     if missing:
-        print(f"note: comparison skipped for {', '.join(missing)}: no results.json there (run that preset first, "
-              f"then scripts/reproduce.py --rebuild-report {run_dir} --compare {' '.join(missing)} to add it)",
-              file=sys.stderr)
+        print(
+            f"note: comparison skipped for {', '.join(missing)}: no results.json there (run that preset first, "
+            f"then scripts/reproduce.py --rebuild-report {run_dir} --compare {' '.join(missing)} to add it)",
+            file=sys.stderr,
+        )
         config = dataclasses.replace(config, compare_with=present)
     started_at = datetime.now(timezone.utc).isoformat(timespec="seconds")
     machine_start = machine()
@@ -118,12 +134,26 @@ def run_experiment(config: ExperimentConfig | Mapping[str, Any] | str | Path, co
     finally:
         runner.close()
     results = RunResults(
-        name=config.name, preset=preset, started=started_at, config=config, versions=run_versions,
-        command=tuple(sys.argv), data=stores, heldout=heldout, methods=dict(ctx.methods), arm_check=arm,
-        generated=zero_shot, clutter=clearing, feature_sources=sources, pictures=pictures,
+        name=config.name,
+        preset=preset,
+        started=started_at,
+        config=config,
+        versions=run_versions,
+        command=tuple(sys.argv),
+        data=stores,
+        heldout=heldout,
+        methods=dict(ctx.methods),
+        arm_check=arm,
+        generated=zero_shot,
+        clutter=clearing,
+        feature_sources=sources,
+        pictures=pictures,
         trials_executed_in_evaluation=runner.trials_run + arm_trials + generated_trials,
-        evaluation_retried=tuple(r.to_dict() for r in runner.retries), timings=dict(log.timings),
-        wall_time_s=time.perf_counter() - log.start, machine=MachineRecord(machine_start, machine()))
+        evaluation_retried=tuple(r.to_dict() for r in runner.retries),
+        timings=dict(log.timings),
+        wall_time_s=time.perf_counter() - log.start,
+        machine=MachineRecord(machine_start, machine()),
+    )
     with log.stage("report"):
         write_report(add_findings(with_comparison(results, config.compare_with)), run_dir)
     log(f"report: {run_dir / 'report.md'} ({results.wall_time_s:.0f} s)")

@@ -5,8 +5,9 @@ the report's section of the comparison."""
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import learners.evaluation.closed_loop as ev
 from learners.experiment.markdown import method_label
@@ -107,15 +108,22 @@ def compare_runs(this: ComparedRun, others: Mapping[str, ComparedRun], run_dirs:
     columns, same_scenes = [], {}
     for label, run in runs.items():
         if run.proposals < k:
-            raise ValueError(f"run {label!r} tried {run.proposals} proposals per scene, this run {k}: success@{k} is "
-                             "not comparable")
+            raise ValueError(
+                f"run {label!r} tried {run.proposals} proposals per scene, this run {k}: success@{k} is not comparable"
+            )
         if run is not this:
             same_scenes[label] = run.heldout_seeds == this.heldout_seeds and run.image_size == this.image_size
         columns += [ComparisonColumn(label, m, run.methods[m]) for m in COMPARED_NETWORKS if m in run.methods]
     columns += [ComparisonColumn(this.name, m, this.methods[m]) for m in COMPARED_POLICIES if m in this.methods]
     objects = tuple(dict.fromkeys(name for column in columns for name in ev.table_objects(column.table)))
-    return Comparison(k, objects, tuple(columns), same_scenes, {label: run.preset for label, run in runs.items()},
-                      tuple(str(d) for d in run_dirs))
+    return Comparison(
+        k,
+        objects,
+        tuple(columns),
+        same_scenes,
+        {label: run.preset for label, run in runs.items()},
+        tuple(str(d) for d in run_dirs),
+    )
 
 
 def comparison_rows(comparison: Comparison) -> list[ComparisonRow]:
@@ -133,11 +141,19 @@ def comparison_rows(comparison: Comparison) -> list[ComparisonRow]:
                 if not all(o in table for o in objects):
                     cells.append(None)
                     continue
-                cells.append({kk: ComparedScore(ev.mean_success_at(table, kk, objects), pooled_interval(table, kk, objects))
-                              for kk in (1, k)})
+                cells.append(
+                    {
+                        kk: ComparedScore(ev.mean_success_at(table, kk, objects), pooled_interval(table, kk, objects))
+                        for kk in (1, k)
+                    }
+                )
             elif name in table:
-                cells.append({kk: ComparedScore(table[name]["success_at"][kk - 1], tuple(table[name]["ci95"][kk - 1]))
-                              for kk in (1, k)})
+                cells.append(
+                    {
+                        kk: ComparedScore(table[name]["success_at"][kk - 1], tuple(table[name]["ci95"][kk - 1]))
+                        for kk in (1, k)
+                    }
+                )
             else:
                 cells.append(None)
         rows.append(ComparisonRow(name, tuple(cells)))
@@ -158,14 +174,21 @@ def comparison_markdown(comparison: Comparison) -> list[str]:
         return []
     k = comparison.k
     columns = comparison.columns
-    md = ["## Presets side by side", "",
-          f"Each column: a method of a run (`run: method`; presets {json.dumps(dict(comparison.presets))}), success@1 "
-          f"and success@{k} with 95% Wilson intervals (the mean row: pooled over every scene). Runs compared, read "
-          f"from their `results.json`: {', '.join(f'`{d}`' for d in comparison.run_dirs)}. "
-          + " ".join(f"`{label}` was evaluated on {'the same' if same else 'other'} held-out scenes (reset seeds "
-                     "and image size)." for label, same in comparison.same_scenes.items()), "",
-          "| object | " + " | ".join(f"{c.run}: {method_label(c.method)} s@1 | s@{k}" for c in columns) + " |",
-          "|---" * (2 * len(columns) + 1) + "|"]
+    md = [
+        "## Presets side by side",
+        "",
+        f"Each column: a method of a run (`run: method`; presets {json.dumps(dict(comparison.presets))}), success@1 "
+        f"and success@{k} with 95% Wilson intervals (the mean row: pooled over every scene). Runs compared, read "
+        f"from their `results.json`: {', '.join(f'`{d}`' for d in comparison.run_dirs)}. "
+        + " ".join(
+            f"`{label}` was evaluated on {'the same' if same else 'other'} held-out scenes (reset seeds "
+            "and image size)."
+            for label, same in comparison.same_scenes.items()
+        ),
+        "",
+        "| object | " + " | ".join(f"{c.run}: {method_label(c.method)} s@1 | s@{k}" for c in columns) + " |",
+        "|---" * (2 * len(columns) + 1) + "|",
+    ]
     for row in comparison_rows(comparison):
         name = f"**{row.object}**" if row.object == "mean" else row.object
         md.append(f"| {name} | " + " | ".join(_cell(cell, k) for cell in row.cells) + " |")

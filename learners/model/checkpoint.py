@@ -19,9 +19,10 @@ from __future__ import annotations
 
 import warnings
 import zipfile
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 import torch
 from torch import nn
@@ -33,8 +34,10 @@ from learners.model.network import Backbone, GraspNet, GraspNetConfig
 CHECKPOINT_FORMAT = "grasp-features/graspnet"
 CHECKPOINT_VERSION = 1
 #: What a checkpoint is, for error messages.
-CHECKPOINT_EXPECTED = (f"a GraspNet checkpoint (format {CHECKPOINT_FORMAT!r}, version {CHECKPOINT_VERSION}, written "
-                       "by learners.model.checkpoint.save_checkpoint, e.g. runs/train/<run>/checkpoint.pt)")
+CHECKPOINT_EXPECTED = (
+    f"a GraspNet checkpoint (format {CHECKPOINT_FORMAT!r}, version {CHECKPOINT_VERSION}, written "
+    "by learners.model.checkpoint.save_checkpoint, e.g. runs/train/<run>/checkpoint.pt)"
+)
 
 
 class CheckpointError(UserError):
@@ -51,8 +54,7 @@ class NonFiniteWeightsError(CheckpointError):
 
 
 def _strings(key: str, value: Any) -> tuple[str, ...]:
-    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) \
-            or not all(isinstance(v, str) for v in value):
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence) or not all(isinstance(v, str) for v in value):
         raise ValueError(f"{key}: expected a list of strings, got {value!r}")
     return tuple(value)
 
@@ -112,8 +114,20 @@ class TaskRecord:
     extra: dict[str, Any] = field(default_factory=dict)
 
     #: The stored keys of the fields, in the order the record is stored.
-    KEYS = ("task", "mode", "objects", "datasets", "env_kwargs", "epochs", "train_scenes", "val_scenes",
-            "train_trials", "seconds", "final", "replayed_scenes")
+    KEYS = (
+        "task",
+        "mode",
+        "objects",
+        "datasets",
+        "env_kwargs",
+        "epochs",
+        "train_scenes",
+        "val_scenes",
+        "train_trials",
+        "seconds",
+        "final",
+        "replayed_scenes",
+    )
 
     def __post_init__(self) -> None:
         for key in ("name", "mode"):
@@ -136,7 +150,7 @@ class TaskRecord:
                 object.__setattr__(self, key, _mapping(key, getattr(self, key)))
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> "TaskRecord":
+    def from_dict(cls, values: Mapping[str, Any]) -> TaskRecord:
         """The record of a stored history entry (any subset of :attr:`KEYS` beside ``task`` and ``mode``; other keys
         go to ``extra``).
 
@@ -219,7 +233,7 @@ class EWCState:
     KEYS = ("lambda_reg", "gamma", "prefix", "num_tasks", "fisher", "anchor")
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> "EWCState":
+    def from_dict(cls, values: Mapping[str, Any]) -> EWCState:
         """:param values: a checkpoint's ``ewc`` entry.
         :returns: the state; ``to_dict()`` of it equals ``values``.
         :raises ValueError: a key is missing, or the Fisher and anchor tensors do not correspond.
@@ -232,18 +246,31 @@ class EWCState:
         fisher, anchor = (_tensors(key, values[key]) for key in ("fisher", "anchor"))
         if set(fisher) != set(anchor) or any(fisher[n].shape != anchor[n].shape for n in fisher):
             raise ValueError("its Fisher and anchor tensors do not correspond (names or shapes differ)")
-        return cls(values["lambda_reg"], values["gamma"], values["prefix"], _count("num_tasks", values["num_tasks"]),
-                   fisher, anchor)
+        return cls(
+            values["lambda_reg"],
+            values["gamma"],
+            values["prefix"],
+            _count("num_tasks", values["num_tasks"]),
+            fisher,
+            anchor,
+        )
 
     def to_dict(self) -> dict[str, Any]:
         """The stored form, which :meth:`learners.continual.ewc.OnlineEWC.load_state_dict` reads."""
-        return {"lambda_reg": self.lambda_reg, "gamma": self.gamma, "prefix": self.prefix, "num_tasks": self.num_tasks,
-                "fisher": dict(self.fisher), "anchor": dict(self.anchor)}
+        return {
+            "lambda_reg": self.lambda_reg,
+            "gamma": self.gamma,
+            "prefix": self.prefix,
+            "num_tasks": self.num_tasks,
+            "fisher": dict(self.fisher),
+            "anchor": dict(self.anchor),
+        }
 
 
 def _tensors(key: str, value: Any) -> dict[str, torch.Tensor]:
-    if not isinstance(value, Mapping) or not all(isinstance(k, str) and isinstance(v, torch.Tensor)
-                                                 for k, v in value.items()):
+    if not isinstance(value, Mapping) or not all(
+        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in value.items()
+    ):
         raise ValueError(f"{key}: expected a mapping of names to tensors")
     return dict(value)
 
@@ -271,9 +298,14 @@ class Checkpoint:
         object.__setattr__(self, "history", tuple(self.history))
 
     @classmethod
-    def from_model(cls, model: GraspNet, *, ewc_state: EWCState | Mapping[str, Any] | None = None,
-                   train_config: Mapping[str, Any] | None = None,
-                   history: Sequence[TaskRecord | Mapping[str, Any]] = ()) -> "Checkpoint":
+    def from_model(
+        cls,
+        model: GraspNet,
+        *,
+        ewc_state: EWCState | Mapping[str, Any] | None = None,
+        train_config: Mapping[str, Any] | None = None,
+        history: Sequence[TaskRecord | Mapping[str, Any]] = (),
+    ) -> Checkpoint:
         """The checkpoint of ``model`` as it is now (its weights copied to the CPU).
 
         :param model: the network.
@@ -282,13 +314,16 @@ class Checkpoint:
         :param history: the task records (or their stored dicts), oldest first.
         :raises ValueError: a history entry or the EWC state is malformed (see :meth:`TaskRecord.from_dict`).
         """
-        return cls(model.config, {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
-                   dict(train_config or {}),
-                   tuple(h if isinstance(h, TaskRecord) else TaskRecord.from_dict(h) for h in history),
-                   ewc_state if ewc_state is None or isinstance(ewc_state, EWCState) else EWCState.from_dict(ewc_state))
+        return cls(
+            model.config,
+            {k: v.detach().cpu().clone() for k, v in model.state_dict().items()},
+            dict(train_config or {}),
+            tuple(h if isinstance(h, TaskRecord) else TaskRecord.from_dict(h) for h in history),
+            ewc_state if ewc_state is None or isinstance(ewc_state, EWCState) else EWCState.from_dict(ewc_state),
+        )
 
     @classmethod
-    def from_dict(cls, values: Any, source: str | Path = "the checkpoint") -> "Checkpoint":
+    def from_dict(cls, values: Any, source: str | Path = "the checkpoint") -> Checkpoint:
         """The typed form of a stored checkpoint dict (as this version or an older one of the same format version
         wrote it).
 
@@ -300,20 +335,26 @@ class Checkpoint:
             config, weights, task record or EWC state this version cannot read.
         """
         if not isinstance(values, Mapping) or values.get("format") != CHECKPOINT_FORMAT:
-            held = (f"a dict of keys {sorted(map(str, values))[:8]}" if isinstance(values, Mapping)
-                    else f"a {type(values).__name__}")
+            held = (
+                f"a dict of keys {sorted(map(str, values))[:8]}"
+                if isinstance(values, Mapping)
+                else f"a {type(values).__name__}"
+            )
             raise CheckpointError(f"{source} is not {CHECKPOINT_EXPECTED}: it holds {held}")
         if values.get("version") != CHECKPOINT_VERSION:
-            raise CheckpointError(f"{source} is a GraspNet checkpoint of version {values.get('version')!r}; this code "
-                                  f"reads version {CHECKPOINT_VERSION}")
+            raise CheckpointError(
+                f"{source} is a GraspNet checkpoint of version {values.get('version')!r}; this code "
+                f"reads version {CHECKPOINT_VERSION}"
+            )
         missing = [k for k in ("model_config", "model_state", "history") if k not in values]
         if missing:
             raise CheckpointError(f"{source} is a truncated GraspNet checkpoint: it lacks {missing}")
         try:
             config = GraspNetConfig.from_dict(values["model_config"])
         except ConfigError as err:
-            raise CheckpointError(f"{source}: its model config does not fit this version's GraspNetConfig "
-                                  f"({err})") from None
+            raise CheckpointError(
+                f"{source}: its model config does not fit this version's GraspNetConfig ({err})"
+            ) from None
         try:
             state = _tensors("model_state", values["model_state"])
         except ValueError as err:
@@ -366,10 +407,18 @@ class Checkpoint:
         infinity, in stored order; empty for a sound checkpoint."""
         tensors = dict(self.model_state)
         if self.ewc is not None:
-            tensors.update({f"ewc.{part}.{name}": t for part in ("fisher", "anchor")
-                            for name, t in getattr(self.ewc, part).items()})
-        return [name for name, t in tensors.items()
-                if (t.is_floating_point() or t.is_complex()) and not bool(torch.isfinite(t).all())]
+            tensors.update(
+                {
+                    f"ewc.{part}.{name}": t
+                    for part in ("fisher", "anchor")
+                    for name, t in getattr(self.ewc, part).items()
+                }
+            )
+        return [
+            name
+            for name, t in tensors.items()
+            if (t.is_floating_point() or t.is_complex()) and not bool(torch.isfinite(t).all())
+        ]
 
 
 def save_checkpoint(
@@ -408,23 +457,33 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         with warnings.catch_warnings():  # torch's notes on pickle protocols: the error below says it all
             warnings.simplefilter("ignore")
             state = torch.load(path, map_location=map_location, weights_only=True)
-    except Exception:  # noqa: BLE001 - whatever torch.load cannot read as tensors and plain values is no checkpoint
+    except Exception:
         # torch's own message advises weights_only=False, an unsafe load of a file of unknown origin: not passed on
         kind = _non_torch_kind(path)
-        raise CheckpointError(f"{path} is not {CHECKPOINT_EXPECTED}: " + (
-            f"{kind}, not a torch file" if kind else "it is a pickle that torch's safe loader (weights_only=True) "
-            "refuses: it holds more than tensors and plain values (a whole pickled module?) or was not written by "
-            "torch.save; this code never unpickles such a file, which could run any code")) from None
+        raise CheckpointError(
+            f"{path} is not {CHECKPOINT_EXPECTED}: "
+            + (
+                f"{kind}, not a torch file"
+                if kind
+                else "it is a pickle that torch's safe loader (weights_only=True) "
+                "refuses: it holds more than tensors and plain values (a whole pickled module?) or was not written by "
+                "torch.save; this code never unpickles such a file, which could run any code"
+            )
+        ) from None
     if not isinstance(state, dict) or state.get("format") != CHECKPOINT_FORMAT:
-        held = f"a dict of keys {sorted(map(str, state))[:8]}" if isinstance(state, dict) else f"a {type(state).__name__}"
+        held = (
+            f"a dict of keys {sorted(map(str, state))[:8]}" if isinstance(state, dict) else f"a {type(state).__name__}"
+        )
         raise CheckpointError(f"{path} is not {CHECKPOINT_EXPECTED}: it is a torch file holding {held}")
     checkpoint = Checkpoint.from_dict(state, path)
     bad = checkpoint.non_finite_tensors()
     if bad:
         shown = ", ".join(bad[:5]) + (f" and {len(bad) - 5} more" if len(bad) > 5 else "")
-        raise NonFiniteWeightsError(f"{path} holds non-finite values (NaN or infinity) in {shown}: the training run "
-                                    "that wrote it diverged; use an earlier checkpoint of the run (tasks/NN_<task>.pt) "
-                                    "or train again (e.g. with a lower train.lr)")
+        raise NonFiniteWeightsError(
+            f"{path} holds non-finite values (NaN or infinity) in {shown}: the training run "
+            "that wrote it diverged; use an earlier checkpoint of the run (tasks/NN_<task>.pt) "
+            "or train again (e.g. with a lower train.lr)"
+        )
     return checkpoint
 
 
@@ -463,8 +522,11 @@ def check_state_dict(module: nn.Module, state: Mapping[str, torch.Tensor], what:
     own = module.state_dict()
     missing = sorted(set(own) - set(state))
     unexpected = sorted(set(state) - set(own))
-    shapes = [f"{k}: checkpoint {tuple(state[k].shape)} vs {what} {tuple(own[k].shape)}"
-              for k in own if k in state and tuple(state[k].shape) != tuple(own[k].shape)]
+    shapes = [
+        f"{k}: checkpoint {tuple(state[k].shape)} vs {what} {tuple(own[k].shape)}"
+        for k in own
+        if k in state and tuple(state[k].shape) != tuple(own[k].shape)
+    ]
     if missing or unexpected or shapes:
         parts = []
         if missing:
@@ -482,8 +544,9 @@ def load_weights(module: nn.Module, state: Mapping[str, torch.Tensor], what: str
     module.load_state_dict(state)
 
 
-def _model_parts(source: str | Path | Checkpoint | Mapping[str, Any],
-                 map_location: str | torch.device) -> tuple[GraspNetConfig, Mapping[str, torch.Tensor]]:
+def _model_parts(
+    source: str | Path | Checkpoint | Mapping[str, Any], map_location: str | torch.device
+) -> tuple[GraspNetConfig, Mapping[str, torch.Tensor]]:
     if isinstance(source, Checkpoint):
         return source.model_config, source.model_state
     if isinstance(source, Mapping):
@@ -492,8 +555,9 @@ def _model_parts(source: str | Path | Checkpoint | Mapping[str, Any],
     return checkpoint.model_config, checkpoint.model_state
 
 
-def load_model(source: str | Path | Checkpoint | Mapping[str, Any],
-               map_location: str | torch.device = "cpu") -> GraspNet:
+def load_model(
+    source: str | Path | Checkpoint | Mapping[str, Any], map_location: str | torch.device = "cpu"
+) -> GraspNet:
     """The network of a checkpoint, with its weights (in training mode, as a new module is).
 
     :param source: a checkpoint file, a :class:`Checkpoint`, or a mapping with ``model_config`` (a
@@ -508,8 +572,9 @@ def load_model(source: str | Path | Checkpoint | Mapping[str, Any],
     return model
 
 
-def load_backbone(source: str | Path | Checkpoint | Mapping[str, Any],
-                  map_location: str | torch.device = "cpu") -> Backbone:
+def load_backbone(
+    source: str | Path | Checkpoint | Mapping[str, Any], map_location: str | torch.device = "cpu"
+) -> Backbone:
     """Only the CNN (the Grasping Features extractor) of a checkpoint, e.g. for an SB3 features extractor.
 
     :param source: as for :func:`load_model`.
@@ -519,5 +584,5 @@ def load_backbone(source: str | Path | Checkpoint | Mapping[str, Any],
     config, state = _model_parts(source, map_location)
     backbone = Backbone(config)
     prefix = "backbone."
-    load_weights(backbone, {k[len(prefix):]: v for k, v in state.items() if k.startswith(prefix)}, "backbone")
+    load_weights(backbone, {k[len(prefix) :]: v for k, v in state.items() if k.startswith(prefix)}, "backbone")
     return backbone

@@ -9,18 +9,18 @@ from __future__ import annotations
 
 import math
 from collections import defaultdict
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import cv2
 import numpy as np
 import torch
 from torch.utils.data import DataLoader, Dataset
 
-from learners.model.loss import GridTargets, build_targets, stack_targets
 from grasp_env.conventions import wrap_angle
 from grasp_env.validate import check_float
+from learners.model.loss import GridTargets, build_targets, stack_targets
 from learners.model.network import GraspNetConfig, preprocess_rgbd
 
 
@@ -67,8 +67,14 @@ class _StoreFile:
     def sample(self, index: int) -> SceneSample:
         record = self.dataset.scene(index)
         pixels, thetas, successes = self.trials[index]
-        return SceneSample(rgb=record.rgb, depth=record.depth, pixels=pixels, thetas=thetas,
-                           successes=np.asarray(successes, dtype=bool), object_name=record.object_name)
+        return SceneSample(
+            rgb=record.rgb,
+            depth=record.depth,
+            pixels=pixels,
+            thetas=thetas,
+            successes=np.asarray(successes, dtype=bool),
+            object_name=record.object_name,
+        )
 
 
 def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None = None) -> list[StoreScene]:
@@ -82,9 +88,14 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
     available = {name for names in stored.values() for name in names}
     if objects is not None:
         from grasp_env.objects.resolve import stored_object_names  # loads pybullet: only when needed
+
         objects = stored_object_names(objects, available)
-    scenes = [StoreScene(path, i, name) for path, names in stored.items() for i, name in enumerate(names)
-              if objects is None or name in objects]
+    scenes = [
+        StoreScene(path, i, name)
+        for path, names in stored.items()
+        for i, name in enumerate(names)
+        if objects is None or name in objects
+    ]
     if objects is not None:
         absent = sorted(set(objects) - available)
         if absent:
@@ -94,9 +105,7 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
     return scenes
 
 
-def split_by_scene(
-    scenes: Sequence[SceneRef], val_fraction: float, seed: int
-) -> tuple[list[SceneRef], list[SceneRef]]:
+def split_by_scene(scenes: Sequence[SceneRef], val_fraction: float, seed: int) -> tuple[list[SceneRef], list[SceneRef]]:
     """Split scenes (never trials) into train and validation, per object: ``round(val_fraction * n)``
     scenes of each object (at least one when ``val_fraction > 0`` and the object has two or more)."""
     check_float("val_fraction", val_fraction, 0, 1, exclusive_maximum=True)
@@ -163,8 +172,11 @@ def rotate_about_centre(
     channels = image.permute(1, 2, 0).contiguous().numpy()
     warped = cv2.warpAffine(channels, matrix, (width, height), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     warped = warped.reshape(height, width, -1)
-    return (torch.from_numpy(np.ascontiguousarray(warped.transpose(2, 0, 1))),
-            pixels, wrap_angle(np.asarray(thetas, dtype=np.float64) + angle))
+    return (
+        torch.from_numpy(np.ascontiguousarray(warped.transpose(2, 0, 1))),
+        pixels,
+        wrap_angle(np.asarray(thetas, dtype=np.float64) + angle),
+    )
 
 
 AUGMENTATIONS = ("none", "rotations", "dihedral", "any_angle")
@@ -194,8 +206,9 @@ class GraspSceneDataset(Dataset):
     :param seed: seed of the augmentation's random generator.
     """
 
-    def __init__(self, scenes: Sequence[SceneRef], config: GraspNetConfig, augment: bool | str = False,
-                 seed: int = 0) -> None:
+    def __init__(
+        self, scenes: Sequence[SceneRef], config: GraspNetConfig, augment: bool | str = False, seed: int = 0
+    ) -> None:
         self.augmentation = augmentation_name(augment)
         if self.augmentation != "none" and config.image_size[0] != config.image_size[1]:
             raise ValueError(f"augmentation needs square images, the model expects {config.image_size}")
@@ -223,7 +236,9 @@ class GraspSceneDataset(Dataset):
         if self.augmentation == "any_angle":
             if self.rng.integers(2):
                 image, pixels, thetas = mirror(image, pixels, thetas)
-            image, pixels, thetas = rotate_about_centre(image, pixels, thetas, float(self.rng.uniform(-math.pi, math.pi)))
+            image, pixels, thetas = rotate_about_centre(
+                image, pixels, thetas, float(self.rng.uniform(-math.pi, math.pi))
+            )
             height, width = self.config.image_size
             inside = (pixels[:, 0] >= 0) & (pixels[:, 0] <= width) & (pixels[:, 1] >= 0) & (pixels[:, 1] <= height)
             return image, self._targets(pixels[inside], thetas[inside], successes[inside])
@@ -237,21 +252,22 @@ class GraspSceneDataset(Dataset):
         return image, self._targets(pixels, thetas, successes)
 
     def _targets(self, pixels: np.ndarray, thetas: np.ndarray, successes: np.ndarray) -> GridTargets:
-        return build_targets(pixels, thetas, successes, self.config.image_size, self.config.grid_size,
-                             self.config.angle_bins)
+        return build_targets(
+            pixels, thetas, successes, self.config.image_size, self.config.grid_size, self.config.angle_bins
+        )
 
     @property
     def augment(self) -> bool:
         """Whether training items are augmented."""
         return self.augmentation != "none"
 
-    def without_augmentation(self) -> "GraspSceneDataset":
+    def without_augmentation(self) -> GraspSceneDataset:
         """The same scenes, never augmented, sharing this dataset's decoded cache."""
         plain = GraspSceneDataset(self.scenes, self.config, augment=False)
         plain._cache = self._cache
         return plain
 
-    def preload(self) -> "GraspSceneDataset":
+    def preload(self) -> GraspSceneDataset:
         """Decode every scene now (one pass over the files) and close them."""
         for i in range(len(self)):
             self._load(i)
@@ -270,8 +286,10 @@ class GraspSceneDataset(Dataset):
             sample = ref if isinstance(ref, SceneSample) else self._store(ref.path).sample(ref.index)
             where = f"scene {ref.index} of {ref.path}" if isinstance(ref, StoreScene) else f"scene {i}"
             if tuple(sample.depth.shape) != self.config.image_size:
-                raise ValueError(f"{where} has image size {tuple(sample.depth.shape)}, the model expects "
-                                 f"{self.config.image_size} (set model.image_size)")
+                raise ValueError(
+                    f"{where} has image size {tuple(sample.depth.shape)}, the model expects "
+                    f"{self.config.image_size} (set model.image_size)"
+                )
             image = preprocess_rgbd(sample.rgb, sample.depth, self.config.depth_scale)[0]
             pixels = np.asarray(sample.pixels, dtype=np.float64).reshape(-1, 2)
             thetas = np.asarray(sample.thetas, dtype=np.float64).reshape(-1)
@@ -300,8 +318,9 @@ def make_loader(dataset: GraspSceneDataset, batch_size: int, shuffle: bool, seed
     if batch_size < 1:
         raise ValueError(f"batch_size must be >= 1, got {batch_size}")
     generator = torch.Generator().manual_seed(seed)
-    return DataLoader(dataset, batch_size=batch_size, shuffle=shuffle, collate_fn=collate_scenes,
-                      generator=generator, num_workers=0)
+    return DataLoader(
+        dataset, batch_size=batch_size, shuffle=shuffle, collate_fn=collate_scenes, generator=generator, num_workers=0
+    )
 
 
 def load_task_data(
@@ -314,5 +333,7 @@ def load_task_data(
 ) -> tuple[GraspSceneDataset, GraspSceneDataset]:
     """Train and validation datasets (split by scene, per object) of ``objects`` in the store files."""
     train, val = split_by_scene(scenes_in_store(paths, objects), val_fraction, seed)
-    return (GraspSceneDataset(train, config, augment=augment, seed=seed).preload(),
-            GraspSceneDataset(val, config, augment=False).preload())
+    return (
+        GraspSceneDataset(train, config, augment=augment, seed=seed).preload(),
+        GraspSceneDataset(val, config, augment=False).preload(),
+    )

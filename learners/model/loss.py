@@ -8,8 +8,9 @@ over cells and averaged over images. The formulas and why cell means suffice: do
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, Sequence
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -36,7 +37,7 @@ class GridTargets(NamedTuple):
     bin_success: torch.Tensor  # (..., S, S, B) float32 successful trials per cell and angle bin (B = 0: none)
     bin_failure: torch.Tensor  # (..., S, S, B) float32 failed trials per cell and angle bin
 
-    def to(self, device: torch.device | str) -> "GridTargets":
+    def to(self, device: torch.device | str) -> GridTargets:
         """All fields on ``device``."""
         return GridTargets(*(t.to(device) for t in self))
 
@@ -73,7 +74,7 @@ def build_targets(
         return np.divide(sums, n_success, out=np.zeros(s * s), where=n_success > 0)
 
     canonical = canonical_theta(thetas)
-    grid = lambda a: torch.as_tensor(a.reshape(s, s), dtype=torch.float32)  # noqa: E731
+    grid = lambda a: torch.as_tensor(a.reshape(s, s), dtype=torch.float32)
 
     def per_bin(w: np.ndarray) -> torch.Tensor:
         if not angle_bins:
@@ -81,14 +82,16 @@ def build_targets(
         slot = cell * angle_bins + angle_bin_of(thetas, angle_bins)
         counts = np.bincount(slot, weights=w, minlength=s * s * angle_bins)
         return torch.as_tensor(counts.reshape(s, s, angle_bins), dtype=torch.float32)
+
     return GridTargets(
         confidence=grid(np.divide(n_success, n_trials, out=np.zeros(s * s), where=n_trials > 0)),
         labelled=grid((n_trials > 0).astype(np.float64)),
         has_success=grid((n_success > 0).astype(np.float64)),
         xy=torch.stack([grid(mean_of_successes(rel[:, 0])), grid(mean_of_successes(rel[:, 1]))], dim=-1),
         theta=grid(mean_of_successes(canonical)),
-        theta_vec=torch.stack([grid(mean_of_successes(np.cos(2 * thetas))),
-                               grid(mean_of_successes(np.sin(2 * thetas)))], dim=-1),
+        theta_vec=torch.stack(
+            [grid(mean_of_successes(np.cos(2 * thetas))), grid(mean_of_successes(np.sin(2 * thetas)))], dim=-1
+        ),
         n_success=grid(n_success),
         n_failure=grid(n_trials - n_success),
         bin_success=per_bin(ok),
@@ -147,8 +150,12 @@ def grasp_loss(
     """
     check_choice("theta_encoding", theta_encoding, THETA_ENCODINGS)
     expected_k = 2 + angle_bins if angle_bins else 4 if theta_encoding == "direct" else 5
-    if grid.ndim != 4 or grid.shape[-1] != expected_k or grid.shape[:3] != targets.confidence.shape \
-            or targets.bin_success.shape[-1] != angle_bins:
+    if (
+        grid.ndim != 4
+        or grid.shape[-1] != expected_k
+        or grid.shape[:3] != targets.confidence.shape
+        or targets.bin_success.shape[-1] != angle_bins
+    ):
         raise ValueError(
             f"grid shape {tuple(grid.shape)} does not fit targets {tuple(targets.confidence.shape)} "
             f"(with {targets.bin_success.shape[-1]} angle bins) with {expected_k} outputs per cell "
@@ -157,9 +164,11 @@ def grasp_loss(
     positive = targets.has_success
     position = (positive * (grid[..., :2] - targets.xy).square().sum(-1)).sum((1, 2))
     if angle_bins:
-        terms = {"position": weights.lambda_position * position.mean(),
-                 "orientation": torch.zeros((), dtype=grid.dtype, device=grid.device),
-                 "confidence": weights.lambda_confidence * binned_confidence_loss(grid[..., 2:], targets, weights).mean()}
+        terms = {
+            "position": weights.lambda_position * position.mean(),
+            "orientation": torch.zeros((), dtype=grid.dtype, device=grid.device),
+            "confidence": weights.lambda_confidence * binned_confidence_loss(grid[..., 2:], targets, weights).mean(),
+        }
         terms["task"] = terms["position"] + terms["confidence"]
         return terms
     if theta_encoding == "direct":

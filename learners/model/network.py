@@ -10,8 +10,9 @@ and the settings' reasons: docs/design/network.md.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -96,19 +97,28 @@ class GraspNetConfig:
             )
         check_choice("head", self.head, HEADS)
         if self.conv_width < 1 or any(d < 1 for d in self.conv_dilations):
-            raise ValueError(f"conv_width and conv_dilations must be positive, got {self.conv_width}, "
-                             f"{self.conv_dilations}")
+            raise ValueError(
+                f"conv_width and conv_dilations must be positive, got {self.conv_width}, {self.conv_dilations}"
+            )
         if self.head == "conv" and self.feature_size != (self.grid_size, self.grid_size):
-            raise ValueError(f"the conv head predicts one cell per feature-map position: grid_size {self.grid_size} "
-                             f"must equal the feature map {self.feature_size} of {len(self.channels)} stride-2 blocks "
-                             f"on {self.image_size} images")
+            raise ValueError(
+                f"the conv head predicts one cell per feature-map position: grid_size {self.grid_size} "
+                f"must equal the feature map {self.feature_size} of {len(self.channels)} stride-2 blocks "
+                f"on {self.image_size} images"
+            )
         if not is_int(self.angle_bins) or self.angle_bins < 0 or self.angle_bins % 2:
-            raise ValueError(message("angle_bins", "0 or an even int >= 2 (a quarter turn shifts the bins by "
-                                     "angle_bins / 2)", self.angle_bins))
+            raise ValueError(
+                message(
+                    "angle_bins",
+                    "0 or an even int >= 2 (a quarter turn shifts the bins by angle_bins / 2)",
+                    self.angle_bins,
+                )
+            )
         check_int("angle_harmonics", self.angle_harmonics, 0)
         if self.angle_harmonics and not self.angle_bins:
-            raise ValueError(message("angle_harmonics", "0 without angle_bins (harmonics of the angle bins)",
-                                     self.angle_harmonics))
+            raise ValueError(
+                message("angle_harmonics", "0 without angle_bins (harmonics of the angle bins)", self.angle_harmonics)
+            )
 
     @property
     def feature_size(self) -> tuple[int, int]:
@@ -157,7 +167,7 @@ class GraspNetConfig:
         return {k: list(v) if isinstance(v, tuple) else v for k, v in out.items()}
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> "GraspNetConfig":
+    def from_dict(cls, values: Mapping[str, Any]) -> GraspNetConfig:
         """Build from a dict (a config's ``model`` section, a checkpoint's ``model_config``) with
         :func:`grasp_env.config.build`: unknown keys and mistyped values are refused."""
         return build(cls, values, "model")
@@ -224,9 +234,7 @@ def pixel_to_cell(
     u, v = pixels[:, 0], pixels[:, 1]
     outside = ~((u >= 0) & (u <= width) & (v >= 0) & (v <= height))
     if outside.any():
-        raise ValueError(
-            f"pixels {pixels[outside][:3].tolist()} lie outside the image [0, {width}] x [0, {height}]"
-        )
+        raise ValueError(f"pixels {pixels[outside][:3].tolist()} lie outside the image [0, {width}] x [0, {height}]")
     gu, gv = u * grid_size / width, v * grid_size / height
     col = np.minimum(np.floor(gu), grid_size - 1).astype(np.int64)
     row = np.minimum(np.floor(gv), grid_size - 1).astype(np.int64)
@@ -298,8 +306,11 @@ class ConvHead(nn.Module):
         layers: list[nn.Module] = []
         previous = feature_shape[0]
         for dilation in config.conv_dilations:
-            layers += [nn.Conv2d(previous, config.conv_width, 3, padding=dilation, dilation=dilation, bias=False),
-                       nn.BatchNorm2d(config.conv_width), nn.ReLU(inplace=True)]
+            layers += [
+                nn.Conv2d(previous, config.conv_width, 3, padding=dilation, dilation=dilation, bias=False),
+                nn.BatchNorm2d(config.conv_width),
+                nn.ReLU(inplace=True),
+            ]
             previous = config.conv_width
         layers.append(nn.Conv2d(previous, config.head_outputs, 1))
         self.layers = nn.Sequential(*layers)
@@ -348,8 +359,9 @@ class GraspNet(nn.Module):
         head = FCCHead if self.config.head == "fcc" else ConvHead
         self.head = head(self.config, self.backbone.output_shape)
         if self.config.angle_harmonics:
-            self.register_buffer("harmonic_basis", torch.as_tensor(self.config.harmonic_basis(), dtype=torch.float32),
-                                 persistent=False)
+            self.register_buffer(
+                "harmonic_basis", torch.as_tensor(self.config.harmonic_basis(), dtype=torch.float32), persistent=False
+            )
 
     def features(self, images: torch.Tensor) -> torch.Tensor:
         """The Grasping Features ``(N, C, h, w)`` of normalised images ``(N, 4, H, W)``."""
@@ -393,16 +405,27 @@ class GraspNet(nn.Module):
             self.train(was_training)
         return decode_grid(grid, self.config)
 
-    def propose(self, images: torch.Tensor, top_k: int | None = None, symmetries: bool = False,
-                min_distance_px: float = 0.0, min_angle: float = math.inf) -> list[list[GraspProposal]]:
+    def propose(
+        self,
+        images: torch.Tensor,
+        top_k: int | None = None,
+        symmetries: bool = False,
+        min_distance_px: float = 0.0,
+        min_angle: float = math.inf,
+    ) -> list[list[GraspProposal]]:
         """Per image, all candidate grasps (or the ``top_k`` best) sorted by decreasing confidence; see
         :meth:`predict` for ``symmetries`` and :func:`prediction_to_proposals` for ``min_distance_px`` and
         ``min_angle``."""
         return prediction_to_proposals(self.predict(images, symmetries), top_k, min_distance_px, min_angle)
 
     def propose_rgbd(
-        self, rgb: np.ndarray, depth: np.ndarray, top_k: int | None = None, symmetries: bool = False,
-        min_distance_px: float = 0.0, min_angle: float = math.inf,
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        top_k: int | None = None,
+        symmetries: bool = False,
+        min_distance_px: float = 0.0,
+        min_angle: float = math.inf,
     ) -> list[list[GraspProposal]]:
         """:meth:`propose` from uint8 RGB and metric depth (one image or a batch)."""
         return self.propose(self.preprocess(rgb, depth), top_k, symmetries, min_distance_px, min_angle)
@@ -428,8 +451,9 @@ def decode_grid(grid: torch.Tensor, config: GraspNetConfig) -> GridPrediction:
     if config.angle_bins:
         b = config.angle_bins
         theta = torch.as_tensor(config.bin_centres(), dtype=grid.dtype, device=grid.device).expand(n, s, s, b)
-        return GridPrediction(u=u[..., None].expand(n, s, s, b), v=v[..., None].expand(n, s, s, b), theta=theta,
-                              confidence=grid[..., 2:])
+        return GridPrediction(
+            u=u[..., None].expand(n, s, s, b), v=v[..., None].expand(n, s, s, b), theta=theta, confidence=grid[..., 2:]
+        )
     if config.theta_encoding == "direct":
         theta = wrap_angle(grid[..., 2])
     else:
@@ -437,8 +461,9 @@ def decode_grid(grid: torch.Tensor, config: GraspNetConfig) -> GridPrediction:
     return GridPrediction(u=u.expand(n, s, s), v=v.expand(n, s, s), theta=theta, confidence=grid[..., -1])
 
 
-def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None, min_distance_px: float = 0.0,
-                            min_angle: float = math.inf) -> list[list[GraspProposal]]:
+def prediction_to_proposals(
+    prediction: GridPrediction, top_k: int | None = None, min_distance_px: float = 0.0, min_angle: float = math.inf
+) -> list[list[GraspProposal]]:
     """Per image, the candidates (cells, or cells and angle bins) as :class:`GraspProposal` sorted by decreasing
     confidence. With ``min_distance_px > 0`` a candidate is left out when a better one already listed lies closer
     than that (in pixels) and, if ``min_angle`` (radians) is given, also turns the jaws by less than that: the
@@ -449,25 +474,42 @@ def prediction_to_proposals(prediction: GridPrediction, top_k: int | None = None
         raise ValueError(f"min_distance_px must be >= 0 and min_angle > 0, got {min_distance_px} and {min_angle}")
     n, s = prediction.confidence.shape[:2]
     bins = prediction.confidence.shape[3] if prediction.confidence.ndim == 4 else 0
-    fields = [t.detach().cpu().reshape(n, -1).numpy() for t in
-              (prediction.u, prediction.v, prediction.theta, prediction.confidence)]
+    fields = [
+        t.detach().cpu().reshape(n, -1).numpy()
+        for t in (prediction.u, prediction.v, prediction.theta, prediction.confidence)
+    ]
     per_cell = max(bins, 1)
     proposals = []
     for i in range(n):
         order = np.argsort(-fields[3][i], kind="stable")
         if min_distance_px > 0:
             order = _distinct_grasps(order, fields[0][i], fields[1][i], fields[2][i], min_distance_px, min_angle, top_k)
-        proposals.append([
-            GraspProposal(u=float(fields[0][i, j]), v=float(fields[1][i, j]), theta=float(fields[2][i, j]),
-                          confidence=float(fields[3][i, j]), row=int(j // per_cell // s), col=int(j // per_cell % s),
-                          angle_bin=int(j % per_cell) if bins else -1)
-            for j in order[:top_k]
-        ])
+        proposals.append(
+            [
+                GraspProposal(
+                    u=float(fields[0][i, j]),
+                    v=float(fields[1][i, j]),
+                    theta=float(fields[2][i, j]),
+                    confidence=float(fields[3][i, j]),
+                    row=int(j // per_cell // s),
+                    col=int(j // per_cell % s),
+                    angle_bin=int(j % per_cell) if bins else -1,
+                )
+                for j in order[:top_k]
+            ]
+        )
     return proposals
 
 
-def _distinct_grasps(order: np.ndarray, u: np.ndarray, v: np.ndarray, theta: np.ndarray, min_distance: float,
-                     min_angle: float, top_k: int | None) -> np.ndarray:
+def _distinct_grasps(
+    order: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    theta: np.ndarray,
+    min_distance: float,
+    min_angle: float,
+    top_k: int | None,
+) -> np.ndarray:
     """The candidates of ``order`` (best first) that are no near copy (closer than ``min_distance`` pixels and
     turned by less than ``min_angle``) of one kept before them, up to ``top_k`` of them."""
     pixels = np.stack([u, v], axis=-1)
@@ -488,8 +530,10 @@ def dihedral_prediction(predict: Any, images: torch.Tensor, config: GraspNetConf
     angles (as ``cos 2theta, sin 2theta``; the bins' angles are their centres)."""
     height, width = config.image_size
     if height != width or config.grid_size * (height // config.grid_size) != height:
-        raise ValueError(f"the symmetries need a square image that the grid divides, got {config.image_size} "
-                         f"and a {config.grid_size} x {config.grid_size} grid")
+        raise ValueError(
+            f"the symmetries need a square image that the grid divides, got {config.image_size} "
+            f"and a {config.grid_size} x {config.grid_size} grid"
+        )
     bins = config.angle_bins
     total: dict[str, torch.Tensor] = {}
     for flip in (False, True):
@@ -521,8 +565,9 @@ def dihedral_prediction(predict: Any, images: torch.Tensor, config: GraspNetConf
 def proposals_to_actions(proposals: Sequence[GraspProposal], image_size: tuple[int, int]) -> np.ndarray:
     """Normalised env actions ``(k, 3)`` float32 ``[2u/W - 1, 2v/H - 1, theta/pi]`` in the given order."""
     height, width = image_size
-    actions = np.array([[2 * p.u / width - 1, 2 * p.v / height - 1, p.theta / math.pi] for p in proposals],
-                       dtype=np.float32).reshape(-1, 3)
+    actions = np.array(
+        [[2 * p.u / width - 1, 2 * p.v / height - 1, p.theta / math.pi] for p in proposals], dtype=np.float32
+    ).reshape(-1, 3)
     if actions.size and (np.abs(actions) > 1.0 + 1e-6).any():
         raise ValueError(f"proposals fall outside the image {width} x {height}: {actions[np.abs(actions).max(1) > 1]}")
     return actions

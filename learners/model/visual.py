@@ -9,9 +9,10 @@ Details: docs/design/network.md.
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -34,8 +35,10 @@ class VisualTrainConfig:
 
     def __post_init__(self) -> None:
         if self.epochs < 0 or self.batch_size < 1 or not self.lr > 0 or self.segmentation_weight < 0:
-            raise ValueError(f"bad visual training config {self}: epochs >= 0, batch_size >= 1, lr > 0 and "
-                             "segmentation_weight >= 0 expected")
+            raise ValueError(
+                f"bad visual training config {self}: epochs >= 0, batch_size >= 1, lr > 0 and "
+                "segmentation_weight >= 0 expected"
+            )
 
 
 class RecognitionNet(nn.Module):
@@ -81,8 +84,10 @@ def load_recognition_data(scenes: Iterable[tuple[str | Path, int]], config: Gras
             for row in rows:
                 record = dataset.scene(row)
                 if tuple(record.depth.shape) != config.image_size:
-                    raise ValueError(f"scene {row} of {path} has image size {record.depth.shape}, the network expects "
-                                     f"{config.image_size}")
+                    raise ValueError(
+                        f"scene {row} of {path} has image size {record.depth.shape}, the network expects "
+                        f"{config.image_size}"
+                    )
                 images.append(preprocess_rgbd(record.rgb, record.depth, config.depth_scale)[0])
                 names.append(record.object_name)
                 masks.append(torch.from_numpy(record.mask.astype(np.float32)))
@@ -93,8 +98,9 @@ def load_recognition_data(scenes: Iterable[tuple[str | Path, int]], config: Gras
     return RecognitionData(torch.stack(images), labels, torch.stack(masks), classes)
 
 
-def train_recognition(data: RecognitionData, config: GraspNetConfig, train: VisualTrainConfig,
-                      progress: bool = False) -> tuple[RecognitionNet, list[dict[str, Any]]]:
+def train_recognition(
+    data: RecognitionData, config: GraspNetConfig, train: VisualTrainConfig, progress: bool = False
+) -> tuple[RecognitionNet, list[dict[str, Any]]]:
     """Train a :class:`RecognitionNet` on ``data``; returns it (eval mode) and one record per epoch
     (losses, classification accuracy, mask IoU at logit 0, on the training images)."""
     torch.manual_seed(train.seed)
@@ -125,10 +131,16 @@ def train_recognition(data: RecognitionData, config: GraspNetConfig, train: Visu
                 sums["correct"] += float((logits.argmax(1) == data.labels[batch]).sum())
                 sums["intersection"] += float((predicted & truth).sum())
                 sums["union"] += float((predicted | truth).sum())
-        history.append({"epoch": epoch, "classification_loss": sums["classification"] / n,
-                        "segmentation_loss": sums["segmentation"] / n, "accuracy": sums["correct"] / n,
-                        "mask_iou": sums["intersection"] / max(sums["union"], 1.0),
-                        "seconds": time.perf_counter() - start})
+        history.append(
+            {
+                "epoch": epoch,
+                "classification_loss": sums["classification"] / n,
+                "segmentation_loss": sums["segmentation"] / n,
+                "accuracy": sums["correct"] / n,
+                "mask_iou": sums["intersection"] / max(sums["union"], 1.0),
+                "seconds": time.perf_counter() - start,
+            }
+        )
         if progress:
             print(f"visual epoch {epoch}: {history[-1]}")
     net.eval()
@@ -147,5 +159,9 @@ def graspnet_with_backbone(config: GraspNetConfig, backbone: Backbone | None, se
 
 def describe(train: VisualTrainConfig, classes: Sequence[str], history: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """A JSON-able summary of a recognition training."""
-    return {"config": asdict(train), "classes": list(classes), "history": list(history),
-            "final": dict(history[-1]) if history else {}}
+    return {
+        "config": asdict(train),
+        "classes": list(classes),
+        "history": list(history),
+        "final": dict(history[-1]) if history else {},
+    }

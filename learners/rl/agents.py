@@ -1,5 +1,5 @@
-"""Stable-Baselines3 agents on GraspTuple-v0: training with a budget in grasp trials, the Grasping-Features
-extractor, the closed-loop evaluation callback and the memory of replay buffers on images.
+"""Stable-Baselines3 agents on GraspTuple-v0: training within a budget of grasp trials and the memory of replay
+buffers on images (the features extractor: :mod:`learners.rl.features`; evaluation: :mod:`learners.rl.evaluation`).
 
 One grasp trial is one env step and one episode, so a trial budget is a step budget: :func:`train_agent` trains
 whole update cycles within it. :func:`build_agent` refuses a replay buffer (:func:`replay_buffer_bytes`) above
@@ -10,13 +10,13 @@ The arithmetic and the defaults' reasons: docs/design/rl_memory.md.
 from __future__ import annotations
 
 import copy
-import csv
 import importlib
 import json
 import time
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -29,18 +29,19 @@ from stable_baselines3.common.logger import configure
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
-from torch import nn
 
-from grasp_env.conventions import DEPTH_MAX, DEPTH_MIN, QUALIFIED_ENV_ID
+from grasp_env.conventions import QUALIFIED_ENV_ID
 from grasp_env.errors import UserError
 from grasp_env.outputs import claim_run_dir
 from grasp_env.validate import check_choice
-from learners.evaluation.closed_loop import (MAX_PROPOSALS, HeldOutScene, TrialRunner, check_disjoint,
-                               make_heldout_scenes, mean_success_at, per_object_scores, policy_actions, policy_rng)
-from learners.model.checkpoint import load_backbone, load_checkpoint
-from learners.model.network import preprocess_rgbd
+from learners.evaluation.closed_loop import (
+    TrialRunner,
+    check_disjoint,
+    make_heldout_scenes,
+)
+from learners.rl.evaluation import BudgetEvaluationCallback, trials_per_cycle
+from learners.rl.features import checkpoint_image_size, grasping_policy_kwargs
 from learners.training.checks import remove_outputs
 
 #: ``gymnasium.make_vec(..., vector_kwargs=SAME_STEP_VECTOR_KWARGS)``: every vector step is a grasp trial.
@@ -92,13 +93,17 @@ def _unusable_contrib_reason(name: str) -> str:
     """Why the sb3-contrib algorithm ``name`` (one of CONTRIB_CANDIDATES) cannot be used here."""
     contrib = _contrib_module()
     if contrib is None:
-        return f"algorithm {name!r} needs sb3-contrib, which is not installed (pip install sb3-contrib, or the rl extra)"
+        return (
+            f"algorithm {name!r} needs sb3-contrib, which is not installed (pip install sb3-contrib, or the rl extra)"
+        )
     cls = getattr(contrib, name, None)
     if cls is None:
         return f"the installed sb3-contrib {getattr(contrib, '__version__', '')} has no algorithm {name!r}"
     policies = ", ".join(getattr(cls, "policy_aliases", {})) or "none"
-    return (f"algorithm {name!r} of sb3-contrib has no CnnPolicy (its policies: {policies}), so it cannot learn from "
-            "GraspTuple-v0's RGBD images")
+    return (
+        f"algorithm {name!r} of sb3-contrib has no CnnPolicy (its policies: {policies}), so it cannot learn from "
+        "GraspTuple-v0's RGBD images"
+    )
 
 
 def available_algorithms() -> list[str]:
@@ -123,105 +128,13 @@ def algorithm_class(name: str) -> type[BaseAlgorithm]:
 
 
 # --------------------------------------------------------------------------------------------
-# Grasping Features as an SB3 features extractor
-# --------------------------------------------------------------------------------------------
-
-
-class GraspFeaturesExtractor(BaseFeaturesExtractor):
-    """The learner's CNN (the Grasping Features) from a GraspNet checkpoint, followed by a trainable
-    ``Linear(features, features_dim) + ReLU``.
-
-    Input: SB3's channel-first image batch ``(N, 4, H, W)`` holding the env's raw uint8 values as floats, so the
-    policy needs ``normalize_images=False`` (:func:`grasping_policy_kwargs` sets it; a normalised input is
-    refused). The uint8 depth channel is decoded to metres with the env's encoding and the image goes through
-    the learner's own :func:`learners.model.network.preprocess_rgbd`, so the CNN sees exactly what it was trained on.
-
-    :param observation_space: ``Box(0, 255, (4, H, W), uint8)``, ``(H, W)`` the checkpoint's image size.
-    :param checkpoint: a GraspNet checkpoint (path or loaded dict).
-    :param fine_tune: False (default): the CNN is frozen, weights and BatchNorm statistics; True: trained by RL.
-    :param features_dim: width of the trainable projection.
-    """
-
-    def __init__(self, observation_space: spaces.Box, checkpoint: str | Path | Mapping[str, Any],
-                 fine_tune: bool = False, features_dim: int = 256) -> None:
-        backbone = load_backbone(checkpoint)
-        expected = (4, *backbone.config.image_size)
-        if not isinstance(observation_space, spaces.Box) or observation_space.dtype != np.uint8 \
-                or tuple(observation_space.shape) != expected:
-            raise ValueError(f"GraspFeaturesExtractor needs Box(0, 255, {expected}, uint8) observations (channel-"
-                             f"first, the checkpoint's image size {backbone.config.image_size}), "
-                             f"got {observation_space}")
-        if features_dim < 1:
-            raise ValueError(f"features_dim must be >= 1, got {features_dim}")
-        super().__init__(observation_space, features_dim)
-        self.backbone = backbone
-        self.fine_tune = bool(fine_tune)
-        self.depth_scale = backbone.config.depth_scale
-        for parameter in self.backbone.parameters():
-            parameter.requires_grad_(self.fine_tune)
-        self.projection = nn.Sequential(nn.Flatten(), nn.Linear(int(np.prod(backbone.output_shape)), features_dim),
-                                        nn.ReLU())
-        self.train(self.training)
-
-    def apply(self, fn: Callable[[nn.Module], None]) -> "GraspFeaturesExtractor":
-        """As ``nn.Module.apply`` but without the CNN: its weights come from the checkpoint, so initialisers
-        applied to the extractor (SB3's orthogonal init of on-policy policies) must not overwrite them."""
-        self.projection.apply(fn)
-        fn(self)
-        return self
-
-    def train(self, mode: bool = True) -> "GraspFeaturesExtractor":
-        """As ``nn.Module.train``; a frozen CNN stays in eval mode (its BatchNorm statistics never move)."""
-        super().train(mode)
-        if not self.fine_tune:
-            self.backbone.eval()
-        return self
-
-    def network_input(self, observations: torch.Tensor) -> torch.Tensor:
-        """SB3's ``(N, 4, H, W)`` float batch of raw uint8 values -> the CNN's normalised input."""
-        if observations.ndim != 4 or observations.shape[1] != 4:
-            raise ValueError(f"observations must have shape (N, 4, H, W), got {tuple(observations.shape)}")
-        if bool((observations != torch.round(observations)).any()) or bool((observations > 255).any()) \
-                or bool((observations < 0).any()):
-            raise ValueError("GraspFeaturesExtractor needs the raw uint8 values (0..255): build the policy with "
-                             "normalize_images=False (see grasping_policy_kwargs)")
-        rgb = observations[:, :3].permute(0, 2, 3, 1).to(torch.uint8)
-        # The env's decode_depth (grasp_env.sim.camera), in float64 like the numpy version, then float32.
-        depth = (DEPTH_MIN + observations[:, 3].double() / 255.0 * (DEPTH_MAX - DEPTH_MIN)).float()
-        return preprocess_rgbd(rgb, depth, self.depth_scale).to(observations.device)
-
-    def grasping_features(self, observations: torch.Tensor) -> torch.Tensor:
-        """The Grasping Features ``(N, C, h, w)`` of an SB3 observation batch."""
-        images = self.network_input(observations)
-        if self.fine_tune:
-            return self.backbone(images)
-        with torch.no_grad():
-            return self.backbone(images)
-
-    def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        return self.projection(self.grasping_features(observations))
-
-
-def grasping_policy_kwargs(checkpoint: str | Path, fine_tune: bool = False, features_dim: int = 256) -> dict[str, Any]:
-    """``policy_kwargs`` for an SB3 ``CnnPolicy`` on Grasping Features (see :class:`GraspFeaturesExtractor`)."""
-    return {"features_extractor_class": GraspFeaturesExtractor,
-            "features_extractor_kwargs": {"checkpoint": str(checkpoint), "fine_tune": bool(fine_tune),
-                                          "features_dim": int(features_dim)},
-            "normalize_images": False}
-
-
-def checkpoint_image_size(checkpoint: str | Path) -> tuple[int, int]:
-    """The image size ``(H, W)`` a GraspNet checkpoint was trained on."""
-    return tuple(int(s) for s in load_checkpoint(checkpoint).model_config.image_size)
-
-
-# --------------------------------------------------------------------------------------------
-# Memory of replay buffers
-# --------------------------------------------------------------------------------------------
-
-
-def replay_buffer_bytes(buffer_size: int, observation_space: spaces.Box, action_space: spaces.Box, n_envs: int = 1,
-                        optimize_memory_usage: bool = True) -> int:
+def replay_buffer_bytes(
+    buffer_size: int,
+    observation_space: spaces.Box,
+    action_space: spaces.Box,
+    n_envs: int = 1,
+    optimize_memory_usage: bool = True,
+) -> int:
     """Bytes of SB3's ``ReplayBuffer`` arrays: observations (twice without ``optimize_memory_usage``), actions,
     rewards, dones and timeouts (float32), ``buffer_size // n_envs`` rows of ``n_envs``."""
     if buffer_size < 1 or n_envs < 1:
@@ -239,8 +152,9 @@ def env_replay_buffer_bytes(buffer_size: int, image_size: int, optimize_memory_u
     :param buffer_size: transitions held; ``optimize_memory_usage``: SB3's flag (False stores next observations).
     :returns: bytes (worked figures in docs/design/rl_memory.md)."""
     observations = spaces.Box(0, 255, (image_size, image_size, 4), np.uint8)
-    return replay_buffer_bytes(buffer_size, observations, spaces.Box(-1.0, 1.0, (3,), np.float32), 1,
-                               optimize_memory_usage)
+    return replay_buffer_bytes(
+        buffer_size, observations, spaces.Box(-1.0, 1.0, (3,), np.float32), 1, optimize_memory_usage
+    )
 
 
 def available_memory_bytes() -> int | None:
@@ -370,8 +284,13 @@ class RLConfig:
 def make_training_env(config: RLConfig) -> VecEnv:
     """``n_envs`` monitored GraspTuple-v0 envs (SubprocVecEnv or DummyVecEnv); worker ``i`` first resets with
     ``seed + i`` and then draws its scenes from that stream."""
-    return make_vec_env(QUALIFIED_ENV_ID, n_envs=config.n_envs, seed=config.seed, env_kwargs=config.env_kwargs,
-                        vec_env_cls=VEC_ENVS[config.vec_env])
+    return make_vec_env(
+        QUALIFIED_ENV_ID,
+        n_envs=config.n_envs,
+        seed=config.seed,
+        env_kwargs=config.env_kwargs,
+        vec_env_cls=VEC_ENVS[config.vec_env],
+    )
 
 
 def algorithm_kwargs(config: RLConfig, env: VecEnv) -> dict[str, Any]:
@@ -383,17 +302,25 @@ def algorithm_kwargs(config: RLConfig, env: VecEnv) -> dict[str, Any]:
         kwargs.update(copy.deepcopy(ON_POLICY_DEFAULTS.get(cls.__name__, {})))
     elif issubclass(cls, OffPolicyAlgorithm):
         kwargs.update(OFF_POLICY_DEFAULTS)
-        kwargs.update(buffer_size=config.buffer_size or config.budget, optimize_memory_usage=True,
-                      replay_buffer_kwargs={"handle_timeout_termination": False})
+        kwargs.update(
+            buffer_size=config.buffer_size or config.budget,
+            optimize_memory_usage=True,
+            replay_buffer_kwargs={"handle_timeout_termination": False},
+        )
         if cls.__name__ in EXPLORATION_NOISE_STD:
             dim = int(np.prod(env.action_space.shape))
             kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), np.full(dim, EXPLORATION_NOISE_STD[cls.__name__]))
     extra = dict(config.algo_kwargs)
     # policy_kwargs merge: the defaults', then the Grasping Features', then the caller's.
-    policy_kwargs = {**kwargs.pop("policy_kwargs", {}),
-                     **(grasping_policy_kwargs(config.checkpoint, config.fine_tune, config.features_dim)
-                        if config.features == "grasping" else {}),
-                     **extra.pop("policy_kwargs", {})}
+    policy_kwargs = {
+        **kwargs.pop("policy_kwargs", {}),
+        **(
+            grasping_policy_kwargs(config.checkpoint, config.fine_tune, config.features_dim)
+            if config.features == "grasping"
+            else {}
+        ),
+        **extra.pop("policy_kwargs", {}),
+    }
     kwargs.update(extra)
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
@@ -411,13 +338,18 @@ def check_replay_memory(config: RLConfig, env: VecEnv, kwargs: Mapping[str, Any]
     limit = config.buffer_memory_gib * 2**30
     available = available_memory_bytes()
     if size > limit or (available is not None and size > available):
-        over = f"buffer_memory_gib={config.buffer_memory_gib}" if size > limit else \
-            f"the {available / 2**30:.1f} GiB of memory available"
+        over = (
+            f"buffer_memory_gib={config.buffer_memory_gib}"
+            if size > limit
+            else f"the {available / 2**30:.1f} GiB of memory available"
+        )
         fits = int(min(limit, available if available is not None else limit) * buffer_size // size)
-        raise UserError(f"a replay buffer of {buffer_size} transitions of {observation_space.shape} "
-                        f"{observation_space.dtype} takes {size / 2**30:.1f} GiB > {over}: lower buffer_size (at "
-                        f"most {fits} fit; default: the budget) or image_size" +
-                        ("" if optimize else ", or set optimize_memory_usage=True (half the memory)"))
+        raise UserError(
+            f"a replay buffer of {buffer_size} transitions of {observation_space.shape} "
+            f"{observation_space.dtype} takes {size / 2**30:.1f} GiB > {over}: lower buffer_size (at "
+            f"most {fits} fit; default: the budget) or image_size"
+            + ("" if optimize else ", or set optimize_memory_usage=True (half the memory)")
+        )
     return size
 
 
@@ -441,148 +373,17 @@ def build_agent(config: RLConfig, env: VecEnv) -> BaseAlgorithm:
     return model
 
 
-def trials_per_cycle(model: BaseAlgorithm) -> int:
-    """Trials collected between two updates: ``n_steps * n_envs`` on-policy, ``train_freq * n_envs`` off-policy."""
-    if isinstance(model, OnPolicyAlgorithm):
-        return int(model.n_steps) * model.n_envs
-    if isinstance(model, OffPolicyAlgorithm):
-        if model.train_freq.unit.value != "step":
-            raise ValueError(f"train_freq must count steps for a trial budget, got {model.train_freq}")
-        return int(model.train_freq.frequency) * model.n_envs
-    return model.n_envs
-
-
 def usable_trials(budget: int, cycle: int) -> int:
     """The trials of the whole cycles that fit in ``budget``; ValueError when not even one fits."""
     if budget < cycle:
-        raise ValueError(f"a budget of {budget} trials is below one training cycle ({cycle} trials): raise the "
-                         f"budget or lower n_steps / n_envs")
+        raise ValueError(
+            f"a budget of {budget} trials is below one training cycle ({cycle} trials): raise the "
+            f"budget or lower n_steps / n_envs"
+        )
     return budget // cycle * cycle
 
 
 # --------------------------------------------------------------------------------------------
-# Evaluation: the supervised method's protocol (learners.evaluation.closed_loop), for SB3 agents
-# --------------------------------------------------------------------------------------------
-
-
-def agent_actions(model: BaseAlgorithm, scenes: Sequence[HeldOutScene], k: int = MAX_PROPOSALS,
-                  seed: int = 0) -> list[np.ndarray]:
-    """``(k, 3)`` ranked actions per held-out scene from an SB3 agent: rank 1 is the deterministic action (the
-    mode of the policy's distribution), ranks 2..k are sampled from the distribution (for a deterministic policy,
-    e.g. TD3's, they equal rank 1). Sampling is seeded per scene from :func:`learners.evaluation.closed_loop.policy_rng` and
-    leaves torch's global generator as it was."""
-    out = []
-    for scene in scenes:
-        best, _ = model.predict(scene.observation, deterministic=True)
-        rows = [np.asarray(best, dtype=np.float32).reshape(3)]
-        if k > 1:
-            torch_seed = int(policy_rng(seed, scene).integers(2**63))
-            with torch.random.fork_rng(devices=[]):
-                torch.manual_seed(torch_seed)
-                sampled, _ = model.predict(np.repeat(scene.observation[None], k - 1, axis=0), deterministic=False)
-            rows.extend(np.asarray(sampled, dtype=np.float32).reshape(k - 1, 3))
-        # SB3 clips a Gaussian policy's samples to the Box in float32; keep them exactly inside it.
-        out.append(np.clip(np.stack(rows), -1.0, 1.0))
-    return out
-
-
-def uniform_random_policy(observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
-    """The random policy: an action uniform in [-1, 1]^3 (a ``grasp_env.collection.policies``-style callable)."""
-    return rng.uniform(-1.0, 1.0, size=3).astype(np.float32)
-
-
-def scores_record(outcomes: Sequence[Any], objects: Sequence[str], k: int) -> dict[str, Any]:
-    """Mean success@1..k over objects (unweighted) and the per-object table of :func:`per_object_scores`."""
-    table = per_object_scores(outcomes, k, objects)
-    return {**{f"success@{j}": mean_success_at(table, j, objects) for j in range(1, k + 1)},
-            "eval_trials": int(sum(o.trials for o in outcomes)), "per_object": table}
-
-
-def evaluate_agent(model: BaseAlgorithm, runner: TrialRunner, scenes: Sequence[HeldOutScene],
-                   k: int = MAX_PROPOSALS, seed: int = 0) -> dict[str, Any]:
-    """Closed-loop success@1..k of an SB3 agent on held-out scenes (see :func:`agent_actions`)."""
-    objects = list(dict.fromkeys(s.object_name for s in scenes))
-    return scores_record(runner.run(scenes, agent_actions(model, scenes, k, seed), k), objects, k)
-
-
-def evaluate_random_policy(runner: TrialRunner, scenes: Sequence[HeldOutScene], k: int = MAX_PROPOSALS,
-                           seed: int = 0) -> dict[str, Any]:
-    """Closed-loop success@1..k of :func:`uniform_random_policy` on held-out scenes."""
-    objects = list(dict.fromkeys(s.object_name for s in scenes))
-    return scores_record(runner.run(scenes, policy_actions(uniform_random_policy, scenes, k, seed), k), objects, k)
-
-
-class BudgetEvaluationCallback(BaseCallback):
-    """Evaluates the agent (:func:`evaluate_agent`) at each budget of ``budgets`` (trials) on the last policy that
-    has spent at most that many trials, i.e. after that policy's update. Appends a row per budget to
-    ``<output_dir>/evaluations.csv`` and a record to ``self.records``, logs ``eval/success@j`` (to TensorBoard
-    too when it is on) and saves the agent as ``<output_dir>/checkpoints/budget_<b>.zip``.
-
-    :param scenes: the held-out scenes (:func:`learners.evaluation.closed_loop.make_heldout_scenes`).
-    :param runner: the :class:`learners.evaluation.closed_loop.TrialRunner` that executes the grasps.
-    """
-
-    def __init__(self, budgets: Sequence[int], scenes: Sequence[HeldOutScene], runner: TrialRunner, k: int,
-                 output_dir: str | Path, policy_seed: int = 0) -> None:
-        super().__init__()
-        self.pending = sorted(int(b) for b in budgets)
-        self.scenes, self.runner, self.k = list(scenes), runner, int(k)
-        self.output_dir = Path(output_dir)
-        self.policy_seed = int(policy_seed)
-        self.records: list[dict[str, Any]] = []
-        self.eval_seconds = 0.0
-        self._cycle = 1
-        self._started = 0.0
-
-    def _on_training_start(self) -> None:
-        self._cycle = trials_per_cycle(self.model)
-        self._started = time.perf_counter()
-
-    def _on_step(self) -> bool:
-        return True
-
-    def _on_rollout_start(self) -> None:
-        # The previous cycle's update is done here; the next cycle would spend more than the budgets below.
-        spent = self.model.num_timesteps
-        due = [b for b in self.pending if spent + self._cycle > b]
-        if due:
-            self._evaluate(due)
-
-    def _on_training_end(self) -> None:
-        if self.pending:
-            self._evaluate(list(self.pending))
-
-    def _evaluate(self, budgets: list[int]) -> None:
-        started = time.perf_counter()
-        train_seconds = started - self._started - self.eval_seconds
-        result = evaluate_agent(self.model, self.runner, self.scenes, self.k, self.policy_seed)
-        seconds = time.perf_counter() - started
-        self.eval_seconds += seconds
-        (self.output_dir / "checkpoints").mkdir(parents=True, exist_ok=True)
-        for budget in budgets:
-            self.pending.remove(budget)
-            record = {"budget": budget, "trials": int(self.model.num_timesteps), "train_seconds": train_seconds,
-                      "eval_seconds": seconds, **result}
-            self.records.append(record)
-            self._append_csv(record)
-            self.model.save(self.output_dir / "checkpoints" / f"budget_{budget}.zip")
-        for j in range(1, self.k + 1):
-            self.logger.record(f"eval/success@{j}", result[f"success@{j}"])
-        self.logger.dump(self.model.num_timesteps)
-
-    def _append_csv(self, record: Mapping[str, Any]) -> None:
-        path = self.output_dir / "evaluations.csv"
-        row = {key: value for key, value in record.items() if key != "per_object"}
-        for name, values in record["per_object"].items():
-            row.update({f"{name}/success@{j + 1}": v for j, v in enumerate(values["success_at"])})
-        new = not path.exists()
-        with open(path, "a", newline="") as f:
-            writer = csv.DictWriter(f, fieldnames=list(row))
-            if new:
-                writer.writeheader()
-            writer.writerow(row)
-
-
 @dataclass
 class TrainingResult:
     """What :func:`train_agent` did: the trials spent, the training wall time (without the evaluations), the
@@ -638,24 +439,42 @@ def train_agent(config: RLConfig, overwrite: bool = False) -> TrainingResult:
         evaluation = BudgetEvaluationCallback(budgets, scenes, runner, config.eval_attempts, output, config.seed)
         callbacks: list[BaseCallback] = [evaluation]
         if config.checkpoint_every:
-            callbacks.append(CheckpointCallback(max(config.checkpoint_every // config.n_envs, 1),
-                                                str(output / "checkpoints"), name_prefix=config.algo.lower()))
+            callbacks.append(
+                CheckpointCallback(
+                    max(config.checkpoint_every // config.n_envs, 1),
+                    str(output / "checkpoints"),
+                    name_prefix=config.algo.lower(),
+                )
+            )
         started = time.perf_counter()
         model.learn(total_timesteps=trials, callback=CallbackList(callbacks), log_interval=log_interval)
         seconds = time.perf_counter() - started
         model_path = output / "model.zip"
         model.save(model_path)
         buffer = getattr(model, "replay_buffer", None)
-        buffer_bytes = None if buffer is None else int(sum(
-            getattr(buffer, name).nbytes for name in ("observations", "next_observations", "actions", "rewards",
-                                                      "dones", "timeouts") if getattr(buffer, name, None) is not None))
+        buffer_bytes = (
+            None
+            if buffer is None
+            else int(
+                sum(
+                    getattr(buffer, name).nbytes
+                    for name in ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+                    if getattr(buffer, name, None) is not None
+                )
+            )
+        )
     finally:
         runner.close()
         env.close()
     train_seconds = seconds - evaluation.eval_seconds
-    result = TrainingResult(model_path=model_path, trials=int(model.num_timesteps), seconds=train_seconds,
-                            steps_per_s=model.num_timesteps / max(train_seconds, 1e-9),
-                            evaluations=evaluation.records, replay_buffer_bytes=buffer_bytes)
+    result = TrainingResult(
+        model_path=model_path,
+        trials=int(model.num_timesteps),
+        seconds=train_seconds,
+        steps_per_s=model.num_timesteps / max(train_seconds, 1e-9),
+        evaluations=evaluation.records,
+        replay_buffer_bytes=buffer_bytes,
+    )
     (output / "result.json").write_text(json.dumps({**asdict(result), "model_path": str(model_path)}, indent=2))
     return result
 
@@ -665,11 +484,14 @@ def train_agent(config: RLConfig, overwrite: bool = False) -> TrainingResult:
 # --------------------------------------------------------------------------------------------
 
 
-def measure_env_throughput(env_kwargs: Mapping[str, Any], n_envs: int = 2, steps: int = 200, seed: int = 0,
-                           vec_env: str = "subproc") -> dict[str, float]:
+def measure_env_throughput(
+    env_kwargs: Mapping[str, Any], n_envs: int = 2, steps: int = 200, seed: int = 0, vec_env: str = "subproc"
+) -> dict[str, float]:
     """Env steps/s of ``n_envs`` SB3 vector workers with uniform random actions (no learning): the ceiling of RL
     training throughput on this machine."""
-    env = make_vec_env(QUALIFIED_ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs), vec_env_cls=VEC_ENVS[vec_env])
+    env = make_vec_env(
+        QUALIFIED_ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=dict(env_kwargs), vec_env_cls=VEC_ENVS[vec_env]
+    )
     try:
         rng = np.random.default_rng(seed)
         env.reset()

@@ -11,9 +11,10 @@ from __future__ import annotations
 import re
 import shutil
 import warnings
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any
 
 from grasp_env.errors import UserError
 
@@ -36,8 +37,9 @@ class OutputDirError(UserError):
 # --------------------------------------------------------------------------------------------
 
 
-def claim_output_dir(output_dir: str | Path | None, name: str, overwrite: bool = False,
-                     root: str | Path = DEFAULT_OUTPUT_ROOT) -> Path:
+def claim_output_dir(
+    output_dir: str | Path | None, name: str, overwrite: bool = False, root: str | Path = DEFAULT_OUTPUT_ROOT
+) -> Path:
     """The folder a run writes to, created.
 
     ``output_dir`` None: a fresh folder ``root/<name>`` (``<name>_2``, ``<name>_3``, ... when taken), never one
@@ -54,9 +56,11 @@ def claim_output_dir(output_dir: str | Path | None, name: str, overwrite: bool =
     if held and not overwrite:
         what = "a training run" if any(n.rstrip("/") in TRAINING_OUTPUTS for n in held) else "other files"
         shown = ", ".join(held[:6]) + (", ..." if len(held) > 6 else "")
-        raise OutputDirError(f"output folder {path} already holds {what} ({shown}); refusing to replace it: give "
-                             "another --output-dir (or none, for a fresh folder under "
-                             f"{Path(root)}/), or pass --overwrite to replace the training files in it")
+        raise OutputDirError(
+            f"output folder {path} already holds {what} ({shown}); refusing to replace it: give "
+            "another --output-dir (or none, for a fresh folder under "
+            f"{Path(root)}/), or pass --overwrite to replace the training files in it"
+        )
     if overwrite:
         remove_outputs(path, TRAINING_OUTPUTS)
     path.mkdir(parents=True, exist_ok=True)
@@ -108,15 +112,22 @@ class StoreCounts:
         """Why the file holds fewer scenes than asked for, and what to do: wait for the collector writing it,
         or rerun the command that collected it to resume."""
         scenes = sum(row["scenes"] for row in self.objects.values())
-        arguments = ", ".join(f"{key} {self.collection[key]}" for key in ("objects", "trials", "trials_per_scene",
-                                                                         "seed") if key in self.collection)
+        arguments = ", ".join(
+            f"{key} {self.collection[key]}"
+            for key in ("objects", "trials", "trials_per_scene", "seed")
+            if key in self.collection
+        )
         journal = f", {self.journal_scenes} more in its journal" if self.journal_scenes else ""
         if self.being_written:
-            return (f"{self.path} is being written by a running collection ({scenes} scenes in the file{journal}; "
-                    f"collection: {arguments}): wait for it to finish")
-        return (f"{self.path} is an unfinished collection ({scenes} scenes stored so far{journal}; collection: "
-                f"{arguments}): rerun the command that collected it (scripts/collect.py or scripts/reproduce.py, "
-                "same arguments) to resume it")
+            return (
+                f"{self.path} is being written by a running collection ({scenes} scenes in the file{journal}; "
+                f"collection: {arguments}): wait for it to finish"
+            )
+        return (
+            f"{self.path} is an unfinished collection ({scenes} scenes stored so far{journal}; collection: "
+            f"{arguments}): rerun the command that collected it (scripts/collect.py or scripts/reproduce.py, "
+            "same arguments) to resume it"
+        )
 
 
 def read_store_counts(path: str | Path) -> StoreCounts:
@@ -126,11 +137,15 @@ def read_store_counts(path: str | Path) -> StoreCounts:
     with GraspDataset(path) as ds:
         summary = summarize(ds)
         collection = ds.attrs.get("collection") or {}
-    return StoreCounts(Path(path), tuple(int(s) for s in summary["image_size"]), bool(summary["complete"]),
-                       dict(collection) if isinstance(collection, Mapping) else {},
-                       {name: {k: int(row[k]) for k in ("scenes", "trials", "successes")}
-                        for name, row in summary["objects"].items()},
-                       int(summary["journal_scenes"]), bool(summary["being_written"]))
+    return StoreCounts(
+        Path(path),
+        tuple(int(s) for s in summary["image_size"]),
+        bool(summary["complete"]),
+        dict(collection) if isinstance(collection, Mapping) else {},
+        {name: {k: int(row[k]) for k in ("scenes", "trials", "successes")} for name, row in summary["objects"].items()},
+        int(summary["journal_scenes"]),
+        bool(summary["being_written"]),
+    )
 
 
 def store_env_kwargs(paths: Iterable[str | Path]) -> list[dict[str, Any]]:
@@ -157,14 +172,21 @@ def data_image_size(paths: Iterable[str | Path]) -> tuple[int, int]:
     if not sizes:
         raise TrainingDataError("no store files given")
     if len(set(sizes.values())) > 1:
-        raise TrainingDataError("the store files hold images of different sizes: "
-                                + ", ".join(f"{p} {h}x{w}" for p, (h, w) in sizes.items()))
+        raise TrainingDataError(
+            "the store files hold images of different sizes: "
+            + ", ".join(f"{p} {h}x{w}" for p, (h, w) in sizes.items())
+        )
     return next(iter(sizes.values()))
 
 
-def check_task_data(task: str, paths: Sequence[str | Path], objects: Sequence[str] | None,
-                    image_size: tuple[int, int], checkpoint: str | Path | None = None,
-                    require_both_labels: bool = True) -> None:
+def check_task_data(
+    task: str,
+    paths: Sequence[str | Path],
+    objects: Sequence[str] | None,
+    image_size: tuple[int, int],
+    checkpoint: str | Path | None = None,
+    require_both_labels: bool = True,
+) -> None:
     """Refuse (TrainingDataError) the data of task ``task`` (its store ``paths``, only ``objects`` if given) when
     the files lack an object asked for, hold no scene of them, hold images of another size than
     ``image_size`` (the model's: ``model.image_size``, or that of the ``checkpoint`` it starts from), or hold no
@@ -178,11 +200,13 @@ def check_task_data(task: str, paths: Sequence[str | Path], objects: Sequence[st
     held = {name for c in counts for name in c.objects}
     if objects is not None:
         from grasp_env.objects.resolve import stored_object_names  # loads pybullet: only when needed
+
         objects = stored_object_names(objects, held)
         absent = [o for o in dict.fromkeys(objects) if o not in held]
         if absent:
-            raise TrainingDataError(f"task {task!r}: objects {absent} are not in its data; {files} hold "
-                                    f"{sorted(held)}{unfinished}")
+            raise TrainingDataError(
+                f"task {task!r}: objects {absent} are not in its data; {files} hold {sorted(held)}{unfinished}"
+            )
     wanted = [c for c in counts if any(objects is None or name in objects for name in c.objects)]
     totals: dict[str, dict[str, int]] = {}
     for c in wanted:
@@ -201,11 +225,15 @@ def check_task_data(task: str, paths: Sequence[str | Path], objects: Sequence[st
             (h, w), (model_h, model_w) = c.image_size, image_size
             collected = f"data collected at {model_h}x{model_w} (scripts/collect.py --image-size {model_h})"
             raise TrainingDataError(
-                f"task {task!r}: {c.path} holds {h}x{w} images, but " + (
+                f"task {task!r}: {c.path} holds {h}x{w} images, but "
+                + (
                     f"the checkpoint {checkpoint} was trained on {model_h}x{model_w}: a checkpoint keeps its "
-                    f"image size, so teach it with {collected}" if checkpoint is not None else
-                    f"model.image_size is {model_h}x{model_w}: train a model of the data's size (--set "
-                    f"model.image_size=[{h}, {w}]), or use {collected}"))
+                    f"image size, so teach it with {collected}"
+                    if checkpoint is not None
+                    else f"model.image_size is {model_h}x{model_w}: train a model of the data's size (--set "
+                    f"model.image_size=[{h}, {w}]), or use {collected}"
+                )
+            )
     _check_labels(task, totals, require_both_labels)
 
 
@@ -215,15 +243,20 @@ def _check_labels(task: str, totals: Mapping[str, Mapping[str, int]], require_bo
     counts = ", ".join(f"{name} {t['successes']} of {t['trials']}" for name, t in sorted(totals.items()))
     if successes in (0, trials):
         label, other = ("successful", "failure") if successes == 0 else ("failed", "success")
-        message = (f"task {task!r}: its data hold no {label} grasp (successes per object: {counts}); a network "
-                   f"trained without both labels predicts {other} everywhere and its validation AUC is undefined: "
-                   "collect more trials (scripts/collect.py --min-positives N collects until each object has N "
-                   "successes) or leave these objects out")
+        message = (
+            f"task {task!r}: its data hold no {label} grasp (successes per object: {counts}); a network "
+            f"trained without both labels predicts {other} everywhere and its validation AUC is undefined: "
+            "collect more trials (scripts/collect.py --min-positives N collects until each object has N "
+            "successes) or leave these objects out"
+        )
         if require_both_labels:
             raise TrainingDataError(message)
         warnings.warn(message, stacklevel=3)
         return
     hopeless = sorted(name for name, t in totals.items() if t["successes"] == 0)
     if hopeless:
-        warnings.warn(f"task {task!r}: no successful grasp of {hopeless} in the data (successes per object: "
-                      f"{counts}); the network learns that they cannot be grasped", stacklevel=3)
+        warnings.warn(
+            f"task {task!r}: no successful grasp of {hopeless} in the data (successes per object: "
+            f"{counts}); the network learns that they cannot be grasped",
+            stacklevel=3,
+        )

@@ -9,14 +9,14 @@ checkpoint's weights) and builds its network on first use. Why: docs/design/trai
 from __future__ import annotations
 
 import hashlib
-import math
-from typing import Any, Mapping
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 import torch
 
-from grasp_env.conventions import pixel_to_action
 from grasp_env.collection.policies import QuasiRandomPolicy, camera_inputs, observation_rgb
+from grasp_env.conventions import pixel_to_action
 from grasp_env.validate import check_choice, check_int
 from learners.model.checkpoint import Checkpoint, load_weights
 from learners.model.network import GraspNet, GraspNetConfig, prediction_to_proposals
@@ -37,9 +37,16 @@ class NetworkPolicy:
     :param min_distance_px: see :func:`learners.model.network.prediction_to_proposals`.
     """
 
-    def __init__(self, checkpoint: Checkpoint | Mapping[str, Any], top_m: int = 8, temperature: float = 0.1,
-                 explore: float = 0.1, jitter: str = "cell", symmetries: bool = False,
-                 min_distance_px: float = 0.0) -> None:
+    def __init__(
+        self,
+        checkpoint: Checkpoint | Mapping[str, Any],
+        top_m: int = 8,
+        temperature: float = 0.1,
+        explore: float = 0.1,
+        jitter: str = "cell",
+        symmetries: bool = False,
+        min_distance_px: float = 0.0,
+    ) -> None:
         check_int("top_m", top_m, 1)
         if not temperature > 0:
             raise ValueError(f"temperature: expected a number > 0, got {temperature!r}")
@@ -51,8 +58,10 @@ class NetworkPolicy:
         elif isinstance(checkpoint, Mapping) and "model_config" in checkpoint and "model_state" in checkpoint:
             model_config, model_state = checkpoint["model_config"], checkpoint["model_state"]
         else:
-            raise ValueError("checkpoint: expected a Checkpoint (as learners.model.checkpoint.load_checkpoint returns) "
-                             "or a mapping with 'model_config' and 'model_state'")
+            raise ValueError(
+                "checkpoint: expected a Checkpoint (as learners.model.checkpoint.load_checkpoint returns) "
+                "or a mapping with 'model_config' and 'model_state'"
+            )
         self.model_config = dict(model_config)
         self.model_state = {k: v.detach().cpu().clone() for k, v in model_state.items()}
         self.top_m, self.temperature, self.explore = top_m, float(temperature), float(explore)
@@ -84,10 +93,18 @@ class NetworkPolicy:
         return digest.hexdigest()[:16]
 
     def describe(self) -> dict[str, Any]:
-        return {"name": "network", "weights_sha256": self.weights_digest(), "model": self.model_config,
-                "top_m": self.top_m, "temperature": self.temperature, "explore": self.explore, "jitter": self.jitter,
-                "symmetries": self.symmetries, "min_distance_px": self.min_distance_px,
-                "quasi_random": self.quasi_random.describe()}
+        return {
+            "name": "network",
+            "weights_sha256": self.weights_digest(),
+            "model": self.model_config,
+            "top_m": self.top_m,
+            "temperature": self.temperature,
+            "explore": self.explore,
+            "jitter": self.jitter,
+            "symmetries": self.symmetries,
+            "min_distance_px": self.min_distance_px,
+            "quasi_random": self.quasi_random.describe(),
+        }
 
     def __call__(self, observation: np.ndarray, info: Mapping[str, Any], rng: np.random.Generator) -> np.ndarray:
         if not isinstance(rng, np.random.Generator):
@@ -96,8 +113,9 @@ class NetworkPolicy:
             return self.quasi_random(observation, info, rng)
         depth = camera_inputs(info)[0]
         model = self.model
-        prediction = model.predict(model.preprocess(observation_rgb(observation), np.asarray(depth, dtype=np.float32)),
-                                   self.symmetries)
+        prediction = model.predict(
+            model.preprocess(observation_rgb(observation), np.asarray(depth, dtype=np.float32)), self.symmetries
+        )
         candidates = prediction_to_proposals(prediction, self.top_m, self.min_distance_px)[0]
         confidence = np.array([c.confidence for c in candidates])
         weights = np.exp((confidence - confidence.max()) / self.temperature)

@@ -12,20 +12,27 @@ from __future__ import annotations
 import json
 import os
 import re
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any
 
+import learners.evaluation.closed_loop as ev
 from grasp_env.collection.spec import CollectFn, CollectionSpec
 from grasp_env.config import load_config
 from grasp_env.errors import UserError
 from grasp_env.tables import interval_cell, markdown_table
 from grasp_env.validate import check_int
-import learners.evaluation.closed_loop as ev
-from learners.model.checkpoint import (Checkpoint, TaskRecord, load_checkpoint, load_model, trained_datasets,
-                                      trained_objects)
-from learners.training.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values
+from learners.model.checkpoint import (
+    Checkpoint,
+    TaskRecord,
+    load_checkpoint,
+    load_model,
+    trained_datasets,
+    trained_objects,
+)
 from learners.training.checks import TRAINING_OUTPUTS, OutputDirError, remove_outputs, store_env_kwargs
+from learners.training.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values
 
 #: The store of the new objects' trials, inside the output folder.
 STORE = Path("data") / "grasps.h5"
@@ -120,8 +127,14 @@ class TeachResult:
     notes: list[str] = field(default_factory=list)
 
 
-def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progress: bool = True,
-          log: Callable[[str], None] = print) -> TeachResult:
+def teach(
+    spec: TeachSpec,
+    collect: CollectFn,
+    *,
+    overwrite: bool = False,
+    progress: bool = True,
+    log: Callable[[str], None] = print,
+) -> TeachResult:
     """Teach ``spec.checkpoint`` the objects ``spec.objects`` (docs/design/teaching.md) with the collector
     ``collect`` (``grasp_env.collection.collector.collect``); ``log`` is told each step."""
     state = load_checkpoint(spec.checkpoint)
@@ -135,10 +148,19 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     store.parent.mkdir(parents=True, exist_ok=True)
     height = model.config.image_size[0]
     log(f"collecting {spec.trials} quasi-random trials of each of {new_keys} into {store} ...")
-    collected = collect(store, new_entries, CollectionSpec(trials_per_object=spec.trials,
-                                                           trials_per_scene=spec.trials_per_scene, seed=spec.seed,
-                                                           robot=robot, image_size=model.config.image_size,
-                                                           workers=spec.workers), progress=progress)
+    collected = collect(
+        store,
+        new_entries,
+        CollectionSpec(
+            trials_per_object=spec.trials,
+            trials_per_scene=spec.trials_per_scene,
+            seed=spec.seed,
+            robot=robot,
+            image_size=model.config.image_size,
+            workers=spec.workers,
+        ),
+        progress=progress,
+    )
     config = teaching_config(spec, new_keys, store, output, progress)
     check_sequence_data(config)  # e.g. no successful trial of a new object: refused before anything is evaluated
     env_kwargs = {"robot": robot, "image_size": height}
@@ -146,31 +168,42 @@ def teach(spec: TeachSpec, collect: CollectFn, *, overwrite: bool = False, progr
     recorded = trained_datasets(state.history)
     training = [p for p in recorded if Path(p).is_file()]
     disjoint = ev.check_heldout_against_training(scenes, [*training, str(store)])
-    notes = ["online EWC from the checkpoint: " + (f"the Fisher of {state.ewc.num_tasks} earlier tasks"
-                                                     if state.ewc is not None else "none recorded (no penalty)")]
+    notes = [
+        "online EWC from the checkpoint: "
+        + (
+            f"the Fisher of {state.ewc.num_tasks} earlier tasks"
+            if state.ewc is not None
+            else "none recorded (no penalty)"
+        )
+    ]
     if len(training) < len(recorded):
-        notes.append("some of the checkpoint's training stores were not found here: the held-out scenes were "
-                     "checked against the others and the new store only")
+        notes.append(
+            "some of the checkpoint's training stores were not found here: the held-out scenes were "
+            "checked against the others and the new store only"
+        )
     objects = [*new_keys, *old_keys]
     with ev.TrialRunner({**env_kwargs, "objects": new_entries + old_entries}, spec.workers) as runner:
         log(f"evaluating the checkpoint on {spec.scenes} held-out scenes of each of {len(objects)} objects ...")
         options = spec.proposal_options()
-        before = ev.per_object_scores(ev.evaluate_network(runner, model, scenes, spec.proposals, **options),
-                                      spec.proposals, objects)
+        before = ev.per_object_scores(
+            ev.evaluate_network(runner, model, scenes, spec.proposals, **options), spec.proposals, objects
+        )
         log("continuing from the checkpoint on the new objects' data ...")
         checkpoint = run_sequence(config, overwrite=True)
         log("evaluating the new checkpoint on the same scenes ...")
         after_model = load_model(checkpoint)
-        after = ev.per_object_scores(ev.evaluate_network(runner, after_model, scenes, spec.proposals, **options),
-                                     spec.proposals, objects)
+        after = ev.per_object_scores(
+            ev.evaluate_network(runner, after_model, scenes, spec.proposals, **options), spec.proposals, objects
+        )
     table = "\n".join(before_after_table(before, after, new_keys, old_keys, spec.proposals))
     result = TeachResult(checkpoint, new_keys, old_keys, before, after, table, notes)
     write_results(output, spec, request, result, collected.summary, disjoint)
     return result
 
 
-def teaching_objects(spec: TeachSpec, state: Checkpoint) -> tuple[tuple[list[Any], list[str]],
-                                                                 tuple[list[Any], list[str]]]:
+def teaching_objects(
+    spec: TeachSpec, state: Checkpoint
+) -> tuple[tuple[list[Any], list[str]], tuple[list[Any], list[str]]]:
     """``((new entries, new keys), (old entries, old keys))``: the new objects of ``spec`` for the collector and
     the env, and the old ones to evaluate (``spec.old_objects``, else the checkpoint's objects that are not new)."""
     from grasp_env.objects import object_keys
@@ -223,9 +256,11 @@ def old_object_entries(keys: Sequence[str], state: Checkpoint) -> list[Any]:
         else:
             missing.append(key)
     if missing:
-        raise TeachError(f"the checkpoint's objects {missing} are neither built-in nor generated, and no file that "
-                         "its training stores recorded is found unchanged for them: give the old objects to "
-                         "evaluate with --old-objects (their .obj/.urdf paths and names)")
+        raise TeachError(
+            f"the checkpoint's objects {missing} are neither built-in nor generated, and no file that "
+            "its training stores recorded is found unchanged for them: give the old objects to "
+            "evaluate with --old-objects (their .obj/.urdf paths and names)"
+        )
     return entries
 
 
@@ -256,17 +291,20 @@ def checkpoint_robot(history: Sequence[TaskRecord]) -> str:
 def recorded_env_kwargs(history: Sequence[TaskRecord]) -> list[Mapping[str, Any]]:
     """The env arguments of the stores each task of ``history`` was trained on: as the checkpoint records them
     (``env_kwargs``), or for a checkpoint written before it did, read from those stores still found here."""
-    return [kwargs for record in history
-            for kwargs in (record.env_kwargs if record.env_kwargs is not None else
-                           store_env_kwargs(record.datasets or ()))]
+    return [
+        kwargs
+        for record in history
+        for kwargs in (record.env_kwargs if record.env_kwargs is not None else store_env_kwargs(record.datasets or ()))
+    ]
 
 
 def _stored_env_entries(history: Sequence[TaskRecord]) -> list[Any]:
     return [entry for kwargs in recorded_env_kwargs(history) for entry in kwargs.get("objects", [])]
 
 
-def claim_teach_dir(path: Path, request: Mapping[str, Any], overwrite: bool,
-                    log: Callable[[str], None] = print) -> Path:
+def claim_teach_dir(
+    path: Path, request: Mapping[str, Any], overwrite: bool, log: Callable[[str], None] = print
+) -> Path:
     """The run's folder, created, with the request in ``teach.json``. An absent or empty folder is used; one whose
     ``teach.json`` is this request and which holds no ``scores.json`` yet is resumed; any other non-empty one is
     refused with OutputDirError unless ``overwrite``, which removes :data:`TEACH_OUTPUTS` and leaves other files."""
@@ -279,11 +317,18 @@ def claim_teach_dir(path: Path, request: Mapping[str, Any], overwrite: bool,
         if previous == dict(request) and not (path / "scores.json").exists():
             log(f"resuming the unfinished teaching run in {path}")
             return path
-        what = ("a finished teaching run" if (path / "scores.json").exists() else
-                "a teaching run of another request" if previous is not None else "other files")
+        what = (
+            "a finished teaching run"
+            if (path / "scores.json").exists()
+            else "a teaching run of another request"
+            if previous is not None
+            else "other files"
+        )
         shown = ", ".join(held[:6]) + (", ..." if len(held) > 6 else "")
-        raise OutputDirError(f"output folder {path} already holds {what} ({shown}); refusing to replace it: give "
-                             "another --output-dir, or pass --overwrite to replace what teaching wrote there")
+        raise OutputDirError(
+            f"output folder {path} already holds {what} ({shown}); refusing to replace it: give "
+            "another --output-dir, or pass --overwrite to replace what teaching wrote there"
+        )
     if overwrite:
         remove_outputs(path, TEACH_OUTPUTS)
     path.mkdir(parents=True, exist_ok=True)
@@ -291,14 +336,20 @@ def claim_teach_dir(path: Path, request: Mapping[str, Any], overwrite: bool,
     return path
 
 
-def teaching_config(spec: TeachSpec, new_keys: Sequence[str], store: Path, output: Path,
-                    progress: bool) -> SequenceConfig:
+def teaching_config(
+    spec: TeachSpec, new_keys: Sequence[str], store: Path, output: Path, progress: bool
+) -> SequenceConfig:
     """The one-task continual sequence from the checkpoint on the new store, in the checkpoint's own settings
     (:func:`learners.training.train.single_task_values`) with ``spec.overrides`` last."""
     name = "teach_" + re.sub(r"[^\w.-]+", "_", "_".join(key.split("@")[0] for key in new_keys))[:60]
     values = single_task_values("continual", name, list(new_keys), spec.epochs, spec.checkpoint)
-    overrides = [("data.paths", [str(store)]), ("data.pattern", None), ("output_dir", str(output)),
-                 ("train.progress", progress), *spec.overrides]
+    overrides = [
+        ("data.paths", [str(store)]),
+        ("data.pattern", None),
+        ("output_dir", str(output)),
+        ("train.progress", progress),
+        *spec.overrides,
+    ]
     return load_config(SequenceConfig, None, overrides, values=values)
 
 
@@ -306,32 +357,64 @@ def _cell(row: Mapping[str, Any], k: int) -> str:
     return interval_cell(row["success_at"][k - 1], *row["ci95"][k - 1])
 
 
-def before_after_table(before: Mapping[str, Any], after: Mapping[str, Any], new: Sequence[str],
-                       old: Sequence[str], k: int) -> list[str]:
+def before_after_table(
+    before: Mapping[str, Any], after: Mapping[str, Any], new: Sequence[str], old: Sequence[str], k: int
+) -> list[str]:
     """Markdown rows: per object (new, then old) success@1 and success@k before and after (95% Wilson intervals),
     and the mean over the new and over the old objects."""
     ks = sorted({1, k})
     header = ["object", "", "scenes", *(f"s@{i} {when}" for i in ks for when in ("before", "after"))]
-    rows = [[name, role, before[name]["n"], *(_cell(table[name], i) for i in ks for table in (before, after))]
-            for role, names in (("new", new), ("old", old)) for name in names]
-    rows += [[f"**mean ({role}, {len(names)})**", "", sum(before[n]["n"] for n in names),
-              *(f"{ev.mean_success_at(table, i, names):.3f}" for i in ks for table in (before, after))]
-             for role, names in (("new", new), ("old", old)) if names]
+    rows = [
+        [name, role, before[name]["n"], *(_cell(table[name], i) for i in ks for table in (before, after))]
+        for role, names in (("new", new), ("old", old))
+        for name in names
+    ]
+    rows += [
+        [
+            f"**mean ({role}, {len(names)})**",
+            "",
+            sum(before[n]["n"] for n in names),
+            *(f"{ev.mean_success_at(table, i, names):.3f}" for i in ks for table in (before, after)),
+        ]
+        for role, names in (("new", new), ("old", old))
+        if names
+    ]
     return markdown_table(header, rows)
 
 
-def write_results(output: Path, spec: TeachSpec, request: Mapping[str, Any], result: TeachResult,
-                  collection: Mapping[str, Any], disjoint: Mapping[str, Any]) -> None:
+def write_results(
+    output: Path,
+    spec: TeachSpec,
+    request: Mapping[str, Any],
+    result: TeachResult,
+    collection: Mapping[str, Any],
+    disjoint: Mapping[str, Any],
+) -> None:
     """``teach.md`` (the table and notes) and ``scores.json`` (request, objects, both score tables, the collection
     summary, the disjointness counts); ``scores.json`` last, since it marks the run finished."""
-    text = [f"# Teaching {', '.join(result.new_objects)} to {spec.checkpoint}", "",
-            f"{spec.trials} quasi-random trials per new object; {spec.scenes} held-out scenes per object (evaluation "
-            f"seed {spec.eval_seed}), top-{spec.proposals}{proposal_note(spec)}; 95% Wilson intervals. New checkpoint: "
-            f"{result.checkpoint}", "", result.table, "", *[f"- {note}" for note in result.notes]]
+    text = [
+        f"# Teaching {', '.join(result.new_objects)} to {spec.checkpoint}",
+        "",
+        f"{spec.trials} quasi-random trials per new object; {spec.scenes} held-out scenes per object (evaluation "
+        f"seed {spec.eval_seed}), top-{spec.proposals}{proposal_note(spec)}; 95% Wilson intervals. New checkpoint: "
+        f"{result.checkpoint}",
+        "",
+        result.table,
+        "",
+        *[f"- {note}" for note in result.notes],
+    ]
     (output / "teach.md").write_text("\n".join(text) + "\n")
-    scores = {"request": dict(request), "checkpoint": str(result.checkpoint), "new_objects": result.new_objects,
-              "old_objects": result.old_objects, "before": result.before, "after": result.after,
-              "collection": collection, "disjoint": dict(disjoint), "notes": result.notes}
+    scores = {
+        "request": dict(request),
+        "checkpoint": str(result.checkpoint),
+        "new_objects": result.new_objects,
+        "old_objects": result.old_objects,
+        "before": result.before,
+        "after": result.after,
+        "collection": collection,
+        "disjoint": dict(disjoint),
+        "notes": result.notes,
+    }
     tmp = output / "scores.json.tmp"
     tmp.write_text(json.dumps(scores, indent=1, default=str))
     tmp.replace(output / "scores.json")

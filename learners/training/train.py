@@ -13,10 +13,11 @@ import dataclasses
 import math
 import time
 import warnings
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 import torch
@@ -25,12 +26,12 @@ from tqdm.auto import tqdm
 
 from grasp_env.config import ConfigError, build, load_config
 from grasp_env.validate import check_choice, check_int
-from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader, scenes_in_store
 from learners.continual.ewc import OnlineEWC
-from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
-from learners.model.checkpoint import Checkpoint, TaskRecord, load_checkpoint, load_model, load_weights, save_checkpoint
-from learners.model.network import GraspNet, GraspNetConfig
 from learners.continual.replay import ReplayBuffer, mix_batches
+from learners.model.checkpoint import Checkpoint, TaskRecord, load_checkpoint, load_model, load_weights, save_checkpoint
+from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader, scenes_in_store
+from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
+from learners.model.network import GraspNet, GraspNetConfig
 from learners.training.checks import check_task_data, claim_output_dir, store_env_kwargs
 
 MODES = ("baseline", "transfer", "continual")
@@ -82,8 +83,13 @@ class TrainConfig:
 
     @property
     def loss_weights(self) -> LossWeights:
-        return LossWeights(self.lambda_position, self.lambda_orientation, self.lambda_confidence,
-                           self.empty_cell_weight, self.confidence_loss)
+        return LossWeights(
+            self.lambda_position,
+            self.lambda_orientation,
+            self.lambda_confidence,
+            self.empty_cell_weight,
+            self.confidence_loss,
+        )
 
 
 @dataclass
@@ -109,8 +115,10 @@ class ReplayConfig:
         for name in ("buffer_size", "per_batch", "seed"):
             check_int(f"replay.{name}", getattr(self, name), 0)
         if (self.buffer_size == 0) != (self.per_batch == 0):
-            raise ValueError(f"replay: buffer_size ({self.buffer_size}) and per_batch ({self.per_batch}) are both 0 "
-                             "(no replay) or both positive")
+            raise ValueError(
+                f"replay: buffer_size ({self.buffer_size}) and per_batch ({self.per_batch}) are both 0 "
+                "(no replay) or both positive"
+            )
 
     @property
     def enabled(self) -> bool:
@@ -176,13 +184,13 @@ class SequenceConfig:
         return out
 
     @classmethod
-    def from_dict(cls, values: Mapping[str, Any]) -> "SequenceConfig":
+    def from_dict(cls, values: Mapping[str, Any]) -> SequenceConfig:
         """Build from a dict (a parsed YAML file) with :func:`grasp_env.config.build`: unknown keys and mistyped
         values are refused at every level."""
         return build(cls, values)
 
     @classmethod
-    def from_yaml(cls, path: str | Path) -> "SequenceConfig":
+    def from_yaml(cls, path: str | Path) -> SequenceConfig:
         return load_config(cls, path)
 
 
@@ -197,18 +205,29 @@ def checkpoint_settings(state: Checkpoint, path: str | Path = "the checkpoint") 
     wrote checkpoint ``state`` used, as raw config sections. A checkpoint written before a setting was recorded
     lacks it; that setting then takes its default here (``augment``: none) and a warning names it."""
     config = state.train_config
-    sections = {"train": dict(config.get("train") or {}), "ewc": dict(config.get("ewc") or {}),
-                "data": {k: v for k, v in (config.get("data") or {}).items() if k in INHERITED_DATA_KEYS}}
+    sections = {
+        "train": dict(config.get("train") or {}),
+        "ewc": dict(config.get("ewc") or {}),
+        "data": {k: v for k, v in (config.get("data") or {}).items() if k in INHERITED_DATA_KEYS},
+    }
     missing = [f"data.{k}" for k in INHERITED_DATA_KEYS if k not in sections["data"]]
     missing += [name for name in ("train", "ewc") if not sections[name]]
     if missing:
-        warnings.warn(f"{path} does not record {missing} (written by an older version): they take their defaults "
-                      "(no augmentation); set them explicitly to teach it the way it was trained", stacklevel=2)
+        warnings.warn(
+            f"{path} does not record {missing} (written by an older version): they take their defaults "
+            "(no augmentation); set them explicitly to teach it the way it was trained",
+            stacklevel=2,
+        )
     return sections
 
 
-def single_task_values(mode: str, name: str | None = None, objects: Sequence[str] | None = None,
-                       epochs: int | None = None, init_checkpoint: str | Path | None = None) -> dict[str, Any]:
+def single_task_values(
+    mode: str,
+    name: str | None = None,
+    objects: Sequence[str] | None = None,
+    epochs: int | None = None,
+    init_checkpoint: str | Path | None = None,
+) -> dict[str, Any]:
     """The raw config of a one-task sequence (for :func:`grasp_env.config.load_config`, whose overrides win): the
     task, and with ``init_checkpoint`` the checkpoint's architecture (``model: None``) and its own training, EWC
     and data settings (:func:`checkpoint_settings`: augmentation and validation fraction, not its files), so a new
@@ -221,11 +240,18 @@ def single_task_values(mode: str, name: str | None = None, objects: Sequence[str
         state = load_checkpoint(init_checkpoint)
         values.update(model=None, init_checkpoint=str(init_checkpoint), **checkpoint_settings(state, init_checkpoint))
         if epochs is None:
-            epochs = next((int(record.epochs) for record in reversed(state.history)
-                           if record.mode == mode and record.epochs is not None), None)
+            epochs = next(
+                (
+                    int(record.epochs)
+                    for record in reversed(state.history)
+                    if record.mode == mode and record.epochs is not None
+                ),
+                None,
+            )
     epochs = DEFAULT_EPOCHS[mode] if epochs is None else epochs
-    values["tasks"] = [{"name": name, "mode": mode, "objects": None if objects is None else list(objects),
-                        "epochs": epochs}]
+    values["tasks"] = [
+        {"name": name, "mode": mode, "objects": None if objects is None else list(objects), "epochs": epochs}
+    ]
     return values
 
 
@@ -269,8 +295,11 @@ def confidence_metrics(confidence: torch.Tensor, targets: GridTargets) -> dict[s
     c = confidence.detach().cpu().numpy().ravel()
     n_s = n_s.cpu().numpy().ravel()
     n_f = n_f.cpu().numpy().ravel()
-    return {"scores": np.concatenate([c, c]), "labels": np.r_[np.ones_like(c), np.zeros_like(c)],
-            "weights": np.concatenate([n_s, n_f])}
+    return {
+        "scores": np.concatenate([c, c]),
+        "labels": np.r_[np.ones_like(c), np.zeros_like(c)],
+        "weights": np.concatenate([n_s, n_f]),
+    }
 
 
 @torch.no_grad()
@@ -298,9 +327,11 @@ def evaluate(model: GraspNet, data: GraspSceneDataset, weights: LossWeights, bat
         raise ValueError("cannot evaluate on an empty data set")
     scores, labels, w = (np.concatenate([p[k] for p in parts]) for k in ("scores", "labels", "weights"))
     correct = ((scores > 0.5) == labels.astype(bool)) * w
-    return {**{k: v / count for k, v in sums.items()},
-            "accuracy": float(correct.sum() / w.sum()) if w.sum() > 0 else float("nan"),
-            "auc": roc_auc(scores, labels, w)}
+    return {
+        **{k: v / count for k, v in sums.items()},
+        "accuracy": float(correct.sum() / w.sum()) if w.sum() > 0 else float("nan"),
+        "auc": roc_auc(scores, labels, w),
+    }
 
 
 # --------------------------------------------------------------------------------------------
@@ -309,8 +340,10 @@ def evaluate(model: GraspNet, data: GraspSceneDataset, weights: LossWeights, bat
 
 LOG_FIELDS = (
     ["task", "mode", "epoch"]
-    + [f"train_{t}" for t in LOSS_TERMS] + ["ewc_penalty", "train_total"]
-    + [f"val_{t}" for t in LOSS_TERMS] + ["val_accuracy", "val_auc", "seconds", "images_per_s"]
+    + [f"train_{t}" for t in LOSS_TERMS]
+    + ["ewc_penalty", "train_total"]
+    + [f"val_{t}" for t in LOSS_TERMS]
+    + ["val_accuracy", "val_auc", "seconds", "images_per_s"]
 )
 
 
@@ -331,8 +364,11 @@ class TrainingLogger:
             try:
                 from torch.utils.tensorboard import SummaryWriter
             except ImportError:
-                warnings.warn("TensorBoard logging is on but tensorboard is not installed (pip install "
-                              "'grasp-features[tensorboard]'); logging to metrics.csv only", stacklevel=2)
+                warnings.warn(
+                    "TensorBoard logging is on but tensorboard is not installed (pip install "
+                    "'grasp-features[tensorboard]'); logging to metrics.csv only",
+                    stacklevel=2,
+                )
             else:
                 self._writer = SummaryWriter(str(self.directory / "tensorboard"))
         self._step = 0
@@ -409,8 +445,9 @@ def train_task(
         raise ValueError(f"task {task_name!r} has no training scenes")
     weights = config.loss_weights
     encoding = model.config.theta_encoding
-    optimiser = torch.optim.Adam(set_mode(model, mode), lr=config.lr, betas=config.betas,
-                                 weight_decay=config.weight_decay)
+    optimiser = torch.optim.Adam(
+        set_mode(model, mode), lr=config.lr, betas=config.betas, weight_decay=config.weight_decay
+    )
     loader = make_loader(train_data, config.batch_size, shuffle=True, seed=config.seed)
     device = next(model.parameters()).device
     history = []
@@ -439,10 +476,16 @@ def train_task(
             bar.update(1)
             bar.set_postfix(loss=f"{float(total.detach()):.3f}")
         seconds = time.perf_counter() - start
-        record: dict[str, Any] = {"task": task_name, "mode": mode, "epoch": epoch,
-                                  **{f"train_{k}": sums[k] / count for k in LOSS_TERMS},
-                                  "ewc_penalty": sums["ewc_penalty"] / count, "train_total": sums["total"] / count,
-                                  "seconds": seconds, "images_per_s": count / seconds}
+        record: dict[str, Any] = {
+            "task": task_name,
+            "mode": mode,
+            "epoch": epoch,
+            **{f"train_{k}": sums[k] / count for k in LOSS_TERMS},
+            "ewc_penalty": sums["ewc_penalty"] / count,
+            "train_total": sums["total"] / count,
+            "seconds": seconds,
+            "images_per_s": count / seconds,
+        }
         if val_data is not None and len(val_data) > 0:
             record.update({f"val_{k}": v for k, v in evaluate(model, val_data, weights).items()})
         history.append(record)
@@ -490,20 +533,27 @@ def check_sequence_data(config: SequenceConfig, require_both_labels: bool = True
     if config.init_checkpoint:
         stored = load_checkpoint(config.init_checkpoint).model_config.image_size
         if config.model is not None and config.model.image_size != stored:
-            raise ConfigError(f"model.image_size {config.model.image_size} differs from {stored} of the "
-                              f"init_checkpoint {config.init_checkpoint}")
+            raise ConfigError(
+                f"model.image_size {config.model.image_size} differs from {stored} of the "
+                f"init_checkpoint {config.init_checkpoint}"
+            )
         size = stored
     elif config.model is None:
         raise ConfigError("model config is null but no init_checkpoint is given")
     else:
         size = config.model.image_size
     for task in config.tasks:
-        check_task_data(task.name, task_paths(task, config.data), task.objects, size, config.init_checkpoint,
-                        require_both_labels)
+        check_task_data(
+            task.name, task_paths(task, config.data), task.objects, size, config.init_checkpoint, require_both_labels
+        )
 
 
-def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, overwrite: bool = False,
-                 require_both_labels: bool = True) -> Path:
+def run_sequence(
+    config: SequenceConfig | Mapping[str, Any] | str | Path,
+    *,
+    overwrite: bool = False,
+    require_both_labels: bool = True,
+) -> Path:
     """Run every task of ``config`` in order and return the path of the final checkpoint.
 
     Writes to ``output_dir``: ``metrics.csv`` (and TensorBoard logs), ``config.yaml``, one checkpoint
@@ -549,27 +599,56 @@ def run_sequence(config: SequenceConfig | Mapping[str, Any] | str | Path, *, ove
         for task in config.tasks:
             started = time.perf_counter()
             paths = task_paths(task, config.data)
-            train_data, val_data = load_task_data(paths, model.config, task.objects, config.data.val_fraction,
-                                                  seed=train_cfg.seed + len(history), augment=config.data.augment)
-            task_cfg = dataclasses.replace(train_cfg, epochs=task.epochs if task.epochs is not None else train_cfg.epochs)
+            train_data, val_data = load_task_data(
+                paths,
+                model.config,
+                task.objects,
+                config.data.val_fraction,
+                seed=train_cfg.seed + len(history),
+                augment=config.data.augment,
+            )
+            task_cfg = dataclasses.replace(
+                train_cfg, epochs=task.epochs if task.epochs is not None else train_cfg.epochs
+            )
             replaying = buffer is not None and len(buffer) > 0  # nothing to replay during the first task
-            replayed = buffer.batches(model.config, config.replay.per_batch, config.data.augment,
-                                      config.replay.seed + len(history)) if replaying else None
-            epochs = train_task(model, train_data, val_data, task.mode, task_cfg,
-                                ewc=ewc if task.mode == "continual" else None, logger=logger, task_name=task.name,
-                                replay=replayed)
+            replayed = (
+                buffer.batches(
+                    model.config, config.replay.per_batch, config.data.augment, config.replay.seed + len(history)
+                )
+                if replaying
+                else None
+            )
+            epochs = train_task(
+                model,
+                train_data,
+                val_data,
+                task.mode,
+                task_cfg,
+                ewc=ewc if task.mode == "continual" else None,
+                logger=logger,
+                task_name=task.name,
+                replay=replayed,
+            )
             consolidate(ewc, model, train_data, task_cfg)
             replayed_scenes = buffer.object_counts() if replaying else None
             if buffer is not None:
                 buffer.offer(train_data.scenes)
-            history.append(TaskRecord(
-                name=task.name, mode=task.mode, objects=tuple(train_data.object_names),
-                datasets=tuple(str(p) for p in paths), env_kwargs=tuple(store_env_kwargs(paths)),
-                epochs=task_cfg.epochs, train_scenes=len(train_data), val_scenes=len(val_data),
-                train_trials=train_data.num_trials(), seconds=time.perf_counter() - started,
-                final={k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},
-                replayed_scenes=replayed_scenes,
-            ))
+            history.append(
+                TaskRecord(
+                    name=task.name,
+                    mode=task.mode,
+                    objects=tuple(train_data.object_names),
+                    datasets=tuple(str(p) for p in paths),
+                    env_kwargs=tuple(store_env_kwargs(paths)),
+                    epochs=task_cfg.epochs,
+                    train_scenes=len(train_data),
+                    val_scenes=len(val_data),
+                    train_trials=train_data.num_trials(),
+                    seconds=time.perf_counter() - started,
+                    final={k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},
+                    replayed_scenes=replayed_scenes,
+                )
+            )
             payload = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
             save_checkpoint(checkpoint, model, **payload)
@@ -596,8 +675,10 @@ def recorded_task_scenes(record: TaskRecord) -> list:
     datasets = list(record.datasets or ())
     missing = [p for p in datasets if not Path(p).is_file()]
     if missing or not datasets:
-        raise ConfigError(f"replay: the stores of the checkpoint's task {record.name!r} are not found "
-                          f"({missing or 'none recorded'}); the buffer cannot hold its scenes")
+        raise ConfigError(
+            f"replay: the stores of the checkpoint's task {record.name!r} are not found "
+            f"({missing or 'none recorded'}); the buffer cannot hold its scenes"
+        )
     return scenes_in_store(datasets, None if record.objects is None else list(record.objects))
 
 

@@ -32,8 +32,8 @@ from pathlib import Path
 
 from grasp_env.cli import require_at_least, run_script
 from grasp_env.collection.collector import CollectionSpec, collect
-from grasp_env.store import parts_dir
 from grasp_env.objects import object_names
+from grasp_env.store import parts_dir
 
 TARGET_ONE_OBJECT_S = 30.0
 TARGET_SPEEDUP = 1.7
@@ -49,12 +49,18 @@ def fresh(path: Path) -> Path:
     return path
 
 
-def timed_collect(path: Path, objects: list[str] | str, trials: int, workers: int,
-                  args: argparse.Namespace) -> tuple[float, dict]:
+def timed_collect(
+    path: Path, objects: list[str] | str, trials: int, workers: int, args: argparse.Namespace
+) -> tuple[float, dict]:
     """Wall time of a fresh collection, and its summary (``cpu_s``: this process's CPU time, added)."""
     start, cpu_start = time.perf_counter(), time.process_time()
-    spec = CollectionSpec(trials_per_object=trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
-                          image_size=args.image_size, workers=workers)
+    spec = CollectionSpec(
+        trials_per_object=trials,
+        trials_per_scene=args.trials_per_scene,
+        seed=args.seed,
+        image_size=args.image_size,
+        workers=workers,
+    )
     result = collect(fresh(path), objects, spec, progress=args.progress)
     wall = time.perf_counter() - start
     return wall, {**result.summary, "cpu_s": time.process_time() - cpu_start, "wall_s": wall}
@@ -71,9 +77,22 @@ def rate_in_fresh_process(grasp_env_dir: Path | None, objects: str, trials: int,
     if grasp_env_dir is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(grasp_env_dir.resolve()), env.get("PYTHONPATH", "")])
     label = "baseline" if grasp_env_dir is not None else "this"
-    command = [sys.executable, __file__, "--measure", objects, "--trials", str(trials),
-               "--trials-per-scene", str(args.trials_per_scene), "--image-size", str(args.image_size),
-               "--seed", str(args.seed), "--out-dir", str(args.out_dir / label)]
+    command = [
+        sys.executable,
+        __file__,
+        "--measure",
+        objects,
+        "--trials",
+        str(trials),
+        "--trials-per-scene",
+        str(args.trials_per_scene),
+        "--image-size",
+        str(args.image_size),
+        "--seed",
+        str(args.seed),
+        "--out-dir",
+        str(args.out_dir / label),
+    ]
     result = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
     return json.loads(result.stdout.strip().splitlines()[-1])
 
@@ -85,9 +104,11 @@ def compare_with_baseline(args: argparse.Namespace) -> None:
         new = rate_in_fresh_process(None, objects, trials, args)
         old = rate_in_fresh_process(args.baseline, objects, trials, args)
         new_rate, old_rate = new["trials"] / new["cpu_s"], old["trials"] / old["cpu_s"]
-        print(f"  {objects:5s} {new['trials']:6d} trials: this {new_rate:6.1f}/s, baseline {old_rate:6.1f}/s "
-              f"per CPU s ({new['trials'] / new['wall_s']:.1f} vs {old['trials'] / old['wall_s']:.1f} per wall s): "
-              f"{new_rate / old_rate:.2f}x  [target >= {TARGET_PER_WORKER:.0f}/s: {verdict(new_rate >= TARGET_PER_WORKER)}]")
+        print(
+            f"  {objects:5s} {new['trials']:6d} trials: this {new_rate:6.1f}/s, baseline {old_rate:6.1f}/s "
+            f"per CPU s ({new['trials'] / new['wall_s']:.1f} vs {old['trials'] / old['wall_s']:.1f} per wall s): "
+            f"{new_rate / old_rate:.2f}x  [target >= {TARGET_PER_WORKER:.0f}/s: {verdict(new_rate >= TARGET_PER_WORKER)}]"
+        )
 
 
 def main() -> None:
@@ -102,13 +123,19 @@ def main() -> None:
     parser.add_argument("--progress", action="store_true", help="show the collectors' progress bars")
     parser.add_argument("--out-dir", type=Path, default=Path("runs/bench_collect"))
     parser.add_argument("--baseline", type=Path, default=None, help="a folder holding another grasp_env to compare")
-    parser.add_argument("--baseline-trials-per-object", type=int, default=100,
-                        help="trials per object of the all-objects comparison")
+    parser.add_argument(
+        "--baseline-trials-per-object", type=int, default=100, help="trials per object of the all-objects comparison"
+    )
     parser.add_argument("--baseline-only", action="store_true", help="only the comparison with --baseline")
     parser.add_argument("--measure", default=None, help=argparse.SUPPRESS)  # objects, in a child process
     args = parser.parse_args()
-    require_at_least(1, trials=args.trials, trials_per_scene=args.trials_per_scene, image_size=args.image_size,
-                     baseline_trials_per_object=args.baseline_trials_per_object)
+    require_at_least(
+        1,
+        trials=args.trials,
+        trials_per_scene=args.trials_per_scene,
+        image_size=args.image_size,
+        baseline_trials_per_object=args.baseline_trials_per_object,
+    )
     args.out_dir.mkdir(parents=True, exist_ok=True)
     if args.measure is not None:
         objects = args.measure if args.measure in ("all", "simple", "complex") else [args.measure]
@@ -119,21 +146,29 @@ def main() -> None:
         compare_with_baseline(args)
         if args.baseline_only:
             return
-    print(f"robot=gripper, {args.image_size}x{args.image_size} images, {args.trials_per_scene} trials per scene, "
-          f"seed {args.seed}")
+    print(
+        f"robot=gripper, {args.image_size}x{args.image_size} images, {args.trials_per_scene} trials per scene, "
+        f"seed {args.seed}"
+    )
 
     one, one_summary = timed_collect(args.out_dir / "one_w1.h5", [args.object], args.trials, 1, args)
     two, two_summary = timed_collect(args.out_dir / "one_w2.h5", [args.object], args.trials, 2, args)
-    print(f"{args.trials} trials of {args.object}: 1 worker {one:.1f} s ({args.trials / one:.1f} trials/s), "
-          f"2 workers {two:.1f} s ({args.trials / two:.1f} trials/s)  "
-          f"[target <= {TARGET_ONE_OBJECT_S:.0f} s for 1000: "
-          f"{verdict(two * 1000 / args.trials <= TARGET_ONE_OBJECT_S)}]")
-    print(f"speed-up of 2 workers over 1: {one / two:.2f}x  [target >= {TARGET_SPEEDUP}x: "
-          f"{verdict(one / two >= TARGET_SPEEDUP)}]; the main process used {two_summary['cpu_s']:.1f} s CPU "
-          f"of the 2-worker run")
+    print(
+        f"{args.trials} trials of {args.object}: 1 worker {one:.1f} s ({args.trials / one:.1f} trials/s), "
+        f"2 workers {two:.1f} s ({args.trials / two:.1f} trials/s)  "
+        f"[target <= {TARGET_ONE_OBJECT_S:.0f} s for 1000: "
+        f"{verdict(two * 1000 / args.trials <= TARGET_ONE_OBJECT_S)}]"
+    )
+    print(
+        f"speed-up of 2 workers over 1: {one / two:.2f}x  [target >= {TARGET_SPEEDUP}x: "
+        f"{verdict(one / two >= TARGET_SPEEDUP)}]; the main process used {two_summary['cpu_s']:.1f} s CPU "
+        f"of the 2-worker run"
+    )
     wall, in_process = timed_collect(args.out_dir / "one_w0.h5", [args.object], args.trials, 0, args)
-    print(f"in this process (workers=0): {wall:.1f} s wall, {in_process['cpu_s']:.1f} s CPU; 2 free cores would need "
-          f"about {in_process['cpu_s'] / 2:.1f} s for these trials")
+    print(
+        f"in this process (workers=0): {wall:.1f} s wall, {in_process['cpu_s']:.1f} s CPU; 2 free cores would need "
+        f"about {in_process['cpu_s'] / 2:.1f} s for these trials"
+    )
     n_all = len(object_names())
     projected = two * n_all * 1000 / args.trials
     print(f"projected {n_all} objects x 1000 trials on 2 workers (from {args.object}): {projected:.0f} s")
@@ -143,19 +178,28 @@ def main() -> None:
 
     full, summary = timed_collect(args.out_dir / "full_w2.h5", args.objects, args.trials, 2, args)
     n = len(summary["objects"])
-    print(f"measured {n} objects x {args.trials} trials on 2 workers: {full:.0f} s "
-          f"({summary['trials'] / full:.1f} trials/s)"
-          + (f"  [target <= {TARGET_FULL_S:.0f} s for 11 x 1000: {verdict(full <= TARGET_FULL_S)}]"
-             if n == n_all and args.trials == 1000 else ""))
-    print(f"bytes on disk per 1000 trials (all objects): {summary['bytes_per_1000_trials'] / 1e6:.3f} MB "
-          f"({summary['bytes'] / 1e6:.1f} MB for {summary['trials']} trials)")
+    print(
+        f"measured {n} objects x {args.trials} trials on 2 workers: {full:.0f} s "
+        f"({summary['trials'] / full:.1f} trials/s)"
+        + (
+            f"  [target <= {TARGET_FULL_S:.0f} s for 11 x 1000: {verdict(full <= TARGET_FULL_S)}]"
+            if n == n_all and args.trials == 1000
+            else ""
+        )
+    )
+    print(
+        f"bytes on disk per 1000 trials (all objects): {summary['bytes_per_1000_trials'] / 1e6:.3f} MB "
+        f"({summary['bytes'] / 1e6:.1f} MB for {summary['trials']} trials)"
+    )
     lo, hi = TARGET_RATIO
     print(f"quasi-random success ratio per object ({args.trials} trials each)  [target {lo:.0%} .. {hi:.0%}]:")
     for name, row in summary["objects"].items():
         ratio = row["success_ratio"]
         reasons = ", ".join(f"{k} {v}" for k, v in sorted(row["failure_reasons"].items(), key=lambda kv: -kv[1]))
-        print(f"  {name:<18} {ratio:6.3f}  ({row['successes']}/{row['trials']})  {verdict(lo <= ratio <= hi):<6}  "
-              f"{reasons}")
+        print(
+            f"  {name:<18} {ratio:6.3f}  ({row['successes']}/{row['trials']})  {verdict(lo <= ratio <= hi):<6}  "
+            f"{reasons}"
+        )
 
 
 if __name__ == "__main__":

@@ -53,10 +53,22 @@ def rendered_scenes(num: int, size: int, trials_per_scene: int, seed: int) -> li
         zbuf = np.asarray(zbuf, dtype=np.float64).reshape(size, size)
         depth = (far * near / (far - (far - near) * zbuf)).astype(np.float32)
         record, trials = random_scene_record(rng, i, size, size, trials_per_scene)
-        out.append((SceneRecord(rgb=np.asarray(rgba, np.uint8).reshape(size, size, 4)[..., :3].copy(), depth=depth,
-                                mask=(np.asarray(seg).reshape(size, size) == body).astype(np.uint8),
-                                intrinsics=record.intrinsics, extrinsics=record.extrinsics, object_name="box",
-                                object_pose=np.array([*pos, *quat]), seed=record.seed, scene=record.scene), trials))
+        out.append(
+            (
+                SceneRecord(
+                    rgb=np.asarray(rgba, np.uint8).reshape(size, size, 4)[..., :3].copy(),
+                    depth=depth,
+                    mask=(np.asarray(seg).reshape(size, size) == body).astype(np.uint8),
+                    intrinsics=record.intrinsics,
+                    extrinsics=record.extrinsics,
+                    object_name="box",
+                    object_pose=np.array([*pos, *quat]),
+                    seed=record.seed,
+                    scene=record.scene,
+                ),
+                trials,
+            )
+        )
     client.disconnect()
     return out
 
@@ -82,15 +94,18 @@ def main() -> None:
             data = rendered_scenes(args.scenes, args.size, args.trials_per_scene, args.seed)
         else:
             rng = np.random.default_rng(args.seed)
-            data = [random_scene_record(rng, i, args.size, args.size, args.trials_per_scene)
-                    for i in range(args.scenes)]
+            data = [
+                random_scene_record(rng, i, args.size, args.size, args.trials_per_scene) for i in range(args.scenes)
+            ]
         attrs = {"env_id": "bench", "env_kwargs": {}, "renderer": args.images}
         label = f"{args.images} {args.size}x{args.size}"
     scenes = [s for s, _ in data]
     trials = TrialTable.concat([t.with_scene_index(i) for i, (_, t) in enumerate(data)])
     raw = sum(s.rgb.nbytes + s.depth.nbytes + s.mask.nbytes for s in scenes)
-    print(f"{label}: {len(scenes)} scenes, {len(trials)} trials, raw images {raw / len(trials) * 1000 / 1e6:.2f} "
-          "MB per 1000 trials")
+    print(
+        f"{label}: {len(scenes)} scenes, {len(trials)} trials, raw images {raw / len(trials) * 1000 / 1e6:.2f} "
+        "MB per 1000 trials"
+    )
     print(f"{'compression':>12} {'MB/1000 trials':>15} {'write s':>8} {'read s':>7} {'write MB/s raw':>15}")
     with tempfile.TemporaryDirectory() as tmp:
         for compression in (("gzip", 1), ("gzip", 4), ("gzip", 6), ("lzf", None)):
@@ -121,8 +136,10 @@ def main() -> None:
         writer.flush()  # now from the file alone (decompress + recompress)
         rewrite_s = time.perf_counter() - start
         writer.finalize()
-        print(f"CollectionWriter: add_scene (journal + fsync) {add_s * 1e3:.1f} ms/scene; rewrite of {len(data)} "
-              f"scenes from the journal {snapshot_s:.2f} s, from the file {rewrite_s:.2f} s")
+        print(
+            f"CollectionWriter: add_scene (journal + fsync) {add_s * 1e3:.1f} ms/scene; rewrite of {len(data)} "
+            f"scenes from the journal {snapshot_s:.2f} s, from the file {rewrite_s:.2f} s"
+        )
 
 
 if __name__ == "__main__":

@@ -39,10 +39,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import grasp_env  # noqa: F401  (registers GraspTuple-v0)
+import grasp_env
 from grasp_env.cli import require_at_least, run_script
-from grasp_env.conventions import OBJECT_SETS, pixel_to_action
 from grasp_env.collection.policies import PrincipalAxisPolicy
+from grasp_env.conventions import OBJECT_SETS, pixel_to_action
 
 TARGETS = {("episode", "gripper"): 60.0, ("episode", "ur10"): 30.0, ("on_object", "gripper"): 80.0}
 #: The collector's trials per scene (scripts/collect.py's default): a "collector" trial settles a new scene once
@@ -66,8 +66,9 @@ def on_object_action(rng: np.random.Generator, mask: np.ndarray) -> np.ndarray:
     return pixel_to_action(pixel, rng.uniform(-np.pi, np.pi), mask.shape[1], mask.shape[0])
 
 
-def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int, layout: str = "single",
-                num_objects: int = 1) -> dict[str, float]:
+def time_trials(
+    robot: str, kind: str, count: int, image_size: int, seed: int, layout: str = "single", num_objects: int = 1
+) -> dict[str, float]:
     """Runs ``count`` episodes (reset + one grasp of ``kind``: "episode", "on_object", "uniform" or "collector")
     in one env over all objects (``num_objects`` per scene in ``layout``) and splits their CPU time into settling
     (the physics of reset), render, the physics of the grasps and the rest (Python, planning, the policy). A
@@ -132,11 +133,16 @@ def time_trials(robot: str, kind: str, count: int, image_size: int, seed: int, l
     wall = time.perf_counter() - wall
     env.close()
     return {
-        "per_cpu_s": count / total, "per_wall_s": count / wall, "success": successes / count,
-        "ms": 1e3 * total / count, "render_ms": 1e3 * cpu["render"] / count,
-        "settle_ms": 1e3 * cpu["settle"] / count, "grasp_physics_ms": 1e3 * cpu["grasp"] / count,
+        "per_cpu_s": count / total,
+        "per_wall_s": count / wall,
+        "success": successes / count,
+        "ms": 1e3 * total / count,
+        "render_ms": 1e3 * cpu["render"] / count,
+        "settle_ms": 1e3 * cpu["settle"] / count,
+        "grasp_physics_ms": 1e3 * cpu["grasp"] / count,
         "rest_ms": 1e3 * (total - sum(cpu.values())) / count,
-        "settle_steps": steps["settle"] / count, "grasp_steps": steps["grasp"] / count,
+        "settle_steps": steps["settle"] / count,
+        "grasp_steps": steps["grasp"] / count,
         "step_us": 1e6 * (cpu["settle"] + cpu["grasp"]) / max(1, steps["settle"] + steps["grasp"]),
     }
 
@@ -173,14 +179,32 @@ def random_success_per_object(trials: int, seed: int) -> dict[str, float]:
     return rates
 
 
-def measure_in_process(grasp_env_dir: Path | None, robot: str, kind: str, count: int, image_size: int,
-                       seed: int, layout: str = "single", num_objects: int = 1) -> dict[str, float]:
+def measure_in_process(
+    grasp_env_dir: Path | None,
+    robot: str,
+    kind: str,
+    count: int,
+    image_size: int,
+    seed: int,
+    layout: str = "single",
+    num_objects: int = 1,
+) -> dict[str, float]:
     """:func:`time_trials` in a fresh process, with the grasp_env in ``grasp_env_dir`` (None: this one)."""
     env = dict(os.environ, OMP_NUM_THREADS="1")
     if grasp_env_dir is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(grasp_env_dir.resolve()), env.get("PYTHONPATH", "")])
-    command = [sys.executable, __file__, "--measure", f"{robot}:{kind}", "--count", str(count),
-               "--image-size", str(image_size), "--seed", str(seed)]
+    command = [
+        sys.executable,
+        __file__,
+        "--measure",
+        f"{robot}:{kind}",
+        "--count",
+        str(count),
+        "--image-size",
+        str(image_size),
+        "--seed",
+        str(seed),
+    ]
     if layout != "single":  # a baseline grasp_env may not know these arguments
         command += ["--layout", layout, "--num-objects", str(num_objects)]
     result = subprocess.run(command, env=env, capture_output=True, text=True, check=True)
@@ -189,26 +213,38 @@ def measure_in_process(grasp_env_dir: Path | None, robot: str, kind: str, count:
 
 def print_row(label: str, robot: str, kind: str, r: dict[str, float], with_target: bool = True) -> None:
     target = TARGETS.get((kind, robot)) if with_target else None
-    verdict = "" if target is None else f"  [target >= {target:.0f}/s per core: {'ok' if r['per_cpu_s'] >= target else 'MISSED'}]"
-    print(f"{label:9s} {robot:8s} {kind:10s} {r['per_cpu_s']:7.1f} {r['per_wall_s']:7.1f} {r['ms']:6.1f} "
-          f"{r['settle_ms']:6.2f} {r['render_ms']:6.2f} {r['grasp_physics_ms']:7.2f} {r['rest_ms']:6.2f} "
-          f"{r['settle_steps']:6.1f} {r['grasp_steps']:6.1f} {r['step_us']:6.1f} {r['success']:6.3f}{verdict}")
+    verdict = (
+        ""
+        if target is None
+        else f"  [target >= {target:.0f}/s per core: {'ok' if r['per_cpu_s'] >= target else 'MISSED'}]"
+    )
+    print(
+        f"{label:9s} {robot:8s} {kind:10s} {r['per_cpu_s']:7.1f} {r['per_wall_s']:7.1f} {r['ms']:6.1f} "
+        f"{r['settle_ms']:6.2f} {r['render_ms']:6.2f} {r['grasp_physics_ms']:7.2f} {r['rest_ms']:6.2f} "
+        f"{r['settle_steps']:6.1f} {r['grasp_steps']:6.1f} {r['step_us']:6.1f} {r['success']:6.3f}{verdict}"
+    )
 
 
-HEADER = (f"{'code':9s} {'robot':8s} {'trial':10s} {'/cpu s':>7s} {'/wall s':>7s} {'ms':>6s} {'settle':>6s} "
-          f"{'render':>6s} {'grasp':>7s} {'rest':>6s} {'st.set':>6s} {'st.gr':>6s} {'us/st':>6s} {'succ':>6s}")
-LEGEND = ("(per cpu s / per wall s: trials per second; ms: CPU ms per trial, split into the physics of settling, the "
-          "render, the physics of the grasp and the rest; st.set / st.gr: physics steps per trial in reset / step; "
-          "us/st: CPU us per physics step)")
+HEADER = (
+    f"{'code':9s} {'robot':8s} {'trial':10s} {'/cpu s':>7s} {'/wall s':>7s} {'ms':>6s} {'settle':>6s} "
+    f"{'render':>6s} {'grasp':>7s} {'rest':>6s} {'st.set':>6s} {'st.gr':>6s} {'us/st':>6s} {'succ':>6s}"
+)
+LEGEND = (
+    "(per cpu s / per wall s: trials per second; ms: CPU ms per trial, split into the physics of settling, the "
+    "render, the physics of the grasp and the rest; st.set / st.gr: physics steps per trial in reset / step; "
+    "us/st: CPU us per physics step)"
+)
 
 
 def clutter_vs_single(trials: int, image_size: int, seed: int, num_objects: int) -> None:
     """Prints episodes and collector trials (robot=gripper) in the single, pile and packed layouts, each measured
     in a fresh process one after the other in this run, and each clutter layout's cost per trial (CPU ms) over the
     single layout's."""
-    print(f"clutter vs single (robot=gripper, {image_size} x {image_size}, {trials} trials each, {num_objects} objects "
-          f"per pile or packed scene; a collector trial: on-object grasps, a new scene every "
-          f"{COLLECTOR_TRIALS_PER_SCENE} trials)")
+    print(
+        f"clutter vs single (robot=gripper, {image_size} x {image_size}, {trials} trials each, {num_objects} objects "
+        f"per pile or packed scene; a collector trial: on-object grasps, a new scene every "
+        f"{COLLECTOR_TRIALS_PER_SCENE} trials)"
+    )
     print(HEADER.replace("code     ", "layout   "))
     for kind in ("episode", "collector"):
         single = measure_in_process(None, "gripper", kind, trials, image_size, seed)
@@ -218,8 +254,10 @@ def clutter_vs_single(trials: int, image_size: int, seed: int, num_objects: int)
             print_row(layout, "gripper", kind, clutter, with_target=False)
             ratio = clutter["ms"] / single["ms"]
             verdict = "ok" if ratio <= CLUTTER_COST_TARGET else "MISSED"
-            print(f"{'':9s} {'gripper':8s} {kind:10s} {layout} costs {ratio:.2f}x a single-object trial per CPU "
-                  f"second [target <= {CLUTTER_COST_TARGET:.0f}x: {verdict}]")
+            print(
+                f"{'':9s} {'gripper':8s} {kind:10s} {layout} costs {ratio:.2f}x a single-object trial per CPU "
+                f"second [target <= {CLUTTER_COST_TARGET:.0f}x: {verdict}]"
+            )
     print(LEGEND)
 
 
@@ -233,29 +271,46 @@ def main() -> None:
     parser.add_argument("--warmup-episodes", type=int, default=200, help="episodes before the memory is first read")
     parser.add_argument("--random-trials", type=int, default=1000, help="random-action trials per object")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--clutter", action="store_true",
-                        help="only clutter vs single: episodes and collector trials in the single, pile and packed "
-                             "layouts (robot=gripper), side by side with their cost ratio")
+    parser.add_argument(
+        "--clutter",
+        action="store_true",
+        help="only clutter vs single: episodes and collector trials in the single, pile and packed "
+        "layouts (robot=gripper), side by side with their cost ratio",
+    )
     parser.add_argument("--num-objects", type=int, default=5, help="objects per pile or packed scene (--clutter)")
     parser.add_argument("--measure", default=None, help=argparse.SUPPRESS)  # robot:kind, in a child process
     parser.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--layout", default="single", help=argparse.SUPPRESS)
     args = parser.parse_args()
     require_at_least(1, trials=args.trials, image_size=args.image_size, num_objects=args.num_objects)
-    require_at_least(0, memory_episodes=args.memory_episodes, random_trials=args.random_trials,
-                     warmup_episodes=args.warmup_episodes)
+    require_at_least(
+        0, memory_episodes=args.memory_episodes, random_trials=args.random_trials, warmup_episodes=args.warmup_episodes
+    )
 
     if args.measure:
         robot, kind = args.measure.split(":")
-        print(json.dumps(time_trials(robot, kind, args.count, args.image_size, args.seed, args.layout,
-                                     args.num_objects if args.layout != "single" else 1)))
+        print(
+            json.dumps(
+                time_trials(
+                    robot,
+                    kind,
+                    args.count,
+                    args.image_size,
+                    args.seed,
+                    args.layout,
+                    args.num_objects if args.layout != "single" else 1,
+                )
+            )
+        )
         return
     if args.clutter:
         clutter_vs_single(args.trials, args.image_size, args.seed, args.num_objects)
         return
 
-    print(f"GraspTuple-v0 benchmark, one process per measurement, {args.image_size} x {args.image_size}, "
-          f"{args.trials} trials each, grasp_env from {Path(grasp_env.__file__).parent}")
+    print(
+        f"GraspTuple-v0 benchmark, one process per measurement, {args.image_size} x {args.image_size}, "
+        f"{args.trials} trials each, grasp_env from {Path(grasp_env.__file__).parent}"
+    )
     print(HEADER)
     for robot in ("gripper", "ur10"):
         for kind in ("episode", "on_object", "uniform"):
@@ -266,8 +321,10 @@ def main() -> None:
             if args.baseline is not None:
                 old = measure_in_process(args.baseline, robot, kind, args.trials, args.image_size, args.seed)
                 print_row("baseline", robot, kind, old)
-                print(f"{'':9s} {robot:8s} {kind:10s} speed-up {new['per_cpu_s'] / old['per_cpu_s']:.2f}x per CPU "
-                      f"second, {new['per_wall_s'] / old['per_wall_s']:.2f}x per wall second")
+                print(
+                    f"{'':9s} {robot:8s} {kind:10s} speed-up {new['per_cpu_s'] / old['per_cpu_s']:.2f}x per CPU "
+                    f"second, {new['per_wall_s'] / old['per_wall_s']:.2f}x per wall second"
+                )
     print(LEGEND)
     if args.baseline is not None:
         print(f"baseline: the grasp_env in {args.baseline}")
@@ -276,8 +333,10 @@ def main() -> None:
 
     if args.memory_episodes:
         before, after = memory_growth(args.memory_episodes, args.seed, args.warmup_episodes)
-        print(f"memory: RSS {before:.1f} MB after a warm-up of {args.warmup_episodes} episodes, {after:.1f} MB after "
-              f"{args.memory_episodes} more episodes: growth {after - before:+.1f} MB")
+        print(
+            f"memory: RSS {before:.1f} MB after a warm-up of {args.warmup_episodes} episodes, {after:.1f} MB after "
+            f"{args.memory_episodes} more episodes: growth {after - before:+.1f} MB"
+        )
     if args.random_trials:
         print(f"success of uniformly random actions ({args.random_trials} trials per object, robot=gripper):")
         for name, rate in random_success_per_object(args.random_trials, args.seed).items():

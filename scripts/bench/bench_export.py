@@ -32,10 +32,18 @@ def main() -> None:
     parser.add_argument("--store", type=Path, default=None)
     parser.add_argument("--trials", type=int, default=100, help="trials per object of the collected store")
     parser.add_argument("--size", type=int, default=128)
-    parser.add_argument("--out-dir", type=Path, default=Path("runs/bench_export"),
-                        help="where the collected store goes (without --store)")
-    parser.add_argument("--formats", nargs="+", choices=EXPORT_FORMATS,
-                        default=[f for f in EXPORT_FORMATS if importlib.util.find_spec(f) is not None])
+    parser.add_argument(
+        "--out-dir",
+        type=Path,
+        default=Path("runs/bench_export"),
+        help="where the collected store goes (without --store)",
+    )
+    parser.add_argument(
+        "--formats",
+        nargs="+",
+        choices=EXPORT_FORMATS,
+        default=[f for f in EXPORT_FORMATS if importlib.util.find_spec(f) is not None],
+    )
     args = parser.parse_args()
     require_at_least(1, trials=args.trials)
     require_at_least(8, size=args.size)
@@ -43,12 +51,22 @@ def main() -> None:
     if store is None:
         store = args.out_dir / f"all_{args.trials}_{args.size}.h5"
         store.parent.mkdir(parents=True, exist_ok=True)
-        collect(store, "all", trials=args.trials, trials_per_scene=10, seed=0, workers=1, image_size=args.size,
-                progress=False)
+        collect(
+            store,
+            "all",
+            trials=args.trials,
+            trials_per_scene=10,
+            seed=0,
+            workers=1,
+            image_size=args.size,
+            progress=False,
+        )
     with GraspDataset(store) as ds:
         trials, size = ds.num_trials, ds.image_size
-    print(f"store {store}: {trials} trials, {size[0]}x{size[1]} images, "
-          f"{store.stat().st_size / trials * 1000 / 1e6:.2f} MB per 1000 trials")
+    print(
+        f"store {store}: {trials} trials, {size[0]}x{size[1]} images, "
+        f"{store.stat().st_size / trials * 1000 / 1e6:.2f} MB per 1000 trials"
+    )
     print(f"{'format':<8} {'seconds':>8} {'trials/s':>9} {'MB per 1000 trials':>19}")
     for fmt in args.formats:
         out = store.parent / f"{store.stem}_{fmt}"

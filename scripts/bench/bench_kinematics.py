@@ -15,8 +15,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from grasp_env.sim import kinematics as kin
 from grasp_env.cli import require_at_least, run_script
+from grasp_env.sim import kinematics as kin
 
 
 def per_call_us(function: Callable[[int], object], calls: int, repeats: int = 5) -> float:
@@ -42,8 +42,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--calls", type=int, default=2000, help="calls per FK, Jacobian and IK figure")
     parser.add_argument("--repeats", type=int, default=5, help="rounds per figure (the best is printed)")
-    parser.add_argument("--path-calls", type=int, default=20,
-                        help="calls of cartesian_line_path per round (joint_space_path: 10 times as many)")
+    parser.add_argument(
+        "--path-calls",
+        type=int,
+        default=20,
+        help="calls of cartesian_line_path per round (joint_space_path: 10 times as many)",
+    )
     args = parser.parse_args()
     require_at_least(1, calls=args.calls, repeats=args.repeats, path_calls=args.path_calls)
     rng = np.random.default_rng(0)
@@ -52,7 +56,9 @@ def main() -> None:
     qs = rng.uniform(-math.pi, math.pi, (args.calls, 6))
     random_targets = [kin.forward_kinematics(q, tool) for q in qs]
     workspace = [
-        top_down(rng.uniform(0.45, 0.95), rng.uniform(-0.25, 0.25), rng.uniform(0.003, 0.65), rng.uniform(-math.pi, math.pi))
+        top_down(
+            rng.uniform(0.45, 0.95), rng.uniform(-0.25, 0.25), rng.uniform(0.003, 0.65), rng.uniform(-math.pi, math.pi)
+        )
         for _ in range(args.calls)
     ]
     home = kin.home_configuration(top_down(0.7, 0.0, 0.58, 0.0), tool)
@@ -62,7 +68,9 @@ def main() -> None:
 
     print(f"forward_kinematics        {us(lambda i: kin.forward_kinematics(qs[i])):8.1f} us")
     print(f"jacobian                  {us(lambda i: kin.jacobian(qs[i])):8.1f} us")
-    print(f"IK, random reachable pose {us(lambda i: kin.inverse_kinematics(random_targets[i], qs[i - 1], tool)):8.1f} us")
+    print(
+        f"IK, random reachable pose {us(lambda i: kin.inverse_kinematics(random_targets[i], qs[i - 1], tool)):8.1f} us"
+    )
     print(f"IK, top-down workspace    {us(lambda i: kin.inverse_kinematics(workspace[i], home, tool)):8.1f} us")
     q_pre = kin.inverse_kinematics(top_down(0.8, 0.1, 0.25, 0.5), home, tool)
     dt = 1 / 240
@@ -73,6 +81,7 @@ def main() -> None:
     line = kin.cartesian_line_path(q_pre, top, bottom, tool, 0.25, dt)
     timing = us(lambda i: kin.cartesian_line_path(q_pre, top, bottom, tool, 0.25, dt), args.path_calls)
     print(f"cartesian_line_path ({len(line)} samples) {timing:8.1f} us ({timing / len(line):.1f} us per sample)")
+
 
 if __name__ == "__main__":
     run_script(main)

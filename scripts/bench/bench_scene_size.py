@@ -43,16 +43,22 @@ def measure(layout: str, num_objects: int, scenes: int, objects: str) -> dict[st
                 walls.append(time.perf_counter() - wall)
                 cpus.append(time.process_time() - cpu)
             drops.append(info["settle"]["drops"])
-            points = np.concatenate([world._vertices(name, body)
-                                     for name, body in zip(world._active_names(), world.active)])
+            points = np.concatenate(
+                [world._vertices(name, body) for name, body in zip(world._active_names(), world.active)]
+            )
             spreads.append(float(np.max(np.abs(points[:, :2] - centre) / half)))
     finally:
         env.close()
-    return {"wall_median": statistics.median(walls), "wall_max": max(walls), "cpu_median": statistics.median(cpus),
-            "drops_median": statistics.median(drops) if drops else float("nan"),
-            "drops_max": max(drops, default=0), "failed": failed,
-            "spread_median": statistics.median(spreads) if spreads else float("nan"),
-            "spread_max": max(spreads, default=float("nan"))}
+    return {
+        "wall_median": statistics.median(walls),
+        "wall_max": max(walls),
+        "cpu_median": statistics.median(cpus),
+        "drops_median": statistics.median(drops) if drops else float("nan"),
+        "drops_max": max(drops, default=0),
+        "failed": failed,
+        "spread_median": statistics.median(spreads) if spreads else float("nan"),
+        "spread_max": max(spreads, default=float("nan")),
+    }
 
 
 def main() -> None:
@@ -63,14 +69,19 @@ def main() -> None:
     parser.add_argument("--objects", default="all")
     args = parser.parse_args()
     require_at_least(1, scenes=args.scenes, num_objects=min(args.num_objects))
-    print(f"{args.layout} of {args.objects}, {args.scenes} resets per size (seconds: median / worst; spread: the "
-          f"settled scene's reach from the view centre over the view's half side, median / worst)")
+    print(
+        f"{args.layout} of {args.objects}, {args.scenes} resets per size (seconds: median / worst; spread: the "
+        f"settled scene's reach from the view centre over the view's half side, median / worst)"
+    )
     print(f"{'objects':>7s} {'wall s':>13s} {'cpu s':>7s} {'drops':>9s} {'failed':>6s} {'spread':>11s}")
     for count in args.num_objects:
         row = measure(args.layout, count, args.scenes, args.objects)
-        print(f"{count:7d} {row['wall_median']:6.1f} / {row['wall_max']:4.1f} {row['cpu_median']:7.1f} "
-              f"{row['drops_median']:4.0f} / {row['drops_max']:2d} {row['failed']:6d} "
-              f"{row['spread_median']:5.2f} / {row['spread_max']:4.2f}", flush=True)
+        print(
+            f"{count:7d} {row['wall_median']:6.1f} / {row['wall_max']:4.1f} {row['cpu_median']:7.1f} "
+            f"{row['drops_median']:4.0f} / {row['drops_max']:2d} {row['failed']:6d} "
+            f"{row['spread_median']:5.2f} / {row['spread_max']:4.2f}",
+            flush=True,
+        )
 
 
 if __name__ == "__main__":

@@ -22,10 +22,10 @@ from pathlib import Path
 
 import numpy as np
 
-from grasp_env.sim import kinematics as kin
 from grasp_env.cli import run_script
 from grasp_env.objects.mass import MassProperties
 from grasp_env.objects.primitives import Cylinder
+from grasp_env.sim import kinematics as kin
 from grasp_env.sim.transforms import rpy_from_rotation
 
 HOUSING = "ur_dark_grey"
@@ -54,8 +54,9 @@ class LinkPart:
     material: str
 
 
-def part(radius: float, length: float, xyz: tuple[float, float, float], rpy: tuple[float, float, float],
-         material: str) -> LinkPart:
+def part(
+    radius: float, length: float, xyz: tuple[float, float, float], rpy: tuple[float, float, float], material: str
+) -> LinkPart:
     """A cylinder along its local z; its density is set per link by :func:`rigid_body`."""
     return LinkPart(Cylinder(radius=radius, height=length, position=xyz, rpy=rpy, density=1.0), material)
 
@@ -173,8 +174,12 @@ def build_urdf() -> str:
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--output", type=Path, default=kin.URDF_PATH, help="where to write (default: the package asset)")
-    parser.add_argument("--check", action="store_true", help="only compare with the existing file; exit 1 if it differs")
+    parser.add_argument(
+        "--output", type=Path, default=kin.URDF_PATH, help="where to write (default: the package asset)"
+    )
+    parser.add_argument(
+        "--check", action="store_true", help="only compare with the existing file; exit 1 if it differs"
+    )
     args = parser.parse_args(argv)
     text = build_urdf()
     if args.check:

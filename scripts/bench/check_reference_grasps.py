@@ -12,8 +12,8 @@ from collections import Counter
 
 from grasp_env.cli import require_at_least, run_script
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
-from grasp_env.objects import OBJECT_SETS
 from grasp_env.envs.reference_grasps import try_reference_grasps
+from grasp_env.objects import OBJECT_SETS
 
 
 def main() -> None:
@@ -35,10 +35,14 @@ def main() -> None:
                     worst_good = min(worst_good, r.success_rate)
                 else:
                     worst_bad = max(worst_bad, r.success_rate)
-                print(f"{name:17s} {robot:8s} {kind:7s} {r.success_rate:6.3f}  {dict(Counter(r.reasons))}  ({r.grasp.note})")
+                print(
+                    f"{name:17s} {robot:8s} {kind:7s} {r.success_rate:6.3f}  {dict(Counter(r.reasons))}  ({r.grasp.note})"
+                )
             env.close()
-    print(f"worst known-good success rate: {worst_good:.3f} (target >= 0.95); "
-          f"worst known-bad success rate: {worst_bad:.3f} (target <= 0.05); {args.poses} poses each")
+    print(
+        f"worst known-good success rate: {worst_good:.3f} (target >= 0.95); "
+        f"worst known-bad success rate: {worst_bad:.3f} (target <= 0.05); {args.poses} poses each"
+    )
 
 
 if __name__ == "__main__":

@@ -34,9 +34,17 @@ def main() -> None:
     for method in BOX_METHODS:
         path = args.out_dir / f"{method}.h5"
         path.parent.mkdir(parents=True, exist_ok=True)
-        collect(path, args.objects, trials=args.trials, trials_per_scene=args.trials_per_scene, seed=args.seed,
-                workers=args.workers, image_size=args.image_size, policy=QuasiRandomPolicy(box_method=method),
-                progress=False)
+        collect(
+            path,
+            args.objects,
+            trials=args.trials,
+            trials_per_scene=args.trials_per_scene,
+            seed=args.seed,
+            workers=args.workers,
+            image_size=args.image_size,
+            policy=QuasiRandomPolicy(box_method=method),
+            progress=False,
+        )
         with GraspDataset(path) as ds:
             summaries[method] = summarize(ds)
     print(format_success_comparison(summaries))

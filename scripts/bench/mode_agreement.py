@@ -39,8 +39,12 @@ def main() -> None:
         identical_images += int(np.array_equal(obs_arm, obs_free))
         rows, cols = np.nonzero(info["mask"])
         k = int(rng.integers(len(rows)))
-        action = pixel_to_action(np.array([cols[k] + rng.uniform(), rows[k] + rng.uniform()]),
-                                 rng.uniform(-np.pi, np.pi), obs_arm.shape[1], obs_arm.shape[0])
+        action = pixel_to_action(
+            np.array([cols[k] + rng.uniform(), rows[k] + rng.uniform()]),
+            rng.uniform(-np.pi, np.pi),
+            obs_arm.shape[1],
+            obs_arm.shape[0],
+        )
         arm_info = arm.step(action)[4]
         free_info = free.step(action)[4]
         same = arm_info["is_success"] == free_info["is_success"]

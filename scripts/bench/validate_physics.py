@@ -27,14 +27,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from bench_env import on_object_action  # a script's own folder (scripts/bench/) is on its path
 
 import grasp_env
 from grasp_env.cli import require_at_least, run_script
+from grasp_env.collection.policies import QuasiRandomPolicy
 from grasp_env.conventions import OBJECT_SETS
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
-from grasp_env.collection.policies import QuasiRandomPolicy
-
-from bench_env import on_object_action  # a script's own folder (scripts/bench/) is on its path
 
 #: Failure reasons decided before any physics runs: trials with them agree trivially.
 NO_PHYSICS = ("nothing_under_pixel", "unreachable")
@@ -48,15 +47,19 @@ def code_version() -> dict[str, Any]:
         git = ["git", "-C", str(package)]
         subprocess.run([*git, "ls-files", "--error-unmatch", "__init__.py"], capture_output=True, check=True)
         commit = subprocess.run([*git, "rev-parse", "HEAD"], capture_output=True, text=True, check=True).stdout.strip()
-        dirty = bool(subprocess.run([*git, "status", "--porcelain", "."], capture_output=True, text=True,
-                                    check=True).stdout.strip())
+        dirty = bool(
+            subprocess.run(
+                [*git, "status", "--porcelain", "."], capture_output=True, text=True, check=True
+            ).stdout.strip()
+        )
     except (OSError, subprocess.CalledProcessError):
         commit, dirty = None, None
     return {"grasp_env": str(package), "commit": commit, "uncommitted_changes": dirty}
 
 
-def record(objects: list[str], robots: list[str], scenes_per_object: dict[str, int], trials_per_scene: int,
-           seed: int) -> list[dict[str, Any]]:
+def record(
+    objects: list[str], robots: list[str], scenes_per_object: dict[str, int], trials_per_scene: int, seed: int
+) -> list[dict[str, Any]]:
     """Trials on freshly settled scenes: ``scenes_per_object[robot]`` scenes per object and robot, each with
     ``trials_per_scene`` quasi-random grasps and as many on-object grasps."""
     quasi_random = QuasiRandomPolicy()
@@ -70,18 +73,33 @@ def record(objects: list[str], robots: list[str], scenes_per_object: dict[str, i
                 rng = np.random.default_rng([seed, index, k])
                 for policy in ["quasi_random"] * trials_per_scene + ["on_object"] * trials_per_scene:
                     observation, info = env.reset(options={"scene": scene})
-                    action = (quasi_random(observation, info, rng) if policy == "quasi_random"
-                              else on_object_action(rng, info["mask"]))
+                    action = (
+                        quasi_random(observation, info, rng)
+                        if policy == "quasi_random"
+                        else on_object_action(rng, info["mask"])
+                    )
                     outcome = env.step(action)[4]
-                    rows.append({"robot": robot, "object": name, "policy": policy, "scene": scene,
-                                 "action": [float(a) for a in action], **_outcome(outcome)})
+                    rows.append(
+                        {
+                            "robot": robot,
+                            "object": name,
+                            "policy": policy,
+                            "scene": scene,
+                            "action": [float(a) for a in action],
+                            **_outcome(outcome),
+                        }
+                    )
             env.close()
     return rows
 
 
 def _outcome(info: dict[str, Any]) -> dict[str, Any]:
-    return {"success": bool(info["is_success"]), "failure_reason": info["failure_reason"],
-            "lift_height": float(info["lift_height"]), "sim_steps": int(info["sim_steps"])}
+    return {
+        "success": bool(info["is_success"]),
+        "failure_reason": info["failure_reason"],
+        "lift_height": float(info["lift_height"]),
+        "sim_steps": int(info["sim_steps"]),
+    }
 
 
 def replay(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -109,43 +127,58 @@ def agreement_table(rows: list[dict[str, Any]], new: list[dict[str, Any]]) -> li
         groups[(row["robot"], row["object"])].append(i)
     for robot in dict.fromkeys(row["robot"] for row in rows):
         groups[(robot, "all")] = [i for i, row in enumerate(rows) if row["robot"] == robot]
-        groups[(robot, "all on_object")] = [i for i, row in enumerate(rows)
-                                            if row["robot"] == robot and row["policy"] == "on_object"]
+        groups[(robot, "all on_object")] = [
+            i for i, row in enumerate(rows) if row["robot"] == robot and row["policy"] == "on_object"
+        ]
     groups[("all", "all")] = list(range(len(rows)))
     table = []
     for (robot, name), indices in groups.items():
         same = np.array([rows[i]["success"] == new[i]["success"] for i in indices])
         physics = np.array([rows[i]["failure_reason"] not in NO_PHYSICS for i in indices])
-        table.append((robot, name, {
-            "trials": len(indices),
-            "physics_trials": int(physics.sum()),
-            "agreement": float(same.mean()),
-            "physics_agreement": float(same[physics].mean()) if physics.any() else float("nan"),
-            "reason_agreement": float(np.mean([rows[i]["failure_reason"] == new[i]["failure_reason"] for i in indices])),
-            "identical": float(np.mean([all(rows[i][k] == new[i][k] for k in new[i]) for i in indices])),
-            "old_success": float(np.mean([rows[i]["success"] for i in indices])),
-            "new_success": float(np.mean([new[i]["success"] for i in indices])),
-            "old_steps": float(np.mean([rows[i]["sim_steps"] for i in indices])),
-            "new_steps": float(np.mean([new[i]["sim_steps"] for i in indices])),
-        }))
+        table.append(
+            (
+                robot,
+                name,
+                {
+                    "trials": len(indices),
+                    "physics_trials": int(physics.sum()),
+                    "agreement": float(same.mean()),
+                    "physics_agreement": float(same[physics].mean()) if physics.any() else float("nan"),
+                    "reason_agreement": float(
+                        np.mean([rows[i]["failure_reason"] == new[i]["failure_reason"] for i in indices])
+                    ),
+                    "identical": float(np.mean([all(rows[i][k] == new[i][k] for k in new[i]) for i in indices])),
+                    "old_success": float(np.mean([rows[i]["success"] for i in indices])),
+                    "new_success": float(np.mean([new[i]["success"] for i in indices])),
+                    "old_steps": float(np.mean([rows[i]["sim_steps"] for i in indices])),
+                    "new_steps": float(np.mean([new[i]["sim_steps"] for i in indices])),
+                },
+            )
+        )
     return table
 
 
 def print_agreement(table: list[tuple[str, str, dict[str, float]]], target: float) -> bool:
     """Prints the table; True when every robot's agreement reaches ``target``, over all its trials and
     over those whose physics ran."""
-    print(f"{'robot':8s} {'object':18s} {'trials':>6s} {'physics':>7s} {'agree':>6s} {'agree*':>6s} {'reason':>6s} "
-          f"{'same':>6s} {'old ok':>6s} {'new ok':>6s} {'old st':>6s} {'new st':>6s}")
+    print(
+        f"{'robot':8s} {'object':18s} {'trials':>6s} {'physics':>7s} {'agree':>6s} {'agree*':>6s} {'reason':>6s} "
+        f"{'same':>6s} {'old ok':>6s} {'new ok':>6s} {'old st':>6s} {'new st':>6s}"
+    )
     ok = True
     for robot, name, r in table:
-        print(f"{robot:8s} {name:18s} {r['trials']:6d} {r['physics_trials']:7d} {r['agreement']:6.3f} "
-              f"{r['physics_agreement']:6.3f} {r['reason_agreement']:6.3f} {r['identical']:6.3f} {r['old_success']:6.3f} "
-              f"{r['new_success']:6.3f} {r['old_steps']:6.1f} {r['new_steps']:6.1f}")
+        print(
+            f"{robot:8s} {name:18s} {r['trials']:6d} {r['physics_trials']:7d} {r['agreement']:6.3f} "
+            f"{r['physics_agreement']:6.3f} {r['reason_agreement']:6.3f} {r['identical']:6.3f} {r['old_success']:6.3f} "
+            f"{r['new_success']:6.3f} {r['old_steps']:6.1f} {r['new_steps']:6.1f}"
+        )
         if name == "all":
             ok &= r["agreement"] >= target and r["physics_agreement"] >= target
-    print("(agree: same success/failure; agree*: the same on the trials whose physics ran, i.e. not "
-          f"{' / '.join(NO_PHYSICS)}; reason: same failure reason; same: the "
-          "whole outcome identical, lift height and steps included; ok: success rate; st: physics steps per trial)")
+    print(
+        "(agree: same success/failure; agree*: the same on the trials whose physics ran, i.e. not "
+        f"{' / '.join(NO_PHYSICS)}; reason: same failure reason; same: the "
+        "whole outcome identical, lift height and steps included; ok: success rate; st: physics steps per trial)"
+    )
     return ok
 
 
@@ -179,8 +212,10 @@ def main() -> int:
         args.path.parent.mkdir(parents=True, exist_ok=True)
         header = {"version": version, "note": args.note, "seed": args.seed, "trials_per_scene": args.trials_per_scene}
         args.path.write_text(json.dumps({"header": header, "trials": rows}))
-        print(f"recorded {len(rows)} trials ({dict(Counter(r['robot'] for r in rows))}) in "
-              f"{time.perf_counter() - start:.0f} s wall, {time.process_time() - cpu:.0f} s CPU -> {args.path}")
+        print(
+            f"recorded {len(rows)} trials ({dict(Counter(r['robot'] for r in rows))}) in "
+            f"{time.perf_counter() - start:.0f} s wall, {time.process_time() - cpu:.0f} s CPU -> {args.path}"
+        )
         return 0
 
     data = json.loads(args.path.read_text())

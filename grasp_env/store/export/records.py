@@ -9,9 +9,9 @@ import os
 import re
 import shutil
 import tempfile
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
 
 import numpy as np
 
@@ -24,13 +24,13 @@ from grasp_env.store.schema import SceneRecord
 class TrialRecord:
     """One trial of a store with its scene: what one exported episode holds."""
 
-    trial: int             # row in /trials
-    scene_row: int         # row in /scenes
+    trial: int  # row in /trials
+    scene_row: int  # row in /scenes
     collection_index: int  # the scene's index in the collection run that made it
     scene: SceneRecord
-    pixel: np.ndarray      # (2,) float32, (u, v)
-    theta: np.float32      # radians
-    action: np.ndarray     # (3,) float32, normalised
+    pixel: np.ndarray  # (2,) float32, (u, v)
+    theta: np.float32  # radians
+    action: np.ndarray  # (3,) float32, normalised
     success: bool
     grasp_pose: np.ndarray  # (7,) float64
     failure_reason: str
@@ -44,10 +44,18 @@ def iter_trial_records(ds: GraspDataset) -> Iterator[TrialRecord]:
         scene, trials = ds.scene(row), ds.trials_for_scene(row)
         for t in range(len(trials)):
             yield TrialRecord(
-                trial=first_trial + t, scene_row=row, collection_index=int(ds.collection_indices[row]), scene=scene,
-                pixel=trials.pixel[t], theta=trials.theta[t], action=trials.action[t],
-                success=bool(trials.success[t]), grasp_pose=trials.grasp_pose[t],
-                failure_reason=str(trials.failure_reason[t]), lift_height=trials.lift_height[t])
+                trial=first_trial + t,
+                scene_row=row,
+                collection_index=int(ds.collection_indices[row]),
+                scene=scene,
+                pixel=trials.pixel[t],
+                theta=trials.theta[t],
+                action=trials.action[t],
+                success=bool(trials.success[t]),
+                grasp_pose=trials.grasp_pose[t],
+                failure_reason=str(trials.failure_reason[t]),
+                lift_height=trials.lift_height[t],
+            )
         first_trial += len(trials)
 
 
@@ -84,5 +92,7 @@ class MissingExtraError(UserError, ImportError):
 
 def missing_extra_error(package: str, extra: str, hint: str = "") -> MissingExtraError:
     """The error raised when an export needs a package that is not installed."""
-    return MissingExtraError(f"exporting to {package} needs the {package!r} package, which this interpreter "
-                             f"cannot import: pip install 'grasp-features[{extra}]'{hint}")
+    return MissingExtraError(
+        f"exporting to {package} needs the {package!r} package, which this interpreter "
+        f"cannot import: pip install 'grasp-features[{extra}]'{hint}"
+    )

@@ -16,15 +16,23 @@ from typing import Any
 import numpy as np
 
 from grasp_env.conventions import encode_depth
-from grasp_env.store.export.records import (ExportError, TrialRecord, default_export_name, iter_trial_records,
-                                            missing_extra_error, staged_directory)
+from grasp_env.store.export.records import (
+    ExportError,
+    TrialRecord,
+    default_export_name,
+    iter_trial_records,
+    missing_extra_error,
+    staged_directory,
+)
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import canonical_json
 
 #: Frames per second recorded in the dataset; nominal, since every episode is one frame.
 FPS = 1
-_LEROBOT_HINT = (", or use .venv-lerobot/bin/python, made by scripts/setup.sh (lerobot needs torch < 2.11, "
-                 "which the project's venv does not have)")
+_LEROBOT_HINT = (
+    ", or use .venv-lerobot/bin/python, made by scripts/setup.sh (lerobot needs torch < 2.11, "
+    "which the project's venv does not have)"
+)
 
 
 def lerobot_features(height: int, width: int) -> dict[str, dict[str, Any]]:
@@ -115,8 +123,14 @@ def export_lerobot(store: str | os.PathLike, out: str | os.PathLike, repo_id: st
         datasets.disable_progress_bars()  # save_episode would draw one bar per trial
         try:
             with staged_directory(out) as root:
-                dataset = LeRobotDataset.create(repo_id, fps=FPS, features=lerobot_features(*ds.image_size),
-                                                root=root, robot_type=robot, use_videos=False)
+                dataset = LeRobotDataset.create(
+                    repo_id,
+                    fps=FPS,
+                    features=lerobot_features(*ds.image_size),
+                    root=root,
+                    robot_type=robot,
+                    use_videos=False,
+                )
                 try:
                     for record in iter_trial_records(ds):
                         dataset.add_frame(lerobot_frame(record))

@@ -12,16 +12,23 @@ import contextlib
 import dataclasses
 import os
 import warnings
+from collections.abc import Iterator, Sequence
 from pathlib import Path
-from typing import Any, Iterator, Sequence
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from grasp_env.conventions import rgbd_observation
 from grasp_env.envs.grasp_tuple import SCENE_KEYS
-from grasp_env.store.export.records import (ExportError, TrialRecord, default_export_name, iter_trial_records,
-                                            missing_extra_error, staged_directory)
+from grasp_env.store.export.records import (
+    ExportError,
+    TrialRecord,
+    default_export_name,
+    iter_trial_records,
+    missing_extra_error,
+    staged_directory,
+)
 from grasp_env.store.reader import GraspDataset
 from grasp_env.store.schema import canonical_json
 
@@ -70,20 +77,36 @@ def _episode(record: TrialRecord, episode_buffer: type) -> Any:
     observation = rgbd_observation(scene.rgb, scene.depth)
     replay = {"scene": scene.scene} if set(scene.scene) == set(SCENE_KEYS) else None
     return episode_buffer(
-        id=record.trial, seed=scene.seed, options=replay,
+        id=record.trial,
+        seed=scene.seed,
+        options=replay,
         observations=np.stack([observation, observation]),
         actions=record.action[None].copy(),
-        rewards=[float(record.success)], terminations=[True], truncations=[False],
-        infos={"depth": np.stack([scene.depth, scene.depth]), "mask": np.stack([scene.mask, scene.mask])})
+        rewards=[float(record.success)],
+        terminations=[True],
+        truncations=[False],
+        infos={"depth": np.stack([scene.depth, scene.depth]), "mask": np.stack([scene.mask, scene.mask])},
+    )
 
 
 def _episode_metadata(record: TrialRecord) -> dict[str, Any]:
     scene = record.scene
-    return {"trial": record.trial, "scene_row": record.scene_row, "collection_index": record.collection_index,
-            "object": scene.object_name, "scene": canonical_json(scene.scene), "success": record.success,
-            "failure_reason": record.failure_reason, "pixel": record.pixel, "theta": record.theta,
-            "grasp_pose": record.grasp_pose, "lift_height": record.lift_height, "object_pose": scene.object_pose,
-            "intrinsics": scene.intrinsics, "extrinsics": scene.extrinsics}
+    return {
+        "trial": record.trial,
+        "scene_row": record.scene_row,
+        "collection_index": record.collection_index,
+        "object": scene.object_name,
+        "scene": canonical_json(scene.scene),
+        "success": record.success,
+        "failure_reason": record.failure_reason,
+        "pixel": record.pixel,
+        "theta": record.theta,
+        "grasp_pose": record.grasp_pose,
+        "lift_height": record.lift_height,
+        "object_pose": scene.object_pose,
+        "intrinsics": scene.intrinsics,
+        "extrinsics": scene.extrinsics,
+    }
 
 
 def _chunks(records: Iterator[TrialRecord], size: int) -> Iterator[Sequence[TrialRecord]]:
@@ -110,8 +133,9 @@ def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: 
     try:
         parse_dataset_id(dataset_id)
     except (ValueError, TypeError) as err:
-        raise ExportError(f"dataset_id: expected '(namespace/)name-v<version>' of letters, digits, '-' and '_', "
-                          f"got {dataset_id!r}") from err
+        raise ExportError(
+            f"dataset_id: expected '(namespace/)name-v<version>' of letters, digits, '-' and '_', got {dataset_id!r}"
+        ) from err
     with GraspDataset(store) as ds:
         if ds.num_trials == 0:
             raise ExportError(f"{ds.path}: the store has no trials to export")
@@ -120,8 +144,10 @@ def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: 
         policy = ds.attrs["collection"].get("policy", {})
         with staged_directory(out) as root, datasets_root(root), contextlib.closing(gym.make(spec)) as env:
             if env.observation_space != expected:
-                raise ExportError(f"{ds.path}: the env {spec.id} with {spec.kwargs} observes {env.observation_space}, "
-                                  f"but the store's images need {expected}")
+                raise ExportError(
+                    f"{ds.path}: the env {spec.id} with {spec.kwargs} observes {env.observation_space}, "
+                    f"but the store's images need {expected}"
+                )
             dataset = None
             for chunk in _chunks(iter_trial_records(ds), CHUNK_TRIALS):
                 buffers = [_episode(record, minari.data_collector.EpisodeBuffer) for record in chunk]
@@ -129,13 +155,16 @@ def export_minari(store: str | os.PathLike, out: str | os.PathLike, dataset_id: 
                     with warnings.catch_warnings():
                         warnings.filterwarnings("ignore", message=_UNSET_METADATA, category=UserWarning)
                         dataset = minari.create_dataset_from_buffers(
-                            dataset_id, buffers, env=env, algorithm_name=policy.get("name", "unknown"),
+                            dataset_id,
+                            buffers,
+                            env=env,
+                            algorithm_name=policy.get("name", "unknown"),
                             description=f"Grasp trials of {ds.path.name} ({ds.num_scenes} scenes, {ds.num_trials} "
-                                        "trials), one one-step episode per trial; see "
-                                        "grasp_env.store.export.to_minari",
-                            jpeg_encoding=False)
+                            "trials), one one-step episode per trial; see "
+                            "grasp_env.store.export.to_minari",
+                            jpeg_encoding=False,
+                        )
                 else:
                     dataset.update_dataset_from_buffer(buffers)
-                dataset.storage.update_episode_metadata([_episode_metadata(r) for r in chunk],
-                                                        [r.trial for r in chunk])
+                dataset.storage.update_episode_metadata([_episode_metadata(r) for r in chunk], [r.trial for r in chunk])
     return Path(out)

@@ -4,8 +4,8 @@ section."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Mapping
 
 import numpy as np
 
@@ -56,18 +56,25 @@ def run(ctx: RunContext) -> tuple[ArmCheckResult | None, int]:
             free_method = ctx.methods[label]
             objects = ev.table_objects(free_method.table)
             model = load_model(ctx.final_checkpoints[label])
-            outcomes = ev.evaluate_network(arm, model, ctx.scenes_of(objects), k, **config.evaluation.proposal_options())
+            outcomes = ev.evaluate_network(
+                arm, model, ctx.scenes_of(objects), k, **config.evaluation.proposal_options()
+            )
             free = {(o.object_name, o.number): o for o in free_method.outcomes or ()}
             same = [free[(o.object_name, o.number)].first_success == o.first_success for o in outcomes]
-            out[label] = ArmCheckMethod(ev.per_object_scores(outcomes, k, objects), float(np.mean(same)), tuple(outcomes))
-            ctx.log(f"  {label} on the UR-10: mean success@{k} {ev.mean_success_at(out[label].table, k):.3f} "
-                    f"(gripper {ev.mean_success_at(free_method.table, k):.3f})")
+            out[label] = ArmCheckMethod(
+                ev.per_object_scores(outcomes, k, objects), float(np.mean(same)), tuple(outcomes)
+            )
+            ctx.log(
+                f"  {label} on the UR-10: mean success@{k} {ev.mean_success_at(out[label].table, k):.3f} "
+                f"(gripper {ev.mean_success_at(free_method.table, k):.3f})"
+            )
         trials = arm.trials_run
     return ArmCheckResult("ur10", out), trials
 
 
-def arm_check_markdown(check: ArmCheckResult, config: ExperimentConfig,
-                       methods: Mapping[str, MethodResult]) -> list[str]:
+def arm_check_markdown(
+    check: ArmCheckResult, config: ExperimentConfig, methods: Mapping[str, MethodResult]
+) -> list[str]:
     """:param check: the arm check.
     :param config: the run's configuration.
     :param methods: the run's methods (their scores with the evaluation's robot).
@@ -76,20 +83,27 @@ def arm_check_markdown(check: ArmCheckResult, config: ExperimentConfig,
         return []
     k = config.evaluation.proposals
     robot = config.evaluation.robot
-    md = ["## The same networks executed by the UR-10 arm", "",
-          f"The scores above execute every grasp with robot `{robot}`. Here the final network of each method below is "
-          "run again by the UR-10 arm (joint-space motion to the pre-grasp, Cartesian descent and lift through its "
-          "inverse kinematics, joint motors with the UR-10's torques) on the identical held-out scenes; the camera "
-          "images, and so the ranked proposals, are the same in both modes.", "",
-          f"| method | mean s@1 {robot} | mean s@1 UR-10 | mean s@{k} {robot} | mean s@{k} UR-10 "
-          f"| lowest object s@{k} UR-10 | scenes with the same first success |", "|---|---|---|---|---|---|---|"]
+    md = [
+        "## The same networks executed by the UR-10 arm",
+        "",
+        f"The scores above execute every grasp with robot `{robot}`. Here the final network of each method below is "
+        "run again by the UR-10 arm (joint-space motion to the pre-grasp, Cartesian descent and lift through its "
+        "inverse kinematics, joint motors with the UR-10's torques) on the identical held-out scenes; the camera "
+        "images, and so the ranked proposals, are the same in both modes.",
+        "",
+        f"| method | mean s@1 {robot} | mean s@1 UR-10 | mean s@{k} {robot} | mean s@{k} UR-10 "
+        f"| lowest object s@{k} UR-10 | scenes with the same first success |",
+        "|---|---|---|---|---|---|---|",
+    ]
     for label, entry in check.methods.items():
         table, free = entry.table, methods[label].table
         worst = min(ev.table_objects(table), key=lambda n: table[n]["success_at"][k - 1])
-        md.append(f"| {method_label(label)} | {fmt(ev.mean_success_at(free, 1))} "
-                  f"| {fmt(ev.mean_success_at(table, 1))} | {fmt(ev.mean_success_at(free, k))} "
-                  f"| {fmt(ev.mean_success_at(table, k))} | {worst} {table[worst]['success_at'][k - 1]:.2f} "
-                  f"| {fmt(entry.same_first_success)} |")
+        md.append(
+            f"| {method_label(label)} | {fmt(ev.mean_success_at(free, 1))} "
+            f"| {fmt(ev.mean_success_at(table, 1))} | {fmt(ev.mean_success_at(free, k))} "
+            f"| {fmt(ev.mean_success_at(table, k))} | {worst} {table[worst]['success_at'][k - 1]:.2f} "
+            f"| {fmt(entry.same_first_success)} |"
+        )
     md += [""]
     for label, entry in check.methods.items():
         md += [f"### {method_label(label)}, UR-10 arm", ""] + score_table_markdown(entry.table, k) + [""]

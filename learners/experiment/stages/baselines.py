@@ -3,8 +3,9 @@ policies (quasi-random: ``proposals`` draws per scene; analytic principal axis: 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import learners.evaluation.closed_loop as ev
 from learners.experiment.config import ExperimentConfig
@@ -20,12 +21,20 @@ def run_joint(ctx: RunContext) -> tuple[MethodResult, Path]:
     """:param ctx: the run.
     :returns: the evaluation of ``joint`` (one baseline task on every object) and its final checkpoint."""
     config = ctx.config
-    return train_and_evaluate(ctx, "joint", {"name": "joint_all", "mode": "baseline", "objects": config.all_objects,
-                                             "epochs": config.baseline_epochs})
+    return train_and_evaluate(
+        ctx,
+        "joint",
+        {"name": "joint_all", "mode": "baseline", "objects": config.all_objects, "epochs": config.baseline_epochs},
+    )
 
 
-def policy_baseline(config: ExperimentConfig, name: str, runner: ev.TrialRunner, scenes: Sequence[ev.HeldOutScene],
-                    objects: Sequence[str]) -> tuple[ScoreTable, list[ev.SceneOutcome]]:
+def policy_baseline(
+    config: ExperimentConfig,
+    name: str,
+    runner: ev.TrialRunner,
+    scenes: Sequence[ev.HeldOutScene],
+    objects: Sequence[str],
+) -> tuple[ScoreTable, list[ev.SceneOutcome]]:
     """:param config: the run's configuration (proposals, evaluation seed).
     :param name: ``quasi_random`` or ``analytic``.
     :param runner: the trial runner of ``scenes``.

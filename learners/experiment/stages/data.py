@@ -5,9 +5,10 @@ also the report's data section."""
 from __future__ import annotations
 
 import json
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import learners.evaluation.closed_loop as ev
 from grasp_env.collection.spec import CollectFn, CollectionSpec
@@ -61,8 +62,9 @@ class HeldOutResult:
     disjoint_from_training: Mapping[str, Any]
 
 
-def ensure_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any],
-                log: Log | None = None) -> tuple[Path, dict[str, Any]]:
+def ensure_data(
+    config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any], log: Log | None = None
+) -> tuple[Path, dict[str, Any]]:
     """Collect the run's store, or resume or reuse it: ``<cache_dir>/<data_key(...)>/grasps.h5``.
 
     :param config: the run's configuration (``data``, the objects).
@@ -72,12 +74,20 @@ def ensure_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mappi
     :returns: the store's path and the collector's summary."""
     from grasp_env.collection.policies import QuasiRandomPolicy
 
-    return _ensure_store(config.data, config.all_objects, QuasiRandomPolicy().describe(), fingerprint,
-                         config.data.cache_dir, collect, log or Log())
+    return _ensure_store(
+        config.data,
+        config.all_objects,
+        QuasiRandomPolicy().describe(),
+        fingerprint,
+        config.data.cache_dir,
+        collect,
+        log or Log(),
+    )
 
 
-def ensure_clutter_data(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any],
-                        log: Log | None = None) -> dict[str, tuple[Path, dict[str, Any]]]:
+def ensure_clutter_data(
+    config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any], log: Log | None = None
+) -> dict[str, tuple[Path, dict[str, Any]]]:
     """Collect (or resume or reuse) the clutter store of each of ``clutter.layouts``
     (``<cache_dir>/<layout>_<data_key(...)>/grasps.h5``, :meth:`learners.experiment.config.ClutterSpec.collection`).
 
@@ -89,14 +99,31 @@ def ensure_clutter_data(config: ExperimentConfig, collect: CollectFn, fingerprin
     from grasp_env.collection.collector import clutter_quasi_random
 
     policy, log = clutter_quasi_random().describe(), log or Log()
-    return {layout: _ensure_store(config.clutter.collection(config.data, layout), config.all_objects, policy,
-                                  fingerprint, config.data.cache_dir, collect, log, prefix=f"{layout}_")
-            for layout in config.clutter.layouts}
+    return {
+        layout: _ensure_store(
+            config.clutter.collection(config.data, layout),
+            config.all_objects,
+            policy,
+            fingerprint,
+            config.data.cache_dir,
+            collect,
+            log,
+            prefix=f"{layout}_",
+        )
+        for layout in config.clutter.layouts
+    }
 
 
-def _ensure_store(spec: CollectionSpec, objects: Sequence[str], policy: Mapping[str, Any],
-                  fingerprint: Mapping[str, Any], cache_dir: str, collect: CollectFn, log: Log,
-                  prefix: str = "") -> tuple[Path, dict[str, Any]]:
+def _ensure_store(
+    spec: CollectionSpec,
+    objects: Sequence[str],
+    policy: Mapping[str, Any],
+    fingerprint: Mapping[str, Any],
+    cache_dir: str,
+    collect: CollectFn,
+    log: Log,
+    prefix: str = "",
+) -> tuple[Path, dict[str, Any]]:
     key = prefix + data_key(spec, objects, policy, fingerprint)
     path = Path(cache_dir) / key / "grasps.h5"
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -106,8 +133,9 @@ def _ensure_store(spec: CollectionSpec, objects: Sequence[str], policy: Mapping[
     return Path(result.path), json.loads(json.dumps(summary, default=str))
 
 
-def run(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any],
-        log: Log) -> tuple[DataResult, dict[str, Path]]:
+def run(
+    config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any], log: Log
+) -> tuple[DataResult, dict[str, Path]]:
     """The data stage: the single-object store and, when the run benchmarks a clutter network, the clutter stores.
 
     :param config: the run's configuration.
@@ -120,14 +148,18 @@ def run(config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, 
     if not (config.clutter.rounds and config.clutter.trains_network):
         return DataResult(str(store), summary, dict(fingerprint), seeds), {}
     collected = ensure_clutter_data(config, collect, fingerprint, log)
-    clutter = {layout: ClutterStore(str(path), found, config.clutter.collection(config.data, layout).seed)
-               for layout, (path, found) in collected.items()}
+    clutter = {
+        layout: ClutterStore(str(path), found, config.clutter.collection(config.data, layout).seed)
+        for layout, (path, found) in collected.items()
+    }
     return DataResult(str(store), summary, dict(fingerprint), seeds, clutter), {
-        layout: path for layout, (path, _) in collected.items()}
+        layout: path for layout, (path, _) in collected.items()
+    }
 
 
-def heldout(config: ExperimentConfig, store: Path,
-            env_kwargs: Mapping[str, Any]) -> tuple[list[ev.HeldOutScene], HeldOutResult]:
+def heldout(
+    config: ExperimentConfig, store: Path, env_kwargs: Mapping[str, Any]
+) -> tuple[list[ev.HeldOutScene], HeldOutResult]:
     """The held-out-scenes stage.
 
     :param config: the run's configuration.
@@ -139,9 +171,12 @@ def heldout(config: ExperimentConfig, store: Path,
     scenes = ev.make_heldout_scenes(config.all_objects, evaluation.scenes_per_object, evaluation.seed, env_kwargs)
     disjoint = ev.check_heldout_against_training(scenes, [store])
     return scenes, HeldOutResult(
-        evaluation.seed, evaluation.scenes_per_object,
+        evaluation.seed,
+        evaluation.scenes_per_object,
         f"SeedSequence([{evaluation.seed}, {ev.HELDOUT_TAG:#x}, object_key(name), k])",
-        {name: tuple(s.seed for s in scenes if s.object_name == name) for name in config.all_objects}, disjoint)
+        {name: tuple(s.seed for s in scenes if s.object_name == name) for name in config.all_objects},
+        disjoint,
+    )
 
 
 def data_markdown(data: DataResult, held: HeldOutResult) -> list[str]:
@@ -149,14 +184,23 @@ def data_markdown(data: DataResult, held: HeldOutResult) -> list[str]:
     :param held: the held-out scenes' record.
     :returns: the section of the store, its per-object counts and the held-out scenes' disjointness check."""
     summary = data.summary
-    md = ["## Data", "",
-          f"Store `{data.path}`: {summary['scenes']} scenes, {summary['trials']} trials, quasi-random success ratio "
-          f"{summary['success_ratio']:.3f}. Collection seeds: {data.collection_seeds}.", "",
-          "| object | scenes | trials | successes | success ratio |", "|---|---|---|---|---|"]
+    md = [
+        "## Data",
+        "",
+        f"Store `{data.path}`: {summary['scenes']} scenes, {summary['trials']} trials, quasi-random success ratio "
+        f"{summary['success_ratio']:.3f}. Collection seeds: {data.collection_seeds}.",
+        "",
+        "| object | scenes | trials | successes | success ratio |",
+        "|---|---|---|---|---|",
+    ]
     for name, row in summary["objects"].items():
         md.append(f"| {name} | {row['scenes']} | {row['trials']} | {row['successes']} | {row['success_ratio']:.3f} |")
     d = held.disjoint_from_training
-    md += ["", f"Held-out scenes: {held.scenes_per_object} per object, reset seeds {held.seed_rule}; checked "
-           f"against the {d['training_scenes']} stored training scenes: {d['shared_seeds']} shared seeds, "
-           f"{d['shared_poses']} shared object poses.", ""]
+    md += [
+        "",
+        f"Held-out scenes: {held.scenes_per_object} per object, reset seeds {held.seed_rule}; checked "
+        f"against the {d['training_scenes']} stored training scenes: {d['shared_seeds']} shared seeds, "
+        f"{d['shared_poses']} shared object poses.",
+        "",
+    ]
     return md

@@ -7,9 +7,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -18,10 +19,15 @@ import learners.experiment.figures as fig
 from learners.experiment.context import RunContext
 from learners.experiment.markdown import fmt
 from learners.experiment.records import ScoreTable, Target
-from learners.model.data import GraspSceneDataset, scenes_in_store, split_by_scene
 from learners.model.checkpoint import load_backbone
-from learners.model.visual import (VisualTrainConfig, describe, graspnet_with_backbone, load_recognition_data,
-                                   train_recognition)
+from learners.model.data import GraspSceneDataset, scenes_in_store, split_by_scene
+from learners.model.visual import (
+    VisualTrainConfig,
+    describe,
+    graspnet_with_backbone,
+    load_recognition_data,
+    train_recognition,
+)
 from learners.training.train import train_task
 
 #: The sources' names in the report.
@@ -101,11 +107,13 @@ def run(ctx: RunContext, checkpoints: Mapping[str, list[Path]]) -> tuple[Feature
         backbones["grasping"] = load_backbone(checkpoints["B"][0])
     if "visual" in spec.sources or config.pictures.objects:
         with ctx.log.stage("visual pretraining"):
-            train_refs, _ = split_by_scene(scenes_in_store([ctx.store], base_objects), config.val_fraction,
-                                           seed=train_cfg.seed)
+            train_refs, _ = split_by_scene(
+                scenes_in_store([ctx.store], base_objects), config.val_fraction, seed=train_cfg.seed
+            )
             data = load_recognition_data([(r.path, r.index) for r in train_refs], model_cfg)
-            visual_cfg = VisualTrainConfig(epochs=spec.visual_epochs, batch_size=spec.visual_batch_size,
-                                           lr=train_cfg.lr, seed=train_cfg.seed)
+            visual_cfg = VisualTrainConfig(
+                epochs=spec.visual_epochs, batch_size=spec.visual_batch_size, lr=train_cfg.lr, seed=train_cfg.seed
+            )
             net, history = train_recognition(data, model_cfg, visual_cfg)
             backbones["visual"] = net.backbone
             visual_training = {**describe(visual_cfg, data.classes, history), "scenes": len(data.labels)}
@@ -117,21 +125,32 @@ def run(ctx: RunContext, checkpoints: Mapping[str, list[Path]]) -> tuple[Feature
             for n in spec.trials_per_object:
                 refs = first_scenes(ctx.store, new_objects, n, config.data.trials_per_scene)
                 data = GraspSceneDataset(refs, model_cfg, augment=config.augment, seed=train_cfg.seed).preload()
-                model = graspnet_with_backbone(model_cfg, backbones.get(source) if source != "random" else None,
-                                               seed=train_cfg.seed + FCC_SEED_OFFSET)
+                model = graspnet_with_backbone(
+                    model_cfg,
+                    backbones.get(source) if source != "random" else None,
+                    seed=train_cfg.seed + FCC_SEED_OFFSET,
+                )
                 fcc_cfg = dataclasses.replace(train_cfg, epochs=spec.epochs)
                 train_task(model, data, None, "transfer", fcc_cfg, task_name=f"{source}_{n}")
                 table, _ = ctx.evaluate_model(model, new_objects)
-                curve.append(CurvePoint(n, data.num_trials(), len(data),
-                                        tuple(ev.mean_success_at(table, kk) for kk in range(1, k + 1)), table))
+                curve.append(
+                    CurvePoint(
+                        n,
+                        data.num_trials(),
+                        len(data),
+                        tuple(ev.mean_success_at(table, kk) for kk in range(1, k + 1)),
+                        table,
+                    )
+                )
                 ctx.log(f"  {source} features, {n} trials/object: mean success@{k} {curve[-1].mean_success_at[-1]:.3f}")
         curves[source] = tuple(curve)
     if "random" in spec.sources:
         backbones["random"] = graspnet_with_backbone(model_cfg, None, seed=train_cfg.seed + FCC_SEED_OFFSET).backbone
     if not spec.sources:
         return None, backbones
-    return FeatureSourcesResult(tuple(new_objects), tuple(base_objects), tuple(spec.trials_per_object), spec.epochs,
-                                curves, visual_training), backbones
+    return FeatureSourcesResult(
+        tuple(new_objects), tuple(base_objects), tuple(spec.trials_per_object), spec.epochs, curves, visual_training
+    ), backbones
 
 
 def feature_source_targets(fs: FeatureSourcesResult, k: int) -> list[Target]:
@@ -145,8 +164,15 @@ def feature_source_targets(fs: FeatureSourcesResult, k: int) -> list[Target]:
         for other in ("visual", "random"):
             if other in fs.curves:
                 o = fs.curves[other][-1].mean_success_at[k - 1]
-                out.append(Target(f"Grasping Features beat {other} features at {top.trials_per_object} trials per new "
-                                  "object", gf - o, "GF - other > 0", gf > o, f"GF {gf:.3f}, {other} {o:.3f}"))
+                out.append(
+                    Target(
+                        f"Grasping Features beat {other} features at {top.trials_per_object} trials per new object",
+                        gf - o,
+                        "GF - other > 0",
+                        gf > o,
+                        f"GF {gf:.3f}, {other} {o:.3f}",
+                    )
+                )
     return out
 
 
@@ -157,10 +183,17 @@ def feature_source_curves(fs: FeatureSourcesResult, k: int) -> list[fig.Curve]:
         with the mean of the per-object Wilson bounds as a band."""
     curves = []
     for source, curve in fs.curves.items():
-        bounds = [[np.mean([row["ci95"][k - 1][side] for row in c.per_object.values()]) for c in curve]
-                  for side in (0, 1)]
-        curves.append(fig.Curve(SOURCE_LABELS.get(source, source), [c.trials_per_object for c in curve],
-                                [c.mean_success_at[k - 1] for c in curve], band=(bounds[0], bounds[1])))
+        bounds = [
+            [np.mean([row["ci95"][k - 1][side] for row in c.per_object.values()]) for c in curve] for side in (0, 1)
+        ]
+        curves.append(
+            fig.Curve(
+                SOURCE_LABELS.get(source, source),
+                [c.trials_per_object for c in curve],
+                [c.mean_success_at[k - 1] for c in curve],
+                band=(bounds[0], bounds[1]),
+            )
+        )
     return curves
 
 
@@ -174,8 +207,12 @@ def feature_source_figures(fs: FeatureSourcesResult, k: int, run_dir: Path) -> d
     if not fs.curves:
         return {}
     panel = "Frozen CNN features, FCC trained on\n" + ", ".join(fs.new_objects)
-    fig.plot_learning_curves({panel: feature_source_curves(fs, k)}, run_dir / "learning_curves.png",
-                             xlabel="trials per new object (FCC training)", ylabel=f"mean success@{k} on new objects")
+    fig.plot_learning_curves(
+        {panel: feature_source_curves(fs, k)},
+        run_dir / "learning_curves.png",
+        xlabel="trials per new object (FCC training)",
+        ylabel=f"mean success@{k} on new objects",
+    )
     return {"learning_curves": "learning_curves.png"}
 
 
@@ -185,24 +222,37 @@ def feature_sources_markdown(fs: FeatureSourcesResult, k: int, figures: Mapping[
     :param figures: the report's figure files by name.
     :returns: the section of the mean success on the new objects per source and trial budget."""
     sizes = fs.trials_per_object
-    md = ["## Feature sources (the paper's central claim)", "",
-          f"Each CNN is frozen and a fresh FCC (same initialisation) is trained for grasping the new objects "
-          f"({', '.join(fs.new_objects)}) for {fs.epochs} epochs with the first scenes of each object in the "
-          f"store; evaluated closed loop on their held-out scenes. Sources: Grasping Features = strategy B's "
-          f"baseline CNN (trained for grasping {', '.join(fs.pretraining_objects)}); visual features = the same "
-          "CNN trained for object classification + segmentation (simulator labels) on the same renders; random = "
-          "the CNN at its initialisation.", "",
-          "| source | " + " | ".join(f"{n} trials/object" for n in sizes) + " |", "|---" * (len(sizes) + 1) + "|"]
+    md = [
+        "## Feature sources (the paper's central claim)",
+        "",
+        f"Each CNN is frozen and a fresh FCC (same initialisation) is trained for grasping the new objects "
+        f"({', '.join(fs.new_objects)}) for {fs.epochs} epochs with the first scenes of each object in the "
+        f"store; evaluated closed loop on their held-out scenes. Sources: Grasping Features = strategy B's "
+        f"baseline CNN (trained for grasping {', '.join(fs.pretraining_objects)}); visual features = the same "
+        "CNN trained for object classification + segmentation (simulator labels) on the same renders; random = "
+        "the CNN at its initialisation.",
+        "",
+        "| source | " + " | ".join(f"{n} trials/object" for n in sizes) + " |",
+        "|---" * (len(sizes) + 1) + "|",
+    ]
     for source, curve in fs.curves.items():
-        md.append(f"| {SOURCE_LABELS.get(source, source)} | "
-                  + " | ".join(f"{c.mean_success_at[k - 1]:.3f} (s@1 {c.mean_success_at[0]:.2f}; "
-                               f"{c.train_trials} trials)" for c in curve) + " |")
+        md.append(
+            f"| {SOURCE_LABELS.get(source, source)} | "
+            + " | ".join(
+                f"{c.mean_success_at[k - 1]:.3f} (s@1 {c.mean_success_at[0]:.2f}; {c.train_trials} trials)"
+                for c in curve
+            )
+            + " |"
+        )
     md += ["", f"Cells: mean success@{k} over the new objects (mean s@1; trials actually used in total)."]
     if fs.visual_training is not None:
         final = fs.visual_training["final"]
-        md += ["", f"Visual pretraining: {fs.visual_training['scenes']} scenes, classes "
-               f"{fs.visual_training['classes']}, final training accuracy {fmt(final.get('accuracy', math.nan))}, "
-               f"mask IoU {fmt(final.get('mask_iou', math.nan))}."]
+        md += [
+            "",
+            f"Visual pretraining: {fs.visual_training['scenes']} scenes, classes "
+            f"{fs.visual_training['classes']}, final training accuracy {fmt(final.get('accuracy', math.nan))}, "
+            f"mask IoU {fmt(final.get('mask_iou', math.nan))}.",
+        ]
     md += [""]
     if "learning_curves" in figures:
         md += [f"![learning curves]({figures['learning_curves']})", ""]

@@ -4,8 +4,9 @@ section."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Any, Mapping
+from typing import Any
 
 import learners.evaluation.closed_loop as ev
 from learners.experiment.config import ExperimentConfig
@@ -48,14 +49,18 @@ def run(ctx: RunContext) -> tuple[GeneratedResult | None, int]:
     objects = list(set_members(spec.objects))
     trained = sorted(set(objects) & set(config.all_objects))
     if trained:
-        raise ValueError(f"generated.objects {spec.objects!r}: {trained} are also trained on; pick a family "
-                         "disjoint from simple_objects and complex_objects")
+        raise ValueError(
+            f"generated.objects {spec.objects!r}: {trained} are also trained on; pick a family "
+            "disjoint from simple_objects and complex_objects"
+        )
     k = config.evaluation.proposals
     env_kwargs = {"robot": config.evaluation.robot, "image_size": config.data.image_size}
     methods: dict[str, ScoreTable] = {}
     outcomes: dict[str, tuple[ev.SceneOutcome, ...]] = {}
-    with ctx.log.stage("generated objects"), \
-            ev.TrialRunner({**env_kwargs, "objects": objects}, pool=ctx.runner.pool) as runner:
+    with (
+        ctx.log.stage("generated objects"),
+        ev.TrialRunner({**env_kwargs, "objects": objects}, pool=ctx.runner.pool) as runner,
+    ):
         scenes = ev.make_heldout_scenes(objects, spec.scenes_per_object, config.evaluation.seed, env_kwargs)
         disjoint = ev.check_heldout_against_training(scenes, [ctx.store])
         for label in spec.methods:
@@ -67,8 +72,10 @@ def run(ctx: RunContext) -> tuple[GeneratedResult | None, int]:
                 methods[name], found = policy_baseline(config, name, runner, scenes, objects)
                 outcomes[name] = tuple(found)
         for label, table in methods.items():
-            ctx.log(f"  {label} on {len(objects)} generated objects: mean success@1 "
-                    f"{ev.mean_success_at(table, 1):.3f}, success@{k} {ev.mean_success_at(table, k):.3f}")
+            ctx.log(
+                f"  {label} on {len(objects)} generated objects: mean success@1 "
+                f"{ev.mean_success_at(table, 1):.3f}, success@{k} {ev.mean_success_at(table, k):.3f}"
+            )
         trials = runner.trials_run
     return GeneratedResult(spec.objects, tuple(objects), spec.scenes_per_object, methods, outcomes, disjoint), trials
 
@@ -80,21 +87,38 @@ def generated_markdown(generated: GeneratedResult, config: ExperimentConfig) -> 
     k = config.evaluation.proposals
     methods = generated.methods
     objects = list(generated.objects)
-    md = ["## Generated objects, zero-shot", "",
-          f"{len(objects)} procedurally generated objects (`{generated.family}`, grasp_env.objects.generated), "
-          f"never trained on; {generated.scenes_per_object} held-out scenes each (reset seeds from the evaluation "
-          "seed and each object's name, checked disjoint from the training store). Mean over the objects, 95% Wilson "
-          "interval pooled over the scenes:", "",
-          f"| method | mean s@1 | 95% CI | mean s@{k} | 95% CI | lowest object s@1 |", "|---|---|---|---|---|---|"]
+    md = [
+        "## Generated objects, zero-shot",
+        "",
+        f"{len(objects)} procedurally generated objects (`{generated.family}`, grasp_env.objects.generated), "
+        f"never trained on; {generated.scenes_per_object} held-out scenes each (reset seeds from the evaluation "
+        "seed and each object's name, checked disjoint from the training store). Mean over the objects, 95% Wilson "
+        "interval pooled over the scenes:",
+        "",
+        f"| method | mean s@1 | 95% CI | mean s@{k} | 95% CI | lowest object s@1 |",
+        "|---|---|---|---|---|---|",
+    ]
     for label, table in methods.items():
         worst = min(objects, key=lambda n: table[n]["success_at"][0])
         low1, low_k = (pooled_interval(table, kk, objects) for kk in (1, k))
-        md.append(f"| {method_label(label)} | {fmt(ev.mean_success_at(table, 1))} | [{low1[0]:.2f}, "
-                  f"{low1[1]:.2f}] | {fmt(ev.mean_success_at(table, k))} | [{low_k[0]:.2f}, {low_k[1]:.2f}] | "
-                  f"{worst} {table[worst]['success_at'][0]:.2f} |")
-    md += ["", "Per object, success@1 / success@%d:" % k, "",
-           "| object | " + " | ".join(method_label(m) for m in methods) + " |", "|---" * (len(methods) + 1) + "|"]
+        md.append(
+            f"| {method_label(label)} | {fmt(ev.mean_success_at(table, 1))} | [{low1[0]:.2f}, "
+            f"{low1[1]:.2f}] | {fmt(ev.mean_success_at(table, k))} | [{low_k[0]:.2f}, {low_k[1]:.2f}] | "
+            f"{worst} {table[worst]['success_at'][0]:.2f} |"
+        )
+    md += [
+        "",
+        "Per object, success@1 / success@%d:" % k,
+        "",
+        "| object | " + " | ".join(method_label(m) for m in methods) + " |",
+        "|---" * (len(methods) + 1) + "|",
+    ]
     for name in objects:
-        md.append(f"| {name} | " + " | ".join(f"{t[name]['success_at'][0]:.2f} / {t[name]['success_at'][k - 1]:.2f}"
-                                              for t in methods.values()) + " |")
+        md.append(
+            f"| {name} | "
+            + " | ".join(
+                f"{t[name]['success_at'][0]:.2f} / {t[name]['success_at'][k - 1]:.2f}" for t in methods.values()
+            )
+            + " |"
+        )
     return md + [""]

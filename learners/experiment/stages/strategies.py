@@ -6,8 +6,9 @@ scored on the objects: the matrix ``R[i][j]``. Also the stage's report section, 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +30,9 @@ def strategy_tasks(config: ExperimentConfig, strategy: str) -> tuple[list[str], 
     base = config.simple_objects if first == "simple" else config.complex_objects
     rest = config.simple_objects if then == "simple" else config.complex_objects
     tasks = [{"name": f"baseline_{first}", "mode": "baseline", "objects": list(base), "epochs": config.baseline_epochs}]
-    tasks += [{"name": name, "mode": "continual", "objects": [name], "epochs": config.continual_epochs} for name in rest]
+    tasks += [
+        {"name": name, "mode": "continual", "objects": [name], "epochs": config.continual_epochs} for name in rest
+    ]
     return list(base), list(rest), tasks
 
 
@@ -69,8 +72,9 @@ def run_naive(ctx: RunContext, strategy: str, baseline_checkpoint: Path) -> tupl
     config, label = ctx.config, f"naive_{strategy}"
     base, rest, tasks = strategy_tasks(config, strategy)
     with ctx.log.stage(f"{label} training"):
-        final, history = train_sequence(sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0,
-                                                      init_checkpoint=baseline_checkpoint))
+        final, history = train_sequence(
+            sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0, init_checkpoint=baseline_checkpoint)
+        )
     checkpoints = task_checkpoints(final.parent, len(tasks) - 1)
     objects = [*base, *rest]
     shared = ctx.methods[f"strategy_{strategy}"].continual
@@ -78,7 +82,7 @@ def run_naive(ctx: RunContext, strategy: str, baseline_checkpoint: Path) -> tupl
     rows = [shared.rows[0]]
     with ctx.log.stage(f"{label} evaluation"):
         for i, path in enumerate(checkpoints, start=1):
-            table, outcomes = ctx.evaluate_checkpoint(path, objects[:len(base) + i])
+            table, outcomes = ctx.evaluate_checkpoint(path, objects[: len(base) + i])
             rows.append(table)
     learned_at = [0] * len(base) + list(range(1, len(rest) + 1))
     continual = continual_result(rows, [t["name"] for t in tasks], objects, learned_at, config.evaluation.proposals)
@@ -102,8 +106,15 @@ def strategy_targets(methods: Mapping[str, MethodResult], arm_check: ArmCheckRes
     def success_targets(table: Mapping[str, Any], suffix: str = "") -> None:
         names = ev.table_objects(table)
         worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
-        out.append(Target(f"strategy B success@{k} on every object{suffix}", table[worst]["success_at"][k - 1],
-                          ">= 0.9", all(table[n]["success_at"][k - 1] >= 0.9 for n in names), f"lowest: {worst}"))
+        out.append(
+            Target(
+                f"strategy B success@{k} on every object{suffix}",
+                table[worst]["success_at"][k - 1],
+                ">= 0.9",
+                all(table[n]["success_at"][k - 1] >= 0.9 for n in names),
+                f"lowest: {worst}",
+            )
+        )
         mean1 = ev.mean_success_at(table, 1, names)
         out.append(Target(f"strategy B mean success@1{suffix}", mean1, ">= 0.75", mean1 >= 0.75))
 
@@ -113,25 +124,40 @@ def strategy_targets(methods: Mapping[str, MethodResult], arm_check: ArmCheckRes
         forgetting = continual.metrics[k]["forgetting"] if continual else {}
         if forgetting:
             worst_f = max(forgetting, key=forgetting.get)
-            out.append(Target(f"strategy B forgetting (success@{k}) on every object", forgetting[worst_f], "<= 0.1",
-                              all(v <= 0.1 for v in forgetting.values()), f"highest: {worst_f}"))
+            out.append(
+                Target(
+                    f"strategy B forgetting (success@{k}) on every object",
+                    forgetting[worst_f],
+                    "<= 0.1",
+                    all(v <= 0.1 for v in forgetting.values()),
+                    f"highest: {worst_f}",
+                )
+            )
     arm = arm_check.methods.get("strategy_B") if arm_check else None
     if arm:
         success_targets(arm.table, ", UR-10 arm check")
     if "strategy_A" in methods and "strategy_B" in methods:
         a, b = ev.mean_success_at(methods["strategy_A"].table, k), ev.mean_success_at(methods["strategy_B"].table, k)
-        out.append(Target(f"strategy B mean success@{k} >= strategy A's", b - a, "B - A >= 0", b >= a,
-                          f"B {b:.3f}, A {a:.3f}"))
+        out.append(
+            Target(f"strategy B mean success@{k} >= strategy A's", b - a, "B - A >= 0", b >= a, f"B {b:.3f}, A {a:.3f}")
+        )
     for s in ("A", "B"):
-        ewc, naive = (methods[label].continual if label in methods else None
-                      for label in (f"strategy_{s}", f"naive_{s}"))
+        ewc, naive = (
+            methods[label].continual if label in methods else None for label in (f"strategy_{s}", f"naive_{s}")
+        )
         if ewc is not None and naive is not None:
             e, n = ewc.metrics[k]["average_forgetting"], naive.metrics[k]["average_forgetting"]
             la_e = ewc.metrics[k].get("learning_accuracy", math.nan)
             la_n = naive.metrics[k].get("learning_accuracy", math.nan)
-            out.append(Target(f"strategy {s}: EWC average forgetting below naive fine-tuning's", e - n,
-                              "EWC - naive < 0", e < n,
-                              f"EWC {e:.3f}, naive {n:.3f}; learning accuracy EWC {la_e:.3f}, naive {la_n:.3f}"))
+            out.append(
+                Target(
+                    f"strategy {s}: EWC average forgetting below naive fine-tuning's",
+                    e - n,
+                    "EWC - naive < 0",
+                    e < n,
+                    f"EWC {e:.3f}, naive {n:.3f}; learning accuracy EWC {la_e:.3f}, naive {la_n:.3f}",
+                )
+            )
     return out
 
 
@@ -151,16 +177,23 @@ def paper_observations(methods: Mapping[str, MethodResult], simple_objects: list
         if watched and len(simple) > len(watched):
             mean_simple = ev.mean_success_at(a, k, simple)
             values = {n: a[n]["success_at"][k - 1] for n in watched}
-            out.append(Observation("strategy A degrades on the bar and the cylinder (below its other simple objects)",
-                                   ", ".join(f"{n} {v:.2f}" for n, v in values.items())
-                                   + f"; mean over A's simple objects {mean_simple:.2f}",
-                                   all(v < mean_simple for v in values.values())))
+            out.append(
+                Observation(
+                    "strategy A degrades on the bar and the cylinder (below its other simple objects)",
+                    ", ".join(f"{n} {v:.2f}" for n, v in values.items())
+                    + f"; mean over A's simple objects {mean_simple:.2f}",
+                    all(v < mean_simple for v in values.values()),
+                )
+            )
             if "strategy_B" in methods:
                 b = methods["strategy_B"].table
-                out.append(Observation("strategy B reduces that degradation (bar, cylinder at least as good as in A)",
-                                       ", ".join(f"{n} B {b[n]['success_at'][k - 1]:.2f} vs A {values[n]:.2f}"
-                                                 for n in watched),
-                                       all(b[n]["success_at"][k - 1] >= values[n] for n in watched)))
+                out.append(
+                    Observation(
+                        "strategy B reduces that degradation (bar, cylinder at least as good as in A)",
+                        ", ".join(f"{n} B {b[n]['success_at'][k - 1]:.2f} vs A {values[n]:.2f}" for n in watched),
+                        all(b[n]["success_at"][k - 1] >= values[n] for n in watched),
+                    )
+                )
     return out
 
 
@@ -169,12 +202,18 @@ def paper_observations(methods: Mapping[str, MethodResult], simple_objects: list
 
 
 def _matrix_table(entry: ContinualResult, k: int) -> list[str]:
-    lines = ["| after task | " + " | ".join(entry.objects) + " | mean (seen) |", "|---" * (len(entry.objects) + 2) + "|"]
+    lines = [
+        "| after task | " + " | ".join(entry.objects) + " | mean (seen) |",
+        "|---" * (len(entry.objects) + 2) + "|",
+    ]
     for i, task in enumerate(entry.tasks):
         values = entry.matrix[k][i]
         seen = [v for j, v in enumerate(values) if entry.learned_at[j] <= i and math.isfinite(v)]
-        lines.append(f"| {task} | " + " | ".join("" if not math.isfinite(v) else f"{v:.2f}" for v in values)
-                     + f" | {fmt(float(np.mean(seen)) if seen else math.nan)} |")
+        lines.append(
+            f"| {task} | "
+            + " | ".join("" if not math.isfinite(v) else f"{v:.2f}" for v in values)
+            + f" | {fmt(float(np.mean(seen)) if seen else math.nan)} |"
+        )
     return lines
 
 
@@ -187,44 +226,57 @@ def continual_markdown(methods: Mapping[str, MethodResult], k: int, figures: Map
     continual = {label: m.continual for label, m in methods.items() if m.continual is not None}
     if not continual:
         return []
-    md = ["## Continual learning", "",
-          f"R[i][j] = success@{k} on object j after task i (each task's checkpoint evaluated on the same held-out "
-          "scenes). Naive fine-tuning is evaluated on the objects seen so far only. Definitions, with t_j the task "
-          "that teaches object j and T the last task:", "",
-          "- **average final success**: mean over objects of R[T][j];",
-          "- **backward transfer** (Lopez-Paz and Ranzato, 2017): mean over the objects learned before the last "
-          "task of R[T][j] - R[t_j][j] (negative = forgotten);",
-          "- **forgetting** (Chaudhry et al., 2018): per object learned before the last task, "
-          "max_{t_j <= i < T} R[i][j] - R[T][j], the drop from its best score to its final one; we report the "
-          "average and the maximum over objects;",
-          "- **learning accuracy** (Riemer et al., 2019): mean over objects of R[t_j][j], the score right after "
-          "the object's own task (low forgetting means little if the new objects are not learned);",
-          "- **learning gain**: per object taught after the baseline, R[t_j][j] - R[t_j - 1][j], what its own "
-          "task added (needs the score before the task, so only the strategy runs, which evaluate every object "
-          "after every task, have it).", "",
-          "| run | avg final s@%d | BWT s@%d | avg forgetting s@%d | max forgetting s@%d | avg forgetting s@1 "
-          "| learning accuracy s@%d | avg learning gain s@%d |" % (k, k, k, k, k, k),
-          "|---|---|---|---|---|---|---|---|"]
+    md = [
+        "## Continual learning",
+        "",
+        f"R[i][j] = success@{k} on object j after task i (each task's checkpoint evaluated on the same held-out "
+        "scenes). Naive fine-tuning is evaluated on the objects seen so far only. Definitions, with t_j the task "
+        "that teaches object j and T the last task:",
+        "",
+        "- **average final success**: mean over objects of R[T][j];",
+        "- **backward transfer** (Lopez-Paz and Ranzato, 2017): mean over the objects learned before the last "
+        "task of R[T][j] - R[t_j][j] (negative = forgotten);",
+        "- **forgetting** (Chaudhry et al., 2018): per object learned before the last task, "
+        "max_{t_j <= i < T} R[i][j] - R[T][j], the drop from its best score to its final one; we report the "
+        "average and the maximum over objects;",
+        "- **learning accuracy** (Riemer et al., 2019): mean over objects of R[t_j][j], the score right after "
+        "the object's own task (low forgetting means little if the new objects are not learned);",
+        "- **learning gain**: per object taught after the baseline, R[t_j][j] - R[t_j - 1][j], what its own "
+        "task added (needs the score before the task, so only the strategy runs, which evaluate every object "
+        "after every task, have it).",
+        "",
+        "| run | avg final s@%d | BWT s@%d | avg forgetting s@%d | max forgetting s@%d | avg forgetting s@1 "
+        "| learning accuracy s@%d | avg learning gain s@%d |" % (k, k, k, k, k, k),
+        "|---|---|---|---|---|---|---|---|",
+    ]
     for label, entry in continual.items():
         m, m1 = entry.metrics[k], entry.metrics[1]
-        md.append(f"| {method_label(label)} | {fmt(m['average_final'])} | {fmt(m['backward_transfer'])} "
-                  f"| {fmt(m['average_forgetting'])} | {fmt(m['max_forgetting'])} | {fmt(m1['average_forgetting'])} "
-                  f"| {fmt(m.get('learning_accuracy', math.nan))} | {fmt(m.get('average_learning_gain', math.nan))} |")
+        md.append(
+            f"| {method_label(label)} | {fmt(m['average_final'])} | {fmt(m['backward_transfer'])} "
+            f"| {fmt(m['average_forgetting'])} | {fmt(m['max_forgetting'])} | {fmt(m1['average_forgetting'])} "
+            f"| {fmt(m.get('learning_accuracy', math.nan))} | {fmt(m.get('average_learning_gain', math.nan))} |"
+        )
     md += [""]
     for label, entry in continual.items():
         md += [f"### {method_label(label)}: R (success@{k})", ""] + _matrix_table(entry, k) + [""]
         for key, what in (("forgetting", "Forgetting"), ("learning_gain", "Learning gain")):
             per_object = entry.metrics[k].get(key)
             if per_object:
-                md += [f"{what} per object: " + ", ".join(f"{n} {v:+.2f}" if key == "learning_gain" else f"{n} {v:.2f}"
-                                                         for n, v in per_object.items()), ""]
+                md += [
+                    f"{what} per object: "
+                    + ", ".join(
+                        f"{n} {v:+.2f}" if key == "learning_gain" else f"{n} {v:.2f}" for n, v in per_object.items()
+                    ),
+                    "",
+                ]
         if f"matrix_{label}" in figures:
             md += [f"![{label}]({figures[f'matrix_{label}']})", ""]
     return md
 
 
-def strategy_figures(methods: Mapping[str, MethodResult], k: int, order: list[str] | None,
-                     run_dir: Path) -> dict[str, str]:
+def strategy_figures(
+    methods: Mapping[str, MethodResult], k: int, order: list[str] | None, run_dir: Path
+) -> dict[str, str]:
     """Draw each strategy's per-object success@1..k bars and, with both strategies, their success@k side by
     side (the paper's Fig. 8).
 
@@ -236,12 +288,19 @@ def strategy_figures(methods: Mapping[str, MethodResult], k: int, order: list[st
     figures: dict[str, str] = {}
     for s in ("A", "B"):
         if f"strategy_{s}" in methods:
-            fig.plot_success_histogram(methods[f"strategy_{s}"].table, METHOD_LABELS[f"strategy_{s}"],
-                                       run_dir / f"fig8_strategy_{s}.png")
+            fig.plot_success_histogram(
+                methods[f"strategy_{s}"].table, METHOD_LABELS[f"strategy_{s}"], run_dir / f"fig8_strategy_{s}.png"
+            )
             figures[f"fig8_strategy_{s}"] = f"fig8_strategy_{s}.png"
     if "strategy_A" in methods and "strategy_B" in methods:
-        fig.plot_grouped({m: methods[m].table for m in ("strategy_A", "strategy_B")}, k, f"Strategy A vs B, success@{k}",
-                         run_dir / "fig8_comparison.png", objects=order, labels=METHOD_LABELS)
+        fig.plot_grouped(
+            {m: methods[m].table for m in ("strategy_A", "strategy_B")},
+            k,
+            f"Strategy A vs B, success@{k}",
+            run_dir / "fig8_comparison.png",
+            objects=order,
+            labels=METHOD_LABELS,
+        )
         figures["fig8_comparison"] = "fig8_comparison.png"
     return figures
 
@@ -257,7 +316,12 @@ def matrix_figures(methods: Mapping[str, MethodResult], k: int, run_dir: Path) -
     for label, method in methods.items():
         if method.continual is not None:
             entry = method.continual
-            fig.plot_matrix(entry.matrix[k], entry.objects, entry.tasks,
-                            f"{method_label(label)}: R[i][j] = success@{k}", run_dir / f"matrix_{label}.png")
+            fig.plot_matrix(
+                entry.matrix[k],
+                entry.objects,
+                entry.tasks,
+                f"{method_label(label)}: R[i][j] = success@{k}",
+                run_dir / f"matrix_{label}.png",
+            )
             figures[f"matrix_{label}"] = f"matrix_{label}.png"
     return figures

@@ -6,15 +6,19 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from learners.model.checkpoint import load_checkpoint
-
 from learners.experiment.context import RunContext
 from learners.experiment.records import MethodResult, TaskHistory
+from learners.model.checkpoint import load_checkpoint
 from learners.training.train import PIPELINE_TRAINING, run_sequence
 
 
-def sequence_dict(ctx: RunContext, name: str, tasks: list[dict[str, Any]], lambda_reg: float | None = None,
-                  init_checkpoint: Path | None = None) -> dict[str, Any]:
+def sequence_dict(
+    ctx: RunContext,
+    name: str,
+    tasks: list[dict[str, Any]],
+    lambda_reg: float | None = None,
+    init_checkpoint: Path | None = None,
+) -> dict[str, Any]:
     """:param ctx: the run.
     :param name: the sequence's name; it trains in ``<run_dir>/train/<name>``.
     :param tasks: its tasks (:func:`learners.training.train.run_sequence`).
@@ -26,10 +30,16 @@ def sequence_dict(ctx: RunContext, name: str, tasks: list[dict[str, Any]], lambd
     if lambda_reg is not None:
         ewc["lambda_reg"] = lambda_reg
     train = {"progress": False, "tensorboard": False, **config.train}
-    return {"name": name, "output_dir": str(ctx.run_dir / "train" / name),
-            "model": None if init_checkpoint else config.model_config.to_dict(), "train": train, "ewc": ewc,
-            "data": {"paths": [str(ctx.store)], "val_fraction": config.val_fraction, "augment": config.augment},
-            "init_checkpoint": str(init_checkpoint) if init_checkpoint else None, "tasks": tasks}
+    return {
+        "name": name,
+        "output_dir": str(ctx.run_dir / "train" / name),
+        "model": None if init_checkpoint else config.model_config.to_dict(),
+        "train": train,
+        "ewc": ewc,
+        "data": {"paths": [str(ctx.store)], "val_fraction": config.val_fraction, "augment": config.augment},
+        "init_checkpoint": str(init_checkpoint) if init_checkpoint else None,
+        "tasks": tasks,
+    }
 
 
 def train_sequence(sequence: dict[str, Any]) -> tuple[Path, tuple[TaskHistory, ...]]:
@@ -50,8 +60,9 @@ def task_checkpoints(train_dir: Path, count: int) -> list[Path]:
     return paths
 
 
-def train_and_evaluate(ctx: RunContext, label: str, task: dict[str, Any],
-                       init_checkpoint: Path | None = None) -> tuple[MethodResult, Path]:
+def train_and_evaluate(
+    ctx: RunContext, label: str, task: dict[str, Any], init_checkpoint: Path | None = None
+) -> tuple[MethodResult, Path]:
     """Train the one-task network ``label`` and evaluate it on the held-out scenes of every object.
 
     :param ctx: the run.
