@@ -1,6 +1,6 @@
 """Reproduce the paper's experiment end to end and write runs/<name>/report.md + results.json (learners.experiment.run).
 
-    python scripts/reproduce.py --preset quick            # <= 5 min on 2 cores: the README's main job
+    python scripts/reproduce.py --preset quick            # about 3 min on 2 cores: the README's main job
     python scripts/reproduce.py --preset paper            # the full experiment (1000 trials per object)
     python scripts/reproduce.py --preset best             # the strongest learned method on the same data, compared
                                                           # with runs/paper (its report's "Presets side by side")
@@ -21,7 +21,7 @@ from pathlib import Path
 from grasp_env.cli import run_script
 
 REPO = Path(__file__).resolve().parents[1]
-PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "paper", "best")}
+PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "quick_paper", "paper", "best")}
 #: Options that set config values: option -> the key (or keys) it sets.
 FLAG_KEYS = {
     "name": "name",

@@ -164,7 +164,7 @@ def test_wilson_interval_matches_known_values():
 def test_heldout_seeds_are_disjoint_from_the_collectors_seeds_of_every_preset():
     from grasp_env.collection.collector import scene_seeds
 
-    for preset in ("tiny", "quick", "paper"):
+    for preset in ("tiny", "quick", "quick_paper", "paper", "best"):
         with open(REPO / "configs" / "reproduce" / f"{preset}.yaml") as f:
             config = yaml.safe_load(f)
         objects = config["simple_objects"] + config["complex_objects"]

@@ -371,10 +371,10 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
 def test_presets_load_and_share_the_pipeline():
     configs = {
         p: ExperimentConfig.from_yaml(REPO / "configs" / "reproduce" / f"{p}.yaml")
-        for p in ("tiny", "quick", "paper", "best")
+        for p in ("tiny", "quick", "quick_paper", "paper", "best")
     }
-    quick, paper = configs["quick"], configs["paper"]
-    # The quick preset is the paper's pipeline on less data: same stages, model, optimiser and epochs.
+    quick, paper = configs["quick_paper"], configs["paper"]
+    # The quick_paper preset is the paper's pipeline on less data: same stages, model, optimiser and epochs.
     for field in (
         "simple_objects",
         "complex_objects",
@@ -398,6 +398,25 @@ def test_presets_load_and_share_the_pipeline():
     assert best.data == paper.data and best.all_objects == paper.all_objects
     for field in ("strategies", "baselines", "baseline_epochs", "continual_epochs", "feature_sources"):
         assert getattr(best, field) == getattr(paper, field), field
+    # The quick preset (the main job) is the best preset's recipe on the quick_paper preset's budget.
+    main = configs["quick"]
+    for field in (
+        "strategies",
+        "model",
+        "train",
+        "ewc",
+        "baseline_epochs",
+        "continual_epochs",
+        "val_fraction",
+        "augment",
+        "headline",
+    ):
+        assert getattr(main, field) == getattr(best, field), field
+    for field in ("test_time_symmetries", "min_distance_px", "min_angle_deg", "proposals", "robot"):
+        assert getattr(main.evaluation, field) == getattr(best.evaluation, field), field
+    for field in ("init_from", "epochs", "avoid_failed", "analytic_avoid_failed", "num_objects", "layouts", "headline"):
+        assert getattr(main.clutter, field) == getattr(best.clutter, field), field
+    assert main.data == configs["quick_paper"].data and main.compare_with == []
     assert best.evaluation.scenes_per_object == paper.evaluation.scenes_per_object and best.evaluation.seed == 1
 
 
@@ -433,7 +452,7 @@ def test_a_rebuilt_report_states_the_clutter_settings_left_unset(tiny_run, tmp_p
 
 @pytest.mark.slow
 def test_a_run_to_compare_with_that_is_missing_is_skipped_with_a_note(tiny_run):
-    run_dir, results, output = tiny_run
+    _, results, output = tiny_run
     assert "note: comparison skipped for" in output and "no_such_run" in output
     assert results["config"]["compare_with"] == []
 
@@ -474,3 +493,51 @@ def test_runs_to_compare_with_split_into_present_and_missing(tmp_path):
         [str(tmp_path / "done")],
         [str(tmp_path / "started"), str(tmp_path / "absent")],
     )
+
+
+@pytest.mark.slow
+def test_results_pages_and_the_readme_block_are_rendered_from_results_json(tiny_run, tmp_path):
+    """Every figure of the page and of the README block is the run's own (no hand-typed number), and rendering
+    again replaces the block instead of adding to it."""
+    run_dir, results, _ = tiny_run
+    readme = tmp_path / "README.md"
+    readme.write_text("intro\n<!-- results:begin -->\nstale\n<!-- results:end -->\nrest\n")
+    command = [
+        sys.executable,
+        str(REPO / "scripts" / "render_results.py"),
+        str(run_dir),
+        "--pages",
+        str(tmp_path / "results"),
+        "--readme",
+        str(readme),
+    ]
+    for _ in range(2):
+        done = subprocess.run(command, capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+    page = (tmp_path / "results" / "tiny.md").read_text()
+    k = results["config"]["evaluation"]["proposals"]
+    for method, table in results["methods"].items():
+        objects = [name for name in table if not name.startswith("_")]
+        successes = sum(table[name]["successes"][k - 1] for name in objects)
+        scenes = sum(table[name]["n"] for name in objects)
+        mean = sum(table[name]["success_at"][k - 1] for name in objects) / len(objects)
+        low, high = ev.wilson_interval(successes, scenes)
+        assert f"{mean:.3f} [{low:.3f}, {high:.3f}]" in page, method
+    assert results["versions"]["git_commit"] in page and " ".join(results["command"]) in page
+    for line in page.splitlines():
+        if line.startswith("![") and "](" in line:
+            assert (tmp_path / "results" / line.split("](")[1].rstrip(")")).read_bytes()[:4] == b"\x89PNG"
+    text = readme.read_text()
+    assert text.startswith("intro\n<!-- results:begin -->\n") and text.endswith("<!-- results:end -->\nrest\n")
+    assert "stale" not in text and text.count("| method |") == 1 and "(" + f"{tmp_path / 'results'}/tiny.md" in text
+    assert "- [tiny](tiny.md)" in (tmp_path / "results" / "index.md").read_text()
+
+
+def test_rendering_a_folder_without_results_is_a_user_error(tmp_path):
+    done = subprocess.run(
+        [sys.executable, str(REPO / "scripts" / "render_results.py"), str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert done.returncode == 2 and done.stderr.startswith("error: ") and "results.json" in done.stderr

@@ -47,7 +47,27 @@ def header_markdown(results: RunResults) -> list[str]:
         f"Command: `{' '.join(results.command)}`. Every number below is computed by the run "
         "(`results.json` holds them all, with every scene's outcome).",
         "",
+        *reading_guide(results),
     ]
+
+
+def reading_guide(results: RunResults) -> list[str]:
+    """:param results: a run's results.
+    :returns: a short guide to the report's sections, naming only the sections this run has."""
+    k = results.config.evaluation.proposals
+    guide = [
+        f"**Reading this report.** *Headline*: each method's mean success@1..{k} on held-out scenes (success@1 is "
+        "the first try; higher is better), the number to look at first. *Figures to reach*: each target with its "
+        "measured value, met or not.",
+        "*Per-object results*: where a method fails. *Continual learning*: what learning the objects one after "
+        "another costs (forgetting) against joint training.",
+    ]
+    if results.clutter is not None:
+        guide.append(
+            "*Clutter*: the clearing benchmark (GSR: successful grasps / grasps; DR: objects cleared / objects placed)."
+        )
+    guide.append("*Data*, *Training* and *Configuration*: how the figures were produced.")
+    return [" ".join(guide), ""]
 
 
 def headline_markdown(results: RunResults, figures: Mapping[str, str]) -> list[str]:
