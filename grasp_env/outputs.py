@@ -102,5 +102,9 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> Path:
     from grasp_env.store.atomic import atomic_replace
 
     target = Path(path)
+    if target.exists() and not target.is_file():  # a device or a pipe is written in place, never replaced
+        with open(target, "w", encoding="utf-8") as stream:
+            stream.write(text)
+        return target
     atomic_replace(target, lambda tmp: tmp.write_text(text, encoding="utf-8"))
     return target

@@ -27,6 +27,7 @@ TESTED = {
     "bench_export.py",
     "bench_kinematics.py",
     "bench_learner.py",
+    "bench_scene_size.py",
     "bench_workers.py",
     "build_ur10_urdf.py",
     "check_reference_grasps.py",
@@ -380,7 +381,26 @@ def test_bench_kinematics_prints_microseconds_per_call(tmp_path):
         assert samples == int(samples) > 1
 
 
-def test_build_ur10_urdf_writes_the_committed_file_and_checks_it(tmp_path):
+@pytest.mark.slow
+def test_bench_scene_size_prints_a_row_per_size_with_its_settled_spread(tmp_path):
+    stdout = run_ok(
+        "bench_scene_size.py",
+        "--layout",
+        "packed",
+        "--num-objects",
+        "2",
+        "3",
+        "--scenes",
+        "1",
+        "--objects",
+        "simple",
+        cwd=tmp_path,
+    )
+    rows = [line.split() for line in stdout.splitlines()[2:]]
+    assert [int(row[0]) for row in rows] == [2, 3]
+    for row in rows:
+        failed, spread = int(row[-4]), float(row[-3])
+        assert failed == 0 and 0 < spread <= 1.0, row  # every scene built, settled within the view
     from grasp_env.sim.kinematics import URDF_PATH
 
     urdf = tmp_path / "ur10.urdf"

@@ -134,6 +134,8 @@ USER_ERRORS = {
     "bench_env.py": (["--trials", "0"], ["--trials: expected an int >= 1, got 0"]),
     "bench_kinematics.py": (["--calls", "0"], ["--calls: expected an int >= 1, got 0"]),
     "bench_workers.py": (["--rounds", "0"], ["--rounds: expected an int >= 1, got 0"]),
+    "bench_scene_size.py": (["--scenes", "0"], ["--scenes: expected an int >= 1, got 0"]),
+    "render_results.py": (["missing_run"], ["missing_run: expected a finished run's folder holding results.json"]),
     "bench_learner.py": (["--scenes-per-object", "0"], ["--scenes-per-object: expected an int >= 1, got 0"]),
     "build_ur10_urdf.py": (["--output", "."], [": is a directory"]),
     "export_dataset.py": (["corrupt.h5", "--format", "minari", "--out", "export"], ["corrupt.h5: not a readable HDF5"]),
@@ -248,6 +250,8 @@ def test_a_full_disk_is_a_user_error(tmp_path):
         "32",
         "--out",
         "/dev/full",
+        "--overwrite",
         cwd=tmp_path,
     )
     assert_user_error(result, "no space left on device")
+    assert Path("/dev/full").is_char_device()  # written in place: a device is never replaced by a file

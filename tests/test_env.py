@@ -268,8 +268,8 @@ def test_bad_scene_is_refused(env):
         with pytest.raises(TypeError, match="reset options must be a dict"):
             env.reset(options=options)
     for field, value, error, message in [
-        ("position", ["a", 0.0, 0.1], TypeError, "scene position must be a sequence of 3 numbers"),
-        ("position", [0.7, 0.0], ValueError, "scene position must be 3 finite numbers"),
+        ("position", ["a", 0.0, 0.1], TypeError, "scene position: expected a sequence of 3 numbers"),
+        ("position", [0.7, 0.0], ValueError, "scene position: expected 3 finite numbers"),
         ("orientation", [0.0, 0.0, 0.0, 2.0], ValueError, "unit quaternion.*norm 2"),
         ("object", 5, ValueError, "scene object 5 is not among"),
     ]:

@@ -149,6 +149,6 @@ def test_a_urdf_whose_geometry_cannot_work_is_refused_naming_the_file(tmp_path, 
 )
 def test_a_loading_argument_that_is_no_number_is_refused_naming_the_file(argument):
     ((name, value),) = argument.items()
-    with pytest.raises(UserError, match=rf"example_block\.obj'.*{name} must be .*{value!r}") as error:
+    with pytest.raises(UserError, match=rf"example_block\.obj'.*{name}: expected .*{value!r}") as error:
         O.load_user_object(BLOCK_OBJ, **argument)
     assert not any(word in str(error.value) for word in NUMPY_OR_CONVERSION)

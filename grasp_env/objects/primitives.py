@@ -40,9 +40,9 @@ def finite_vector(value: Any, length: int, what: str) -> tuple[float, ...]:
             raise TypeError
         values = tuple(float(v) for v in value)
     except (TypeError, ValueError):  # not a sequence, or an entry that is no number ("a", a complex)
-        raise TypeError(f"{what} must be a sequence of {length} numbers, got {value!r}") from None
+        raise TypeError(f"{what}: expected a sequence of {length} numbers, got {value!r}") from None
     if len(values) != length or not all(math.isfinite(v) for v in values):
-        raise ValueError(f"{what} must be {length} finite numbers, got {value!r}")
+        raise ValueError(f"{what}: expected {length} finite numbers, got {value!r}")
     return values
 
 
