@@ -126,8 +126,8 @@ def synthetic_scenes(
 def synthetic_success_at(model: GraspNet, scenes: Sequence[SyntheticScene], k: int = 1) -> float:
     """success@k of ``model`` on synthetic scenes judged offline: its ``k`` most confident grasps are labelled
     by the synthetic rule (:meth:`SyntheticScene.grasp_succeeds`) instead of being executed in the simulator,
-    and scored like the closed-loop evaluation (:func:`learners.evaluation.closed_loop.success_at_k` of the first-success
-    ranks)."""
+    and scored like the closed-loop evaluation (:func:`learners.evaluation.closed_loop.success_at_k` of the
+    first-success ranks)."""
     rgb = np.stack([s.sample.rgb for s in scenes])
     depth = np.stack([s.sample.depth for s in scenes])
     proposals = model.propose_rgbd(rgb, depth, top_k=k)

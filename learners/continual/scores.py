@@ -1,12 +1,12 @@
 """Learning gain beside forgetting for task sequences continued from one network.
 
-Each compared run (a :func:`learners.training.train.run_sequence` folder: online EWC, naive fine-tuning, replay, or a joint
-network trained on everything at once) is scored as a continual-learning matrix ``R``: row 0 is the network the
-sequences start from (``before``), row ``i`` the run's checkpoint after its task ``i`` (``tasks/NN_<name>.pt``); the
-columns are the objects, each on the same held-out scenes, top-k closed loop. An object the ``before`` network was
-trained on is learned at row 0, any other at the first of the run's tasks that trained on it, so
-:func:`learners.evaluation.closed_loop.continual_metrics` gives what each task added to its own objects (learning gain) and what
-the later tasks took from the earlier ones (forgetting).
+Each compared run (a :func:`learners.training.train.run_sequence` folder: online EWC, naive fine-tuning, replay,
+or a joint network trained on everything at once) is scored as a continual-learning matrix ``R``: row 0 is the
+network the sequences start from (``before``), row ``i`` the run's checkpoint after its task ``i``
+(``tasks/NN_<name>.pt``); the columns are the objects, each on the same held-out scenes, top-k closed loop. An
+object the ``before`` network was trained on is learned at row 0, any other at the first of the run's tasks that
+trained on it, so :func:`learners.evaluation.closed_loop.continual_metrics` gives what each task added to its own
+objects (learning gain) and what the later tasks took from the earlier ones (forgetting).
 """
 
 from __future__ import annotations

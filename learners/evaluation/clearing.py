@@ -38,8 +38,8 @@ def baseline_policies(avoid_failed: FailedGraspAvoidance | None = None) -> dict[
     """The benchmark's baselines by name: ``analytic`` (the principal-axis grasp of each segmented object, the
     highest first; with ``avoid_failed``, the first that is no near copy of a grasp failed since the last success)
     and ``quasi_random`` (the collector's policy on clutter: the paper's quasi-random grasp in the box of one
-    segmented object drawn uniformly, :func:`grasp_env.collection.collector.clutter_quasi_random`; random, so it does not
-    repeat itself)."""
+    segmented object drawn uniformly, :func:`grasp_env.collection.collector.clutter_quasi_random`; random, so it
+    does not repeat itself)."""
     from grasp_env.collection.collector import clutter_quasi_random
     from grasp_env.collection.policies import CLUTTER_SPLIT_JUMP, PrincipalAxisPolicy
 
@@ -50,7 +50,8 @@ def baseline_policies(avoid_failed: FailedGraspAvoidance | None = None) -> dict[
 
 
 def clearing_scores(rounds: Sequence[ClearingRound]) -> dict[str, Any]:
-    """:func:`grasp_env.collection.clearing.clearing_totals` with the 95% Wilson intervals ``gsr_ci95`` and ``dr_ci95``."""
+    """:func:`grasp_env.collection.clearing.clearing_totals` with the 95% Wilson intervals ``gsr_ci95`` and
+    ``dr_ci95``."""
     totals = clearing_totals(rounds)
     totals["gsr_ci95"] = list(wilson_interval(totals["successes"], totals["grasps"])) if totals["grasps"] else None
     totals["dr_ci95"] = list(wilson_interval(totals["objects_cleared"], totals["objects_total"]))

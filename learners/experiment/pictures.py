@@ -2,8 +2,8 @@
 with depth noise, and how their activations relate to the object and to the stored grasp trials.
 
 Everything comes in as arguments (the store, the objects, the env's arguments, the backbones): this module reads
-the store and renders through ``grasp_env`` (via :func:`learners.evaluation.closed_loop.make_env`), and draws nothing (the
-figure is :func:`learners.experiment.figures.plot_feature_pictures`).
+the store and renders through ``grasp_env`` (via :func:`learners.evaluation.closed_loop.make_env`), and draws
+nothing (the figure is :func:`learners.experiment.figures.plot_feature_pictures`).
 """
 
 from __future__ import annotations

@@ -188,7 +188,8 @@ def grasp_loss(
 
 
 def binned_confidence_loss(confidence: torch.Tensor, targets: GridTargets, weights: LossWeights) -> torch.Tensor:
-    """Per image ``(N,)``: the confidence term of :func:`grasp_loss` for per-(cell, bin) confidences ``(N, S, S, B)``."""
+    """Per image ``(N,)``: the confidence term of :func:`grasp_loss` for per-(cell, bin) confidences
+    ``(N, S, S, B)``."""
     n_s, n_f = targets.bin_success, targets.bin_failure
     empty = (1.0 - targets.labelled)[..., None] * weights.empty_cell_weight
     if weights.confidence_loss == "bce":

@@ -524,10 +524,10 @@ def _distinct_grasps(
 
 def dihedral_prediction(predict: Any, images: torch.Tensor, config: GraspNetConfig) -> GridPrediction:
     """Test-time augmentation over the 8 symmetries of a square image: ``predict`` (images -> GridPrediction) runs
-    on each mirror image and quarter turn (as :func:`learners.model.data.mirror` then :func:`learners.model.data.rotate90`),
-    and each prediction is mapped back to the original image: the cells moved back, the pixels and angles
-    transformed back, the angle bins permuted. The confidences are averaged, and so are the pixels and the
-    angles (as ``cos 2theta, sin 2theta``; the bins' angles are their centres)."""
+    on each mirror image and quarter turn (as :func:`learners.model.data.mirror` then
+    :func:`learners.model.data.rotate90`), and each prediction is mapped back to the original image: the cells
+    moved back, the pixels and angles transformed back, the angle bins permuted. The confidences are averaged, and
+    so are the pixels and the angles (as ``cos 2theta, sin 2theta``; the bins' angles are their centres)."""
     height, width = config.image_size
     if height != width or config.grid_size * (height // config.grid_size) != height:
         raise ValueError(

@@ -194,8 +194,10 @@ class RLConfig:
     :param buffer_memory_gib: the most memory a replay buffer may take.
     :param eval_at: budgets (trials) at which to evaluate; None: the budget only.
     :param eval_scenes: held-out scenes per object; ``eval_attempts``: k of success@k.
-    :param eval_seed: seed of the held-out scenes (:func:`learners.evaluation.closed_loop.heldout_seed`; disjoint from training).
-    :param eval_workers: processes of the evaluation's :class:`learners.evaluation.closed_loop.TrialRunner` (0: in this one).
+    :param eval_seed: seed of the held-out scenes (:func:`learners.evaluation.closed_loop.heldout_seed`; disjoint
+        from training).
+    :param eval_workers: processes of the evaluation's :class:`learners.evaluation.closed_loop.TrialRunner` (0: in
+        this one).
     :param checkpoint_every: save the agent every this many trials (None: only at the end).
     :param log_every: write SB3's training log (``logs/progress.csv``) about every this many trials.
     :param num_threads: torch threads of the learner (None: torch's default). 1 by default: the env workers

@@ -32,7 +32,8 @@ from learners.training.train import PIPELINE_TRAINING, run_sequence
 
 #: How every method of the comparison is scored (written into the report).
 PROTOCOL = (
-    "Every method is scored by learners.evaluation.closed_loop on the same held-out scenes: their reset seeds come from the "
+    "Every method is scored by learners.evaluation.closed_loop on the same held-out scenes: "
+    "their reset seeds come from the "
     "evaluation's own seed stream (checked disjoint from the seeds and poses of the supervised training files and "
     "from the RL workers' seeds), so the object poses are identical for every method, rendered at each method's "
     "image size. On each scene up to k = 4 grasps are tried in rank order on the restored scene; success@j is the "

@@ -43,8 +43,8 @@ def agent_actions(
 ) -> list[np.ndarray]:
     """``(k, 3)`` ranked actions per held-out scene from an SB3 agent: rank 1 is the deterministic action (the
     mode of the policy's distribution), ranks 2..k are sampled from the distribution (for a deterministic policy,
-    e.g. TD3's, they equal rank 1). Sampling is seeded per scene from :func:`learners.evaluation.closed_loop.policy_rng` and
-    leaves torch's global generator as it was."""
+    e.g. TD3's, they equal rank 1). Sampling is seeded per scene from
+    :func:`learners.evaluation.closed_loop.policy_rng` and leaves torch's global generator as it was."""
     out = []
     for scene in scenes:
         best, _ = model.predict(scene.observation, deterministic=True)

@@ -100,7 +100,8 @@ class TeachSpec:
         self.proposal_options()
 
     def proposal_options(self) -> dict[str, Any]:
-        """The proposal keyword arguments of :func:`learners.evaluation.closed_loop.evaluate_network` for both evaluations."""
+        """The proposal keyword arguments of :func:`learners.evaluation.closed_loop.evaluate_network` for both
+        evaluations."""
         return ev.proposal_options(self.symmetries, self.min_distance_px, self.min_angle_deg)
 
     def request(self) -> dict[str, Any]:

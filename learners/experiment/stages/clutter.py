@@ -298,11 +298,11 @@ def clutter_markdown(
     md = [
         "## Clutter: the clearing benchmark",
         "",
-        f"{rounds} round{'s' if rounds != 1 else ''} per layout of {clutter.num_objects} objects drawn from the object family "
-        "named in the table (`pile`: dropped together into a small region; `packed`: upright side by side), robot "
-        f"`{config.evaluation.robot}`, VGN's rule: a lifted object is taken away, a round ends when the "
-        "table is clear, after two failed grasps in a row, or when the policy declines (a network when its best "
-        f"confidence is {threshold}"
+        f"{rounds} round{'s' if rounds != 1 else ''} per layout of {clutter.num_objects} objects drawn from the "
+        "object family named in the table (`pile`: dropped together into a small region; `packed`: upright side "
+        f"by side), robot `{config.evaluation.robot}`, VGN's rule: a lifted object is taken away, a round ends "
+        "when the table is clear, after two failed grasps in a row, or when the policy declines (a network when "
+        f"its best confidence is {threshold}"
         + (", confidences averaged over the 8 symmetries of the image" if symmetries else "")
         + "; the analytic and quasi-random policies when they see no object). Round seeds are held out "
         f"({clutter.seed_rule}; seed {clutter.seed}) and checked disjoint from every training store. "
