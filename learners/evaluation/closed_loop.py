@@ -61,7 +61,7 @@ def heldout_seeds(seed: int, objects: Sequence[str], scenes_per_object: int) -> 
 
 def check_disjoint(heldout: Iterable[int], training: Iterable[int], what: str = "seeds") -> None:
     """Raise ValueError naming the overlap if any held-out value is also a training value."""
-    overlap = sorted(set(int(s) for s in heldout) & set(int(s) for s in training))
+    overlap = sorted({int(s) for s in heldout} & {int(s) for s in training})
     if overlap:
         raise ValueError(
             f"held-out {what} overlap the training {what}: {overlap[:5]}"
@@ -336,8 +336,8 @@ def policy_actions(
     k: int,
     seed: int,
 ) -> list[np.ndarray]:
-    """``k`` actions per scene from a ``grasp_env.collection.policies`` policy (``policy(observation, info, rng)``), each
-    drawn in turn from the scene's :func:`policy_rng`. A policy that finds no object gives no action
+    """``k`` actions per scene from a ``grasp_env.collection.policies`` policy (``policy(observation, info, rng)``),
+    each drawn in turn from the scene's :func:`policy_rng`. A policy that finds no object gives no action
     (``grasp_env.collection.policies.NoObjectFoundError``); its ranks then count as failures without a trial."""
     from grasp_env.collection.policies import NoObjectFoundError
 
@@ -380,8 +380,8 @@ def run_scene_trials(
 
 @dataclass(frozen=True)
 class SceneTrialsJob:
-    """The evaluation's job for :mod:`grasp_env.collection.workers`: ``job(envs, (scene, actions, k, stop_at_success))`` is
-    :func:`run_scene_trials` on the worker's env of ``env``."""
+    """The evaluation's job for :mod:`grasp_env.collection.workers`:
+    ``job(envs, (scene, actions, k, stop_at_success))`` is :func:`run_scene_trials` on the worker's env of ``env``."""
 
     env: EnvSpec
 

@@ -63,7 +63,7 @@ def headline_markdown(results: RunResults, figures: Mapping[str, str]) -> list[s
         f"(robot `{evaluation.robot}`): the top-{k} proposals are tried in turn on the identical "
         f"restored scene; success@k = at least one of the first k succeeded. Mean over objects:",
         "",
-        "| method | " + " | ".join(f"mean s@{i}" for i in range(1, k + 1)) + " | lowest object s@%d |" % k,
+        "| method | " + " | ".join(f"mean s@{i}" for i in range(1, k + 1)) + f" | lowest object s@{k} |",
         "|---" * (k + 2) + "|",
     ]
     for method, result in results.methods.items():

@@ -7,6 +7,7 @@ scene, stratified by object (:func:`split_by_scene`); augmentation (:func:`rotat
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
@@ -61,7 +62,7 @@ class _StoreFile:
         starts = np.searchsorted(table.scene_index[order], np.arange(self.dataset.num_scenes + 1))
         self.trials = {
             i: (table.pixel[order[a:b]], table.theta[order[a:b]], table.success[order[a:b]])
-            for i, (a, b) in enumerate(zip(starts[:-1], starts[1:]))
+            for i, (a, b) in enumerate(itertools.pairwise(starts))
         }
 
     def sample(self, index: int) -> SceneSample:
@@ -117,7 +118,7 @@ def split_by_scene(scenes: Sequence[SceneRef], val_fraction: float, seed: int) -
     for name in sorted(by_object):
         group = by_object[name]
         order = rng.permutation(len(group))
-        n_val = int(round(val_fraction * len(group)))
+        n_val = round(val_fraction * len(group))
         if val_fraction > 0 and len(group) >= 2:
             n_val = min(max(n_val, 1), len(group) - 1)
         val += [group[i] for i in order[:n_val]]

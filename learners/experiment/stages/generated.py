@@ -108,7 +108,7 @@ def generated_markdown(generated: GeneratedResult, config: ExperimentConfig) -> 
         )
     md += [
         "",
-        "Per object, success@1 / success@%d:" % k,
+        f"Per object, success@1 / success@{k}:",
         "",
         "| object | " + " | ".join(method_label(m) for m in methods) + " |",
         "|---" * (len(methods) + 1) + "|",

@@ -245,8 +245,8 @@ def continual_markdown(methods: Mapping[str, MethodResult], k: int, figures: Map
         "task added (needs the score before the task, so only the strategy runs, which evaluate every object "
         "after every task, have it).",
         "",
-        "| run | avg final s@%d | BWT s@%d | avg forgetting s@%d | max forgetting s@%d | avg forgetting s@1 "
-        "| learning accuracy s@%d | avg learning gain s@%d |" % (k, k, k, k, k, k),
+        f"| run | avg final s@{k} | BWT s@{k} | avg forgetting s@{k} | max forgetting s@{k} | avg forgetting s@1 "
+        f"| learning accuracy s@{k} | avg learning gain s@{k} |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for label, entry in continual.items():
