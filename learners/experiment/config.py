@@ -366,9 +366,9 @@ class ExperimentConfig:
                 f"feature_sources.trials_per_object {self.feature_sources.trials_per_object} must lie in "
                 f"(0, data.trials_per_object = {self.data.trials_per_object}]"
             )
-        self.model_config
-        self.train_config
-        self.ewc_config
+        # model, train and ewc stay mappings; building their configurations now (and dropping them) refuses a bad
+        # key or value when the experiment is configured, not when a stage first trains
+        _ = self.model_config, self.train_config, self.ewc_config
 
     @property
     def trained_methods(self) -> list[str]:

@@ -79,7 +79,7 @@ class TrainConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.num_threads is not None and self.num_threads < 1:
             raise ValueError(f"num_threads must be >= 1 or null, got {self.num_threads}")
-        self.loss_weights  # validates the lambdas
+        _ = self.loss_weights  # built only to validate the lambdas
 
     @property
     def loss_weights(self) -> LossWeights:
