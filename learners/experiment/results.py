@@ -247,12 +247,7 @@ def _load(hint: Any, value: Any, where: str) -> Any:
     if hint is Any:
         return _raw(value)
     if origin in (Union, types.UnionType):
-        options = [a for a in typing.get_args(hint) if a is not type(None)]
-        if value is None:
-            return None
-        if len(options) != 1:
-            raise TypeError(f"{where}: cannot read a value of {hint}")
-        return _load(options[0], value, where)
+        return _load_optional(hint, value, where)
     if hint is ExperimentConfig:
         return ExperimentConfig.from_dict(value)
     if hint is ev.SceneOutcome:
@@ -260,29 +255,54 @@ def _load(hint: Any, value: Any, where: str) -> Any:
     if isinstance(hint, type) and dataclasses.is_dataclass(hint):
         return _load_dataclass(hint, value, where)
     if origin in (AbcMapping, dict):
-        if not isinstance(value, AbcMapping):
-            raise ValueError(f"{where}: expected a mapping, got {type(value).__name__}")
-        key_hint, value_hint = typing.get_args(hint) or (str, Any)
-        return {(int(k) if key_hint is int else k): _load(value_hint, v, f"{where}.{k}") for k, v in value.items()}
+        return _load_mapping(hint, value, where)
     if origin in (tuple, list, AbcSequence):
-        if not isinstance(value, list):
-            raise ValueError(f"{where}: expected a list, got {type(value).__name__}")
-        args = [a for a in typing.get_args(hint) if a is not Ellipsis]
-        if origin is tuple and len(args) > 1:
-            return tuple(_load(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
-        loaded = [_load(args[0] if args else Any, v, f"{where}[{i}]") for i, v in enumerate(value)]
-        return loaded if origin is list else tuple(loaded)
+        return _load_sequence(hint, origin, value, where)
+    if hint in (float, int, str, bool):
+        return _load_scalar(hint, value, where)
+    raise TypeError(f"{where}: cannot read a value of {hint}")
+
+
+def _load_optional(hint: Any, value: Any, where: str) -> Any:
+    """``X | None``: None for a null, else ``value`` read as ``X`` (the one union results hold)."""
+    options = [a for a in typing.get_args(hint) if a is not type(None)]
+    if value is None:
+        return None
+    if len(options) != 1:
+        raise TypeError(f"{where}: cannot read a value of {hint}")
+    return _load(options[0], value, where)
+
+
+def _load_mapping(hint: Any, value: Any, where: str) -> dict[Any, Any]:
+    """A mapping, its keys back to int where ``int`` is declared (JSON has string keys only)."""
+    if not isinstance(value, AbcMapping):
+        raise ValueError(f"{where}: expected a mapping, got {type(value).__name__}")
+    key_hint, value_hint = typing.get_args(hint) or (str, Any)
+    return {(int(k) if key_hint is int else k): _load(value_hint, v, f"{where}.{k}") for k, v in value.items()}
+
+
+def _load_sequence(hint: Any, origin: Any, value: Any, where: str) -> list[Any] | tuple[Any, ...]:
+    """A JSON array as the declared list, tuple (one type per item, or ``X, ...``) or sequence (a tuple)."""
+    if not isinstance(value, list):
+        raise ValueError(f"{where}: expected a list, got {type(value).__name__}")
+    args = [a for a in typing.get_args(hint) if a is not Ellipsis]
+    if origin is tuple and len(args) > 1:
+        return tuple(_load(a, v, f"{where}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+    loaded = [_load(args[0] if args else Any, v, f"{where}[{i}]") for i, v in enumerate(value)]
+    return loaded if origin is list else tuple(loaded)
+
+
+def _load_scalar(hint: type, value: Any, where: str) -> Any:
+    """A float (null back to NaN; an int is a number too), an int, a str or a bool, checked (a bool is no number)."""
     if hint is float:
         if value is None:
             return math.nan
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{where}: expected a number, got {value!r}")
         return value
-    if hint in (int, str, bool):
-        if not isinstance(value, hint) or (hint is int and isinstance(value, bool)):
-            raise ValueError(f"{where}: expected {hint.__name__}, got {value!r}")
-        return value
-    raise TypeError(f"{where}: cannot read a value of {hint}")
+    if not isinstance(value, hint) or (hint is int and isinstance(value, bool)):
+        raise ValueError(f"{where}: expected {hint.__name__}, got {value!r}")
+    return value
 
 
 def _raw(value: Any) -> Any:
