@@ -195,8 +195,6 @@ class ClutterSpec:
     def __post_init__(self) -> None:
         check_int("clutter.rounds", self.rounds, 0)
         check_int("clutter.num_objects", self.num_objects, 2)
-        for layout in self.layouts:  # every layout's scenes hold num_objects objects
-            check_num_objects(self.num_objects, layout, "clutter.num_objects")
         check_int("clutter.trials_per_layout", self.trials_per_layout, 0)
         check_int("clutter.trials_per_scene", self.trials_per_scene, 1)
         check_int("clutter.data_seed", self.data_seed, 0)
@@ -207,6 +205,8 @@ class ClutterSpec:
             raise ValueError(
                 f"clutter.layouts: expected distinct layouts among {list(CLUTTER_LAYOUTS)}, got {self.layouts}"
             )
+        for layout in self.layouts:  # every layout's scenes hold num_objects objects (a known layout's bounds)
+            check_num_objects(self.num_objects, layout, "clutter.num_objects")
         if isinstance(self.threshold, bool) or not 0.0 <= float(self.threshold) <= 1.0:
             raise ValueError(f"clutter.threshold: expected a confidence in [0, 1], got {self.threshold!r}")
         if self.generated_objects is not None and not self.generated_objects.startswith("generated"):
