@@ -277,6 +277,23 @@ def test_config_rejects_unknown_keys_and_impossible_sizes():
         ExperimentConfig.from_dict({**values, "clutter": {**clutter, "num_objects": 7, "layouts": ["pile", "packed"]}})
 
 
+def test_config_refuses_a_generated_family_that_names_none():
+    """A name that only starts with ``generated`` (``generated_eval`` for ``generated:eval``) or a malformed family
+    is refused with the configuration, not as a TypeError or UserError in the stage after training."""
+    values = yaml.safe_load(TINY.read_text())
+    generated, clutter = values.get("generated", {}), values["clutter"]
+    with pytest.raises(ValueError, match=r"generated.objects: expected a generated family .*got 'generated_eval'"):
+        ExperimentConfig.from_dict({**values, "generated": {**generated, "objects": "generated_eval"}})
+    with pytest.raises(ValueError, match=r"generated.objects: 'generated:evil' is no generated family"):
+        ExperimentConfig.from_dict({**values, "generated": {**generated, "objects": "generated:evil"}})
+    with pytest.raises(ValueError, match=r"generated.objects: expected a generated family .*got 'simple'"):
+        ExperimentConfig.from_dict({**values, "generated": {**generated, "objects": "simple"}})
+    with pytest.raises(ValueError, match=r"clutter.generated_objects: expected a generated family .*got 'generatedx'"):
+        ExperimentConfig.from_dict({**values, "clutter": {**clutter, "generated_objects": "generatedx"}})
+    config = ExperimentConfig.from_dict({**values, "generated": {**generated, "objects": "generated:eval:3"}})
+    assert config.generated.members() == ["gen_eval_000", "gen_eval_001", "gen_eval_002"]
+
+
 @pytest.mark.slow
 def test_arm_check_reruns_the_final_network_on_the_same_scenes_with_the_ur10(tiny_run):
     run_dir, results, _ = tiny_run

@@ -124,6 +124,23 @@ class PicturesSpec:
     depth_noise: float = 0.003
 
 
+def generated_members(family: str, key: str) -> list[str]:
+    """:param family: a generated family (:func:`grasp_env.objects.generated.parse_family`), e.g. ``generated:eval``.
+    :param key: the configuration key that holds it, for the message.
+    :returns: the names of the family's objects.
+    :raises ValueError: naming ``key`` when ``family`` names no generated family (a name that only starts with
+        ``generated``, such as ``generated_eval``, included)."""
+    from grasp_env.objects.generated import parse_family  # (pybullet: imported when a config is made)
+
+    try:
+        parsed = parse_family(family)
+    except ValueError as error:
+        raise ValueError(f"{key}: {error}") from None
+    if parsed is None:
+        raise ValueError(f"{key}: expected a generated family such as 'generated:eval', got {family!r}")
+    return list(parsed.names())
+
+
 @dataclass
 class GeneratedSpec:
     """Zero-shot evaluation on procedurally generated objects that nothing was trained on
@@ -142,10 +159,12 @@ class GeneratedSpec:
     def __post_init__(self) -> None:
         if self.scenes_per_object < 0:
             raise ValueError(f"generated.scenes_per_object: expected >= 0, got {self.scenes_per_object}")
-        if not self.objects.startswith("generated"):
-            raise ValueError(
-                f"generated.objects: expected a generated family such as 'generated:eval', got {self.objects!r}"
-            )
+        self.members()
+
+    def members(self) -> list[str]:
+        """:returns: the names of the family's objects.
+        :raises ValueError: when ``objects`` names no generated family."""
+        return generated_members(self.objects, "generated.objects")
 
 
 @dataclass
@@ -209,11 +228,8 @@ class ClutterSpec:
             check_num_objects(self.num_objects, layout, "clutter.num_objects")
         if isinstance(self.threshold, bool) or not 0.0 <= float(self.threshold) <= 1.0:
             raise ValueError(f"clutter.threshold: expected a confidence in [0, 1], got {self.threshold!r}")
-        if self.generated_objects is not None and not self.generated_objects.startswith("generated"):
-            raise ValueError(
-                f"clutter.generated_objects: expected a generated family such as 'generated:eval', got "
-                f"{self.generated_objects!r}"
-            )
+        if self.generated_objects is not None:
+            generated_members(self.generated_objects, "clutter.generated_objects")
         if self.rounds and self.picture_round >= self.rounds:
             raise ValueError(
                 f"clutter.picture_round: expected a round below clutter.rounds = {self.rounds}, got "

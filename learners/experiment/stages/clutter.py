@@ -12,7 +12,7 @@ from typing import Any
 
 import learners.evaluation.closed_loop as ev
 from learners.evaluation.clearing import score_cells
-from learners.experiment.config import CLEARING_BASELINES, ClutterSpec, ExperimentConfig
+from learners.experiment.config import CLEARING_BASELINES, ClutterSpec, ExperimentConfig, generated_members
 from learners.experiment.context import RunContext
 from learners.experiment.markdown import fmt, method_label
 from learners.experiment.records import MethodResult, Target
@@ -109,7 +109,6 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
     :returns: the benchmark.
     :raises ValueError: when a round seed is a training scene's, or the generated family shares an object with
         the training objects."""
-    from grasp_env.objects.resolve import set_members
     from learners.evaluation.clearing import (
         BENCHMARK_HEADER,
         ClearingNetworkPolicy,
@@ -139,7 +138,7 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
     }
     family_objects = {"built-in": list(config.all_objects)}
     if spec.generated_objects:
-        family_objects["generated"] = list(set_members(spec.generated_objects))
+        family_objects["generated"] = generated_members(spec.generated_objects, "clutter.generated_objects")
         trained = sorted(set(family_objects["generated"]) & set(config.all_objects))
         if trained:
             raise ValueError(f"clutter.generated_objects {spec.generated_objects!r}: {trained} are also trained on")

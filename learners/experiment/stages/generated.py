@@ -41,12 +41,10 @@ def run(ctx: RunContext) -> tuple[GeneratedResult | None, int]:
     """:param ctx: the run (the methods of ``generated.methods`` recorded).
     :returns: the zero-shot scores (None: ``generated.scenes_per_object`` is 0) and the grasp trials run.
     :raises ValueError: when the family shares an object with the run's training objects."""
-    from grasp_env.objects.resolve import set_members
-
     config, spec = ctx.config, ctx.config.generated
     if not spec.scenes_per_object:
         return None, 0
-    objects = list(set_members(spec.objects))
+    objects = spec.members()
     trained = sorted(set(objects) & set(config.all_objects))
     if trained:
         raise ValueError(
