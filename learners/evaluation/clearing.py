@@ -127,9 +127,14 @@ END_ORDER = ("cleared", "failures", "declined")
 def score_cells(scores: Mapping[str, Any]) -> tuple[str, str, list[int]]:
     """The GSR and DR intervals of :func:`clearing_scores` as text (``-`` for the GSR of no grasps) and the rounds
     that ended in each way of :data:`END_ORDER`."""
-    gsr_ci = interval(*scores["gsr_ci95"], digits=3) if scores["gsr_ci95"] else "-"
-    dr_ci = interval(*scores["dr_ci95"], digits=3)
+    gsr_ci = _interval_text(scores["gsr_ci95"]) if scores["gsr_ci95"] else "-"
+    dr_ci = _interval_text(scores["dr_ci95"])
     return gsr_ci, dr_ci, [int(scores["end_reasons"].get(k, 0)) for k in END_ORDER]
+
+
+def _interval_text(ci: Sequence[float]) -> str:
+    low, high = ci
+    return interval(low, high, digits=3)
 
 
 def format_benchmark_row(name: str, layout: str, entry: Mapping[str, Any]) -> str:
@@ -209,18 +214,19 @@ class ClearingNetworkPolicy:
         from learners.model.network import proposals_to_actions
 
         model = self.model
-        avoiding = self.avoid_failed is not None and len(failed_grasps(info)) > 0
+        # the avoidance in force for this grasp: none until a grasp has failed
+        avoid = self.avoid_failed if self.avoid_failed is not None and len(failed_grasps(info)) > 0 else None
         candidates = model.propose_rgbd(
             np.asarray(observation[..., :3], dtype=np.uint8),
             info["depth"],
-            top_k=None if avoiding else 1,
+            top_k=None if avoid is not None else 1,
             symmetries=self.symmetries,
         )[0]
         best = candidates[0]
-        if avoiding:
+        if avoid is not None:
             height, width = model.config.image_size
             best = candidates[
-                self.avoid_failed.best_allowed(
+                avoid.best_allowed(
                     np.array([[c.u, c.v] for c in candidates]),
                     np.array([c.theta for c in candidates]),
                     info,

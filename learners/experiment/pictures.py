@@ -202,5 +202,5 @@ def compute_pictures(
                         stats,
                     )
                 )
-    np.savez_compressed(out_file, **arrays)
+    np.savez_compressed(out_file, allow_pickle=False, **arrays)  # plain numbers: nothing to pickle
     return PicturesResult(out_file.name, tuple(backbones), tuple(panels))

@@ -41,10 +41,14 @@ def policy_baseline(
     :param scenes: held-out scenes.
     :param objects: their objects, the table's rows.
     :returns: the policy's score table (its description under ``_policy``) and the scenes' outcomes."""
-    from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
+    from grasp_env.collection.policies import GraspPolicy, PrincipalAxisPolicy, QuasiRandomPolicy
 
     k = config.evaluation.proposals
-    policy, draws = {"quasi_random": (QuasiRandomPolicy(), k), "analytic": (PrincipalAxisPolicy(), 1)}[name]
+    baselines: dict[str, tuple[GraspPolicy, int]] = {
+        "quasi_random": (QuasiRandomPolicy(), k),
+        "analytic": (PrincipalAxisPolicy(), 1),
+    }
+    policy, draws = baselines[name]
     outcomes = runner.run(scenes, ev.policy_actions(policy, scenes, draws, config.evaluation.seed), k)
     table: dict[str, Any] = ev.per_object_scores(outcomes, k, objects)
     table["_policy"] = {**policy.describe(), "proposals_per_scene": draws}
