@@ -14,6 +14,7 @@ from learners.experiment.stages.clutter import clearing_targets
 from learners.experiment.stages.feature_sources import feature_source_targets
 from learners.experiment.stages.strategies import paper_observations as strategy_observations
 from learners.experiment.stages.strategies import strategy_targets
+from learners.model.data import augmentation_name
 
 #: The headline method's least mean success@1 over the built-in objects.
 FIRST_TRY_MEAN = 0.90
@@ -208,7 +209,7 @@ def deviations(config: ExperimentConfig) -> list[str]:
     """:param config: a run's configuration.
     :returns: where the run's setup differs from the paper's (section 5)."""
     out = _learner_deviations(config)
-    augmentation = {True: "rotations", False: "none", None: "none"}.get(config.augment, config.augment)
+    augmentation = augmentation_name(config.augment)
     if augmentation == "rotations":
         out.append("training images are augmented by random quarter-turn rotations (the paper does not augment)")
     elif augmentation == "dihedral":

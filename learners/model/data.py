@@ -13,6 +13,7 @@ from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -48,6 +49,8 @@ class StoreScene:
 
 
 SceneRef = SceneSample | StoreScene
+#: A kind of scene reference, kept by the functions that pass references through (:func:`split_by_scene`).
+SceneRefT = TypeVar("SceneRefT", bound=SceneRef)
 
 
 class _StoreFile:
@@ -106,15 +109,18 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
     return scenes
 
 
-def split_by_scene(scenes: Sequence[SceneRef], val_fraction: float, seed: int) -> tuple[list[SceneRef], list[SceneRef]]:
+def split_by_scene(
+    scenes: Sequence[SceneRefT], val_fraction: float, seed: int
+) -> tuple[list[SceneRefT], list[SceneRefT]]:
     """Split scenes (never trials) into train and validation, per object: ``round(val_fraction * n)``
     scenes of each object (at least one when ``val_fraction > 0`` and the object has two or more)."""
     check_float("val_fraction", val_fraction, 0, 1, exclusive_maximum=True)
     rng = np.random.default_rng(seed)
-    by_object: dict[str, list[SceneRef]] = defaultdict(list)
+    by_object: dict[str, list[SceneRefT]] = defaultdict(list)
     for scene in scenes:
         by_object[scene.object_name].append(scene)
-    train, val = [], []
+    train: list[SceneRefT] = []
+    val: list[SceneRefT] = []
     for name in sorted(by_object):
         group = by_object[name]
         order = rng.permutation(len(group))

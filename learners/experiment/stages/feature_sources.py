@@ -110,13 +110,13 @@ def run(ctx: RunContext, checkpoints: Mapping[str, list[Path]]) -> tuple[Feature
             train_refs, _ = split_by_scene(
                 scenes_in_store([ctx.store], base_objects), config.val_fraction, seed=train_cfg.seed
             )
-            data = load_recognition_data([(r.path, r.index) for r in train_refs], model_cfg)
+            recognition = load_recognition_data([(r.path, r.index) for r in train_refs], model_cfg)
             visual_cfg = VisualTrainConfig(
                 epochs=spec.visual_epochs, batch_size=spec.visual_batch_size, lr=train_cfg.lr, seed=train_cfg.seed
             )
-            net, history = train_recognition(data, model_cfg, visual_cfg)
+            net, history = train_recognition(recognition, model_cfg, visual_cfg)
             backbones["visual"] = net.backbone
-            visual_training = {**describe(visual_cfg, data.classes, history), "scenes": len(data.labels)}
+            visual_training = {**describe(visual_cfg, recognition.classes, history), "scenes": len(recognition.labels)}
     k = config.evaluation.proposals
     curves: dict[str, tuple[CurvePoint, ...]] = {}
     for source in spec.sources:

@@ -121,9 +121,9 @@ def strategy_targets(methods: Mapping[str, MethodResult], arm_check: ArmCheckRes
     if "strategy_B" in methods:
         success_targets(methods["strategy_B"].table)
         continual = methods["strategy_B"].continual
-        forgetting = continual.metrics[k]["forgetting"] if continual else {}
+        forgetting: Mapping[str, float] = continual.metrics[k]["forgetting"] if continual else {}
         if forgetting:
-            worst_f = max(forgetting, key=forgetting.get)
+            worst_f = max(forgetting, key=forgetting.__getitem__)
             out.append(
                 Target(
                     f"strategy B forgetting (success@{k}) on every object",
