@@ -72,15 +72,18 @@ class OnlineEWC:
     """
 
     def __init__(self, lambda_reg: float = 1000.0, gamma: float = 1.0, prefix: str = "head.") -> None:
+        self._set_hyperparameters(lambda_reg, gamma, prefix)
+        self.fisher: dict[str, torch.Tensor] = {}
+        self.anchor: dict[str, torch.Tensor] = {}
+        self.num_tasks = 0
+
+    def _set_hyperparameters(self, lambda_reg: float, gamma: float, prefix: str) -> None:
         if not lambda_reg >= 0.0:
             raise ValueError(f"lambda_reg must be >= 0, got {lambda_reg}")
         check_float("gamma", gamma, 0, 1)
         self.lambda_reg = float(lambda_reg)
         self.gamma = float(gamma)
         self.prefix = prefix
-        self.fisher: dict[str, torch.Tensor] = {}
-        self.anchor: dict[str, torch.Tensor] = {}
-        self.num_tasks = 0
 
     def penalty(self, model: nn.Module) -> torch.Tensor:
         """``lambda_reg * sum F (p - anchor)^2``; zero before the first :meth:`consolidate`."""
@@ -123,7 +126,7 @@ class OnlineEWC:
         fisher, anchor = dict(state["fisher"]), dict(state["anchor"])
         if set(fisher) != set(anchor) or any(fisher[n].shape != anchor[n].shape for n in fisher):
             raise ValueError("EWC state has Fisher and anchor tensors that do not correspond")
-        self.__init__(state["lambda_reg"], state["gamma"], state["prefix"])
+        self._set_hyperparameters(state["lambda_reg"], state["gamma"], state["prefix"])
         self.fisher, self.anchor, self.num_tasks = fisher, anchor, int(state["num_tasks"])
 
     @classmethod

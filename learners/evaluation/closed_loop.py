@@ -528,21 +528,21 @@ def continual_metrics(matrix: np.ndarray, learned_at: Sequence[int]) -> dict[str
     if matrix.ndim != 2:
         raise ValueError(f"matrix: expected a (tasks, objects) array, got shape {matrix.shape}")
     tasks, objects = matrix.shape
-    learned_at = np.asarray(learned_at, dtype=np.int64)
-    if learned_at.shape != (objects,) or (learned_at < 0).any() or (learned_at >= tasks).any():
-        raise ValueError(f"learned_at: expected {objects} task indices in [0, {tasks}), got {learned_at.tolist()}")
+    task_of = np.asarray(learned_at, dtype=np.int64)
+    if task_of.shape != (objects,) or (task_of < 0).any() or (task_of >= tasks).any():
+        raise ValueError(f"learned_at: expected {objects} task indices in [0, {tasks}), got {task_of.tolist()}")
     for j in range(objects):
-        column = matrix[learned_at[j] :, j]
+        column = matrix[task_of[j] :, j]
         if not np.isfinite(column).all():
-            raise ValueError(f"matrix column {j} has non-finite entries at or after its task {learned_at[j]}")
+            raise ValueError(f"matrix column {j} has non-finite entries at or after its task {task_of[j]}")
     final = matrix[-1]
-    earlier = np.flatnonzero(learned_at < tasks - 1)
-    transfer = [final[j] - matrix[learned_at[j], j] for j in earlier]
-    forgetting = {int(j): float(np.max(matrix[learned_at[j] : tasks - 1, j]) - final[j]) for j in earlier}
+    earlier = np.flatnonzero(task_of < tasks - 1)
+    transfer = [final[j] - matrix[task_of[j], j] for j in earlier]
+    forgetting = {int(j): float(np.max(matrix[task_of[j] : tasks - 1, j]) - final[j]) for j in earlier}
     gain = {
-        int(j): float(matrix[learned_at[j], j] - matrix[learned_at[j] - 1, j])
+        int(j): float(matrix[task_of[j], j] - matrix[task_of[j] - 1, j])
         for j in range(objects)
-        if learned_at[j] >= 1 and np.isfinite(matrix[learned_at[j] - 1, j])
+        if task_of[j] >= 1 and np.isfinite(matrix[task_of[j] - 1, j])
     }
     return {
         "average_final": float(np.mean(final)),
@@ -550,7 +550,7 @@ def continual_metrics(matrix: np.ndarray, learned_at: Sequence[int]) -> dict[str
         "forgetting": forgetting,
         "average_forgetting": float(np.mean(list(forgetting.values()))) if forgetting else float("nan"),
         "max_forgetting": float(np.max(list(forgetting.values()))) if forgetting else float("nan"),
-        "learning_accuracy": float(np.mean([matrix[learned_at[j], j] for j in range(objects)])),
+        "learning_accuracy": float(np.mean([matrix[task_of[j], j] for j in range(objects)])),
         "learning_gain": gain,
         "average_learning_gain": float(np.mean(list(gain.values()))) if gain else float("nan"),
     }

@@ -126,7 +126,8 @@ def grasping_policy_kwargs(checkpoint: str | Path, fine_tune: bool = False, feat
 
 def checkpoint_image_size(checkpoint: str | Path) -> tuple[int, int]:
     """The image size ``(H, W)`` a GraspNet checkpoint was trained on."""
-    return tuple(int(s) for s in load_checkpoint(checkpoint).model_config.image_size)
+    height, width = load_checkpoint(checkpoint).model_config.image_size
+    return int(height), int(width)
 
 
 # --------------------------------------------------------------------------------------------

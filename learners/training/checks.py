@@ -137,9 +137,10 @@ def read_store_counts(path: str | Path) -> StoreCounts:
     with GraspDataset(path) as ds:
         summary = summarize(ds)
         collection = ds.attrs.get("collection") or {}
+    height, width = summary["image_size"]
     return StoreCounts(
         Path(path),
-        tuple(int(s) for s in summary["image_size"]),
+        (int(height), int(width)),
         bool(summary["complete"]),
         dict(collection) if isinstance(collection, Mapping) else {},
         {name: {k: int(row[k]) for k in ("scenes", "trials", "successes")} for name, row in summary["objects"].items()},
