@@ -51,7 +51,7 @@ SAME_STEP_VECTOR_KWARGS = {"autoreset_mode": AutoresetMode.SAME_STEP}
 SB3_ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
 CONTRIB_CANDIDATES = ("TQC", "TRPO", "CrossQ", "ARS")
 FEATURES = ("nature", "grasping")
-VEC_ENVS = {"subproc": SubprocVecEnv, "dummy": DummyVecEnv}
+VEC_ENVS: dict[str, type[SubprocVecEnv] | type[DummyVecEnv]] = {"subproc": SubprocVecEnv, "dummy": DummyVecEnv}
 
 #: Per-algorithm defaults for one-step episodes on 2 cores (any key can be overridden by ``algo_kwargs``).
 #: On-policy Gaussian policies start with std exp(-1), not SB3's 1, which would clip a third of each coordinate's
@@ -144,6 +144,14 @@ def replay_buffer_bytes(
     action_itemsize = 4 if np.dtype(action_space.dtype) == np.float64 else np.dtype(action_space.dtype).itemsize
     action = int(np.prod(action_space.shape)) * action_itemsize
     return rows * (observation * (1 if optimize_memory_usage else 2) + action + 3 * 4)
+
+
+def box_space(space: spaces.Space, what: str) -> spaces.Box:
+    """:returns: ``space``, an env's Box space (GraspTuple-v0's are; SB3's ``VecEnv`` types them as any space).
+    :raises TypeError: for another kind of space, which has no fixed shape to size a buffer or noise by."""
+    if not isinstance(space, spaces.Box):
+        raise TypeError(f"the {what} space: expected a Box, got {space}")
+    return space
 
 
 def env_replay_buffer_bytes(buffer_size: int, image_size: int, optimize_memory_usage: bool = True) -> int:
@@ -272,6 +280,7 @@ class RLConfig:
     def env_kwargs(self) -> dict[str, Any]:
         """The keyword arguments of ``gym.make(QUALIFIED_ENV_ID, ...)``."""
         objects = self.objects if isinstance(self.objects, str) else list(self.objects)
+        assert self.image_size is not None, "__post_init__ sets the image size"
         return {"objects": objects, "robot": self.robot, "image_size": int(self.image_size), "render_mode": None}
 
     def to_dict(self) -> dict[str, Any]:
@@ -310,19 +319,15 @@ def algorithm_kwargs(config: RLConfig, env: VecEnv) -> dict[str, Any]:
             replay_buffer_kwargs={"handle_timeout_termination": False},
         )
         if cls.__name__ in EXPLORATION_NOISE_STD:
-            dim = int(np.prod(env.action_space.shape))
+            dim = int(np.prod(box_space(env.action_space, "action").shape))
             kwargs["action_noise"] = NormalActionNoise(np.zeros(dim), np.full(dim, EXPLORATION_NOISE_STD[cls.__name__]))
     extra = dict(config.algo_kwargs)
+    features: dict[str, Any] = {}
+    if config.features == "grasping":
+        assert config.checkpoint is not None, "RLConfig refuses grasping features without a checkpoint"
+        features = grasping_policy_kwargs(config.checkpoint, config.fine_tune, config.features_dim)
     # policy_kwargs merge: the defaults', then the Grasping Features', then the caller's.
-    policy_kwargs = {
-        **kwargs.pop("policy_kwargs", {}),
-        **(
-            grasping_policy_kwargs(config.checkpoint, config.fine_tune, config.features_dim)
-            if config.features == "grasping"
-            else {}
-        ),
-        **extra.pop("policy_kwargs", {}),
-    }
+    policy_kwargs = {**kwargs.pop("policy_kwargs", {}), **features, **extra.pop("policy_kwargs", {})}
     kwargs.update(extra)
     if policy_kwargs:
         kwargs["policy_kwargs"] = policy_kwargs
@@ -334,25 +339,26 @@ def check_replay_memory(config: RLConfig, env: VecEnv, kwargs: Mapping[str, Any]
     ``config.buffer_memory_gib`` or the memory available now (:func:`available_memory_bytes`)."""
     if "buffer_size" not in kwargs:
         return None
-    observation_space = env.observation_space
+    observation_space = box_space(env.observation_space, "observation")
     buffer_size, optimize = int(kwargs["buffer_size"]), bool(kwargs.get("optimize_memory_usage", False))
-    size = replay_buffer_bytes(buffer_size, observation_space, env.action_space, env.num_envs, optimize)
+    size = replay_buffer_bytes(
+        buffer_size, observation_space, box_space(env.action_space, "action"), env.num_envs, optimize
+    )
     limit = config.buffer_memory_gib * 2**30
     available = available_memory_bytes()
-    if size > limit or (available is not None and size > available):
-        over = (
-            f"buffer_memory_gib={config.buffer_memory_gib}"
-            if size > limit
-            else f"the {available / 2**30:.1f} GiB of memory available"
-        )
-        fits = int(min(limit, available if available is not None else limit) * buffer_size // size)
-        raise UserError(
-            f"a replay buffer of {buffer_size} transitions of {observation_space.shape} "
-            f"{observation_space.dtype} takes {size / 2**30:.1f} GiB > {over}: lower buffer_size (at "
-            f"most {fits} fit; default: the budget) or image_size"
-            + ("" if optimize else ", or set optimize_memory_usage=True (half the memory)")
-        )
-    return size
+    if size > limit:
+        over = f"buffer_memory_gib={config.buffer_memory_gib}"
+    elif available is not None and size > available:
+        over = f"the {available / 2**30:.1f} GiB of memory available"
+    else:
+        return size
+    fits = int(min(limit, available if available is not None else limit) * buffer_size // size)
+    raise UserError(
+        f"a replay buffer of {buffer_size} transitions of {observation_space.shape} "
+        f"{observation_space.dtype} takes {size / 2**30:.1f} GiB > {over}: lower buffer_size (at "
+        f"most {fits} fit; default: the budget) or image_size"
+        + ("" if optimize else ", or set optimize_memory_usage=True (half the memory)")
+    )
 
 
 def tensorboard_available() -> bool:

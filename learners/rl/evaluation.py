@@ -15,6 +15,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+from stable_baselines3.common.type_aliases import TrainFreq
 
 from learners.evaluation.closed_loop import (
     MAX_PROPOSALS,
@@ -32,9 +33,12 @@ def trials_per_cycle(model: BaseAlgorithm) -> int:
     if isinstance(model, OnPolicyAlgorithm):
         return int(model.n_steps) * model.n_envs
     if isinstance(model, OffPolicyAlgorithm):
-        if model.train_freq.unit.value != "step":
-            raise ValueError(f"train_freq must count steps for a trial budget, got {model.train_freq}")
-        return int(model.train_freq.frequency) * model.n_envs
+        train_freq = model.train_freq  # SB3 turns the int or (int, unit) given into a TrainFreq when set up
+        if not isinstance(train_freq, TrainFreq):
+            raise ValueError(f"train_freq is not set up (the model's _setup_model has not run): {train_freq!r}")
+        if train_freq.unit.value != "step":
+            raise ValueError(f"train_freq must count steps for a trial budget, got {train_freq}")
+        return int(train_freq.frequency) * model.n_envs
     return model.n_envs
 
 
