@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -69,7 +69,7 @@ class TrainConfig:
     fisher_batch_size: int = 32
 
     def __post_init__(self) -> None:
-        self.betas = tuple(float(b) for b in self.betas)
+        self.betas = cast("tuple[float, float]", tuple(float(b) for b in self.betas))  # two: checked below
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
         if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
@@ -288,6 +288,8 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray, weights: np.ndarray | None =
 def confidence_metrics(confidence: torch.Tensor, targets: GridTargets) -> dict[str, np.ndarray]:
     """Per-trial scores of labelled cells: each trial is scored by its cell's predicted C ``(N, S, S)``, or by its
     cell and angle bin's C for the per-bin confidences ``(N, S, S, B)`` of a binned network."""
+    n_s: torch.Tensor | np.ndarray
+    n_f: torch.Tensor | np.ndarray
     if confidence.ndim == targets.confidence.ndim + 1:
         n_s, n_f = targets.bin_success, targets.bin_failure
     else:
@@ -615,7 +617,7 @@ def run_sequence(
                 buffer.batches(
                     model.config, config.replay.per_batch, config.data.augment, config.replay.seed + len(history)
                 )
-                if replaying
+                if replaying and buffer is not None
                 else None
             )
             epochs = train_task(
@@ -630,7 +632,7 @@ def run_sequence(
                 replay=replayed,
             )
             consolidate(ewc, model, train_data, task_cfg)
-            replayed_scenes = buffer.object_counts() if replaying else None
+            replayed_scenes = buffer.object_counts() if replaying and buffer is not None else None
             if buffer is not None:
                 buffer.offer(train_data.scenes)
             history.append(
@@ -649,7 +651,7 @@ def run_sequence(
                     replayed_scenes=replayed_scenes,
                 )
             )
-            payload = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
+            payload: dict[str, Any] = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
             save_checkpoint(checkpoint, model, **payload)
     finally:
