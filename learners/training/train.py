@@ -288,19 +288,15 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray, weights: np.ndarray | None =
 def confidence_metrics(confidence: torch.Tensor, targets: GridTargets) -> dict[str, np.ndarray]:
     """Per-trial scores of labelled cells: each trial is scored by its cell's predicted C ``(N, S, S)``, or by its
     cell and angle bin's C for the per-bin confidences ``(N, S, S, B)`` of a binned network."""
-    n_s: torch.Tensor | np.ndarray
-    n_f: torch.Tensor | np.ndarray
     if confidence.ndim == targets.confidence.ndim + 1:
         n_s, n_f = targets.bin_success, targets.bin_failure
     else:
         n_s, n_f = targets.n_success, targets.n_failure
     c = confidence.detach().cpu().numpy().ravel()
-    n_s = n_s.cpu().numpy().ravel()
-    n_f = n_f.cpu().numpy().ravel()
     return {
         "scores": np.concatenate([c, c]),
         "labels": np.r_[np.ones_like(c), np.zeros_like(c)],
-        "weights": np.concatenate([n_s, n_f]),
+        "weights": np.concatenate([n_s.cpu().numpy().ravel(), n_f.cpu().numpy().ravel()]),
     }
 
 
