@@ -2,8 +2,8 @@
 with depth noise, and how their activations relate to the object and to the stored grasp trials.
 
 Everything comes in as arguments (the store, the objects, the env's arguments, the backbones): this module reads
-the store and renders through ``grasp_env`` (via :func:`learners.evaluation.closed_loop.make_env`), and draws nothing (the
-figure is :func:`learners.experiment.figures.plot_feature_pictures`).
+the store and renders through ``grasp_env`` (via :func:`learners.evaluation.closed_loop.make_env`), and draws
+nothing (the figure is :func:`learners.experiment.figures.plot_feature_pictures`).
 """
 
 from __future__ import annotations
@@ -202,5 +202,5 @@ def compute_pictures(
                         stats,
                     )
                 )
-    np.savez_compressed(out_file, **arrays)
+    np.savez_compressed(out_file, allow_pickle=False, **arrays)  # plain numbers: nothing to pickle
     return PicturesResult(out_file.name, tuple(backbones), tuple(panels))

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -69,7 +69,7 @@ class TrainConfig:
     fisher_batch_size: int = 32
 
     def __post_init__(self) -> None:
-        self.betas = tuple(float(b) for b in self.betas)
+        self.betas = cast("tuple[float, float]", tuple(float(b) for b in self.betas))  # two: checked below
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
         if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
@@ -79,7 +79,7 @@ class TrainConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.num_threads is not None and self.num_threads < 1:
             raise ValueError(f"num_threads must be >= 1 or null, got {self.num_threads}")
-        self.loss_weights  # validates the lambdas
+        _ = self.loss_weights  # built only to validate the lambdas
 
     @property
     def loss_weights(self) -> LossWeights:
@@ -293,12 +293,10 @@ def confidence_metrics(confidence: torch.Tensor, targets: GridTargets) -> dict[s
     else:
         n_s, n_f = targets.n_success, targets.n_failure
     c = confidence.detach().cpu().numpy().ravel()
-    n_s = n_s.cpu().numpy().ravel()
-    n_f = n_f.cpu().numpy().ravel()
     return {
         "scores": np.concatenate([c, c]),
         "labels": np.r_[np.ones_like(c), np.zeros_like(c)],
-        "weights": np.concatenate([n_s, n_f]),
+        "weights": np.concatenate([n_s.cpu().numpy().ravel(), n_f.cpu().numpy().ravel()]),
     }
 
 
@@ -615,7 +613,7 @@ def run_sequence(
                 buffer.batches(
                     model.config, config.replay.per_batch, config.data.augment, config.replay.seed + len(history)
                 )
-                if replaying
+                if replaying and buffer is not None
                 else None
             )
             epochs = train_task(
@@ -630,7 +628,7 @@ def run_sequence(
                 replay=replayed,
             )
             consolidate(ewc, model, train_data, task_cfg)
-            replayed_scenes = buffer.object_counts() if replaying else None
+            replayed_scenes = buffer.object_counts() if replaying and buffer is not None else None
             if buffer is not None:
                 buffer.offer(train_data.scenes)
             history.append(
@@ -649,7 +647,7 @@ def run_sequence(
                     replayed_scenes=replayed_scenes,
                 )
             )
-            payload = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
+            payload: dict[str, Any] = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
             save_checkpoint(checkpoint, model, **payload)
     finally:
