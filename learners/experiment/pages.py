@@ -19,6 +19,14 @@ README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
 PAGE_FIGURES = ("fig8_comparison", "methods_success4", "matrix_strategy_B")
 
 
+def cell(value: float, bounds: Sequence[float]) -> str:
+    """:param value: a rate.
+    :param bounds: its interval (low, high).
+    :returns: ``"value [low, high]"`` to 3 digits."""
+    low, high = bounds
+    return interval_cell(value, low, high, digits=3)
+
+
 def method_rows(results: RunResults) -> list[list[str]]:
     """:param results: a finished run's results.
     :returns: one row per evaluated method: its name, mean success@1 and success@k over the objects with the 95%
@@ -28,10 +36,7 @@ def method_rows(results: RunResults) -> list[list[str]]:
     for method, result in results.methods.items():
         table = result.table
         objects = ev.table_objects(table)
-        cells = [
-            interval_cell(ev.mean_success_at(table, i, objects), *pooled_interval(table, i, objects), digits=3)
-            for i in (1, k)
-        ]
+        cells = [cell(ev.mean_success_at(table, i, objects), pooled_interval(table, i, objects)) for i in (1, k)]
         worst = min(objects, key=lambda name: table[name]["success_at"][k - 1])
         rows.append([method_label(method), *cells, f"{worst} {table[worst]['success_at'][k - 1]:.2f}"])
     return rows
@@ -58,14 +63,14 @@ def clearing_table(results: RunResults) -> list[str]:
         for method, layouts in bench.methods.items():
             for layout, entry in layouts.items():
                 scores = entry["scores"]
-                gsr = "-" if not scores["gsr_ci95"] else interval_cell(scores["gsr"], *scores["gsr_ci95"], digits=3)
+                gsr = "-" if not scores["gsr_ci95"] else cell(scores["gsr"], scores["gsr_ci95"])
                 rows.append(
                     [
                         family,
                         method_label(method),
                         layout,
                         gsr,
-                        interval_cell(scores["dr"], *scores["dr_ci95"], digits=3),
+                        cell(scores["dr"], scores["dr_ci95"]),
                         str(scores["grasps"]),
                     ]
                 )
@@ -110,7 +115,7 @@ def results_page(results: RunResults, figures: Mapping[str, str]) -> str:
         "",
     ]
     clearing = clearing_table(results)
-    if clearing:
+    if clearing and results.clutter is not None:
         md += [
             "## Clearing benchmark",
             "",
