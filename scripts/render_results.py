@@ -36,7 +36,7 @@ def main() -> int:
         if not (run / "results.json").is_file():
             raise UserError(f"{run}: expected a finished run's folder holding results.json (run scripts/reproduce.py)")
 
-    from learners.experiment.pages import readme_block, render_run, replace_between_markers
+    from learners.experiment.report import readme_block, render_run, replace_between_markers
 
     rendered = [render_run(run, args.pages) for run in args.runs]
     listed = sorted({page.name for page in args.pages.glob("*.md") if page.name != "index.md"})

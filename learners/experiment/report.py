@@ -1,4 +1,5 @@
-"""The markdown report and the figures of a reproduction run, rendered from its results.
+"""The markdown report and the figures of a reproduction run, and its results page and README block, rendered from
+its results.
 
 Nothing here is computed: the report is a function of ``results.json`` (and, for the feature pictures,
 ``features.npz``), so a finished run's report can be redrawn from its folder
@@ -11,16 +12,18 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-from collections.abc import Mapping
+import shutil
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import yaml
 
 import learners.evaluation.closed_loop as ev
 import learners.experiment.figures as fig
+from grasp_env.tables import interval_cell, markdown_table
 from learners.experiment.markdown import METHOD_LABELS, fmt, method_label, score_table_markdown
 from learners.experiment.results import RunResults, read_results, write_results
-from learners.experiment.run_comparison import comparison_markdown
+from learners.experiment.run_comparison import comparison_markdown, pooled_interval
 from learners.experiment.stages.arm_check import arm_check_markdown
 from learners.experiment.stages.clutter import clutter_markdown
 from learners.experiment.stages.data import data_markdown
@@ -276,3 +279,192 @@ def headline(run_dir: str | Path) -> str:
     for t in results.targets:
         lines.append(f"[{'met' if t.met else 'NOT met'}] {t.target}: {fmt(t.value)} ({t.threshold}) {t.detail}")
     return "\n".join(lines)
+
+
+# Results pages and the README's headline block
+# --------------------------------------------------------------------------------------------
+
+#: The markers between which the README holds the generated headline block.
+README_BEGIN, README_END = "<!-- results:begin -->", "<!-- results:end -->"
+#: The report's figures a results page shows (those the run drew), in this order, before the clearing rounds.
+PAGE_FIGURES = ("fig8_comparison", "methods_success4", "matrix_strategy_B")
+
+
+def cell(value: float, bounds: Sequence[float]) -> str:
+    """:param value: a rate.
+    :param bounds: its interval (low, high).
+    :returns: ``"value [low, high]"`` to 3 digits."""
+    low, high = bounds
+    return interval_cell(value, low, high, digits=3)
+
+
+def method_rows(results: RunResults) -> list[list[str]]:
+    """:param results: a finished run's results.
+    :returns: one row per evaluated method: its name, mean success@1 and success@k over the objects with the 95%
+        Wilson interval of all their scenes pooled, and its weakest object at success@k."""
+    k = results.config.evaluation.proposals
+    rows = []
+    for method, result in results.methods.items():
+        table = result.table
+        objects = ev.table_objects(table)
+        cells = [cell(ev.mean_success_at(table, i, objects), pooled_interval(table, i, objects)) for i in (1, k)]
+        worst = min(objects, key=lambda name: table[name]["success_at"][k - 1])
+        rows.append([method_label(method), *cells, f"{worst} {table[worst]['success_at'][k - 1]:.2f}"])
+    return rows
+
+
+def method_table(results: RunResults) -> list[str]:
+    """:param results: a finished run's results.
+    :returns: the markdown table of :func:`method_rows`."""
+    k = results.config.evaluation.proposals
+    return markdown_table(
+        ["method", "mean success@1 [95% CI]", f"mean success@{k} [95% CI]", f"weakest object (success@{k})"],
+        method_rows(results),
+    )
+
+
+def clearing_table(results: RunResults) -> list[str]:
+    """:param results: a finished run's results.
+    :returns: the clearing benchmark's GSR and DR with their 95% Wilson intervals per object family, method and
+        layout (empty when the run had no clearing benchmark)."""
+    if results.clutter is None:
+        return []
+    rows = []
+    for family, bench in results.clutter.families.items():
+        for method, layouts in bench.methods.items():
+            for layout, entry in layouts.items():
+                scores = entry["scores"]
+                gsr = "-" if not scores["gsr_ci95"] else cell(scores["gsr"], scores["gsr_ci95"])
+                rows.append(
+                    [
+                        family,
+                        method_label(method),
+                        layout,
+                        gsr,
+                        cell(scores["dr"], scores["dr_ci95"]),
+                        str(scores["grasps"]),
+                    ]
+                )
+    return markdown_table(["objects", "method", "layout", "GSR [95% CI]", "DR [95% CI]", "grasps"], rows)
+
+
+def provenance_lines(results: RunResults) -> list[str]:
+    """:param results: a finished run's results.
+    :returns: what produced the figures: the command, the commit, the versions, the machine and the wall time."""
+    start = results.machine.start
+    cpus = start.get("cpus_available", start.get("cpu_count"))
+    load = ", ".join(f"{value:.1f}" for value in start.get("load_average", []))
+    packages = ", ".join(f"{name} {version}" for name, version in results.versions.items() if name != "git_commit")
+    return [
+        f"- command: `{' '.join(results.command)}` (preset `{results.preset}`)",
+        f"- commit: `{results.versions.get('git_commit', 'unknown')}`",
+        f"- started {results.started} UTC; wall time {results.wall_time_s:.0f} s before the report, on {cpus} CPUs "
+        f"(load average at the start {load})",
+        f"- machine: {start.get('platform', 'unknown')}; {packages}",
+    ]
+
+
+def results_page(results: RunResults, figures: Mapping[str, str]) -> str:
+    """:param results: a finished run's results.
+    :param figures: figure name -> its path relative to the page.
+    :returns: the run's results page: what was run, the methods' scores with intervals, the clearing benchmark,
+        the targets, the figures and the provenance."""
+    evaluation = results.config.evaluation
+    md = [
+        f"# Results: the `{results.name}` run",
+        "",
+        "Generated by `scripts/render_results.py` from the run's `results.json`; every figure on this page was "
+        "measured by that run.",
+        "",
+        "## Grasp success on held-out scenes",
+        "",
+        f"{evaluation.scenes_per_object} held-out scenes per object, robot `{evaluation.robot}`: the network's top "
+        f"{evaluation.proposals} proposals are tried in turn on the identical scene; success@k is the share of "
+        "scenes where one of the first k lifted the object, averaged over the objects.",
+        "",
+        *method_table(results),
+        "",
+    ]
+    clearing = clearing_table(results)
+    if clearing and results.clutter is not None:
+        md += [
+            "## Clearing benchmark",
+            "",
+            f"{results.clutter.rounds} rounds per layout of {results.clutter.num_objects} objects (VGN's clutter "
+            "removal): GSR = successful grasps / grasps, DR = objects cleared / objects placed.",
+            "",
+            *clearing,
+            "",
+        ]
+    if results.targets:
+        md += [
+            "## Targets",
+            "",
+            *markdown_table(
+                ["target", "measured", "threshold", "met"],
+                [[t.target, fmt(t.value), t.threshold, "yes" if t.met else "**no**"] for t in results.targets],
+            ),
+            "",
+        ]
+    for name, path in figures.items():
+        md += [f"![{name}]({path})", ""]
+    md += ["## Provenance", "", *provenance_lines(results), ""]
+    return "\n".join(md)
+
+
+def readme_block(pages: Sequence[tuple[RunResults, str]]) -> str:
+    """:param pages: each rendered run with the link to its results page.
+    :returns: the README's headline block (between :data:`README_BEGIN` and :data:`README_END`)."""
+    md: list[str] = []
+    for results, link in pages:
+        evaluation = results.config.evaluation
+        md += [
+            f"The `{results.name}` run ({evaluation.scenes_per_object} held-out scenes per object, "
+            f"[its page]({link})):",
+            "",
+            *method_table(results),
+            "",
+        ]
+    return "\n".join(md).rstrip()
+
+
+def replace_between_markers(text: str, block: str) -> str:
+    """:param text: a document holding :data:`README_BEGIN` and :data:`README_END` once each, in that order.
+    :param block: what goes between them.
+    :returns: the document with the block between the markers.
+    :raises ValueError: when the markers are missing or out of order."""
+    start, end = text.find(README_BEGIN), text.find(README_END)
+    if start < 0 or end < start:
+        raise ValueError(f"expected the markers {README_BEGIN} and {README_END}, in that order")
+    return text[: start + len(README_BEGIN)] + "\n" + block + "\n" + text[end:]
+
+
+def render_run(run_dir: str | Path, pages_dir: str | Path) -> tuple[RunResults, Path]:
+    """Write a finished run's results page into ``pages_dir`` (``<name>.md``) with its figures copied into
+    ``<name>/``.
+
+    :param run_dir: the run's folder (its ``results.json`` and figures).
+    :param pages_dir: the folder of the results pages.
+    :returns: the run's results and its page's path.
+    :raises FileNotFoundError: when the run has no ``results.json``."""
+    run_dir, pages_dir = Path(run_dir), Path(pages_dir)
+    results = read_results(run_dir)
+    figure_dir = pages_dir / results.name
+    figure_dir.mkdir(parents=True, exist_ok=True)
+    files = {name: results.figures[name] for name in PAGE_FIGURES if name in results.figures}
+    if results.clutter is not None:
+        files.update(
+            {
+                f"{method}, {layout} round": picture.file
+                for method, layouts in results.clutter.pictures.items()
+                for layout, picture in layouts.items()
+            }
+        )
+    shown = {}
+    for name, file in files.items():
+        if (run_dir / file).is_file():
+            shutil.copyfile(run_dir / file, figure_dir / Path(file).name)
+            shown[name] = f"{results.name}/{Path(file).name}"
+    page = pages_dir / f"{results.name}.md"
+    page.write_text(results_page(results, shown))
+    return results, page
