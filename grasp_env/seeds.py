@@ -9,6 +9,8 @@ run's or the evaluation's seed):
   ``[s, POLICY_TAG, object key, n]``, by :mod:`learners.evaluation.closed_loop`;
 * clearing round ``r`` on layout ``L``: ``[s, CLEARING_TAG, crc32(L), r]``, its policy's generator
   ``[s, CLEARING_TAG, crc32(L), r, CLEARING_POLICY_ENTRY]``, by :mod:`grasp_env.collection.clearing`;
+* the domain randomization of an env reset with seed ``s``: ``[s, RANDOMIZATION_TAG, 0, 0]`` (each reset then
+  draws its draw seed from that generator), by :mod:`grasp_env.envs.grasp_tuple`;
 * generated object ``i`` of a family: ``[GENERATOR_TAG, version, *family stream, mass offset, i]`` (a family
   stream from :data:`GENERATED_SPLITS` or ``(GENERATED_CUSTOM_STREAM, seed)``), by :mod:`grasp_env.objects.generated`.
 
@@ -35,6 +37,8 @@ CLEARING_TAG = 0x434C4541
 CLEARING_POLICY_ENTRY = 1
 #: First entry of a generated object's sequence (ASCII "GEN").
 GENERATOR_TAG = 0x47454E
+#: Second entry of an env's domain-randomization sequence (ASCII "RAND").
+RANDOMIZATION_TAG = 0x52414E44
 #: The family streams of the named splits of generated objects (``generated:train``, ...).
 GENERATED_SPLITS: Mapping[str, int] = {"train": 1, "eval": 2, "hard": 3}
 #: The family stream of a custom seed ``s`` of generated objects is ``(GENERATED_CUSTOM_STREAM, s)``.
@@ -46,6 +50,7 @@ STREAM_TAGS: Mapping[str, int] = {
     "policy": POLICY_TAG,
     "clearing": CLEARING_TAG,
     "generator": GENERATOR_TAG,
+    "randomization": RANDOMIZATION_TAG,
 }
 
 

@@ -20,6 +20,7 @@ from grasp_env.conventions import (
 )
 from grasp_env.envs import scenes
 from grasp_env.envs.scenes import SCENE_REST_TOLERANCE
+from grasp_env.store.schema import SCHEMA_VERSION
 
 SIZE = 48
 #: A corner of the image: the table, nothing under the pixel (a failure without physics).
@@ -222,7 +223,7 @@ def test_the_collector_stores_pile_scenes_that_replay_to_the_stored_outcomes(tmp
     assert list(result.summary["objects"]) == ["pile"]
     env = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=2, layout="pile")
     with GraspDataset(path) as ds:
-        assert ds.schema_version == 2 and ds.layouts.tolist() == ["pile", "pile"]
+        assert ds.schema_version == SCHEMA_VERSION and ds.layouts.tolist() == ["pile", "pile"]
         trials = ds.trials()
         for i in range(ds.num_scenes):
             scene = ds.scene(i)

@@ -18,7 +18,7 @@ from grasp_env.store import (
     trial_tables_equal,
     write_dataset,
 )
-from grasp_env.store.schema import JSON_SCENE_FIELDS
+from grasp_env.store.schema import JSON_SCENE_FIELDS, SCHEMA_VERSION
 from grasp_env.testing import random_store_data
 
 
@@ -32,7 +32,7 @@ def test_round_trip_is_exact_for_every_field_dtype_and_shape(tmp_path: Path) -> 
         assert ds.object_names.tolist() == [s.object_name for s in scenes]
         for key, value in attrs.items():
             assert ds.attrs[key] == value
-        assert ds.attrs["schema_version"] == 2 and ds.attrs["complete"] is True
+        assert ds.attrs["schema_version"] == SCHEMA_VERSION and ds.attrs["complete"] is True
         assert (ds.attrs["image_height"], ds.attrs["image_width"]) == (24, 40)
         for key in ("package_version", "created", "collection", "git_commit"):
             assert key in ds.attrs

@@ -103,6 +103,8 @@ class GraspClearEnv(GraspTupleEnv):
         num_objects: int = 5,
         layout: str = "pile",
         max_consecutive_failures: int = MAX_CONSECUTIVE_FAILURES,
+        randomization: Any = None,
+        camera: Any = "ideal",
     ) -> None:
         check_int("max_consecutive_failures", max_consecutive_failures, 1)
         super().__init__(
@@ -115,6 +117,8 @@ class GraspClearEnv(GraspTupleEnv):
             renderer=renderer,
             num_objects=num_objects,
             layout=layout,
+            randomization=randomization,
+            camera=camera,
         )
         self.max_consecutive_failures = int(max_consecutive_failures)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(4,), dtype=np.float32)
@@ -175,13 +179,16 @@ class GraspClearEnv(GraspTupleEnv):
         world = self.world
         names = self._scene.keys
         keep = [name for place, name in enumerate(names) if place not in set(taken)]
+        places = [place for place in range(len(names)) if place not in set(taken)]  # in the first scene
+        draw = self._scene.randomization
+        self._use_object_draws(draw.at_places(places) if draw is not None else None)
         world.take_away(taken)
         self.robot.reset_home()
         steps, at_rest, lost = 0, True, []
         rounds = len(keep) + 1  # each round but the last takes at least one object away
         for _ in range(rounds):
             if not world.active:
-                scene = world.current_scene(self._scene.layout)
+                scene = Scene(self._scene.layout, (), draw.at_places([]) if draw is not None else None)
                 break
             settled = world.settle_to_rest(SETTLE_MAX_STEPS)
             steps += settled.steps
@@ -190,7 +197,7 @@ class GraspClearEnv(GraspTupleEnv):
                 at_rest = False
                 scene = world.current_scene(self._scene.layout)
                 world.place(scene)
-            scene = Scene(self._scene.layout, scene.objects)
+            scene = Scene(self._scene.layout, scene.objects, draw.at_places(places) if draw is not None else None)
             gone = [
                 place
                 for place, placed in enumerate(scene.objects)
@@ -200,6 +207,8 @@ class GraspClearEnv(GraspTupleEnv):
                 break
             lost += [keep[place] for place in gone]
             keep = [name for place, name in enumerate(keep) if place not in set(gone)]
+            places = [first for place, first in enumerate(places) if place not in set(gone)]
+            self._use_object_draws(draw.at_places(places) if draw is not None else None)
             world.take_away(gone)
         else:
             raise RuntimeError(

@@ -20,7 +20,11 @@ from grasp_env.conventions import (
 )
 from grasp_env.envs.scenes import PLACEMENT_HALF_SIDE, SCENE_KEYS, CheckedScenes, Scene, SceneWorld
 from grasp_env.objects import object_key, resolve_objects
+from grasp_env.seeds import RANDOMIZATION_TAG
 from grasp_env.sim.camera import Camera, CameraIntrinsics
+from grasp_env.sim.camera_models import CameraModel, resolve_camera_model
+from grasp_env.sim.randomization import Randomization, RandomizationConfig, draw_randomization, resolve_randomization
+from grasp_env.sim.randomized_world import WorldRandomizer, check_objects_randomizable, noisy_depth, true_camera
 from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
 from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
 from grasp_env.sim.transforms import matrix_to_pose
@@ -30,7 +34,7 @@ from grasp_env.validate import check_choice, check_float, check_int, message
 __all__ = ["PLACEMENT_HALF_SIDE", "SCENE_KEYS", "GraspTupleEnv"]
 
 #: What the env holds that lives in its physics server: a copy builds these anew (see ``__getstate__``).
-_WORLD_ATTRIBUTES = ("sim", "robot", "planner", "executor", "world")
+_WORLD_ATTRIBUTES = ("sim", "robot", "planner", "executor", "world", "_randomizer")
 
 
 class GraspTupleEnv(gym.Env):
@@ -155,6 +159,15 @@ class GraspTupleEnv(gym.Env):
     - ``render_mode``: ``None``, ``"rgb_array"`` (a third-person view), ``"rgb_array_list"`` (the frames of
       the grasp's motion) or ``"human"`` (the pybullet GUI).
     - ``renderer``: ``"tiny"`` (CPU, deterministic, default) or ``"opengl"``.
+    - ``randomization``: domain randomization (:mod:`grasp_env.sim.randomization`): None (nominal, the default),
+      ``"default"``, a YAML file's path, or a :class:`~grasp_env.sim.randomization.RandomizationConfig`. Each reset
+      draws from its own stream (``[seed, RANDOMIZATION_TAG, 0, 0]``, reseeded by ``reset(seed=...)``);
+      ``info["randomization"]`` reports the draw (None when nominal) and ``info["scene"]`` carries it, so a replay
+      reproduces it. The camera's jitter moves the true camera only: ``info["extrinsics"]`` and the grasp's
+      deprojection keep the calibrated pose, as a real robot's do.
+    - ``camera``: the camera model (:mod:`grasp_env.sim.camera_models`): ``"ideal"`` (default), ``"d435"``,
+      ``"d405"`` or a :class:`~grasp_env.sim.camera_models.CameraModel`, rendered at ``image_size`` with its
+      fields of view (its native image resized); nearer than its ``min_depth`` the depth reads 0.
     """
 
     metadata = {"render_modes": ["rgb_array", "rgb_array_list", "human"], "render_fps": 30}
@@ -170,6 +183,8 @@ class GraspTupleEnv(gym.Env):
         renderer: str = "tiny",
         num_objects: int = 1,
         layout: str = "single",
+        randomization: str | RandomizationConfig | None = None,
+        camera: str | CameraModel = "ideal",
     ) -> None:
         check_choice("robot", robot, sorted(ROBOTS), type_error=TypeError)
         check_choice("observation_mode", observation_mode, ["uint8", "float32"], type_error=TypeError)
@@ -199,7 +214,14 @@ class GraspTupleEnv(gym.Env):
         self.num_objects = int(num_objects)
         self.layout = layout
 
+        self.randomization = resolve_randomization(randomization)
+        self.camera_model = resolve_camera_model(camera)
+        if self.randomization is not None and self.randomization.objects.com_offset:
+            check_objects_randomizable(self.objects, self.object_names)
         self.camera: Camera = home_camera(self.width, self.height)
+        if self.camera_model.name != "ideal" or self.camera_model.fov_x_deg is not None:
+            self.camera = Camera(self.camera_model.intrinsics_at(self.width, self.height), self.camera.pose)
+        self._randomization_rng: np.random.Generator | None = None
         self._checked_scenes = CheckedScenes()
         self._build_world()
 
@@ -220,6 +242,7 @@ class GraspTupleEnv(gym.Env):
     def _build_world(self) -> None:
         """Connects a physics server of this env's own and builds the table, the robot and the objects in it."""
         self.sim = Simulation(gui=self.render_mode == "human", renderer=self.renderer)
+        self._randomizer: WorldRandomizer | None = None  # made when a scene first needs it
         try:
             self.robot = ROBOTS[self.robot_name](self.sim)
             self.planner = GraspPlanner(self.sim.time_step)
@@ -273,6 +296,7 @@ class GraspTupleEnv(gym.Env):
         # Placing the scene puts a new world in exactly the state a reset left (as a replay does); after the
         # step, the bodies are put where the grasp left them (for render() and the poses; the next call is a
         # reset, which places everything anew).
+        self._set_randomization(self._scene.randomization)
         self._place_scene(self._scene)
         if not self._awaiting_step:
             self.sim.restore_kinematic_state(world["kinematic_state"])
@@ -294,13 +318,22 @@ class GraspTupleEnv(gym.Env):
         if self._closed:
             self._build_world()
         super().reset(seed=seed)
+        if self.randomization is not None and (seed is not None or self._randomization_rng is None):
+            entropy = None if seed is None else [int(seed), RANDOMIZATION_TAG, 0, 0]
+            self._randomization_rng = np.random.default_rng(np.random.SeedSequence(entropy))
         if "scene" in options:
             scene = self._replayable_scene(options["scene"])
+            self._set_randomization(scene.randomization)
             self._place_scene(scene)
             self.world.check_rests(scene)
             settle = self.world.check_replayed(scene)
         else:
+            draw = self._draw()
+            self._set_randomization(draw)
             scene, settle = self.world.sample(self.np_random)
+            if draw is not None:
+                scene = Scene(scene.layout, scene.objects, draw.for_places(len(scene.objects)))
+                self._checked_scenes.remember(scene, True)
             self._place_scene(scene)
         observation, info = self._observe(scene)
         self._awaiting_step = True
@@ -371,6 +404,10 @@ class GraspTupleEnv(gym.Env):
     def _observe(self, scene: Scene) -> tuple[np.ndarray, dict[str, Any]]:
         """The observation of the scene just placed, and the info that describes it (all but ``settle``)."""
         rgb, depth, segmentation = self._render_scene(scene)
+        if scene.randomization is not None and scene.randomization.has_depth_noise:
+            depth = noisy_depth(depth, scene.randomization)
+        if self.camera_model.min_depth > 0:
+            depth = np.where(depth < self.camera_model.min_depth, np.float32(0.0), depth)
         if self.depth_noise > 0:
             depth = (depth + self.np_random.normal(0.0, self.depth_noise, depth.shape)).astype(np.float32)
         else:
@@ -393,6 +430,7 @@ class GraspTupleEnv(gym.Env):
             "extrinsics": self.camera.pose.copy(),
             "object_pose": poses[0] if one else None,
             "object_poses": poses,
+            "randomization": scene.randomization.to_dict() if scene.randomization is not None else None,
         }
         return self._observation(rgb, depth), info
 
@@ -501,8 +539,41 @@ class GraspTupleEnv(gym.Env):
         scene once, not once per trial."""
         key = scene.key
         if self._rendered is None or self._rendered[0] != key:
-            self._rendered = (key, self.sim.render(self.camera))
+            draw = scene.randomization
+            light: dict[str, Any] = {}
+            if draw is not None and draw.light_direction is not None:
+                light["lightDirection"] = list(draw.light_direction)
+            if draw is not None and draw.light_colour is not None:
+                light["lightColor"] = list(draw.light_colour)
+            self._rendered = (key, self.sim.render(true_camera(self.camera, draw), light=light or None))
         return self._rendered[1]
+
+    # -- domain randomization ----------------------------------------------------------------------
+
+    def _draw(self) -> Randomization | None:
+        """This reset's draw from the randomization stream (None for a nominal env)."""
+        if self.randomization is None:
+            return None
+        assert self._randomization_rng is not None
+        seed = int(self._randomization_rng.integers(2**63))
+        places = 1 if self.layout == "single" else self.num_objects
+        return draw_randomization(self.randomization, seed, places, (self.height, self.width))
+
+    def _set_randomization(self, draw: Randomization | None) -> None:
+        """Gives the world ``draw``'s physics and appearance (None: nominal). A world never randomized is left
+        untouched by None, so a nominal env runs exactly as one without randomization."""
+        if draw is None and self._randomizer is None:
+            return
+        if self._randomizer is None:
+            self._randomizer = WorldRandomizer(self.sim, self.robot.body, self.robot.finger_links)
+            self.world.prepare_body = self._randomizer.prepare_body
+        self._randomizer.apply_surfaces(draw)
+        self.world.table_top = self._randomizer.table_top
+
+    def _use_object_draws(self, draw: Randomization | None) -> None:
+        """The object draws the next placed objects take (a scene whose objects changed, same surfaces)."""
+        if self._randomizer is not None:
+            self._randomizer.draw = draw
 
     def _place_scene(self, scene: Scene) -> None:
         """Puts the scene's objects at their settled poses, at rest, with the robot at home

@@ -21,6 +21,7 @@ from grasp_env.objects import create_object_body, get_object_pose, reset_object_
 from grasp_env.objects.primitives import finite_vector
 from grasp_env.sim.bullet import pybullet
 from grasp_env.sim.camera import Camera
+from grasp_env.sim.randomization import Randomization
 from grasp_env.sim.robots import WORKSPACE_CENTRE
 from grasp_env.sim.transforms import quaternion_angle
 from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
@@ -45,6 +46,8 @@ PARKING_X = 100.0
 #: pybullet's default collision filter for dynamic bodies: group 1, colliding with everything.
 COLLISION_GROUP, COLLISION_MASK = 1, -1
 SCENE_KEYS = ("object", "position", "orientation")
+#: The optional entry of a scene dict that holds a randomized env's draw for the scene.
+RANDOMIZATION_KEY = "randomization"
 CLUTTER_SCENE_KEYS = ("layout", "objects")
 #: How far (m) a replayed scene's object may float above or sink into what supports it.
 SCENE_REST_TOLERANCE = 0.002
@@ -84,10 +87,12 @@ class PlacedObject:
 
 @dataclass(frozen=True)
 class Scene:
-    """What lies on the table: the layout it was made with and its objects, in order."""
+    """What lies on the table: the layout it was made with and its objects, in order, and what a randomized
+    env drew for it (None: nominal; :mod:`grasp_env.sim.randomization`)."""
 
     layout: str
     objects: tuple[PlacedObject, ...]
+    randomization: Randomization | None = None
 
     @property
     def keys(self) -> list[str]:
@@ -95,24 +100,34 @@ class Scene:
 
     @property
     def key(self) -> tuple:
-        """A hashable identity of the scene (its objects and their exact poses)."""
-        return tuple((o.key, *o.position, *o.orientation) for o in self.objects)
+        """A hashable identity of the scene (its objects and their exact poses, and its draw if any)."""
+        poses = tuple((o.key, *o.position, *o.orientation) for o in self.objects)
+        return poses if self.randomization is None else (*poses, self.randomization.key)
 
     def to_dict(self) -> dict[str, Any]:
         """The JSON-able scene dict (a single-object dict for the single layout; docs/design/scenes.md)."""
         if self.layout == "single" and len(self.objects) == 1:
-            return self.objects[0].to_dict()
-        return {"layout": self.layout, "objects": [placed.to_dict() for placed in self.objects]}
+            values = self.objects[0].to_dict()
+        else:
+            values = {"layout": self.layout, "objects": [placed.to_dict() for placed in self.objects]}
+        if self.randomization is not None:
+            values[RANDOMIZATION_KEY] = self.randomization.to_dict()
+        return values
 
     def without(self, indices: Sequence[int]) -> Scene:
         """The scene with the objects at ``indices`` taken away."""
         gone = set(indices)
-        return Scene(self.layout, tuple(o for i, o in enumerate(self.objects) if i not in gone))
+        draw = self.randomization.without(indices) if self.randomization is not None else None
+        return Scene(self.layout, tuple(o for i, o in enumerate(self.objects) if i not in gone), draw)
 
     @classmethod
     def from_dict(cls, value: Any, known: Sequence[str]) -> Scene:
         """A scene dict checked (keys, objects among ``known``, finite poses, unit quaternions); its poses are
-        checked against the table once placed (:meth:`SceneWorld.check_rests`)."""
+        checked against the table once placed (:meth:`SceneWorld.check_rests`). An optional ``"randomization"``
+        entry is the scene's draw (:meth:`grasp_env.sim.randomization.Randomization.from_dict`)."""
+        if isinstance(value, Mapping) and RANDOMIZATION_KEY in value:
+            scene = cls.from_dict({k: v for k, v in value.items() if k != RANDOMIZATION_KEY}, known)
+            return Scene(scene.layout, scene.objects, Randomization.from_dict(value[RANDOMIZATION_KEY]))
         if isinstance(value, Mapping) and set(value) == set(SCENE_KEYS):
             return cls("single", (_placed(value, known, "scene"),))
         if not isinstance(value, Mapping) or set(value) != set(CLUTTER_SCENE_KEYS):
@@ -225,6 +240,10 @@ class SceneWorld:
         self.bodies: dict[tuple[str, int], int] = {}  # (key, instance) -> body id, in creation order
         self.tray: list[int] = []
         self.active: list[int] = []  # the bodies of the scene placed last, in its order
+        #: Called as ``prepare_body(self, place, (key, instance), body)`` before an object joins a scene; returns
+        #: its body id (a randomized env sets the object's draw with it). None: nothing to do.
+        self.prepare_body: Callable[[SceneWorld, int, tuple[str, int], int], int] | None = None
+        self.table_top = 0.0  # z of the table top (m): 0 but under randomization of the table's height
         if layout != "single":
             self.tray = self._create_tray() if layout == "pile" else []
             for name in self.names:
@@ -264,7 +283,7 @@ class SceneWorld:
         offsets = [(0.0, half + thick), (half + thick, 0.0), (0.0, -half - thick), (-half - thick, 0.0)]
         for index, (wall, (dx, dy)) in enumerate(zip(self.tray, offsets)):
             if present:
-                self.sim.reset_base(wall, [cx + dx, cy + dy, PILE_TRAY_WALL_HEIGHT / 2], [0, 0, 0, 1])
+                self.sim.reset_base(wall, [cx + dx, cy + dy, self.table_top + PILE_TRAY_WALL_HEIGHT / 2], [0, 0, 0, 1])
                 self.sim.set_collision_filter(wall, COLLISION_GROUP, COLLISION_MASK)
             else:
                 self.sim.set_collision_filter(wall, 0, 0)
@@ -278,7 +297,7 @@ class SceneWorld:
             self.sim.reset_base(body, [PARKING_X + index, 0.0, 0.0], [0, 0, 0, 1])
         seen: Counter[str] = Counter()
         bodies = []
-        for name in names:
+        for place, name in enumerate(names):
             key = (name, seen[name])
             seen[name] += 1
             if key not in self.bodies:
@@ -290,6 +309,8 @@ class SceneWorld:
                     )
                 self.create_body(name)
             body = self.bodies[key]
+            if self.prepare_body is not None:
+                body = self.prepare_body(self, place, key, body)
             self.sim.set_collision_filter(body, COLLISION_GROUP, COLLISION_MASK)
             bodies.append(body)
         self.active = bodies
@@ -383,7 +404,7 @@ class SceneWorld:
         (body,) = self.activate([name])
         steps = 0
         for drop in range(1, SETTLE_MAX_DROPS + 1):
-            position = [*(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)), 0.001]
+            position = [*(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)), self.table_top + 0.001]
             reset_object_pose(self.sim.client, body, self.spec(name), position, float(rng.uniform(-np.pi, np.pi)))
             settled = self.settle_to_rest(SETTLE_MAX_STEPS)
             steps += settled.steps
@@ -407,7 +428,7 @@ class SceneWorld:
             centre = WORKSPACE_CENTRE + rng.uniform(-PILE_DROP_HALF_SIDE, PILE_DROP_HALF_SIDE, 2)
             points = world_vertices(self.spec(name), np.zeros(3), orientation)
             low, high = points.min(axis=0), points.max(axis=0)
-            lowest = max(PILE_DROP_HEIGHT, top + PILE_DROP_CLEARANCE)
+            lowest = max(self.table_top + PILE_DROP_HEIGHT, top + PILE_DROP_CLEARANCE)
             frame = [centre[0] - (low[0] + high[0]) / 2, centre[1] - (low[1] + high[1]) / 2, lowest - low[2]]
             reset_object_pose(self.sim.client, body, self.spec(name), frame, orientation)
             settling = self.sim.settle(list(bodies[:count]), PILE_DROP_STEPS, SETTLE_STILL_STEPS)
@@ -422,7 +443,7 @@ class SceneWorld:
         client = self.sim.client
         for count, (name, body) in enumerate(zip(names, bodies)):
             for _ in range(PACKED_ATTEMPTS):
-                position = [*(WORKSPACE_CENTRE + rng.uniform(-PACKED_HALF_SIDE, PACKED_HALF_SIDE, 2)), 0.001]
+                position = [*(WORKSPACE_CENTRE + rng.uniform(-PACKED_HALF_SIDE, PACKED_HALF_SIDE, 2)), self.table_top + 0.001]
                 reset_object_pose(client, body, self.spec(name), position, float(rng.uniform(-np.pi, np.pi)))
                 if not self.in_view(self._vertices(name, body)):
                     continue
@@ -525,7 +546,7 @@ class SceneWorld:
                     f"view of the table (x in [{low[0]:.3f}, {high[0]:.3f}], y in "
                     f"[{low[1]:.3f}, {high[1]:.3f}] m)"
                 )
-            if z < 0.0:
+            if z < self.table_top:
                 raise ValueError(
                     f"{label} has its centre {-z * 1000:.1f} mm below the table top (z = 0): it is "
                     "inside or under the table"

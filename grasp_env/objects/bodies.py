@@ -47,7 +47,11 @@ def _link_frame(obj: AnyObject) -> tuple[np.ndarray, np.ndarray]:
 
 
 def create_object_body(
-    client: BulletClient, obj: AnyObject, position: Sequence[float] = (0.0, 0.0, 0.0), yaw: float = 0.0
+    client: BulletClient,
+    obj: AnyObject,
+    position: Sequence[float] = (0.0, 0.0, 0.0),
+    yaw: float = 0.0,
+    inertial_offset: Sequence[float] | None = None,
 ) -> int:
     """Create ``obj`` as one rigid body with its object frame at ``position`` (x, y, z), rotated ``yaw``
     about z; with z = 0 it rests on the table. Returns the pybullet body id.
@@ -56,7 +60,8 @@ def create_object_body(
     (both cached per client and object, so repeated creation allocates no new shapes), the link frame at
     the computed COM along the principal axes, the principal moments as the inertia diagonal, and the
     object's friction and restitution. URDF objects are loaded with ``loadURDF`` (graphics shapes cached
-    by pybullet). Query and set the object frame with :func:`get_object_pose` / :func:`reset_object_pose`.
+    by pybullet). ``inertial_offset`` (m, in the base link frame; built-in and OBJ objects) moves the centre of
+    mass away from the computed one (domain randomization). Query and set the object frame with :func:`get_object_pose` / :func:`reset_object_pose`.
     """
     if not isinstance(obj, (ObjectSpec, UserObject)):
         raise TypeError(f"obj must be an ObjectSpec or UserObject, got {type(obj).__name__}")
@@ -93,6 +98,7 @@ def create_object_body(
         baseVisualShapeIndex=visual,
         basePosition=base_position,
         baseOrientation=base_orientation,
+        **({"baseInertialFramePosition": list(inertial_offset)} if inertial_offset is not None else {}),
     )
     dynamics = {
         "localInertiaDiagonal": props.principal_moments.tolist(),

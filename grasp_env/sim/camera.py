@@ -27,6 +27,8 @@ class CameraIntrinsics:
     :param fov_y_deg: vertical field of view in degrees.
     :param near: near clipping plane in metres (> 0).
     :param far: far clipping plane in metres.
+    :param fov_x_deg: horizontal field of view in degrees; None (the default): square pixels, the horizontal
+        field of view following from the vertical one and the aspect ratio.
     """
 
     width: int
@@ -34,6 +36,7 @@ class CameraIntrinsics:
     fov_y_deg: float
     near: float
     far: float
+    fov_x_deg: float | None = None
 
     def __post_init__(self) -> None:
         if self.width < 1 or self.height < 1:
@@ -41,6 +44,8 @@ class CameraIntrinsics:
         if not 0.0 < self.near < self.far:
             raise ValueError(f"need 0 < near < far, got near={self.near}, far={self.far}")
         check_float("fov_y_deg", self.fov_y_deg, 0, 180, exclusive_minimum=True, exclusive_maximum=True)
+        if self.fov_x_deg is not None:
+            check_float("fov_x_deg", self.fov_x_deg, 0, 180, exclusive_minimum=True, exclusive_maximum=True)
 
     @property
     def focal_length(self) -> float:
@@ -48,10 +53,17 @@ class CameraIntrinsics:
         return 0.5 * self.height / np.tan(np.deg2rad(self.fov_y_deg) / 2.0)
 
     @property
+    def focal_length_x(self) -> float:
+        """Focal length in pixels along u (:attr:`focal_length` for square pixels)."""
+        if self.fov_x_deg is None:
+            return self.focal_length
+        return 0.5 * self.width / np.tan(np.deg2rad(self.fov_x_deg) / 2.0)
+
+    @property
     def matrix(self) -> np.ndarray:
         """The 3 x 3 matrix K in the continuous pixel convention (principal point at the image centre)."""
         f = self.focal_length
-        return np.array([[f, 0.0, self.width / 2.0], [0.0, f, self.height / 2.0], [0.0, 0.0, 1.0]])
+        return np.array([[self.focal_length_x, 0.0, self.width / 2.0], [0.0, f, self.height / 2.0], [0.0, 0.0, 1.0]])
 
     def projection_matrix(self, sample_offset: tuple[float, float] = (0.0, 0.0)) -> list[float]:
         """OpenGL projection matrix, column-major, as pybullet's ``getCameraImage`` takes it.
@@ -65,9 +77,10 @@ class CameraIntrinsics:
         n, fa = self.near, self.far
         shift_x = -2.0 * sample_offset[0] / self.width
         shift_y = 2.0 * sample_offset[1] / self.height
+        scale_x = f / aspect if self.fov_x_deg is None else 1.0 / np.tan(np.deg2rad(self.fov_x_deg) / 2.0)
         proj = np.array(
             [
-                [f / aspect, 0.0, shift_x, 0.0],
+                [scale_x, 0.0, shift_x, 0.0],
                 [0.0, f, shift_y, 0.0],
                 [0.0, 0.0, (fa + n) / (n - fa), 2.0 * fa * n / (n - fa)],
                 [0.0, 0.0, -1.0, 0.0],

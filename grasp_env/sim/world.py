@@ -216,8 +216,11 @@ class Simulation:
                 return Settling(step, True)
         return Settling(max_steps, False)
 
-    def render(self, camera: Camera, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None."""
+    def render(
+        self, camera: Camera, segmentation: bool = True, light: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None.
+        ``light``: ``getCameraImage``'s light arguments (``lightDirection``, ``lightColor``), None: its default."""
         intr = camera.intrinsics
         flags = 0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK
         _, _, rgba, z_buffer, seg = self.client.getCameraImage(
@@ -227,6 +230,7 @@ class Simulation:
             projectionMatrix=intr.projection_matrix(SAMPLE_OFFSETS[self.renderer]),
             renderer=RENDERERS[self.renderer],
             flags=flags,
+            **(light or {}),
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[..., :3].copy()
         depth = intr.depth_buffer_to_metres(np.asarray(z_buffer).reshape(intr.height, intr.width))

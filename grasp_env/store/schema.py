@@ -1,4 +1,4 @@
-"""The store's schema (version 2; version 1 files read too): the layout of a file, its attributes, and its records
+"""The store's schema (version 3; versions 1 and 2 read too): the layout of a file, its attributes, and its records
 in memory.
 
 :data:`SCENE_SPEC` and :data:`TRIAL_SPEC` give each dataset's dtype and shape (``/scenes/...`` per scene,
@@ -24,9 +24,11 @@ from grasp_env.errors import UserError
 from grasp_env.validate import check_choice
 
 SCHEMA = "grasp_features.dataset"
-SCHEMA_VERSION = 2
+#: Version 3: a scene of a randomized env holds its draw in the scene's ``"randomization"`` entry (replayed with
+#: it; :mod:`grasp_env.sim.randomization`); a version 1 or 2 file's scenes are nominal.
+SCHEMA_VERSION = 3
 #: The versions the reader reads.
-READABLE_VERSIONS = (1, 2)
+READABLE_VERSIONS = (1, 2, 3)
 
 # Attributes every file carries. Those in VOLATILE_ATTRS may differ between runs of the same collection.
 REQUIRED_ATTRS = (
