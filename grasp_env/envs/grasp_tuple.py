@@ -28,7 +28,7 @@ from grasp_env.sim.randomized_world import WorldRandomizer, check_objects_random
 from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
 from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
 from grasp_env.sim.transforms import matrix_to_pose
-from grasp_env.sim.world import RENDERERS, Simulation
+from grasp_env.sim.world import DEFAULT_LIGHT, RENDERERS, Simulation
 from grasp_env.validate import check_choice, check_float, check_int, message
 
 __all__ = ["PLACEMENT_HALF_SIDE", "SCENE_KEYS", "GraspTupleEnv"]
@@ -540,12 +540,14 @@ class GraspTupleEnv(gym.Env):
         key = scene.key
         if self._rendered is None or self._rendered[0] != key:
             draw = scene.randomization
-            light: dict[str, Any] = {}
-            if draw is not None and draw.light_direction is not None:
-                light["lightDirection"] = list(draw.light_direction)
-            if draw is not None and draw.light_colour is not None:
-                light["lightColor"] = list(draw.light_colour)
-            self._rendered = (key, self.sim.render(true_camera(self.camera, draw), light=light or None))
+            light = None
+            if self._randomizer is not None:  # the renderer keeps a light once given one: always give it
+                light = dict(DEFAULT_LIGHT)
+                if draw is not None and draw.light_direction is not None:
+                    light["lightDirection"] = list(draw.light_direction)
+                if draw is not None and draw.light_colour is not None:
+                    light["lightColor"] = list(draw.light_colour)
+            self._rendered = (key, self.sim.render(true_camera(self.camera, draw), light=light))
         return self._rendered[1]
 
     # -- domain randomization ----------------------------------------------------------------------

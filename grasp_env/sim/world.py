@@ -39,6 +39,10 @@ TABLE_CENTRE_XY = (0.45, 0.0)
 TABLE_FRICTION = 0.6
 TABLE_COLOUR = (0.78, 0.68, 0.52, 1.0)
 
+#: TinyRenderer's own light when none is given (z up): a light once given stays with the client, so a renderer
+#: that was given one gets these back explicitly to render as before.
+DEFAULT_LIGHT = {"lightDirection": [-50.0, 30.0, 100.0], "lightColor": [1.0, 1.0, 1.0]}
+
 RENDERERS = {"tiny": pybullet.ER_TINY_RENDERER, "opengl": pybullet.ER_BULLET_HARDWARE_OPENGL}
 #: Where each renderer samples a pixel relative to its centre (u, v in pixels): TinyRenderer rasterises
 #: at integer coordinates of a bottom-up frame; OpenGL at pixel centres (measured in tests/test_camera.py).
