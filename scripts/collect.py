@@ -29,6 +29,7 @@ from grasp_env.collection.collector import (
 from grasp_env.collection.policies import BOX_METHODS, QuasiRandomPolicy
 from grasp_env.errors import UserError
 from grasp_env.objects import resolve_objects
+from grasp_env.sim.randomization import randomization_argument
 from grasp_env.store import DatasetError, GraspDataset
 
 
@@ -71,6 +72,11 @@ def main() -> int:
         "from --objects in every scene, the quasi-random box around one segmented object",
     )
     parser.add_argument("--num-objects", type=int, default=None, help="objects per pile or packed scene (5)")
+    parser.add_argument(
+        "--randomization",
+        metavar="FILE|default",
+        help="domain randomization of the env: 'default' or a YAML file (docs/guides/sim-to-real.md); none: nominal",
+    )
     parser.add_argument("--no-progress", action="store_true")
     args = parser.parse_args()
     with checking_input():
@@ -88,6 +94,7 @@ def main() -> int:
             address=args.address,
             layout=args.layout,
             num_objects=(args.num_objects if args.num_objects is not None else 1 if args.layout == "single" else 5),
+            randomization=randomization_argument(args.randomization),
         )
         resolve_objects(args.objects)
         base = QuasiRandomPolicy() if args.layout == "single" else clutter_quasi_random()

@@ -37,6 +37,11 @@ def main() -> int:
     parser.add_argument(
         "--training-data", nargs="*", type=Path, default=[], help="store files to check disjointness against"
     )
+    parser.add_argument(
+        "--randomization",
+        metavar="FILE|default",
+        help="domain randomization of the env: 'default' or a YAML file (docs/guides/sim-to-real.md); none: nominal",
+    )
     parser.add_argument("--out", type=Path, help="write the scores and every scene's outcome as JSON")
     parser.add_argument("--overwrite", action="store_true", help="replace an existing --out file")
     args = parser.parse_args()
@@ -48,6 +53,7 @@ def main() -> int:
     from grasp_env.collection.policies import PrincipalAxisPolicy, QuasiRandomPolicy
     from grasp_env.objects import expand_sets
     from grasp_env.outputs import atomic_write_text, claim_output_file
+    from grasp_env.sim.randomization import randomization_argument
     from learners.experiment.markdown import score_table_markdown
     from learners.model.checkpoint import load_checkpoint, load_model, trained_datasets
 
@@ -66,6 +72,10 @@ def main() -> int:
     else:
         image_size = args.image_size
     env_kwargs = {"robot": args.robot, "image_size": image_size}
+    with checking_input():
+        randomization = randomization_argument(args.randomization)
+    if randomization is not None:
+        env_kwargs["randomization"] = randomization
     scenes = ev.make_heldout_scenes(objects, args.scenes, args.seed, env_kwargs)
     with checking_input():  # a held-out scene that is also a training scene
         checked = ev.check_heldout_against_training(scenes, sorted(set(training))) if training else None

@@ -31,6 +31,7 @@ import json
 from pathlib import Path
 
 from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, run_script
+from grasp_env.sim.randomization import randomization_argument
 from learners.cli import add_symmetries_argument
 
 METHODS = ("analytic", "quasi_random")
@@ -38,7 +39,10 @@ METHODS = ("analytic", "quasi_random")
 
 def clearing_env_kwargs(args: argparse.Namespace, image_size: int) -> dict[str, object]:
     """GraspClear-v0's arguments (all but the layout) for a method of images of ``image_size``."""
-    return {"objects": args.objects, "robot": args.robot, "image_size": image_size, "num_objects": args.num_objects}
+    kwargs = {"objects": args.objects, "robot": args.robot, "image_size": image_size, "num_objects": args.num_objects}
+    if args.randomization is not None:
+        kwargs["randomization"] = randomization_argument(args.randomization)
+    return kwargs
 
 
 def main() -> int:
@@ -74,6 +78,11 @@ def main() -> int:
     parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
     add_pool_arguments(parser)
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
+    parser.add_argument(
+        "--randomization",
+        metavar="FILE|default",
+        help="domain randomization of the env: 'default' or a YAML file (docs/guides/sim-to-real.md); none: nominal",
+    )
     parser.add_argument("--image-size", type=int, default=64, help="for the baselines (a checkpoint has its own)")
     parser.add_argument(
         "--training-data",

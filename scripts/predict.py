@@ -22,7 +22,9 @@ from grasp_env.cli import run_script
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--checkpoint", type=Path, required=True, help="a GraspNet checkpoint (learners.training.train)")
+    parser.add_argument(
+        "--checkpoint", type=Path, required=True, help="a GraspNet checkpoint (learners.training.train)"
+    )
     parser.add_argument("--rgb", type=Path, required=True, help="the colour image (PNG, JPEG)")
     parser.add_argument("--depth", type=Path, required=True, help="the depth image, aligned to the colour image")
     parser.add_argument("--depth-scale", type=float, default=0.001, help="metres per depth unit (default 0.001: mm)")
@@ -43,8 +45,8 @@ def main() -> int:
         raise ImageError(f"--out {args.out}: the folder {args.out.parent} does not exist")
     rgb, depth = load_rgbd(args.rgb, args.depth, args.depth_scale)
     model = load_model(args.checkpoint)
-    intrinsics = tuple(args.intrinsics) if args.intrinsics is not None else None
-    grasps = predict_grasps(model, rgb, depth, intrinsics, args.top_k, args.symmetries)  # type: ignore[arg-type]
+    intrinsics = (*args.intrinsics,) if args.intrinsics is not None else None
+    grasps = predict_grasps(model, rgb, depth, intrinsics, args.top_k, args.symmetries)
     print(f"{len(grasps)} grasps on {args.rgb} ({rgb.shape[1]} x {rgb.shape[0]}), best first:")
     for rank, g in enumerate(grasps, start=1):
         x, y, z = g.pose[:3, 3]

@@ -42,6 +42,11 @@ def main() -> int:
     parser.add_argument("--eval-seed", type=int, default=1, help="evaluation seed (held-out scenes)")
     parser.add_argument("--robot", choices=["gripper", "ur10"], help="default: the checkpoint's training data's")
     parser.add_argument(
+        "--randomization",
+        metavar="FILE|default",
+        help="domain randomization of the env: 'default' or a YAML file (docs/guides/sim-to-real.md); none: nominal",
+    )
+    parser.add_argument(
         "--old-objects",
         nargs="+",
         help="the old objects to evaluate (default: the checkpoint's; needed only for user objects "
@@ -66,6 +71,7 @@ def main() -> int:
     import torch
 
     from grasp_env.collection.collector import collect
+    from grasp_env.sim.randomization import randomization_argument
     from learners.training.teach import TeachSpec, teach
 
     require_at_least(1, threads=args.threads)
@@ -89,6 +95,7 @@ def main() -> int:
             min_distance_px=args.min_distance,
             min_angle_deg=args.min_angle,
             workers=args.workers,
+            randomization=randomization_argument(args.randomization),
         )
     try:
         result = teach(spec, collect, overwrite=args.overwrite, progress=not args.no_progress)

@@ -82,7 +82,8 @@ def test_the_script_prints_grasps_and_draws_them(tmp_path, checkpoint):
     )  # fmt: skip
     assert result.returncode == 0, result.stderr
     assert result.stdout.count("confidence") == 3 and "position (" in result.stdout
-    assert cv2.imread(str(out)).shape == (60, 80, 3)
+    picture = cv2.imread(str(out))
+    assert picture is not None and picture.shape == (60, 80, 3)
 
 
 @pytest.mark.parametrize(

@@ -51,7 +51,7 @@ def test_resolve_accepts_default_yaml_and_config_and_refuses_others(tmp_path):
     path = tmp_path / "r.yaml"
     path.write_text("objects:\n  mass_scale: [0.5, 2.0]\ndepth:\n  holes: [1, 2]\n")
     config = resolve_randomization(str(path))
-    assert config.objects.mass_scale == (0.5, 2.0) and config.depth.holes == (1, 2)
+    assert config is not None and config.objects.mass_scale == (0.5, 2.0) and config.depth.holes == (1, 2)
     assert config.surfaces == SurfaceRandomization()
     path.write_text("objects:\n  mass: [0.5, 2.0]\n")
     with pytest.raises(ConfigError, match="mass"):
@@ -106,9 +106,10 @@ def test_each_randomizer_draws_only_its_own_values():
     both = RandomizationConfig(
         objects=configs["objects"].objects, surfaces=configs["surfaces"].surfaces, depth=DEFAULT_RANDOMIZATION.depth
     )
-    assert draw_randomization(both, 5, 1, (SIZE, SIZE)).objects == draw_randomization(
-        configs["objects"], 5, 1, (SIZE, SIZE)
-    ).objects
+    assert (
+        draw_randomization(both, 5, 1, (SIZE, SIZE)).objects
+        == draw_randomization(configs["objects"], 5, 1, (SIZE, SIZE)).objects
+    )
 
 
 def test_randomizers_change_the_world_they_claim():
@@ -173,9 +174,19 @@ def test_a_replayed_randomized_scene_equals_the_original_also_in_a_nominal_env()
 def test_scene_dict_round_trip_keeps_the_draw():
     draw = draw_randomization(DEFAULT_RANDOMIZATION, 2, 2, (SIZE, SIZE))
     scene = Scene("pile", (), draw)
-    assert Scene.from_dict({"layout": "pile", "objects": [{"object": "box", "position": [0.5, 0, 0.02],
-                            "orientation": [0, 0, 0, 1]}], "randomization": draw.to_dict()}, ["box"]).randomization == draw
-    assert scene.without([0]).randomization.objects == draw.objects[1:]
+    assert (
+        Scene.from_dict(
+            {
+                "layout": "pile",
+                "objects": [{"object": "box", "position": [0.5, 0, 0.02], "orientation": [0, 0, 0, 1]}],
+                "randomization": draw.to_dict(),
+            },
+            ["box"],
+        ).randomization
+        == draw
+    )
+    without = scene.without([0]).randomization
+    assert without is not None and without.objects == draw.objects[1:]
     with pytest.raises(ValueError, match="unknown keys"):
         Randomization.from_dict({"mass": 2})
 
@@ -195,8 +206,9 @@ def test_camera_presets():
 
 
 def test_clear_env_takes_randomization():
-    env = gym.make("GraspClear-v0", objects=["box"], robot="gripper", image_size=SIZE, num_objects=2,
-                   randomization="default").unwrapped
+    env = gym.make(
+        "GraspClear-v0", objects=["box"], robot="gripper", image_size=SIZE, num_objects=2, randomization="default"
+    ).unwrapped
     obs, info = env.reset(seed=3)
     assert len(info["randomization"]["objects"]) == 2
     again, _ = env.reset(options={"scene": info["scene"]})

@@ -166,6 +166,7 @@ class SceneJob:
     policy: GraspPolicy
     layout: str = "single"
     num_objects: int = 1
+    randomization: Any = None  # the env's randomization argument ("default" or a config mapping), None: nominal
 
     def env_kwargs(self) -> dict[str, Any]:
         """The env arguments recorded in the file (with all the run's objects)."""
@@ -176,6 +177,7 @@ class SceneJob:
             "image_size": list(self.image_size),
             "renderer": self.renderer,
             **clutter,
+            **({"randomization": self.randomization} if self.randomization is not None else {}),
         }
 
     def env_spec(self, obj: int) -> EnvSpec:
@@ -442,6 +444,7 @@ def collect(
         policy=policy,
         layout=spec.layout,
         num_objects=spec.num_objects,
+        randomization=spec.randomization,
     )
     plan = CollectionPlan(
         object_names=names,

@@ -42,6 +42,8 @@ class CollectionSpec:
     :param layout: ``single`` (one object per scene, the objects cycling) or ``pile`` / ``packed`` (``num_objects``
         drawn from all the objects in every scene; the run's one "object" is then its layout, whose trials,
         balance and summary are counted as one object's).
+    :param randomization: the env's domain randomization (:func:`grasp_env.sim.randomization.randomization_argument`:
+        ``"default"`` or a config mapping); None: nominal. Each scene's draw is stored with the scene.
     """
 
     trials_per_object: int = 1000
@@ -58,6 +60,7 @@ class CollectionSpec:
     address: str | None = None
     layout: str = "single"
     num_objects: int = 1
+    randomization: Any = None
 
     def __post_init__(self) -> None:
         check_choice("layout", self.layout, SCENE_LAYOUTS)

@@ -180,7 +180,7 @@ class GraspClearEnv(GraspTupleEnv):
         names = self._scene.keys
         keep = [name for place, name in enumerate(names) if place not in set(taken)]
         places = [place for place in range(len(names)) if place not in set(taken)]  # in the first scene
-        draw = self._scene.randomization
+        draw = self._scene.randomization if self._scene is not None else None
         self._use_object_draws(draw.at_places(places) if draw is not None else None)
         world.take_away(taken)
         self.robot.reset_home()

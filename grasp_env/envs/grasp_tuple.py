@@ -23,9 +23,9 @@ from grasp_env.objects import object_key, resolve_objects
 from grasp_env.seeds import RANDOMIZATION_TAG
 from grasp_env.sim.camera import Camera, CameraIntrinsics
 from grasp_env.sim.camera_models import CameraModel, resolve_camera_model
+from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
 from grasp_env.sim.randomization import Randomization, RandomizationConfig, draw_randomization, resolve_randomization
 from grasp_env.sim.randomized_world import WorldRandomizer, check_objects_randomizable, noisy_depth, true_camera
-from grasp_env.sim.grasping import GraspExecutor, GraspOutcome, grasp_pose_from_pixel
 from grasp_env.sim.robots import ROBOTS, GraspPlanner, home_camera
 from grasp_env.sim.transforms import matrix_to_pose
 from grasp_env.sim.world import DEFAULT_LIGHT, RENDERERS, Simulation

@@ -404,7 +404,10 @@ class SceneWorld:
         (body,) = self.activate([name])
         steps = 0
         for drop in range(1, SETTLE_MAX_DROPS + 1):
-            position = [*(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)), self.table_top + 0.001]
+            position = [
+                *(WORKSPACE_CENTRE + rng.uniform(-PLACEMENT_HALF_SIDE, PLACEMENT_HALF_SIDE, 2)),
+                self.table_top + 0.001,
+            ]
             reset_object_pose(self.sim.client, body, self.spec(name), position, float(rng.uniform(-np.pi, np.pi)))
             settled = self.settle_to_rest(SETTLE_MAX_STEPS)
             steps += settled.steps
@@ -443,7 +446,10 @@ class SceneWorld:
         client = self.sim.client
         for count, (name, body) in enumerate(zip(names, bodies)):
             for _ in range(PACKED_ATTEMPTS):
-                position = [*(WORKSPACE_CENTRE + rng.uniform(-PACKED_HALF_SIDE, PACKED_HALF_SIDE, 2)), self.table_top + 0.001]
+                position = [
+                    *(WORKSPACE_CENTRE + rng.uniform(-PACKED_HALF_SIDE, PACKED_HALF_SIDE, 2)),
+                    self.table_top + 0.001,
+                ]
                 reset_object_pose(client, body, self.spec(name), position, float(rng.uniform(-np.pi, np.pi)))
                 if not self.in_view(self._vertices(name, body)):
                     continue

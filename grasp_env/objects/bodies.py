@@ -60,8 +60,9 @@ def create_object_body(
     (both cached per client and object, so repeated creation allocates no new shapes), the link frame at
     the computed COM along the principal axes, the principal moments as the inertia diagonal, and the
     object's friction and restitution. URDF objects are loaded with ``loadURDF`` (graphics shapes cached
-    by pybullet). ``inertial_offset`` (m, in the base link frame; built-in and OBJ objects) moves the centre of
-    mass away from the computed one (domain randomization). Query and set the object frame with :func:`get_object_pose` / :func:`reset_object_pose`.
+    by pybullet). Query and set the object frame with :func:`get_object_pose` / :func:`reset_object_pose`.
+    ``inertial_offset`` (m, in the base link frame; built-in and OBJ objects) moves the centre of mass away from
+    the computed one (domain randomization).
     """
     if not isinstance(obj, (ObjectSpec, UserObject)):
         raise TypeError(f"obj must be an ObjectSpec or UserObject, got {type(obj).__name__}")

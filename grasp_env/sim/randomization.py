@@ -32,6 +32,7 @@ __all__ = [
     "RandomizationConfig",
     "SurfaceRandomization",
     "draw_randomization",
+    "randomization_argument",
     "resolve_randomization",
 ]
 
@@ -218,7 +219,9 @@ def resolve_randomization(value: Any) -> RandomizationConfig | None:
         config = DEFAULT_RANDOMIZATION
     elif isinstance(value, (str, os.PathLike)):
         if not os.path.isfile(value):
-            raise ValueError(f"randomization must be None, 'default', a YAML file or a RandomizationConfig; no file {value!r}")
+            raise ValueError(
+                f"randomization must be None, 'default', a YAML file or a RandomizationConfig; no file {value!r}"
+            )
         config = load_config(RandomizationConfig, value)
     elif isinstance(value, Mapping):
         config = build(RandomizationConfig, dict(value), "randomization")
@@ -292,7 +295,10 @@ class Randomization:
     @property
     def has_depth_noise(self) -> bool:
         return bool(
-            self.depth_gaussian_std > 0 or self.depth_gamma_shape is not None or self.depth_edge_dropout > 0 or self.depth_holes
+            self.depth_gaussian_std > 0
+            or self.depth_gamma_shape is not None
+            or self.depth_edge_dropout > 0
+            or self.depth_holes
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -364,7 +370,7 @@ def draw_randomization(
 
     objects_config = config.objects
     objects_rng = rng("objects")
-    objects = []
+    objects: list[ObjectDraw] = []
     for _ in range(places):
         # Every value of an object is drawn whether or not its randomizer is on (then discarded), so that
         # each object's values do not depend on which other randomizers are on.
@@ -424,7 +430,7 @@ def draw_randomization(
         if camera.tilt_deg
         else (0.0, 0.0),
         light_direction=light_direction,
-        light_colour=tuple(_scaled(r, appearance.light_colour) for r in appearance_raw[2:])  # type: ignore[arg-type]
+        light_colour=tuple(_scaled(r, appearance.light_colour) for r in appearance_raw[2:])
         if appearance.light_colour is not None
         else None,
         depth_gaussian_std=_scaled(std_raw, depth.gaussian_std, 0.0),
@@ -446,3 +452,15 @@ def _scaled(raw: float, interval: Interval | None, nominal: float | None = 1.0) 
 def _colour(rng: np.random.Generator) -> tuple[float, float, float]:
     r, g, b = (float(v) for v in rng.uniform(0.05, 0.95, size=3))
     return (r, g, b)
+
+
+def randomization_argument(value: str | None) -> str | dict[str, Any] | None:
+    """A script's ``--randomization FILE|default`` as the env argument a run records: None, ``"default"``, or the
+    file's config as a mapping (so the run does not depend on the file staying where it was).
+
+    :raises ValueError, ConfigError: a file that does not exist or does not fit.
+    """
+    if value is None or value == "default":
+        return value
+    config = resolve_randomization(value)
+    return None if config is None else config.to_dict()

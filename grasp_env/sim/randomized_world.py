@@ -18,6 +18,7 @@ from grasp_env.objects.user import UserObject
 from grasp_env.sim.camera import Camera
 from grasp_env.sim.randomization import ObjectDraw, Randomization
 from grasp_env.sim.transforms import rotation_from_rpy
+from grasp_env.sim.bullet import OwnedClient
 from grasp_env.sim.world import Simulation
 
 #: Where a rebuilt body waits before a scene places it (x, m; far from the table).
@@ -46,7 +47,7 @@ class WorldRandomizer:
         self.sim = sim
         self.robot_body = robot_body
         self.pad_links = list(pad_links)
-        client = sim.client
+        client = self.client
         self._table_position, self._table_orientation = client.getBasePositionAndOrientation(sim.table)
         self._table_friction = client.getDynamicsInfo(sim.table, -1)[1]
         self._table_colour = client.getVisualShapeData(sim.table)[0][7]
@@ -57,10 +58,15 @@ class WorldRandomizer:
         self.draw: Randomization | None = None
         self.table_top = 0.0
 
+    @property
+    def client(self) -> OwnedClient:
+        assert self.sim.client is not None, "the simulation is closed"
+        return self.sim.client
+
     def apply_surfaces(self, draw: Randomization | None) -> None:
         """Sets the table (friction, height, colour) and the pads' friction of ``draw`` (None: nominal)."""
         self.draw = draw
-        client, table = self.sim.client, self.sim.table
+        client, table = self.client, self.sim.table
         height = draw.table_height if draw is not None else 0.0
         position = (self._table_position[0], self._table_position[1], self._table_position[2] + height)
         client.resetBasePositionAndOrientation(table, position, self._table_orientation)
@@ -77,11 +83,13 @@ class WorldRandomizer:
         """Gives the body at ``key`` (the scene's object at ``place``) its draw; returns its body id (a new one
         when its centre of mass moves: pybullet fixes the inertial frame at creation)."""
         draw = self.draw.object(place) if self.draw is not None else ObjectDraw()
-        client = self.sim.client
+        client = self.client
         if self.com_offsets.get(key, (0.0, 0.0, 0.0)) != draw.com_offset:
             body = self._rebuild(world, key, body, draw.com_offset)
         if key not in self._nominal:
-            self._nominal[key] = [_dynamics(client.getDynamicsInfo(body, link), link) for link in range(-1, client.getNumJoints(body))]
+            self._nominal[key] = [
+                _dynamics(client.getDynamicsInfo(body, link), link) for link in range(-1, client.getNumJoints(body))
+            ]
             self._colours[key] = [(int(shape[1]), tuple(shape[7])) for shape in client.getVisualShapeData(body)]
         for link, inertia, mass, lateral, rolling, spinning in self._nominal[key]:
             client.changeDynamics(
@@ -98,7 +106,7 @@ class WorldRandomizer:
         return body
 
     def _rebuild(self, world: Any, key: tuple[str, int], body: int, offset: tuple[float, float, float]) -> int:
-        client = self.sim.client
+        client = self.client
         client.removeBody(body)
         new = create_object_body(client, world.spec(key[0]), [PARKING_POSITION, 0.0, 0.0], 0.0, inertial_offset=offset)
         world.bodies[key] = new

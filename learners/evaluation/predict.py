@@ -73,7 +73,9 @@ def ideal_intrinsics(width: int, height: int) -> tuple[float, float, float, floa
     return f, f, width / 2.0, height / 2.0
 
 
-def load_rgbd(rgb_path: str | Path, depth_path: str | Path, depth_scale: float = 0.001) -> tuple[np.ndarray, np.ndarray]:
+def load_rgbd(
+    rgb_path: str | Path, depth_path: str | Path, depth_scale: float = 0.001
+) -> tuple[np.ndarray, np.ndarray]:
     """The RGB (H, W, 3) uint8 and the metric depth (H, W) float32 (0: no depth) of two image files.
 
     :param depth_scale: metres per unit of a 16-bit depth image (0.001: millimetres). A floating-point depth file
@@ -122,7 +124,7 @@ def check_rgbd(rgb: np.ndarray, depth: np.ndarray, what: str = "depth") -> None:
     if depth.shape != rgb.shape[:2]:
         raise ImageError(
             f"the depth image is {depth.shape[1]} x {depth.shape[0]} pixels and the colour image "
-            f"{rgb.shape[1]} x {rgb.shape[0]}: align them to the same size (e.g. the camera's depth-to-colour alignment)"
+            f"{rgb.shape[1]} x {rgb.shape[0]}: align them to the same size (the camera's depth-to-colour alignment)"
         )
     if min(depth.shape) < 8:
         raise ImageError(f"the images are {depth.shape[1]} x {depth.shape[0]} pixels: too small (at least 8 x 8)")

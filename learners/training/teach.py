@@ -68,6 +68,8 @@ class TeachSpec:
         by less than ``min_angle_deg`` from it); 0: the k most confident cells.
     :param min_angle_deg: see ``min_distance_px``; None: distance alone.
     :param workers: env workers for collection and evaluation (0: in this process); not part of the request.
+    :param randomization: the env's domain randomization for collection and evaluation (``"default"`` or a config
+        mapping, :func:`grasp_env.sim.randomization.randomization_argument`); None: nominal.
     """
 
     checkpoint: str
@@ -87,6 +89,7 @@ class TeachSpec:
     min_distance_px: float = 0.0
     min_angle_deg: float | None = None
     workers: int = 2
+    randomization: Any = None
 
     def __post_init__(self) -> None:
         if not self.objects:
@@ -158,12 +161,15 @@ def teach(
             robot=robot,
             image_size=model.config.image_size,
             workers=spec.workers,
+            randomization=spec.randomization,
         ),
         progress=progress,
     )
     config = teaching_config(spec, new_keys, store, output, progress)
     check_sequence_data(config)  # e.g. no successful trial of a new object: refused before anything is evaluated
-    env_kwargs = {"robot": robot, "image_size": height}
+    env_kwargs: dict[str, Any] = {"robot": robot, "image_size": height}
+    if spec.randomization is not None:
+        env_kwargs["randomization"] = spec.randomization
     scenes = ev.make_heldout_scenes(new_entries + old_entries, spec.scenes, spec.eval_seed, env_kwargs)
     recorded = trained_datasets(state.history)
     training = [p for p in recorded if Path(p).is_file()]
