@@ -68,6 +68,7 @@ nav:
       - Exporting (LeRobot, Minari): guides/export.md
       - Reinforcement learning (SB3): guides/sb3.md
       - Your own objects: guides/custom-objects.md
+      - From simulation to a real robot: guides/sim-to-real.md
       - Benchmarks: guides/benchmarks.md
   - Reproducing the paper: reproducing.md
   - Results: results/index.md

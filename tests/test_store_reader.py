@@ -66,8 +66,8 @@ def corrupt_random_bytes(path: Path) -> str:
 
 def corrupt_other_version(path: Path) -> str:
     with h5py.File(path, "r+") as f:
-        f.attrs["schema_version"] = 3
-    return "schema_version 3 is not supported"
+        f.attrs["schema_version"] = 99
+    return "schema_version 99 is not supported"
 
 
 def corrupt_missing_dataset(path: Path) -> str:

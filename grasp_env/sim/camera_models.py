@@ -25,9 +25,11 @@ class CameraModel:
     :param name: the preset's name.
     :param fov_x_deg: horizontal field of view (degrees); None: square pixels at any image size.
     :param fov_y_deg: vertical field of view (degrees).
-    :param width, height: the native resolution (pixels) its fields of view are given at.
+    :param width: the native width (pixels) its fields of view are given at.
+    :param height: the native height (pixels).
     :param min_depth: the nearest depth (m) it measures; nearer surfaces read 0 (no depth). 0: none.
-    :param near, far: the renderer's clipping planes (m).
+    :param near: the renderer's near clipping plane (m).
+    :param far: the renderer's far clipping plane (m).
     """
 
     name: str

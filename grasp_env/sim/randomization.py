@@ -58,7 +58,9 @@ class ObjectRandomization:
     :param mass_scale: [low, high] factor on the mass (the inertia is scaled alike).
     :param com_offset: the largest shift (m) of the centre of mass along each axis of the object's frame,
         drawn uniformly in [-com_offset, com_offset] (built-in and mesh objects; URDF objects are refused).
-    :param lateral_friction_scale, spinning_friction_scale, rolling_friction_scale: [low, high] factors.
+    :param lateral_friction_scale: [low, high] factor on the lateral friction.
+    :param spinning_friction_scale: [low, high] factor on the spinning friction.
+    :param rolling_friction_scale: [low, high] factor on the rolling friction.
     :param colour: draw each object's colour uniformly in RGB (all of its shapes take it).
     """
 
@@ -189,7 +191,7 @@ class RandomizationConfig:
 DEFAULT_RANDOMIZATION = RandomizationConfig(
     objects=ObjectRandomization(
         mass_scale=(0.5, 2.0),
-        com_offset=0.01,
+        com_offset=None,  # a ball with an off-centre mass rocks past the settling cap (docs/guides/sim-to-real.md)
         lateral_friction_scale=(0.5, 1.5),
         spinning_friction_scale=(0.5, 2.0),
         rolling_friction_scale=(0.5, 2.0),
@@ -199,7 +201,7 @@ DEFAULT_RANDOMIZATION = RandomizationConfig(
         pad_friction=(0.7, 1.3), table_friction=(0.4, 0.9), table_height=(-0.01, 0.01), table_colour=True
     ),
     camera=CameraJitter(position=0.005, tilt_deg=1.0),
-    depth=DepthNoise(gaussian_std=(0.0, 0.002), gamma_shape=1000.0, edge_dropout=0.3, holes=(0, 3)),
+    depth=DepthNoise(gaussian_std=(0.0, 0.002), gamma_shape=40000.0, edge_dropout=0.3, holes=(0, 3)),
     appearance=AppearanceRandomization(light_direction_deg=45.0, light_colour=(0.7, 1.3)),
 )
 
@@ -209,7 +211,8 @@ def resolve_randomization(value: Any) -> RandomizationConfig | None:
     (:data:`DEFAULT_RANDOMIZATION`), a path to a YAML file, a mapping, or a :class:`RandomizationConfig`.
     A config with every randomizer off is None.
 
-    :raises TypeError: another type. :raises grasp_env.config.ConfigError: a file or mapping that does not fit.
+    :raises TypeError: another type.
+    :raises grasp_env.config.ConfigError: a file or mapping that does not fit.
     """
     if value is None:
         return None
@@ -361,8 +364,10 @@ def draw_randomization(
 ) -> Randomization:
     """The values one scene uses, a function of ``(config, seed, places, image_size)`` only.
 
-    :param config: what varies; ``seed``: the draw seed (an int >= 0); ``places``: objects per scene;
-        ``image_size``: (height, width) of the observation (for the depth holes).
+    :param config: what varies.
+    :param seed: the draw seed (an int >= 0).
+    :param places: objects per scene.
+    :param image_size: (height, width) of the observation (for the depth holes).
     """
 
     def rng(name: str) -> np.random.Generator:
@@ -458,7 +463,8 @@ def randomization_argument(value: str | None) -> str | dict[str, Any] | None:
     """A script's ``--randomization FILE|default`` as the env argument a run records: None, ``"default"``, or the
     file's config as a mapping (so the run does not depend on the file staying where it was).
 
-    :raises ValueError, ConfigError: a file that does not exist or does not fit.
+    :raises ValueError: a file that does not exist.
+    :raises grasp_env.config.ConfigError: a file that does not fit.
     """
     if value is None or value == "default":
         return value

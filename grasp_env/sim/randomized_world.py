@@ -40,7 +40,9 @@ def check_objects_randomizable(objects: Sequence[Any], names: Sequence[str]) -> 
 class WorldRandomizer:
     """One env's randomized physics and appearance.
 
-    :param sim: the env's simulation; ``pad_links``: (body, links) of the gripper's finger pads.
+    :param sim: the env's simulation.
+    :param robot_body: the robot's body id.
+    :param pad_links: the links of the gripper's finger pads.
     """
 
     def __init__(self, sim: Simulation, robot_body: int, pad_links: Sequence[int]) -> None:

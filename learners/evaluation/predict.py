@@ -151,8 +151,9 @@ def predict_grasps(
     """The network's ``top_k`` most confident grasps on one RGBD image, best first.
 
     :param model: a :class:`learners.model.network.GraspNet`.
-    :param rgb: (H, W, 3) uint8; ``depth``: (H, W) metres, 0 where the camera read nothing (filled with the
-        median valid depth, the table, for the network).
+    :param rgb: (H, W, 3) uint8.
+    :param depth: (H, W) metres, 0 where the camera read nothing (filled with the median valid depth, the table,
+        for the network).
     :param intrinsics: (fx, fy, cx, cy) in pixels of the input image; None: :func:`ideal_intrinsics`.
     :raises ImageError: images :func:`check_rgbd` refuses, or ``top_k < 1``.
     """
