@@ -7,11 +7,13 @@ scene, stratified by object (:func:`split_by_scene`); augmentation (:func:`rotat
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import defaultdict
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 import cv2
 import numpy as np
@@ -47,6 +49,8 @@ class StoreScene:
 
 
 SceneRef = SceneSample | StoreScene
+#: A kind of scene reference, kept by the functions that pass references through (:func:`split_by_scene`).
+SceneRefT = TypeVar("SceneRefT", bound=SceneRef)
 
 
 class _StoreFile:
@@ -61,7 +65,7 @@ class _StoreFile:
         starts = np.searchsorted(table.scene_index[order], np.arange(self.dataset.num_scenes + 1))
         self.trials = {
             i: (table.pixel[order[a:b]], table.theta[order[a:b]], table.success[order[a:b]])
-            for i, (a, b) in enumerate(zip(starts[:-1], starts[1:]))
+            for i, (a, b) in enumerate(itertools.pairwise(starts))
         }
 
     def sample(self, index: int) -> SceneSample:
@@ -105,19 +109,22 @@ def scenes_in_store(paths: Iterable[str | Path], objects: Sequence[str] | None =
     return scenes
 
 
-def split_by_scene(scenes: Sequence[SceneRef], val_fraction: float, seed: int) -> tuple[list[SceneRef], list[SceneRef]]:
+def split_by_scene(
+    scenes: Sequence[SceneRefT], val_fraction: float, seed: int
+) -> tuple[list[SceneRefT], list[SceneRefT]]:
     """Split scenes (never trials) into train and validation, per object: ``round(val_fraction * n)``
     scenes of each object (at least one when ``val_fraction > 0`` and the object has two or more)."""
     check_float("val_fraction", val_fraction, 0, 1, exclusive_maximum=True)
     rng = np.random.default_rng(seed)
-    by_object: dict[str, list[SceneRef]] = defaultdict(list)
+    by_object: dict[str, list[SceneRefT]] = defaultdict(list)
     for scene in scenes:
         by_object[scene.object_name].append(scene)
-    train, val = [], []
+    train: list[SceneRefT] = []
+    val: list[SceneRefT] = []
     for name in sorted(by_object):
         group = by_object[name]
         order = rng.permutation(len(group))
-        n_val = int(round(val_fraction * len(group)))
+        n_val = round(val_fraction * len(group))
         if val_fraction > 0 and len(group) >= 2:
             n_val = min(max(n_val, 1), len(group) - 1)
         val += [group[i] for i in order[:n_val]]
