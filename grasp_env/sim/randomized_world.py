@@ -15,10 +15,10 @@ import numpy as np
 
 from grasp_env.objects import create_object_body
 from grasp_env.objects.user import UserObject
+from grasp_env.sim.bullet import OwnedClient
 from grasp_env.sim.camera import Camera
 from grasp_env.sim.randomization import ObjectDraw, Randomization
 from grasp_env.sim.transforms import rotation_from_rpy
-from grasp_env.sim.bullet import OwnedClient
 from grasp_env.sim.world import Simulation
 
 #: Where a rebuilt body waits before a scene places it (x, m; far from the table).
