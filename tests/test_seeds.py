@@ -14,6 +14,7 @@ def test_the_tags_are_distinct_and_keep_their_values():
         "policy": 0x504F4C49,
         "clearing": 0x434C4541,
         "generator": 0x47454E,
+        "randomization": 0x52414E44,
     }
     assert len(set(seeds.STREAM_TAGS.values())) == len(seeds.STREAM_TAGS)
     assert dict(seeds.GENERATED_SPLITS) == {"train": 1, "eval": 2, "hard": 3}

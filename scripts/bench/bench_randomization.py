@@ -31,7 +31,7 @@ def episode_cpu_seconds(env: gym.Env, count: int, seed: int) -> tuple[float, int
     observation, info = env.reset(seed=seed)
     successes, start = 0, time.process_time()
     for _ in range(count):
-        successes += int(env.step(policy(observation, info, rng))[1])
+        successes += int(float(env.step(policy(observation, info, rng))[1]))
         observation, info = env.reset()
     return time.process_time() - start, successes
 
