@@ -39,6 +39,10 @@ TABLE_CENTRE_XY = (0.45, 0.0)
 TABLE_FRICTION = 0.6
 TABLE_COLOUR = (0.78, 0.68, 0.52, 1.0)
 
+#: TinyRenderer's own light when none is given (z up): a light once given stays with the client, so a renderer
+#: that was given one gets these back explicitly to render as before.
+DEFAULT_LIGHT = {"lightDirection": [-50.0, 30.0, 100.0], "lightColor": [1.0, 1.0, 1.0]}
+
 RENDERERS = {"tiny": pybullet.ER_TINY_RENDERER, "opengl": pybullet.ER_BULLET_HARDWARE_OPENGL}
 #: Where each renderer samples a pixel relative to its centre (u, v in pixels): TinyRenderer rasterises
 #: at integer coordinates of a bottom-up frame; OpenGL at pixel centres (measured in tests/test_camera.py).
@@ -216,8 +220,11 @@ class Simulation:
                 return Settling(step, True)
         return Settling(max_steps, False)
 
-    def render(self, camera: Camera, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-        """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None."""
+    def render(
+        self, camera: Camera, segmentation: bool = True, light: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+        """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None.
+        ``light``: ``getCameraImage``'s light arguments (``lightDirection``, ``lightColor``), None: its default."""
         intr = camera.intrinsics
         flags = 0 if segmentation else pybullet.ER_NO_SEGMENTATION_MASK
         _, _, rgba, z_buffer, seg = self.client.getCameraImage(
@@ -227,6 +234,7 @@ class Simulation:
             projectionMatrix=intr.projection_matrix(SAMPLE_OFFSETS[self.renderer]),
             renderer=RENDERERS[self.renderer],
             flags=flags,
+            **(light or {}),
         )
         rgb = np.asarray(rgba, dtype=np.uint8).reshape(intr.height, intr.width, 4)[..., :3].copy()
         depth = intr.depth_buffer_to_metres(np.asarray(z_buffer).reshape(intr.height, intr.width))
