@@ -563,8 +563,9 @@ def load_model(
     :param source: a checkpoint file, a :class:`Checkpoint`, or a mapping with ``model_config`` (a
         :meth:`GraspNetConfig.to_dict`) and ``model_state``.
     :param map_location: the device a file's tensors are loaded to.
-    :raises FileNotFoundError, CheckpointError: see :func:`load_checkpoint`; CheckpointError also for weights that
-        do not fit the model config.
+    :returns: the network.
+    :raises FileNotFoundError: see :func:`load_checkpoint`.
+    :raises CheckpointError: see :func:`load_checkpoint`; also for weights that do not fit the model config.
     """
     config, state = _model_parts(source, map_location)
     model = GraspNet(config)
@@ -579,7 +580,8 @@ def load_backbone(
 
     :param source: as for :func:`load_model`.
     :returns: the backbone; ``backbone.config`` holds the architecture, ``backbone.output_shape`` the feature shape.
-    :raises FileNotFoundError, CheckpointError: as :func:`load_model`.
+    :raises FileNotFoundError: as :func:`load_model`.
+    :raises CheckpointError: as :func:`load_model`.
     """
     config, state = _model_parts(source, map_location)
     backbone = Backbone(config)

@@ -221,7 +221,7 @@ def continual_markdown(methods: Mapping[str, MethodResult], k: int, figures: Map
     """:param methods: the run's methods.
     :param k: the proposals per scene.
     :param figures: the report's figure files by name.
-    :returns: the section of the continual-learning metrics (defined in the text) and each matrix R[i][j]
+    :returns: the section of the continual-learning metrics (defined in the text) and each matrix ``R[i][j]``
         (none without a matrix)."""
     continual = {label: m.continual for label, m in methods.items() if m.continual is not None}
     if not continual:
