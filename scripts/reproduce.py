@@ -21,7 +21,9 @@ from pathlib import Path
 from grasp_env.cli import run_script
 
 REPO = Path(__file__).resolve().parents[1]
-PRESETS = {name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "quick_paper", "paper", "best")}
+PRESETS = {
+    name: REPO / "configs" / "reproduce" / f"{name}.yaml" for name in ("tiny", "quick", "quick_paper", "paper", "best")
+}
 #: Options that set config values: option -> the key (or keys) it sets.
 FLAG_KEYS = {
     "name": "name",
