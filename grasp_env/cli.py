@@ -3,7 +3,8 @@
 :func:`run_script` calls ``main()`` and exits with what it returns; a user error (a
 :class:`grasp_env.errors.UserError`, a ValueError or TypeError inside :func:`checking_input`, an OSError about a
 path or the disk) is printed as ``error: <message>`` with exit status 2; anything else propagates with its
-traceback, and so does a user error when ``GRASP_DEBUG`` is set. What counts as a user error and why: docs/design/cli.md.
+traceback, and so does a user error when ``GRASP_DEBUG`` is set. What counts as a user error and why:
+docs/design/cli.md.
 """
 
 from __future__ import annotations
@@ -108,7 +109,8 @@ def run_script(main: Callable[[], int | None]) -> NoReturn:
 
 
 def add_pool_arguments(parser: ArgumentParser, workers: int = 2) -> None:
-    """The worker pool's options (:func:`grasp_env.collection.workers.open_pool`): ``--workers``, ``--backend``, ``--address``."""
+    """The worker pool's options (:func:`grasp_env.collection.workers.open_pool`): ``--workers``, ``--backend``,
+    ``--address``."""
     parser.add_argument("--workers", type=int, default=workers, help="env workers, each with its own env (0: here)")
     parser.add_argument(
         "--backend",

@@ -196,9 +196,9 @@ def dataset_contact_sheet(
 
 
 def clearing_sheet(steps: Sequence[ClearingStep], scale: int = 3, columns: int = 8) -> np.ndarray:
-    """A recorded clearing round step by step (:func:`grasp_env.collection.clearing.record_round`): each image the policy saw
-    with the grasp it chose drawn (green: the object lifted and taken away, red: a failure), labelled with the
-    step, the objects on the table and what came of the grasp (the object cleared, the failure, or a decline),
+    """A recorded clearing round step by step (:func:`grasp_env.collection.clearing.record_round`): each image the
+    policy saw with the grasp it chose drawn (green: the object lifted and taken away, red: a failure), labelled with
+    the step, the objects on the table and what came of the grasp (the object cleared, the failure, or a decline),
     then the table at the end."""
     if not steps:
         raise ValueError("clearing_sheet: no steps recorded")

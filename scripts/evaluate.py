@@ -4,10 +4,10 @@
     python scripts/evaluate.py --policy analytic --objects simple --scenes 20 --image-size 64
     python scripts/evaluate.py --checkpoint ckpt.pt --objects hammer cup --training-data runs/data/<key>/grasps.h5
 
-For each object, ``--scenes`` held-out scenes (seeds from learners.evaluation.closed_loop.heldout_seed, never the collector's);
-on each scene the top-k proposals are tried in turn on the identical restored scene. The store files the checkpoint
-was trained on (from its history) and any --training-data are checked: a held-out scene sharing a seed or a pose
-with them is an error. Prints the per-object success@1..k with Wilson intervals; --out writes them as JSON.
+For each object, ``--scenes`` held-out scenes (seeds from learners.evaluation.closed_loop.heldout_seed, never the
+collector's); on each scene the top-k proposals are tried in turn on the identical restored scene. The store files the
+checkpoint was trained on (from its history) and any --training-data are checked: a held-out scene sharing a seed or a
+pose with them is an error. Prints the per-object success@1..k with Wilson intervals; --out writes them as JSON.
 """
 
 from __future__ import annotations

@@ -9,16 +9,16 @@
         --analytic-avoid-failed 10 90                              # neither repeats a failed grasp
 
 Each round places ``--num-objects`` objects drawn from ``--objects`` (``pile`` or ``packed``) on a held-out scene
-seed (grasp_env.collection.clearing.round_seeds: never the collector's) and lets the method grasp until the table is clear,
-two grasps in a row fail, or it declines (the analytic and quasi-random policies decline when they see no object;
+seed (grasp_env.collection.clearing.round_seeds: never the collector's) and lets the method grasp until the table is
+clear, two grasps in a row fail, or it declines (the analytic and quasi-random policies decline when they see no object;
 a network when its best confidence is below ``--threshold``). Prints the grasp success rate GSR = successes /
 grasps and the declutter rate DR = objects cleared / objects placed, pooled over the rounds, with 95% Wilson
-intervals; ``--out`` writes them and every round as JSON. The baselines (learners.evaluation.clearing.baseline_policies): the
-analytic grasp (principal axis of each segmented object, the highest first) and the quasi-random policy on the box
-of one segmented object drawn uniformly; objects are the connected components of the height map, for the analytic
-grasp split where the surface jumps by more than 1 cm. With ``--avoid-failed PX DEG`` the network
-(``--analytic-avoid-failed PX DEG``: the analytic grasp) never tries again a grasp that failed since the last
-success, nor one closer than PX pixels to it and turned by less than DEG degrees
+intervals; ``--out`` writes them and every round as JSON. The baselines
+(learners.evaluation.clearing.baseline_policies): the analytic grasp (principal axis of each segmented object, the
+highest first) and the quasi-random policy on the box of one segmented object drawn uniformly; objects are the connected
+components of the height map, for the analytic grasp split where the surface jumps by more than 1 cm. With
+``--avoid-failed PX DEG`` the network (``--analytic-avoid-failed PX DEG``: the analytic grasp) never tries again a grasp
+that failed since the last success, nor one closer than PX pixels to it and turned by less than DEG degrees
 (grasp_env.collection.policies.FailedGraspAvoidance): it takes its best other grasp; left out, a deterministic
 policy may repeat a failure on a scene the failure left unchanged. How the settings in the examples were chosen:
 docs/design/clearing.md.

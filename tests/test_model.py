@@ -209,7 +209,8 @@ def test_loading_into_a_mismatched_architecture_names_the_keys(tmp_path):
     deeper = GraspNet(GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32, 32)))
     with pytest.raises(
         ValueError,
-        match=r"missing keys \['head\.5\.bias', 'head\.5\.weight'\], shape mismatches \[head\.3\.weight: checkpoint \(80, 32\) vs model \(32, 32\)",
+        match=r"missing keys \['head\.5\.bias', 'head\.5\.weight'\], "
+        r"shape mismatches \[head\.3\.weight: checkpoint \(80, 32\) vs model \(32, 32\)",
     ):
         load_weights(deeper, state.model_state)
     with pytest.raises(ValueError, match="not a GraspNet checkpoint"):

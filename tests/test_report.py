@@ -1,6 +1,6 @@
-"""The report (learners.experiment.report) and the findings it renders (learners.experiment.findings): targets computed from the
-results, tables and figures written, the report rebuilt identically from results.json, and results.json read back
-to the same typed results (learners.experiment.results)."""
+"""The report (learners.experiment.report) and the findings it renders (learners.experiment.findings): targets computed
+from the results, tables and figures written, the report rebuilt identically from results.json, and results.json read
+back to the same typed results (learners.experiment.results)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,7 @@
-"""The pipeline end to end (scripts/reproduce.py --preset tiny -> learners.experiment.run -> learners.experiment.report): the
-report and results.json are produced, everything in them is consistent with the data and with recomputation,
-the held-out seeds are disjoint from the stored training seeds, and the data are reused by key."""
+"""The pipeline end to end (scripts/reproduce.py --preset tiny -> learners.experiment.run ->
+learners.experiment.report): the report and results.json are produced, everything in them is consistent with the data
+and with recomputation, the held-out seeds are disjoint from the stored training seeds, and the data are reused by
+key."""
 
 from __future__ import annotations
 

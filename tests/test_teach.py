@@ -1,5 +1,5 @@
-"""Teaching a checkpoint a new object from the checkpoint alone (learners.training.teach, scripts/teach.py): the whole flow
-on a user OBJ written here, from a tiny checkpoint trained on synthetic scenes of two built-in objects; the
+"""Teaching a checkpoint a new object from the checkpoint alone (learners.training.teach, scripts/teach.py): the whole
+flow on a user OBJ written here, from a tiny checkpoint trained on synthetic scenes of two built-in objects; the
 folder's rules."""
 
 from __future__ import annotations

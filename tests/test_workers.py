@@ -1,5 +1,5 @@
-"""Tests of the worker pool (grasp_env.collection.workers) on both backends, the Ray one on a local 2-CPU cluster started
-here: the collection file is byte-identical for either backend and any worker count; a worker SIGKILLed
+"""Tests of the worker pool (grasp_env.collection.workers) on both backends, the Ray one on a local 2-CPU cluster
+started here: the collection file is byte-identical for either backend and any worker count; a worker SIGKILLed
 mid-scene has its scenes run again and the file is still the same; a job's exception is not retried; each
 worker keeps one env per env spec; evaluation gives the outcomes of one process; bad backends are refused."""
 

@@ -151,8 +151,8 @@ def record_round(
 
 @dataclass(frozen=True)
 class ClearingJob:
-    """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is :func:`run_round` of
-    ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
+    """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is
+    :func:`run_round` of ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
     (:meth:`grasp_env.collection.pool.EnvCache.for_scene`), so a round depends on its seeds only, as
     :func:`record_round` plays it."""
 

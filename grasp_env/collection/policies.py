@@ -451,8 +451,8 @@ class PrincipalAxisPolicy:
     """Analytic baseline: grasp at the centroid of an object's pixels, the jaws closing along the minor
     principal axis of those pixels (the jaws straddle the object's long axis). Among several objects (components
     of :func:`object_components`) one grasp per object, ranked by ``order``: ``"largest"`` (most pixels) or
-    ``"highest"`` (highest surface point) first; the policy's grasp is the first, or with ``avoid_failed`` the first that
-    is no near copy of a grasp failed since the last success (:class:`FailedGraspAvoidance`; in clutter the next
+    ``"highest"`` (highest surface point) first; the policy's grasp is the first, or with ``avoid_failed`` the first
+    that is no near copy of a grasp failed since the last success (:class:`FailedGraspAvoidance`; in clutter the next
     object's). Deterministic; ``rng`` is accepted for a common interface and left untouched. ``split_jump``: see
     :func:`object_components`."""
 

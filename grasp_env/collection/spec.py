@@ -1,5 +1,6 @@
-"""The typed specification of a collection run (:func:`grasp_env.collection.collector.collect`), free of the simulator so that
-configs (``learners.experiment.run.DataSpec`` builds on it) can hold and check one without importing pybullet."""
+"""The typed specification of a collection run (:func:`grasp_env.collection.collector.collect`), free of the simulator
+so that configs (``learners.experiment.run.DataSpec`` builds on it) can hold and check one without importing
+pybullet."""
 
 from __future__ import annotations
 

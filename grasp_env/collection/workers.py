@@ -1,5 +1,6 @@
-"""One pool of env workers for every job that runs many scenes: collection (:mod:`grasp_env.collection.collector`), evaluation
-(``learners.evaluation.closed_loop.TrialRunner``) and any job that runs several steps on one env (a clearing episode).
+"""One pool of env workers for every job that runs many scenes: collection (:mod:`grasp_env.collection.collector`),
+evaluation (``learners.evaluation.closed_loop.TrialRunner``) and any job that runs several steps on one env (a clearing
+episode).
 
 * A **job** is a picklable callable ``job(envs, item) -> result`` (:class:`Job`). It is pickled once and shipped
   once to each worker that runs it, so it may hold something large (a policy with a network). An **item** is

@@ -77,9 +77,9 @@ class GraspClearEnv(GraspTupleEnv):
     declutter rate ``sum(objects_cleared) / sum(objects_total)``. ``failed_grasps``: the grasps (``[x, y, theta]``
     float32 actions, oldest first) tried and failed since the episode's last success (``[]`` at reset and after
     a success), so that a policy, stateless, need not try one of them again on a scene that the failures left
-    nearly unchanged (:class:`grasp_env.collection.policies.FailedGraspAvoidance`). A step's info also holds GraspTuple-v0's
-    step info (``is_success``, ``grasped``, ``failure_reason``, ...), ``lost`` (the keys of the objects lost
-    in this step) and the reset info of the new image (``scene``, ``objects``, ``depth``, ``mask``,
+    nearly unchanged (:class:`grasp_env.collection.policies.FailedGraspAvoidance`). A step's info also holds
+    GraspTuple-v0's step info (``is_success``, ``grasped``, ``failure_reason``, ...), ``lost`` (the keys of the objects
+    lost in this step) and the reset info of the new image (``scene``, ``objects``, ``depth``, ``mask``,
     ``segmentation``, ``intrinsics``, ``extrinsics``, ``object_poses``, ``settle``), so that a policy can choose
     the next grasp from the step's observation and info as from a reset's. A scene's ``settle`` after a grasp
     reports the steps taken to come to rest and whether it did within 3 s (if not, the scene goes on from where

@@ -52,7 +52,8 @@ class GraspTupleEnv(gym.Env):
     ``theta = pi * t`` is the image-plane angle of the jaw-closing axis from +u towards +v, in
     (-pi, pi] (-1 and 1 give the same grasp). Values outside [-1, 1], non-finite values or a wrong shape
     raise a ValueError: the env never clips. :func:`grasp_env.conventions.action_to_pixel` and
-    :func:`~grasp_env.conventions.pixel_to_action`, and :meth:`action_to_world_pose` convert between pixels, actions and poses.
+    :func:`~grasp_env.conventions.pixel_to_action`, and :meth:`action_to_world_pose` convert between pixels, actions and
+    poses.
 
     ## Observation Space
     ``observation_mode="uint8"`` (default): ``Box(0, 255, (H, W, 4), uint8)``, channels R, G, B, D where

@@ -1,7 +1,8 @@
 """A thin wrapper over one pybullet client: the world (table), stepping, rendering and contact queries.
 
 Each env owns one :class:`Simulation`, hence one :class:`~grasp_env.sim.bullet.OwnedClient` (a ``BulletClient``
-that cannot be shared by copying): several envs in a process are independent. The world is built once; robots and objects are added by their own layers.
+that cannot be shared by copying): several envs in a process are independent. The world is built once; robots and
+objects are added by their own layers.
 """
 
 from __future__ import annotations

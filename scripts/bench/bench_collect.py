@@ -107,7 +107,8 @@ def compare_with_baseline(args: argparse.Namespace) -> None:
         print(
             f"  {objects:5s} {new['trials']:6d} trials: this {new_rate:6.1f}/s, baseline {old_rate:6.1f}/s "
             f"per CPU s ({new['trials'] / new['wall_s']:.1f} vs {old['trials'] / old['wall_s']:.1f} per wall s): "
-            f"{new_rate / old_rate:.2f}x  [target >= {TARGET_PER_WORKER:.0f}/s: {verdict(new_rate >= TARGET_PER_WORKER)}]"
+            f"{new_rate / old_rate:.2f}x  "
+            f"[target >= {TARGET_PER_WORKER:.0f}/s: {verdict(new_rate >= TARGET_PER_WORKER)}]"
         )
 
 

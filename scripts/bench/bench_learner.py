@@ -296,7 +296,8 @@ def main() -> None:
     train_rate, forward_ms, propose_ms = bench_speed(config, budget)
     print(f"training (forward + backward + Adam, batch 4, 2 threads): {train_rate:.0f} images/s")
     print(
-        f"inference (1 thread, batch 1): forward {forward_ms:.2f} ms/image, propose (forward + decode + sort) {propose_ms:.2f} ms/image"
+        f"inference (1 thread, batch 1): forward {forward_ms:.2f} ms/image, "
+        f"propose (forward + decode + sort) {propose_ms:.2f} ms/image"
     )
     if not args.skip_schedule:
         with tempfile.TemporaryDirectory(dir=args.workdir) as folder:

@@ -36,7 +36,8 @@ def main() -> None:
                 else:
                     worst_bad = max(worst_bad, r.success_rate)
                 print(
-                    f"{name:17s} {robot:8s} {kind:7s} {r.success_rate:6.3f}  {dict(Counter(r.reasons))}  ({r.grasp.note})"
+                    f"{name:17s} {robot:8s} {kind:7s} {r.success_rate:6.3f}  "
+                    f"{dict(Counter(r.reasons))}  ({r.grasp.note})"
                 )
             env.close()
     print(

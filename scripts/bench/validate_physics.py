@@ -4,9 +4,9 @@ print how often the outcomes agree (overall, per robot mode and per object).
 A record holds, per trial, the settled scene, the action and the outcome (success, failure reason, lift,
 physics steps). On each settled scene, ``--trials-per-scene`` grasps are drawn as the collector draws them
 (the paper's quasi-random policy; most of them miss the object, so no physics decides them) and as many
-on-object grasps (a random pixel of the object's mask, a random theta: the physics decides every one). Replaying restores each stored scene
-(``reset(options={"scene": ...})``) and executes the stored action, so old and new physics see the same
-scenes and the same actions. The script uses only GraspTuple-v0's public API, so it records with any
+on-object grasps (a random pixel of the object's mask, a random theta: the physics decides every one). Replaying
+restores each stored scene (``reset(options={"scene": ...})``) and executes the stored action, so old and new physics
+see the same scenes and the same actions. The script uses only GraspTuple-v0's public API, so it records with any
 version of the package put first on the path, e.g. today's ``main`` exported to a folder:
 
     git archive main | tar -x -C runs/physics/main_code
