@@ -376,7 +376,7 @@ def test_bench_kinematics_prints_microseconds_per_call(tmp_path):
         line = one_line(stdout, figure)
         assert line.endswith(" us") and positive(line.split(figure, 1)[1]), line
     for path in ("joint_space_path", "cartesian_line_path"):
-        samples, microseconds = positive(one_line(stdout, path))[:2]
+        samples, _microseconds = positive(one_line(stdout, path))[:2]
         assert samples == int(samples) > 1
 
 

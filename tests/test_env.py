@@ -120,7 +120,7 @@ def test_depth_noise_is_optional_and_seeded(make_env):
 
 
 def test_step_returns_one_trial(env):
-    obs, info = env.reset(seed=0)
+    _obs, info = env.reset(seed=0)
     obs2, reward, terminated, truncated, step_info = env.step(env.action_space.sample())
     assert terminated and not truncated
     assert reward in (0.0, 1.0) and step_info["is_success"] == (reward == 1.0)
@@ -168,7 +168,7 @@ def test_scene_replay_is_bit_identical(make_env, robot):
     for _ in range(2):
         environment.reset(seed=99)  # something else in between
         environment.step(environment.action_space.sample())
-        replay_obs, replay_info = environment.reset(options={"scene": scene})
+        replay_obs, _replay_info = environment.reset(options={"scene": scene})
         np.testing.assert_array_equal(replay_obs, obs)
         again = environment.step(action)
         assert again[1] == first[1]
@@ -477,7 +477,7 @@ def motion_over_a_second(environment: GraspTupleEnv) -> tuple[float, float]:
 
     sim, body = environment.sim, environment.object_body
     position, orientation = sim.base_pose(body)
-    sim.step(int(round(1.0 / sim.time_step)))
+    sim.step(round(1.0 / sim.time_step))
     new_position, new_orientation = sim.base_pose(body)
     return float(np.linalg.norm(np.subtract(new_position, position))), float(
         np.degrees(quaternion_angle(new_orientation, orientation))

@@ -23,7 +23,9 @@ class ScriptedGraspEnv(gymnasium.Env):
     """A grasp env whose outcome is scripted by the scene: an action succeeds iff its x equals the scene's
     ``good_x``. It records every (scene, action) it executes and checks that each step follows a replay."""
 
-    metadata = {"render_modes": []}
+    # gymnasium.Env declares metadata as an instance attribute: mypy refuses a ClassVar override, and
+    # gym.make reads it from the class, so it stays a class-level dict
+    metadata = {"render_modes": []}  # noqa: RUF012
 
     def __init__(self, objects=None, **_: object) -> None:
         self.action_space = spaces.Box(-1, 1, (3,), np.float32)

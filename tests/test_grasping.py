@@ -28,7 +28,7 @@ def test_a_still_object_ends_the_hold_early_with_the_same_outcome(monkeypatch):
     # slides down at a few mm/s, so its hold runs the full 0.5 s).
     early = centred_grasps("gripper", monkeypatch, full_hold=False)
     full = centred_grasps("gripper", monkeypatch, full_hold=True)
-    hold_steps = int(round(grasping.HOLD_TIME * 240))
+    hold_steps = round(grasping.HOLD_TIME * 240)
     for (success, reason, lift, steps), (full_success, full_reason, full_lift, full_steps) in zip(early, full):
         assert success and full_success and reason == full_reason == "none"
         assert abs(lift - full_lift) < 1e-3, "a still object does not move over the rest of the hold"

@@ -34,9 +34,9 @@ def test_wheel_install_makes_a_working_env(tmp_path):
     )
     code = (
         "import gymnasium as gym, grasp_env, pathlib; "
-        "assert pathlib.Path(grasp_env.__file__).resolve().is_relative_to(pathlib.Path(r'%s').resolve()); "
+        f"assert pathlib.Path(grasp_env.__file__).resolve().is_relative_to(pathlib.Path(r'{target}').resolve()); "
         "env = gym.make('GraspTuple-v0', robot='ur10', image_size=32); obs, info = env.reset(seed=0); "
-        "print('ok', obs.shape)" % target
+        "print('ok', obs.shape)"
     )
     result = subprocess.run(
         [sys.executable, "-c", code],

@@ -112,7 +112,7 @@ def test_scores_cover_every_object_with_the_configured_scenes(tiny_run):
 @pytest.mark.slow
 def test_heldout_seeds_are_disjoint_from_the_stored_training_seeds(tiny_run):
     _, results, _ = tiny_run
-    stored, poses = ev.store_scene_keys([results["data"]["path"]])
+    stored, _poses = ev.store_scene_keys([results["data"]["path"]])
     heldout = [s for seeds in results["heldout"]["seeds"].values() for s in seeds]
     assert len(stored) == results["data"]["summary"]["scenes"] and len(heldout) == 4
     assert not set(heldout) & set(stored.tolist())
@@ -331,7 +331,7 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
     assert list(clutter["families"]["generated"]["methods"]) == ["clutter", "analytic", "quasi_random"]  # headline
     for family, entry in clutter["families"].items():
         assert list(entry["methods"])[-2:] == ["analytic", "quasi_random"], family
-        for method, layouts in entry["methods"].items():
+        for layouts in entry["methods"].values():
             assert list(layouts) == ["pile", "packed"]
             for layout, run in layouts.items():
                 rounds, scores = run["rounds"], run["scores"]
@@ -420,7 +420,7 @@ def test_a_rebuilt_report_states_the_clutter_settings_left_unset(tiny_run, tmp_p
 
     from learners.experiment.run import rebuild_report
 
-    run_dir, results, _ = tiny_run
+    run_dir, _results, _ = tiny_run
     copy = tmp_path / "tiny"
     shutil.copytree(run_dir, copy)
     stored = json.loads((copy / "results.json").read_text())
@@ -434,7 +434,7 @@ def test_a_rebuilt_report_states_the_clutter_settings_left_unset(tiny_run, tmp_p
 
 @pytest.mark.slow
 def test_a_run_to_compare_with_that_is_missing_is_skipped_with_a_note(tiny_run):
-    run_dir, results, output = tiny_run
+    _run_dir, results, output = tiny_run
     assert "note: comparison skipped for" in output and "no_such_run" in output
     assert results["config"]["compare_with"] == []
 

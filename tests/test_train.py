@@ -121,8 +121,8 @@ def test_modes_and_ewc_go_together():
 
 
 def brute_force_auc(scores, labels):
-    pos = [s for s, l in zip(scores, labels) if l]
-    neg = [s for s, l in zip(scores, labels) if not l]
+    pos = [s for s, label in zip(scores, labels) if label]
+    neg = [s for s, label in zip(scores, labels) if not label]
     wins = sum(1.0 if p > n else 0.5 if p == n else 0.0 for p, n in itertools.product(pos, neg))
     return wins / (len(pos) * len(neg))
 
@@ -188,7 +188,7 @@ def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores,
     assert saved.model == CONFIG and saved.ewc.lambda_reg == 50.0
 
     # teach a third task from the checkpoint, with only that task's data
-    model, ewc, history, _ = load_training_state(checkpoint)
+    model, _ewc, _history, _ = load_training_state(checkpoint)
     more = sequence_dict(stores, tmp_path / "more")
     more.update(
         model=None,

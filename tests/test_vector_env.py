@@ -58,7 +58,7 @@ def test_same_step_every_step_is_a_grasp_and_returns_the_next_scene(mode):
         assert envs.metadata["autoreset_mode"] == AutoresetMode.SAME_STEP
         obs, _ = envs.reset(seed=0)
         for _ in range(3):
-            next_obs, reward, terminated, truncated, info = envs.step(CORNER)
+            next_obs, _reward, terminated, truncated, info = envs.step(CORNER)
             assert terminated.all() and not truncated.any()
             # The terminal observation is the image the grasp was chosen on; the returned one is a new scene.
             np.testing.assert_array_equal(np.stack(info["final_obs"]), obs)

@@ -8,7 +8,7 @@ import datetime
 import os
 import signal
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -31,7 +31,7 @@ class KillingPolicy:
 
     marker: str
     kill_at: int
-    policy: QuasiRandomPolicy = QuasiRandomPolicy()
+    policy: QuasiRandomPolicy = field(default_factory=QuasiRandomPolicy)
 
     def __call__(self, observation, info, rng):
         _CALLS[self.marker] = _CALLS.get(self.marker, 0) + 1
@@ -53,7 +53,7 @@ class SlowPolicy:
     """The quasi-random policy, ``delay_s`` slower per grasp: a run lasts long enough to lose a node in it."""
 
     delay_s: float = 0.05
-    policy: QuasiRandomPolicy = QuasiRandomPolicy()
+    policy: QuasiRandomPolicy = field(default_factory=QuasiRandomPolicy)
 
     def __call__(self, observation, info, rng):
         time.sleep(self.delay_s)
