@@ -24,7 +24,7 @@ from grasp_env.errors import UserError
 
 T = TypeVar("T")
 #: ``"a.b=yaml value"``, or ``("a.b", value)`` with the value used as is.
-Override = Union[str, tuple[str, Any]]
+Override = str | tuple[str, Any]
 
 
 class ConfigError(UserError):

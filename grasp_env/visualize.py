@@ -88,7 +88,7 @@ def draw_grasps(
 
     def point(uv: np.ndarray) -> tuple[int, int]:
         # continuous (u, v) -> cv2 pixel-centre coordinates of the upscaled image, fixed point
-        return int(round((uv[0] * scale - 0.5) * one)), int(round((uv[1] * scale - 0.5) * one))
+        return round((uv[0] * scale - 0.5) * one), round((uv[1] * scale - 0.5) * one)
 
     for k in sorted(range(n), key=lambda k: bool(success[k])):
         colour = SUCCESS_RGB if success[k] else FAILURE_RGB

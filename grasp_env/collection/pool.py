@@ -234,9 +234,11 @@ class WorkerPool(ABC):
     def close(self) -> None:
         """Stop the workers now (items in flight are abandoned)."""
 
+    @abstractmethod
     def _new_job(self, key: int, job: Job) -> None:
         """Called once per job, before its first item."""
 
+    @abstractmethod
     def _dispatch(self) -> None:
         """Hand queued items to workers with room."""
 
@@ -370,6 +372,9 @@ class InProcessPool(WorkerPool):
 
     def _new_job(self, key: int, job: Job) -> None:
         self.state.add(key, job)  # no pickling: the same object
+
+    def _dispatch(self) -> None:
+        """Nothing to hand out: :meth:`wait` runs the queued items here, one per call."""
 
     def wait(self, timeout: float = POLL_S) -> list[Finished]:
         if not self._queue:

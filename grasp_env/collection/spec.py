@@ -79,7 +79,7 @@ class CollectionSpec:
         if self.max_extra_scenes is not None:
             check_int("max_extra_scenes", self.max_extra_scenes, 0)
         check_float("balance_threshold", self.balance_threshold, 0, 1, note="a ratio")
-        self.image_shape  # validates image_size
+        _ = self.image_shape  # validates image_size
 
     @property
     def image_shape(self) -> tuple[int, int]:

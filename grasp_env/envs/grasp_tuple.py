@@ -158,7 +158,9 @@ class GraspTupleEnv(gym.Env):
     - ``renderer``: ``"tiny"`` (CPU, deterministic, default) or ``"opengl"``.
     """
 
-    metadata = {"render_modes": ["rgb_array", "rgb_array_list", "human"], "render_fps": 30}
+    # gymnasium.Env declares metadata as an instance attribute: mypy refuses a ClassVar override, and
+    # gym.make reads it from the class, so it stays a class-level dict
+    metadata = {"render_modes": ["rgb_array", "rgb_array_list", "human"], "render_fps": 30}  # noqa: RUF012
 
     def __init__(
         self,

@@ -162,7 +162,7 @@ def narrowest_grasp(
     heights = np.asarray(heights, dtype=float).reshape(-1)
     if not len(points):
         return math.inf, 0.0, (0.0, 0.0)
-    band = max(1, int(round(PAD_WIDTH / cell)) // 2 * 2 + 1)  # odd: a centre row
+    band = max(1, round(PAD_WIDTH / cell) // 2 * 2 + 1)  # odd: a centre row
     candidates = []
     for yaw in np.arange(directions) * math.pi / directions:
         along = np.array([math.cos(yaw), math.sin(yaw)])

@@ -205,7 +205,7 @@ def generate_object(
         raise ValueError(f"kind must be 'compound' or 'mesh', got {kind!r}")
     low, high = profile.mass_offset
     draw = _compound if kind == "compound" else _mesh
-    for attempt in range(MAX_ATTEMPTS):
+    for _ in range(MAX_ATTEMPTS):
         target = float(rng.uniform(low, high)) if high > low else low
         made = draw(rng, target, profile)
         if made is None:

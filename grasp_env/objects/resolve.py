@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Mapping
-from typing import Any, Union
+from typing import Any
 
 from grasp_env.conventions import OBJECT_SETS
 from grasp_env.errors import UserError
@@ -15,7 +15,7 @@ from grasp_env.objects.spec import ObjectSpec
 from grasp_env.objects.user import UserObject, load_user_object
 
 #: Anything :func:`grasp_env.objects.bodies.create_object_body` builds.
-AnyObject = Union[ObjectSpec, UserObject]
+AnyObject = ObjectSpec | UserObject
 _USER_KEYS = ("path", "mass", "scale", "name", "friction", "rgba")
 
 

@@ -167,7 +167,7 @@ class GraspExecutor:
             return still_steps >= HOLD_STILL_STEPS
 
         if self.robot.follow(plan, "lift", dropped):
-            self.robot.hold(int(round(HOLD_TIME / self.sim.time_step)), dropped_or_still)
+            self.robot.hold(round(HOLD_TIME / self.sim.time_step), dropped_or_still)
         lift = rises()
         if sum(rise >= SUCCESS_LIFT for rise in lift) >= 2:
             return outcome(False, "multiple_objects", lift)
