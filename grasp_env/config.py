@@ -264,20 +264,26 @@ def _shape_fits(hint: Any, value: Any) -> bool:
     return isinstance(value, origin or hint)
 
 
+def _convert_union(hint: Any, value: Any, where: str) -> Any:
+    """``value`` as the first member of the union ``hint`` that it fits and converts to; None if allowed."""
+    args = typing.get_args(hint)
+    if value is None and type(None) in args:
+        return None
+    fitting = [a for a in args if a is not type(None) and _shape_fits(a, value)]
+    if not fitting:
+        raise ConfigError(f"{_label(where)}: expected {_describe(hint)}, got {value!r}")
+    for candidate in fitting[:-1]:
+        try:
+            return _convert(candidate, value, where)
+        except ConfigError:
+            continue
+    return _convert(fitting[-1], value, where)
+
+
 def _convert(hint: Any, value: Any, where: str) -> Any:
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin in (Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        fitting = [a for a in args if a is not type(None) and _shape_fits(a, value)]
-        if not fitting:
-            raise ConfigError(f"{_label(where)}: expected {_describe(hint)}, got {value!r}")
-        for candidate in fitting[:-1]:
-            try:
-                return _convert(candidate, value, where)
-            except ConfigError:
-                continue
-        return _convert(fitting[-1], value, where)
+        return _convert_union(hint, value, where)
     if not _shape_fits(hint, value):
         raise ConfigError(f"{_label(where)}: expected {_describe(hint)}, got {value!r}")
     if dataclasses.is_dataclass(hint):
