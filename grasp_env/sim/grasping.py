@@ -16,7 +16,7 @@ import numpy as np
 from grasp_env.conventions import pixel_index
 from grasp_env.sim.camera import Camera
 from grasp_env.sim.gripper import GRASP_DEPTH, MIN_FINGERTIP_HEIGHT
-from grasp_env.sim.robots import JAWS_MOVING_SPEED, GraspPlanner, Robot, top_down_tcp_pose
+from grasp_env.sim.robots import JAWS_MOVING_SPEED, GraspPlan, GraspPlanner, Robot, top_down_tcp_pose
 from grasp_env.sim.transforms import quaternion_to_matrix
 from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
 
@@ -92,6 +92,62 @@ class GraspExecutor:
                 force += contact[9]
         return force > BLOCKED_FORCE, False
 
+    def _descend(self, plan: GraspPlan, objects: frozenset[int]) -> tuple[GraspPlan | None, str]:
+        """Follow ``plan``'s descent. Returns the plan to lift with and ``""``, or None and the failure: the
+        robot touched the table (``"table_collision"``), or it was stopped by the ``objects`` (a force-limited
+        descent: it halts there) and no lift from where it stopped is reachable (``"unreachable"``)."""
+        collided = False
+
+        def stop_descent() -> bool:
+            nonlocal collided
+            stop, collided = self._descent_blocked(objects)
+            return stop
+
+        if self.robot.follow(plan, "descend", stop_descent):
+            return plan, ""
+        if collided:
+            return None, "table_collision"
+        # Blocked by an object: stop there (a force-limited descent) and lift from there.
+        self.robot.halt()
+        lift_plan = self.planner.lift_from(plan, self.robot.tcp_pose())
+        if lift_plan is None:
+            return None, "unreachable"
+        return lift_plan, ""
+
+    def _close_jaws(self) -> None:
+        """Close the jaws and step until they are shut, or stop moving after the first 10 steps, or
+        ``CLOSE_TIMEOUT`` has passed."""
+        self.robot.command_jaws(open_jaws=False)
+        close_steps = int(CLOSE_TIMEOUT / self.sim.time_step)
+        for step in range(close_steps):
+            self.sim.step()
+            opening, finger_speed = self.robot.jaw_state()
+            if opening < CLOSED_OPENING or (step > 10 and finger_speed <= JAWS_MOVING_SPEED):
+                break
+
+    def _lift_and_hold(self, plan: GraspPlan, body: int) -> None:
+        """Follow ``plan``'s lift, checking every ``CHECK_EVERY`` steps that ``body`` is still held; if it
+        is at the top, hold it there for ``HOLD_TIME``, ending early when it is dropped or has been at rest
+        in the jaws for ``HOLD_STILL_STEPS``."""
+        steps = 0
+        still_steps = 0
+
+        def dropped() -> bool:
+            nonlocal steps
+            steps += 1
+            return steps % CHECK_EVERY == 0 and not self._held(body)
+
+        def dropped_or_still() -> bool:
+            nonlocal still_steps
+            if dropped():
+                return True
+            at_rest = self.sim.at_rest(body, REST_SPEED, REST_ANGULAR_SPEED)
+            still_steps = still_steps + 1 if at_rest else 0
+            return still_steps >= HOLD_STILL_STEPS
+
+        if self.robot.follow(plan, "lift", dropped):
+            self.robot.hold(round(HOLD_TIME / self.sim.time_step), dropped_or_still)
+
     def execute(self, grasp_tcp: np.ndarray, bodies: Sequence[int], resting_heights: Sequence[float]) -> GraspOutcome:
         """One grasp at the TCP pose ``grasp_tcp`` among the objects ``bodies`` (their base z at rest in
         ``resting_heights``). A success lifts exactly one object and holds it; two or more objects lifted
@@ -118,56 +174,17 @@ class GraspExecutor:
         self.robot.move_to_pregrasp(plan)
         if self._touches_table():
             return outcome(False, "table_collision")
-
-        collided = False
-        objects = frozenset(bodies)
-
-        def stop_descent() -> bool:
-            nonlocal collided
-            stop, collided = self._descent_blocked(objects)
-            return stop
-
-        if not self.robot.follow(plan, "descend", stop_descent):
-            if collided:
-                return outcome(False, "table_collision")
-            # Blocked by an object: stop there (a force-limited descent) and lift from there.
-            self.robot.halt()
-            plan = self.planner.lift_from(plan, self.robot.tcp_pose())
-            if plan is None:
-                return outcome(False, "unreachable")
-
-        self.robot.command_jaws(open_jaws=False)
-        close_steps = int(CLOSE_TIMEOUT / self.sim.time_step)
-        for step in range(close_steps):
-            self.sim.step()
-            opening, finger_speed = self.robot.jaw_state()
-            if opening < CLOSED_OPENING or (step > 10 and finger_speed <= JAWS_MOVING_SPEED):
-                break
+        lift_plan, failure = self._descend(plan, frozenset(bodies))
+        if lift_plan is None:
+            return outcome(False, failure)
+        self._close_jaws()
         if self.robot.jaw_opening() < CLOSED_OPENING:
             return outcome(False, "missed")
         grasped = next((i for i, body in enumerate(bodies) if self._held(body)), None)
         if grasped is None:
             return outcome(False, "missed")
         body = bodies[grasped]
-
-        steps = 0
-        still_steps = 0
-
-        def dropped() -> bool:
-            nonlocal steps
-            steps += 1
-            return steps % CHECK_EVERY == 0 and not self._held(body)
-
-        def dropped_or_still() -> bool:
-            nonlocal still_steps
-            if dropped():
-                return True
-            at_rest = self.sim.at_rest(body, REST_SPEED, REST_ANGULAR_SPEED)
-            still_steps = still_steps + 1 if at_rest else 0
-            return still_steps >= HOLD_STILL_STEPS
-
-        if self.robot.follow(plan, "lift", dropped):
-            self.robot.hold(round(HOLD_TIME / self.sim.time_step), dropped_or_still)
+        self._lift_and_hold(lift_plan, body)
         lift = rises()
         if sum(rise >= SUCCESS_LIFT for rise in lift) >= 2:
             return outcome(False, "multiple_objects", lift)
