@@ -31,6 +31,11 @@ from grasp_env.store.schema import (
 )
 
 
+def _plain(value: Any) -> Any:
+    """A numpy scalar (as h5py reads an attribute) as the Python value it holds."""
+    return value.item() if isinstance(value, np.generic) else value
+
+
 class GraspDataset:
     """Reader of a dataset file: validates it on open, keeps the trials in memory, loads images lazily.
 
@@ -78,18 +83,30 @@ class GraspDataset:
 
     def _validate_and_load(self) -> None:
         f = self._h5()
+        version = self._read_attributes(f)
+        scene_spec = {
+            name: spec for name, spec in SCENE_SPEC.items() if version >= 2 or name not in SCENE_SPEC_V2_FIELDS
+        }
+        specs = {"scenes": {**scene_spec, **SCENE_EXTRA_SPEC}, "trials": TRIAL_SPEC}
+        lengths = self._check_datasets(f, specs, version)
+        self.num_scenes: int = lengths["scenes"]["rgb"]
+        self.num_trials: int = lengths["trials"]["scene_index"]
+        self._load_scenes(scene_spec)
+        self._load_trials()
+        self._check_sources()
+
+    def _read_attributes(self, f: h5py.File) -> Any:
+        """Check the file attributes (the schema and its version first, then the JSON attributes, the required
+        ones and the image size) and keep them; returns the schema version as stored (a value equal to one of
+        ``READABLE_VERSIONS``, which messages quote as it is)."""
         try:
             raw_attrs = dict(f.attrs)
         except OSError as err:
             raise DatasetError(self.path, f"cannot read file attributes (corrupt?): {err}") from err
-
-        def plain(value: Any) -> Any:
-            return value.item() if isinstance(value, np.generic) else value
-
-        schema = plain(raw_attrs.get("schema"))
+        schema = _plain(raw_attrs.get("schema"))
         if not isinstance(schema, str) or schema != SCHEMA:
             raise DatasetError(self.path, f"not a grasp dataset (attribute schema={schema!r}, expected {SCHEMA!r})")
-        version = plain(raw_attrs.get("schema_version"))
+        version = _plain(raw_attrs.get("schema_version"))
         if version not in READABLE_VERSIONS:
             raise DatasetError(
                 self.path,
@@ -97,9 +114,6 @@ class GraspDataset:
                 f"reads versions {', '.join(map(str, READABLE_VERSIONS))})",
             )
         self.schema_version: int = int(version)
-        scene_spec = {
-            name: spec for name, spec in SCENE_SPEC.items() if version >= 2 or name not in SCENE_SPEC_V2_FIELDS
-        }
         try:
             self.attrs: dict[str, Any] = decode_attrs(raw_attrs)
         except (ValueError, KeyError, TypeError) as err:
@@ -111,44 +125,63 @@ class GraspDataset:
         if not (isinstance(height, int) and isinstance(width, int) and height > 0 and width > 0):
             raise DatasetError(self.path, f"bad image size attributes {height!r} x {width!r}")
         self.image_size = (height, width)
+        return version
 
-        lengths = {}
-        for group, spec in (("scenes", {**scene_spec, **SCENE_EXTRA_SPEC}), ("trials", TRIAL_SPEC)):
+    def _check_datasets(
+        self, f: h5py.File, specs: dict[str, dict[str, tuple[Any, tuple[Any, ...]]]], version: Any
+    ) -> dict[str, dict[str, int]]:
+        """Check that every dataset of each group's spec is there with its shape and dtype, and that the
+        datasets of a group have one length; returns the lengths by group and name."""
+        lengths: dict[str, dict[str, int]] = {}
+        for group, spec in specs.items():
             for name, (dtype, tail) in spec.items():
                 key = f"/{group}/{name}"
-                obj = f.get(key)
-                if not isinstance(obj, h5py.Dataset):
-                    raise DatasetError(self.path, f"missing dataset {key} (required by schema v{version})")
-                shape = tuple(height if d == "H" else width if d == "W" else d for d in tail)
-                if obj.ndim != 1 + len(shape) or obj.shape[1:] != shape:
-                    raise DatasetError(
-                        self.path, f"dataset {key} has shape {obj.shape}, expected (n, {', '.join(map(str, shape))})"
-                    )
-                kind_ok = obj.dtype.kind == "S" if dtype is STR else obj.dtype == np.dtype(dtype)
-                if not kind_ok:
-                    raise DatasetError(
-                        self.path,
-                        f"dataset {key} has dtype {obj.dtype}, expected "
-                        f"{'utf-8 string' if dtype is STR else np.dtype(dtype)}",
-                    )
-                lengths.setdefault(group, {})[name] = obj.shape[0]
+                lengths.setdefault(group, {})[name] = self._check_dataset(f, key, dtype, tail, version)
         for group, by_name in lengths.items():
             if len(set(by_name.values())) > 1:
                 raise DatasetError(self.path, f"datasets of /{group} have different lengths {by_name}")
-        self.num_scenes: int = lengths["scenes"]["rgb"]
-        self.num_trials: int = lengths["trials"]["scene_index"]
+        return lengths
 
-        def load(group: str, name: str) -> np.ndarray:
-            data = self._read(f"/{group}/{name}")
-            return np.char.decode(data, "utf-8") if data.dtype.kind == "S" else data
+    def _check_dataset(self, f: h5py.File, key: str, dtype: Any, tail: tuple[Any, ...], version: Any) -> int:
+        """Check that ``key`` is a dataset of rows shaped ``tail`` (``"H"``, ``"W"``: the image size) and of
+        ``dtype``; returns its length."""
+        obj = f.get(key)
+        if not isinstance(obj, h5py.Dataset):
+            raise DatasetError(self.path, f"missing dataset {key} (required by schema v{version})")
+        height, width = self.image_size
+        shape = tuple(height if d == "H" else width if d == "W" else d for d in tail)
+        if obj.ndim != 1 + len(shape) or obj.shape[1:] != shape:
+            raise DatasetError(
+                self.path, f"dataset {key} has shape {obj.shape}, expected (n, {', '.join(map(str, shape))})"
+            )
+        kind_ok = obj.dtype.kind == "S" if dtype is STR else obj.dtype == np.dtype(dtype)
+        if not kind_ok:
+            raise DatasetError(
+                self.path,
+                f"dataset {key} has dtype {obj.dtype}, expected {'utf-8 string' if dtype is STR else np.dtype(dtype)}",
+            )
+        return obj.shape[0]
 
-        self.object_names: np.ndarray = load("scenes", "object_name")
-        self.collection_indices: np.ndarray = load("scenes", "collection_index")
-        self.scene_sources: np.ndarray = load("scenes", "source")
-        self._small = {name: load("scenes", name) for name in scene_spec if name not in IMAGE_FIELDS}
-        self.layouts: np.ndarray = self._small["layout"] if version >= 2 else np.full(self.num_scenes, "single")
+    def _load(self, group: str, name: str) -> np.ndarray:
+        """A whole dataset, its byte strings decoded as UTF-8."""
+        data = self._read(f"/{group}/{name}")
+        return np.char.decode(data, "utf-8") if data.dtype.kind == "S" else data
+
+    def _load_scenes(self, scene_spec: dict[str, Any]) -> None:
+        """Keep each scene's object, collection, source and the small per-scene fields (not the images)."""
+        self.object_names: np.ndarray = self._load("scenes", "object_name")
+        self.collection_indices: np.ndarray = self._load("scenes", "collection_index")
+        self.scene_sources: np.ndarray = self._load("scenes", "source")
+        self._small = {name: self._load("scenes", name) for name in scene_spec if name not in IMAGE_FIELDS}
+        self.layouts: np.ndarray = (
+            self._small["layout"] if self.schema_version >= 2 else np.full(self.num_scenes, "single")
+        )
+
+    def _load_trials(self) -> None:
+        """Keep the trials, checking that they refer to scenes of the file and are grouped by scene, and
+        where each scene's trials begin."""
         try:
-            self._trials = TrialTable(**{name: load("trials", name) for name in TRIAL_SPEC})
+            self._trials = TrialTable(**{name: self._load("trials", name) for name in TRIAL_SPEC})
         except (TypeError, ValueError) as err:
             raise DatasetError(self.path, f"malformed trials: {err}") from err
         index = self._trials.scene_index
@@ -160,6 +193,9 @@ class GraspDataset:
         if len(index) > 1 and (np.diff(index) < 0).any():
             raise DatasetError(self.path, "/trials/scene_index is not sorted (trials must be grouped by scene)")
         self._offsets = np.searchsorted(index, np.arange(self.num_scenes + 1))
+
+    def _check_sources(self) -> None:
+        """Keep the collection runs the scenes came from, checking that every scene's source is one of them."""
         sources = self.attrs["sources"]
         if not isinstance(sources, list):
             raise DatasetError(self.path, f"attribute sources: expected a JSON list, got {sources!r}")
