@@ -129,8 +129,8 @@ def solve_line(
         knot_joints.append(q)
         q_prev = q
     knot_along = np.r_[0.0, along[knots]]
-    knot_joints = np.asarray(knot_joints)
-    return np.stack([np.interp(along, knot_along, knot_joints[:, j]) for j in range(6)], axis=1)
+    knot_q = np.asarray(knot_joints)
+    return np.stack([np.interp(along, knot_along, knot_q[:, j]) for j in range(6)], axis=1)
 
 
 class GraspPlanner:
@@ -150,9 +150,10 @@ class GraspPlanner:
         self.lift_height = lift_height
         self.descend_speed = descend_speed
         self.lift_speed = lift_speed
-        self.q_home = kinematics.home_configuration(home_tcp_pose(), tool=FLANGE_TO_TCP)
-        if self.q_home is None:
+        q_home = kinematics.home_configuration(home_tcp_pose(), tool=FLANGE_TO_TCP)
+        if q_home is None:
             raise RuntimeError("the UR-10 cannot reach its home pose: check the kinematics constants")
+        self.q_home: np.ndarray = q_home
 
     def plan(self, grasp_tcp: np.ndarray) -> GraspPlan | None:
         """The whole motion for a grasp at TCP pose ``grasp_tcp`` (world), or None if unreachable."""
@@ -453,4 +454,5 @@ class UR10(Robot):
         return self._track(plan.descend_joints if phase == "descend" else plan.lift_joints, stop)
 
 
-ROBOTS: dict[str, type[Robot]] = {"gripper": FreeGripper, "ur10": UR10}
+#: The robots by name, each made in a simulation.
+ROBOTS: dict[str, Callable[[Simulation], Robot]] = {"gripper": FreeGripper, "ur10": UR10}

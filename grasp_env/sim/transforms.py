@@ -7,9 +7,10 @@ import math
 from collections.abc import Sequence
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 
-def quaternion_to_matrix(quaternion: np.ndarray) -> np.ndarray:
+def quaternion_to_matrix(quaternion: ArrayLike) -> np.ndarray:
     """Quaternion (x, y, z, w), not necessarily normalised -> 3 x 3 rotation matrix."""
     q = np.asarray(quaternion, dtype=np.float64)
     norm = float(np.linalg.norm(q))
@@ -25,31 +26,31 @@ def quaternion_to_matrix(quaternion: np.ndarray) -> np.ndarray:
     )
 
 
-def quaternion_angle(a: np.ndarray, b: np.ndarray) -> float:
+def quaternion_angle(a: ArrayLike, b: ArrayLike) -> float:
     """The angle (rad, in [0, pi]) of the rotation between two orientations given as quaternions (x, y, z, w)."""
-    a = np.asarray(a, dtype=np.float64)
-    b = np.asarray(b, dtype=np.float64)
-    cosine = abs(float(np.dot(a, b))) / (float(np.linalg.norm(a)) * float(np.linalg.norm(b)))
+    qa = np.asarray(a, dtype=np.float64)
+    qb = np.asarray(b, dtype=np.float64)
+    cosine = abs(float(np.dot(qa, qb))) / (float(np.linalg.norm(qa)) * float(np.linalg.norm(qb)))
     return 2.0 * float(np.arccos(min(cosine, 1.0)))
 
 
-def matrix_to_quaternion(rotation: np.ndarray) -> np.ndarray:
+def matrix_to_quaternion(rotation: ArrayLike) -> np.ndarray:
     """3 x 3 rotation matrix -> unit quaternion (x, y, z, w) with w >= 0."""
     m = np.asarray(rotation, dtype=np.float64)
     trace = np.trace(m)
     if trace > 0.0:
         s = 2.0 * np.sqrt(trace + 1.0)
-        q = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
+        xyzw = [(m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s, 0.25 * s]
     elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
         s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
+        xyzw = [0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s, (m[2, 1] - m[1, 2]) / s]
     elif m[1, 1] > m[2, 2]:
         s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
+        xyzw = [(m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s, (m[0, 2] - m[2, 0]) / s]
     else:
         s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
-    q = np.asarray(q)
+        xyzw = [(m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s, (m[1, 0] - m[0, 1]) / s]
+    q = np.asarray(xyzw)
     q /= np.linalg.norm(q)
     return q if q[3] >= 0 else -q
 
@@ -74,7 +75,7 @@ def rotation_from_rpy(rpy: Sequence[float]) -> np.ndarray:
     )
 
 
-def rpy_from_rotation(rotation: np.ndarray) -> tuple[float, float, float]:
+def rpy_from_rotation(rotation: ArrayLike) -> tuple[float, float, float]:
     """Roll, pitch, yaw of a rotation matrix: the inverse of :func:`rotation_from_rpy` for pitch in
     (-pi/2, pi/2) (at pitch = +-pi/2 roll and yaw are not separable)."""
     r = np.asarray(rotation, dtype=np.float64)
@@ -86,7 +87,7 @@ def yaw_quaternion(yaw: float) -> tuple[float, float, float, float]:
     return (0.0, 0.0, math.sin(0.5 * yaw), math.cos(0.5 * yaw))
 
 
-def pose_matrix(position: np.ndarray, quaternion: np.ndarray) -> np.ndarray:
+def pose_matrix(position: ArrayLike, quaternion: ArrayLike) -> np.ndarray:
     """Position and quaternion -> 4 x 4 homogeneous transform."""
     pose = np.eye(4)
     pose[:3, :3] = quaternion_to_matrix(quaternion)
@@ -111,7 +112,7 @@ def rotation_z(angle: float) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def translation(offset: np.ndarray) -> np.ndarray:
+def translation(offset: ArrayLike) -> np.ndarray:
     """A pure translation as a 4 x 4 transform."""
     pose = np.eye(4)
     pose[:3, 3] = offset

@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -117,7 +117,7 @@ class Simulation:
         if gui:
             check_gui_display()
         self.renderer = renderer
-        self.client: OwnedClient | None = OwnedClient(pybullet.GUI if gui else pybullet.DIRECT)
+        self._client: OwnedClient | None = OwnedClient(pybullet.GUI if gui else pybullet.DIRECT)
         self.client.setPhysicsEngineParameter(
             fixedTimeStep=TIME_STEP,
             numSolverIterations=SOLVER_ITERATIONS,
@@ -139,6 +139,13 @@ class Simulation:
         self.steps_taken = 0
         self.physics_seconds = 0.0  # wall time spent inside stepSimulation (for benchmarks)
         self.after_step: Callable[[], None] | None = None
+
+    @property
+    def client(self) -> OwnedClient:
+        """This simulation's pybullet client; a RuntimeError once :meth:`close` has disconnected it."""
+        if self._client is None:
+            raise RuntimeError("this Simulation is closed: its pybullet client was disconnected")
+        return self._client
 
     def direct(self, name: str) -> Callable[..., Any]:
         """The pybullet function ``name`` bound to this simulation's client, for calls made every step:
@@ -217,6 +224,12 @@ class Simulation:
                 return Settling(step, True)
         return Settling(max_steps, False)
 
+    @overload
+    def render(
+        self, camera: Camera, segmentation: Literal[True] = True
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    @overload
+    def render(self, camera: Camera, segmentation: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]: ...
     def render(self, camera: Camera, segmentation: bool = True) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         """Renders ``camera``: RGB (H, W, 3) uint8, metric depth (H, W) float32, segmentation ids or None."""
         intr = camera.intrinsics
@@ -286,9 +299,9 @@ class Simulation:
 
     def close(self) -> None:
         """Disconnects the client; safe to call twice."""
-        if self.client is not None:
+        if self._client is not None:
             try:
-                self.client.disconnect()
+                self._client.disconnect()
             except pybullet.error:
                 pass
-            self.client = None
+            self._client = None
