@@ -28,11 +28,12 @@ class RecordEpisodeVideo(RecordVideo):
     def _capture_frame(self) -> None:
         rendered = self.env.render()
         frames = rendered if isinstance(rendered, list) else [rendered]
-        if not all(isinstance(frame, np.ndarray) for frame in frames):
+        arrays = [frame for frame in frames if isinstance(frame, np.ndarray)]
+        if len(arrays) != len(frames):
             self.stop_recording()
             logger.warn(
                 f"Recording stopped: render() must return numpy arrays (or lists of them), got "
                 f"{type(rendered).__name__}"
             )
             return
-        self.recorded_frames.extend(frames)
+        self.recorded_frames.extend(arrays)

@@ -123,7 +123,7 @@ class GraspClearEnv(GraspTupleEnv):
 
     def reset(self, *, seed: int | None = None, options: dict | None = None) -> tuple[np.ndarray, dict]:
         observation, info = super().reset(seed=seed, options=options)
-        self._counts = ClearingCounts(objects_total=len(self._scene.objects))
+        self._counts = ClearingCounts(objects_total=len(self._placed_scene().objects))
         self._failed_grasps = []
         info.update(self._episode_info())
         return observation, info
@@ -135,7 +135,7 @@ class GraspClearEnv(GraspTupleEnv):
                 "step() called without a scene to clear: call reset() first (the episode ended, or none began)"
             )
         action = self._validated_action(action, 4, "[x, y, theta, grasp (>= 0) or decline (< 0)]")
-        counts = self._counts
+        counts = self._episode_counts()
         if action[3] < 0:
             counts.declined, counts.end_reason = True, "declined"
             self._awaiting_step = False
@@ -165,15 +165,21 @@ class GraspClearEnv(GraspTupleEnv):
         info.update(scene_info, settle=settle, lost=lost, **self._episode_info())
         return observation, float(info["is_success"]), terminated, False, info
 
+    def _episode_counts(self) -> ClearingCounts:
+        """This episode's counts, which its reset began."""
+        assert self._counts is not None, "a clearing episode begins with a reset"
+        return self._counts
+
     def _episode_info(self) -> dict[str, Any]:
         """The counts and the failed grasps since the last success (the class docstring's Info)."""
-        return {**self._counts.to_info(), "failed_grasps": list(self._failed_grasps)}
+        return {**self._episode_counts().to_info(), "failed_grasps": list(self._failed_grasps)}
 
     def _settle_what_is_left(self, taken: Sequence[int]) -> tuple[Scene, dict, list[str]]:
         """Takes the lifted object away, puts the robot at home, lets the rest settle to rest and takes away what
         left the view (settling again after that); returns the new scene, its settling report and the lost keys."""
         world = self.world
-        names = self._scene.keys
+        layout = self._placed_scene().layout
+        names = self._placed_scene().keys
         keep = [name for place, name in enumerate(names) if place not in set(taken)]
         world.take_away(taken)
         self.robot.reset_home()
@@ -181,16 +187,17 @@ class GraspClearEnv(GraspTupleEnv):
         rounds = len(keep) + 1  # each round but the last takes at least one object away
         for _ in range(rounds):
             if not world.active:
-                scene = world.current_scene(self._scene.layout)
+                scene = world.current_scene(layout)
                 break
             settled = world.settle_to_rest(SETTLE_MAX_STEPS)
             steps += settled.steps
-            scene = settled.scene
-            if scene is None:  # still moving after 3 s: go on from where the objects are
+            if settled.scene is None:  # still moving after 3 s: go on from where the objects are
                 at_rest = False
-                scene = world.current_scene(self._scene.layout)
+                scene = world.current_scene(layout)
                 world.place(scene)
-            scene = Scene(self._scene.layout, scene.objects)
+            else:
+                scene = settled.scene
+            scene = Scene(layout, scene.objects)
             gone = [
                 place
                 for place, placed in enumerate(scene.objects)

@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.core import RenderFrame
 
 from grasp_env.conventions import (
     SCENE_LAYOUTS,
@@ -218,7 +219,7 @@ class GraspTupleEnv(gym.Env):
         self._resting_heights: list[float] = []
         self._depth: np.ndarray | None = None
         self._awaiting_step = False
-        self._frames: list[np.ndarray] = []  # rgb_array_list: the frames since the last reset or render
+        self._frames: list[RenderFrame] = []  # rgb_array_list: the frames (arrays) since the last reset or render
 
     def _build_world(self) -> None:
         """Connects a physics server of this env's own and builds the table, the robot and the objects in it."""
@@ -264,7 +265,8 @@ class GraspTupleEnv(gym.Env):
         world = state.pop("_world", None)
         self.__dict__.update(state)
         if world is None:  # a copy of a closed env is closed; reset() reopens it
-            self.sim = None
+            # A closed copy has no world (no robot, no planner either); nothing reads sim while it is closed.
+            self.sim = None  # type: ignore[assignment]
             return
         self._build_world()
         for name, instance in world["bodies"]:  # the same bodies in the same order: the same body ids
@@ -322,7 +324,7 @@ class GraspTupleEnv(gym.Env):
         # was chosen on, which spares a render per trial.
         return self._last_observation.copy(), float(info["is_success"]), True, False, info
 
-    def render(self) -> np.ndarray | list[np.ndarray] | None:
+    def render(self) -> np.ndarray | list[RenderFrame] | None:
         self._check_open()
         if self.render_mode == "rgb_array":
             return self._third_person_frame()
@@ -342,6 +344,7 @@ class GraspTupleEnv(gym.Env):
 
     def _grasp(self, action: np.ndarray) -> dict[str, Any]:
         """Executes the grasp of a validated action on the current scene; returns the step's info."""
+        assert self._depth is not None, "a step follows a reset, which rendered the scene"
         pixel, theta = action_to_pixel(action, self.width, self.height)
         grasp_tcp, on_object = grasp_pose_from_pixel(self.camera, self._depth, pixel, theta)
         if on_object:
@@ -354,7 +357,7 @@ class GraspTupleEnv(gym.Env):
             outcome = GraspOutcome(False, "nothing_under_pixel", grasp_tcp, 0.0, 0)
         if self.render_mode == "rgb_array_list":
             self._frames.append(self._third_person_frame())
-        keys = self._scene.keys
+        keys = self._placed_scene().keys
         grasped = keys[outcome.grasped] if outcome.grasped is not None else None
         position, orientation = matrix_to_pose(grasp_tcp)
         return {
@@ -506,6 +509,11 @@ class GraspTupleEnv(gym.Env):
         if self._rendered is None or self._rendered[0] != key:
             self._rendered = (key, self.sim.render(self.camera))
         return self._rendered[1]
+
+    def _placed_scene(self) -> Scene:
+        """The scene placed last (by a reset, or a step of a clearing episode)."""
+        assert self._scene is not None, "no scene yet: reset() places one"
+        return self._scene
 
     def _place_scene(self, scene: Scene) -> None:
         """Puts the scene's objects at their settled poses, at rest, with the robot at home
