@@ -74,7 +74,7 @@ def create_object_body(
             globalScaling=obj.scale,
             flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES,
         )
-        dynamics: dict[str, float] = {
+        dynamics: dict[str, Any] = {  # changeDynamics' keyword arguments
             "spinningFriction": obj.spinning_friction,
             "rollingFriction": obj.rolling_friction,
             "restitution": obj.restitution,
@@ -193,9 +193,7 @@ def cached_shape_count(client: BulletClient) -> int:
     return len(_SHAPES.get(client, {}))
 
 
-def get_object_pose(
-    client: BulletClient, body: int, obj: AnyObject
-) -> tuple[np.ndarray, tuple[float, float, float, float]]:
+def get_object_pose(client: BulletClient, body: int, obj: AnyObject) -> tuple[np.ndarray, np.ndarray]:
     """World pose (position (3,), quaternion (x, y, z, w)) of the object frame of ``body`` (created from
     ``obj``). Not ``getBasePositionAndOrientation``, which reports the COM frame."""
     com_pos, com_orn = client.getBasePositionAndOrientation(body)
@@ -210,7 +208,11 @@ def get_object_pose(
 
 
 def reset_object_pose(
-    client: BulletClient, body: int, obj: AnyObject, position: Sequence[float], orientation: float | Sequence[float]
+    client: BulletClient,
+    body: int,
+    obj: AnyObject,
+    position: Sequence[float] | np.ndarray,
+    orientation: float | Sequence[float] | np.ndarray,
 ) -> None:
     """Teleport ``body`` so that its object frame is at ``position`` with ``orientation`` (a yaw or a
     quaternion (x, y, z, w)), and zero its velocity."""
@@ -225,7 +227,9 @@ def reset_object_pose(
     client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
 
 
-def world_vertices(obj: AnyObject, position: Sequence[float], orientation: float | Sequence[float]) -> np.ndarray:
+def world_vertices(
+    obj: AnyObject, position: Sequence[float] | np.ndarray, orientation: float | Sequence[float] | np.ndarray
+) -> np.ndarray:
     """World-frame points of the object's collision geometry (round surfaces as 32-gons; a URDF as the
     corners of its bounding box) for its object frame at ``position`` with ``orientation`` (a yaw or a
     quaternion (x, y, z, w)), (N, 3)."""
@@ -233,7 +237,7 @@ def world_vertices(obj: AnyObject, position: Sequence[float], orientation: float
     return obj.vertices @ rotation.T + np.asarray(finite_vector(position, 3, "position"))
 
 
-def _orientation_matrix(orientation: float | Sequence[float]) -> np.ndarray:
+def _orientation_matrix(orientation: float | Sequence[float] | np.ndarray) -> np.ndarray:
     """A yaw (radians about z) or a quaternion (x, y, z, w) as a rotation matrix."""
     if isinstance(orientation, (int, float, np.floating, np.integer)):
         return rotation_from_rpy((0.0, 0.0, float(orientation)))

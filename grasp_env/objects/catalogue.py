@@ -8,7 +8,7 @@ shares one built copy. The object sets are :data:`grasp_env.conventions.OBJECT_S
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
 
@@ -162,7 +162,11 @@ COLOURS: Mapping[str, RGBA] = MappingProxyType(
 )
 
 
-def _bar(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+#: What a builder makes of its table: the primitives and reference grasps (in one frame) and a description.
+Built = tuple[Sequence[Primitive], Sequence[ReferenceGrasp], str]
+
+
+def _bar(t: Mapping[str, float]) -> Built:
     L, W, H = t["length"], t["width"], t["height"]
     parts = [Box(size=(L, W, H), position=(0, 0, H / 2), density=t["density"], rgba=COLOURS["bar"])]
     grasps = [
@@ -174,7 +178,7 @@ def _bar(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp],
     return parts, grasps, "a square bar; graspable across its width anywhere, never along it"
 
 
-def _sphere(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _sphere(t: Mapping[str, float]) -> Built:
     R = 0.5 * t["diameter"]
     parts = [Sphere(radius=R, position=(0, 0, R), density=t["density"], rgba=COLOURS["sphere"])]
     # Centred, the fingertips stop 12.5 mm above the equator: the pad edges meet the ball at
@@ -204,7 +208,7 @@ def _sphere(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGras
     return parts, grasps, "a ball too large to be grasped off-centre"
 
 
-def _triangle(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _triangle(t: Mapping[str, float]) -> Built:
     B, Hy, T = t["base"], t["apex_height"], t["thickness"]
     parts = [
         Prism(
@@ -228,7 +232,7 @@ def _triangle(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGr
     )
 
 
-def _cylinder(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _cylinder(t: Mapping[str, float]) -> Built:
     R, H = 0.5 * t["diameter"], t["height"]
     parts = [Cylinder(radius=R, height=H, position=(0, 0, H / 2), density=t["density"], rgba=COLOURS["cylinder"])]
     off = _HALF_OPEN - R + 0.012  # a pad lands 12 mm inside the rim of the flat top
@@ -247,7 +251,7 @@ def _cylinder(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGr
     return parts, grasps, "an upright cylinder; graspable when centred between the jaws"
 
 
-def _box(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _box(t: Mapping[str, float]) -> Built:
     L, W, H = t["length"], t["width"], t["height"]
     parts = [Box(size=(L, W, H), position=(0, 0, H / 2), density=t["density"], rgba=COLOURS["box"])]
     grasps = [
@@ -259,7 +263,7 @@ def _box(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp],
     return parts, grasps, "a box wider than the opening one way and narrower the other"
 
 
-def _t_shape(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _t_shape(t: Mapping[str, float]) -> Built:
     Lb, Ls, W, H = t["bar_length"], t["stem_length"], t["width"], t["height"]
     c, d = COLOURS["t_shape"], t["density"]
     parts = [
@@ -275,7 +279,7 @@ def _t_shape(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGra
     return parts, grasps, "a T of two bars"
 
 
-def _hammer(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _hammer(t: Mapping[str, float]) -> Built:
     Lh, Wh, Hh = t["handle_length"], t["handle_width"], t["handle_height"]
     Lk, Wk, Hk = t["head_length"], t["head_width"], t["head_height"]
     parts = [
@@ -299,7 +303,7 @@ def _hammer(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGras
     return parts, grasps, "a hammer: wooden handle, steel head (COM near the head)"
 
 
-def _modified_t_shape(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _modified_t_shape(t: Mapping[str, float]) -> Built:
     La, Ls, W, H = t["arm_length"], t["stem_length"], t["width"], t["height"]
     R, Hc = 0.5 * t["hub_diameter"], t["hub_height"]
     c, d = COLOURS["modified_t_shape"], t["density"]
@@ -318,7 +322,7 @@ def _modified_t_shape(t: Mapping[str, float]) -> tuple[list[Primitive], list[Ref
     return parts, grasps, "a T with a tall cylindrical hub at the junction, like a pipe tee"
 
 
-def _modified_box(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _modified_box(t: Mapping[str, float]) -> Built:
     L, W, H = t["length"], t["width"], t["height"]
     Lk, Wk, Hk = t["knob_length"], t["knob_width"], t["knob_height"]
     d = t["density"]
@@ -341,7 +345,7 @@ def _modified_box(t: Mapping[str, float]) -> tuple[list[Primitive], list[Referen
     return parts, grasps, "a box too wide to grasp either way, with a knob on its lid"
 
 
-def _cup(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _cup(t: Mapping[str, float]) -> Built:
     Ro, wall, H, Hb, n = 0.5 * t["outer_diameter"], t["wall"], t["height"], t["bottom"], int(t["segments"])
     Ri = Ro - wall
     d, c = t["density"], COLOURS["cup"]
@@ -384,7 +388,7 @@ def _cup(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp],
     return parts, grasps, "a mug, open at the top, with a handle"
 
 
-def _scissors(t: Mapping[str, float]) -> tuple[list[Primitive], list[ReferenceGrasp], str]:
+def _scissors(t: Mapping[str, float]) -> Built:
     Ll, Wl, bar, gap, Hl = t["loop_length"], t["loop_width"], t["loop_bar"], t["loop_gap"], t["loop_height"]
     P, Hp = t["pivot_size"], t["pivot_height"]
     Lb, Wr, Wt, Tb = t["blade_length"], t["blade_root_width"], t["blade_tip_width"], t["blade_thickness"]
@@ -453,14 +457,14 @@ def build_object_spec(name: str, **overrides: float) -> ObjectSpec:
     for key, value in overrides.items():
         table[key] = check_float(f"{name}.{key}", float(value), 0)
     parts, grasps, description = _BUILDERS[name](table)
-    parts, grasps = place_on_table(parts, grasps)
+    placed, placed_grasps = place_on_table(parts, grasps)
     category: Category = "simple" if name in OBJECT_SETS["simple"] else "complex"
     return ObjectSpec(
         name=name,
         category=category,
-        primitives=parts,
+        primitives=placed,
         lateral_friction=table["friction"],
-        reference_grasps=grasps,
+        reference_grasps=placed_grasps,
         description=description,
     )
 

@@ -52,12 +52,26 @@ FACE_SLOPE = math.tan(math.radians(30.0))
 _TAN_HALF_FOV = math.tan(math.radians(CAMERA_FOV_Y_DEG) / 2.0)
 
 
-class Measurable(Protocol):
-    """What is measured: an :class:`~grasp_env.objects.spec.ObjectSpec` or a
-    :class:`~grasp_env.objects.user.UserObject` (its ``kind``, ``vertices``, ``triangles`` and ``aabb``)."""
+class UserMesh(Protocol):
+    """What is measured of a :class:`~grasp_env.objects.user.UserObject` (which checks its fit with this module,
+    so it is not imported here): its ``kind``, ``vertices``, ``triangles`` and ``aabb``."""
 
-    name: str
-    mass_properties: MassProperties | None
+    @property
+    def name(self) -> str: ...
+    @property
+    def kind(self) -> str: ...
+    @property
+    def vertices(self) -> np.ndarray: ...
+    @property
+    def triangles(self) -> np.ndarray: ...
+    @property
+    def aabb(self) -> tuple[np.ndarray, np.ndarray]: ...
+    @property
+    def mass_properties(self) -> MassProperties | None: ...
+
+
+#: What is measured: an :class:`~grasp_env.objects.spec.ObjectSpec` or a user object.
+Measurable = ObjectSpec | UserMesh
 
 
 def view_half_width(height: float) -> float:
@@ -305,10 +319,11 @@ def check_fit(obj: Measurable, limits: FitLimits = FitLimits()) -> ObjectFit:
     problems = fit_problems(fit, limits)
     if problems:
         surface = getattr(obj, "height_map", None)
+        scale = getattr(obj, "scale", 1.0)
         raise UserError(
             f"object {obj.name!r} does not fit the workspace: "
             + "; ".join(problems)
-            + (f" (scale {obj.scale:g})" if getattr(obj, "scale", 1.0) != 1.0 else "")
+            + (f" (scale {scale:g})" if scale != 1.0 else "")
             + (
                 " (placed upright on the table it was still moving when the settling ended, and was "
                 "measured where it was then)"

@@ -326,10 +326,10 @@ def _compound(
         top = _top_part(rng, parts[int(rng.choice(hosts))], density, _colour(rng, hue))
         parts.append(top)
         kinds.append(f"{type(top).__name__.lower()} on top")
-    parts = _with_dense_part(rng, parts, target, [count - 1] if profile.dense_end else range(len(parts)))
-    if parts is None:
+    dense = _with_dense_part(rng, parts, target, [count - 1] if profile.dense_end else range(len(parts)))
+    if dense is None:
         return None
-    return tuple(parts), (), f"generated compound: {', '.join(kinds)}"
+    return tuple(dense), (), f"generated compound: {', '.join(kinds)}"
 
 
 def _table_part(
@@ -375,6 +375,7 @@ def _top_part(rng: np.random.Generator, host: Primitive, density: float, rgba: R
         verts = np.asarray(host.vertices)
         half = np.array([verts[:, 0].max(), np.abs(verts[:, 1]).min()])
     else:
+        assert isinstance(host, Cylinder), "the hosts are boxes, prisms and cylinders"
         half = np.full(2, host.radius / math.sqrt(2.0))
     top = host.aabb()[1][2]
     cx, cy = host.position[0], host.position[1]

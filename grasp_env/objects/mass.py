@@ -39,7 +39,7 @@ class MassProperties:
         if not parts:
             raise ValueError("cannot combine an empty list of mass properties")
         mass = sum(p.mass for p in parts)
-        com = sum(p.mass * p.com for p in parts) / mass
+        com = np.asarray(sum(p.mass * p.com for p in parts)) / mass
         inertia = np.zeros((3, 3))
         for p in parts:
             d = p.com - com
@@ -62,7 +62,7 @@ class MassProperties:
         return self._principal[1]
 
     @property
-    def principal_quaternion(self) -> tuple[float, float, float, float]:
+    def principal_quaternion(self) -> np.ndarray:
         """The principal axes as a quaternion (x, y, z, w), the inertial frame orientation."""
         return matrix_to_quaternion(self.principal_axes)
 

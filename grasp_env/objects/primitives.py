@@ -100,7 +100,10 @@ class Primitive:
 
     @property
     def total_mass(self) -> float:
-        return float(self.mass) if self.mass is not None else float(self.density) * self.volume
+        if self.mass is not None:
+            return float(self.mass)
+        assert self.density is not None, "a primitive has a density or a mass (__post_init__)"
+        return float(self.density) * self.volume
 
     def mass_properties(self) -> MassProperties:
         """Mass, COM and inertia about the COM in the object frame."""

@@ -4,7 +4,7 @@ objects, and the stable key that identifies each object."""
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 
 from grasp_env.conventions import OBJECT_SETS
@@ -74,7 +74,7 @@ def object_keys(objects: Any) -> list[str]:
     return [obj.key for obj in resolve_objects(objects)]
 
 
-def _resolve(item: Any) -> list[AnyObject]:
+def _resolve(item: Any) -> Sequence[AnyObject]:
     if isinstance(item, (ObjectSpec, UserObject)):
         return [item]
     if isinstance(item, os.PathLike):

@@ -178,7 +178,7 @@ def load_user_object(
             lo, hi = verts.min(axis=0), verts.max(axis=0)
             props = box_mass_properties(hi - lo, total, 0.5 * (lo + hi))
         try:
-            colour = finite_vector(rgba, 4, "rgba") if rgba is not None else UserObject.rgba
+            colour = _rgba(rgba) if rgba is not None else UserObject.rgba
         except (TypeError, ValueError) as e:
             raise UserError(f"{str(p)!r}: {e}") from None
         friction = friction if friction is not None else DEFAULT_USER_FRICTION
@@ -214,6 +214,12 @@ def load_user_object(
         )
     check_fit(obj)
     return obj
+
+
+def _rgba(value: object) -> RGBA:
+    """``value`` as four finite floats (a TypeError/ValueError naming ``rgba`` otherwise)."""
+    red, green, blue, alpha = finite_vector(value, 4, "rgba")
+    return red, green, blue, alpha
 
 
 def _positive(value: object, what: str, path: Path) -> float:
