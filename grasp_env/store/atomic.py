@@ -27,7 +27,7 @@ def _umask() -> int:
     return mask
 
 
-def atomic_replace(path: Path, write: Callable[[Path], None], tmp_dir: Path | None = None) -> None:
+def atomic_replace(path: Path, write: Callable[[Path], object], tmp_dir: Path | None = None) -> None:
     """Write via ``write(tmp)``, fsync, then rename over ``path``: readers see the old or the new file."""
     path = Path(path)
     tmp_dir = Path(tmp_dir) if tmp_dir is not None else path.parent

@@ -20,7 +20,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -74,7 +74,9 @@ def _write_part(directory: Path, entries: Sequence[tuple[int, SceneRecord, Trial
     trials = TrialTable.concat([table for _, _, table in entries])
     arrays.update({f"trial_{name}": getattr(trials, name) for name in TRIAL_SPEC})
     with open(tmp, "wb") as fh:
-        np.savez_compressed(fh, **arrays)  # about the store's size per scene (the images are most of it)
+        # about the store's size per scene (the images are most of it); numpy's stub types **kwds as if a key
+        # could be its allow_pickle flag
+        np.savez_compressed(fh, **cast(dict[str, Any], arrays))
         fh.flush()
         os.fsync(fh.fileno())
     os.replace(tmp, final)
@@ -100,7 +102,7 @@ def _read_part(path: Path) -> list[tuple[int, SceneRecord, TrialTable]]:
         clutter = {name: take(name) for name in SCENE_SPEC_V2_FIELDS if name in z.files}  # absent in v1 parts
     out = []
     for i, index in enumerate(indices.tolist()):
-        extra = (
+        extra: dict[str, Any] = (  # SceneRecord's keyword arguments of a version-2 scene
             {}
             if not clutter
             else {
@@ -339,13 +341,20 @@ class CollectionWriter:
             tables = []
             for new_row, index in enumerate(order):
                 kind, where = rows[index]
-                table = base.trials_for_scene(where) if kind == "file" else where[1]
+                if kind == "file":
+                    assert base is not None, "rows of kind 'file' are the file's"
+                    table = base.trials_for_scene(where)
+                else:
+                    table = where[1]
                 tables.append(table.with_scene_index(new_row))
             trials = TrialTable.concat(tables)
 
             def scene_at(i: int) -> SceneRecord:
                 kind, where = rows.pop(order[i])
-                return base.scene(where) if kind == "file" else where[0]
+                if kind == "file":
+                    assert base is not None, "rows of kind 'file' are the file's"
+                    return base.scene(where)
+                return where[0]
 
             attrs = {**self.attrs, "complete": complete, "sources": [source_entry(self.attrs)]}
             n = len(order)

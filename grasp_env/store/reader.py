@@ -224,7 +224,7 @@ class GraspDataset:
                 parsed[name] = json.loads(small[name][i])
             except ValueError as err:
                 raise DatasetError(self.path, f"/scenes/{name}[{i}] is not valid JSON: {err}") from err
-        clutter = (
+        clutter: dict[str, Any] = (  # SceneRecord's keyword arguments of a version-2 scene
             {}
             if self.schema_version < 2
             else {

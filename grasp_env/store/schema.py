@@ -297,7 +297,9 @@ class TrialTable:
         for i, row in enumerate(rows):
             if set(row) != set(TRIAL_SPEC):
                 raise ValueError(f"row {i}: expected keys {sorted(TRIAL_SPEC)}, got {sorted(row)}")
-        return cls(**{name: [row[name] for row in rows] for name in TRIAL_SPEC})
+        # lists, which __post_init__ coerces to the fields' arrays (as it does any array-like)
+        columns: dict[str, Any] = {name: [row[name] for row in rows] for name in TRIAL_SPEC}
+        return cls(**columns)
 
     def select(self, index: np.ndarray | slice | Sequence[int]) -> TrialTable:
         """Rows picked by a boolean mask, an index array or a slice (copies)."""

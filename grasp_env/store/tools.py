@@ -81,7 +81,8 @@ def merge_datasets(inputs: Sequence[str | os.PathLike], output: str | os.PathLik
                 for ds in datasets
             )
         }
-        sources, source_of = [], []
+        sources: list[dict[str, Any]] = []
+        source_of: list[np.ndarray] = []
         for ds in datasets:
             offset = len(sources)
             sources.extend({**s, "file": ds.path.name} for s in ds.sources)
@@ -159,30 +160,33 @@ def split_dataset(
     if not outputs:
         raise ValueError("split_dataset: no outputs")
     values = list(outputs.values())
-    by_fraction = all(isinstance(v, (float, int)) and not isinstance(v, bool) for v in values)
-    by_object = all(isinstance(v, (list, tuple)) and all(isinstance(n, str) for n in v) for v in values)
+    given_fractions = [v for v in values if isinstance(v, (float, int)) and not isinstance(v, bool)]
+    groups = [v for v in values if isinstance(v, (list, tuple)) and all(isinstance(n, str) for n in v)]
+    by_fraction = len(given_fractions) == len(values)
+    by_object = len(groups) == len(values)
     if not (by_fraction or by_object):
         raise TypeError(
             "split_dataset: outputs must map every path to a fraction, or every path to a list "
             f"of object names; got {values!r}"
         )
     paths = [Path(p) for p in outputs]
+    descriptions: list[dict[str, Any]]
     with GraspDataset(input) as ds:
         if by_fraction:
-            fractions = np.asarray(values, dtype=float)
+            fractions = np.asarray(given_fractions, dtype=float)
             if (fractions <= 0).any() or abs(fractions.sum() - 1.0) > 1e-9:
                 raise ValueError(f"split_dataset: fractions must be > 0 and sum to 1, got {values}")
-            rows_per_output = _fraction_rows(ds, values, seed)
-            descriptions = [{"split_fraction": float(fr), "split_seed": seed} for fr in values]
+            rows_per_output = _fraction_rows(ds, given_fractions, seed)
+            descriptions = [{"split_fraction": float(fr), "split_seed": seed} for fr in given_fractions]
         else:
-            names = [n for v in values for n in v]
+            names = [n for v in groups for n in v]
             if len(names) != len(set(names)):
                 raise ValueError(f"split_dataset: object groups overlap: {values}")
             unknown = sorted(set(names) - set(ds.object_names.tolist()))
             if unknown:
                 raise ValueError(f"split_dataset: objects {unknown} not in {ds.path}")
-            rows_per_output = [np.flatnonzero(np.isin(ds.object_names, list(v))) for v in values]
-            descriptions = [{"selected_objects": sorted(v)} for v in values]
+            rows_per_output = [np.flatnonzero(np.isin(ds.object_names, list(v))) for v in groups]
+            descriptions = [{"selected_objects": sorted(v)} for v in groups]
         for path in paths:
             if path.exists() and not overwrite:
                 raise FileExistsError(f"{path}: exists (pass overwrite=True to replace it)")

@@ -99,8 +99,8 @@ def write_h5(
             empty = np.zeros((0, *tail), dtype="<U1" if dtype is STR else dtype)
             array = coerce_array(name, values if values else empty, dtype, tail, batched=True)
             _write_array(scenes, name, array, dtype is STR, filters)
-        for name, values in (("collection_index", collection_index), ("source", source)):
-            _write_array(scenes, name, coerce_array(name, values, np.int64, (), batched=True), False, filters)
+        for name, column in (("collection_index", collection_index), ("source", source)):
+            _write_array(scenes, name, coerce_array(name, column, np.int64, (), batched=True), False, filters)
         group = f.create_group("trials")
         for name, (dtype, _) in TRIAL_SPEC.items():
             _write_array(group, name, getattr(trials, name), dtype is STR, filters)

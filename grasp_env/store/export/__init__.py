@@ -27,10 +27,12 @@ def export_dataset(store: str | os.PathLike, fmt: str, out: str | os.PathLike, *
     :func:`~grasp_env.store.export.to_minari.export_minari`). Returns ``out``."""
     check_choice("format", fmt, EXPORT_FORMATS, error=ExportError)
     if fmt == "lerobot":
-        from grasp_env.store.export.to_lerobot import export_lerobot as exporter
-    else:
-        from grasp_env.store.export.to_minari import export_minari as exporter
-    return exporter(store, out, **options)
+        from grasp_env.store.export.to_lerobot import export_lerobot
+
+        return export_lerobot(store, out, **options)
+    from grasp_env.store.export.to_minari import export_minari
+
+    return export_minari(store, out, **options)
 
 
 __all__ = ["EXPORT_FORMATS", "ExportError", "MissingExtraError", "export_dataset"]
