@@ -16,7 +16,7 @@ import os
 import types
 import typing
 from collections.abc import Iterable, Mapping, Sequence
-from typing import Any, TypeVar, Union
+from typing import Any, TypeGuard, TypeVar, Union
 
 import yaml
 
@@ -149,6 +149,11 @@ def _hints(cls: type) -> dict[str, Any]:
     return typing.get_type_hints(cls)
 
 
+def _is_dataclass_type(hint: Any) -> TypeGuard[type]:
+    """Whether the annotation ``hint`` is a dataclass (a class, not an instance of one)."""
+    return isinstance(hint, type) and dataclasses.is_dataclass(hint)
+
+
 def _non_none(hint: Any) -> list[Any]:
     if typing.get_origin(hint) in (Union, types.UnionType):
         return [a for a in typing.get_args(hint) if a is not type(None)]
@@ -169,7 +174,7 @@ def _set(hint: Any, container: Any, parts: list[str], value: Any, key: str, wher
     candidates = _non_none(hint)
     hint = candidates[0] if len(candidates) == 1 else Any
     child_where = _join(where, head)
-    if dataclasses.is_dataclass(hint):
+    if _is_dataclass_type(hint):
         fields = _init_fields(hint)
         if head not in fields:
             raise ConfigError(
@@ -224,7 +229,7 @@ def _describe(hint: Any) -> str:
         return "a number"
     if hint is str:
         return "a string"
-    if dataclasses.is_dataclass(hint):
+    if _is_dataclass_type(hint):
         return f"a mapping of {hint.__name__}'s keys"
     origin, args = typing.get_origin(hint), typing.get_args(hint)
     if origin in (Union, types.UnionType):
@@ -252,7 +257,7 @@ def _shape_fits(hint: Any, value: Any) -> bool:
         return isinstance(value, numbers.Real) and not isinstance(value, bool)
     if hint is str:
         return isinstance(value, (str, os.PathLike))
-    if dataclasses.is_dataclass(hint):
+    if _is_dataclass_type(hint):
         return isinstance(value, (Mapping, hint))
     origin = typing.get_origin(hint)
     if origin in (list, tuple):
@@ -286,7 +291,7 @@ def _convert(hint: Any, value: Any, where: str) -> Any:
         return _convert_union(hint, value, where)
     if not _shape_fits(hint, value):
         raise ConfigError(f"{_label(where)}: expected {_describe(hint)}, got {value!r}")
-    if dataclasses.is_dataclass(hint):
+    if _is_dataclass_type(hint):
         return value if isinstance(value, hint) else _build_dataclass(hint, value, where)
     if hint is float:
         return float(value)

@@ -159,8 +159,9 @@ def action_to_pixel(action: np.ndarray, width: int, height: int) -> tuple[np.nda
     return pixel, float(np.pi * action[2])
 
 
-def pixel_to_action(pixel: np.ndarray, theta: float, width: int, height: int) -> np.ndarray:
-    """Continuous pixel ``(u, v)`` and theta -> normalised action (float32); theta is wrapped to (-pi, pi]."""
+def pixel_to_action(pixel: np.ndarray, theta: float | np.ndarray, width: int, height: int) -> np.ndarray:
+    """Continuous pixel ``(u, v)`` and theta -> normalised action (float32); theta is wrapped to (-pi, pi].
+    Pixels (2, T) and thetas (T,) give the actions (3, T)."""
     pixel = np.asarray(pixel, dtype=np.float64)
     return np.array(
         [2.0 * pixel[0] / width - 1.0, 2.0 * pixel[1] / height - 1.0, wrap_angle(theta) / np.pi],

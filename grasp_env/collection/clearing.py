@@ -99,7 +99,7 @@ def run_round(
             reasons.append(str(info["failure_reason"]))
             if step is not None:
                 step.grasp, step.failure_reason, step.grasped = action[:3].copy(), reasons[-1], info["grasped"]
-        if step is not None:
+        if record is not None and step is not None:
             record.append(step)
         if truncated:
             raise RuntimeError("a GraspClear-v0 episode was truncated; its rounds end by the clearing rule only")

@@ -568,11 +568,11 @@ def summarize_collection(path: Path, plan: CollectionPlan, states: Sequence[_Obj
         }
     with GraspDataset(path) as ds:
         num_scenes, num_trials = ds.num_scenes, ds.num_trials
-        trials = ds.trials()
-        successes = int(trials.success.sum())
-        object_of_trial = ds.object_names[trials.scene_index]
+        table = ds.trials()
+        successes = int(table.success.sum())
+        object_of_trial = ds.object_names[table.scene_index]
     for name, row in per_object.items():
-        reasons, counts = np.unique(trials.failure_reason[object_of_trial == name], return_counts=True)
+        reasons, counts = np.unique(table.failure_reason[object_of_trial == name], return_counts=True)
         row["failure_reasons"] = dict(zip(reasons.tolist(), counts.tolist()))
     size = path.stat().st_size
     return {

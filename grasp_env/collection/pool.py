@@ -19,7 +19,7 @@ from collections import deque
 from collections.abc import Callable, Hashable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Protocol, TypeVar
 
 from grasp_env.conventions import CLEAR_ENV_ID, QUALIFIED_CLEAR_ENV_ID
 
@@ -29,6 +29,8 @@ DEFAULT_DEPTH = 2
 MAX_ATTEMPTS = 3
 #: The longest a pool waits for results before it returns to its driver loop (s).
 POLL_S = 1.0
+#: What names an item :func:`drive` submits; its result comes back with it.
+Tag = TypeVar("Tag", bound=Hashable)
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -162,7 +164,7 @@ class JobFailed(RuntimeError):
 class Finished:
     """A result: the driver's ``tag`` of the item, the job's result, the CPU seconds it took in the worker."""
 
-    tag: Hashable
+    tag: Any  # what the driver submitted (of its own tag type, see drive), handed back unexamined
     result: Any
     worker_cpu_s: float
 
@@ -301,8 +303,8 @@ class DriveStats:
 def drive(
     pool: WorkerPool,
     job: Job,
-    next_item: Callable[[], tuple[Hashable, Any, str] | None],
-    accept: Callable[[Hashable, Any], None],
+    next_item: Callable[[], tuple[Tag, Any, str] | None],
+    accept: Callable[[Tag, Any], None],
     flush: Callable[[], None] | None = None,
 ) -> DriveStats:
     """Keep ``pool`` full from ``next_item()`` (``(tag, item, label)``, or None for nothing now) and hand each

@@ -84,7 +84,8 @@ class CollectionSpec:
     @property
     def image_shape(self) -> tuple[int, int]:
         """``(height, width)`` of the images."""
-        size = (self.image_size, self.image_size) if np.isscalar(self.image_size) else tuple(self.image_size)
+        image_size: Any = self.image_size  # as given, checked here
+        size = (image_size, image_size) if np.isscalar(image_size) else tuple(image_size)
         if len(size) != 2:
             raise ValueError(f"image_size: expected an int or (height, width), got {self.image_size!r}")
         return check_int("image_size", size[0], 8), check_int("image_size", size[1], 8)
