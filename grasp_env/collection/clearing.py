@@ -99,7 +99,7 @@ def run_round(
             reasons.append(str(info["failure_reason"]))
             if step is not None:
                 step.grasp, step.failure_reason, step.grasped = action[:3].copy(), reasons[-1], info["grasped"]
-        if step is not None:
+        if record is not None and step is not None:
             record.append(step)
         if truncated:
             raise RuntimeError("a GraspClear-v0 episode was truncated; its rounds end by the clearing rule only")
@@ -151,8 +151,8 @@ def record_round(
 
 @dataclass(frozen=True)
 class ClearingJob:
-    """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is :func:`run_round` of
-    ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
+    """The benchmark's job for :mod:`grasp_env.collection.workers`: ``job(envs, (seed, policy_seed))`` is
+    :func:`run_round` of ``policy`` in a GraspClear-v0 env of ``env`` made for this round alone
     (:meth:`grasp_env.collection.pool.EnvCache.for_scene`), so a round depends on its seeds only, as
     :func:`record_round` plays it."""
 

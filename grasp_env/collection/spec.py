@@ -1,5 +1,6 @@
-"""The typed specification of a collection run (:func:`grasp_env.collection.collector.collect`), free of the simulator so that
-configs (``learners.experiment.run.DataSpec`` builds on it) can hold and check one without importing pybullet."""
+"""The typed specification of a collection run (:func:`grasp_env.collection.collector.collect`), free of the simulator
+so that configs (``learners.experiment.run.DataSpec`` builds on it) can hold and check one without importing
+pybullet."""
 
 from __future__ import annotations
 
@@ -81,12 +82,13 @@ class CollectionSpec:
         if self.max_extra_scenes is not None:
             check_int("max_extra_scenes", self.max_extra_scenes, 0)
         check_float("balance_threshold", self.balance_threshold, 0, 1, note="a ratio")
-        self.image_shape  # validates image_size
+        _ = self.image_shape  # validates image_size
 
     @property
     def image_shape(self) -> tuple[int, int]:
         """``(height, width)`` of the images."""
-        size = (self.image_size, self.image_size) if np.isscalar(self.image_size) else tuple(self.image_size)
+        image_size: Any = self.image_size  # as given, checked here
+        size = (image_size, image_size) if np.isscalar(image_size) else tuple(image_size)
         if len(size) != 2:
             raise ValueError(f"image_size: expected an int or (height, width), got {self.image_size!r}")
         return check_int("image_size", size[0], 8), check_int("image_size", size[1], 8)

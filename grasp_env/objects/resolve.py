@@ -4,8 +4,8 @@ objects, and the stable key that identifies each object."""
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Mapping
-from typing import Any, Union
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 
 from grasp_env.conventions import OBJECT_SETS
 from grasp_env.errors import UserError
@@ -15,7 +15,7 @@ from grasp_env.objects.spec import ObjectSpec
 from grasp_env.objects.user import UserObject, load_user_object
 
 #: Anything :func:`grasp_env.objects.bodies.create_object_body` builds.
-AnyObject = Union[ObjectSpec, UserObject]
+AnyObject = ObjectSpec | UserObject
 _USER_KEYS = ("path", "mass", "scale", "name", "friction", "rgba")
 
 
@@ -74,7 +74,7 @@ def object_keys(objects: Any) -> list[str]:
     return [obj.key for obj in resolve_objects(objects)]
 
 
-def _resolve(item: Any) -> list[AnyObject]:
+def _resolve(item: Any) -> Sequence[AnyObject]:
     if isinstance(item, (ObjectSpec, UserObject)):
         return [item]
     if isinstance(item, os.PathLike):

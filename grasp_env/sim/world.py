@@ -1,7 +1,8 @@
 """A thin wrapper over one pybullet client: the world (table), stepping, rendering and contact queries.
 
 Each env owns one :class:`Simulation`, hence one :class:`~grasp_env.sim.bullet.OwnedClient` (a ``BulletClient``
-that cannot be shared by copying): several envs in a process are independent. The world is built once; robots and objects are added by their own layers.
+that cannot be shared by copying): several envs in a process are independent. The world is built once; robots and
+objects are added by their own layers.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -120,7 +121,7 @@ class Simulation:
         if gui:
             check_gui_display()
         self.renderer = renderer
-        self.client: OwnedClient | None = OwnedClient(pybullet.GUI if gui else pybullet.DIRECT)
+        self._client: OwnedClient | None = OwnedClient(pybullet.GUI if gui else pybullet.DIRECT)
         self.client.setPhysicsEngineParameter(
             fixedTimeStep=TIME_STEP,
             numSolverIterations=SOLVER_ITERATIONS,
@@ -142,6 +143,13 @@ class Simulation:
         self.steps_taken = 0
         self.physics_seconds = 0.0  # wall time spent inside stepSimulation (for benchmarks)
         self.after_step: Callable[[], None] | None = None
+
+    @property
+    def client(self) -> OwnedClient:
+        """This simulation's pybullet client; a RuntimeError once :meth:`close` has disconnected it."""
+        if self._client is None:
+            raise RuntimeError("this Simulation is closed: its pybullet client was disconnected")
+        return self._client
 
     def direct(self, name: str) -> Callable[..., Any]:
         """The pybullet function ``name`` bound to this simulation's client, for calls made every step:
@@ -220,6 +228,14 @@ class Simulation:
                 return Settling(step, True)
         return Settling(max_steps, False)
 
+    @overload
+    def render(
+        self, camera: Camera, segmentation: Literal[True] = True, light: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    @overload
+    def render(
+        self, camera: Camera, segmentation: bool, light: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]: ...
     def render(
         self, camera: Camera, segmentation: bool = True, light: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
@@ -293,9 +309,9 @@ class Simulation:
 
     def close(self) -> None:
         """Disconnects the client; safe to call twice."""
-        if self.client is not None:
+        if self._client is not None:
             try:
-                self.client.disconnect()
+                self._client.disconnect()
             except pybullet.error:
                 pass
-            self.client = None
+            self._client = None
