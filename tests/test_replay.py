@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import pytest
 import torch
 
-import learners.training.train as training
+import learners.continual.replay as replay_module
 from grasp_env.config import ConfigError
 from learners.continual.replay import ReplayBuffer
 from learners.model.checkpoint import load_checkpoint
@@ -84,13 +84,13 @@ def test_a_later_tasks_batches_carry_the_earlier_tasks_scenes(tmp_path, monkeypa
             tmp_path / f"{obj.name}.h5", [obj], num_scenes=8, image_size=32, trials_per_scene=6, seed=i
         )
     seen: list[tuple[int, torch.Tensor]] = []  # (own scenes, replayed images) of each mixed batch
-    mix = training.mix_batches
+    mix = replay_module.mix_batches
 
     def spying_mix(images, targets, replayed):
         seen.append((len(images), replayed[0]))
         return mix(images, targets, replayed)
 
-    monkeypatch.setattr(training, "mix_batches", spying_mix)
+    monkeypatch.setattr(replay_module, "mix_batches", spying_mix)
     config = {
         "name": "replay",
         "output_dir": str(tmp_path / "run"),

@@ -1,4 +1,4 @@
-"""Online elastic weight consolidation (EWC) on the FCC head, eq. (2) of the paper.
+"""Elastic weight consolidation (EWC) on the FCC head: online (eq. (2) of the paper) and offline, as a strategy.
 
 One anchor and one diagonal empirical Fisher accumulated over the tasks (``F <- gamma * F + F_task``);
 ``penalty(p) = lambda_reg * sum_n F_n (p_n - anchor_n)^2``. Hooks, as in Avalanche's EWC plugin: call
@@ -8,7 +8,7 @@ The estimator and its references: docs/design/network.md.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import torch
@@ -16,11 +16,12 @@ from torch import nn
 from torch.func import functional_call, grad, vmap
 
 from grasp_env.validate import check_float
+from learners.continual.strategy import Batches, LossFn, Strategy, TaskContext, quadratic_penalty
+from learners.model.checkpoint import Checkpoint
 from learners.model.loss import GridTargets
+from learners.model.network import GraspNet
 
-#: loss_fn(grid (N, S, S, K), targets batched) -> scalar; on a batch of one it is that image's loss.
-LossFn = Callable[[torch.Tensor, GridTargets], torch.Tensor]
-Batches = Iterable[tuple[torch.Tensor, GridTargets]]
+__all__ = ["EWC", "Batches", "LossFn", "OnlineEWC", "empirical_fisher", "regularised_parameters"]
 
 
 def regularised_parameters(model: nn.Module, prefix: str) -> dict[str, nn.Parameter]:
@@ -145,3 +146,62 @@ class OnlineEWC:
                 f"EWC state does not match the model's {self.prefix!r} parameters: "
                 f"missing in model {missing}, not in EWC state {extra}, shape mismatches {shapes}"
             )
+
+
+class EWC(Strategy):
+    """EWC as a strategy: the penalty in continual tasks, a consolidation after every task (baseline included).
+
+    Online (``online=True``, Schwarz et al. 2018, the paper's eq. 2): one anchor and one decayed Fisher sum, the
+    :class:`OnlineEWC` object, whose state the checkpoints keep. Offline (Kirkpatrick et al. 2017): one Fisher and
+    one anchor per task, ``penalty = lambda_reg * sum_t sum_n F_t,n (p_n - anchor_t,n)^2`` (``gamma`` unused; the
+    state is not kept in checkpoints).
+
+    :param lambda_reg: weight of the penalty; 0 gives naive fine-tuning's numbers.
+    :param gamma: online EWC's decay of the previous Fisher.
+    :param online: online or offline EWC.
+    :param prefix: name prefix of the regularised parameters.
+    """
+
+    def __init__(
+        self, lambda_reg: float = 1000.0, gamma: float = 1.0, online: bool = True, prefix: str = "head."
+    ) -> None:
+        self.ewc = OnlineEWC(lambda_reg, gamma, prefix)
+        self.online = bool(online)
+        self.name = "ewc" if self.online else "ewc_offline"
+        self.tasks: list[tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]] = []  # offline: (F_t, anchor_t)
+        self._active = False
+
+    def begin(self, checkpoint: Checkpoint | None) -> None:
+        """Continue the checkpoint's EWC state (its Fisher as one task for offline EWC), with this strategy's
+        ``lambda_reg`` and ``gamma``."""
+        if checkpoint is None or checkpoint.ewc is None:
+            return
+        lambda_reg, gamma = self.ewc.lambda_reg, self.ewc.gamma
+        self.ewc.load_state_dict(checkpoint.ewc.to_dict())
+        self.ewc.lambda_reg, self.ewc.gamma = lambda_reg, gamma
+        if not self.online:
+            self.tasks = [(dict(self.ewc.fisher), dict(self.ewc.anchor))]
+
+    def before_task(self, context: TaskContext) -> None:
+        self._active = context.regularised
+
+    def penalty(self, model: GraspNet, images: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+        if not self._active:
+            return torch.zeros((), device=grid.device)
+        if self.online:
+            return self.ewc.penalty(model)
+        total = torch.zeros((), device=grid.device)
+        for fisher, anchor in self.tasks:
+            total = total + quadratic_penalty(model, fisher, anchor, self.ewc.prefix)
+        return self.ewc.lambda_reg * total
+
+    def after_task(self, context: TaskContext) -> None:
+        if self.online:
+            self.ewc.consolidate(context.model, context.batches(), context.loss_fn)
+            return
+        fisher = empirical_fisher(context.model, context.batches(), context.loss_fn, self.ewc.prefix)
+        anchor = {n: p.detach().clone() for n, p in regularised_parameters(context.model, self.ewc.prefix).items()}
+        self.tasks.append((fisher, anchor))
+
+    def ewc_state(self) -> dict[str, Any] | None:
+        return self.ewc.state_dict() if self.online else None

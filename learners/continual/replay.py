@@ -9,12 +9,16 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Iterator, Sequence
+from pathlib import Path
 
 import numpy as np
 import torch
 
+from grasp_env.config import ConfigError
 from grasp_env.validate import check_int
-from learners.model.data import GraspSceneDataset, SceneRef, make_loader
+from learners.continual.strategy import Strategy, TaskContext
+from learners.model.checkpoint import Checkpoint, TaskRecord
+from learners.model.data import GraspSceneDataset, SceneRef, make_loader, scenes_in_store
 from learners.model.loss import GridTargets
 from learners.model.network import GraspNetConfig
 
@@ -69,3 +73,64 @@ def mix_batches(
         torch.cat([images, extra_images.to(images.device)]),
         GridTargets(*(torch.cat([a, b.to(a.device)]) for a, b in zip(targets, extra_targets))),
     )
+
+
+def recorded_task_scenes(record: TaskRecord) -> list[SceneRef]:
+    """The training scenes of a finished task, from the stores and objects its history ``record`` names (all
+    its scenes: a validation split is not recorded); ConfigError naming a store that is gone."""
+    datasets = list(record.datasets or ())
+    missing = [p for p in datasets if not Path(p).is_file()]
+    if missing or not datasets:
+        raise ConfigError(
+            f"replay: the stores of the checkpoint's task {record.name!r} are not found "
+            f"({missing or 'none recorded'}); the buffer cannot hold its scenes"
+        )
+    return list(scenes_in_store(datasets, None if record.objects is None else list(record.objects)))
+
+
+class ExperienceReplay(Strategy):
+    """Experience replay as a strategy: a :class:`ReplayBuffer` offered every finished task's training scenes (and,
+    at the start, those of the starting checkpoint's tasks), ``per_batch`` of them appended to every batch once it
+    holds any (in every mode, as the buffer is the earlier tasks' data).
+
+    :param buffer_size: the buffer's capacity in scenes.
+    :param per_batch: replayed scenes appended to each batch.
+    :param seed: the reservoir's seed; a task's replayed batches are drawn with ``seed + tasks trained before it``.
+    """
+
+    name = "replay"
+
+    def __init__(self, buffer_size: int = 100, per_batch: int = 2, seed: int = 0) -> None:
+        check_int("replay.buffer_size", buffer_size, 1)
+        self.per_batch = check_int("replay.per_batch", per_batch, 1)
+        self.seed = check_int("replay.seed", seed, 0)
+        self.buffer = ReplayBuffer(buffer_size, seed)
+        self._stream: Iterator[tuple[torch.Tensor, GridTargets]] | None = None
+        self._replaying: dict[str, int] | None = None
+        self._replayed: dict[str, int] | None = None
+
+    def begin(self, checkpoint: Checkpoint | None) -> None:
+        if checkpoint is not None:
+            for record in checkpoint.history:
+                self.buffer.offer(recorded_task_scenes(record))
+
+    def before_task(self, context: TaskContext) -> None:
+        replaying = len(self.buffer) > 0  # nothing to replay during the first task
+        self._stream = (
+            self.buffer.batches(context.model.config, self.per_batch, context.augment, self.seed + context.index)
+            if replaying
+            else None
+        )
+        self._replaying = self.buffer.object_counts() if replaying else None
+
+    def compose_batch(self, images: torch.Tensor, targets: GridTargets) -> tuple[torch.Tensor, GridTargets]:
+        if self._stream is None:
+            return images, targets
+        return mix_batches(images, targets, next(self._stream))
+
+    def after_task(self, context: TaskContext) -> None:
+        self._replayed, self._stream = self._replaying, None
+        self.buffer.offer(context.scenes)
+
+    def replayed_scenes(self) -> dict[str, int] | None:
+        return self._replayed

@@ -27,9 +27,11 @@ from tqdm.auto import tqdm
 from grasp_env.config import ConfigError, build, load_config
 from grasp_env.validate import check_choice, check_int
 from learners.continual.ewc import OnlineEWC
-from learners.continual.replay import ReplayBuffer, mix_batches
+from learners.continual.replay import ReplayBuffer, mix_batches, recorded_task_scenes
+from learners.continual.strategies import build_strategy, legacy_strategy
+from learners.continual.strategy import Strategy, TaskContext
 from learners.model.checkpoint import Checkpoint, TaskRecord, load_checkpoint, load_model, load_weights, save_checkpoint
-from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader, scenes_in_store
+from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader
 from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.training.checks import check_task_data, claim_output_dir, store_env_kwargs
@@ -171,10 +173,24 @@ class SequenceConfig:
     replay: ReplayConfig = field(default_factory=ReplayConfig)
     init_checkpoint: str | None = None
     name: str = "sequence"
+    #: ``{strategy: <name>, <hyper-parameter>: <value>, ...}`` (:mod:`learners.continual.strategies`); None: the
+    #: ``ewc`` and ``replay`` sections (online EWC, with replay when ``replay.buffer_size`` is positive).
+    continual: dict[str, Any] | None = None
 
     def __post_init__(self) -> None:
         if not self.tasks:
             raise ValueError("config needs a non-empty 'tasks' list")
+        if self.continual is not None:
+            if self.ewc != EWCConfig() or self.replay.enabled:
+                raise ConfigError("give the strategy in 'continual' or the older 'ewc'/'replay' sections, not both")
+            build_strategy(self.continual)  # refuses an unknown strategy or hyper-parameter now
+
+    def strategy(self) -> Strategy:
+        """A fresh strategy object of the run (see ``continual``)."""
+        if self.continual is not None:
+            return build_strategy(self.continual)
+        ewc, replay = self.ewc, self.replay
+        return legacy_strategy(ewc.lambda_reg, ewc.gamma, replay.buffer_size, replay.per_batch, replay.seed)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain dict (YAML- and checkpoint-safe)."""
@@ -432,12 +448,17 @@ def train_task(
     logger: TrainingLogger | None = None,
     task_name: str = "task",
     replay: Iterator[tuple[torch.Tensor, GridTargets]] | None = None,
+    strategy: Strategy | None = None,
 ) -> list[dict[str, Any]]:
     """Train ``model`` on one task for ``config.epochs`` epochs and return one record per epoch
     (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
     ``continual`` mode and not accepted otherwise; ``replay`` (:meth:`learners.continual.replay.ReplayBuffer.batches`)
-    appends its next batch to each batch of the task. Flushes denormal floats to zero while it runs."""
-    if mode == "continual" and ewc is None:
+    appends its next batch to each batch of the task. ``strategy`` (instead of ``ewc``) has its per-batch hooks
+    called (:class:`learners.continual.strategy.Strategy`; its task hooks are the caller's, as in
+    :func:`run_sequence`). Flushes denormal floats to zero while it runs."""
+    if strategy is not None and ewc is not None:
+        raise ValueError("give a strategy or an OnlineEWC object, not both")
+    if mode == "continual" and ewc is None and strategy is None:
         raise ValueError("continual mode needs an OnlineEWC object")
     if mode != "continual" and ewc is not None:
         raise ValueError(f"ewc is only used in continual mode, not in {mode!r}")
@@ -445,8 +466,12 @@ def train_task(
         raise ValueError(f"task {task_name!r} has no training scenes")
     weights = config.loss_weights
     encoding = model.config.theta_encoding
+    params = set_mode(model, mode)
     optimiser = torch.optim.Adam(
-        set_mode(model, mode), lr=config.lr, betas=config.betas, weight_decay=config.weight_decay
+        strategy.trainable(model, params) if strategy is not None else params,
+        lr=config.lr,
+        betas=config.betas,
+        weight_decay=config.weight_decay,
     )
     loader = make_loader(train_data, config.batch_size, shuffle=True, seed=config.seed)
     device = next(model.parameters()).device
@@ -460,13 +485,23 @@ def train_task(
         for images, targets in loader:
             if replay is not None:
                 images, targets = mix_batches(images, targets, next(replay))
+            if strategy is not None:
+                images, targets = strategy.compose_batch(images, targets)
             images, targets = images.to(device), targets.to(device)
-            terms = grasp_loss(model(images), targets, encoding, weights, model.config.angle_bins)
-            penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
+            grid = model(images)
+            terms = grasp_loss(grid, targets, encoding, weights, model.config.angle_bins)
+            if strategy is not None:
+                penalty = strategy.penalty(model, images, grid)
+            else:
+                penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
             total = terms["task"] + penalty
             optimiser.zero_grad(set_to_none=True)
             total.backward()
+            if strategy is not None:
+                strategy.after_backward(model)
             optimiser.step()
+            if strategy is not None:
+                strategy.after_step(model)
             n = len(images)
             for k in LOSS_TERMS:
                 sums[k] += float(terms[k].detach()) * n
@@ -567,7 +602,9 @@ def run_sequence(
     elif not isinstance(config, SequenceConfig):
         config = SequenceConfig.from_dict(config)
     check_sequence_data(config, require_both_labels)
-    buffer = replay_buffer(config)  # before the folder is claimed: a checkpoint's missing store is refused first
+    strategy = config.strategy()
+    # before the folder is claimed: a checkpoint's missing store (for replay) is refused first
+    strategy.begin(load_checkpoint(config.init_checkpoint) if config.init_checkpoint else None)
     output = claim_output_dir(config.output_dir, config.name, overwrite)
     config = dataclasses.replace(config, output_dir=str(output))
     train_cfg = config.train
@@ -577,15 +614,11 @@ def run_sequence(
     device = resolve_device(train_cfg.device)
 
     history: list[TaskRecord] = []
-    ewc = OnlineEWC(config.ewc.lambda_reg, config.ewc.gamma)
     if config.init_checkpoint:
         state = load_checkpoint(config.init_checkpoint)
         model = GraspNet(config.model or state.model_config)
         load_weights(model, state.model_state)
         history = list(state.history)
-        if state.ewc is not None:
-            ewc.load_state_dict(state.ewc.to_dict())
-            ewc.lambda_reg, ewc.gamma = float(config.ewc.lambda_reg), float(config.ewc.gamma)
     else:
         model = GraspNet(config.model)
     config = dataclasses.replace(config, model=model.config)
@@ -610,29 +643,13 @@ def run_sequence(
             task_cfg = dataclasses.replace(
                 train_cfg, epochs=task.epochs if task.epochs is not None else train_cfg.epochs
             )
-            replaying = buffer is not None and len(buffer) > 0  # nothing to replay during the first task
-            replayed = (
-                buffer.batches(
-                    model.config, config.replay.per_batch, config.data.augment, config.replay.seed + len(history)
-                )
-                if replaying
-                else None
-            )
+            context = task_context(model, task.mode, len(history), train_data, task_cfg, config.data.augment)
+            strategy.before_task(context)
             epochs = train_task(
-                model,
-                train_data,
-                val_data,
-                task.mode,
-                task_cfg,
-                ewc=ewc if task.mode == "continual" else None,
-                logger=logger,
-                task_name=task.name,
-                replay=replayed,
+                model, train_data, val_data, task.mode, task_cfg, logger=logger, task_name=task.name, strategy=strategy
             )
-            consolidate(ewc, model, train_data, task_cfg)
-            replayed_scenes = buffer.object_counts() if replaying else None
-            if buffer is not None:
-                buffer.offer(train_data.scenes)
+            with _flushing_denormals():
+                strategy.after_task(context)
             history.append(
                 TaskRecord(
                     name=task.name,
@@ -646,15 +663,31 @@ def run_sequence(
                     train_trials=train_data.num_trials(),
                     seconds=time.perf_counter() - started,
                     final={k: v for k, v in (epochs[-1] if epochs else {}).items() if isinstance(v, (int, float, str))},
-                    replayed_scenes=replayed_scenes,
+                    replayed_scenes=strategy.replayed_scenes(),
                 )
             )
-            payload = dict(ewc_state=ewc.state_dict(), train_config=config.to_dict(), history=history)
+            payload = dict(ewc_state=strategy.ewc_state(), train_config=config.to_dict(), history=history)
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
             save_checkpoint(checkpoint, model, **payload)
     finally:
         logger.close()
     return checkpoint
+
+
+def task_context(
+    model: GraspNet, mode: str, index: int, data: GraspSceneDataset, config: TrainConfig, augment: bool | str
+) -> TaskContext:
+    """The strategy's view of a task (:class:`learners.continual.strategy.TaskContext`): importance estimates pass
+    over ``data`` never augmented, in batches of ``config.fisher_batch_size``, with the task loss."""
+    return TaskContext(
+        model=model,
+        mode=mode,
+        index=index,
+        scenes=data.scenes,
+        augment=augment,
+        loss_fn=task_loss_fn(model, config.loss_weights),
+        batches=lambda: make_loader(data.without_augmentation(), config.fisher_batch_size, shuffle=False),
+    )
 
 
 def replay_buffer(config: SequenceConfig) -> ReplayBuffer | None:
@@ -667,19 +700,6 @@ def replay_buffer(config: SequenceConfig) -> ReplayBuffer | None:
         for record in load_checkpoint(config.init_checkpoint).history:
             buffer.offer(recorded_task_scenes(record))
     return buffer
-
-
-def recorded_task_scenes(record: TaskRecord) -> list:
-    """The training scenes of a finished task, from the stores and objects its history ``record`` names (all
-    its scenes: a validation split is not recorded); ConfigError naming a store that is gone."""
-    datasets = list(record.datasets or ())
-    missing = [p for p in datasets if not Path(p).is_file()]
-    if missing or not datasets:
-        raise ConfigError(
-            f"replay: the stores of the checkpoint's task {record.name!r} are not found "
-            f"({missing or 'none recorded'}); the buffer cannot hold its scenes"
-        )
-    return scenes_in_store(datasets, None if record.objects is None else list(record.objects))
 
 
 def load_training_state(path: str | Path) -> tuple[GraspNet, OnlineEWC | None, list[TaskRecord], dict[str, Any]]:
