@@ -100,6 +100,7 @@ nav:
       - Network: design/network.md
       - Loss: design/loss.md
       - Training: design/training.md
+      - Continual strategies: design/continual.md
       - Evaluation: design/evaluation.md
       - Teaching: design/teaching.md
       - RL agents and memory: design/rl_memory.md

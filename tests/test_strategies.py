@@ -198,6 +198,7 @@ def forgetting(strategy, bar_then_block) -> float:
     return evaluate(model, bar_val, TrainConfig().loss_weights)["task"] - learned
 
 
+@pytest.mark.slow
 def test_lwf_forgets_less_than_without_its_distillation(bar_then_block):
     without = forgetting(LwF(lambda_distill=0.0), bar_then_block)
     assert without > 0.05  # the sequence does forget
@@ -221,6 +222,7 @@ def test_packnet_leaves_the_old_tasks_weights_bit_identical(bar_then_block):
     assert packnet.free_fraction() == pytest.approx(0.25, abs=0.01)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("strategy", [SI(c=50.0), MAS(lambda_reg=50.0), EWC(1000.0, online=False)], ids=str)
 def test_the_regularisers_forget_less_than_naive_fine_tuning(bar_then_block, strategy):
     naive = forgetting(Naive(), bar_then_block)

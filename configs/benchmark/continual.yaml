@@ -1,0 +1,24 @@
+# Hyper-parameters of the continual benchmark's strategies, per suite (scripts/continual_benchmark.py --config).
+# They are to be chosen on evaluation seed 2 (--eval-seed 2), never on the report's seed 1.
+#
+# quick: NOT yet chosen on validation. The values below are the strategies' defaults. A first validation pass
+# (training seed 0, evaluation seed 2, 30 scenes per object) at the lower values was cut short by the time
+# available; its figures (final success@1 / mean forgetting success@1):
+#   ewc lambda_reg 100: 0.175 / 0.067   ewc_offline lambda_reg 100: 0.167 / 0.089
+#   si c 1: 0.208 / 0.044               mas lambda_reg 1: 0.233 / 0.022
+# The comparison with the higher values (ewc 1000, si 50, mas 50, lwf 20, packnet 0.7) was not run.
+quick:
+  naive: {}
+  ewc: {lambda_reg: 1000.0, gamma: 1.0}
+  ewc_offline: {lambda_reg: 1000.0}
+  si: {c: 1.0, xi: 0.1}
+  mas: {lambda_reg: 1.0, gamma: 1.0}
+  lwf: {lambda_distill: 1.0}
+  replay: {buffer_size: 100, per_batch: 2}
+  replay_ewc: {buffer_size: 100, per_batch: 2, lambda_reg: 1000.0}
+  packnet: {keep_fraction: 0.5}
+# paper_a, paper_b, hard: not run (hours of compute each); the strategies take their defaults, and online EWC the
+# paper's lambda 1000 (paper suites) / 100 (hard, chosen in configs/sequence/hard_continual.yaml) when given here.
+hard:
+  ewc: {lambda_reg: 100.0, gamma: 1.0}
+  replay_ewc: {buffer_size: 100, per_batch: 2, lambda_reg: 100.0}

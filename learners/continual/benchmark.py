@@ -1,0 +1,427 @@
+"""The continual-learning benchmark: every strategy on a named suite, several training seeds, the metrics of the
+success matrices ``R`` (Continual World / LIBERO) with their mean and standard deviation across seeds.
+
+A suite is a task sequence (a :class:`learners.training.train.SequenceConfig`; its ``ewc``, ``replay`` and
+``continual`` sections are replaced by each strategy's) and its joint-training reference (one task on all the
+sequence's data). Each run's checkpoint after each of its tasks is scored on held-out scenes of every object of
+the sequence: the ``quick`` suite on synthetic scenes judged offline (:func:`learners.synthetic.synthetic_success_at`),
+the others in closed loop in the simulator. The evaluation seed picks the held-out scenes: 1 for reported figures,
+2 for choosing hyper-parameters.
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import math
+import time
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import yaml
+
+from grasp_env.outputs import claim_run_dir
+from grasp_env.tables import markdown_table
+from learners.continual.scores import run_task_checkpoints
+from learners.continual.strategies import STRATEGIES
+from learners.evaluation.closed_loop import continual_metrics
+from learners.model.checkpoint import load_checkpoint, load_model
+from learners.model.network import GraspNet, GraspNetConfig
+from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
+from learners.training.checks import store_env_kwargs
+from learners.training.train import SequenceConfig, data_paths, run_sequence
+
+#: The files a finished benchmark leaves in its folder.
+FINISHED_FILES = ("results.json", "report.md")
+#: success@k reported besides success@1.
+TOP_K = 4
+#: Evaluation seeds: the report's and the one hyper-parameters are chosen on.
+REPORT_SEED, VALIDATION_SEED = 1, 2
+
+#: The quick suite's objects: a bar (grasped across), a block (any angle), a plank (across, wider) and a tile
+#: (grasped along its length), each its own colour.
+QUICK_OBJECTS = (
+    SyntheticObject("bar", (220, 60, 60), length=0.55, width=0.2, grasp_axis="short"),
+    SyntheticObject("block", (60, 60, 220), length=0.3, width=0.3, grasp_axis="any"),
+    SyntheticObject("plank", (60, 200, 60), length=0.45, width=0.25, grasp_axis="short"),
+    SyntheticObject("tile", (200, 200, 60), length=0.4, width=0.3, grasp_axis="long"),
+)
+QUICK_MODEL = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(64,))
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A benchmark suite.
+
+    :param name: its name.
+    :param sequence: the sequence config's file (None: the synthetic quick sequence).
+    :param joint: the joint reference's config file (None: one baseline task on every task's objects).
+    :param scenes_per_object: held-out scenes per object.
+    :param description: one line for the report.
+    """
+
+    name: str
+    sequence: str | None
+    joint: str | None = None
+    scenes_per_object: int = 20
+    description: str = ""
+
+
+SUITES = {
+    "quick": Suite(
+        "quick",
+        None,
+        scenes_per_object=30,
+        description="synthetic: bar (baseline), then block, plank and tile; 32 px, judged offline",
+    ),
+    "paper_a": Suite(
+        "paper_a",
+        "configs/sequence/paper_complex_first.yaml",
+        scenes_per_object=20,
+        description="the paper's strategy A: five complex objects, then the six simple ones",
+    ),
+    "paper_b": Suite(
+        "paper_b",
+        "configs/sequence/paper_simple_first.yaml",
+        scenes_per_object=20,
+        description="the paper's strategy B: six simple objects, then the five complex ones",
+    ),
+    "hard": Suite(
+        "hard",
+        "configs/sequence/hard_continual.yaml",
+        joint="configs/sequence/hard_joint.yaml",
+        scenes_per_object=20,
+        description="three generated hammers hard for the best preset's joint network, continued from it",
+    ),
+}
+
+
+@dataclass
+class BenchmarkConfig:
+    """What a benchmark runs.
+
+    :param suite: a :data:`SUITES` name.
+    :param strategies: strategy name -> its hyper-parameters (:data:`learners.continual.strategies.STRATEGIES`).
+    :param seeds: training seeds (``train.seed`` of every run).
+    :param eval_seed: the held-out scenes' seed (1 reported, 2 validation).
+    """
+
+    suite: str = "quick"
+    strategies: dict[str, dict[str, Any]] = field(default_factory=lambda: {name: {} for name in STRATEGIES})
+    seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
+    eval_seed: int = REPORT_SEED
+
+    def __post_init__(self) -> None:
+        if self.suite not in SUITES:
+            raise ValueError(f"suite must be one of {sorted(SUITES)}, got {self.suite!r}")
+        unknown = sorted(set(self.strategies) - set(STRATEGIES))
+        if unknown:
+            raise ValueError(f"unknown strategies {unknown}; known: {sorted(STRATEGIES)}")
+        if not self.seeds:
+            raise ValueError("give at least one training seed")
+
+
+# --------------------------------------------------------------------------------------------
+# The sequences
+# --------------------------------------------------------------------------------------------
+
+
+def quick_sequence(data_dir: Path) -> dict[str, Any]:
+    """The quick suite's sequence (writing its synthetic stores into ``data_dir`` once)."""
+    for i, obj in enumerate(QUICK_OBJECTS):
+        path = data_dir / f"{obj.name}.h5"
+        if not path.exists():
+            write_synthetic_dataset(path, [obj], num_scenes=48, image_size=32, trials_per_scene=10, seed=100 + i)
+    first, *rest = QUICK_OBJECTS
+    return {
+        "name": "quick",
+        "model": QUICK_MODEL.to_dict(),
+        "train": {"epochs": 4, "batch_size": 4, "num_threads": 2, "progress": False, "tensorboard": False},
+        "data": {"pattern": str(data_dir / "{object}.h5"), "val_fraction": 0.0},
+        "tasks": [
+            {"name": first.name, "mode": "baseline", "objects": [first.name], "epochs": 6},
+            *({"name": o.name, "mode": "continual", "objects": [o.name], "epochs": 4} for o in rest),
+        ],
+    }
+
+
+def suite_sequence(suite: Suite, data_dir: Path) -> dict[str, Any]:
+    """The suite's sequence config as a raw dict."""
+    if suite.sequence is None:
+        return quick_sequence(data_dir)
+    with open(suite.sequence) as f:
+        return dict(yaml.safe_load(f))
+
+
+def strategy_sequence(base: Mapping[str, Any], strategy: str, params: Mapping[str, Any], seed: int, out: Path) -> dict:
+    """``base`` with the strategy's ``continual`` section (its ``ewc`` and ``replay`` sections dropped), ``seed``
+    and the run folder ``out``."""
+    values = copy.deepcopy(dict(base))
+    values.pop("ewc", None)
+    values.pop("replay", None)
+    values["continual"] = {"strategy": strategy, **params}
+    values["train"] = {**values.get("train", {}), "seed": seed, "progress": False, "tensorboard": False}
+    values["output_dir"] = str(out)
+    return values
+
+
+def joint_sequence(suite: Suite, base: Mapping[str, Any], seed: int, out: Path) -> dict:
+    """The joint reference: the suite's joint config, else one baseline task on every task's objects (the first
+    task's epochs)."""
+    if suite.joint is not None:
+        with open(suite.joint) as f:
+            values = dict(yaml.safe_load(f))
+    else:
+        values = copy.deepcopy(dict(base))
+        values.pop("ewc", None)
+        values.pop("replay", None)
+        tasks = values["tasks"]
+        objects = list(dict.fromkeys(o for task in tasks for o in task.get("objects") or ()))
+        values["tasks"] = [{"name": "joint", "mode": "baseline", "objects": objects, "epochs": tasks[0].get("epochs")}]
+    values["train"] = {**values.get("train", {}), "seed": seed, "progress": False, "tensorboard": False}
+    values["output_dir"] = str(out)
+    return values
+
+
+# --------------------------------------------------------------------------------------------
+# Scoring
+# --------------------------------------------------------------------------------------------
+
+#: scorer(model) -> object -> [success@1, ..., success@TOP_K]
+Scorer = Callable[[GraspNet], dict[str, list[float]]]
+
+
+def synthetic_scorer(objects: Sequence[SyntheticObject], scenes_per_object: int, eval_seed: int) -> Scorer:
+    """Scores on held-out synthetic scenes of ``eval_seed`` (never the stores' seeds), judged offline."""
+    heldout = {
+        obj.name: synthetic_scenes(obj, scenes_per_object, 32, 1, seed=10_000 * eval_seed + i)
+        for i, obj in enumerate(objects)
+    }
+
+    def score(model: GraspNet) -> dict[str, list[float]]:
+        model.eval()
+        return {
+            name: [synthetic_success_at(model, scenes, k) for k in range(1, TOP_K + 1)]
+            for name, scenes in heldout.items()
+        }
+
+    return score
+
+
+def closed_loop_scorer(objects: Sequence[str], scenes_per_object: int, eval_seed: int, env_kwargs: dict) -> Scorer:
+    """Scores in closed loop on held-out simulator scenes of ``eval_seed`` (the best preset's proposal options are
+    not applied: the network's plain top-k)."""
+    import learners.evaluation.closed_loop as ev
+
+    scenes = ev.make_heldout_scenes(list(objects), scenes_per_object, eval_seed, env_kwargs)
+    runner = ev.TrialRunner({**env_kwargs, "objects": list(objects)}, 0)
+
+    def score(model: GraspNet) -> dict[str, list[float]]:
+        outcomes = ev.evaluate_network(runner, model, scenes, TOP_K)
+        table = ev.per_object_scores(outcomes, TOP_K, objects)
+        return {name: list(table[name]["success_at"]) for name in objects}
+
+    return score
+
+
+def run_rows(
+    run_dir: Path, objects: Sequence[str], score: Scorer
+) -> tuple[list[str], list[list[list[float]]], list[int]]:
+    """The run's tasks, its score rows (one per task checkpoint) and per object the row that taught it."""
+    states = [load_checkpoint(path) for path in run_task_checkpoints(run_dir)]
+    own = states[-1].history[len(states[-1].history) - len(states) :]
+    rows = []
+    for state in states:
+        found = score(load_model(state))
+        rows.append([found[name] for name in objects])
+    learned = []
+    for name in objects:
+        row = next((i for i, record in enumerate(own) if name in (record.objects or ())), None)
+        learned.append(0 if row is None else row)  # an object of the starting network: learned before row 0
+    return [r.name for r in own], rows, learned
+
+
+def run_metrics(
+    rows: Sequence[Sequence[Sequence[float]]], learned_at: Sequence[int], untrained: Sequence[Sequence[float]]
+) -> dict[str, Any]:
+    """The metrics of one run at success@1 and success@TOP_K: final average, forgetting (mean, largest),
+    backward transfer, learning gain, forward transfer (``R[t_j - 1][j]`` minus the untrained network's score, over
+    the objects taught after the first task; Lopez-Paz and Ranzato 2017)."""
+    out: dict[str, Any] = {}
+    for k in (1, TOP_K):
+        matrix = np.array([[cell[k - 1] for cell in row] for row in rows])
+        m = continual_metrics(matrix, learned_at)
+        later = [j for j, t in enumerate(learned_at) if t >= 1]
+        fwt = [matrix[learned_at[j] - 1, j] - untrained[j][k - 1] for j in later]
+        worst = max(m["forgetting"], key=m["forgetting"].get) if m["forgetting"] else None
+        out[str(k)] = {
+            "final": m["average_final"],
+            "forgetting": m["average_forgetting"],
+            "max_forgetting": m["max_forgetting"],
+            "max_forgetting_object": worst,
+            "backward_transfer": m["backward_transfer"],
+            "learning_gain": m["average_learning_gain"],
+            "forward_transfer": float(np.mean(fwt)) if fwt else math.nan,
+            "matrix": matrix.tolist(),
+        }
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# The benchmark
+# --------------------------------------------------------------------------------------------
+
+SCALARS = ("final", "forgetting", "max_forgetting", "backward_transfer", "learning_gain", "forward_transfer", "gap")
+
+
+def run_benchmark(
+    config: BenchmarkConfig, out: str | Path, overwrite: bool = False, log: Callable[[str], None] = print
+) -> dict[str, Any]:
+    """Run every strategy of ``config`` (and the joint reference) on its suite for each seed, score them, and write
+    ``results.json``, ``report.md`` and the matrices' pictures into ``out`` (refused when it holds a finished
+    benchmark, unless ``overwrite``)."""
+    suite = SUITES[config.suite]
+    out = claim_run_dir(out, FINISHED_FILES, overwrite, what="a finished benchmark")
+    base = suite_sequence(suite, out / "data")
+    SequenceConfig.from_dict(base)  # refuse a broken suite before training
+    objects = list(dict.fromkeys(o for task in base["tasks"] for o in task.get("objects") or ()))
+    if suite.sequence is None:
+        score = synthetic_scorer(QUICK_OBJECTS, suite.scenes_per_object, config.eval_seed)
+    else:
+        recorded = store_env_kwargs(data_paths(SequenceConfig.from_dict(base)))
+        score = closed_loop_scorer(
+            objects, suite.scenes_per_object, config.eval_seed, dict(recorded[0] if recorded else {})
+        )
+    results: dict[str, Any] = {
+        "suite": suite.name,
+        "description": suite.description,
+        "objects": objects,
+        "seeds": list(config.seeds),
+        "eval_seed": config.eval_seed,
+        "scenes_per_object": suite.scenes_per_object,
+        "strategies": {name: {"params": params, "seeds": {}} for name, params in config.strategies.items()},
+        "joint": {"seeds": {}},
+    }
+    model_config = GraspNetConfig.from_dict(base["model"]) if base.get("model") else None
+    for seed in config.seeds:
+        started = time.perf_counter()
+        run_sequence(joint_sequence(suite, base, seed, out / "runs" / "joint" / f"seed{seed}"), overwrite=True)
+        joint_rows = run_rows(out / "runs" / "joint" / f"seed{seed}", objects, score)[1]
+        joint_final = {str(k): float(np.mean([cell[k - 1] for cell in joint_rows[-1]])) for k in (1, TOP_K)}
+        results["joint"]["seeds"][str(seed)] = {"final": joint_final, "seconds": time.perf_counter() - started}
+        if model_config is not None:
+            torch.manual_seed(seed)
+            untrained = [score(GraspNet(model_config))[name] for name in objects]
+        else:
+            untrained = [[math.nan] * TOP_K for _ in objects]
+        for name, params in config.strategies.items():
+            run_dir = out / "runs" / name / f"seed{seed}"
+            started = time.perf_counter()
+            run_sequence(strategy_sequence(base, name, params, seed, run_dir), overwrite=True)
+            train_seconds = time.perf_counter() - started
+            tasks, rows, learned_at = run_rows(run_dir, objects, score)
+            metrics = run_metrics(rows, learned_at, untrained)
+            for k in metrics:
+                metrics[k]["gap"] = joint_final[k] - metrics[k]["final"]
+            results["strategies"][name]["seeds"][str(seed)] = {
+                "tasks": tasks,
+                "learned_at": learned_at,
+                "metrics": metrics,
+                "seconds_per_task": train_seconds / len(tasks),
+            }
+            m = metrics["1"]
+            log(f"{suite.name} seed {seed} {name}: final s@1 {m['final']:.3f}, forgetting {m['forgetting']:.3f}")
+    summarise(results)
+    with open(out / "results.json", "w") as f:
+        json.dump(results, f, indent=1, default=float)
+    write_report(results, out)
+    return results
+
+
+def _mean_std(values: Sequence[float]) -> dict[str, float]:
+    array = np.array([v for v in values if v is not None], dtype=np.float64)
+    return {"mean": float(np.nanmean(array)) if np.isfinite(array).any() else math.nan, "std": float(np.nanstd(array))}
+
+
+def summarise(results: dict[str, Any]) -> None:
+    """Add per strategy the mean and standard deviation across seeds of every metric (``summary``)."""
+    for entry in results["strategies"].values():
+        runs = list(entry["seeds"].values())
+        entry["summary"] = {
+            k: {key: _mean_std([run["metrics"][k][key] for run in runs]) for key in SCALARS} for k in ("1", str(TOP_K))
+        }
+        entry["summary"]["seconds_per_task"] = _mean_std([run["seconds_per_task"] for run in runs])
+        entry["mean_matrix"] = np.mean([run["metrics"]["1"]["matrix"] for run in runs], axis=0).tolist()
+    joint = list(results["joint"]["seeds"].values())
+    results["joint"]["summary"] = {k: _mean_std([run["final"][k] for run in joint]) for k in ("1", str(TOP_K))}
+
+
+def _cell(stat: Mapping[str, float], signed: bool = False) -> str:
+    return f"{stat['mean']:+.3f} ± {stat['std']:.3f}" if signed else f"{stat['mean']:.3f} ± {stat['std']:.3f}"
+
+
+def write_report(results: Mapping[str, Any], out: Path) -> Path:
+    """``report.md``: the suite's table (mean ± std across seeds) and each strategy's mean success@1 matrix."""
+    from learners.experiment.figures import plot_matrix
+
+    k = str(TOP_K)
+    header = [
+        "strategy",
+        "final s@1",
+        f"final s@{k}",
+        "forgetting s@1",
+        "max forgetting s@1",
+        "BWT s@1",
+        "gain s@1",
+        "FWT s@1",
+        "gap to joint s@1",
+        "s / task",
+    ]
+    rows = []
+    for name, entry in results["strategies"].items():
+        s1, sk = entry["summary"]["1"], entry["summary"][k]
+        rows.append(
+            [
+                name,
+                _cell(s1["final"]),
+                _cell(sk["final"]),
+                _cell(s1["forgetting"]),
+                _cell(s1["max_forgetting"]),
+                _cell(s1["backward_transfer"], True),
+                _cell(s1["learning_gain"], True),
+                _cell(s1["forward_transfer"], True),
+                _cell(s1["gap"], True),
+                f"{entry['summary']['seconds_per_task']['mean']:.2f}",
+            ]
+        )
+    joint = results["joint"]["summary"]
+    lines = [
+        f"# Continual benchmark: suite `{results['suite']}`",
+        "",
+        f"{results['description']}. Training seeds {results['seeds']}, held-out scenes of evaluation seed "
+        f"{results['eval_seed']} ({results['scenes_per_object']} per object). Mean ± std across seeds; forgetting "
+        "is the drop from an object's best score to its final one (Chaudhry et al.), BWT the final minus the score "
+        "right after its task, gain what its own task added, FWT the score before its task minus the untrained "
+        "network's, gap the joint network's final minus the strategy's.",
+        "",
+        f"Joint training: final s@1 {_cell(joint['1'])}, s@{k} {_cell(joint[k])}.",
+        "",
+        *markdown_table(header, rows),
+        "",
+        "## Success matrices (success@1, mean over seeds)",
+        "",
+    ]
+    pictures = out / "matrices"
+    pictures.mkdir(exist_ok=True)
+    first = next(iter(results["strategies"].values()))
+    tasks = next(iter(first["seeds"].values()))["tasks"]
+    for name, entry in results["strategies"].items():
+        path = plot_matrix(entry["mean_matrix"], results["objects"], tasks, name, pictures / f"{name}.png")
+        lines += [f"![{name}](matrices/{path.name})", ""]
+    report = out / "report.md"
+    report.write_text("\n".join(lines))
+    return report

@@ -1,0 +1,46 @@
+"""The continual benchmark: the quick suite's results, report and pictures, and a finished folder refused."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from grasp_env.outputs import OutputExistsError
+from learners.continual.benchmark import SUITES, BenchmarkConfig, run_benchmark, run_metrics
+
+
+def test_metrics_of_a_hand_made_matrix():
+    # two objects: a learned at row 0, b at row 1; success@1 = success@4 here
+    rows = [[[0.8] * 4, [0.1] * 4], [[0.5] * 4, [0.9] * 4]]
+    m = run_metrics(rows, [0, 1], untrained=[[0.0] * 4, [0.05] * 4])["1"]
+    assert m["final"] == pytest.approx(0.7)
+    assert m["forgetting"] == pytest.approx(0.3) and m["max_forgetting_object"] == 0
+    assert m["backward_transfer"] == pytest.approx(-0.3)
+    assert m["learning_gain"] == pytest.approx(0.8)
+    assert m["forward_transfer"] == pytest.approx(0.05)  # b before its task (0.1) minus untrained (0.05)
+
+
+def test_unknown_suites_and_strategies_are_refused():
+    with pytest.raises(ValueError, match="suite must be one of"):
+        BenchmarkConfig(suite="huge")
+    with pytest.raises(ValueError, match="unknown strategies"):
+        BenchmarkConfig(strategies={"gem": {}})
+    assert {"quick", "paper_a", "paper_b", "hard"} <= set(SUITES)
+
+
+@pytest.mark.slow
+def test_the_quick_suite_writes_results_a_report_and_matrices(tmp_path):
+    config = BenchmarkConfig("quick", {"naive": {}, "packnet": {"keep_fraction": 0.5}}, seeds=[0])
+    run_benchmark(config, tmp_path / "bench", log=lambda line: None)
+    results = json.loads((tmp_path / "bench" / "results.json").read_text())
+    assert results["objects"] == ["bar", "block", "plank", "tile"] and results["eval_seed"] == 1
+    summary = results["strategies"]["packnet"]["summary"]["1"]
+    for key in ("final", "forgetting", "max_forgetting", "backward_transfer", "learning_gain", "forward_transfer"):
+        assert 0.0 <= abs(summary[key]["mean"]) <= 1.0 and summary[key]["std"] == 0.0  # one seed
+    assert summary["gap"]["mean"] == pytest.approx(results["joint"]["summary"]["1"]["mean"] - summary["final"]["mean"])
+    report = (tmp_path / "bench" / "report.md").read_text()
+    assert "| packnet |" in report and "![naive](matrices/naive.png)" in report
+    assert (tmp_path / "bench" / "matrices" / "packnet.png").stat().st_size > 0
+    with pytest.raises(OutputExistsError, match="--overwrite"):
+        run_benchmark(config, tmp_path / "bench", log=lambda line: None)
