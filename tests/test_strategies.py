@@ -7,6 +7,7 @@ import copy
 import csv
 import math
 from pathlib import Path
+from typing import Any
 
 import pytest
 import torch
@@ -46,11 +47,16 @@ class Tiny(nn.Module):
         return self.head(x)
 
 
+def tiny(weight: list[float]) -> Any:
+    """A :class:`Tiny` typed loosely: strategies take any module with ``head.`` parameters."""
+    return Tiny(weight)
+
+
 def context(model: nn.Module, index: int = 1, mode: str = "continual", batches=()) -> TaskContext:
     return TaskContext(model, mode, index, [], False, lambda g, t: g.sum(), lambda: batches)  # type: ignore[arg-type]
 
 
-def set_weight(model: Tiny, values: list[float]) -> None:
+def set_weight(model: Any, values: list[float]) -> None:
     with torch.no_grad():
         model.head.weight.copy_(torch.tensor([values]))
 
@@ -61,7 +67,7 @@ def set_weight(model: Tiny, values: list[float]) -> None:
 
 
 def test_offline_ewc_sums_one_quadratic_per_task():
-    model = Tiny([1.0, 2.0])
+    model = tiny([1.0, 2.0])
     ewc = EWC(lambda_reg=3.0, online=False)
     ewc.tasks = [
         ({"head.weight": torch.tensor([[1.0, 0.5]])}, {"head.weight": torch.tensor([[0.0, 2.0]])}),
@@ -74,7 +80,7 @@ def test_offline_ewc_sums_one_quadratic_per_task():
     assert ewc.penalty(model, torch.zeros(1), torch.zeros(1)).item() == 0.0  # only in continual tasks
 
 
-def si_task(si: SI, model: Tiny, accumulate: bool = True) -> None:
+def si_task(si: SI, model: Any, accumulate: bool = True) -> None:
     """One task of two optimiser steps on w (1 -> 0.5 -> 0.25) with gradients 2 then 1."""
     si.before_task(context(model))
     for grad, value in ((2.0, 0.5), (1.0, 0.25)):
@@ -87,7 +93,7 @@ def si_task(si: SI, model: Tiny, accumulate: bool = True) -> None:
 
 
 def test_si_importance_is_the_path_integral_over_the_squared_change_plus_xi():
-    model, si = Tiny([1.0]), SI(c=2.0, xi=0.1)
+    model, si = tiny([1.0]), SI(c=2.0, xi=0.1)
     si_task(si, model)
     # w = -(2 * -0.5) - (1 * -0.25) = 1.25; Delta = -0.75: Omega = 1.25 / (0.5625 + 0.1)
     omega = 1.25 / (0.75**2 + 0.1)
@@ -98,7 +104,7 @@ def test_si_importance_is_the_path_integral_over_the_squared_change_plus_xi():
 
 
 def test_si_without_its_accumulation_has_no_importance_and_no_penalty():
-    model, si = Tiny([1.0]), SI(c=2.0, xi=0.1)
+    model, si = tiny([1.0]), SI(c=2.0, xi=0.1)
     si_task(si, model, accumulate=False)
     assert si.importance["head.weight"].item() == 0.0
     set_weight(model, [1.25])
@@ -107,7 +113,7 @@ def test_si_without_its_accumulation_has_no_importance_and_no_penalty():
 
 
 def test_si_takes_its_own_penalty_off_the_gradient():
-    model, si = Tiny([1.0]), SI(c=2.0, xi=0.1)
+    model, si = tiny([1.0]), SI(c=2.0, xi=0.1)
     si.importance, si.anchor = {"head.weight": torch.tensor([[3.0]])}, {"head.weight": torch.tensor([[0.5]])}
     si.before_task(context(model))
     model.head.weight.grad = torch.tensor([[10.0]])
@@ -116,9 +122,9 @@ def test_si_takes_its_own_penalty_off_the_gradient():
 
 
 def test_mas_importance_is_the_mean_absolute_gradient_of_the_squared_output_norm():
-    model = Tiny([1.0, -2.0])
+    model = tiny([1.0, -2.0])
     images = torch.tensor([[1.0, 1.0], [2.0, 0.5]])  # outputs -1 and 1: gradients 2 F x = (-2, -2) and (4, 1)
-    batches = [(images, None)]
+    batches: Any = [(images, None)]
     omega = output_sensitivity(model, batches)["head.weight"]
     torch.testing.assert_close(omega, torch.tensor([[3.0, 1.5]]))
     mas = MAS(lambda_reg=2.0, gamma=0.5)
@@ -132,14 +138,14 @@ def test_mas_importance_is_the_mean_absolute_gradient_of_the_squared_output_norm
 
 
 def test_mas_without_importance_has_no_penalty():
-    model, mas = Tiny([1.0, -2.0]), MAS(lambda_reg=2.0)
+    model, mas = tiny([1.0, -2.0]), MAS(lambda_reg=2.0)
     mas.before_task(context(model))
     set_weight(model, [2.0, 0.0])
     assert mas.penalty(model, torch.ones(1, 2), torch.zeros(1)).item() == 0.0
 
 
 def test_lwf_penalty_is_the_mean_squared_distance_to_the_network_before_the_task():
-    model, lwf = Tiny([1.0, -2.0]), LwF(lambda_distill=3.0)
+    model, lwf = tiny([1.0, -2.0]), LwF(lambda_distill=3.0)
     lwf.before_task(context(model))
     set_weight(model, [2.0, -2.0])
     images = torch.tensor([[1.0, 1.0], [2.0, 0.5]])  # teacher -1, 1; student 0, 3: squared 1, 4
@@ -149,7 +155,7 @@ def test_lwf_penalty_is_the_mean_squared_distance_to_the_network_before_the_task
 
 
 def test_packnet_keeps_the_largest_free_weights_and_zeroes_the_rest():
-    model, packnet = Tiny([0.1, -3.0, 0.5, 2.0]), PackNet(keep_fraction=0.5)
+    model, packnet = tiny([0.1, -3.0, 0.5, 2.0]), PackNet(keep_fraction=0.5)
     packnet.claim(model)
     assert packnet.owned["head.weight"].tolist() == [[False, True, False, True]]
     assert model.head.weight.tolist() == [[0.0, -3.0, 0.0, 2.0]]
