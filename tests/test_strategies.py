@@ -26,7 +26,7 @@ from learners.model.checkpoint import load_checkpoint
 from learners.model.data import GraspSceneDataset
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
-from learners.training.train import SequenceConfig, TrainConfig, evaluate, run_sequence, task_context, train_task
+from learners.training.train import SequenceConfig, TrainConfig, evaluate, run_sequence, train_task
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(24,))
 BAR = SyntheticObject("bar", (220, 60, 60), length=0.55, width=0.2, grasp_axis="short")
@@ -173,6 +173,10 @@ WIDE = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fc
 
 def synthetic(obj: SyntheticObject, n: int, seed: int) -> GraspSceneDataset:
     return GraspSceneDataset([s.sample for s in synthetic_scenes(obj, n, 32, 10, seed=seed)], WIDE)
+
+
+def task_context(model: GraspNet, mode: str, index: int, data: GraspSceneDataset, config: TrainConfig, augment):
+    return TaskContext.for_task(model, mode, index, data, config.loss_weights, config.fisher_batch_size, augment)
 
 
 def run_tasks(strategy, tasks, epochs=(6, 6)) -> GraspNet:

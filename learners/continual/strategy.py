@@ -18,8 +18,8 @@ import torch
 from torch import nn
 
 from learners.model.checkpoint import Checkpoint
-from learners.model.data import SceneRef
-from learners.model.loss import GridTargets
+from learners.model.data import GraspSceneDataset, SceneRef, make_loader
+from learners.model.loss import GridTargets, LossWeights, grasp_loss
 from learners.model.network import GraspNet
 
 #: loss_fn(grid (N, S, S, K), targets batched) -> scalar; on a batch of one it is that image's loss.
@@ -51,6 +51,29 @@ class TaskContext:
     augment: bool | str
     loss_fn: LossFn
     batches: Callable[[], Batches]
+
+    @classmethod
+    def for_task(
+        cls,
+        model: GraspNet,
+        mode: str,
+        index: int,
+        data: GraspSceneDataset,
+        weights: LossWeights,
+        batch_size: int,
+        augment: bool | str,
+    ) -> TaskContext:
+        """The context of a task training on ``data``: the task loss of ``weights``, importance passes over ``data``
+        never augmented in batches of ``batch_size``."""
+        encoding, bins = model.config.theta_encoding, model.config.angle_bins
+
+        def loss_fn(grid: torch.Tensor, targets: GridTargets) -> torch.Tensor:
+            return grasp_loss(grid, targets, encoding, weights, bins)["task"]
+
+        def batches() -> Batches:
+            return make_loader(data.without_augmentation(), batch_size, shuffle=False)
+
+        return cls(model, mode, index, data.scenes, augment, loss_fn, batches)
 
     @property
     def regularised(self) -> bool:

@@ -3,6 +3,7 @@ anything (checks), teaching a trained network new objects (teach) and a network 
 (policy).
 """
 
+from learners.continual.replay import recorded_task_scenes
 from learners.training.checks import (
     DEFAULT_OUTPUT_ROOT,
     TRAINING_OUTPUTS,
@@ -58,8 +59,6 @@ from learners.training.train import (
     evaluate,
     history_table,
     load_training_state,
-    recorded_task_scenes,
-    replay_buffer,
     resolve_device,
     roc_auc,
     run_sequence,
@@ -117,7 +116,6 @@ __all__ = [
     "recorded_object_entries",
     "recorded_task_scenes",
     "remove_outputs",
-    "replay_buffer",
     "resolve_device",
     "roc_auc",
     "run_sequence",

@@ -17,7 +17,7 @@ from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch
@@ -27,7 +27,7 @@ from tqdm.auto import tqdm
 from grasp_env.config import ConfigError, build, load_config
 from grasp_env.validate import check_choice, check_int
 from learners.continual.ewc import OnlineEWC
-from learners.continual.replay import ReplayBuffer, mix_batches, recorded_task_scenes
+from learners.continual.replay import mix_batches
 from learners.continual.strategies import build_strategy, legacy_strategy
 from learners.continual.strategy import Strategy, TaskContext
 from learners.model.checkpoint import Checkpoint, TaskRecord, load_checkpoint, load_model, load_weights, save_checkpoint
@@ -71,7 +71,7 @@ class TrainConfig:
     fisher_batch_size: int = 32
 
     def __post_init__(self) -> None:
-        self.betas = tuple(float(b) for b in self.betas)
+        self.betas = cast("tuple[float, float]", tuple(float(b) for b in self.betas))  # two: checked below
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
         if len(self.betas) != 2 or not all(0 <= b < 1 for b in self.betas):
@@ -81,7 +81,7 @@ class TrainConfig:
                 raise ValueError(f"{name} must be positive, got {getattr(self, name)}")
         if self.num_threads is not None and self.num_threads < 1:
             raise ValueError(f"num_threads must be >= 1 or null, got {self.num_threads}")
-        self.loss_weights  # validates the lambdas
+        _ = self.loss_weights  # built only to validate the lambdas
 
     @property
     def loss_weights(self) -> LossWeights:
@@ -309,12 +309,10 @@ def confidence_metrics(confidence: torch.Tensor, targets: GridTargets) -> dict[s
     else:
         n_s, n_f = targets.n_success, targets.n_failure
     c = confidence.detach().cpu().numpy().ravel()
-    n_s = n_s.cpu().numpy().ravel()
-    n_f = n_f.cpu().numpy().ravel()
     return {
         "scores": np.concatenate([c, c]),
         "labels": np.r_[np.ones_like(c), np.zeros_like(c)],
-        "weights": np.concatenate([n_s, n_f]),
+        "weights": np.concatenate([n_s.cpu().numpy().ravel(), n_f.cpu().numpy().ravel()]),
     }
 
 
@@ -453,9 +451,8 @@ def train_task(
     """Train ``model`` on one task for ``config.epochs`` epochs and return one record per epoch
     (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
     ``continual`` mode and not accepted otherwise; ``replay`` (:meth:`learners.continual.replay.ReplayBuffer.batches`)
-    appends its next batch to each batch of the task. ``strategy`` (instead of ``ewc``) has its per-batch hooks
-    called (:class:`learners.continual.strategy.Strategy`; its task hooks are the caller's, as in
-    :func:`run_sequence`). Flushes denormal floats to zero while it runs."""
+    appends its next batch to each batch; ``strategy`` (not with ``ewc``) gets its per-batch hooks (its task hooks are
+    the caller's, as in :func:`run_sequence`). Flushes denormal floats to zero while it runs."""
     if strategy is not None and ewc is not None:
         raise ValueError("give a strategy or an OnlineEWC object, not both")
     if mode == "continual" and ewc is None and strategy is None:
@@ -490,10 +487,11 @@ def train_task(
             images, targets = images.to(device), targets.to(device)
             grid = model(images)
             terms = grasp_loss(grid, targets, encoding, weights, model.config.angle_bins)
-            if strategy is not None:
-                penalty = strategy.penalty(model, images, grid)
-            else:
-                penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
+            penalty = (
+                strategy.penalty(model, images, grid)
+                if strategy is not None
+                else (ewc.penalty(model) if ewc is not None else torch.zeros((), device=device))
+            )
             total = terms["task"] + penalty
             optimiser.zero_grad(set_to_none=True)
             total.backward()
@@ -643,7 +641,15 @@ def run_sequence(
             task_cfg = dataclasses.replace(
                 train_cfg, epochs=task.epochs if task.epochs is not None else train_cfg.epochs
             )
-            context = task_context(model, task.mode, len(history), train_data, task_cfg, config.data.augment)
+            context = TaskContext.for_task(
+                model,
+                task.mode,
+                len(history),
+                train_data,
+                task_cfg.loss_weights,
+                task_cfg.fisher_batch_size,
+                config.data.augment,
+            )
             strategy.before_task(context)
             epochs = train_task(
                 model, train_data, val_data, task.mode, task_cfg, logger=logger, task_name=task.name, strategy=strategy
@@ -666,40 +672,14 @@ def run_sequence(
                     replayed_scenes=strategy.replayed_scenes(),
                 )
             )
-            payload = dict(ewc_state=strategy.ewc_state(), train_config=config.to_dict(), history=history)
+            payload: dict[str, Any] = dict(
+                ewc_state=strategy.ewc_state(), train_config=config.to_dict(), history=history
+            )
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
             save_checkpoint(checkpoint, model, **payload)
     finally:
         logger.close()
     return checkpoint
-
-
-def task_context(
-    model: GraspNet, mode: str, index: int, data: GraspSceneDataset, config: TrainConfig, augment: bool | str
-) -> TaskContext:
-    """The strategy's view of a task (:class:`learners.continual.strategy.TaskContext`): importance estimates pass
-    over ``data`` never augmented, in batches of ``config.fisher_batch_size``, with the task loss."""
-    return TaskContext(
-        model=model,
-        mode=mode,
-        index=index,
-        scenes=data.scenes,
-        augment=augment,
-        loss_fn=task_loss_fn(model, config.loss_weights),
-        batches=lambda: make_loader(data.without_augmentation(), config.fisher_batch_size, shuffle=False),
-    )
-
-
-def replay_buffer(config: SequenceConfig) -> ReplayBuffer | None:
-    """The run's replay buffer (None without replay), already offered the scenes of ``init_checkpoint``'s tasks:
-    they are the earlier tasks of this run."""
-    if not config.replay.enabled:
-        return None
-    buffer = ReplayBuffer(config.replay.buffer_size, config.replay.seed)
-    if config.init_checkpoint:
-        for record in load_checkpoint(config.init_checkpoint).history:
-            buffer.offer(recorded_task_scenes(record))
-    return buffer
 
 
 def load_training_state(path: str | Path) -> tuple[GraspNet, OnlineEWC | None, list[TaskRecord], dict[str, Any]]:
