@@ -473,3 +473,26 @@ def test_a_scene_never_accepted_ends_after_the_last_drop_with_the_reasons(make_e
         rf"never accepted: {reason}; use fewer or smaller objects",
     ):
         env.reset(seed=0)
+
+
+def test_the_held_out_clutter_objects_are_at_least_40_that_fit_and_share_nothing_with_the_training_family():
+    from grasp_env.objects.fit import fit_problems, measure_fit
+    from grasp_env.objects.generated import (
+        CLUTTER_EVAL_FAMILY,
+        CLUTTER_TRAIN_FAMILY,
+        GENERATED_LIMITS,
+        generated_object,
+        geometry_seed,
+        parse_family,
+    )
+
+    held_out, training = (parse_family(f) for f in (CLUTTER_EVAL_FAMILY, CLUTTER_TRAIN_FAMILY))
+    assert held_out is not None and training is not None
+    assert held_out.count >= 40 and training.count >= 4 * held_out.count
+    assert not set(held_out.names()) & set(training.names())
+    assert not {geometry_seed(n) for n in held_out.names()} & {geometry_seed(n) for n in training.names()}
+    assert len({geometry_seed(n) for n in held_out.names()}) == held_out.count
+    for name in held_out.names():
+        spec = generated_object(name)
+        assert not fit_problems(measure_fit(spec), GENERATED_LIMITS), name
+        assert 0.0 < spec.mass <= GENERATED_LIMITS.max_mass

@@ -29,6 +29,10 @@ from grasp_env.validate import check_int, message
 
 GENERATOR_VERSION = 1
 DEFAULT_COUNTS: Mapping[str, int] = {"train": 200, "eval": 24, "hard": 24}
+#: The clearing benchmark's held-out objects (no preset trains on the eval stream) and the disjoint training
+#: family beside it, five times larger: docs/guides/clutter.md.
+CLUTTER_EVAL_FAMILY = "generated:eval:40"
+CLUTTER_TRAIN_FAMILY = "generated:train:200"
 #: What every generated object must fit: a grasp of at most 70 mm (the catalogue's design rule), entirely in
 #: view at the corner of the placement area, 15 mm to 0.3 m tall, at most 1 kg.
 GENERATED_LIMITS = FitLimits(
@@ -178,16 +182,27 @@ def generated_object(name: str) -> ObjectSpec:
         raise UserError(
             f"{name!r} is no generated object's name (gen_<split or s<seed>>[_m<percent>]_<index>, e.g. gen_eval_007)"
         )
-    split, seed, percent, index = match.groups()
-    stream: tuple[int, ...] = (GENERATED_SPLITS[split],) if seed is None else (GENERATED_CUSTOM_STREAM, int(seed))
+    split, _, percent, index = match.groups()
     profile = PROFILES.get(split, DEFAULT_PROFILE)
     if percent is not None:
         profile = replace(profile, mass_offset=(int(percent) / 100.0,) * 2)
-    sequence = np.random.SeedSequence(
-        [GENERATOR_TAG, GENERATOR_VERSION, *stream, 0 if percent is None else 1 + int(percent), int(index)]
-    )
+    sequence = np.random.SeedSequence(list(geometry_seed(name)))
     kind = profile.kinds[int(index) % len(profile.kinds)]
     return generate_object(name, np.random.default_rng(sequence), kind, profile)
+
+
+def geometry_seed(name: str) -> tuple[int, ...]:
+    """The entropy of the ``SeedSequence`` the generated object ``name`` is drawn from:
+    ``(GENERATOR_TAG, GENERATOR_VERSION, *stream, mass offset entry, index)``; two names with different seeds are
+    drawn from independent streams. UserError for a name that is no generated object's."""
+    match = _NAME.match(name) if isinstance(name, str) else None
+    if match is None:
+        raise UserError(
+            f"{name!r} is no generated object's name (gen_<split or s<seed>>[_m<percent>]_<index>, e.g. gen_eval_007)"
+        )
+    split, seed, percent, index = match.groups()
+    stream: tuple[int, ...] = (GENERATED_SPLITS[split],) if seed is None else (GENERATED_CUSTOM_STREAM, int(seed))
+    return (GENERATOR_TAG, GENERATOR_VERSION, *stream, 0 if percent is None else 1 + int(percent), int(index))
 
 
 # ----------------------------------------------------------------------------------------------------
