@@ -26,6 +26,10 @@ QUALIFIED_CLEAR_ENV_ID = f"grasp_env:{CLEAR_ENV_ID}"
 
 #: How the objects of a scene are laid out (the envs' ``layout=``); ``single`` holds one object.
 SCENE_LAYOUTS: tuple[str, ...] = ("single", "pile", "packed")
+#: What GraspClear-v0's reset does with a drawn clutter scene that comes to rest with an object out of the
+#: camera's view (its ``scene_out_of_view=``): ``redraw`` draws the scene again (every round starts with all its
+#: objects in view), ``lost`` keeps it and takes the objects whose centre lies out of view away as lost (VGN's way).
+SCENE_OUT_OF_VIEW: tuple[str, ...] = ("redraw", "lost")
 #: The most objects a scene of each layout holds (the envs' ``num_objects=``): with more, a pile spreads out of
 #: the camera's view and is dropped again and again, and packed objects find no place in it
 #: (scripts/bench/bench_scene_size.py measures both).

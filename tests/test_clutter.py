@@ -496,3 +496,83 @@ def test_the_held_out_clutter_objects_are_at_least_40_that_fit_and_share_nothing
         spec = generated_object(name)
         assert not fit_problems(measure_fit(spec), GENERATED_LIMITS), name
         assert 0.0 < spec.mass <= GENERATED_LIMITS.max_mass
+
+
+class CoinPolicy:
+    """Misses or grasps the first object on its true segment as its round's generator says, and declines once
+    one object is left: rounds and seeds differ, so their spread is not zero."""
+
+    def __call__(self, observation, info, rng):
+        if len(info["objects"]) <= 1:
+            raise NoGraspError("one object left")
+        return MISS if rng.random() < 0.4 else object_grasp(info, 0)
+
+    def describe(self):
+        return {"name": "coin"}
+
+
+def test_the_benchmark_over_seeds_reports_the_mean_and_std_of_the_seeds_beside_the_pooled_interval():
+    import math
+
+    from grasp_env.collection.clearing import ClearingRound
+    from learners.evaluation.clearing import clearing_scores, format_seeds_row, run_seeds_benchmark
+    from learners.evaluation.closed_loop import wilson_interval
+
+    kwargs = dict(objects="box", robot="gripper", image_size=SIZE, num_objects=3)
+    lines: list[str] = []
+    with open_pool(0) as pool:
+        results = run_seeds_benchmark(pool, {"coin": (CoinPolicy(), kwargs)}, ["packed"], 2, [3, 8], log=lines.append)
+    entry = results["coin"]["packed"]
+    assert entry["seeds"] == [3, 8] and len(entry["rounds"]) == 4
+    assert [r["eval_seed"] for r in entry["rounds"]] == [3, 3, 8, 8]
+    rates = {}
+    for seed in (3, 8):
+        played = [ClearingRound(**{k: v for k, v in r.items() if k != "eval_seed"}) for r in entry["rounds"]]
+        mine = [p for p, r in zip(played, entry["rounds"]) if r["eval_seed"] == seed]
+        assert [(p.seed, p.policy_seed) for p in mine] == round_seeds(seed, "packed", 2)
+        scores = clearing_scores(mine)
+        assert entry["per_seed"][str(seed)] == scores
+        rates[seed] = (scores["successes"] / scores["grasps"], scores["objects_cleared"] / scores["objects_total"])
+    spread = entry["across_seeds"]
+    for i, rate in enumerate(("gsr", "dr")):
+        a, b = rates[3][i], rates[8][i]
+        assert spread[f"{rate}_mean"] == pytest.approx((a + b) / 2)
+        assert spread[f"{rate}_std"] == pytest.approx(abs(a - b) / math.sqrt(2))  # the sample std of two
+    assert rates[3][0] != rates[8][0]  # the seeds differ, so the std above is no zero by chance
+    pooled = entry["scores"]
+    assert pooled["grasps"] == sum(r["grasps"] for r in entry["rounds"])
+    assert pooled["gsr_ci95"] == list(wilson_interval(pooled["successes"], pooled["grasps"]))
+    assert (
+        entry["protocol"]["name"] == "vgn-packed (num_objects=3)" and entry["protocol"]["max_consecutive_failures"] == 2
+    )
+    assert lines[-1] == format_seeds_row("coin", "packed", entry) and "+-" in lines[-1]
+    assert sum("seed 3" in line for line in lines) == 1 and sum("seed 8" in line for line in lines) == 1
+
+
+def test_a_clearing_protocol_is_named_recorded_and_rebuilt_from_the_env_arguments():
+    from grasp_env.collection.clearing import CLEARING_PROTOCOLS, ClearingProtocol
+
+    for name, protocol in CLEARING_PROTOCOLS.items():
+        assert protocol.name == name and ClearingProtocol.of(protocol.env_kwargs()) == protocol
+        assert protocol.to_dict()["name"] == name and name in protocol.describe()
+    assert ClearingProtocol.of({"layout": "pile"}).name == "vgn-pile"
+    assert ClearingProtocol.of({"layout": "pile", "scene_out_of_view": "lost"}).name == "vgn-pile-keep"
+    assert ClearingProtocol.of({"layout": "pile", "num_objects": 2}).name == "vgn-pile (num_objects=2)"
+    with pytest.raises(ValueError, match="scene_out_of_view"):
+        ClearingProtocol("pile", scene_out_of_view="drop")
+    with pytest.raises(ValueError, match="scene_out_of_view"):
+        gym.make(f"grasp_env:{CLEAR_ENV_ID}", objects="box", robot="gripper", scene_out_of_view="drop")
+
+
+def test_a_kept_pile_counts_the_objects_that_came_to_rest_out_of_view_as_lost_and_a_redrawn_one_counts_draws(
+    make_env,
+):
+    # Seed 1039 of the built-in objects: the first drop comes to rest with an object's centre out of view.
+    common = dict(objects="all", robot="gripper", image_size=64, num_objects=5, layout="pile")
+    kept = make_env(CLEAR_ENV_ID, **common, scene_out_of_view="lost")
+    _, info = kept.reset(seed=1039)
+    assert info["objects_total"] == 5 and info["objects_lost"] == 1 and len(info["lost"]) == 1
+    assert info["objects_left"] == 4 == len(info["objects"]) and info["settle"]["drops"] == 1
+    redrawn = make_env(CLEAR_ENV_ID, **common)
+    _, info = redrawn.reset(seed=1039)
+    assert info["objects_lost"] == 0 and len(info["objects"]) == 5 and info["settle"]["drops"] >= 2

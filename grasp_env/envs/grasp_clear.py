@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
+from grasp_env.conventions import SCENE_OUT_OF_VIEW
 from grasp_env.envs.grasp_tuple import GraspTupleEnv
 from grasp_env.envs.scenes import SETTLE_MAX_STEPS, Scene
-from grasp_env.validate import check_int
+from grasp_env.validate import check_choice, check_int
 
 #: VGN's and GIGA's rule: a round ends after this many failed grasps in a row.
 MAX_CONSECUTIVE_FAILURES = 2
@@ -63,6 +64,9 @@ class GraspClearEnv(GraspTupleEnv):
     ## Starting State
     GraspTuple-v0's with ``num_objects`` (5) objects in ``layout``; ``reset(options={"scene": ...})`` starts from
     a given scene (a GraspTuple-v0 or GraspClear-v0 ``info["scene"]``, including one of the middle of an episode).
+    A drawn scene that comes to rest with an object out of the camera's view is drawn again
+    (``scene_out_of_view="redraw"``; ``info["settle"]["drops"]`` counts the draws) or kept, its objects whose
+    centre is out of view taken away and counted in ``objects_lost`` from the start (``"lost"``, VGN's way).
 
     ## Episode End
     ``terminated`` when the table is clear (no object left in view), after ``max_consecutive_failures`` (2)
@@ -87,8 +91,8 @@ class GraspClearEnv(GraspTupleEnv):
 
     ## Arguments
     GraspTuple-v0's (``objects``, ``robot``, ``image_size``, ``observation_mode``, ``depth_noise``,
-    ``render_mode``, ``renderer``), ``num_objects`` (5), ``layout`` (``"pile"``) and
-    ``max_consecutive_failures`` (2).
+    ``render_mode``, ``renderer``), ``num_objects`` (5), ``layout`` (``"pile"``),
+    ``max_consecutive_failures`` (2) and ``scene_out_of_view`` (``"redraw"`` or ``"lost"``).
     """
 
     def __init__(
@@ -105,8 +109,11 @@ class GraspClearEnv(GraspTupleEnv):
         max_consecutive_failures: int = MAX_CONSECUTIVE_FAILURES,
         randomization: Any = None,
         camera: Any = "ideal",
+        scene_out_of_view: str = "redraw",
     ) -> None:
         check_int("max_consecutive_failures", max_consecutive_failures, 1)
+        self.scene_out_of_view = check_choice("scene_out_of_view", scene_out_of_view, SCENE_OUT_OF_VIEW)
+        self._scenes_in_view = self.scene_out_of_view == "redraw"
         super().__init__(
             objects=objects,
             robot=robot,
@@ -129,7 +136,17 @@ class GraspClearEnv(GraspTupleEnv):
         observation, info = super().reset(seed=seed, options=options)
         self._counts = ClearingCounts(objects_total=len(self._placed_scene().objects))
         self._failed_grasps = []
-        info.update(self._episode_info())
+        lost: list[str] = []
+        if not self._scenes_in_view and (options is None or "scene" not in options):
+            if any(
+                p.position[2] < 0.0 or not self.world.centre_in_view(p.position) for p in self._placed_scene().objects
+            ):
+                scene, settle, lost = self._settle_what_is_left([])
+                self._counts.objects_lost = len(lost)
+                self._place_scene(scene)
+                observation, scene_info = self._observe(scene)
+                info.update(scene_info, settle={**info["settle"], "steps": info["settle"]["steps"] + settle["steps"]})
+        info.update(lost=lost, **self._episode_info())
         return observation, info
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:

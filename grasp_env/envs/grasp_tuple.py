@@ -175,6 +175,8 @@ class GraspTupleEnv(gym.Env):
     # gymnasium.Env declares metadata as an instance attribute: mypy refuses a ClassVar override, and
     # gym.make reads it from the class, so it stays a class-level dict
     metadata = {"render_modes": ["rgb_array", "rgb_array_list", "human"], "render_fps": 30}  # noqa: RUF012
+    #: Whether a clutter scene drawn at reset must lie wholly in the camera's view (else it is drawn again).
+    _scenes_in_view: bool = True
 
     def __init__(
         self,
@@ -335,7 +337,7 @@ class GraspTupleEnv(gym.Env):
         else:
             draw = self._draw()
             self._set_randomization(draw)
-            scene, settle = self.world.sample(self.np_random)
+            scene, settle = self.world.sample(self.np_random, require_in_view=self._scenes_in_view)
             if draw is not None:
                 scene = Scene(scene.layout, scene.objects, draw.for_places(len(scene.objects)))
                 self._checked_scenes.remember(scene, True)

@@ -362,9 +362,11 @@ class SceneWorld:
 
     # -- sampling
 
-    def sample(self, rng: np.random.Generator) -> tuple[Scene, dict]:
+    def sample(self, rng: np.random.Generator, require_in_view: bool = True) -> tuple[Scene, dict]:
         """A new scene of the env's layout drawn with ``rng``, settled to rest, and the settling report
-        ``{"steps", "drops", "at_rest"}``; RuntimeError if no drop comes to rest."""
+        ``{"steps", "drops", "at_rest"}``; RuntimeError if no drop comes to rest. A clutter drop that comes to
+        rest with an object out of the camera's view is drawn again unless ``require_in_view`` is False (then the
+        scene is kept as it lies)."""
         if self.layout == "single":
             return self._sample_single(rng)
         names = [self.names[int(i)] for i in rng.integers(len(self.names), size=self.num_objects)]
@@ -379,7 +381,7 @@ class SceneWorld:
             if not dropped:
                 rejected[f"an object found no place in view in {PACKED_ATTEMPTS} tries"] += 1
                 continue
-            settled = self.settle_to_rest(SETTLE_MAX_STEPS, require_in_view=True)
+            settled = self.settle_to_rest(SETTLE_MAX_STEPS, require_in_view=require_in_view)
             steps += settled.steps
             if settled.scene is not None:
                 self.checked.remember(settled.scene, True)

@@ -17,7 +17,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from grasp_env.collection.clearing import ClearingJob, ClearingRound, clearing_totals, round_seeds
+from grasp_env.collection.clearing import (
+    ClearingJob,
+    ClearingProtocol,
+    ClearingRound,
+    clearing_totals,
+    round_seeds,
+)
 from grasp_env.collection.policies import FailedGraspAvoidance, NoGraspError, failed_grasps
 from grasp_env.collection.pool import DriveStats, EnvSpec, WorkerPool, run_all
 from grasp_env.conventions import QUALIFIED_CLEAR_ENV_ID
@@ -100,24 +106,117 @@ def run_benchmark(
 ) -> dict[str, dict[str, Any]]:
     """The clearing benchmark of every method on every layout: ``methods`` maps a name to its policy and the
     GraspClear-v0 arguments it runs with (its image size, objects, robot, number of objects; the layout is set
-    here). Returns ``{name: {layout: {"scores", "wall_s", "worker_cpu_s", "policy", "rounds"}}}`` (JSON-able);
-    ``log`` gets one :func:`format_benchmark_row` per method and layout as it ends."""
+    here). Returns ``{name: {layout: {"scores", "wall_s", "worker_cpu_s", "policy", "protocol", "rounds"}}}``
+    (JSON-able; ``protocol``: :meth:`ClearingProtocol.to_dict` of the env the rounds ran in); ``log`` gets one
+    :func:`format_benchmark_row` per method and layout as it ends."""
     results: dict[str, dict[str, Any]] = {}
     for name, (policy, env_kwargs) in methods.items():
         for layout in layouts:
             start = time.perf_counter()
-            played, stats = run_clearing(pool, policy, {**env_kwargs, "layout": layout}, rounds, seed)
+            kwargs = {**env_kwargs, "layout": layout}
+            played, stats = run_clearing(pool, policy, kwargs, rounds, seed)
             entry = {
                 "scores": clearing_scores(played),
                 "wall_s": time.perf_counter() - start,
                 "worker_cpu_s": stats.worker_cpu_s,
                 "policy": policy.describe(),
+                "protocol": ClearingProtocol.of(kwargs).to_dict(),
                 "rounds": [r.to_dict() for r in played],
             }
             results.setdefault(name, {})[layout] = entry
             if log is not None:
                 log(format_benchmark_row(name, layout, entry))
     return results
+
+
+def seed_spread(per_seed: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The field's figures over evaluation seeds: the mean and sample standard deviation (``ddof=1``; None for
+    one seed) across ``per_seed`` (:func:`clearing_scores` of each seed's rounds) of GSR and DR, as
+    ``gsr_mean``, ``gsr_std``, ``dr_mean``, ``dr_std``, and ``seeds`` (how many). A seed without a grasp has no
+    GSR and is left out of the GSR's figures."""
+    if not per_seed:
+        raise ValueError("seed_spread: no seeds")
+    out: dict[str, Any] = {"seeds": len(per_seed)}
+    for rate in ("gsr", "dr"):
+        values = np.array([float(s[rate]) for s in per_seed if not np.isnan(float(s[rate]))])
+        out[f"{rate}_mean"] = float(values.mean()) if len(values) else None
+        out[f"{rate}_std"] = float(values.std(ddof=1)) if len(values) > 1 else None
+    return out
+
+
+def run_seeds_benchmark(
+    pool: WorkerPool,
+    methods: Mapping[str, tuple[Any, Mapping[str, Any]]],
+    layouts: Sequence[str],
+    rounds: int,
+    seeds: Sequence[int],
+    log: Callable[[str], None] | None = None,
+) -> dict[str, dict[str, Any]]:
+    """:func:`run_benchmark` on each evaluation seed of ``seeds`` (``rounds`` rounds per seed and layout), as the
+    field reports it. One seed: :func:`run_benchmark`'s result. Several: each entry's ``scores`` pool every seed's
+    rounds (:func:`clearing_scores`, the Wilson intervals), ``across_seeds`` is :func:`seed_spread` of the seeds'
+    own ``per_seed`` scores (keyed by the seed as text), ``seeds`` lists them, ``wall_s`` and ``worker_cpu_s`` are
+    sums and ``rounds`` holds every seed's rounds in seed order, each with its ``eval_seed``. ``log`` gets one
+    :func:`format_benchmark_row` per seed, method and layout, then one :func:`format_seeds_row` per method and
+    layout."""
+    if not seeds or len(set(seeds)) < len(seeds):
+        raise ValueError(f"seeds: expected distinct evaluation seeds, got {list(seeds)}")
+    if len(seeds) == 1:
+        return run_benchmark(pool, methods, layouts, rounds, seeds[0], log)
+    by_seed = {
+        seed: run_benchmark(
+            pool,
+            methods,
+            layouts,
+            rounds,
+            seed,
+            None if log is None else (lambda line, s=seed: log(f"{line}  seed {s}")),
+        )
+        for seed in seeds
+    }
+    results: dict[str, dict[str, Any]] = {}
+    for name in methods:
+        for layout in layouts:
+            entries = [by_seed[seed][name][layout] for seed in seeds]
+            played = [ClearingRound(**r) for e in entries for r in e["rounds"]]
+            entry = {
+                "scores": clearing_scores(played),
+                "across_seeds": seed_spread([e["scores"] for e in entries]),
+                "per_seed": {str(seed): e["scores"] for seed, e in zip(seeds, entries)},
+                "seeds": [int(seed) for seed in seeds],
+                "wall_s": sum(e["wall_s"] for e in entries),
+                "worker_cpu_s": sum(e["worker_cpu_s"] for e in entries),
+                "policy": entries[0]["policy"],
+                "protocol": entries[0]["protocol"],
+                "rounds": [{**r, "eval_seed": int(seed)} for seed, e in zip(seeds, entries) for r in e["rounds"]],
+            }
+            results.setdefault(name, {})[layout] = entry
+            if log is not None:
+                log(format_seeds_row(name, layout, entry))
+    return results
+
+
+#: The columns :func:`format_seeds_row` fills.
+SEEDS_HEADER = (
+    f"{'method':16s} {'layout':7s} {'seeds':>5s} {'GSR mean +- std':>17s} {'pooled 95% CI':>15s} "
+    f"{'DR mean +- std':>17s} {'pooled 95% CI':>15s}"
+)
+
+
+def mean_std_text(mean: float | None, std: float | None, digits: int = 3) -> str:
+    """``mean +- std`` (``-`` for no mean; the mean alone for no std)."""
+    if mean is None:
+        return "-"
+    return f"{mean:.{digits}f}" if std is None else f"{mean:.{digits}f} +- {std:.{digits}f}"
+
+
+def format_seeds_row(name: str, layout: str, entry: Mapping[str, Any]) -> str:
+    """One line of a several-seed entry of :func:`run_seeds_benchmark` under :data:`SEEDS_HEADER`."""
+    spread, scores = entry["across_seeds"], entry["scores"]
+    gsr_ci, dr_ci, _ = score_cells(scores)
+    gsr = mean_std_text(spread["gsr_mean"], spread["gsr_std"])
+    dr = mean_std_text(spread["dr_mean"], spread["dr_std"])
+    return f"{name:16s} {layout:7s} {spread['seeds']:5d} {gsr:>17s} {gsr_ci:>15s} {dr:>17s} {dr_ci:>15s}"
 
 
 #: How a round can end (GraspClear-v0's ``end_reason``), in the order the benchmark's rows count them.
