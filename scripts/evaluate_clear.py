@@ -1,6 +1,8 @@
 """The clearing benchmark (VGN's clutter removal) in GraspClear-v0: R rounds of K objects per layout and method.
 
     python scripts/evaluate_clear.py --rounds 100 --seed 1                       # analytic and quasi-random
+    python scripts/evaluate_clear.py --rounds 100 --seeds 1 2 3 4 5 --objects generated:eval:40  # the field's
+        # figures: mean +- std across 5 evaluation seeds beside the pooled interval, on the held-out objects
     python scripts/evaluate_clear.py --rounds 100 --objects generated --out runs/clear/generated.json
     python scripts/evaluate_clear.py --checkpoint runs/paper/train/strategy_B/checkpoint.pt --threshold 0.5
     python scripts/evaluate_clear.py --checkpoint CKPT --threshold 0 --symmetries --methods \\
@@ -13,7 +15,10 @@ seed (grasp_env.collection.clearing.round_seeds: never the collector's) and lets
 clear, two grasps in a row fail, or it declines (the analytic and quasi-random policies decline when they see no object;
 a network when its best confidence is below ``--threshold``). Prints the grasp success rate GSR = successes /
 grasps and the declutter rate DR = objects cleared / objects placed, pooled over the rounds, with 95% Wilson
-intervals; ``--out`` writes them and every round as JSON. The baselines
+intervals; with ``--seeds`` also the mean +- std across the seeds (the field's figures: VGN and GIGA report 5 seeds).
+Every result records its protocol (grasp_env.collection.clearing.ClearingProtocol: vgn-pile, vgn-packed, with
+``--scene-out-of-view lost`` vgn-pile-keep: a pile kept as it falls, objects out of view counted as lost), printed
+before the table. ``--out`` writes them and every round as JSON. The baselines
 (learners.evaluation.clearing.baseline_policies): the analytic grasp (principal axis of each segmented object, the
 highest first) and the quasi-random policy on the box of one segmented object drawn uniformly; objects are the connected
 components of the height map, for the analytic grasp split where the surface jumps by more than 1 cm. With
@@ -39,10 +44,45 @@ METHODS = ("analytic", "quasi_random")
 
 def clearing_env_kwargs(args: argparse.Namespace, image_size: int) -> dict[str, object]:
     """GraspClear-v0's arguments (all but the layout) for a method of images of ``image_size``."""
-    kwargs = {"objects": args.objects, "robot": args.robot, "image_size": image_size, "num_objects": args.num_objects}
+    kwargs = {
+        "objects": args.objects,
+        "robot": args.robot,
+        "image_size": image_size,
+        "num_objects": args.num_objects,
+        "scene_out_of_view": args.scene_out_of_view,
+    }
     if args.randomization is not None:
         kwargs["randomization"] = randomization_argument(args.randomization)
     return kwargs
+
+
+def evaluation_seeds(args: argparse.Namespace, parser: argparse.ArgumentParser) -> list[int]:
+    """``--seeds`` (distinct, >= 0), or ``[--seed]``."""
+    seeds = list(args.seeds) if args.seeds else [args.seed]
+    require_at_least(0, seeds=min(seeds))
+    if len(set(seeds)) < len(seeds):
+        parser.error(f"--seeds: expected distinct seeds, got {seeds}")
+    return seeds
+
+
+def print_protocols(args: argparse.Namespace) -> None:
+    """The protocol of each layout (grasp_env.collection.clearing.ClearingProtocol), one line each."""
+    from grasp_env.collection.clearing import ClearingProtocol
+
+    for layout in args.layouts:
+        kwargs = {**clearing_env_kwargs(args, args.image_size), "layout": layout}
+        print("protocol " + ClearingProtocol.of(kwargs).describe())
+
+
+def print_across_seeds(results: dict[str, dict[str, dict]], seeds: int) -> None:
+    """The benchmark's rows across seeds (learners.evaluation.clearing.format_seeds_row)."""
+    from learners.evaluation.clearing import SEEDS_HEADER, format_seeds_row
+
+    print(f"across {seeds} seeds (std: the sample std of the seeds' rates; the intervals pool every round)")
+    print(SEEDS_HEADER)
+    for name, layouts in results.items():
+        for layout, entry in layouts.items():
+            print(format_seeds_row(name, layout, entry))
 
 
 def main() -> int:
@@ -76,6 +116,19 @@ def main() -> int:
         help="object names, sets (simple, complex, all), generated families (generated, ...) or paths",
     )
     parser.add_argument("--seed", type=int, default=1, help="evaluation seed (held-out scenes, random policies)")
+    parser.add_argument(
+        "--seeds",
+        type=int,
+        nargs="+",
+        help="several evaluation seeds, --rounds each: mean +- std across them beside the pooled figures "
+        "(replaces --seed; the field's protocol: 1 2 3 4 5)",
+    )
+    parser.add_argument(
+        "--scene-out-of-view",
+        default="redraw",
+        choices=["redraw", "lost"],
+        help="a drawn scene with an object out of view: drawn again, or kept with the object counted as lost (VGN)",
+    )
     add_pool_arguments(parser)
     parser.add_argument("--robot", default="gripper", choices=["gripper", "ur10"])
     parser.add_argument(
@@ -103,6 +156,7 @@ def main() -> int:
     args = parser.parse_args()
     require_at_least(1, rounds=args.rounds, num_objects=args.num_objects)
     require_at_least(0, workers=args.workers, picture_round=args.picture_round)
+    seeds = evaluation_seeds(args, parser)
     if not args.methods and args.checkpoint is None:
         parser.error("nothing to evaluate: give --methods or --checkpoint")
 
@@ -121,7 +175,7 @@ def main() -> int:
         baseline_policies,
         check_rounds_held_out,
         draw_round,
-        run_benchmark,
+        run_seeds_benchmark,
     )
 
     with checking_input():
@@ -146,16 +200,21 @@ def main() -> int:
         )
         training += [Path(p) for p in trained_datasets(state.history) if Path(p).is_file()]
     with checking_input():  # a round's scene seed that is also a training scene's
-        check_rounds_held_out(training, args.seed, args.layouts, args.rounds)
+        for seed in seeds:
+            check_rounds_held_out(training, seed, args.layouts, args.rounds)
 
     print(
-        f"clearing benchmark: {args.rounds} rounds of {args.num_objects} objects from {args.objects}, seed "
-        f"{args.seed}, robot {args.robot}, {args.workers} {args.backend} workers"
+        f"clearing benchmark: {args.rounds} rounds of {args.num_objects} objects from {args.objects}, "
+        f"seed{'s' if len(seeds) > 1 else ''} {' '.join(map(str, seeds))}, robot {args.robot}, {args.workers} "
+        f"{args.backend} workers"
     )
+    print_protocols(args)
     print(BENCHMARK_HEADER)
     with open_pool(args.workers, args.backend, args.address) as pool:
-        results = run_benchmark(pool, methods, args.layouts, args.rounds, args.seed, log=print)
+        results = run_seeds_benchmark(pool, methods, args.layouts, args.rounds, seeds, log=print)
         retried = [r.to_dict() for r in pool.retries]
+    if len(seeds) > 1:
+        print_across_seeds(results, len(seeds))
     for row in retried:
         print(f"retried: {row['item']}: {row['reason']}")
     if args.pictures:
@@ -164,7 +223,7 @@ def main() -> int:
                 played, path = draw_round(
                     policy,
                     {**env_kwargs, "layout": layout},
-                    args.seed,
+                    seeds[0],
                     args.picture_round,
                     args.pictures / f"{name}_{layout}_round{args.picture_round}.png",
                 )

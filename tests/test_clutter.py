@@ -545,7 +545,9 @@ def test_the_benchmark_over_seeds_reports_the_mean_and_std_of_the_seeds_beside_t
     assert (
         entry["protocol"]["name"] == "vgn-packed (num_objects=3)" and entry["protocol"]["max_consecutive_failures"] == 2
     )
-    assert lines[-1] == format_seeds_row("coin", "packed", entry) and "+-" in lines[-1]
+    row = format_seeds_row("coin", "packed", entry)
+    assert f"{spread['gsr_mean']:.3f} +- {spread['gsr_std']:.3f}" in row and f"{spread['dr_mean']:.3f} +-" in row
+    assert len(lines) == 2
     assert sum("seed 3" in line for line in lines) == 1 and sum("seed 8" in line for line in lines) == 1
 
 

@@ -157,8 +157,8 @@ def run_seeds_benchmark(
     rounds (:func:`clearing_scores`, the Wilson intervals), ``across_seeds`` is :func:`seed_spread` of the seeds'
     own ``per_seed`` scores (keyed by the seed as text), ``seeds`` lists them, ``wall_s`` and ``worker_cpu_s`` are
     sums and ``rounds`` holds every seed's rounds in seed order, each with its ``eval_seed``. ``log`` gets one
-    :func:`format_benchmark_row` per seed, method and layout, then one :func:`format_seeds_row` per method and
-    layout."""
+    :func:`format_benchmark_row` per seed, method and layout as it ends, the seed at its end (the across-seed rows:
+    :func:`format_seeds_row`)."""
     if not seeds or len(set(seeds)) < len(seeds):
         raise ValueError(f"seeds: expected distinct evaluation seeds, got {list(seeds)}")
     if len(seeds) == 1:
@@ -191,8 +191,6 @@ def run_seeds_benchmark(
                 "rounds": [{**r, "eval_seed": int(seed)} for seed, e in zip(seeds, entries) for r in e["rounds"]],
             }
             results.setdefault(name, {})[layout] = entry
-            if log is not None:
-                log(format_seeds_row(name, layout, entry))
     return results
 
 
