@@ -578,3 +578,39 @@ def test_a_kept_pile_counts_the_objects_that_came_to_rest_out_of_view_as_lost_an
     redrawn = make_env(CLEAR_ENV_ID, **common)
     _, info = redrawn.reset(seed=1039)
     assert info["objects_lost"] == 0 and len(info["objects"]) == 5 and info["settle"]["drops"] >= 2
+
+
+def test_the_clutter_report_gains_mean_and_std_columns_and_the_protocols_when_several_seeds_ran():
+    from pathlib import Path
+
+    import yaml
+
+    from grasp_env.collection.clearing import ClearingProtocol
+    from learners.experiment.config import ExperimentConfig
+    from learners.experiment.stages.clutter import ClearingFamily, ClutterResult, clutter_markdown
+
+    tiny = Path(__file__).resolve().parents[1] / "configs" / "reproduce" / "tiny.yaml"
+    config = ExperimentConfig.from_dict(yaml.safe_load(tiny.read_text()))
+    scores = {
+        "gsr": 0.5,
+        "dr": 0.75,
+        "gsr_ci95": [0.2, 0.8],
+        "dr_ci95": [0.4, 0.9],
+        "grasps": 8,
+        "end_reasons": {"cleared": 2},
+    }
+    spread = {"seeds": 2, "gsr_mean": 0.5, "gsr_std": 0.1, "dr_mean": 0.75, "dr_std": 0.05}
+    protocol = ClearingProtocol("pile", num_objects=2).to_dict()
+    entry = {"scores": scores, "across_seeds": spread, "protocol": protocol, "rounds": []}
+    family = ClearingFamily(("bar", "cup"), {"analytic": {"pile": entry}})
+
+    def result(seeds: tuple[int, ...]) -> ClutterResult:
+        return ClutterResult(
+            seeds[0], 2, 2, ("pile",), 0.0, "rule", {"built-in": family}, {}, seeds, {"pile": protocol}
+        )
+
+    several = "\n".join(clutter_markdown(result((1, 2)), config, None, None))
+    assert "GSR mean +- std | DR mean +- std |" in several and "| 0.500 +- 0.100 | 0.750 +- 0.050 |" in several
+    assert "evaluation seeds 1, 2" in several and "protocol vgn-pile (num_objects=2): 2 objects" in several
+    one = "\n".join(clutter_markdown(result((1,)), config, None, None))
+    assert "mean +- std" not in one and "seed 1)" in one and "protocol vgn-pile (num_objects=2)" in one

@@ -364,6 +364,9 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
                 )
                 assert all(len(r["failure_reasons"]) == r["grasps"] for r in rounds)
                 assert all(set(r["objects"]) <= set(entry["objects"]) for r in rounds)
+                assert run["protocol"] == clutter["protocols"][layout]  # recorded with every result
+                assert run["protocol"]["name"] == f"vgn-{layout} (num_objects={config['num_objects']})"
+                assert "across_seeds" not in run  # one seed: the entry as before
     # the clutter network learned from the single-object store and both clutter stores, and is scored on single
     # objects like every method
     history = results["training"]["clutter"]  # from the joint network's weights: its task, then the clutter task
@@ -384,6 +387,7 @@ def test_clearing_benchmark_section_scores_every_method_on_held_out_rounds(tiny_
         assert (run_dir / picture["file"]).read_bytes()[:4] == b"\x89PNG" and f"({picture['file']})" in text
         assert picture["round"] == clutter["families"]["built-in"]["methods"]["clutter"][layout]["rounds"][0]
     assert [t for t in results["targets"] if t["target"] == "clutter: pile GSR"]
+    assert clutter["seeds"] == [clutter["seed"]] and f"protocol vgn-pile (num_objects={config['num_objects']})" in text
 
 
 def test_presets_load_and_share_the_pipeline():

@@ -170,7 +170,7 @@ def run_seeds_benchmark(
             layouts,
             rounds,
             seed,
-            None if log is None else (lambda line, s=seed: log(f"{line}  seed {s}")),
+            None if log is None else _with_seed(log, seed),
         )
         for seed in seeds
     }
@@ -192,6 +192,11 @@ def run_seeds_benchmark(
             }
             results.setdefault(name, {})[layout] = entry
     return results
+
+
+def _with_seed(log: Callable[[str], None], seed: int) -> Callable[[str], None]:
+    """``log`` of each line with ``seed`` at its end."""
+    return lambda line: log(f"{line}  seed {seed}")
 
 
 #: The columns :func:`format_seeds_row` fills.

@@ -13,7 +13,14 @@ import learners.evaluation.closed_loop as ev
 from grasp_env.collection.spec import CollectionSpec, check_int
 from grasp_env.collection.workers import check_backend
 from grasp_env.config import build, load_config
-from grasp_env.conventions import COMPLEX_OBJECTS, SCENE_LAYOUTS, SIMPLE_OBJECTS, check_num_objects
+from grasp_env.conventions import (
+    COMPLEX_OBJECTS,
+    SCENE_LAYOUTS,
+    SCENE_OUT_OF_VIEW,
+    SIMPLE_OBJECTS,
+    check_num_objects,
+)
+from grasp_env.validate import check_choice
 from learners.model.data import augmentation_name
 from learners.model.network import GraspNetConfig
 from learners.training.train import EWCConfig, TrainConfig
@@ -191,6 +198,11 @@ class ClutterSpec:
     :param headline: the network of ``methods`` the clearing targets are measured on.
     :param picture_methods: methods whose round ``picture_round`` of each layout is drawn step by step.
     :param picture_round: that round, below ``rounds``.
+    :param seeds: the evaluation seeds the benchmark runs on, ``rounds`` rounds each (None: the run's
+        ``evaluation.seed`` alone); with several, the report gives each rate's mean +- std across them beside the
+        pooled interval (:func:`learners.evaluation.clearing.run_seeds_benchmark`).
+    :param scene_out_of_view: GraspClear-v0's rule for a drawn scene with an object out of view: ``redraw`` or
+        ``lost`` (VGN's: kept, the object counted as lost) (:class:`grasp_env.collection.clearing.ClearingProtocol`).
     :raises ValueError: for a setting out of range, naming its ``clutter`` key.
     """
 
@@ -210,9 +222,17 @@ class ClutterSpec:
     headline: str | None = None
     picture_methods: list[str] = field(default_factory=list)
     picture_round: int = 0
+    seeds: list[int] | None = None
+    scene_out_of_view: str = "redraw"
 
     def __post_init__(self) -> None:
         check_int("clutter.rounds", self.rounds, 0)
+        if self.seeds is not None:
+            if not self.seeds or len(set(self.seeds)) < len(self.seeds):
+                raise ValueError(f"clutter.seeds: expected distinct evaluation seeds, got {self.seeds!r}")
+            for seed in self.seeds:
+                check_int("clutter.seeds", seed, 0)
+        check_choice("clutter.scene_out_of_view", self.scene_out_of_view, SCENE_OUT_OF_VIEW)
         check_int("clutter.num_objects", self.num_objects, 2)
         check_int("clutter.trials_per_layout", self.trials_per_layout, 0)
         check_int("clutter.trials_per_scene", self.trials_per_scene, 1)

@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import learners.evaluation.closed_loop as ev
-from learners.evaluation.clearing import score_cells
+from learners.evaluation.clearing import mean_std_text, score_cells
 from learners.experiment.config import CLEARING_BASELINES, ClutterSpec, ExperimentConfig, generated_members
 from learners.experiment.context import RunContext
 from learners.experiment.markdown import fmt, method_label
@@ -71,6 +71,9 @@ class ClutterResult:
     :param seed_rule: how the round seeds are made, in words.
     :param families: ``built-in`` (and ``generated``) -> the benchmark on those objects.
     :param pictures: method -> layout -> its drawn round.
+    :param seeds: the evaluation seeds, ``rounds`` rounds each (empty in results made before several were
+        possible: ``seed`` alone); with several, each entry holds ``across_seeds`` and ``per_seed``.
+    :param protocols: layout -> its protocol (:meth:`grasp_env.collection.clearing.ClearingProtocol.to_dict`).
     """
 
     seed: int
@@ -81,6 +84,8 @@ class ClutterResult:
     seed_rule: str
     families: Mapping[str, ClearingFamily]
     pictures: Mapping[str, Mapping[str, ClearingPicture]]
+    seeds: tuple[int, ...] = ()
+    protocols: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
 
 
 def train_network(ctx: RunContext) -> tuple[MethodResult, Path]:
@@ -109,13 +114,14 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
     :returns: the benchmark.
     :raises ValueError: when a round seed is a training scene's, or the generated family shares an object with
         the training objects."""
+    from grasp_env.collection.clearing import ClearingProtocol
     from learners.evaluation.clearing import (
         BENCHMARK_HEADER,
         ClearingNetworkPolicy,
         baseline_policies,
         check_rounds_held_out,
         draw_round,
-        run_benchmark,
+        run_seeds_benchmark,
     )
     from learners.model.checkpoint import load_checkpoint
 
@@ -130,12 +136,18 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
         )
     baselines = baseline_policies(spec.avoidance("analytic_avoid_failed"))
     policies.update({name: baselines[name] for name in CLEARING_BASELINES if name in config.baselines})
-    check_rounds_held_out([ctx.store, *ctx.clutter_stores.values()], config.evaluation.seed, spec.layouts, spec.rounds)
+    seeds = list(spec.seeds) if spec.seeds else [config.evaluation.seed]
+    for seed in seeds:
+        check_rounds_held_out([ctx.store, *ctx.clutter_stores.values()], seed, spec.layouts, spec.rounds)
     env_kwargs = {
         "robot": config.evaluation.robot,
         "image_size": config.data.image_size,
         "num_objects": spec.num_objects,
+        "scene_out_of_view": spec.scene_out_of_view,
     }
+    protocols = {layout: ClearingProtocol.of({**env_kwargs, "layout": layout}).to_dict() for layout in spec.layouts}
+    for layout in spec.layouts:
+        ctx.log(f"  protocol {ClearingProtocol.of({**env_kwargs, 'layout': layout}).describe()}")
     family_objects = {"built-in": list(config.all_objects)}
     if spec.generated_objects:
         family_objects["generated"] = generated_members(spec.generated_objects, "clutter.generated_objects")
@@ -153,12 +165,12 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
             }
             families[family] = ClearingFamily(
                 tuple(objects),
-                run_benchmark(
+                run_seeds_benchmark(
                     ctx.runner.pool,
                     methods,
                     spec.layouts,
                     spec.rounds,
-                    config.evaluation.seed,
+                    seeds,
                     log=lambda line: ctx.log("  " + line),
                 ),
             )
@@ -170,7 +182,7 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
                 played, _ = draw_round(
                     policies[name],
                     {**env_kwargs, "objects": family_objects["built-in"], "layout": layout},
-                    config.evaluation.seed,
+                    seeds[0],
                     spec.picture_round,
                     ctx.run_dir / file,
                 )
@@ -180,7 +192,7 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
         "policy's from the same with a last entry 1 (grasp_env.collection.clearing.round_seeds)"
     )
     return ClutterResult(
-        config.evaluation.seed,
+        seeds[0],
         spec.rounds,
         spec.num_objects,
         tuple(spec.layouts),
@@ -188,6 +200,8 @@ def run_benchmark(ctx: RunContext) -> ClutterResult:
         seed_rule,
         families,
         pictures,
+        tuple(seeds),
+        protocols,
     )
 
 
@@ -275,6 +289,26 @@ def _avoidance_sentence(spec: ClutterSpec) -> str:
     )
 
 
+def _seeds_text(clutter: ClutterResult) -> str:
+    """The evaluation seeds in words."""
+    if len(clutter.seeds) > 1:
+        return f"evaluation seeds {', '.join(map(str, clutter.seeds))}"
+    return f"seed {clutter.seed}"
+
+
+def _protocol_lines(clutter: ClutterResult) -> list[str]:
+    """One line per layout's protocol (:class:`grasp_env.collection.clearing.ClearingProtocol`), if recorded."""
+    if not clutter.protocols:
+        return []
+    from grasp_env.collection.clearing import ClearingProtocol
+
+    lines = []
+    for layout, recorded in clutter.protocols.items():
+        fields = {k: recorded[k] for k in ClearingProtocol.__dataclass_fields__ if k in recorded}
+        lines.append(f"- {layout}: protocol {ClearingProtocol(**fields).describe()}.")
+    return [*lines, ""]
+
+
 def clutter_markdown(
     clutter: ClutterResult,
     config: ExperimentConfig,
@@ -293,6 +327,7 @@ def clutter_markdown(
         for name, rows in PUBLISHED_CLEARING.items()
     )
     rounds = clutter.rounds
+    several = len(clutter.seeds) > 1
     threshold = f"below {clutter.threshold:g}" if clutter.threshold > 0 else "below 0, so never"
     md = [
         "## Clutter: the clearing benchmark",
@@ -304,10 +339,17 @@ def clutter_markdown(
         f"its best confidence is {threshold}"
         + (", confidences averaged over the 8 symmetries of the image" if symmetries else "")
         + "; the analytic and quasi-random policies when they see no object). Round seeds are held out "
-        f"({clutter.seed_rule}; seed {clutter.seed}) and checked disjoint from every training store. "
+        f"({clutter.seed_rule}; {_seeds_text(clutter)}) and checked disjoint from every training store. "
         "GSR = successes / grasps, DR = objects cleared / objects placed, pooled over the rounds, with 95% "
-        "Wilson intervals (grasps and objects taken as independent trials).",
+        "Wilson intervals (grasps and objects taken as independent trials)"
+        + (
+            f"; beside them, as the field reports them, the mean +- sample std of each rate across the "
+            f"{len(clutter.seeds)} evaluation seeds ({rounds} rounds each)."
+            if several
+            else "."
+        ),
         "",
+        *_protocol_lines(clutter),
         _avoidance_sentence(config.clutter),
         "",
         f"Published figures, GSR / DR in %, for scale only (on their own objects, which differ from these): "
@@ -332,19 +374,27 @@ def clutter_markdown(
                 f"`{store.path}` |"
             )
         md += [""]
+    spread_header = " GSR mean +- std | DR mean +- std |" if several else ""
     md += [
-        "| method | objects | layout | GSR | 95% CI | DR | 95% CI | grasps | rounds cleared / ended by 2 failures "
-        "/ declined |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| method | objects | layout | GSR | 95% CI | DR | 95% CI |" + spread_header + " grasps | rounds cleared / "
+        "ended by 2 failures / declined |",
+        "|---|---|---|---|---|---|---|" + ("---|---|" if several else "") + "---|---|",
     ]
     for family, entry in clutter.families.items():
         for method, layouts in entry.methods.items():
             for layout, run in layouts.items():
                 sc = run["scores"]
                 gsr_ci, dr_ci, ends = score_cells(sc)
+                spread = run.get("across_seeds")
+                cells = (
+                    f" {mean_std_text(spread['gsr_mean'], spread['gsr_std'])} | "
+                    f"{mean_std_text(spread['dr_mean'], spread['dr_std'])} |"
+                    if several and spread
+                    else (" - | - |" if several else "")
+                )
                 md.append(
                     f"| {method_label(method)} | {family} ({len(entry.objects)}) | {layout} | "
-                    f"{fmt(sc['gsr'])} | {gsr_ci} | {fmt(sc['dr'])} | {dr_ci} | {sc['grasps']} | "
+                    f"{fmt(sc['gsr'])} | {gsr_ci} | {fmt(sc['dr'])} | {dr_ci} |{cells} {sc['grasps']} | "
                     f"{' / '.join(map(str, ends))} |"
                 )
     md += [""]
