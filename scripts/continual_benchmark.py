@@ -18,6 +18,7 @@ from pathlib import Path
 import yaml
 
 from grasp_env.cli import run_script
+from grasp_env.errors import UserError
 from learners.continual.benchmark import SUITES, BenchmarkConfig, run_benchmark
 from learners.continual.strategies import STRATEGIES
 
@@ -41,7 +42,7 @@ def main() -> int:
         key, _, value = item.partition("=")
         name, _, param = key.partition(".")
         if name not in strategies or not param or not value:
-            parser.error(f"--set {item!r}: expected STRATEGY.PARAM=VALUE for one of {names}")
+            raise UserError(f"--set {item!r}: expected STRATEGY.PARAM=VALUE for one of {names}")
         strategies[name][param] = yaml.safe_load(value)
     config = BenchmarkConfig(args.suite, strategies, args.seeds, args.eval_seed)
     run_benchmark(config, args.out, args.overwrite)

@@ -27,6 +27,7 @@ TESTED = {
     "bench_export.py",
     "bench_kinematics.py",
     "bench_learner.py",
+    "bench_randomization.py",
     "bench_scene_size.py",
     "bench_workers.py",
     "build_ur10_urdf.py",
@@ -379,6 +380,17 @@ def test_bench_kinematics_prints_microseconds_per_call(tmp_path):
     for path in ("joint_space_path", "cartesian_line_path"):
         samples, _microseconds = positive(one_line(stdout, path))[:2]
         assert samples == int(samples) > 1
+
+
+@pytest.mark.slow
+def test_bench_randomization_prices_a_randomized_episode_against_a_nominal_one(tmp_path):
+    stdout = run_ok("bench_randomization.py", "--episodes", "2", "--blocks", "2", "--image-size", "32", cwd=tmp_path)
+    per_episode = {
+        name: positive(one_line(stdout, f"{name} ").split("ms CPU")[0])[0] for name in ("nominal", "randomized")
+    }
+    ratio = float(one_line(stdout, "ratio randomized / nominal").split(":")[1].split()[0])
+    assert ratio == pytest.approx(per_episode["randomized"] / per_episode["nominal"], abs=0.02)
+    assert "2 episodes each" in stdout
 
 
 @pytest.mark.slow

@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 import grasp_env  # noqa: F401  (registers the envs)
-from grasp_env.cli import run_script
+from grasp_env.cli import require_at_least, run_script
 from grasp_env.collection.policies import PrincipalAxisPolicy
 
 #: Randomized episodes may cost at most this many nominal ones.
@@ -45,6 +45,8 @@ def main() -> int:
     parser.add_argument("--image-size", type=int, default=128)
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args()
+    require_at_least(1, blocks=args.blocks)
+    require_at_least(args.blocks, episodes=args.episodes)  # at least one episode per block
     kwargs = {"robot": args.robot, "image_size": args.image_size}
     envs = {
         "nominal": gym.make("GraspTuple-v0", **kwargs),
