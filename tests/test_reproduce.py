@@ -443,8 +443,12 @@ def test_presets_load_and_share_the_pipeline():
 
 
 def test_config_names_are_unique_across_the_config_folders():
+    """Runs are named by their config (reproduce presets and task sequences); the benchmark's hyperparameter file
+    names no run."""
     names = {}
     for path in sorted((REPO / "configs").rglob("*.yaml")):
+        if path.parent.name == "benchmark":
+            continue
         name = yaml.safe_load(path.read_text())["name"]
         assert name not in names, f"{path} and {names[name]} are both named {name!r}"
         names[name] = path
