@@ -249,7 +249,7 @@ def _shape_fits(hint: Any, value: Any) -> bool:
     if hint is int:
         return isinstance(value, numbers.Integral) and not isinstance(value, bool)
     if hint is float:
-        return isinstance(value, numbers.Real) and not isinstance(value, bool)
+        return (isinstance(value, numbers.Real) and not isinstance(value, bool)) or _number_text(value) is not None
     if hint is str:
         return isinstance(value, (str, os.PathLike))
     if dataclasses.is_dataclass(hint):
@@ -262,6 +262,17 @@ def _shape_fits(hint: Any, value: Any) -> bool:
     if origin is typing.Literal:
         return value in typing.get_args(hint)
     return isinstance(value, origin or hint)
+
+
+def _number_text(value: Any) -> float | None:
+    """A number written as text that YAML 1.1 reads as a string (``1e-4``, ``1E-4``, ``1_000.5``) as the float
+    that Python's ``float()`` reads; None for anything else."""
+    if not isinstance(value, str):
+        return None
+    try:
+        return float(value)
+    except ValueError:
+        return None
 
 
 def _convert(hint: Any, value: Any, where: str) -> Any:
@@ -283,7 +294,7 @@ def _convert(hint: Any, value: Any, where: str) -> Any:
     if dataclasses.is_dataclass(hint):
         return value if isinstance(value, hint) else _build_dataclass(hint, value, where)
     if hint is float:
-        return float(value)
+        return float(value) if _number_text(value) is None else _number_text(value)
     if hint is int:
         return int(value)
     if hint is str:

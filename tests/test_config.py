@@ -166,3 +166,22 @@ def test_flag_overrides_map_the_options_given_to_their_keys_in_order():
     assert config.steps == 7
     with pytest.raises(KeyError):
         flag_overrides(argparse.Namespace(), ["steps"])
+
+
+@pytest.mark.parametrize(
+    ("text", "number"), [("1e-4", 1e-4), ("1E-4", 1e-4), ("5e3", 5000.0), (".5", 0.5), ("1_000", 1000.0), ("2", 2.0)]
+)
+def test_a_float_takes_every_way_of_writing_a_number(tmp_path, text, number):
+    # YAML 1.1 reads 1e-4 (no decimal point) as a string; a float field takes what float() reads.
+    (tmp_path / "config.yaml").write_text(f"inner: {{rate: {text}}}\n")
+    from_file = load_config(Outer, tmp_path / "config.yaml")
+    from_override = load_config(Outer, overrides=[f"inner.rate={text}", f"inner.pair=[{text}, {text}]"])
+    for rate in (from_file.inner.rate, from_override.inner.rate, *from_override.inner.pair):
+        assert rate == number and isinstance(rate, float)
+
+
+def test_an_int_takes_integers_only():
+    assert load_config(Outer, overrides=["steps=1_000"]).steps == 1000
+    for text, shown in (("1e3", "'1e3'"), ("1E3", "'1E3'"), ("2.0", "2.0"), ("ten", "'ten'")):
+        with pytest.raises(ConfigError, match=rf"^steps: expected an int, got {shown}$"):
+            load_config(Outer, overrides=[f"steps={text}"])
