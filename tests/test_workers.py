@@ -5,8 +5,10 @@ worker keeps one env per env spec; evaluation gives the outcomes of one process;
 
 from __future__ import annotations
 
+import socket
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -14,12 +16,14 @@ import pytest
 from worker_helpers import EnvProbe, FixedClock, KillingPolicy, import_ray, ray_runtime_env
 
 import grasp_env.collection.ray_pool
+import grasp_env.collection.workers
 import grasp_env.store.attrs
 from grasp_env.collection.collector import SceneJob, collect
 from grasp_env.collection.policies import QuasiRandomPolicy
 from grasp_env.collection.pool import EnvSpec, JobFailed, run_all
 from grasp_env.collection.spec import CollectionSpec
-from grasp_env.collection.workers import check_backend, open_pool
+from grasp_env.collection.workers import check_backend, local_workers, open_pool
+from grasp_env.errors import UserError
 
 REPO = Path(__file__).resolve().parents[1]
 SIZE = 64
@@ -228,3 +232,74 @@ def test_reproduce_passes_the_backend_down_to_the_collection_and_the_evaluation(
     assert done.returncode == 2 and "data: workers: the ray backend needs workers >= 1" in done.stderr
     done = run("--address", "auto", "--workers", "2")
     assert done.returncode == 2 and "only the ray backend joins a cluster" in done.stderr
+
+
+def closed_local_port() -> int:
+    """A port of 127.0.0.1 that nothing listens on (bound, then released)."""
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+class NoRay:
+    """A stand-in for the ray module whose init must never be reached."""
+
+    def init(self, **kwargs):
+        raise AssertionError(f"ray.init was called with {kwargs}")
+
+
+def test_a_ray_address_is_host_port_auto_or_local_and_anything_else_is_refused():
+    parse = grasp_env.collection.ray_pool.parse_address
+    assert parse("auto") is None and parse("local") is None
+    assert parse("10.0.0.5:6379") == ("10.0.0.5", 6379)
+    assert parse("ray://head:10001") == ("head", 10001)
+    assert parse("[::1]:6379") == ("::1", 6379)
+    for bad in ("foo", "host:notaport", ":6379", "host:", "host:0", "host:70000", ""):
+        with pytest.raises(UserError, match=rf"^address: expected a Ray address: .*, got {bad!r}$"):
+            check_backend("ray", bad, 2)
+
+
+def test_joining_a_cluster_nobody_serves_fails_in_seconds_without_calling_ray(monkeypatch):
+    port = closed_local_port()
+    started = time.monotonic()
+    with pytest.raises(UserError, match=rf"^cannot reach the Ray cluster at 127.0.0.1:{port} \(connection refused\)"):
+        grasp_env.collection.ray_pool.join_cluster(NoRay(), f"127.0.0.1:{port}", {})
+    # 'auto' takes RAY_ADDRESS first: probed the same way.
+    monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{port}")
+    with pytest.raises(UserError, match=rf"cannot reach the Ray cluster at auto \(127.0.0.1:{port}\)"):
+        grasp_env.collection.ray_pool.join_cluster(NoRay(), "auto", {})
+    assert time.monotonic() - started < grasp_env.collection.ray_pool.PROBE_TIMEOUT_S
+
+
+def test_auto_with_no_cluster_on_this_machine_says_so(monkeypatch):
+    import_ray()
+    import ray._private.services
+
+    def nothing_running(address, temp_dir):  # what Ray raises when it finds no cluster here
+        raise ConnectionError("Could not find any running Ray instance.")
+
+    monkeypatch.setattr(ray._private.services, "get_ray_address_from_environment", nothing_running)
+    with pytest.raises(UserError, match=r"^address 'auto': no Ray cluster is running on this machine .*ray start"):
+        grasp_env.collection.ray_pool.join_cluster(NoRay(), "auto", {})
+
+
+def test_a_join_that_does_not_return_is_given_up_with_a_user_error():
+    call_with_timeout = grasp_env.collection.ray_pool.call_with_timeout
+    assert call_with_timeout(lambda: 3, 1.0, "never") == 3
+    with pytest.raises(KeyError):
+        call_with_timeout(lambda: {}["x"], 1.0, "never")
+    started = time.monotonic()
+    with pytest.raises(UserError, match="^no answer$"):
+        call_with_timeout(lambda: time.sleep(30), 0.2, "no answer")
+    assert time.monotonic() - started < 5
+
+
+def test_a_local_pool_starts_no_more_processes_than_items_and_cores(monkeypatch, capsys):
+    monkeypatch.setattr(grasp_env.collection.workers, "usable_cores", lambda: 4)
+    assert local_workers(2) == (2, None)
+    assert local_workers(32) == (4, "4 usable cores")
+    assert local_workers(32, items=1) == (1, "1 item to run")
+    assert local_workers(3, items=10) == (3, None)
+    with open_pool(32, items=1) as pool:
+        assert pool.workers == 1 and len(pool._procs) == 1
+    assert capsys.readouterr().err == "note: workers=32: starting 1 local worker process (1 item to run)\n"

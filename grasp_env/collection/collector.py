@@ -126,6 +126,11 @@ class CollectionPlan:
     def base_indices(self) -> list[int]:
         return list(range(self.base_scenes * self.num_objects))
 
+    def max_items(self) -> int:
+        """The most scenes a run of this plan collects: the base scenes and, with class balance on, every extra."""
+        extras = self.max_extra_scenes if self.min_positives > 0 else 0
+        return (self.base_scenes + extras) * self.num_objects
+
     def needs_extras(self, base_trials: int, base_successes: int) -> bool:
         """Whether an object with these base counts gets extra scenes."""
         return (
@@ -481,7 +486,11 @@ def collect(
         )
     start = time.monotonic()
     bar = None
-    with CollectionWriter(path, attrs, collection, snapshot_interval_s=snapshot_interval_s) as writer:
+    # The pool first: a cluster that cannot be reached (or workers that cannot start) leaves no file behind.
+    with (
+        open_pool(workers, spec.backend, spec.address, items=plan.max_items()) as pool,
+        CollectionWriter(path, attrs, collection, snapshot_interval_s=snapshot_interval_s) as writer,
+    ):
         run = _Run(plan, writer, window=workers)
         resumed_scenes = len(writer.completed)
         if progress:
@@ -497,9 +506,8 @@ def collect(
             )
             run.progress = bar
         try:
-            with open_pool(workers, spec.backend, spec.address) as pool:
-                stats = drive(pool, job, run.next_item, run.accept, run.write)
-                retries = [r.to_dict() for r in pool.retries]
+            stats = drive(pool, job, run.next_item, run.accept, run.write)
+            retries = [r.to_dict() for r in pool.retries]
         finally:
             if bar is not None:
                 bar.close()
@@ -511,7 +519,7 @@ def collect(
         resumed_scenes=resumed_scenes,
         trials_per_s=run.new_trials / elapsed if elapsed > 0 else float("nan"),
         dropped_extra_trials=run.dropped_extra_trials,
-        workers=workers,
+        workers=pool.workers,
         backend=spec.backend,
         retried=retries,
         pool=stats.to_dict(),

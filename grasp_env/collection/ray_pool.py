@@ -4,18 +4,133 @@ Ray is imported only when a pool of this backend opens (``pip install "grasp-fea
 
 from __future__ import annotations
 
+import logging
 import os
 import pickle
+import socket
+import threading
 import time
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypeVar
 
 from grasp_env.collection.pool import POLL_S, Finished, Job, JobFailed, Task, WorkerCrashed, WorkerPool, WorkerState
 from grasp_env.errors import UserError
+from grasp_env.validate import message
+
+T = TypeVar("T")
 
 #: A Ray pool none of whose actors started in this long (s) warns that the cluster has no CPU free for them.
 RAY_START_WARNING_S = 60.0
+#: How long (s) the probe of a cluster's address waits for its port to take a connection.
+PROBE_TIMEOUT_S = 5.0
+#: How long (s) joining a cluster whose port took the probe's connection may take (``ray.init`` retries for
+#: minutes on a port that is open but no Ray head's).
+JOIN_TIMEOUT_S = 20.0
+#: What an address is, for messages.
+ADDRESS_EXPECTED = "a Ray address: 'auto', 'local' or a head node's HOST:PORT ('10.0.0.5:6379', 'ray://HOST:10001')"
+#: How to get a cluster to join, for messages.
+START_HINT = "start one with `ray start --head` (it prints the address to join, port 6379 by default)"
+
+
+def parse_address(address: str) -> tuple[str, int] | None:
+    """The host and port of a Ray address that names one (``HOST:PORT``, ``ray://HOST:PORT``, ``[IPv6]:PORT``);
+    None for ``"auto"`` and ``"local"``, which Ray resolves itself.
+
+    :raises UserError: for anything else (``"foo"``, ``"host:notaport"``, a port outside 1-65535).
+    """
+    if address in ("auto", "local"):
+        return None
+    rest = address[len("ray://") :] if address.startswith("ray://") else address
+    host, sep, port = rest.rpartition(":")
+    host = host[1:-1] if host.startswith("[") and host.endswith("]") else host
+    if not sep or not host or not port.isdigit() or not 1 <= int(port) <= 65535:
+        raise UserError(message("address", ADDRESS_EXPECTED, address))
+    return host, int(port)
+
+
+def probe_address(host: str, port: int, address: str, timeout_s: float = PROBE_TIMEOUT_S) -> None:
+    """Check that ``host:port`` takes a TCP connection within ``timeout_s``, before ``ray.init`` retries it for
+    minutes.
+
+    :param address: the address as the user gave it, named in the message.
+    :raises UserError: ``cannot reach the Ray cluster at <address> (<why>)``.
+    """
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return
+    except socket.gaierror as err:
+        why = f"unknown host {host!r}: {err.strerror or err}"
+    except TimeoutError:
+        why = f"no answer from {host}:{port} in {timeout_s:g} s"
+    except OSError as err:
+        why = (err.strerror or str(err)).lower()
+    raise UserError(f"cannot reach the Ray cluster at {address} ({why}): {START_HINT}, or correct the address")
+
+
+def call_with_timeout(call: Callable[[], T], timeout_s: float, on_timeout: str) -> T:
+    """``call()`` in a daemon thread, its exception re-raised here; UserError ``on_timeout`` when it has not
+    returned in ``timeout_s`` seconds (the thread is left to finish or to die with the process)."""
+    outcome: dict[str, Any] = {}
+
+    def run() -> None:
+        try:
+            outcome["value"] = call()
+        except BaseException as err:  # handed to the caller
+            outcome["error"] = err
+
+    thread = threading.Thread(target=run, name="ray-join", daemon=True)
+    thread.start()
+    thread.join(timeout_s)
+    if thread.is_alive():
+        raise UserError(on_timeout)
+    if "error" in outcome:
+        raise outcome["error"]
+    return outcome["value"]
+
+
+class _NotMainThreadNote(logging.Filter):
+    """Drops Ray's note that a join off the main thread sets no SIGTERM handler (the driver's default is kept)."""
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        return "SIGTERM handler is not set" not in record.getMessage()
+
+
+def join_cluster(ray: Any, address: str, options: dict[str, Any]) -> None:
+    """``ray.init(address=address, **options)``, failing in seconds with a UserError when no cluster answers
+    there: the address is checked (:func:`parse_address`), ``auto`` resolved to the cluster running on this
+    machine, its port probed (:func:`probe_address`) and the join itself given :data:`JOIN_TIMEOUT_S`."""
+    where, shown = parse_address(address), address
+    if where is None:  # "auto": RAY_ADDRESS, else the cluster that `ray start` made on this machine
+        try:
+            from ray._private.services import get_ray_address_from_environment
+
+            resolved = get_ray_address_from_environment("auto", None)
+        except ConnectionError as err:
+            raise UserError(
+                f"address 'auto': no Ray cluster is running on this machine ({err}); {START_HINT}"
+            ) from None
+        except Exception:  # Ray's private helper moved or failed: ray.init below says what it finds
+            resolved = None
+        where = parse_address(resolved) if isinstance(resolved, str) and resolved != "auto" else None
+        shown = f"auto ({resolved})"
+    if where is not None:
+        probe_address(*where, shown)
+    note = _NotMainThreadNote()
+    worker_log = logging.getLogger("ray._private.worker")
+    worker_log.addFilter(note)
+    try:
+        call_with_timeout(
+            lambda: ray.init(address=address, **options),
+            JOIN_TIMEOUT_S,
+            f"cannot reach the Ray cluster at {address} (its port is open, but no Ray cluster answered in "
+            f"{JOIN_TIMEOUT_S:g} s: is it a head node's GCS port, 6379 by default, not e.g. the dashboard's 8265?)",
+        )
+    except ConnectionError as err:  # Ray's own "could not find / connect to" (an OSError without errno)
+        raise UserError(f"cannot reach the Ray cluster at {address} ({err}): {START_HINT}") from None
+    finally:
+        worker_log.removeFilter(note)
 
 
 class _RayConnection:
@@ -34,9 +149,11 @@ class _RayConnection:
             ) from err
         if not ray.is_initialized():
             options: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
-            if address is None:  # "local": a new cluster even if `ray start` made one here (init() would join it)
-                address, options["num_cpus"] = "local", max(workers, os.cpu_count() or 1)
-            ray.init(address=address, **options)
+            if address is None or address == "local":  # a new cluster, even if `ray start` made one here
+                options["num_cpus"] = max(workers, os.cpu_count() or 1)
+                ray.init(address="local", **options)
+            else:
+                join_cluster(ray, address, options)
             cls.started_here = True
         cls.users += 1
         return ray
