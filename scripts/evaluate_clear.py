@@ -31,6 +31,8 @@ import json
 from pathlib import Path
 
 from grasp_env.cli import add_pool_arguments, checking_input, require_at_least, run_script
+from grasp_env.errors import UserError
+from grasp_env.validate import check_float
 from learners.cli import add_symmetries_argument
 
 METHODS = ("analytic", "quasi_random")
@@ -96,6 +98,7 @@ def main() -> int:
     require_at_least(0, workers=args.workers, picture_round=args.picture_round)
     if not args.methods and args.checkpoint is None:
         parser.error("nothing to evaluate: give --methods or --checkpoint")
+    check_float("--threshold", args.threshold, 0, 1, note="a confidence", error=UserError)
 
     from grasp_env.outputs import atomic_write_text, check_writable_dir, claim_output_file
 
@@ -144,7 +147,7 @@ def main() -> int:
         f"{args.seed}, robot {args.robot}, {args.workers} {args.backend} workers"
     )
     print(BENCHMARK_HEADER)
-    with open_pool(args.workers, args.backend, args.address) as pool:
+    with open_pool(args.workers, args.backend, args.address, items=args.rounds) as pool:  # rounds run at once
         results = run_benchmark(pool, methods, args.layouts, args.rounds, args.seed, log=print)
         retried = [r.to_dict() for r in pool.retries]
     for row in retried:

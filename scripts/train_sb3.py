@@ -13,9 +13,12 @@ from __future__ import annotations
 
 import argparse
 import json
+from typing import Any
 
 import learners.rl as rl
 from grasp_env.cli import checking_input, run_script
+from grasp_env.errors import UserError
+from grasp_env.validate import message
 
 #: For the help: the replay buffer of this script's default (the budget), and SB3's own default (what an off-policy
 #: agent gets in plain SB3: 10^6 transitions, observations stored twice).
@@ -54,7 +57,11 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     parser.add_argument("--eval-workers", type=int, default=0)
     parser.add_argument("--checkpoint-every", type=int, help="save every this many trials")
     parser.add_argument("--num-threads", type=int, default=1, help="torch threads of the learner")
-    parser.add_argument("--algo-kwargs", type=json.loads, default={}, help="JSON, e.g. '{\"learning_rate\": 1e-4}'")
+    parser.add_argument(
+        "--algo-kwargs",
+        default="{}",
+        help="a JSON object of the algorithm's arguments, e.g. '{\"learning_rate\": 1e-4}'",
+    )
     parser.add_argument("--output", help="output directory (default runs/sb3/<algo>)")
     parser.add_argument(
         "--overwrite",
@@ -66,12 +73,25 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
+def json_object(option: str, text: str) -> dict[str, Any]:
+    """The JSON object ``text`` given to ``option``; a UserError naming the option and what is wrong otherwise."""
+    expected = "a JSON object such as '{\"learning_rate\": 1e-4}'"
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise UserError(message(option, expected, text) + f" ({err.msg} at character {err.pos + 1})") from None
+    if not isinstance(value, dict):
+        raise UserError(message(option, expected, text))
+    return value
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse_args(argv)
     if args.list_algorithms:
         print(" ".join(rl.available_algorithms()))
         return 0
     objects = args.objects[0] if len(args.objects) == 1 else args.objects
+    algo_kwargs = json_object("--algo-kwargs", args.algo_kwargs)
     with checking_input():
         config = rl.RLConfig(
             algo=args.algo,
@@ -92,7 +112,7 @@ def main(argv: list[str] | None = None) -> int:
             eval_workers=args.eval_workers,
             checkpoint_every=args.checkpoint_every,
             num_threads=args.num_threads,
-            algo_kwargs=args.algo_kwargs,
+            algo_kwargs=algo_kwargs,
             output_dir=args.output or f"runs/sb3/{args.algo.lower()}",
             tensorboard=not args.no_tensorboard,
             verbose=args.verbose,

@@ -356,3 +356,22 @@ def test_an_unknown_object_is_refused_when_the_config_is_made(tmp_path):
     # Not later, as a SubprocVecEnv worker that died (ConnectionResetError).
     with pytest.raises(UserError, match="unknown object 'nosuch'"):
         short_config(tmp_path, "PPO", objects=["box", "nosuch"])
+
+
+def test_algorithm_arguments_it_does_not_take_are_refused_when_the_config_is_made(tmp_path):
+    # Not as a TypeError traceback once the envs are built and config.json is written.
+    with pytest.raises(
+        UserError,
+        match=r"^algo_kwargs: expected keyword arguments of PPO \(some of \[.*'n_steps'.*: PPO takes no \['nope'\]$",
+    ):
+        short_config(tmp_path, "PPO", algo_kwargs={"nope": 1, "n_steps": 8})
+    with pytest.raises(
+        UserError, match=r"SAC takes no \['seed'\] \(seed, device and verbose are RLConfig's own fields\)"
+    ):
+        short_config(tmp_path, "SAC", algo_kwargs={"seed": 1})
+    with pytest.raises(
+        UserError, match=r"^algo_kwargs: expected a mapping of keyword arguments of the algorithm, got \[1\]$"
+    ):
+        short_config(tmp_path, "PPO", algo_kwargs=[1])
+    assert short_config(tmp_path, "PPO", algo_kwargs={"n_steps": 8}).algo_kwargs == {"n_steps": 8}
+    assert not any(tmp_path.iterdir())

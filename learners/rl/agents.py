@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import copy
 import importlib
+import inspect
 import json
 import time
 from collections.abc import Mapping
@@ -34,7 +35,7 @@ from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 from grasp_env.conventions import QUALIFIED_ENV_ID
 from grasp_env.errors import UserError
 from grasp_env.outputs import claim_run_dir
-from grasp_env.validate import check_choice
+from grasp_env.validate import check_choice, message
 from learners.evaluation.closed_loop import (
     TrialRunner,
     check_disjoint,
@@ -125,6 +126,39 @@ def algorithm_class(name: str) -> type[BaseAlgorithm]:
     if candidate is not None:
         raise UserError(f"{_unusable_contrib_reason(candidate)}; the algorithms that work: {available_algorithms()}")
     raise UserError(f"unknown algorithm {name!r}; expected one of {available_algorithms()}")
+
+
+#: The constructor arguments of an algorithm that :func:`build_agent` sets itself (not ``algo_kwargs``'s).
+SET_BY_THE_CONFIG = ("policy", "env", "seed", "device", "verbose")
+
+
+def check_algo_kwargs(algo: str, algo_kwargs: Any) -> dict[str, Any]:
+    """``algo_kwargs`` checked to be keyword arguments that the constructor of algorithm ``algo`` takes.
+
+    :returns: them as a dict.
+    :raises UserError: for something else than a mapping, a key the constructor does not take, or one the config
+        sets (:data:`SET_BY_THE_CONFIG`), naming the keys it takes.
+    """
+    if not isinstance(algo_kwargs, Mapping):
+        raise UserError(message("algo_kwargs", "a mapping of keyword arguments of the algorithm", algo_kwargs))
+    cls = algorithm_class(algo)
+    parameters = inspect.signature(cls.__init__).parameters
+    if any(p.kind is inspect.Parameter.VAR_KEYWORD for p in parameters.values()):
+        return dict(algo_kwargs)
+    taken = set(parameters) - {"self", *SET_BY_THE_CONFIG}
+    refused = sorted(str(key) for key in algo_kwargs if key not in taken)
+    if refused:
+        shown = sorted(name for name in taken if not name.startswith("_"))
+        own = (
+            " (seed, device and verbose are RLConfig's own fields)"
+            if {"seed", "device", "verbose"} & set(refused)
+            else ""
+        )
+        raise UserError(
+            message("algo_kwargs", f"keyword arguments of {cls.__name__} (some of {shown})", dict(algo_kwargs))
+            + f": {cls.__name__} takes no {refused}{own}"
+        )
+    return dict(algo_kwargs)
 
 
 # --------------------------------------------------------------------------------------------
@@ -234,7 +268,7 @@ class RLConfig:
     def __post_init__(self) -> None:
         from grasp_env.objects import resolve_objects  # (pybullet: imported when a config is made, not with rl)
 
-        algorithm_class(self.algo)  # validates the name
+        self.algo_kwargs = check_algo_kwargs(self.algo, self.algo_kwargs)  # the name too
         resolve_objects(self.objects)  # an unknown name here, not as a dead env worker later
         check_choice("features", self.features, FEATURES)
         if self.features == "grasping":
