@@ -159,11 +159,17 @@ def contact_sheet(
 
 
 def save_png(path: str | Path, rgb: np.ndarray) -> Path:
-    """Write an RGB image as PNG (creating parent folders)."""
+    """Write an RGB image as PNG (creating parent folders).
+
+    :raises OSError: with the errno and the path when the folder cannot be made or the file written (a file where
+        a folder should be, no permission, a full disk): ``cv2.imwrite`` only says False.
+    """
     path = Path(path)
+    encoded, png = cv2.imencode(".png", cv2.cvtColor(_check_rgb(rgb), cv2.COLOR_RGB2BGR))
+    if not encoded:
+        raise ValueError(f"rgb: OpenCV could not encode an image of shape {rgb.shape} as PNG")
     path.parent.mkdir(parents=True, exist_ok=True)
-    if not cv2.imwrite(str(path), cv2.cvtColor(_check_rgb(rgb), cv2.COLOR_RGB2BGR)):
-        raise OSError(f"{path}: could not write the PNG")
+    path.write_bytes(png.tobytes())
     return path
 
 

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import errno
 import subprocess
 import sys
 from pathlib import Path
@@ -12,6 +13,7 @@ import numpy as np
 import pytest
 from store_helpers import STORE_ATTRS
 
+from grasp_env.cli import user_error_message
 from grasp_env.store import GraspDataset, summarize, write_dataset
 from grasp_env.testing import random_store_data
 from grasp_env.visualize import (
@@ -21,6 +23,7 @@ from grasp_env.visualize import (
     dataset_contact_sheet,
     draw_grasps,
     opening_in_pixels,
+    save_png,
 )
 
 REPO = Path(__file__).resolve().parents[1]
@@ -118,3 +121,21 @@ def test_contact_sheet_and_inspect_script(tmp_path: Path) -> None:
     assert f"{len(scenes)} scenes, {len(trials)} trials" in run.stdout
     for reason, count in zip(*np.unique(trials.failure_reason, return_counts=True)):
         assert f"{reason} {count}" in run.stdout
+
+
+def test_a_png_that_cannot_be_written_raises_the_os_error_the_scripts_print_as_one_line(tmp_path):
+    # cv2.imwrite only returns False; the scripts printed a traceback for the OSError without errno raised then.
+    image = grey(4, 6)
+    image[1, 2] = SUCCESS_RGB
+    written = save_png(tmp_path / "new" / "ok.png", image)
+    assert np.array_equal(cv2.cvtColor(cv2.imread(str(written)), cv2.COLOR_BGR2RGB), image)
+    (tmp_path / "a_file").write_text("")
+    for target, codes in (
+        (tmp_path / "a_file" / "pictures" / "p.png", {errno.ENOTDIR, errno.EEXIST}),  # a folder under a file
+        (tmp_path / ("x" * 300 + ".png"), {errno.ENAMETOOLONG}),
+    ):
+        with pytest.raises(OSError) as caught:
+            save_png(target, image)
+        assert caught.value.errno in codes
+        message = user_error_message(caught.value)
+        assert message is not None and str(tmp_path) in message and "\n" not in message
