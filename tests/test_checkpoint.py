@@ -300,3 +300,29 @@ def test_only_the_checkpoint_module_calls_torch_load():
     }
     calling = {path: lines for path, lines in found.items() if lines}
     assert list(calling) == ["learners/model/checkpoint.py"] and len(calling["learners/model/checkpoint.py"]) == 1
+
+
+def test_a_write_that_runs_out_of_room_leaves_the_old_checkpoint_and_no_temporary_file(tmp_path):
+    import errno
+    import resource
+    import signal
+
+    from grasp_env.cli import user_error_message
+
+    path = save_checkpoint(tmp_path / "checkpoint.pt", model(0))
+    before = path.read_bytes()
+    size = len(before)
+    # A file size limit makes the kernel refuse the write (EFBIG) as a full disk does (ENOSPC): a write error with
+    # its errno. torch's own writer used to turn it into "RuntimeError: unexpected pos" and leave checkpoint.pt.tmp.
+    soft, hard = resource.getrlimit(resource.RLIMIT_FSIZE)
+    previous = signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+    resource.setrlimit(resource.RLIMIT_FSIZE, (size // 2, hard))
+    try:
+        with pytest.raises(OSError) as caught:
+            save_checkpoint(path, model(1))
+    finally:
+        resource.setrlimit(resource.RLIMIT_FSIZE, (soft, hard))
+        signal.signal(signal.SIGXFSZ, previous)
+    assert caught.value.errno == errno.EFBIG
+    assert user_error_message(caught.value) == f"{path}: file too large"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["checkpoint.pt"] and path.read_bytes() == before

@@ -17,6 +17,7 @@ CNN) of one.
 
 from __future__ import annotations
 
+import io
 import warnings
 import zipfile
 from collections.abc import Iterable, Mapping, Sequence
@@ -390,16 +391,30 @@ class Checkpoint:
         }
 
     def save(self, path: str | Path) -> Path:
-        """Write the checkpoint to ``path`` (its folder created), through ``<path>.tmp`` so that an interrupted write
-        leaves the previous file intact.
+        """Write the checkpoint to ``path`` (its folder created), atomically and durably
+        (:func:`grasp_env.store.atomic.atomic_replace`): an interrupted or failed write leaves the previous file as
+        it was and no temporary file behind.
 
         :returns: ``path``.
+        :raises OSError: the write failed (a full disk: ``ENOSPC``), with its errno and ``path``; torch's own writer
+            would say only ``RuntimeError: ... unexpected pos``, so the file is serialised in memory first.
         """
+        from grasp_env.store.atomic import atomic_replace  # (h5py with the store: imported when a file is written)
+
         path = Path(path)
         path.parent.mkdir(parents=True, exist_ok=True)
-        tmp = path.with_suffix(path.suffix + ".tmp")
-        torch.save(self.to_dict(), tmp)
-        tmp.replace(path)
+        buffer = io.BytesIO()
+        torch.save(self.to_dict(), buffer)
+
+        def write(tmp: Path) -> None:
+            tmp.write_bytes(buffer.getbuffer())
+
+        try:
+            atomic_replace(path, write)
+        except OSError as err:
+            if err.errno is None or err.filename is not None:
+                raise
+            raise OSError(err.errno, err.strerror, str(path)) from err
         return path
 
     def non_finite_tensors(self) -> list[str]:
