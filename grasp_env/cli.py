@@ -2,8 +2,9 @@
 
 :func:`run_script` calls ``main()`` and exits with what it returns; a user error (a
 :class:`grasp_env.errors.UserError`, a ValueError or TypeError inside :func:`checking_input`, an OSError about a
-path or the disk) is printed as ``error: <message>`` with exit status 2; anything else propagates with its
-traceback, and so does a user error when ``GRASP_DEBUG`` is set. What counts as a user error and why: docs/design/cli.md.
+path or the disk) is printed as ``error: <message>`` with exit status 2, Ctrl-C as one line saying how to go on
+with exit status 130; anything else propagates with its traceback, and so does a user error when ``GRASP_DEBUG``
+is set. What counts as a user error and why: docs/design/cli.md.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from grasp_env.errors import UserError
 from grasp_env.validate import check_int
 
 USER_ERROR_STATUS = 2
+#: The exit status of a script stopped by Ctrl-C (128 + SIGINT, what a shell reports for it).
+INTERRUPTED_STATUS = 130
 DEBUG_VARIABLE = "GRASP_DEBUG"
 #: OSError classes that name a path the user gave (also when raised with a message only).
 PATH_ERRORS = (FileNotFoundError, IsADirectoryError, NotADirectoryError, PermissionError, FileExistsError)
@@ -93,10 +96,18 @@ def require_at_least(minimum: int, **options: int | None) -> None:
             check_int(f"--{name.replace('_', '-')}", value, minimum, error=UserError)
 
 
-def run_script(main: Callable[[], int | None]) -> NoReturn:
-    """``sys.exit(main())``, with a user error printed as ``error: <message>`` and exit status 2."""
+def run_script(main: Callable[[], int | None], interrupted: str = "interrupted") -> NoReturn:
+    """``sys.exit(main())``, with a user error printed as ``error: <message>`` and exit status 2, and Ctrl-C
+    (KeyboardInterrupt) as the one line ``interrupted`` (what is kept and how to go on) and exit status 130; with
+    ``GRASP_DEBUG`` set, both keep their tracebacks."""
     try:
         status = main()
+    except KeyboardInterrupt:
+        if is_debugging():
+            raise
+        sys.stdout.flush()
+        print(f"\n{interrupted}", file=sys.stderr)  # on a line of its own, after the terminal's ^C
+        sys.exit(INTERRUPTED_STATUS)
     except Exception as error:
         message = user_error_message(error)
         if message is None or is_debugging():

@@ -103,4 +103,8 @@ def main() -> int:
 
 
 if __name__ == "__main__":
-    run_script(main)
+    run_script(
+        main,
+        interrupted="interrupted: rerun the same command to resume (the data collected so far are kept; the stages "
+        "after the data run again)",
+    )

@@ -5,11 +5,16 @@ from __future__ import annotations
 
 import errno
 import fcntl
+import os
+import signal
 import subprocess
+import sys
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-from script_helpers import all_scripts, finish, start_script
+from script_helpers import all_scripts, finish, script_env, script_path, start_script
 
 from grasp_env.cli import checking_input, require_at_least, run_script, user_error_message
 from grasp_env.errors import UserError
@@ -43,13 +48,22 @@ def test_a_user_error_is_one_line_and_status_2_and_a_bug_keeps_its_traceback(cap
         run_script(raising(ValueError("operands could not be broadcast")))
     with pytest.raises(KeyError):
         run_script(raising(KeyError("x")))
-    with pytest.raises(KeyboardInterrupt):  # Ctrl-C is the script's to handle (the collector exits 130)
-        run_script(raising(KeyboardInterrupt()))
     assert exit_of(lambda: 130, capsys) == (130, "")
     assert exit_of(lambda: None, capsys) == (0, "")
     monkeypatch.setenv("GRASP_DEBUG", "1")  # the traceback of a user error, on request
     with pytest.raises(UserError):
         run_script(raising(UserError("bad")))
+
+
+def test_ctrl_c_is_one_line_saying_how_to_go_on_and_status_130(capsys, monkeypatch):
+    monkeypatch.delenv("GRASP_DEBUG", raising=False)
+    assert exit_of(raising(KeyboardInterrupt()), capsys) == (130, "\ninterrupted\n")
+    with pytest.raises(SystemExit) as stop:
+        run_script(raising(KeyboardInterrupt()), interrupted="interrupted: rerun the same command to resume")
+    assert (stop.value.code, capsys.readouterr().err) == (130, "\ninterrupted: rerun the same command to resume\n")
+    monkeypatch.setenv("GRASP_DEBUG", "1")
+    with pytest.raises(KeyboardInterrupt):
+        run_script(raising(KeyboardInterrupt()))
 
 
 def test_os_errors_about_paths_and_the_disk_are_the_users(tmp_path):
@@ -251,3 +265,52 @@ def test_a_full_disk_is_a_user_error(tmp_path):
         cwd=tmp_path,
     )
     assert_user_error(result, "no space left on device")
+
+
+def interrupted_run(script_name: str, args: list[str], cwd: Path, started: Callable[[], bool]) -> tuple[int, str]:
+    """(exit status, stderr) of ``script_name`` sent Ctrl-C, as a terminal does (SIGINT to its whole process group,
+    its workers included), once ``started()`` holds."""
+    env = script_env()
+    proc = subprocess.Popen(
+        [sys.executable, str(script_path(script_name)), *args],
+        cwd=cwd,
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # a shell's background job ignores it
+    )
+    try:
+        deadline = time.monotonic() + 120
+        while not started():
+            assert proc.poll() is None and time.monotonic() < deadline, "the script ended before it was interrupted"
+            time.sleep(0.1)
+        time.sleep(1.0)  # well into the work, its workers busy
+        os.killpg(proc.pid, signal.SIGINT)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    return proc.returncode, err
+
+
+@pytest.mark.slow
+def test_ctrl_c_of_reproduce_and_collect_is_one_line_from_the_driver_and_status_130(tmp_path):
+    data = tmp_path / "data"
+    args = ["--preset", "tiny", "--output-root", str(tmp_path / "runs"), "--set", f"data.cache_dir={data}"]
+    args += ["--set", "data.trials_per_object=4000", "--set", "data.workers=2"]
+    status, err = interrupted_run("reproduce.py", args, tmp_path, lambda: any(data.glob("*/grasps.h5.parts/*.npz")))
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith(PYBULLET_BANNERS)]
+    assert status == 130 and "Traceback" not in err and "KeyboardInterrupt" not in err, err
+    assert lines == [
+        "interrupted: rerun the same command to resume (the data collected so far are kept; the stages after the data "
+        "run again)"
+    ]
+    out = tmp_path / "bar.h5"
+    args = ["--objects", "bar", "--trials", "4000", "--workers", "2", "--image-size", "32", "--out", str(out)]
+    status, err = interrupted_run("collect.py", [*args, "--no-progress"], tmp_path, lambda: parts_dir(out).is_dir())
+    lines = [line for line in err.splitlines() if line.strip() and not line.startswith(PYBULLET_BANNERS)]
+    assert status == 130 and "Traceback" not in err, err
+    assert len(lines) == 1 and lines[0].startswith(f"interrupted: {out} holds ") and lines[0].endswith("to resume")
