@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import itertools
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -14,12 +15,14 @@ import pytest
 import torch
 import yaml
 
+from grasp_env.errors import UserError
 from learners.continual.ewc import OnlineEWC
 from learners.model.checkpoint import load_checkpoint
 from learners.model.data import GraspSceneDataset
 from learners.model.loss import build_targets, stack_targets
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
+from learners.training.divergence import TrainingDivergedError
 from learners.training.train import (
     LOG_FIELDS,
     EWCConfig,
@@ -206,6 +209,36 @@ def test_run_sequence_writes_logs_and_checkpoints_and_continues_from_one(stores,
     mismatched = dict(more, model={**CONFIG.to_dict(), "fcc_hidden": [16]}, output_dir=str(tmp_path / "bad"))
     with pytest.raises(ValueError, match=r"shape mismatches \[head\.1\.weight"):
         run_sequence(mismatched)
+
+
+@pytest.mark.slow
+def test_a_training_that_diverges_stops_naming_task_and_epoch_and_saves_nothing_of_it(stores, tmp_path):
+    # lr=1e12 turned every weight into NaN; the run ended with status 0 and saved them, and so did a continuation.
+    diverging = sequence_dict(stores, tmp_path / "run", lr=1.0e12)
+    diverging["tasks"][0]["epochs"] = 0  # the first task saves the initial weights; the second diverges
+    with pytest.raises(TrainingDivergedError) as caught:
+        run_sequence(diverging)
+    assert isinstance(caught.value, UserError)
+    assert re.fullmatch(
+        r"task 'block', epoch 1: the training diverged \(the loss of batch \d of \d was nan\) with train.lr=1e\+12; "
+        rf"{re.escape(str(tmp_path / 'run' / 'checkpoint.pt'))}, of the tasks before it, is kept; train again with a "
+        r"lower train.lr \(e.g. --set train.lr=0.001\)",
+        str(caught.value),
+    ), caught.value
+    kept = load_checkpoint(tmp_path / "run" / "checkpoint.pt")  # finite: loading refuses NaN weights
+    assert [h.name for h in kept.history] == ["base"]
+    assert sorted(p.name for p in (tmp_path / "run" / "tasks").iterdir()) == ["01_base.pt"]
+    # Continuing from the good checkpoint with the same lr: nothing is written as its continuation.
+    before = (tmp_path / "run" / "checkpoint.pt").read_bytes()
+    more = dict(diverging, model=None, init_checkpoint=str(tmp_path / "run" / "checkpoint.pt"))
+    more.update(
+        output_dir=str(tmp_path / "more"),
+        tasks=[{"name": "bar_again", "mode": "continual", "objects": ["bar"], "epochs": 1}],
+    )
+    with pytest.raises(TrainingDivergedError, match=r"^task 'bar_again', epoch 1: .*; no checkpoint was written in"):
+        run_sequence(more)
+    assert not (tmp_path / "more" / "checkpoint.pt").exists() and not (tmp_path / "more" / "tasks").exists()
+    assert (tmp_path / "run" / "checkpoint.pt").read_bytes() == before
 
 
 def test_runs_are_repeatable_with_a_seed(stores, tmp_path):

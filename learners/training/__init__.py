@@ -1,6 +1,6 @@
 """Training GraspNet: baseline, transfer and continual tasks (train), the checks a run makes before it writes
-anything (checks), teaching a trained network new objects (teach) and a network as an exploring collector policy
-(policy).
+anything (checks), stopping a run that diverged (divergence), teaching a trained network new objects (teach) and a
+network as an exploring collector policy (policy).
 """
 
 from learners.training.checks import (
@@ -16,6 +16,7 @@ from learners.training.checks import (
     remove_outputs,
     store_env_kwargs,
 )
+from learners.training.divergence import TrainingDivergedError, check_loss, check_weights
 from learners.training.policy import JITTERS, NetworkPolicy
 from learners.training.teach import (
     STORE,
@@ -94,10 +95,13 @@ __all__ = [
     "TeachSpec",
     "TrainConfig",
     "TrainingDataError",
+    "TrainingDivergedError",
     "TrainingLogger",
     "before_after_table",
+    "check_loss",
     "check_sequence_data",
     "check_task_data",
+    "check_weights",
     "checkpoint_objects",
     "checkpoint_robot",
     "checkpoint_settings",

@@ -33,6 +33,7 @@ from learners.model.data import GraspSceneDataset, augmentation_name, load_task_
 from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.training.checks import check_task_data, claim_output_dir, store_env_kwargs
+from learners.training.divergence import TrainingDivergedError, check_loss, check_weights
 
 MODES = ("baseline", "transfer", "continual")
 #: How a pipeline (learners.experiment.run, learners.rl.comparison) runs :func:`run_sequence` in the run folder it owns:
@@ -457,13 +458,14 @@ def train_task(
         start = time.perf_counter()
         sums = dict.fromkeys([*LOSS_TERMS, "ewc_penalty", "total"], 0.0)
         count = 0
-        for images, targets in loader:
+        for batch, (images, targets) in enumerate(loader, 1):
             if replay is not None:
                 images, targets = mix_batches(images, targets, next(replay))
             images, targets = images.to(device), targets.to(device)
             terms = grasp_loss(model(images), targets, encoding, weights, model.config.angle_bins)
             penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
             total = terms["task"] + penalty
+            check_loss(float(total.detach()), task_name, epoch, batch, len(loader), config.lr)
             optimiser.zero_grad(set_to_none=True)
             total.backward()
             optimiser.step()
@@ -475,6 +477,7 @@ def train_task(
             count += n
             bar.update(1)
             bar.set_postfix(loss=f"{float(total.detach()):.3f}")
+        check_weights(model, task_name, epoch, config.lr)
         seconds = time.perf_counter() - start
         record: dict[str, Any] = {
             "task": task_name,
@@ -618,17 +621,25 @@ def run_sequence(
                 if replaying
                 else None
             )
-            epochs = train_task(
-                model,
-                train_data,
-                val_data,
-                task.mode,
-                task_cfg,
-                ewc=ewc if task.mode == "continual" else None,
-                logger=logger,
-                task_name=task.name,
-                replay=replayed,
-            )
+            try:
+                epochs = train_task(
+                    model,
+                    train_data,
+                    val_data,
+                    task.mode,
+                    task_cfg,
+                    ewc=ewc if task.mode == "continual" else None,
+                    logger=logger,
+                    task_name=task.name,
+                    replay=replayed,
+                )
+            except TrainingDivergedError as err:
+                kept = (
+                    f"{checkpoint}, of the tasks before it, is kept"
+                    if checkpoint.exists()
+                    else f"no checkpoint was written in {output}"
+                )
+                raise err.keeping(kept) from None
             consolidate(ewc, model, train_data, task_cfg)
             replayed_scenes = buffer.object_counts() if replaying else None
             if buffer is not None:
