@@ -25,6 +25,7 @@ from grasp_env.collection.spec import BALANCE_THRESHOLD, CollectionSpec
 from grasp_env.collection.workers import open_pool
 from grasp_env.conventions import ENV_ID, QUALIFIED_ENV_ID
 from grasp_env.objects import object_key, resolve_objects, set_members
+from grasp_env.progress import Progress, ShowProgress, open_progress
 from grasp_env.seeds import reset_seed
 from grasp_env.sim.robots import ROBOTS
 from grasp_env.sim.world import RENDERERS
@@ -280,7 +281,7 @@ class _Run:
         self.plan = plan
         self.writer = writer
         self.window = max(window, 1)  # extras of one object in flight at once
-        self.progress: Any = None  # a tqdm bar, once the resumed counts are known
+        self.progress: Progress | None = None  # once the resumed counts are known
         self.states = [_ObjectState() for _ in plan.object_names]
         self.pending = [i for i in plan.base_indices() if i not in writer.completed]
         self.pending.reverse()  # pop() from the end gives ascending indices
@@ -319,9 +320,9 @@ class _Run:
             self.new_trials += len(trials)
             if self.progress is not None:
                 if self.plan.is_extra(index):
-                    self.progress.total += len(trials)
+                    self.progress.add_total(len(trials))
+                self.progress.set_note(f"success {self.successes_stored / self.trials_stored:.3f}")
                 self.progress.update(len(trials))
-                self.progress.set_postfix(success=f"{self.successes_stored / self.trials_stored:.3f}", refresh=False)
 
     def _update_extras(self, obj: int) -> None:
         """Start or stop an object's extra scenes after its counts changed."""
@@ -397,7 +398,7 @@ def collect(
     spec: CollectionSpec | None = None,
     *,
     policy: GraspPolicy | None = None,
-    progress: bool = True,
+    progress: ShowProgress = True,
     snapshot_interval_s: float = 30.0,
     **spec_fields: Any,
 ) -> CollectionResult:
@@ -410,7 +411,9 @@ def collect(
         is accepted for ``trials_per_object``: ``collect(path, objects, trials=..., trials_per_scene=...,
         seed=..., workers=...)``.
     :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
-    :param progress: show a tqdm bar (trials/s and the running success ratio) on stderr.
+    :param progress: where the trials done, their rate, the time left and the running success ratio go
+        (:func:`grasp_env.progress.open_progress`): True, stderr (a bar on a terminal, a line every 10-30 s
+        otherwise); a callable, its lines; False, nowhere.
     :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did; the
         scenes ``retried`` after a worker died; the ``pool``'s costs, :class:`grasp_env.collection.pool.DriveStats`).
 
@@ -485,7 +488,6 @@ def collect(
             "on the replayed scene",
         )
     start = time.monotonic()
-    bar = None
     # The pool first: a cluster that cannot be reached (or workers that cannot start) leaves no file behind.
     with (
         open_pool(workers, spec.backend, spec.address, items=plan.max_items()) as pool,
@@ -493,24 +495,12 @@ def collect(
     ):
         run = _Run(plan, writer, window=workers)
         resumed_scenes = len(writer.completed)
-        if progress:
-            from tqdm import tqdm
-
-            extra_trials = sum(state.extras_stored for state in run.states) * trials_per_scene
-            bar = tqdm(
-                total=trials * len(names) + extra_trials,
-                initial=run.trials_stored,
-                unit="trial",
-                desc=Path(path).name,
-                dynamic_ncols=True,
-            )
-            run.progress = bar
-        try:
+        extra_trials = sum(state.extras_stored for state in run.states) * trials_per_scene
+        with open_progress(
+            trials * len(names) + extra_trials, Path(path).name, "trial", progress, initial=run.trials_stored
+        ) as run.progress:
             stats = drive(pool, job, run.next_item, run.accept, run.write)
             retries = [r.to_dict() for r in pool.retries]
-        finally:
-            if bar is not None:
-                bar.close()
     elapsed = time.monotonic() - start
     summary = summarize_collection(Path(path), plan, run.states)
     summary.update(

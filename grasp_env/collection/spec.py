@@ -13,6 +13,7 @@ import numpy as np
 
 from grasp_env.collection.workers import check_backend
 from grasp_env.conventions import SCENE_LAYOUTS, check_num_objects
+from grasp_env.progress import ShowProgress
 from grasp_env.validate import check_choice, check_float, check_int
 
 #: The success ratio below which ``min_positives`` takes effect (docs/design/collection.md).
@@ -121,4 +122,4 @@ class CollectFn(Protocol):
     importing the simulator (``learners``): collects, resumes or reuses ``objects`` at ``path`` as ``spec`` says and
     returns a result with ``path`` and ``summary``."""
 
-    def __call__(self, path: Path, objects: Sequence[str], spec: CollectionSpec, *, progress: bool) -> Any: ...
+    def __call__(self, path: Path, objects: Sequence[str], spec: CollectionSpec, *, progress: ShowProgress) -> Any: ...

@@ -65,7 +65,7 @@ def run_experiment(
     """Run the whole experiment and write its report.
 
     :param config: the configuration, a mapping of it or a YAML preset's path.
-    :param collect: the collector, called as ``collect(path, objects, spec, progress=False)``
+    :param collect: the collector, called as ``collect(path, objects, spec, progress=log.progress)``
         (``grasp_env.collection.collector.collect``); it resumes or reuses a file made with the same arguments.
     :param data_fingerprint: JSON-able facts that change the data without changing the collection arguments
         (the object definitions); part of the cache key.

@@ -22,9 +22,9 @@ from typing import Any
 import numpy as np
 import torch
 import yaml
-from tqdm.auto import tqdm
 
 from grasp_env.config import ConfigError, build, load_config
+from grasp_env.progress import ShowProgress, open_progress
 from grasp_env.validate import check_choice, check_int
 from learners.continual.ewc import OnlineEWC
 from learners.continual.replay import ReplayBuffer, mix_batches
@@ -433,11 +433,14 @@ def train_task(
     logger: TrainingLogger | None = None,
     task_name: str = "task",
     replay: Iterator[tuple[torch.Tensor, GridTargets]] | None = None,
+    progress: ShowProgress | None = None,
 ) -> list[dict[str, Any]]:
     """Train ``model`` on one task for ``config.epochs`` epochs and return one record per epoch
     (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
     ``continual`` mode and not accepted otherwise; ``replay`` (:meth:`learners.continual.replay.ReplayBuffer.batches`)
-    appends its next batch to each batch of the task. Flushes denormal floats to zero while it runs."""
+    appends its next batch to each batch of the task; ``progress`` says where the batches done go
+    (:func:`grasp_env.progress.open_progress`; None: ``config.progress``). Flushes denormal floats to zero while it
+    runs."""
     if mode == "continual" and ewc is None:
         raise ValueError("continual mode needs an OnlineEWC object")
     if mode != "continual" and ewc is not None:
@@ -452,49 +455,49 @@ def train_task(
     loader = make_loader(train_data, config.batch_size, shuffle=True, seed=config.seed)
     device = next(model.parameters()).device
     history = []
-    bar = tqdm(total=config.epochs * len(loader), desc=task_name, disable=not config.progress, leave=False)
-    for epoch in range(1, config.epochs + 1):
-        set_mode(model, mode)
-        start = time.perf_counter()
-        sums = dict.fromkeys([*LOSS_TERMS, "ewc_penalty", "total"], 0.0)
-        count = 0
-        for batch, (images, targets) in enumerate(loader, 1):
-            if replay is not None:
-                images, targets = mix_batches(images, targets, next(replay))
-            images, targets = images.to(device), targets.to(device)
-            terms = grasp_loss(model(images), targets, encoding, weights, model.config.angle_bins)
-            penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
-            total = terms["task"] + penalty
-            check_loss(float(total.detach()), task_name, epoch, batch, len(loader), config.lr)
-            optimiser.zero_grad(set_to_none=True)
-            total.backward()
-            optimiser.step()
-            n = len(images)
-            for k in LOSS_TERMS:
-                sums[k] += float(terms[k].detach()) * n
-            sums["ewc_penalty"] += float(penalty.detach()) * n
-            sums["total"] += float(total.detach()) * n
-            count += n
-            bar.update(1)
-            bar.set_postfix(loss=f"{float(total.detach()):.3f}")
-        check_weights(model, task_name, epoch, config.lr)
-        seconds = time.perf_counter() - start
-        record: dict[str, Any] = {
-            "task": task_name,
-            "mode": mode,
-            "epoch": epoch,
-            **{f"train_{k}": sums[k] / count for k in LOSS_TERMS},
-            "ewc_penalty": sums["ewc_penalty"] / count,
-            "train_total": sums["total"] / count,
-            "seconds": seconds,
-            "images_per_s": count / seconds,
-        }
-        if val_data is not None and len(val_data) > 0:
-            record.update({f"val_{k}": v for k, v in evaluate(model, val_data, weights).items()})
-        history.append(record)
-        if logger is not None:
-            logger.log(record)
-    bar.close()
+    show = config.progress if progress is None else progress
+    with open_progress(config.epochs * len(loader), f"task {task_name}", "batch", show, leave=False) as bar:
+        for epoch in range(1, config.epochs + 1):
+            set_mode(model, mode)
+            start = time.perf_counter()
+            sums = dict.fromkeys([*LOSS_TERMS, "ewc_penalty", "total"], 0.0)
+            count = 0
+            for batch, (images, targets) in enumerate(loader, 1):
+                if replay is not None:
+                    images, targets = mix_batches(images, targets, next(replay))
+                images, targets = images.to(device), targets.to(device)
+                terms = grasp_loss(model(images), targets, encoding, weights, model.config.angle_bins)
+                penalty = ewc.penalty(model) if ewc is not None else torch.zeros((), device=device)
+                total = terms["task"] + penalty
+                check_loss(float(total.detach()), task_name, epoch, batch, len(loader), config.lr)
+                optimiser.zero_grad(set_to_none=True)
+                total.backward()
+                optimiser.step()
+                n = len(images)
+                for k in LOSS_TERMS:
+                    sums[k] += float(terms[k].detach()) * n
+                sums["ewc_penalty"] += float(penalty.detach()) * n
+                sums["total"] += float(total.detach()) * n
+                count += n
+                bar.set_note(f"loss {float(total.detach()):.3f}")
+                bar.update(1)
+            check_weights(model, task_name, epoch, config.lr)
+            seconds = time.perf_counter() - start
+            record: dict[str, Any] = {
+                "task": task_name,
+                "mode": mode,
+                "epoch": epoch,
+                **{f"train_{k}": sums[k] / count for k in LOSS_TERMS},
+                "ewc_penalty": sums["ewc_penalty"] / count,
+                "train_total": sums["total"] / count,
+                "seconds": seconds,
+                "images_per_s": count / seconds,
+            }
+            if val_data is not None and len(val_data) > 0:
+                record.update({f"val_{k}": v for k, v in evaluate(model, val_data, weights).items()})
+            history.append(record)
+            if logger is not None:
+                logger.log(record)
     set_mode(model, mode)
     return history
 
@@ -556,8 +559,10 @@ def run_sequence(
     *,
     overwrite: bool = False,
     require_both_labels: bool = True,
+    progress: ShowProgress | None = None,
 ) -> Path:
-    """Run every task of ``config`` in order and return the path of the final checkpoint.
+    """Run every task of ``config`` in order and return the path of the final checkpoint (``progress``: where each
+    task's batches done go, None: ``train.progress``; see :func:`train_task`).
 
     Writes to ``output_dir``: ``metrics.csv`` (and TensorBoard logs), ``config.yaml``, one checkpoint
     per task under ``tasks/NN_<name>.pt`` and the final ``checkpoint.pt``. Before it writes anything, it checks
@@ -632,6 +637,7 @@ def run_sequence(
                     logger=logger,
                     task_name=task.name,
                     replay=replayed,
+                    progress=progress,
                 )
             except TrainingDivergedError as err:
                 kept = (

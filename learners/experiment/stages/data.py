@@ -68,7 +68,7 @@ def ensure_data(
     """Collect the run's store, or resume or reuse it: ``<cache_dir>/<data_key(...)>/grasps.h5``.
 
     :param config: the run's configuration (``data``, the objects).
-    :param collect: the collector, called as ``collect(path, objects, spec, progress=False)``.
+    :param collect: the collector, called as ``collect(path, objects, spec, progress=log.progress)``.
     :param fingerprint: JSON-able facts that change the data without changing the collection arguments.
     :param log: the run's log (None: a new one).
     :returns: the store's path and the collector's summary."""
@@ -128,7 +128,7 @@ def _ensure_store(
     path = Path(cache_dir) / key / "grasps.h5"
     path.parent.mkdir(parents=True, exist_ok=True)
     log(f"data: {path} ({'reusing/resuming' if path.exists() else 'collecting'})")
-    result = collect(path, list(objects), spec, progress=False)
+    result = collect(path, list(objects), spec, progress=log.progress)
     summary = dict(result.summary)
     return Path(result.path), json.loads(json.dumps(summary, default=str))
 

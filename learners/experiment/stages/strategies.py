@@ -47,7 +47,7 @@ def run_strategy(ctx: RunContext, strategy: str) -> tuple[MethodResult, list[Pat
     k = config.evaluation.proposals
     base, rest, tasks = strategy_tasks(config, strategy)
     with ctx.log.stage(f"{label} training"):
-        final, history = train_sequence(sequence_dict(ctx, label, tasks))
+        final, history = train_sequence(sequence_dict(ctx, label, tasks), ctx.log.progress)
     checkpoints = task_checkpoints(final.parent, len(tasks))
     objects = [*base, *rest]
     rows = []
@@ -73,7 +73,7 @@ def run_naive(ctx: RunContext, strategy: str, baseline_checkpoint: Path) -> tupl
     base, rest, tasks = strategy_tasks(config, strategy)
     with ctx.log.stage(f"{label} training"):
         final, history = train_sequence(
-            sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0, init_checkpoint=baseline_checkpoint)
+            sequence_dict(ctx, label, tasks[1:], lambda_reg=0.0, init_checkpoint=baseline_checkpoint), ctx.log.progress
         )
     checkpoints = task_checkpoints(final.parent, len(tasks) - 1)
     objects = [*base, *rest]

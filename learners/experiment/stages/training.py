@@ -6,6 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from grasp_env.progress import ShowProgress
 from learners.experiment.context import RunContext
 from learners.experiment.records import MethodResult, TaskHistory
 from learners.model.checkpoint import load_checkpoint
@@ -42,10 +43,11 @@ def sequence_dict(
     }
 
 
-def train_sequence(sequence: dict[str, Any]) -> tuple[Path, tuple[TaskHistory, ...]]:
+def train_sequence(sequence: dict[str, Any], progress: ShowProgress = False) -> tuple[Path, tuple[TaskHistory, ...]]:
     """:param sequence: a sequence's configuration (:func:`sequence_dict`).
+    :param progress: where each task's batches done go (the run's :attr:`learners.experiment.context.Log.progress`).
     :returns: its final checkpoint and the training history that checkpoint holds."""
-    final = run_sequence(sequence, **PIPELINE_TRAINING)
+    final = run_sequence(sequence, progress=progress, **PIPELINE_TRAINING)
     return final, tuple(record.to_dict() for record in load_checkpoint(final).history)
 
 
@@ -71,7 +73,9 @@ def train_and_evaluate(
     :param init_checkpoint: the weights it starts from (None: from scratch).
     :returns: its evaluation and its final checkpoint."""
     with ctx.log.stage(f"{label} training"):
-        final, history = train_sequence(sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint))
+        final, history = train_sequence(
+            sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint), ctx.log.progress
+        )
     with ctx.log.stage(f"{label} evaluation"):
         table, outcomes = ctx.evaluate_checkpoint(final, ctx.config.all_objects)
     return MethodResult(table, tuple(outcomes), history), final
