@@ -1,5 +1,5 @@
-"""The progress of long stages (grasp_env.progress): a bar on a terminal, plain lines at a bounded rate in a log,
-and the scripts' progress when their stderr is a file."""
+"""The progress of long stages (grasp_env.cli.open_progress): a bar on a terminal, plain lines at a bounded rate in
+a log, and the scripts' progress when their stderr is a file."""
 
 from __future__ import annotations
 
@@ -10,8 +10,8 @@ import time
 import pytest
 from script_helpers import run_script
 
-import grasp_env.progress
-from grasp_env.progress import duration, open_progress
+import grasp_env.cli
+from grasp_env.cli import duration, open_progress
 
 LINE = re.compile(r"^stage: \d+/\d+ items \(\d+%\), (?:[\d.e+]+ items/s, \w+ left|none done in \w+)(?:, .*)?$")
 
@@ -76,7 +76,7 @@ def test_stderr_gets_a_bar_on_a_terminal_and_plain_lines_in_a_file(monkeypatch):
     lines = file.getvalue().splitlines()
     assert len(lines) == 101 and all(LINE.match(line) for line in lines[:-1]) and "100/100 items in" in lines[-1]
     # The module's intervals are read when a progress opens (so a test or a program can set them).
-    monkeypatch.setattr(grasp_env.progress, "MIN_INTERVAL_S", 3600.0)
+    monkeypatch.setattr(grasp_env.cli, "MIN_INTERVAL_S", 3600.0)
     file = io.StringIO()
     with open_progress(100, "stage", "item", True, stream=file) as p:
         p.update(100)
@@ -100,7 +100,7 @@ def test_collect_writes_plain_progress_lines_not_bar_frames_into_a_file(tmp_path
 def test_a_run_log_says_a_silent_stage_is_still_running_and_takes_counted_progress(capsys, monkeypatch):
     from learners.experiment.context import Log
 
-    monkeypatch.setattr(grasp_env.progress, "MAX_INTERVAL_S", 0.2)
+    monkeypatch.setattr(grasp_env.cli, "MAX_INTERVAL_S", 0.2)
     log = Log()
     with log.stage("evaluation"):
         time.sleep(0.7)

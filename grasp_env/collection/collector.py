@@ -19,13 +19,13 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from grasp_env.cli import Progress, ShowProgress, open_progress
 from grasp_env.collection.policies import GraspPolicy, QuasiRandomPolicy
 from grasp_env.collection.pool import EnvCache, EnvSpec, WorkerCrashed, drive
 from grasp_env.collection.spec import BALANCE_THRESHOLD, CollectionSpec
 from grasp_env.collection.workers import open_pool
 from grasp_env.conventions import ENV_ID, QUALIFIED_ENV_ID
 from grasp_env.objects import object_key, resolve_objects, set_members
-from grasp_env.progress import Progress, ShowProgress, open_progress
 from grasp_env.seeds import reset_seed
 from grasp_env.sim.robots import ROBOTS
 from grasp_env.sim.world import RENDERERS
@@ -412,7 +412,7 @@ def collect(
         seed=..., workers=...)``.
     :param policy: the grasp policy (default: :class:`QuasiRandomPolicy()`); recorded in the file.
     :param progress: where the trials done, their rate, the time left and the running success ratio go
-        (:func:`grasp_env.progress.open_progress`): True, stderr (a bar on a terminal, a line every 10-30 s
+        (:func:`grasp_env.cli.open_progress`): True, stderr (a bar on a terminal, a line every 10-30 s
         otherwise); a callable, its lines; False, nowhere.
     :returns: the path and a summary (per object: scenes, trials, successes, ratios, what balance did; the
         scenes ``retried`` after a worker died; the ``pool``'s costs, :class:`grasp_env.collection.pool.DriveStats`).

@@ -11,9 +11,9 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from grasp_env.cli import ShowProgress
 from grasp_env.collection.workers import check_backend
 from grasp_env.conventions import SCENE_LAYOUTS, check_num_objects
-from grasp_env.progress import ShowProgress
 from grasp_env.validate import check_choice, check_float, check_int
 
 #: The success ratio below which ``min_positives`` takes effect (docs/design/collection.md).

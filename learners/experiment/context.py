@@ -10,9 +10,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import grasp_env.progress
+import grasp_env.cli
 import learners.evaluation.closed_loop as ev
-from grasp_env.progress import ShowProgress
+from grasp_env.cli import ShowProgress
 from learners.experiment.config import ExperimentConfig
 from learners.experiment.records import MethodResult, ScoreTable
 from learners.model.checkpoint import load_model
@@ -22,7 +22,7 @@ from learners.model.network import GraspNet
 class Log:
     """Timestamped progress lines on stdout and the wall time of each stage.
 
-    While a stage runs, a log that said nothing for :data:`grasp_env.progress.MAX_INTERVAL_S` (30 s) says that the
+    While a stage runs, a log that said nothing for :data:`grasp_env.cli.MAX_INTERVAL_S` (30 s) says that the
     stage is still running, so that a log written to a file shows the run alive; a stage that counts its work
     (collecting, training) hands its lines to the log instead (:attr:`progress`).
 
@@ -48,7 +48,7 @@ class Log:
 
     @property
     def progress(self) -> ShowProgress:
-        """Where a stage's counted progress goes (:func:`grasp_env.progress.open_progress`): this log, or nowhere
+        """Where a stage's counted progress goes (:func:`grasp_env.cli.open_progress`): this log, or nowhere
         when quiet."""
         return False if self.quiet else self
 
@@ -79,13 +79,13 @@ class Log:
             with self._lock:
                 if not self._stages:
                     return
-                wait = self._last + grasp_env.progress.MAX_INTERVAL_S - time.monotonic()
+                wait = self._last + grasp_env.cli.MAX_INTERVAL_S - time.monotonic()
             if self._wake.wait(max(wait, 0.01)):
                 return
             with self._lock:
-                if self._stages and time.monotonic() - self._last >= grasp_env.progress.MAX_INTERVAL_S:
+                if self._stages and time.monotonic() - self._last >= grasp_env.cli.MAX_INTERVAL_S:
                     stage = self._stages[-1]
-                    running = grasp_env.progress.duration(time.perf_counter() - stage.started)
+                    running = grasp_env.cli.duration(time.perf_counter() - stage.started)
                     self(f"{stage.name}: still running ({running})")
 
 

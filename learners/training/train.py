@@ -23,8 +23,8 @@ import numpy as np
 import torch
 import yaml
 
+from grasp_env.cli import ShowProgress, open_progress
 from grasp_env.config import ConfigError, build, load_config
-from grasp_env.progress import ShowProgress, open_progress
 from grasp_env.validate import check_choice, check_int
 from learners.continual.ewc import OnlineEWC
 from learners.continual.replay import ReplayBuffer, mix_batches
@@ -439,7 +439,7 @@ def train_task(
     (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
     ``continual`` mode and not accepted otherwise; ``replay`` (:meth:`learners.continual.replay.ReplayBuffer.batches`)
     appends its next batch to each batch of the task; ``progress`` says where the batches done go
-    (:func:`grasp_env.progress.open_progress`; None: ``config.progress``). Flushes denormal floats to zero while it
+    (:func:`grasp_env.cli.open_progress`; None: ``config.progress``). Flushes denormal floats to zero while it
     runs."""
     if mode == "continual" and ewc is None:
         raise ValueError("continual mode needs an OnlineEWC object")

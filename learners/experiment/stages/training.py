@@ -6,7 +6,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from grasp_env.progress import ShowProgress
+from grasp_env.cli import ShowProgress
 from learners.experiment.context import RunContext
 from learners.experiment.records import MethodResult, TaskHistory
 from learners.model.checkpoint import load_checkpoint
