@@ -22,7 +22,7 @@ from learners.model.data import GraspSceneDataset
 from learners.model.loss import build_targets, stack_targets
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
-from learners.training.divergence import TrainingDivergedError
+from learners.training.numerics import TrainingDivergedError
 from learners.training.train import (
     LOG_FIELDS,
     EWCConfig,

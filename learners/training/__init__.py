@@ -1,6 +1,6 @@
 """Training GraspNet: baseline, transfer and continual tasks (train), the checks a run makes before it writes
-anything (checks), stopping a run that diverged (divergence), teaching a trained network new objects (teach) and a
-network as an exploring collector policy (policy).
+anything (checks), sound numbers while it runs (numerics: denormals flushed, a run that diverged stopped), teaching
+a trained network new objects (teach) and a network as an exploring collector policy (policy).
 """
 
 from learners.training.checks import (
@@ -16,7 +16,7 @@ from learners.training.checks import (
     remove_outputs,
     store_env_kwargs,
 )
-from learners.training.divergence import TrainingDivergedError, check_loss, check_weights
+from learners.training.numerics import TrainingDivergedError, check_loss, check_weights
 from learners.training.policy import JITTERS, NetworkPolicy
 from learners.training.teach import (
     STORE,

@@ -14,7 +14,6 @@ import math
 import time
 import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,7 @@ from learners.model.data import GraspSceneDataset, augmentation_name, load_task_
 from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.training.checks import check_task_data, claim_output_dir, store_env_kwargs
-from learners.training.divergence import TrainingDivergedError, check_loss, check_weights
+from learners.training.numerics import check_loss, check_weights, flushing_denormals, saying_what_is_kept
 
 MODES = ("baseline", "transfer", "continual")
 #: How a pipeline (learners.experiment.run, learners.rl.comparison) runs :func:`run_sequence` in the run folder it owns:
@@ -409,19 +408,7 @@ def set_mode(model: GraspNet, mode: str) -> list[torch.nn.Parameter]:
     return [p for p in model.parameters() if p.requires_grad]
 
 
-@contextmanager
-def _flushing_denormals() -> Iterator[None]:
-    """Denormal floats (tiny EWC gradients in Adam's moments) slow CPU training ~10x: flush them to
-    zero, and restore torch's default afterwards (a process-wide flag: left on, it breaks other code,
-    e.g. hypothesis refuses to generate floats)."""
-    torch.set_flush_denormal(True)
-    try:
-        yield
-    finally:
-        torch.set_flush_denormal(False)
-
-
-@_flushing_denormals()
+@flushing_denormals()
 def train_task(
     model: GraspNet,
     train_data: GraspSceneDataset,
@@ -508,7 +495,7 @@ def task_loss_fn(model: GraspNet, weights: LossWeights):
     return lambda grid, targets: grasp_loss(grid, targets, encoding, weights, bins)["task"]
 
 
-@_flushing_denormals()
+@flushing_denormals()
 def consolidate(ewc: OnlineEWC, model: GraspNet, data: GraspSceneDataset, config: TrainConfig) -> None:
     """Fold the Fisher of ``data`` (never augmented) into ``ewc`` and move its anchor to ``model``."""
     loader = make_loader(data.without_augmentation(), config.fisher_batch_size, shuffle=False)
@@ -626,7 +613,7 @@ def run_sequence(
                 if replaying
                 else None
             )
-            try:
+            with saying_what_is_kept(checkpoint, output):
                 epochs = train_task(
                     model,
                     train_data,
@@ -639,13 +626,6 @@ def run_sequence(
                     replay=replayed,
                     progress=progress,
                 )
-            except TrainingDivergedError as err:
-                kept = (
-                    f"{checkpoint}, of the tasks before it, is kept"
-                    if checkpoint.exists()
-                    else f"no checkpoint was written in {output}"
-                )
-                raise err.keeping(kept) from None
             consolidate(ewc, model, train_data, task_cfg)
             replayed_scenes = buffer.object_counts() if replaying else None
             if buffer is not None:

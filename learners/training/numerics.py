@@ -1,15 +1,20 @@
-"""Stopping a training run that diverged: a loss or a weight that is no longer a finite number.
+"""Keeping a training's numbers sound: denormal floats flushed to zero while it runs, and a stop when a loss or a
+weight is no longer a finite number.
 
 A run whose learning rate is far too high (``train.lr=1e12``) turns its weights into NaN within a few steps and,
 left alone, saves them: every later evaluation of that checkpoint fails. :func:`check_loss` (each batch, before the
 step) and :func:`check_weights` (after each epoch) raise :class:`TrainingDivergedError` instead, so that the task's
-checkpoint is never written.
+checkpoint is never written; :func:`saying_what_is_kept` adds what the run saved before.
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
+import torch
 from torch import nn
 
 from grasp_env.errors import UserError
@@ -68,3 +73,30 @@ def check_weights(model: nn.Module, task: str, epoch: int, lr: float) -> None:
     if bad:
         shown = ", ".join(bad[:3]) + (f" and {len(bad) - 3} more" if len(bad) > 3 else "")
         raise TrainingDivergedError(task, epoch, lr, f"NaN or infinity in the weights {shown}")
+
+
+@contextmanager
+def saying_what_is_kept(checkpoint: Path, output: Path) -> Iterator[None]:
+    """A :class:`TrainingDivergedError` raised inside says what the run has saved: ``checkpoint`` (the tasks
+    before the one that diverged), or no checkpoint in ``output``."""
+    try:
+        yield
+    except TrainingDivergedError as err:
+        kept = (
+            f"{checkpoint}, of the tasks before it, is kept"
+            if checkpoint.exists()
+            else f"no checkpoint was written in {output}"
+        )
+        raise err.keeping(kept) from None
+
+
+@contextmanager
+def flushing_denormals() -> Iterator[None]:
+    """Denormal floats (tiny EWC gradients in Adam's moments) slow CPU training ~10x: flush them to
+    zero, and restore torch's default afterwards (a process-wide flag: left on, it breaks other code,
+    e.g. hypothesis refuses to generate floats)."""
+    torch.set_flush_denormal(True)
+    try:
+        yield
+    finally:
+        torch.set_flush_denormal(False)
