@@ -12,6 +12,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from grasp_env.cli import ShowProgress
 from grasp_env.collection.workers import check_backend
 from grasp_env.conventions import SCENE_LAYOUTS, check_num_objects
 from grasp_env.validate import check_choice, check_float, check_int
@@ -126,4 +127,4 @@ class CollectFn(Protocol):
     importing the simulator (``learners``): collects, resumes or reuses ``objects`` at ``path`` as ``spec`` says and
     returns a result with ``path`` and ``summary``."""
 
-    def __call__(self, path: Path, objects: Sequence[str], spec: CollectionSpec, *, progress: bool) -> Any: ...
+    def __call__(self, path: Path, objects: Sequence[str], spec: CollectionSpec, *, progress: ShowProgress) -> Any: ...

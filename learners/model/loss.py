@@ -8,7 +8,7 @@ over cells and averaged over images. The formulas and why cell means suffice: do
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -17,7 +17,7 @@ import torch
 
 from grasp_env.conventions import canonical_theta
 from grasp_env.validate import check_choice
-from learners.model.network import THETA_ENCODINGS, angle_bin_of, pixel_to_cell
+from learners.model.network import THETA_ENCODINGS, GraspNet, angle_bin_of, pixel_to_cell
 
 
 class GridTargets(NamedTuple):
@@ -201,3 +201,12 @@ def binned_confidence_loss(confidence: torch.Tensor, targets: GridTargets, weigh
         rate = torch.where(trials > 0, n_s / trials.clamp_min(1.0), torch.zeros_like(trials))
         per_slot = ((trials > 0).to(confidence.dtype) + empty) * (confidence - rate).square()
     return per_slot.sum((1, 2, 3))
+
+
+def task_loss_fn(model: GraspNet, weights: LossWeights) -> Callable[[torch.Tensor, GridTargets], torch.Tensor]:
+    """:param model: the network whose grid is scored (its angle encoding and bins).
+    :param weights: the loss terms' weights.
+    :returns: the task loss as ``loss_fn(grid, targets) -> scalar`` (e.g. for
+        :meth:`learners.continual.ewc.OnlineEWC.consolidate`)."""
+    encoding, bins = model.config.theta_encoding, model.config.angle_bins
+    return lambda grid, targets: grasp_loss(grid, targets, encoding, weights, bins)["task"]

@@ -14,7 +14,6 @@ import math
 import time
 import warnings
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, cast
@@ -22,8 +21,8 @@ from typing import Any, cast
 import numpy as np
 import torch
 import yaml
-from tqdm.auto import tqdm
 
+from grasp_env.cli import ShowProgress, open_progress
 from grasp_env.config import ConfigError, build, load_config
 from grasp_env.validate import check_choice, check_int
 from learners.continual.ewc import OnlineEWC
@@ -32,9 +31,10 @@ from learners.continual.strategies import build_strategy, legacy_strategy
 from learners.continual.strategy import Strategy, TaskContext
 from learners.model.checkpoint import Checkpoint, TaskRecord, load_checkpoint, load_model, load_weights, save_checkpoint
 from learners.model.data import GraspSceneDataset, augmentation_name, load_task_data, make_loader
-from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss
+from learners.model.loss import LOSS_TERMS, GridTargets, LossWeights, grasp_loss, task_loss_fn
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.training.checks import check_task_data, claim_output_dir, store_env_kwargs
+from learners.training.numerics import check_loss, check_weights, flushing_denormals, saying_what_is_kept
 
 MODES = ("baseline", "transfer", "continual")
 #: How a pipeline (learners.experiment.run, learners.rl.comparison) runs :func:`run_sequence` in the run folder it owns:
@@ -422,19 +422,7 @@ def set_mode(model: GraspNet, mode: str) -> list[torch.nn.Parameter]:
     return [p for p in model.parameters() if p.requires_grad]
 
 
-@contextmanager
-def _flushing_denormals() -> Iterator[None]:
-    """Denormal floats (tiny EWC gradients in Adam's moments) slow CPU training ~10x: flush them to
-    zero, and restore torch's default afterwards (a process-wide flag: left on, it breaks other code,
-    e.g. hypothesis refuses to generate floats)."""
-    torch.set_flush_denormal(True)
-    try:
-        yield
-    finally:
-        torch.set_flush_denormal(False)
-
-
-@_flushing_denormals()
+@flushing_denormals()
 def train_task(
     model: GraspNet,
     train_data: GraspSceneDataset,
@@ -447,12 +435,15 @@ def train_task(
     task_name: str = "task",
     replay: Iterator[tuple[torch.Tensor, GridTargets]] | None = None,
     strategy: Strategy | None = None,
+    progress: ShowProgress | None = None,
 ) -> list[dict[str, Any]]:
     """Train ``model`` on one task for ``config.epochs`` epochs and return one record per epoch
     (the loss terms, the EWC penalty, validation loss, accuracy and AUC). ``ewc`` is required in
     ``continual`` mode and not accepted otherwise; ``replay`` (:meth:`learners.continual.replay.ReplayBuffer.batches`)
     appends its next batch to each batch; ``strategy`` (not with ``ewc``) gets its per-batch hooks (its task hooks are
-    the caller's, as in :func:`run_sequence`). Flushes denormal floats to zero while it runs."""
+    the caller's, as in :func:`run_sequence`); ``progress`` says where the batches done go
+    (:func:`grasp_env.cli.open_progress`; None: ``config.progress``). Flushes denormal floats to zero while it
+    runs."""
     if strategy is not None and ewc is not None:
         raise ValueError("give a strategy or an OnlineEWC object, not both")
     if mode == "continual" and ewc is None and strategy is None:
@@ -473,69 +464,65 @@ def train_task(
     loader = make_loader(train_data, config.batch_size, shuffle=True, seed=config.seed)
     device = next(model.parameters()).device
     history = []
-    bar = tqdm(total=config.epochs * len(loader), desc=task_name, disable=not config.progress, leave=False)
-    for epoch in range(1, config.epochs + 1):
-        set_mode(model, mode)
-        start = time.perf_counter()
-        sums = dict.fromkeys([*LOSS_TERMS, "ewc_penalty", "total"], 0.0)
-        count = 0
-        for images, targets in loader:
-            if replay is not None:
-                images, targets = mix_batches(images, targets, next(replay))
-            if strategy is not None:
-                images, targets = strategy.compose_batch(images, targets)
-            images, targets = images.to(device), targets.to(device)
-            grid = model(images)
-            terms = grasp_loss(grid, targets, encoding, weights, model.config.angle_bins)
-            penalty = (
-                strategy.penalty(model, images, grid)
-                if strategy is not None
-                else (ewc.penalty(model) if ewc is not None else torch.zeros((), device=device))
-            )
-            total = terms["task"] + penalty
-            optimiser.zero_grad(set_to_none=True)
-            total.backward()
-            if strategy is not None:
-                strategy.after_backward(model)
-            optimiser.step()
-            if strategy is not None:
-                strategy.after_step(model)
-            n = len(images)
-            for k in LOSS_TERMS:
-                sums[k] += float(terms[k].detach()) * n
-            sums["ewc_penalty"] += float(penalty.detach()) * n
-            sums["total"] += float(total.detach()) * n
-            count += n
-            bar.update(1)
-            bar.set_postfix(loss=f"{float(total.detach()):.3f}")
-        seconds = time.perf_counter() - start
-        record: dict[str, Any] = {
-            "task": task_name,
-            "mode": mode,
-            "epoch": epoch,
-            **{f"train_{k}": sums[k] / count for k in LOSS_TERMS},
-            "ewc_penalty": sums["ewc_penalty"] / count,
-            "train_total": sums["total"] / count,
-            "seconds": seconds,
-            "images_per_s": count / seconds,
-        }
-        if val_data is not None and len(val_data) > 0:
-            record.update({f"val_{k}": v for k, v in evaluate(model, val_data, weights).items()})
-        history.append(record)
-        if logger is not None:
-            logger.log(record)
-    bar.close()
+    show = config.progress if progress is None else progress
+    with open_progress(config.epochs * len(loader), f"task {task_name}", "batch", show, leave=False) as bar:
+        for epoch in range(1, config.epochs + 1):
+            set_mode(model, mode)
+            start = time.perf_counter()
+            sums = dict.fromkeys([*LOSS_TERMS, "ewc_penalty", "total"], 0.0)
+            count = 0
+            for batch, (images, targets) in enumerate(loader, 1):
+                if replay is not None:
+                    images, targets = mix_batches(images, targets, next(replay))
+                if strategy is not None:
+                    images, targets = strategy.compose_batch(images, targets)
+                images, targets = images.to(device), targets.to(device)
+                grid = model(images)
+                terms = grasp_loss(grid, targets, encoding, weights, model.config.angle_bins)
+                penalty = (
+                    strategy.penalty(model, images, grid)
+                    if strategy is not None
+                    else (ewc.penalty(model) if ewc is not None else torch.zeros((), device=device))
+                )
+                total = terms["task"] + penalty
+                check_loss(float(total.detach()), task_name, epoch, batch, len(loader), config.lr)
+                optimiser.zero_grad(set_to_none=True)
+                total.backward()
+                if strategy is not None:
+                    strategy.after_backward(model)
+                optimiser.step()
+                if strategy is not None:
+                    strategy.after_step(model)
+                n = len(images)
+                for k in LOSS_TERMS:
+                    sums[k] += float(terms[k].detach()) * n
+                sums["ewc_penalty"] += float(penalty.detach()) * n
+                sums["total"] += float(total.detach()) * n
+                count += n
+                bar.set_note(f"loss {float(total.detach()):.3f}")
+                bar.update(1)
+            check_weights(model, task_name, epoch, config.lr)
+            seconds = time.perf_counter() - start
+            record: dict[str, Any] = {
+                "task": task_name,
+                "mode": mode,
+                "epoch": epoch,
+                **{f"train_{k}": sums[k] / count for k in LOSS_TERMS},
+                "ewc_penalty": sums["ewc_penalty"] / count,
+                "train_total": sums["total"] / count,
+                "seconds": seconds,
+                "images_per_s": count / seconds,
+            }
+            if val_data is not None and len(val_data) > 0:
+                record.update({f"val_{k}": v for k, v in evaluate(model, val_data, weights).items()})
+            history.append(record)
+            if logger is not None:
+                logger.log(record)
     set_mode(model, mode)
     return history
 
 
-def task_loss_fn(model: GraspNet, weights: LossWeights):
-    """The task loss as ``loss_fn(grid, targets) -> scalar`` for :meth:`OnlineEWC.consolidate`."""
-    encoding, bins = model.config.theta_encoding, model.config.angle_bins
-    return lambda grid, targets: grasp_loss(grid, targets, encoding, weights, bins)["task"]
-
-
-@_flushing_denormals()
+@flushing_denormals()
 def consolidate(ewc: OnlineEWC, model: GraspNet, data: GraspSceneDataset, config: TrainConfig) -> None:
     """Fold the Fisher of ``data`` (never augmented) into ``ewc`` and move its anchor to ``model``."""
     loader = make_loader(data.without_augmentation(), config.fisher_batch_size, shuffle=False)
@@ -586,8 +573,10 @@ def run_sequence(
     *,
     overwrite: bool = False,
     require_both_labels: bool = True,
+    progress: ShowProgress | None = None,
 ) -> Path:
-    """Run every task of ``config`` in order and return the path of the final checkpoint.
+    """Run every task of ``config`` in order and return the path of the final checkpoint (``progress``: where each
+    task's batches done go, None: ``train.progress``; see :func:`train_task`).
 
     Writes to ``output_dir``: ``metrics.csv`` (and TensorBoard logs), ``config.yaml``, one checkpoint
     per task under ``tasks/NN_<name>.pt`` and the final ``checkpoint.pt``. Before it writes anything, it checks
@@ -651,10 +640,19 @@ def run_sequence(
                 config.data.augment,
             )
             strategy.before_task(context)
-            epochs = train_task(
-                model, train_data, val_data, task.mode, task_cfg, logger=logger, task_name=task.name, strategy=strategy
-            )
-            with _flushing_denormals():
+            with saying_what_is_kept(checkpoint, output):
+                epochs = train_task(
+                    model,
+                    train_data,
+                    val_data,
+                    task.mode,
+                    task_cfg,
+                    logger=logger,
+                    task_name=task.name,
+                    strategy=strategy,
+                    progress=progress,
+                )
+            with flushing_denormals():
                 strategy.after_task(context)
             history.append(
                 TaskRecord(
