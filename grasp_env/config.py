@@ -18,7 +18,6 @@ import typing
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, TypeGuard, TypeVar, Union
 
-import yaml
 
 from grasp_env.errors import UserError
 
@@ -48,6 +47,8 @@ def load_config(
 
 def read_yaml(path: str | os.PathLike) -> dict[str, Any]:
     """The mapping at the top of a YAML file (an empty file is an empty mapping)."""
+    import yaml  # the collect extra's: the env alone takes its settings as objects
+
     with open(path) as f:
         values = yaml.safe_load(f)
     if values is None:
@@ -59,6 +60,8 @@ def read_yaml(path: str | os.PathLike) -> dict[str, Any]:
 
 def parse_override(item: str) -> tuple[str, Any]:
     """``"a.b=value"`` -> ``("a.b", yaml(value))``."""
+    import yaml
+
     key, sep, text = item.partition("=")
     key = key.strip()
     if not sep or not key or not all(key.split(".")):

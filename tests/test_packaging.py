@@ -79,3 +79,27 @@ def test_the_wheel_ships_the_type_markers_and_needs_only_the_env_requirements(tm
         if line.startswith("Requires-Dist:") and "extra ==" not in line
     )
     assert required == ["gymnasium", "numpy", "opencv-python-headless", "pybullet"]
+
+
+def test_the_env_alone_runs_without_the_extras_packages():
+    """``pip install -e .`` installs only the env's requirements: making and stepping both envs (randomized too)
+    must not import what the extras bring (the store's h5py, the configs' yaml, tqdm, matplotlib, torch)."""
+    code = (
+        "import sys, importlib.abc\n"
+        "class Block(importlib.abc.MetaPathFinder):\n"
+        "    def find_spec(self, name, path, target=None):\n"
+        "        if name.split('.')[0] in {'h5py', 'yaml', 'tqdm', 'matplotlib', 'torch'}:\n"
+        "            raise ImportError(f'{name} is not installed')\n"
+        "sys.meta_path.insert(0, Block())\n"
+        "import gymnasium as gym, grasp_env\n"
+        "for kwargs in ({}, {'randomization': 'default'}):\n"
+        "    env = gym.make('GraspTuple-v0', image_size=32, **kwargs)\n"
+        "    env.reset(seed=0)\n"
+        "    env.step(env.action_space.sample())\n"
+        "clear = gym.make('GraspClear-v0', image_size=32)\n"
+        "clear.reset(seed=0)\n"
+        "print('ok')\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stderr[-2000:]
+    assert result.stdout.strip().endswith("ok")
