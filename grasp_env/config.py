@@ -18,7 +18,6 @@ import typing
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any, TypeGuard, TypeVar, Union
 
-
 from grasp_env.errors import UserError
 
 T = TypeVar("T")
