@@ -428,7 +428,6 @@ def test_presets_load_and_share_the_pipeline():
         "train",
         "ewc",
         "baseline_epochs",
-        "continual_epochs",
         "val_fraction",
         "augment",
         "headline",
@@ -436,7 +435,7 @@ def test_presets_load_and_share_the_pipeline():
         assert getattr(main, field) == getattr(best, field), field
     for field in ("test_time_symmetries", "min_distance_px", "min_angle_deg", "proposals", "robot"):
         assert getattr(main.evaluation, field) == getattr(best.evaluation, field), field
-    for field in ("init_from", "epochs", "avoid_failed", "analytic_avoid_failed", "num_objects", "layouts", "headline"):
+    for field in ("init_from", "avoid_failed", "analytic_avoid_failed", "num_objects", "layouts", "headline"):
         assert getattr(main.clutter, field) == getattr(best.clutter, field), field
     assert main.data == configs["quick_paper"].data and main.compare_with == []
     assert best.evaluation.scenes_per_object == paper.evaluation.scenes_per_object and best.evaluation.seed == 1

@@ -1,11 +1,14 @@
 # The README's main job: the best preset's recipe (configs/reproduce/best.yaml: the conv head with angle bins,
 # test-time symmetries, distinct proposals, the clutter network from the joint network's weights) on a small
-# budget, within 3 minutes on 2 cores, data collection included:
+# budget, in about 3 minutes on 2 cores, data collection included (191 s on an idle 2-core machine from an empty
+# runs/, `time python scripts/reproduce.py --preset quick`; the 180 s aimed at is not reached):
 #   python scripts/reproduce.py --preset quick        (report in runs/quick/)
-# 200 trials per object instead of 1000, 10 held-out scenes per object instead of 50, 200 clutter trials per
-# layout and 10 clearing rounds per layout; the stages that explain the paper rather than show the method (naive
-# fine-tuning, the quasi-random policy, feature sources and pictures, generated objects, the UR-10 arm check)
-# are left to the paper and best presets. The paper's own method on the same budget: --preset quick_paper.
+# 200 trials per object instead of 1000, 8 held-out scenes per object instead of 50, 200 clutter trials per
+# layout, 8 clearing rounds per layout and fewer epochs for each continual task and the clutter network (7 to 5
+# and 14 to 7: with the best preset's epochs, 10 scenes and 10 rounds the run took 219 s on an idle 2-core
+# machine). The stages that explain the paper rather than show the method (naive fine-tuning, the quasi-random
+# policy, feature sources and pictures, generated objects, the UR-10 arm check) are left to the paper and best
+# presets. The paper's own method on the same budget: --preset quick_paper.
 # Its scores are far noisier than the best preset's (see the intervals): it shows the method, not its final
 # figures.
 name: quick
@@ -44,11 +47,11 @@ train:                          # the best preset's
   confidence_loss: bce
 ewc: {lambda_reg: 1000.0, gamma: 1.0}
 baseline_epochs: 15
-continual_epochs: 7
+continual_epochs: 5                # the best preset's 7, cut to fit the budget
 val_fraction: 0.0
 augment: dihedral
 evaluation:
-  scenes_per_object: 10
+  scenes_per_object: 8
   proposals: 4
   seed: 1
   workers: 2
@@ -66,7 +69,7 @@ pictures:
 generated:
   scenes_per_object: 0
 clutter:
-  rounds: 10
+  rounds: 8
   num_objects: 5
   layouts: [pile, packed]
   methods: [clutter]
@@ -75,7 +78,7 @@ clutter:
   trials_per_scene: 10
   data_seed: 11
   init_from: joint
-  epochs: 14
+  epochs: 7                     # the best preset's 14, cut to fit the budget
   avoid_failed: [3, 30]
   analytic_avoid_failed: [10, 90]
   headline: clutter
