@@ -30,7 +30,7 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("runs", nargs="+", type=Path, help="finished runs' folders (each with its results.json)")
     parser.add_argument("--pages", type=Path, default=Path("docs/results"), help="the results pages' folder")
-    parser.add_argument("--readme", type=Path, default=Path("README.md"), help="the README to fill (none: '')")
+    parser.add_argument("--readme", default="README.md", help="the README to fill ('' for none)")
     args = parser.parse_args()
     for run in args.runs:
         if not (run / "results.json").is_file():
@@ -43,10 +43,10 @@ def main() -> int:
     (args.pages / "index.md").write_text(INDEX_HEADER + "".join(f"- [{name[:-3]}]({name})\n" for name in listed))
     for _, page in rendered:
         print(page)
-    if str(args.readme):
-        readme = args.readme.read_text()
+    if args.readme:
+        readme = Path(args.readme).read_text()
         relative = [(results, f"{args.pages.as_posix()}/{page.name}") for results, page in rendered]
-        args.readme.write_text(replace_between_markers(readme, readme_block(relative)))
+        Path(args.readme).write_text(replace_between_markers(readme, readme_block(relative)))
         print(f"{args.readme}: headline block of {', '.join(results.name for results, _ in rendered)}")
     return 0
 

@@ -212,3 +212,26 @@ def test_no_package_folder_holds_more_modules_than_the_limit():
     assert not crowded, f"folders of more than {MAX_MODULES_PER_FOLDER} modules (give them sub-packages): " + "; ".join(
         f"{folder} ({len(modules)}: {', '.join(modules)})" for folder, modules in crowded.items()
     )
+
+
+@pytest.mark.parametrize("package", ["grasp_env.sim", "grasp_env.envs", "grasp_env.collection"])
+def test_a_lazy_package_lists_the_same_names_for_type_checkers_and_at_run_time(package):
+    """A lazy package states its exports twice (the TYPE_CHECKING imports for type checkers, ``_EXPORTS`` for
+    ``__getattr__``): both must name the same modules and names, ``__all__`` all of them, and each must resolve."""
+    import importlib
+
+    path = REPO / Path(*package.split(".")) / "__init__.py"
+    checked: dict[str, set[str]] = {}
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.If) and getattr(node.test, "id", None) == "TYPE_CHECKING":
+            for statement in node.body:
+                assert isinstance(statement, ast.ImportFrom) and statement.module
+                checked.setdefault(statement.module, set()).update(alias.name for alias in statement.names)
+    module = importlib.import_module(package)
+    exported = {name: set(names) for name, names in module._EXPORTS.items()}
+    assert checked == exported
+    assert sorted(module.__all__) == sorted(name for names in exported.values() for name in names)
+    for name in module.__all__:
+        assert getattr(module, name) is getattr(
+            importlib.import_module(next(m for m, names in exported.items() if name in names)), name
+        )

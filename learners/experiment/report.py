@@ -21,6 +21,7 @@ import yaml
 import learners.evaluation.closed_loop as ev
 import learners.experiment.figures as fig
 from grasp_env.tables import interval_cell, markdown_table
+from learners.evaluation.clearing import score_cells
 from learners.experiment.markdown import METHOD_LABELS, fmt, method_label, score_table_markdown
 from learners.experiment.results import RunResults, read_results, write_results
 from learners.experiment.run_comparison import comparison_markdown, pooled_interval
@@ -334,16 +335,10 @@ def clearing_table(results: RunResults) -> list[str]:
         for method, layouts in bench.methods.items():
             for layout, entry in layouts.items():
                 scores = entry["scores"]
-                gsr = "-" if not scores["gsr_ci95"] else cell(scores["gsr"], scores["gsr_ci95"])
+                gsr_ci, dr_ci, _ = score_cells(scores)
+                gsr = "-" if gsr_ci == "-" else f"{fmt(scores['gsr'])} {gsr_ci}"
                 rows.append(
-                    [
-                        family,
-                        method_label(method),
-                        layout,
-                        gsr,
-                        cell(scores["dr"], scores["dr_ci95"]),
-                        str(scores["grasps"]),
-                    ]
+                    [family, method_label(method), layout, gsr, f"{fmt(scores['dr'])} {dr_ci}", str(scores["grasps"])]
                 )
     return markdown_table(["objects", "method", "layout", "GSR [95% CI]", "DR [95% CI]", "grasps"], rows)
 
