@@ -26,17 +26,36 @@ from learners.continual.strategies import STRATEGIES
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--suite", choices=sorted(SUITES), default="quick")
-    parser.add_argument("--strategies", nargs="+", choices=sorted(STRATEGIES), help="default: all")
+    parser.add_argument(
+        "--strategies",
+        nargs="+",
+        metavar="NAME",
+        help="strategies, or entries of the suite's section in --config (default: every strategy)",
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2], help="training seeds")
     parser.add_argument("--eval-seed", type=int, default=1, help="held-out scenes: 1 reported, 2 validation")
     parser.add_argument("--config", type=Path, default=Path("configs/benchmark/continual.yaml"))
     parser.add_argument("--set", nargs="*", default=[], metavar="STRATEGY.PARAM=VALUE")
+    parser.add_argument("--scenes", type=int, help="held-out scenes per object (default: the suite's)")
+    parser.add_argument("--workers", type=int, default=2, help="env workers of the closed-loop scoring")
+    parser.add_argument(
+        "--final-only",
+        action="store_true",
+        help="score each run's final checkpoint only (hyper-parameter sweeps: no forgetting figures)",
+    )
+    parser.add_argument("--no-joint", action="store_true", help="skip the joint-training reference")
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument("--overwrite", action="store_true", help="replace a finished benchmark in --out")
     args = parser.parse_args()
     chosen = yaml.safe_load(args.config.read_text()) if args.config.is_file() else {}
     params = dict((chosen or {}).get(args.suite) or {})
     names = args.strategies or list(STRATEGIES)
+    unknown = [name for name in names if name not in STRATEGIES and name not in params]
+    if unknown:
+        raise UserError(
+            f"--strategies {unknown}: expected strategies {sorted(STRATEGIES)} or entries of {args.config}'s "
+            f"{args.suite!r} section {sorted(params)}"
+        )
     strategies = {name: dict(params.get(name) or {}) for name in names}
     for item in args.set:
         key, _, value = item.partition("=")
@@ -44,7 +63,8 @@ def main() -> int:
         if name not in strategies or not param or not value:
             raise UserError(f"--set {item!r}: expected STRATEGY.PARAM=VALUE for one of {names}")
         strategies[name][param] = yaml.safe_load(value)
-    config = BenchmarkConfig(args.suite, strategies, args.seeds, args.eval_seed)
+    options = (args.scenes, args.workers, args.final_only, not args.no_joint)
+    config = BenchmarkConfig(args.suite, strategies, args.seeds, args.eval_seed, *options)
     run_benchmark(config, args.out, args.overwrite)
     return 0
 

@@ -5,12 +5,14 @@
     python scripts/teach.py --checkpoint ckpt.pt --objects gen_eval_000 gen_eval_001 --trials 300 --scenes 20 \\
         --output-dir runs/teach/gen
 
-Collects --trials quasi-random trials of each new object (a .obj/.urdf path, a generated or built-in name), continues
-from the checkpoint with online EWC in the checkpoint's own training, EWC and data settings (--epochs and --set
-override them), and evaluates the new objects and the checkpoint's own objects on the same held-out scenes before
-and after. Prints (and writes to <output-dir>/teach.md, scores.json) success@1 and success@k per object with 95%
-Wilson intervals; the new checkpoint is <output-dir>/checkpoint.pt. An interrupted run is resumed by the same
-command; an output folder holding anything else is refused unless --overwrite.
+Collects --trials quasi-random trials of each new object (a .obj/.urdf path, a generated or built-in name),
+continues from the checkpoint with the chosen continual method (--strategy; default: experience replay of the
+checkpoint's training scenes with online EWC, learners.continual.strategies.CHOSEN_STRATEGY) in the checkpoint's own
+training and data settings (--epochs and --set override them, e.g. --set continual.buffer_size=500), and evaluates
+the new objects and the checkpoint's own objects on the same held-out scenes before and after. Prints (and writes to
+<output-dir>/teach.md, scores.json) success@1 and success@k per object with 95% Wilson intervals; the new checkpoint
+is <output-dir>/checkpoint.pt. An interrupted run is resumed by the same command; an output folder holding anything
+else is refused unless --overwrite.
 """
 
 from __future__ import annotations
@@ -62,6 +64,12 @@ def main() -> int:
         metavar="KEY=VALUE",
         help="override a training setting (learners.training.train.SequenceConfig), e.g. --set train.lr=0.0005",
     )
+    parser.add_argument(
+        "--strategy",
+        metavar="NAME|checkpoint",
+        help="the continual method (learners.continual.strategies.STRATEGIES; default: the chosen one, "
+        "CHOSEN_STRATEGY); 'checkpoint': the checkpoint's own (its online EWC)",
+    )
     parser.add_argument("--workers", type=int, default=2, help="env workers (0: in this process)")
     add_threads_argument(parser)
     parser.add_argument("--no-progress", action="store_true")
@@ -72,6 +80,7 @@ def main() -> int:
 
     from grasp_env.collection.collector import collect
     from grasp_env.sim.randomization import randomization_argument
+    from learners.continual.strategies import teaching_strategy
     from learners.training.teach import TeachSpec, teach
 
     require_at_least(1, threads=args.threads)
@@ -96,6 +105,7 @@ def main() -> int:
             min_angle_deg=args.min_angle,
             workers=args.workers,
             randomization=randomization_argument(args.randomization),
+            continual=teaching_strategy(args.strategy),
         )
     try:
         result = teach(spec, collect, overwrite=args.overwrite, progress=not args.no_progress)

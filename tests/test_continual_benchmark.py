@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 
 import pytest
 
@@ -27,6 +28,32 @@ def test_unknown_suites_and_strategies_are_refused():
     with pytest.raises(ValueError, match="unknown strategies"):
         BenchmarkConfig(strategies={"gem": {}})
     assert {"quick", "paper_a", "paper_b", "hard"} <= set(SUITES)
+    with pytest.raises(ValueError, match="unknown strategies"):
+        BenchmarkConfig(strategies={"mine": {"strategy": "gem"}})
+    with pytest.raises(ValueError, match=r"strategy 'replay' takes \['buffer_size', 'per_batch', 'seed'\]"):
+        BenchmarkConfig(strategies={"big_replay": {"strategy": "replay", "bufer": 3}})
+
+
+@pytest.mark.slow
+def test_a_sweep_scores_named_settings_on_their_final_checkpoints_only(tmp_path):
+    from learners.model.checkpoint import load_checkpoint
+
+    config = BenchmarkConfig(
+        "quick",
+        {"replay_50x3": {"strategy": "replay", "buffer_size": 50, "per_batch": 3}},
+        [0],
+        final_only=True,
+        joint=False,
+    )
+    results = run_benchmark(config, tmp_path / "sweep", log=lambda line: None)
+    run = results["strategies"]["replay_50x3"]["seeds"]["0"]
+    assert len(run["metrics"]["1"]["matrix"]) == 1  # the final checkpoint alone
+    assert 0.0 <= run["metrics"]["1"]["final"] <= 1.0
+    assert math.isnan(run["metrics"]["1"]["forgetting"]) and math.isnan(run["metrics"]["1"]["gap"])
+    assert results["joint"]["seeds"] == {}
+    state = load_checkpoint(tmp_path / "sweep" / "runs" / "replay_50x3" / "seed0" / "checkpoint.pt")
+    assert state.train_config["continual"] == {"strategy": "replay", "buffer_size": 50, "per_batch": 3}
+    assert state.history[-1].replayed_scenes  # the named setting's strategy trained it
 
 
 @pytest.mark.slow

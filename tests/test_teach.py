@@ -12,11 +12,20 @@ from pathlib import Path
 import pytest
 import torch
 
+from learners.continual.strategies import CHOSEN_STRATEGY, build_strategy, teaching_strategy
 from learners.model.checkpoint import load_checkpoint
 from learners.model.network import GraspNetConfig
 from learners.synthetic import SyntheticObject, write_synthetic_dataset
 from learners.training.checks import OutputDirError
-from learners.training.teach import TeachError, TeachSpec, claim_teach_dir, old_object_entries, proposal_note
+from learners.training.teach import (
+    TeachError,
+    TeachSpec,
+    check_replay_stores,
+    claim_teach_dir,
+    old_object_entries,
+    proposal_note,
+    teaching_config,
+)
 from learners.training.train import run_sequence
 
 REPO = Path(__file__).resolve().parents[1]
@@ -99,6 +108,8 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
         "0",
         "--output-dir",
         "taught",
+        "--strategy",
+        "checkpoint",
     )
     result = run_teach(tmp_path, *args)
     assert result.returncode == 0, result.stderr
@@ -141,7 +152,7 @@ def test_teaching_a_user_obj_from_a_checkpoint_end_to_end(checkpoint, tmp_path):
 
     # a finished run is not replaced, and nothing of it is lost
     kept = (out / "checkpoint.pt").read_bytes()
-    again = run_teach(tmp_path, *args[:-1], str(out))  # the same folder, spelled absolute
+    again = run_teach(tmp_path, *args[:-3], str(out), *args[-2:])  # the same folder, spelled absolute
     assert again.returncode == 2, again.stderr
     assert again.stderr.startswith(f"error: output folder {out} already holds a finished teaching run")
     assert "--overwrite" in again.stderr and "Traceback" not in again.stderr
@@ -183,3 +194,39 @@ def test_the_teaching_folder_is_fresh_resumed_for_the_same_request_or_refused(tm
     )
     with pytest.raises(ValueError, match="min_distance_px: expected >= 0 pixels, got -2"):
         TeachSpec(checkpoint="c.pt", objects=("x",), output_dir="t", min_distance_px=-2.0)
+
+
+def test_teaching_by_default_replays_the_checkpoints_own_scenes_beside_the_new_ones(checkpoint, tmp_path):
+    state = load_checkpoint(checkpoint)
+    spec = TeachSpec(checkpoint=str(checkpoint), objects=("gen_eval_000",), output_dir=str(tmp_path / "t"))
+    assert spec.continual == CHOSEN_STRATEGY
+    new_store = tmp_path / "new.h5"
+    write_synthetic_dataset(new_store, [OLD[0]], num_scenes=2, image_size=32, trials_per_scene=4, seed=9)
+    config = teaching_config(spec, ["bar"], new_store, tmp_path / "t", progress=False)
+    assert config.continual == CHOSEN_STRATEGY  # the chosen method, not the checkpoint's online EWC
+    strategy = config.strategy()
+    strategy.begin(state)
+    replay = strategy.parts[0] if hasattr(strategy, "parts") else strategy
+    # the buffer holds the checkpoint's own training scenes (8 of bar, 8 of box), read back from its stores
+    assert replay.buffer.object_counts() == {"bar": 8, "box": 8}
+
+    own = TeachSpec(checkpoint=str(checkpoint), objects=("x",), output_dir="t", continual=None)
+    own_config = teaching_config(own, ["bar"], new_store, tmp_path / "t", progress=False)
+    assert own_config.continual is None and own_config.ewc.lambda_reg == 50.0 and own_config.ewc.gamma == 0.9
+
+    # replay needs the old stores: refused before anything is collected when they are gone
+    for path in sorted(checkpoint.parents[1].glob("*.h5")):
+        path.rename(path.with_suffix(".moved"))
+    try:
+        with pytest.raises(TeachError, match="replays the checkpoint's training scenes, but its stores are not found"):
+            check_replay_stores(spec, state)
+        check_replay_stores(own, state)  # online EWC needs no old data
+    finally:
+        for path in sorted(checkpoint.parents[1].glob("*.moved")):
+            path.rename(path.with_suffix(".h5"))
+
+    assert teaching_strategy(None) == CHOSEN_STRATEGY and teaching_strategy("checkpoint") is None
+    assert teaching_strategy("lwf") == {"strategy": "lwf"}
+    build_strategy(teaching_strategy("lwf"))
+    with pytest.raises(ValueError, match="strategy: expected 'checkpoint' or one of"):
+        teaching_strategy("replay_everything")

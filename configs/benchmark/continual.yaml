@@ -22,3 +22,9 @@ quick:
 hard:
   ewc: {lambda_reg: 100.0, gamma: 1.0}
   replay_ewc: {buffer_size: 100, per_batch: 2, lambda_reg: 100.0}
+# paper_a, paper_b: the best preset's strategies A and B (configs/reproduce/best.yaml's recipe and data).
+paper_a: &paper
+  ewc: {lambda_reg: 1000.0, gamma: 1.0}
+  replay_300x4: {strategy: replay, buffer_size: 300, per_batch: 4}
+  replay_ewc_300x4: {strategy: replay_ewc, buffer_size: 300, per_batch: 4, lambda_reg: 1000.0}
+paper_b: *paper

@@ -11,6 +11,7 @@ the others in closed loop in the simulator. The evaluation seed picks the held-o
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import math
@@ -18,7 +19,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
@@ -26,14 +27,19 @@ import yaml
 
 from grasp_env.outputs import claim_run_dir
 from grasp_env.tables import markdown_table
+from grasp_env.validate import check_int
 from learners.continual.scores import run_task_checkpoints
-from learners.continual.strategies import STRATEGIES
+from learners.continual.strategies import STRATEGIES, build_strategy
 from learners.evaluation.closed_loop import continual_metrics
+from learners.experiment.config import ExperimentConfig
 from learners.model.checkpoint import load_checkpoint, load_model
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
 from learners.training.checks import store_env_kwargs
 from learners.training.train import SequenceConfig, data_paths, run_sequence
+
+if TYPE_CHECKING:
+    from learners.evaluation.closed_loop import TrialRunner
 
 #: The files a finished benchmark leaves in its folder.
 FINISHED_FILES = ("results.json", "report.md")
@@ -58,10 +64,14 @@ class Suite:
     """A benchmark suite.
 
     :param name: its name.
-    :param sequence: the sequence config's file (None: the synthetic quick sequence).
+    :param sequence: the sequence config's file (None: the synthetic quick sequence, or ``experiment``'s).
     :param joint: the joint reference's config file (None: one baseline task on every task's objects).
     :param scenes_per_object: held-out scenes per object.
     :param description: one line for the report.
+    :param experiment: a reproduction config (``configs/reproduce/*.yaml``) whose strategy ``order`` is the
+        sequence: its data (collected, or reused from its cache like ``scripts/reproduce.py``), model, training
+        and evaluation options, so the suite measures that preset's strategies A and B.
+    :param order: ``A`` or ``B`` (:data:`learners.experiment.config.STRATEGIES`), with ``experiment``.
     """
 
     name: str
@@ -69,6 +79,8 @@ class Suite:
     joint: str | None = None
     scenes_per_object: int = 20
     description: str = ""
+    experiment: str | None = None
+    order: str | None = None
 
 
 SUITES = {
@@ -80,15 +92,21 @@ SUITES = {
     ),
     "paper_a": Suite(
         "paper_a",
-        "configs/sequence/paper_complex_first.yaml",
-        scenes_per_object=20,
-        description="the paper's strategy A: five complex objects, then the six simple ones",
+        None,
+        scenes_per_object=50,
+        description="the paper's strategy A on the best preset's recipe and data: five complex objects, then the "
+        "six simple ones",
+        experiment="configs/reproduce/best.yaml",
+        order="A",
     ),
     "paper_b": Suite(
         "paper_b",
-        "configs/sequence/paper_simple_first.yaml",
-        scenes_per_object=20,
-        description="the paper's strategy B: six simple objects, then the five complex ones",
+        None,
+        scenes_per_object=50,
+        description="the paper's strategy B on the best preset's recipe and data: six simple objects, then the "
+        "five complex ones",
+        experiment="configs/reproduce/best.yaml",
+        order="B",
     ),
     "hard": Suite(
         "hard",
@@ -108,21 +126,43 @@ class BenchmarkConfig:
     :param strategies: strategy name -> its hyper-parameters (:data:`learners.continual.strategies.STRATEGIES`).
     :param seeds: training seeds (``train.seed`` of every run).
     :param eval_seed: the held-out scenes' seed (1 reported, 2 validation).
+    :param scenes_per_object: held-out scenes per object (None: the suite's).
+    :param workers: env workers of the closed-loop scoring (0: in this process).
+    :param final_only: score each run's final checkpoint only, for hyper-parameter sweeps (forgetting, backward
+        and forward transfer and learning gain are then not measured: NaN).
+    :param joint: train and score the joint reference (False: the gap to it is not measured: NaN).
+
+    A strategy entry whose name is not a strategy names its strategy with a ``strategy`` key (``{"replay_300":
+    {"strategy": "replay", "buffer_size": 300}}``), so one benchmark can hold several settings of one strategy.
     """
 
     suite: str = "quick"
     strategies: dict[str, dict[str, Any]] = field(default_factory=lambda: {name: {} for name in STRATEGIES})
     seeds: list[int] = field(default_factory=lambda: [0, 1, 2])
     eval_seed: int = REPORT_SEED
+    scenes_per_object: int | None = None
+    workers: int = 2
+    final_only: bool = False
+    joint: bool = True
 
     def __post_init__(self) -> None:
         if self.suite not in SUITES:
             raise ValueError(f"suite must be one of {sorted(SUITES)}, got {self.suite!r}")
-        unknown = sorted(set(self.strategies) - set(STRATEGIES))
+        unknown = sorted(name for name, p in self.strategies.items() if strategy_of(name, p) not in STRATEGIES)
         if unknown:
             raise ValueError(f"unknown strategies {unknown}; known: {sorted(STRATEGIES)}")
+        for name, params in self.strategies.items():
+            build_strategy({**params, "strategy": strategy_of(name, params)})  # a bad hyper-parameter, now
+        if self.scenes_per_object is not None:
+            check_int("scenes_per_object", self.scenes_per_object, 1)
+        check_int("workers", self.workers, 0)
         if not self.seeds:
             raise ValueError("give at least one training seed")
+
+
+def strategy_of(name: str, params: Mapping[str, Any]) -> str:
+    """The strategy of a benchmark entry: its ``strategy`` key, else its name."""
+    return str(params.get("strategy", name))
 
 
 # --------------------------------------------------------------------------------------------
@@ -150,11 +190,30 @@ def quick_sequence(data_dir: Path) -> dict[str, Any]:
 
 
 def suite_sequence(suite: Suite, data_dir: Path) -> dict[str, Any]:
-    """The suite's sequence config as a raw dict."""
+    """The suite's sequence config as a raw dict (an ``experiment`` suite's data collected or reused first)."""
+    if suite.experiment is not None:
+        return experiment_suite(suite, data_dir)[0]
     if suite.sequence is None:
         return quick_sequence(data_dir)
     with open(suite.sequence) as f:
         return dict(yaml.safe_load(f))
+
+
+def experiment_suite(suite: Suite, data_dir: Path) -> tuple[dict[str, Any], ExperimentConfig]:
+    """An ``experiment`` suite's sequence (strategy ``order`` of that reproduction config on its store, reused from
+    the config's data cache when ``scripts/reproduce.py`` collected it) and the config."""
+    from grasp_env.collection.collector import collect
+    from grasp_env.config import load_config
+    from learners.experiment.provenance import grasp_env_fingerprint
+    from learners.experiment.stages.data import ensure_data
+    from learners.experiment.stages.strategies import strategy_tasks
+    from learners.experiment.stages.training import experiment_sequence
+
+    assert suite.experiment is not None and suite.order is not None
+    config = load_config(ExperimentConfig, suite.experiment)
+    store, _ = ensure_data(config, collect, grasp_env_fingerprint())
+    _, _, tasks = strategy_tasks(config, suite.order)
+    return experiment_sequence(config, store, data_dir.parent / "runs", suite.name, tasks), config
 
 
 def strategy_sequence(base: Mapping[str, Any], strategy: str, params: Mapping[str, Any], seed: int, out: Path) -> dict:
@@ -163,7 +222,8 @@ def strategy_sequence(base: Mapping[str, Any], strategy: str, params: Mapping[st
     values = copy.deepcopy(dict(base))
     values.pop("ewc", None)
     values.pop("replay", None)
-    values["continual"] = {"strategy": strategy, **params}
+    values.pop("continual", None)
+    values["continual"] = {**params, "strategy": strategy}
     values["train"] = {**values.get("train", {}), "seed": seed, "progress": False, "tensorboard": False}
     values["output_dir"] = str(out)
     return values
@@ -177,8 +237,8 @@ def joint_sequence(suite: Suite, base: Mapping[str, Any], seed: int, out: Path) 
             values = dict(yaml.safe_load(f))
     else:
         values = copy.deepcopy(dict(base))
-        values.pop("ewc", None)
-        values.pop("replay", None)
+        for section in ("ewc", "replay", "continual"):
+            values.pop(section, None)
         tasks = values["tasks"]
         objects = list(dict.fromkeys(o for task in tasks for o in task.get("objects") or ()))
         values["tasks"] = [{"name": "joint", "mode": "baseline", "objects": objects, "epochs": tasks[0].get("epochs")}]
@@ -212,16 +272,23 @@ def synthetic_scorer(objects: Sequence[SyntheticObject], scenes_per_object: int,
     return score
 
 
-def closed_loop_scorer(objects: Sequence[str], scenes_per_object: int, eval_seed: int, env_kwargs: dict) -> Scorer:
-    """Scores in closed loop on held-out simulator scenes of ``eval_seed`` (the best preset's proposal options are
-    not applied: the network's plain top-k)."""
+def closed_loop_scorer(
+    objects: Sequence[str],
+    scenes_per_object: int,
+    eval_seed: int,
+    env_kwargs: dict,
+    runner: TrialRunner,
+    options: Mapping[str, Any] | None = None,
+) -> Scorer:
+    """Scores in closed loop on held-out simulator scenes of ``eval_seed`` with the proposal ``options``
+    (:func:`learners.evaluation.closed_loop.proposal_options`; None: the network's plain top-k), played by
+    ``runner`` (its envs made with ``env_kwargs`` and the ``objects``)."""
     import learners.evaluation.closed_loop as ev
 
     scenes = ev.make_heldout_scenes(list(objects), scenes_per_object, eval_seed, env_kwargs)
-    runner = ev.TrialRunner({**env_kwargs, "objects": list(objects)}, 0)
 
     def score(model: GraspNet) -> dict[str, list[float]]:
-        outcomes = ev.evaluate_network(runner, model, scenes, TOP_K)
+        outcomes = ev.evaluate_network(runner, model, scenes, TOP_K, **dict(options or {}))
         table = ev.per_object_scores(outcomes, TOP_K, objects)
         return {name: list(table[name]["success_at"]) for name in objects}
 
@@ -229,13 +296,14 @@ def closed_loop_scorer(objects: Sequence[str], scenes_per_object: int, eval_seed
 
 
 def run_rows(
-    run_dir: Path, objects: Sequence[str], score: Scorer
+    run_dir: Path, objects: Sequence[str], score: Scorer, final_only: bool = False
 ) -> tuple[list[str], list[list[list[float]]], list[int]]:
-    """The run's tasks, its score rows (one per task checkpoint) and per object the row that taught it."""
+    """The run's tasks, its score rows (one per task checkpoint; ``final_only``: the last one alone) and per
+    object the row that taught it."""
     states = [load_checkpoint(path) for path in run_task_checkpoints(run_dir)]
     own = states[-1].history[len(states[-1].history) - len(states) :]
     rows = []
-    for state in states:
+    for state in states[-1:] if final_only else states:
         found = score(load_model(state))
         rows.append([found[name] for name in objects])
     learned = []
@@ -271,6 +339,20 @@ def run_metrics(
     return out
 
 
+def final_metrics(row: Sequence[Sequence[float]]) -> dict[str, Any]:
+    """:func:`run_metrics` of a run scored on its final checkpoint alone: the final average; the metrics of the
+    matrix are NaN."""
+    out: dict[str, Any] = {}
+    for k in (1, TOP_K):
+        out[str(k)] = {key: math.nan for key in SCALARS if key != "gap"}
+        out[str(k)].update(
+            final=float(np.mean([cell[k - 1] for cell in row])),
+            max_forgetting_object=None,
+            matrix=[[cell[k - 1] for cell in row]],
+        )
+    return out
+
+
 # --------------------------------------------------------------------------------------------
 # The benchmark
 # --------------------------------------------------------------------------------------------
@@ -286,34 +368,68 @@ def run_benchmark(
     benchmark, unless ``overwrite``)."""
     suite = SUITES[config.suite]
     out = claim_run_dir(out, FINISHED_FILES, overwrite, what="a finished benchmark")
-    base = suite_sequence(suite, out / "data")
+    scenes_per_object = config.scenes_per_object or suite.scenes_per_object
+    experiment = None
+    if suite.experiment is not None:
+        base, experiment = experiment_suite(suite, out / "data")
+    else:
+        base = suite_sequence(suite, out / "data")
     SequenceConfig.from_dict(base)  # refuse a broken suite before training
     objects = list(dict.fromkeys(o for task in base["tasks"] for o in task.get("objects") or ()))
-    if suite.sequence is None:
-        score = synthetic_scorer(QUICK_OBJECTS, suite.scenes_per_object, config.eval_seed)
-    else:
-        recorded = store_env_kwargs(data_paths(SequenceConfig.from_dict(base)))
-        score = closed_loop_scorer(
-            objects, suite.scenes_per_object, config.eval_seed, dict(recorded[0] if recorded else {})
-        )
+    with contextlib.ExitStack() as stack:
+        if suite.sequence is None and experiment is None:
+            score = synthetic_scorer(QUICK_OBJECTS, scenes_per_object, config.eval_seed)
+        else:
+            from learners.evaluation.closed_loop import TrialRunner
+
+            options: dict[str, Any] = {}
+            if experiment is not None:
+                env_kwargs = {"robot": experiment.evaluation.robot, "image_size": experiment.data.image_size}
+                options = experiment.evaluation.proposal_options()
+            else:
+                recorded = store_env_kwargs(data_paths(SequenceConfig.from_dict(base)))
+                env_kwargs = dict(recorded[0] if recorded else {})
+            runner = stack.enter_context(TrialRunner({**env_kwargs, "objects": objects}, config.workers))
+            score = closed_loop_scorer(objects, scenes_per_object, config.eval_seed, env_kwargs, runner, options)
+        results = _run_all(config, suite, base, objects, scenes_per_object, score, out, log)
+    summarise(results)
+    with open(out / "results.json", "w") as f:
+        json.dump(results, f, indent=1, default=float)
+    write_report(results, out)
+    return results
+
+
+def _run_all(
+    config: BenchmarkConfig,
+    suite: Suite,
+    base: Mapping[str, Any],
+    objects: list[str],
+    scenes_per_object: int,
+    score: Scorer,
+    out: Path,
+    log: Callable[[str], None],
+) -> dict[str, Any]:
+    """Train and score the joint reference and every strategy for each seed: the results before their summary."""
     results: dict[str, Any] = {
         "suite": suite.name,
         "description": suite.description,
         "objects": objects,
         "seeds": list(config.seeds),
         "eval_seed": config.eval_seed,
-        "scenes_per_object": suite.scenes_per_object,
+        "scenes_per_object": scenes_per_object,
         "strategies": {name: {"params": params, "seeds": {}} for name, params in config.strategies.items()},
         "joint": {"seeds": {}},
     }
     model_config = GraspNetConfig.from_dict(base["model"]) if base.get("model") else None
     for seed in config.seeds:
-        started = time.perf_counter()
-        run_sequence(joint_sequence(suite, base, seed, out / "runs" / "joint" / f"seed{seed}"), overwrite=True)
-        joint_rows = run_rows(out / "runs" / "joint" / f"seed{seed}", objects, score)[1]
-        joint_final = {str(k): float(np.mean([cell[k - 1] for cell in joint_rows[-1]])) for k in (1, TOP_K)}
-        results["joint"]["seeds"][str(seed)] = {"final": joint_final, "seconds": time.perf_counter() - started}
-        if model_config is not None:
+        joint_final = {str(k): math.nan for k in (1, TOP_K)}
+        if config.joint:
+            started = time.perf_counter()
+            run_sequence(joint_sequence(suite, base, seed, out / "runs" / "joint" / f"seed{seed}"), overwrite=True)
+            joint_rows = run_rows(out / "runs" / "joint" / f"seed{seed}", objects, score, final_only=True)[1]
+            joint_final = {str(k): float(np.mean([cell[k - 1] for cell in joint_rows[-1]])) for k in (1, TOP_K)}
+            results["joint"]["seeds"][str(seed)] = {"final": joint_final, "seconds": time.perf_counter() - started}
+        if model_config is not None and not config.final_only:
             torch.manual_seed(seed)
             untrained = [score(GraspNet(model_config))[name] for name in objects]
         else:
@@ -321,10 +437,10 @@ def run_benchmark(
         for name, params in config.strategies.items():
             run_dir = out / "runs" / name / f"seed{seed}"
             started = time.perf_counter()
-            run_sequence(strategy_sequence(base, name, params, seed, run_dir), overwrite=True)
+            run_sequence(strategy_sequence(base, strategy_of(name, params), params, seed, run_dir), overwrite=True)
             train_seconds = time.perf_counter() - started
-            tasks, rows, learned_at = run_rows(run_dir, objects, score)
-            metrics = run_metrics(rows, learned_at, untrained)
+            tasks, rows, learned_at = run_rows(run_dir, objects, score, config.final_only)
+            metrics = final_metrics(rows[-1]) if config.final_only else run_metrics(rows, learned_at, untrained)
             for k in metrics:
                 metrics[k]["gap"] = joint_final[k] - metrics[k]["final"]
             results["strategies"][name]["seeds"][str(seed)] = {
@@ -335,16 +451,14 @@ def run_benchmark(
             }
             m = metrics["1"]
             log(f"{suite.name} seed {seed} {name}: final s@1 {m['final']:.3f}, forgetting {m['forgetting']:.3f}")
-    summarise(results)
-    with open(out / "results.json", "w") as f:
-        json.dump(results, f, indent=1, default=float)
-    write_report(results, out)
     return results
 
 
 def _mean_std(values: Sequence[float]) -> dict[str, float]:
     array = np.array([v for v in values if v is not None], dtype=np.float64)
-    return {"mean": float(np.nanmean(array)) if np.isfinite(array).any() else math.nan, "std": float(np.nanstd(array))}
+    if not np.isfinite(array).any():
+        return {"mean": math.nan, "std": math.nan}
+    return {"mean": float(np.nanmean(array)), "std": float(np.nanstd(array))}
 
 
 def summarise(results: dict[str, Any]) -> None:
@@ -420,7 +534,8 @@ def write_report(results: Mapping[str, Any], out: Path) -> Path:
     first = next(iter(results["strategies"].values()))
     tasks = next(iter(first["seeds"].values()))["tasks"]
     for name, entry in results["strategies"].items():
-        path = plot_matrix(entry["mean_matrix"], results["objects"], tasks, name, pictures / f"{name}.png")
+        scored = tasks[len(tasks) - len(entry["mean_matrix"]) :]  # the last task alone when only it was scored
+        path = plot_matrix(entry["mean_matrix"], results["objects"], scored, name, pictures / f"{name}.png")
         lines += [f"![{name}](matrices/{path.name})", ""]
     report = out / "report.md"
     report.write_text("\n".join(lines))

@@ -42,10 +42,46 @@ STRATEGIES: dict[str, Callable[..., Strategy]] = {
 }
 
 
+#: The continual method chosen on validation seeds for the best preset's strategies A and B, and the default of
+#: teaching a checkpoint new objects (the figures that chose it: configs/benchmark/continual.yaml).
+CHOSEN_STRATEGY: dict[str, Any] = {"strategy": "replay_ewc", "buffer_size": 300, "per_batch": 4, "lambda_reg": 1000.0}
+
+
+#: The strategies that replay earlier tasks' scenes (read from their stores).
+REPLAY_STRATEGIES = ("replay", "replay_ewc")
+
+
+def uses_replay(values: Mapping[str, Any]) -> bool:
+    """Whether the ``continual`` section ``values`` replays earlier tasks' scenes."""
+    return values.get("strategy") in REPLAY_STRATEGIES
+
+
+def describe_continual(values: Mapping[str, Any]) -> str:
+    """A ``continual`` section in words: ``replay_ewc (buffer_size 300, per_batch 4, lambda_reg 1000)``."""
+    params = {k: v for k, v in values.items() if k != "strategy"}
+    listed = ", ".join(f"{k} {v:g}" if isinstance(v, float) else f"{k} {v}" for k, v in params.items())
+    return f"{values.get('strategy')}" + (f" ({listed})" if listed else "")
+
+
 def strategy_parameters(name: str) -> list[str]:
     """The hyper-parameters the strategy ``name`` accepts."""
     signature = inspect.signature(STRATEGIES[name])
     return [p for p in signature.parameters if p not in ("prefix", "online")]
+
+
+def teaching_strategy(name: str | None) -> dict[str, Any] | None:
+    """The ``continual`` section a strategy's name on a command line stands for: None, the chosen method
+    (:data:`CHOSEN_STRATEGY`); ``checkpoint``: None (a checkpoint's own method); the chosen method's strategy, the
+    chosen hyper-parameters; another strategy, its defaults.
+
+    :raises ValueError: an unknown name, naming the known ones."""
+    if name is None:
+        return dict(CHOSEN_STRATEGY)
+    if name == "checkpoint":
+        return None
+    if name not in STRATEGIES:
+        raise ValueError(f"strategy: expected 'checkpoint' or one of {sorted(STRATEGIES)}, got {name!r}")
+    return dict(CHOSEN_STRATEGY) if name == CHOSEN_STRATEGY["strategy"] else {"strategy": name}
 
 
 def build_strategy(values: Mapping[str, Any]) -> Strategy:

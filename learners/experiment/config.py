@@ -21,6 +21,8 @@ from grasp_env.conventions import (
     check_num_objects,
 )
 from grasp_env.validate import check_choice
+from learners.continual.strategies import build_strategy, describe_continual
+from learners.continual.strategy import Strategy
 from learners.model.data import augmentation_name
 from learners.model.network import GraspNetConfig
 from learners.training.train import EWCConfig, TrainConfig
@@ -316,7 +318,11 @@ class ExperimentConfig:
     :param model: the network (:class:`learners.model.network.GraspNetConfig`; ``image_size`` is always
         ``data.image_size``).
     :param train: the training (:class:`learners.training.train.TrainConfig`).
-    :param ewc: online EWC (:class:`learners.training.train.EWCConfig`).
+    :param ewc: online EWC (:class:`learners.training.train.EWCConfig`): strategies A and B's continual method
+        when ``continual`` is None, and the naive fine-tuning controls' settings (at ``lambda_reg`` 0).
+    :param continual: strategies A and B's continual method as a sequence config's ``continual`` section
+        (``{strategy: <name>, <hyper-parameter>: <value>, ...}``, :mod:`learners.continual.strategies`); None:
+        online EWC with ``ewc``.
     :param baseline_epochs: epochs of a baseline task (and of joint training).
     :param continual_epochs: epochs of a continual task.
     :param val_fraction: the fraction of each task's scenes held out for validation.
@@ -345,6 +351,7 @@ class ExperimentConfig:
     model: dict[str, Any] = field(default_factory=dict)
     train: dict[str, Any] = field(default_factory=dict)
     ewc: dict[str, Any] = field(default_factory=lambda: {"lambda_reg": 1000.0, "gamma": 1.0})
+    continual: dict[str, Any] | None = None
     baseline_epochs: int = 15
     continual_epochs: int = 7
     val_fraction: float = 0.1
@@ -404,7 +411,18 @@ class ExperimentConfig:
             )
         # model, train and ewc stay mappings; building their configurations now (and dropping them) refuses a bad
         # key or value when the experiment is configured, not when a stage first trains
-        _ = self.model_config, self.train_config, self.ewc_config
+        _ = self.model_config, self.train_config, self.ewc_config, self.continual_strategy
+
+    @property
+    def continual_strategy(self) -> Strategy | None:
+        """:returns: a fresh strategy object of ``continual`` (None: online EWC with ``ewc``).
+        :raises ValueError: an unknown strategy, hyper-parameter or value, naming the key."""
+        if self.continual is None:
+            return None
+        try:
+            return build_strategy(self.continual)
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"continual: {error}") from None
 
     @property
     def trained_methods(self) -> list[str]:
@@ -412,6 +430,12 @@ class ExperimentConfig:
         networks = [f"strategy_{s}" for s in self.strategies]
         networks += [f"naive_{s}" for s in self.strategies if "naive" in self.baselines]
         return networks + (["joint"] if "joint" in self.baselines else [])
+
+    @property
+    def continual_method(self) -> str:
+        """:returns: strategies A and B's continual method in words: ``online EWC``, else the ``continual``
+        section's strategy with its hyper-parameters (``replay_ewc (buffer_size 300, ...)``)."""
+        return "online EWC" if self.continual is None else describe_continual(self.continual)
 
     @property
     def all_objects(self) -> list[str]:

@@ -46,7 +46,7 @@ def targets(results: RunResults) -> list[Target]:
     :returns: every figure to reach the run can measure: the strategies' (the paper's), the headline method's,
         the clearing benchmark's and the feature sources'."""
     k = results.config.evaluation.proposals
-    out = strategy_targets(results.methods, results.arm_check, k)
+    out = strategy_targets(results.methods, results.arm_check, k, results.config.continual_method)
     out += headline_targets(results)
     if results.clutter is not None:
         out += clearing_targets(results.clutter, results.config, results.methods)
@@ -231,7 +231,13 @@ def deviations(config: ExperimentConfig) -> list[str]:
         )
     if config.model_config.theta_encoding == "cos_sin" and not config.model_config.angle_bins:
         out.append("the FCC predicts (cos 2theta, sin 2theta) instead of regressing theta directly (eq. 1)")
-    out.append(f"online EWC lambda_reg = {config.ewc.get('lambda_reg')} (the paper gives no value)")
+    if config.continual is None:
+        out.append(f"online EWC lambda_reg = {config.ewc.get('lambda_reg')} (the paper gives no value)")
+    else:
+        out.append(
+            f"strategies A and B learn each later object with {config.continual_method} instead of the paper's "
+            "online EWC" + (f" ({config.justification['continual']})" if "continual" in config.justification else "")
+        )
     if config.evaluation.robot == "gripper" or config.data.robot == "gripper":
         arm = config.evaluation.arm_check
         out.append(

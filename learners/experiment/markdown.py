@@ -13,8 +13,8 @@ from learners.experiment.records import ScoreTable
 
 #: The methods' names in the report.
 METHOD_LABELS = {
-    "strategy_B": "Strategy B (simple first, EWC)",
-    "strategy_A": "Strategy A (complex first, EWC)",
+    "strategy_B": "Strategy B (simple first)",
+    "strategy_A": "Strategy A (complex first)",
     "naive_B": "Naive fine-tuning B (lambda 0)",
     "naive_A": "Naive fine-tuning A (lambda 0)",
     "joint": "Joint training (all objects)",

@@ -209,7 +209,7 @@ def build_markdown(results: RunResults, figures: Mapping[str, str]) -> str:
         arm_check_markdown(results.arm_check, config, results.methods) if results.arm_check else [],
         generated_markdown(results.generated, config) if results.generated else [],
         clutter_markdown(results.clutter, config, stores, results.methods.get("clutter")) if results.clutter else [],
-        continual_markdown(results.methods, k, figures),
+        continual_markdown(results.methods, k, figures, results.config.continual_method),
         feature_sources_markdown(results.feature_sources, k, figures) if results.feature_sources else [],
         pictures_markdown(results.pictures, config, figures) if results.pictures else [],
         data_markdown(results.data, results.heldout),

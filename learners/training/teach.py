@@ -23,6 +23,7 @@ from grasp_env.config import load_config
 from grasp_env.errors import UserError
 from grasp_env.tables import interval_cell, markdown_table
 from grasp_env.validate import check_int
+from learners.continual.strategies import CHOSEN_STRATEGY, build_strategy, describe_continual, uses_replay
 from learners.model.checkpoint import (
     Checkpoint,
     TaskRecord,
@@ -70,6 +71,9 @@ class TeachSpec:
     :param workers: env workers for collection and evaluation (0: in this process); not part of the request.
     :param randomization: the env's domain randomization for collection and evaluation (``"default"`` or a config
         mapping, :func:`grasp_env.sim.randomization.randomization_argument`); None: nominal.
+    :param continual: the continual method of the new task, a sequence config's ``continual`` section (default:
+        :data:`learners.continual.strategies.CHOSEN_STRATEGY`); None: the checkpoint's own (its online EWC, or the
+        strategy its run named). Replay draws the old objects' scenes from the checkpoint's training stores.
     """
 
     checkpoint: str
@@ -90,6 +94,7 @@ class TeachSpec:
     min_angle_deg: float | None = None
     workers: int = 2
     randomization: Any = None
+    continual: Mapping[str, Any] | None = field(default_factory=lambda: dict(CHOSEN_STRATEGY))
 
     def __post_init__(self) -> None:
         if not self.objects:
@@ -101,6 +106,8 @@ class TeachSpec:
         if self.epochs is not None:
             check_int("epochs", self.epochs, 0)
         self.proposal_options()
+        if self.continual is not None:
+            build_strategy(self.continual)  # an unknown strategy or hyper-parameter, named
 
     def proposal_options(self) -> dict[str, Any]:
         """The proposal keyword arguments of :func:`learners.evaluation.closed_loop.evaluate_network` for both
@@ -143,6 +150,7 @@ def teach(
     ``collect`` (``grasp_env.collection.collector.collect``); ``log`` is told each step."""
     state = load_checkpoint(spec.checkpoint)
     model = load_model(state)
+    check_replay_stores(spec, state)
     (new_entries, new_keys), (old_entries, old_keys) = teaching_objects(spec, state)
     robot = spec.robot or checkpoint_robot(state.history)
     request = {**spec.request(), "object_keys": new_keys}  # a user object however its path is spelled
@@ -175,14 +183,7 @@ def teach(
     recorded = trained_datasets(state.history)
     training = [p for p in recorded if Path(p).is_file()]
     disjoint = ev.check_heldout_against_training(scenes, [*training, str(store)])
-    notes = [
-        "online EWC from the checkpoint: "
-        + (
-            f"the Fisher of {state.ewc.num_tasks} earlier tasks"
-            if state.ewc is not None
-            else "none recorded (no penalty)"
-        )
-    ]
+    notes = [continual_note(spec, state)]
     if len(training) < len(recorded):
         notes.append(
             "some of the checkpoint's training stores were not found here: the held-out scenes were "
@@ -206,6 +207,32 @@ def teach(
     result = TeachResult(checkpoint, new_keys, old_keys, before, after, table, notes)
     write_results(output, spec, request, result, collected.summary, disjoint)
     return result
+
+
+def check_replay_stores(spec: TeachSpec, state: Checkpoint) -> None:
+    """Refuse, before anything is collected, a replay method whose old scenes cannot be read: replay draws them
+    from the checkpoint's training stores (:func:`learners.model.checkpoint.trained_datasets`)."""
+    if spec.continual is None or not uses_replay(spec.continual):
+        return
+    missing = [p for p in trained_datasets(state.history) if not Path(p).is_file()]
+    if missing or not trained_datasets(state.history):
+        raise TeachError(
+            f"continual: {spec.continual['strategy']!r} replays the checkpoint's training scenes, but its stores "
+            f"are not found here ({missing or 'none recorded'}); copy them back, or teach without replay "
+            "(continual=None / --strategy checkpoint: the checkpoint's own method, or --strategy ewc)"
+        )
+
+
+def continual_note(spec: TeachSpec, state: Checkpoint) -> str:
+    """The report's line on the new task's continual method."""
+    if spec.continual is not None:
+        return f"continual method: {describe_continual(spec.continual)}"
+    recorded = state.train_config.get("continual")
+    if recorded:
+        return f"continual method: the checkpoint's own, {describe_continual(recorded)}"
+    return "online EWC from the checkpoint: " + (
+        f"the Fisher of {state.ewc.num_tasks} earlier tasks" if state.ewc is not None else "none recorded (no penalty)"
+    )
 
 
 def teaching_objects(
@@ -347,9 +374,13 @@ def teaching_config(
     spec: TeachSpec, new_keys: Sequence[str], store: Path, output: Path, progress: bool
 ) -> SequenceConfig:
     """The one-task continual sequence from the checkpoint on the new store, in the checkpoint's own settings
-    (:func:`learners.training.train.single_task_values`) with ``spec.overrides`` last."""
+    (:func:`learners.training.train.single_task_values`) with ``spec.continual`` (when given) and
+    ``spec.overrides`` last."""
     name = "teach_" + re.sub(r"[^\w.-]+", "_", "_".join(key.split("@")[0] for key in new_keys))[:60]
     values = single_task_values("continual", name, list(new_keys), spec.epochs, spec.checkpoint)
+    if spec.continual is not None:
+        values.pop("ewc", None)
+        values["continual"] = dict(spec.continual)
     overrides = [
         ("data.paths", [str(store)]),
         ("data.pattern", None),

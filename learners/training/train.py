@@ -217,8 +217,9 @@ DEFAULT_EPOCHS = {"baseline": 15, "transfer": 7, "continual": 7}
 
 
 def checkpoint_settings(state: Checkpoint, path: str | Path = "the checkpoint") -> dict[str, dict[str, Any]]:
-    """The training (``train``), EWC (``ewc``) and data settings (:data:`INHERITED_DATA_KEYS`) that the run which
-    wrote checkpoint ``state`` used, as raw config sections. A checkpoint written before a setting was recorded
+    """The training (``train``), continual method (``ewc``, or ``continual`` when the run named a strategy) and
+    data settings (:data:`INHERITED_DATA_KEYS`) that the run which wrote checkpoint ``state`` used, as raw config
+    sections. A checkpoint written before a setting was recorded
     lacks it; that setting then takes its default here (``augment``: none) and a warning names it."""
     config = state.train_config
     sections = {
@@ -226,8 +227,11 @@ def checkpoint_settings(state: Checkpoint, path: str | Path = "the checkpoint") 
         "ewc": dict(config.get("ewc") or {}),
         "data": {k: v for k, v in (config.get("data") or {}).items() if k in INHERITED_DATA_KEYS},
     }
+    if config.get("continual"):
+        sections["continual"] = dict(config["continual"])
+        del sections["ewc"]
     missing = [f"data.{k}" for k in INHERITED_DATA_KEYS if k not in sections["data"]]
-    missing += [name for name in ("train", "ewc") if not sections[name]]
+    missing += [name for name in ("train", "ewc") if name in sections and not sections[name]]
     if missing:
         warnings.warn(
             f"{path} does not record {missing} (written by an older version): they take their defaults "

@@ -1,5 +1,6 @@
 """The continual-learning stage: strategies A and B (a baseline task on one object group, then the other
-group's objects one task each, the CNN frozen, online EWC on the FCC) and their naive fine-tuning controls (the
+group's objects one task each with the run's continual method: the paper's online EWC, or the ``continual``
+section's strategy) and their naive fine-tuning controls (the
 same continual tasks from the same baseline checkpoint with ``lambda_reg = 0``); every task's checkpoint is
 scored on the objects: the matrix ``R[i][j]``. Also the stage's report section, figures and targets."""
 
@@ -93,13 +94,17 @@ def run_naive(ctx: RunContext, strategy: str, baseline_checkpoint: Path) -> tupl
 # Findings
 
 
-def strategy_targets(methods: Mapping[str, MethodResult], arm_check: ArmCheckResult | None, k: int) -> list[Target]:
+def strategy_targets(
+    methods: Mapping[str, MethodResult], arm_check: ArmCheckResult | None, k: int, method: str = "online EWC"
+) -> list[Target]:
     """The paper's figures to reach on strategy B (success@k >= 0.9 on every object, mean success@1 >= 0.75,
-    forgetting <= 0.1, also on the UR-10 arm), strategy B against A, and EWC against naive fine-tuning.
+    forgetting <= 0.1, also on the UR-10 arm), strategy B against A, the continual method against naive
+    fine-tuning, and each strategy against joint training (:func:`joint_gap_targets`).
 
     :param methods: the run's methods.
     :param arm_check: the arm check (None: not run).
     :param k: the proposals per scene.
+    :param method: the strategies' continual method in words (:attr:`ExperimentConfig.continual_method`).
     :returns: the targets of the methods the run has."""
     out: list[Target] = []
 
@@ -151,11 +156,74 @@ def strategy_targets(methods: Mapping[str, MethodResult], arm_check: ArmCheckRes
             la_n = naive.metrics[k].get("learning_accuracy", math.nan)
             out.append(
                 Target(
-                    f"strategy {s}: EWC average forgetting below naive fine-tuning's",
+                    f"strategy {s}: {method} average forgetting below naive fine-tuning's",
                     e - n,
-                    "EWC - naive < 0",
+                    f"{method} - naive < 0",
                     e < n,
-                    f"EWC {e:.3f}, naive {n:.3f}; learning accuracy EWC {la_e:.3f}, naive {la_n:.3f}",
+                    f"{method} {e:.3f}, naive {n:.3f}; learning accuracy {method} {la_e:.3f}, naive {la_n:.3f}",
+                )
+            )
+    return out + joint_gap_targets(methods, k)
+
+
+#: How close a continual strategy must come to joint training: final mean success@1 at most this far below.
+JOINT_GAP = 0.02
+#: ... success@k on every object at least this.
+CONTINUAL_SUCCESS_AT_K = 0.98
+#: ... and no object's success@1 forgetting above this.
+CONTINUAL_FORGETTING = 0.03
+
+
+def joint_gap_targets(methods: Mapping[str, MethodResult], k: int) -> list[Target]:
+    """Learning in sequence against learning everything at once, for each strategy the run has beside ``joint``:
+    final mean success@1 at least joint training's minus :data:`JOINT_GAP`, success@k at least
+    :data:`CONTINUAL_SUCCESS_AT_K` on every object, no object's success@1 forgetting above
+    :data:`CONTINUAL_FORGETTING`.
+
+    :param methods: the run's methods.
+    :param k: the proposals per scene.
+    :returns: the targets (none without a joint network)."""
+    if "joint" not in methods:
+        return []
+    joint1 = ev.mean_success_at(methods["joint"].table, 1)
+    out: list[Target] = []
+    for label in ("strategy_A", "strategy_B"):
+        entry = methods.get(label)
+        if entry is None:
+            continue
+        s = label[-1]
+        table = entry.table
+        names = ev.table_objects(table)
+        mean1 = ev.mean_success_at(table, 1, names)
+        out.append(
+            Target(
+                f"strategy {s} mean success@1 within {JOINT_GAP} of joint training's",
+                mean1 - joint1,
+                f">= -{JOINT_GAP}",
+                mean1 >= joint1 - JOINT_GAP,
+                f"strategy {s} {mean1:.3f}, joint {joint1:.3f}",
+            )
+        )
+        worst = min(names, key=lambda n: table[n]["success_at"][k - 1])
+        out.append(
+            Target(
+                f"strategy {s} success@{k} on every object (against joint training's bar)",
+                table[worst]["success_at"][k - 1],
+                f">= {CONTINUAL_SUCCESS_AT_K}",
+                table[worst]["success_at"][k - 1] >= CONTINUAL_SUCCESS_AT_K,
+                f"lowest: {worst}",
+            )
+        )
+        forgetting: Mapping[str, float] = entry.continual.metrics[1]["forgetting"] if entry.continual else {}
+        if forgetting:
+            most = max(forgetting, key=forgetting.__getitem__)
+            out.append(
+                Target(
+                    f"strategy {s} forgetting (success@1) on every object",
+                    forgetting[most],
+                    f"<= {CONTINUAL_FORGETTING}",
+                    forgetting[most] <= CONTINUAL_FORGETTING,
+                    f"highest: {most}",
                 )
             )
     return out
@@ -217,9 +285,12 @@ def _matrix_table(entry: ContinualResult, k: int) -> list[str]:
     return lines
 
 
-def continual_markdown(methods: Mapping[str, MethodResult], k: int, figures: Mapping[str, str]) -> list[str]:
+def continual_markdown(
+    methods: Mapping[str, MethodResult], k: int, figures: Mapping[str, str], method: str = "online EWC"
+) -> list[str]:
     """:param methods: the run's methods.
     :param k: the proposals per scene.
+    :param method: strategies A and B's continual method in words.
     :param figures: the report's figure files by name.
     :returns: the section of the continual-learning metrics (defined in the text) and each matrix ``R[i][j]``
         (none without a matrix)."""
@@ -229,6 +300,7 @@ def continual_markdown(methods: Mapping[str, MethodResult], k: int, figures: Map
     md = [
         "## Continual learning",
         "",
+        f"Strategies A and B learn each object after their baseline task with {method}. "
         f"R[i][j] = success@{k} on object j after task i (each task's checkpoint evaluated on the same held-out "
         "scenes). Naive fine-tuning is evaluated on the objects seen so far only. Definitions, with t_j the task "
         "that teaches object j and T the last task:",

@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from grasp_env.cli import ShowProgress
+from learners.experiment.config import ExperimentConfig
 from learners.experiment.context import RunContext
 from learners.experiment.records import MethodResult, TaskHistory
 from learners.model.checkpoint import load_checkpoint
@@ -23,21 +24,39 @@ def sequence_dict(
     """:param ctx: the run.
     :param name: the sequence's name; it trains in ``<run_dir>/train/<name>``.
     :param tasks: its tasks (:func:`learners.training.train.run_sequence`).
-    :param lambda_reg: online EWC's weight (None: the run's ``ewc``).
+    :param lambda_reg: online EWC's weight (None: the run's continual method, ``continual`` or ``ewc``); the naive
+        controls give 0.
     :param init_checkpoint: the weights it starts from (None: the run's model, initialised afresh).
     :returns: the sequence's configuration, on the run's store, training and augmentation."""
-    config = ctx.config
-    ewc = dict(config.ewc)
-    if lambda_reg is not None:
-        ewc["lambda_reg"] = lambda_reg
+    return experiment_sequence(
+        ctx.config, ctx.store, ctx.run_dir / "train" / name, name, tasks, lambda_reg, init_checkpoint
+    )
+
+
+def experiment_sequence(
+    config: ExperimentConfig,
+    store: Path,
+    output_dir: Path,
+    name: str,
+    tasks: list[dict[str, Any]],
+    lambda_reg: float | None = None,
+    init_checkpoint: Path | None = None,
+) -> dict[str, Any]:
+    """:func:`sequence_dict` outside a run: the sequence ``config`` trains on ``store`` into ``output_dir``."""
     train = {"progress": False, "tensorboard": False, **config.train}
-    return {
+    sequence: dict[str, Any] = {
         "name": name,
-        "output_dir": str(ctx.run_dir / "train" / name),
+        "output_dir": str(output_dir),
         "model": None if init_checkpoint else config.model_config.to_dict(),
         "train": train,
-        "ewc": ewc,
-        "data": {"paths": [str(ctx.store)], "val_fraction": config.val_fraction, "augment": config.augment},
+    }
+    if lambda_reg is None and config.continual is not None:
+        sequence["continual"] = dict(config.continual)
+    else:
+        sequence["ewc"] = {**config.ewc, **({} if lambda_reg is None else {"lambda_reg": lambda_reg})}
+    return {
+        **sequence,
+        "data": {"paths": [str(store)], "val_fraction": config.val_fraction, "augment": config.augment},
         "init_checkpoint": str(init_checkpoint) if init_checkpoint else None,
         "tasks": tasks,
     }
