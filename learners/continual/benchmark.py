@@ -23,7 +23,6 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
-import yaml
 
 from grasp_env.outputs import claim_run_dir
 from grasp_env.tables import markdown_table
@@ -35,8 +34,7 @@ from learners.experiment.config import ExperimentConfig
 from learners.model.checkpoint import load_checkpoint, load_model
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
-from learners.training.checks import store_env_kwargs
-from learners.training.train import SequenceConfig, data_paths, run_sequence
+from learners.training.train import SequenceConfig, run_sequence
 
 if TYPE_CHECKING:
     from learners.evaluation.closed_loop import TrialRunner
@@ -64,35 +62,34 @@ class Suite:
     """A benchmark suite.
 
     :param name: its name.
-    :param sequence: the sequence config's file (None: the synthetic quick sequence, or ``experiment``'s).
-    :param joint: the joint reference's config file (None: one baseline task on every task's objects).
     :param scenes_per_object: held-out scenes per object.
     :param description: one line for the report.
-    :param experiment: a reproduction config (``configs/reproduce/*.yaml``) whose strategy ``order`` is the
-        sequence: its data (collected, or reused from its cache like ``scripts/reproduce.py``), model, training
-        and evaluation options, so the suite measures that preset's strategies A and B.
-    :param order: ``A`` or ``B`` (:data:`learners.experiment.config.STRATEGIES`), with ``experiment``.
+    :param experiment: a reproduction config (``configs/reproduce/*.yaml``; None: the synthetic quick sequence)
+        whose strategy ``order`` is the sequence: its data (collected, or reused from its cache like
+        ``scripts/reproduce.py``), model, training and evaluation options, so the suite measures that preset's
+        strategies.
+    :param order: ``A`` or ``B`` (:data:`learners.experiment.config.STRATEGIES`), with ``experiment``; None with
+        ``extra_objects``: a baseline task on all the experiment's objects (its joint network), then one continual
+        task per extra object.
+    :param extra_objects: objects beyond the experiment's, collected as its data are.
     """
 
     name: str
-    sequence: str | None
-    joint: str | None = None
     scenes_per_object: int = 20
     description: str = ""
     experiment: str | None = None
     order: str | None = None
+    extra_objects: tuple[str, ...] = ()
 
 
 SUITES = {
     "quick": Suite(
         "quick",
-        None,
         scenes_per_object=30,
         description="synthetic: bar (baseline), then block, plank and tile; 32 px, judged offline",
     ),
     "paper_a": Suite(
         "paper_a",
-        None,
         scenes_per_object=50,
         description="the paper's strategy A on the best preset's recipe and data: five complex objects, then the "
         "six simple ones",
@@ -101,7 +98,6 @@ SUITES = {
     ),
     "paper_b": Suite(
         "paper_b",
-        None,
         scenes_per_object=50,
         description="the paper's strategy B on the best preset's recipe and data: six simple objects, then the "
         "five complex ones",
@@ -110,10 +106,11 @@ SUITES = {
     ),
     "hard": Suite(
         "hard",
-        "configs/sequence/hard_continual.yaml",
-        joint="configs/sequence/hard_joint.yaml",
-        scenes_per_object=20,
-        description="three generated hammers hard for the best preset's joint network, continued from it",
+        scenes_per_object=30,
+        description="the best preset's joint network (trained on its 11 objects), then three generated hammers "
+        "hard for it (configs/sequence/hard_continual.yaml says how they were chosen), one task each",
+        experiment="configs/reproduce/best.yaml",
+        extra_objects=("gen_hard_026", "gen_hard_086", "gen_hard_100"),
     ),
 }
 
@@ -189,31 +186,31 @@ def quick_sequence(data_dir: Path) -> dict[str, Any]:
     }
 
 
-def suite_sequence(suite: Suite, data_dir: Path) -> dict[str, Any]:
-    """The suite's sequence config as a raw dict (an ``experiment`` suite's data collected or reused first)."""
-    if suite.experiment is not None:
-        return experiment_suite(suite, data_dir)[0]
-    if suite.sequence is None:
-        return quick_sequence(data_dir)
-    with open(suite.sequence) as f:
-        return dict(yaml.safe_load(f))
-
-
 def experiment_suite(suite: Suite, data_dir: Path) -> tuple[dict[str, Any], ExperimentConfig]:
     """An ``experiment`` suite's sequence (strategy ``order`` of that reproduction config on its store, reused from
     the config's data cache when ``scripts/reproduce.py`` collected it) and the config."""
     from grasp_env.collection.collector import collect
     from grasp_env.config import load_config
     from learners.experiment.provenance import grasp_env_fingerprint
-    from learners.experiment.stages.data import ensure_data
+    from learners.experiment.stages.data import ensure_data, ensure_objects_data
     from learners.experiment.stages.strategies import strategy_tasks
     from learners.experiment.stages.training import experiment_sequence
 
-    assert suite.experiment is not None and suite.order is not None
+    assert suite.experiment is not None
     config = load_config(ExperimentConfig, suite.experiment)
-    store, _ = ensure_data(config, collect, grasp_env_fingerprint())
-    _, _, tasks = strategy_tasks(config, suite.order)
-    return experiment_sequence(config, store, data_dir.parent / "runs", suite.name, tasks), config
+    fingerprint = grasp_env_fingerprint()
+    stores = [ensure_data(config, collect, fingerprint)[0]]
+    if suite.order is not None:
+        tasks = strategy_tasks(config, suite.order)[2]
+    else:
+        stores.append(ensure_objects_data(config, suite.extra_objects, collect, fingerprint)[0])
+        epochs = config.baseline_epochs
+        tasks = [{"name": "baseline_all", "mode": "baseline", "objects": config.all_objects, "epochs": epochs}]
+        tasks += [
+            {"name": name, "mode": "continual", "objects": [name], "epochs": config.continual_epochs}
+            for name in suite.extra_objects
+        ]
+    return experiment_sequence(config, stores, data_dir.parent / "runs", suite.name, tasks), config
 
 
 def strategy_sequence(base: Mapping[str, Any], strategy: str, params: Mapping[str, Any], seed: int, out: Path) -> dict:
@@ -229,19 +226,14 @@ def strategy_sequence(base: Mapping[str, Any], strategy: str, params: Mapping[st
     return values
 
 
-def joint_sequence(suite: Suite, base: Mapping[str, Any], seed: int, out: Path) -> dict:
-    """The joint reference: the suite's joint config, else one baseline task on every task's objects (the first
-    task's epochs)."""
-    if suite.joint is not None:
-        with open(suite.joint) as f:
-            values = dict(yaml.safe_load(f))
-    else:
-        values = copy.deepcopy(dict(base))
-        for section in ("ewc", "replay", "continual"):
-            values.pop(section, None)
-        tasks = values["tasks"]
-        objects = list(dict.fromkeys(o for task in tasks for o in task.get("objects") or ()))
-        values["tasks"] = [{"name": "joint", "mode": "baseline", "objects": objects, "epochs": tasks[0].get("epochs")}]
+def joint_sequence(base: Mapping[str, Any], seed: int, out: Path) -> dict:
+    """The joint reference: one baseline task on every task's objects (the first task's epochs)."""
+    values = copy.deepcopy(dict(base))
+    for section in ("ewc", "replay", "continual"):
+        values.pop(section, None)
+    tasks = values["tasks"]
+    objects = list(dict.fromkeys(o for task in tasks for o in task.get("objects") or ()))
+    values["tasks"] = [{"name": "joint", "mode": "baseline", "objects": objects, "epochs": tasks[0].get("epochs")}]
     values["train"] = {**values.get("train", {}), "seed": seed, "progress": False, "tensorboard": False}
     values["output_dir"] = str(out)
     return values
@@ -373,22 +365,17 @@ def run_benchmark(
     if suite.experiment is not None:
         base, experiment = experiment_suite(suite, out / "data")
     else:
-        base = suite_sequence(suite, out / "data")
+        base = quick_sequence(out / "data")
     SequenceConfig.from_dict(base)  # refuse a broken suite before training
     objects = list(dict.fromkeys(o for task in base["tasks"] for o in task.get("objects") or ()))
     with contextlib.ExitStack() as stack:
-        if suite.sequence is None and experiment is None:
+        if experiment is None:
             score = synthetic_scorer(QUICK_OBJECTS, scenes_per_object, config.eval_seed)
         else:
             from learners.evaluation.closed_loop import TrialRunner
 
-            options: dict[str, Any] = {}
-            if experiment is not None:
-                env_kwargs = {"robot": experiment.evaluation.robot, "image_size": experiment.data.image_size}
-                options = experiment.evaluation.proposal_options()
-            else:
-                recorded = store_env_kwargs(data_paths(SequenceConfig.from_dict(base)))
-                env_kwargs = dict(recorded[0] if recorded else {})
+            env_kwargs = {"robot": experiment.evaluation.robot, "image_size": experiment.data.image_size}
+            options = experiment.evaluation.proposal_options()
             runner = stack.enter_context(TrialRunner({**env_kwargs, "objects": objects}, config.workers))
             score = closed_loop_scorer(objects, scenes_per_object, config.eval_seed, env_kwargs, runner, options)
         results = _run_all(config, suite, base, objects, scenes_per_object, score, out, log)
@@ -425,7 +412,7 @@ def _run_all(
         joint_final = {str(k): math.nan for k in (1, TOP_K)}
         if config.joint:
             started = time.perf_counter()
-            run_sequence(joint_sequence(suite, base, seed, out / "runs" / "joint" / f"seed{seed}"), overwrite=True)
+            run_sequence(joint_sequence(base, seed, out / "runs" / "joint" / f"seed{seed}"), overwrite=True)
             joint_rows = run_rows(out / "runs" / "joint" / f"seed{seed}", objects, score, final_only=True)[1]
             joint_final = {str(k): float(np.mean([cell[k - 1] for cell in joint_rows[-1]])) for k in (1, TOP_K)}
             results["joint"]["seeds"][str(seed)] = {"final": joint_final, "seconds": time.perf_counter() - started}

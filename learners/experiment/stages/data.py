@@ -72,11 +72,23 @@ def ensure_data(
     :param fingerprint: JSON-able facts that change the data without changing the collection arguments.
     :param log: the run's log (None: a new one).
     :returns: the store's path and the collector's summary."""
+    return ensure_objects_data(config, config.all_objects, collect, fingerprint, log)
+
+
+def ensure_objects_data(
+    config: ExperimentConfig,
+    objects: Sequence[str],
+    collect: CollectFn,
+    fingerprint: Mapping[str, Any],
+    log: Log | None = None,
+) -> tuple[Path, dict[str, Any]]:
+    """:func:`ensure_data` for other ``objects`` than the run's, collected as the run's data are (its
+    ``data`` section and cache)."""
     from grasp_env.collection.policies import QuasiRandomPolicy
 
     return _ensure_store(
         config.data,
-        config.all_objects,
+        list(objects),
         QuasiRandomPolicy().describe(),
         fingerprint,
         config.data.cache_dir,

@@ -3,6 +3,7 @@ share."""
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,20 +30,20 @@ def sequence_dict(
     :param init_checkpoint: the weights it starts from (None: the run's model, initialised afresh).
     :returns: the sequence's configuration, on the run's store, training and augmentation."""
     return experiment_sequence(
-        ctx.config, ctx.store, ctx.run_dir / "train" / name, name, tasks, lambda_reg, init_checkpoint
+        ctx.config, [ctx.store], ctx.run_dir / "train" / name, name, tasks, lambda_reg, init_checkpoint
     )
 
 
 def experiment_sequence(
     config: ExperimentConfig,
-    store: Path,
+    stores: Sequence[Path],
     output_dir: Path,
     name: str,
     tasks: list[dict[str, Any]],
     lambda_reg: float | None = None,
     init_checkpoint: Path | None = None,
 ) -> dict[str, Any]:
-    """:func:`sequence_dict` outside a run: the sequence ``config`` trains on ``store`` into ``output_dir``."""
+    """:func:`sequence_dict` outside a run: the sequence ``config`` trains on ``stores`` into ``output_dir``."""
     train = {"progress": False, "tensorboard": False, **config.train}
     sequence: dict[str, Any] = {
         "name": name,
@@ -56,7 +57,7 @@ def experiment_sequence(
         sequence["ewc"] = {**config.ewc, **({} if lambda_reg is None else {"lambda_reg": lambda_reg})}
     return {
         **sequence,
-        "data": {"paths": [str(store)], "val_fraction": config.val_fraction, "augment": config.augment},
+        "data": {"paths": [str(p) for p in stores], "val_fraction": config.val_fraction, "augment": config.augment},
         "init_checkpoint": str(init_checkpoint) if init_checkpoint else None,
         "tasks": tasks,
     }
