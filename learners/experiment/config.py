@@ -304,6 +304,65 @@ class ClutterSpec:
 
 
 @dataclass
+class RobustnessSpec:
+    """The final networks evaluated again under domain randomization, on the same held-out scenes (their reset
+    seeds: the scenes hold the same object at the same pose, with randomized physics and images), and a joint
+    network trained on a store collected under that randomization (docs/guides/sim-to-real.md).
+
+    :param methods: the methods whose final networks are evaluated again.
+    :param randomization: the env's ``randomization`` (:func:`grasp_env.sim.randomization.resolve_randomization`):
+        ``default``, a YAML file's path (kept as its mapping) or a mapping.
+    :param scenes_per_object: held-out scenes per object, the first of the evaluation's (None: all of them).
+    :param train_randomized: also collect the run's store under the randomization and train the ``randomized``
+        network on it (joint training on every object, ``baseline_epochs``).
+    :raises ValueError: for a randomization that does not fit or turns nothing on, or a scene count out of range.
+    """
+
+    methods: list[str] = field(default_factory=list)
+    randomization: Any = "default"
+    scenes_per_object: int | None = None
+    train_randomized: bool = False
+
+    def __post_init__(self) -> None:
+        from grasp_env.sim.randomization import resolve_randomization  # (numpy only)
+
+        if self.scenes_per_object is not None:
+            check_int("robustness.scenes_per_object", self.scenes_per_object, 1)
+        try:
+            resolved = resolve_randomization(self.randomization)
+        except (ValueError, TypeError) as error:
+            raise ValueError(f"robustness.randomization: {error}") from None
+        if resolved is None:
+            raise ValueError(
+                f"robustness.randomization: expected one that varies something, got {self.randomization!r}"
+            )
+        if self.randomization != "default":
+            self.randomization = resolved.to_dict()  # a file's content, so the run does not depend on the file
+
+    @property
+    def active(self) -> bool:
+        """:returns: whether the run evaluates or trains anything under the randomization."""
+        return bool(self.methods) or self.train_randomized
+
+    def scenes(self, evaluation: EvaluationSpec) -> int:
+        """:param evaluation: the run's evaluation.
+        :returns: the held-out scenes per object evaluated under the randomization.
+        :raises ValueError: for more than ``evaluation.scenes_per_object``."""
+        n = evaluation.scenes_per_object if self.scenes_per_object is None else self.scenes_per_object
+        if n > evaluation.scenes_per_object:
+            raise ValueError(
+                f"robustness.scenes_per_object: expected at most evaluation.scenes_per_object = "
+                f"{evaluation.scenes_per_object} (the same held-out scenes), got {n}"
+            )
+        return n
+
+    def collection(self, data: CollectionSpec) -> CollectionSpec:
+        """:param data: the run's single-object collection.
+        :returns: the same collection under the randomization."""
+        return dataclasses.replace(data, randomization=self.randomization)
+
+
+@dataclass
 class ExperimentConfig:
     """A whole reproduction run.
 
@@ -327,6 +386,7 @@ class ExperimentConfig:
     :param pictures: the feature pictures.
     :param generated: the zero-shot evaluation on generated objects.
     :param clutter: the clearing benchmark.
+    :param robustness: the networks evaluated (and one trained) under domain randomization.
     :param headline: the method the headline targets are measured on
         (:func:`learners.experiment.findings.headline_targets`).
     :param compare_with: other runs' folders whose learned methods the report shows beside this run's
@@ -355,6 +415,7 @@ class ExperimentConfig:
     pictures: PicturesSpec = field(default_factory=PicturesSpec)
     generated: GeneratedSpec = field(default_factory=GeneratedSpec)
     clutter: ClutterSpec = field(default_factory=ClutterSpec)
+    robustness: RobustnessSpec = field(default_factory=RobustnessSpec)
     headline: str = "strategy_B"
     compare_with: list[str] = field(default_factory=list)
     justification: dict[str, str] = field(default_factory=dict)
@@ -381,6 +442,7 @@ class ExperimentConfig:
         for key, chosen in (
             ("evaluation.arm_check", self.evaluation.arm_check),
             ("generated.methods", self.generated.methods),
+            ("robustness.methods", self.robustness.methods),
             ("headline", [self.headline]),
         ):
             if set(chosen) - set(networks):
@@ -395,6 +457,7 @@ class ExperimentConfig:
                 f"clutter.methods: expected methods this run trains ({clutter_networks}; 'clutter' when "
                 f"clutter.trials_per_layout > 0), got {self.clutter.methods}"
             )
+        self.robustness.scenes(self.evaluation)
         if not 1 <= self.evaluation.proposals <= 64:
             raise ValueError(f"evaluation.proposals: expected 1..64, got {self.evaluation.proposals}")
         if not all(0 < n <= self.data.trials_per_object for n in self.feature_sources.trials_per_object):

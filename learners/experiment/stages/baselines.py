@@ -17,14 +17,18 @@ from learners.experiment.stages.training import train_and_evaluate
 POLICY_BASELINES = ("quasi_random", "analytic")
 
 
-def run_joint(ctx: RunContext) -> tuple[MethodResult, Path]:
+def run_joint(ctx: RunContext, label: str = "joint", store: Path | None = None) -> tuple[MethodResult, Path]:
     """:param ctx: the run.
-    :returns: the evaluation of ``joint`` (one baseline task on every object) and its final checkpoint."""
+    :param label: the network's name (``joint``; ``randomized`` on the store collected under randomization).
+    :param store: the store it trains on (None: the run's single-object store).
+    :returns: the evaluation of ``label`` (one baseline task on every object, ``baseline_epochs``, evaluated on
+        the nominal held-out scenes) and its final checkpoint."""
     config = ctx.config
     return train_and_evaluate(
         ctx,
-        "joint",
-        {"name": "joint_all", "mode": "baseline", "objects": config.all_objects, "epochs": config.baseline_epochs},
+        label,
+        {"name": f"{label}_all", "mode": "baseline", "objects": config.all_objects, "epochs": config.baseline_epochs},
+        store=store,
     )
 
 

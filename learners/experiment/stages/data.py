@@ -32,18 +32,31 @@ class ClutterStore:
 
 
 @dataclass(frozen=True)
+class RandomizedStore:
+    """:param path: the single-object store collected under domain randomization (``robustness.randomization``).
+    :param summary: its collector's summary.
+    :param key: its cache key (:func:`learners.experiment.provenance.data_key`, the randomization hashed in)."""
+
+    path: str
+    summary: CollectionSummary
+    key: str
+
+
+@dataclass(frozen=True)
 class DataResult:
     """:param path: the single-object store.
     :param summary: its collector's summary.
     :param fingerprint: the caller's facts that shape the data beside the collection arguments (part of the key).
     :param collection_seeds: how the scene seeds are made, in words.
-    :param clutter: layout -> its clutter store (None: no clutter network)."""
+    :param clutter: layout -> its clutter store (None: no clutter network).
+    :param randomized: the store collected under domain randomization (None: ``robustness.train_randomized`` off)."""
 
     path: str
     summary: CollectionSummary
     fingerprint: Mapping[str, Any]
     collection_seeds: str
     clutter: Mapping[str, ClutterStore] | None = None
+    randomized: RandomizedStore | None = None
 
 
 @dataclass(frozen=True)
@@ -114,6 +127,27 @@ def ensure_clutter_data(
     }
 
 
+def ensure_randomized_data(
+    config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any], log: Log | None = None
+) -> RandomizedStore:
+    """Collect (or resume or reuse) the run's single-object store under ``robustness.randomization``: the same
+    collection as :func:`ensure_data`'s otherwise, in ``<cache_dir>/randomized_<data_key(...)>/grasps.h5``
+    (the key hashes the randomization, so the nominal store is never reused).
+
+    :param config: the run's configuration.
+    :param collect: the collector.
+    :param fingerprint: as for :func:`ensure_data`.
+    :param log: the run's log (None: a new one).
+    :returns: the store."""
+    from grasp_env.collection.policies import QuasiRandomPolicy
+
+    spec, policy = config.robustness.collection(config.data), QuasiRandomPolicy().describe()
+    path, summary = _ensure_store(
+        spec, config.all_objects, policy, fingerprint, config.data.cache_dir, collect, log or Log(), "randomized_"
+    )
+    return RandomizedStore(str(path), summary, path.parent.name)
+
+
 def _ensure_store(
     spec: CollectionSpec,
     objects: Sequence[str],
@@ -136,7 +170,8 @@ def _ensure_store(
 def run(
     config: ExperimentConfig, collect: CollectFn, fingerprint: Mapping[str, Any], log: Log
 ) -> tuple[DataResult, dict[str, Path]]:
-    """The data stage: the single-object store and, when the run benchmarks a clutter network, the clutter stores.
+    """The data stage: the single-object store, with ``robustness.train_randomized`` its copy collected under the
+    randomization and, when the run benchmarks a clutter network, the clutter stores.
 
     :param config: the run's configuration.
     :param collect: the collector.
@@ -145,14 +180,17 @@ def run(
     :returns: the stores' record and layout -> clutter store (empty: none)."""
     store, summary = ensure_data(config, collect, fingerprint, log)
     seeds = f"scene i: SeedSequence([{config.data.seed}, i]) (grasp_env.collection.collector)"
+    randomized = (
+        ensure_randomized_data(config, collect, fingerprint, log) if config.robustness.train_randomized else None
+    )
     if not (config.clutter.rounds and config.clutter.trains_network):
-        return DataResult(str(store), summary, dict(fingerprint), seeds), {}
+        return DataResult(str(store), summary, dict(fingerprint), seeds, randomized=randomized), {}
     collected = ensure_clutter_data(config, collect, fingerprint, log)
     clutter = {
         layout: ClutterStore(str(path), found, config.clutter.collection(config.data, layout).seed)
         for layout, (path, found) in collected.items()
     }
-    return DataResult(str(store), summary, dict(fingerprint), seeds, clutter), {
+    return DataResult(str(store), summary, dict(fingerprint), seeds, clutter, randomized), {
         layout: path for layout, (path, _) in collected.items()
     }
 
@@ -195,6 +233,14 @@ def data_markdown(data: DataResult, held: HeldOutResult) -> list[str]:
     ]
     for name, row in summary["objects"].items():
         md.append(f"| {name} | {row['scenes']} | {row['trials']} | {row['successes']} | {row['success_ratio']:.3f} |")
+    if data.randomized is not None:
+        found = data.randomized.summary
+        md += [
+            "",
+            f"Store under domain randomization `{data.randomized.path}` (the same collection, key "
+            f"`{data.randomized.key}`): {found['scenes']} scenes, {found['trials']} trials, quasi-random success "
+            f"ratio {found['success_ratio']:.3f}.",
+        ]
     d = held.disjoint_from_training
     md += [
         "",

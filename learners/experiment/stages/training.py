@@ -19,13 +19,15 @@ def sequence_dict(
     tasks: list[dict[str, Any]],
     lambda_reg: float | None = None,
     init_checkpoint: Path | None = None,
+    store: Path | None = None,
 ) -> dict[str, Any]:
     """:param ctx: the run.
     :param name: the sequence's name; it trains in ``<run_dir>/train/<name>``.
     :param tasks: its tasks (:func:`learners.training.train.run_sequence`).
     :param lambda_reg: online EWC's weight (None: the run's ``ewc``).
     :param init_checkpoint: the weights it starts from (None: the run's model, initialised afresh).
-    :returns: the sequence's configuration, on the run's store, training and augmentation."""
+    :param store: the store it trains on (None: the run's single-object store).
+    :returns: the sequence's configuration, on the store, the run's training and augmentation."""
     config = ctx.config
     ewc = dict(config.ewc)
     if lambda_reg is not None:
@@ -37,7 +39,7 @@ def sequence_dict(
         "model": None if init_checkpoint else config.model_config.to_dict(),
         "train": train,
         "ewc": ewc,
-        "data": {"paths": [str(ctx.store)], "val_fraction": config.val_fraction, "augment": config.augment},
+        "data": {"paths": [str(store or ctx.store)], "val_fraction": config.val_fraction, "augment": config.augment},
         "init_checkpoint": str(init_checkpoint) if init_checkpoint else None,
         "tasks": tasks,
     }
@@ -63,7 +65,11 @@ def task_checkpoints(train_dir: Path, count: int) -> list[Path]:
 
 
 def train_and_evaluate(
-    ctx: RunContext, label: str, task: dict[str, Any], init_checkpoint: Path | None = None
+    ctx: RunContext,
+    label: str,
+    task: dict[str, Any],
+    init_checkpoint: Path | None = None,
+    store: Path | None = None,
 ) -> tuple[MethodResult, Path]:
     """Train the one-task network ``label`` and evaluate it on the held-out scenes of every object.
 
@@ -71,10 +77,11 @@ def train_and_evaluate(
     :param label: the method's name (its training folder and stage names).
     :param task: its one task.
     :param init_checkpoint: the weights it starts from (None: from scratch).
+    :param store: the store it trains on (None: the run's single-object store).
     :returns: its evaluation and its final checkpoint."""
     with ctx.log.stage(f"{label} training"):
         final, history = train_sequence(
-            sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint), ctx.log.progress
+            sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint, store=store), ctx.log.progress
         )
     with ctx.log.stage(f"{label} evaluation"):
         table, outcomes = ctx.evaluate_checkpoint(final, ctx.config.all_objects)
