@@ -16,6 +16,7 @@ from learners.experiment.config import (
     FeatureSourcesSpec,
     GeneratedSpec,
     PicturesSpec,
+    RobustnessSpec,
 )
 from learners.experiment.context import Log, RunContext, StageTimer
 from learners.experiment.figures import (
@@ -93,9 +94,11 @@ from learners.experiment.stages.data import (
     ClutterStore,
     DataResult,
     HeldOutResult,
+    RandomizedStore,
     data_markdown,
     ensure_clutter_data,
     ensure_data,
+    ensure_randomized_data,
 )
 from learners.experiment.stages.feature_pictures import pictures_markdown
 from learners.experiment.stages.feature_sources import (
@@ -107,6 +110,12 @@ from learners.experiment.stages.feature_sources import (
     feature_sources_markdown,
 )
 from learners.experiment.stages.generated import GeneratedResult, generated_markdown
+from learners.experiment.stages.robustness import (
+    RobustMethod,
+    RobustnessResult,
+    robustness_markdown,
+    robustness_targets,
+)
 from learners.experiment.stages.strategies import continual_markdown, strategy_targets
 
 __all__ = [
@@ -162,6 +171,10 @@ __all__ = [
     "PicturePanel",
     "PicturesResult",
     "PicturesSpec",
+    "RandomizedStore",
+    "RobustMethod",
+    "RobustnessResult",
+    "RobustnessSpec",
     "RunContext",
     "RunResults",
     "ScoreTable",
@@ -183,6 +196,7 @@ __all__ = [
     "deviations",
     "ensure_clutter_data",
     "ensure_data",
+    "ensure_randomized_data",
     "feature_map",
     "feature_source_curves",
     "feature_source_targets",
@@ -213,6 +227,8 @@ __all__ = [
     "provenance_markdown",
     "read_results",
     "rebuild_report",
+    "robustness_markdown",
+    "robustness_targets",
     "run_experiment",
     "score_table_markdown",
     "strategy_targets",

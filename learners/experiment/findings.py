@@ -12,6 +12,7 @@ from learners.experiment.records import Observation, Target
 from learners.experiment.results import RunResults
 from learners.experiment.stages.clutter import clearing_targets
 from learners.experiment.stages.feature_sources import feature_source_targets
+from learners.experiment.stages.robustness import robustness_targets
 from learners.experiment.stages.strategies import paper_observations as strategy_observations
 from learners.experiment.stages.strategies import strategy_targets
 from learners.model.data import augmentation_name
@@ -44,12 +45,14 @@ def add_findings(results: RunResults) -> RunResults:
 def targets(results: RunResults) -> list[Target]:
     """:param results: a run's results.
     :returns: every figure to reach the run can measure: the strategies' (the paper's), the headline method's,
-        the clearing benchmark's and the feature sources'."""
+        the clearing benchmark's, the networks' under domain randomization and the feature sources'."""
     k = results.config.evaluation.proposals
     out = strategy_targets(results.methods, results.arm_check, k)
     out += headline_targets(results)
     if results.clutter is not None:
         out += clearing_targets(results.clutter, results.config, results.methods)
+    if results.robustness is not None:
+        out += robustness_targets(results.robustness, results.methods, k)
     if results.feature_sources is not None:
         out += feature_source_targets(results.feature_sources, k)
     return out

@@ -21,6 +21,7 @@ METHOD_LABELS = {
     "quasi_random": "Quasi-random policy",
     "analytic": "Analytic (principal axis)",
     "clutter": "Joint training on single + clutter scenes",
+    "randomized": "Joint training on randomized data",
 }
 
 
@@ -28,6 +29,14 @@ def method_label(method: str) -> str:
     """:param method: a method's name in the results.
     :returns: its name in the report (:data:`METHOD_LABELS`, else the name itself)."""
     return METHOD_LABELS.get(method, method)
+
+
+def met_word(met: bool | None, yes: str = "yes", no: str = "no") -> str:
+    """:param met: whether a target is met (None: a figure reported without a threshold).
+    :param yes: the word for met.
+    :param no: the word for not met.
+    :returns: the word (``reported`` for None)."""
+    return "reported" if met is None else yes if met else no
 
 
 def fmt(value: Any, digits: int = 3) -> str:

@@ -22,7 +22,7 @@ import learners.evaluation.closed_loop as ev
 import learners.experiment.figures as fig
 from grasp_env.tables import interval_cell, markdown_table
 from learners.evaluation.clearing import score_cells
-from learners.experiment.markdown import METHOD_LABELS, fmt, method_label, score_table_markdown
+from learners.experiment.markdown import METHOD_LABELS, fmt, met_word, method_label, score_table_markdown
 from learners.experiment.results import RunResults, read_results, write_results
 from learners.experiment.run_comparison import comparison_markdown, pooled_interval
 from learners.experiment.stages.arm_check import arm_check_markdown
@@ -31,6 +31,7 @@ from learners.experiment.stages.data import data_markdown
 from learners.experiment.stages.feature_pictures import pictures_figures, pictures_markdown
 from learners.experiment.stages.feature_sources import feature_source_figures, feature_sources_markdown
 from learners.experiment.stages.generated import generated_markdown
+from learners.experiment.stages.robustness import robustness_markdown
 from learners.experiment.stages.strategies import continual_markdown, matrix_figures, strategy_figures
 
 
@@ -116,7 +117,7 @@ def findings_markdown(results: RunResults) -> list[str]:
         "|---|---|---|---|---|",
     ]
     for t in results.targets:
-        md.append(f"| {t.target} | {fmt(t.value)} | {t.threshold} | {'yes' if t.met else 'no'} | {t.detail} |")
+        md.append(f"| {t.target} | {fmt(t.value)} | {t.threshold} | {met_word(t.met)} | {t.detail} |")
     if results.paper_observations:
         md += ["", "| the paper's finding (section 5.2) | measured here | agrees |", "|---|---|---|"]
         md += [f"| {o.claim} | {o.measured} | {'yes' if o.agrees else 'no'} |" for o in results.paper_observations]
@@ -209,6 +210,7 @@ def build_markdown(results: RunResults, figures: Mapping[str, str]) -> str:
         arm_check_markdown(results.arm_check, config, results.methods) if results.arm_check else [],
         generated_markdown(results.generated, config) if results.generated else [],
         clutter_markdown(results.clutter, config, stores, results.methods.get("clutter")) if results.clutter else [],
+        robustness_markdown(results.robustness, config) if results.robustness else [],
         continual_markdown(results.methods, k, figures),
         feature_sources_markdown(results.feature_sources, k, figures) if results.feature_sources else [],
         pictures_markdown(results.pictures, config, figures) if results.pictures else [],
@@ -278,7 +280,7 @@ def headline(run_dir: str | Path) -> str:
             + "".join(f"{ev.mean_success_at(result.table, i, names):>11.3f}" for i in range(1, k + 1))
         )
     for t in results.targets:
-        lines.append(f"[{'met' if t.met else 'NOT met'}] {t.target}: {fmt(t.value)} ({t.threshold}) {t.detail}")
+        lines.append(f"[{met_word(t.met, 'met', 'NOT met')}] {t.target}: {fmt(t.value)} ({t.threshold}) {t.detail}")
     return "\n".join(lines)
 
 
@@ -397,7 +399,7 @@ def results_page(results: RunResults, figures: Mapping[str, str]) -> str:
             "",
             *markdown_table(
                 ["target", "measured", "threshold", "met"],
-                [[t.target, fmt(t.value), t.threshold, "yes" if t.met else "**no**"] for t in results.targets],
+                [[t.target, fmt(t.value), t.threshold, met_word(t.met, "yes", "**no**")] for t in results.targets],
             ),
             "",
         ]

@@ -37,6 +37,7 @@ from learners.experiment.stages.clutter import ClutterResult
 from learners.experiment.stages.data import DataResult, HeldOutResult
 from learners.experiment.stages.feature_sources import FeatureSourcesResult
 from learners.experiment.stages.generated import GeneratedResult
+from learners.experiment.stages.robustness import RobustnessResult
 
 #: The parts of a method written as objects of their own, keyed by method (``methods`` holds the tables).
 METHOD_PARTS = ("outcomes", "continual", "training")
@@ -67,6 +68,7 @@ class RunResults:
     :param arm_check: the UR-10 arm check (None: not run).
     :param generated: the zero-shot scores on generated objects (None: not run).
     :param clutter: the clearing benchmark (None: not run).
+    :param robustness: the networks under domain randomization (None: not run).
     :param feature_sources: the feature-source comparison (None: not run).
     :param pictures: the feature pictures (None: not drawn).
     :param trials_executed_in_evaluation: grasp trials run by every evaluation.
@@ -94,6 +96,7 @@ class RunResults:
     arm_check: ArmCheckResult | None = None
     generated: GeneratedResult | None = None
     clutter: ClutterResult | None = None
+    robustness: RobustnessResult | None = None
     feature_sources: FeatureSourcesResult | None = None
     pictures: PicturesResult | None = None
     trials_executed_in_evaluation: int = 0

@@ -3,9 +3,10 @@
 writes ``<output_root>/<name>/report.md``, ``results.json`` and the figures; :func:`rebuild_report` redraws a
 finished run's report from its ``results.json``.
 
-The stages, in run order: data (the single-object store and the clutter stores), held-out scenes, strategies A
-and B, naive fine-tuning, joint training, the policy baselines, the UR-10 arm check, the generated objects, the
-clutter network and the clearing benchmark, the feature sources, the feature pictures; then the findings
+The stages, in run order: data (the single-object store, its copy under domain randomization and the clutter
+stores), held-out scenes, strategies A and B, naive fine-tuning, joint training, the policy baselines, the UR-10 arm
+check, the generated objects, the clutter network and the clearing benchmark, the networks under domain
+randomization (and the one trained under it), the feature sources, the feature pictures; then the findings
 (:mod:`learners.experiment.findings`) and the report (:mod:`learners.experiment.report`).
 """
 
@@ -28,6 +29,7 @@ import learners.experiment.stages.data as data
 import learners.experiment.stages.feature_pictures as feature_pictures
 import learners.experiment.stages.feature_sources as feature_sources
 import learners.experiment.stages.generated as generated
+import learners.experiment.stages.robustness as robustness
 import learners.experiment.stages.strategies as strategies
 from grasp_env.collection.spec import CollectFn
 from grasp_env.outputs import claim_run_dir
@@ -129,6 +131,7 @@ def run_experiment(
             if config.clutter.trains_network:
                 ctx.record("clutter", *clutter.train_network(ctx))
             clearing = clutter.run_benchmark(ctx)
+        robust, robust_trials = robustness.run(ctx, stores.randomized)
         sources, backbones = feature_sources.run(ctx, checkpoints)
         pictures = feature_pictures.run(ctx, backbones, env_kwargs)
     finally:
@@ -146,9 +149,10 @@ def run_experiment(
         arm_check=arm,
         generated=zero_shot,
         clutter=clearing,
+        robustness=robust,
         feature_sources=sources,
         pictures=pictures,
-        trials_executed_in_evaluation=runner.trials_run + arm_trials + generated_trials,
+        trials_executed_in_evaluation=runner.trials_run + arm_trials + generated_trials + robust_trials,
         evaluation_retried=tuple(r.to_dict() for r in runner.retries),
         timings=dict(log.timings),
         wall_time_s=time.perf_counter() - log.start,
