@@ -59,6 +59,7 @@ def test_tiny_preset_writes_the_report_with_every_section_and_figure(tiny_run):
         "## Data",
         "## Training",
         "## Clutter: the clearing benchmark",
+        "## Robustness under domain randomization",
         "## Configuration, seeds, versions, timings",
     ):
         assert heading in text
@@ -195,6 +196,7 @@ def test_data_key_changes_with_every_collection_argument():
             ("balance_threshold", 0.1),
             ("max_extra_scenes", 3),
             ("renderer", "opengl"),
+            ("randomization", "default"),
         )
     ]
     changed += [
@@ -331,6 +333,73 @@ def test_generated_objects_are_scored_zero_shot_beside_the_policy_baselines(tiny
     ]
     assert generated["disjoint_from_training"]["shared_seeds"] == 0
     assert "## Generated objects, zero-shot" in (run_dir / "report.md").read_text()
+
+
+@pytest.mark.slow
+def test_robustness_reruns_the_final_networks_on_the_same_scenes_under_randomization(tiny_run):
+    run_dir, results, _ = tiny_run
+    robust = results["robustness"]
+    assert robust["randomization"] == "default" and robust["scenes_per_object"] == 2
+    assert list(robust["methods"]) == ["strategy_B", "joint", "randomized"]
+    assert robust["seeds"] == results["heldout"]["seeds"]  # the nominal evaluation's reset seeds
+    trained = robust["randomized_network"]
+    nominal_outcomes = {**results["outcomes"], "randomized": trained["outcomes"]}
+    scene_ids = lambda outcomes: [(o["object"], o["number"], o["seed"]) for o in outcomes]
+    for label, entry in robust["methods"].items():
+        assert scene_ids(entry["outcomes"]) == scene_ids(nominal_outcomes[label]), label
+        outcomes = [ev.SceneOutcome.from_dict(o) for o in entry["outcomes"]]
+        recomputed = ev.per_object_scores(outcomes, 4, ["bar", "cup"])
+        assert all(entry["randomized"][n]["successes"] == recomputed[n]["successes"] for n in ("bar", "cup"))
+        nominal = trained["table"] if label == "randomized" else results["methods"][label]
+        assert all(entry["nominal"][n]["successes"] == nominal[n]["successes"] for n in ("bar", "cup"))
+    # the randomized network: joint training (one baseline task on every object) on the randomized store
+    assert [h["task"] for h in trained["training"]] == ["randomized_all"]
+    assert trained["training"][0]["datasets"] == [results["data"]["randomized"]["path"]]
+    assert trained["training"][0]["epochs"] == results["config"]["baseline_epochs"]
+    by_label = {t["target"]: t for t in results["targets"]}
+    assert by_label["joint: drop of mean success@1 under the randomization"]["met"] is None
+    within = by_label["randomized: mean success@1 under the randomization within 0.03 of joint's at nominal conditions"]
+    randomized1 = np.mean([robust["methods"]["randomized"]["randomized"][n]["success_at"][0] for n in ("bar", "cup")])
+    joint1 = np.mean([results["methods"]["joint"][n]["success_at"][0] for n in ("bar", "cup")])
+    assert within["value"] == pytest.approx(randomized1 - joint1) and within["met"] == (randomized1 - joint1 >= -0.03)
+    assert "randomized: mean success@1 under the randomization no more than 0.02 below its own nominal" in by_label
+    text = (run_dir / "report.md").read_text()
+    assert "| Joint training on randomized data |" in text and "| reported |" in text
+
+
+@pytest.mark.slow
+def test_the_randomized_store_is_collected_under_a_key_of_its_own(tiny_run):
+    from grasp_env.store import GraspDataset
+
+    _, results, _ = tiny_run
+    nominal, randomized = Path(results["data"]["path"]), Path(results["data"]["randomized"]["path"])
+    assert randomized.parent.name == results["data"]["randomized"]["key"] != nominal.parent.name
+    assert randomized.parent.parent == nominal.parent.parent  # the same cache folder
+    with GraspDataset(nominal) as plain, GraspDataset(randomized) as varied:
+        assert "randomization" not in plain.attrs["env_kwargs"]
+        assert varied.attrs["env_kwargs"]["randomization"] == "default"
+        assert "randomization" in varied.scene(0).scene and "randomization" not in plain.scene(0).scene
+        # the same collection otherwise: the same scene seeds
+        assert [varied.scene(i).seed for i in range(len(varied))] == [plain.scene(i).seed for i in range(len(plain))]
+
+
+def test_config_refuses_robustness_settings_out_of_range():
+    values = yaml.safe_load(TINY.read_text())
+    robustness = values["robustness"]
+    with pytest.raises(ValueError, match=r"robustness.methods: expected methods this run trains .*got \['nope'\]"):
+        ExperimentConfig.from_dict({**values, "robustness": {**robustness, "methods": ["nope"]}})
+    with pytest.raises(ValueError, match=r"robustness.methods: .*got \['randomized'\]"):  # train_randomized's
+        ExperimentConfig.from_dict({**values, "robustness": {**robustness, "methods": ["randomized"]}})
+    with pytest.raises(ValueError, match=r"robustness.scenes_per_object: expected at most .* = 2 .*got 3"):
+        ExperimentConfig.from_dict({**values, "robustness": {**robustness, "scenes_per_object": 3}})
+    with pytest.raises(ValueError, match=r"robustness.randomization: expected one that varies something"):
+        ExperimentConfig.from_dict({**values, "robustness": {**robustness, "randomization": {}}})
+    with pytest.raises(ValueError, match=r"robustness.*no file 'no_such.yaml'"):
+        ExperimentConfig.from_dict({**values, "robustness": {**robustness, "randomization": "no_such.yaml"}})
+    # a mapping is kept as the resolved config, so results.json reads back to the same configuration
+    config = ExperimentConfig.from_dict({**values, "robustness": {"randomization": {"depth": {"holes": [1, 2]}}}})
+    assert config.robustness.randomization["depth"]["holes"] == (1, 2) and not config.robustness.active
+    assert ExperimentConfig.from_dict(json.loads(json.dumps(config.to_dict()))) == config
 
 
 @pytest.mark.slow

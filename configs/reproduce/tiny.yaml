@@ -70,3 +70,9 @@ clutter:
   generated_objects: generated:eval:2
   headline: clutter
   picture_methods: [clutter]
+# the final networks of strategy B and joint evaluated again on the same held-out scenes under the default domain
+# randomization, and the `randomized` network (joint training on the collection made again under it)
+robustness:
+  methods: [strategy_B, joint]
+  randomization: default
+  train_randomized: true
