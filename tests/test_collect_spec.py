@@ -35,13 +35,7 @@ def test_spec_content_is_what_shapes_the_data():
     assert dataclasses.replace(spec, workers=4).content() == spec.content()
     assert all(
         dataclasses.replace(spec, **{f: v}).content() != spec.content()
-        for f, v in (
-            ("seed", 1),
-            ("robot", "ur10"),
-            ("renderer", "opengl"),
-            ("min_positives", 2),
-            ("randomization", "default"),
-        )
+        for f, v in (("seed", 1), ("robot", "ur10"), ("renderer", "opengl"), ("min_positives", 2))
     )
 
 

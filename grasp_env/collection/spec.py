@@ -106,8 +106,7 @@ class CollectionSpec:
 
     def content(self) -> dict[str, Any]:
         """The fields that shape the data (all but ``workers``, ``backend``, ``address``), JSON-able: what a cache
-        key hashes (a nominal collection's has no ``randomization`` key, so its key is the same as before the field
-        existed)."""
+        key hashes."""
         height, width = self.image_shape
         return {
             "trials": int(self.trials_per_object),
@@ -120,7 +119,6 @@ class CollectionSpec:
             "max_extra_scenes": self.extra_scene_cap,
             "renderer": self.renderer,
             **({} if self.layout == "single" else {"layout": self.layout, "num_objects": int(self.num_objects)}),
-            **({} if self.randomization is None else {"randomization": self.randomization}),
         }
 
 

@@ -86,8 +86,11 @@ def data_key(
     :param policy: the collection policy's description.
     :param fingerprint: the caller's facts that shape the data beside the arguments.
     :returns: the cache folder's name: readable sizes and a hash of everything that shapes the content (the
-        objects, :meth:`CollectionSpec.content`, the policy, the fingerprint; not the workers)."""
+        objects, :meth:`CollectionSpec.content`, the randomization when set, the policy, the fingerprint; not the
+        workers). A nominal collection's key does not depend on the randomization field at all."""
     content = {"objects": list(objects), **spec.content(), "policy": dict(policy), "fingerprint": dict(fingerprint)}
+    if spec.randomization is not None:
+        content["randomization"] = spec.randomization
     digest = hashlib.sha256(json.dumps(content, sort_keys=True, default=str).encode()).hexdigest()[:12]
     height, width = spec.image_shape
     size = f"{height}px" if height == width else f"{height}x{width}px"
