@@ -508,6 +508,10 @@ def test_presets_load_and_share_the_pipeline():
         assert getattr(main.clutter, field) == getattr(best.clutter, field), field
     assert main.data == configs["quick_paper"].data and main.compare_with == []
     assert best.evaluation.scenes_per_object == paper.evaluation.scenes_per_object and best.evaluation.seed == 1
+    # robustness under the default randomization: the tiny preset covers the stage, the best preset measures it
+    for name, methods in (("tiny", ["strategy_B", "joint"]), ("best", ["joint", "strategy_B"])):
+        spec = configs[name].robustness
+        assert spec.methods == methods and spec.train_randomized and spec.randomization == "default", name
 
 
 def test_config_names_are_unique_across_the_config_folders():

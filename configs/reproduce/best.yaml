@@ -77,6 +77,12 @@ generated:
   objects: generated:eval
   scenes_per_object: 20
   methods: [strategy_B, joint]
+# joint and strategy B again on the same 50 held-out scenes under the default domain randomization, and the
+# `randomized` network: joint training on this collection made again under it (docs/guides/sim-to-real.md)
+robustness:
+  methods: [joint, strategy_B]
+  randomization: default
+  train_randomized: true
 # the clearing benchmark (learners.evaluation.clearing, VGN's clutter removal): 100 rounds of 5 objects per layout
 # for joint and `clutter` (the single-object store + 12000 quasi-random clutter trials per layout, trained from
 # joint's weights for 14 epochs), beside the policy baselines; the headline also on the generated objects. Chosen

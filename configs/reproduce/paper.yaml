@@ -78,6 +78,11 @@ generated:
   objects: generated:eval
   scenes_per_object: 20
   methods: [strategy_B, joint]
+# strategy B again on the same 50 held-out scenes per object under the default domain randomization (one more
+# evaluation of one network; the best preset also trains a network under it)
+robustness:
+  methods: [strategy_B]
+  randomization: default
 # the clearing benchmark (learners.evaluation.clearing, VGN's clutter removal): 100 rounds of 5 objects per layout
 # for strategy B and `clutter` (this preset's model and training on the single-object store + 4000 quasi-random
 # clutter trials per layout), beside the policy baselines; the headline also on the generated objects. The

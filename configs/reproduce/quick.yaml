@@ -68,6 +68,11 @@ pictures:
   objects: []
 generated:
   scenes_per_object: 0
+# joint again on the same 8 held-out scenes per object under the default domain randomization: the stage took 8.0 s
+# of a run of this preset (strategies and clutter off, 2 cores at load average 3-3.8); no randomized network here
+robustness:
+  methods: [joint]
+  randomization: default
 clutter:
   rounds: 8
   num_objects: 5

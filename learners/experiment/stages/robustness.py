@@ -136,9 +136,9 @@ def robustness_markdown(result: RobustnessResult, config: ExperimentConfig) -> l
         f"Each network below is evaluated again on the first {result.scenes_per_object} held-out scenes of every "
         "object, with the same reset seeds as the nominal evaluation (the same object at the same pose), in envs "
         f"made with `randomization={result.randomization}` (grasp_env.sim.randomization: masses, frictions, "
-        "colours, table, camera pose, depth noise, light), with the evaluation's proposal options. "
+        "colours, table, camera pose, depth noise, light), with the evaluation's proposal options."
         + (
-            f"`{RANDOMIZED}` is joint training on the run's collection made again under that randomization."
+            f" `{RANDOMIZED}` is joint training on the run's collection made again under that randomization."
             if RANDOMIZED in result.methods
             else ""
         )
