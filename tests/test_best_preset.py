@@ -88,8 +88,8 @@ def test_every_learner_deviation_of_the_best_preset_quotes_its_validation_figure
 @pytest.mark.slow
 def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path, monkeypatch):
     """A tiny-scale run of the best preset: its network is the conv head with angle bins and harmonics, trained
-    with the cross-entropy, every evaluation (held-out, arm check, generated objects) ranks with test-time
-    symmetries and distinct proposals; rebuilding its report with another run compares the two."""
+    with the cross-entropy, every evaluation (held-out, arm check, generated objects, robustness) ranks with
+    test-time symmetries and distinct proposals; rebuilding its report with another run compares the two."""
     from grasp_env.collection.collector import collect
 
     calls = []
@@ -140,7 +140,10 @@ def test_best_settings_reach_the_network_the_evaluation_and_the_report(tmp_path,
         json.dumps({"symmetries": True, "min_distance_px": 3.0, "min_angle": math.radians(30.0)}, sort_keys=True)
     }
     assert {"gen_eval_000"} in [c[1] for c in calls], "the generated objects are ranked the same way"
-    assert len(calls) == 2 + 1 + 1 + 1  # strategy B's two tasks, joint, its UR-10 arm check, the generated objects
+    # strategy B's two tasks, joint, its UR-10 arm check, the generated objects; then the robustness stage: joint and
+    # strategy B under the randomization, the randomized network at nominal and at randomized conditions
+    assert len(calls) == 2 + 1 + 1 + 1 + 2 + 2
+    assert list(results["robustness"]["methods"]) == ["joint", "strategy_B", "randomized"]
     assert any("chosen on validation" in d for d in results["deviations"])
     assert any(t["target"] == "joint: mean success@1" for t in results["targets"])
 
