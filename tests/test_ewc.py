@@ -13,7 +13,8 @@ from learners.model.data import GraspSceneDataset, make_loader
 from learners.model.loss import LossWeights, grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes
-from learners.training.train import TrainConfig, consolidate, evaluate, train_task
+from learners.training.sequence_config import TrainConfig
+from learners.training.train import consolidate, evaluate, train_task
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(24,))
 RED_BAR = SyntheticObject("red_bar", (220, 60, 60), length=0.55, width=0.2, grasp_axis="short")

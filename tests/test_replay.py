@@ -15,7 +15,8 @@ from learners.model.checkpoint import load_checkpoint
 from learners.model.data import GraspSceneDataset, scenes_in_store
 from learners.model.network import GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
-from learners.training.train import ReplayConfig, run_sequence
+from learners.training.sequence_config import ReplayConfig
+from learners.training.train import run_sequence
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
 

@@ -26,7 +26,8 @@ from learners.model.checkpoint import load_checkpoint
 from learners.model.data import GraspSceneDataset
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
-from learners.training.train import SequenceConfig, TrainConfig, evaluate, run_sequence, train_task
+from learners.training.sequence_config import SequenceConfig, TrainConfig
+from learners.training.train import evaluate, run_sequence, train_task
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(24,))
 BAR = SyntheticObject("bar", (220, 60, 60), length=0.55, width=0.2, grasp_axis="short")

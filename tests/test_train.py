@@ -23,11 +23,9 @@ from learners.model.loss import build_targets, stack_targets
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, write_synthetic_dataset
 from learners.training.numerics import TrainingDivergedError
+from learners.training.sequence_config import EWCConfig, SequenceConfig, TrainConfig
 from learners.training.train import (
     LOG_FIELDS,
-    EWCConfig,
-    SequenceConfig,
-    TrainConfig,
     confidence_metrics,
     evaluate,
     load_training_state,
@@ -354,7 +352,7 @@ def test_training_script_refuses_to_replace_a_run_and_takes_the_image_size_of_it
 
 def test_a_task_from_a_checkpoint_takes_its_own_settings_unless_given(stores, tmp_path):
     from grasp_env.config import load_config
-    from learners.training.train import single_task_values
+    from learners.training.sequence_config import single_task_values
 
     values = sequence_dict(stores, tmp_path / "run")
     values["data"]["augment"] = "dihedral"

@@ -16,7 +16,8 @@ from tensorboard.backend.event_processing.event_accumulator import EventAccumula
 from learners.model.data import GraspSceneDataset
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes
-from learners.training.train import LOG_FIELDS, TrainConfig, TrainingLogger, train_task
+from learners.training.sequence_config import TrainConfig
+from learners.training.train import LOG_FIELDS, TrainingLogger, train_task
 
 CONFIG = GraspNetConfig(image_size=(32, 32), grid_size=4, channels=(8, 16, 16), fcc_hidden=(32,))
 NOT_SCALARS = ("task", "mode", "epoch")

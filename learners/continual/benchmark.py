@@ -1,7 +1,7 @@
 """The continual-learning benchmark: every strategy on a named suite, several training seeds, the metrics of the
 success matrices ``R`` (Continual World / LIBERO) with their mean and standard deviation across seeds.
 
-A suite is a task sequence (a :class:`learners.training.train.SequenceConfig`; its ``ewc``, ``replay`` and
+A suite is a task sequence (a :class:`learners.training.sequence_config.SequenceConfig`; its ``ewc``, ``replay`` and
 ``continual`` sections are replaced by each strategy's) and its joint-training reference (one task on all the
 sequence's data). Each run's checkpoint after each of its tasks is scored on held-out scenes of every object of
 the sequence: the ``quick`` suite on synthetic scenes judged offline (:func:`learners.synthetic.synthetic_success_at`),
@@ -34,7 +34,8 @@ from learners.experiment.config import ExperimentConfig
 from learners.model.checkpoint import load_checkpoint, load_model
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
-from learners.training.train import SequenceConfig, run_sequence
+from learners.training.sequence_config import SequenceConfig
+from learners.training.train import run_sequence
 
 if TYPE_CHECKING:
     from learners.evaluation.closed_loop import TrialRunner

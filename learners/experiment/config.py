@@ -25,7 +25,7 @@ from learners.continual.strategies import build_strategy, describe_continual
 from learners.continual.strategy import Strategy
 from learners.model.data import augmentation_name
 from learners.model.network import GraspNetConfig
-from learners.training.train import EWCConfig, TrainConfig
+from learners.training.sequence_config import EWCConfig, TrainConfig
 
 #: The frozen CNNs the feature-source stage compares.
 FEATURE_SOURCES = ("grasping", "visual", "random")
@@ -376,8 +376,8 @@ class ExperimentConfig:
     :param data: the collection.
     :param model: the network (:class:`learners.model.network.GraspNetConfig`; ``image_size`` is always
         ``data.image_size``).
-    :param train: the training (:class:`learners.training.train.TrainConfig`).
-    :param ewc: online EWC (:class:`learners.training.train.EWCConfig`): strategies A and B's continual method
+    :param train: the training (:class:`learners.training.sequence_config.TrainConfig`).
+    :param ewc: online EWC (:class:`learners.training.sequence_config.EWCConfig`): strategies A and B's continual method
         when ``continual`` is None, and the naive fine-tuning controls' settings (at ``lambda_reg`` 0).
     :param continual: strategies A and B's continual method as a sequence config's ``continual`` section
         (``{strategy: <name>, <hyper-parameter>: <value>, ...}``, :mod:`learners.continual.strategies`); None:

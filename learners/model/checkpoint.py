@@ -282,7 +282,7 @@ class Checkpoint:
 
     :param model_config: the network's architecture.
     :param model_state: the network's ``state_dict()``: parameter and buffer name -> tensor (on the CPU when saved).
-    :param train_config: the run's config as a plain dict (``learners.training.train.SequenceConfig.to_dict``), or
+    :param train_config: the run's config as a plain dict (``learners.training.sequence_config.SequenceConfig.to_dict``), or
         ``{}``.
     :param history: every task the weights were trained on, oldest first (a run started from a checkpoint continues
         its history).

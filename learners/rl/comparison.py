@@ -28,7 +28,8 @@ from learners.experiment.provenance import machine, versions
 from learners.model.checkpoint import load_model
 from learners.rl.agents import RLConfig, measure_env_throughput, train_agent
 from learners.rl.evaluation import evaluate_random_policy, scores_record
-from learners.training.train import PIPELINE_TRAINING, run_sequence
+from learners.training.sequence_config import PIPELINE_TRAINING
+from learners.training.train import run_sequence
 
 #: How every method of the comparison is scored (written into the report).
 PROTOCOL = (

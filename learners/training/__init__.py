@@ -19,6 +19,20 @@ from learners.training.checks import (
 )
 from learners.training.numerics import TrainingDivergedError, check_loss, check_weights
 from learners.training.policy import JITTERS, NetworkPolicy
+from learners.training.sequence_config import (
+    DEFAULT_EPOCHS,
+    INHERITED_DATA_KEYS,
+    MODES,
+    PIPELINE_TRAINING,
+    DataConfig,
+    EWCConfig,
+    ReplayConfig,
+    SequenceConfig,
+    TaskSpec,
+    TrainConfig,
+    checkpoint_settings,
+    single_task_values,
+)
 from learners.training.teach import (
     STORE,
     TEACH_OUTPUTS,
@@ -40,20 +54,9 @@ from learners.training.teach import (
     write_results,
 )
 from learners.training.train import (
-    DEFAULT_EPOCHS,
-    INHERITED_DATA_KEYS,
     LOG_FIELDS,
-    MODES,
-    PIPELINE_TRAINING,
-    DataConfig,
-    EWCConfig,
-    ReplayConfig,
-    SequenceConfig,
-    TaskSpec,
-    TrainConfig,
     TrainingLogger,
     check_sequence_data,
-    checkpoint_settings,
     confidence_metrics,
     consolidate,
     data_paths,
@@ -64,7 +67,6 @@ from learners.training.train import (
     roc_auc,
     run_sequence,
     set_mode,
-    single_task_values,
     task_loss_fn,
     task_paths,
     train_task,

@@ -33,7 +33,8 @@ from learners.model.checkpoint import (
     trained_objects,
 )
 from learners.training.checks import TRAINING_OUTPUTS, OutputDirError, remove_outputs, store_env_kwargs
-from learners.training.train import SequenceConfig, check_sequence_data, run_sequence, single_task_values
+from learners.training.sequence_config import SequenceConfig, single_task_values
+from learners.training.train import check_sequence_data, run_sequence
 
 #: The store of the new objects' trials, inside the output folder.
 STORE = Path("data") / "grasps.h5"
@@ -374,7 +375,7 @@ def teaching_config(
     spec: TeachSpec, new_keys: Sequence[str], store: Path, output: Path, progress: bool
 ) -> SequenceConfig:
     """The one-task continual sequence from the checkpoint on the new store, in the checkpoint's own settings
-    (:func:`learners.training.train.single_task_values`) with ``spec.continual`` (when given) and
+    (:func:`learners.training.sequence_config.single_task_values`) with ``spec.continual`` (when given) and
     ``spec.overrides`` last."""
     name = "teach_" + re.sub(r"[^\w.-]+", "_", "_".join(key.split("@")[0] for key in new_keys))[:60]
     values = single_task_values("continual", name, list(new_keys), spec.epochs, spec.checkpoint)

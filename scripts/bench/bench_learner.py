@@ -34,7 +34,8 @@ from learners.model.data import GraspSceneDataset, make_loader
 from learners.model.loss import grasp_loss
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
-from learners.training.train import SequenceConfig, TrainConfig, consolidate, evaluate, run_sequence, train_task
+from learners.training.sequence_config import SequenceConfig, TrainConfig
+from learners.training.train import consolidate, evaluate, run_sequence, train_task
 
 PALETTE = [
     (220, 60, 60),

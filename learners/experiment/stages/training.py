@@ -12,7 +12,8 @@ from learners.experiment.config import ExperimentConfig
 from learners.experiment.context import RunContext
 from learners.experiment.records import MethodResult, TaskHistory
 from learners.model.checkpoint import load_checkpoint
-from learners.training.train import PIPELINE_TRAINING, run_sequence
+from learners.training.sequence_config import PIPELINE_TRAINING
+from learners.training.train import run_sequence
 
 
 def sequence_dict(
