@@ -325,3 +325,44 @@ def test_copying_a_strategy_is_not_needed_between_runs():
     assert config.strategy() is not config.strategy()
     assert copy.deepcopy(config).continual == {"strategy": "si"}
     assert training.SequenceConfig is SequenceConfig
+
+
+@pytest.mark.parametrize("name", ["si", "mas", "packnet"])
+def test_a_run_continued_from_a_checkpoint_goes_on_with_the_strategys_saved_state(tmp_path, name):
+    from learners.model.checkpoint import Checkpoint
+
+    write_stores(tmp_path)
+    first = sequence(tmp_path, "first", continual={"strategy": name})
+    first["tasks"] = first["tasks"][:2]
+    state = load_checkpoint(run_sequence(first))
+    groups = state.strategy_state[name]
+    assert set(groups) == ({"owned"} if name == "packnet" else {"importance", "anchor"})
+    assert any(bool(t.any()) for t in groups["owned" if name == "packnet" else "importance"].values())
+    restored = build_strategy({"strategy": name})
+    restored.begin(state)
+    assert restored.strategy_state()[name].keys() == groups.keys()
+    for group, tensors in groups.items():
+        assert all(torch.equal(restored.strategy_state()[name][group][n], t) for n, t in tensors.items())
+
+    def continued(label: str, checkpoint: Path) -> Path:
+        then = sequence(tmp_path, label, continual={"strategy": name}, init_checkpoint=str(checkpoint), model=None)
+        then["tasks"] = then["tasks"][2:]
+        run_sequence(then)
+        return tmp_path / label
+
+    stripped = Checkpoint(state.model_config, state.model_state, state.train_config, state.history, state.ewc)
+    stripped.save(tmp_path / "stripped.pt")
+    kept_run, lost_run = (
+        continued("kept", tmp_path / "first" / "checkpoint.pt"),
+        continued("lost", tmp_path / "stripped.pt"),
+    )
+    if name == "packnet":
+        # the masks saved by the first run keep the first two tasks' weights bit-identical in the third
+        after = load_checkpoint(kept_run / "checkpoint.pt").model_state
+        for n, owned in groups["owned"].items():
+            assert torch.equal(after[n][owned], state.model_state[n][owned])
+        lost = load_checkpoint(lost_run / "checkpoint.pt").model_state
+        assert any(not torch.equal(lost[n][owned], state.model_state[n][owned]) for n, owned in groups["owned"].items())
+    else:
+        # the earlier tasks' importance penalises the third task from its start; without it, nothing does
+        assert any(v > 0 for v in penalties(kept_run)) and set(penalties(lost_run)) == {0.0}

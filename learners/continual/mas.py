@@ -13,7 +13,15 @@ from torch import nn
 from torch.func import functional_call, grad, vmap
 
 from grasp_env.validate import check_float
-from learners.continual.strategy import Batches, Strategy, TaskContext, head_parameters, quadratic_penalty
+from learners.continual.strategy import (
+    Batches,
+    Strategy,
+    StrategyState,
+    TaskContext,
+    head_parameters,
+    quadratic_penalty,
+)
+from learners.model.checkpoint import Checkpoint
 from learners.model.network import GraspNet
 
 
@@ -64,6 +72,16 @@ class MAS(Strategy):
         self.importance: dict[str, torch.Tensor] = {}
         self.anchor: dict[str, torch.Tensor] = {}
         self._active = False
+
+    def begin(self, checkpoint: Checkpoint | None) -> None:
+        saved = self.saved_groups(checkpoint)
+        if saved is not None:
+            self.importance, self.anchor = saved["importance"], saved["anchor"]
+
+    def strategy_state(self) -> StrategyState:
+        return (
+            {self.name: {"importance": dict(self.importance), "anchor": dict(self.anchor)}} if self.importance else {}
+        )
 
     def before_task(self, context: TaskContext) -> None:
         self._active = context.regularised

@@ -3,7 +3,8 @@
 After every task, the head's weights that no earlier task owns are pruned by magnitude: the largest
 ``keep_fraction`` of them become the task's own (frozen, bit-identical, for every later task), the rest are set
 to zero and stay free for the next task, which trains only them (its optimiser's step is undone on owned entries).
-A run started from a trained checkpoint first claims the starting network's weights the same way. Evaluation is
+A run started from a checkpoint goes on with the masks it saved; from one trained otherwise it first claims the
+starting network's weights the same way. Evaluation is
 never told which object it sees, so the network answers with all its weights (the last task's mask, PackNet's
 mask of the newest task): an old task's weights are untouched, but the weights later tasks own still add to its
 outputs. PackNet's short retraining after each pruning is not done.
@@ -13,7 +14,8 @@ from __future__ import annotations
 
 import torch
 
-from learners.continual.strategy import Strategy, TaskContext, head_parameters
+from learners.continual.strategy import Strategy, StrategyState, TaskContext, head_parameters
+from learners.model.checkpoint import Checkpoint
 from learners.model.network import GraspNet
 
 
@@ -33,6 +35,14 @@ class PackNet(Strategy):
         self.prefix = prefix
         self.owned: dict[str, torch.Tensor] = {}  # True where an earlier task owns the entry
         self._frozen: dict[str, torch.Tensor] = {}
+
+    def begin(self, checkpoint: Checkpoint | None) -> None:
+        saved = self.saved_groups(checkpoint)
+        if saved is not None:
+            self.owned = {n: mask.bool() for n, mask in saved["owned"].items()}
+
+    def strategy_state(self) -> StrategyState:
+        return {self.name: {"owned": dict(self.owned)}} if self.owned else {}
 
     def before_task(self, context: TaskContext) -> None:
         if not self.owned and context.index > 0:  # a trained starting network keeps its most important weights

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import torch
 
-from learners.continual.strategy import Strategy, TaskContext, head_parameters, quadratic_penalty
+from learners.continual.strategy import Strategy, StrategyState, TaskContext, head_parameters, quadratic_penalty
+from learners.model.checkpoint import Checkpoint
 from learners.model.network import GraspNet
 
 
@@ -38,6 +39,16 @@ class SI(Strategy):
         self._before: dict[str, torch.Tensor] = {}
         self._grad: dict[str, torch.Tensor] = {}
         self._active = False
+
+    def begin(self, checkpoint: Checkpoint | None) -> None:
+        saved = self.saved_groups(checkpoint)
+        if saved is not None:
+            self.importance, self.anchor = saved["importance"], saved["anchor"]
+
+    def strategy_state(self) -> StrategyState:
+        return (
+            {self.name: {"importance": dict(self.importance), "anchor": dict(self.anchor)}} if self.importance else {}
+        )
 
     def before_task(self, context: TaskContext) -> None:
         self._active = context.regularised

@@ -25,6 +25,8 @@ from learners.model.network import GraspNet
 #: loss_fn(grid (N, S, S, K), targets batched) -> scalar; on a batch of one it is that image's loss.
 LossFn = Callable[[torch.Tensor, GridTargets], torch.Tensor]
 Batches = Iterable[tuple[torch.Tensor, GridTargets]]
+#: strategy name -> group -> parameter name -> tensor (:meth:`Strategy.strategy_state`).
+StrategyState = dict[str, dict[str, dict[str, torch.Tensor]]]
 
 #: The modes in which regularising strategies add their penalty (the backbone is frozen there).
 REGULARISED_MODES = ("continual",)
@@ -118,6 +120,18 @@ class Strategy:
         """Online EWC's state for the checkpoint (:class:`learners.model.checkpoint.EWCState`), if it keeps one."""
         return None
 
+    def strategy_state(self) -> StrategyState:
+        """What the strategy keeps across tasks for the checkpoint, so a run continued from it (teaching) goes on
+        where this one ended: strategy name -> group (``importance``, ``anchor``, ...) -> parameter name -> tensor;
+        empty when it keeps nothing there (online EWC keeps its own :meth:`ewc_state`)."""
+        return {}
+
+    def saved_groups(self, checkpoint: Checkpoint | None) -> dict[str, dict[str, torch.Tensor]] | None:
+        """This strategy's groups in ``checkpoint``'s strategy state (None: none saved, or no checkpoint)."""
+        if checkpoint is None or self.name not in checkpoint.strategy_state:
+            return None
+        return {group: dict(tensors) for group, tensors in checkpoint.strategy_state[self.name].items()}
+
     def replayed_scenes(self) -> dict[str, int] | None:
         """Scenes per object replayed during the task that just ended (None: no replay)."""
         return None
@@ -177,6 +191,9 @@ class Composite(Strategy):
 
     def ewc_state(self) -> dict[str, Any] | None:
         return next((s for s in (part.ewc_state() for part in self.parts) if s is not None), None)
+
+    def strategy_state(self) -> StrategyState:
+        return {name: groups for part in self.parts for name, groups in part.strategy_state().items()}
 
     def replayed_scenes(self) -> dict[str, int] | None:
         return next((s for s in (part.replayed_scenes() for part in self.parts) if s is not None), None)

@@ -7,7 +7,8 @@ A checkpoint file is a plain dict of tensors and Python values, written with ``t
      "model_config": GraspNetConfig.to_dict(), "model_state": {name: tensor},
      "train_config": {...},                  # the SequenceConfig of the run that wrote it, as a dict
      "history": [{...}, ...],                # one TaskRecord.to_dict() per task trained, in order
-     "ewc": {...} | None}                    # EWCState.to_dict(): online EWC's Fisher and anchor
+     "ewc": {...} | None,                    # EWCState.to_dict(): online EWC's Fisher and anchor
+     "strategy_state": {strategy: {group: {name: tensor}}}}   # SI, MAS, PackNet (absent in older files)
 
 :class:`Checkpoint` is that dict typed (:meth:`Checkpoint.from_dict` / :meth:`Checkpoint.to_dict`), with the task
 history as :class:`TaskRecord` and the EWC state as :class:`EWCState`. :func:`save_checkpoint` and
@@ -276,17 +277,32 @@ def _tensors(key: str, value: Any) -> dict[str, torch.Tensor]:
     return dict(value)
 
 
+def _strategy_state(value: Any) -> dict[str, dict[str, dict[str, torch.Tensor]]]:
+    if not isinstance(value, Mapping) or not all(isinstance(v, Mapping) for v in value.values()):
+        raise ValueError("expected strategy name -> group -> parameter name -> tensor")
+    return {
+        str(name): {
+            str(group): {k: t.detach().cpu().clone() for k, t in _tensors(f"{name}.{group}", tensors).items()}
+            for group, tensors in groups.items()
+        }
+        for name, groups in value.items()
+    }
+
+
 @dataclass(frozen=True, eq=False)
 class Checkpoint:
     """A GraspNet checkpoint: the network and how it was trained (see the module docstring for the stored form).
 
     :param model_config: the network's architecture.
     :param model_state: the network's ``state_dict()``: parameter and buffer name -> tensor (on the CPU when saved).
-    :param train_config: the run's config as a plain dict (``learners.training.sequence_config.SequenceConfig.to_dict``), or
-        ``{}``.
+    :param train_config: the run's config as a plain dict
+        (``learners.training.sequence_config.SequenceConfig.to_dict``), or ``{}``.
     :param history: every task the weights were trained on, oldest first (a run started from a checkpoint continues
         its history).
     :param ewc: the online-EWC state after the last task; None: none recorded.
+    :param strategy_state: what another continual strategy keeps across tasks (SI's and MAS's importance and
+        anchor, PackNet's masks): strategy name -> group -> parameter name -> tensor
+        (:meth:`learners.continual.strategy.Strategy.strategy_state`); empty: none (older checkpoints).
     """
 
     model_config: GraspNetConfig
@@ -294,6 +310,7 @@ class Checkpoint:
     train_config: Mapping[str, Any] = field(default_factory=dict)
     history: tuple[TaskRecord, ...] = ()
     ewc: EWCState | None = None
+    strategy_state: Mapping[str, Mapping[str, Mapping[str, torch.Tensor]]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "history", tuple(self.history))
@@ -306,11 +323,13 @@ class Checkpoint:
         ewc_state: EWCState | Mapping[str, Any] | None = None,
         train_config: Mapping[str, Any] | None = None,
         history: Sequence[TaskRecord | Mapping[str, Any]] = (),
+        strategy_state: Mapping[str, Mapping[str, Mapping[str, torch.Tensor]]] | None = None,
     ) -> Checkpoint:
-        """The checkpoint of ``model`` as it is now (its weights copied to the CPU).
+        """The checkpoint of ``model`` as it is now (its weights and ``strategy_state`` copied to the CPU).
 
         :param model: the network.
         :param ewc_state: an :class:`EWCState` or :meth:`learners.continual.ewc.OnlineEWC.state_dict`; None: none.
+        :param strategy_state: see :attr:`strategy_state`; None: none.
         :param train_config: the run's config as a plain dict.
         :param history: the task records (or their stored dicts), oldest first.
         :raises ValueError: a history entry or the EWC state is malformed (see :meth:`TaskRecord.from_dict`).
@@ -321,6 +340,7 @@ class Checkpoint:
             dict(train_config or {}),
             tuple(h if isinstance(h, TaskRecord) else TaskRecord.from_dict(h) for h in history),
             ewc_state if ewc_state is None or isinstance(ewc_state, EWCState) else EWCState.from_dict(ewc_state),
+            _strategy_state(strategy_state or {}),
         )
 
     @classmethod
@@ -376,7 +396,11 @@ class Checkpoint:
         train_config = values.get("train_config") or {}
         if not isinstance(train_config, Mapping):
             raise CheckpointError(f"{source}: its training config is not a mapping (a {type(train_config).__name__})")
-        return cls(config, state, dict(train_config), tuple(records), ewc)
+        try:
+            strategy_state = _strategy_state(values.get("strategy_state") or {})
+        except ValueError as err:
+            raise CheckpointError(f"{source}: its strategy state is unreadable: {err}") from None
+        return cls(config, state, dict(train_config), tuple(records), ewc, strategy_state)
 
     def to_dict(self) -> dict[str, Any]:
         """The stored form (see the module docstring): plain dicts, lists, numbers, strings and tensors."""
@@ -388,6 +412,9 @@ class Checkpoint:
             "train_config": dict(self.train_config),
             "history": [record.to_dict() for record in self.history],
             "ewc": self.ewc.to_dict() if self.ewc is not None else None,
+            "strategy_state": {
+                name: {g: dict(t) for g, t in groups.items()} for name, groups in self.strategy_state.items()
+            },
         }
 
     def save(self, path: str | Path) -> Path:
@@ -418,9 +445,18 @@ class Checkpoint:
         return path
 
     def non_finite_tensors(self) -> list[str]:
-        """The names of the weights (and EWC Fisher and anchor tensors, as ``ewc.fisher.<name>``) holding a NaN or an
-        infinity, in stored order; empty for a sound checkpoint."""
+        """The names of the weights (and EWC Fisher and anchor tensors, as ``ewc.fisher.<name>``, and the strategy
+        state's, as ``<strategy>.<group>.<name>``) holding a NaN or an infinity, in stored order; empty for a sound
+        checkpoint."""
         tensors = dict(self.model_state)
+        tensors.update(
+            {
+                f"{strategy}.{group}.{name}": t
+                for strategy, groups in self.strategy_state.items()
+                for group, named in groups.items()
+                for name, t in named.items()
+            }
+        )
         if self.ewc is not None:
             tensors.update(
                 {
@@ -443,14 +479,17 @@ def save_checkpoint(
     ewc_state: EWCState | Mapping[str, Any] | None = None,
     train_config: Mapping[str, Any] | None = None,
     history: Sequence[TaskRecord | Mapping[str, Any]] = (),
+    strategy_state: Mapping[str, Mapping[str, Mapping[str, torch.Tensor]]] | None = None,
 ) -> Path:
-    """Write the weights, model config, training config, task history and EWC state (Fisher, anchor) of ``model``
-    (:meth:`Checkpoint.from_model`, :meth:`Checkpoint.save`).
+    """Write the weights, model config, training config, task history, EWC state (Fisher, anchor) and other
+    strategies' state of ``model`` (:meth:`Checkpoint.from_model`, :meth:`Checkpoint.save`).
 
     :returns: ``path``.
-    :raises ValueError: a history entry or the EWC state is malformed.
+    :raises ValueError: a history entry, the EWC state or the strategy state is malformed.
     """
-    return Checkpoint.from_model(model, ewc_state=ewc_state, train_config=train_config, history=history).save(path)
+    return Checkpoint.from_model(
+        model, ewc_state=ewc_state, train_config=train_config, history=history, strategy_state=strategy_state
+    ).save(path)
 
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> Checkpoint:

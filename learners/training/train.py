@@ -436,7 +436,10 @@ def run_sequence(
                 )
             )
             payload: dict[str, Any] = dict(
-                ewc_state=strategy.ewc_state(), train_config=config.to_dict(), history=history
+                ewc_state=strategy.ewc_state(),
+                train_config=config.to_dict(),
+                history=history,
+                strategy_state=strategy.strategy_state(),
             )
             save_checkpoint(output / "tasks" / f"{len(history):02d}_{task.name}.pt", model, **payload)
             save_checkpoint(checkpoint, model, **payload)
