@@ -39,6 +39,9 @@ SETTLE_MAX_STEPS = 720
 SETTLE_MAX_DROPS = 5
 #: A pile or packed scene may be dropped this many times (a drop is drawn again when an object leaves the view).
 CLUTTER_MAX_DROPS = 40
+#: A clutter drop is drawn again as soon as, while settling, an object's centre lies this far (m) beyond the
+#: camera's view of the table (or below the table top), instead of once it has stopped out of view.
+LEFT_VIEW_MARGIN = 0.02
 #: How many scenes an env remembers as checked (settled here, or checked when first replayed).
 CHECKED_SCENES = 256
 #: Objects not in the scene wait out of collision far from the table, along x from here (m).
@@ -469,11 +472,14 @@ class SceneWorld:
         also lie in the camera's view. These steps and those of the check are part of the budget."""
         bodies = self.active
         target: int | list[int] = bodies[0] if self.layout == "single" else list(bodies)
+        give_up = self._left_view if require_in_view and self.layout != "single" else None
         steps = 0
         while budget > 0:
-            settling = self.sim.settle(target, budget, SETTLE_STILL_STEPS)
+            settling = self.sim.settle(target, budget, SETTLE_STILL_STEPS, give_up)
             steps, budget = steps + settling.steps, budget - settling.steps
             if not settling.at_rest:
+                if give_up is not None and give_up():
+                    return Settled(None, steps, out_of_view=True)
                 break
             scene = self.current_scene()
             if budget < REPLAY_CHECK_STEPS:
@@ -485,6 +491,18 @@ class SceneWorld:
                     return Settled(None, steps, out_of_view=True)
                 return Settled(scene, steps)
         return Settled(None, steps)
+
+    def _left_view(self) -> bool:
+        """Whether an active object has left the camera's view of the table for good while settling: fallen
+        below the table top, or its centre ``LEFT_VIEW_MARGIN`` beyond the view on the table (a clutter drop
+        with such an object is drawn again; waiting for it to stop would not bring it back)."""
+        low, high = self.view_on_table()
+        low, high = low - LEFT_VIEW_MARGIN, high + LEFT_VIEW_MARGIN
+        for body in self.active:
+            (x, y, z), _ = self.sim.base_pose(body)
+            if z < self.table_top or not (low[0] <= x <= high[0] and low[1] <= y <= high[1]):
+                return True
+        return False
 
     def replay_stays_put(self, scene: Scene) -> tuple[bool, int]:
         """Places ``scene`` as a replay does and simulates it until every object has been at rest for

@@ -215,9 +215,19 @@ class Simulation:
         linear, angular = self._base_velocity(body)
         return max(map(abs, linear)) < linear_speed and max(map(abs, angular)) < angular_speed
 
-    def settle(self, body: int | Sequence[int], max_steps: int, still_steps: int) -> Settling:
+    def settle(
+        self,
+        body: int | Sequence[int],
+        max_steps: int,
+        still_steps: int,
+        give_up: Callable[[], bool] | None = None,
+        give_up_every: int = 8,
+    ) -> Settling:
         """Steps until ``body`` (or every body of a sequence) has been at rest (``REST_SPEED``,
-        ``REST_ANGULAR_SPEED``) for ``still_steps`` consecutive steps, or ``max_steps`` steps have passed."""
+        ``REST_ANGULAR_SPEED``) for ``still_steps`` consecutive steps, or ``max_steps`` steps have passed.
+
+        ``give_up``, when given, is asked every ``give_up_every`` steps (while not at rest) whether settling is
+        hopeless; once it says True, settling stops there, not at rest (``Settling(steps taken, False)``)."""
         bodies = [int(body)] if isinstance(body, (int, np.integer)) else list(body)
         still = 0
         for step in range(1, max_steps + 1):
@@ -226,6 +236,8 @@ class Simulation:
             still = still + 1 if at_rest else 0
             if still >= still_steps:
                 return Settling(step, True)
+            if give_up is not None and not at_rest and step % give_up_every == 0 and give_up():
+                return Settling(step, False)
         return Settling(max_steps, False)
 
     @overload
