@@ -372,6 +372,20 @@ def test_bench_env_prices_clutter_against_single_objects(tmp_path):
             ), cost
 
 
+def test_bench_env_splits_a_pile_episode_into_its_phases(tmp_path):
+    stdout = run_ok(
+        "bench_env.py", "--phases", "pile", "--trials", "1", "--image-size", "32", "--num-objects", "2", cwd=tmp_path
+    )
+    header = one_line(stdout, "where a whole episode's physics goes")
+    total, physics = numbers(header.split("):", 1)[1])[:2]
+    assert 0 < physics <= total, header
+    rows = {line[:22].strip(): numbers(line[22:]) for line in stdout.splitlines()[2:]}
+    assert {"reset: drops", "reset: settle", "reset: replay check"} <= set(rows), stdout
+    assert sum(row[1] for row in rows.values()) == pytest.approx(physics, rel=0.02, abs=0.05), stdout
+    for steps, _, per_step in rows.values():
+        assert steps > 0 and per_step > 0, stdout
+
+
 def test_bench_kinematics_prints_microseconds_per_call(tmp_path):
     stdout = run_ok("bench_kinematics.py", "--calls", "5", "--repeats", "1", "--path-calls", "1", cwd=tmp_path)
     for figure in ("forward_kinematics", "jacobian", "IK, random reachable pose", "IK, top-down workspace"):

@@ -20,6 +20,7 @@ versions measurement by measurement in fresh processes, and prints them side by 
     python scripts/bench/bench_env.py                                   # all figures
     python scripts/bench/bench_env.py --baseline runs/physics/main_code --trials 300 --skip-extras
     python scripts/bench/bench_env.py --clutter --trials 200                  # pile and packed beside single, 5 objects
+    python scripts/bench/bench_env.py --phases pile --trials 30 --image-size 64     # steps and CPU per phase
     python scripts/bench/bench_env.py --trials 1 --image-size 32 --memory-episodes 2 --warmup-episodes 1 \
         --random-trials 1                                               # every code path in seconds, not figures
 """
@@ -261,6 +262,79 @@ def clutter_vs_single(trials: int, image_size: int, seed: int, num_objects: int)
     print(LEGEND)
 
 
+#: The phases of a whole episode that --phases times: (label, object, method) wrapped while it runs.
+EPISODE_PHASES = (
+    ("reset: drops", "world", "_drop_pile"),
+    ("reset: drops", "world", "_drop_packed"),
+    ("reset: settle", "world", "settle_to_rest"),
+    ("reset: replay check", "world", "replay_stays_put"),
+    ("grasp: descend", "executor", "_descend"),
+    ("grasp: close", "executor", "_close_jaws"),
+    ("grasp: lift and hold", "executor", "_lift_and_hold"),
+)
+
+
+def episode_phases(layout: str, num_objects: int, episodes: int, image_size: int, seed: int) -> dict[str, Any]:
+    """Whole episodes (robot=gripper, the analytic grasp) in ``layout``: per phase (:data:`EPISODE_PHASES`; a step
+    outside them is "other"), the physics steps and the CPU seconds inside ``stepSimulation``, summed over the
+    ``episodes`` (the first scene's reset is not counted); with the episodes' CPU seconds in all ("total")."""
+    env = gym.make("GraspTuple-v0", robot="gripper", image_size=image_size, layout=layout, num_objects=num_objects)
+    unwrapped = env.unwrapped
+    owners = {"world": unwrapped.world, "executor": unwrapped.executor}
+    stack = ["other"]
+    steps: dict[str, int] = {}
+    cpu: dict[str, float] = {}
+    step_simulation = unwrapped.sim._step_simulation
+
+    def timed_step() -> None:
+        start = time.process_time()
+        step_simulation()
+        cpu[stack[-1]] = cpu.get(stack[-1], 0.0) + time.process_time() - start
+        steps[stack[-1]] = steps.get(stack[-1], 0) + 1
+
+    def in_phase(label: str, method: Any) -> Any:
+        def wrapped(*args: Any, **kwargs: Any) -> Any:
+            stack.append(label)
+            try:
+                return method(*args, **kwargs)
+            finally:
+                stack.pop()
+
+        return wrapped
+
+    unwrapped.sim._step_simulation = timed_step
+    for label, owner, name in EPISODE_PHASES:
+        setattr(owners[owner], name, in_phase(label, getattr(owners[owner], name)))
+    rng = np.random.default_rng(seed)
+    policy = PrincipalAxisPolicy()
+    observation, info = env.reset(seed=seed)
+    steps.clear()
+    cpu.clear()
+    start = time.process_time()
+    for _ in range(episodes):
+        env.step(policy(observation, info, rng))
+        observation, info = env.reset()
+    total = time.process_time() - start
+    env.close()
+    return {"steps": steps, "cpu": cpu, "total": total}
+
+
+def print_phases(layout: str, num_objects: int, episodes: int, image_size: int, seed: int) -> None:
+    """Prints :func:`episode_phases`: per phase, steps and CPU ms per episode and CPU us per step."""
+    r = episode_phases(layout, num_objects, episodes, image_size, seed)
+    objects = num_objects if layout != "single" else 1
+    print(
+        f"where a whole episode's physics goes (robot=gripper, layout={layout}, {objects} object(s), {episodes} "
+        f"episodes, {image_size} x {image_size}): {1e3 * r['total'] / episodes:.1f} CPU ms per episode, of them "
+        f"{1e3 * sum(r['cpu'].values()) / episodes:.1f} in stepSimulation"
+    )
+    print(f"{'phase':22s} {'steps/ep':>8s} {'ms/ep':>7s} {'us/step':>7s}")
+    for label in dict.fromkeys([phase for phase, _, _ in EPISODE_PHASES] + ["other"]):
+        if label in r["steps"]:
+            n, seconds = r["steps"][label], r["cpu"][label]
+            print(f"{label:22s} {n / episodes:8.1f} {1e3 * seconds / episodes:7.2f} {1e6 * seconds / n:7.1f}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--trials", type=int, default=300, help="trials (episodes) per robot mode and kind")
@@ -278,6 +352,12 @@ def main() -> None:
         "layouts (robot=gripper), side by side with their cost ratio",
     )
     parser.add_argument("--num-objects", type=int, default=5, help="objects per pile or packed scene (--clutter)")
+    parser.add_argument(
+        "--phases",
+        choices=["single", "pile", "packed"],
+        default=None,
+        help="only where whole episodes' physics goes in this layout: steps and CPU per phase of reset and grasp",
+    )
     parser.add_argument("--measure", default=None, help=argparse.SUPPRESS)  # robot:kind, in a child process
     parser.add_argument("--count", type=int, default=0, help=argparse.SUPPRESS)
     parser.add_argument("--layout", default="single", help=argparse.SUPPRESS)
@@ -302,6 +382,9 @@ def main() -> None:
                 )
             )
         )
+        return
+    if args.phases:
+        print_phases(args.phases, args.num_objects, args.trials, args.image_size, args.seed)
         return
     if args.clutter:
         clutter_vs_single(args.trials, args.image_size, args.seed, args.num_objects)
