@@ -12,7 +12,8 @@ from learners.experiment.config import ExperimentConfig
 from learners.experiment.context import RunContext
 from learners.experiment.records import MethodResult, TaskHistory
 from learners.model.checkpoint import load_checkpoint
-from learners.training.train import PIPELINE_TRAINING, run_sequence
+from learners.training.sequence_config import PIPELINE_TRAINING
+from learners.training.train import run_sequence
 
 
 def sequence_dict(
@@ -21,6 +22,7 @@ def sequence_dict(
     tasks: list[dict[str, Any]],
     lambda_reg: float | None = None,
     init_checkpoint: Path | None = None,
+    store: Path | None = None,
 ) -> dict[str, Any]:
     """:param ctx: the run.
     :param name: the sequence's name; it trains in ``<run_dir>/train/<name>``.
@@ -28,9 +30,10 @@ def sequence_dict(
     :param lambda_reg: online EWC's weight (None: the run's continual method, ``continual`` or ``ewc``); the naive
         controls give 0.
     :param init_checkpoint: the weights it starts from (None: the run's model, initialised afresh).
-    :returns: the sequence's configuration, on the run's store, training and augmentation."""
+    :param store: the store it trains on (None: the run's single-object store).
+    :returns: the sequence's configuration, on the store, the run's training and augmentation."""
     return experiment_sequence(
-        ctx.config, [ctx.store], ctx.run_dir / "train" / name, name, tasks, lambda_reg, init_checkpoint
+        ctx.config, [store or ctx.store], ctx.run_dir / "train" / name, name, tasks, lambda_reg, init_checkpoint
     )
 
 
@@ -83,7 +86,11 @@ def task_checkpoints(train_dir: Path, count: int) -> list[Path]:
 
 
 def train_and_evaluate(
-    ctx: RunContext, label: str, task: dict[str, Any], init_checkpoint: Path | None = None
+    ctx: RunContext,
+    label: str,
+    task: dict[str, Any],
+    init_checkpoint: Path | None = None,
+    store: Path | None = None,
 ) -> tuple[MethodResult, Path]:
     """Train the one-task network ``label`` and evaluate it on the held-out scenes of every object.
 
@@ -91,10 +98,11 @@ def train_and_evaluate(
     :param label: the method's name (its training folder and stage names).
     :param task: its one task.
     :param init_checkpoint: the weights it starts from (None: from scratch).
+    :param store: the store it trains on (None: the run's single-object store).
     :returns: its evaluation and its final checkpoint."""
     with ctx.log.stage(f"{label} training"):
         final, history = train_sequence(
-            sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint), ctx.log.progress
+            sequence_dict(ctx, label, [task], init_checkpoint=init_checkpoint, store=store), ctx.log.progress
         )
     with ctx.log.stage(f"{label} evaluation"):
         table, outcomes = ctx.evaluate_checkpoint(final, ctx.config.all_objects)
