@@ -62,7 +62,8 @@ def main() -> int:
         action="append",
         default=[],
         metavar="KEY=VALUE",
-        help="override a training setting (learners.training.sequence_config.SequenceConfig), e.g. --set train.lr=0.0005",
+        help="override a training setting (learners.training.sequence_config.SequenceConfig), "
+        "e.g. --set train.lr=0.0005",
     )
     parser.add_argument(
         "--strategy",

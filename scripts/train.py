@@ -11,8 +11,9 @@ the same mode), so a new object is taught with only that object's data the way t
 given here overrides them. A new single-task model takes the image size of its data. --objects takes what
 collect.py and evaluate.py take (names, sets, generated families, .obj/.urdf paths): a user object is found in
 the data by its stable key (grasp_env.objects.object_key), however its path is spelled.
-The options override the config (or the single task's defaults, learners.training.sequence_config.single_task_values), then each
---set KEY=VALUE (any key of learners.training.sequence_config.SequenceConfig).
+The options override the config (or the single task's defaults,
+learners.training.sequence_config.single_task_values), then each --set KEY=VALUE (any key of
+learners.training.sequence_config.SequenceConfig).
 
 An existing non-empty output folder (--output-dir or the config's output_dir) is refused (--overwrite replaces the
 training files in it); without --output-dir (and no output_dir in the config) the run gets a fresh folder

@@ -148,7 +148,16 @@ def test_a_checkpoint_round_trips_through_its_dict_and_its_file(tmp_path):
     checkpoint = Checkpoint.from_model(net, ewc_state=ewc, train_config=train_config, history=history)
     assert isinstance(checkpoint.ewc, EWCState) and checkpoint.ewc.num_tasks == 2
     stored = checkpoint.to_dict()
-    assert list(stored) == ["format", "version", "model_config", "model_state", "train_config", "history", "ewc", "strategy_state"]
+    assert list(stored) == [
+        "format",
+        "version",
+        "model_config",
+        "model_state",
+        "train_config",
+        "history",
+        "ewc",
+        "strategy_state",
+    ]
     assert (stored["format"], stored["version"]) == (CHECKPOINT_FORMAT, CHECKPOINT_VERSION)
     assert_same_stored(Checkpoint.from_dict(stored).to_dict(), stored)
 
