@@ -1,6 +1,7 @@
-"""Training GraspNet: baseline, transfer and continual tasks (train), the checks a run makes before it writes
-anything (checks), sound numbers while it runs (numerics: denormals flushed, a run that diverged stopped), teaching
-a trained network new objects (teach) and a network as an exploring collector policy (policy).
+"""Training GraspNet: baseline, transfer and continual tasks (train) and their configuration (sequence_config),
+the checks a run makes before it writes anything (checks), sound numbers while it runs (numerics: denormals
+flushed, a run that diverged stopped), teaching a trained network new objects (teach) and a network as an exploring
+collector policy (policy).
 """
 
 from learners.continual.replay import recorded_task_scenes
