@@ -78,11 +78,34 @@ def test_every_learner_deviation_of_the_best_preset_quotes_its_validation_figure
     config = ExperimentConfig.from_yaml(BEST)
     found = deviations(config)
     learner = [d for d in found if "chosen on validation" in d]
-    assert len(learner) == 6, found  # conv head, angle bins, harmonics, cross-entropy, TTA, distinct proposals
+    # conv head, angle bins, harmonics, cross-entropy, TTA, distinct proposals, the continual method
+    assert len(learner) == 7, found
     for key, text in config.justification.items():
         assert any(text in d for d in learner), key
     assert not any("cos 2theta" in d for d in found), "the angle bins replace the angle regression"
     assert config.headline == "joint" and config.compare_with == ["runs/paper"]
+    assert any(d.startswith("strategies A and B learn each later object with replay (") for d in learner)
+
+
+def test_the_strategies_train_with_the_runs_continual_method_and_the_naive_controls_without_one(tmp_path):
+    from learners.experiment.stages.training import experiment_sequence
+    from learners.training.sequence_config import SequenceConfig
+
+    best, paper = ExperimentConfig.from_yaml(BEST), ExperimentConfig.from_yaml(REPO / "configs/reproduce/paper.yaml")
+    tasks = [
+        {"name": "a", "mode": "baseline", "objects": ["bar"]},
+        {"name": "b", "mode": "continual", "objects": ["cup"]},
+    ]
+    stores = [tmp_path / "grasps.h5"]
+    strategy = SequenceConfig.from_dict(experiment_sequence(best, stores, tmp_path, "s", tasks))
+    assert strategy.continual == best.continual == {"strategy": "replay", "buffer_size": 300, "per_batch": 4}
+    assert type(strategy.strategy()).__name__ == "ExperienceReplay"
+    naive = SequenceConfig.from_dict(experiment_sequence(best, stores, tmp_path, "n", tasks, lambda_reg=0.0))
+    assert naive.continual is None and naive.ewc.lambda_reg == 0.0
+    own = SequenceConfig.from_dict(experiment_sequence(paper, stores, tmp_path, "p", tasks))
+    assert own.continual is None and own.ewc.lambda_reg == paper.ewc["lambda_reg"]
+    with pytest.raises(ValueError, match=r"continual: .*takes \['buffer_size', 'per_batch', 'seed'\]"):
+        ExperimentConfig.from_dict({**best.to_dict(), "continual": {"strategy": "replay", "size": 3}})
 
 
 @pytest.mark.slow

@@ -141,6 +141,15 @@ def test_continual_matrices_and_metrics_are_consistent(tiny_run):
     # Naive fine-tuning starts from the same baseline checkpoint: its first row is the strategy's.
     assert results["continual"]["naive_B"]["rows"][0] == b["rows"][0]
     assert np.isnan(results["continual"]["naive_B"]["matrix"]["4"][0][1] or np.nan), "unseen objects are not scored"
+    # each strategy against joint training, learned in sequence against all at once
+    by_label = {t["target"]: t for t in results["targets"]}
+    joint1 = np.mean([results["methods"]["joint"][n]["success_at"][0] for n in ("bar", "cup")])
+    for s, entry in (("A", a), ("B", b)):
+        mean1 = np.mean([results["methods"][f"strategy_{s}"][n]["success_at"][0] for n in ("bar", "cup")])
+        gap = by_label[f"strategy {s} mean success@1 within 0.02 of joint training's"]
+        assert gap["value"] == pytest.approx(mean1 - joint1) and gap["met"] == (mean1 >= joint1 - 0.02)
+        forgotten = by_label[f"strategy {s} forgetting (success@1) on every object"]
+        assert forgotten["value"] == pytest.approx(max(entry["metrics"]["1"]["forgetting"].values()))
 
 
 @pytest.mark.slow

@@ -204,9 +204,8 @@ def test_teaching_by_default_replays_the_checkpoints_own_scenes_beside_the_new_o
     write_synthetic_dataset(new_store, [OLD[0]], num_scenes=2, image_size=32, trials_per_scene=4, seed=9)
     config = teaching_config(spec, ["bar"], new_store, tmp_path / "t", progress=False)
     assert config.continual == CHOSEN_STRATEGY  # the chosen method, not the checkpoint's online EWC
-    strategy = config.strategy()
-    strategy.begin(state)
-    replay = strategy.parts[0] if hasattr(strategy, "parts") else strategy
+    replay = config.strategy()
+    replay.begin(state)
     # the buffer holds the checkpoint's own training scenes (8 of bar, 8 of box), read back from its stores
     assert replay.buffer.object_counts() == {"bar": 8, "box": 8}
 

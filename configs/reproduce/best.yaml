@@ -48,7 +48,16 @@ train:
   lambda_orientation: 0.3 # the paper preset's (unused with angle bins)
   lambda_confidence: 5.0  # the paper preset's
   confidence_loss: bce    # chosen
-ewc: {lambda_reg: 1000.0, gamma: 1.0}            # the paper preset's
+ewc: {lambda_reg: 1000.0, gamma: 1.0}            # the paper preset's (here: the naive controls' settings, at 0)
+# Strategies A and B learn each later object with experience replay (chosen): 300 scenes of the earlier tasks kept,
+# 4 of them beside every batch of 4 new ones. Chosen on validation seed 2 (30 scenes per object, training seed 0,
+# final checkpoint; mean success@1 / mean success@4 / lowest object success@4) with
+#   python scripts/continual_benchmark.py --suite paper_a --strategies naive ewc replay_300x4 replay_ewc_300x4 \
+#       --seeds 0 --eval-seed 2 --scenes 30 --final-only --no-joint --out runs/benchmark/val_paper_a   (and paper_b)
+# strategy A: naive 0.833 / 0.958 / 0.70, online EWC (lambda 1000, the paper's) 0.752 / 0.948 / 0.80,
+#   replay 0.939 / 1.000 / 1.00, replay + online EWC 0.791 / 0.955 / 0.77;
+# joint training (the reference, all objects at once): 0.942 / 0.994 / 0.93 (the model.angle_bins figure below).
+continual: {strategy: replay, buffer_size: 300, per_batch: 4}
 baseline_epochs: 15
 continual_epochs: 7
 val_fraction: 0.0                                 # train on all 1000 trials per object, as validated
@@ -119,6 +128,7 @@ clutter:
 headline: joint
 compare_with: [runs/paper]
 justification:
+  continual: "validation seed 2, final mean success@1: strategy A naive 0.833, online EWC 0.752, replay 0.939, replay + EWC 0.791"
   model.head: "joint training, FCC head (the paper preset) 0.676 / 0.915 / 0.60, conv head 0.852 / 0.979 / 0.77 (squared loss, no angle bins); with 16 angle bins and cross-entropy FCC 0.433 / 0.852 / 0.53, conv 0.785 / 0.958 / 0.87"
   model.angle_bins: "conv head + test-time symmetries: one angle and confidence per cell 0.894 / 0.982 / 0.80 (cross-entropy), 16 bins alone 0.845 / 0.967 / 0.83, 16 bins read from 2 harmonics 0.942 / 0.994 / 0.93 (0.945 / 0.993 / 0.94 on 50 scenes, 0.945 / 0.984 / 0.90 on 50 scenes of seed 3)"
   model.angle_harmonics: "order 1: 0.948 / 0.979 / 0.77, order 2: 0.942 / 0.994 / 0.93, order 4: 0.939 / 0.991 / 0.90 (16 bins, conv head, cross-entropy, test-time symmetries)"

@@ -46,6 +46,7 @@ train:                          # the best preset's
   lambda_confidence: 5.0
   confidence_loss: bce
 ewc: {lambda_reg: 1000.0, gamma: 1.0}
+continual: {strategy: replay, buffer_size: 300, per_batch: 4}   # the best preset's
 baseline_epochs: 15
 continual_epochs: 5                # the best preset's 7, cut to fit the budget
 val_fraction: 0.0

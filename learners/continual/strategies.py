@@ -44,7 +44,7 @@ STRATEGIES: dict[str, Callable[..., Strategy]] = {
 
 #: The continual method chosen on validation seeds for the best preset's strategies A and B, and the default of
 #: teaching a checkpoint new objects (the figures that chose it: configs/benchmark/continual.yaml).
-CHOSEN_STRATEGY: dict[str, Any] = {"strategy": "replay_ewc", "buffer_size": 300, "per_batch": 4, "lambda_reg": 1000.0}
+CHOSEN_STRATEGY: dict[str, Any] = {"strategy": "replay", "buffer_size": 300, "per_batch": 4}
 
 
 #: The strategies that replay earlier tasks' scenes (read from their stores).

@@ -205,6 +205,14 @@ def _learner_deviations(config: ExperimentConfig) -> list[str]:
                 + " is skipped (the paper ranks cells by confidence alone)",
             )
         )
+    if config.continual is not None:
+        found.append(
+            (
+                "continual",
+                f"strategies A and B learn each later object with {config.continual_method} instead of the "
+                "paper's online EWC",
+            )
+        )
     return [text + (f"; chosen on validation: {why[key]}" if key in why else "") for key, text in found]
 
 
