@@ -14,15 +14,11 @@ from torch.func import functional_call, grad, vmap
 
 from grasp_env.validate import check_float
 from learners.continual.strategy import (
+    AnchoredImportance,
     Batches,
-    Strategy,
-    StrategyState,
     TaskContext,
     head_parameters,
-    quadratic_penalty,
 )
-from learners.model.checkpoint import Checkpoint
-from learners.model.network import GraspNet
 
 
 def output_sensitivity(model: nn.Module, batches: Batches, prefix: str = "head.") -> dict[str, torch.Tensor]:
@@ -53,7 +49,7 @@ def output_sensitivity(model: nn.Module, batches: Batches, prefix: str = "head."
     return {n: s / count for n, s in sums.items()}
 
 
-class MAS(Strategy):
+class MAS(AnchoredImportance):
     """Memory Aware Synapses (see the module docstring).
 
     :param lambda_reg: weight of the penalty.
@@ -66,30 +62,9 @@ class MAS(Strategy):
     def __init__(self, lambda_reg: float = 1.0, gamma: float = 1.0, prefix: str = "head.") -> None:
         if not lambda_reg >= 0.0:
             raise ValueError(f"mas: lambda_reg must be >= 0, got {lambda_reg}")
+        super().__init__(lambda_reg, prefix)
         self.lambda_reg = float(lambda_reg)
         self.gamma = check_float("mas.gamma", gamma, 0, 1)
-        self.prefix = prefix
-        self.importance: dict[str, torch.Tensor] = {}
-        self.anchor: dict[str, torch.Tensor] = {}
-        self._active = False
-
-    def begin(self, checkpoint: Checkpoint | None) -> None:
-        saved = self.saved_groups(checkpoint)
-        if saved is not None:
-            self.importance, self.anchor = saved["importance"], saved["anchor"]
-
-    def strategy_state(self) -> StrategyState:
-        return (
-            {self.name: {"importance": dict(self.importance), "anchor": dict(self.anchor)}} if self.importance else {}
-        )
-
-    def before_task(self, context: TaskContext) -> None:
-        self._active = context.regularised
-
-    def penalty(self, model: GraspNet, images: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
-        if not (self._active and self.importance):
-            return torch.zeros((), device=grid.device)
-        return self.lambda_reg * quadratic_penalty(model, self.importance, self.anchor, self.prefix)
 
     def after_task(self, context: TaskContext) -> None:
         task = output_sensitivity(context.model, context.batches(), self.prefix)

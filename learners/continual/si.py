@@ -11,12 +11,11 @@ from __future__ import annotations
 
 import torch
 
-from learners.continual.strategy import Strategy, StrategyState, TaskContext, head_parameters, quadratic_penalty
-from learners.model.checkpoint import Checkpoint
+from learners.continual.strategy import AnchoredImportance, TaskContext, head_parameters
 from learners.model.network import GraspNet
 
 
-class SI(Strategy):
+class SI(AnchoredImportance):
     """Synaptic Intelligence (see the module docstring).
 
     :param c: weight of the penalty.
@@ -31,35 +30,18 @@ class SI(Strategy):
             raise ValueError(f"si: c must be >= 0, got {c}")
         if not xi > 0.0:
             raise ValueError(f"si: xi must be > 0, got {xi}")
-        self.c, self.xi, self.prefix = float(c), float(xi), prefix
-        self.importance: dict[str, torch.Tensor] = {}
-        self.anchor: dict[str, torch.Tensor] = {}
+        super().__init__(c, prefix)
+        self.c, self.xi = float(c), float(xi)
         self.path: dict[str, torch.Tensor] = {}  # the running sum w of the task under way
         self._start: dict[str, torch.Tensor] = {}
         self._before: dict[str, torch.Tensor] = {}
         self._grad: dict[str, torch.Tensor] = {}
-        self._active = False
-
-    def begin(self, checkpoint: Checkpoint | None) -> None:
-        saved = self.saved_groups(checkpoint)
-        if saved is not None:
-            self.importance, self.anchor = saved["importance"], saved["anchor"]
-
-    def strategy_state(self) -> StrategyState:
-        return (
-            {self.name: {"importance": dict(self.importance), "anchor": dict(self.anchor)}} if self.importance else {}
-        )
 
     def before_task(self, context: TaskContext) -> None:
-        self._active = context.regularised
+        super().before_task(context)
         params = head_parameters(context.model, self.prefix)
         self._start = {n: p.detach().clone() for n, p in params.items()}
         self.path = {n: torch.zeros_like(p) for n, p in params.items()}
-
-    def penalty(self, model: GraspNet, images: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
-        if not (self._active and self.importance):
-            return torch.zeros((), device=grid.device)
-        return self.c * quadratic_penalty(model, self.importance, self.anchor, self.prefix)
 
     def after_backward(self, model: GraspNet) -> None:
         """Keep the task loss's gradient (the penalty's, ``2 c Omega (p - anchor)``, taken off) and the values."""

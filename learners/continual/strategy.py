@@ -221,3 +221,33 @@ def quadratic_penalty(
             anchor[name] = anchor[name].to(device)
         total = total + (weight * (params[name] - anchor[name]).square()).sum()
     return total
+
+
+class AnchoredImportance(Strategy):
+    """What the importance-weighted regularisers (SI, MAS) share: a per-parameter ``importance`` and an ``anchor``
+    (the weights after the last task), the penalty ``weight * sum_n importance_n (p_n - anchor_n)^2`` in the
+    tasks :attr:`TaskContext.regularised` marks, and both kept in the checkpoint (:meth:`strategy_state`)."""
+
+    def __init__(self, weight: float, prefix: str) -> None:
+        self.weight, self.prefix = float(weight), prefix
+        self.importance: dict[str, torch.Tensor] = {}
+        self.anchor: dict[str, torch.Tensor] = {}
+        self._active = False
+
+    def begin(self, checkpoint: Checkpoint | None) -> None:
+        saved = self.saved_groups(checkpoint)
+        if saved is not None:
+            self.importance, self.anchor = saved["importance"], saved["anchor"]
+
+    def strategy_state(self) -> StrategyState:
+        if not self.importance:
+            return {}
+        return {self.name: {"importance": dict(self.importance), "anchor": dict(self.anchor)}}
+
+    def before_task(self, context: TaskContext) -> None:
+        self._active = context.regularised
+
+    def penalty(self, model: GraspNet, images: torch.Tensor, grid: torch.Tensor) -> torch.Tensor:
+        if not (self._active and self.importance):
+            return torch.zeros((), device=grid.device)
+        return self.weight * quadratic_penalty(model, self.importance, self.anchor, self.prefix)
