@@ -4,11 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+from pathlib import Path
 
 import pytest
 
 from grasp_env.outputs import OutputExistsError
 from learners.continual.benchmark import SUITES, BenchmarkConfig, run_benchmark, run_metrics
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_metrics_of_a_hand_made_matrix():
@@ -71,3 +74,33 @@ def test_the_quick_suite_writes_results_a_report_and_matrices(tmp_path):
     assert (tmp_path / "bench" / "matrices" / "packnet.png").stat().st_size > 0
     with pytest.raises(OutputExistsError, match="--overwrite"):
         run_benchmark(config, tmp_path / "bench", log=lambda line: None)
+
+
+@pytest.mark.slow
+def test_a_suite_built_from_a_reproduction_config_collects_its_extra_objects_and_continues_its_joint_network(
+    tmp_path, monkeypatch
+):
+    """The ``hard`` suite's shape on the tiny preset: a baseline task on the config's objects, then one continual
+    task per extra object, on the config's store and a store of the extra objects, scored in closed loop."""
+    import yaml
+
+    from learners.continual import benchmark
+    from learners.model.checkpoint import load_checkpoint
+
+    values = yaml.safe_load((REPO / "configs" / "reproduce" / "tiny.yaml").read_text())
+    values["data"]["cache_dir"] = str(tmp_path / "cache")
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(values))
+    suite = benchmark.Suite("tiny_hard", 1, experiment=str(tmp_path / "tiny.yaml"), extra_objects=("gen_hard_000",))
+    monkeypatch.setitem(benchmark.SUITES, "tiny_hard", suite)
+    config = BenchmarkConfig("tiny_hard", {"replay": {"buffer_size": 50, "per_batch": 1}}, [0], workers=0)
+    results = run_benchmark(config, tmp_path / "bench", log=lambda line: None)
+
+    assert results["objects"] == ["bar", "cup", "gen_hard_000"]
+    run = results["strategies"]["replay"]["seeds"]["0"]
+    assert run["tasks"] == ["baseline_all", "gen_hard_000"] and run["learned_at"] == [0, 0, 1]
+    assert len(run["metrics"]["1"]["matrix"]) == 2  # both task checkpoints scored on all three objects
+    state = load_checkpoint(tmp_path / "bench" / "runs" / "replay" / "seed0" / "checkpoint.pt")
+    assert state.history[-1].replayed_scenes == {"bar": 2, "cup": 2}  # the joint network's own scenes replayed
+    stores = state.train_config["data"]["paths"]
+    assert len(stores) == 2 and all(str(tmp_path / "cache") in p for p in stores)
+    assert "0" in results["joint"]["seeds"]  # one baseline task on all three objects
