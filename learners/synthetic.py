@@ -128,6 +128,12 @@ def synthetic_success_at(model: GraspNet, scenes: Sequence[SyntheticScene], k: i
     by the synthetic rule (:meth:`SyntheticScene.grasp_succeeds`) instead of being executed in the simulator,
     and scored like the closed-loop evaluation (:func:`learners.evaluation.closed_loop.success_at_k` of the
     first-success ranks)."""
+    return synthetic_success(model, scenes, k)[k - 1]
+
+
+def synthetic_success(model: GraspNet, scenes: Sequence[SyntheticScene], k: int) -> list[float]:
+    """success@1 .. success@k of ``model`` on synthetic scenes, from one pass of the network (the ``j`` most
+    confident grasps are the first ``j`` of the ``k``): :func:`synthetic_success_at` for every ``j <= k``."""
     rgb = np.stack([s.sample.rgb for s in scenes])
     depth = np.stack([s.sample.depth for s in scenes])
     proposals = model.propose_rgbd(rgb, depth, top_k=k)
@@ -135,7 +141,7 @@ def synthetic_success_at(model: GraspNet, scenes: Sequence[SyntheticScene], k: i
     for scene, props in zip(scenes, proposals):
         hits = scene.grasp_succeeds(np.array([[p.u, p.v] for p in props]), np.array([p.theta for p in props]))
         ranks.append(int(np.argmax(hits)) + 1 if hits.any() else 0)
-    return float(success_at_k(ranks, k)[k - 1])
+    return [float(v) for v in success_at_k(ranks, k)]
 
 
 def write_synthetic_dataset(

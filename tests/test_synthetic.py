@@ -8,7 +8,7 @@ import math
 import pytest
 
 from learners.model.network import GraspProposal
-from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at
+from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success, synthetic_success_at
 
 BAR = SyntheticObject("bar", (200, 40, 40), grasp_axis="short")
 
@@ -49,3 +49,4 @@ def test_synthetic_success_at_k_counts_the_first_good_proposal_within_k():
         scenes, [[good, off, off, off], [along, good, off, off], [off, along, off, good], [off, along, off, along]]
     )
     assert [synthetic_success_at(model, scenes, k) for k in (1, 2, 3, 4)] == pytest.approx([0.25, 0.5, 0.5, 0.75])
+    assert synthetic_success(model, scenes, 4) == pytest.approx([0.25, 0.5, 0.5, 0.75])  # one pass for every k

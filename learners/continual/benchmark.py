@@ -33,7 +33,7 @@ from learners.evaluation.closed_loop import continual_metrics
 from learners.experiment.config import ExperimentConfig
 from learners.model.checkpoint import load_checkpoint, load_model
 from learners.model.network import GraspNet, GraspNetConfig
-from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success_at, write_synthetic_dataset
+from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success, write_synthetic_dataset
 from learners.training.sequence_config import SequenceConfig
 from learners.training.train import run_sequence
 
@@ -257,10 +257,7 @@ def synthetic_scorer(objects: Sequence[SyntheticObject], scenes_per_object: int,
 
     def score(model: GraspNet) -> dict[str, list[float]]:
         model.eval()
-        return {
-            name: [synthetic_success_at(model, scenes, k) for k in range(1, TOP_K + 1)]
-            for name, scenes in heldout.items()
-        }
+        return {name: synthetic_success(model, scenes, TOP_K) for name, scenes in heldout.items()}
 
     return score
 
