@@ -23,8 +23,18 @@ hard:
   ewc: {lambda_reg: 100.0, gamma: 1.0}
   replay_ewc: {buffer_size: 100, per_batch: 2, lambda_reg: 100.0}
 # paper_a, paper_b: the best preset's strategies A and B (configs/reproduce/best.yaml's recipe and data).
+# Validation (evaluation seed 2, 30 scenes per object, training seed 0, final checkpoint only):
+#   python scripts/continual_benchmark.py --suite paper_a --strategies naive ewc replay_300x4 replay_ewc_300x4 \
+#       --seeds 0 --eval-seed 2 --scenes 30 --final-only --no-joint --out runs/benchmark/val_paper_a  (and paper_b)
+# mean success@1 / mean success@4 / lowest object success@4:
+#   paper_a: naive 0.833 / 0.958 / 0.70 (cup), ewc 0.752 / 0.948 / 0.80 (hammer),
+#            replay_300x4 0.939 / 1.000 / 1.00, replay_ewc_300x4 0.791 / 0.955 / 0.77 (hammer)
+#   paper_b: naive 0.821 / 0.973 / 0.77 (hammer), ewc 0.824 / 0.961 / 0.67 (cup),
+#            replay_300x4 0.912 / 0.991 / 0.90 (hammer), replay_ewc_300x4 0.830 / 0.958 / 0.60 (cup)
+# Chosen: replay_300x4 (learners.continual.strategies.CHOSEN_STRATEGY, the best preset's `continual`).
 paper_a: &paper
   ewc: {lambda_reg: 1000.0, gamma: 1.0}
   replay_300x4: {strategy: replay, buffer_size: 300, per_batch: 4}
   replay_ewc_300x4: {strategy: replay_ewc, buffer_size: 300, per_batch: 4, lambda_reg: 1000.0}
+  replay_1100x4: {strategy: replay, buffer_size: 1100, per_batch: 4}
 paper_b: *paper

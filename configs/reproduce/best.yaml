@@ -56,6 +56,8 @@ ewc: {lambda_reg: 1000.0, gamma: 1.0}            # the paper preset's (here: the
 #       --seeds 0 --eval-seed 2 --scenes 30 --final-only --no-joint --out runs/benchmark/val_paper_a   (and paper_b)
 # strategy A: naive 0.833 / 0.958 / 0.70, online EWC (lambda 1000, the paper's) 0.752 / 0.948 / 0.80,
 #   replay 0.939 / 1.000 / 1.00, replay + online EWC 0.791 / 0.955 / 0.77;
+# strategy B: naive 0.821 / 0.973 / 0.77, online EWC 0.824 / 0.961 / 0.67, replay 0.912 / 0.991 / 0.90,
+#   replay + online EWC 0.830 / 0.958 / 0.60;
 # joint training (the reference, all objects at once): 0.942 / 0.994 / 0.93 (the model.angle_bins figure below).
 continual: {strategy: replay, buffer_size: 300, per_batch: 4}
 baseline_epochs: 15
@@ -128,7 +130,7 @@ clutter:
 headline: joint
 compare_with: [runs/paper]
 justification:
-  continual: "validation seed 2, final mean success@1: strategy A naive 0.833, online EWC 0.752, replay 0.939, replay + EWC 0.791"
+  continual: "validation seed 2, final mean success@1, strategy A / B: naive 0.833 / 0.821, online EWC 0.752 / 0.824, replay 0.939 / 0.912, replay + EWC 0.791 / 0.830"
   model.head: "joint training, FCC head (the paper preset) 0.676 / 0.915 / 0.60, conv head 0.852 / 0.979 / 0.77 (squared loss, no angle bins); with 16 angle bins and cross-entropy FCC 0.433 / 0.852 / 0.53, conv 0.785 / 0.958 / 0.87"
   model.angle_bins: "conv head + test-time symmetries: one angle and confidence per cell 0.894 / 0.982 / 0.80 (cross-entropy), 16 bins alone 0.845 / 0.967 / 0.83, 16 bins read from 2 harmonics 0.942 / 0.994 / 0.93 (0.945 / 0.993 / 0.94 on 50 scenes, 0.945 / 0.984 / 0.90 on 50 scenes of seed 3)"
   model.angle_harmonics: "order 1: 0.948 / 0.979 / 0.77, order 2: 0.942 / 0.994 / 0.93, order 4: 0.939 / 0.991 / 0.90 (16 bins, conv head, cross-entropy, test-time symmetries)"
