@@ -365,3 +365,22 @@ def test_the_journal_takes_about_the_finished_files_size_per_scene(tmp_path):
         journal = sum(p.stat().st_size for p in parts_dir(path).glob("scene_*.npz"))
     stored = path.stat().st_size
     assert journal <= 2.0 * stored, (journal, stored)
+
+
+def test_only_an_unfinished_collection_resumed_under_another_commit_warns(tmp_path: Path) -> None:
+    import warnings
+
+    later = {**WRITER_ATTRS, "git_commit": "a later commit"}
+    finished = uninterrupted(tmp_path / "finished.h5")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # reused as it is: no warning
+        with CollectionWriter(finished, later, COLLECTION) as writer:
+            assert writer.completed == set(range(N_SCENES))
+    partial = tmp_path / "partial.h5"
+    with pytest.raises(KeyboardInterrupt):
+        with CollectionWriter(partial, WRITER_ATTRS, COLLECTION) as writer:
+            writer.add_scene(0, *scene_for(0))
+            raise KeyboardInterrupt
+    with pytest.warns(UserWarning, match="resuming a collection started with git_commit="):
+        with CollectionWriter(partial, later, COLLECTION) as writer:
+            assert writer.completed == {0}

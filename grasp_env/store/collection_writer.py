@@ -250,8 +250,9 @@ class CollectionWriter:
         attrs = requested
         if stored:
             attrs = {**requested, **{k: stored[k] for k in VOLATILE_ATTRS if k in stored}}
+            finished = stored.get("complete") is True  # reused as it is: nothing is added under today's code
             for key in ("package_version", "git_commit"):
-                if stored.get(key) != requested.get(key):
+                if stored.get(key) != requested.get(key) and not finished:
                     warnings.warn(
                         f"{self.path}: resuming a collection started with {key}={stored.get(key)!r} "
                         f"using {requested.get(key)!r}; the file keeps the original",
