@@ -104,3 +104,39 @@ def test_a_suite_built_from_a_reproduction_config_collects_its_extra_objects_and
     stores = state.train_config["data"]["paths"]
     assert len(stores) == 2 and all(str(tmp_path / "cache") in p for p in stores)
     assert "0" in results["joint"]["seeds"]  # one baseline task on all three objects
+
+
+@pytest.mark.slow
+def test_the_clutter_suite_scores_each_layout_by_its_clearing_success_and_the_objects_by_closed_loop(
+    tmp_path, monkeypatch
+):
+    import yaml
+
+    from learners.continual import benchmark
+    from learners.model.checkpoint import load_checkpoint
+
+    values = yaml.safe_load((REPO / "configs" / "reproduce" / "tiny.yaml").read_text())
+    values["data"]["cache_dir"] = str(tmp_path / "cache")
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(values))
+    suite = benchmark.Suite(
+        "tiny_clutter", 1, experiment=str(tmp_path / "tiny.yaml"), clutter_layouts=("pile", "packed")
+    )
+    monkeypatch.setitem(benchmark.SUITES, "tiny_clutter", suite)
+    config = BenchmarkConfig("tiny_clutter", {"naive": {}}, [0], workers=0)
+    results = run_benchmark(config, tmp_path / "bench", log=lambda line: None)
+
+    assert results["objects"] == ["bar", "cup", "pile", "packed"]
+    run = results["strategies"]["naive"]["seeds"]["0"]
+    assert run["tasks"] == ["baseline_all", "pile", "packed"] and run["learned_at"] == [0, 0, 1, 2]
+    matrix = run["metrics"]["1"]["matrix"]
+    assert len(matrix) == 3 and all(0.0 <= v <= 1.0 for row in matrix for v in row)
+    # a layout's cell is its clearing GSR, the same at every k
+    assert [row[2:] for row in matrix] == [row[2:] for row in run["metrics"]["4"]["matrix"]]
+    state = load_checkpoint(tmp_path / "bench" / "runs" / "naive" / "seed0" / "checkpoint.pt")
+    baseline, pile, packed = state.history
+    assert pile.datasets != packed.datasets and len(pile.datasets) == 1 and "pile_" in pile.datasets[0]
+    assert (
+        baseline.datasets == (results_store := state.train_config["data"]["paths"][0],) and "pile_" not in results_store
+    )
+    joint = load_checkpoint(tmp_path / "bench" / "runs" / "joint" / "seed0" / "checkpoint.pt")
+    assert len(joint.history) == 1 and len(joint.history[0].datasets) == 3  # all of it at once

@@ -34,7 +34,7 @@ from learners.experiment.config import ExperimentConfig
 from learners.model.checkpoint import load_checkpoint, load_model
 from learners.model.network import GraspNet, GraspNetConfig
 from learners.synthetic import SyntheticObject, synthetic_scenes, synthetic_success, write_synthetic_dataset
-from learners.training.sequence_config import SequenceConfig
+from learners.training.sequence_config import PIPELINE_TRAINING, SequenceConfig
 from learners.training.train import run_sequence
 
 if TYPE_CHECKING:
@@ -73,6 +73,11 @@ class Suite:
         ``extra_objects``: a baseline task on all the experiment's objects (its joint network), then one continual
         task per extra object.
     :param extra_objects: objects beyond the experiment's, collected as its data are.
+    :param clutter_layouts: with ``experiment`` and no ``order``: after the baseline task on the experiment's
+        single objects, one continual task per layout on the experiment's clutter store of it (its ``clutter``
+        section's collection). Each layout is a column of the matrix scored by the clearing benchmark's grasp
+        success rate (its ``clutter`` rounds, objects per round and protocol, the same value at every k): the
+        learning gain is the layout's GSR, the forgetting the single objects' success.
     """
 
     name: str
@@ -81,6 +86,7 @@ class Suite:
     experiment: str | None = None
     order: str | None = None
     extra_objects: tuple[str, ...] = ()
+    clutter_layouts: tuple[str, ...] = ()
 
 
 SUITES = {
@@ -112,6 +118,14 @@ SUITES = {
         "hard for it (configs/sequence/hard_continual.yaml says how they were chosen), one task each",
         experiment="configs/reproduce/best.yaml",
         extra_objects=("gen_hard_026", "gen_hard_086", "gen_hard_100"),
+    ),
+    "clutter": Suite(
+        "clutter",
+        scenes_per_object=30,
+        description="the best preset's joint network (its 11 objects), then pile clutter, then packed clutter, one "
+        "task each on the preset's clutter stores; pile and packed scored by the clearing benchmark's GSR",
+        experiment="configs/reproduce/best.yaml",
+        clutter_layouts=("pile", "packed"),
     ),
 }
 
@@ -193,7 +207,7 @@ def experiment_suite(suite: Suite, data_dir: Path) -> tuple[dict[str, Any], Expe
     from grasp_env.collection.collector import collect
     from grasp_env.config import load_config
     from learners.experiment.provenance import grasp_env_fingerprint
-    from learners.experiment.stages.data import ensure_data, ensure_objects_data
+    from learners.experiment.stages.data import ensure_clutter_data, ensure_data, ensure_objects_data
     from learners.experiment.stages.strategies import strategy_tasks
     from learners.experiment.stages.training import experiment_sequence
 
@@ -203,14 +217,35 @@ def experiment_suite(suite: Suite, data_dir: Path) -> tuple[dict[str, Any], Expe
     stores = [ensure_data(config, collect, fingerprint)[0]]
     if suite.order is not None:
         tasks = strategy_tasks(config, suite.order)[2]
-    else:
+        return experiment_sequence(config, stores, data_dir.parent / "runs", suite.name, tasks), config
+    epochs = config.baseline_epochs
+    tasks = [{"name": "baseline_all", "mode": "baseline", "objects": config.all_objects, "epochs": epochs}]
+    if suite.extra_objects:
         stores.append(ensure_objects_data(config, suite.extra_objects, collect, fingerprint)[0])
-        epochs = config.baseline_epochs
-        tasks = [{"name": "baseline_all", "mode": "baseline", "objects": config.all_objects, "epochs": epochs}]
         tasks += [
             {"name": name, "mode": "continual", "objects": [name], "epochs": config.continual_epochs}
             for name in suite.extra_objects
         ]
+    if suite.clutter_layouts:
+        missing = sorted(set(suite.clutter_layouts) - set(config.clutter.layouts))
+        if missing or not config.clutter.trains_network:
+            raise ValueError(
+                f"suite {suite.name!r}: {suite.experiment} collects no clutter data of {missing or 'any layout'} "
+                "(its clutter.layouts and clutter.trials_per_layout)"
+            )
+        clutter = ensure_clutter_data(config, collect, fingerprint)
+        tasks[0]["datasets"] = [str(stores[0])]
+        tasks += [
+            {
+                "name": layout,
+                "mode": "continual",
+                "objects": None,
+                "datasets": [str(clutter[layout][0])],
+                "epochs": config.continual_epochs,
+            }
+            for layout in suite.clutter_layouts
+        ]
+        stores += [clutter[layout][0] for layout in suite.clutter_layouts]
     return experiment_sequence(config, stores, data_dir.parent / "runs", suite.name, tasks), config
 
 
@@ -228,13 +263,18 @@ def strategy_sequence(base: Mapping[str, Any], strategy: str, params: Mapping[st
 
 
 def joint_sequence(base: Mapping[str, Any], seed: int, out: Path) -> dict:
-    """The joint reference: one baseline task on every task's objects (the first task's epochs)."""
+    """The joint reference: one baseline task on every task's objects (the first task's epochs); when a task names
+    its own stores, on every store of the sequence, all their objects."""
     values = copy.deepcopy(dict(base))
     for section in ("ewc", "replay", "continual"):
         values.pop(section, None)
     tasks = values["tasks"]
-    objects = list(dict.fromkeys(o for task in tasks for o in task.get("objects") or ()))
-    values["tasks"] = [{"name": "joint", "mode": "baseline", "objects": objects, "epochs": tasks[0].get("epochs")}]
+    joint: dict[str, Any] = {"name": "joint", "mode": "baseline", "epochs": tasks[0].get("epochs")}
+    if any(task.get("datasets") for task in tasks):
+        joint.update(objects=None, datasets=list(values["data"]["paths"]))
+    else:
+        joint["objects"] = list(dict.fromkeys(o for task in tasks for o in task.get("objects") or ()))
+    values["tasks"] = [joint]
     values["train"] = {**values.get("train", {}), "seed": seed, "progress": False, "tensorboard": False}
     values["output_dir"] = str(out)
     return values
@@ -285,11 +325,51 @@ def closed_loop_scorer(
     return score
 
 
+def with_clearing(
+    score: Scorer,
+    objects: Sequence[str],
+    layouts: Sequence[str],
+    experiment: ExperimentConfig,
+    runner: TrialRunner,
+    eval_seed: int,
+) -> Scorer:
+    """``score`` with a column per layout: the clearing benchmark's grasp success rate of the network (the
+    experiment's ``clutter`` rounds of its objects per round, protocol, threshold and failure avoidance, on the
+    held-out round seeds of ``eval_seed``), the same value at every k."""
+    from learners.evaluation.clearing import ClearingNetworkPolicy, clearing_scores, run_clearing
+    from learners.model.checkpoint import Checkpoint
+
+    spec = experiment.clutter
+    env_kwargs = {
+        "robot": experiment.evaluation.robot,
+        "image_size": experiment.data.image_size,
+        "num_objects": spec.num_objects,
+        "scene_out_of_view": spec.scene_out_of_view,
+        "objects": list(objects),
+    }
+
+    def scored(model: GraspNet) -> dict[str, list[float]]:
+        found = score(model)
+        policy = ClearingNetworkPolicy(
+            Checkpoint.from_model(model),
+            spec.threshold,
+            experiment.evaluation.test_time_symmetries,
+            spec.avoidance("avoid_failed"),
+        )
+        for layout in layouts:
+            played, _ = run_clearing(runner.pool, policy, {**env_kwargs, "layout": layout}, spec.rounds, eval_seed)
+            gsr = float(clearing_scores(played)["gsr"])
+            found[layout] = [gsr if math.isfinite(gsr) else 0.0] * TOP_K  # no grasp tried: none succeeded
+        return found
+
+    return scored
+
+
 def run_rows(
     run_dir: Path, objects: Sequence[str], score: Scorer, final_only: bool = False
 ) -> tuple[list[str], list[list[list[float]]], list[int]]:
     """The run's tasks, its score rows (one per task checkpoint; ``final_only``: the last one alone) and per
-    object the row that taught it."""
+    object (or layout: the task of its name) the row that taught it."""
     states = [load_checkpoint(path) for path in run_task_checkpoints(run_dir)]
     own = states[-1].history[len(states[-1].history) - len(states) :]
     rows = []
@@ -298,7 +378,7 @@ def run_rows(
         rows.append([found[name] for name in objects])
     learned = []
     for name in objects:
-        row = next((i for i, record in enumerate(own) if name in (record.objects or ())), None)
+        row = next((i for i, r in enumerate(own) if name in (r.objects or ()) or r.name == name), None)
         learned.append(0 if row is None else row)  # an object of the starting network: learned before row 0
     return [r.name for r in own], rows, learned
 
@@ -376,7 +456,10 @@ def run_benchmark(
             options = experiment.evaluation.proposal_options()
             runner = stack.enter_context(TrialRunner({**env_kwargs, "objects": objects}, config.workers))
             score = closed_loop_scorer(objects, scenes_per_object, config.eval_seed, env_kwargs, runner, options)
-        results = _run_all(config, suite, base, objects, scenes_per_object, score, out, log)
+            if suite.clutter_layouts:
+                score = with_clearing(score, objects, suite.clutter_layouts, experiment, runner, config.eval_seed)
+        columns = [*objects, *suite.clutter_layouts]
+        results = _run_all(config, suite, base, columns, scenes_per_object, score, out, log)
     summarise(results)
     with open(out / "results.json", "w") as f:
         json.dump(results, f, indent=1, default=float)
@@ -410,7 +493,7 @@ def _run_all(
         joint_final = {str(k): math.nan for k in (1, TOP_K)}
         if config.joint:
             started = time.perf_counter()
-            run_sequence(joint_sequence(base, seed, out / "runs" / "joint" / f"seed{seed}"), overwrite=True)
+            run_sequence(joint_sequence(base, seed, out / "runs" / "joint" / f"seed{seed}"), **PIPELINE_TRAINING)
             joint_rows = run_rows(out / "runs" / "joint" / f"seed{seed}", objects, score, final_only=True)[1]
             joint_final = {str(k): float(np.mean([cell[k - 1] for cell in joint_rows[-1]])) for k in (1, TOP_K)}
             results["joint"]["seeds"][str(seed)] = {"final": joint_final, "seconds": time.perf_counter() - started}
@@ -422,7 +505,7 @@ def _run_all(
         for name, params in config.strategies.items():
             run_dir = out / "runs" / name / f"seed{seed}"
             started = time.perf_counter()
-            run_sequence(strategy_sequence(base, strategy_of(name, params), params, seed, run_dir), overwrite=True)
+            run_sequence(strategy_sequence(base, strategy_of(name, params), params, seed, run_dir), **PIPELINE_TRAINING)
             train_seconds = time.perf_counter() - started
             tasks, rows, learned_at = run_rows(run_dir, objects, score, config.final_only)
             metrics = final_metrics(rows[-1]) if config.final_only else run_metrics(rows, learned_at, untrained)
