@@ -371,6 +371,7 @@ class GraspTupleEnv(gym.Env):
     def close(self) -> None:
         """Disconnects this env's physics server (only its own); safe to call twice. ``reset()`` reopens."""
         if not self._closed:
+            self.world.close()
             self.sim.close()
             self._closed = True
             self._awaiting_step = False

@@ -3,25 +3,30 @@
 Layouts (:data:`grasp_env.conventions.SCENE_LAYOUTS`): ``single``, ``pile``, ``packed``. A sampled scene is a
 function of the generator, at rest (it stays put when replayed) and, with several objects, entirely in view; a
 drop that is not is drawn again, up to ``SETTLE_MAX_DROPS`` (``CLUTTER_MAX_DROPS``), then RuntimeError. A scene
-dict (``info["scene"]``) is ``{"object", "position", "orientation"}`` for one object, ``{"layout", "objects": [...]}``
-for several; replaying it is bit-identical. Bodies are made once per env. Rationale: docs/design/scenes.md.
+dict (:mod:`grasp_env.envs.scene_dicts`) replays bit-identically. Bodies are made once per env; a nominal env makes
+its clutter on maximal-coordinate copies in a world of its own and checks it on its own bodies. Rationale:
+docs/design/scenes.md.
 """
 
 from __future__ import annotations
 
 from collections import Counter, OrderedDict
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from grasp_env.conventions import SCENE_LAYOUTS
+from grasp_env.envs.scene_dicts import CLUTTER_SCENE_KEYS as CLUTTER_SCENE_KEYS  # re-exported
+from grasp_env.envs.scene_dicts import RANDOMIZATION_KEY as RANDOMIZATION_KEY
+from grasp_env.envs.scene_dicts import SCENE_KEYS as SCENE_KEYS
+from grasp_env.envs.scene_dicts import PlacedObject as PlacedObject
+from grasp_env.envs.scene_dicts import Scene as Scene
+from grasp_env.envs.scene_dicts import scene_objects as scene_objects
 from grasp_env.objects import create_object_body, get_object_pose, reset_object_pose, world_vertices
-from grasp_env.objects.primitives import finite_vector
+from grasp_env.objects.user import UserObject
 from grasp_env.sim.bullet import pybullet
 from grasp_env.sim.camera import Camera
-from grasp_env.sim.randomization import Randomization
 from grasp_env.sim.robots import WORKSPACE_CENTRE
 from grasp_env.sim.transforms import quaternion_angle
 from grasp_env.sim.world import REST_ANGULAR_SPEED, REST_SPEED, Simulation
@@ -48,10 +53,6 @@ CHECKED_SCENES = 256
 PARKING_X = 100.0
 #: pybullet's default collision filter for dynamic bodies: group 1, colliding with everything.
 COLLISION_GROUP, COLLISION_MASK = 1, -1
-SCENE_KEYS = ("object", "position", "orientation")
-#: The optional entry of a scene dict that holds a randomized env's draw for the scene.
-RANDOMIZATION_KEY = "randomization"
-CLUTTER_SCENE_KEYS = ("layout", "objects")
 #: How far (m) a replayed scene's object may float above or sink into what supports it.
 SCENE_REST_TOLERANCE = 0.002
 
@@ -70,111 +71,6 @@ PILE_DROP_STEPS = 240
 PACKED_HALF_SIDE = 0.12
 PACKED_GAP = 0.003
 PACKED_ATTEMPTS = 50
-
-
-# ----------------------------------------------------------------------------------------------------
-# Scene descriptions
-
-
-@dataclass(frozen=True)
-class PlacedObject:
-    """One object of a scene: its stable key and the pose of its body's base (centre-of-mass frame)."""
-
-    key: str
-    position: tuple[float, ...]
-    orientation: tuple[float, ...]
-
-    def to_dict(self) -> dict[str, Any]:
-        return {"object": self.key, "position": list(self.position), "orientation": list(self.orientation)}
-
-
-@dataclass(frozen=True)
-class Scene:
-    """What lies on the table: the layout it was made with and its objects, in order, and what a randomized
-    env drew for it (None: nominal; :mod:`grasp_env.sim.randomization`)."""
-
-    layout: str
-    objects: tuple[PlacedObject, ...]
-    randomization: Randomization | None = None
-
-    @property
-    def keys(self) -> list[str]:
-        return [placed.key for placed in self.objects]
-
-    @property
-    def key(self) -> tuple:
-        """A hashable identity of the scene (its objects and their exact poses, and its draw if any)."""
-        poses = tuple((o.key, *o.position, *o.orientation) for o in self.objects)
-        return poses if self.randomization is None else (*poses, self.randomization.key)
-
-    def to_dict(self) -> dict[str, Any]:
-        """The JSON-able scene dict (a single-object dict for the single layout; docs/design/scenes.md)."""
-        if self.layout == "single" and len(self.objects) == 1:
-            values = self.objects[0].to_dict()
-        else:
-            values = {"layout": self.layout, "objects": [placed.to_dict() for placed in self.objects]}
-        if self.randomization is not None:
-            values[RANDOMIZATION_KEY] = self.randomization.to_dict()
-        return values
-
-    def without(self, indices: Sequence[int]) -> Scene:
-        """The scene with the objects at ``indices`` taken away."""
-        gone = set(indices)
-        draw = self.randomization.without(indices) if self.randomization is not None else None
-        return Scene(self.layout, tuple(o for i, o in enumerate(self.objects) if i not in gone), draw)
-
-    @classmethod
-    def from_dict(cls, value: Any, known: Sequence[str]) -> Scene:
-        """A scene dict checked (keys, objects among ``known``, finite poses, unit quaternions); its poses are
-        checked against the table once placed (:meth:`SceneWorld.check_rests`). An optional ``"randomization"``
-        entry is the scene's draw (:meth:`grasp_env.sim.randomization.Randomization.from_dict`)."""
-        if isinstance(value, Mapping) and RANDOMIZATION_KEY in value:
-            scene = cls.from_dict({k: v for k, v in value.items() if k != RANDOMIZATION_KEY}, known)
-            return Scene(scene.layout, scene.objects, Randomization.from_dict(value[RANDOMIZATION_KEY]))
-        if isinstance(value, Mapping) and set(value) == set(SCENE_KEYS):
-            return cls("single", (_placed(value, known, "scene"),))
-        if not isinstance(value, Mapping) or set(value) != set(CLUTTER_SCENE_KEYS):
-            raise ValueError(
-                f"a scene must be a dict with keys {list(SCENE_KEYS)} (one object) or "
-                f"{list(CLUTTER_SCENE_KEYS)} (several; reset()'s info['scene']), got {value!r}"
-            )
-        layout = value["layout"]
-        if layout not in SCENE_LAYOUTS[1:]:
-            raise ValueError(
-                f"scene layout must be one of {list(SCENE_LAYOUTS[1:])} in a scene of several objects, got {layout!r}"
-            )
-        objects = value["objects"]
-        if not isinstance(objects, (list, tuple)) or not objects:
-            raise ValueError(
-                f"scene objects must be a non-empty list of {{'object', 'position', 'orientation'}} "
-                f"dicts, got {objects!r}"
-            )
-        placed = []
-        for i, entry in enumerate(objects):
-            if not isinstance(entry, Mapping) or set(entry) != set(SCENE_KEYS):
-                raise ValueError(f"scene object {i} must be a dict with keys {list(SCENE_KEYS)}, got {entry!r}")
-            placed.append(_placed(entry, known, f"scene object {i}"))
-        return cls(layout, tuple(placed))
-
-
-def _placed(entry: Mapping[str, Any], known: Sequence[str], what: str) -> PlacedObject:
-    key = entry["object"]
-    if not isinstance(key, str) or key not in known:
-        label = "scene object" if what == "scene" else what
-        raise ValueError(f"{label} {key!r} is not among this env's objects {list(known)}")
-    position = finite_vector(entry["position"], 3, f"{what} position")
-    orientation = finite_vector(entry["orientation"], 4, f"{what} orientation (a quaternion x, y, z, w)")
-    norm = float(np.linalg.norm(orientation))
-    if abs(norm - 1.0) > 1e-6:
-        raise ValueError(
-            f"{what} orientation must be a unit quaternion (x, y, z, w), got {list(orientation)} of norm {norm:.6g}"
-        )
-    return PlacedObject(key, tuple(position), tuple(orientation))
-
-
-def scene_objects(scene: Mapping[str, Any]) -> list[Mapping[str, Any]]:
-    """The per-object dicts (``object``, ``position``, ``orientation``) of a scene dict of either form."""
-    return list(scene["objects"]) if "objects" in scene else [scene]
 
 
 # ----------------------------------------------------------------------------------------------------
@@ -219,6 +115,13 @@ class SceneWorld:
     :param layout: one of :data:`grasp_env.conventions.SCENE_LAYOUTS`; ``num_objects``: objects per scene.
     :param robot_home: puts the robot at home with its jaws open (called before a scene is placed).
     :param checked: the env's :class:`CheckedScenes`.
+    :param bodies_on_demand: make each object's bodies when a scene first needs them rather than all at once
+        (the world where clutter is made; body ids then follow the scenes drawn before).
+
+    A nominal env makes its pile and packed scenes in a world of their own (:meth:`building_world`: the same
+    objects as maximal-coordinate bodies, cheaper to step in contact), then puts its own bodies at the poses found
+    and accepts them only once they stay put there as a replay (:meth:`replay_stays_put`); the grasp always runs on
+    the env's own bodies.
     """
 
     def __init__(
@@ -231,6 +134,7 @@ class SceneWorld:
         num_objects: int,
         robot_home: Callable[[], None],
         checked: CheckedScenes,
+        bodies_on_demand: bool = False,
     ) -> None:
         self.sim = sim
         self.camera = camera
@@ -240,6 +144,7 @@ class SceneWorld:
         self.num_objects = num_objects
         self.robot_home = robot_home
         self.checked = checked
+        self.bodies_on_demand = bodies_on_demand
         self.bodies: dict[tuple[str, int], int] = {}  # (key, instance) -> body id, in creation order
         self.tray: list[int] = []
         self.active: list[int] = []  # the bodies of the scene placed last, in its order
@@ -247,9 +152,10 @@ class SceneWorld:
         #: its body id (a randomized env sets the object's draw with it). None: nothing to do.
         self.prepare_body: Callable[[SceneWorld, int, tuple[str, int], int], int] | None = None
         self.table_top = 0.0  # z of the table top (m): 0 but under randomization of the table's height
+        self._building: SceneWorld | None = None  # where clutter is made, made when first needed
         if layout != "single":
             self.tray = self._create_tray() if layout == "pile" else []
-            for name in self.names:
+            for name in [] if bodies_on_demand else self.names:
                 for instance in range(num_objects):
                     self.create_body(name, instance)
 
@@ -260,7 +166,13 @@ class SceneWorld:
 
     def create_body(self, name: str, instance: int = 0) -> int:
         """Creates instance ``instance`` of ``name``'s body (once per env), out of the way, and returns its id."""
-        body = create_object_body(self.sim.client, self.spec(name), [PARKING_X - 1.0, 0.0, 0.0], 0.0)
+        body = create_object_body(
+            self.sim.client,
+            self.spec(name),
+            [PARKING_X - 1.0, 0.0, 0.0],
+            0.0,
+            maximal_coordinates=self.sim.maximal_coordinates,
+        )
         self.bodies[(name, instance)] = body
         return body
 
@@ -275,10 +187,45 @@ class SceneWorld:
         half, thick, height = PILE_TRAY_HALF_SIDE, PILE_TRAY_WALL_THICKNESS / 2, PILE_TRAY_WALL_HEIGHT / 2
         for extents in ([half + 2 * thick, thick, height], [thick, half + 2 * thick, height]) * 2:
             shape = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=extents)
-            wall = client.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=shape, basePosition=[PARKING_X, -5, 0])
+            wall = client.createMultiBody(
+                baseMass=0.0,
+                baseCollisionShapeIndex=shape,
+                basePosition=[PARKING_X, -5, 0],
+                **({"useMaximalCoordinates": True} if self.sim.maximal_coordinates else {}),
+            )
             self.sim.set_collision_filter(wall, 0, 0)
             walls.append(wall)
         return walls
+
+    def building_world(self) -> SceneWorld:
+        """The world where this env's clutter is made: a simulation of its own whose table, tray and objects are
+        maximal-coordinate bodies (without visual shapes; an object's when a scene first needs it); made on
+        first use."""
+        if self._building is None:
+            sim = Simulation(maximal_coordinates=True)
+            try:
+                self._building = SceneWorld(
+                    sim,
+                    self.camera,
+                    self.objects,
+                    self.names,
+                    self.layout,
+                    self.num_objects,
+                    lambda: None,
+                    CheckedScenes(),
+                    bodies_on_demand=True,
+                )
+            except BaseException:
+                sim.close()
+                raise
+        return self._building
+
+    def close(self) -> None:
+        """Disconnects the world where clutter is made, if one was made (the env's own simulation is the env's
+        to close); safe to call twice."""
+        if self._building is not None:
+            self._building.sim.close()
+            self._building = None
 
     def _set_tray(self, present: bool) -> None:
         half, thick = PILE_TRAY_HALF_SIDE, PILE_TRAY_WALL_THICKNESS / 2
@@ -304,13 +251,13 @@ class SceneWorld:
             key = (name, seen[name])
             seen[name] += 1
             if key not in self.bodies:
-                if self.layout != "single" or key[1] > 0:
+                if not self.bodies_on_demand and (self.layout != "single" or key[1] > 0):
                     raise ValueError(
                         f"the scene holds {seen[name]} x {name!r}; this env has bodies for "
                         f"{self.num_objects if self.layout != 'single' else 1} of each object "
                         f"(num_objects={self.num_objects}, layout={self.layout!r})"
                     )
-                self.create_body(name)
+                self.create_body(name, key[1])
             body = self.bodies[key]
             if self.prepare_body is not None:
                 body = self.prepare_body(self, place, key, body)
@@ -373,18 +320,22 @@ class SceneWorld:
         if self.layout == "single":
             return self._sample_single(rng)
         names = [self.names[int(i)] for i in rng.integers(len(self.names), size=self.num_objects)]
-        drop_scene = self._drop_pile if self.layout == "pile" else self._drop_packed
+        # Piles are made on maximal-coordinate copies (packed scenes, placed upright, gain nothing), except in a
+        # randomized env, whose objects and table take their draws' physics, or with a URDF object, which keeps
+        # its own link and inertial frames: those are made on the env's own bodies.
+        urdf = any(isinstance(spec, UserObject) and spec.kind == "urdf" for spec in self.objects)
+        on_copies = self.layout == "pile" and self.prepare_body is None and self.table_top == 0.0 and not urdf
         steps = 0
         rejected: Counter[str] = Counter()  # why each drop was drawn again
         for drop in range(1, CLUTTER_MAX_DROPS + 1):
-            self.robot_home()
-            bodies = self.activate(names)
-            dropped, used = drop_scene(names, bodies, rng)
-            steps += used
-            if not dropped:
+            settled = (
+                self._made_on_copies(names, rng, require_in_view)
+                if on_copies
+                else self._made_here(names, rng, require_in_view)
+            )
+            if settled is None:
                 rejected[f"an object found no place in view in {PACKED_ATTEMPTS} tries"] += 1
                 continue
-            settled = self.settle_to_rest(SETTLE_MAX_STEPS, require_in_view=require_in_view)
             steps += settled.steps
             if settled.scene is not None:
                 self.checked.remember(settled.scene, True)
@@ -425,6 +376,48 @@ class SceneWorld:
             f"(last velocity {np.round(linear, 4).tolist()} m/s, {np.round(angular, 4).tolist()} rad/s); check "
             "its mass, inertia and friction"
         )
+
+    def _made_here(self, names: Sequence[str], rng: np.random.Generator, require_in_view: bool) -> Settled | None:
+        """One drop of ``names`` made on this env's own bodies and settled to rest; None when an object found
+        no place (packed)."""
+        self.robot_home()
+        bodies = self.activate(names)
+        dropped, steps = (self._drop_pile if self.layout == "pile" else self._drop_packed)(names, bodies, rng)
+        if not dropped:
+            return None
+        settled = self.settle_to_rest(SETTLE_MAX_STEPS, require_in_view=require_in_view)
+        return Settled(settled.scene, steps + settled.steps, settled.out_of_view)
+
+    def _made_on_copies(self, names: Sequence[str], rng: np.random.Generator, require_in_view: bool) -> Settled | None:
+        """One drop of ``names`` made in :meth:`building_world` (the same draws from ``rng`` as
+        :meth:`_made_here`) until at rest; then this env's bodies are put at the poses found and the candidate is
+        accepted once it stays put as a replay, or settled on from where it goes (:meth:`settle_to_rest`) within
+        what is left of ``SETTLE_MAX_STEPS``. None when an object found no place (packed). The steps of both
+        worlds are counted."""
+        building = self.building_world()
+        bodies = building.activate(names)
+        dropped, steps = (building._drop_pile if self.layout == "pile" else building._drop_packed)(names, bodies, rng)
+        if not dropped:
+            return None
+        give_up = building._left_view if require_in_view else None
+        settling = building.sim.settle(bodies, SETTLE_MAX_STEPS, SETTLE_STILL_STEPS, give_up)
+        steps += settling.steps
+        if not settling.at_rest:
+            return Settled(None, steps, out_of_view=give_up is not None and give_up())
+        budget = SETTLE_MAX_STEPS - settling.steps
+        if budget < REPLAY_CHECK_STEPS:  # the check is part of the budget, as in settle_to_rest
+            return Settled(None, steps)
+        if require_in_view and not building.scene_in_view():
+            return Settled(None, steps, out_of_view=True)
+        candidate = building.current_scene()
+        stays, check_steps = self.replay_stays_put(candidate)
+        steps += check_steps
+        if stays:
+            if require_in_view and not self.scene_in_view():
+                return Settled(None, steps, out_of_view=True)
+            return Settled(candidate, steps)
+        settled = self.settle_to_rest(budget - check_steps, require_in_view)
+        return Settled(settled.scene, steps + settled.steps, settled.out_of_view)
 
     def _drop_pile(self, names: Sequence[str], bodies: Sequence[int], rng: np.random.Generator) -> tuple[bool, int]:
         """Drops the objects one after the other into the tray (each falls until at rest, at most

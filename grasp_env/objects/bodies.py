@@ -30,6 +30,8 @@ from grasp_env.validate import check_float
 HULL_MARGIN = 0.0005  # m, collision margin set on bodies with convex hulls (zero breaks pybullet ray tests)
 
 _SHAPES: weakref.WeakKeyDictionary[BulletClient, dict[Any, tuple[int, int]]] = weakref.WeakKeyDictionary()
+#: The maximal-coordinate bodies made per client (their inertial frame is their link frame).
+_MAXIMAL: weakref.WeakKeyDictionary[BulletClient, set[int]] = weakref.WeakKeyDictionary()
 
 
 def _link_frame(obj: AnyObject) -> tuple[np.ndarray, np.ndarray]:
@@ -52,6 +54,7 @@ def create_object_body(
     position: Sequence[float] = (0.0, 0.0, 0.0),
     yaw: float = 0.0,
     inertial_offset: Sequence[float] | None = None,
+    maximal_coordinates: bool = False,
 ) -> int:
     """Create ``obj`` as one rigid body with its object frame at ``position`` (x, y, z), rotated ``yaw``
     about z; with z = 0 it rests on the table. Returns the pybullet body id.
@@ -62,7 +65,9 @@ def create_object_body(
     object's friction and restitution. URDF objects are loaded with ``loadURDF`` (graphics shapes cached
     by pybullet). Query and set the object frame with :func:`get_object_pose` / :func:`reset_object_pose`.
     ``inertial_offset`` (m, in the base link frame; built-in and OBJ objects) moves the centre of mass away from
-    the computed one (domain randomization).
+    the computed one (domain randomization). ``maximal_coordinates`` makes a maximal-coordinate rigid body instead
+    of a multibody (cheaper to step in contact, but its contacts resolve otherwise: for making clutter, never for
+    a grasp); its mass is passed with its inertia, since ``localInertiaDiagonal`` alone sets such a body's mass to 0.
     """
     if not isinstance(obj, (ObjectSpec, UserObject)):
         raise TypeError(f"obj must be an ObjectSpec or UserObject, got {type(obj).__name__}")
@@ -79,6 +84,7 @@ def create_object_body(
             baseOrientation=base_orientation,
             globalScaling=obj.scale,
             flags=pybullet.URDF_ENABLE_CACHED_GRAPHICS_SHAPES,
+            **({"useMaximalCoordinates": True} if maximal_coordinates else {}),
         )
         dynamics: dict[str, Any] = {  # changeDynamics' keyword arguments
             "spinningFriction": obj.spinning_friction,
@@ -89,8 +95,10 @@ def create_object_body(
             dynamics["lateralFriction"] = obj.lateral_friction
         for link in range(-1, client.getNumJoints(body)):
             client.changeDynamics(body, link, **dynamics)
+        if maximal_coordinates:
+            _MAXIMAL.setdefault(client, set()).add(body)
         return body
-    collision, visual = _cached_shapes(client, obj)
+    collision, visual = _cached_shapes(client, obj, with_visual=not maximal_coordinates)
     props = obj.mass_properties
     assert props is not None
     body = client.createMultiBody(
@@ -100,8 +108,10 @@ def create_object_body(
         basePosition=base_position,
         baseOrientation=base_orientation,
         **({"baseInertialFramePosition": list(inertial_offset)} if inertial_offset is not None else {}),
+        **({"useMaximalCoordinates": True} if maximal_coordinates else {}),
     )
     dynamics = {
+        **({"mass": props.mass} if maximal_coordinates else {}),
         "localInertiaDiagonal": props.principal_moments.tolist(),
         "lateralFriction": obj.lateral_friction,
         "spinningFriction": obj.spinning_friction,
@@ -111,17 +121,21 @@ def create_object_body(
     if isinstance(obj, UserObject) or any(isinstance(p, (Prism, ConvexMesh)) for p in obj.primitives):
         dynamics["collisionMargin"] = HULL_MARGIN
     client.changeDynamics(body, -1, **dynamics)
+    if maximal_coordinates:
+        _MAXIMAL.setdefault(client, set()).add(body)
     return body
 
 
-def _cached_shapes(client: BulletClient, obj: AnyObject) -> tuple[int, int]:
+def _cached_shapes(client: BulletClient, obj: AnyObject, with_visual: bool = True) -> tuple[int, int]:
     per_client = _SHAPES.setdefault(client, {})
-    if obj not in per_client:
-        per_client[obj] = _create_shapes(client, obj)
-    return per_client[obj]
+    key = obj if with_visual else (obj, "no visual")
+    if key not in per_client:
+        per_client[key] = _create_shapes(client, obj, with_visual)
+    return per_client[key]
 
 
-def _create_shapes(client: BulletClient, obj: AnyObject) -> tuple[int, int]:
+def _create_shapes(client: BulletClient, obj: AnyObject, with_visual: bool = True) -> tuple[int, int]:
+    """The object's collision shape and (``with_visual``, else -1) its visual shape in ``client``."""
     link_pos, link_rot = _link_frame(obj)
     to_link = link_rot.T  # object frame -> link frame
     if isinstance(obj, UserObject):
@@ -137,14 +151,16 @@ def _create_shapes(client: BulletClient, obj: AnyObject) -> tuple[int, int]:
             collisionFramePosition=lifted.tolist(),
             collisionFrameOrientation=orientation,
         )
-        visual = client.createVisualShape(
-            pybullet.GEOM_MESH,
-            fileName=obj.path,
-            meshScale=scale,
-            visualFramePosition=frame.tolist(),
-            visualFrameOrientation=orientation,
-            rgbaColor=list(obj.rgba),
-        )
+        visual = -1
+        if with_visual:
+            visual = client.createVisualShape(
+                pybullet.GEOM_MESH,
+                fileName=obj.path,
+                meshScale=scale,
+                visualFramePosition=frame.tolist(),
+                visualFrameOrientation=orientation,
+                rgbaColor=list(obj.rgba),
+            )
     else:
         positions = [(to_link @ (np.asarray(p.position) - link_pos)).tolist() for p in obj.primitives]
         orientations = [list(matrix_to_quaternion(to_link @ p.rotation)) for p in obj.primitives]
@@ -153,13 +169,15 @@ def _create_shapes(client: BulletClient, obj: AnyObject) -> tuple[int, int]:
             collisionFrameOrientations=orientations,
             **_shape_arrays([_primitive_shape(p, collision=True) for p in obj.primitives]),
         )
-        visual = client.createVisualShapeArray(
-            visualFramePositions=positions,
-            visualFrameOrientations=orientations,
-            rgbaColors=[list(p.rgba) for p in obj.primitives],
-            **_shape_arrays([_primitive_shape(p, collision=False) for p in obj.primitives]),
-        )
-    if collision < 0 or visual < 0:
+        visual = -1
+        if with_visual:
+            visual = client.createVisualShapeArray(
+                visualFramePositions=positions,
+                visualFrameOrientations=orientations,
+                rgbaColors=[list(p.rgba) for p in obj.primitives],
+                **_shape_arrays([_primitive_shape(p, collision=False) for p in obj.primitives]),
+            )
+    if collision < 0 or (with_visual and visual < 0):
         raise RuntimeError(f"pybullet could not create the shapes of {obj.name!r}")
     return collision, visual
 
@@ -193,6 +211,7 @@ def _shape_arrays(shapes: list[dict[str, Any]]) -> dict[str, list[Any]]:
 def forget_cached_shapes(client: BulletClient) -> None:
     """Drop the shape ids cached for ``client`` (call it after ``client.resetSimulation()``)."""
     _SHAPES.pop(client, None)
+    _MAXIMAL.pop(client, None)
 
 
 def cached_shape_count(client: BulletClient) -> int:
@@ -204,7 +223,7 @@ def get_object_pose(client: BulletClient, body: int, obj: AnyObject) -> tuple[np
     """World pose (position (3,), quaternion (x, y, z, w)) of the object frame of ``body`` (created from
     ``obj``). Not ``getBasePositionAndOrientation``, which reports the COM frame."""
     com_pos, com_orn = client.getBasePositionAndOrientation(body)
-    local_pos, local_orn = client.getDynamicsInfo(body, -1)[3:5]  # inertial frame in the link frame
+    local_pos, local_orn = _inertial_frame(client, body)
     link_world_pos, link_world_orn = client.multiplyTransforms(
         com_pos, com_orn, *client.invertTransform(local_pos, local_orn)
     )
@@ -228,10 +247,19 @@ def reset_object_pose(
     link_pos, link_rot = _link_frame(obj)
     link_world_pos = (pos + rotation @ link_pos).tolist()
     link_world_orn = matrix_to_quaternion(rotation @ link_rot)
-    local_pos, local_orn = client.getDynamicsInfo(body, -1)[3:5]
+    local_pos, local_orn = _inertial_frame(client, body)
     com_pos, com_orn = client.multiplyTransforms(link_world_pos, link_world_orn, local_pos, local_orn)
     client.resetBasePositionAndOrientation(body, com_pos, com_orn)
     client.resetBaseVelocity(body, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+
+
+def _inertial_frame(client: BulletClient, body: int) -> tuple[Sequence[float], Sequence[float]]:
+    """The base's inertial frame in its link frame. A maximal-coordinate body (made with none) has its link frame
+    as inertial frame; ``getDynamicsInfo`` leaves that entry unset for such a body."""
+    if body in _MAXIMAL.get(client, ()):
+        return (0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0)
+    local_pos, local_orn = client.getDynamicsInfo(body, -1)[3:5]
+    return local_pos, local_orn
 
 
 def world_vertices(
@@ -273,8 +301,22 @@ def _remove_mesh_dir(pid: int, path: str) -> None:
         shutil.rmtree(path, ignore_errors=True)
 
 
+_MESH_FILES: dict[tuple, str] = {}  # (pid, the mesh's arrays) -> the path of its file
+
+
 def _mesh_obj_file(vertices: np.ndarray, triangles: np.ndarray) -> str:
     """Path of an OBJ file holding a closed mesh (flat-shaded, outward faces), written once per content."""
+    vertices, triangles = np.asarray(vertices), np.asarray(triangles)
+    key = (os.getpid(), vertices.dtype.str, vertices.shape, vertices.tobytes(), triangles.dtype.str, triangles.shape)
+    key += (triangles.tobytes(),)
+    known = _MESH_FILES.get(key)
+    if known is not None and os.path.exists(known):
+        return known
+    _MESH_FILES[key] = path = _write_mesh_obj_file(vertices, triangles)
+    return path
+
+
+def _write_mesh_obj_file(vertices: np.ndarray, triangles: np.ndarray) -> str:
     text = ["# grasp_env mesh"] + [f"v {x:.9g} {y:.9g} {z:.9g}" for x, y, z in vertices]
     normals = []
     for a, b, c in triangles:

@@ -112,15 +112,19 @@ class Simulation:
     :param gui: open the pybullet GUI (``render_mode="human"``) instead of a headless DIRECT client; where
         no display can be opened this raises :class:`DisplayUnavailableError` before connecting.
     :param renderer: ``"tiny"`` (CPU TinyRenderer, deterministic, the default) or ``"opengl"``.
+    :param maximal_coordinates: make the table (and, through :attr:`maximal_coordinates`, the bodies its users add)
+        a maximal-coordinate rigid body rather than a multibody: the world where clutter is made
+        (:class:`grasp_env.envs.scenes.SceneWorld`), never one where a grasp runs.
 
     ``after_step``, when set, is called after every physics step (the env records video frames with it).
     """
 
-    def __init__(self, gui: bool = False, renderer: str = "tiny") -> None:
+    def __init__(self, gui: bool = False, renderer: str = "tiny", maximal_coordinates: bool = False) -> None:
         check_choice("renderer", renderer, sorted(RENDERERS))
         if gui:
             check_gui_display()
         self.renderer = renderer
+        self.maximal_coordinates = bool(maximal_coordinates)
         self._client: OwnedClient | None = OwnedClient(pybullet.GUI if gui else pybullet.DIRECT)
         self.client.setPhysicsEngineParameter(
             fixedTimeStep=TIME_STEP,
@@ -166,6 +170,7 @@ class Simulation:
             baseCollisionShapeIndex=collision,
             baseVisualShapeIndex=visual,
             basePosition=(TABLE_CENTRE_XY[0], TABLE_CENTRE_XY[1], -half[2]),
+            **({"useMaximalCoordinates": True} if self.maximal_coordinates else {}),
         )
         client.changeDynamics(
             table, -1, lateralFriction=TABLE_FRICTION, activationState=pybullet.ACTIVATION_STATE_DISABLE_SLEEPING
