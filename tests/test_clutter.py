@@ -69,6 +69,55 @@ def test_a_pile_scene_replays_bit_identically_in_another_env(make_env):
         assert np.array_equal(again[4]["grasp_pose"], step[4]["grasp_pose"])
 
 
+def test_a_pile_is_made_on_maximal_coordinate_copies_but_grasped_on_the_envs_own_bodies(make_env, monkeypatch):
+    from grasp_env.objects import bodies as object_bodies
+
+    monkeypatch.setattr(scenes, "PILES_ON_COPIES", True)
+    env = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=3, layout="pile")
+    _, info = env.reset(seed=2)
+    unwrapped = env.unwrapped
+    world, building = unwrapped.world, unwrapped.world.building_world()
+    assert building.sim is not unwrapped.sim and building.sim.client is not unwrapped.sim.client
+    assert building.sim.maximal_coordinates and not unwrapped.sim.maximal_coordinates
+    made = set(building.bodies.values())
+    assert len(made) >= 3 and made <= object_bodies._MAXIMAL[building.sim.client]
+    assert not object_bodies._MAXIMAL.get(unwrapped.sim.client)  # the grasp's world holds no maximal body
+    assert world.active and set(world.active) <= set(world.bodies.values())
+    stored = [placed["position"] for placed in info["scene"]["objects"]]
+    assert [list(unwrapped.sim.base_pose(body)[0]) for body in world.active] == stored
+    copies = [building.sim.base_pose(body) for body in building.active]
+    moved = unwrapped.sim.steps_taken
+    env.step(object_grasp(info, 0))
+    assert unwrapped.sim.steps_taken > moved  # the grasp ran in the env's own world ...
+    assert [building.sim.base_pose(body) for body in building.active] == copies  # ... and not on the copies
+
+
+def test_a_pile_made_on_copies_is_accepted_only_once_it_stays_put_on_the_envs_own_bodies(make_env, monkeypatch):
+    checks = []
+    original = scenes.SceneWorld.replay_stays_put
+
+    def recording(self, scene):
+        stays, steps = original(self, scene)
+        checks.append((self, scene.key, stays))
+        return stays, steps
+
+    monkeypatch.setattr(scenes.SceneWorld, "replay_stays_put", recording)
+    monkeypatch.setattr(scenes, "PILES_ON_COPIES", True)
+    kwargs = dict(objects="simple", robot="gripper", image_size=SIZE, num_objects=3, layout="pile")
+    env = make_env(**kwargs)
+    _, info = env.reset(seed=4)
+    world = env.unwrapped.world
+    assert checks and all(checked is world for checked, _, _ in checks)  # checked on the env's bodies only
+    assert checks[-1][1] == env.unwrapped._scene.key and checks[-1][2]
+    _, replayed = make_env(**kwargs).reset(options={"scene": info["scene"]})
+    assert replayed["settle"]["at_rest"] and replayed["settle"]["steps"] >= scenes.REPLAY_STILL_STEPS
+    # A candidate that never stays put on the env's own bodies is never accepted, however still the copies lie.
+    monkeypatch.setattr(scenes, "CLUTTER_MAX_DROPS", 2)
+    monkeypatch.setattr(scenes.SceneWorld, "replay_stays_put", lambda self, scene: (False, scenes.REPLAY_CHECK_STEPS))
+    with pytest.raises(RuntimeError, match="never accepted: 2 times it was still moving"):
+        make_env(**kwargs).reset(seed=4)
+
+
 def test_a_single_layout_env_refuses_a_clutter_scene_and_bad_arguments(make_env):
     pile = make_env(objects="simple", robot="gripper", image_size=SIZE, num_objects=2, layout="pile")
     _, info = pile.reset(seed=1)

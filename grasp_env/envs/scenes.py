@@ -3,9 +3,9 @@
 Layouts (:data:`grasp_env.conventions.SCENE_LAYOUTS`): ``single``, ``pile``, ``packed``. A sampled scene is a
 function of the generator, at rest (it stays put when replayed) and, with several objects, entirely in view; a
 drop that is not is drawn again, up to ``SETTLE_MAX_DROPS`` (``CLUTTER_MAX_DROPS``), then RuntimeError. A scene
-dict (:mod:`grasp_env.envs.scene_dicts`) replays bit-identically. Bodies are made once per env; a nominal env makes
-its clutter on maximal-coordinate copies in a world of its own and checks it on its own bodies. Rationale:
-docs/design/scenes.md.
+dict (:mod:`grasp_env.envs.scene_dicts`) replays bit-identically. Bodies are made once per env (with
+``PILES_ON_COPIES``, piles are made on maximal-coordinate copies in a world of their own, then checked on them).
+Rationale: docs/design/scenes.md.
 """
 
 from __future__ import annotations
@@ -47,6 +47,10 @@ CLUTTER_MAX_DROPS = 40
 #: A clutter drop is drawn again as soon as, while settling, an object's centre lies this far (m) beyond the
 #: camera's view of the table (or below the table top), instead of once it has stopped out of view.
 LEFT_VIEW_MARGIN = 0.02
+#: Whether a nominal env makes its piles on maximal-coordinate copies (:meth:`SceneWorld.building_world`) and
+#: checks them on its own bodies: half a pile episode's CPU, but off, since the piles so made measured harder
+#: (more redrawn, lower analytic success; docs/design/simulation.md).
+PILES_ON_COPIES = False
 #: How many scenes an env remembers as checked (settled here, or checked when first replayed).
 CHECKED_SCENES = 256
 #: Objects not in the scene wait out of collision far from the table, along x from here (m).
@@ -118,7 +122,7 @@ class SceneWorld:
     :param bodies_on_demand: make each object's bodies when a scene first needs them rather than all at once
         (the world where clutter is made; body ids then follow the scenes drawn before).
 
-    A nominal env makes its pile and packed scenes in a world of their own (:meth:`building_world`: the same
+    With :data:`PILES_ON_COPIES`, a nominal env makes its piles in a world of their own (:meth:`building_world`:
     objects as maximal-coordinate bodies, cheaper to step in contact), then puts its own bodies at the poses found
     and accepts them only once they stay put there as a replay (:meth:`replay_stays_put`); the grasp always runs on
     the env's own bodies.
@@ -324,7 +328,13 @@ class SceneWorld:
         # randomized env, whose objects and table take their draws' physics, or with a URDF object, which keeps
         # its own link and inertial frames: those are made on the env's own bodies.
         urdf = any(isinstance(spec, UserObject) and spec.kind == "urdf" for spec in self.objects)
-        on_copies = self.layout == "pile" and self.prepare_body is None and self.table_top == 0.0 and not urdf
+        on_copies = (
+            PILES_ON_COPIES
+            and self.layout == "pile"
+            and self.prepare_body is None
+            and self.table_top == 0.0
+            and not urdf
+        )
         steps = 0
         rejected: Counter[str] = Counter()  # why each drop was drawn again
         for drop in range(1, CLUTTER_MAX_DROPS + 1):

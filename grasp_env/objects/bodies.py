@@ -307,8 +307,8 @@ _MESH_FILES: dict[tuple, str] = {}  # (pid, the mesh's arrays) -> the path of it
 def _mesh_obj_file(vertices: np.ndarray, triangles: np.ndarray) -> str:
     """Path of an OBJ file holding a closed mesh (flat-shaded, outward faces), written once per content."""
     vertices, triangles = np.asarray(vertices), np.asarray(triangles)
-    key = (os.getpid(), vertices.dtype.str, vertices.shape, vertices.tobytes(), triangles.dtype.str, triangles.shape)
-    key += (triangles.tobytes(),)
+    key: tuple = (os.getpid(), vertices.dtype.str, vertices.shape, vertices.tobytes(), triangles.dtype.str)
+    key += (triangles.shape, triangles.tobytes())
     known = _MESH_FILES.get(key)
     if known is not None and os.path.exists(known):
         return known
