@@ -57,7 +57,8 @@ ewc: {lambda_reg: 1000.0, gamma: 1.0}            # the paper preset's (here: the
 # strategy A: naive 0.833 / 0.958 / 0.70, online EWC (lambda 1000, the paper's) 0.752 / 0.948 / 0.80,
 #   replay 0.939 / 1.000 / 1.00, replay + online EWC 0.791 / 0.955 / 0.77;
 # strategy B: naive 0.821 / 0.973 / 0.77, online EWC 0.824 / 0.961 / 0.67, replay 0.912 / 0.991 / 0.90,
-#   replay + online EWC 0.830 / 0.958 / 0.60;
+#   replay + online EWC 0.830 / 0.958 / 0.60; a buffer of every earlier scene (1100) gave A 0.924, B 0.945 mean
+#   success@1 (configs/benchmark/continual.yaml: not better beyond the noise of 330 scenes, 3.7x the buffer);
 # joint training (the reference, all objects at once): 0.942 / 0.994 / 0.93 (the model.angle_bins figure below).
 continual: {strategy: replay, buffer_size: 300, per_batch: 4}
 baseline_epochs: 15
