@@ -1,6 +1,6 @@
 """Grasps from your own RGBD images with a trained GraspNet checkpoint.
 
-    python scripts/predict.py --checkpoint runs/quick/train/checkpoint.pt --rgb colour.png --depth depth.png
+    python scripts/predict.py --checkpoint runs/quick/train/joint/checkpoint.pt --rgb colour.png --depth depth.png
     python scripts/predict.py --checkpoint ckpt.pt --rgb c.png --depth d.png --depth-scale 0.001 \\
         --intrinsics 615.0 615.0 320.0 240.0 --top-k 4 --out grasps.png
 
