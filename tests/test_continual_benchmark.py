@@ -37,26 +37,37 @@ def test_unknown_suites_and_strategies_are_refused():
         BenchmarkConfig(strategies={"big_replay": {"strategy": "replay", "bufer": 3}})
 
 
+def tiny_suite(tmp_path: Path, monkeypatch, name: str, **fields) -> None:
+    """Register a suite built from the tiny preset (its data cached in ``tmp_path``) as ``name``."""
+    import yaml
+
+    from learners.continual import benchmark
+
+    values = yaml.safe_load((REPO / "configs" / "reproduce" / "tiny.yaml").read_text())
+    values["data"]["cache_dir"] = str(tmp_path / "cache")
+    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(values))
+    monkeypatch.setitem(
+        benchmark.SUITES, name, benchmark.Suite(name, 1, experiment=str(tmp_path / "tiny.yaml"), **fields)
+    )
+
+
 @pytest.mark.slow
-def test_a_sweep_scores_named_settings_on_their_final_checkpoints_only(tmp_path):
+def test_a_sweep_scores_named_settings_on_their_final_checkpoints_only(tmp_path, monkeypatch):
     from learners.model.checkpoint import load_checkpoint
 
-    config = BenchmarkConfig(
-        "quick",
-        {"replay_50x3": {"strategy": "replay", "buffer_size": 50, "per_batch": 3}},
-        [0],
-        final_only=True,
-        joint=False,
-    )
+    tiny_suite(tmp_path, monkeypatch, "tiny_b", order="B")
+    setting = {"strategy": "replay", "buffer_size": 50, "per_batch": 3}
+    config = BenchmarkConfig("tiny_b", {"replay_50x3": setting}, [0], workers=0, final_only=True, joint=False)
     results = run_benchmark(config, tmp_path / "sweep", log=lambda line: None)
     run = results["strategies"]["replay_50x3"]["seeds"]["0"]
+    assert results["objects"] == ["bar", "cup"] and run["tasks"] == ["baseline_simple", "cup"]
     assert len(run["metrics"]["1"]["matrix"]) == 1  # the final checkpoint alone
     assert 0.0 <= run["metrics"]["1"]["final"] <= 1.0
     assert math.isnan(run["metrics"]["1"]["forgetting"]) and math.isnan(run["metrics"]["1"]["gap"])
-    assert results["joint"]["seeds"] == {}
+    assert results["joint"]["seeds"] == {} and not (tmp_path / "sweep" / "runs" / "joint").exists()
     state = load_checkpoint(tmp_path / "sweep" / "runs" / "replay_50x3" / "seed0" / "checkpoint.pt")
-    assert state.train_config["continual"] == {"strategy": "replay", "buffer_size": 50, "per_batch": 3}
-    assert state.history[-1].replayed_scenes  # the named setting's strategy trained it
+    assert state.train_config["continual"] == setting
+    assert state.history[-1].replayed_scenes == {"bar": 2}  # the named setting's strategy trained it
 
 
 @pytest.mark.slow
@@ -82,16 +93,9 @@ def test_a_suite_built_from_a_reproduction_config_collects_its_extra_objects_and
 ):
     """The ``hard`` suite's shape on the tiny preset: a baseline task on the config's objects, then one continual
     task per extra object, on the config's store and a store of the extra objects, scored in closed loop."""
-    import yaml
-
-    from learners.continual import benchmark
     from learners.model.checkpoint import load_checkpoint
 
-    values = yaml.safe_load((REPO / "configs" / "reproduce" / "tiny.yaml").read_text())
-    values["data"]["cache_dir"] = str(tmp_path / "cache")
-    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(values))
-    suite = benchmark.Suite("tiny_hard", 1, experiment=str(tmp_path / "tiny.yaml"), extra_objects=("gen_hard_000",))
-    monkeypatch.setitem(benchmark.SUITES, "tiny_hard", suite)
+    tiny_suite(tmp_path, monkeypatch, "tiny_hard", extra_objects=("gen_hard_000",))
     config = BenchmarkConfig("tiny_hard", {"replay": {"buffer_size": 50, "per_batch": 1}}, [0], workers=0)
     results = run_benchmark(config, tmp_path / "bench", log=lambda line: None)
 
@@ -110,18 +114,9 @@ def test_a_suite_built_from_a_reproduction_config_collects_its_extra_objects_and
 def test_the_clutter_suite_scores_each_layout_by_its_clearing_success_and_the_objects_by_closed_loop(
     tmp_path, monkeypatch
 ):
-    import yaml
-
-    from learners.continual import benchmark
     from learners.model.checkpoint import load_checkpoint
 
-    values = yaml.safe_load((REPO / "configs" / "reproduce" / "tiny.yaml").read_text())
-    values["data"]["cache_dir"] = str(tmp_path / "cache")
-    (tmp_path / "tiny.yaml").write_text(yaml.safe_dump(values))
-    suite = benchmark.Suite(
-        "tiny_clutter", 1, experiment=str(tmp_path / "tiny.yaml"), clutter_layouts=("pile", "packed")
-    )
-    monkeypatch.setitem(benchmark.SUITES, "tiny_clutter", suite)
+    tiny_suite(tmp_path, monkeypatch, "tiny_clutter", clutter_layouts=("pile", "packed"))
     config = BenchmarkConfig("tiny_clutter", {"naive": {}}, [0], workers=0)
     results = run_benchmark(config, tmp_path / "bench", log=lambda line: None)
 
