@@ -509,11 +509,11 @@ def test_a_drop_still_moving_at_the_cap_is_dropped_again_at_a_new_pose():
         settle = environment.sim.settle
         calls = []
 
-        def first_drop_never_rests(body, max_steps, still_steps):
+        def first_drop_never_rests(body, max_steps, still_steps, *rest, **options):
             calls.append(max_steps)
             if fail_first and len(calls) == 1:
                 return Settling(max_steps, False)  # as if it were still moving at the cap
-            return settle(body, max_steps, still_steps)
+            return settle(body, max_steps, still_steps, *rest, **options)
 
         environment.sim.settle = first_drop_never_rests
         _, info = environment.reset(seed=3)

@@ -147,7 +147,7 @@ def test_targets_are_computed_from_the_results(results):
     assert forgetting.value == pytest.approx(0.0) and forgetting.met  # bar: 1.0 -> 1.0
     ab = by_name["strategy B mean success@4 >= strategy A's"]
     assert ab.value == pytest.approx((1.0 + 0.9) / 2 - (0.3 + 0.8) / 2) and ab.met
-    naive = by_name["strategy B: EWC average forgetting below naive fine-tuning's"]
+    naive = by_name["strategy B: online EWC average forgetting below naive fine-tuning's"]
     assert naive.value == pytest.approx(0.0 - 0.6) and naive.met  # naive: bar 1.0 -> 0.4
     gf_visual = by_name["Grasping Features beat visual features at 20 trials per new object"]
     assert gf_visual.value == pytest.approx(0.2) and gf_visual.met
