@@ -1,6 +1,6 @@
 """Reproduce the paper's experiment end to end and write runs/<name>/report.md + results.json (learners.experiment.run).
 
-    python scripts/reproduce.py --preset quick            # about 3 min on 2 cores: the README's main job
+    python scripts/reproduce.py --preset quick            # about 4 min on 2 cores: the README's main job
     python scripts/reproduce.py --preset paper            # the full experiment (1000 trials per object)
     python scripts/reproduce.py --preset best             # the strongest learned method on the same data, compared
                                                           # with runs/paper (its report's "Presets side by side")

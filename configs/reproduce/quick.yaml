@@ -1,7 +1,8 @@
 # The README's main job: the best preset's recipe (configs/reproduce/best.yaml: the conv head with angle bins,
 # test-time symmetries, distinct proposals, the clutter network from the joint network's weights) on a small
-# budget, in about 3 minutes on 2 cores, data collection included (191 s on an idle 2-core machine from an empty
-# runs/, `time python scripts/reproduce.py --preset quick`; the 180 s aimed at is not reached):
+# budget, in about 4 minutes on 2 cores (`time python scripts/reproduce.py --preset quick`: 204 s on an idle 2-core
+# machine with its data already collected, at the commit that added replay to the strategies and the robustness
+# stage; 191 s from an empty runs/ before them; the 180 s aimed at is not reached):
 #   python scripts/reproduce.py --preset quick        (report in runs/quick/)
 # 200 trials per object instead of 1000, 8 held-out scenes per object instead of 50, 200 clutter trials per
 # layout, 8 clearing rounds per layout and fewer epochs for each continual task and the clutter network (7 to 5
