@@ -21,6 +21,7 @@ quick:
 # paper's lambda 1000 (paper suites) / 100 (hard, chosen in configs/sequence/hard_continual.yaml) when given here.
 hard:
   ewc: {lambda_reg: 100.0, gamma: 1.0}
+  replay_300x4: {strategy: replay, buffer_size: 300, per_batch: 4}   # the method chosen on paper_a / paper_b
   replay_ewc: {buffer_size: 100, per_batch: 2, lambda_reg: 100.0}
 # paper_a, paper_b: the best preset's strategies A and B (configs/reproduce/best.yaml's recipe and data).
 # Validation (evaluation seed 2, 30 scenes per object, training seed 0, final checkpoint only):
