@@ -16,6 +16,7 @@ import yaml
 
 import learners.evaluation.closed_loop as ev
 from learners.experiment.config import DataSpec, ExperimentConfig
+from learners.experiment.markdown import method_label
 from learners.experiment.provenance import data_key
 from learners.experiment.stages.data import ensure_data
 
@@ -631,6 +632,12 @@ def test_results_pages_and_the_readme_block_are_rendered_from_results_json(tiny_
         low, high = ev.wilson_interval(successes, scenes)
         assert f"{mean:.3f} [{low:.3f}, {high:.3f}]" in page, method
     assert results["versions"]["git_commit"] in page and " ".join(results["command"]) in page
+    # the robustness section: each network's nominal and randomized mean success@1, as the run's report has them
+    robust = page.split("## Robustness under domain randomization", 1)[1].split("\n## ", 1)[0]
+    report = (run_dir / "report.md").read_text().split("## Robustness under domain randomization", 1)[1]
+    assert robust.strip() and report.startswith(robust.split("\n## ")[0])
+    for label in results["robustness"]["methods"]:
+        assert f"| {method_label(label)} |" in robust
     for line in page.splitlines():
         if line.startswith("![") and "](" in line:
             assert (tmp_path / "results" / line.split("](")[1].rstrip(")")).read_bytes()[:4] == b"\x89PNG"

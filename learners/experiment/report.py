@@ -365,7 +365,7 @@ def results_page(results: RunResults, figures: Mapping[str, str]) -> str:
     """:param results: a finished run's results.
     :param figures: figure name -> its path relative to the page.
     :returns: the run's results page: what was run, the methods' scores with intervals, the clearing benchmark,
-        the targets, the figures and the provenance."""
+        the robustness under domain randomization, the targets, the figures and the provenance."""
     evaluation = results.config.evaluation
     md = [
         f"# Results: the `{results.name}` run",
@@ -393,6 +393,8 @@ def results_page(results: RunResults, figures: Mapping[str, str]) -> str:
             *clearing,
             "",
         ]
+    if results.robustness is not None:
+        md += robustness_markdown(results.robustness, results.config)
     if results.targets:
         md += [
             "## Targets",
