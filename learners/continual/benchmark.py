@@ -255,7 +255,6 @@ def strategy_sequence(base: Mapping[str, Any], strategy: str, params: Mapping[st
     values = copy.deepcopy(dict(base))
     values.pop("ewc", None)
     values.pop("replay", None)
-    values.pop("continual", None)
     values["continual"] = {**params, "strategy": strategy}
     values["train"] = {**values.get("train", {}), "seed": seed, "progress": False, "tensorboard": False}
     values["output_dir"] = str(out)
@@ -370,11 +369,12 @@ def run_rows(
 ) -> tuple[list[str], list[list[list[float]]], list[int]]:
     """The run's tasks, its score rows (one per task checkpoint; ``final_only``: the last one alone) and per
     object (or layout: the task of its name) the row that taught it."""
-    states = [load_checkpoint(path) for path in run_task_checkpoints(run_dir)]
-    own = states[-1].history[len(states[-1].history) - len(states) :]
+    paths = run_task_checkpoints(run_dir)
+    last = load_checkpoint(paths[-1])
+    own = last.history[len(last.history) - len(paths) :]
     rows = []
-    for state in states[-1:] if final_only else states:
-        found = score(load_model(state))
+    for path in paths[-1:] if final_only else paths:
+        found = score(load_model(last if path == paths[-1] else load_checkpoint(path)))
         rows.append([found[name] for name in objects])
     learned = []
     for name in objects:

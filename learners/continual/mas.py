@@ -63,7 +63,6 @@ class MAS(AnchoredImportance):
         if not lambda_reg >= 0.0:
             raise ValueError(f"mas: lambda_reg must be >= 0, got {lambda_reg}")
         super().__init__(lambda_reg, prefix)
-        self.lambda_reg = float(lambda_reg)
         self.gamma = check_float("mas.gamma", gamma, 0, 1)
 
     def after_task(self, context: TaskContext) -> None:

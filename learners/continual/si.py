@@ -31,7 +31,7 @@ class SI(AnchoredImportance):
         if not xi > 0.0:
             raise ValueError(f"si: xi must be > 0, got {xi}")
         super().__init__(c, prefix)
-        self.c, self.xi = float(c), float(xi)
+        self.xi = float(xi)
         self.path: dict[str, torch.Tensor] = {}  # the running sum w of the task under way
         self._start: dict[str, torch.Tensor] = {}
         self._before: dict[str, torch.Tensor] = {}
@@ -50,7 +50,7 @@ class SI(AnchoredImportance):
         grads = {n: p.grad.detach().clone() if p.grad is not None else torch.zeros_like(p) for n, p in params.items()}
         if self._active and self.importance:
             for n in grads:
-                grads[n] -= 2 * self.c * self.importance[n] * (self._before[n] - self.anchor[n])
+                grads[n] -= 2 * self.weight * self.importance[n] * (self._before[n] - self.anchor[n])
         self._grad = grads
 
     def after_step(self, model: GraspNet) -> None:

@@ -215,8 +215,9 @@ def check_replay_stores(spec: TeachSpec, state: Checkpoint) -> None:
     from the checkpoint's training stores (:func:`learners.model.checkpoint.trained_datasets`)."""
     if spec.continual is None or not uses_replay(spec.continual):
         return
-    missing = [p for p in trained_datasets(state.history) if not Path(p).is_file()]
-    if missing or not trained_datasets(state.history):
+    recorded = trained_datasets(state.history)
+    missing = [p for p in recorded if not Path(p).is_file()]
+    if missing or not recorded:
         raise TeachError(
             f"continual: {spec.continual['strategy']!r} replays the checkpoint's training scenes, but its stores "
             f"are not found here ({missing or 'none recorded'}); copy them back, or teach without replay "
